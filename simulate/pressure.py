@@ -1,0 +1,194 @@
+"""Cylinder pressure courses (Fig. 4 of [1]) and their exact Fourier series.
+
+The paper draws, but does not print, the pressure course in a cylinder port as
+a periodic function of the piston angle ``alpha`` (Fig. 4a: theoretical, Fig. 4b:
+approximation of the real course). The shapes used here are documented choices,
+each a field of ``PumpParameters``:
+
+* Delivery begins at ``alpha = delivery_start`` (default -90 deg) and lasts half
+  a revolution (``|alpha| < 90 deg``); suction fills the other half.
+* Each dead-centre transition is a linear ramp ``ramp_width`` wide (default
+  10 deg), centred on the dead centre.
+* ``"theoretical"``: ``p0`` on suction, ``p1`` on delivery.
+* ``"real"`` (continuous): the rising ramp runs from the value the suction
+  segment ended on to ``p1 + dp``; then ``p = p1 + dp exp(-x/ring_decay)
+  cos(2 pi x/ring_period)``, ``x`` the shaft angle since the ramp ended; the
+  falling ramp runs to ``p0 - a`` with ``a = min(dp, p0)`` (no negative
+  absolute pressure); then ``p = p0 - a exp(-x/ring_decay) cos(2 pi x/ring_period)``.
+
+Every segment is a sum of terms ``(c0 + c1 x) exp(s x)``, so the Fourier
+coefficients are evaluated in closed form (no sampling error).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .parameters import PumpParameters
+
+COURSES = ("theoretical", "real")
+
+
+@dataclass(frozen=True)
+class _Term:
+    """``(c0 + c1 x) exp(s x)`` on ``x`` in ``[0, length)`` starting at phase ``u0``."""
+
+    u0: float
+    length: float
+    c0: complex
+    c1: complex
+    s: complex
+
+
+def _check_course(course: str) -> None:
+    if course not in COURSES:
+        raise ValueError(f"course must be one of {COURSES}, got {course!r}")
+
+
+def _segments(params: PumpParameters, course: str) -> list[_Term]:
+    """The course as terms in the phase ``u = alpha - delivery_start + ramp_width/2``."""
+    _check_course(course)
+    w = params.ramp_width
+    p0, p1, dp = params.p0, params.p1, params.dp
+    L_del = math.pi - w  # length of the delivery plateau and of the suction segment
+    if course == "theoretical":
+        return [
+            _Term(0.0, w, p0, (p1 - p0) / w, 0.0),
+            _Term(w, L_del, p1, 0.0, 0.0),
+            _Term(math.pi, w, p1, (p0 - p1) / w, 0.0),
+            _Term(math.pi + w, L_del, p0, 0.0, 0.0),
+        ]
+    a = min(dp, p0)
+    tau, per = params.ring_decay, params.ring_period
+    s_plus = complex(-1.0 / tau, 2.0 * math.pi / per)
+    s_minus = s_plus.conjugate()
+
+    def ring(x: float) -> float:
+        return math.exp(-x / tau) * math.cos(2.0 * math.pi * x / per)
+
+    suction_end = p0 - a * ring(L_del)
+    delivery_end = p1 + dp * ring(L_del)
+    return [
+        _Term(0.0, w, suction_end, (p1 + dp - suction_end) / w, 0.0),
+        _Term(w, L_del, p1, 0.0, 0.0),
+        _Term(w, L_del, dp / 2, 0.0, s_plus),
+        _Term(w, L_del, dp / 2, 0.0, s_minus),
+        _Term(math.pi, w, delivery_end, (p0 - a - delivery_end) / w, 0.0),
+        _Term(math.pi + w, L_del, p0, 0.0, 0.0),
+        _Term(math.pi + w, L_del, -a / 2, 0.0, s_plus),
+        _Term(math.pi + w, L_del, -a / 2, 0.0, s_minus),
+    ]
+
+
+def _phase0(params: PumpParameters) -> float:
+    """Piston angle at which the rising ramp starts (phase ``u = 0``)."""
+    return params.delivery_start - params.ramp_width / 2
+
+
+def pressure_course(alpha: np.ndarray, params: PumpParameters, course: str = "real") -> np.ndarray:
+    """Cylinder pressure [Pa] at piston angle ``alpha`` [rad] (Fig. 4 of [1]).
+
+    Parameters
+    ----------
+    alpha : array_like
+        Piston angle [rad], any real values (the course is 2 pi periodic).
+    params : PumpParameters
+        Supplies ``p0``, ``p1``, ``dp`` [Pa] and the shape fields
+        ``ramp_width``, ``delivery_start``, ``ring_decay``, ``ring_period`` [rad].
+    course : {"real", "theoretical"}
+        Fig. 4b (approximation of the real course) or Fig. 4a.
+
+    Returns
+    -------
+    numpy.ndarray
+        Pressure [Pa], same shape as ``alpha``.
+    """
+    alpha = np.asarray(alpha, dtype=float)
+    u = np.mod(alpha - _phase0(params), 2.0 * math.pi)
+    out = np.zeros_like(u)
+    for term in _segments(params, course):
+        x = u - term.u0
+        mask = (x >= 0.0) & (x < term.length)
+        xm = x[mask]
+        val = (term.c0 + term.c1 * xm) * np.exp(term.s * xm)
+        out[mask] += np.real(val)
+    return out
+
+
+def _integral(z: np.ndarray, L: float, power: int) -> np.ndarray:
+    """``int_0^L x**power exp(z x) dx`` for power 0 or 1, exact also at z = 0."""
+    z = np.asarray(z, dtype=complex)
+    small = np.abs(z) * L < 1e-6
+    zs = np.where(small, 1.0, z)
+    e = np.exp(zs * L)
+    if power == 0:
+        exact = (e - 1.0) / zs
+        series = L + z * L**2 / 2 + z**2 * L**3 / 6
+    else:
+        exact = L * e / zs - (e - 1.0) / zs**2
+        series = L**2 / 2 + z * L**3 / 3 + z**2 * L**4 / 8
+    return np.where(small, series, exact)
+
+
+def pressure_fourier(params: PumpParameters, orders: np.ndarray, course: str = "real") -> np.ndarray:
+    """Complex Fourier coefficients ``c_m`` [Pa] of the pressure course, exact.
+
+    ``p(alpha) = sum_m c_m exp(i m alpha)`` over all integers ``m``, with
+    ``c_{-m} = conj(c_m)``; ``c_m = (1/2pi) int_0^{2pi} p(alpha) exp(-i m alpha) d alpha``.
+
+    Parameters
+    ----------
+    params : PumpParameters
+    orders : array_like of int
+        The orders ``m`` (any sign).
+    course : {"real", "theoretical"}
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex coefficients [Pa], one per order.
+    """
+    m = np.asarray(orders, dtype=float)
+    total = np.zeros(m.shape, dtype=complex)
+    for term in _segments(params, course):
+        z = term.s - 1j * m
+        integral = term.c0 * _integral(z, term.length, 0) + term.c1 * _integral(z, term.length, 1)
+        total += integral * np.exp(-1j * m * term.u0)
+    return total * np.exp(-1j * m * _phase0(params)) / (2.0 * math.pi)
+
+
+def load_sums(t: np.ndarray, params: PumpParameters, course: str = "real") -> np.ndarray:
+    """The three piston-force sums that drive eqs. (8)-(13) of [1], evaluated directly.
+
+    Returns an array of shape ``(len(t), 3)`` with columns ``sum F_i``,
+    ``sum F_i cos alpha_i`` and ``sum F_i sin alpha_i`` [N], where
+    ``F_i = A p(alpha_i)`` and ``alpha_i = omega t + (i - 1) 2 pi / n``.
+    """
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    i = np.arange(params.n)
+    alpha = params.omega * t[:, None] + i[None, :] * (2.0 * math.pi / params.n)
+    F = params.A * pressure_course(alpha, params, course)
+    return np.stack(
+        [F.sum(axis=1), (F * np.cos(alpha)).sum(axis=1), (F * np.sin(alpha)).sum(axis=1)], axis=1
+    )
+
+
+def load_sum_harmonics(params: PumpParameters, orders: np.ndarray, course: str = "real") -> np.ndarray:
+    """One-sided complex harmonics of the three load sums at shaft orders ``orders``.
+
+    With identical pistons ``sum_i F_i(t) = n A sum_{m = 0 mod n} c_m exp(i m omega t)``,
+    and ``p cos(alpha)``, ``p sin(alpha)`` have coefficients ``(c_{m-1} + c_{m+1})/2``
+    and ``(c_{m-1} - c_{m+1})/(2i)``. Orders that are not multiples of ``n`` vanish
+    exactly. Returns an array ``(len(orders), 3)`` [N] such that each load sum is
+    ``S(t) = S_0 + sum_{k>0} 2 Re(S_k exp(i k omega t))``.
+    """
+    k = np.asarray(orders, dtype=int)
+    c = pressure_fourier(params, k, course)
+    c_lo = pressure_fourier(params, k - 1, course)
+    c_hi = pressure_fourier(params, k + 1, course)
+    keep = (k % params.n == 0).astype(float)
+    scale = params.n * params.A * keep
+    return np.stack([c * scale, (c_lo + c_hi) / 2 * scale, (c_lo - c_hi) / 2j * scale], axis=1)

@@ -1,0 +1,368 @@
+"""Steady-state and time-domain solutions of ``M q'' + (C + G) q' + K q = Q(t)``.
+
+``steady_state`` is the paper's method (Sec. 3 of [1]): the periodic load is a
+Fourier series, each harmonic is one complex linear solve, and the responses
+are superposed. ``time_domain`` integrates the same ODE with
+``scipy.integrate.solve_ivp`` and evaluates the pressure directly from the
+course, as an independent reference.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+from scipy.integrate import solve_ivp
+
+from .matrices import SystemMatrices, assemble
+from .parameters import PumpParameters
+from .points import MeasurementPoint, axis_index, resolve_point
+from .pressure import load_sum_harmonics, load_sums
+from .schema import DOFS
+
+QUANTITIES = ("displacement", "velocity", "acceleration")
+LOADS = {"axial": 0, "tilt_x": 1, "tilt_y": 2}
+
+
+def harmonic_response(
+    M: np.ndarray, C: np.ndarray, K: np.ndarray, Q: np.ndarray, Omega: float
+) -> np.ndarray:
+    """Complex amplitude ``X`` of ``M q'' + C q' + K q = Re(Q exp(i Omega t))``.
+
+    Solves ``(K - Omega^2 M + i Omega C) X = Q`` by one LU solve (no inverse).
+
+    Parameters
+    ----------
+    M, C, K : array_like, shape (m, m)
+        Mass [kg], damping (include any gyroscopic part) [N s/m] and stiffness
+        [N/m] matrices of any linear system.
+    Q : array_like, shape (m,) or (m, r)
+        Complex force amplitude(s) [N].
+    Omega : float
+        Angular frequency [rad/s].
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex displacement amplitude(s) [m], shape of ``Q``.
+
+    Raises
+    ------
+    ValueError
+        If the dynamic stiffness is singular or the result is not finite.
+    """
+    M, C, K = (np.asarray(a, dtype=float) for a in (M, C, K))
+    Z = K - Omega**2 * M + 1j * Omega * C
+    try:
+        X = np.linalg.solve(Z, np.asarray(Q, dtype=complex))
+    except np.linalg.LinAlgError:
+        raise ValueError(f"dynamic stiffness is singular at Omega = {Omega!r} rad/s") from None
+    if not np.all(np.isfinite(X)):
+        raise ValueError(f"non-finite harmonic response at Omega = {Omega!r} rad/s")
+    return X
+
+
+@dataclass(frozen=True)
+class Response:
+    """Motion of the 13 coordinates sampled at ``t``.
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Time [s], ``t0 + arange(N) / fs``.
+    q, qd, qdd : ndarray (N, 13)
+        Coordinates [m or rad] and their first and second derivatives, columns in
+        the order of ``simulate.DOFS``.
+    params : PumpParameters
+    fs : float
+        Sampling rate [Hz].
+    course : str
+    orders : ndarray or None
+        Shaft orders kept (``steady_state`` only).
+    amplitudes : ndarray or None
+        One-sided complex amplitudes (len(orders), 13) such that ``q(t) = sum_k
+        Re(amplitudes[k] exp(i orders[k] omega t))`` (``steady_state`` only).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    params: PumpParameters
+    fs: float
+    course: str
+    orders: np.ndarray | None = None
+    amplitudes: np.ndarray | None = None
+    info: dict = field(default_factory=dict)
+
+    def point(
+        self, name: str | MeasurementPoint, quantity: str = "acceleration"
+    ) -> np.ndarray:
+        """X, Y, Z components (N, 3) at a measurement point.
+
+        ``quantity`` is ``"displacement"`` [m], ``"velocity"`` [m/s] or
+        ``"acceleration"`` [m/s^2]; ``name`` is ``"P1"`` ... ``"P7"`` or a
+        ``MeasurementPoint``.
+        """
+        data = {"displacement": self.q, "velocity": self.qd, "acceleration": self.qdd}
+        if quantity not in data:
+            raise ValueError(f"quantity must be one of {QUANTITIES}, got {quantity!r}")
+        T = resolve_point(name).kinematics(self.params)
+        return data[quantity] @ T.T
+
+    def channel(self, name: str | MeasurementPoint, axis: str,
+                quantity: str = "acceleration") -> np.ndarray:
+        """One component (N,) at a point, e.g. ``channel("P1", "x")``."""
+        return self.point(name, quantity)[:, axis_index(axis)]
+
+    def coordinate(self, dof: str) -> np.ndarray:
+        """One generalised coordinate (N,), e.g. ``coordinate("Z_P")``."""
+        if dof not in DOFS:
+            raise ValueError(f"unknown coordinate {dof!r}; known: {', '.join(DOFS)}")
+        return self.q[:, DOFS.index(dof)]
+
+
+def _sample_times(fs: float, duration: float, t0: float) -> np.ndarray:
+    if not (math.isfinite(fs) and fs > 0):
+        raise ValueError(f"fs must be a positive sampling rate [Hz], got {fs!r}")
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be > 0 [s], got {duration!r}")
+    if not math.isfinite(t0):
+        raise ValueError(f"t0 must be finite [s], got {t0!r}")
+    N = int(round(fs * duration))
+    if N < 1:
+        raise ValueError(f"fs * duration = {fs * duration!r} gives no samples")
+    return t0 + np.arange(N) / fs
+
+
+def harmonic_amplitudes(
+    params: PumpParameters,
+    orders: np.ndarray,
+    *,
+    course: str = "real",
+    system: SystemMatrices | None = None,
+) -> np.ndarray:
+    """One-sided complex amplitudes (len(orders), 13) of the steady state at shaft orders.
+
+    ``q(t) = sum_k Re(X_k exp(i k omega t))``: ``X_0`` is the static solution
+    ``K X_0 = Q_0`` and ``X_k = 2 Z(k omega)^{-1} Q_k`` for ``k > 0`` (computed by a
+    linear solve per harmonic), where ``Q_k`` are the exact Fourier coefficients of
+    the load.
+    """
+    S = system if system is not None else assemble(params)
+    k = np.asarray(orders, dtype=int)
+    Qk = load_sum_harmonics(params, k, course) @ S.B.T  # (H, 13) one-sided coefficients
+    Om = k * params.omega
+    Z = (S.K[None] - (Om**2)[:, None, None] * S.M[None]
+         + 1j * Om[:, None, None] * (S.C + S.G)[None])  # fmt: skip
+    try:
+        X = np.linalg.solve(Z, Qk[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        raise ValueError("dynamic stiffness is singular at a forcing harmonic") from None
+    if not np.all(np.isfinite(X)):
+        raise ValueError("non-finite harmonic response; check the parameters")
+    weight = np.where(k == 0, 1.0, 2.0)
+    return X * weight[:, None]
+
+
+def synthesize(
+    amplitudes: np.ndarray, orders: np.ndarray, omega: float, t: np.ndarray, derivative: int = 0
+) -> np.ndarray:
+    """``sum_k Re((i k omega)^d A_k exp(i k omega t))`` for each column of ``A``."""
+    Om = np.asarray(orders, dtype=float) * omega
+    A = amplitudes * ((1j * Om) ** derivative)[:, None]
+    out = np.empty((t.size, A.shape[1]))
+    step = 16384
+    for s in range(0, t.size, step):
+        E = np.exp(1j * np.outer(t[s : s + step], Om))
+        out[s : s + step] = (E @ A).real
+    return out
+
+
+def steady_state(
+    params: PumpParameters,
+    fs: float,
+    duration: float,
+    *,
+    course: str = "real",
+    harmonics: int = 200,
+    t0: float = 0.0,
+) -> Response:
+    """Periodic steady state by Fourier series and superposition (Sec. 3 of [1]).
+
+    Parameters
+    ----------
+    params : PumpParameters
+    fs : float
+        Sampling rate [Hz].
+    duration : float
+        Length [s]; ``N = round(fs * duration)`` samples.
+    course : {"real", "theoretical"}
+        Pressure course (Fig. 4b or 4a).
+    harmonics : int
+        Highest shaft order ``k`` kept (frequency ``k omega / 2 pi``). With
+        identical pistons only multiples of ``n`` are non-zero, so 200 keeps
+        0, 7, ..., 196.
+    t0 : float
+        Time of the first sample [s]; piston 1 is at angle ``omega t``.
+
+    Returns
+    -------
+    Response
+
+    Raises
+    ------
+    ValueError
+        If ``harmonics * omega / (2 pi) >= fs / 2`` (aliasing), or on invalid input.
+    """
+    if isinstance(harmonics, bool) or int(harmonics) != harmonics or harmonics < 0:
+        raise ValueError(f"harmonics must be a non-negative integer, got {harmonics!r}")
+    harmonics = int(harmonics)
+    t = _sample_times(fs, duration, t0)
+    f_top = harmonics * params.omega / (2 * math.pi)
+    if f_top >= fs / 2:
+        raise ValueError(
+            f"harmonics = {harmonics} reaches {f_top:.1f} Hz, not below the Nyquist "
+            f"frequency fs/2 = {fs / 2:.1f} Hz; raise fs or lower harmonics"
+        )
+    orders = np.arange(0, harmonics + 1, params.n)
+    X = harmonic_amplitudes(params, orders, course=course)
+    q, qd, qdd = (synthesize(X, orders, params.omega, t, d) for d in (0, 1, 2))
+    return Response(t=t, q=q, qd=qd, qdd=qdd, params=params, fs=float(fs), course=course,
+                    orders=orders, amplitudes=X, info={"method": "fourier", "harmonics": harmonics})
+
+
+def _first_order_system(S: SystemMatrices) -> tuple[np.ndarray, np.ndarray]:
+    """``A`` (26 x 26) and ``M^{-1} B`` for ``y' = A y + [0; M^{-1} B s(t)]``, via Cholesky solves."""
+    n = S.M.shape[0]
+    cho = scipy.linalg.cho_factor(S.M)
+    MiK = scipy.linalg.cho_solve(cho, S.K)
+    MiC = scipy.linalg.cho_solve(cho, S.C + S.G)
+    MiB = scipy.linalg.cho_solve(cho, S.B)
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    A[n:, :n] = -MiK
+    A[n:, n:] = -MiC
+    return A, MiB
+
+
+def time_domain(
+    params: PumpParameters,
+    fs: float,
+    duration: float,
+    *,
+    course: str = "real",
+    t0: float = 0.0,
+    q0: np.ndarray | None = None,
+    qd0: np.ndarray | None = None,
+    method: str = "Radau",
+    rtol: float = 1e-8,
+    atol: float | np.ndarray | None = None,
+) -> Response:
+    """Integrate the ODE in time with ``scipy.integrate.solve_ivp`` (independent reference).
+
+    The pressure of every piston is evaluated directly from its course at each
+    time (not from the Fourier series). Defaults: Radau, ``rtol = 1e-8``, the
+    constant Jacobian passed, and absolute tolerances ``rtol`` times the static
+    displacement of each coordinate (floored at 1e-3 of the largest), velocities
+    scaled by the first piston-order frequency ``n omega``.
+
+    Parameters
+    ----------
+    params, fs, duration, course, t0
+        As for ``steady_state``.
+    q0, qd0 : array_like (13,), optional
+        State at ``t0`` [m, rad; m/s, rad/s]. ``None``: the static equilibrium
+        under the load at ``t0`` (``K q0 = Q(t0)``), at rest. Note that the
+        bolt-mounted modes are almost undamped (decay times of seconds): start on
+        the periodic orbit (``steady_state``'s state at ``t0``) to compare.
+    method, rtol, atol
+        Passed to ``solve_ivp``.
+    """
+    t = _sample_times(fs, duration, t0)
+    S = assemble(params)
+    A, MiB = _first_order_system(S)
+    n = len(DOFS)
+
+    def load(tt: np.ndarray) -> np.ndarray:
+        return load_sums(np.atleast_1d(tt), params, course)  # (N, 3)
+
+    Q0 = S.B @ load(np.array([t0]))[0]
+    q_static_mean = np.linalg.solve(S.K, S.B @ load_sum_harmonics(params, [0], course)[0].real)
+    if q0 is None:
+        q0 = np.linalg.solve(S.K, Q0)
+    if qd0 is None:
+        qd0 = np.zeros(n)
+    q0 = np.asarray(q0, dtype=float).reshape(n)
+    qd0 = np.asarray(qd0, dtype=float).reshape(n)
+    if atol is None:
+        scale = np.abs(q_static_mean)
+        scale = np.maximum(scale, 1e-3 * scale.max())
+        atol = rtol * np.concatenate([scale, scale * params.n * params.omega])
+
+    def rhs(tt: float, y: np.ndarray) -> np.ndarray:
+        dy = A @ y
+        dy[n:] += MiB @ load(np.array([tt]))[0]
+        return dy
+
+    sol = solve_ivp(rhs, (t[0], t[-1]), np.concatenate([q0, qd0]), method=method, t_eval=t,
+                    rtol=rtol, atol=atol, jac=A)
+    if not sol.success:
+        raise RuntimeError(f"time integration failed: {sol.message}")
+    y = sol.y.T
+    q, qd = y[:, :n], y[:, n:]
+    qdd = (A[n:] @ y.T).T + load(t) @ MiB.T
+    if not np.all(np.isfinite(y)):
+        raise ValueError("non-finite time-domain response")
+    return Response(t=t, q=q, qd=qd, qdd=qdd, params=params, fs=float(fs), course=course,
+                    info={"method": method, "nfev": sol.nfev, "njev": sol.njev, "nlu": sol.nlu})
+
+
+def frf(
+    params: PumpParameters,
+    frequencies: np.ndarray,
+    *,
+    point: str | MeasurementPoint,
+    axis: str,
+    load: str = "axial",
+    quantity: str = "acceleration",
+) -> np.ndarray:
+    """Frequency response at a point to a unit harmonic of the piston forces.
+
+    Parameters
+    ----------
+    params : PumpParameters
+    frequencies : array_like
+        Frequencies [Hz].
+    point, axis
+        Where and in which direction the response is read.
+    load : {"axial", "tilt_x", "tilt_y"}
+        Which load pattern has unit amplitude: ``"axial"`` the total piston force
+        ``sum F_i`` = 1 N (rotor pushed, separator pulled), ``"tilt_x"`` ``sum F_i cos
+        alpha_i`` = 1 N, ``"tilt_y"`` ``sum F_i sin alpha_i`` = 1 N (the moments
+        of eqs. (9), (10), (12), (13) per unit force arm).
+    quantity : {"displacement", "velocity", "acceleration"}
+        Receptance [m/N], mobility [m/(s N)] or accelerance [m/(s^2 N)].
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex response, one per frequency.
+    """
+    if load not in LOADS:
+        raise ValueError(f"load must be one of {tuple(LOADS)}, got {load!r}")
+    if quantity not in QUANTITIES:
+        raise ValueError(f"quantity must be one of {QUANTITIES}, got {quantity!r}")
+    S = assemble(params)
+    T = resolve_point(point).kinematics(params)[axis_index(axis)]
+    f = np.atleast_1d(np.asarray(frequencies, dtype=float))
+    Om = 2 * math.pi * f
+    Z = S.K[None] - (Om**2)[:, None, None] * S.M[None] + 1j * Om[:, None, None] * (S.C + S.G)[None]
+    rhs = np.broadcast_to(S.B[:, LOADS[load]].astype(complex), (f.size, S.B.shape[0]))
+    X = np.linalg.solve(Z, rhs[..., None])[..., 0]
+    H = X @ T * (1j * Om) ** QUANTITIES.index(quantity)
+    if not np.all(np.isfinite(H)):
+        raise ValueError("non-finite frequency response (a frequency hits an undamped mode?)")
+    return H
