@@ -133,7 +133,9 @@ def _integral(z: np.ndarray, L: float, power: int) -> np.ndarray:
     return np.where(small, series, exact)
 
 
-def pressure_fourier(params: PumpParameters, orders: np.ndarray, course: str = "real") -> np.ndarray:
+def pressure_fourier(
+    params: PumpParameters, orders: np.ndarray, course: str = "real"
+) -> np.ndarray:
     """Complex Fourier coefficients ``c_m`` [Pa] of the pressure course, exact.
 
     ``p(alpha) = sum_m c_m exp(i m alpha)`` over all integers ``m``, with
@@ -176,7 +178,9 @@ def load_sums(t: np.ndarray, params: PumpParameters, course: str = "real") -> np
     )
 
 
-def load_sum_harmonics(params: PumpParameters, orders: np.ndarray, course: str = "real") -> np.ndarray:
+def load_sum_harmonics(
+    params: PumpParameters, orders: np.ndarray, course: str = "real"
+) -> np.ndarray:
     """One-sided complex harmonics of the three load sums at shaft orders ``orders``.
 
     With identical pistons ``sum_i F_i(t) = n A sum_{m = 0 mod n} c_m exp(i m omega t)``,

@@ -235,7 +235,7 @@ def steady_state(
 
 
 def _first_order_system(S: SystemMatrices) -> tuple[np.ndarray, np.ndarray]:
-    """``A`` (26 x 26) and ``M^{-1} B`` for ``y' = A y + [0; M^{-1} B s(t)]``, via Cholesky solves."""
+    """``A`` (26 x 26) and ``M^{-1} B`` for ``y' = A y + [0; M^{-1} B s(t)]`` (Cholesky solves)."""
     n = S.M.shape[0]
     cho = scipy.linalg.cho_factor(S.M)
     MiK = scipy.linalg.cho_solve(cho, S.K)

@@ -1,0 +1,135 @@
+"""The limit trajectory as a number: phase-loop areas along a wear sweep and the stopping rule.
+
+Sec. 5 of [1]: beyond limit values of ``C_Sw`` and ``K_Sw`` the phase trajectories
+stop changing (the *limit trajectory*), and the paper asks for a quantitative
+measure. Here the measure is the area of the displacement-velocity loop over
+one revolution, and the limit is the smallest wear factor of a doubling sweep
+past which the measure changes by less than ``tol`` per doubling, and stays so.
+
+``models.find_limit`` and the dataset generator both use ``converged_index``, so
+the two can never disagree.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from .matrices import assemble
+from .parameters import PumpParameters, swash_plate_wear
+from .points import MeasurementPoint, axis_index, resolve_point
+from .solve import harmonic_amplitudes
+
+#: The doubling sweep of the wear factor used for ``limit_factor``: 1, 2, 4, ..., 8192.
+DEFAULT_FACTORS: tuple[float, ...] = tuple(float(2**j) for j in range(14))
+
+#: The points (and their axes) at which the limit is measured: P1 (X), P4 (Y), P7 (Z).
+LIMIT_POINTS: tuple[str, ...] = ("P1", "P4", "P7")
+
+
+def loop_area(x: np.ndarray, v: np.ndarray) -> float:
+    """Absolute signed (shoelace) area [m^2/s] of the closed loop ``(x, v)``.
+
+    The samples should cover exactly one period; the loop is closed from the last
+    sample back to the first. For a periodic signal this equals ``T v_rms^2``.
+    """
+    x = np.asarray(x, dtype=float)
+    v = np.asarray(v, dtype=float)
+    xs, vs = np.roll(x, -1), np.roll(v, -1)
+    return float(abs(0.5 * np.sum(x * vs - xs * v)))
+
+
+def relative_change(measure: np.ndarray) -> np.ndarray:
+    """``r_j = |m_{j+1} - m_j| / |m_j|`` along the first axis (shape (F-1,) or (F-1, m))."""
+    m = np.asarray(measure, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.abs(m[1:] - m[:-1]) / np.abs(m[:-1])
+    return np.where(np.isfinite(r), r, np.inf)
+
+
+def converged_index(measure: np.ndarray, tol: float = 0.01) -> int | None:
+    """Index ``j`` of the first sweep entry from which every later change is below ``tol``.
+
+    ``measure`` has shape (F,) or (F, m), one row per factor of a doubling sweep.
+    Entry ``j`` qualifies when ``r_{j'} < tol`` for every ``j' >= j`` and every
+    column, with ``r_j = |m_{j+1} - m_j| / |m_j|``. Returns ``None`` if even the
+    last change is not below ``tol`` (no limit within the sweep).
+    """
+    if not (math.isfinite(tol) and tol > 0):
+        raise ValueError(f"tol must be > 0, got {tol!r}")
+    m = np.asarray(measure, dtype=float)
+    if m.ndim == 1:
+        m = m[:, None]
+    if m.ndim != 2 or m.shape[0] < 2:
+        raise ValueError("measure must have shape (F,) or (F, m) with F >= 2")
+    r = relative_change(m).max(axis=1)  # (F-1,)
+    ok = r < tol
+    if not ok[-1]:
+        return None
+    j = len(ok)
+    while j > 0 and ok[j - 1]:
+        j -= 1
+    return j
+
+
+def loop_areas(
+    params: PumpParameters,
+    factors: Sequence[float] = DEFAULT_FACTORS,
+    points: Sequence[str | MeasurementPoint] = LIMIT_POINTS,
+    *,
+    course: str = "real",
+    harmonics: int = 200,
+    samples_per_rev: int = 4096,
+) -> np.ndarray:
+    """Phase-loop areas [m^2/s] over one revolution at each point, for each wear factor.
+
+    Uses the exact steady state of ``simulate.steady_state`` (displacement and
+    velocity along each point's own axis), sampled ``samples_per_rev`` times over
+    one revolution. Returns an array (len(factors), len(points)).
+    """
+    pts = [resolve_point(p) for p in points]
+    orders = np.arange(0, harmonics + 1, params.n)
+    theta = 2 * math.pi * np.arange(samples_per_rev) / samples_per_rev
+    E = np.exp(1j * np.outer(theta, orders))  # one revolution in shaft angle
+    Om = orders * params.omega
+    out = np.empty((len(factors), len(pts)))
+    for i, f in enumerate(factors):
+        worn = swash_plate_wear(params, f)
+        X = harmonic_amplitudes(worn, orders, course=course, system=assemble(worn))
+        for j, pt in enumerate(pts):
+            T = pt.kinematics(worn)[axis_index(pt.axis)]
+            a = X @ T
+            x = (E @ a).real
+            v = (E @ (1j * Om * a)).real
+            out[i, j] = loop_area(x, v)
+    return out
+
+
+def limit_factor(
+    params: PumpParameters | None = None,
+    factors: Sequence[float] = DEFAULT_FACTORS,
+    points: Sequence[str | MeasurementPoint] = LIMIT_POINTS,
+    *,
+    tol: float = 0.01,
+    course: str = "real",
+) -> dict:
+    """The wear factor of the limit trajectory on ``params`` (default: the nominal pump).
+
+    For each point, the limit is the smallest factor ``f`` of the doubling sweep
+    with ``|A(2f) - A(f)| / A(f) < tol`` for every later factor; the pump's
+    ``limit_factor`` is the largest over the points. Returns a dict with
+    ``limit_factor``, ``per_point`` (point -> factor), ``factors`` and ``areas``.
+    """
+    params = params if params is not None else PumpParameters()
+    areas = loop_areas(params, factors, points, course=course)
+    per_point = {}
+    for j, pt in enumerate(points):
+        name = pt if isinstance(pt, str) else pt.name
+        idx = converged_index(areas[:, j], tol)
+        per_point[name] = None if idx is None else float(factors[idx])
+    known = [v for v in per_point.values() if v is not None]
+    lim = None if len(known) < len(per_point) else max(known)
+    return {"limit_factor": lim, "per_point": per_point, "factors": [float(f) for f in factors],
+            "areas": areas.tolist(), "tol": tol, "course": course}
