@@ -108,13 +108,16 @@ def pressure_course(alpha: np.ndarray, params: PumpParameters, course: str = "re
     """
     alpha = np.asarray(alpha, dtype=float)
     u = np.mod(alpha - _phase0(params), 2.0 * math.pi)
+    terms = _segments(params, course)
+    starts = sorted({term.u0 for term in terms})
+    # Each phase belongs to exactly one segment (the last one closes the revolution), so
+    # round-off at a boundary cannot leave a sample outside every segment.
+    seg = np.clip(np.searchsorted(starts, u, side="right") - 1, 0, len(starts) - 1)
     out = np.zeros_like(u)
-    for term in _segments(params, course):
-        x = u - term.u0
-        mask = (x >= 0.0) & (x < term.length)
-        xm = x[mask]
-        val = (term.c0 + term.c1 * xm) * np.exp(term.s * xm)
-        out[mask] += np.real(val)
+    for term in terms:
+        mask = seg == starts.index(term.u0)
+        xm = u[mask] - term.u0
+        out[mask] += np.real((term.c0 + term.c1 * xm) * np.exp(term.s * xm))
     return out
 
 
