@@ -18,7 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .matrices import assemble
-from .parameters import PumpParameters, swash_plate_wear
+from .parameters import PumpParameters, element_wear
 from .points import MeasurementPoint, axis_index, resolve_point
 from .solve import harmonic_amplitudes
 
@@ -82,12 +82,14 @@ def loop_areas(
     course: str = "real",
     harmonics: int = 200,
     samples_per_rev: int = 4096,
+    element: str = "swash_plate",
 ) -> np.ndarray:
     """Phase-loop areas [m^2/s] over one revolution at each point, for each wear factor.
 
     Uses the exact steady state of ``simulate.steady_state`` (displacement and
     velocity along each point's own axis), sampled ``samples_per_rev`` times over
-    one revolution. Returns an array (len(factors), len(points)).
+    one revolution; ``element`` is worn by each factor (``simulate.element_wear``).
+    Returns an array (len(factors), len(points)).
     """
     pts = [resolve_point(p) for p in points]
     orders = np.arange(0, harmonics + 1, params.n)
@@ -96,7 +98,7 @@ def loop_areas(
     Om = orders * params.omega
     out = np.empty((len(factors), len(pts)))
     for i, f in enumerate(factors):
-        worn = swash_plate_wear(params, f)
+        worn = element_wear(params, element, f)
         X = harmonic_amplitudes(worn, orders, course=course, system=assemble(worn))
         for j, pt in enumerate(pts):
             T = pt.kinematics(worn)[axis_index(pt.axis)]
@@ -114,6 +116,7 @@ def limit_factor(
     *,
     tol: float = 0.01,
     course: str = "real",
+    element: str = "swash_plate",
 ) -> dict:
     """The wear factor of the limit trajectory on ``params`` (default: the nominal pump).
 
@@ -123,7 +126,7 @@ def limit_factor(
     ``limit_factor``, ``per_point`` (point -> factor), ``factors`` and ``areas``.
     """
     params = params if params is not None else PumpParameters()
-    areas = loop_areas(params, factors, points, course=course)
+    areas = loop_areas(params, factors, points, course=course, element=element)
     per_point = {}
     for j, pt in enumerate(points):
         name = pt if isinstance(pt, str) else pt.name
@@ -132,4 +135,4 @@ def limit_factor(
     known = [v for v in per_point.values() if v is not None]
     lim = None if len(known) < len(per_point) else max(known)
     return {"limit_factor": lim, "per_point": per_point, "factors": [float(f) for f in factors],
-            "areas": areas.tolist(), "tol": tol, "course": course}
+            "areas": areas.tolist(), "tol": tol, "course": course, "element": element}

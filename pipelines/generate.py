@@ -1,0 +1,95 @@
+"""python -m pipelines.generate: labelled vibration datasets across graded swash-plate wear."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from simulate.dataset import generate, load_config
+
+from ._cli import UserError, parser, run
+
+EPILOG = """\
+examples:
+  python -m pipelines.generate                          # default dataset -> data/default/
+  python -m pipelines.generate --print-config > my.toml # the effective config, editable
+  python -m pipelines.generate --config my.toml --out data/mine --workers 2
+  python -m pipelines.generate --recordings-per-grade 1 --seed 7 --out data/tiny
+
+The default config (about 6 units x 3 operating points x 4 grades x 4 recordings,
+1 s at 20 kHz, 7 channels) is shipped in simulate/dataset/default.toml; every key
+is documented there. Output: part-*.parquet files (one row per recording) and
+_manifest.json; read with pandas.read_parquet(DIR) or pyarrow.dataset.dataset(DIR).
+The same config and seed give bit-identical files whatever --workers; a killed run
+resumes when rerun with the same arguments.
+"""
+
+
+def build_parser():
+    p = parser("python -m pipelines.generate",
+               "Simulate the 13-DOF pump model across graded swash-plate wear and write a "
+               "labelled Parquet dataset of accelerometer recordings [m/s^2].", EPILOG)  # fmt: skip
+    p.add_argument("--config", type=Path, help="dataset config TOML (default: the shipped one)")
+    p.add_argument("--out", type=Path, default=Path("data/default"),
+                   help="output directory (default: data/default)")  # fmt: skip
+    p.add_argument("--recordings-per-grade", type=int, metavar="N",
+                   help="recordings per (unit, operating point, grade); overrides the config")
+    p.add_argument("--seed", type=int, metavar="N", help="dataset seed; overrides the config")
+    p.add_argument("--workers", type=int, default=0, metavar="N",
+                   help="local worker processes (default 0: one per CPU)")  # fmt: skip
+    p.add_argument("--dask", metavar="ADDRESS",
+                   help="run the shards on a Dask scheduler at ADDRESS (extra pumpwear[dask])")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace a different dataset found in --out")  # fmt: skip
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.add_argument("--print-config", action="store_true",
+                   help="print the effective config as TOML and exit")  # fmt: skip
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.recordings_per_grade is not None and args.recordings_per_grade < 1:
+        raise UserError(f"--recordings-per-grade must be >= 1, got {args.recordings_per_grade}")
+    if args.seed is not None and args.seed < 0:
+        raise UserError(f"--seed must be >= 0, got {args.seed}")
+    if args.workers < 0:
+        raise UserError(f"--workers must be >= 0, got {args.workers}")
+    cfg = load_config(args.config).with_overrides(
+        recordings_per_grade=args.recordings_per_grade, seed=args.seed)
+    if args.print_config:
+        sys.stdout.write(cfg.to_toml())
+        return 0
+    workers = args.workers or (os.cpu_count() or 1)
+    bar = None
+    if not args.quiet and sys.stderr.isatty():
+        from tqdm.auto import tqdm
+
+        bar = tqdm(desc="recordings", unit="rec", file=sys.stderr)
+
+    def on_shard(shard, rows):
+        if bar is not None:
+            bar.update(rows)
+
+    t0 = time.perf_counter()
+    try:
+        manifest = generate(cfg, args.out, workers=workers, dask=args.dask,
+                            overwrite=args.overwrite, on_shard=on_shard)  # fmt: skip
+    finally:
+        if bar is not None:
+            bar.close()
+    if not args.quiet:
+        size = sum(f["bytes"] for f in manifest["files"]) / 1e6
+        grades = ", ".join(f"{g['name']} [{g['low']:g}, {g['high']:g})" for g in manifest["grades"])
+        print(f"wrote {manifest['rows']} recordings in {len(manifest['files'])} files "
+              f"({size:.1f} MB) to {args.out} in {time.perf_counter() - t0:.1f} s")  # fmt: skip
+        print(f"limit_factor = {manifest['limit_factor']:g} (C_Sw, K_Sw x factor); grades: {grades}")
+        print(f"dataset identity {manifest['identity']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(run(main, prog="pipelines.generate"))

@@ -1,0 +1,317 @@
+"""Configuration of a generated dataset: a TOML file, validated, with every key documented.
+
+The shipped default is ``default.toml`` beside this module. Every section and key
+below may be given in a user's file; absent keys take the defaults, unknown keys
+are errors (naming the key). ``GenerateConfig.to_toml()`` writes the effective
+configuration, which reproduces the dataset when fed back.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from ..parameters import WEAR_ELEMENTS, PumpParameters
+from ..points import POINTS
+from ..pressure import COURSES
+from ..schema import AXES, parse_channel
+
+_DEFAULT_FILE = "default.toml"
+
+
+class ConfigError(ValueError):
+    """An invalid dataset configuration; the message names the key and the value."""
+
+
+@dataclass(frozen=True)
+class Grade:
+    """A named wear grade: the wear factor drawn log-uniformly from ``[low, high)``."""
+
+    name: str
+    low: float
+    high: float
+
+
+@dataclass(frozen=True)
+class GenerateConfig:
+    """The effective dataset configuration (see ``default.toml`` for the meaning of each key)."""
+
+    raw: dict[str, Any] = field(repr=False)
+    source: str = "default"
+
+    # -- convenience accessors (validated in ``validate``) -------------------
+    @property
+    def seed(self) -> int:
+        return int(self.raw["seed"])
+
+    @property
+    def recordings_per_grade(self) -> int:
+        return int(self.raw["recordings_per_grade"])
+
+    @property
+    def fs(self) -> float:
+        return float(self.raw["fs"])
+
+    @property
+    def duration(self) -> float:
+        return float(self.raw["duration"])
+
+    @property
+    def harmonics(self) -> int:
+        return int(self.raw["harmonics"])
+
+    @property
+    def channels(self) -> tuple[str, ...]:
+        return tuple(self.raw["channels"])
+
+    @property
+    def courses(self) -> tuple[str, ...]:
+        return tuple(self.raw["courses"])
+
+    @property
+    def shard_size(self) -> int:
+        return int(self.raw["shard_size"])
+
+    @property
+    def pump(self) -> PumpParameters:
+        return PumpParameters.from_dict(self.raw["pump"], source=f"{self.source}: [pump]")
+
+    @property
+    def units(self) -> dict[str, Any]:
+        return self.raw["units"]
+
+    @property
+    def operating_points(self) -> dict[str, Any]:
+        return self.raw["operating_points"]
+
+    @property
+    def wear(self) -> dict[str, Any]:
+        return self.raw["wear"]
+
+    @property
+    def noise(self) -> dict[str, Any]:
+        return self.raw["noise"]
+
+    def explicit_grades(self) -> list[Grade] | None:
+        """The configured grades, or ``None`` when they follow from the limit (``"auto"``)."""
+        g = self.raw["wear"]["grades"]
+        if g == "auto":
+            return None
+        return [Grade(str(d["name"]), float(d["low"]), float(d["high"])) for d in g]
+
+    def with_overrides(self, **overrides: Any) -> GenerateConfig:
+        """A copy with top-level keys replaced (``seed``, ``recordings_per_grade``, ...)."""
+        raw = copy.deepcopy(self.raw)
+        for key, value in overrides.items():
+            if value is not None:
+                raw[key] = value
+        return build_config(raw, source=self.source)
+
+    def to_toml(self) -> str:
+        """The effective configuration as TOML text (feeding it back reproduces the dataset)."""
+        head = ("# pumpwear dataset configuration (effective). SI units: fs [Hz], duration [s],\n"
+                "# omega [rad/s], p1/dp [Pa], band_limit_hz [Hz], adc_full_scale [m/s^2].\n")  # fmt: skip
+        return head + tomli_w.dumps(_toml_ready(self.raw))
+
+
+def _toml_ready(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _toml_ready(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_toml_ready(v) for v in obj]
+    return obj
+
+
+def default_raw() -> dict[str, Any]:
+    """The shipped default configuration as a nested dict."""
+    text = resources.files(__package__).joinpath(_DEFAULT_FILE).read_text(encoding="utf-8")
+    return tomllib.loads(text)
+
+
+def _merge(base: dict[str, Any], user: dict[str, Any], path: str, source: str) -> dict[str, Any]:
+    out = copy.deepcopy(base)
+    for key, value in user.items():
+        where = f"{path}{key}"
+        if key not in base:
+            if path == "pump.":
+                out[key] = value  # validated by PumpParameters (names the field)
+                continue
+            raise ConfigError(f"{source}: unknown config key '{where}'")
+        if isinstance(base[key], dict) and key != "pump":
+            if not isinstance(value, dict):
+                raise ConfigError(f"{source}: '{where}' must be a table")
+            out[key] = _merge(base[key], value, where + ".", source)
+        elif key == "pump":
+            if not isinstance(value, dict):
+                raise ConfigError(f"{source}: '[pump]' must be a table of PumpParameters fields")
+            out[key] = {**base[key], **value}
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def load_config(path: str | Path | None = None) -> GenerateConfig:
+    """Read a dataset configuration (``None``: the shipped default) and validate it."""
+    base = default_raw()
+    if path is None:
+        return build_config(base, source="default config")
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            user = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such config file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory, not a config file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    return build_config(_merge(base, user, "", str(path)), source=str(path))
+
+
+def build_config(raw: dict[str, Any], source: str = "config") -> GenerateConfig:
+    """Validate a complete nested dict and wrap it."""
+    cfg = GenerateConfig(raw=raw, source=source)
+    validate(cfg)
+    return cfg
+
+
+# ------------------------------------------------------------- validation --
+def _num(cfg: GenerateConfig, value: Any, key: str, *, low: float | None = None,
+         strict: bool = True, integer: bool = False, allow_inf: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(f"{cfg.source}: '{key}' must be a number, got {value!r}")
+    if integer and (not isinstance(value, int) or isinstance(value, bool)):
+        raise ConfigError(f"{cfg.source}: '{key}' must be an integer, got {value!r}")
+    if math.isnan(value) or (math.isinf(value) and not allow_inf):
+        raise ConfigError(f"{cfg.source}: '{key}' must be finite, got {value!r}")
+    if low is not None and (value <= low if strict else value < low):
+        rel = ">" if strict else ">="
+        raise ConfigError(f"{cfg.source}: '{key}' must be {rel} {low}, got {value!r}")
+    return float(value)
+
+
+def _range(cfg: GenerateConfig, value: Any, key: str, low: float = 0.0) -> tuple[float, float]:
+    if not isinstance(value, list) or len(value) != 2:
+        raise ConfigError(f"{cfg.source}: '{key}' must be a [low, high] pair, got {value!r}")
+    a = _num(cfg, value[0], f"{key}[0]", low=low, strict=False)
+    b = _num(cfg, value[1], f"{key}[1]", low=low, strict=False)
+    if b < a:
+        raise ConfigError(f"{cfg.source}: '{key}' is inverted ({a} > {b})")
+    return a, b
+
+
+def validate(cfg: GenerateConfig) -> None:
+    """Raise ``ConfigError`` naming the first invalid key."""
+    r, src = cfg.raw, cfg.source
+    _num(cfg, r["seed"], "seed", low=0, strict=False, integer=True)
+    _num(cfg, r["recordings_per_grade"], "recordings_per_grade", low=0, integer=True)
+    fs = _num(cfg, r["fs"], "fs", low=0)
+    _num(cfg, r["duration"], "duration", low=0)
+    h = _num(cfg, r["harmonics"], "harmonics", low=0, integer=True)
+    _num(cfg, r["shard_size"], "shard_size", low=0, integer=True)
+    if round(fs * r["duration"]) < 2:
+        raise ConfigError(f"{src}: fs * duration gives fewer than 2 samples")
+    if not isinstance(r["channels"], list) or not r["channels"]:
+        raise ConfigError(f"{src}: 'channels' must be a non-empty list like [\"P1_x\"]")
+    for ch in r["channels"]:
+        try:
+            point, axis = parse_channel(str(ch))
+        except ValueError as exc:
+            raise ConfigError(f"{src}: channels: {exc}") from None
+        if point not in POINTS or axis not in AXES:
+            raise ConfigError(f"{src}: channels: unknown point in {ch!r} (known: {', '.join(POINTS)})")
+    if len(set(r["channels"])) != len(r["channels"]):
+        raise ConfigError(f"{src}: 'channels' lists a channel twice")
+    if not isinstance(r["courses"], list) or not r["courses"]:
+        raise ConfigError(f"{src}: 'courses' must be a non-empty list of {COURSES}")
+    for c in r["courses"]:
+        if c not in COURSES:
+            raise ConfigError(f"{src}: courses: {c!r} is not one of {COURSES}")
+    try:
+        cfg.pump  # noqa: B018 - validates the [pump] table
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+
+    u = r["units"]
+    _num(cfg, u["count"], "units.count", low=0, integer=True)
+    _num(cfg, u["tolerance"], "units.tolerance", low=0, strict=False)
+    if u["tolerance"] >= 0.5:
+        raise ConfigError(f"{src}: 'units.tolerance' must be < 0.5 (relative), got {u['tolerance']}")
+    known = set(PumpParameters().to_dict())
+    for name in u["fixed"]:
+        if name not in known:
+            raise ConfigError(f"{src}: units.fixed: {name!r} is not a PumpParameters field")
+
+    op = r["operating_points"]
+    _num(cfg, op["count"], "operating_points.count", low=0, integer=True)
+    om = _range(cfg, op["omega"], "operating_points.omega")
+    if om[0] <= 0:
+        raise ConfigError(f"{src}: 'operating_points.omega' must be > 0 rad/s, got {op['omega']}")
+    _range(cfg, op["p1"], "operating_points.p1")
+    _range(cfg, op["dp"], "operating_points.dp")
+    _num(cfg, op["resonance_margin"], "operating_points.resonance_margin", low=0, strict=False)
+    _num(cfg, op["resonance_damping"], "operating_points.resonance_damping", low=0)
+    if not isinstance(op["allow_resonance"], bool):
+        raise ConfigError(f"{src}: 'operating_points.allow_resonance' must be true or false")
+    f_top = h * om[1] / (2 * math.pi)
+    if fs <= 2 * f_top:
+        raise ConfigError(
+            f"{src}: 'fs' = {fs} Hz is not above twice the highest harmonic "
+            f"({h} x {om[1]} rad/s / 2 pi = {f_top:.1f} Hz); raise fs or lower 'harmonics'"
+        )
+
+    w = r["wear"]
+    if w["element"] not in WEAR_ELEMENTS:
+        raise ConfigError(f"{src}: 'wear.element' must be one of {sorted(WEAR_ELEMENTS)}")
+    _num(cfg, w["max_factor"], "wear.max_factor", low=1)
+    _num(cfg, w["limit_tol"], "wear.limit_tol", low=0)
+    grades = w["grades"]
+    if grades != "auto":
+        if not isinstance(grades, list) or not grades:
+            raise ConfigError(f"{src}: 'wear.grades' must be \"auto\" or a non-empty list of "
+                              "{name, low, high} tables")  # fmt: skip
+        names = set()
+        prev_high = 1.0
+        for i, g in enumerate(grades):
+            key = f"wear.grades[{i}]"
+            if not isinstance(g, dict) or set(g) != {"name", "low", "high"}:
+                raise ConfigError(f"{src}: '{key}' must have exactly the keys name, low, high")
+            lo = _num(cfg, g["low"], f"{key}.low", low=1, strict=False)
+            hi = _num(cfg, g["high"], f"{key}.high", low=1, strict=False)
+            if hi <= lo:
+                raise ConfigError(f"{src}: '{key}' is inverted or empty (low {lo} >= high {hi})")
+            if lo < prev_high - 1e-12 and i > 0:
+                raise ConfigError(f"{src}: '{key}' overlaps the previous grade (low {lo} < {prev_high})")
+            prev_high = hi
+            if g["name"] in names:
+                raise ConfigError(f"{src}: '{key}.name' {g['name']!r} is used twice")
+            names.add(g["name"])
+    for i, sw in enumerate(w["sweep"]):
+        key = f"wear.sweep[{i}]"
+        if not isinstance(sw, dict) or set(sw) != {"element", "range"}:
+            raise ConfigError(f"{src}: '{key}' must have exactly the keys element, range")
+        if sw["element"] not in WEAR_ELEMENTS or sw["element"] == w["element"]:
+            raise ConfigError(f"{src}: '{key}.element' must be another of {sorted(WEAR_ELEMENTS)}")
+        _range(cfg, sw["range"], f"{key}.range", low=1.0)
+
+    nz = r["noise"]
+    if not isinstance(nz["snr_db"], list) or not nz["snr_db"]:
+        raise ConfigError(f"{src}: 'noise.snr_db' must be a non-empty list (inf = noiseless)")
+    for i, s in enumerate(nz["snr_db"]):
+        v = _num(cfg, s, f"noise.snr_db[{i}]", allow_inf=True)
+        if v == -math.inf:
+            raise ConfigError(f"{src}: 'noise.snr_db[{i}]' must not be -inf")
+    bl = _num(cfg, nz["band_limit_hz"], "noise.band_limit_hz", low=0, strict=False)
+    if bl >= fs / 2 and bl > 0:
+        raise ConfigError(f"{src}: 'noise.band_limit_hz' = {bl} must be below fs/2 = {fs / 2}")
+    _num(cfg, nz["adc_bits"], "noise.adc_bits", low=0, strict=False, integer=True)
+    if nz["adc_bits"] > 32:
+        raise ConfigError(f"{src}: 'noise.adc_bits' must be <= 32, got {nz['adc_bits']}")
+    _num(cfg, nz["adc_full_scale"], "noise.adc_full_scale", low=0)

@@ -1,0 +1,196 @@
+"""What a dataset holds: pump units, operating points, wear grades, shards.
+
+Everything here is deterministic in the config and its seed. Random draws use
+``numpy.random.SeedSequence(seed, spawn_key=...)`` with distinct key lengths:
+``(unit,)`` for a unit's parameter realisation, ``(unit, op, 0)`` for an
+operating point, ``(unit, op, grade_index, k)`` for a recording.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..limit import limit_factor as measure_limit
+from ..modal import modes
+from ..parameters import PumpParameters, consistent_geometry, element_wear
+from .config import ConfigError, GenerateConfig, Grade
+
+GRADE_NAMES = ("healthy", "mild", "moderate", "limit")
+
+
+@dataclass(frozen=True)
+class Unit:
+    """One simulated pump: its parameter realisation and its lightly damped modes [Hz]."""
+
+    unit_id: int
+    params: PumpParameters
+    light_modes_hz: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    unit_id: int
+    op_id: int
+    omega: float  # [rad/s]
+    p1: float  # [Pa]
+    dp: float  # [Pa]
+
+
+@dataclass(frozen=True)
+class Shard:
+    """A unit of work (one part file): some recordings of one (unit, operating point)."""
+
+    unit_id: int
+    op_id: int
+    chunk: int
+    items: tuple[tuple[int, int], ...]  # (grade_index, k)
+
+    @property
+    def name(self) -> str:
+        return f"part-u{self.unit_id:03d}-op{self.op_id:02d}-c{self.chunk:03d}.parquet"
+
+
+@dataclass(frozen=True)
+class Plan:
+    limit: dict
+    grades: tuple[Grade, ...]
+    units: tuple[Unit, ...]
+    operating_points: tuple[OperatingPoint, ...]
+    shards: tuple[Shard, ...]
+
+    @property
+    def n_recordings(self) -> int:
+        return sum(len(s.items) for s in self.shards)
+
+
+def _rng(seed: int, *key: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=tuple(key)))
+
+
+def draw_unit(cfg: GenerateConfig, unit_id: int) -> PumpParameters:
+    """The parameter realisation of one unit: each non-fixed field x (1 + tol U(-1, 1)).
+
+    Bearing positions from the rotor (``L_Cj``) are derived from ``L_Fj`` and
+    ``L_CF`` afterwards (``consistent_geometry``), so each bearing stays in one place.
+    """
+    base = cfg.pump
+    tol = float(cfg.units["tolerance"])
+    fixed = set(cfg.units["fixed"])
+    rng = _rng(cfg.seed, unit_id)
+    values = base.to_dict()
+    names = list(values)  # fixed field order: the draws do not depend on `fixed`
+    u = rng.uniform(-1.0, 1.0, size=len(names))
+    for name, ui in zip(names, u, strict=True):
+        if name in fixed or name == "n":
+            continue
+        values[name] = values[name] * (1.0 + tol * ui)
+    try:
+        params = consistent_geometry(PumpParameters.from_dict(values, source=f"unit {unit_id}"))
+    except ValueError as exc:
+        raise ConfigError(f"{cfg.source}: units.tolerance gives an invalid unit: {exc}") from None
+    return params
+
+
+def light_modes(params: PumpParameters, damping: float) -> tuple[float, ...]:
+    """Frequencies [Hz] of the modes with damping ratio below ``damping``."""
+    m = modes(params)
+    if not m.is_stable:
+        raise ConfigError("unstable parameter set: an eigenvalue has a non-negative real part")
+    return tuple(float(f) for f in m.lightly_damped(damping))
+
+
+def piston_orders(n: int, harmonics: int) -> np.ndarray:
+    """Shaft orders ``k`` excited by ``n`` identical pistons up to ``harmonics`` (k > 0)."""
+    return np.arange(n, harmonics + 1, n)
+
+
+def resonance_margin(omega: float, n: int, harmonics: int, modes_hz: tuple[float, ...]) -> float:
+    """Smallest ``|k omega / 2 pi - f_m| / f_m`` over piston orders ``k`` and modes ``f_m`` [1]."""
+    if not modes_hz:
+        return math.inf
+    f = piston_orders(n, harmonics) * omega / (2 * math.pi)
+    fm = np.asarray(modes_hz)
+    return float(np.min(np.abs(f[:, None] - fm[None, :]) / fm[None, :]))
+
+
+def check_resonance(cfg: GenerateConfig, units: tuple[Unit, ...]) -> None:
+    """Error when the speed range brings a piston order within the margin of a light mode."""
+    op = cfg.operating_points
+    if op["allow_resonance"]:
+        return
+    lo, hi = (float(v) for v in op["omega"])
+    margin = float(op["resonance_margin"])
+    for unit in units:
+        for k in piston_orders(unit.params.n, cfg.harmonics):
+            for fm in unit.light_modes_hz:
+                a = 2 * math.pi * fm * (1 - margin) / k
+                b = 2 * math.pi * fm * (1 + margin) / k
+                if a < hi and b > lo:
+                    raise ConfigError(
+                        f"{cfg.source}: operating_points.omega = [{lo}, {hi}] rad/s crosses the "
+                        f"lightly damped mode at {fm:.1f} Hz of unit {unit.unit_id}: shaft order "
+                        f"{k} is within {margin:.0%} of it for omega in [{a:.2f}, {b:.2f}] rad/s; "
+                        "narrow the range or set operating_points.allow_resonance = true"
+                    )
+
+
+def draw_operating_point(cfg: GenerateConfig, unit_id: int, op_id: int) -> OperatingPoint:
+    op = cfg.operating_points
+    rng = _rng(cfg.seed, unit_id, op_id, 0)
+    omega = rng.uniform(*op["omega"])
+    p1 = rng.uniform(*op["p1"])
+    dp = rng.uniform(*op["dp"])
+    return OperatingPoint(unit_id, op_id, float(omega), float(p1), float(dp))
+
+
+def resolve_grades(cfg: GenerateConfig, limit: float | None) -> tuple[Grade, ...]:
+    """The configured grades, or the default ladder from the measured limit factor.
+
+    Default: three log-evenly spaced grades from the no-wear value 1 up to
+    ``limit_factor``, and a fourth from ``limit_factor`` to ``wear.max_factor``
+    (the limit trajectory).
+    """
+    explicit = cfg.explicit_grades()
+    if explicit is not None:
+        return tuple(explicit)
+    top = float(cfg.wear["max_factor"])
+    if limit is None:
+        raise ConfigError(f"{cfg.source}: the loop areas do not converge within the sweep, so "
+                          "wear.grades cannot be \"auto\"; give [[wear.grades]] explicitly")  # fmt: skip
+    if limit <= 1.0 or limit >= top:
+        raise ConfigError(f"{cfg.source}: limit_factor {limit} leaves no room for the default "
+                          f"grades below wear.max_factor = {top}; give [[wear.grades]] explicitly")  # fmt: skip
+    edges = np.geomspace(1.0, limit, 4)
+    grades = [Grade(GRADE_NAMES[i], float(edges[i]), float(edges[i + 1])) for i in range(3)]
+    grades.append(Grade(GRADE_NAMES[3], float(limit), top))
+    return tuple(grades)
+
+
+def make_plan(cfg: GenerateConfig) -> Plan:
+    """Measure the limit, draw units and operating points, check resonance, cut shards."""
+    limit = measure_limit(cfg.pump, tol=float(cfg.wear["limit_tol"]), element=cfg.wear["element"])
+    grades = resolve_grades(cfg, limit["limit_factor"])
+    damping = float(cfg.operating_points["resonance_damping"])
+    top = max(g.high for g in grades)
+    units = []
+    for u in range(int(cfg.units["count"])):
+        params = draw_unit(cfg, u)
+        mid = params.replace(omega=float(np.mean(cfg.operating_points["omega"])))
+        modes_hz = light_modes(mid, damping)
+        light_modes(element_wear(mid, cfg.wear["element"], top), damping)  # stable when worn
+        units.append(Unit(u, params, modes_hz))
+    units_t = tuple(units)
+    check_resonance(cfg, units_t)
+    ops = tuple(draw_operating_point(cfg, u.unit_id, o) for u in units_t
+                for o in range(int(cfg.operating_points["count"])))  # fmt: skip
+    items = tuple((g, k) for g in range(len(grades)) for k in range(cfg.recordings_per_grade))
+    size = cfg.shard_size
+    shards = tuple(
+        Shard(op.unit_id, op.op_id, c, items[c * size : (c + 1) * size])
+        for op in ops
+        for c in range(math.ceil(len(items) / size))
+    )
+    return Plan(limit, grades, units_t, ops, shards)

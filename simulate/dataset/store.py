@@ -1,0 +1,394 @@
+"""Writing a dataset: Parquet shards, the manifest, resuming, local or Dask parallelism.
+
+Layout of an output directory::
+
+    _manifest.json           config, versions, seed, limit, grades, units, file table
+    part-u000-op00-c000.parquet
+    part-u000-op01-c000.parquet
+    ...
+
+Every shard is computed independently from the config and its own seeds, so
+the output is bit-identical whatever the number of workers. A shard is
+written under a temporary name and renamed when complete; a rerun with the
+same configuration skips complete shards (resume), and a directory holding a
+different dataset is never touched without ``overwrite``.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import hashlib
+import io
+import json
+import math
+import multiprocessing
+import os
+from collections.abc import Callable, Iterator
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .._util import atomic_path, atomic_write_text
+from ..parameters import UNITS as PARAM_UNITS
+from ..parameters import PumpParameters
+from ..schema import CHANNEL_UNIT, COLUMN_UNITS, DATASET_SCHEMA_VERSION
+from .config import ConfigError, GenerateConfig, Grade, build_config
+from .plan import Plan, Shard, light_modes, make_plan, resonance_margin
+from .synth import (
+    ChannelSynth,
+    draw_recording,
+    recording_params,
+    recording_rng,
+    synthesize_recording,
+)
+
+MANIFEST = "_manifest.json"
+
+DESCRIPTIONS = {
+    "recording_id": "unique id u<unit>-op<op>-g<grade_index>-r<k>",
+    "unit_id": "simulated pump unit (parameter realisation)",
+    "operating_point": "operating point index within the unit",
+    "grade": "wear grade name",
+    "grade_index": "wear grade index (0 = least worn)",
+    "beyond_limit": "wear_factor >= limit_factor (the limit trajectory)",
+    "wear_factor": "multiplier of the graded element's damping and stiffness",
+    "course": "pressure course: real (Fig. 4b) or theoretical (Fig. 4a)",
+    "start_angle": "shaft angle of piston 1 at the first sample",
+    "snr_db": "signal-to-noise ratio 20 log10(clean RMS / noise RMS); inf = noiseless",
+    "fs": "sampling rate",
+    "duration": "recording length",
+    "seed": "dataset seed (recording generator: SeedSequence(seed, spawn_key=(unit, op, grade, k)))",
+    "resonance_margin": "min |piston order - lightly damped mode| / mode over orders and modes",
+}
+
+
+def package_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("pumpwear")
+    except Exception:  # noqa: BLE001 - running from a source tree without metadata
+        return "0+unknown"
+
+
+def config_hash(cfg: GenerateConfig) -> str:
+    """Identity of what a configuration produces: sha256 of its TOML, schema and version."""
+    text = cfg.to_toml() + f"\nschema={DATASET_SCHEMA_VERSION}\nversion={package_version()}\n"
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def dataset_identity(manifest: dict[str, Any]) -> str:
+    """sha256 of the manifest's sorted file table (name and sha256 of every part file)."""
+    table = sorted((f["name"], f["sha256"]) for f in manifest["files"])
+    return hashlib.sha256(json.dumps(table).encode()).hexdigest()
+
+
+def read_manifest(directory: str | Path) -> dict[str, Any]:
+    """The manifest of a dataset directory (``ValueError`` naming the path if absent/bad)."""
+    path = Path(directory) / MANIFEST
+    try:
+        return json.loads(path.read_text(encoding="utf-8"), parse_constant=_json_constant)
+    except FileNotFoundError:
+        raise ValueError(f"{directory}: not a pumpwear dataset (no {MANIFEST})") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: corrupt manifest ({exc})") from None
+
+
+def _json_constant(name: str) -> float:
+    return {"Infinity": math.inf, "-Infinity": -math.inf, "NaN": math.nan}[name]
+
+
+def _jsonable(obj: Any) -> Any:
+    """Replace inf by the string "inf" so that the manifest is strict JSON."""
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return "inf" if obj > 0 else ("-inf" if obj < 0 else "nan")
+    return obj
+
+
+# ------------------------------------------------------------------ schema --
+def arrow_schema(cfg: GenerateConfig, sweep_elements: list[str], chash: str) -> pa.Schema:
+    """The Parquet schema, with units and descriptions as field and schema metadata."""
+    def fld(name: str, typ: pa.DataType, unit: str = "", desc: str = "") -> pa.Field:
+        meta = {"unit": unit} if unit else {}
+        if desc:
+            meta["description"] = desc
+        return pa.field(name, typ, metadata=meta or None)
+
+    fields = [
+        fld("recording_id", pa.string(), desc=DESCRIPTIONS["recording_id"]),
+        fld("unit_id", pa.int64(), desc=DESCRIPTIONS["unit_id"]),
+        fld("operating_point", pa.int64(), desc=DESCRIPTIONS["operating_point"]),
+        fld("grade", pa.string(), desc=DESCRIPTIONS["grade"]),
+        fld("grade_index", pa.int64(), desc=DESCRIPTIONS["grade_index"]),
+        fld("beyond_limit", pa.bool_(), desc=DESCRIPTIONS["beyond_limit"]),
+        fld("wear_factor", pa.float64(), "1", DESCRIPTIONS["wear_factor"]),
+        fld("course", pa.string(), desc=DESCRIPTIONS["course"]),
+        fld("start_angle", pa.float64(), "rad", DESCRIPTIONS["start_angle"]),
+        fld("snr_db", pa.float64(), "dB", DESCRIPTIONS["snr_db"]),
+        fld("fs", pa.float64(), "Hz", DESCRIPTIONS["fs"]),
+        fld("duration", pa.float64(), "s", DESCRIPTIONS["duration"]),
+        fld("seed", pa.int64(), desc=DESCRIPTIONS["seed"]),
+        fld("resonance_margin", pa.float64(), "1", DESCRIPTIONS["resonance_margin"]),
+    ]
+    for el in sweep_elements:
+        fields.append(fld(f"wear_{el}", pa.float64(), "1", f"wear factor of {el}"))
+    for name, unit in PARAM_UNITS.items():
+        typ = pa.int64() if name == "n" else pa.float64()
+        fields.append(fld(name, typ, unit, f"PumpParameters.{name} of this recording"))
+    for ch in cfg.channels:
+        fields.append(fld(f"{ch}_clean_rms", pa.float64(), CHANNEL_UNIT, f"RMS of {ch} before noise"))
+        fields.append(fld(f"{ch}_noise_rms", pa.float64(), CHANNEL_UNIT, f"RMS of the noise added to {ch}"))
+    for ch in cfg.channels:
+        fields.append(fld(ch, pa.list_(pa.float32()), CHANNEL_UNIT, f"acceleration at {ch}"))
+    units = {**COLUMN_UNITS, **PARAM_UNITS, **{ch: CHANNEL_UNIT for ch in cfg.channels}}
+    meta = {"schema_version": DATASET_SCHEMA_VERSION, "channels": list(cfg.channels),
+            "units": units, "descriptions": DESCRIPTIONS, "config_hash": chash,
+            "package_version": package_version()}  # fmt: skip
+    return pa.schema(fields, metadata={"pumpwear": json.dumps(meta, sort_keys=True)})
+
+
+# ------------------------------------------------------------------ shards --
+def build_shard(raw: dict[str, Any], plan_data: dict[str, Any], shard: Shard) -> bytes:
+    """Compute one shard and return it as Parquet bytes (runs in a worker process)."""
+    from threadpoolctl import threadpool_limits
+
+    cfg = build_config(raw, source="config")
+    with threadpool_limits(1):  # same BLAS path in every process: bit-identical output
+        table = _shard_table(cfg, plan_data, shard)
+    sink = io.BytesIO()
+    pq.write_table(table, sink, compression="snappy", use_dictionary=False,
+                   write_statistics=False)  # fmt: skip
+    return sink.getvalue()
+
+
+def _shard_table(cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard) -> pa.Table:
+    grades = plan_data["grades"]
+    unit = PumpParameters.from_dict(plan_data["units"][shard.unit_id])
+    op = plan_data["operating_points"][f"{shard.unit_id}/{shard.op_id}"]
+    limit = plan_data["limit_factor"]
+    damping = float(cfg.operating_points["resonance_damping"])
+    N = int(round(cfg.fs * cfg.duration))
+    orders = np.arange(0, cfg.harmonics + 1, unit.n)
+    synth = ChannelSynth(op["omega"], cfg.fs, N, orders)
+    sweep_elements = [sw["element"] for sw in cfg.wear["sweep"]]
+    cols: dict[str, list] = {f.name: [] for f in arrow_schema(cfg, sweep_elements, "")}
+    signals: dict[str, list[np.ndarray]] = {ch: [] for ch in cfg.channels}
+    for grade_index, k in shard.items:
+        g = grades[grade_index]
+        grade = Grade(g["name"], g["low"], g["high"])
+        rng = recording_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k)
+        draw = draw_recording(cfg, rng, grade)
+        params = recording_params(unit, op["omega"], op["p1"], op["dp"], cfg.wear["element"], draw)
+        rec = synthesize_recording(cfg, synth, params, draw, rng)
+        margin = resonance_margin(params.omega, params.n, cfg.harmonics,
+                                  light_modes(params, damping))  # fmt: skip
+        row = {
+            "recording_id": f"u{shard.unit_id:03d}-op{shard.op_id:02d}-g{grade_index}-r{k:03d}",
+            "unit_id": shard.unit_id, "operating_point": shard.op_id,
+            "grade": grade.name, "grade_index": grade_index,
+            "beyond_limit": bool(limit is not None and draw.wear_factor >= limit),
+            "wear_factor": draw.wear_factor, "course": draw.course,
+            "start_angle": draw.start_angle, "snr_db": draw.snr_db, "fs": cfg.fs,
+            "duration": N / cfg.fs, "seed": cfg.seed, "resonance_margin": margin,
+        }  # fmt: skip
+        for el, f in draw.sweep:
+            row[f"wear_{el}"] = f
+        row.update(params.to_dict())
+        for j, ch in enumerate(cfg.channels):
+            row[f"{ch}_clean_rms"] = float(rec.clean_rms[j])
+            row[f"{ch}_noise_rms"] = float(rec.noise_rms[j])
+            signals[ch].append(rec.acceleration[:, j])
+        for key, value in row.items():
+            cols[key].append(value)
+    schema = arrow_schema(cfg, sweep_elements, plan_data["config_hash"])
+    arrays = []
+    for f in schema:
+        if f.name in signals:
+            values = np.concatenate(signals[f.name]).astype(np.float32)
+            offsets = np.arange(0, values.size + 1, N, dtype=np.int32)
+            arrays.append(pa.ListArray.from_arrays(pa.array(offsets), pa.array(values)))
+        else:
+            arrays.append(pa.array(cols[f.name], type=f.type))
+    return pa.Table.from_arrays(arrays, schema=schema)
+
+
+def plan_data(cfg: GenerateConfig, plan: Plan, chash: str) -> dict[str, Any]:
+    """The plan in plain data (sent to workers, written into the manifest)."""
+    return {
+        "limit_factor": plan.limit["limit_factor"],
+        "grades": [asdict(g) for g in plan.grades],
+        "units": {u.unit_id: u.params.to_dict() for u in plan.units},
+        "operating_points": {f"{o.unit_id}/{o.op_id}": asdict(o) for o in plan.operating_points},
+        "config_hash": chash,
+    }
+
+
+# --------------------------------------------------------------- execution --
+def _prepare_out(out: Path, chash: str, overwrite: bool) -> set[str]:
+    """Check ``out`` and return the names of complete shards that can be kept (resume)."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"{out}: exists and is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    if not os.access(out, os.W_OK):
+        raise PermissionError(f"{out}: output directory is not writable")
+    existing = sorted(out.glob("*.parquet"))
+    manifest_path = out / MANIFEST
+    same = False
+    if manifest_path.exists():
+        try:
+            old = json.loads(manifest_path.read_text(encoding="utf-8"))
+            same = old.get("config_hash") == chash
+        except json.JSONDecodeError:
+            same = False
+    if (existing or manifest_path.exists()) and not same:
+        if not overwrite:
+            raise FileExistsError(
+                f"{out}: holds a different dataset (or foreign Parquet files); "
+                "use --overwrite to replace it, or choose another --out"
+            )
+        for p in existing:
+            p.unlink()
+        manifest_path.unlink(missing_ok=True)
+        existing = []
+    for tmp in out.glob(".part-*.tmp"):
+        tmp.unlink()
+    keep = set()
+    for p in existing:
+        try:
+            meta = json.loads(pq.read_schema(p).metadata[b"pumpwear"])
+            if meta.get("config_hash") == chash:
+                keep.add(p.name)
+        except Exception:  # noqa: BLE001 - unreadable leftovers are simply recomputed
+            p.unlink()
+    return keep
+
+
+def _write_part(out: Path, name: str, data: bytes) -> None:
+    with atomic_path(out / name) as tmp:
+        tmp.write_bytes(data)
+
+
+def _iter_local(raw, pdata, shards, workers) -> Iterator[tuple[Shard, bytes]]:
+    if workers <= 1:
+        for s in shards:
+            yield s, build_shard(raw, pdata, s)
+        return
+    ctx = multiprocessing.get_context("spawn")
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
+        pending: dict[cf.Future, Shard] = {}
+        it = iter(shards)
+        for s in it:  # keep at most 2 shards per worker in flight: bounded memory
+            pending[ex.submit(build_shard, raw, pdata, s)] = s
+            if len(pending) >= 2 * workers:
+                break
+        while pending:
+            done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+            for fut in done:
+                s = pending.pop(fut)
+                yield s, fut.result()
+                nxt = next(it, None)
+                if nxt is not None:
+                    pending[ex.submit(build_shard, raw, pdata, nxt)] = nxt
+
+
+def _iter_dask(raw, pdata, shards, address) -> Iterator[tuple[Shard, bytes]]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ConfigError("--dask needs the optional extra: pip install 'pumpwear[dask]'") from None
+    client = address if not isinstance(address, str) else Client(address)
+    try:
+        futures = {client.submit(build_shard, raw, pdata, s, pure=False): s for s in shards}
+        for fut in as_completed(futures):
+            yield futures[fut], fut.result()
+    finally:
+        if isinstance(address, str):
+            client.close()
+
+
+def generate(
+    cfg: GenerateConfig,
+    out: str | Path,
+    *,
+    workers: int = 1,
+    dask: Any = None,
+    overwrite: bool = False,
+    on_shard: Callable[[Shard, int], None] | None = None,
+) -> dict[str, Any]:
+    """Write the dataset of ``cfg`` to ``out`` and return its manifest.
+
+    Parameters
+    ----------
+    cfg : GenerateConfig
+    out : path
+        Output directory (created).
+    workers : int
+        Local worker processes (1: in this process).
+    dask : str or distributed.Client, optional
+        Run the shards on a Dask cluster instead (same output).
+    overwrite : bool
+        Replace a different dataset found in ``out``.
+    on_shard : callable, optional
+        Called as ``on_shard(shard, n_rows)`` after each shard is written (progress).
+    """
+    out = Path(out)
+    chash = config_hash(cfg)
+    plan = make_plan(cfg)  # before touching the disk: config errors write nothing
+    keep = _prepare_out(out, chash, overwrite)
+    pdata = plan_data(cfg, plan, chash)
+    manifest: dict[str, Any] = {
+        "format": "pumpwear-dataset",
+        "schema_version": DATASET_SCHEMA_VERSION,
+        "package_version": package_version(),
+        "status": "incomplete",
+        "config_hash": chash,
+        "config_toml": cfg.to_toml(),
+        "config": _jsonable(cfg.raw),
+        "seed": cfg.seed,
+        "channels": list(cfg.channels),
+        "fs": cfg.fs,
+        "duration": cfg.duration,
+        "limit": _jsonable(plan.limit),
+        "limit_factor": plan.limit["limit_factor"],
+        "grades": [asdict(g) for g in plan.grades],
+        "units": [{"unit_id": u.unit_id, "light_modes_hz": list(u.light_modes_hz),
+                   "params": u.params.to_dict()} for u in plan.units],  # fmt: skip
+        "operating_points": [asdict(o) for o in plan.operating_points],
+        "planned_files": [s.name for s in plan.shards],
+    }
+    atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True))
+    todo = [s for s in plan.shards if s.name not in keep]
+    for s in plan.shards:
+        if s.name in keep and on_shard is not None:
+            on_shard(s, len(s.items))
+    stream = (_iter_dask(cfg.raw, pdata, todo, dask) if dask is not None
+              else _iter_local(cfg.raw, pdata, todo, max(1, int(workers))))  # fmt: skip
+    for shard, data in stream:
+        _write_part(out, shard.name, data)
+        if on_shard is not None:
+            on_shard(shard, len(shard.items))
+    files = []
+    for s in plan.shards:
+        p = out / s.name
+        files.append({"name": s.name, "rows": len(s.items), "bytes": p.stat().st_size,
+                      "sha256": _sha256(p)})  # fmt: skip
+    manifest.update(status="complete", rows=plan.n_recordings, files=files)
+    manifest["identity"] = dataset_identity(manifest)
+    atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True))
+    return manifest

@@ -1,0 +1,161 @@
+"""Synthesis of one recording: the exact steady state at the channels, a sensor, noise, an ADC.
+
+The acceleration at each channel is the Fourier-series steady state of the
+model (``simulate.harmonic_amplitudes``) evaluated at the sample times
+``t = start_angle / omega + j / fs``, so piston 1 is at shaft angle
+``start_angle`` at the first sample. Optional measurement chain:
+
+* accelerometer band limit: a 2-pole Butterworth low-pass applied exactly to
+  each harmonic (steady state, no start-up transient);
+* additive white Gaussian noise, flat up to fs/2, at a per-recording SNR,
+  ``20 log10(clean RMS / noise RMS)`` per channel;
+* ADC quantisation to ``adc_bits`` over ``+- adc_full_scale`` (clipped).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..matrices import assemble
+from ..parameters import PumpParameters, element_wear
+from ..points import axis_index, resolve_point
+from ..pressure import COURSES
+from ..schema import parse_channel
+from ..solve import harmonic_amplitudes
+from .config import GenerateConfig, Grade
+
+
+@dataclass(frozen=True)
+class Draw:
+    """The random choices of one recording (in the order they are drawn)."""
+
+    wear_factor: float
+    course: str
+    start_angle: float  # [rad]
+    snr_db: float
+    sweep: tuple[tuple[str, float], ...]  # (element, factor) of other worn elements
+
+
+def recording_rng(seed: int, unit_id: int, op_id: int, grade_index: int, k: int):
+    """The generator of one recording: ``SeedSequence(seed, spawn_key=(unit, op, grade, k))``."""
+    ss = np.random.SeedSequence(seed, spawn_key=(unit_id, op_id, grade_index, k))
+    return np.random.default_rng(ss)
+
+
+def draw_recording(cfg: GenerateConfig, rng: np.random.Generator, grade: Grade) -> Draw:
+    """Wear factor (log-uniform in the grade), course, start angle, SNR, other wear."""
+    factor = math.exp(rng.uniform(math.log(grade.low), math.log(grade.high)))
+    course = cfg.courses[int(rng.integers(len(cfg.courses)))]
+    start = float(rng.uniform(0.0, 2 * math.pi))
+    snrs = cfg.noise["snr_db"]
+    snr = float(snrs[int(rng.integers(len(snrs)))])
+    sweep = []
+    for sw in cfg.wear["sweep"]:
+        lo, hi = sw["range"]
+        f = math.exp(rng.uniform(math.log(lo), math.log(hi))) if hi > lo else float(lo)
+        sweep.append((sw["element"], float(f)))
+    return Draw(float(factor), course, start, snr, tuple(sweep))
+
+
+class ChannelSynth:
+    """Evaluates harmonic series at fixed sample times (shared by one operating point)."""
+
+    def __init__(self, omega: float, fs: float, n_samples: int, orders: np.ndarray):
+        self.omega = float(omega)
+        self.orders = np.asarray(orders)
+        t = np.arange(n_samples) / fs
+        # [cos | sin](k omega t) for every sample and order, computed once per operating point;
+        # Re(sum_k A_k exp(i k omega t)) = [cos | sin] @ [Re A; -Im A] is one real product.
+        phase = np.outer(t, self.orders * self.omega)
+        self._CS = np.concatenate([np.cos(phase), np.sin(phase)], axis=1)
+
+    def amplitudes(self, X: np.ndarray, T: np.ndarray, start_angle: float,
+                   sensor: np.ndarray | None = None) -> np.ndarray:
+        """One-sided complex acceleration amplitudes (H, C) [m/s^2] at channels ``T`` (C, 13).
+
+        ``X`` are the one-sided amplitudes (H, 13) from ``harmonic_amplitudes``;
+        ``sensor`` an optional complex response per order (H,).
+        """
+        Om = self.orders * self.omega
+        A = (X @ T.T) * (-(Om**2))[:, None]
+        A = A * np.exp(1j * self.orders * start_angle)[:, None]  # piston 1 at start_angle
+        if sensor is not None:
+            A = A * sensor[:, None]
+        return A
+
+    def evaluate(self, A: np.ndarray) -> np.ndarray:
+        """``sum_k Re(A_k exp(i k omega t))`` at the sample times, (N, C)."""
+        return self._CS @ np.concatenate([A.real, -A.imag], axis=0)
+
+
+def butterworth2(f: np.ndarray, fc: float) -> np.ndarray:
+    """Complex response of a 2-pole Butterworth low-pass with corner ``fc`` [Hz] at ``f`` [Hz]."""
+    x = np.asarray(f, dtype=float) / fc
+    return 1.0 / (1.0 - x**2 + 1j * math.sqrt(2.0) * x)
+
+
+def channel_rows(params: PumpParameters, channels: tuple[str, ...]) -> np.ndarray:
+    """Kinematic rows (C, 13) of the configured channels ``<point>_<axis>``."""
+    rows = []
+    for ch in channels:
+        point, axis = parse_channel(ch)
+        rows.append(resolve_point(point).kinematics(params)[axis_index(axis)])
+    return np.array(rows)
+
+
+def recording_params(unit_params: PumpParameters, omega: float, p1: float, dp: float,
+                     element: str, draw: Draw) -> PumpParameters:
+    """Parameters of one recording: the unit at its operating point with its wear."""
+    p = unit_params.replace(omega=omega, p1=p1, dp=dp)
+    p = element_wear(p, element, draw.wear_factor)
+    for other, f in draw.sweep:
+        p = element_wear(p, other, f)
+    return p
+
+
+@dataclass(frozen=True)
+class Measured:
+    acceleration: np.ndarray  # (N, C) float32 [m/s^2]
+    clean_rms: np.ndarray  # (C,) [m/s^2]
+    noise_rms: np.ndarray  # (C,) [m/s^2]
+
+
+def measure(clean: np.ndarray, clean_rms: np.ndarray, draw: Draw, cfg: GenerateConfig,
+            rng: np.random.Generator) -> Measured:
+    """Add the measurement chain's noise and quantisation to the clean signals.
+
+    ``clean_rms`` [m/s^2] is the exact RMS of each periodic clean signal (from its
+    harmonics), which defines the SNR independently of the recording length.
+    """
+    if math.isinf(draw.snr_db):
+        noise_rms = np.zeros_like(clean_rms)
+        x = clean.astype(np.float32)
+    else:
+        noise_rms = clean_rms * 10.0 ** (-draw.snr_db / 20.0)
+        noise = rng.standard_normal(clean.shape, dtype=np.float32)
+        x = clean.astype(np.float32) + noise * noise_rms.astype(np.float32)[None, :]
+    bits = int(cfg.noise["adc_bits"])
+    if bits > 0:
+        fsc = float(cfg.noise["adc_full_scale"])
+        step = 2.0 * fsc / 2.0**bits
+        x = np.clip(np.round(x / step) * step, -fsc, fsc - step)
+    return Measured(x.astype(np.float32), clean_rms, noise_rms)
+
+
+def synthesize_recording(cfg: GenerateConfig, synth: ChannelSynth, params: PumpParameters,
+                         draw: Draw, rng: np.random.Generator) -> Measured:
+    """The recorded acceleration of one recording (after ``draw`` was taken from ``rng``)."""
+    if draw.course not in COURSES:
+        raise ValueError(f"unknown course {draw.course!r}")
+    X = harmonic_amplitudes(params, synth.orders, course=draw.course, system=assemble(params))
+    T = channel_rows(params, cfg.channels)
+    fc = float(cfg.noise["band_limit_hz"])
+    sensor = None
+    if fc > 0:
+        sensor = butterworth2(synth.orders * params.omega / (2 * math.pi), fc)
+    A = synth.amplitudes(X, T, draw.start_angle, sensor)
+    clean_rms = np.sqrt(0.5 * np.sum(np.abs(A[synth.orders > 0]) ** 2, axis=0))
+    return measure(synth.evaluate(A), clean_rms, draw, cfg, rng)

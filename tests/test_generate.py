@@ -1,0 +1,288 @@
+"""pipelines.generate / simulate.dataset: determinism, resume, readers, config, bad input."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.dataset as pads
+import pyarrow.parquet as pq
+import pytest
+
+from pipelines import generate as cli
+from simulate import PumpParameters, steady_state
+from simulate.dataset import generate, load_config, make_plan, read_manifest
+from simulate.dataset.plan import resonance_margin
+from simulate.limit import limit_factor
+from simulate.parameters import geometry_residual
+
+TINY = """
+recordings_per_grade = 1
+fs = 5000.0
+duration = 0.2
+harmonics = 98
+shard_size = 2
+[units]
+count = 2
+[operating_points]
+count = 2
+[noise]
+snr_db = [inf, 20.0]
+"""
+
+
+@pytest.fixture
+def tiny_config(tmp_path):
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY)
+    return path
+
+
+def _files(out: Path) -> dict[str, str]:
+    m = read_manifest(out)
+    return {f["name"]: f["sha256"] for f in m["files"]}
+
+
+def test_serial_and_parallel_runs_are_bit_identical(tiny_config, tmp_path):
+    cfg = load_config(tiny_config)
+    a = generate(cfg, tmp_path / "serial", workers=1)
+    b = generate(cfg, tmp_path / "parallel", workers=2)
+    assert a["rows"] == 16 and len(a["files"]) == 8
+    assert _files(tmp_path / "serial") == _files(tmp_path / "parallel")
+    assert a["identity"] == b["identity"]
+
+
+def test_dask_local_cluster_gives_the_same_files(tiny_config, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    cfg = load_config(tiny_config)
+    ref = generate(cfg, tmp_path / "ref", workers=1)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:  # fmt: skip
+        with distributed.Client(cluster) as client:
+            out = generate(cfg, tmp_path / "dask", dask=client)
+    assert out["identity"] == ref["identity"]
+
+
+def test_interrupted_run_resumes_to_the_same_dataset(tiny_config, tmp_path):
+    cfg = load_config(tiny_config)
+    ref = generate(cfg, tmp_path / "ref", workers=1)
+    calls = []
+
+    def die(shard, rows):
+        calls.append(shard.name)
+        if len(calls) == 3:
+            raise KeyboardInterrupt  # as if killed after three shards were written
+
+    with pytest.raises(KeyboardInterrupt):
+        generate(cfg, tmp_path / "run", workers=1, on_shard=die)
+    assert read_manifest(tmp_path / "run")["status"] == "incomplete"
+    assert len(list((tmp_path / "run").glob("part-*.parquet"))) == 3
+    resumed = []
+    out = generate(cfg, tmp_path / "run", workers=1,
+                   on_shard=lambda s, r: resumed.append(s.name))  # fmt: skip
+    assert out["identity"] == ref["identity"]
+    assert _files(tmp_path / "run") == _files(tmp_path / "ref")
+
+
+def test_killed_process_resumes_to_the_same_dataset(tmp_path):
+    """SIGKILL a real `python -m pipelines.generate` midway, rerun, compare with a clean run."""
+    cfg_path = tmp_path / "slow.toml"
+    cfg_path.write_text(TINY.replace("shard_size = 2", "shard_size = 1")
+                        .replace("duration = 0.2", "duration = 2.0"))  # fmt: skip
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "pipelines.generate", "--config", str(cfg_path), "--out",
+           str(out), "--workers", "1", "--quiet"]  # fmt: skip
+    proc = subprocess.Popen(cmd)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(out.glob("part-*.parquet"))) < 2:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    n_done = len(list(out.glob("part-*.parquet")))
+    assert 2 <= n_done < 16, "the run must be killed midway for this test to mean anything"
+    assert subprocess.run(cmd).returncode == 0
+    ref = tmp_path / "ref"
+    assert subprocess.run(cmd[:6] + [str(ref), "--workers", "1", "--quiet"]).returncode == 0
+    assert _files(out) == _files(ref)
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_readers_need_no_custom_code_and_schema_carries_units(tiny_config, tmp_path):
+    out = tmp_path / "ds"
+    generate(load_config(tiny_config), out, workers=1)
+    df = pd.read_parquet(out)
+    assert len(df) == 16
+    for col in ("recording_id", "unit_id", "operating_point", "grade", "grade_index",
+                "beyond_limit", "wear_factor", "C_Sw", "K_Sw", "omega", "p1", "dp", "course",
+                "snr_db", "fs", "seed", "start_angle", "resonance_margin"):  # fmt: skip
+        assert col in df.columns, col
+    for ch in ("P1_x", "P2_x", "P3_x", "P4_y", "P5_y", "P6_y", "P7_z"):
+        assert df[ch].iloc[0].dtype == np.float32 and df[ch].iloc[0].size == 1000
+    assert df.recording_id.is_unique
+    dset = pads.dataset(out)
+    assert dset.count_rows() == 16
+    assert dset.schema.field("P7_z").metadata[b"unit"] == b"m/s^2"
+    assert dset.schema.field("omega").metadata[b"unit"] == b"rad/s"
+    meta = json.loads(dset.schema.metadata[b"pumpwear"])
+    assert meta["schema_version"] == 1 and meta["units"]["K_Sw"] == "N/m"
+    assert np.isinf(df.snr_db).any() and (df.snr_db == 20.0).any()
+
+
+def test_each_row_is_reproducible_from_its_stored_parameters(tiny_config, tmp_path):
+    """Every parameter that made a recording is in its row: steady_state rebuilds it."""
+    out = tmp_path / "ds"
+    generate(load_config(tiny_config), out, workers=1)
+    df = pd.read_parquet(out)
+    fields = PumpParameters().to_dict()
+    for _, row in df.iterrows():
+        params = PumpParameters.from_dict({k: row[k] for k in fields})
+        r = steady_state(params, row.fs, row.duration, course=row.course, harmonics=98,
+                         t0=row.start_angle / row.omega)  # fmt: skip
+        for ch in ("P1_x", "P4_y", "P7_z"):
+            clean = r.channel(ch[:2], ch[-1])
+            rec = row[ch].astype(float)
+            if np.isinf(row.snr_db):
+                # float32 storage: relative round-off 6e-8 of the signal's peak.
+                np.testing.assert_allclose(rec, clean, atol=1e-6 * np.abs(clean).max())
+            else:
+                noise = rec - clean
+                # SNR definition: noise RMS = clean RMS 10^(-SNR/20). The RMS estimate of 1000
+                # white samples has relative standard deviation 1/sqrt(2000) = 2.2 %: allow 4 sigma.
+                assert row[f"{ch}_noise_rms"] == pytest.approx(
+                    row[f"{ch}_clean_rms"] * 10 ** (-row.snr_db / 20), rel=1e-12)
+                assert np.sqrt(np.mean(noise**2)) == pytest.approx(row[f"{ch}_noise_rms"],
+                                                                   rel=0.09)
+            # clean_rms is the exact RMS of the periodic signal (sampled RMS of 0.2 s: ~1 %).
+            assert np.sqrt(np.mean(clean**2)) == pytest.approx(row[f"{ch}_clean_rms"], rel=0.03)
+
+
+def test_labels_follow_the_measured_limit(tiny_config, tmp_path):
+    out = tmp_path / "ds"
+    m = generate(load_config(tiny_config), out, workers=1)
+    lim = limit_factor(PumpParameters())["limit_factor"]
+    assert m["limit_factor"] == lim == 8.0
+    edges = [g["low"] for g in m["grades"]] + [m["grades"][-1]["high"]]
+    np.testing.assert_allclose(edges, [1, 2, 4, 8, 1e4])
+    df = pd.read_parquet(out)
+    for g, grade in enumerate(m["grades"]):
+        sel = df[df.grade_index == g]
+        assert (sel.grade == grade["name"]).all()
+        assert sel.wear_factor.between(grade["low"], grade["high"]).all()
+    np.testing.assert_array_equal(df.beyond_limit, df.wear_factor >= lim)
+    np.testing.assert_allclose(df.C_Sw / df.wear_factor, df.groupby("unit_id").C_Sw.transform(
+        lambda s: s.iloc[0] / df.loc[s.index[0], "wear_factor"]))
+
+
+def test_default_config_units_are_consistent_and_away_from_resonance():
+    cfg = load_config()
+    plan = make_plan(cfg)
+    assert len(plan.units) == 6 and plan.n_recordings == 288
+    for u in plan.units:
+        assert geometry_residual(u.params) < 1e-15
+        assert len(u.light_modes_hz) == 5
+    for op in plan.operating_points:
+        unit = plan.units[op.unit_id]
+        margin = resonance_margin(op.omega, unit.params.n, cfg.harmonics, unit.light_modes_hz)
+        assert margin >= 0.02
+        assert 150.0 <= op.omega <= 160.0
+
+
+def test_print_config_round_trip_reproduces_the_dataset(tiny_config, tmp_path, capsys):
+    assert cli.main(["--config", str(tiny_config), "--print-config", "--seed", "99"]) == 0
+    printed = tmp_path / "printed.toml"
+    printed.write_text(capsys.readouterr().out)
+    a = generate(load_config(tiny_config).with_overrides(seed=99), tmp_path / "a", workers=1)
+    b = generate(load_config(printed), tmp_path / "b", workers=1)
+    assert a["identity"] == b["identity"]
+
+
+def test_existing_different_dataset_is_not_overwritten(tiny_config, tmp_path, capsys):
+    out = tmp_path / "ds"
+    assert cli.main(["--config", str(tiny_config), "--out", str(out), "--quiet",
+                     "--workers", "1"]) == 0  # fmt: skip
+    before = _files(out)
+    args = ["--config", str(tiny_config), "--out", str(out), "--quiet", "--workers", "1",
+            "--seed", "5"]  # fmt: skip
+    code = cli_run(args)
+    assert code == 2
+    assert "different dataset" in capsys.readouterr().err
+    assert _files(out) == before
+    assert cli_run(args + ["--overwrite"]) == 0
+    assert _files(out) != before
+
+
+def cli_run(args):
+    from pipelines._cli import run
+
+    return run(cli.main, args, prog="pipelines.generate")
+
+
+BAD = [
+    ("color = 3\n", "unknown config key 'color'"),
+    ("fs = -1.0\n", "'fs' must be > 0"),
+    ("fs = 4000.0\n", "twice the highest harmonic"),
+    ("[wear]\ngrades = []\n", "wear.grades"),
+    ("[[wear.grades]]\nname='a'\nlow=1.0\nhigh=4.0\n[[wear.grades]]\nname='b'\nlow=3.0\nhigh=9.0\n",
+     "overlaps"),
+    ("[[wear.grades]]\nname='a'\nlow=5.0\nhigh=2.0\n", "inverted"),
+    ("[pump]\nK_V = -1.0\n", "K_V"),
+    ("[pump]\nC_Hz_typo = 1.0\n", "C_Hz_typo"),
+    ("[operating_points]\nomega = [150.0, 180.0]\n", "lightly damped mode"),
+    ("[noise]\nsnr_db = ['loud']\n", "noise.snr_db"),
+    ("channels = ['P9_x']\n", "unknown point"),
+]
+
+
+@pytest.mark.parametrize("text, message", BAD)
+def test_bad_config_exits_2_naming_the_key_and_writes_nothing(tmp_path, capsys, text, message):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(text)  # validation happens before any simulation, on top of the defaults
+    out = tmp_path / "out"
+    assert cli_run(["--config", str(cfg), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_unwritable_output_exits_2(tiny_config, tmp_path, capsys):
+    if os.geteuid() == 0:
+        blocker = tmp_path / "file"
+        blocker.write_text("not a directory")
+        out = blocker / "sub"  # a path below a regular file cannot be created, even by root
+    else:
+        ro = tmp_path / "ro"
+        ro.mkdir(mode=0o500)
+        out = ro / "sub"
+    assert cli_run(["--config", str(tiny_config), "--out", str(out), "--quiet"]) == 2
+    assert "error" in capsys.readouterr().err
+
+
+def test_bad_command_line_values_exit_2(capsys):
+    assert cli_run(["--recordings-per-grade", "0"]) == 2
+    assert cli_run(["--workers", "-3"]) == 2
+    assert "must be" in capsys.readouterr().err
+
+
+def test_subprocess_error_has_no_traceback(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "pipelines.generate", "--config",
+                           str(tmp_path / "missing.toml")], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "missing.toml" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_manifest_records_everything_needed(tiny_config, tmp_path):
+    out = tmp_path / "ds"
+    m = generate(load_config(tiny_config), out, workers=1)
+    assert m["status"] == "complete" and m["rows"] == 16 and m["seed"] == 20261213
+    assert m["schema_version"] == 1 and "package_version" in m
+    assert math.isinf(load_config(tiny_config).noise["snr_db"][0])
+    assert m["config"]["noise"]["snr_db"][0] == "inf"  # strict JSON
+    json.loads((out / "_manifest.json").read_text())  # strict JSON parses
+    for f in m["files"]:
+        assert pq.read_metadata(out / f["name"]).num_rows == f["rows"]
