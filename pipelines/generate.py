@@ -86,7 +86,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         grades = ", ".join(f"{g['name']} [{g['low']:g}, {g['high']:g})" for g in manifest["grades"])
         print(f"wrote {manifest['rows']} recordings in {len(manifest['files'])} files "
               f"({size:.1f} MB) to {args.out} in {time.perf_counter() - t0:.1f} s")  # fmt: skip
-        print(f"limit_factor = {manifest['limit_factor']:g} (C_Sw, K_Sw x factor); grades: {grades}")
+        print(f"limit_factor = {manifest['limit_factor']:g} (C_Sw, K_Sw x factor); "
+              f"grades: {grades}")
         print(f"dataset identity {manifest['identity']}")
     return 0
 

@@ -171,14 +171,34 @@ def synthesize(
     amplitudes: np.ndarray, orders: np.ndarray, omega: float, t: np.ndarray, derivative: int = 0
 ) -> np.ndarray:
     """``sum_k Re((i k omega)^d A_k exp(i k omega t))`` for each column of ``A``."""
+    return _synthesize_all(amplitudes, orders, omega, t, (derivative,))[0]
+
+
+def _synthesize_all(
+    amplitudes: np.ndarray, orders: np.ndarray, omega: float, t: np.ndarray,
+    derivatives: tuple[int, ...],
+) -> list[np.ndarray]:
+    """Several derivatives of the series at once, sharing one ``exp(i k omega t)`` matrix."""
     Om = np.asarray(orders, dtype=float) * omega
-    A = amplitudes * ((1j * Om) ** derivative)[:, None]
+    A = np.concatenate([amplitudes * ((1j * Om) ** d)[:, None] for d in derivatives], axis=1)
+    m = amplitudes.shape[1]
     out = np.empty((t.size, A.shape[1]))
     step = 16384
+    k = np.asarray(orders)
+    ladder = k.size > 1 and k[0] == 0 and np.array_equal(k, k[1] * np.arange(k.size))
     for s in range(0, t.size, step):
-        E = np.exp(1j * np.outer(t[s : s + step], Om))
+        ts = t[s : s + step]
+        if ladder:
+            # Orders 0, d, 2d, ...: the columns are successive powers of exp(i d omega t)
+            # (a cumulative product; round-off grows like H * eps, ~1e-13 here).
+            z = np.exp(1j * k[1] * omega * ts)
+            E = np.empty((ts.size, k.size), dtype=complex)
+            E[:, 0] = 1.0
+            E[:, 1:] = np.cumprod(np.broadcast_to(z[:, None], (ts.size, k.size - 1)), axis=1)
+        else:
+            E = np.exp(1j * np.outer(ts, Om))
         out[s : s + step] = (E @ A).real
-    return out
+    return [out[:, i * m : (i + 1) * m] for i in range(len(derivatives))]
 
 
 def steady_state(
@@ -229,7 +249,7 @@ def steady_state(
         )
     orders = np.arange(0, harmonics + 1, params.n)
     X = harmonic_amplitudes(params, orders, course=course)
-    q, qd, qdd = (synthesize(X, orders, params.omega, t, d) for d in (0, 1, 2))
+    q, qd, qdd = _synthesize_all(X, orders, params.omega, t, (0, 1, 2))
     return Response(t=t, q=q, qd=qd, qdd=qdd, params=params, fs=float(fs), course=course,
                     orders=orders, amplitudes=X, info={"method": "fourier", "harmonics": harmonics})
 

@@ -116,8 +116,10 @@ class GenerateConfig:
 
     def to_toml(self) -> str:
         """The effective configuration as TOML text (feeding it back reproduces the dataset)."""
-        head = ("# pumpwear dataset configuration (effective). SI units: fs [Hz], duration [s],\n"
-                "# omega [rad/s], p1/dp [Pa], band_limit_hz [Hz], adc_full_scale [m/s^2].\n")  # fmt: skip
+        head = (
+            "# pumpwear dataset configuration (effective). SI units: fs [Hz], duration [s],\n"
+            "# omega [rad/s], p1/dp [Pa], band_limit_hz [Hz], adc_full_scale [m/s^2].\n"
+        )
         return head + tomli_w.dumps(_toml_ready(self.raw))
 
 
@@ -226,7 +228,8 @@ def validate(cfg: GenerateConfig) -> None:
         except ValueError as exc:
             raise ConfigError(f"{src}: channels: {exc}") from None
         if point not in POINTS or axis not in AXES:
-            raise ConfigError(f"{src}: channels: unknown point in {ch!r} (known: {', '.join(POINTS)})")
+            known = ", ".join(POINTS)
+            raise ConfigError(f"{src}: channels: unknown point in {ch!r} (known: {known})")
     if len(set(r["channels"])) != len(r["channels"]):
         raise ConfigError(f"{src}: 'channels' lists a channel twice")
     if not isinstance(r["courses"], list) or not r["courses"]:
@@ -243,7 +246,8 @@ def validate(cfg: GenerateConfig) -> None:
     _num(cfg, u["count"], "units.count", low=0, integer=True)
     _num(cfg, u["tolerance"], "units.tolerance", low=0, strict=False)
     if u["tolerance"] >= 0.5:
-        raise ConfigError(f"{src}: 'units.tolerance' must be < 0.5 (relative), got {u['tolerance']}")
+        raise ConfigError(
+            f"{src}: 'units.tolerance' must be < 0.5 (relative), got {u['tolerance']}")
     known = set(PumpParameters().to_dict())
     for name in u["fixed"]:
         if name not in known:
@@ -288,7 +292,8 @@ def validate(cfg: GenerateConfig) -> None:
             if hi <= lo:
                 raise ConfigError(f"{src}: '{key}' is inverted or empty (low {lo} >= high {hi})")
             if lo < prev_high - 1e-12 and i > 0:
-                raise ConfigError(f"{src}: '{key}' overlaps the previous grade (low {lo} < {prev_high})")
+                raise ConfigError(
+                    f"{src}: '{key}' overlaps the previous grade (low {lo} < {prev_high})")
             prev_high = hi
             if g["name"] in names:
                 raise ConfigError(f"{src}: '{key}.name' {g['name']!r} is used twice")

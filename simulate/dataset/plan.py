@@ -158,11 +158,13 @@ def resolve_grades(cfg: GenerateConfig, limit: float | None) -> tuple[Grade, ...
         return tuple(explicit)
     top = float(cfg.wear["max_factor"])
     if limit is None:
-        raise ConfigError(f"{cfg.source}: the loop areas do not converge within the sweep, so "
-                          "wear.grades cannot be \"auto\"; give [[wear.grades]] explicitly")  # fmt: skip
+        raise ConfigError(
+            f"{cfg.source}: the loop areas do not converge within the sweep, so "
+            'wear.grades cannot be "auto"; give [[wear.grades]] explicitly')
     if limit <= 1.0 or limit >= top:
-        raise ConfigError(f"{cfg.source}: limit_factor {limit} leaves no room for the default "
-                          f"grades below wear.max_factor = {top}; give [[wear.grades]] explicitly")  # fmt: skip
+        raise ConfigError(
+            f"{cfg.source}: limit_factor {limit} leaves no room for the default grades below "
+            f"wear.max_factor = {top}; give [[wear.grades]] explicitly")
     edges = np.geomspace(1.0, limit, 4)
     grades = [Grade(GRADE_NAMES[i], float(edges[i]), float(edges[i + 1])) for i in range(3)]
     grades.append(Grade(GRADE_NAMES[3], float(limit), top))

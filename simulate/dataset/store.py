@@ -61,7 +61,7 @@ DESCRIPTIONS = {
     "snr_db": "signal-to-noise ratio 20 log10(clean RMS / noise RMS); inf = noiseless",
     "fs": "sampling rate",
     "duration": "recording length",
-    "seed": "dataset seed (recording generator: SeedSequence(seed, spawn_key=(unit, op, grade, k)))",
+    "seed": "dataset seed (recording k: SeedSequence(seed, spawn_key=(unit, op, grade, k)))",
     "resonance_margin": "min |piston order - lightly damped mode| / mode over orders and modes",
 }
 
@@ -152,8 +152,10 @@ def arrow_schema(cfg: GenerateConfig, sweep_elements: list[str], chash: str) -> 
         typ = pa.int64() if name == "n" else pa.float64()
         fields.append(fld(name, typ, unit, f"PumpParameters.{name} of this recording"))
     for ch in cfg.channels:
-        fields.append(fld(f"{ch}_clean_rms", pa.float64(), CHANNEL_UNIT, f"RMS of {ch} before noise"))
-        fields.append(fld(f"{ch}_noise_rms", pa.float64(), CHANNEL_UNIT, f"RMS of the noise added to {ch}"))
+        fields.append(fld(f"{ch}_clean_rms", pa.float64(), CHANNEL_UNIT,
+                          f"exact RMS of {ch} before noise"))  # fmt: skip
+        fields.append(fld(f"{ch}_noise_rms", pa.float64(), CHANNEL_UNIT,
+                          f"RMS of the noise added to {ch}"))  # fmt: skip
     for ch in cfg.channels:
         fields.append(fld(ch, pa.list_(pa.float32()), CHANNEL_UNIT, f"acceleration at {ch}"))
     units = {**COLUMN_UNITS, **PARAM_UNITS, **{ch: CHANNEL_UNIT for ch in cfg.channels}}

@@ -1,0 +1,1 @@
+"""Benchmarks of the pumpwear toolkit (run as ``python -m benchmarks.<name>``)."""

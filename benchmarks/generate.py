@@ -1,0 +1,110 @@
+"""Benchmark of the dataset generator: recordings per second and peak memory.
+
+    python -m benchmarks.generate [--workers 2] [--scale 10] [--keep DIR]
+
+Generates the default dataset (7 channels, 1 s at 20 kHz, noise, Parquet) at 1x
+and at ``--scale`` x the number of recordings (more recordings per grade), each
+in a fresh subprocess so that its peak RSS (the process and its workers,
+``getrusage``) is measured on its own. Then produces a few of the same
+recordings with ``simulate.time_domain`` (Radau, the independent reference,
+started on the periodic orbit) over a short stretch and extrapolates its cost
+to the same 1 s recordings, as the peer of the comparison.
+
+Targets (issue 3): at least 200 recordings/s on a 2-core machine, and peak
+RSS flat within 30 % from 1x to 10x.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+_CHILD = r"""
+import json, resource, sys, time
+from simulate.dataset import generate, load_config
+cfg = load_config().with_overrides(recordings_per_grade=int(sys.argv[2]))
+t0 = time.perf_counter()
+m = generate(cfg, sys.argv[1], workers=int(sys.argv[3]), overwrite=True)
+dt = time.perf_counter() - t0
+own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+print(json.dumps({"rows": m["rows"], "seconds": dt, "rss_self_mb": own / 1024,
+                  "rss_children_mb": kids / 1024,
+                  "bytes": sum(f["bytes"] for f in m["files"])}))
+"""
+
+
+def run_generator(out: Path, recordings_per_grade: int, workers: int) -> dict:
+    proc = subprocess.run([sys.executable, "-c", _CHILD, str(out), str(recordings_per_grade),
+                           str(workers)], capture_output=True, text=True, check=True)  # fmt: skip
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def time_domain_peer(n: int = 2, stretch: float = 0.05) -> dict:
+    """Seconds per 1 s recording with ``simulate.time_domain`` (extrapolated from ``stretch``)."""
+    from simulate import POINTS, steady_state, time_domain
+    from simulate.dataset import load_config, make_plan
+
+    cfg = load_config()
+    plan = make_plan(cfg)
+    per = []
+    for i in range(n):
+        op = plan.operating_points[i]
+        params = plan.units[op.unit_id].params.replace(omega=op.omega, p1=op.p1, dp=op.dp)
+        orbit = steady_state(params, cfg.fs, stretch, harmonics=cfg.harmonics)
+        t0 = time.perf_counter()
+        r = time_domain(params, cfg.fs, stretch, q0=orbit.q[0], qd0=orbit.qd[0])
+        [r.point(p) for p in POINTS]
+        per.append((time.perf_counter() - t0) / stretch * cfg.duration)
+    return {"recordings": n, "stretch_s": stretch, "seconds_per_recording": sum(per) / n}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.generate", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--scale", type=int, default=10, help="the larger run has this many x rows")
+    ap.add_argument("--keep", type=Path, help="keep the datasets under this directory")
+    args = ap.parse_args(argv)
+    root = args.keep or Path(tempfile.mkdtemp(prefix="pumpwear-bench-"))
+    results = {}
+    try:
+        for label, rpg in (("1x", 4), (f"{args.scale}x", 4 * args.scale)):
+            r = run_generator(root / label, rpg, args.workers)
+            r["rate"] = r["rows"] / r["seconds"]
+            r["rss_peak_mb"] = max(r["rss_self_mb"], r["rss_children_mb"])
+            results[label] = r
+            print(f"{label:>4}: {r['rows']:5d} recordings in {r['seconds']:6.1f} s = "
+                  f"{r['rate']:6.1f} rec/s with {args.workers} workers; "
+                  f"{r['bytes'] / 1e6:7.1f} MB; peak RSS main {r['rss_self_mb']:.0f} MB, "
+                  f"largest worker {r['rss_children_mb']:.0f} MB")  # fmt: skip
+            if not args.keep:
+                shutil.rmtree(root / label, ignore_errors=True)
+    finally:
+        if not args.keep:
+            shutil.rmtree(root, ignore_errors=True)
+    big = results[f"{args.scale}x"]
+    small = results["1x"]
+    growth = big["rss_peak_mb"] / small["rss_peak_mb"] - 1
+    print(f"peak RSS growth 1x -> {args.scale}x: {growth:+.1%} (target within +-30 %)")
+    peer = time_domain_peer()
+    rate_td = 1.0 / peer["seconds_per_recording"]
+    print(f"peer simulate.time_domain: {peer['seconds_per_recording']:.1f} s per 1 s recording "
+          f"(extrapolated from {peer['recordings']} x {peer['stretch_s']} s, one process) = "
+          f"{rate_td:.4f} rec/s")  # fmt: skip
+    print(f"ratio generator ({args.workers} workers) / time_domain (1 process): "
+          f"{small['rate'] / rate_td:,.0f}x; per process: "
+          f"{small['rate'] / args.workers / rate_td:,.0f}x")  # fmt: skip
+    print(f"target >= 200 rec/s: {'met' if small['rate'] >= 200 else 'NOT met'} "
+          f"({small['rate']:.0f} rec/s at 1x, {big['rate']:.0f} rec/s at {args.scale}x)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,150 @@
+"""``python -m benchmarks.solver``: Fourier steady state against time integration.
+
+Times ``simulate.steady_state`` (one complex solve per harmonic, then synthesis)
+against ``simulate.time_domain`` with its defaults unchanged (``solve_ivp``
+Radau, ``rtol = 1e-8``, its default absolute tolerances, the Jacobian passed)
+for the same record: all 13 coordinates, ``duration`` seconds at ``fs``. The
+integration starts on the periodic orbit (``q0``, ``qd0`` = the steady state at
+``t0``), so both solve the same periodic motion; the agreement is the relative
+RMS difference of the mean-removed displacement and of the acceleration at each
+of P1 .. P7 along the point's own axis. The steady-state time is the best of
+``repeats`` runs (it is short and noisy); the integration runs once.
+
+The acceleration of this model has a slowly decaying spectrum (the pressure
+course has kinks, and the stiff, heavily damped interfaces pass force through
+their dampers, so the acceleration harmonics fall only like 1/k above the last
+mode). ``time_domain`` samples the whole spectrum, a truncated series does not, so
+the acceleration is also compared with a steady state carrying ``OVERSAMPLE``
+times more harmonics, computed at ``OVERSAMPLE * fs`` and decimated to the same
+instants: that column separates truncation from solver error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+import simulate
+from pipelines._cli import run
+
+PROG = "python -m benchmarks.solver"
+#: Oversampling factor of the high-harmonic reference (harmonics and fs both multiplied).
+OVERSAMPLE = 5
+
+
+def _relative_rms(ref: np.ndarray, other: np.ndarray) -> float:
+    """``rms(ref - other) / rms(ref)`` of the mean-removed signals [1]."""
+    a = ref - ref.mean()
+    b = other - other.mean()
+    return float(np.sqrt(np.mean((a - b) ** 2) / np.mean(a**2)))
+
+
+def run_benchmark(params: simulate.PumpParameters | None = None, *, duration: float = 1.0,
+                  fs: float = 20000.0, harmonics: int = 400, course: str = "real",
+                  repeats: int = 5) -> dict:
+    """Time both solvers on the same record and measure their agreement.
+
+    Parameters
+    ----------
+    params : PumpParameters, optional
+        The pump (default: Table 1).
+    duration : float
+        Record length [s].
+    fs : float
+        Sampling rate [Hz].
+    harmonics : int
+        Highest shaft order of the steady state [1].
+    course : {"real", "theoretical"}
+        Pressure course.
+    repeats : int
+        Runs of ``steady_state``; its best time is reported.
+
+    Returns
+    -------
+    dict
+        ``steady_state_s`` (best of ``repeats``) and ``time_domain_s`` [s],
+        ``ratio`` [1], ``displacement_error`` and ``acceleration_error``
+        (point -> relative RMS difference from ``time_domain`` [1]),
+        ``acceleration_error_reference`` (the same for the steady state with
+        ``OVERSAMPLE * harmonics``), ``samples``, ``repeats`` and the
+        integrator's statistics ``nfev``, ``njev``, ``nlu``.
+    """
+    params = params if params is not None else simulate.PumpParameters()
+    if repeats < 1:
+        raise ValueError(f"repeats must be >= 1, got {repeats!r}")
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        ss = simulate.steady_state(params, fs, duration, course=course, harmonics=harmonics)
+        times.append(time.perf_counter() - t)
+    t = time.perf_counter()
+    td = simulate.time_domain(params, fs, duration, course=course, t0=float(ss.t[0]),
+                              q0=ss.q[0], qd0=ss.qd[0])
+    t_td = time.perf_counter() - t
+    hi = simulate.steady_state(params, OVERSAMPLE * fs, duration, course=course,
+                               harmonics=OVERSAMPLE * harmonics, t0=float(ss.t[0]))
+    disp, acc, acc_hi = {}, {}, {}
+    for name, point in simulate.POINTS.items():
+        disp[name] = _relative_rms(ss.channel(name, point.axis, "displacement"),
+                                   td.channel(name, point.axis, "displacement"))
+        a_td = td.channel(name, point.axis, "acceleration")
+        acc[name] = _relative_rms(ss.channel(name, point.axis, "acceleration"), a_td)
+        a_hi = hi.channel(name, point.axis, "acceleration")[::OVERSAMPLE][: len(a_td)]
+        acc_hi[name] = _relative_rms(a_hi, a_td)
+    best = min(times)
+    return {"steady_state_s": best, "time_domain_s": t_td, "ratio": t_td / best,
+            "displacement_error": disp, "acceleration_error": acc,
+            "acceleration_error_reference": acc_hi, "samples": len(ss.t),
+            "repeats": repeats, "harmonics": harmonics, "duration": duration, "fs": fs,
+            **{k: td.info[k] for k in ("nfev", "njev", "nlu")}}
+
+
+def report(result: dict) -> str:
+    """The benchmark's printed summary."""
+    r = result
+    lines = [
+        f"record: {r['duration']:g} s at {r['fs']:g} Hz ({r['samples']} samples), 13 DOF; "
+        f"steady_state with shaft orders <= {r['harmonics']}",
+        f"steady_state (Fourier series):  {r['steady_state_s'] * 1e3:10.2f} ms  "
+        f"(best of {r['repeats']})",
+        f"time_domain (Radau, rtol 1e-8): {r['time_domain_s'] * 1e3:10.2f} ms  "
+        f"(one run; {r['nfev']} rhs evaluations, {r['nlu']} LU decompositions)",
+        f"speed-up: {r['ratio']:.0f}x  (target >= 1000x: "
+        f"{'met' if r['ratio'] >= 1000 else 'NOT met'})",
+        "agreement with time_domain (relative RMS difference of the mean-removed signals "
+        "along each point's axis):",
+        f"  point   displacement   acceleration   acceleration, {OVERSAMPLE * r['harmonics']} "
+        "harmonics",
+    ]
+    keys = ("displacement_error", "acceleration_error", "acceleration_error_reference")
+    for name in r["displacement_error"]:
+        channel = simulate.channel_name(name, simulate.POINTS[name].axis)
+        lines.append(f"  {channel:>5}" + "".join(f"   {r[k][name]:12.3e}" for k in keys))
+    lines.append("  worst" + "".join(f"   {max(r[k].values()):12.3e}" for k in keys))
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; see ``--help``."""
+    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--duration", type=float, default=1.0, help="record length [s] (default 1.0)")
+    ap.add_argument("--fs", type=float, default=20000.0,
+                    help="sampling rate [Hz] (default 20000)")
+    ap.add_argument("--harmonics", type=int, default=400,
+                    help="highest shaft order of the steady state (default 400)")
+    ap.add_argument("--course", choices=simulate.COURSES, default="real",
+                    help="pressure course (default real)")
+    ap.add_argument("--repeats", type=int, default=5,
+                    help="steady_state runs, best time reported (default 5)")
+    args = ap.parse_args(argv)
+    print(report(run_benchmark(duration=args.duration, fs=args.fs, harmonics=args.harmonics,
+                               course=args.course, repeats=args.repeats)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(run(main, prog=PROG))

@@ -1,0 +1,520 @@
+"""``python -m pipelines.simulate``: the paper's figures, a signal CSV and the modal/RMS tables.
+
+Thin command line over ``simulate``: it parses the options, builds the pump's
+``PumpParameters`` (Table 1, a TOML file and ``--set`` overrides), calls the
+library (``steady_state``, ``modes``, ``harmonic_amplitudes``,
+``swash_plate_wear``, ``pressure_course``), prints tables and hands the arrays to
+``pipelines._sim_plots``. Run ``python -m pipelines.simulate --help``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+import simulate
+from pipelines import _sim_plots as plots
+from pipelines._cli import UserError, run
+from simulate._util import atomic_path, progress
+
+PROG = "python -m pipelines.simulate"
+DEFAULT_OUT = Path("out/simulate")
+DEFAULT_POINTS = ("P1", "P4", "P7")
+DEFAULT_WEAR = (1.0, 2.0, 5.0, 10.0, 100.0)
+#: Revolutions shown in the acceleration figure (Fig. 7).
+FIG7_REVOLUTIONS = 3
+#: Samples per revolution of the phase trajectories (at least 4 per kept harmonic).
+LOOP_SAMPLES = 2048
+#: Damping ratio below which a mode counts as lightly damped [1].
+LIGHT_DAMPING = 0.01
+#: Relative distance |f_order - f_mode| / f_mode below which an order is "near" a mode [1].
+RESONANCE_BAND = 0.02
+#: Largest number of speeds a sweep may have.
+MAX_SWEEP_POINTS = 100_000
+
+DESCRIPTION = f"""\
+Simulate the Latas & Stojek 13-DOF axial piston pump (steady state by Fourier
+series and superposition) and write figures like the paper's, a CSV of the
+signals and printed tables.
+
+Outputs in --out:
+  pressure_courses.png   Fig. 4a/4b: cylinder pressure [MPa] over one revolution [deg]
+  acceleration.png       Fig. 7: acceleration [m/s^2] along each point's axis, first
+                         {FIG7_REVOLUTIONS} revolutions, base case, --course
+  phase_courses.png      Figs. 8/9: displacement [nm] - velocity [um/s] over one
+                         revolution at each point, both courses, base case
+  phase_wear_<P>.png     Figs. 10-12: the same at point <P> for every --wear factor
+                         (C_Sw and K_Sw multiplied by the factor), --course
+  signals.csv            t_s, and per point <P>_<axis>_displacement_m, _velocity_m_s,
+                         _acceleration_m_s2 along the point's axis (base case, --fs,
+                         --duration, --course)
+  campbell.png, speed_sweep.csv   with --speed-sweep (see below)
+Printed: the 13 undamped natural frequencies [Hz]; the damped (state-space)
+eigenvalues with their damping ratios and decay times; the RMS acceleration
+[m/s^2] in X, Y, Z at each point for each wear factor (exact steady-state RMS
+from the harmonic amplitudes, independent of --duration).
+
+The "base case" is the pump of --config and --set (wear factor 1 on top of it).
+"""
+
+EPILOG = f"""\
+parameters: --config and --set use the field names of simulate.PumpParameters
+  (Table 1 symbols: K_Sw, C_Sw, omega, p1, dp, delta_0, ramp_width, delivery_start,
+  ...; a file written by PumpParameters.to_toml is a complete example), in SI
+  units: lengths [m], masses [kg], stiffness [N/m], damping [N s/m], pressures
+  [Pa], angles [rad], omega [rad/s] (157 rad/s = 1499 rpm). --set is applied after
+  --config. --fs [Hz], --duration [s]; --speed-sweep in rpm.
+
+speed sweep: --speed-sweep LO:HI:STEP runs the shaft at LO, LO+STEP, ..., HI rpm
+  (1 rpm = pi/30 rad/s) and writes campbell.png: the Campbell diagram (piston
+  orders k n f_shaft, k = 1 .. harmonics // n, against the natural frequencies;
+  the modes with damping ratio < {LIGHT_DAMPING} highlighted) above the RMS acceleration at
+  each point along its axis (log scale), computed exactly from the harmonic
+  amplitudes. Speeds where an order f_k lies near a lightly damped mode f_m,
+  |f_k - f_m| < {100 * RESONANCE_BAND:g} % of f_m, are shaded, and the speed ranges clear of all
+  of them are printed. Bands are 4 % of the speed wide, so keep STEP below about
+  1 % of LO to resolve them. speed_sweep.csv holds the numbers.
+
+examples:
+  python -m pipelines.simulate
+  python -m pipelines.simulate --course theoretical --points P1,P4,P7 --wear 1,2,5,10,100
+  python -m pipelines.simulate --set K_Sw=8.6e7 --set C_Sw=3.72e6 --out out/worn
+  python -m pipelines.simulate --config pump.toml --speed-sweep 500:3000:5 --quiet
+"""
+
+
+# ------------------------------------------------------------ option types --
+def _points(text: str) -> list[str]:
+    names = [s.strip().upper() for s in text.split(",") if s.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError("expected a comma-separated list such as P1,P4,P7")
+    bad = [s for s in names if s not in simulate.POINTS]
+    if bad:
+        raise argparse.ArgumentTypeError(
+            f"unknown point(s) {', '.join(bad)}; known: {', '.join(simulate.POINTS)}")
+    return list(dict.fromkeys(names))
+
+
+def _wear(text: str) -> list[float]:
+    try:
+        factors = [float(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a comma-separated list of numbers such as 1,2,5,10,100") from None
+    bad = [f for f in factors if not (math.isfinite(f) and f >= 1.0)]
+    if not factors or bad:
+        raise argparse.ArgumentTypeError(f"wear factors must be finite numbers >= 1, got {text!r}")
+    return sorted(set(factors))
+
+
+def _sweep(text: str) -> np.ndarray:
+    parts = text.split(":")
+    try:
+        lo, hi, step = (float(s) for s in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected LO:HI:STEP in rpm (e.g. 500:3000:5), got {text!r}") from None
+    if not all(math.isfinite(v) for v in (lo, hi, step)) or lo <= 0 or hi < lo or step <= 0:
+        raise argparse.ArgumentTypeError(
+            f"need 0 < LO <= HI and STEP > 0 [rpm], got {text!r}")
+    count = int(math.floor((hi - lo) / step + 1e-9)) + 1
+    if count > MAX_SWEEP_POINTS:
+        raise argparse.ArgumentTypeError(
+            f"{count} speeds is too many (at most {MAX_SWEEP_POINTS}); raise STEP")
+    return lo + step * np.arange(count)
+
+
+def _assignment(text: str) -> tuple[str, str]:
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise UserError(f"--set expects NAME=VALUE (e.g. K_Sw=8.6e7), got {text!r}")
+    return name.strip(), value.strip()
+
+
+class _OneLineErrors(argparse.ArgumentParser):
+    """Usage errors raise ``UserError``, so that ``run`` reports them in one line (exit 2)."""
+
+    def error(self, message: str):  # type: ignore[override]
+        raise UserError(f"{message} (see --help)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``python -m pipelines.simulate``.
+
+    Formatted like ``pipelines._cli.parser``; every bad option (unknown option,
+    bad ``--points``, ``--wear``, ``--course``, ``--speed-sweep``) becomes a
+    one-line ``UserError``.
+    """
+    ap = _OneLineErrors(prog=PROG, description=DESCRIPTION, epilog=EPILOG,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", type=Path, metavar="TOML",
+                    help="pump parameters file (simulate.PumpParameters.from_toml); "
+                         "absent keys take the Table 1 defaults")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="sets",
+                    help="override one PumpParameters field, SI units (repeatable), "
+                         "e.g. --set K_Sw=8.6e7 --set omega=200")
+    ap.add_argument("--course", choices=simulate.COURSES, default="real",
+                    help="cylinder pressure course: real (Fig. 4b) or theoretical (Fig. 4a) "
+                         "(default: real)")
+    axes = ", ".join(f"{k} {v.axis.upper()}" for k, v in simulate.POINTS.items())
+    ap.add_argument("--points", type=_points, default=list(DEFAULT_POINTS), metavar="P1,P4,...",
+                    help=f"measurement points, each read along its own axis ({axes}) "
+                         f"(default: {','.join(DEFAULT_POINTS)})")
+    ap.add_argument("--wear", type=_wear, default=list(DEFAULT_WEAR), metavar="F1,F2,...",
+                    help="swash-plate wear factors >= 1 [1] multiplying C_Sw and K_Sw "
+                         "(default: 1,2,5,10,100)")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
+                    help=f"output directory, created if needed (default: {DEFAULT_OUT})")
+    ap.add_argument("--fs", type=float, default=20000.0, metavar="HZ",
+                    help="sampling rate of signals.csv and Fig. 7 [Hz] (default: 20000)")
+    ap.add_argument("--duration", type=float, default=1.0, metavar="S",
+                    help="length of signals.csv [s] (default: 1.0)")
+    ap.add_argument("--harmonics", type=int, default=200, metavar="N",
+                    help="highest shaft order kept [1]; only multiples of n are non-zero; "
+                         "N omega / 2 pi must stay below fs / 2 (default: 200)")
+    ap.add_argument("--speed-sweep", type=_sweep, default=None, metavar="LO:HI:STEP",
+                    help="also sweep the shaft speed from LO to HI in steps of STEP [rpm]; "
+                         "writes campbell.png and speed_sweep.csv")
+    ap.add_argument("--quiet", action="store_true",
+                    help="print nothing but errors (files are still written)")
+    return ap
+
+
+# --------------------------------------------------------------- helpers ----
+def load_parameters(config: Path | None, sets: Sequence[str]) -> simulate.PumpParameters:
+    """``PumpParameters`` from an optional TOML file and ``NAME=VALUE`` overrides.
+
+    Parameters
+    ----------
+    config : Path or None
+        TOML file of ``PumpParameters`` fields (SI units); ``None``: Table 1.
+    sets : sequence of str
+        ``"NAME=VALUE"`` overrides, applied after ``config``; VALUE in the
+        field's SI unit.
+
+    Returns
+    -------
+    PumpParameters
+
+    Raises
+    ------
+    UserError, ValueError
+        One line naming the field, on a bad key, a value that is not a number or
+        an invalid value.
+    """
+    base = simulate.PumpParameters.from_toml(config) if config else simulate.PumpParameters()
+    if not sets:
+        return base
+    changes: dict[str, float] = {}
+    for text in sets:
+        name, value = _assignment(text)
+        try:
+            changes[name] = float(value)
+        except ValueError:
+            raise UserError(f"--set {name}: {value!r} is not a number") from None
+    return simulate.PumpParameters.from_dict({**base.to_dict(), **changes}, source="--set")
+
+
+def _label(point: str) -> str:
+    return f"{point} ({simulate.POINTS[point].axis.upper()})"
+
+
+def _axis(point: str) -> int:
+    return simulate.AXES.index(simulate.POINTS[point].axis)
+
+
+def _orders(params: simulate.PumpParameters, harmonics: int) -> np.ndarray:
+    return np.arange(0, harmonics + 1, params.n)
+
+
+def rms_acceleration(amplitudes: np.ndarray, orders: np.ndarray, omega: float,
+                     point: str, params: simulate.PumpParameters) -> np.ndarray:
+    """Exact RMS acceleration of a periodic steady state at a point (Parseval).
+
+    ``RMS^2 = sum_{k>0} |(k omega)^2 T X_k|^2 / 2`` with ``T`` the point's
+    kinematics; the static term ``k = 0`` carries no acceleration.
+
+    Parameters
+    ----------
+    amplitudes : ndarray (H, 13)
+        One-sided complex amplitudes ``X_k`` [m, rad] from
+        ``simulate.harmonic_amplitudes``.
+    orders : ndarray (H,)
+        Their shaft orders ``k`` [1].
+    omega : float
+        Shaft angular velocity [rad/s].
+    point : str
+        Measurement point name (``"P1"`` ... ``"P7"``).
+    params : PumpParameters
+        The pump (for the point's kinematics).
+
+    Returns
+    -------
+    ndarray (3,)
+        RMS acceleration [m/s^2] in X, Y, Z.
+    """
+    T = simulate.POINTS[point].kinematics(params)
+    Om = np.asarray(orders, dtype=float) * omega
+    acc = (amplitudes @ T.T) * (Om**2)[:, None]  # (H, 3) one-sided acceleration amplitudes
+    return np.sqrt(0.5 * np.sum(np.abs(acc[orders > 0]) ** 2, axis=0))
+
+
+def one_revolution(params: simulate.PumpParameters, points: Sequence[str], course: str,
+                   harmonics: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Displacement and velocity along each point's axis over exactly one revolution.
+
+    Parameters
+    ----------
+    params : PumpParameters
+    points : sequence of str
+        Measurement point names.
+    course : {"real", "theoretical"}
+    harmonics : int
+        Highest shaft order kept [1].
+
+    Returns
+    -------
+    dict
+        Point -> ``(x, v)``: displacement [m] and velocity [m/s], ``LOOP_SAMPLES``
+        (or ``4 * harmonics``) samples over one shaft period ``2 pi / omega``.
+    """
+    samples = max(LOOP_SAMPLES, 4 * harmonics)
+    period = 2 * math.pi / params.omega
+    r = simulate.steady_state(params, samples / period, period, course=course,
+                              harmonics=harmonics)
+    return {p: (r.channel(p, simulate.POINTS[p].axis, "displacement"),
+                r.channel(p, simulate.POINTS[p].axis, "velocity")) for p in points}
+
+
+def speed_sweep(params: simulate.PumpParameters, rpm: np.ndarray, points: Sequence[str],
+                course: str, harmonics: int, quiet: bool = True) -> dict:
+    """RMS accelerations, lightly damped modes and order/mode coincidences against speed.
+
+    Parameters
+    ----------
+    params : PumpParameters
+        The pump; ``omega`` is replaced by each speed.
+    rpm : ndarray (S,)
+        Shaft speeds [rpm].
+    points : sequence of str
+        Measurement points, each read along its own axis.
+    course : {"real", "theoretical"}
+    harmonics : int
+        Highest shaft order [1]; the piston orders are ``k n``, ``k = 1 .. harmonics // n``.
+    quiet : bool
+        No progress bar.
+
+    Returns
+    -------
+    dict
+        ``rpm``; ``rms`` (S, len(points)) exact RMS acceleration [m/s^2];
+        ``light_hz`` (S, L) lightly damped mode frequencies ``|lambda| / 2 pi`` [Hz]
+        at each speed (damping ratio < ``LIGHT_DAMPING``; NaN-padded);
+        ``order_hz`` (K, S) piston-order frequencies [Hz]; ``k_orders`` (K,) their
+        shaft orders; ``near`` (S,) bool, some order within ``RESONANCE_BAND`` of a
+        lightly damped mode (``|f_k - f_m| < RESONANCE_BAND f_m``); ``hits``, the
+        (rpm, Hz) of each order/mode crossing in the sweep.
+    """
+    K = harmonics // params.n
+    if K < 1:
+        raise UserError(f"--harmonics {harmonics} keeps no piston order (n = {params.n}); "
+                        f"use at least {params.n}")
+    orders = _orders(params, harmonics)
+    k_orders = np.arange(1, K + 1) * params.n  # shaft orders of the piston orders 1..K
+    rms = np.empty((len(rpm), len(points)))
+    light: list[np.ndarray] = []
+    for s, speed in enumerate(progress(rpm, total=len(rpm), desc="speed sweep", quiet=quiet)):
+        p = params.replace(omega=speed * math.pi / 30.0)
+        X = simulate.harmonic_amplitudes(p, orders, course=course)
+        for j, pt in enumerate(points):
+            rms[s, j] = rms_acceleration(X, orders, p.omega, pt, p)[_axis(pt)]
+        light.append(simulate.modes(p).lightly_damped(LIGHT_DAMPING))
+    width = max((len(f) for f in light), default=0)
+    light_hz = np.full((len(rpm), max(width, 1)), np.nan)
+    for s, f in enumerate(light):
+        light_hz[s, : len(f)] = f
+    order_hz = k_orders[:, None] * rpm[None, :] / 60.0  # (K, S)
+    dist = np.abs(order_hz[:, :, None] - light_hz[None]) / light_hz[None]  # (K, S, L)
+    close = np.nan_to_num(dist, nan=np.inf) < RESONANCE_BAND
+    hits = []
+    for k, m in zip(*np.nonzero(close.any(axis=1)), strict=True):
+        s = int(np.argmin(np.where(close[k, :, m], dist[k, :, m], np.inf)))
+        f_m = light_hz[s, m]
+        hits.append((60.0 * f_m / k_orders[k], f_m))
+    return {"rpm": rpm, "rms": rms, "light_hz": light_hz, "order_hz": order_hz,
+            "k_orders": k_orders, "near": close.any(axis=(0, 2)), "hits": hits}
+
+
+def clear_ranges(rpm: np.ndarray, near: np.ndarray) -> list[tuple[float, float]]:
+    """Speed ranges of consecutive sweep points that are not near a lightly damped mode.
+
+    Parameters
+    ----------
+    rpm : ndarray (S,)
+        Sweep speeds [rpm].
+    near : ndarray of bool (S,)
+        ``speed_sweep(...)["near"]``.
+
+    Returns
+    -------
+    list of (float, float)
+        First and last speed [rpm] of each clear run of sweep points.
+    """
+    return [(float(rpm[i]), float(rpm[j])) for i, j in plots._runs(~np.asarray(near))]
+
+
+# --------------------------------------------------------------- printing ---
+def format_modes(m: simulate.Modes) -> str:
+    """Tables of the 13 undamped natural frequencies and the damped eigenvalues."""
+    lines = ["Undamped natural frequencies sqrt(eig(K, M)) / 2 pi:",
+             "  mode      f [Hz]"]
+    lines += [f"  {i:4d}  {f:10.4f}" for i, f in enumerate(m.frequency_hz, 1)]
+    lam = m.eigenvalues
+    osc = np.nonzero(lam.imag > 0)[0]
+    real = np.nonzero(lam.imag == 0)[0]
+    lines.append(f"Damped eigenvalues of M, C + G, K: {len(osc)} oscillatory pairs, "
+                 f"{len(real)} real (overdamped); stable: {'yes' if m.is_stable else 'NO'}")
+    lines.append("  |lambda|/2pi [Hz]  Im/2pi [Hz]  damping ratio [1]  decay time [s]")
+    for i in osc[np.argsort(np.abs(lam[osc]))]:
+        light = "  lightly damped" if m.damping_ratio[i] < LIGHT_DAMPING else ""
+        lines.append(f"  {abs(lam[i]) / (2 * math.pi):17.4f}  {lam[i].imag / (2 * math.pi):11.4f}"
+                     f"  {m.damping_ratio[i]:17.3e}  {-1 / lam[i].real:14.4g}{light}")
+    if len(real):
+        tau = -1.0 / lam[real].real
+        lines.append(f"  real eigenvalues: decay times {tau.min():.3g} .. {tau.max():.3g} s "
+                     "(damping ratio 1)")
+    return "\n".join(lines)
+
+
+def format_rms(table: dict[float, dict[str, np.ndarray]], course: str, harmonics: int) -> str:
+    """RMS accelerations (X, Y, Z) per wear factor and point."""
+    lines = [f"RMS acceleration [m/s^2], {course} course, exact steady state "
+             f"(shaft orders <= {harmonics}):",
+             f"  {'wear factor':>11}  {'point':>5}  {'X':>11}  {'Y':>11}  {'Z':>11}"]
+    for factor, row in table.items():
+        for pt, v in row.items():
+            lines.append(f"  {factor:11g}  {pt:>5}  {v[0]:11.4e}  {v[1]:11.4e}  {v[2]:11.4e}")
+    return "\n".join(lines)
+
+
+def _write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
+    data = np.column_stack(list(columns.values()))
+    with atomic_path(path) as tmp:
+        np.savetxt(tmp, data, delimiter=",", header=",".join(columns), comments="", fmt="%.10e")
+
+
+# ------------------------------------------------------------------ main ----
+def _figures_and_csv(params: simulate.PumpParameters, args: argparse.Namespace,
+                     out: Path) -> list[Path]:
+    """Figs. 4, 7, 8/9 and signals.csv of the base case."""
+    course, H, points = args.course, args.harmonics, args.points
+    base = simulate.steady_state(params, args.fs, args.duration, course=course, harmonics=H)
+    alpha = np.linspace(-math.pi, math.pi, 3601)
+    pressures = {c: simulate.pressure_course(alpha, params, c) for c in simulate.COURSES}
+    plots.save(plots.pressure_courses(alpha, pressures, params.delivery_start),
+               out / "pressure_courses.png")
+    n7 = min(len(base.t), int(round(FIG7_REVOLUTIONS * 2 * math.pi / params.omega * args.fs)))
+    signals = {_label(p): base.channel(p, simulate.POINTS[p].axis)[:n7] for p in points}
+    plots.save(plots.acceleration_courses(
+        base.t[:n7], signals, f"Vibration accelerations, {course} course (Fig. 7)"),
+        out / "acceleration.png")
+    cols = {"t_s": base.t}
+    for p in points:
+        axis = simulate.POINTS[p].axis
+        for q, unit in (("displacement", "m"), ("velocity", "m_s"), ("acceleration", "m_s2")):
+            cols[f"{simulate.channel_name(p, axis)}_{q}_{unit}"] = base.channel(p, axis, q)
+    _write_csv(out / "signals.csv", cols)
+    loops = {c: {_label(p): xv for p, xv in one_revolution(params, points, c, H).items()}
+             for c in simulate.COURSES}
+    plots.save(plots.phase_courses(loops), out / "phase_courses.png")
+    return [out / n for n in ("pressure_courses.png", "acceleration.png", "signals.csv",
+                              "phase_courses.png")]
+
+
+def _wear_study(params: simulate.PumpParameters, args: argparse.Namespace,
+                out: Path) -> tuple[dict[float, dict[str, np.ndarray]], list[Path]]:
+    """Figs. 10-12 and the RMS table (X, Y, Z per point) for every wear factor."""
+    course, H, points = args.course, args.harmonics, args.points
+    orders = _orders(params, H)
+    loops: dict[str, dict[float, tuple[np.ndarray, np.ndarray]]] = {p: {} for p in points}
+    table: dict[float, dict[str, np.ndarray]] = {}
+    for f in progress(args.wear, total=len(args.wear), desc="wear factors", quiet=args.quiet):
+        worn = simulate.swash_plate_wear(params, f)
+        X = simulate.harmonic_amplitudes(worn, orders, course=course)
+        table[f] = {p: rms_acceleration(X, orders, worn.omega, p, worn) for p in points}
+        for p, xv in one_revolution(worn, points, course, H).items():
+            loops[p][f] = xv
+    written = []
+    for p in points:
+        title = f"Phase trajectories at {_label(p)}, {course} course, swash-plate wear"
+        plots.save(plots.phase_wear(_label(p), loops[p], title + " (Figs. 10-12)"),
+                   out / f"phase_wear_{p}.png")
+        written.append(out / f"phase_wear_{p}.png")
+    return table, written
+
+
+def _sweep_study(params: simulate.PumpParameters, args: argparse.Namespace, out: Path,
+                 say) -> list[Path]:
+    """campbell.png, speed_sweep.csv and the printed clear speed ranges."""
+    points = args.points
+    sw = speed_sweep(params, args.speed_sweep, points, args.course, args.harmonics,
+                     quiet=args.quiet)
+    rpm, k_orders = sw["rpm"], sw["k_orders"]
+    rms = {_label(p): sw["rms"][:, j] for j, p in enumerate(points)}
+    title = f"Speed sweep, {args.course} course, piston orders up to {k_orders[-1]}x shaft"
+    plots.save(plots.speed_sweep(
+        rpm, sw["order_hz"], [f"{k}x" for k in k_orders], simulate.modes(params).frequency_hz,
+        sw["light_hz"], rms, sw["near"], sw["hits"], params.omega * 30.0 / math.pi, title),
+        out / "campbell.png")
+    cols = {"speed_rpm": rpm, "omega_rad_s": rpm * math.pi / 30.0}
+    for j, p in enumerate(points):
+        cols[f"{simulate.channel_name(p, simulate.POINTS[p].axis)}_rms_m_s2"] = sw["rms"][:, j]
+    cols["near_lightly_damped_mode"] = sw["near"].astype(float)
+    _write_csv(out / "speed_sweep.csv", cols)
+
+    light = ", ".join(f"{f:.1f}" for f in np.nanmean(sw["light_hz"], axis=0))
+    say(f"Speed sweep {rpm[0]:g} .. {rpm[-1]:g} rpm ({len(rpm)} speeds). Speed ranges where "
+        f"every piston order {k_orders[0]}x .. {k_orders[-1]}x shaft is at least "
+        f"{100 * RESONANCE_BAND:g} % away from each lightly damped mode ({light} Hz), "
+        "to the sweep's resolution:")
+    ranges = clear_ranges(rpm, sw["near"])
+    for lo, hi in ranges:
+        say(f"  {lo:8.1f} .. {hi:8.1f} rpm   ({lo * math.pi / 30:7.2f} .. "
+            f"{hi * math.pi / 30:7.2f} rad/s)")
+    if not ranges:
+        say("  none in the sweep")
+    for label, r in rms.items():
+        s = int(np.argmax(r))
+        say(f"  {label}: RMS acceleration {r.min():.3e} .. {r[s]:.3e} m/s^2, "
+            f"largest at {rpm[s]:g} rpm")
+    return [out / "campbell.png", out / "speed_sweep.csv"]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; see ``--help``. Returns the exit code."""
+    args = build_parser().parse_args(argv)
+    say = (lambda *a, **k: None) if args.quiet else print
+    params = load_parameters(args.config, args.sets)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    written = _figures_and_csv(params, args, out)
+    table, more = _wear_study(params, args, out)
+    written += more
+    say(f"pump: {args.config or 'Table 1 defaults'}"
+        + (f" with {', '.join(args.sets)}" if args.sets else "")
+        + f"; omega = {params.omega:g} rad/s ({params.omega * 30 / math.pi:.1f} rpm)")
+    say(format_modes(simulate.modes(params)))
+    say(format_rms(table, args.course, args.harmonics))
+    if args.speed_sweep is not None:
+        written += _sweep_study(params, args, out, say)
+    for path in written:
+        say(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(run(main, prog=PROG))
