@@ -1,0 +1,85 @@
+"""Features of vibration recordings, computed from acceleration alone.
+
+Phase trajectories (displacement-velocity and velocity-acceleration loops of one
+synchronously averaged revolution), their area and shape descriptors, order
+spectra and time-domain statistics; ``FeatureExtractor`` maps recordings to a
+``pandas.DataFrame`` of named features for scikit-learn. See ``docs/features.md``.
+"""
+
+from .descriptors import (
+    DESCRIPTOR_KINDS,
+    descriptor_change,
+    descriptor_kind,
+    descriptor_names,
+    loop_descriptors,
+    trajectory_descriptors,
+)
+from .extractor import (
+    FeatureExtractor,
+    FeatureInfo,
+    FeatureName,
+    extract,
+    feature_info,
+    parse_feature_name,
+    recording_table,
+    reference_to_baseline,
+)
+from .integrate import (
+    complete_revolutions,
+    integrate_orders,
+    synchronous_average,
+    synchronous_orders,
+    synthesize_revolution,
+)
+from .readers import (
+    Recording,
+    RecordingError,
+    read_recording,
+    shaft_hz_from_tachometer,
+    write_recording,
+)
+from .spectral import band_edges, band_features, order_features, order_set, time_statistics
+from .trajectory import (
+    DEFAULT_SHAFT_HZ_RANGE,
+    SpeedEstimate,
+    Trajectory,
+    estimate_shaft_hz,
+    phase_trajectory,
+)
+
+__all__ = [
+    "DEFAULT_SHAFT_HZ_RANGE",
+    "DESCRIPTOR_KINDS",
+    "FeatureExtractor",
+    "FeatureInfo",
+    "FeatureName",
+    "Recording",
+    "RecordingError",
+    "SpeedEstimate",
+    "Trajectory",
+    "band_edges",
+    "band_features",
+    "complete_revolutions",
+    "descriptor_change",
+    "descriptor_kind",
+    "descriptor_names",
+    "estimate_shaft_hz",
+    "extract",
+    "feature_info",
+    "integrate_orders",
+    "loop_descriptors",
+    "order_features",
+    "order_set",
+    "parse_feature_name",
+    "phase_trajectory",
+    "read_recording",
+    "recording_table",
+    "reference_to_baseline",
+    "shaft_hz_from_tachometer",
+    "synchronous_average",
+    "synchronous_orders",
+    "synthesize_revolution",
+    "time_statistics",
+    "trajectory_descriptors",
+    "write_recording",
+]

@@ -1,0 +1,136 @@
+"""python -m pipelines.features on a tiny dataset written here with pyarrow."""
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+import simulate as s
+from features import FeatureExtractor
+from pipelines._cli import run
+from pipelines.features import main
+
+ROOT = Path(__file__).resolve().parents[1]
+FS = 4000.0  # 0.25 s at 4 kHz: 6 revolutions, orders up to 70 below Nyquist
+CHANNELS = ("P1_x", "P7_z")
+
+
+def write_dataset(root, *, nan_in=None):
+    """Two part files of three recordings (one row group each, the second split in two)."""
+    rows = []
+    for op, omega in enumerate((150.0, 158.0)):
+        for grade, factor in enumerate((1.0, 4.0, 64.0)):
+            p = s.swash_plate_wear(s.PumpParameters().replace(omega=omega), factor)
+            rec = s.steady_state(p, FS, 0.25, harmonics=70, t0=0.01 * grade)
+            row = {"recording_id": f"u0-op{op}-g{grade}", "unit_id": 0, "operating_point": op,
+                   "grade": f"G{grade}", "grade_index": grade, "beyond_limit": factor >= 8,
+                   "wear_factor": factor, "omega": omega, "fs": FS, "snr_db": math.inf}
+            for ch in CHANNELS:
+                row[ch] = rec.channel(*ch.split("_")).astype(np.float32)
+            rows.append(row)
+    if nan_in is not None:
+        rows[nan_in]["P7_z"] = rows[nan_in]["P7_z"].copy()
+        rows[nan_in]["P7_z"][17] = np.nan
+    root.mkdir(parents=True, exist_ok=True)
+    schema = pa.schema([("recording_id", pa.string()), ("unit_id", pa.int64()),
+                        ("operating_point", pa.int64()), ("grade", pa.string()),
+                        ("grade_index", pa.int64()), ("beyond_limit", pa.bool_()),
+                        ("wear_factor", pa.float64()), ("omega", pa.float64()),
+                        ("fs", pa.float64()), ("snr_db", pa.float64()),
+                        *[(c, pa.list_(pa.float32())) for c in CHANNELS]])
+    for part, chunk in enumerate((rows[:3], rows[3:])):
+        table = pa.Table.from_pylist([{k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                                       for k, v in r.items()} for r in chunk], schema=schema)
+        pq.write_table(table, root / f"part-{part:05d}.parquet",
+                       row_group_size=2 if part else 3)
+    (root / "_manifest.json").write_text("{}")
+    return root
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    return write_dataset(tmp_path_factory.mktemp("data") / "tiny")
+
+
+def test_features_table(dataset, tmp_path):
+    out = tmp_path / "f.parquet"
+    assert main(["--data", str(dataset), "--out", str(out), "--max-order", "70", "--quiet"]) == 0
+    got = pd.read_parquet(out)
+    src = pd.concat([pd.read_parquet(p) for p in sorted(dataset.glob("part-*.parquet"))],
+                    ignore_index=True)
+    assert list(got["recording_id"]) == list(src["recording_id"])  # input order kept
+    for col in ("unit_id", "grade", "beyond_limit", "wear_factor", "omega"):
+        assert list(got[col]) == list(src[col])
+    assert not got["shaft_hz_estimated"].any()
+    np.testing.assert_allclose(got["shaft_hz"], src["omega"] / (2 * math.pi), rtol=1e-15)
+    direct = FeatureExtractor(max_order=70).fit_transform(src)
+    np.testing.assert_array_equal(got[direct.columns].to_numpy(), direct.to_numpy())
+    meta = pq.read_schema(out).metadata
+    assert b"pumpwear.features" in meta
+
+
+def test_workers_give_identical_output(dataset, tmp_path):
+    one, two = tmp_path / "one.parquet", tmp_path / "two.parquet"
+    args = ["--data", str(dataset), "--max-order", "70", "--quiet", "--scale-free"]
+    assert main([*args, "--out", str(one)]) == 0
+    assert main([*args, "--out", str(two), "--workers", "2"]) == 0
+    pd.testing.assert_frame_equal(pd.read_parquet(one), pd.read_parquet(two), check_exact=True)
+
+
+def test_baseline(dataset, tmp_path):
+    out = tmp_path / "b.parquet"
+    assert main(["--data", str(dataset), "--out", str(out), "--max-order", "70", "--quiet",
+                 "--baseline"]) == 0
+    got = pd.read_parquet(out)
+    healthy = got["grade_index"] == 0
+    assert np.allclose(got.loc[healthy, "P7_z__trajectory__area"], 1.0, rtol=1e-12)
+    assert (got.loc[~healthy, "P7_z__trajectory__area"] > 1.01).all()  # wear grows the loop
+
+
+def run_cli(argv, capsys):
+    code = run(main, argv, prog="pipelines.features")
+    return code, capsys.readouterr().err
+
+
+def test_user_errors_exit_2(dataset, tmp_path, capsys):
+    out = tmp_path / "x.parquet"
+    code, err = run_cli(["--data", str(tmp_path / "missing"), "--out", str(out)], capsys)
+    assert code == 2 and "no such dataset directory" in err and err.count("\n") == 1
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    code, err = run_cli(["--data", str(empty), "--out", str(out)], capsys)
+    assert code == 2 and "no .parquet part files" in err
+    code, err = run_cli(["--data", str(dataset), "--out", str(out), "--channels", "P9_x"],
+                        capsys)
+    assert code == 2 and "P9_x" in err
+    nofs = tmp_path / "nofs"
+    nofs.mkdir()
+    pq.write_table(pq.read_table(dataset / "part-00000.parquet").drop_columns(["fs"]),
+                   nofs / "part-00000.parquet")
+    code, err = run_cli(["--data", str(nofs), "--out", str(out)], capsys)
+    assert code == 2 and "'fs'" in err
+    code, err = run_cli(["--data", str(dataset), "--out", str(out), "--max-order", "3"], capsys)
+    assert code == 2 and "max_order" in err
+    assert not out.exists()
+
+
+def test_bad_recording_leaves_no_output(tmp_path, capsys):
+    data = write_dataset(tmp_path / "bad", nan_in=4)
+    out = tmp_path / "f.parquet"
+    code, err = run_cli(["--data", str(data), "--out", str(out), "--max-order", "70"], capsys)
+    assert code == 2 and "'u0-op1-g1', channel P7_z: 1 NaN" in err
+    assert not out.exists() and not list(tmp_path.glob(".f.parquet*"))
+
+
+def test_module_entry_point(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "pipelines.features", "--data",
+                           str(tmp_path / "none"), "--out", str(tmp_path / "o.parquet")],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("pipelines.features: error:") and "Traceback" not in proc.stderr

@@ -1,0 +1,273 @@
+"""FeatureExtractor: scikit-learn conformance, inputs, variants and bad input."""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+import sklearn.utils.estimator_checks as checks
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.utils.estimator_checks import parametrize_with_checks
+
+import simulate as s
+from features import (
+    FeatureExtractor,
+    extract,
+    feature_info,
+    parse_feature_name,
+    recording_table,
+)
+
+FS = 20000.0
+CHANNELS = ("P1_x", "P4_y", "P7_z")
+
+# Numeric 2-D arrays are read as one single-channel recording per row, at the fs and
+# shaft_hz hyperparameters. scikit-learn's checks use rows of 2 to 10 samples, so they run
+# on a pump with one "piston" and orders 0, 1 only: 3 samples per revolution, 1 revolution.
+SMALL = FeatureExtractor(fs=3.0, shaft_hz=1.0, n_pistons=1, max_order=1, shaft_orders=1,
+                         piston_orders=1, sidebands=0, min_revolutions=1)
+
+EXPECTED_FAILED = {
+    "check_estimators_dtypes": "its integer arrays (values 0-2, rows of 5) hold constant rows, "
+                               "which transform rejects as a constant signal (bad input)",
+    "check_transformer_preserve_dtypes": "transform returns a pandas DataFrame (float64 "
+                                         "columns), which has no single .dtype",
+    "check_fit_idempotent": "it transforms rows of 2 samples: less than one revolution at any "
+                            "speed whose first order lies below Nyquist",
+}
+
+
+@parametrize_with_checks([SMALL], expected_failed_checks=lambda est: EXPECTED_FAILED)
+def test_sklearn_compatible(estimator, check):
+    check(estimator)
+
+
+@pytest.mark.parametrize("name", [
+    "check_transformer_get_feature_names_out",
+    "check_transformer_get_feature_names_out_pandas",
+    "check_set_output_transform",
+    "check_set_output_transform_pandas",
+    "check_global_output_transform_pandas",
+    "check_dataframe_column_names_consistency",
+    "check_get_feature_names_out_error",
+])
+@pytest.mark.filterwarnings("ignore::UserWarning")
+def test_sklearn_feature_name_checks(name):
+    # Checks that parametrize_with_checks does not yield (scikit-learn runs them itself).
+    getattr(checks, name)("FeatureExtractor", SMALL)
+
+
+def simulated_table(snr_db=np.inf, seed=0):
+    """Rows for unit 0 at two operating points, healthy (grade 0) and worn (grade 1)."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for op, omega in enumerate((150.0, 160.0)):
+        for grade, factor in enumerate((1.0, 16.0)):
+            p = s.swash_plate_wear(s.PumpParameters().replace(omega=omega), factor)
+            rec = s.steady_state(p, FS, 1.0, t0=rng.uniform(0, 0.1))
+            row = {"recording_id": f"u0-op{op}-g{grade}", "unit_id": 0, "operating_point": op,
+                   "grade_index": grade, "fs": FS, "omega": omega}
+            for ch in CHANNELS:
+                a = rec.channel(*ch.split("_"))
+                if np.isfinite(snr_db):
+                    a = a + rng.normal(size=a.size) * a.std() * 10 ** (-snr_db / 20)
+                row[ch] = a.astype(np.float32)  # as the dataset stores it
+            rows.append(row)
+    return pd.DataFrame(rows, index=pd.Index([10, 11, 12, 13], name="row"))
+
+
+@pytest.fixture(scope="module")
+def table():
+    return simulated_table()
+
+
+@pytest.fixture(scope="module")
+def features(table):
+    return FeatureExtractor().fit_transform(table)
+
+
+def test_table_output(table, features):
+    assert list(features.index) == list(table.index)
+    assert features.shape[0] == 4 and features.shape[1] > 300
+    assert np.all(np.isfinite(features.to_numpy()))
+    groups = {parse_feature_name(c).group for c in features.columns}
+    assert groups == {"time", "order", "band", "trajectory", "trajectory_va", "ratio"}
+    assert {parse_feature_name(c).channel for c in features.columns} == set(CHANNELS)
+    assert "P7_z__trajectory__area" in features.columns
+    assert "P1_x__order__phase_7" not in features.columns  # zero by definition
+    assert "P4_y__order__phase_7" in features.columns
+    assert not any(c.startswith("P1_x__ratio") for c in features.columns)
+    assert feature_info("P7_z__trajectory__area").unit == "m^2/s"
+    assert feature_info("P7_z__trajectory_va__area").unit == "m^2/s^3"
+    # Matches the direct computation (same code path, but checks the wiring of names).
+    from features import phase_trajectory
+
+    tr = phase_trajectory(table["P7_z"].iloc[2].astype(float), FS, 150.0 / (2 * math.pi),
+                          max_order=200)
+    assert features["P7_z__trajectory__area"].iloc[2] == pytest.approx(
+        tr.descriptors()["area"], rel=1e-12)
+    # The worn rows have the larger P7 loop (+6 % from factor 1 to 16).
+    area = features["P7_z__trajectory__area"].to_numpy()
+    assert area[1] > 1.02 * area[0] and area[3] > 1.02 * area[2]
+
+
+def test_feature_names_do_not_depend_on_data(table):
+    fe = FeatureExtractor().fit(table.iloc[:1])
+    out = fe.transform(table.iloc[2:])
+    assert list(out.columns) == list(fe.get_feature_names_out())
+    for name in out.columns:
+        assert "__".join(parse_feature_name(name)) == name
+        feature_info(name)  # every produced name is described
+
+
+def test_scale_free_is_dimensionless(table, features):
+    fe = FeatureExtractor(scale_free=True).fit(table)
+    sf = fe.transform(table)
+    assert set(sf.columns) < set(features.columns)
+    assert all(feature_info(c).scale_free for c in sf.columns)
+    # Change the unit of every channel by 4 (a power of two: the arithmetic scales
+    # exactly, so even features at rounding level must not move).
+    scaled = table.copy()
+    for ch in CHANNELS:
+        scaled[ch] = [a * np.float32(4.0) for a in table[ch]]
+    np.testing.assert_allclose(fe.transform(scaled).to_numpy(), sf.to_numpy(), rtol=1e-12,
+                               atol=1e-300)
+    full = FeatureExtractor().fit(table).transform(scaled)
+    np.testing.assert_allclose(full["P7_z__trajectory__area"],
+                               16 * features["P7_z__trajectory__area"], rtol=1e-12)
+
+
+def test_baseline_true(table, features):
+    ref = FeatureExtractor(baseline=True).fit_transform(table)
+    healthy = table["grade_index"].to_numpy() == 0
+    ratio = [c for c in ref.columns if feature_info(c).kind == "ratio"]
+    other = [c for c in ref.columns if feature_info(c).kind != "ratio"]
+    # One healthy recording per unit and operating point: it is its own baseline.
+    np.testing.assert_allclose(ref.loc[healthy, ratio].to_numpy(), 1.0, rtol=1e-12)
+    np.testing.assert_allclose(ref.loc[healthy, other].to_numpy(), 0.0, atol=1e-12)
+    # A worn row is divided by the healthy row of its own operating point (row 10 for 11).
+    c = "P7_z__trajectory__area"
+    assert ref[c].iloc[1] == pytest.approx(features[c].iloc[1] / features[c].iloc[0], rel=1e-12)
+    assert ref[c].iloc[3] == pytest.approx(features[c].iloc[3] / features[c].iloc[2], rel=1e-12)
+    p = "P7_z__order__phase_14"
+    d = features[p].iloc[3] - features[p].iloc[2]
+    assert ref[p].iloc[3] == pytest.approx(math.remainder(d, 2 * math.pi), abs=1e-12)
+    with pytest.raises(ValueError, match="unit_id"):
+        FeatureExtractor(baseline=True).fit(table).transform(table.drop(columns=["unit_id"]))
+
+
+def test_baseline_recording_at_scoring_time(table, features):
+    healthy = table.iloc[[0]]
+    ref = FeatureExtractor(baseline=healthy).fit(table).transform(table)
+    c = "P7_z__trajectory__area"
+    np.testing.assert_allclose(ref[c], features[c] / features[c].iloc[0], rtol=1e-12)
+    # The same baseline given as a mapping of channels, with fs as a hyperparameter.
+    mapping = {ch: healthy[ch].iloc[0] for ch in CHANNELS}
+    ref2 = FeatureExtractor(baseline=mapping, fs=FS, shaft_hz=150.0 / (2 * math.pi)).fit(
+        table).transform(table)
+    np.testing.assert_allclose(ref2.to_numpy(), ref.to_numpy(), rtol=1e-12, atol=1e-12)
+
+
+def test_mapping_and_extract_match_the_table(table, features):
+    row = table.iloc[1]
+    channels = {ch: np.asarray(row[ch], dtype=float) for ch in CHANNELS}
+    f0 = row["omega"] / (2 * math.pi)
+    one = extract(channels, FS, f0)
+    np.testing.assert_allclose(one.to_numpy()[0], features.iloc[1].to_numpy(), rtol=1e-12,
+                               atol=1e-300)
+    fe = FeatureExtractor(fs=FS, shaft_hz=f0).fit(channels)
+    np.testing.assert_allclose(fe.transform(channels).to_numpy(), one.to_numpy(), rtol=1e-12,
+                               atol=1e-300)
+    t = recording_table(channels, FS)
+    assert math.isnan(t["omega"].iloc[0]) and t["recording_id"].iloc[0] == "recording"
+
+
+def test_estimated_speed_is_reported(table, features):
+    fe = FeatureExtractor().fit(table)
+    est, info = fe.transform_with_info(table.drop(columns=["omega"]))
+    assert info["shaft_hz_estimated"].all() and (info["speed_score"] > 0.9).all()
+    np.testing.assert_allclose(info["shaft_hz"], table["omega"] / (2 * math.pi), rtol=1e-5)
+    assert (info["revolutions"] >= 23).all()
+    traj = [c for c in features.columns if "__trajectory" in c]
+    # A ~3e-6 speed error leaves the loop descriptors within 1e-3 (relative or absolute).
+    for c in traj:
+        kind = feature_info(c).kind
+        a, b = est[c].to_numpy(), features[c].to_numpy()
+        err = np.abs(a / b - 1) if kind == "ratio" else np.abs(a - b)
+        assert np.all(err < 1e-3), c
+    _, given = fe.transform_with_info(table)
+    assert not given["shaft_hz_estimated"].any() and given["speed_score"].isna().all()
+
+
+def test_in_a_pipeline(table):
+    pipe = make_pipeline(FeatureExtractor(scale_free=True), StandardScaler())
+    out = pipe.fit_transform(table)
+    assert out.shape[0] == 4 and np.all(np.isfinite(out))
+
+
+def _with(table, row, ch, value):
+    bad = table.copy()
+    bad[ch] = list(bad[ch])
+    bad.at[bad.index[row], ch] = value
+    return bad
+
+
+def _spike(t, row, ch, value):
+    return _with(t, row, ch, np.where(np.arange(20000) == 7, value, t[ch].iloc[row]))
+
+
+@pytest.mark.parametrize(("make", "match"), [
+    (lambda t: _spike(t, 1, "P4_y", np.nan), "'u0-op0-g1', channel P4_y: 1 NaN"),
+    (lambda t: _spike(t, 2, "P7_z", np.inf), "'u0-op1-g0', channel P7_z.*inf"),
+    (lambda t: _with(t, 0, "P1_x", np.full(20000, 0.25)), "'u0-op0-g0', channel P1_x: .*constant"),
+    (lambda t: _with(t, 3, "P1_x", t["P1_x"].iloc[3][:100]),
+     "'u0-op1-g1', channels of different lengths \\(P1_x: 100,"),
+    (lambda t: t.assign(**{c: [a[:1000] for a in t[c]] for c in CHANNELS}),
+     "'u0-op0-g0', channel.*P1_x.*complete revolutions"),
+    (lambda t: t.assign(**{c: [a[::8] for a in t[c]] for c in CHANNELS}, fs=FS / 8),
+     "'u0-op0-g0', channel.*P1_x.*too low for shaft order 200"),
+    (lambda t: t.assign(**{c: [a[::80] for a in t[c]] for c in CHANNELS}, fs=FS / 80),
+     "'u0-op0-g0', channel.*too low for the first piston order 7"),
+    (lambda t: t.drop(columns=["P4_y"]), "P4_y missing"),
+    (lambda t: t.assign(fs=-1.0), "'u0-op0-g0': fs must be"),
+])
+def test_bad_input_names_recording_and_channel(table, make, match):
+    fe = FeatureExtractor().fit(table)
+    with pytest.raises(ValueError, match=match):
+        fe.transform(make(table))
+
+
+def test_bad_input_without_recording_id(table):
+    bad = _with(table, 1, "P4_y", np.full(20000, np.nan)).drop(columns=["recording_id"])
+    with pytest.raises(ValueError, match="row 11, channel P4_y"):
+        FeatureExtractor().fit(table).transform(bad)
+
+
+@pytest.mark.parametrize(("params", "match"), [
+    ({"n_pistons": 0}, "n_pistons"),
+    ({"max_order": 5}, "max_order"),
+    ({"channels": ["P1_x", "P1_x"]}, "distinct"),
+    ({"channels": ["P9_q"]}, "P9_q"),
+    ({"reference_channel": "P2_x"}, "reference_channel"),
+    ({"baseline": 3}, "baseline"),
+    ({"samples_per_rev": 100}, "samples_per_rev"),
+    ({"shaft_hz_range": (10.0, 5.0)}, "shaft_hz_range"),
+])
+def test_bad_hyperparameters(table, params, match):
+    with pytest.raises(ValueError, match=match):
+        FeatureExtractor(**params).fit(table)
+
+
+def test_mapping_needs_fs():
+    with pytest.raises(ValueError, match="fs="):
+        FeatureExtractor().fit({"P1_x": np.ones(10)}).transform({"P1_x": np.ones(10)})
+
+
+def test_parse_feature_name():
+    assert parse_feature_name("P7_z__trajectory__area") == ("P7_z", "trajectory", "area")
+    for bad in ("P7_z__area", "P7_z____area", "a__b__c__d"):
+        with pytest.raises(ValueError, match="not of the form"):
+            parse_feature_name(bad)
+    with pytest.raises(ValueError, match="unknown"):
+        feature_info("P7_z__spectrum__area")
