@@ -1,0 +1,86 @@
+"""Wear models: the limit trajectory as a number, classifiers, regressors, evaluation, saving.
+
+``find_limit`` turns a wear sweep into the limit factor (``models.limit``);
+``make_classifier`` / ``make_regressor`` build the feature pipelines and the CNN
+(``models.estimators``, ``models.cnn``); ``models.evaluation`` holds leak-free
+splits and metrics, ``models.ood`` the out-of-distribution detector,
+``models.persist`` the verified model files and ``models.scoring`` the scoring of
+a recording. Severity regressors predict ``log(wear_factor)``.
+"""
+
+from .cnn import CNNClassifier, CNNRegressor
+from .estimators import (
+    CLASSIFIER_KINDS,
+    REGRESSOR_KINDS,
+    VARIANTS,
+    TrainedModel,
+    make_classifier,
+    make_model,
+    make_regressor,
+    train_model,
+)
+from .evaluation import (
+    TARGETS,
+    Split,
+    apply_split,
+    classification_metrics,
+    evaluate_model,
+    expected_calibration_error,
+    grade_order,
+    group_split,
+    leave_units_out,
+    metrics_by_snr,
+    operating_range_split,
+    regression_metrics,
+    reliability_curve,
+    roc_curve_data,
+    severity_interval,
+    target_values,
+)
+from .limit import LimitResult, find_limit, phase_loops, sweep_limit
+from .ood import OODDetector, fit_ood, model_features
+from .persist import ModelBundle, jsonable, load, load_bundle, read_metadata, save
+from .scoring import score_recording
+
+__all__ = [
+    "CLASSIFIER_KINDS",
+    "CNNClassifier",
+    "CNNRegressor",
+    "LimitResult",
+    "ModelBundle",
+    "OODDetector",
+    "REGRESSOR_KINDS",
+    "Split",
+    "TARGETS",
+    "TrainedModel",
+    "VARIANTS",
+    "apply_split",
+    "classification_metrics",
+    "evaluate_model",
+    "expected_calibration_error",
+    "find_limit",
+    "fit_ood",
+    "grade_order",
+    "jsonable",
+    "group_split",
+    "leave_units_out",
+    "load",
+    "load_bundle",
+    "make_classifier",
+    "make_model",
+    "make_regressor",
+    "metrics_by_snr",
+    "model_features",
+    "operating_range_split",
+    "phase_loops",
+    "read_metadata",
+    "regression_metrics",
+    "reliability_curve",
+    "roc_curve_data",
+    "save",
+    "score_recording",
+    "severity_interval",
+    "sweep_limit",
+    "target_values",
+    "train_model",
+]

@@ -1,0 +1,441 @@
+"""Save and load fitted models as one verified zip file: skops or safetensors, never pickle.
+
+Layout of the file written by ``save`` (a zip archive)::
+
+    metadata.json          schema version, sha256 of every payload file, package
+                           versions, feature names, labels, channels, your metadata
+    model.skops            a scikit-learn estimator (skops.io), or for the CNN:
+    weights.safetensors    its tensors (network weights, channel normalisation) and
+    architecture.json      its class, hyperparameters and learned non-tensor attributes
+    ood.skops              the out-of-distribution detector, when given
+
+A file may instead hold several feature variants of one model (``save`` given a
+mapping such as ``{"plain": ..., "scale_free": ..., "baseline": ...}``): then each
+variant's files lie under ``variants/<name>/``.
+
+Loading never runs pickle. skops files are checked with
+``skops.io.get_untrusted_types`` and accepted only when every type it reports is a
+class (or a NumPy ufunc) defined in one of the allowed packages ``sklearn``,
+``numpy``, ``scipy``, ``features`` or ``models``; torch models are rebuilt from
+their JSON architecture and safetensors weights, and only the classes in
+``TORCH_CLASSES`` can be named. ``load`` verifies each payload file's sha256 and
+the schema version (``simulate.schema.MODEL_SCHEMA_VERSION``): a tampered,
+truncated or newer file raises ``ValueError`` naming the file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import importlib.metadata
+import json
+import math
+import platform
+import re
+import zipfile
+import zlib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from sklearn.base import is_classifier, is_regressor
+from sklearn.exceptions import NotFittedError
+from sklearn.utils.validation import check_is_fitted
+
+from simulate._util import atomic_path
+from simulate.schema import FEATURE_SEP, MODEL_SCHEMA_VERSION, is_channel_name
+
+#: Packages whose classes a skops payload may instantiate.
+ALLOWED_PACKAGES: tuple[str, ...] = ("sklearn", "numpy", "scipy", "features", "models")
+#: Torch estimator classes that ``load`` can rebuild from ``architecture.json``.
+TORCH_CLASSES: tuple[str, ...] = ("models.cnn.CNNClassifier", "models.cnn.CNNRegressor")
+#: Keys of ``metadata.json`` that ``save`` writes itself (your metadata may not use them).
+RESERVED_KEYS: tuple[str, ...] = ("format", "schema_version", "sha256", "versions", "components",
+                                  "layout")
+_FORMAT = "pumpwear-model"
+_NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
+_PACKAGES = ("pumpwear", "numpy", "scipy", "scikit-learn", "pandas", "torch", "skops",
+             "safetensors")
+
+
+@dataclass(frozen=True)
+class ModelBundle:
+    """Everything a model file holds, as returned by ``load_bundle``.
+
+    Attributes
+    ----------
+    model : estimator or dict of str to estimator
+        The fitted model, or the feature variants of one model by name.
+    ood : OODDetector, dict, or None
+        Out-of-distribution detector(s), keyed like ``model``.
+    metadata : dict
+        ``metadata.json``: your metadata plus ``schema_version``, ``versions``,
+        ``sha256`` and ``components`` (per estimator: ``class``, ``kind``
+        ("classifier"/"regressor"), ``feature_names``, ``labels``, ``channels``).
+    path : Path
+    """
+
+    model: Any
+    ood: Any
+    metadata: dict
+    path: Path
+    variants: tuple[str, ...] = field(default=())
+
+    def get(self, variant: str | None = None) -> tuple[Any, Any, dict]:
+        """``(estimator, ood, component info)`` of one variant (None: the single model)."""
+        comps = self.metadata["components"]
+        if not self.variants:
+            if variant not in (None, "model"):
+                raise ValueError(f"{self.path}: holds a single model, not variant {variant!r}")
+            return self.model, self.ood, comps["model"]
+        if variant is None or variant not in self.variants:
+            raise ValueError(f"{self.path}: variant must be one of {', '.join(self.variants)}, "
+                             f"got {variant!r}")
+        ood = self.ood.get(variant) if isinstance(self.ood, dict) else None
+        return self.model[variant], ood, comps[variant]
+
+
+# ---------------------------------------------------------------- helpers --
+def jsonable(obj: Any) -> Any:
+    """``obj`` as plain JSON data: NumPy and pandas objects to lists/dicts, Paths to str.
+
+    DataFrames become lists of row records, Series and mappings dicts, arrays and
+    tuples lists.
+
+    Non-finite floats become the strings ``"inf"``, ``"-inf"`` and ``"nan"`` so that
+    the output is standard JSON. Raises ``ValueError`` for anything else that
+    JSON cannot hold.
+    """
+    if isinstance(obj, Mapping):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, pd.DataFrame):
+        return [jsonable(r) for r in obj.to_dict(orient="records")]
+    if isinstance(obj, pd.Series):
+        return jsonable(obj.to_dict())
+    if isinstance(obj, list | tuple | set | frozenset):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return [jsonable(v) for v in obj.tolist()]
+    if isinstance(obj, np.generic):
+        return jsonable(obj.item())
+    if isinstance(obj, bool) or obj is None or isinstance(obj, str | int):
+        return obj
+    if isinstance(obj, float):
+        if math.isfinite(obj):
+            return obj
+        return "nan" if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    if isinstance(obj, Path):
+        return str(obj)
+    raise ValueError(f"metadata value {obj!r} of type {type(obj).__name__} cannot be stored "
+                     "as JSON")
+
+
+def _versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for pkg in _PACKAGES:
+        try:
+            out[pkg] = importlib.metadata.version(pkg)
+        except importlib.metadata.PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+def _class_path(obj: Any) -> str:
+    return f"{type(obj).__module__}.{type(obj).__qualname__}"
+
+
+def _is_torch_model(model: Any) -> bool:
+    return _class_path(model) in TORCH_CLASSES
+
+
+def _describe(model: Any) -> dict:
+    """Class, kind, feature names, labels and channels of a fitted estimator (where it has them)."""
+    info: dict[str, Any] = {"class": _class_path(model)}
+    info["kind"] = ("classifier" if is_classifier(model) else
+                    "regressor" if is_regressor(model) else "other")
+    names = None
+    if hasattr(model, "steps") and len(model.steps) > 1:
+        try:
+            names = [str(v) for v in model[:-1].get_feature_names_out()]
+        except Exception:  # a step without feature names: leave them out
+            names = None
+    if names is None and hasattr(model, "feature_names_in_"):
+        names = [str(v) for v in model.feature_names_in_]
+    info["feature_names"] = names
+    if hasattr(model, "feature_names_in_"):
+        info["input_features"] = [str(v) for v in model.feature_names_in_]
+    classes = getattr(model, "classes_", None)
+    info["labels"] = jsonable(np.asarray(classes)) if classes is not None else None
+    chans = getattr(model, "channels_", None)
+    if chans is None and hasattr(model, "steps"):
+        chans = getattr(model.steps[0][1], "channels_", None)
+    if chans is None and names:
+        seen = [n.split(FEATURE_SEP)[0] for n in names if FEATURE_SEP in n]
+        chans = list(dict.fromkeys(c for c in seen if is_channel_name(c))) or None
+    info["channels"] = [str(c) for c in chans] if chans is not None else None
+    return info
+
+
+def _check_fitted(model: Any, what: str) -> None:
+    try:
+        check_is_fitted(model)
+    except NotFittedError:
+        raise ValueError(f"{what} ({type(model).__name__}) is not fitted; fit it before saving") \
+            from None
+    except TypeError:
+        raise ValueError(f"{what} ({type(model).__name__}) is not a scikit-learn estimator") \
+            from None
+
+
+def _payload(model: Any, prefix: str, what: str, stem: str = "model"
+             ) -> tuple[dict[str, bytes], str]:
+    """Files of one estimator and its format ("skops" or "torch")."""
+    _check_fitted(model, what)
+    if _is_torch_model(model):
+        from safetensors.torch import save as st_save
+
+        state, tensors = model._get_state()
+        state["class"] = _class_path(model)
+        arch = json.dumps(jsonable(state), indent=1, allow_nan=False).encode()
+        return {f"{prefix}weights.safetensors": st_save(tensors),
+                f"{prefix}architecture.json": arch}, "torch"
+    import skops.io as sio
+
+    try:
+        data = sio.dumps(model)
+    except Exception as exc:  # skops cannot represent some object inside
+        raise ValueError(f"{what} ({type(model).__name__}) cannot be saved with skops: {exc}") \
+            from None
+    return {f"{prefix}{stem}.skops": data}, "skops"
+
+
+# ------------------------------------------------------------------- save --
+def save(model: Any, path: str | Path, metadata: Mapping | None = None, *,
+         ood: Any = None) -> Path:
+    """Write a fitted model (and optionally its OOD detector) to one zip file, atomically.
+
+    Parameters
+    ----------
+    model : estimator or mapping of str to estimator
+        Any fitted scikit-learn estimator (Pipelines with ``features.FeatureExtractor``
+        included), a ``models.cnn`` estimator, or a mapping of variant names
+        (letters, digits, ``_.-``) to such estimators.
+    path : str or Path
+        Output file (by convention ``*.zip``); its folder must exist. Written under a
+        temporary name and renamed, so it is never left half-written.
+    metadata : mapping, optional
+        Free JSON-able data (training config, dataset identity, metrics, target,
+        duration, ...). Its keys may not be one of ``RESERVED_KEYS``.
+    ood : OODDetector or mapping, optional
+        Fitted detector(s) from ``models.ood``; a mapping must use names of ``model``.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path = Path(path)
+    user = jsonable(dict(metadata or {}))
+    clash = sorted(set(user) & set(RESERVED_KEYS))
+    if clash:
+        raise ValueError(f"metadata keys {', '.join(clash)} are reserved for models.save")
+    files: dict[str, bytes] = {}
+    components: dict[str, dict] = {}
+    if isinstance(model, Mapping):
+        if not model:
+            raise ValueError("model mapping is empty")
+        if ood is not None and not isinstance(ood, Mapping):
+            raise ValueError("with a mapping of variants, ood must be a mapping too (or None)")
+        extra = sorted(set(ood or {}) - set(model))
+        if extra:
+            raise ValueError(f"ood names {', '.join(map(str, extra))} are not variants of model")
+        layout, items = "variants", list(model.items())
+    else:
+        if isinstance(ood, Mapping):
+            raise ValueError("ood must be a single detector when model is a single estimator")
+        layout, items = "single", [("model", model)]
+    for name, est in items:
+        if not isinstance(name, str) or not _NAME_RE.match(name):
+            raise ValueError(f"variant name {name!r} must be letters, digits, '_', '.' or '-'")
+        prefix = f"variants/{name}/" if layout == "variants" else ""
+        payload, fmt = _payload(est, prefix, f"model {name!r}")
+        info = _describe(est) | {"format": fmt, "files": sorted(payload)}
+        det = (ood or {}).get(name) if layout == "variants" else ood
+        if det is not None:
+            ood_files, _ = _payload(det, prefix, f"ood detector {name!r}", "ood")
+            payload |= ood_files
+            info["ood_files"] = sorted(ood_files)
+            info["ood_class"] = _class_path(det)
+        files |= payload
+        components[name] = info
+    meta = {
+        "format": _FORMAT, "schema_version": MODEL_SCHEMA_VERSION, "layout": layout,
+        "components": components, "versions": _versions(),
+        "sha256": {name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())},
+    } | user
+    text = json.dumps(meta, indent=1, allow_nan=False, sort_keys=False)
+    with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in sorted(files.items()):
+            zf.writestr(name, data)
+        zf.writestr("metadata.json", text)
+    return path
+
+
+# ------------------------------------------------------------------- load --
+def _resolve(name: str) -> Any:
+    """The object a dotted name refers to (importing only allowed packages), or None."""
+    parts = name.split(".")
+    for i in range(len(parts) - 1, 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        for attr in parts[i:]:
+            obj = getattr(obj, attr, None)
+            if obj is None:
+                return None
+        return obj
+    return None
+
+
+def _check_types(types: list[str], where: str) -> list[str]:
+    bad = []
+    for name in types:
+        obj = _resolve(name) if name.split(".")[0] in ALLOWED_PACKAGES else None
+        if obj is None or not (isinstance(obj, type) or isinstance(obj, np.ufunc)):
+            bad.append(name)
+    if bad:
+        raise ValueError(f"{where} contains types outside the allow-list "
+                         f"({', '.join(ALLOWED_PACKAGES)}): {', '.join(bad)}; refusing to load")
+    return types
+
+
+def _read(zf: zipfile.ZipFile, name: str, path: Path, sha: Mapping[str, str]) -> bytes:
+    if name not in sha:
+        raise ValueError(f"{path}: {name} has no sha256 in metadata.json")
+    try:
+        data = zf.read(name)
+    except KeyError:
+        raise ValueError(f"{path}: {name} is missing from the archive") from None
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, OSError, EOFError,
+            ValueError) as exc:
+        raise ValueError(f"{path}: {name} is corrupt ({exc})") from None
+    if hashlib.sha256(data).hexdigest() != sha[name]:
+        raise ValueError(f"{path}: {name} fails its sha256 check (the file was modified or "
+                         "is corrupt)")
+    return data
+
+
+def _load_component(zf: zipfile.ZipFile, files: list[str], fmt: str, path: Path,
+                    sha: Mapping[str, str]) -> Any:
+    if fmt == "torch":
+        from safetensors.torch import load as st_load
+
+        arch_name = next(f for f in files if f.endswith("architecture.json"))
+        w_name = next(f for f in files if f.endswith("weights.safetensors"))
+        state = json.loads(_read(zf, arch_name, path, sha))
+        cls_path = state.get("class")
+        if cls_path not in TORCH_CLASSES:
+            raise ValueError(f"{path}: {arch_name} names class {cls_path!r}, not one of "
+                             f"{', '.join(TORCH_CLASSES)}")
+        try:
+            tensors = st_load(_read(zf, w_name, path, sha))
+        except Exception as exc:  # safetensors raises its own error type
+            raise ValueError(f"{path}: {w_name} is not a valid safetensors file ({exc})") \
+                from None
+        cls = _resolve(cls_path)
+        try:
+            return cls._from_state(state, tensors)
+        except (KeyError, RuntimeError, TypeError) as exc:
+            raise ValueError(f"{path}: {arch_name} does not match its weights ({exc})") from None
+    if fmt == "skops":
+        import skops.io as sio
+
+        (name,) = files
+        data = _read(zf, name, path, sha)
+        try:
+            types = sio.get_untrusted_types(data=data)
+        except Exception as exc:
+            raise ValueError(f"{path}: {name} is not a valid skops file ({exc})") from None
+        trusted = _check_types(types, f"{path}: {name}")
+        try:
+            return sio.loads(data, trusted=trusted)
+        except Exception as exc:
+            raise ValueError(f"{path}: {name} could not be loaded ({exc})") from None
+    raise ValueError(f"{path}: unknown payload format {fmt!r}")
+
+
+def _open(path: str | Path) -> tuple[Path, zipfile.ZipFile, dict]:
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: no such model file")
+    try:
+        zf = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+        raise ValueError(f"{path}: not a pumpwear model file (not a readable zip archive: "
+                         f"truncated or corrupt? {exc})") from None
+    try:
+        meta = json.loads(zf.read("metadata.json"))
+    except KeyError:
+        zf.close()
+        raise ValueError(f"{path}: not a pumpwear model file (no metadata.json)") from None
+    except (zipfile.BadZipFile, zlib.error, OSError, EOFError, ValueError) as exc:
+        zf.close()
+        raise ValueError(f"{path}: metadata.json is corrupt ({exc})") from None
+    if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
+        zf.close()
+        raise ValueError(f"{path}: not a pumpwear model file (metadata.json format is not "
+                         f"{_FORMAT!r})")
+    version = meta.get("schema_version")
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        zf.close()
+        raise ValueError(f"{path}: invalid model schema_version {version!r}")
+    if version > MODEL_SCHEMA_VERSION:
+        zf.close()
+        raise ValueError(f"{path}: model schema version {version} is newer than this pumpwear "
+                         f"reads ({MODEL_SCHEMA_VERSION}); upgrade pumpwear to load it")
+    if not isinstance(meta.get("sha256"), dict) or not isinstance(meta.get("components"), dict):
+        zf.close()
+        raise ValueError(f"{path}: metadata.json lacks sha256 or components")
+    return path, zf, meta
+
+
+def load_bundle(path: str | Path) -> ModelBundle:
+    """Load and verify everything in a file written by ``save`` (model, OOD, metadata).
+
+    Raises
+    ------
+    ValueError
+        Naming the file, if it is missing, not a zip (truncated, garbage), of a
+        newer schema, fails a sha256 check, or holds types outside the allow-list.
+    """
+    path, zf, meta = _open(path)
+    with zf:
+        sha = meta["sha256"]
+        models, oods = {}, {}
+        try:
+            for name, info in meta["components"].items():
+                models[name] = _load_component(zf, info["files"], info["format"], path, sha)
+                if info.get("ood_files"):
+                    oods[name] = _load_component(zf, info["ood_files"], "skops", path, sha)
+        except (KeyError, TypeError, StopIteration) as exc:
+            raise ValueError(f"{path}: metadata.json components are malformed ({exc!r})") \
+                from None
+    if meta.get("layout") == "variants":
+        return ModelBundle(models, oods or None, meta, path, tuple(models))
+    return ModelBundle(models["model"], oods.get("model"), meta, path)
+
+
+def load(path: str | Path) -> Any:
+    """The fitted model in ``path`` (an estimator, or a dict of variants); see ``load_bundle``."""
+    return load_bundle(path).model
+
+
+def read_metadata(path: str | Path) -> dict:
+    """``metadata.json`` of a model file (schema checked; payload not loaded or verified)."""
+    path, zf, meta = _open(path)
+    zf.close()
+    return meta

@@ -1,0 +1,297 @@
+"""Score one recording with saved models: windows, probability averaging, OOD flag, warnings.
+
+``score_recording`` is the library behind ``pipelines.score``. Given one or more
+loaded model files (``models.load_bundle``: one target each, possibly several
+feature variants) and a recording as channel arrays [m/s^2] at ``fs`` [Hz]:
+
+1. **Variant.** With a healthy ``baseline`` recording of the same pump and a
+   ``baseline`` variant in the file, that variant is used; otherwise the
+   ``scale_free`` variant (the simulator's absolute levels need not match a real
+   casing; a warning says so), and only failing that ``plain`` (with a warning).
+2. **Channels.** A variant needs every channel it was trained on. When the
+   recording lacks some, that model gives no answer: its fields are None,
+   ``ood`` is True and a warning names the missing channels.
+3. **Shaft speed.** Given (``shaft_hz``), else estimated from all channels with
+   ``features.estimate_shaft_hz`` (its comb score is ``speed_score``; below 0.5 a
+   warning); ``shaft_source`` says which.
+4. **Windows.** The recording is cut into consecutive windows of the training
+   duration (``metadata["duration"]`` [s]); a recording shorter than one window is
+   a ``ValueError``. Class probabilities (and the log-factor predictions of a
+   severity model) are averaged over the windows.
+5. **Out of distribution.** The variant's OOD detector scores each window
+   (``models.ood``); the recording's ``ood_score`` is the median over windows, and
+   non-finite features count as infinitely far. Above 1 the recording is flagged,
+   and (``withhold_when_ood``, default) its grade, severity and ``beyond_limit``
+   are withheld (None) with a warning, so that a recording from another machine is
+   never reported as a confident wear grade.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .ood import model_features
+from .persist import ModelBundle
+
+#: Keys of the dict ``score_recording`` returns.
+RESULT_KEYS: tuple[str, ...] = (
+    "grade", "grade_probability", "probabilities", "severity", "severity_interval",
+    "beyond_limit", "beyond_limit_probability", "ood_score", "ood", "shaft_hz",
+    "shaft_source", "speed_score", "feature_variant", "windows", "warnings",
+)
+#: Comb score of an estimated shaft speed below which a warning is given [1].
+SPEED_SCORE_WARNING = 0.5
+_VARIANT_ORDER = ("baseline", "scale_free", "plain")
+
+
+def _check_signals(signals: Mapping[str, Any], fs: float, what: str) -> dict[str, np.ndarray]:
+    if not (isinstance(fs, int | float) and math.isfinite(fs) and fs > 0):
+        raise ValueError(f"{what}: fs must be a positive sampling rate [Hz], got {fs!r}")
+    out = {}
+    for name, x in signals.items():
+        a = np.asarray(x, dtype=float).ravel()
+        if a.size == 0:
+            raise ValueError(f"{what}, channel {name}: no samples")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{what}, channel {name}: NaN or infinite samples")
+        out[str(name)] = a
+    if not out:
+        raise ValueError(f"{what}: no channels")
+    n = {a.size for a in out.values()}
+    if len(n) > 1:
+        raise ValueError(f"{what}: channels have different lengths {sorted(n)}")
+    return out
+
+
+def estimate_shaft_hz(signals: np.ndarray, fs: float, *, n_pistons: int = 7
+                      ) -> tuple[float, float]:
+    """Shaft frequency [Hz] from acceleration ``signals`` (C, N) at ``fs`` [Hz], and its score.
+
+    ``features.estimate_shaft_hz``: the comb of piston orders; the score is near 1
+    for a clear axial-piston comb and near 0 without one.
+    """
+    from features import estimate_shaft_hz as estimate
+
+    est = estimate(np.atleast_2d(np.asarray(signals, dtype=float)), fs, n_pistons=n_pistons)
+    return float(est.shaft_hz), float(est.score)
+
+
+def _target_of(info: Mapping, metadata: Mapping) -> str:
+    if metadata.get("target") in ("grade", "beyond_limit", "severity"):
+        return str(metadata["target"])
+    if info.get("kind") == "regressor":
+        return "severity"
+    labels = info.get("labels") or []
+    return "beyond_limit" if labels and all(isinstance(v, bool) for v in labels) else "grade"
+
+
+def _choose_variant(bundle: ModelBundle, available: set[str], has_baseline: bool
+                    ) -> tuple[str | None, list[str], list[str]]:
+    """(variant or None, warnings, missing channels of the preferred variant)."""
+    comps = bundle.metadata["components"]
+    names = list(bundle.variants) or ["model"]
+    order = [v for v in _VARIANT_ORDER if v in names] + [v for v in names
+                                                         if v not in _VARIANT_ORDER]
+    if not has_baseline:
+        order = [v for v in order if v != "baseline"] or order
+    warnings: list[str] = []
+    if has_baseline and "baseline" not in names:
+        warnings.append("baseline recording not used: this model has no baseline variant")
+    first_missing: list[str] = []
+    for v in order:
+        need = comps[v].get("channels") or bundle.metadata.get("channels") or []
+        missing = [c for c in need if c not in available]
+        if missing:
+            first_missing = first_missing or missing
+            continue
+        if v == "baseline" and not has_baseline:
+            continue
+        if v == "scale_free" and "baseline" in names and not has_baseline:
+            warnings.append("no baseline recording: scale-free features only")
+        elif v == "plain" and bundle.variants:
+            warnings.append("plain features: absolute levels of the simulator need not match "
+                            "a real casing")
+        return v, warnings, []
+    return None, warnings, first_missing
+
+
+def _window_table(signals: Mapping[str, np.ndarray], fs: float, shaft_hz: float,
+                  duration: float | None, channels: Sequence[str], what: str,
+                  grade_index: int) -> pd.DataFrame:
+    n = next(iter(signals.values())).size
+    w = n if duration is None else int(round(duration * fs))
+    if w < 1 or n < w:
+        raise ValueError(f"{what}: {n / fs:.4g} s is shorter than one window of the model's "
+                         f"training duration ({w / fs:.4g} s)")
+    k = n // w
+    rows = {c: [signals[c][i * w:(i + 1) * w].astype(np.float32) for i in range(k)]
+            for c in channels}
+    return pd.DataFrame({"recording_id": [f"{what} window {i}" for i in range(k)],
+                         "unit_id": 0, "operating_point": 0, "grade_index": grade_index,
+                         "fs": float(fs), "omega": 2 * math.pi * shaft_hz, **rows,
+                         "duration": w / fs})
+
+
+def _split_model(model: Any, table: pd.DataFrame) -> tuple[Any, Any, np.ndarray]:
+    """(final estimator, its input, OOD representation): features are computed once."""
+    feats = model_features(model, table)
+    if hasattr(model, "steps") and len(model.steps) > 1:
+        return model[-1], feats, feats
+    return model, table, feats
+
+
+def _ood_score(ood: Any, feats: np.ndarray) -> float | None:
+    if ood is None:
+        return None
+    finite = np.all(np.isfinite(feats), axis=1)
+    scores = np.full(len(feats), np.inf)
+    if finite.any():
+        scores[finite] = ood.ood_score(feats[finite])
+    return float(np.median(scores))
+
+
+def _empty() -> dict[str, Any]:
+    return {k: None for k in RESULT_KEYS} | {"warnings": [], "ood": False}
+
+
+def score_recording(bundles: ModelBundle | Sequence[ModelBundle], signals: Mapping[str, Any],
+                    fs: float, *, shaft_hz: float | None = None,
+                    baseline: Mapping[str, Any] | None = None, baseline_fs: float | None = None,
+                    withhold_when_ood: bool = True, name: str = "recording") -> dict[str, Any]:
+    """Wear grade, severity, ``beyond_limit`` and OOD flag of one recording.
+
+    Parameters
+    ----------
+    bundles : ModelBundle or sequence of ModelBundle
+        Loaded model files (``models.load_bundle``), one target each (from
+        ``metadata["target"]``, else inferred from the estimator).
+    signals : mapping of str to array_like (N,)
+        Acceleration [m/s^2] per channel, named ``<point>_<axis>`` like the training data.
+    fs : float
+        Sampling rate [Hz].
+    shaft_hz : float, optional
+        Shaft frequency [Hz]; estimated from the signal when None.
+    baseline : mapping of str to array_like, optional
+        A recording of the same pump in a known healthy state, same channels [m/s^2].
+    baseline_fs : float, optional
+        Its sampling rate [Hz] (default ``fs``).
+    withhold_when_ood : bool
+        Report no wear state for a recording flagged out of distribution.
+    name : str
+        Name of the recording in error messages.
+
+    Returns
+    -------
+    dict
+        Keys ``RESULT_KEYS``: ``grade`` (str or None), ``grade_probability``,
+        ``probabilities`` (label -> probability), ``severity`` (wear factor [1]),
+        ``severity_interval`` ([lo, hi] [1] from the held-out residuals, or None),
+        ``beyond_limit`` (bool), ``beyond_limit_probability``, ``ood_score`` (max over
+        models), ``ood`` (bool), ``shaft_hz`` [Hz], ``shaft_source`` ("given" or
+        "estimated"), ``speed_score`` (comb score of an estimate, else None),
+        ``feature_variant``, ``windows``, ``warnings`` (list of str).
+
+    Raises
+    ------
+    ValueError
+        For bad samples (NaN, empty, unequal lengths), a bad ``fs`` or shaft speed, a
+        recording shorter than one training window, or a feature extraction failure.
+    """
+    bundles = [bundles] if isinstance(bundles, ModelBundle) else list(bundles)
+    if not bundles:
+        raise ValueError("no model to score with")
+    sig = _check_signals(signals, fs, name)
+    base = (_check_signals(baseline, baseline_fs or fs, f"baseline of {name}")
+            if baseline is not None else None)
+    out = _empty()
+    if shaft_hz is None:
+        shaft_hz, score = estimate_shaft_hz(np.stack(list(sig.values())), fs)
+        out["shaft_source"], out["speed_score"] = "estimated", score
+        if score < SPEED_SCORE_WARNING:
+            out["warnings"].append(f"shaft speed estimate {shaft_hz:.4g} Hz is uncertain (comb "
+                                   f"score {score:.2f}: no clear comb of piston orders)")
+    else:
+        if not (math.isfinite(shaft_hz) and shaft_hz > 0):
+            raise ValueError(f"{name}: shaft speed must be positive [Hz], got {shaft_hz!r}")
+        out["shaft_source"] = "given"
+    out["shaft_hz"] = float(shaft_hz)
+    available = set(sig) if base is None else set(sig) & set(base)
+    ood_scores, variants = [], []
+    for bundle in bundles:
+        variant, warns, missing = _choose_variant(bundle, available, base is not None)
+        first = (bundle.variants or ("model",))[0]
+        target = _target_of(bundle.metadata["components"][variant or first], bundle.metadata)
+        out["warnings"].extend(warns)
+        if variant is None:
+            out["ood"] = True
+            out["warnings"].append(f"{target} model: missing channel(s) {', '.join(missing)}; "
+                                   "no prediction")
+            continue
+        model, ood, info = bundle.get(variant if bundle.variants else None)
+        variants.append(variant if bundle.variants else bundle.metadata.get("variant", "plain"))
+        chans = info.get("channels") or bundle.metadata.get("channels") or sorted(available)
+        duration = bundle.metadata.get("duration")
+        table = _window_table(sig, fs, shaft_hz, duration, chans, name, 1)
+        n_win = len(table)
+        if variant == "baseline":
+            b_hz = shaft_hz if out["shaft_source"] == "given" else estimate_shaft_hz(
+                np.stack(list(base.values())), baseline_fs or fs)[0]
+            btab = _window_table(base, baseline_fs or fs, b_hz, duration, chans,
+                                 f"baseline of {name}", 0)
+            table = pd.concat([btab, table], ignore_index=True)
+        rows = np.arange(len(table) - n_win, len(table))
+        try:
+            final, inputs, feats = _split_model(model, table)
+        except ValueError as exc:
+            if out["shaft_source"] == "estimated":
+                raise ValueError(f"{exc} (shaft speed {shaft_hz:.4g} Hz estimated from the "
+                                 f"signal, comb score {out['speed_score']:.2f}; give it if "
+                                 "known)") from None
+            raise
+        score = _ood_score(ood, feats[rows])
+        if score is not None:
+            score = float(score)
+            ood_scores.append(score)
+        flagged = score is not None and not score <= 1.0
+        out["windows"] = n_win
+        if flagged:
+            out["ood"] = True
+        if flagged and withhold_when_ood:
+            out["warnings"].append(f"{target} model: out of distribution (score "
+                                   f"{score:.3g} > 1); wear state not reported")
+            continue
+        _predict_into(out, target, final, inputs, rows, bundle, variant)
+    out["ood_score"] = max(ood_scores) if ood_scores else None
+    out["feature_variant"] = variants[0] if len(set(variants)) == 1 else (
+        ",".join(dict.fromkeys(variants)) or None)
+    return out
+
+
+def _predict_into(out: dict, target: str, model: Any, inputs: Any, rows: np.ndarray,
+                  bundle: ModelBundle, variant: str) -> None:
+    if target == "severity":
+        pred = np.asarray(model.predict(inputs), dtype=float)[rows]
+        mean_log = float(np.mean(pred))
+        out["severity"] = math.exp(mean_log)
+        band = bundle.metadata.get("severity_interval_log")
+        if isinstance(band, Mapping):
+            band = band.get(variant)
+        if band is not None:
+            out["severity_interval"] = [math.exp(mean_log + band[0]), math.exp(mean_log + band[1])]
+        return
+    proba = np.asarray(model.predict_proba(inputs), dtype=float)[rows].mean(axis=0)
+    classes = [v.item() if isinstance(v, np.generic) else v for v in model.classes_]
+    if target == "beyond_limit":
+        pos = classes.index(True) if True in classes else len(classes) - 1
+        out["beyond_limit_probability"] = float(proba[pos])
+        out["beyond_limit"] = bool(proba[pos] >= 0.5)
+        return
+    j = int(np.argmax(proba))
+    out["grade"] = str(classes[j])
+    out["grade_probability"] = float(proba[j])
+    out["probabilities"] = {str(c): float(p) for c, p in zip(classes, proba, strict=True)}

@@ -1,0 +1,155 @@
+"""models.score_recording: windows, averaged probabilities, variants, OOD and missing channels."""
+
+from __future__ import annotations
+
+import gzip
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from test_models_data import CHANNELS, clean_signals, tiny_table
+
+from models import load_bundle, score_recording, train_model
+
+FS = 5000.0
+OMEGA = 157.0  # operating point 1 of the tiny table [rad/s]
+HZ = OMEGA / (2 * math.pi)
+
+
+@pytest.fixture(scope="module")
+def table():
+    return tiny_table(units=3, snrs=(np.inf, 30.0))
+
+
+@pytest.fixture(scope="module")
+def bundles(table, tmp_path_factory):
+    d = tmp_path_factory.mktemp("models")
+    grade = train_model(table, "grade", "forest", test_size=0.34, seed=0,
+                        feature_params={"max_order": 98}, n_estimators=50)
+    sev = train_model(table, "severity", "forest", variants=("scale_free",), test_size=0.34,
+                      seed=0, feature_params={"max_order": 98}, n_estimators=50)
+    lim = train_model(table, "beyond_limit", "cnn", variants=("plain",), test_size=0.34,
+                      seed=0, max_epochs=20, samples_per_rev=64, num_threads=1)
+    held = grade.metadata["split"]["held_out"]["unit_id"]
+    return {k: load_bundle(m.save(d / f"{k}.zip")) for k, m in
+            (("grade", grade), ("severity", sev), ("beyond_limit", lim))}, held[0]
+
+
+def _recording(unit: int, factor: float, seconds: float) -> dict[str, np.ndarray]:
+    """A continuous noiseless recording of a tiny-table unit at 157 rad/s."""
+    x = clean_signals(unit, OMEGA, factor, FS, seconds, 0.0123)
+    return {c: x[j] for j, c in enumerate(CHANNELS)}
+
+
+def test_a_held_out_unit_is_graded_over_its_windows(bundles):
+    b, unit = bundles
+    for factor, grade in ((1.0, "healthy"), (64.0, "beyond")):
+        r = score_recording(b["grade"], _recording(unit, factor, 0.6), FS, shaft_hz=HZ)
+        assert r["windows"] == 3  # 0.6 s in windows of the training duration 0.2 s
+        assert r["feature_variant"] == "scale_free" and not r["ood"]
+        assert "no baseline recording: scale-free features only" in r["warnings"]
+        assert r["grade"] == grade
+        assert r["grade_probability"] == max(r["probabilities"].values())
+        assert sum(r["probabilities"].values()) == pytest.approx(1.0, abs=1e-12)
+        assert 0 < r["ood_score"] <= 1 and r["shaft_source"] == "given"
+
+
+def test_probabilities_are_averaged_over_the_windows(bundles):
+    b, unit = bundles
+    healthy, worn = _recording(unit, 1.0, 0.2), _recording(unit, 64.0, 0.2)
+    joined = {c: np.concatenate([healthy[c], worn[c]]) for c in CHANNELS}
+    r = score_recording(b["grade"], joined, FS, shaft_hz=HZ)
+    model, _, _ = b["grade"].get("scale_free")
+    # The windows are stored as float32, like the dataset's channel columns.
+    rows = pd.DataFrame({"fs": FS, "omega": OMEGA,
+                         **{c: [healthy[c].astype(np.float32), worn[c].astype(np.float32)]
+                            for c in CHANNELS}})
+    expected = model.predict_proba(rows).mean(axis=0)
+    got = [r["probabilities"][str(c)] for c in model.classes_]
+    np.testing.assert_allclose(got, expected, rtol=1e-12)
+
+
+def test_a_baseline_recording_selects_the_baseline_variant(bundles):
+    b, unit = bundles
+    r = score_recording(b["grade"], _recording(unit, 64.0, 0.4), FS, shaft_hz=HZ,
+                        baseline=_recording(unit, 1.0, 0.4))
+    assert r["feature_variant"] == "baseline" and r["grade"] == "beyond" and not r["ood"]
+    assert not any("scale-free" in w for w in r["warnings"])
+
+
+def test_several_models_fill_every_field(bundles):
+    b, unit = bundles
+    r = score_recording(list(b.values()), _recording(unit, 64.0, 0.6), FS, shaft_hz=HZ)
+    assert r["grade"] == "beyond"
+    # The detector is a CNN trained for 20 epochs on 32 recordings: only its form is tested.
+    p = r["beyond_limit_probability"]
+    assert 0 <= p <= 1 and r["beyond_limit"] is bool(p >= 0.5)
+    # Severity is the wear factor (exp of the predicted log); truth 64, tiny-data model.
+    assert 16 < r["severity"] < 256
+    band = b["severity"].metadata["severity_interval_log"]["scale_free"]
+    np.testing.assert_allclose(r["severity_interval"], r["severity"] * np.exp(band))
+
+
+def test_missing_channels_give_no_grade_but_a_flag_and_a_warning(bundles):
+    b, unit = bundles
+    sig = _recording(unit, 1.0, 0.6)
+    del sig["P7_z"]
+    r = score_recording(b["grade"], sig, FS, shaft_hz=HZ)
+    assert r["grade"] is None and r["ood"] is True
+    assert any("missing channel(s) P7_z" in w for w in r["warnings"])
+
+
+def test_a_recording_of_another_machine_is_flagged_not_graded(bundles):
+    b, _ = bundles
+    rng = np.random.default_rng(0)
+    noise = {c: 0.5 * rng.standard_normal(3000) for c in CHANNELS}  # broadband, 30x louder
+    r = score_recording(b["grade"], noise, FS, shaft_hz=HZ)
+    assert r["ood"] is True and r["grade"] is None and r["ood_score"] > 1
+    assert any("out of distribution" in w for w in r["warnings"])
+    kept = score_recording(b["grade"], noise, FS, shaft_hz=HZ, withhold_when_ood=False)
+    assert kept["ood"] is True and kept["grade"] is not None
+
+
+def test_an_estimated_shaft_speed_is_reported(bundles):
+    b, unit = bundles
+    r = score_recording(b["grade"], _recording(unit, 1.0, 0.6), FS)
+    assert r["shaft_source"] == "estimated" and r["speed_score"] is not None
+    # 0.6 s resolve the piston comb to well under 1 %.
+    assert r["shaft_hz"] == pytest.approx(HZ, rel=1e-2)
+
+
+@pytest.mark.parametrize(("change", "match"), [
+    (lambda s: {c: v[:500] for c, v in s.items()}, "shorter than one window"),
+    (lambda s: s | {"P1_x": np.full(3000, np.nan)}, "P1_x: NaN"),
+    (lambda s: s | {"P1_x": s["P1_x"][:-1]}, "different lengths"),
+    (lambda s: {}, "no channels"),
+])
+def test_bad_recordings_raise_value_errors(bundles, change, match):
+    b, unit = bundles
+    with pytest.raises(ValueError, match=match):
+        score_recording(b["grade"], change(_recording(unit, 1.0, 0.6)), FS, shaft_hz=HZ,
+                        name="pump.csv")
+    with pytest.raises(ValueError, match="fs must be a positive"):
+        score_recording(b["grade"], _recording(unit, 1.0, 0.6), -1.0)
+
+
+
+REAL = Path(__file__).resolve().parents[2] / "shared" / "realdata" / "cwru_bearing_npz"
+
+
+@pytest.mark.skipif(not REAL.is_dir(), reason="the shared real recordings are not present")
+def test_a_real_bearing_rig_recording_is_flagged_not_graded(table, tmp_path):
+    # CWRU drive-end accelerometer (in g) of a motor/bearing rig at 1797 rpm: real data of
+    # another machine. A one-channel model of the simulated pump must not grade it.
+    one = table.drop(columns=["P1_x", "P4_y"])
+    tm = train_model(one, "grade", "forest", variants=("plain", "scale_free"), test_size=0.34,
+                     feature_params={"max_order": 98}, n_estimators=30)
+    bundle = load_bundle(tm.save(tmp_path / "p7.zip"))
+    with gzip.open(REAL / "1797_Normal.npz.gz") as fh:
+        de = np.load(io.BytesIO(fh.read()))["DE"][:, 0] * 9.80665  # g -> m/s^2
+    r = score_recording(bundle, {"P7_z": de[:24000]}, 12000.0, shaft_hz=1797 / 60)
+    assert r["windows"] == 10 and r["feature_variant"] == "scale_free"
+    assert r["ood"] is True and r["grade"] is None and r["ood_score"] > 1
