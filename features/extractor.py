@@ -723,7 +723,7 @@ def _reference(vals: np.ndarray, base: np.ndarray, names: Sequence[str]) -> np.n
 
 
 def reference_to_baseline(features: pd.DataFrame, meta: pd.DataFrame) -> pd.DataFrame:
-    """Reference each row to the healthy rows of its unit and operating point.
+    """Reference each row to one healthy recording of its unit and operating point.
 
     Parameters
     ----------
@@ -738,8 +738,17 @@ def reference_to_baseline(features: pd.DataFrame, meta: pd.DataFrame) -> pd.Data
     -------
     pandas.DataFrame
         Same shape and labels: each feature divided by (kind ``"ratio"``) or minus
-        (``"difference"``, wrapped for ``"angle"``) the mean over the rows of the
-        same ``unit_id`` and ``operating_point`` with their lowest ``grade_index``.
+        (``"difference"``, wrapped for ``"angle"``) that of *one* recording of the same
+        ``unit_id`` and ``operating_point`` with their lowest ``grade_index``: the first
+        such recording (in row order) that is not the row itself, or the row itself
+        when it is the group's only healthy recording.
+
+    Notes
+    -----
+    A single other recording, not the mean of the healthy ones, is what scoring
+    has: one baseline recording of the pump, with its own noise. Referencing the
+    training rows the same way keeps the referenced features' spread (and so the
+    OOD detector's threshold) the same at training and at scoring time.
     """
     missing = [c for c in _META if c not in meta.columns]
     if missing:
@@ -753,8 +762,9 @@ def reference_to_baseline(features: pd.DataFrame, meta: pd.DataFrame) -> pd.Data
     for _, idx in m.groupby(["unit_id", "operating_point"], sort=False).indices.items():
         grades = m["grade_index"].to_numpy()[idx]
         healthy = idx[grades == grades.min()]
-        base = _mean_features(vals[healthy], names)
-        out[idx] = _reference(vals[idx], base[None, :], names)
+        base_rows = np.where(idx == healthy[0], healthy[1] if healthy.size > 1 else healthy[0],
+                             healthy[0])
+        out[idx] = _reference(vals[idx], vals[base_rows], names)
     return pd.DataFrame(out, columns=features.columns, index=features.index)
 
 

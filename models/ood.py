@@ -9,7 +9,12 @@ Method (documented choice): robust Mahalanobis distance.
 
 1. Each feature is centred on its training median and divided by its robust
    spread (1.4826 MAD; the standard deviation where the MAD is 0; 1 for a
-   constant feature, so that any departure from a constant is large).
+   constant feature, so that any departure from a constant is large), then
+   clipped to ``+-clip`` (default 8) robust standard deviations. The clip keeps a
+   few heavy-tailed features (e.g. ratios of noise-dominated bands to a quieter
+   baseline, which reach 1e5) from inflating the covariance and the threshold,
+   which would make every recording look typical; a recording of another machine
+   departs in hundreds of features and still lies far out.
 2. The covariance of the standardised features is the Ledoit-Wolf shrinkage
    estimate (well conditioned even with more features than recordings), kept in
    spectral form: the principal directions of the training rows, their shrunk
@@ -53,7 +58,7 @@ class _Fit(NamedTuple):
     rest: float  # shrunk variance in every other direction
 
 
-def _robust_fit(X: np.ndarray) -> _Fit:
+def _robust_fit(X: np.ndarray, clip: float) -> _Fit:
     """Robust standardisation and the Ledoit-Wolf shrunk covariance, in spectral form.
 
     With ``Zc`` the centred standardised rows (n, p), ``S = Zc^T Zc / n`` and shrinkage
@@ -66,7 +71,7 @@ def _robust_fit(X: np.ndarray) -> _Fit:
     sd = X.std(axis=0)
     tiny = np.finfo(float).tiny
     scale = np.where(scale > tiny, scale, np.where(sd > tiny, sd, 1.0))
-    Z = (X - center) / scale
+    Z = np.clip((X - center) / scale, -clip, clip)
     mean = Z.mean(axis=0)
     Zc = Z - mean
     n, p = Zc.shape
@@ -79,8 +84,8 @@ def _robust_fit(X: np.ndarray) -> _Fit:
     return _Fit(center, scale, mean, Vt.T, variances, max(a * mu, floor))
 
 
-def _distance(X: np.ndarray, fit: _Fit) -> np.ndarray:
-    Z = (X - fit.center) / fit.scale - fit.mean
+def _distance(X: np.ndarray, fit: _Fit, clip: float) -> np.ndarray:
+    Z = np.clip((X - fit.center) / fit.scale, -clip, clip) - fit.mean
     proj = Z @ fit.components  # (n, r)
     inside = np.sum(proj**2 / fit.variances, axis=1)
     resid = np.maximum(np.sum(Z**2, axis=1) - np.sum(proj**2, axis=1), 0.0)
@@ -102,6 +107,9 @@ class OODDetector(OutlierMixin, BaseEstimator):
         Factor [1] applied to the threshold (>= 1 makes the flag more conservative).
     random_state : int
         Seed of the fold assignment.
+    clip : float
+        Standardised features are clipped to ``+-clip`` robust standard deviations
+        before the covariance and the distance (``inf``: no clipping).
 
     Attributes
     ----------
@@ -124,11 +132,12 @@ class OODDetector(OutlierMixin, BaseEstimator):
     """
 
     def __init__(self, quantile: float = 0.99, n_folds: int = 5, margin: float = 1.0,
-                 random_state: int = 0) -> None:
+                 random_state: int = 0, clip: float = 8.0) -> None:
         self.quantile = quantile
         self.n_folds = n_folds
         self.margin = margin
         self.random_state = random_state
+        self.clip = clip
 
     def fit(self, X: Any, y: Any = None, groups: Any = None) -> OODDetector:
         """Fit on training features ``X`` (n, p); ``groups`` (n,) keeps groups within one fold."""
@@ -139,6 +148,9 @@ class OODDetector(OutlierMixin, BaseEstimator):
             raise ValueError(f"margin must be a positive number, got {self.margin!r}")
         if isinstance(self.n_folds, bool) or int(self.n_folds) != self.n_folds or self.n_folds < 1:
             raise ValueError(f"n_folds must be a positive integer, got {self.n_folds!r}")
+        clip = float(self.clip)
+        if not clip > 0:
+            raise ValueError(f"clip must be > 0 (robust standard deviations), got {self.clip!r}")
         X = validate_data(self, X, dtype=np.float64)
         n = len(X)
         rng = np.random.default_rng(self.random_state)
@@ -156,15 +168,15 @@ class OODDetector(OutlierMixin, BaseEstimator):
             oof = np.empty(n)
             for f in range(k):
                 test = fold == f
-                oof[test] = _distance(X[test], _robust_fit(X[~test]))
+                oof[test] = _distance(X[test], _robust_fit(X[~test], clip), clip)
         else:
             oof = None
-        fit = _robust_fit(X)
+        fit = _robust_fit(X, clip)
         self.center_, self.scale_, self.mean_ = fit.center, fit.scale, fit.mean
         self.components_, self.variances_, self.rest_variance_ = (
             fit.components, fit.variances, fit.rest)
         if oof is None:
-            oof = _distance(X, fit)
+            oof = _distance(X, fit, clip)
         self.train_distances_ = oof
         finite = oof[np.isfinite(oof)]
         thr = float(np.quantile(finite, q)) if finite.size else 1.0
@@ -181,7 +193,7 @@ class OODDetector(OutlierMixin, BaseEstimator):
         X = self._features(X)
         fit = _Fit(self.center_, self.scale_, self.mean_, self.components_, self.variances_,
                    self.rest_variance_)
-        return _distance(X, fit)
+        return _distance(X, fit, float(self.clip))
 
     def ood_score(self, X: Any) -> np.ndarray:
         """``distance / threshold_`` (n,): above 1 means out of distribution."""

@@ -20,10 +20,15 @@ feature variants) and a recording as channel arrays [m/s^2] at ``fs`` [Hz]:
    severity model) are averaged over the windows.
 5. **Out of distribution.** The variant's OOD detector scores each window
    (``models.ood``); the recording's ``ood_score`` is the median over windows, and
-   non-finite features count as infinitely far. Above 1 the recording is flagged,
-   and (``withhold_when_ood``, default) its grade, severity and ``beyond_limit``
-   are withheld (None) with a warning, so that a recording from another machine is
-   never reported as a confident wear grade.
+   non-finite features count as infinitely far. Above 1 the variant is out of
+   distribution and the next usable variant is tried (a warning says so); if every
+   variant is out, the recording is flagged with the preferred variant's score, and
+   (``withhold_when_ood``, default) its grade, severity and ``beyond_limit`` are
+   withheld (None) with a warning, so that a recording from another machine is
+   never reported as a confident wear grade. When the shaft speed was estimated
+   from the signal and the features cannot be computed at that speed (e.g. the
+   sampling rate does not cover the model's highest order there), the recording is
+   likewise flagged rather than failed; with a given speed that is an error.
 """
 
 from __future__ import annotations
@@ -90,19 +95,25 @@ def _target_of(info: Mapping, metadata: Mapping) -> str:
     return "beyond_limit" if labels and all(isinstance(v, bool) for v in labels) else "grade"
 
 
-def _choose_variant(bundle: ModelBundle, available: set[str], has_baseline: bool
-                    ) -> tuple[str | None, list[str], list[str]]:
-    """(variant or None, warnings, missing channels of the preferred variant)."""
+def _candidates(bundle: ModelBundle, available: set[str], has_baseline: bool
+                ) -> tuple[list[tuple[str, str | None]], list[str], list[str]]:
+    """Usable variants in order of preference, each with the warning its use implies.
+
+    Returns ``([(variant, warning or None), ...], general warnings, missing channels of
+    the preferred variant)``. Order: ``baseline`` (only with a baseline recording),
+    ``scale_free``, ``plain``; a variant lacking a channel of the recording is skipped.
+    """
     comps = bundle.metadata["components"]
     names = list(bundle.variants) or ["model"]
     order = [v for v in _VARIANT_ORDER if v in names] + [v for v in names
                                                          if v not in _VARIANT_ORDER]
     if not has_baseline:
         order = [v for v in order if v != "baseline"] or order
-    warnings: list[str] = []
+    general: list[str] = []
     if has_baseline and "baseline" not in names:
-        warnings.append("baseline recording not used: this model has no baseline variant")
+        general.append("baseline recording not used: this model has no baseline variant")
     first_missing: list[str] = []
+    usable: list[tuple[str, str | None]] = []
     for v in order:
         need = comps[v].get("channels") or bundle.metadata.get("channels") or []
         missing = [c for c in need if c not in available]
@@ -111,13 +122,14 @@ def _choose_variant(bundle: ModelBundle, available: set[str], has_baseline: bool
             continue
         if v == "baseline" and not has_baseline:
             continue
+        warn = None
         if v == "scale_free" and "baseline" in names and not has_baseline:
-            warnings.append("no baseline recording: scale-free features only")
+            warn = "no baseline recording: scale-free features only"
         elif v == "plain" and bundle.variants:
-            warnings.append("plain features: absolute levels of the simulator need not match "
-                            "a real casing")
-        return v, warnings, []
-    return None, warnings, first_missing
+            warn = ("plain features: absolute levels of the simulator need not match a real "
+                    "casing")
+        usable.append((v, warn))
+    return usable, general, ([] if usable else first_missing)
 
 
 def _window_table(signals: Mapping[str, np.ndarray], fs: float, shaft_hz: float,
@@ -223,49 +235,74 @@ def score_recording(bundles: ModelBundle | Sequence[ModelBundle], signals: Mappi
     available = set(sig) if base is None else set(sig) & set(base)
     ood_scores, variants = [], []
     for bundle in bundles:
-        variant, warns, missing = _choose_variant(bundle, available, base is not None)
+        usable, general, missing = _candidates(bundle, available, base is not None)
         first = (bundle.variants or ("model",))[0]
-        target = _target_of(bundle.metadata["components"][variant or first], bundle.metadata)
-        out["warnings"].extend(warns)
-        if variant is None:
+        target = _target_of(bundle.metadata["components"][usable[0][0] if usable else first],
+                            bundle.metadata)
+        out["warnings"].extend(general)
+        if not usable:
             out["ood"] = True
             out["warnings"].append(f"{target} model: missing channel(s) {', '.join(missing)}; "
                                    "no prediction")
             continue
-        model, ood, info = bundle.get(variant if bundle.variants else None)
-        variants.append(variant if bundle.variants else bundle.metadata.get("variant", "plain"))
-        chans = info.get("channels") or bundle.metadata.get("channels") or sorted(available)
-        duration = bundle.metadata.get("duration")
-        table = _window_table(sig, fs, shaft_hz, duration, chans, name, 1)
-        n_win = len(table)
-        if variant == "baseline":
-            b_hz = shaft_hz if out["shaft_source"] == "given" else estimate_shaft_hz(
-                np.stack(list(base.values())), baseline_fs or fs)[0]
-            btab = _window_table(base, baseline_fs or fs, b_hz, duration, chans,
-                                 f"baseline of {name}", 0)
-            table = pd.concat([btab, table], ignore_index=True)
-        rows = np.arange(len(table) - n_win, len(table))
-        try:
-            final, inputs, feats = _split_model(model, table)
-        except ValueError as exc:
-            if out["shaft_source"] == "estimated":
-                raise ValueError(f"{exc} (shaft speed {shaft_hz:.4g} Hz estimated from the "
-                                 f"signal, comb score {out['speed_score']:.2f}; give it if "
-                                 "known)") from None
-            raise
-        score = _ood_score(ood, feats[rows])
-        if score is not None:
-            score = float(score)
-            ood_scores.append(score)
-        flagged = score is not None and not score <= 1.0
-        out["windows"] = n_win
-        if flagged:
-            out["ood"] = True
-        if flagged and withhold_when_ood:
-            out["warnings"].append(f"{target} model: out of distribution (score "
-                                   f"{score:.3g} > 1); wear state not reported")
-            continue
-        _predict_into(out, target, final, inputs, rows, bundle, variant)
+        first_flagged = None
+        for i, (variant, warn) in enumerate(usable):
+            more = i + 1 < len(usable)
+            model, ood, info = bundle.get(variant if bundle.variants else None)
+            chans = info.get("channels") or bundle.metadata.get("channels") or sorted(available)
+            duration = bundle.metadata.get("duration")
+            table = _window_table(sig, fs, shaft_hz, duration, chans, name, 1)
+            n_win = len(table)
+            if variant == "baseline":
+                b_hz = shaft_hz if out["shaft_source"] == "given" else estimate_shaft_hz(
+                    np.stack(list(base.values())), baseline_fs or fs)[0]
+                btab = _window_table(base, baseline_fs or fs, b_hz, duration, chans,
+                                     f"baseline of {name}", 0)
+                table = pd.concat([btab, table], ignore_index=True)
+            rows = np.arange(len(table) - n_win, len(table))
+            out["windows"] = n_win
+            try:
+                final, inputs, feats = _split_model(model, table)
+            except ValueError as exc:
+                if out["shaft_source"] != "estimated":
+                    raise
+                # The speed came from the signal itself: a recording whose features cannot
+                # be computed at its own estimated speed is unlike the training data.
+                out["ood"] = True
+                ood_scores.append(math.inf)
+                out["warnings"].append(
+                    f"{target} model: features cannot be computed at the estimated shaft speed "
+                    f"{shaft_hz:.4g} Hz (comb score {out['speed_score']:.2f}): {exc}; treated "
+                    "as out of distribution (give --rpm if the speed is known)")
+                break
+            score = _ood_score(ood, feats[rows])
+            flagged = score is not None and not score <= 1.0
+            if flagged and more:
+                # Try the next variant; if every variant is out of distribution, the
+                # preferred one is reported below.
+                first_flagged = first_flagged or (variant, warn, score, final, inputs, rows)
+                continue
+            if flagged and first_flagged is not None:
+                variant, warn, score, final, inputs, rows = first_flagged
+            elif first_flagged is not None:
+                out["warnings"].append(f"{target} model: {first_flagged[0]} features out of "
+                                       f"distribution (score {first_flagged[2]:.3g} > 1); "
+                                       f"used {variant} features")
+            if score is not None:
+                ood_scores.append(float(score))
+            if warn:
+                out["warnings"].append(warn)
+            variants.append(variant if bundle.variants else
+                            bundle.metadata.get("variant", "plain"))
+            if flagged:
+                out["ood"] = True
+                if withhold_when_ood:
+                    out["warnings"].append(f"{target} model: out of distribution (score "
+                                           f"{score:.3g} > 1); wear state not reported")
+                    break
+            _predict_into(out, target, final, inputs, rows, bundle, variant)
+            break
+    out["warnings"] = list(dict.fromkeys(out["warnings"]))  # each warning once
     out["ood_score"] = max(ood_scores) if ood_scores else None
     out["feature_variant"] = variants[0] if len(set(variants)) == 1 else (
         ",".join(dict.fromkeys(variants)) or None)

@@ -271,3 +271,18 @@ def test_parse_feature_name():
             parse_feature_name(bad)
     with pytest.raises(ValueError, match="unknown"):
         feature_info("P7_z__spectrum__area")
+
+
+def test_reference_to_baseline_uses_one_other_healthy_recording():
+    """Training rows are referenced like a scoring-time baseline: to one other recording."""
+    from features import reference_to_baseline
+
+    cols = ["P7_z__trajectory__area", "P7_z__order__phase_14"]
+    feats = pd.DataFrame([[2.0, 0.1], [4.0, 0.3], [8.0, 0.2], [6.0, 0.0]], columns=cols)
+    meta = pd.DataFrame({"unit_id": [0, 0, 0, 0], "operating_point": [0, 0, 0, 0],
+                         "grade_index": [0, 0, 1, 1]})
+    ref = reference_to_baseline(feats, meta)
+    # healthy rows 0 and 1 refer to each other, worn rows to the first healthy row (0)
+    np.testing.assert_allclose(ref[cols[0]], [2.0 / 4.0, 4.0 / 2.0, 8.0 / 2.0, 6.0 / 2.0])
+    np.testing.assert_allclose(ref[cols[1]], [0.1 - 0.3, 0.3 - 0.1, 0.2 - 0.1, 0.0 - 0.1],
+                               atol=1e-12)

@@ -98,3 +98,18 @@ def test_distance_equals_the_ledoit_wolf_mahalanobis_distance(shape):
     Zc = Z - Z.mean(axis=0)
     ref = np.sqrt(np.einsum("ij,jk,ik->i", Zc, lw.precision_, Zc) / shape[1])
     np.testing.assert_allclose(det.distance(X), ref, rtol=1e-8)
+
+
+def test_a_few_heavy_tailed_features_do_not_blind_the_detector():
+    """Ratios of noise-dominated bands reach 1e5 in a few training rows; the clip keeps
+    them from inflating covariance and threshold (without it every row looks typical)."""
+    rng = np.random.default_rng(5)
+    X = rng.standard_normal((200, 50))
+    X[:6, :3] = 1e5  # 3 % of the rows, 3 of 50 features, blown up
+    shifted = rng.standard_normal((50, 50)) + 3.0  # another machine: every feature moves
+    typical = rng.standard_normal((50, 50))
+    clipped = OODDetector(random_state=0).fit(X)
+    assert clipped.is_ood(shifted).mean() > 0.95
+    assert clipped.is_ood(typical).mean() < 0.1
+    blind = OODDetector(clip=np.inf, random_state=0).fit(X)
+    assert blind.is_ood(shifted).mean() < 0.05  # what the clip protects against

@@ -1,0 +1,32 @@
+"""Text formatting of metrics for the command-line reports (no computation here)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+
+def _f(x: Any, fmt: str = ".3f") -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "n/a"
+    return format(float(x), fmt)
+
+
+def format_metrics(target: str, report: dict) -> str:
+    """One line of the headline metrics of a validation/evaluation report."""
+    o = report.get("overall", {})
+    n = report.get("n", o.get("n"))
+    if target == "severity":
+        return (f"n={n}  MAE(log factor)={_f(o.get('mae_log'))}  "
+                f"typical factor error x{_f(o.get('factor_error'), '.2f')}  R2={_f(o.get('r2'))}")
+    line = f"n={n}  accuracy={_f(o.get('accuracy'))}  macro-F1={_f(o.get('macro_f1'))}"
+    if o.get("roc_auc") is not None:
+        line += f"  ROC-AUC={_f(o.get('roc_auc'))}"
+    if report.get("ece") is not None:
+        line += f"  ECE={_f(report.get('ece'))}"
+    return line
+
+
+def snr_label(snr: float) -> str:
+    """``"inf"`` for noiseless, else the SNR in dB."""
+    return "noiseless" if math.isinf(float(snr)) else f"{float(snr):g} dB"

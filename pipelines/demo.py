@@ -1,0 +1,146 @@
+"""python -m pipelines.demo: the whole toolkit end to end on the embedded default, in minutes.
+
+1. generate a small dataset (the default config, 2 recordings per unit, operating
+   point and grade: 144 recordings of 7 channels, 1 s at 20 kHz);
+2. train random-forest models for the three targets (wear grade, the
+   limit-trajectory detector ``beyond_limit``, severity) on 4 of the 6 pump units;
+3. evaluate them on the 2 held-out units (reports with figures);
+4. simulate a pump unit none of the models has seen (another seed), write its
+   recordings at each wear grade as CSV and WAV files, like an accelerometer
+   export, plus a healthy recording of it as a baseline;
+5. score those files without and with the baseline, as a user would.
+
+Everything goes under ``--out`` (default ``out/demo``). The steps call the same
+commands a user runs (``pipelines.generate``, ``train``, ``evaluate``, ``score``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import pandas as pd
+
+from features.readers import write_recording
+from simulate.dataset import load_config
+
+from . import evaluate, generate, score, train
+from ._cli import parser, run
+
+TARGETS = (("grade", "grade"), ("beyond_limit", "limit"), ("severity", "severity"))
+
+
+def build_parser():
+    p = parser("python -m pipelines.demo", "Generate, train, evaluate and score: the toolkit "
+               "end to end on the embedded default (a few minutes on 2 cores).",
+               "example:\n  python -m pipelines.demo --out out/demo\n")  # fmt: skip
+    p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
+    p.add_argument("--workers", type=int, default=0, help="generator processes (0: one per CPU)")
+    p.add_argument("--recordings-per-grade", type=int, default=2, metavar="N",
+                   help="recordings per (unit, operating point, grade) (default 2)")
+    p.add_argument("--model", choices=("forest", "gbm"), default="forest")
+    return p
+
+
+def _step(title: str) -> float:
+    print(f"\n== {title}", flush=True)
+    return time.perf_counter()
+
+
+def _call(module, args: list) -> str:
+    """Run a command's main() in-process, show and return its stdout; stop on failure."""
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = run(module.main, [str(a) for a in args], prog=module.__name__)
+    text = buf.getvalue()
+    sys.stdout.write(text)
+    if code != 0:
+        raise SystemExit(code)
+    return text
+
+
+def field_recordings(out: Path, seed: int, workers: int) -> pd.DataFrame:
+    """Simulate an unseen pump unit (another seed) at every grade: the 'field' files."""
+    cfg = load_config().with_overrides(seed=seed + 1, recordings_per_grade=2)
+    raw = dict(cfg.raw)
+    raw["units"] = dict(raw["units"], count=1)
+    raw["operating_points"] = dict(raw["operating_points"], count=1)
+    raw["noise"] = dict(raw["noise"], snr_db=[30.0])
+    toml = out / "field.toml"
+    toml.write_text(type(cfg)(raw=raw, source=str(toml)).to_toml())
+    _call(generate, ["--config", toml, "--out", out / "field_data", "--quiet", "--overwrite",
+                     "--workers", workers])  # fmt: skip
+    return pd.read_parquet(out / "field_data").sort_values("recording_id")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    out: Path = args.out
+    (out / "models").mkdir(parents=True, exist_ok=True)
+    t_all = time.perf_counter()
+
+    t = _step("1/5 generate a small dataset (pipelines.generate)")
+    data = out / "data"
+    _call(generate, ["--out", data, "--recordings-per-grade", args.recordings_per_grade,
+                     "--workers", args.workers, "--overwrite", "--quiet"])  # fmt: skip
+    manifest = json.loads((data / "_manifest.json").read_text())
+    print(f"{manifest['rows']} recordings in {data} ({time.perf_counter() - t:.0f} s); "
+          f"limit_factor = {manifest['limit_factor']:g}")
+
+    models = {}
+    for target, name in TARGETS:
+        t = _step(f"2/5 train {args.model} for {target} (pipelines.train)")
+        models[name] = out / "models" / f"{name}.zip"
+        _call(train, ["--data", data, "--model", args.model, "--target", target,
+                      "--out", models[name]])  # fmt: skip
+
+    for target, name in TARGETS:
+        _step(f"3/5 evaluate the {target} model on the held-out units (pipelines.evaluate)")
+        _call(evaluate, ["--model", models[name], "--data", data, "--out",
+                         out / "reports" / name])  # fmt: skip
+
+    _step("4/5 simulate an unseen pump unit and write its recordings as CSV and WAV")
+    rec_dir = out / "recordings"
+    rec_dir.mkdir(exist_ok=True)
+    field = field_recordings(out, manifest["seed"], args.workers)
+    channels = manifest["channels"]
+    files, truth = [], []
+    for _, row in field.iterrows():
+        signals = {c: row[c].astype(float) for c in channels}
+        k = int(row.recording_id[-3:])
+        if row.grade_index == 0 and k == 0:
+            baseline = write_recording(rec_dir / "healthy_baseline.csv", signals, fs=row.fs)
+            continue
+        if k != 1:
+            continue
+        stem = f"{row.grade_index}_{row.grade}"
+        for suffix in ("csv", "wav"):
+            files.append(write_recording(rec_dir / f"{stem}.{suffix}", signals, fs=row.fs))
+        truth.append(f"  {stem}: wear factor {row.wear_factor:.3g} "
+                     f"(beyond_limit {bool(row.beyond_limit)}), {row.omega * 30 / math.pi:.0f} rpm")
+    print("true state of the unseen unit's recordings (SNR 30 dB):")
+    print("\n".join(truth))
+
+    model_args = [a for m in models.values() for a in ("--model", m)]
+    _step("5/5 score them (pipelines.score), without a baseline: scale-free features")
+    _call(score, model_args + ["--out", out / "scores.txt", *files])
+    _step("5/5 score them with the healthy baseline recording of the same pump")
+    _call(score, model_args + ["--baseline", baseline, "--out", out / "scores_baseline.txt",
+                               *files])  # fmt: skip
+    _call(score, model_args + ["--baseline", baseline, "--json", "--out",
+                               out / "scores_baseline.json", *files[:1]])  # fmt: skip
+
+    print(f"\ndone in {time.perf_counter() - t_all:.0f} s. Under {out}: data/ (dataset), "
+          "models/ (grade, limit, severity), reports/<model>/report.md with figures, "
+          "recordings/ (CSV, WAV), scores*.txt")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run(main, prog="pipelines.demo"))

@@ -1,0 +1,209 @@
+"""python -m pipelines.evaluate: metrics, detectability curve, calibration and ROC of a model."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from models import apply_split, evaluate_model, load_bundle, model_features
+from models.persist import jsonable
+from simulate._util import atomic_write_text
+
+from . import _eval_plots as plots
+from ._cli import UserError, parser, run
+from ._data import load_dataset
+from ._report import format_metrics, snr_label
+from ._sim_plots import save
+
+EPILOG = """\
+example:
+  python -m pipelines.evaluate --model grade.zip --data data/default --out reports/grade
+
+Which recordings are evaluated: when --data is the dataset the model was trained on
+(same dataset identity), only the recordings of the split's held-out part (whole
+pump units, or the held-out speed range) are used; any other dataset is unseen, and
+all of it is used. The report says which. Outputs in --out: metrics.json, report.md
+and PNG figures (confusion matrix, metric against SNR = the detectability curve,
+reliability curve, ROC of the limit detector, predicted vs true severity).
+"""
+
+
+def build_parser():
+    p = parser("python -m pipelines.evaluate", "Evaluate a saved wear model on a dataset and "
+               "write a report with figures.", EPILOG)  # fmt: skip
+    p.add_argument("--model", type=Path, required=True, help="model file from pipelines.train")
+    p.add_argument("--data", type=Path, required=True, help="dataset directory")
+    p.add_argument("--out", type=Path, required=True, help="report directory (created)")
+    p.add_argument("--all-rows", action="store_true",
+                   help="evaluate every recording, even those the model was trained on")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    return p
+
+
+def _rows(table: pd.DataFrame, manifest: dict, meta: dict, all_rows: bool) -> tuple:
+    trained_on = (meta.get("dataset") or {}).get("identity")
+    if all_rows:
+        return np.arange(len(table)), "all recordings (--all-rows; includes training rows)"
+    if trained_on == manifest["identity"] and meta.get("split"):
+        split = apply_split(table, meta["split"])
+        return split.test, f"held-out part of the training split: {split.description}"
+    return np.arange(len(table)), "all recordings (a dataset the model was not trained on)"
+
+
+def _ood_rate(model, ood, table: pd.DataFrame) -> float | None:
+    if ood is None:
+        return None
+    feats = model_features(model, table)
+    finite = np.all(np.isfinite(feats), axis=1)
+    flagged = np.ones(len(feats), dtype=bool)
+    if finite.any():
+        flagged[finite] = ood.is_ood(feats[finite])
+    return float(flagged.mean())
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    bundle = load_bundle(args.model)
+    meta = bundle.metadata
+    target = meta.get("target")
+    if target not in ("grade", "beyond_limit", "severity"):
+        raise UserError(f"{args.model}: metadata does not say which target the model predicts")
+    table, manifest = load_dataset(args.data)
+    rows, which = _rows(table, manifest, meta, args.all_rows)
+    if len(rows) == 0:
+        raise UserError(f"{args.data}: no recordings to evaluate ({which})")
+    sub = table.iloc[rows].reset_index(drop=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    variants = list(bundle.variants) or ["model"]
+    t0 = time.perf_counter()
+    reports, ood_rates = {}, {}
+    for v in variants:
+        est, ood, _ = bundle.get(None if not bundle.variants else v)
+        reports[v] = evaluate_model(est, sub, target)
+        ood_rates[v] = _ood_rate(est, ood, sub)
+    figures = _figures(args.out, target, reports, meta)
+    summary = {
+        "model": str(args.model), "target": target, "kind": meta.get("kind"),
+        "dataset": {"path": str(args.data), "identity": manifest["identity"],
+                    "rows": int(len(table))},
+        "trained_on": meta.get("dataset"), "evaluated_rows": int(len(rows)), "which": which,
+        "seconds": time.perf_counter() - t0, "figures": figures,
+        "variants": {v: {k: r.get(k) for k in ("n", "overall", "labels", "ece")}
+                     | {"by_snr": r["by_snr"].to_dict(orient="records") if "by_snr" in r
+                        else None, "ood_rate": ood_rates[v]} for v, r in reports.items()},
+    }  # fmt: skip
+    atomic_write_text(args.out / "metrics.json", json.dumps(jsonable(summary), indent=1))
+    atomic_write_text(args.out / "report.md", _markdown(summary, reports))
+    if not args.quiet:
+        print(f"evaluated {args.model} ({target}) on {len(rows)} recordings: {which}")
+        for v, r in reports.items():
+            rate = ood_rates[v]
+            extra = "" if rate is None else f"  flagged OOD {rate:.1%}"
+            print(f"  [{v}] {format_metrics(target, r)}{extra}")
+        print(f"wrote {args.out / 'report.md'}, metrics.json and {len(figures)} figures")
+    return 0
+
+
+def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
+    names = []
+
+    def put(fig, name):
+        save(fig, out / name)
+        names.append(name)
+
+    by_snr = {v: r.get("by_snr") for v, r in reports.items()}
+    if target == "severity":
+        put(plots.detectability(by_snr, "mae_log", "MAE of log wear factor",
+                                "Severity error against SNR (held-out recordings)"),
+            "detectability.png")  # fmt: skip
+        lim = (meta.get("dataset") or {}).get("limit_factor")
+        put(plots.severity_scatter({v: (r["y_true"], r["y_pred"]) for v, r in reports.items()},
+                                   "Severity: predicted vs true wear factor", lim),
+            "severity.png")  # fmt: skip
+        return names
+    labels = next(iter(reports.values()))["labels"]
+    cms = {v: np.asarray(r["overall"]["confusion_matrix"]) for v, r in reports.items()}
+    put(plots.confusion(cms, labels, f"Confusion matrix: {target}"), "confusion.png")
+    chance = 1.0 / len(labels) if labels else None
+    put(plots.detectability(by_snr, "accuracy", "accuracy",
+                            f"Detectability: {target} accuracy against SNR", chance),
+        "detectability.png")  # fmt: skip
+    curves = {v: r.get("reliability") for v, r in reports.items() if r.get("proba") is not None}
+    if curves:
+        put(plots.reliability(curves, f"Reliability: {target}"), "reliability.png")
+    if target == "beyond_limit":
+        rocs = {v: (r.get("roc"), r["overall"].get("roc_auc")) for v, r in reports.items()}
+        if any(df is not None for df, _ in rocs.values()):
+            put(plots.roc(rocs, "Limit-trajectory detector (beyond_limit): ROC"), "roc.png")
+    return names
+
+
+def _cell(x, fmt=".3f") -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "n/a"
+    return format(x, fmt) if isinstance(x, int | float) else str(x)
+
+
+def _markdown(summary: dict, reports: dict) -> str:
+    target = summary["target"]
+    lines = [
+        f"# Evaluation of `{summary['model']}`",
+        "",
+        f"- target: **{target}**, estimator: {summary['kind']}",
+        f"- dataset: `{summary['dataset']['path']}` (identity `{summary['dataset']['identity']}`"
+        f", {summary['dataset']['rows']} recordings)",
+        f"- trained on: identity `{(summary['trained_on'] or {}).get('identity')}`",
+        f"- evaluated: {summary['evaluated_rows']} recordings, {summary['which']}",
+        "",
+        "## Overall",
+        "",
+    ]
+    if target == "severity":
+        lines += ["| variant | n | MAE log factor | typical factor error | R2 | flagged OOD |",
+                  "|---|---|---|---|---|---|"]
+        for v, r in reports.items():
+            o = r["overall"]
+            rate = summary["variants"][v]["ood_rate"]
+            lines.append(f"| {v} | {o['n']} | {_cell(o.get('mae_log'))} | "
+                         f"x{_cell(o.get('factor_error'), '.2f')} | {_cell(o.get('r2'))} | "
+                         f"{_cell(rate, '.1%')} |")  # fmt: skip
+    else:
+        lines += ["| variant | n | accuracy | macro-F1 | ROC-AUC | ECE | flagged OOD |",
+                  "|---|---|---|---|---|---|---|"]
+        for v, r in reports.items():
+            o = r["overall"]
+            rate = summary["variants"][v]["ood_rate"]
+            lines.append(f"| {v} | {o['n']} | {_cell(o.get('accuracy'))} | "
+                         f"{_cell(o.get('macro_f1'))} | {_cell(o.get('roc_auc'))} | "
+                         f"{_cell(r.get('ece'))} | {_cell(rate, '.1%')} |")  # fmt: skip
+    lines += ["", "## Against SNR (detectability)", ""]
+    metric = "mae_log" if target == "severity" else "accuracy"
+    for v, r in reports.items():
+        df = r.get("by_snr")
+        if df is None:
+            continue
+        cells = ", ".join(f"{snr_label(s)}: {_cell(m)} (n={n})"
+                          for s, m, n in zip(df["snr_db"], df[metric], df["n"], strict=True))
+        lines.append(f"- {v}, {metric}: {cells}")
+    if target != "severity":
+        lines += ["", "## Confusion matrices (rows true, columns predicted)", ""]
+        for v, r in reports.items():
+            labels = [str(x) for x in r["labels"]]
+            lines += [f"**{v}**", "", "| true \\ predicted | " + " | ".join(labels) + " |",
+                      "|---" * (len(labels) + 1) + "|"]
+            for lab, row in zip(labels, r["overall"]["confusion_matrix"], strict=True):
+                lines.append(f"| {lab} | " + " | ".join(str(c) for c in row) + " |")
+            lines.append("")
+    lines += ["## Figures", ""] + [f"![{f}]({f})" for f in summary["figures"]]
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    sys.exit(run(main, prog="pipelines.evaluate"))

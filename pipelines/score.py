@@ -1,0 +1,216 @@
+"""python -m pipelines.score: wear grade, severity and limit detection for real recordings."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from features.readers import FORMATS, read_recording, shaft_hz_from_tachometer
+from models import load_bundle, score_recording
+from models.persist import jsonable
+from simulate._util import atomic_write_text
+from simulate.schema import is_channel_name
+
+from ._cli import UserError, parser, run
+
+#: Keys of each result (JSON object / CSV column), in order.
+KEYS = ("file", "grade", "grade_probability", "severity", "severity_interval", "beyond_limit",
+        "beyond_limit_probability", "ood_score", "ood", "shaft_hz", "shaft_source",
+        "speed_score", "feature_variant", "windows", "probabilities", "warnings", "error")
+
+EPILOG = """\
+examples:
+  python -m pipelines.score --model grade.zip --model limit.zip --model sev.zip run1.csv
+  python -m pipelines.score --model grade.zip --baseline healthy.wav --rpm 1500 worn.wav
+  python -m pipelines.score --model grade.zip --fs 12000 --units g \\
+      --channel P1_x=DE --channel P7_z=FE --json bearing.npz.gz
+
+Formats (any may be gzip-compressed): csv/tsv/txt/dat (comment lines with % or #,
+header row; sampling rate from a time column or --fs), parquet, wav, mat (v5, v7.3),
+npz, tdms, uff (type 58). Channels are matched to the model's measurement channels
+by --channel POINT_AXIS=COLUMN or by column names like P1_x. The shaft speed is
+--rpm, else a tachometer channel in the file, else estimated from the piston-order
+comb (the output says which). A recording is cut into windows of the model's
+training duration; probabilities are averaged over windows.
+
+Without --baseline only scale-free features are used (the simulator's absolute
+levels need not match a real casing) and the output says so. A recording unlike the
+training data is flagged out of distribution (ood) and its wear state is not
+reported. Give one --model per target (grade, beyond_limit, severity).
+
+Exit status: 0 when every recording was scored, 2 when any failed (each failure is
+reported with the file and the problem; the others are still scored).
+"""
+
+
+def build_parser():
+    p = parser("python -m pipelines.score", "Score accelerometer recordings of an axial piston "
+               "pump with saved wear models.", EPILOG)  # fmt: skip
+    p.add_argument("recordings", nargs="+", type=Path, metavar="RECORDING")
+    p.add_argument("--model", type=Path, action="append", required=True,
+                   help="model file (repeat for several targets)")  # fmt: skip
+    p.add_argument("--baseline", type=Path, metavar="HEALTHY_RECORDING",
+                   help="recording of the same pump in a known healthy state")  # fmt: skip
+    p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate for files without one")
+    p.add_argument("--rpm", type=float, help="shaft speed [rev/min] (default: from a "
+                   "tachometer channel, else estimated)")  # fmt: skip
+    p.add_argument("--pulses-per-rev", type=int, default=1, metavar="N",
+                   help="tachometer pulses per revolution (default 1)")  # fmt: skip
+    p.add_argument("--units", choices=("m/s2", "g", "mm/s2"),
+                   help="unit of the samples (default: the file's label, else m/s2)")
+    p.add_argument("--channel", action="append", default=[], metavar="POINT_AXIS=COLUMN",
+                   help="map a file column to a measurement channel, e.g. P1_x='ch 0'")
+    p.add_argument("--format", choices=("auto",) + FORMATS, default="auto")
+    out = p.add_mutually_exclusive_group()
+    out.add_argument("--json", action="store_true", help="print a JSON array")
+    out.add_argument("--csv", action="store_true", help="print CSV for spreadsheets")
+    p.add_argument("--out", type=Path, help="also write the output to this file (atomically)")
+    return p
+
+
+def _channel_map(items: list[str]) -> dict[str, str] | None:
+    if not items:
+        return None
+    mapping = {}
+    for item in items:
+        name, sep, column = item.partition("=")
+        name, column = name.strip(), column.strip()
+        if not sep or not name or not column:
+            raise UserError(f"--channel {item!r}: expected POINT_AXIS=COLUMN, e.g. P1_x=ch0")
+        if not is_channel_name(name):
+            raise UserError(f"--channel {item!r}: {name!r} is not a channel name like P1_x")
+        if name in mapping:
+            raise UserError(f"--channel: {name} is mapped twice")
+        mapping[name] = column
+    return mapping
+
+
+def _read(path: Path, args, channel_map):
+    return read_recording(path, format=args.format, fs=args.fs, units=args.units,
+                          channel_map=channel_map)  # fmt: skip
+
+
+def _score_one(path: Path, bundles, args, channel_map, baseline) -> dict[str, Any]:
+    rec = _read(path, args, channel_map)
+    shaft_hz, source = None, None
+    warnings: list[str] = list(rec.warnings)
+    if args.rpm is not None:
+        shaft_hz, source = args.rpm / 60.0, "given"
+    elif rec.tachometer is not None:
+        try:
+            shaft_hz = shaft_hz_from_tachometer(rec.tachometer, rec.fs, args.pulses_per_rev)
+            source = "tachometer"
+        except ValueError as exc:
+            warnings.append(f"tachometer channel unusable ({exc}); speed estimated")
+    res = score_recording(bundles, rec.channels, rec.fs, shaft_hz=shaft_hz,
+                          baseline=None if baseline is None else baseline.channels,
+                          baseline_fs=None if baseline is None else baseline.fs,
+                          name=str(path))  # fmt: skip
+    if source is not None:
+        res["shaft_source"] = source
+    res["warnings"] = warnings + list(res.get("warnings") or [])
+    return res
+
+
+def _plain(res: dict) -> dict:
+    out = {k: res.get(k) for k in KEYS}
+    out["warnings"] = list(out["warnings"] or [])
+    score = out["ood_score"]
+    if isinstance(score, float) and not math.isfinite(score):
+        out["ood_score"] = None  # features unusable: no finite distance (JSON has no inf)
+        out["ood"] = True
+    return out
+
+
+def _fmt(x: Any, spec: str) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, float) and not math.isfinite(x):
+        return "inf"
+    return format(x, spec)
+
+
+def _table(results: list[dict]) -> str:
+    head = ["file", "grade", "p", "severity [90% interval]", "beyond_limit", "p", "ood",
+            "score", "shaft Hz", "variant"]
+    rows = []
+    for r in results:
+        if r["error"]:
+            rows.append([r["file"], "ERROR"] + [""] * (len(head) - 2))
+            continue
+        sev = "-" if r["severity"] is None else _fmt(r["severity"], ".3g")
+        if r["severity_interval"]:
+            lo, hi = r["severity_interval"]
+            sev += f" [{lo:.3g}, {hi:.3g}]"
+        shaft = "-" if r["shaft_hz"] is None else f"{r['shaft_hz']:.3f} ({r['shaft_source']})"
+        rows.append([r["file"], r["grade"] or "-", _fmt(r["grade_probability"], ".2f"), sev,
+                     "-" if r["beyond_limit"] is None else str(r["beyond_limit"]).lower(),
+                     _fmt(r["beyond_limit_probability"], ".2f"), "yes" if r["ood"] else "no",
+                     _fmt(r["ood_score"], ".3g"), shaft, r["feature_variant"] or "-"])
+    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
+    lines = ["  ".join(str(x).ljust(w) for x, w in zip(head, widths, strict=True)).rstrip()]
+    for row, r in zip(rows, results, strict=True):
+        lines.append("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
+        if r["error"]:
+            lines.append(f"    error: {r['error']}")
+        for w in r["warnings"]:
+            lines.append(f"    warning: {w}")
+    return "\n".join(lines) + "\n"
+
+
+def _csv(results: list[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(KEYS)
+    for r in results:
+        row = []
+        for k in KEYS:
+            v = r[k]
+            if isinstance(v, list | dict):
+                v = "; ".join(v) if k == "warnings" else json.dumps(jsonable(v))
+            row.append("" if v is None else v)
+        w.writerow(row)
+    return buf.getvalue()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.fs is not None and not (math.isfinite(args.fs) and args.fs > 0):
+        raise UserError(f"--fs must be a positive sampling rate [Hz], got {args.fs}")
+    if args.rpm is not None and not (math.isfinite(args.rpm) and args.rpm > 0):
+        raise UserError(f"--rpm must be positive [rev/min], got {args.rpm}")
+    if args.pulses_per_rev < 1:
+        raise UserError(f"--pulses-per-rev must be >= 1, got {args.pulses_per_rev}")
+    channel_map = _channel_map(args.channel)
+    bundles = [load_bundle(m) for m in args.model]
+    baseline = None if args.baseline is None else _read(args.baseline, args, channel_map)
+    results, failed = [], 0
+    for path in args.recordings:
+        try:
+            res = _score_one(path, bundles, args, channel_map, baseline) | {"error": None}
+        except ValueError as exc:  # RecordingError and bad-signal errors name the file
+            msg = str(exc) if str(path) in str(exc) else f"{path}: {exc}"
+            print(f"pipelines.score: error: {msg}", file=sys.stderr)
+            res = {"error": msg.removeprefix(f"{path}: ")}
+            failed += 1
+        results.append(_plain(res | {"file": str(path)}))
+    if args.json:
+        text = json.dumps(jsonable(results), indent=1) + "\n"
+    elif args.csv:
+        text = _csv(results)
+    else:
+        text = _table(results)
+    sys.stdout.write(text)
+    if args.out is not None:
+        atomic_write_text(args.out, text)
+    return 2 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(run(main, prog="pipelines.score"))

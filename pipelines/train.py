@@ -1,0 +1,122 @@
+"""python -m pipelines.train: fit a wear model on a generated dataset, validate it, save it."""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from models import CLASSIFIER_KINDS, TARGETS, VARIANTS, operating_range_split, train_model
+
+from ._cli import UserError, parser, run
+from ._data import load_dataset
+from ._report import format_metrics
+
+EPILOG = """\
+examples:
+  python -m pipelines.train --data data/default --model forest --target grade --out grade.zip
+  python -m pipelines.train --data data/default --model gbm --target beyond_limit --out limit.zip
+  python -m pipelines.train --data data/default --model forest --target severity --out sev.zip
+  python -m pipelines.train --data data/default --model cnn --target grade --out cnn.zip
+
+Targets: grade (multi-class wear grade), beyond_limit (the limit-trajectory
+detector), severity (regression of log wear factor). The split never mixes
+recordings of one pump unit across training and validation (--split units, the
+default), or trains on one speed range and validates on another
+(--split operating-range). One estimator is fitted per feature variant (plain,
+scale_free, baseline; the CNN: plain, scale_free) with an out-of-distribution
+detector each, so that scoring can use whichever variant a real recording allows.
+The model file (one zip, no pickle) records the training config, the dataset
+identity, the split and the validation metrics.
+"""
+
+
+def build_parser():
+    p = parser("python -m pipelines.train", "Train a wear classifier or severity regressor on a "
+               "pumpwear dataset and save it (models.save).", EPILOG)  # fmt: skip
+    p.add_argument("--data", type=Path, required=True, help="dataset directory")
+    p.add_argument("--model", choices=CLASSIFIER_KINDS, default="forest",
+                   help="estimator kind (default forest)")  # fmt: skip
+    p.add_argument("--target", choices=TARGETS, default="grade", help="what to predict")
+    p.add_argument("--out", type=Path, required=True, help="model file to write (.zip)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the split and estimators")
+    p.add_argument("--variants", default=None,
+                   help=f"comma list of feature variants (default: all of {','.join(VARIANTS)})")
+    p.add_argument("--split", choices=("units", "operating-range"), default="units",
+                   help="hold out whole units (default) or the top speed range")
+    p.add_argument("--test-size", type=float, default=0.25, metavar="F",
+                   help="fraction of units (or of the speed range) held out (default 0.25)")
+    p.add_argument("--max-order", type=int, default=None, metavar="K",
+                   help="feature models: highest shaft order used (default: the dataset's "
+                        "'harmonics'; scoring then needs fs > 2 K x shaft frequency)")
+    p.add_argument("--max-epochs", type=int, default=None, metavar="N",
+                   help="CNN only: upper bound on training epochs")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.target == "severity" and args.model == "logistic":
+        raise UserError("--model logistic is a classifier; use forest, gbm or cnn for severity")
+    if not 0.0 < args.test_size < 1.0:
+        raise UserError(f"--test-size must lie in (0, 1), got {args.test_size}")
+    if not args.out.parent.exists():
+        raise UserError(f"{args.out.parent}: output folder does not exist")
+    variants = None
+    if args.variants:
+        variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+        bad = [v for v in variants if v not in VARIANTS]
+        if bad:
+            raise UserError(f"--variants: unknown variant(s) {', '.join(bad)}; "
+                            f"choose from {', '.join(VARIANTS)}")  # fmt: skip
+    table, manifest = load_dataset(args.data)
+    split = None
+    if args.split == "operating-range":
+        threshold = float(table["omega"].quantile(1.0 - args.test_size))
+        split = operating_range_split(table, "omega", threshold=threshold, train="low")
+    kw = {}
+    feature_params = None
+    if args.model != "cnn":
+        max_order = args.max_order
+        if max_order is None:
+            max_order = int((manifest.get("config") or {}).get("harmonics", 200))
+        if max_order < 1:
+            raise UserError(f"--max-order must be >= 1, got {max_order}")
+        feature_params = {"max_order": max_order}
+    elif args.max_order is not None:
+        raise UserError("--max-order applies to the feature models, not to --model cnn")
+    if args.max_epochs is not None:
+        if args.model != "cnn":
+            raise UserError("--max-epochs applies to --model cnn only")
+        kw["max_epochs"] = args.max_epochs
+    t0 = time.perf_counter()
+    trained = train_model(table, args.target, args.model, variants=variants, split=split,
+                          test_size=args.test_size, seed=args.seed,
+                          feature_params=feature_params, **kw)  # fmt: skip
+    elapsed = time.perf_counter() - t0
+    meta = {
+        "training": {"command": "pipelines.train", "args": {
+            "data": str(args.data), "model": args.model, "target": args.target,
+            "seed": args.seed, "variants": variants, "split": args.split,
+            "test_size": args.test_size, "max_epochs": args.max_epochs,
+            "feature_params": feature_params}, "seconds": elapsed},
+        "dataset": {"path": str(args.data), "identity": manifest["identity"],
+                    "rows": manifest["rows"], "schema_version": manifest["schema_version"],
+                    "limit_factor": manifest.get("limit_factor"),
+                    "grades": manifest.get("grades")},
+    }  # fmt: skip
+    trained.save(args.out, meta)
+    if not args.quiet:
+        sp = trained.split
+        print(f"trained {args.model} for {args.target} on {len(sp.train)} recordings in "
+              f"{elapsed:.1f} s; validated on {len(sp.test)} held out ({sp.description})")
+        for variant, report in trained.validation.items():
+            print(f"  [{variant}] {format_metrics(args.target, report)}")
+        print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run(main, prog="pipelines.train"))
