@@ -62,10 +62,16 @@ def detectability(by_snr: Mapping[str, pd.DataFrame], metric: str, ylabel: str,
         x, labels, _ = _snr_axis(df["snr_db"])
         ax.plot(x, df[metric], "o-", label=variant)
         xs = x
+        if "n" in df:
+            for xi, yi, ni in zip(x, df[metric], df["n"], strict=True):
+                if yi is not None and np.isfinite(yi):
+                    ax.annotate(f"n={ni}", (xi, yi), textcoords="offset points", xytext=(4, 4),
+                                fontsize=7, color="0.4")
     if labels is not None:
         ax.set_xticks(xs, labels)
     if chance is not None:
-        ax.axhline(chance, color="0.5", ls=":", label="chance")
+        ax.axhline(chance, color="0.5", ls=":", label="chance (majority class)"
+                   if metric == "accuracy" else "chance")
     ax.set_xlabel("signal-to-noise ratio [dB]")
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)

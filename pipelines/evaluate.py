@@ -131,10 +131,18 @@ def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
     labels = next(iter(reports.values()))["labels"]
     cms = {v: np.asarray(r["overall"]["confusion_matrix"]) for v, r in reports.items()}
     put(plots.confusion(cms, labels, f"Confusion matrix: {target}"), "confusion.png")
-    chance = 1.0 / len(labels) if labels else None
-    put(plots.detectability(by_snr, "accuracy", "accuracy",
-                            f"Detectability: {target} accuracy against SNR", chance),
-        "detectability.png")  # fmt: skip
+    if target == "beyond_limit":
+        put(plots.detectability(by_snr, "roc_auc", "ROC-AUC",
+                                "Detectability of the limit trajectory against SNR", 0.5),
+            "detectability.png")  # fmt: skip
+    else:
+        # "chance" is the accuracy of always answering the most frequent class
+        counts = next(iter(reports.values()))["overall"]["confusion_matrix"]
+        totals = [sum(row) for row in counts]
+        chance = max(totals) / max(sum(totals), 1)
+        put(plots.detectability(by_snr, "accuracy", "accuracy",
+                                f"Detectability: {target} accuracy against SNR", chance),
+            "detectability.png")  # fmt: skip
     curves = {v: r.get("reliability") for v, r in reports.items() if r.get("proba") is not None}
     if curves:
         put(plots.reliability(curves, f"Reliability: {target}"), "reliability.png")
