@@ -22,6 +22,7 @@ coefficients are evaluated in closed form (no sampling error).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -192,10 +193,41 @@ def load_sum_harmonics(
     exactly. Returns an array ``(len(orders), 3)`` [N] such that each load sum is
     ``S(t) = S_0 + sum_{k>0} 2 Re(S_k exp(i k omega t))``.
     """
+    k = tuple(int(v) for v in np.atleast_1d(np.asarray(orders, dtype=int)))
+    shape = tuple(getattr(params, f) for f in _COURSE_FIELDS)
+    return _load_sum_harmonics(shape, k, course).copy()
+
+
+#: The fields that determine the pressure course and the load sums.
+_COURSE_FIELDS = ("n", "A", "p0", "p1", "dp", "ramp_width", "delivery_start", "ring_decay",
+                  "ring_period")
+
+
+@functools.lru_cache(maxsize=64)
+def _load_sum_harmonics(shape: tuple, orders: tuple[int, ...], course: str) -> np.ndarray:
+    """Cached core of ``load_sum_harmonics`` (recordings of one operating point share it)."""
+    params = _CourseParams(**dict(zip(_COURSE_FIELDS, shape, strict=True)))
     k = np.asarray(orders, dtype=int)
     c = pressure_fourier(params, k, course)
     c_lo = pressure_fourier(params, k - 1, course)
     c_hi = pressure_fourier(params, k + 1, course)
     keep = (k % params.n == 0).astype(float)
     scale = params.n * params.A * keep
-    return np.stack([c * scale, (c_lo + c_hi) / 2 * scale, (c_lo - c_hi) / 2j * scale], axis=1)
+    out = np.stack([c * scale, (c_lo + c_hi) / 2 * scale, (c_lo - c_hi) / 2j * scale], axis=1)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True)
+class _CourseParams:
+    """The pressure-course fields of ``PumpParameters`` (duck-typed for the functions above)."""
+
+    n: int
+    A: float
+    p0: float
+    p1: float
+    dp: float
+    ramp_width: float
+    delivery_start: float
+    ring_decay: float
+    ring_period: float

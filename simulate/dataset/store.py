@@ -40,10 +40,11 @@ from .config import ConfigError, GenerateConfig, Grade, build_config
 from .plan import Plan, Shard, light_modes, make_plan, resonance_margin
 from .synth import (
     ChannelSynth,
+    clean_amplitudes,
     draw_recording,
+    measure,
     recording_params,
     recording_rng,
-    synthesize_recording,
 )
 
 MANIFEST = "_manifest.json"
@@ -174,7 +175,9 @@ def build_shard(raw: dict[str, Any], plan_data: dict[str, Any], shard: Shard) ->
     with threadpool_limits(1):  # same BLAS path in every process: bit-identical output
         table = _shard_table(cfg, plan_data, shard)
     sink = io.BytesIO()
-    pq.write_table(table, sink, compression="snappy", use_dictionary=False,
+    # Float signals (noise above all) do not compress: snappy saved 0.1 % and cost 40 %
+    # of the write time, so the pages are stored uncompressed.
+    pq.write_table(table, sink, compression="none", use_dictionary=False,
                    write_statistics=False)  # fmt: skip
     return sink.getvalue()
 
@@ -191,13 +194,22 @@ def _shard_table(cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard) -
     sweep_elements = [sw["element"] for sw in cfg.wear["sweep"]]
     cols: dict[str, list] = {f.name: [] for f in arrow_schema(cfg, sweep_elements, "")}
     signals: dict[str, list[np.ndarray]] = {ch: [] for ch in cfg.channels}
+    pending = []
     for grade_index, k in shard.items:
         g = grades[grade_index]
         grade = Grade(g["name"], g["low"], g["high"])
         rng = recording_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k)
         draw = draw_recording(cfg, rng, grade)
         params = recording_params(unit, op["omega"], op["p1"], op["dp"], cfg.wear["element"], draw)
-        rec = synthesize_recording(cfg, synth, params, draw, rng)
+        A, clean_rms = clean_amplitudes(cfg, synth, params, draw)
+        pending.append((grade_index, k, grade, rng, draw, params, A, clean_rms))
+    # All clean signals of the shard in one matrix product (the sample-time basis is read
+    # once instead of once per recording), then noise from each recording's own generator.
+    C = len(cfg.channels)
+    clean_all = synth.evaluate(np.concatenate([p[6] for p in pending], axis=1))
+    clean_all = clean_all.astype(np.float32)  # what is stored; noise is added in float32
+    for i, (grade_index, k, grade, rng, draw, params, _, clean_rms) in enumerate(pending):
+        rec = measure(clean_all[:, i * C:(i + 1) * C], clean_rms, draw, cfg, rng)
         margin = resonance_margin(params.omega, params.n, cfg.harmonics,
                                   light_modes(params, damping))  # fmt: skip
         row = {
@@ -281,9 +293,11 @@ def _prepare_out(out: Path, chash: str, overwrite: bool) -> set[str]:
     return keep
 
 
-def _write_part(out: Path, name: str, data: bytes) -> None:
+def _write_part(out: Path, name: str, data: bytes) -> str:
+    """Write one part file atomically; return the sha256 of its bytes."""
     with atomic_path(out / name) as tmp:
         tmp.write_bytes(data)
+    return hashlib.sha256(data).hexdigest()
 
 
 def _iter_local(raw, pdata, shards, workers) -> Iterator[tuple[Shard, bytes]]:
@@ -291,7 +305,12 @@ def _iter_local(raw, pdata, shards, workers) -> Iterator[tuple[Shard, bytes]]:
         for s in shards:
             yield s, build_shard(raw, pdata, s)
         return
-    ctx = multiprocessing.get_context("spawn")
+    # fork: the workers inherit the imported generator (spawn would re-import numpy, scipy
+    # and pyarrow in each, about 1 s, more than the whole default dataset takes to compute);
+    # spawn where fork does not exist. Each shard only reads its arguments.
+    methods = multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+    import pandas  # noqa: F401 - pyarrow imports it on the first table (0.2 s): once, here
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
         pending: dict[cf.Future, Shard] = {}
         it = iter(shards)
@@ -381,15 +400,17 @@ def generate(
             on_shard(s, len(s.items))
     stream = (_iter_dask(cfg.raw, pdata, todo, dask) if dask is not None
               else _iter_local(cfg.raw, pdata, todo, max(1, int(workers))))  # fmt: skip
+    digests = {}
     for shard, data in stream:
-        _write_part(out, shard.name, data)
+        digests[shard.name] = _write_part(out, shard.name, data)
         if on_shard is not None:
             on_shard(shard, len(shard.items))
     files = []
     for s in plan.shards:
         p = out / s.name
+        sha = digests.get(s.name) or _sha256(p)  # kept (resumed) shards are read back
         files.append({"name": s.name, "rows": len(s.items), "bytes": p.stat().st_size,
-                      "sha256": _sha256(p)})  # fmt: skip
+                      "sha256": sha})  # fmt: skip
     manifest.update(status="complete", rows=plan.n_recordings, files=files)
     manifest["identity"] = dataset_identity(manifest)
     atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True))

@@ -14,6 +14,7 @@ model (``simulate.harmonic_amplitudes``) evaluated at the sample times
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -60,17 +61,36 @@ def draw_recording(cfg: GenerateConfig, rng: np.random.Generator, grade: Grade) 
     return Draw(float(factor), course, start, snr, tuple(sweep))
 
 
+@functools.lru_cache(maxsize=4)
+def _cos_sin(omega: float, fs: float, n_samples: int, orders: tuple[int, ...]) -> np.ndarray:
+    """``[cos | sin](k omega t)`` (N, 2H) at ``t = j / fs``; cached per operating point.
+
+    Orders ``0, d, 2d, ...`` use powers of ``exp(i d omega t)`` (a cumulative product,
+    round-off ~H eps); other order sets the direct exponential.
+    """
+    t = np.arange(n_samples) / fs
+    k = np.asarray(orders)
+    if k.size > 1 and k[0] == 0 and np.array_equal(k, k[1] * np.arange(k.size)):
+        z = np.exp(1j * k[1] * omega * t)
+        E = np.empty((t.size, k.size), dtype=complex)
+        E[:, 0] = 1.0
+        E[:, 1:] = np.cumprod(np.broadcast_to(z[:, None], (t.size, k.size - 1)), axis=1)
+    else:
+        E = np.exp(1j * np.outer(t, k * omega))
+    out = np.concatenate([E.real, E.imag], axis=1)
+    out.setflags(write=False)
+    return out
+
+
 class ChannelSynth:
     """Evaluates harmonic series at fixed sample times (shared by one operating point)."""
 
     def __init__(self, omega: float, fs: float, n_samples: int, orders: np.ndarray):
         self.omega = float(omega)
         self.orders = np.asarray(orders)
-        t = np.arange(n_samples) / fs
-        # [cos | sin](k omega t) for every sample and order, computed once per operating point;
         # Re(sum_k A_k exp(i k omega t)) = [cos | sin] @ [Re A; -Im A] is one real product.
-        phase = np.outer(t, self.orders * self.omega)
-        self._CS = np.concatenate([np.cos(phase), np.sin(phase)], axis=1)
+        self._CS = _cos_sin(self.omega, float(fs), int(n_samples),
+                            tuple(int(k) for k in self.orders))
 
     def amplitudes(self, X: np.ndarray, T: np.ndarray, start_angle: float,
                    sensor: np.ndarray | None = None) -> np.ndarray:
@@ -130,24 +150,26 @@ def measure(clean: np.ndarray, clean_rms: np.ndarray, draw: Draw, cfg: GenerateC
     ``clean_rms`` [m/s^2] is the exact RMS of each periodic clean signal (from its
     harmonics), which defines the SNR independently of the recording length.
     """
+    clean = np.asarray(clean, dtype=np.float32)
     if math.isinf(draw.snr_db):
         noise_rms = np.zeros_like(clean_rms)
-        x = clean.astype(np.float32)
+        x = clean
     else:
         noise_rms = clean_rms * 10.0 ** (-draw.snr_db / 20.0)
         noise = rng.standard_normal(clean.shape, dtype=np.float32)
-        x = clean.astype(np.float32) + noise * noise_rms.astype(np.float32)[None, :]
+        noise *= noise_rms.astype(np.float32)[None, :]
+        x = clean + noise
     bits = int(cfg.noise["adc_bits"])
     if bits > 0:
         fsc = float(cfg.noise["adc_full_scale"])
         step = 2.0 * fsc / 2.0**bits
         x = np.clip(np.round(x / step) * step, -fsc, fsc - step)
-    return Measured(x.astype(np.float32), clean_rms, noise_rms)
+    return Measured(np.asarray(x, dtype=np.float32), clean_rms, noise_rms)
 
 
-def synthesize_recording(cfg: GenerateConfig, synth: ChannelSynth, params: PumpParameters,
-                         draw: Draw, rng: np.random.Generator) -> Measured:
-    """The recorded acceleration of one recording (after ``draw`` was taken from ``rng``)."""
+def clean_amplitudes(cfg: GenerateConfig, synth: ChannelSynth, params: PumpParameters,
+                     draw: Draw) -> tuple[np.ndarray, np.ndarray]:
+    """Acceleration amplitudes (H, C) at the channels (sensor applied) and their exact RMS (C,)."""
     if draw.course not in COURSES:
         raise ValueError(f"unknown course {draw.course!r}")
     X = harmonic_amplitudes(params, synth.orders, course=draw.course, system=assemble(params))
@@ -158,4 +180,11 @@ def synthesize_recording(cfg: GenerateConfig, synth: ChannelSynth, params: PumpP
         sensor = butterworth2(synth.orders * params.omega / (2 * math.pi), fc)
     A = synth.amplitudes(X, T, draw.start_angle, sensor)
     clean_rms = np.sqrt(0.5 * np.sum(np.abs(A[synth.orders > 0]) ** 2, axis=0))
+    return A, clean_rms
+
+
+def synthesize_recording(cfg: GenerateConfig, synth: ChannelSynth, params: PumpParameters,
+                         draw: Draw, rng: np.random.Generator) -> Measured:
+    """The recorded acceleration of one recording (after ``draw`` was taken from ``rng``)."""
+    A, clean_rms = clean_amplitudes(cfg, synth, params, draw)
     return measure(synth.evaluate(A), clean_rms, draw, cfg, rng)
