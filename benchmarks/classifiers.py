@@ -71,7 +71,6 @@ these commands.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import math
 import os
@@ -90,6 +89,7 @@ import scipy.signal
 import scipy.stats
 from threadpoolctl import threadpool_limits
 
+from benchmarks._env import EnvironmentMissing, find_python
 from benchmarks.features import load_dataset
 from models import group_split, make_classifier, metrics_by_snr, target_values
 from pipelines._cli import UserError, run
@@ -98,7 +98,6 @@ from simulate.schema import is_channel_name
 PROG = "python -m benchmarks.classifiers"
 ROOT = Path(__file__).resolve().parent.parent
 WORKER = Path(__file__).resolve().parent / "_minirocket_worker.py"
-BENCH_PYTHON = ROOT / ".bench-venv" / "bin" / "python"
 #: Exit code of the worker when aeon is not importable (``_minirocket_worker.NO_AEON``).
 NO_AEON = 3
 #: Fraction of the units held out (``models.train_model``'s default) [1].
@@ -215,33 +214,18 @@ def run_ours(candidate: Candidate, train: pd.DataFrame, y_train: np.ndarray,
 
 
 def find_aeon_python(explicit: str | os.PathLike | None = None) -> str:
-    """The interpreter that runs MiniRocket: ``explicit``, this one, or ``.bench-venv``'s.
+    """The interpreter that runs aeon: ``explicit``, this one, or ``.bench-venv``'s.
 
     Raises
     ------
     UserError
         If none of them imports aeon; the message says how to make the venv.
     """
-    if explicit is not None:
-        candidates = [str(explicit)]
-    else:
-        candidates = [sys.executable] if importlib.util.find_spec("aeon") is not None else []
-        if BENCH_PYTHON.exists():
-            candidates.append(str(BENCH_PYTHON))
-    tried = []
-    for py in candidates:
-        try:
-            proc = subprocess.run([py, "-c", "import aeon.classification.convolution_based"],
-                                  capture_output=True, text=True)
-        except OSError as exc:
-            tried.append(f"{py} ({exc.strerror})")
-            continue
-        if proc.returncode == 0:
-            return py
-        tried.append(f"{py} ({(proc.stderr.strip().splitlines() or ['failed'])[-1]})")
-    where = "; tried " + ", ".join(tried) if tried else ""
-    raise UserError(f"aeon is not importable{where}. Make the benchmark venv from the "
-                    f"repository root: {SETUP}; or pass --minirocket-python PATH")
+    try:
+        return find_python("aeon", "import aeon.classification.convolution_based", SETUP,
+                           "--minirocket-python", explicit)
+    except EnvironmentMissing as exc:
+        raise UserError(str(exc)) from None
 
 
 def run_minirocket(X_train: np.ndarray, y_train: np.ndarray, X_test: np.ndarray, *,

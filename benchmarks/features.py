@@ -62,7 +62,6 @@ with these commands.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import math
 import multiprocessing
@@ -82,6 +81,7 @@ from sklearn.ensemble import RandomForestClassifier
 from sklearn.model_selection import LeaveOneGroupOut
 from threadpoolctl import threadpool_limits
 
+from benchmarks._env import EnvironmentMissing, find_python
 from features import FeatureExtractor
 from pipelines._cli import UserError, run
 from simulate.schema import is_channel_name
@@ -89,7 +89,6 @@ from simulate.schema import is_channel_name
 PROG = "python -m benchmarks.features"
 ROOT = Path(__file__).resolve().parent.parent
 WORKER = Path(__file__).resolve().parent / "_tsfresh_worker.py"
-BENCH_PYTHON = ROOT / ".bench-venv" / "bin" / "python"
 #: Exit code of the worker when tsfresh is not importable (``_tsfresh_worker.NO_TSFRESH``).
 NO_TSFRESH = 3
 #: The one classifier every feature set is scored with (fixed hyperparameters and seed).
@@ -240,28 +239,10 @@ def find_tsfresh_python(explicit: str | os.PathLike | None = None) -> str:
     UserError
         If none of them imports tsfresh; the message says how to make the venv.
     """
-    if explicit is not None:
-        candidates = [str(explicit)]
-    else:
-        candidates = []
-        if importlib.util.find_spec("tsfresh") is not None:
-            candidates.append(sys.executable)
-        if BENCH_PYTHON.exists():
-            candidates.append(str(BENCH_PYTHON))
-    tried = []
-    for py in candidates:
-        try:
-            proc = subprocess.run([py, "-c", "import tsfresh"], capture_output=True, text=True)
-        except OSError as exc:
-            tried.append(f"{py} ({exc.strerror})")
-            continue
-        if proc.returncode == 0:
-            return py
-        last = (proc.stderr.strip().splitlines() or ["failed"])[-1]
-        tried.append(f"{py} ({last})")
-    where = "; tried " + ", ".join(tried) if tried else ""
-    raise UserError(f"tsfresh is not importable{where}. Make the benchmark venv from the "
-                    f"repository root: {SETUP}; or pass --tsfresh-python PATH")
+    try:
+        return find_python("tsfresh", "import tsfresh", SETUP, "--tsfresh-python", explicit)
+    except EnvironmentMissing as exc:
+        raise UserError(str(exc)) from None
 
 
 def run_tsfresh(table: pd.DataFrame, channels: Sequence[str], *, python: str, workers: int = 1,

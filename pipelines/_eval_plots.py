@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from ._sim_plots import _figure
+from ._figures import figure as _figure
 
 
 def _snr_axis(snr: Sequence[float]) -> tuple[np.ndarray, list[str], float]:

@@ -8,32 +8,19 @@ Every function takes plain arrays (SI units) and returns a
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Mapping, Sequence
 
 import matplotlib as mpl
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from simulate._util import atomic_path
+from ._figures import figure as _figure
+from ._figures import save  # noqa: F401 - re-exported for the commands
 
 #: Display scale of phase-plot quantities: displacement in nm, velocity in um/s.
 _NM = 1e9
 _UM = 1e6
 _LIMIT_COLOR = "tab:red"
-
-
-def _figure(width: float, height: float) -> Figure:
-    fig = Figure(figsize=(width, height), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def save(fig: Figure, path: str | os.PathLike, dpi: int = 120) -> None:
-    """Write ``fig`` to ``path`` as PNG, atomically (temporary file, then rename)."""
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=dpi)
 
 
 def _fmt(f: float) -> str:

@@ -8,15 +8,14 @@ global state; ``save`` writes a figure atomically as PNG. No physics here.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Mapping, Sequence
 
 import matplotlib as mpl
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from simulate._util import atomic_path
+from ._figures import figure as _figure
+from ._figures import save  # noqa: F401 - re-exported for the commands
 
 #: Display scale of phase-plot quantities: displacement in nm, velocity in um/s.
 _NM = 1e9
@@ -25,18 +24,6 @@ _COURSE_TITLES = {
     "theoretical": "theoretical course (Fig. 4a)",
     "real": "approximation of the real course (Fig. 4b)",
 }
-
-
-def _figure(width: float, height: float) -> Figure:
-    fig = Figure(figsize=(width, height), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def save(fig: Figure, path: str | os.PathLike, dpi: int = 120) -> None:
-    """Write ``fig`` to ``path`` as PNG, atomically (temporary file, then rename)."""
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=dpi)
 
 
 def pressure_courses(alpha: np.ndarray, courses: Mapping[str, np.ndarray],

@@ -19,8 +19,8 @@ from simulate._util import atomic_write_text
 from . import _eval_plots as plots
 from ._cli import UserError, parser, run
 from ._data import load_dataset
+from ._figures import save
 from ._report import format_metrics, snr_label
-from ._sim_plots import save
 
 EPILOG = """\
 example:
