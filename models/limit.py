@@ -26,11 +26,11 @@ from simulate.limit import (
     LIMIT_POINTS,
     converged_index,
     loop_areas,
+    one_revolution,
     relative_change,
 )
 from simulate.parameters import PumpParameters, swash_plate_wear
-from simulate.points import MeasurementPoint, axis_index, resolve_point
-from simulate.solve import steady_state
+from simulate.points import MeasurementPoint, resolve_point
 
 
 @dataclass(frozen=True)
@@ -217,15 +217,11 @@ def phase_loops(params: PumpParameters | None, factors: Sequence[float],
         displacement [m] and ``[:, 1]`` velocity [m/s].
     """
     params = params if params is not None else PumpParameters()
-    pts = [resolve_point(p) for p in points]
-    T = 2 * math.pi / params.omega
-    fs = samples_per_rev / T
-    out = {p.name: np.empty((len(factors), 2, samples_per_rev)) for p in pts}
+    names = [resolve_point(p).name for p in points]
+    out = {name: np.empty((len(factors), 2, samples_per_rev)) for name in names}
     for i, fac in enumerate(factors):
-        resp = steady_state(swash_plate_wear(params, float(fac)), fs, T, course=course,
-                            harmonics=harmonics)
-        for p in pts:
-            k = axis_index(p.axis)
-            out[p.name][i, 0] = resp.point(p, "displacement")[:samples_per_rev, k]
-            out[p.name][i, 1] = resp.point(p, "velocity")[:samples_per_rev, k]
+        loops = one_revolution(swash_plate_wear(params, float(fac)), points, course=course,
+                               harmonics=harmonics, samples_per_rev=samples_per_rev)
+        for name in names:
+            out[name][i, 0], out[name][i, 1] = loops[name]
     return out

@@ -20,6 +20,8 @@ import simulate
 from pipelines import _sim_plots as plots
 from pipelines._cli import UserError, run
 from simulate._util import atomic_path, progress
+from simulate.limit import one_revolution as loops_one_revolution
+from simulate.solve import harmonic_rms
 
 PROG = "python -m pipelines.simulate"
 DEFAULT_OUT = Path("out/simulate")
@@ -260,34 +262,14 @@ def rms_acceleration(amplitudes: np.ndarray, orders: np.ndarray, omega: float,
     T = simulate.POINTS[point].kinematics(params)
     Om = np.asarray(orders, dtype=float) * omega
     acc = (amplitudes @ T.T) * (Om**2)[:, None]  # (H, 3) one-sided acceleration amplitudes
-    return np.sqrt(0.5 * np.sum(np.abs(acc[orders > 0]) ** 2, axis=0))
+    return harmonic_rms(acc, orders)
 
 
 def one_revolution(params: simulate.PumpParameters, points: Sequence[str], course: str,
                    harmonics: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Displacement and velocity along each point's axis over exactly one revolution.
-
-    Parameters
-    ----------
-    params : PumpParameters
-    points : sequence of str
-        Measurement point names.
-    course : {"real", "theoretical"}
-    harmonics : int
-        Highest shaft order kept [1].
-
-    Returns
-    -------
-    dict
-        Point -> ``(x, v)``: displacement [m] and velocity [m/s], ``LOOP_SAMPLES``
-        (or ``4 * harmonics``) samples over one shaft period ``2 pi / omega``.
-    """
-    samples = max(LOOP_SAMPLES, 4 * harmonics)
-    period = 2 * math.pi / params.omega
-    r = simulate.steady_state(params, samples / period, period, course=course,
-                              harmonics=harmonics)
-    return {p: (r.channel(p, simulate.POINTS[p].axis, "displacement"),
-                r.channel(p, simulate.POINTS[p].axis, "velocity")) for p in points}
+    """``simulate.limit.one_revolution`` with ``LOOP_SAMPLES`` (or ``4 * harmonics``) samples."""
+    return loops_one_revolution(params, points, course=course, harmonics=harmonics,
+                                samples_per_rev=max(LOOP_SAMPLES, 4 * harmonics))
 
 
 def speed_sweep(params: simulate.PumpParameters, rpm: np.ndarray, points: Sequence[str],

@@ -20,7 +20,7 @@ import numpy as np
 from .matrices import assemble
 from .parameters import PumpParameters, element_wear
 from .points import MeasurementPoint, axis_index, resolve_point
-from .solve import harmonic_amplitudes
+from .solve import harmonic_amplitudes, steady_state
 
 #: The doubling sweep of the wear factor used for ``limit_factor``: 1, 2, 4, ..., 8192.
 DEFAULT_FACTORS: tuple[float, ...] = tuple(float(2**j) for j in range(14))
@@ -107,6 +107,28 @@ def loop_areas(
             v = (E @ (1j * Om * a)).real
             out[i, j] = loop_area(x, v)
     return out
+
+
+def one_revolution(
+    params: PumpParameters,
+    points: Sequence[str | MeasurementPoint] = LIMIT_POINTS,
+    *,
+    course: str = "real",
+    harmonics: int = 200,
+    samples_per_rev: int = 1024,
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Displacement [m] and velocity [m/s] along each point's own axis over one revolution.
+
+    ``simulate.steady_state`` sampled ``samples_per_rev`` times over exactly one shaft
+    period ``2 pi / omega`` (the phase trajectory of Figs. 8-12). Returns
+    ``{point name: (x, v)}``.
+    """
+    pts = [resolve_point(p) for p in points]
+    period = 2 * math.pi / params.omega
+    r = steady_state(params, samples_per_rev / period, period, course=course,
+                     harmonics=harmonics)
+    return {p.name: (r.point(p, "displacement")[:, axis_index(p.axis)],
+                     r.point(p, "velocity")[:, axis_index(p.axis)]) for p in pts}
 
 
 def limit_factor(

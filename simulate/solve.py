@@ -167,11 +167,33 @@ def harmonic_amplitudes(
     return X * weight[:, None]
 
 
-def synthesize(
-    amplitudes: np.ndarray, orders: np.ndarray, omega: float, t: np.ndarray, derivative: int = 0
-) -> np.ndarray:
-    """``sum_k Re((i k omega)^d A_k exp(i k omega t))`` for each column of ``A``."""
-    return _synthesize_all(amplitudes, orders, omega, t, (derivative,))[0]
+def harmonic_rms(amplitudes: np.ndarray, orders: np.ndarray) -> np.ndarray:
+    """Exact RMS of each column of a periodic series from its one-sided amplitudes (Parseval).
+
+    ``RMS^2 = sum_{k > 0} |A_k|^2 / 2`` for ``q(t) = sum_k Re(A_k exp(i k omega t))``; the
+    mean (order 0) is left out. ``amplitudes`` is (H, m), ``orders`` (H,); returns (m,).
+    """
+    A = np.asarray(amplitudes)
+    return np.sqrt(0.5 * np.sum(np.abs(A[np.asarray(orders) > 0]) ** 2, axis=0))
+
+
+def harmonic_basis(t: np.ndarray, orders: np.ndarray, omega: float) -> np.ndarray:
+    """``exp(i k omega t)`` (len(t), len(orders)) for shaft orders ``k`` at times ``t`` [s].
+
+    Orders ``0, d, 2d, ...`` (what ``steady_state`` keeps) are computed as successive
+    powers of ``exp(i d omega t)``, a cumulative product whose round-off grows like
+    ``H eps`` (~1e-13 here) at a fraction of the cost of one exponential per entry; any
+    other order set uses the direct exponential.
+    """
+    t = np.asarray(t, dtype=float)
+    k = np.asarray(orders)
+    if k.size > 1 and k[0] == 0 and np.array_equal(k, k[1] * np.arange(k.size)):
+        z = np.exp(1j * k[1] * omega * t)
+        E = np.empty((t.size, k.size), dtype=complex)
+        E[:, 0] = 1.0
+        E[:, 1:] = np.cumprod(np.broadcast_to(z[:, None], (t.size, k.size - 1)), axis=1)
+        return E
+    return np.exp(1j * np.outer(t, k.astype(float) * omega))
 
 
 def _synthesize_all(
@@ -183,21 +205,9 @@ def _synthesize_all(
     A = np.concatenate([amplitudes * ((1j * Om) ** d)[:, None] for d in derivatives], axis=1)
     m = amplitudes.shape[1]
     out = np.empty((t.size, A.shape[1]))
-    step = 16384
-    k = np.asarray(orders)
-    ladder = k.size > 1 and k[0] == 0 and np.array_equal(k, k[1] * np.arange(k.size))
+    step = 16384  # bounds the basis matrix to step x H complex entries
     for s in range(0, t.size, step):
-        ts = t[s : s + step]
-        if ladder:
-            # Orders 0, d, 2d, ...: the columns are successive powers of exp(i d omega t)
-            # (a cumulative product; round-off grows like H * eps, ~1e-13 here).
-            z = np.exp(1j * k[1] * omega * ts)
-            E = np.empty((ts.size, k.size), dtype=complex)
-            E[:, 0] = 1.0
-            E[:, 1:] = np.cumprod(np.broadcast_to(z[:, None], (ts.size, k.size - 1)), axis=1)
-        else:
-            E = np.exp(1j * np.outer(ts, Om))
-        out[s : s + step] = (E @ A).real
+        out[s : s + step] = (harmonic_basis(t[s : s + step], orders, omega) @ A).real
     return [out[:, i * m : (i + 1) * m] for i in range(len(derivatives))]
 
 

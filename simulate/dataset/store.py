@@ -192,7 +192,8 @@ def _shard_table(cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard) -
     orders = np.arange(0, cfg.harmonics + 1, unit.n)
     synth = ChannelSynth(op["omega"], cfg.fs, N, orders)
     sweep_elements = [sw["element"] for sw in cfg.wear["sweep"]]
-    cols: dict[str, list] = {f.name: [] for f in arrow_schema(cfg, sweep_elements, "")}
+    schema = arrow_schema(cfg, sweep_elements, plan_data["config_hash"])
+    cols: dict[str, list] = {f.name: [] for f in schema}
     signals: dict[str, list[np.ndarray]] = {ch: [] for ch in cfg.channels}
     pending = []
     for grade_index, k in shard.items:
@@ -230,7 +231,6 @@ def _shard_table(cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard) -
             signals[ch].append(rec.acceleration[:, j])
         for key, value in row.items():
             cols[key].append(value)
-    schema = arrow_schema(cfg, sweep_elements, plan_data["config_hash"])
     arrays = []
     for f in schema:
         if f.name in signals:

@@ -25,7 +25,7 @@ from ..parameters import PumpParameters, element_wear
 from ..points import axis_index, resolve_point
 from ..pressure import COURSES
 from ..schema import parse_channel
-from ..solve import harmonic_amplitudes
+from ..solve import harmonic_amplitudes, harmonic_basis, harmonic_rms
 from .config import GenerateConfig, Grade
 
 
@@ -63,20 +63,8 @@ def draw_recording(cfg: GenerateConfig, rng: np.random.Generator, grade: Grade) 
 
 @functools.lru_cache(maxsize=4)
 def _cos_sin(omega: float, fs: float, n_samples: int, orders: tuple[int, ...]) -> np.ndarray:
-    """``[cos | sin](k omega t)`` (N, 2H) at ``t = j / fs``; cached per operating point.
-
-    Orders ``0, d, 2d, ...`` use powers of ``exp(i d omega t)`` (a cumulative product,
-    round-off ~H eps); other order sets the direct exponential.
-    """
-    t = np.arange(n_samples) / fs
-    k = np.asarray(orders)
-    if k.size > 1 and k[0] == 0 and np.array_equal(k, k[1] * np.arange(k.size)):
-        z = np.exp(1j * k[1] * omega * t)
-        E = np.empty((t.size, k.size), dtype=complex)
-        E[:, 0] = 1.0
-        E[:, 1:] = np.cumprod(np.broadcast_to(z[:, None], (t.size, k.size - 1)), axis=1)
-    else:
-        E = np.exp(1j * np.outer(t, k * omega))
+    """``[cos | sin](k omega t)`` (N, 2H) at ``t = j / fs``; cached per operating point."""
+    E = harmonic_basis(np.arange(n_samples) / fs, np.asarray(orders), omega)
     out = np.concatenate([E.real, E.imag], axis=1)
     out.setflags(write=False)
     return out
@@ -179,12 +167,4 @@ def clean_amplitudes(cfg: GenerateConfig, synth: ChannelSynth, params: PumpParam
     if fc > 0:
         sensor = butterworth2(synth.orders * params.omega / (2 * math.pi), fc)
     A = synth.amplitudes(X, T, draw.start_angle, sensor)
-    clean_rms = np.sqrt(0.5 * np.sum(np.abs(A[synth.orders > 0]) ** 2, axis=0))
-    return A, clean_rms
-
-
-def synthesize_recording(cfg: GenerateConfig, synth: ChannelSynth, params: PumpParameters,
-                         draw: Draw, rng: np.random.Generator) -> Measured:
-    """The recorded acceleration of one recording (after ``draw`` was taken from ``rng``)."""
-    A, clean_rms = clean_amplitudes(cfg, synth, params, draw)
-    return measure(synth.evaluate(A), clean_rms, draw, cfg, rng)
+    return A, harmonic_rms(A, synth.orders)
