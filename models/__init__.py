@@ -38,7 +38,7 @@ from .evaluation import (
     target_values,
 )
 from .limit import LimitResult, find_limit, phase_loops, sweep_limit
-from .ood import OODDetector, fit_ood, model_features
+from .ood import OODDetector, fit_ood, model_features, row_scores
 from .persist import ModelBundle, jsonable, load, load_bundle, read_metadata, save
 from .scoring import score_recording
 
@@ -77,6 +77,7 @@ __all__ = [
     "regression_metrics",
     "reliability_curve",
     "roc_curve_data",
+    "row_scores",
     "save",
     "score_recording",
     "severity_interval",

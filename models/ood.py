@@ -231,6 +231,21 @@ def model_features(model: Any, X: Any) -> np.ndarray:
     return check_array(X, dtype=np.float64, ensure_all_finite=False)
 
 
+def row_scores(ood: OODDetector, features: np.ndarray) -> np.ndarray:
+    """``ood.ood_score`` of each row (n,); a row with non-finite features is infinitely far.
+
+    ``OODDetector`` itself rejects non-finite input (as scikit-learn estimators do);
+    scoring and evaluation want a score for every recording, and a recording whose
+    features cannot be finite is certainly unlike the training data.
+    """
+    feats = np.asarray(features, dtype=np.float64)
+    finite = np.all(np.isfinite(feats), axis=1)
+    scores = np.full(len(feats), np.inf)
+    if finite.any():
+        scores[finite] = ood.ood_score(feats[finite])
+    return scores
+
+
 def fit_ood(model: Any, X: Any, *, groups: Any = None, quantile: float = 0.99,
             random_state: int = 0) -> OODDetector:
     """An ``OODDetector`` fitted on ``model_features(model, X)`` of the training data."""

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .ood import model_features
+from .ood import model_features, row_scores
 from .persist import ModelBundle
 
 #: Keys of the dict ``score_recording`` returns.
@@ -158,13 +158,8 @@ def _split_model(model: Any, table: pd.DataFrame) -> tuple[Any, Any, np.ndarray]
 
 
 def _ood_score(ood: Any, feats: np.ndarray) -> float | None:
-    if ood is None:
-        return None
-    finite = np.all(np.isfinite(feats), axis=1)
-    scores = np.full(len(feats), np.inf)
-    if finite.any():
-        scores[finite] = ood.ood_score(feats[finite])
-    return float(np.median(scores))
+    """Median over the windows of their OOD scores (None without a detector)."""
+    return None if ood is None else float(np.median(row_scores(ood, feats)))
 
 
 def _empty() -> dict[str, Any]:

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from models import apply_split, evaluate_model, load_bundle, model_features
+from models import apply_split, evaluate_model, load_bundle, model_features, row_scores
 from models.persist import jsonable
 from simulate._util import atomic_write_text
 
@@ -58,14 +58,10 @@ def _rows(table: pd.DataFrame, manifest: dict, meta: dict, all_rows: bool) -> tu
 
 
 def _ood_rate(model, ood, table: pd.DataFrame) -> float | None:
+    """Fraction of the recordings the variant's detector flags (None without one)."""
     if ood is None:
         return None
-    feats = model_features(model, table)
-    finite = np.all(np.isfinite(feats), axis=1)
-    flagged = np.ones(len(feats), dtype=bool)
-    if finite.any():
-        flagged[finite] = ood.is_ood(feats[finite])
-    return float(flagged.mean())
+    return float(np.mean(row_scores(ood, model_features(model, table)) > 1.0))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -6,6 +6,7 @@ import contextlib
 import os
 import sys
 import tempfile
+import tomllib
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any, TypeVar
@@ -47,6 +48,24 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
+
+
+def read_toml(path: str | os.PathLike, what: str,
+              error: type[ValueError] = ValueError) -> dict[str, Any]:
+    """Parse a TOML file; a missing file, a directory or bad TOML raise ``error`` naming it.
+
+    ``what`` names the kind of file in the message (``"no such config file"``).
+    """
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what} file") from None
+    except IsADirectoryError:
+        raise error(f"{path}: is a directory, not a {what} file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: not valid TOML ({exc})") from None
 
 
 def progress(iterable: Iterable[T], *, total: int | None = None, desc: str = "",

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
+
+from ._util import atomic_write_text, read_toml
 
 # Units of every field, used for validation messages, TOML comments and docs.
 UNITS: dict[str, str] = {}
@@ -143,13 +144,7 @@ class PumpParameters:
         naming the file and the field.
         """
         path = Path(path)
-        try:
-            with path.open("rb") as fh:
-                data = tomllib.load(fh)
-        except FileNotFoundError:
-            raise ValueError(f"{path}: no such parameter file") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"{path}: not valid TOML ({exc})") from None
+        data = read_toml(path, "parameter")
         if "pump" in data and isinstance(data["pump"], dict):
             rest = {k: v for k, v in data.items() if k != "pump"}
             data = {**rest, **data["pump"]}
@@ -170,10 +165,7 @@ class PumpParameters:
 
     def to_toml(self, path: str | Path) -> None:
         """Write all fields to ``path`` (atomically); ``from_toml`` reads it back exactly."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(self.to_toml_string(), encoding="utf-8")
-        tmp.replace(path)
+        atomic_write_text(path, self.to_toml_string())
 
     def replace(self, **changes: Any) -> PumpParameters:
         """A copy with some fields changed (validated)."""

@@ -18,6 +18,7 @@ from typing import Any
 
 import tomli_w
 
+from .._util import read_toml
 from ..parameters import WEAR_ELEMENTS, PumpParameters
 from ..points import POINTS
 from ..pressure import COURSES
@@ -165,15 +166,7 @@ def load_config(path: str | Path | None = None) -> GenerateConfig:
     if path is None:
         return build_config(base, source="default config")
     path = Path(path)
-    try:
-        with path.open("rb") as fh:
-            user = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such config file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{path}: is a directory, not a config file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    user = read_toml(path, "config", ConfigError)
     return build_config(_merge(base, user, "", str(path)), source=str(path))
 
 
