@@ -246,6 +246,10 @@ def train_model(table: pd.DataFrame, target: str, kind: str = "forest", *,
         The estimators are fitted on the training rows only, so that the held-out
         units stay available for ``pipelines.evaluate`` (``metadata["split"]``).
     """
+    from simulate.dataset import split_roles
+
+    table, _baselines = split_roles(table)  # baseline rows are never training or test rows
+    table = table.reset_index(drop=True)
     y = target_values(table, target)
     variants = tuple(variants) if variants is not None else (
         ("plain", "scale_free") if kind == "cnn" else VARIANTS)

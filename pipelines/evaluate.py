@@ -48,13 +48,20 @@ def build_parser():
 
 
 def _rows(table: pd.DataFrame, manifest: dict, meta: dict, all_rows: bool) -> tuple:
+    """Positions of the test rows to evaluate (baseline rows never count) and what they are."""
     trained_on = (meta.get("dataset") or {}).get("identity")
+    is_test = (table["role"] == "test").to_numpy() if "role" in table.columns else np.ones(
+        len(table), dtype=bool)
     if all_rows:
-        return np.arange(len(table)), "all recordings (--all-rows; includes training rows)"
-    if trained_on == manifest["identity"] and meta.get("split"):
-        split = apply_split(table, meta["split"])
-        return split.test, f"held-out part of the training split: {split.description}"
-    return np.arange(len(table)), "all recordings (a dataset the model was not trained on)"
+        rows, which = np.arange(len(table)), "all recordings (--all-rows; includes training rows)"
+    elif trained_on == manifest["identity"] and meta.get("split"):
+        split = apply_split(table[is_test].reset_index(drop=True), meta["split"])
+        rows = np.flatnonzero(is_test)[split.test]
+        which = f"held-out part of the training split: {split.description}"
+    else:
+        rows = np.arange(len(table))
+        which = "all recordings (a dataset the model was not trained on)"
+    return rows[is_test[rows]], which
 
 
 def _ood_rate(model, ood, table: pd.DataFrame) -> float | None:

@@ -29,8 +29,9 @@ DEFAULT_CHANNELS: tuple[str, ...] = ("P1_x", "P2_x", "P3_x", "P4_y", "P5_y", "P6
 #: Standard gravity [m/s^2], for conversions of recordings given in g.
 STANDARD_GRAVITY = 9.80665
 
-#: Version of the Parquet dataset layout written by ``pipelines.generate``.
-DATASET_SCHEMA_VERSION = 1
+#: Version of the Parquet dataset layout written by ``pipelines.generate``
+#: (2: the ``role`` column and as-commissioned baseline recordings).
+DATASET_SCHEMA_VERSION = 2
 
 #: Version of the model file layout written by ``models.save``.
 MODEL_SCHEMA_VERSION = 1

@@ -53,7 +53,7 @@ def test_serial_and_parallel_runs_are_bit_identical(tiny_config, tmp_path):
     cfg = load_config(tiny_config)
     a = generate(cfg, tmp_path / "serial", workers=1)
     b = generate(cfg, tmp_path / "parallel", workers=2)
-    assert a["rows"] == 16 and len(a["files"]) == 8
+    assert a["rows"] == 20 and len(a["files"]) == 12  # 4 x (1 baseline + 4 grades), 2 per shard
     assert _files(tmp_path / "serial") == _files(tmp_path / "parallel")
     assert a["identity"] == b["identity"]
 
@@ -105,7 +105,7 @@ def test_killed_process_resumes_to_the_same_dataset(tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     n_done = len(list(out.glob("part-*.parquet")))
-    assert 2 <= n_done < 16, "the run must be killed midway for this test to mean anything"
+    assert 2 <= n_done < 20, "the run must be killed midway for this test to mean anything"
     assert subprocess.run(cmd).returncode == 0
     ref = tmp_path / "ref"
     assert subprocess.run(cmd[:6] + [str(ref), "--workers", "1", "--quiet"]).returncode == 0
@@ -117,8 +117,8 @@ def test_readers_need_no_custom_code_and_schema_carries_units(tiny_config, tmp_p
     out = tmp_path / "ds"
     generate(load_config(tiny_config), out, workers=1)
     df = pd.read_parquet(out)
-    assert len(df) == 16
-    for col in ("recording_id", "unit_id", "operating_point", "grade", "grade_index",
+    assert len(df) == 20
+    for col in ("recording_id", "unit_id", "operating_point", "role", "grade", "grade_index",
                 "beyond_limit", "wear_factor", "C_Sw", "K_Sw", "omega", "p1", "dp", "course",
                 "snr_db", "fs", "seed", "start_angle", "resonance_margin"):  # fmt: skip
         assert col in df.columns, col
@@ -126,11 +126,11 @@ def test_readers_need_no_custom_code_and_schema_carries_units(tiny_config, tmp_p
         assert df[ch].iloc[0].dtype == np.float32 and df[ch].iloc[0].size == 1000
     assert df.recording_id.is_unique
     dset = pads.dataset(out)
-    assert dset.count_rows() == 16
+    assert dset.count_rows() == 20
     assert dset.schema.field("P7_z").metadata[b"unit"] == b"m/s^2"
     assert dset.schema.field("omega").metadata[b"unit"] == b"rad/s"
     meta = json.loads(dset.schema.metadata[b"pumpwear"])
-    assert meta["schema_version"] == 1 and meta["units"]["K_Sw"] == "N/m"
+    assert meta["schema_version"] == 2 and meta["units"]["K_Sw"] == "N/m"
     assert np.isinf(df.snr_db).any() and (df.snr_db == 20.0).any()
 
 
@@ -182,7 +182,8 @@ def test_labels_follow_the_measured_limit(tiny_config, tmp_path):
 def test_default_config_units_are_consistent_and_away_from_resonance():
     cfg = load_config()
     plan = make_plan(cfg)
-    assert len(plan.units) == 6 and plan.n_recordings == 288
+    # 24 units x 3 operating points x (1 baseline + 4 grades x 4 recordings)
+    assert len(plan.units) == 24 and plan.n_recordings == 24 * 3 * 17
     for u in plan.units:
         assert geometry_residual(u.params) < 1e-15
         assert len(u.light_modes_hz) == 5
@@ -279,10 +280,72 @@ def test_subprocess_error_has_no_traceback(tmp_path):
 def test_manifest_records_everything_needed(tiny_config, tmp_path):
     out = tmp_path / "ds"
     m = generate(load_config(tiny_config), out, workers=1)
-    assert m["status"] == "complete" and m["rows"] == 16 and m["seed"] == 20261213
-    assert m["schema_version"] == 1 and "package_version" in m
+    assert m["status"] == "complete" and m["rows"] == 20 and m["seed"] == 20261213
+    assert m["schema_version"] == 2 and "package_version" in m
     assert math.isinf(load_config(tiny_config).noise["snr_db"][0])
     assert m["config"]["noise"]["snr_db"][0] == "inf"  # strict JSON
     json.loads((out / "_manifest.json").read_text())  # strict JSON parses
     for f in m["files"]:
         assert pq.read_metadata(out / f["name"]).num_rows == f["rows"]
+
+
+def test_baseline_rows_are_the_units_as_commissioned(tiny_config, tmp_path):
+    """baseline_recordings per (unit, operating point): wear factor exactly 1, role column."""
+    cfg = load_config(tiny_config).with_overrides(baseline_recordings=2)
+    m = generate(cfg, tmp_path / "ds", workers=1)
+    df = pd.read_parquet(tmp_path / "ds")
+    assert m["roles"] == {"baseline": 8, "test": 16} and len(df) == 24
+    base = df[df.role == "baseline"]
+    test = df[df.role == "test"]
+    assert set(df.role) == {"baseline", "test"}
+    assert len(base) == 8 and base.groupby(["unit_id", "operating_point"]).size().eq(2).all()
+    assert (base.wear_factor == 1.0).all() and not base.beyond_limit.any()
+    assert (base.grade_index == 0).all() and base.recording_id.str.contains("-base-").all()
+    # The unit as built: the swash-plate coefficients are the unit's own drawn values.
+    units = {u["unit_id"]: u["params"] for u in m["units"]}
+    for _, row in base.iterrows():
+        assert row.C_Sw == units[row.unit_id]["C_Sw"] and row.K_Sw == units[row.unit_id]["K_Sw"]
+    # Each baseline has its own seeds: the two of one operating point differ.
+    for _, grp in base.groupby(["unit_id", "operating_point"]):
+        assert grp.start_angle.nunique() == 2
+    # The graded recordings do not depend on how many baselines there are (own streams).
+    ref = generate(load_config(tiny_config).with_overrides(baseline_recordings=0),
+                   tmp_path / "none", workers=1)
+    assert ref["roles"] == {"baseline": 0, "test": 16}
+    none = pd.read_parquet(tmp_path / "none").set_index("recording_id").sort_index()
+    test = test.set_index("recording_id").sort_index()
+    assert (none.role == "test").all()
+    np.testing.assert_array_equal(none.wear_factor, test.wear_factor)
+    np.testing.assert_array_equal(np.stack(none.P7_z), np.stack(test.P7_z))
+
+
+def test_baseline_rows_are_identical_serial_parallel_and_resumed(tiny_config, tmp_path):
+    cfg = load_config(tiny_config).with_overrides(baseline_recordings=1)
+    a = generate(cfg, tmp_path / "a", workers=1)
+    b = generate(cfg, tmp_path / "b", workers=2)
+    assert a["identity"] == b["identity"]
+    (tmp_path / "b" / a["files"][0]["name"]).unlink()  # resume rebuilds it bit for bit
+    c = generate(cfg, tmp_path / "b", workers=1)
+    assert c["identity"] == a["identity"]
+
+
+def test_read_dataset_is_the_one_rule_for_every_command(tiny_config, tmp_path):
+    from simulate.dataset import read_dataset, split_roles
+
+    out = tmp_path / "ds"
+    generate(load_config(tiny_config), out, workers=1)
+    table, manifest = read_dataset(out)
+    assert list(table.recording_id) == sorted(table.recording_id)
+    test, base = split_roles(table)
+    assert len(test) == 16 and len(base) == 4
+    (out / "my_results.parquet").write_bytes(b"not part of the dataset")
+    assert len(read_dataset(out)[0]) == 20  # only the files the manifest names are read
+    victim = out / manifest["files"][0]["name"]
+    victim.unlink()
+    with pytest.raises(ValueError, match="missing"):
+        read_dataset(out)
+    m = json.loads((out / "_manifest.json").read_text())
+    m["status"] = "incomplete"
+    (out / "_manifest.json").write_text(json.dumps(m))
+    with pytest.raises(ValueError, match="incomplete"):
+        read_dataset(out)

@@ -5,23 +5,30 @@
 """
 
 from .config import ConfigError, GenerateConfig, Grade, build_config, default_raw, load_config
-from .plan import Plan, Shard, make_plan, resonance_margin
+from .plan import ROLES, Item, Plan, Shard, make_plan, resonance_margin
+from .reader import check_dataset, dataset_files, read_dataset, split_roles
 from .store import MANIFEST, config_hash, dataset_identity, generate, read_manifest
 
 __all__ = [
     "MANIFEST",
+    "ROLES",
+    "Item",
     "ConfigError",
     "GenerateConfig",
     "Grade",
     "Plan",
     "Shard",
     "build_config",
+    "check_dataset",
     "config_hash",
+    "dataset_files",
     "dataset_identity",
     "default_raw",
     "generate",
     "load_config",
     "make_plan",
+    "read_dataset",
     "read_manifest",
+    "split_roles",
     "resonance_margin",
 ]

@@ -57,6 +57,10 @@ class GenerateConfig:
         return int(self.raw["recordings_per_grade"])
 
     @property
+    def baseline_recordings(self) -> int:
+        return int(self.raw.get("baseline_recordings", 0))
+
+    @property
     def fs(self) -> float:
         return float(self.raw["fs"])
 
@@ -207,6 +211,8 @@ def validate(cfg: GenerateConfig) -> None:
     r, src = cfg.raw, cfg.source
     _num(cfg, r["seed"], "seed", low=0, strict=False, integer=True)
     _num(cfg, r["recordings_per_grade"], "recordings_per_grade", low=0, integer=True)
+    _num(cfg, r.get("baseline_recordings", 0), "baseline_recordings", low=0, strict=False,
+         integer=True)
     fs = _num(cfg, r["fs"], "fs", low=0)
     _num(cfg, r["duration"], "duration", low=0)
     h = _num(cfg, r["harmonics"], "harmonics", low=0, integer=True)

@@ -3,13 +3,15 @@
 Everything here is deterministic in the config and its seed. Random draws use
 ``numpy.random.SeedSequence(seed, spawn_key=...)`` with distinct key lengths:
 ``(unit,)`` for a unit's parameter realisation, ``(unit, op, 0)`` for an
-operating point, ``(unit, op, grade_index, k)`` for a recording.
+operating point, ``(unit, op, grade_index, k)`` for a recording and ``(unit, op, 0, k,
+1)`` for the ``k``-th as-commissioned baseline recording of an operating point.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -19,6 +21,22 @@ from ..parameters import PumpParameters, consistent_geometry, element_wear
 from .config import ConfigError, GenerateConfig, Grade
 
 GRADE_NAMES = ("healthy", "mild", "moderate", "limit")
+
+#: Values of the dataset's ``role`` column.
+ROLES = ("baseline", "test")
+
+
+class Item(NamedTuple):
+    """One recording of a shard: its grade, its index ``k`` and its role.
+
+    ``role == "baseline"``: the unit as commissioned (wear factor exactly 1, every swept
+    element new), labelled with the least-worn grade; ``"test"``: a recording drawn in
+    the grade ``grade_index``.
+    """
+
+    grade_index: int
+    k: int
+    role: str = "test"
 
 
 @dataclass(frozen=True)
@@ -46,7 +64,7 @@ class Shard:
     unit_id: int
     op_id: int
     chunk: int
-    items: tuple[tuple[int, int], ...]  # (grade_index, k)
+    items: tuple[Item, ...]
 
     @property
     def name(self) -> str:
@@ -188,7 +206,8 @@ def make_plan(cfg: GenerateConfig) -> Plan:
     check_resonance(cfg, units_t)
     ops = tuple(draw_operating_point(cfg, u.unit_id, o) for u in units_t
                 for o in range(int(cfg.operating_points["count"])))  # fmt: skip
-    items = tuple((g, k) for g in range(len(grades)) for k in range(cfg.recordings_per_grade))
+    items = tuple(Item(0, k, "baseline") for k in range(cfg.baseline_recordings)) + tuple(
+        Item(g, k) for g in range(len(grades)) for k in range(cfg.recordings_per_grade))
     size = cfg.shard_size
     shards = tuple(
         Shard(op.unit_id, op.op_id, c, items[c * size : (c + 1) * size])

@@ -41,6 +41,7 @@ from .plan import Plan, Shard, light_modes, make_plan, resonance_margin
 from .synth import (
     ChannelSynth,
     clean_amplitudes,
+    draw_baseline,
     draw_recording,
     measure,
     recording_params,
@@ -50,7 +51,8 @@ from .synth import (
 MANIFEST = "_manifest.json"
 
 DESCRIPTIONS = {
-    "recording_id": "unique id u<unit>-op<op>-g<grade_index>-r<k>",
+    "recording_id": "unique id u<unit>-op<op>-g<grade_index>-r<k>, or u<unit>-op<op>-base-r<k>",
+    "role": "baseline (the unit as commissioned, wear factor exactly 1) or test",
     "unit_id": "simulated pump unit (parameter realisation)",
     "operating_point": "operating point index within the unit",
     "grade": "wear grade name",
@@ -135,6 +137,7 @@ def arrow_schema(cfg: GenerateConfig, sweep_elements: list[str], chash: str) -> 
         fld("recording_id", pa.string(), desc=DESCRIPTIONS["recording_id"]),
         fld("unit_id", pa.int64(), desc=DESCRIPTIONS["unit_id"]),
         fld("operating_point", pa.int64(), desc=DESCRIPTIONS["operating_point"]),
+        fld("role", pa.string(), desc=DESCRIPTIONS["role"]),
         fld("grade", pa.string(), desc=DESCRIPTIONS["grade"]),
         fld("grade_index", pa.int64(), desc=DESCRIPTIONS["grade_index"]),
         fld("beyond_limit", pa.bool_(), desc=DESCRIPTIONS["beyond_limit"]),
@@ -196,26 +199,28 @@ def _shard_table(cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard) -
     cols: dict[str, list] = {f.name: [] for f in schema}
     signals: dict[str, list[np.ndarray]] = {ch: [] for ch in cfg.channels}
     pending = []
-    for grade_index, k in shard.items:
+    for grade_index, k, role in shard.items:
         g = grades[grade_index]
         grade = Grade(g["name"], g["low"], g["high"])
-        rng = recording_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k)
-        draw = draw_recording(cfg, rng, grade)
+        base = role == "baseline"
+        rng = recording_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
+        draw = draw_baseline(cfg, rng) if base else draw_recording(cfg, rng, grade)
         params = recording_params(unit, op["omega"], op["p1"], op["dp"], cfg.wear["element"], draw)
         A, clean_rms = clean_amplitudes(cfg, synth, params, draw)
-        pending.append((grade_index, k, grade, rng, draw, params, A, clean_rms))
+        pending.append((grade_index, k, role, grade, rng, draw, params, A, clean_rms))
     # All clean signals of the shard in one matrix product (the sample-time basis is read
     # once instead of once per recording), then noise from each recording's own generator.
     C = len(cfg.channels)
-    clean_all = synth.evaluate(np.concatenate([p[6] for p in pending], axis=1))
+    clean_all = synth.evaluate(np.concatenate([p[7] for p in pending], axis=1))
     clean_all = clean_all.astype(np.float32)  # what is stored; noise is added in float32
-    for i, (grade_index, k, grade, rng, draw, params, _, clean_rms) in enumerate(pending):
+    for i, (grade_index, k, role, grade, rng, draw, params, _, clean_rms) in enumerate(pending):
         rec = measure(clean_all[:, i * C:(i + 1) * C], clean_rms, draw, cfg, rng)
         margin = resonance_margin(params.omega, params.n, cfg.harmonics,
                                   light_modes(params, damping))  # fmt: skip
+        tag = "base" if role == "baseline" else f"g{grade_index}"
         row = {
-            "recording_id": f"u{shard.unit_id:03d}-op{shard.op_id:02d}-g{grade_index}-r{k:03d}",
-            "unit_id": shard.unit_id, "operating_point": shard.op_id,
+            "recording_id": f"u{shard.unit_id:03d}-op{shard.op_id:02d}-{tag}-r{k:03d}",
+            "unit_id": shard.unit_id, "operating_point": shard.op_id, "role": role,
             "grade": grade.name, "grade_index": grade_index,
             "beyond_limit": bool(limit is not None and draw.wear_factor >= limit),
             "wear_factor": draw.wear_factor, "course": draw.course,
@@ -411,7 +416,9 @@ def generate(
         sha = digests.get(s.name) or _sha256(p)  # kept (resumed) shards are read back
         files.append({"name": s.name, "rows": len(s.items), "bytes": p.stat().st_size,
                       "sha256": sha})  # fmt: skip
-    manifest.update(status="complete", rows=plan.n_recordings, files=files)
+    n_base = sum(1 for s in plan.shards for it in s.items if it.role == "baseline")
+    manifest.update(status="complete", rows=plan.n_recordings, files=files,
+                    roles={"baseline": n_base, "test": plan.n_recordings - n_base})
     manifest["identity"] = dataset_identity(manifest)
     atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True))
     return manifest

@@ -40,10 +40,15 @@ class Draw:
     sweep: tuple[tuple[str, float], ...]  # (element, factor) of other worn elements
 
 
-def recording_rng(seed: int, unit_id: int, op_id: int, grade_index: int, k: int):
-    """The generator of one recording: ``SeedSequence(seed, spawn_key=(unit, op, grade, k))``."""
-    ss = np.random.SeedSequence(seed, spawn_key=(unit_id, op_id, grade_index, k))
-    return np.random.default_rng(ss)
+def recording_rng(seed: int, unit_id: int, op_id: int, grade_index: int, k: int, *,
+                  baseline: bool = False):
+    """The generator of one recording: ``SeedSequence(seed, spawn_key=(unit, op, grade, k))``.
+
+    The ``k``-th as-commissioned baseline recording of an operating point has the key
+    ``(unit, op, 0, k, 1)``: its own stream, distinct from every graded recording's.
+    """
+    key = (unit_id, op_id, 0, k, 1) if baseline else (unit_id, op_id, grade_index, k)
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
 
 
 def draw_recording(cfg: GenerateConfig, rng: np.random.Generator, grade: Grade) -> Draw:
@@ -59,6 +64,19 @@ def draw_recording(cfg: GenerateConfig, rng: np.random.Generator, grade: Grade) 
         f = math.exp(rng.uniform(math.log(lo), math.log(hi))) if hi > lo else float(lo)
         sweep.append((sw["element"], float(f)))
     return Draw(float(factor), course, start, snr, tuple(sweep))
+
+
+def draw_baseline(cfg: GenerateConfig, rng: np.random.Generator) -> Draw:
+    """An as-commissioned recording: wear factor exactly 1 (every swept element too).
+
+    The course, start angle and SNR are drawn as for any recording.
+    """
+    course = cfg.courses[int(rng.integers(len(cfg.courses)))]
+    start = float(rng.uniform(0.0, 2 * math.pi))
+    snrs = cfg.noise["snr_db"]
+    snr = float(snrs[int(rng.integers(len(snrs)))])
+    sweep = tuple((sw["element"], 1.0) for sw in cfg.wear["sweep"])
+    return Draw(1.0, course, start, snr, sweep)
 
 
 @functools.lru_cache(maxsize=4)
