@@ -25,9 +25,11 @@ from .extractor import (
     reference_to_baseline,
 )
 from .integrate import (
+    SynchronousFit,
     complete_revolutions,
     integrate_orders,
     synchronous_average,
+    synchronous_fit,
     synchronous_orders,
     synthesize_revolution,
 )
@@ -39,13 +41,8 @@ from .readers import (
     write_recording,
 )
 from .spectral import band_edges, band_features, order_features, order_set, time_statistics
-from .trajectory import (
-    DEFAULT_SHAFT_HZ_RANGE,
-    SpeedEstimate,
-    Trajectory,
-    estimate_shaft_hz,
-    phase_trajectory,
-)
+from .speed import DEFAULT_SHAFT_HZ_RANGE, SpeedEstimate, estimate_shaft_hz, refine_shaft_hz
+from .trajectory import Trajectory, phase_trajectory
 
 __all__ = [
     "DEFAULT_SHAFT_HZ_RANGE",
@@ -56,6 +53,7 @@ __all__ = [
     "Recording",
     "RecordingError",
     "SpeedEstimate",
+    "SynchronousFit",
     "Trajectory",
     "band_edges",
     "band_features",
@@ -73,10 +71,12 @@ __all__ = [
     "parse_feature_name",
     "phase_trajectory",
     "read_recording",
+    "refine_shaft_hz",
     "recording_table",
     "reference_to_baseline",
     "shaft_hz_from_tachometer",
     "synchronous_average",
+    "synchronous_fit",
     "synchronous_orders",
     "synthesize_revolution",
     "time_statistics",

@@ -69,13 +69,8 @@ from .spectral import (
     synchronous_rms,
     time_statistics,
 )
-from .trajectory import (
-    DEFAULT_SHAFT_HZ_RANGE,
-    _check_range,
-    default_samples_per_rev,
-    estimate_shaft_hz,
-    trajectories,
-)
+from .speed import DEFAULT_SHAFT_HZ_RANGE, _check_range, estimate_shaft_hz
+from .trajectory import default_samples_per_rev, trajectories
 
 __all__ = [
     "FeatureExtractor",

@@ -6,39 +6,55 @@ velocity and displacement are obtained from the *synchronous average* instead:
 
 1. Take the ``R`` complete revolutions of the recording (shaft frequency ``f`` [Hz],
    ``R = floor(N f / fs)``).
-2. Compute the one-sided complex amplitude ``c_k`` of every shaft order ``k = 0 ...
-   K`` of their average, i.e. the Fourier coefficients of one averaged revolution,
-   ``a(theta) = sum_k Re(c_k exp(i k theta))``.
+2. Fit every shaft order below the Nyquist frequency to them by least squares
+   (:func:`synchronous_fit`), and keep the one-sided complex amplitudes ``c_k`` of
+   orders ``k = 0 ... K``: one averaged revolution is ``a(theta) = sum_k Re(c_k exp(i k
+   theta))``.
 3. Integrate in the order domain: ``v_k = c_k / (i k Omega)``, ``x_k = c_k / (i k
    Omega)^2`` with ``Omega = 2 pi f``. Order 0 is dropped: this is the high-pass of
    the method, and the loops it gives are mean-removed. No other filter is applied.
 
+The exact synchronous average
+-----------------------------
+With ``theta_j = Delta j`` (``Delta = 2 pi f / fs``) over the ``n`` samples of the ``R``
+revolutions, the model ``y_j = sum_{|k| <= L} z_k exp(i k theta_j)`` (``z_{-k} =
+conj(z_k)``, ``L`` the highest order at least two frequency bins below ``fs / 2``) is
+fitted by least squares: ``G z = b`` with ``b_m = sum_j y_j exp(-i m theta_j)`` (all
+``2L + 1`` sums at once by a chirp-z transform, ``O(n log n)``) and the Gram matrix
+``G_mk = g(k - m)``, ``g(d) = sum_j exp(i d Delta j)``, a Hermitian Toeplitz matrix known
+in closed form. Over whole revolutions ``G`` is ``n I`` plus terms of order one (its
+condition number is about 1.1), so conjugate gradients with FFT products converge to
+round-off in a few iterations. Then ``c_0 = z_0`` and ``c_k = 2 z_k``.
+
 This is the time-synchronous average (resampling to the angle domain and averaging
-the revolutions) computed without an interpolation step: the average's order-``k``
-coefficient is the Fourier integral of the signal over the ``R`` revolutions at the
-exact frequency ``k f``, which the chirp-z transform evaluates for all orders at once
-(``O(N log N)``). The revolutions are weighted by a Hann window ``sin^2(pi t / (R
-T))``: it vanishes at both ends, so the fractional sample where the ``R``-th
-revolution ends does not matter, and it puts the spectral zeros of the average on
-every other shaft order. Leakage of the strong piston orders into weak low orders,
-which the integration amplifies by ``1 / k^2``, drops from about 1e-4 (plain average)
-to about 1e-8 of the strong line; white noise passes with 1.5 times the variance of a
-plain average (the window's equivalent noise bandwidth).
+the revolutions) without its approximations: no interpolation, and no leakage between
+shaft orders (every order below Nyquist is in the model, so a strong piston order does
+not spill into a weak one, which the integration would amplify by ``1 / k^2``). A
+signal made of shaft orders is recovered to round-off; white noise of variance
+``sigma^2`` leaves exactly ``(2L + 1) / n`` of its power in the fit (the projection's
+rank over the samples), and each one-sided coefficient ``c_k`` carries noise of
+variance ``4 sigma^2 / n`` (``2 sigma^2 / n`` in its real and in its imaginary part).
+What is not synchronous (noise, other machines, speed wander) is the residual, whose
+RMS :func:`synchronous_fit` reports as the noise level of each channel.
 """
 
 from __future__ import annotations
 
 import functools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.fft
 
 __all__ = [
+    "SynchronousFit",
     "complete_revolutions",
+    "fit_order",
     "highest_order",
     "integrate_orders",
     "synchronous_average",
+    "synchronous_fit",
     "synchronous_orders",
     "synthesize_revolution",
 ]
@@ -62,26 +78,22 @@ def complete_revolutions(n_samples: int, fs: float, shaft_hz: float) -> int:
 
 
 class _OrderPlan:
-    """Hann-weighted transform at orders ``-K ... K`` by Bluestein's chirp-z algorithm.
+    """Sums ``b_m = sum_j z_j exp(-i (m - L) step j)``, ``m = 0 ... 2L``, by Bluestein's chirp-z.
 
-    Evaluates ``Z_m = sum_j w_j z_j exp(-i (m - K) step j)`` for ``m = 0 ... 2K`` and
-    rows of ``n`` complex samples, with ``w_j = sin^2(pi j / length)``: with ``m j =
-    (m^2 + j^2 - (m - j)^2) / 2`` the sum is a convolution with the chirp
-    ``exp(i step d^2 / 2)``, done by FFTs of length ``L >= n + 2K``. Every factor comes
+    With ``m j = (m^2 + j^2 - (m - j)^2) / 2`` the sum is a convolution with the chirp
+    ``exp(i step d^2 / 2)``, done by FFTs of length ``>= n + 2L``. Every factor comes
     from one chirp table ``c_d = exp(-i step d^2 / 2)``, so building a plan costs about
-    ``n + K`` complex exponentials; plans are cached per (``n``, ``K``, ``step``,
-    ``length``), i.e. per shaft speed and recording length.
+    ``n + L`` complex exponentials; plans are cached per (``n``, ``L``, ``step``), i.e.
+    per shaft speed and recording length.
     """
 
-    def __init__(self, n: int, max_order: int, step: float, length: float) -> None:
+    def __init__(self, n: int, max_order: int, step: float) -> None:
         K, M = max_order, 2 * max_order + 1
         d = np.arange(max(n + K, M), dtype=np.int64)
         c = np.exp(-0.5j * step * (d * d).astype(float))  # d^2 exact in int64
         j = np.arange(n)
-        w = np.sin(np.pi * j / length) ** 2
-        self.weight_sum = float(w.sum())
         # exp(-i (m-K) step j) = exp(i step K^2/2) c_{|j-K|} c_m conj(c_{|m-j|})
-        self.pre = w * c[np.abs(j - K)]
+        self.pre = c[np.abs(j - K)]
         self.post = np.exp(0.5j * step * K * K) * c[:M]
         self.L = scipy.fft.next_fast_len(n + M - 1)
         h = np.zeros(self.L, dtype=complex)
@@ -89,6 +101,7 @@ class _OrderPlan:
         h[self.L - (n - 1):] = np.conj(c[n - 1:0:-1])
         self.H = scipy.fft.fft(h)
         self.M = M
+        self.gram = _Gram(n, max_order, step)
 
     def __call__(self, z: np.ndarray) -> np.ndarray:
         Y = scipy.fft.fft(z * self.pre, n=self.L, axis=-1)
@@ -96,49 +109,119 @@ class _OrderPlan:
         return scipy.fft.ifft(Y, axis=-1)[..., : self.M] * self.post
 
 
+class _Gram:
+    """The Gram matrix ``G_mk = g(k - m)`` of ``exp(i k step j)``, ``|k| <= L``, ``j < n``.
+
+    ``g(d) = sum_j exp(i d step j) = (1 - w^n) / (1 - w)``, ``w = exp(i d step)``. Products
+    ``G z`` are convolutions with ``conj(g)``, done by FFTs of length ``>= 4L + 1``.
+    """
+
+    def __init__(self, n: int, max_order: int, step: float) -> None:
+        M = 2 * max_order + 1
+        d = np.arange(-(M - 1), M)
+        w = np.exp(1j * step * d)
+        # (1 - w^n) / (1 - w) = exp(i (n-1) a / 2) sin(n a / 2) / sin(a / 2), a = d step:
+        # the ratio of sines keeps full relative precision where w is close to 1.
+        a = step * d
+        with np.errstate(invalid="ignore", divide="ignore"):
+            g = np.exp(0.5j * (n - 1) * a) * np.sin(0.5 * n * a) / np.sin(0.5 * a)
+        g = np.where(np.abs(1 - w) == 0, float(n), g)
+        self.n, self.M = n, M
+        self.size = scipy.fft.next_fast_len(2 * M - 1)
+        kernel = np.zeros(self.size, dtype=complex)
+        h = np.conj(g)  # h(e) = g(-e) for e = -(M-1) ... M-1
+        kernel[:M] = h[M - 1:]
+        kernel[self.size - (M - 1):] = h[:M - 1]
+        self.K = scipy.fft.fft(kernel)
+
+    def __matmul__(self, z: np.ndarray) -> np.ndarray:
+        Z = scipy.fft.fft(z, n=self.size, axis=-1)
+        return scipy.fft.ifft(Z * self.K, axis=-1)[..., : self.M]
+
+    def solve(self, b: np.ndarray, *, rtol: float = 1e-14, max_iter: int = 60) -> np.ndarray:
+        """``G^{-1} b`` for rows of ``b`` by conjugate gradients (preconditioner ``1 / n``)."""
+        b = np.atleast_2d(b)
+        x = b / self.n
+        r = b - self @ x
+        p = r / self.n
+        rz = np.sum(np.conj(r) * r, axis=-1).real / self.n
+        norm_b = np.sqrt(np.sum(np.abs(b) ** 2, axis=-1))
+        for _ in range(max_iter):
+            res = np.sqrt(np.sum(np.abs(r) ** 2, axis=-1))
+            if np.all(res <= rtol * np.maximum(norm_b, np.finfo(float).tiny)):
+                return x
+            Gp = self @ p
+            pGp = np.sum(np.conj(p) * Gp, axis=-1).real
+            alpha = np.divide(rz, pGp, out=np.zeros_like(rz), where=pGp > 0)
+            x = x + alpha[:, None] * p
+            r = r - alpha[:, None] * Gp
+            rz_new = np.sum(np.conj(r) * r, axis=-1).real / self.n
+            beta = np.divide(rz_new, rz, out=np.zeros_like(rz), where=rz > 0)
+            p = r / self.n + beta[:, None] * p
+            rz = rz_new
+        raise ValueError("the synchronous least-squares fit did not converge (orders too "
+                         "close to the Nyquist frequency for this recording length?)")
+
+
 @functools.lru_cache(maxsize=32)
-def _plan(n: int, max_order: int, step: float, length: float) -> _OrderPlan:
-    return _OrderPlan(n, max_order, step, length)
+def _plan(n: int, max_order: int, step: float) -> _OrderPlan:
+    return _OrderPlan(n, max_order, step)
 
 
-def synchronous_orders(
-    signal: np.ndarray,
-    fs: float,
-    shaft_hz: float,
-    max_order: int,
-    *,
-    min_revolutions: int = 2,
-) -> tuple[np.ndarray, int]:
-    """Complex amplitudes of shaft orders ``0 ... max_order`` of the synchronous average.
+def fit_order(fs: float, shaft_hz: float, duration: float) -> int:
+    """Highest shaft order fitted: at least two frequency bins ``2 / duration`` below ``fs / 2``.
 
     Parameters
     ----------
-    signal : array_like, shape (N,) or (C, N)
-        One or several channels sampled together at ``fs`` [any unit, e.g. m/s^2].
     fs : float
         Sampling rate [Hz].
     shaft_hz : float
         Shaft frequency [Hz].
-    max_order : int
-        Highest shaft order ``K`` kept; ``K * shaft_hz`` must lie below ``fs / 2``.
-    min_revolutions : int
-        Fewest complete revolutions accepted.
-
-    Returns
-    -------
-    coefficients : numpy.ndarray, complex, shape (K + 1,) or (C, K + 1)
-        ``c_k`` such that one averaged revolution is ``sum_k Re(c_k exp(i k theta))``,
-        ``theta`` the shaft angle from the first sample; ``c_0`` is the (real) mean.
-    revolutions : int
-        ``R``, the number of complete revolutions averaged.
-
-    Raises
-    ------
-    ValueError
-        If the inputs are not finite, the recording is shorter than
-        ``min_revolutions`` revolutions, or ``max_order`` is not below Nyquist.
+    duration : float
+        Length of the fitted revolutions [s] (its inverse is the frequency resolution).
     """
-    x = np.asarray(signal, dtype=float)
+    top = fs / 2 - 2.0 / duration
+    k = int(math.floor(top / shaft_hz))
+    if k * shaft_hz >= top:
+        k -= 1
+    return k
+
+
+@dataclass(frozen=True)
+class SynchronousFit:
+    """The exact synchronous average of channels recorded together (:func:`synchronous_fit`).
+
+    Attributes
+    ----------
+    coefficients : ndarray, complex, shape (K + 1,) or (C, K + 1)
+        One-sided amplitudes ``c_k`` of orders ``0 ... K`` [unit of the signal]: one averaged
+        revolution is ``sum_k Re(c_k exp(i k theta))``, ``theta`` the shaft angle from the
+        first sample; ``c_0`` is the (real) mean.
+    revolutions : int
+        ``R``, the complete revolutions fitted.
+    samples : int
+        ``n``, the samples in them.
+    fitted_orders : int
+        ``L``, the highest order in the least-squares model (every order below Nyquist).
+    noise_rms : ndarray, shape () or (C,)
+        RMS of the residual (what is not shaft-synchronous), with the degrees of freedom
+        corrected: ``sqrt(||y - fit||^2 / (n - 2L - 1))`` [unit of the signal].
+    """
+
+    coefficients: np.ndarray
+    revolutions: int
+    samples: int
+    fitted_orders: int
+    noise_rms: np.ndarray
+
+    @property
+    def coefficient_sd(self) -> np.ndarray:
+        """Noise standard deviation of each complex ``c_k`` (``k > 0``) for white noise: ``2
+        sigma / sqrt(n)`` (``sqrt(2 / n) sigma`` in each of its real and imaginary parts)."""
+        return 2.0 * np.asarray(self.noise_rms) / math.sqrt(self.samples)
+
+
+def _check_fit_args(x: np.ndarray, fs: float, shaft_hz: float, max_order: int) -> int:
     if x.ndim not in (1, 2) or x.shape[-1] == 0:
         raise ValueError(f"signal must have shape (N,) or (C, N) with N > 0, got {x.shape}")
     if not (math.isfinite(fs) and fs > 0):
@@ -155,6 +238,50 @@ def synchronous_orders(
         )
     if not np.all(np.isfinite(x)):
         raise ValueError("signal holds NaN or infinite samples")
+    return max_order
+
+
+def synchronous_fit(
+    signal: np.ndarray,
+    fs: float,
+    shaft_hz: float,
+    max_order: int,
+    *,
+    min_revolutions: int = 2,
+) -> SynchronousFit:
+    """Least-squares fit of every shaft order to the whole revolutions of a recording.
+
+    Parameters
+    ----------
+    signal : array_like, shape (N,) or (C, N)
+        One or several channels sampled together at ``fs`` [any unit, e.g. m/s^2].
+    fs : float
+        Sampling rate [Hz].
+    shaft_hz : float
+        Shaft frequency [Hz].
+    max_order : int
+        Highest shaft order ``K`` returned; ``K * shaft_hz`` must lie below ``fs / 2``.
+        Every order up to :func:`fit_order` is fitted whatever ``K`` is.
+    min_revolutions : int
+        Fewest complete revolutions accepted.
+
+    Returns
+    -------
+    SynchronousFit
+
+    Raises
+    ------
+    ValueError
+        If the inputs are not finite, the recording is shorter than
+        ``min_revolutions`` revolutions, or ``max_order`` is not below Nyquist.
+
+    Notes
+    -----
+    See the module docstring: the normal equations ``G z = b`` over the ``n`` samples of
+    the ``R`` revolutions, ``b`` by a chirp-z transform, ``G`` Toeplitz in closed form.
+    """
+    x = np.asarray(signal, dtype=float)
+    max_order = _check_fit_args(x, fs, shaft_hz, max_order)
     N = x.shape[-1]
     R = complete_revolutions(N, fs, shaft_hz)
     if R < max(1, min_revolutions):
@@ -163,26 +290,56 @@ def synchronous_orders(
             f"{shaft_hz:.4g} Hz; at least {min_revolutions} complete revolutions are needed"
         )
     length = R * fs / shaft_hz  # samples in R revolutions (not an integer in general)
-    n = min(int(math.floor(length)) + 1, N)
+    n = min(int(math.ceil(length - 1e-9)), N)
+    L = max(max_order, min(fit_order(fs, shaft_hz, n / fs), (n - 1) // 2))
     seg = x[..., :n]
     mean = seg.mean(axis=-1, keepdims=True)  # conditioning only; added back below
-    plan = _plan(n, max_order, 2 * math.pi * shaft_hz / fs, length)
+    plan = _plan(n, L, 2 * math.pi * shaft_hz / fs)
     flat = (seg - mean).reshape(-1, n)
     rows = flat.shape[0]
-    # Two real channels per complex transform: with z = y1 + i y2 and Z its transform at
-    # orders -K..K, Y1(k) = (Z(k) + conj Z(-k)) / 2 and Y2(k) = (Z(k) - conj Z(-k)) / 2i.
+    # Two real channels per complex transform: with u = y1 + i y2 and B its sums at
+    # orders -L..L, B1(m) = (B(m) + conj B(-m)) / 2 and B2(m) = (B(m) - conj B(-m)) / 2i.
     if rows % 2:
         flat = np.vstack([flat, np.zeros((1, n))])
-    Z = plan(flat[0::2] + 1j * flat[1::2])
-    pos, neg = Z[:, max_order:], np.conj(Z[:, max_order::-1])
-    Y = np.empty((flat.shape[0], max_order + 1), dtype=complex)
-    Y[0::2] = 0.5 * (pos + neg)
-    Y[1::2] = -0.5j * (pos - neg)
-    Y = Y[:rows].reshape(*x.shape[:-1], max_order + 1)
-    sw = plan.weight_sum
-    c = 2.0 * Y / sw
-    c[..., 0] = Y[..., 0].real / sw + mean[..., 0]
-    return c, R
+    U = plan(flat[0::2] + 1j * flat[1::2])
+    b = np.empty((flat.shape[0], 2 * L + 1), dtype=complex)
+    b[0::2] = 0.5 * (U + np.conj(U[:, ::-1]))
+    b[1::2] = -0.5j * (U - np.conj(U[:, ::-1]))
+    b = b[:rows]
+    z = plan.gram.solve(b)
+    # ||y - A z||^2 = ||y||^2 - Re(b^H z) for the least-squares z.
+    energy = np.sum(flat[:rows] ** 2, axis=-1)
+    fitted = np.sum(np.conj(b) * z, axis=-1).real
+    dof = max(n - (2 * L + 1), 1)
+    noise = np.sqrt(np.maximum(energy - fitted, 0.0) / dof)
+    c = 2.0 * z[:, L:L + max_order + 1]
+    c[:, 0] = z[:, L].real + mean.reshape(-1)
+    shape = x.shape[:-1]
+    return SynchronousFit(c.reshape(*shape, max_order + 1), R, n, L, noise.reshape(shape))
+
+
+def synchronous_orders(
+    signal: np.ndarray,
+    fs: float,
+    shaft_hz: float,
+    max_order: int,
+    *,
+    min_revolutions: int = 2,
+) -> tuple[np.ndarray, int]:
+    """Complex amplitudes of shaft orders ``0 ... max_order`` of the exact synchronous average.
+
+    ``(fit.coefficients, fit.revolutions)`` of :func:`synchronous_fit` (same parameters).
+
+    Returns
+    -------
+    coefficients : numpy.ndarray, complex, shape (K + 1,) or (C, K + 1)
+        ``c_k`` such that one averaged revolution is ``sum_k Re(c_k exp(i k theta))``,
+        ``theta`` the shaft angle from the first sample; ``c_0`` is the (real) mean.
+    revolutions : int
+        ``R``, the number of complete revolutions averaged.
+    """
+    fit = synchronous_fit(signal, fs, shaft_hz, max_order, min_revolutions=min_revolutions)
+    return fit.coefficients, fit.revolutions
 
 
 def integrate_orders(coefficients: np.ndarray, shaft_hz: float, times: int = 1) -> np.ndarray:

@@ -14,6 +14,7 @@ from features import (
     descriptor_kind,
     estimate_shaft_hz,
     phase_trajectory,
+    refine_shaft_hz,
     trajectory_descriptors,
 )
 
@@ -102,10 +103,27 @@ def test_shaft_speed_estimate(omega):
     noisy = acc + rng.normal(size=acc.shape) * acc.std(axis=1, keepdims=True) / 10
     for signal in (acc, noisy, acc[2], noisy[2]):
         est = estimate_shaft_hz(signal, FS)
-        # 1e-4 relative as the issue asks; measured ~3e-6 (bias of the interpolated
-        # peaks). The synchronous average over 24 revolutions needs << 2e-4 at order 196.
+        # 1e-4 relative as the issue asks; measured ~3e-6 without the phase-slope stage
+        # (bias of the interpolated peaks), < 1e-6 with it at 20 dB.
         assert abs(est.shaft_hz / f0 - 1) < 1e-4
         assert est.score > 0.5  # a clear comb
+        coarse = estimate_shaft_hz(signal, FS, refine=False)
+        assert abs(est.shaft_hz / f0 - 1) <= abs(coarse.shaft_hz / f0 - 1) + 1e-7
+
+
+@pytest.mark.parametrize("omega", [150.0, 157.0, 160.0])
+def test_phase_slope_refines_the_speed_to_1e_9_on_noiseless_signals(omega):
+    """Stage 3: the phase turn of every order between the two halves gives the speed error."""
+    p = s.PumpParameters().replace(omega=omega)
+    rec = s.steady_state(p, FS, 1.0, t0=0.11)
+    f0 = omega / (2 * math.pi)
+    acc = np.stack([rec.channel(pt, ax) for pt, ax in POINTS])
+    coarse = estimate_shaft_hz(acc, FS, refine=False)
+    assert abs(coarse.shaft_hz / f0 - 1) > 1e-7  # what the interpolated peaks leave
+    # Round-off of the synchronous fits (~1e-12 of the lines) bounds the phase slope;
+    # measured ~1e-13, required 1e-9 (the leakage it leaves is then below 1e-6).
+    assert abs(estimate_shaft_hz(acc, FS).shaft_hz / f0 - 1) < 1e-9
+    assert abs(refine_shaft_hz(acc, FS, f0 * (1 + 2e-5)) / f0 - 1) < 1e-9
 
 
 def test_estimated_speed_gives_the_same_trajectory(nominal):

@@ -1,0 +1,314 @@
+"""Shaft-speed estimation from the vibration of an axial piston pump.
+
+:func:`estimate_shaft_hz` (when the speed is not given)
+-------------------------------------------------------
+An ``n``-piston pump's strongest lines lie at the piston orders ``j n f`` (``f``
+the shaft frequency). The estimate has three stages:
+
+1. **Comb search** for the piston frequency ``F = n f`` over the allowed range. A
+   Hann-windowed, zero-padded power spectrum is divided by its noise floor (the
+   median of blocks of 64 bins), and every bin gets a *line presence* between 0
+   (less than 10 dB above the floor) and 1 (more than 40 dB). The score of a
+   candidate ``F`` is the mean presence at its first 12 teeth ``j F`` minus the
+   largest mean presence at the fractional positions ``(j - r) F``, ``r`` in {1/2,
+   1/3, 2/3, 1/4, 3/4}. Counting presence rather than power makes every harmonic
+   count, strong or weak; the mean halves the score of ``F/2`` (half of its teeth
+   are empty), and the penalty defeats ``2F``, ``3F`` and ``4F``, whose fractional
+   positions fall on the lines that they skip. The grid is fine enough for the
+   12th tooth to land within a bin of its line; the best score is a plateau around
+   the true ``F``, and its centre is taken.
+2. **Refinement** by interpolated peaks, harmonic by harmonic (up to 40): each
+   present harmonic's peak is located by a parabola through the log power of three
+   bins, and ``F`` is the weighted least-squares fit of ``f_j = j F`` (weights: the
+   peaks' signal-to-floor ratio), updated after each harmonic so that the next one
+   is searched where the fit predicts it. On one second of the model's signal the
+   error of ``f`` is about 3e-6 relative (the bias of the interpolation).
+3. **Phase slope** (:func:`refine_shaft_hz`): the exact synchronous average
+   (:func:`features.synchronous_fit`) of the first and of the second half of the
+   recording, at the speed so far. A speed error ``df`` turns the phase of order ``k``
+   between the halves by ``2 pi k df t_2`` (``t_2`` the start of the second half); the
+   weighted least-squares slope of the wrapped phase differences over the orders
+   (weights: the product of the two amplitudes, summed over the channels), taken
+   first over the low orders, whose phases cannot wrap, then over all, gives ``df``.
+   Twice. On one second of the model's signal the error falls to about 1e-9
+   relative. A rectangular least-squares average leaks a mistuned line into its
+   neighbours by ``~ k df T`` of its amplitude, and the integration amplifies what
+   reaches the low orders by ``1 / k^2``: the loops need this precision.
+
+On a recording of another machine the estimate is still returned (it never
+raises for lack of lines); its ``score`` then is low and the caller can flag it.
+"""
+
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft
+
+from .integrate import complete_revolutions, fit_order, synchronous_fit
+
+__all__ = ["DEFAULT_SHAFT_HZ_RANGE", "SpeedEstimate", "estimate_shaft_hz", "refine_shaft_hz"]
+
+#: Shaft frequencies [Hz] searched when the speed is not given: 300 to 6000 rpm.
+DEFAULT_SHAFT_HZ_RANGE: tuple[float, float] = (5.0, 100.0)
+
+_BLOCK = 64  # bins per block of the noise-floor median
+_LO_DB, _HI_DB = 10.0, 40.0  # presence 0 below _LO_DB above the floor, 1 above _HI_DB
+_FRACTIONS = (0.5, 1 / 3, 2 / 3, 0.25, 0.75)
+_COARSE_TEETH = 12  # piston harmonics in the comb search
+
+
+@dataclass(frozen=True)
+class SpeedEstimate:
+    """Result of :func:`estimate_shaft_hz`.
+
+    Attributes
+    ----------
+    shaft_hz : float
+        Estimated shaft frequency [Hz].
+    score : float
+        Comb score in [-1, 1] of the chosen piston frequency: near 1 when every
+        piston harmonic is a clear line (an axial piston pump with ``n`` pistons),
+        near 0 when the recording has no such comb.
+    harmonics : int
+        Number of piston harmonics used by the refinement (0: the coarse comb value).
+    """
+
+    shaft_hz: float
+    score: float
+    harmonics: int
+
+
+def _check_n_pistons(n_pistons: int) -> int:
+    if isinstance(n_pistons, bool) or int(n_pistons) != n_pistons or n_pistons < 1:
+        raise ValueError(f"n_pistons must be a positive integer, got {n_pistons!r}")
+    return int(n_pistons)
+
+
+def _check_range(shaft_hz_range: tuple[float, float]) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in shaft_hz_range)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"shaft_hz_range must be (low, high) [Hz], got {shaft_hz_range!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+        raise ValueError(f"shaft_hz_range must be 0 < low < high [Hz], got {shaft_hz_range!r}")
+    return lo, hi
+
+
+def _presence(power: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Signal-to-floor ratio and line presence in [0, 1] of power spectra (C, M)."""
+    C, M = power.shape
+    nb = max(1, M // _BLOCK)
+    blocks = power[:, : nb * _BLOCK].reshape(C, nb, -1)
+    med = np.median(blocks, axis=-1)  # (C, nb)
+    centres = (np.arange(nb) + 0.5) * (M / nb)
+    floor = np.stack([np.interp(np.arange(M), centres, m) for m in med])
+    tiny = np.finfo(float).tiny
+    peak = power.max(axis=-1, keepdims=True)
+    floor = np.maximum(floor, np.maximum(peak * 1e-30, tiny))  # noiseless: numerical floor
+    ratio = (power / floor).mean(axis=0)
+    db = 10 * np.log10(np.maximum(ratio, tiny))
+    pres = np.clip((db - _LO_DB) / (_HI_DB - _LO_DB), 0.0, 1.0)
+    # A line is present at a bin when it is present at the bin or a neighbour.
+    pres = np.maximum(pres, np.maximum(np.roll(pres, 1), np.roll(pres, -1)))
+    return ratio, pres
+
+
+def estimate_shaft_hz(
+    acceleration: np.ndarray,
+    fs: float,
+    *,
+    n_pistons: int = 7,
+    shaft_hz_range: tuple[float, float] = DEFAULT_SHAFT_HZ_RANGE,
+    max_harmonics: int = 40,
+    refine: bool = True,
+) -> SpeedEstimate:
+    """Estimate the shaft frequency of an ``n_pistons``-piston pump from its vibration.
+
+    Parameters
+    ----------
+    acceleration : array_like, shape (N,) or (C, N)
+        One channel, or several channels recorded together (their evidence is
+        combined) [m/s^2].
+    fs : float
+        Sampling rate [Hz].
+    n_pistons : int
+        Number of pistons ``n``; the lines searched are at ``j n f``.
+    shaft_hz_range : (float, float)
+        Shaft frequencies searched [Hz]; the piston frequency ``n f`` must fall below
+        ``fs / 2``.
+    max_harmonics : int
+        Most piston harmonics used in the comb and the refinement.
+    refine : bool
+        Refine the estimate by the phase slope (:func:`refine_shaft_hz`, stage 3).
+
+    Returns
+    -------
+    SpeedEstimate
+
+    Raises
+    ------
+    ValueError
+        On non-finite or constant input, or a range that ``fs`` cannot resolve.
+    """
+    n = _check_n_pistons(n_pistons)
+    lo, hi = _check_range(shaft_hz_range)
+    x = np.atleast_2d(np.asarray(acceleration, dtype=float))
+    if x.ndim != 2 or x.shape[-1] < 16:
+        raise ValueError(f"acceleration must have shape (N,) or (C, N) with N >= 16, got {x.shape}")
+    if not (math.isfinite(fs) and fs > 0):
+        raise ValueError(f"fs must be a positive sampling rate [Hz], got {fs!r}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("acceleration holds NaN or infinite samples")
+    N = x.shape[-1]
+    x = x - x.mean(axis=-1, keepdims=True)
+    if not np.any(np.abs(x) > 0):
+        raise ValueError("acceleration is constant: no shaft speed can be estimated")
+    nyq = fs / 2
+    F_lo, F_hi = n * lo, min(n * hi, 0.99 * nyq)
+    if F_lo >= F_hi:
+        raise ValueError(
+            f"fs = {fs:g} Hz cannot resolve the first piston order {n} at the lowest "
+            f"shaft speed {lo:g} Hz searched"
+        )
+    nfft = scipy.fft.next_fast_len(2 * N, real=True)
+    win = np.hanning(N + 2)[1:-1]
+    power = np.abs(scipy.fft.rfft(x * win, n=nfft, axis=-1)) ** 2
+    ratio, pres = _presence(power)
+    df = fs / nfft
+    M = pres.size
+
+    # Stage 1: comb over a grid fine enough that the last tooth lands within a bin of its line.
+    K = int(max(1, min(_COARSE_TEETH, math.floor(0.95 * nyq / F_lo))))
+    step = df / K
+    F = np.arange(F_lo, F_hi + step, step)
+    j = np.arange(1, K + 1, dtype=float)
+
+    def mean_presence(offset: float) -> np.ndarray:
+        f = np.outer(F, j - offset)  # (G, K)
+        valid = f < 0.95 * nyq
+        idx = np.minimum(np.rint(f / df).astype(np.int64), M - 1)
+        vals = np.where(valid, pres[idx], 0.0)
+        return vals.sum(axis=1) / np.maximum(valid.sum(axis=1), 1)
+
+    score = mean_presence(0.0) - np.max([mean_presence(r) for r in _FRACTIONS], axis=0)
+    i = int(np.argmax(score))
+    best = float(score[i])
+    # The best score is a plateau (every tooth within the dilated line): take its centre.
+    top = score >= best - 1e-9
+    lo_i, hi_i = i, i
+    while lo_i > 0 and top[lo_i - 1]:
+        lo_i -= 1
+    while hi_i < F.size - 1 and top[hi_i + 1]:
+        hi_i += 1
+    F_cur = float(0.5 * (F[lo_i] + F[hi_i]))
+    F0 = F_cur
+
+    # Stage 2: interpolated peaks, harmonic by harmonic, each predicted from the fit so far.
+    num = den = 0.0
+    used = 0
+    logr = np.log(np.maximum(ratio, np.finfo(float).tiny))
+    for jj in range(1, max_harmonics + 1):
+        f = jj * F_cur
+        if f >= 0.95 * nyq:
+            break
+        b = int(round(f / df))
+        lo_b, hi_b = max(b - 2, 1), min(b + 3, M - 1)
+        if lo_b >= hi_b:
+            break
+        p = lo_b + int(np.argmax(ratio[lo_b:hi_b]))
+        if pres[p] < 0.5 or p <= 0 or p >= M - 1:
+            continue
+        y0, y1, y2 = logr[p - 1], logr[p], logr[p + 1]
+        d = y0 - 2 * y1 + y2
+        delta = 0.5 * (y0 - y2) / d if d < 0 else 0.0
+        fk = (p + float(np.clip(delta, -0.5, 0.5))) * df
+        wgt = min(float(ratio[p]), 1e6)
+        num += wgt * jj * fk
+        den += wgt * jj * jj
+        used += 1
+        F_cur = num / den
+    F_hat = F_cur if used else F0
+    if not (F_lo * 0.99 <= F_hat <= F_hi * 1.01):
+        F_hat, used = F0, 0
+    f_hat = float(F_hat) / n
+    if refine and used:
+        f_ref = refine_shaft_hz(x, fs, f_hat)
+        if abs(f_ref / f_hat - 1) < 1e-3:  # a phase slope only corrects, never jumps
+            f_hat = f_ref
+    return SpeedEstimate(shaft_hz=f_hat, score=best, harmonics=used)
+
+
+def _phase_slope(c1: np.ndarray, c2: np.ndarray, t2: float, f: float) -> float:
+    """Speed error [Hz] from the order coefficients (C, K + 1) of two halves starting 0, t2."""
+    k = np.arange(c1.shape[-1])
+    # The second half's angle reference is its own first sample: undo the nominal turn.
+    ratio = c2 * np.conj(c1) * np.exp(-2j * math.pi * k * f * t2)
+    w = np.abs(ratio).sum(axis=0)
+    z = ratio.sum(axis=0)  # channels combined with their amplitude weights
+    phi = np.angle(z)
+    w[0] = 0.0
+    if not np.any(w > 0):
+        return 0.0
+    # Low orders first (their phase cannot wrap for any error the comb stage leaves),
+    # then every order, each time around the slope predicted so far.
+    df = 0.0
+    for top in (min(k[-1], 20), k[-1]):
+        m = (k >= 1) & (k <= top) & (w > 0)
+        if not m.any():
+            continue
+        pred = 2 * math.pi * k[m] * df * t2
+        res = np.angle(np.exp(1j * (phi[m] - pred)))
+        kk = 2 * math.pi * k[m] * t2
+        df += float(np.sum(w[m] * kk * res) / np.sum(w[m] * kk * kk))
+    return df
+
+
+def refine_shaft_hz(signal: np.ndarray, fs: float, shaft_hz: float, *,
+                    iterations: int = 2) -> float:
+    """Refine a shaft-frequency estimate [Hz] by the phase slope between two halves.
+
+    Parameters
+    ----------
+    signal : array_like, shape (N,) or (C, N)
+        Channels recorded together [any unit].
+    fs : float
+        Sampling rate [Hz].
+    shaft_hz : float
+        The estimate to refine [Hz]; it must be within about ``1 / (2 k_max T)`` of the
+        truth for the orders that carry the signal (the comb stage of
+        :func:`estimate_shaft_hz` is).
+    iterations : int
+        Passes (each uses the speed of the previous one).
+
+    Returns
+    -------
+    float
+        The refined shaft frequency [Hz]; the input when the recording holds fewer than
+        two complete revolutions per half.
+
+    Notes
+    -----
+    See the module docstring (stage 3). Each pass costs two exact synchronous averages
+    of half the recording.
+    """
+    x = np.atleast_2d(np.asarray(signal, dtype=float))
+    N = x.shape[-1]
+    h = N // 2
+    f = float(shaft_hz)
+    for _ in range(int(iterations)):
+        if complete_revolutions(h, fs, f) < 2:
+            return f
+        K = fit_order(fs, f, h / fs)
+        if K < 1:
+            return f
+        c1 = synchronous_fit(x[:, :h], fs, f, K).coefficients
+        c2 = synchronous_fit(x[:, h:2 * h], fs, f, K).coefficients
+        f = f + _phase_slope(c1, c2, h / fs, f)
+    return f
+
+
