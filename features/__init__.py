@@ -14,16 +14,7 @@ from .descriptors import (
     loop_descriptors,
     trajectory_descriptors,
 )
-from .extractor import (
-    FeatureExtractor,
-    FeatureInfo,
-    FeatureName,
-    extract,
-    feature_info,
-    parse_feature_name,
-    recording_table,
-    reference_to_baseline,
-)
+from .extractor import FeatureExtractor, extract
 from .integrate import (
     SynchronousFit,
     complete_revolutions,
@@ -33,6 +24,7 @@ from .integrate import (
     synchronous_orders,
     synthesize_revolution,
 )
+from .naming import GROUPS, FeatureInfo, FeatureName, feature_info, parse_feature_name
 from .readers import (
     Recording,
     RecordingError,
@@ -40,9 +32,12 @@ from .readers import (
     shaft_hz_from_tachometer,
     write_recording,
 )
+from .reference import MATCHES, baseline_rows, reference_to_baseline
 from .spectral import band_edges, band_features, order_features, order_set, time_statistics
 from .speed import DEFAULT_SHAFT_HZ_RANGE, SpeedEstimate, estimate_shaft_hz, refine_shaft_hz
+from .tables import recording_table
 from .trajectory import Trajectory, phase_trajectory
+from .transform import LogAngleTransformer
 
 __all__ = [
     "DEFAULT_SHAFT_HZ_RANGE",
@@ -50,12 +45,16 @@ __all__ = [
     "FeatureExtractor",
     "FeatureInfo",
     "FeatureName",
+    "GROUPS",
+    "LogAngleTransformer",
+    "MATCHES",
     "Recording",
     "RecordingError",
     "SpeedEstimate",
     "SynchronousFit",
     "Trajectory",
     "band_edges",
+    "baseline_rows",
     "band_features",
     "complete_revolutions",
     "descriptor_change",

@@ -4,14 +4,9 @@ Inputs
 ------
 ``transform`` (and ``fit``) accept
 
-- a **recordings table**: a ``pandas.DataFrame`` in the dataset format of
-  ``pipelines.generate``, one row per recording, a column per channel holding a
-  1-D array or list of acceleration samples [m/s^2], ``fs`` [Hz] and, optionally,
-  ``omega`` [rad/s] (shaft speed; estimated from the signals when the column is
-  missing or NaN). ``recording_id``, ``unit_id``, ``operating_point`` and
-  ``grade_index`` are used when present (error messages, ``baseline=True``);
-  other columns are ignored. :func:`recording_table` builds one from a real file's
-  channels;
+- a **recordings table** (:mod:`features.tables`): one row per recording, a column per
+  channel holding a 1-D array of acceleration samples [m/s^2], ``fs`` [Hz] and,
+  optionally, ``omega`` [rad/s];
 - a **mapping** ``{channel: 1-D array}``: one recording, with ``fs`` (and
   ``shaft_hz``, else estimated) taken from the hyperparameters;
 - a **numeric 2-D array** (or numeric DataFrame): each row is one recording of a
@@ -21,38 +16,40 @@ Inputs
 
 Output
 ------
-A ``pandas.DataFrame``, one row per recording (the table's index), float64
-columns named ``<channel>__<group>__<name>`` (:func:`parse_feature_name`):
+A ``pandas.DataFrame``, one row per recording (the table's index), float64 columns
+named ``<channel>__<group>__<name>`` (:mod:`features.naming`), for the ``groups``
+chosen (default all). All come from the exact synchronous average
+(:func:`features.synchronous_fit`) except the ``time`` statistics of the raw signal.
 
-- ``time``: ``rms``, ``peak`` [m/s^2], ``crest``, ``kurtosis``, ``skewness``, ``sync``;
-- ``order``: ``amp_<k>`` [m/s^2], ``rel_<k>`` [1], ``phase_<jn>`` [rad], ``centroid``;
-- ``band``: ``rms_<lo>_<hi>`` [m/s^2], ``frac_<lo>_<hi>`` [1];
-- ``trajectory`` (displacement-velocity loop) and ``trajectory_va``
-  (velocity-acceleration loop): :func:`features.trajectory_descriptors`;
-- ``ratio`` (every channel but the reference): ``rms`` and ``area`` over the
-  reference channel's.
-
-The reference channel has no ``phase_<n>`` (it is zero by definition).
+Which features, and why these defaults
+--------------------------------------
+Identical pistons excite only the piston orders ``j n``: every other shaft order of a
+simulated recording is zero, so its amplitude is noise (or round-off) and a model fed
+with it learns noise. On a real pump, piston-to-piston differences put lines at the
+shaft orders and their sidebands, a symptom of other faults than swash-plate wear:
+``shaft_orders`` and ``sidebands`` bring them in on request (default 0). Amplitudes of
+the piston orders up to ``piston_orders x n`` (default 14, orders 7 ... 98) and phases
+of the first ``phase_orders`` (default 5, orders 7 ... 35) carry the wear signature
+that survives unit-to-unit spread; see ``docs/models.md`` for the measurements.
 
 Variants
 --------
 ``scale_free=True`` keeps only dimensionless features (:func:`feature_info`).
-``baseline=True`` references each recording to the healthy state of its pump: the
-mean features of the rows with the lowest ``grade_index`` of the same
-``unit_id`` and ``operating_point`` in the same call (this makes ``transform``
-depend on the other rows). ``baseline=<table or mapping>`` references every row to
-that recording (or the mean over its rows), for scoring a real pump against a
-recording of it in a known healthy state. Referencing divides features of kind
-``"ratio"``, and subtracts (wrapping angles) those of kind ``"difference"`` and
-``"angle"``.
+``baseline=True`` adds, beside the absolute features, each recording's features
+referenced to a baseline recording of its pump in the same call (columns of group
+``<group>_ref``; :mod:`features.reference`): an as-commissioned recording (rows with
+``role == "baseline"``) of the same unit, at the same operating point or at another one
+(``baseline_match``), or, without such rows, one other recording of the lowest
+``grade_index`` of its unit and operating point. ``baseline=<table or mapping>``
+references every row to that recording (the mean over its rows), for scoring a real
+pump against a recording of it when it was new.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -61,15 +58,19 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from simulate.schema import FEATURE_SEP
 
-from .descriptors import descriptor_kind, descriptor_names, loop_descriptors
-from .spectral import (
-    band_edges,
-    band_features,
-    order_features,
-    synchronous_rms,
-    time_statistics,
+from .descriptors import descriptor_names, loop_descriptors
+from .naming import GROUPS, FeatureInfo, FeatureName, feature_info, parse_feature_name
+from .reference import (
+    MATCHES,
+    baseline_rows,
+    mean_features,
+    reference,
+    reference_names,
+    reference_to_baseline,
 )
+from .spectral import band_edges, band_features, order_features, synchronous_rms, time_statistics
 from .speed import DEFAULT_SHAFT_HZ_RANGE, _check_range, estimate_shaft_hz
+from .tables import RecordingArrays, channel_columns, is_table, recording_table, table_recordings
 from .trajectory import default_samples_per_rev, trajectories
 
 __all__ = [
@@ -83,154 +84,7 @@ __all__ = [
     "reference_to_baseline",
 ]
 
-GROUPS: tuple[str, ...] = ("time", "order", "band", "trajectory", "trajectory_va", "ratio")
 NUMERIC_CHANNEL = "ch0"
-_META = ("unit_id", "operating_point", "grade_index")
-
-
-class FeatureName(NamedTuple):
-    """The three parts of a feature column name ``<channel>__<group>__<name>``."""
-
-    channel: str
-    group: str
-    name: str
-
-
-class FeatureInfo(NamedTuple):
-    """What a feature is: its parts, unit, whether it is dimensionless, how it compares.
-
-    ``kind`` is ``"ratio"`` (positive, scale-like: compared and referenced by
-    ratio), ``"difference"`` (bounded or signed: by difference) or ``"angle"`` (by
-    wrapped difference, ``period`` [rad]).
-    """
-
-    channel: str
-    group: str
-    name: str
-    unit: str
-    scale_free: bool
-    kind: str
-    period: float | None
-
-
-def parse_feature_name(name: str) -> FeatureName:
-    """Split ``"<channel>__<group>__<name>"`` (e.g. ``P7_z__trajectory__area``) into its parts.
-
-    Raises
-    ------
-    ValueError
-        If ``name`` does not have three non-empty parts.
-    """
-    parts = str(name).split(FEATURE_SEP)
-    if len(parts) != 3 or not all(parts):
-        raise ValueError(f"feature name {name!r} is not of the form "
-                         f"'<channel>{FEATURE_SEP}<group>{FEATURE_SEP}<name>'")
-    return FeatureName(*parts)
-
-
-_TRAJ_UNITS = {
-    "trajectory": {"area": "m^2/s", "x_pp": "m", "v_pp": "m/s"},
-    "trajectory_va": {"area": "m^2/s^3", "v_pp": "m/s", "a_pp": "m/s^2"},
-}
-
-
-def feature_info(name: str) -> FeatureInfo:
-    """Unit, dimensionless flag and comparison kind of a feature column name.
-
-    Raises
-    ------
-    ValueError
-        For a name that this extractor does not produce.
-    """
-    ch, group, short = parse_feature_name(name)
-    unit, kind, period = "1", "ratio", None
-    if group == "time":
-        if short in ("rms", "peak"):
-            unit = "m/s^2"
-        elif short in ("skewness", "sync"):
-            kind = "difference"
-        elif short not in ("crest", "kurtosis"):
-            raise ValueError(f"unknown time feature {name!r}")
-    elif group == "order":
-        if short.startswith("amp_"):
-            unit = "m/s^2"
-        elif short.startswith("phase_"):
-            unit, kind, period = "rad", "angle", 2 * math.pi
-        elif not (short.startswith("rel_") or short == "centroid"):
-            raise ValueError(f"unknown order feature {name!r}")
-    elif group == "band":
-        if short.startswith("rms_"):
-            unit = "m/s^2"
-        elif short.startswith("frac_"):
-            kind = "difference"
-        else:
-            raise ValueError(f"unknown band feature {name!r}")
-    elif group in _TRAJ_UNITS:
-        if short in _TRAJ_UNITS[group]:
-            unit = _TRAJ_UNITS[group][short]
-        else:
-            kind, period = descriptor_kind(short)
-            unit = "rad" if kind == "angle" else "1"
-    elif group == "ratio":
-        if short not in ("rms", "area"):
-            raise ValueError(f"unknown ratio feature {name!r}")
-    else:
-        raise ValueError(f"unknown feature group {group!r} in {name!r}; known: {GROUPS}")
-    return FeatureInfo(ch, group, short, unit, unit in ("1", "rad"), kind, period)
-
-
-def recording_table(channels: Mapping[str, Any], fs: float, shaft_hz: float | None = None, *,
-                    recording_id: str = "recording") -> pd.DataFrame:
-    """A one-row recordings table from a mapping ``{channel: samples}``.
-
-    Parameters
-    ----------
-    channels : mapping of str to array_like (N,)
-        Acceleration [m/s^2] per channel, all sampled together at ``fs``.
-    fs : float
-        Sampling rate [Hz].
-    shaft_hz : float, optional
-        Shaft frequency [Hz]; None (``omega`` = NaN) lets the extractor estimate it.
-    recording_id : str
-        Name used in error messages.
-    """
-    if not isinstance(channels, Mapping) or not channels:
-        raise ValueError("channels must be a non-empty mapping {name: 1-D array}")
-    if fs is None or not (isinstance(fs, int | float | np.number) and math.isfinite(fs) and fs > 0):
-        raise ValueError(f"recording {recording_id!r}: fs must be a positive sampling rate [Hz], "
-                         f"got {fs!r}")
-    omega = math.nan if shaft_hz is None else 2 * math.pi * float(shaft_hz)
-    row: dict[str, Any] = {"recording_id": recording_id, "fs": float(fs), "omega": omega}
-    for name, samples in channels.items():
-        arr = np.asarray(samples, dtype=float)
-        if arr.ndim != 1:
-            raise ValueError(f"recording {recording_id!r}, channel {name}: samples must be 1-D, "
-                             f"got shape {arr.shape}")
-        row[str(name)] = arr
-    table = pd.DataFrame({k: [v] for k, v in row.items()})
-    return table
-
-
-@dataclass
-class _Recording:
-    label: str
-    arrays: np.ndarray  # (C, N)
-    fs: float
-    shaft_hz: float | None
-
-
-def _is_array_cell(value: Any) -> bool:
-    return isinstance(value, np.ndarray | list | tuple) and np.ndim(value) == 1
-
-
-def _is_table(X: Any) -> bool:
-    """A recordings table: a DataFrame with an ``fs`` column or a column of sample arrays."""
-    if not isinstance(X, pd.DataFrame):
-        return False
-    if "fs" in X.columns:
-        return True
-    return len(X) > 0 and any(X[c].dtype == object and _is_array_cell(X[c].iloc[0])
-                              for c in X.columns)
 
 
 def _positive(value: Any, name: str, *, allow_none: bool = False) -> float | None:
@@ -252,7 +106,7 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
     """Phase-trajectory, order-spectrum and time-domain features of vibration recordings.
 
     Features are computed from the acceleration, ``fs`` and the shaft speed only
-    (never from simulated displacement), in the order domain of the synchronous
+    (never from simulated displacement), in the order domain of the exact synchronous
     average, so that they mean the same on simulated and real recordings. See the
     module docstring for the inputs, the output columns and the variants.
 
@@ -262,11 +116,16 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         Keep only dimensionless features (order ratios, crest factor, kurtosis,
         normalised shape, ratios between channels, phases).
     baseline : bool, pandas.DataFrame or mapping
-        False: absolute features. True: referenced to the same unit's healthy
-        recordings at the same operating point (needs ``unit_id``,
-        ``operating_point``, ``grade_index`` columns). A recordings table or a
-        mapping ``{channel: samples}`` (with the ``fs`` hyperparameter): referenced
-        to that healthy recording.
+        False: absolute features. True: absolute features and the same referenced to a
+        baseline recording of the same unit in the table (needs ``unit_id``,
+        ``operating_point``, ``grade_index``; ``role`` marks as-commissioned rows). A
+        recordings table or a mapping ``{channel: samples}`` (with the ``fs``
+        hyperparameter): referenced to that recording of the pump when it was new.
+    baseline_match : {"same_op", "other_op"}
+        With as-commissioned rows: reference each row to the one at its own operating
+        point, or to one at another operating point of the same unit.
+    groups : sequence of str, optional
+        Feature groups to compute, a subset of ``features.GROUPS`` (default all).
     channels : sequence of str, optional
         Channels to use, in this order; default every column of the table that
         holds arrays, in table order (``["ch0"]`` for numeric arrays).
@@ -279,7 +138,9 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
     shaft_orders : int
         Amplitudes of shaft orders ``1 ... shaft_orders``.
     piston_orders : int
-        Amplitudes and phases of piston orders ``j n``, ``j = 1 ... piston_orders``.
+        Amplitudes of piston orders ``j n``, ``j = 1 ... piston_orders``.
+    phase_orders : int
+        Phases of piston orders ``j n``, ``j = 1 ... phase_orders``.
     sidebands : int
         Amplitudes of the sidebands ``j n +- 1 ... +- sidebands``.
     n_fourier : int
@@ -303,9 +164,12 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
     ----------
     channels_ : list of str
     reference_channel_ : str
+    groups_ : tuple of str
     samples_per_rev_ : int
     bands_ : list of (int, int)
         Inclusive order bands of the ``band`` group.
+    absolute_names_ : ndarray of str
+        Every absolute feature computed (before ``scale_free`` selection).
     feature_names_out_ : ndarray of str
     n_features_in_ : int
         Channels (recordings table or mapping) or samples per row (numeric arrays).
@@ -318,12 +182,15 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         self,
         scale_free: bool = False,
         baseline: Any = False,
+        baseline_match: str = "same_op",
+        groups: Sequence[str] | None = None,
         channels: Sequence[str] | None = None,
         n_pistons: int = 7,
         max_order: int = 200,
-        shaft_orders: int = 4,
-        piston_orders: int = 8,
-        sidebands: int = 2,
+        shaft_orders: int = 0,
+        piston_orders: int = 14,
+        phase_orders: int = 5,
+        sidebands: int = 0,
         n_fourier: int = 3,
         samples_per_rev: int | None = None,
         reference_channel: str | None = None,
@@ -334,11 +201,14 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
     ) -> None:
         self.scale_free = scale_free
         self.baseline = baseline
+        self.baseline_match = baseline_match
+        self.groups = groups
         self.channels = channels
         self.n_pistons = n_pistons
         self.max_order = max_order
         self.shaft_orders = shaft_orders
         self.piston_orders = piston_orders
+        self.phase_orders = phase_orders
         self.sidebands = sidebands
         self.n_fourier = n_fourier
         self.samples_per_rev = samples_per_rev
@@ -363,12 +233,9 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         """
         self._check_params()
         if isinstance(X, Mapping) and not isinstance(X, pd.DataFrame):
-            found = [str(k) for k in X]
-            self._fit_named(found)
-        elif _is_table(X):
-            found = [str(c) for c in X.columns if X[c].dtype == object and len(X)
-                     and _is_array_cell(X[c].iloc[0])]
-            self._fit_named(found)
+            self._fit_named([str(k) for k in X])
+        elif is_table(X):
+            self._fit_named(channel_columns(X))
         else:
             validate_data(self, X, dtype="numeric", reset=True)
             if self.channels is not None and len(self.channels) != 1:
@@ -381,16 +248,21 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
             raise ValueError(f"reference_channel {ref!r} is not one of the channels "
                              f"{self.channels_}")
         self.reference_channel_ = str(ref)
+        self.groups_ = tuple(GROUPS if self.groups is None else
+                             [g for g in GROUPS if g in set(self.groups)])
         self.samples_per_rev_ = (default_samples_per_rev(self.max_order)
                                  if self.samples_per_rev is None else int(self.samples_per_rev))
         self.bands_ = band_edges(self.n_pistons, self.max_order)
         keys, layout, names = self._layout()
         self._keys_, self._layout_ = keys, layout
-        self._all_names_ = names
+        self.absolute_names_ = np.asarray(names, dtype=object)
         keep = [i for i, nm in enumerate(names)
                 if not self.scale_free or feature_info(nm).scale_free]
         self._keep_ = np.asarray(keep, dtype=int)
-        self.feature_names_out_ = np.asarray([names[i] for i in keep], dtype=object)
+        out = [names[i] for i in keep]
+        if self.baseline is not False and self.baseline is not None:
+            out += reference_names(out)
+        self.feature_names_out_ = np.asarray(out, dtype=object)
         return self
 
     def transform(self, X: Any) -> pd.DataFrame:
@@ -428,30 +300,56 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
             ``speed_score`` (comb score of the estimate, NaN when given) and
             ``revolutions`` (complete revolutions averaged).
         """
+        absolute, info, meta = self.absolute_features(X)
+        return self.from_absolute(absolute, meta), info
+
+    def absolute_features(self, X: Any) -> tuple[pd.DataFrame, pd.DataFrame,
+                                                   pd.DataFrame | None]:
+        """Every absolute feature (``absolute_names_``), the speed info, and the grouping columns.
+
+        The expensive part of :meth:`transform`: extractors that differ only in
+        ``scale_free``, ``baseline`` and ``baseline_match`` compute the same absolute
+        features, and :meth:`from_absolute` derives each one's output from them.
+        """
         check_is_fitted(self, "feature_names_out_")
         recordings, index, meta = self._recordings(X)
-        values = np.empty((len(recordings), len(self._all_names_)))
+        values = np.empty((len(recordings), len(self.absolute_names_)))
         info = np.empty((len(recordings), 4))
         for i, rec in enumerate(recordings):
             values[i], info[i] = self._features(rec)
-        feats = values[:, self._keep_]
-        names = list(self.feature_names_out_)
-        if self.baseline is True:
-            if meta is None:
-                raise ValueError("baseline=True needs a recordings table with columns "
-                                 f"{', '.join(_META)}; or pass baseline=<healthy recording>")
-            feats = reference_to_baseline(pd.DataFrame(feats, columns=names), meta).to_numpy()
-        elif self.baseline is not False and self.baseline is not None:
-            ref = self._baseline_features()
-            feats = _reference(feats, ref[None, :], names)
-        out = pd.DataFrame(feats, columns=names, index=index)
+        absolute = pd.DataFrame(values, columns=list(self.absolute_names_), index=index)
         inf = pd.DataFrame({
             "shaft_hz": info[:, 0],
             "shaft_hz_estimated": info[:, 1].astype(bool),
             "speed_score": info[:, 2],
             "revolutions": info[:, 3].astype(np.int64),
         }, index=index)
-        return out, inf
+        return absolute, inf, meta
+
+    def from_absolute(self, absolute: pd.DataFrame, meta: pd.DataFrame | None = None
+                      ) -> pd.DataFrame:
+        """This extractor's output from absolute features (``absolute_features``' first result).
+
+        ``meta`` (``unit_id``, ``operating_point``, ``grade_index``, ``role``) is needed for
+        ``baseline=True``.
+        """
+        check_is_fitted(self, "feature_names_out_")
+        if list(absolute.columns) != list(self.absolute_names_):
+            raise ValueError("absolute features do not match this extractor's layout (fit "
+                             "both with the same channels, groups and orders)")
+        feats = absolute.to_numpy(dtype=float)[:, self._keep_]
+        names = list(self.absolute_names_[self._keep_])
+        if self.baseline is True:
+            if meta is None:
+                raise ValueError("baseline=True needs a recordings table with columns "
+                                 "unit_id, operating_point, grade_index (and role); or pass "
+                                 "baseline=<a recording of the pump when it was new>")
+            pos, _ = baseline_rows(meta, match=self.baseline_match)
+            feats = np.hstack([feats, reference(feats, feats[pos], names)])
+        elif self.baseline is not False and self.baseline is not None:
+            ref = self._baseline_features()
+            feats = np.hstack([feats, reference(feats, ref[None, :], names)])
+        return pd.DataFrame(feats, columns=list(self.feature_names_out_), index=absolute.index)
 
     # ------------------------------------------------------------------ internals
     def _check_params(self) -> None:
@@ -461,6 +359,14 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         if not (b is True or b is False or isinstance(b, pd.DataFrame | Mapping)):
             raise ValueError("baseline must be True, False, a recordings table or a mapping "
                              f"{{channel: samples}}, got {type(b).__name__}")
+        if self.baseline_match not in MATCHES:
+            raise ValueError(f"baseline_match must be one of {', '.join(MATCHES)}, "
+                             f"got {self.baseline_match!r}")
+        if self.groups is not None:
+            g = self.groups
+            if isinstance(g, str) or not g or any(x not in GROUPS for x in g):
+                raise ValueError(f"groups must be a non-empty sequence of {', '.join(GROUPS)}, "
+                                 f"got {g!r}")
         chans = self.channels
         if chans is not None:
             if isinstance(chans, str) or not all(isinstance(c, str) for c in chans) \
@@ -474,6 +380,7 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         _count(self.max_order, "max_order", n)
         _count(self.shaft_orders, "shaft_orders", 0)
         _count(self.piston_orders, "piston_orders", 1)
+        _count(self.phase_orders, "phase_orders", 0)
         _count(self.sidebands, "sidebands", 0)
         _count(self.n_fourier, "n_fourier", 0)
         _count(self.min_revolutions, "min_revolutions", 1)
@@ -502,45 +409,55 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         self.feature_names_in_ = np.asarray(chans, dtype=object)
         self._numeric_ = False
 
+    def _order_params(self) -> dict[str, int]:
+        return {"shaft_orders": self.shaft_orders, "piston_orders": self.piston_orders,
+                "sidebands": self.sidebands, "phase_orders": self.phase_orders}
+
     def _keys(self) -> list[str]:
         """Per-channel feature keys ``group__name`` computed for every channel."""
-        n, K = self.n_pistons, self.max_order
-        keys = [f"time{FEATURE_SEP}{k}" for k in
-                ("rms", "peak", "crest", "kurtosis", "skewness", "sync")]
+        n, K, sep, G = self.n_pistons, self.max_order, FEATURE_SEP, self.groups_
+        keys: list[str] = []
         dummy = np.ones((1, K + 1), dtype=complex)
-        orders = order_features(dummy, n_pistons=n, shaft_orders=self.shaft_orders,
-                                piston_orders=self.piston_orders, sidebands=self.sidebands)
-        keys += [f"order{FEATURE_SEP}{k}" for k in orders]
-        keys += [f"band{FEATURE_SEP}{k}" for k in band_features(dummy, self.bands_)]
-        keys += [f"trajectory{FEATURE_SEP}{k}" for k in
-                 descriptor_names(n_fourier=self.n_fourier, labels=("x", "v"))]
-        keys += [f"trajectory_va{FEATURE_SEP}{k}" for k in
-                 descriptor_names(n_fourier=self.n_fourier, labels=("v", "a"))]
-        keys += [f"ratio{FEATURE_SEP}rms", f"ratio{FEATURE_SEP}area"]
+        if "time" in G:
+            keys += [f"time{sep}{k}" for k in
+                     ("rms", "peak", "crest", "kurtosis", "skewness", "sync")]
+        if "order" in G:
+            keys += [f"order{sep}{k}" for k in
+                     order_features(dummy, n_pistons=n, **self._order_params())]
+        if "band" in G:
+            keys += [f"band{sep}{k}" for k in band_features(dummy, self.bands_)]
+        if "trajectory" in G:
+            keys += [f"trajectory{sep}{k}" for k in
+                     descriptor_names(n_fourier=self.n_fourier, labels=("x", "v"))]
+        if "trajectory_va" in G:
+            keys += [f"trajectory_va{sep}{k}" for k in
+                     descriptor_names(n_fourier=self.n_fourier, labels=("v", "a"))]
+        if "ratio" in G:
+            keys += [f"ratio{sep}rms", f"ratio{sep}area"]
         return keys
 
     def _layout(self) -> tuple[list[str], np.ndarray, list[str]]:
         keys = self._keys()
-        ref_skip = {f"order{FEATURE_SEP}phase_{self.n_pistons}", f"ratio{FEATURE_SEP}rms",
-                    f"ratio{FEATURE_SEP}area"}
+        sep = FEATURE_SEP
+        ref_skip = {f"order{sep}phase_{self.n_pistons}", f"ratio{sep}rms", f"ratio{sep}area"}
         layout, names = [], []
         for ci, ch in enumerate(self.channels_):
             for ki, key in enumerate(keys):
                 if ch == self.reference_channel_ and key in ref_skip:
                     continue
                 layout.append((ki, ci))
-                names.append(f"{ch}{FEATURE_SEP}{key}")
+                names.append(f"{ch}{sep}{key}")
         return keys, np.asarray(layout, dtype=int).reshape(-1, 2), names
 
-    def _recordings(self, X: Any) -> tuple[list[_Recording], pd.Index, pd.DataFrame | None]:
+    def _recordings(self, X: Any) -> tuple[list[RecordingArrays], pd.Index, pd.DataFrame | None]:
         """Normalise any accepted input to recordings, the output index and grouping columns."""
         if isinstance(X, Mapping) and not isinstance(X, pd.DataFrame):
             if self.fs is None:
                 raise ValueError("a mapping {channel: samples} is one recording: give its "
                                  "sampling rate as FeatureExtractor(fs=...)")
             X = recording_table(X, self.fs, self.shaft_hz)
-        if _is_table(X):
-            return self._table_recordings(X)
+        if is_table(X):
+            return table_recordings(X, self.channels_, fs=self.fs, shaft_hz=self.shaft_hz)
         if getattr(self, "_numeric_", False) is False:
             raise ValueError(f"this extractor was fitted on named channels {self.channels_}; "
                              "pass a recordings table or a mapping {channel: samples}")
@@ -550,59 +467,13 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
             raise ValueError("a numeric 2-D array holds one recording per row: give its "
                              "sampling rate as FeatureExtractor(fs=...)")
         index = X.index if isinstance(X, pd.DataFrame) else pd.RangeIndex(A.shape[0])
-        recs = [_Recording(f"row {i}", A[i:i + 1], float(self.fs), self.shaft_hz)
+        recs = [RecordingArrays(f"row {i}", A[i:i + 1], float(self.fs), self.shaft_hz)
                 for i in range(A.shape[0])]
         return recs, index, None
 
-    def _table_recordings(self, X: pd.DataFrame) -> tuple[list[_Recording], pd.Index,
-                                                          pd.DataFrame | None]:
-        missing = [c for c in self.channels_ if c not in X.columns]
-        if missing:
-            raise ValueError(f"channel column(s) {', '.join(missing)} missing from the table")
-        if "fs" not in X.columns and self.fs is None:
-            raise ValueError("the recordings table has no 'fs' column [Hz] (and no "
-                             "FeatureExtractor(fs=...) is set)")
-        n = len(X)
-        ids = (X["recording_id"].astype(str).tolist() if "recording_id" in X.columns
-               else [f"row {i}" for i in X.index])
-        fs = (pd.to_numeric(X["fs"], errors="coerce").to_numpy(float) if "fs" in X.columns
-              else np.full(n, float(self.fs)))
-        omega = (pd.to_numeric(X["omega"], errors="coerce").to_numpy(float)
-                 if "omega" in X.columns else np.full(n, np.nan))
-        cols = [X[c].to_numpy() for c in self.channels_]
-        recs = []
-        for i in range(n):
-            label = f"recording {ids[i]!r}" if "recording_id" in X.columns else ids[i]
-            if not (math.isfinite(fs[i]) and fs[i] > 0):
-                raise ValueError(f"{label}: fs must be a positive sampling rate [Hz], "
-                                 f"got {X['fs'].iloc[i]!r}")
-            arrays = []
-            for c, col in zip(self.channels_, cols, strict=True):
-                try:
-                    a = np.asarray(col[i], dtype=float)
-                except (TypeError, ValueError):
-                    raise ValueError(f"{label}, channel {c}: samples are not numbers") from None
-                if a.ndim != 1:
-                    raise ValueError(f"{label}, channel {c}: samples must be 1-D, got shape "
-                                     f"{a.shape}")
-                arrays.append(a)
-            sizes = [a.size for a in arrays]
-            if len(set(sizes)) > 1:
-                lengths = ", ".join(f"{c}: {n}" for c, n in zip(self.channels_, sizes,
-                                                                strict=True))
-                raise ValueError(f"{label}, channels of different lengths ({lengths} samples)")
-            shaft = omega[i] / (2 * math.pi) if math.isfinite(omega[i]) else self.shaft_hz
-            if shaft is not None and not (math.isfinite(shaft) and shaft > 0):
-                raise ValueError(f"{label}: omega must be a positive shaft speed [rad/s], "
-                                 f"got {omega[i]!r}")
-            recs.append(_Recording(label, np.vstack(arrays), float(fs[i]), shaft))
-        meta = X[list(_META)] if all(c in X.columns for c in _META) else None
-        return recs, X.index, meta
-
-    def _check_recording(self, rec: _Recording) -> None:
-        A = rec.arrays
+    def _check_recording(self, rec: RecordingArrays) -> None:
         for ci, c in enumerate(self.channels_):
-            row = A[ci]
+            row = rec.arrays[ci]
             if row.size == 0:
                 raise ValueError(f"{rec.label}, channel {c}: no samples")
             bad = ~np.isfinite(row)
@@ -613,18 +484,22 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
             if span == 0 or span <= 1e-12 * float(np.max(np.abs(row))):
                 raise ValueError(f"{rec.label}, channel {c}: the signal is constant")
 
-    def _features(self, rec: _Recording) -> tuple[np.ndarray, np.ndarray]:
-        """All feature values (in ``_all_names_`` order) and info of one recording."""
+    def _speed(self, rec: RecordingArrays) -> tuple[float, bool, float]:
+        if rec.shaft_hz is not None:
+            return float(rec.shaft_hz), False, math.nan
+        est = estimate_shaft_hz(rec.arrays, rec.fs, n_pistons=self.n_pistons,
+                                shaft_hz_range=self.shaft_hz_range)
+        return est.shaft_hz, True, est.score
+
+    def _features(self, rec: RecordingArrays) -> tuple[np.ndarray, np.ndarray]:
+        """All absolute feature values (``absolute_names_`` order) and info of one recording."""
         self._check_recording(rec)
         chans = ", ".join(self.channels_)
-        A, fs, n, K = rec.arrays, rec.fs, self.n_pistons, self.max_order
+        A, fs, n, K, G, sep = (rec.arrays, rec.fs, self.n_pistons, self.max_order, self.groups_,
+                               FEATURE_SEP)
         estimated, score = rec.shaft_hz is None, math.nan
         try:
-            if estimated:
-                est = estimate_shaft_hz(A, fs, n_pistons=n, shaft_hz_range=self.shaft_hz_range)
-                shaft, score = est.shaft_hz, est.score
-            else:
-                shaft = float(rec.shaft_hz)
+            shaft, estimated, score = self._speed(rec)
             if n * shaft >= fs / 2:
                 raise ValueError(
                     f"fs = {fs:g} Hz is too low for the first piston order {n} at shaft speed "
@@ -637,30 +512,35 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
                    if estimated and math.isfinite(score) else "")
             raise ValueError(f"{rec.label}, channel(s) {chans}: {exc}{how}") from None
         ref = self.channels_.index(self.reference_channel_)
-        srms = synchronous_rms(c)
         d: dict[str, np.ndarray] = {}
-        for k, val in time_statistics(A, srms).items():
-            d[f"time{FEATURE_SEP}{k}"] = val
-        for k, val in order_features(c, n_pistons=n, reference=ref, shaft_orders=self.shaft_orders,
-                                     piston_orders=self.piston_orders,
-                                     sidebands=self.sidebands).items():
-            d[f"order{FEATURE_SEP}{k}"] = val
-        for k, val in band_features(c, self.bands_).items():
-            d[f"band{FEATURE_SEP}{k}"] = val
+        if "time" in G or "ratio" in G:
+            for k, val in time_statistics(A, synchronous_rms(c)).items():
+                d[f"time{sep}{k}"] = val
+        if "order" in G:
+            for k, val in order_features(c, n_pistons=n, reference=ref,
+                                         **self._order_params()).items():
+                d[f"order{sep}{k}"] = val
+        if "band" in G:
+            for k, val in band_features(c, self.bands_).items():
+                d[f"band{sep}{k}"] = val
         try:
-            xv = loop_descriptors(x, v, cycles=n, n_fourier=self.n_fourier, labels=("x", "v"))
-            va = loop_descriptors(v, a, cycles=n, n_fourier=self.n_fourier, labels=("v", "a"))
+            if "trajectory" in G or "ratio" in G:
+                xv = loop_descriptors(x, v, cycles=n, n_fourier=self.n_fourier,
+                                      labels=("x", "v"))
+                for k, val in xv.items():
+                    d[f"trajectory{sep}{k}"] = val
+            if "trajectory_va" in G:
+                va = loop_descriptors(v, a, cycles=n, n_fourier=self.n_fourier,
+                                      labels=("v", "a"))
+                for k, val in va.items():
+                    d[f"trajectory_va{sep}{k}"] = val
         except ValueError as exc:
             raise ValueError(f"{rec.label}, channel(s) {chans}: {exc}") from None
-        for k, val in xv.items():
-            d[f"trajectory{FEATURE_SEP}{k}"] = val
-        for k, val in va.items():
-            d[f"trajectory_va{FEATURE_SEP}{k}"] = val
-        rms = d[f"time{FEATURE_SEP}rms"]
-        area = xv["area"]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            d[f"ratio{FEATURE_SEP}rms"] = rms / rms[ref]
-            d[f"ratio{FEATURE_SEP}area"] = area / area[ref]
+        if "ratio" in G:
+            rms, area = d[f"time{sep}rms"], d[f"trajectory{sep}area"]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                d[f"ratio{sep}rms"] = rms / rms[ref]
+                d[f"ratio{sep}area"] = area / area[ref]
         table = np.stack([d[k] for k in self._keys_])  # (keys, C)
         values = table[self._layout_[:, 0], self._layout_[:, 1]]
         return values, np.array([shaft, float(estimated), score, R], dtype=float)
@@ -672,95 +552,11 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
             if self.fs is None:
                 raise ValueError("baseline given as a mapping needs FeatureExtractor(fs=...)")
             base = recording_table(base, self.fs, self.shaft_hz, recording_id="baseline")
-        if not _is_table(base) or len(base) == 0:
+        if not is_table(base) or len(base) == 0:
             raise ValueError("baseline must be a recordings table with at least one row")
-        recs, _, _ = self._table_recordings(base)
+        recs, _, _ = table_recordings(base, self.channels_, fs=self.fs, shaft_hz=self.shaft_hz)
         vals = np.stack([self._features(r)[0] for r in recs])[:, self._keep_]
-        return _mean_features(vals, list(self.feature_names_out_))
-
-
-def _kinds(names: Sequence[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Masks of ratio / difference features and the period of angle features (NaN if none)."""
-    infos = [feature_info(nm) for nm in names]
-    ratio = np.array([i.kind == "ratio" for i in infos], dtype=bool)
-    diff = np.array([i.kind == "difference" for i in infos], dtype=bool)
-    period = np.array([i.period if i.kind == "angle" else np.nan for i in infos], dtype=float)
-    return ratio, diff, period
-
-
-def _mean_features(vals: np.ndarray, names: Sequence[str]) -> np.ndarray:
-    """Column means of feature rows (n, m), circular means for angles."""
-    _, _, period = _kinds(names)
-    mean = vals.mean(axis=0)
-    ang = np.isfinite(period)
-    if ang.any():
-        z = np.exp(2j * np.pi * vals[:, ang] / period[ang]).mean(axis=0)
-        mean[ang] = np.angle(z) * period[ang] / (2 * np.pi)
-    return mean
-
-
-def _reference(vals: np.ndarray, base: np.ndarray, names: Sequence[str]) -> np.ndarray:
-    """Features referenced to a baseline: ratio, difference or wrapped angle difference."""
-    ratio, diff, period = _kinds(names)
-    out = np.array(vals, dtype=float, copy=True)
-    b = np.broadcast_to(base, vals.shape)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = vals[:, ratio] / b[:, ratio]
-    both_zero = (vals[:, ratio] == 0) & (b[:, ratio] == 0)
-    out[:, ratio] = np.where(both_zero, 1.0, r)
-    out[:, diff] = vals[:, diff] - b[:, diff]
-    ang = np.isfinite(period)
-    if ang.any():
-        p = period[ang]
-        d = np.mod(vals[:, ang] - b[:, ang] + p / 2, p) - p / 2
-        out[:, ang] = d
-    return out
-
-
-def reference_to_baseline(features: pd.DataFrame, meta: pd.DataFrame) -> pd.DataFrame:
-    """Reference each row to one healthy recording of its unit and operating point.
-
-    Parameters
-    ----------
-    features : pandas.DataFrame
-        Feature columns ``<channel>__<group>__<name>`` (absolute values), one row
-        per recording.
-    meta : pandas.DataFrame
-        Same rows (aligned by position): ``unit_id``, ``operating_point``,
-        ``grade_index``.
-
-    Returns
-    -------
-    pandas.DataFrame
-        Same shape and labels: each feature divided by (kind ``"ratio"``) or minus
-        (``"difference"``, wrapped for ``"angle"``) that of *one* recording of the same
-        ``unit_id`` and ``operating_point`` with their lowest ``grade_index``: the first
-        such recording (in row order) that is not the row itself, or the row itself
-        when it is the group's only healthy recording.
-
-    Notes
-    -----
-    A single other recording, not the mean of the healthy ones, is what scoring
-    has: one baseline recording of the pump, with its own noise. Referencing the
-    training rows the same way keeps the referenced features' spread (and so the
-    OOD detector's threshold) the same at training and at scoring time.
-    """
-    missing = [c for c in _META if c not in meta.columns]
-    if missing:
-        raise ValueError(f"baseline=True needs the column(s) {', '.join(missing)}")
-    if len(meta) != len(features):
-        raise ValueError("features and meta must have the same rows")
-    names = list(features.columns)
-    vals = features.to_numpy(dtype=float)
-    out = np.empty_like(vals)
-    m = meta.reset_index(drop=True)
-    for _, idx in m.groupby(["unit_id", "operating_point"], sort=False).indices.items():
-        grades = m["grade_index"].to_numpy()[idx]
-        healthy = idx[grades == grades.min()]
-        base_rows = np.where(idx == healthy[0], healthy[1] if healthy.size > 1 else healthy[0],
-                             healthy[0])
-        out[idx] = _reference(vals[idx], vals[base_rows], names)
-    return pd.DataFrame(out, columns=features.columns, index=features.index)
+        return mean_features(vals, list(self.absolute_names_[self._keep_]))
 
 
 def extract(channels: Mapping[str, Any], fs: float, shaft_hz: float | None = None,

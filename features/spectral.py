@@ -84,6 +84,7 @@ def order_features(
     shaft_orders: int = 4,
     piston_orders: int = 8,
     sidebands: int = 2,
+    phase_orders: int | None = None,
 ) -> dict[str, np.ndarray]:
     """Order amplitudes, order ratios, relative phases and the centroid of channels (C, K + 1).
 
@@ -97,6 +98,9 @@ def order_features(
         Row of the reference channel for the phases.
     shaft_orders, piston_orders, sidebands : int
         Which orders (see :func:`order_set`).
+    phase_orders : int, optional
+        Phases of the piston orders ``j n``, ``j = 1 ... phase_orders`` (default
+        ``piston_orders``).
 
     Returns
     -------
@@ -115,7 +119,8 @@ def order_features(
             out[f"amp_{k}"] = mag[:, k]
             out[f"rel_{k}"] = mag[:, k] / rms
         ref = np.angle(c[reference, n_pistons]) if n_pistons <= K else 0.0
-        for k in piston_harmonics(n_pistons, K, piston_orders):
+        n_ph = piston_orders if phase_orders is None else phase_orders
+        for k in piston_harmonics(n_pistons, K, n_ph):
             out[f"phase_{k}"] = _wrap(np.angle(c[:, k]) - (k // n_pistons) * ref)
         k_all = np.arange(1, K + 1)
         out["centroid"] = np.sum(k_all * mag[:, 1:] ** 2, axis=1) / (2 * energy)

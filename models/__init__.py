@@ -11,41 +11,46 @@ a recording. Severity regressors predict ``log(wear_factor)``.
 from .cnn import CNNClassifier, CNNRegressor
 from .estimators import (
     CLASSIFIER_KINDS,
+    DEFAULT_FEATURES,
     REGRESSOR_KINDS,
     VARIANTS,
-    TrainedModel,
     make_classifier,
     make_model,
     make_regressor,
-    train_model,
 )
 from .evaluation import (
     TARGETS,
-    Split,
-    apply_split,
     classification_metrics,
     evaluate_model,
+    evaluate_predictions,
     expected_calibration_error,
     grade_order,
-    group_split,
-    leave_units_out,
+    infer_limit_factor,
+    is_test_row,
     metrics_by_snr,
-    operating_range_split,
+    predict_table,
     regression_metrics,
     reliability_curve,
     roc_curve_data,
     severity_interval,
+    severity_metrics,
+    severity_reading,
     target_values,
 )
 from .limit import LimitResult, find_limit, phase_loops, sweep_limit
+from .linear import GroupedLogisticCV
 from .ood import OODDetector, fit_ood, model_features, row_scores
 from .persist import ModelBundle, jsonable, load, load_bundle, read_metadata, save
 from .scoring import score_recording
+from .splits import Split, apply_split, group_split, leave_units_out, operating_range_split
+from .training import TrainedModel, train_model
 
 __all__ = [
     "CLASSIFIER_KINDS",
     "CNNClassifier",
     "CNNRegressor",
+    "DEFAULT_FEATURES",
+    "GroupedLogisticCV",
     "LimitResult",
     "ModelBundle",
     "OODDetector",
@@ -57,10 +62,13 @@ __all__ = [
     "apply_split",
     "classification_metrics",
     "evaluate_model",
+    "evaluate_predictions",
     "expected_calibration_error",
     "find_limit",
     "fit_ood",
     "grade_order",
+    "infer_limit_factor",
+    "is_test_row",
     "jsonable",
     "group_split",
     "leave_units_out",
@@ -73,6 +81,7 @@ __all__ = [
     "model_features",
     "operating_range_split",
     "phase_loops",
+    "predict_table",
     "read_metadata",
     "regression_metrics",
     "reliability_curve",
@@ -81,6 +90,8 @@ __all__ = [
     "save",
     "score_recording",
     "severity_interval",
+    "severity_metrics",
+    "severity_reading",
     "sweep_limit",
     "target_values",
     "train_model",

@@ -1,69 +1,73 @@
-"""Wear-state classifiers and severity regressors, and the training recipe the CLIs call.
+"""Wear-state classifiers and severity regressors: what each kind is, built unfitted.
 
-``make_classifier(kind)`` / ``make_regressor(kind)`` build unfitted estimators that
-take the generator's recording table (channel columns, ``fs``, ``omega``, and for
-the ``baseline`` variant ``unit_id``, ``operating_point``, ``grade_index``):
+``make_classifier(kind)`` / ``make_regressor(kind)`` build estimators that take the
+generator's recording table (channel columns, ``fs``, ``omega``, and for the
+``baseline`` variant ``unit_id``, ``operating_point``, ``grade_index``, ``role``):
 
-* ``"forest"``, ``"gbm"``, ``"logistic"`` (classifier only): the
-  ``sklearn.pipeline.Pipeline`` ``features -> scale -> model`` of
-  ``features.FeatureExtractor``, ``StandardScaler`` and a random forest, a
-  histogram gradient boosting or a logistic regression;
-* ``"cnn"``: ``models.cnn.CNNClassifier`` / ``CNNRegressor`` on the raw signals.
+* ``"logistic"`` (classifier only), ``"forest"``, ``"gbm"``: the
+  ``sklearn.pipeline.Pipeline`` ``features -> additive -> scale -> model`` of
+  ``features.FeatureExtractor``, ``features.LogAngleTransformer`` (logarithms of
+  amplitudes, (cos, sin) of phases), ``StandardScaler`` and a logistic regression whose
+  ``C`` is chosen on held-out pump units (``models.linear.GroupedLogisticCV``, ordinal
+  over the grades), extremely randomised trees, or a histogram gradient boosting;
+* ``"cnn"``: ``models.cnn.CNNClassifier`` / ``CNNRegressor`` on the angle-domain
+  synchronous average of each channel.
 
-Feature variants: ``"plain"`` (all features), ``"scale_free"`` (dimensionless
-features only, for casings whose absolute level the simulator does not match;
-for the CNN: each window normalised by its own RMS) and ``"baseline"`` (features
-divided by those of a healthy recording of the same unit and operating point;
-not for the CNN).
+By default the feature models use the ``order`` group of the extractor (the piston
+orders' amplitudes and phases, :data:`DEFAULT_FEATURES`): it is what carries the wear
+signature across pump units; ``docs/models.md`` gives the measurements behind it.
+
+Feature variants: ``"plain"`` (absolute features), ``"scale_free"`` (dimensionless
+features only, for casings whose absolute level the simulator does not match; for the
+CNN: each window normalised by its own RMS) and ``"baseline"`` (the absolute features
+and the same referenced to a recording of the pump as commissioned; not for the CNN).
 
 Severity: regressors are fitted on, and predict, the natural logarithm of the wear
-factor (``models.evaluation.target_values(table, "severity")``); take ``exp`` of a
-prediction for the factor.
-
-``train_model`` is the whole recipe of ``pipelines.train``: grouped split, one
-estimator per variant fitted on the training units, validation metrics on the
-held-out units, an OOD detector per variant, and the metadata that ``models.save``
-stores with them.
+factor up to the limit factor (``models.evaluation.target_values``); beyond the limit
+the trajectories no longer change, and a prediction at the limit means ``>= limit``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from pathlib import Path
+from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
-import pandas as pd
 from sklearn.base import clone
 from sklearn.ensemble import (
+    ExtraTreesClassifier,
+    ExtraTreesRegressor,
     HistGradientBoostingClassifier,
     HistGradientBoostingRegressor,
-    RandomForestClassifier,
-    RandomForestRegressor,
 )
-from sklearn.linear_model import LogisticRegression
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 
-from .cnn import CNNClassifier, CNNRegressor, table_channels
-from .evaluation import (
-    Split,
-    evaluate_model,
-    grade_order,
-    group_split,
-    severity_interval,
-    target_values,
-)
-from .ood import OODDetector, fit_ood
+from .cnn import CNNClassifier, CNNRegressor
+from .linear import GroupedLogisticCV
+
+__all__ = [
+    "CLASSIFIER_KINDS",
+    "DEFAULT_FEATURES",
+    "REGRESSOR_KINDS",
+    "VARIANTS",
+    "make_classifier",
+    "make_model",
+    "make_regressor",
+]
 
 #: Feature variants.
 VARIANTS: tuple[str, ...] = ("plain", "scale_free", "baseline")
 #: Estimator kinds of ``make_classifier`` and ``make_regressor``.
-CLASSIFIER_KINDS: tuple[str, ...] = ("forest", "gbm", "logistic", "cnn")
+CLASSIFIER_KINDS: tuple[str, ...] = ("logistic", "forest", "gbm", "cnn")
 REGRESSOR_KINDS: tuple[str, ...] = ("forest", "gbm", "cnn")
-#: Coverage of the severity interval stored by ``train_model`` [1].
-SEVERITY_COVERAGE = 0.9
+#: ``features.FeatureExtractor`` hyperparameters of the feature models (overridable).
+DEFAULT_FEATURES: dict[str, Any] = {"groups": ("order",)}
+
+
+def extractor_params(variant: str, feature_params: Mapping | None) -> dict[str, Any]:
+    """The ``FeatureExtractor`` hyperparameters of a variant's feature stage."""
+    return ({"scale_free": variant == "scale_free", "baseline": variant == "baseline"}
+            | DEFAULT_FEATURES | dict(feature_params or {}))
 
 
 def _extractor(variant: str, extractor: Any, feature_params: Mapping | None) -> Any:
@@ -71,8 +75,7 @@ def _extractor(variant: str, extractor: Any, feature_params: Mapping | None) -> 
         return clone(extractor)
     from features import FeatureExtractor  # the layer below; imported when first needed
 
-    return FeatureExtractor(**({"scale_free": variant == "scale_free",
-                                "baseline": variant == "baseline"} | dict(feature_params or {})))
+    return FeatureExtractor(**extractor_params(variant, feature_params))
 
 
 def _check(kind: str, variant: str, kinds: tuple[str, ...], what: str) -> None:
@@ -86,8 +89,11 @@ def _check(kind: str, variant: str, kinds: tuple[str, ...], what: str) -> None:
 
 def _pipeline(variant: str, extractor: Any, feature_params: Mapping | None,
               model: Any) -> Pipeline:
+    from features import LogAngleTransformer
+
     return Pipeline([("features", _extractor(variant, extractor, feature_params)),
-                     ("scale", StandardScaler()), ("model", model)])
+                     ("additive", LogAngleTransformer()), ("scale", StandardScaler()),
+                     ("model", model)])
 
 
 def make_classifier(kind: str, *, variant: str = "plain", random_state: int = 0,
@@ -97,21 +103,21 @@ def make_classifier(kind: str, *, variant: str = "plain", random_state: int = 0,
 
     Parameters
     ----------
-    kind : {"forest", "gbm", "logistic", "cnn"}
+    kind : {"logistic", "forest", "gbm", "cnn"}
     variant : {"plain", "scale_free", "baseline"}
         Feature variant (``"baseline"`` not for ``"cnn"``).
     random_state : int
         Seed of the model.
     feature_params : mapping, optional
-        More ``features.FeatureExtractor`` hyperparameters (e.g. ``{"max_order": 98}``
-        for recordings sampled below 10 kHz); ignored for ``"cnn"``.
+        ``features.FeatureExtractor`` hyperparameters over :data:`DEFAULT_FEATURES` (e.g.
+        ``{"max_order": 98}`` for recordings sampled below 10 kHz); ignored for ``"cnn"``.
     extractor : transformer, optional
         Feature stage to use instead of ``features.FeatureExtractor`` (cloned; the
         variant and ``feature_params`` are then not applied; ignored for ``"cnn"``).
     **kw
-        Hyperparameters of the final model (``RandomForestClassifier``,
-        ``HistGradientBoostingClassifier``, ``LogisticRegression`` or
-        ``CNNClassifier``), overriding the defaults here.
+        Hyperparameters of the final model (``GroupedLogisticCV`` — e.g. ``order``, the
+        grades from least to most worn, for an ordinal model —, ``ExtraTreesClassifier``,
+        ``HistGradientBoostingClassifier`` or ``CNNClassifier``), overriding the defaults.
 
     Returns
     -------
@@ -122,15 +128,16 @@ def make_classifier(kind: str, *, variant: str = "plain", random_state: int = 0,
         params = {"normalization": "window" if variant == "scale_free" else "channel"} | kw
         return CNNClassifier(random_state=random_state, **params)
     if kind == "forest":
-        model = RandomForestClassifier(**({"n_estimators": 300, "min_samples_leaf": 1,
-                                           "class_weight": "balanced",
-                                           "random_state": random_state} | kw))
+        model = ExtraTreesClassifier(**({"n_estimators": 300, "max_features": 0.3,
+                                         "class_weight": "balanced",
+                                         "random_state": random_state} | kw))
     elif kind == "gbm":
-        model = HistGradientBoostingClassifier(**({"max_iter": 200, "learning_rate": 0.1,
+        model = HistGradientBoostingClassifier(**({"max_iter": 300, "learning_rate": 0.05,
+                                                   "max_leaf_nodes": 8,
+                                                   "l2_regularization": 1.0,
                                                    "random_state": random_state} | kw))
     else:
-        model = LogisticRegression(**({"C": 1.0, "max_iter": 5000,
-                                       "class_weight": "balanced"} | kw))
+        model = GroupedLogisticCV(**kw)
     return _pipeline(variant, extractor, feature_params, model)
 
 
@@ -140,7 +147,7 @@ def make_regressor(kind: str, *, variant: str = "plain", random_state: int = 0,
     """An unfitted severity regressor; fit it on, and it predicts, ``log(wear_factor)``.
 
     Parameters as ``make_classifier``, with ``kind`` in ``"forest"``
-    (``RandomForestRegressor``), ``"gbm"`` (``HistGradientBoostingRegressor``) and
+    (``ExtraTreesRegressor``), ``"gbm"`` (``HistGradientBoostingRegressor``) and
     ``"cnn"`` (``CNNRegressor``).
     """
     _check(kind, variant, REGRESSOR_KINDS, "regressor")
@@ -148,10 +155,12 @@ def make_regressor(kind: str, *, variant: str = "plain", random_state: int = 0,
         params = {"normalization": "window" if variant == "scale_free" else "channel"} | kw
         return CNNRegressor(random_state=random_state, **params)
     if kind == "forest":
-        model = RandomForestRegressor(**({"n_estimators": 300, "min_samples_leaf": 1,
-                                          "random_state": random_state} | kw))
+        model = ExtraTreesRegressor(**({"n_estimators": 300, "max_features": 0.3,
+                                        "random_state": random_state} | kw))
     else:
-        model = HistGradientBoostingRegressor(**({"max_iter": 200, "learning_rate": 0.1,
+        model = HistGradientBoostingRegressor(**({"max_iter": 300, "learning_rate": 0.05,
+                                                  "max_leaf_nodes": 8,
+                                                  "l2_regularization": 1.0,
                                                   "random_state": random_state} | kw))
     return _pipeline(variant, extractor, feature_params, model)
 
@@ -159,139 +168,3 @@ def make_regressor(kind: str, *, variant: str = "plain", random_state: int = 0,
 def make_model(kind: str, target: str, **kw: Any) -> Any:
     """``make_regressor`` for ``target="severity"``, else ``make_classifier``."""
     return (make_regressor if target == "severity" else make_classifier)(kind, **kw)
-
-
-# ------------------------------------------------------------------ train --
-@dataclass
-class TrainedModel:
-    """What ``train_model`` returns: fitted variants, OOD detectors, split, metrics, metadata.
-
-    Attributes
-    ----------
-    models : dict of str to estimator
-        Variant name -> estimator fitted on the training rows of ``split``.
-    ood : dict of str to OODDetector
-        Variant name -> detector fitted on that estimator's training representation.
-    split : Split
-        The grouped split used (train / held-out rows).
-    validation : dict of str to dict
-        Variant name -> metrics on the held-out rows (``models.evaluation.evaluate_model``
-        without the per-row arrays).
-    metadata : dict
-        JSON-able facts for ``models.save``: target, kind, variants, labels, grade
-        order, duration [s], fs [Hz], channels, split, seed, validation metrics,
-        and for severity the interval ``severity_interval_log`` per variant.
-    """
-
-    models: dict[str, Any]
-    ood: dict[str, OODDetector]
-    split: Split
-    validation: dict[str, dict]
-    metadata: dict
-
-    def save(self, path: str | Path, metadata: Mapping | None = None) -> Path:
-        """``models.save`` of all variants and detectors with ``metadata`` added."""
-        from .persist import save
-
-        return save(self.models, path, self.metadata | dict(metadata or {}), ood=self.ood)
-
-
-def _duration(table: pd.DataFrame) -> float:
-    if "duration" in table.columns:
-        return float(pd.to_numeric(table["duration"], errors="coerce").median())
-    chans = table_channels(table)
-    n = np.median([len(v) for v in table[chans[0]]])
-    return float(n / pd.to_numeric(table["fs"]).median())
-
-
-def _summary(report: dict) -> dict:
-    keep = ("target", "task", "n", "overall", "labels", "ece")
-    out = {k: report[k] for k in keep if k in report}
-    if "by_snr" in report:
-        out["by_snr"] = report["by_snr"].to_dict(orient="records")
-    return out
-
-
-def train_model(table: pd.DataFrame, target: str, kind: str = "forest", *,
-                variants: Sequence[str] | None = None, split: Split | None = None,
-                by: Sequence[str] = ("unit_id",), test_size: float = 0.25, seed: int = 0,
-                ood_quantile: float = 0.99, feature_params: Mapping | None = None,
-                extractor: Any = None, **kw: Any) -> TrainedModel:
-    """Train one model per feature variant on the training units and validate on the others.
-
-    Parameters
-    ----------
-    table : DataFrame
-        The generator's recording table (``pandas.read_parquet(DIR)``).
-    target : {"grade", "beyond_limit", "severity"}
-    kind : {"forest", "gbm", "logistic", "cnn"}
-    variants : sequence of str, optional
-        Default: ``("plain", "scale_free", "baseline")``, or ``("plain", "scale_free")``
-        for the CNN.
-    split : Split, optional
-        Default ``group_split(table, by, test_size=test_size, seed=seed)``: whole
-        units held out.
-    seed : int
-        Seed of the split and of every estimator.
-    ood_quantile : float
-        Quantile of the OOD threshold [1] (see ``models.ood``).
-    feature_params, extractor
-        Passed to ``make_classifier`` / ``make_regressor``.
-    **kw
-        Hyperparameters of the final estimator.
-
-    Returns
-    -------
-    TrainedModel
-        The estimators are fitted on the training rows only, so that the held-out
-        units stay available for ``pipelines.evaluate`` (``metadata["split"]``).
-    """
-    from simulate.dataset import split_roles
-
-    table, _baselines = split_roles(table)  # baseline rows are never training or test rows
-    table = table.reset_index(drop=True)
-    y = target_values(table, target)
-    variants = tuple(variants) if variants is not None else (
-        ("plain", "scale_free") if kind == "cnn" else VARIANTS)
-    if not variants:
-        raise ValueError("variants must name at least one feature variant")
-    split = split if split is not None else group_split(table, by, test_size=test_size, seed=seed)
-    train, test = split
-    tr_table, te_table = table.iloc[train], table.iloc[test]
-    groups = tr_table["unit_id"].to_numpy() if "unit_id" in table.columns else None
-    models, oods, validation = {}, {}, {}
-    intervals = {}
-    for v in variants:
-        est = make_model(kind, target, variant=v, random_state=seed,
-                         feature_params=feature_params, extractor=extractor, **kw)
-        if isinstance(est, Pipeline):  # Pipeline.fit, keeping the features for the detector
-            feats = est[:-1].fit_transform(tr_table, y[train])
-            est[-1].fit(feats, y[train])
-            oods[v] = OODDetector(quantile=ood_quantile, random_state=seed).fit(
-                feats, groups=groups)
-        else:
-            est.fit(tr_table, y[train])
-            oods[v] = fit_ood(est, tr_table, groups=groups, quantile=ood_quantile,
-                              random_state=seed)
-        models[v] = est
-        report = evaluate_model(est, te_table, target)
-        validation[v] = _summary(report)
-        if target == "severity":
-            intervals[v] = list(severity_interval(report["y_true"], report["y_pred"],
-                                                  coverage=SEVERITY_COVERAGE))
-    first = models[variants[0]]
-    meta: dict[str, Any] = {
-        "target": target, "kind": kind, "variants": list(variants), "seed": int(seed),
-        "duration": _duration(table), "fs": float(pd.to_numeric(table["fs"]).median()),
-        "channels": table_channels(table), "split": split.to_dict(),
-        "n_train": int(len(train)), "n_test": int(len(test)), "validation": validation,
-        "ood_quantile": float(ood_quantile),
-    }
-    if target == "grade":
-        meta["grade_order"] = grade_order(table)
-    if hasattr(first, "classes_"):
-        meta["labels"] = [v.item() if isinstance(v, np.generic) else v for v in first.classes_]
-    if target == "severity":
-        meta |= {"target_transform": "log", "severity_interval_log": intervals,
-                 "severity_coverage": SEVERITY_COVERAGE}
-    return TrainedModel(models, oods, split, validation, meta)

@@ -1,38 +1,43 @@
-"""Honest evaluation: splits that cannot leak, metrics, detectability against SNR, calibration.
+"""Honest evaluation: metrics, detectability against SNR, calibration, severity up to the limit.
 
-Recordings of one simulated pump unit (one draw of the Table 1 tolerances) are
-near-identical apart from wear and noise; a random split of rows would put the
-same unit, at the same operating point, on both sides and measure memory, not
-diagnosis. The splits here hold out whole groups (``group_split``,
-``leave_units_out``) or a range of operating conditions
-(``operating_range_split``). Every function returns plain data (dicts, NumPy
-arrays, DataFrames); plotting belongs to ``pipelines``.
+Every function returns plain data (dicts, NumPy arrays, DataFrames); plotting belongs
+to ``pipelines``. The splits that hold out whole pump units live in
+:mod:`models.splits`.
 
 Targets (``target_values``): ``"grade"`` (the grade names), ``"beyond_limit"``
 (bool, the limit-trajectory detector; positive class ``True``) and ``"severity"``
-(the natural logarithm of ``wear_factor``: severity regressors predict log factor,
-and ``mae_log`` is the mean absolute error of that logarithm).
+(the natural logarithm of ``wear_factor``, at most that of the limit factor: beyond
+the limit the phase trajectories change by less than 1 % per doubling of the factor,
+so no recording tells 10 from 1e4; a severity at the limit reads ``>= limit``).
+``mae_log`` is the mean absolute error of the log factor.
+
+Rows with ``role == "baseline"`` (recordings of a unit as commissioned) serve as
+references for the ``baseline`` variant and are never counted as test rows.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 import pandas as pd
 from sklearn import metrics as skm
 
+from .splits import _plain
+
 #: The three targets of the models.
 TARGETS: tuple[str, ...] = ("grade", "beyond_limit", "severity")
 
 
 # ---------------------------------------------------------------- targets --
-def target_values(table: pd.DataFrame, target: str) -> np.ndarray:
+def target_values(table: pd.DataFrame, target: str, *,
+                  limit_factor: float | None = None) -> np.ndarray:
     """The target of each row: grade names, ``beyond_limit`` (bool) or ``log(wear_factor)``.
 
+    For ``"severity"`` with ``limit_factor`` [1], the log factor is capped at
+    ``log(limit_factor)``: what the recordings can tell (see the module docstring).
     Raises ``ValueError`` for an unknown target or a missing column.
     """
     if target not in TARGETS:
@@ -47,7 +52,35 @@ def target_values(table: pd.DataFrame, target: str) -> np.ndarray:
     f = pd.to_numeric(table["wear_factor"], errors="coerce").to_numpy(float)
     if not np.all(np.isfinite(f) & (f > 0)):
         raise ValueError("wear_factor must be finite and positive for the severity target")
-    return np.log(f)
+    out = np.log(f)
+    if limit_factor is not None:
+        out = np.minimum(out, math.log(_limit(limit_factor)))
+    return out
+
+
+def _limit(limit_factor: Any) -> float:
+    v = float(limit_factor)
+    if not (math.isfinite(v) and v > 1):
+        raise ValueError(f"limit_factor must be a number > 1, got {limit_factor!r}")
+    return v
+
+
+def is_test_row(table: pd.DataFrame) -> np.ndarray:
+    """Boolean mask of the rows that count as test rows (``role != "baseline"``)."""
+    if "role" not in table.columns:
+        return np.ones(len(table), dtype=bool)
+    return (table["role"].astype(str) != "baseline").to_numpy()
+
+
+def infer_limit_factor(table: pd.DataFrame) -> float | None:
+    """The limit factor bracketed by a table's labels: the smallest ``wear_factor`` of its
+    ``beyond_limit`` rows (None when it has none or lacks the columns)."""
+    if not {"wear_factor", "beyond_limit"} <= set(table.columns):
+        return None
+    beyond = table["beyond_limit"].astype(bool).to_numpy()
+    if not beyond.any():
+        return None
+    return float(pd.to_numeric(table["wear_factor"]).to_numpy(float)[beyond].min())
 
 
 def grade_order(table: pd.DataFrame) -> list[str]:
@@ -56,186 +89,6 @@ def grade_order(table: pd.DataFrame) -> list[str]:
         return sorted(table["grade"].astype(str).unique().tolist())
     pairs = table[["grade_index", "grade"]].drop_duplicates().sort_values("grade_index")
     return [str(g) for g in pairs["grade"]]
-
-
-# ----------------------------------------------------------------- splits --
-@dataclass(frozen=True)
-class Split:
-    """Row positions of a train/test split and what was held out.
-
-    ``train, test = split`` unpacks it, and a list of splits can be given to
-    scikit-learn as ``cv=``.
-
-    Attributes
-    ----------
-    train, test : ndarray of int
-        Positions (``table.iloc``) of the training and test rows.
-    kind : str
-        ``"group"`` or ``"operating_range"``.
-    held_out : dict
-        Column -> held-out values (``"group"``), or ``{column: [lo, hi]}`` of the test
-        range (``"operating_range"``).
-    description : str
-        One line for reports.
-    dropped : int
-        Rows in neither part (a multi-column group split drops rows that share a
-        value with both sides).
-    """
-
-    train: np.ndarray
-    test: np.ndarray
-    kind: str
-    held_out: dict
-    description: str
-    dropped: int = 0
-    params: dict = field(default_factory=dict)
-
-    def __iter__(self) -> Iterator[np.ndarray]:
-        return iter((self.train, self.test))
-
-    def to_dict(self) -> dict:
-        """JSON-able description (kind, held-out values, parameters, sizes) to store."""
-        return {"kind": self.kind, "held_out": self.held_out, "params": self.params,
-                "description": self.description, "n_train": int(self.train.size),
-                "n_test": int(self.test.size), "dropped": int(self.dropped)}
-
-
-def _columns(table: pd.DataFrame, by: str | Sequence[str]) -> list[str]:
-    cols = [by] if isinstance(by, str) else list(by)
-    if not cols:
-        raise ValueError("by must name at least one column")
-    missing = [c for c in cols if c not in table.columns]
-    if missing:
-        raise ValueError(f"table has no column(s) {', '.join(missing)} to group by")
-    return cols
-
-
-def _plain(v: Any) -> Any:
-    return v.item() if isinstance(v, np.generic) else v
-
-
-def _group_rows(table: pd.DataFrame, cols: list[str], held: dict[str, list]
-                ) -> tuple[np.ndarray, np.ndarray, int]:
-    in_test = np.ones(len(table), dtype=bool)
-    in_train = np.ones(len(table), dtype=bool)
-    for c in cols:
-        isin = table[c].isin(held[c]).to_numpy()
-        in_test &= isin
-        in_train &= ~isin
-    dropped = int(len(table) - in_test.sum() - in_train.sum())
-    return np.flatnonzero(in_train), np.flatnonzero(in_test), dropped
-
-
-def group_split(table: pd.DataFrame, by: str | Sequence[str] = ("unit_id",), *,
-                test_size: float = 0.25, seed: int = 0) -> Split:
-    """Hold out whole groups: no value of any ``by`` column is on both sides.
-
-    For each column of ``by``, a random ``test_size`` fraction of its distinct values
-    (at least one, at most all but one) is held out. Test rows hold a held-out value
-    in every column; training rows hold none; rows with a mix are dropped. With the
-    default ``by=("unit_id",)`` whole pump units are held out (and with them their
-    operating points, which are drawn per unit).
-
-    Parameters
-    ----------
-    table : DataFrame
-        One row per recording.
-    by : str or sequence of str
-        Grouping column(s), e.g. ``"unit_id"`` or ``("unit_id", "operating_point")``.
-    test_size : float
-        Fraction of each column's distinct values held out [1], in (0, 1).
-    seed : int
-        Seed of the choice.
-    """
-    cols = _columns(table, by)
-    if not 0.0 < float(test_size) < 1.0:
-        raise ValueError(f"test_size must lie in (0, 1), got {test_size!r}")
-    rng = np.random.default_rng(seed)
-    held: dict[str, list] = {}
-    for c in cols:
-        values = np.sort(table[c].dropna().unique())
-        if values.size < 2:
-            raise ValueError(f"column {c!r} has {values.size} distinct value(s); a group split "
-                             "needs at least 2")
-        k = min(max(1, int(round(float(test_size) * values.size))), values.size - 1)
-        held[c] = sorted(_plain(v) for v in rng.permutation(values)[:k])
-    train, test, dropped = _group_rows(table, cols, held)
-    if train.size == 0 or test.size == 0:
-        raise ValueError(f"group split by {', '.join(cols)} leaves an empty side")
-    desc = (f"grouped split by {', '.join(cols)}: held out "
-            + "; ".join(f"{c} = {', '.join(map(str, held[c]))}" for c in cols)
-            + f" ({test.size} test, {train.size} train rows" + (f", {dropped} dropped)"
-                                                                 if dropped else ")"))
-    return Split(train, test, "group", held, desc, dropped,
-                 {"by": cols, "test_size": float(test_size), "seed": int(seed)})
-
-
-def leave_units_out(table: pd.DataFrame, *, n_splits: int | None = None,
-                    by: str = "unit_id", seed: int = 0) -> list[Split]:
-    """Cross-validation folds that each hold out whole units (every unit is tested once).
-
-    ``n_splits=None`` leaves one unit out per fold; otherwise the units are shuffled
-    (``seed``) and dealt into ``n_splits`` folds.
-    """
-    (col,) = _columns(table, by)
-    units = np.sort(table[col].dropna().unique())
-    k = units.size if n_splits is None else int(n_splits)
-    if not 2 <= k <= units.size:
-        raise ValueError(f"n_splits must lie in [2, {units.size}] for {units.size} values of "
-                         f"{col!r}, got {n_splits!r}")
-    order = units if n_splits is None else np.random.default_rng(seed).permutation(units)
-    folds = []
-    for f in range(k):
-        held = {col: sorted(_plain(v) for v in order[f::k])}
-        train, test, _ = _group_rows(table, [col], held)
-        desc = f"fold {f + 1}/{k}: held out {col} = {', '.join(map(str, held[col]))}"
-        folds.append(Split(train, test, "group", held, desc, 0,
-                           {"by": [col], "fold": f, "n_splits": k, "seed": int(seed)}))
-    return folds
-
-
-def operating_range_split(table: pd.DataFrame, column: str = "omega", *,
-                          threshold: float | None = None, train: str = "low") -> Split:
-    """Train on one range of an operating condition and test on the other.
-
-    Rows with ``column <= threshold`` form the low range, the rest the high range
-    (``threshold`` default: the median). ``train="low"`` trains on the low range
-    and tests on the high one; ``"high"`` the reverse. Use it for ``omega``
-    [rad/s], ``p1`` [Pa] or ``dp`` [Pa] to see whether a model extrapolates to
-    speeds or pressures it has not seen.
-    """
-    (col,) = _columns(table, column)
-    if train not in ("low", "high"):
-        raise ValueError(f"train must be 'low' or 'high', got {train!r}")
-    x = pd.to_numeric(table[col], errors="coerce").to_numpy(float)
-    if not np.all(np.isfinite(x)):
-        raise ValueError(f"column {col!r} must be numeric and finite")
-    thr = float(np.median(x)) if threshold is None else float(threshold)
-    low = x <= thr
-    tr, te = (low, ~low) if train == "low" else (~low, low)
-    if not tr.any() or not te.any():
-        raise ValueError(f"threshold {thr!r} on {col!r} leaves an empty side "
-                         f"(range {x.min()!r} .. {x.max()!r})")
-    lo, hi = float(x[te].min()), float(x[te].max())
-    rel = "<=" if train == "low" else ">"
-    desc = (f"operating-range split on {col}: train {train} ({col} {rel} {thr:.6g}), "
-            f"test {lo:.6g} .. {hi:.6g} ({te.sum()} test, {tr.sum()} train rows)")
-    return Split(np.flatnonzero(tr), np.flatnonzero(te), "operating_range", {col: [lo, hi]},
-                 desc, 0, {"column": col, "threshold": thr, "train": train})
-
-
-def apply_split(table: pd.DataFrame, split: dict) -> Split:
-    """Rebuild a stored split (``Split.to_dict()``) on ``table`` from what it held out."""
-    kind, held, params = split.get("kind"), split.get("held_out"), split.get("params", {})
-    if kind == "group" and isinstance(held, dict):
-        cols = _columns(table, list(held))
-        train, test, dropped = _group_rows(table, cols, held)
-        return Split(train, test, "group", held, str(split.get("description", "")), dropped,
-                     dict(params))
-    if kind == "operating_range":
-        return operating_range_split(table, params["column"], threshold=params["threshold"],
-                                     train=params["train"])
-    raise ValueError(f"unknown split description {split!r}")
 
 
 # ---------------------------------------------------------------- metrics --
@@ -316,6 +169,63 @@ def regression_metrics(y_true_log: Any, y_pred_log: Any) -> dict:
     return {"n": int(yt.size), "mae_log": mae, "rmse_log": float(np.sqrt(np.mean(err**2))),
             "median_ae_log": float(np.median(np.abs(err))), "r2": r2,
             "factor_error": float(math.exp(mae))}
+
+
+def severity_metrics(y_true_log: Any, y_pred_log: Any, limit_factor: float | None) -> dict:
+    """Severity errors up to the limit and over all rows, with predictions read as the user is told.
+
+    Parameters
+    ----------
+    y_true_log : array_like (n,)
+        True log wear factors (not capped).
+    y_pred_log : array_like (n,)
+        Predicted log factors.
+    limit_factor : float or None
+        The limit factor [1]; None: plain ``regression_metrics`` of all rows.
+
+    Returns
+    -------
+    dict
+        ``regression_metrics`` of all rows with truth and prediction capped at the limit
+        (a prediction at or above it reads ``>= limit``, right for every row beyond it),
+        plus ``below_limit`` (the same for the rows with factor below the limit, truth not
+        capped: the error a user sees), ``limit_factor``, ``n_below_limit``, and
+        ``beyond_limit_reported``: the fraction of the rows beyond the limit whose
+        prediction reads ``>= limit``.
+    """
+    yt = np.asarray(y_true_log, dtype=float)
+    yp = np.asarray(y_pred_log, dtype=float)
+    if limit_factor is None:
+        return regression_metrics(yt, yp)
+    cap = math.log(_limit(limit_factor))
+    below = yt < cap - 1e-12
+    out = regression_metrics(np.minimum(yt, cap), np.minimum(yp, cap))
+    out["below_limit"] = regression_metrics(yt[below], np.minimum(yp[below], cap))
+    out["limit_factor"] = float(limit_factor)
+    out["n_below_limit"] = int(below.sum())
+    beyond = ~below
+    out["beyond_limit_reported"] = (float(np.mean(yp[beyond] >= cap - 1e-9))
+                                    if beyond.any() else None)
+    return out
+
+
+def severity_reading(log_factor: float, limit_factor: float | None,
+                     interval_log: Sequence[float] | None = None) -> dict:
+    """How a severity prediction is reported: a factor, or ``>= limit`` at the limit.
+
+    Returns ``{"severity": factor or None, "severity_at_limit": bool, "severity_interval":
+    [lo, hi] or None}`` [1]; at the limit the factor is None (the recording cannot tell how
+    far beyond it the wear is) and the interval runs from its lower end to infinity.
+    """
+    lo_hi = None
+    if interval_log is not None:
+        lo_hi = [math.exp(log_factor + interval_log[0]), math.exp(log_factor + interval_log[1])]
+    if limit_factor is not None and log_factor >= math.log(_limit(limit_factor)) - 1e-9:
+        lo = None if lo_hi is None else min(lo_hi[0], float(limit_factor))
+        return {"severity": None, "severity_at_limit": True,
+                "severity_interval": None if lo is None else [lo, math.inf]}
+    return {"severity": math.exp(log_factor), "severity_at_limit": False,
+            "severity_interval": lo_hi}
 
 
 def metrics_by_snr(snr_db: Any, y_true: Any, y_pred: Any, *, proba: np.ndarray | None = None,
@@ -413,41 +323,35 @@ def roc_curve_data(y_true: Any, score: Any, *, positive: Any = True) -> pd.DataF
 
 
 # ------------------------------------------------------------ whole model --
-def evaluate_model(model: Any, table: pd.DataFrame, target: str, *,
-                   labels: Sequence | None = None, n_bins: int = 10) -> dict:
-    """Predict ``table`` with ``model`` and compute every metric of its ``target``.
+def evaluate_predictions(table: pd.DataFrame, target: str, y_pred: Any,
+                         proba: np.ndarray | None = None, *, classes: Sequence | None = None,
+                         labels: Sequence | None = None, limit_factor: float | None = None,
+                         n_bins: int = 10) -> dict:
+    """Every metric of a target from predictions of ``table``'s rows (all of them test rows).
 
-    Returns a dict of plain data: ``target``, ``task``, ``n``, ``overall`` (the
-    metrics dict), ``by_snr`` (DataFrame, if the table has ``snr_db``), and for
-    classifiers with ``predict_proba``: ``reliability`` (DataFrame), ``ece``, and for
-    ``beyond_limit`` ``roc`` (DataFrame or None). Predictions are in
-    ``y_true``/``y_pred`` (log factor for ``severity``), ``proba`` (ndarray or None).
-    A classifier with ``predict_proba`` is run once: its label is the most probable
-    class (what ``predict`` returns for scikit-learn's classifiers and the CNN).
+    See :func:`evaluate_model` for the result; ``proba`` columns follow ``classes``.
     """
     y = target_values(table, target)
     snr = table["snr_db"].to_numpy(float) if "snr_db" in table.columns else None
     out: dict[str, Any] = {"target": target, "n": int(len(table))}
     if target == "severity":
-        yp = np.asarray(model.predict(table), dtype=float)
-        out |= {"task": "regression", "overall": regression_metrics(y, yp),
-                "y_true": y, "y_pred": yp, "proba": None}
+        yp = np.asarray(y_pred, dtype=float)
+        out |= {"task": "regression", "overall": severity_metrics(y, yp, limit_factor),
+                "y_true": y, "y_pred": yp, "proba": None, "limit_factor": limit_factor}
         if snr is not None:
-            out["by_snr"] = metrics_by_snr(snr, y, yp, task="regression")
+            cap = math.log(limit_factor) if limit_factor is not None else math.inf
+            out["by_snr"] = metrics_by_snr(snr, np.minimum(y, cap), np.minimum(yp, cap),
+                                           task="regression")
         return out
-    classes = list(getattr(model, "classes_", []))
-    if hasattr(model, "predict_proba"):  # one pass; the label is the most probable class
-        proba = np.asarray(model.predict_proba(table))
-        yp = np.asarray(model.classes_)[np.argmax(proba, axis=1)]
-    else:
-        proba, yp = None, np.asarray(model.predict(table))
+    yp = np.asarray(y_pred)
+    classes = list(classes) if classes is not None else sorted(set(yp.tolist()))
     labs = list(labels) if labels is not None else (
         grade_order(table) if target == "grade" and "grade" in table.columns else classes)
     labs = labs + [c for c in classes if c not in labs]
     if proba is not None and classes != labs:  # reorder columns to ``labs``
         full = np.zeros((len(yp), len(labs)))
         for j, c in enumerate(classes):
-            full[:, labs.index(c)] = proba[:, j]
+            full[:, labs.index(c)] = np.asarray(proba)[:, j]
         proba = full
     out |= {"task": "classification", "labels": labs, "y_true": y, "y_pred": yp, "proba": proba,
             "overall": classification_metrics(y, yp, proba=proba, labels=labs)}
@@ -464,6 +368,47 @@ def evaluate_model(model: Any, table: pd.DataFrame, target: str, *,
                 out["roc"] = roc_curve_data(y, proba[:, labs.index(pos)], positive=pos)
             except ValueError:
                 out["roc"] = None
+    return out
+
+
+def predict_table(model: Any, table: pd.DataFrame, target: str) -> tuple[np.ndarray,
+                                                                        np.ndarray | None]:
+    """``(labels or log factors, probabilities or None)`` of every row of ``table``.
+
+    A classifier with ``predict_proba`` is run once: its label is the most probable class
+    (what ``predict`` returns for scikit-learn's classifiers and the CNN).
+    """
+    if target == "severity":
+        return np.asarray(model.predict(table), dtype=float), None
+    if hasattr(model, "predict_proba"):
+        proba = np.asarray(model.predict_proba(table))
+        return np.asarray(model.classes_)[np.argmax(proba, axis=1)], proba
+    return np.asarray(model.predict(table)), None
+
+
+def evaluate_model(model: Any, table: pd.DataFrame, target: str, *,
+                   labels: Sequence | None = None, limit_factor: float | None = None,
+                   n_bins: int = 10) -> dict:
+    """Predict ``table`` with ``model`` and compute every metric of its ``target``.
+
+    Rows with ``role == "baseline"`` are predicted with the others (the ``baseline``
+    variant references every row to one of them) but are not test rows: the metrics are
+    those of the other rows, and ``n_baseline`` says how many references there were.
+
+    Returns a dict of plain data: ``target``, ``task``, ``n`` (test rows), ``n_baseline``,
+    ``overall`` (the metrics dict; for severity :func:`severity_metrics`), ``by_snr``
+    (DataFrame, if the table has ``snr_db``), and for classifiers with ``predict_proba``:
+    ``reliability`` (DataFrame), ``ece``, and for ``beyond_limit`` ``roc`` (DataFrame or
+    None). Predictions are in ``y_true``/``y_pred`` (log factor for ``severity``),
+    ``proba`` (ndarray or None).
+    """
+    yp, proba = predict_table(model, table, target)
+    keep = is_test_row(table)
+    classes = list(getattr(model, "classes_", [])) or None
+    out = evaluate_predictions(table[keep], target, yp[keep],
+                               None if proba is None else proba[keep], classes=classes,
+                               labels=labels, limit_factor=limit_factor, n_bins=n_bins)
+    out["n_baseline"] = int((~keep).sum())
     return out
 
 

@@ -40,12 +40,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .evaluation import severity_reading
 from .ood import model_features, row_scores
 from .persist import ModelBundle
 
 #: Keys of the dict ``score_recording`` returns.
 RESULT_KEYS: tuple[str, ...] = (
-    "grade", "grade_probability", "probabilities", "severity", "severity_interval",
+    "grade", "grade_probability", "probabilities", "severity", "severity_at_limit",
+    "severity_interval",
     "beyond_limit", "beyond_limit_probability", "ood_score", "ood", "shaft_hz",
     "shaft_source", "speed_score", "feature_variant", "windows", "warnings",
 )
@@ -134,7 +136,7 @@ def _candidates(bundle: ModelBundle, available: set[str], has_baseline: bool
 
 def _window_table(signals: Mapping[str, np.ndarray], fs: float, shaft_hz: float,
                   duration: float | None, channels: Sequence[str], what: str,
-                  grade_index: int) -> pd.DataFrame:
+                  role: str) -> pd.DataFrame:
     n = next(iter(signals.values())).size
     w = n if duration is None else int(round(duration * fs))
     if w < 1 or n < w:
@@ -143,8 +145,11 @@ def _window_table(signals: Mapping[str, np.ndarray], fs: float, shaft_hz: float,
     k = n // w
     rows = {c: [signals[c][i * w:(i + 1) * w].astype(np.float32) for i in range(k)]
             for c in channels}
+    # One pump (unit 0) at one condition: the baseline windows (role "baseline", the pump
+    # as commissioned) are the references of the baseline variant's features.
     return pd.DataFrame({"recording_id": [f"{what} window {i}" for i in range(k)],
-                         "unit_id": 0, "operating_point": 0, "grade_index": grade_index,
+                         "unit_id": 0, "operating_point": 0,
+                         "grade_index": 0 if role == "baseline" else 1, "role": role,
                          "fs": float(fs), "omega": 2 * math.pi * shaft_hz, **rows,
                          "duration": w / fs})
 
@@ -196,8 +201,10 @@ def score_recording(bundles: ModelBundle | Sequence[ModelBundle], signals: Mappi
     -------
     dict
         Keys ``RESULT_KEYS``: ``grade`` (str or None), ``grade_probability``,
-        ``probabilities`` (label -> probability), ``severity`` (wear factor [1]),
-        ``severity_interval`` ([lo, hi] [1] from the held-out residuals, or None),
+        ``probabilities`` (label -> probability), ``severity`` (wear factor [1]; None
+        when the prediction is at the limit factor: then ``severity_at_limit`` is True, the
+        recording says ">= limit" and cannot tell how far beyond), ``severity_interval``
+        ([lo, hi] [1] from the held-out residuals, hi = inf at the limit, or None),
         ``beyond_limit`` (bool), ``beyond_limit_probability``, ``ood_score`` (max over
         models), ``ood`` (bool), ``shaft_hz`` [Hz], ``shaft_source`` ("given" or
         "estimated"), ``speed_score`` (comb score of an estimate, else None),
@@ -246,13 +253,13 @@ def score_recording(bundles: ModelBundle | Sequence[ModelBundle], signals: Mappi
             model, ood, info = bundle.get(variant if bundle.variants else None)
             chans = info.get("channels") or bundle.metadata.get("channels") or sorted(available)
             duration = bundle.metadata.get("duration")
-            table = _window_table(sig, fs, shaft_hz, duration, chans, name, 1)
+            table = _window_table(sig, fs, shaft_hz, duration, chans, name, "test")
             n_win = len(table)
             if variant == "baseline":
                 b_hz = shaft_hz if out["shaft_source"] == "given" else estimate_shaft_hz(
                     np.stack(list(base.values())), baseline_fs or fs)[0]
                 btab = _window_table(base, baseline_fs or fs, b_hz, duration, chans,
-                                     f"baseline of {name}", 0)
+                                     f"baseline of {name}", "baseline")
                 table = pd.concat([btab, table], ignore_index=True)
             rows = np.arange(len(table) - n_win, len(table))
             out["windows"] = n_win
@@ -309,12 +316,10 @@ def _predict_into(out: dict, target: str, model: Any, inputs: Any, rows: np.ndar
     if target == "severity":
         pred = np.asarray(model.predict(inputs), dtype=float)[rows]
         mean_log = float(np.mean(pred))
-        out["severity"] = math.exp(mean_log)
         band = bundle.metadata.get("severity_interval_log")
         if isinstance(band, Mapping):
             band = band.get(variant)
-        if band is not None:
-            out["severity_interval"] = [math.exp(mean_log + band[0]), math.exp(mean_log + band[1])]
+        out.update(severity_reading(mean_log, bundle.metadata.get("limit_factor"), band))
         return
     proba = np.asarray(model.predict_proba(inputs), dtype=float)[rows].mean(axis=0)
     classes = [v.item() if isinstance(v, np.generic) else v for v in model.classes_]

@@ -12,7 +12,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from models import apply_split, evaluate_model, load_bundle, model_features, row_scores
+from models import (
+    apply_split,
+    evaluate_model,
+    is_test_row,
+    load_bundle,
+    model_features,
+    row_scores,
+)
 from models.persist import jsonable
 from simulate._util import atomic_write_text
 
@@ -61,14 +68,22 @@ def _rows(table: pd.DataFrame, manifest: dict, meta: dict, all_rows: bool) -> tu
     else:
         rows = np.arange(len(table))
         which = "all recordings (a dataset the model was not trained on)"
-    return rows[is_test[rows]], which
+    rows = rows[is_test[rows]]
+    # The baseline rows of the evaluated units go along: the baseline variant references
+    # every recording to one of them (they are never counted as test rows).
+    if "role" in table.columns and len(rows):
+        units = set(table["unit_id"].iloc[rows])
+        base = np.flatnonzero(~is_test & table["unit_id"].isin(units).to_numpy())
+        rows = np.union1d(rows, base)
+    return rows, which
 
 
 def _ood_rate(model, ood, table: pd.DataFrame) -> float | None:
-    """Fraction of the recordings the variant's detector flags (None without one)."""
+    """Fraction of the test recordings the variant's detector flags (None without one)."""
     if ood is None:
         return None
-    return float(np.mean(row_scores(ood, model_features(model, table)) > 1.0))
+    scores = row_scores(ood, model_features(model, table))[is_test_row(table)]
+    return float(np.mean(scores > 1.0))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -80,23 +95,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise UserError(f"{args.model}: metadata does not say which target the model predicts")
     table, manifest = load_dataset(args.data)
     rows, which = _rows(table, manifest, meta, args.all_rows)
-    if len(rows) == 0:
+    if not is_test_row(table.iloc[rows]).any():
         raise UserError(f"{args.data}: no recordings to evaluate ({which})")
     sub = table.iloc[rows].reset_index(drop=True)
     args.out.mkdir(parents=True, exist_ok=True)
     variants = list(bundle.variants) or ["model"]
     t0 = time.perf_counter()
     reports, ood_rates = {}, {}
+    limit = meta.get("limit_factor") or manifest.get("limit_factor")
     for v in variants:
         est, ood, _ = bundle.get(None if not bundle.variants else v)
-        reports[v] = evaluate_model(est, sub, target)
+        reports[v] = evaluate_model(est, sub, target, limit_factor=limit)
         ood_rates[v] = _ood_rate(est, ood, sub)
     figures = _figures(args.out, target, reports, meta)
     summary = {
         "model": str(args.model), "target": target, "kind": meta.get("kind"),
         "dataset": {"path": str(args.data), "identity": manifest["identity"],
                     "rows": int(len(table))},
-        "trained_on": meta.get("dataset"), "evaluated_rows": int(len(rows)), "which": which,
+        "trained_on": meta.get("dataset"), "which": which,
+        "evaluated_rows": int(is_test_row(sub).sum()),
+        "baseline_rows": int((~is_test_row(sub)).sum()),
+        "baseline_reference": meta.get("baseline_reference"),
+        "baseline_match": meta.get("baseline_match"), "limit_factor": limit,
         "seconds": time.perf_counter() - t0, "figures": figures,
         "variants": {v: {k: r.get(k) for k in ("n", "overall", "labels", "ece")}
                      | {"by_snr": r["by_snr"].to_dict(orient="records") if "by_snr" in r
@@ -105,7 +125,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     atomic_write_text(args.out / "metrics.json", json.dumps(jsonable(summary), indent=1))
     atomic_write_text(args.out / "report.md", _markdown(summary, reports))
     if not args.quiet:
-        print(f"evaluated {args.model} ({target}) on {len(rows)} recordings: {which}")
+        print(f"evaluated {args.model} ({target}) on {summary['evaluated_rows']} recordings "
+              f"({summary['baseline_rows']} baseline recordings as references only): {which}")
         for v, r in reports.items():
             rate = ood_rates[v]
             extra = "" if rate is None else f"  flagged OOD {rate:.1%}"
@@ -156,6 +177,18 @@ def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
     return names
 
 
+def _reference_text(summary: dict) -> str:
+    rule = summary.get("baseline_reference")
+    if rule == "as_commissioned":
+        where = ("the same operating point" if summary.get("baseline_match") != "other_op"
+                 else "another operating point")
+        return f"one recording of the unit as commissioned, at {where}"
+    if rule == "lowest_grade":
+        return ("one other healthy recording of the unit (the training data had no "
+                "as-commissioned recordings)")
+    return "n/a"
+
+
 def _cell(x, fmt=".3f") -> str:
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return "n/a"
@@ -172,19 +205,29 @@ def _markdown(summary: dict, reports: dict) -> str:
         f", {summary['dataset']['rows']} recordings)",
         f"- trained on: identity `{(summary['trained_on'] or {}).get('identity')}`",
         f"- evaluated: {summary['evaluated_rows']} recordings, {summary['which']}",
+        f"- baseline (as-commissioned) recordings used as references, never as test rows: "
+        f"{summary['baseline_rows']}; the baseline variant's reference: "
+        f"{_reference_text(summary)}",
         "",
         "## Overall",
         "",
     ]
     if target == "severity":
-        lines += ["| variant | n | MAE log factor | typical factor error | R2 | flagged OOD |",
-                  "|---|---|---|---|---|---|"]
+        lines += [f"Severity is the log wear factor up to the limit factor "
+                  f"({_cell(summary.get('limit_factor'), 'g')}): beyond it the trajectories no "
+                  "longer change, and a prediction at the limit reads `>= limit`.", "",
+                  "| variant | n below limit | MAE log factor below limit | typical factor "
+                  "error | n all | MAE all (capped at the limit) | beyond limit read `>= limit` "
+                  "| flagged OOD |", "|---|---|---|---|---|---|---|---|"]
         for v, r in reports.items():
             o = r["overall"]
+            b = o.get("below_limit") or o
             rate = summary["variants"][v]["ood_rate"]
-            lines.append(f"| {v} | {o['n']} | {_cell(o.get('mae_log'))} | "
-                         f"x{_cell(o.get('factor_error'), '.2f')} | {_cell(o.get('r2'))} | "
-                         f"{_cell(rate, '.1%')} |")  # fmt: skip
+            lines.append(f"| {v} | {b.get('n')} | {_cell(b.get('mae_log'))} | "
+                         f"x{_cell(b.get('factor_error'), '.2f')} | {o['n']} | "
+                         f"{_cell(o.get('mae_log'))} | "
+                         f"{_cell(o.get('beyond_limit_reported'), '.0%')} | "
+                         f"{_cell(rate, '.1%')} |")
     else:
         lines += ["| variant | n | accuracy | macro-F1 | ROC-AUC | ECE | flagged OOD |",
                   "|---|---|---|---|---|---|---|"]

@@ -20,7 +20,8 @@ from simulate.schema import is_channel_name
 from ._cli import UserError, parser, run
 
 #: Keys of each result (JSON object / CSV column), in order.
-KEYS = ("file", "grade", "grade_probability", "severity", "severity_interval", "beyond_limit",
+KEYS = ("file", "grade", "grade_probability", "severity", "severity_at_limit",
+        "severity_interval", "beyond_limit",
         "beyond_limit_probability", "ood_score", "ood", "shaft_hz", "shaft_source",
         "speed_score", "feature_variant", "windows", "probabilities", "warnings", "error")
 
@@ -145,9 +146,11 @@ def _table(results: list[dict]) -> str:
             rows.append([r["file"], "ERROR"] + [""] * (len(head) - 2))
             continue
         sev = "-" if r["severity"] is None else _fmt(r["severity"], ".3g")
+        if r.get("severity_at_limit"):
+            sev = ">= limit"
         if r["severity_interval"]:
             lo, hi = r["severity_interval"]
-            sev += f" [{lo:.3g}, {hi:.3g}]"
+            sev += f" [{lo:.3g}, {_fmt(hi, '.3g')}]"
         shaft = "-" if r["shaft_hz"] is None else f"{r['shaft_hz']:.3f} ({r['shaft_source']})"
         rows.append([r["file"], r["grade"] or "-", _fmt(r["grade_probability"], ".2f"), sev,
                      "-" if r["beyond_limit"] is None else str(r["beyond_limit"]).lower(),

@@ -89,10 +89,16 @@ def features(table):
 
 def test_table_output(table, features):
     assert list(features.index) == list(table.index)
-    assert features.shape[0] == 4 and features.shape[1] > 300
+    # 3 channels x (6 time + 14 amp + 14 rel + 5 phases + centroid + 6 bands x 2 +
+    # 2 x 18 loop descriptors + 2 ratios), less the reference's phase_7 and ratios.
+    assert features.shape == (4, 3 * (6 + 14 + 14 + 5 + 1 + 12 + 36 + 2) - 3)
     assert np.all(np.isfinite(features.to_numpy()))
     groups = {parse_feature_name(c).group for c in features.columns}
     assert groups == {"time", "order", "band", "trajectory", "trajectory_va", "ratio"}
+    # Only piston orders by default (identical pistons excite nothing else).
+    orders = {int(parse_feature_name(c).name.split("_")[1]) for c in features.columns
+              if parse_feature_name(c).name.startswith(("amp_", "rel_", "phase_"))}
+    assert orders == set(range(7, 99, 7))
     assert {parse_feature_name(c).channel for c in features.columns} == set(CHANNELS)
     assert "P7_z__trajectory__area" in features.columns
     assert "P1_x__order__phase_7" not in features.columns  # zero by definition
@@ -138,30 +144,87 @@ def test_scale_free_is_dimensionless(table, features):
                                16 * features["P7_z__trajectory__area"], rtol=1e-12)
 
 
-def test_baseline_true(table, features):
-    ref = FeatureExtractor(baseline=True).fit_transform(table)
+def _ref(name):
+    ch, group, short = parse_feature_name(name)
+    return f"{ch}__{group}_ref__{short}"
+
+
+def test_baseline_true_keeps_absolute_features_beside_the_referenced(table, features):
+    out = FeatureExtractor(baseline=True).fit_transform(table)
+    # The absolute features first, unchanged, then each referenced (group <group>_ref).
+    np.testing.assert_array_equal(out[list(features.columns)].to_numpy(), features.to_numpy())
+    ref = out[[_ref(c) for c in features.columns]]
+    assert list(out.columns) == list(features.columns) + list(ref.columns)
+    assert all(feature_info(c).scale_free or feature_info(c).kind != "ratio"
+               for c in ref.columns)
     healthy = table["grade_index"].to_numpy() == 0
     ratio = [c for c in ref.columns if feature_info(c).kind == "ratio"]
     other = [c for c in ref.columns if feature_info(c).kind != "ratio"]
-    # One healthy recording per unit and operating point: it is its own baseline.
+    # Without as-commissioned rows: one healthy recording per unit and operating point,
+    # which is its own baseline.
     np.testing.assert_allclose(ref.loc[healthy, ratio].to_numpy(), 1.0, rtol=1e-12)
     np.testing.assert_allclose(ref.loc[healthy, other].to_numpy(), 0.0, atol=1e-12)
     # A worn row is divided by the healthy row of its own operating point (row 10 for 11).
     c = "P7_z__trajectory__area"
-    assert ref[c].iloc[1] == pytest.approx(features[c].iloc[1] / features[c].iloc[0], rel=1e-12)
-    assert ref[c].iloc[3] == pytest.approx(features[c].iloc[3] / features[c].iloc[2], rel=1e-12)
+    assert ref[_ref(c)].iloc[1] == pytest.approx(features[c].iloc[1] / features[c].iloc[0],
+                                                 rel=1e-12)
+    assert ref[_ref(c)].iloc[3] == pytest.approx(features[c].iloc[3] / features[c].iloc[2],
+                                                 rel=1e-12)
     p = "P7_z__order__phase_14"
     d = features[p].iloc[3] - features[p].iloc[2]
-    assert ref[p].iloc[3] == pytest.approx(math.remainder(d, 2 * math.pi), abs=1e-12)
+    assert ref[_ref(p)].iloc[3] == pytest.approx(math.remainder(d, 2 * math.pi), abs=1e-12)
     with pytest.raises(ValueError, match="unit_id"):
         FeatureExtractor(baseline=True).fit(table).transform(table.drop(columns=["unit_id"]))
+
+
+def test_baseline_true_uses_the_as_commissioned_rows(table, features):
+    """With role == "baseline" rows, each row is referenced to one of its own unit."""
+    t = table.copy()
+    t["role"] = ["baseline", "test", "baseline", "test"]  # the healthy rows: as commissioned
+    c = "P7_z__trajectory__area"
+    a = features[c].to_numpy()
+    same = FeatureExtractor(baseline=True).fit(t).transform(t)[_ref(c)].to_numpy()
+    np.testing.assert_allclose(same, [1.0, a[1] / a[0], 1.0, a[3] / a[2]], rtol=1e-12)
+    # At another operating point: op 0 rows to op 1's baseline and vice versa.
+    other = FeatureExtractor(baseline=True, baseline_match="other_op").fit(t).transform(t)
+    np.testing.assert_allclose(other[_ref(c)].to_numpy(), [1.0, a[1] / a[2], 1.0, a[3] / a[0]],
+                               rtol=1e-12)
+    t1 = t[t.operating_point == 0]
+    with pytest.raises(ValueError, match="other than"):
+        FeatureExtractor(baseline=True, baseline_match="other_op").fit(t1).transform(t1)
+    t2 = t.assign(unit_id=[0, 0, 1, 1], role=["baseline", "test", "test", "test"])
+    with pytest.raises(ValueError, match="unit 1 has no baseline"):
+        FeatureExtractor(baseline=True).fit(t2).transform(t2)
+
+
+def test_variants_derive_from_one_absolute_computation(table, features):
+    """scale_free and baseline outputs are derived from the same absolute features."""
+    t = table.assign(role=["baseline", "test", "baseline", "test"])
+    plain = FeatureExtractor().fit(t)
+    absolute, _, meta = plain.absolute_features(t)
+    for params in ({"scale_free": True}, {"baseline": True}, {"baseline": True,
+                                                               "baseline_match": "other_op"}):
+        ext = FeatureExtractor(**params).fit(t)
+        np.testing.assert_array_equal(ext.from_absolute(absolute, meta).to_numpy(),
+                                      ext.transform(t).to_numpy())
+    with pytest.raises(ValueError, match="layout"):
+        FeatureExtractor(groups=("order",)).fit(t).from_absolute(absolute, meta)
+
+
+def test_groups_select_what_is_computed(table, features):
+    out = FeatureExtractor(groups=("order", "trajectory")).fit_transform(table)
+    assert {parse_feature_name(c).group for c in out.columns} == {"order", "trajectory"}
+    np.testing.assert_array_equal(out.to_numpy(), features[out.columns].to_numpy())
+    with pytest.raises(ValueError, match="groups"):
+        FeatureExtractor(groups=("spectrum",)).fit(table)
 
 
 def test_baseline_recording_at_scoring_time(table, features):
     healthy = table.iloc[[0]]
     ref = FeatureExtractor(baseline=healthy).fit(table).transform(table)
     c = "P7_z__trajectory__area"
-    np.testing.assert_allclose(ref[c], features[c] / features[c].iloc[0], rtol=1e-12)
+    np.testing.assert_allclose(ref[_ref(c)], features[c] / features[c].iloc[0], rtol=1e-12)
+    np.testing.assert_array_equal(ref[c], features[c])
     # The same baseline given as a mapping of channels, with fs as a hyperparameter.
     mapping = {ch: healthy[ch].iloc[0] for ch in CHANNELS}
     ref2 = FeatureExtractor(baseline=mapping, fs=FS, shaft_hz=150.0 / (2 * math.pi)).fit(
@@ -190,7 +253,8 @@ def test_estimated_speed_is_reported(table, features):
     np.testing.assert_allclose(info["shaft_hz"], table["omega"] / (2 * math.pi), rtol=1e-5)
     assert (info["revolutions"] >= 23).all()
     traj = [c for c in features.columns if "__trajectory" in c]
-    # A ~3e-6 speed error leaves the loop descriptors within 1e-3 (relative or absolute).
+    # The estimated speed (<1e-6 relative after the phase-slope stage) leaves the loop
+    # descriptors within 1e-3 (relative or absolute).
     for c in traj:
         kind = feature_info(c).kind
         a, b = est[c].to_numpy(), features[c].to_numpy()
@@ -282,7 +346,33 @@ def test_reference_to_baseline_uses_one_other_healthy_recording():
     meta = pd.DataFrame({"unit_id": [0, 0, 0, 0], "operating_point": [0, 0, 0, 0],
                          "grade_index": [0, 0, 1, 1]})
     ref = reference_to_baseline(feats, meta)
-    # healthy rows 0 and 1 refer to each other, worn rows to the first healthy row (0)
+    # No as-commissioned rows: healthy rows 0 and 1 refer to each other, worn rows to the
+    # first healthy row (0).
     np.testing.assert_allclose(ref[cols[0]], [2.0 / 4.0, 4.0 / 2.0, 8.0 / 2.0, 6.0 / 2.0])
     np.testing.assert_allclose(ref[cols[1]], [0.1 - 0.3, 0.3 - 0.1, 0.2 - 0.1, 0.0 - 0.1],
                                atol=1e-12)
+
+
+def test_log_angle_transformer_puts_features_on_additive_scales():
+    from features import LogAngleTransformer
+
+    cols = ["P7_z__order__amp_7", "P7_z__order__phase_14", "P7_z__time__skewness"]
+    X = pd.DataFrame([[1e-3, 3.0, 0.1], [4e-3, -3.0, -0.2], [0.0, 0.5, 0.0]], columns=cols)
+    tr = LogAngleTransformer().fit(X)
+    out = tr.transform(X)
+    assert list(tr.get_feature_names_out()) == [
+        "log:P7_z__order__amp_7", "cos:P7_z__order__phase_14", "sin:P7_z__order__phase_14",
+        "P7_z__time__skewness"]
+    np.testing.assert_allclose(out[:2, 0], np.log([1e-3, 4e-3]), rtol=1e-14)
+    # A zero amplitude is floored at 1e-12 of the column's median absolute value (1e-3).
+    assert out[2, 0] == pytest.approx(math.log(1e-15), rel=1e-12)
+    np.testing.assert_allclose(out[:, 1], np.cos(X.iloc[:, 1]), rtol=1e-14)
+    np.testing.assert_allclose(out[:, 2], np.sin(X.iloc[:, 1]), rtol=1e-14)
+    np.testing.assert_array_equal(out[:, 3], X.iloc[:, 2])
+    # Angles wrapping at +-pi stay close: phases 3.0 and -3.0 are 0.28 rad apart.
+    assert np.hypot(out[0, 1] - out[1, 1], out[0, 2] - out[1, 2]) < 0.3
+
+
+@parametrize_with_checks([__import__("features").LogAngleTransformer()])
+def test_log_angle_transformer_is_a_scikit_learn_transformer(estimator, check):
+    check(estimator)

@@ -5,18 +5,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from sklearn.ensemble import (
+    ExtraTreesClassifier,
+    ExtraTreesRegressor,
     HistGradientBoostingClassifier,
-    RandomForestClassifier,
-    RandomForestRegressor,
 )
-from sklearn.linear_model import LogisticRegression
 from sklearn.preprocessing import StandardScaler
+from sklearn.utils.estimator_checks import parametrize_with_checks
 from test_models_data import tiny_table
 
-from features import FeatureExtractor
+from features import FeatureExtractor, LogAngleTransformer
 from models import (
     CNNClassifier,
     CNNRegressor,
+    GroupedLogisticCV,
     OODDetector,
     evaluate_model,
     make_classifier,
@@ -28,16 +29,18 @@ from models import (
 FEATURES_5KHZ = {"max_order": 98}  # the tiny table is sampled at 5 kHz
 
 
-@pytest.mark.parametrize(("kind", "cls"), [("forest", RandomForestClassifier),
+@pytest.mark.parametrize(("kind", "cls"), [("forest", ExtraTreesClassifier),
                                            ("gbm", HistGradientBoostingClassifier),
-                                           ("logistic", LogisticRegression)])
+                                           ("logistic", GroupedLogisticCV)])
 @pytest.mark.parametrize("variant", ["plain", "scale_free", "baseline"])
-def test_classifiers_are_feature_scaler_model_pipelines(kind, cls, variant):
+def test_classifiers_are_feature_additive_scaler_model_pipelines(kind, cls, variant):
     m = make_classifier(kind, variant=variant, random_state=3)
-    assert [name for name, _ in m.steps] == ["features", "scale", "model"]
-    fx, scale, model = (step for _, step in m.steps)
+    assert [name for name, _ in m.steps] == ["features", "additive", "scale", "model"]
+    fx, add, scale, model = (step for _, step in m.steps)
     assert isinstance(fx, FeatureExtractor) and isinstance(scale, StandardScaler)
+    assert isinstance(add, LogAngleTransformer)
     assert fx.scale_free == (variant == "scale_free") and fx.baseline == (variant == "baseline")
+    assert fx.groups == ("order",)  # models.DEFAULT_FEATURES
     assert isinstance(model, cls)
     if kind != "logistic":
         assert model.random_state == 3
@@ -45,7 +48,7 @@ def test_classifiers_are_feature_scaler_model_pipelines(kind, cls, variant):
 
 def test_regressors_keyword_overrides_and_the_cnn():
     r = make_regressor("forest", n_estimators=7, feature_params={"max_order": 50})
-    assert isinstance(r[-1], RandomForestRegressor) and r[-1].n_estimators == 7
+    assert isinstance(r[-1], ExtraTreesRegressor) and r[-1].n_estimators == 7
     assert r[0].max_order == 50
     c = make_classifier("cnn", variant="scale_free", max_epochs=3)
     assert isinstance(c, CNNClassifier) and c.normalization == "window" and c.max_epochs == 3
@@ -109,3 +112,37 @@ def test_cnn_training_recipe(table):
     assert tm.metadata["labels"] == [False, True]
     assert tm.models["scale_free"].normalization == "window"
     assert "roc_auc" in tm.validation["plain"]["overall"]
+
+
+def _ordinal_xfails(est):
+    if est.order is None:
+        return {}
+    why = "the ordinal model's order names its classes (0, 1, 2); this check uses other labels"
+    return {"check_dtype_object": why, "check_classifiers_classes": why}
+
+
+@parametrize_with_checks([GroupedLogisticCV(Cs=(0.1, 1.0), n_splits=2),
+                          GroupedLogisticCV(Cs=(1.0,), n_splits=2, order=(0, 1, 2))],
+                         expected_failed_checks=_ordinal_xfails)
+def test_grouped_logistic_is_a_scikit_learn_classifier(estimator, check):
+    check(estimator)
+
+
+def test_grouped_logistic_chooses_C_on_held_out_groups():
+    """Groups that differ by an offset the classes do not: only unseen groups reveal it."""
+    rng = np.random.default_rng(0)
+    n_groups, per = 12, 40
+    g = np.repeat(np.arange(n_groups), per)
+    y = np.tile(np.repeat([0, 1, 2, 3], per // 4), n_groups)
+    offset = rng.normal(size=(n_groups, 6))[g]  # unit-to-unit spread in every feature
+    X = offset * 3 + 0.6 * y[:, None] * np.array([1, 0, 0, 0, 0, 0]) + rng.normal(
+        size=(g.size, 6)) * 0.3
+    m = GroupedLogisticCV(order=(0, 1, 2, 3)).fit(X, y, groups=g)
+    assert m.ordinal_ and m.C_ in m.Cs and np.isfinite(m.cv_scores_).all()
+    P = m.predict_proba(X)
+    np.testing.assert_allclose(P.sum(axis=1), 1.0, rtol=1e-12)
+    assert np.all(P >= -1e-12)
+    with pytest.raises(ValueError, match="not in order"):
+        GroupedLogisticCV(order=(0, 1)).fit(X, y)
+    with pytest.raises(ValueError, match="1 class"):
+        GroupedLogisticCV().fit(X, np.zeros(len(y)))

@@ -1,0 +1,161 @@
+"""Recordings tables: one row per recording, a column of samples per channel.
+
+The dataset format of ``pipelines.generate`` (``simulate.dataset.read_dataset``): channel
+columns holding 1-D arrays or lists of acceleration samples [m/s^2], ``fs`` [Hz] and,
+optionally, ``omega`` [rad/s] (shaft speed; estimated from the signals when the column is
+missing or NaN). ``recording_id``, ``unit_id``, ``operating_point``, ``grade_index`` and
+``role`` are used when present (error messages, baseline referencing). A real file's
+channels become such a table with :func:`recording_table`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["RecordingArrays", "is_table", "recording_table", "table_recordings"]
+
+#: Columns that describe where a recording comes from (used for baseline referencing).
+META_COLUMNS = ("unit_id", "operating_point", "grade_index")
+
+
+@dataclass
+class RecordingArrays:
+    """One recording's channels (C, N) [m/s^2] at ``fs`` [Hz], shaft frequency [Hz] or None."""
+
+    label: str
+    arrays: np.ndarray
+    fs: float
+    shaft_hz: float | None
+
+
+def is_array_cell(value: Any) -> bool:
+    """True for a 1-D array, list or tuple (a channel's samples in a table cell)."""
+    return isinstance(value, np.ndarray | list | tuple) and np.ndim(value) == 1
+
+
+def is_table(X: Any) -> bool:
+    """A recordings table: a DataFrame with an ``fs`` column or a column of sample arrays."""
+    if not isinstance(X, pd.DataFrame):
+        return False
+    if "fs" in X.columns:
+        return True
+    return len(X) > 0 and any(X[c].dtype == object and is_array_cell(X[c].iloc[0])
+                              for c in X.columns)
+
+
+def channel_columns(X: pd.DataFrame) -> list[str]:
+    """The columns of a table whose cells hold sample arrays, in table order."""
+    return [str(c) for c in X.columns if X[c].dtype == object and len(X)
+            and is_array_cell(X[c].iloc[0])]
+
+
+def recording_table(channels: Mapping[str, Any], fs: float, shaft_hz: float | None = None, *,
+                    recording_id: str = "recording") -> pd.DataFrame:
+    """A one-row recordings table from a mapping ``{channel: samples}``.
+
+    Parameters
+    ----------
+    channels : mapping of str to array_like (N,)
+        Acceleration [m/s^2] per channel, all sampled together at ``fs``.
+    fs : float
+        Sampling rate [Hz].
+    shaft_hz : float, optional
+        Shaft frequency [Hz]; None (``omega`` = NaN) lets the extractor estimate it.
+    recording_id : str
+        Name used in error messages.
+    """
+    if not isinstance(channels, Mapping) or not channels:
+        raise ValueError("channels must be a non-empty mapping {name: 1-D array}")
+    if fs is None or not (isinstance(fs, int | float | np.number) and math.isfinite(fs) and fs > 0):
+        raise ValueError(f"recording {recording_id!r}: fs must be a positive sampling rate [Hz], "
+                         f"got {fs!r}")
+    omega = math.nan if shaft_hz is None else 2 * math.pi * float(shaft_hz)
+    row: dict[str, Any] = {"recording_id": recording_id, "fs": float(fs), "omega": omega}
+    for name, samples in channels.items():
+        arr = np.asarray(samples, dtype=float)
+        if arr.ndim != 1:
+            raise ValueError(f"recording {recording_id!r}, channel {name}: samples must be 1-D, "
+                             f"got shape {arr.shape}")
+        row[str(name)] = arr
+    return pd.DataFrame({k: [v] for k, v in row.items()})
+
+
+def table_recordings(X: pd.DataFrame, channels: Sequence[str], *, fs: float | None = None,
+                     shaft_hz: float | None = None
+                     ) -> tuple[list[RecordingArrays], pd.Index, pd.DataFrame | None]:
+    """The recordings of a table, its index, and its grouping columns (or None).
+
+    Parameters
+    ----------
+    X : pandas.DataFrame
+        A recordings table.
+    channels : sequence of str
+        Channel columns to read, in this order.
+    fs : float, optional
+        Sampling rate [Hz] when the table has no ``fs`` column.
+    shaft_hz : float, optional
+        Shaft frequency [Hz] where ``omega`` is missing or NaN (None: estimated later).
+
+    Returns
+    -------
+    recordings : list of RecordingArrays
+    index : pandas.Index
+    meta : pandas.DataFrame or None
+        ``unit_id``, ``operating_point``, ``grade_index`` (and ``role`` when present) when
+        the table has the first three.
+
+    Raises
+    ------
+    ValueError
+        Naming the recording and channel: missing columns, a bad ``fs`` or ``omega``,
+        samples that are not numbers or not 1-D, channels of different lengths.
+    """
+    missing = [c for c in channels if c not in X.columns]
+    if missing:
+        raise ValueError(f"channel column(s) {', '.join(missing)} missing from the table")
+    if "fs" not in X.columns and fs is None:
+        raise ValueError("the recordings table has no 'fs' column [Hz] (and no "
+                         "FeatureExtractor(fs=...) is set)")
+    n = len(X)
+    has_id = "recording_id" in X.columns
+    ids = X["recording_id"].astype(str).tolist() if has_id else [f"row {i}" for i in X.index]
+    fs_all = (pd.to_numeric(X["fs"], errors="coerce").to_numpy(float) if "fs" in X.columns
+              else np.full(n, float(fs)))
+    omega = (pd.to_numeric(X["omega"], errors="coerce").to_numpy(float)
+             if "omega" in X.columns else np.full(n, np.nan))
+    cols = [X[c].to_numpy() for c in channels]
+    recs = []
+    for i in range(n):
+        label = f"recording {ids[i]!r}" if has_id else ids[i]
+        if not (math.isfinite(fs_all[i]) and fs_all[i] > 0):
+            raise ValueError(f"{label}: fs must be a positive sampling rate [Hz], "
+                             f"got {X['fs'].iloc[i]!r}")
+        arrays = []
+        for c, col in zip(channels, cols, strict=True):
+            try:
+                a = np.asarray(col[i], dtype=float)
+            except (TypeError, ValueError):
+                raise ValueError(f"{label}, channel {c}: samples are not numbers") from None
+            if a.ndim != 1:
+                raise ValueError(f"{label}, channel {c}: samples must be 1-D, got shape "
+                                 f"{a.shape}")
+            arrays.append(a)
+        sizes = [a.size for a in arrays]
+        if len(set(sizes)) > 1:
+            lengths = ", ".join(f"{c}: {k}" for c, k in zip(channels, sizes, strict=True))
+            raise ValueError(f"{label}, channels of different lengths ({lengths} samples)")
+        shaft = omega[i] / (2 * math.pi) if math.isfinite(omega[i]) else shaft_hz
+        if shaft is not None and not (math.isfinite(shaft) and shaft > 0):
+            raise ValueError(f"{label}: omega must be a positive shaft speed [rad/s], "
+                             f"got {omega[i]!r}")
+        recs.append(RecordingArrays(label, np.vstack(arrays), float(fs_all[i]), shaft))
+    meta = None
+    if all(c in X.columns for c in META_COLUMNS):
+        meta = X[[*META_COLUMNS, *(["role"] if "role" in X.columns else [])]]
+    return recs, X.index, meta

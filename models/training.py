@@ -1,0 +1,289 @@
+"""The training recipe of ``pipelines.train``: held-out units, every variant, OOD, metadata.
+
+``train_model`` splits the test rows of a recording table by pump unit (or by a range
+of operating conditions), fits one estimator per feature variant on the training units,
+validates each on the held-out units, fits an out-of-distribution detector per variant,
+and gathers the metadata that ``models.save`` stores with them.
+
+Rows with ``role == "baseline"`` (each unit as commissioned) are never training or
+validation rows: the ``baseline`` variant references every row to one of them
+(``features.reference``), at the same operating point or at another one
+(``baseline_match``). The absolute features of every row are computed once and shared
+by the variants.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from sklearn.pipeline import Pipeline
+
+from .cnn import table_channels
+from .estimators import VARIANTS, extractor_params, make_model
+from .evaluation import (
+    evaluate_model,
+    evaluate_predictions,
+    grade_order,
+    infer_limit_factor,
+    is_test_row,
+    severity_interval,
+    target_values,
+)
+from .ood import OODDetector, fit_ood
+from .splits import Split, group_split
+
+__all__ = ["SEVERITY_COVERAGE", "TrainedModel", "train_model"]
+
+#: Coverage of the severity interval stored by ``train_model`` [1].
+SEVERITY_COVERAGE = 0.9
+
+
+@dataclass
+class TrainedModel:
+    """What ``train_model`` returns: fitted variants, OOD detectors, split, metrics, metadata.
+
+    Attributes
+    ----------
+    models : dict of str to estimator
+        Variant name -> estimator fitted on the training rows of ``split``.
+    ood : dict of str to OODDetector
+        Variant name -> detector fitted on that estimator's training representation.
+    split : Split
+        The split of the test rows (``table.iloc`` positions of the whole table).
+    validation : dict of str to dict
+        Variant name -> metrics on the held-out rows (``models.evaluation.evaluate_model``
+        without the per-row arrays).
+    metadata : dict
+        JSON-able facts for ``models.save``: target, kind, variants, labels, grade
+        order, duration [s], fs [Hz], channels, split, seed, validation metrics, the
+        rows of each role used, the reference rule of the baseline variant, the limit
+        factor, and for severity the interval ``severity_interval_log`` per variant.
+    """
+
+    models: dict[str, Any]
+    ood: dict[str, OODDetector]
+    split: Split
+    validation: dict[str, dict]
+    metadata: dict
+
+    def save(self, path: str | Path, metadata: Mapping | None = None) -> Path:
+        """``models.save`` of all variants and detectors with ``metadata`` added."""
+        from .persist import save
+
+        return save(self.models, path, self.metadata | dict(metadata or {}), ood=self.ood)
+
+
+def _duration(table: pd.DataFrame) -> float:
+    if "duration" in table.columns:
+        return float(pd.to_numeric(table["duration"], errors="coerce").median())
+    chans = table_channels(table)
+    n = np.median([len(v) for v in table[chans[0]]])
+    return float(n / pd.to_numeric(table["fs"]).median())
+
+
+def _summary(report: dict) -> dict:
+    keep = ("target", "task", "n", "n_baseline", "overall", "labels", "ece")
+    out = {k: report[k] for k in keep if k in report}
+    if "by_snr" in report:
+        out["by_snr"] = report["by_snr"].to_dict(orient="records")
+    return out
+
+
+def _with_references(table: pd.DataFrame, rows: np.ndarray) -> np.ndarray:
+    """``rows`` plus the baseline rows of the units they belong to (sorted positions)."""
+    if "role" not in table.columns or "unit_id" not in table.columns:
+        return np.sort(rows)
+    units = set(table["unit_id"].iloc[rows])
+    base = np.flatnonzero(~is_test_row(table) & table["unit_id"].isin(units).to_numpy())
+    return np.union1d(rows, base)
+
+
+def _check_classes(y: np.ndarray, train: np.ndarray, test: np.ndarray, target: str) -> None:
+    for side, rows in (("training", train), ("held-out", test)):
+        found = np.unique(y[rows])
+        if found.size < 2:
+            raise ValueError(f"the {side} rows hold one {target} class only ({found[0]!r}); "
+                             f"a {target} model needs recordings of at least two classes on "
+                             "each side of the split")
+
+
+def _fit_final(model: Any, Z: np.ndarray, y: np.ndarray, groups: np.ndarray | None) -> None:
+    if groups is not None and "groups" in inspect.signature(model.fit).parameters:
+        model.fit(Z, y, groups=groups)
+    else:
+        model.fit(Z, y)
+
+
+def train_model(table: pd.DataFrame, target: str, kind: str = "logistic", *,
+                variants: Sequence[str] | None = None, split: Split | None = None,
+                by: Sequence[str] = ("unit_id",), test_size: float = 0.25, seed: int = 0,
+                ood_quantile: float = 0.99, feature_params: Mapping | None = None,
+                extractor: Any = None, limit_factor: float | None = None,
+                baseline_match: str = "same_op", **kw: Any) -> TrainedModel:
+    """Train one model per feature variant on the training units and validate on the others.
+
+    Parameters
+    ----------
+    table : DataFrame
+        The generator's recording table (``simulate.dataset.read_dataset``).
+    target : {"grade", "beyond_limit", "severity"}
+    kind : {"logistic", "forest", "gbm", "cnn"}
+    variants : sequence of str, optional
+        Default: ``("plain", "scale_free", "baseline")``, or ``("plain", "scale_free")``
+        for the CNN.
+    split : Split, optional
+        A split of the table's test rows (positions among them); default
+        ``group_split(test_rows, by, test_size=test_size, seed=seed)``: whole units.
+    seed : int
+        Seed of the split and of every estimator.
+    ood_quantile : float
+        Quantile of the OOD threshold [1] (see ``models.ood``).
+    feature_params, extractor
+        Passed to ``make_classifier`` / ``make_regressor``.
+    limit_factor : float, optional
+        The limit factor [1] (the dataset manifest's); default: the smallest wear factor
+        of the ``beyond_limit`` rows. Severity targets are capped at it.
+    baseline_match : {"same_op", "other_op"}
+        Which as-commissioned recording references a row in the ``baseline`` variant.
+    **kw
+        Hyperparameters of the final estimator.
+
+    Returns
+    -------
+    TrainedModel
+        The estimators are fitted on the training rows only, so that the held-out
+        units stay available for ``pipelines.evaluate`` (``metadata["split"]``).
+
+    Raises
+    ------
+    ValueError
+        For a classifier target with one class only among the training or the held-out
+        rows, and for everything ``make_model`` and the split refuse.
+    """
+    table = table.reset_index(drop=True)
+    is_test = is_test_row(table)
+    test_pos = np.flatnonzero(is_test)
+    if test_pos.size == 0:
+        raise ValueError("the table holds no test rows (only role == 'baseline')")
+    tests = table.iloc[test_pos].reset_index(drop=True)
+    variants = tuple(variants) if variants is not None else (
+        ("plain", "scale_free") if kind == "cnn" else VARIANTS)
+    if not variants:
+        raise ValueError("variants must name at least one feature variant")
+    limit = limit_factor if limit_factor is not None else infer_limit_factor(table)
+    y = target_values(table, target, limit_factor=limit if target == "severity" else None)
+    inner = split if split is not None else group_split(tests, by, test_size=test_size,
+                                                        seed=seed)
+    train, test = test_pos[inner.train], test_pos[inner.test]
+    outer = Split(train, test, inner.kind, inner.held_out, inner.description, inner.dropped,
+                  inner.params)
+    if target != "severity":
+        _check_classes(y, train, test, target)
+    if kind == "logistic" and target == "grade" and "order" not in kw:
+        kw = kw | {"order": grade_order(tests)}
+    groups = table["unit_id"].to_numpy()[train] if "unit_id" in table.columns else None
+    part_tr, part_te = _with_references(table, train), _with_references(table, test)
+    shared = None
+    models, oods, validation, intervals, rules = {}, {}, {}, {}, {}
+    for v in variants:
+        est = make_model(kind, target, variant=v, random_state=seed,
+                         feature_params=feature_params, extractor=extractor, **kw)
+        if isinstance(est, Pipeline) and est[0].__class__.__name__ == "FeatureExtractor" \
+                and extractor is None and v in ("plain", "scale_free", "baseline"):
+            if v == "baseline":
+                est[0].set_params(baseline_match=baseline_match)
+            if shared is None:
+                shared = _absolute(table, feature_params)
+            est[0].fit(table)
+            F = est[0].from_absolute(shared[0], shared[1])
+            if v == "baseline":
+                rules[v] = _reference_rule(shared[1], baseline_match)
+            Z = est[1:-1].fit_transform(F.iloc[train])
+            _fit_final(est[-1], Z, y[train], groups)
+            oods[v] = OODDetector(quantile=ood_quantile, random_state=seed).fit(
+                Z, groups=groups)
+            rep = _validate(est, F.iloc[test], table.iloc[test], target, limit)
+            rep["n_baseline"] = int(part_te.size - test.size)
+        elif isinstance(est, Pipeline):
+            F = est[0].fit(table.iloc[part_tr]).transform(table.iloc[part_tr])
+            keep = is_test_row(table.iloc[part_tr])
+            Z = est[1:-1].fit_transform(F[keep])
+            _fit_final(est[-1], Z, y[part_tr][keep], groups)
+            oods[v] = OODDetector(quantile=ood_quantile, random_state=seed).fit(
+                Z, groups=groups)
+            rep = evaluate_model(est, table.iloc[part_te], target, limit_factor=limit)
+        else:
+            est.fit(table.iloc[train], y[train])
+            oods[v] = fit_ood(est, table.iloc[train], groups=groups, quantile=ood_quantile,
+                              random_state=seed)
+            rep = evaluate_model(est, table.iloc[test], target, limit_factor=limit)
+        models[v] = est
+        validation[v] = _summary(rep)
+        if target == "severity":
+            below = rep["y_true"] < (np.log(limit) if limit is not None else np.inf)
+            rows = below if below.any() else np.ones_like(below)
+            intervals[v] = list(severity_interval(rep["y_true"][rows], rep["y_pred"][rows],
+                                                  coverage=SEVERITY_COVERAGE))
+    first = models[variants[0]]
+    units = table["unit_id"] if "unit_id" in table.columns else None
+    meta: dict[str, Any] = {
+        "target": target, "kind": kind, "variants": list(variants), "seed": int(seed),
+        "duration": _duration(table), "fs": float(pd.to_numeric(table["fs"]).median()),
+        "channels": table_channels(table), "split": outer.to_dict(),
+        "n_train": int(len(train)), "n_test": int(len(test)), "validation": validation,
+        "ood_quantile": float(ood_quantile),
+        "n_train_units": None if units is None else int(units.iloc[train].nunique()),
+        "roles": {"train_test_rows": int(len(train)),
+                  "train_baseline_rows": int(part_tr.size - train.size),
+                  "held_out_test_rows": int(len(test)),
+                  "held_out_baseline_rows": int(part_te.size - test.size)},
+        "baseline_reference": rules.get("baseline"), "baseline_match": baseline_match,
+        "limit_factor": None if limit is None else float(limit),
+    }
+    if target == "grade":
+        meta["grade_order"] = grade_order(tests)
+    if hasattr(first, "classes_"):
+        meta["labels"] = [v.item() if isinstance(v, np.generic) else v for v in first.classes_]
+    if target == "severity":
+        meta |= {"target_transform": "log", "severity_interval_log": intervals,
+                 "severity_coverage": SEVERITY_COVERAGE,
+                 "severity_cap": "log(limit_factor)" if limit is not None else None}
+    return TrainedModel(models, oods, outer, validation, meta)
+
+
+def _absolute(table: pd.DataFrame, feature_params: Mapping | None):
+    """Absolute features of every row (shared by the variants) and the grouping columns."""
+    from features import FeatureExtractor
+
+    params = extractor_params("plain", feature_params)
+    params |= {"scale_free": False, "baseline": False}
+    ext = FeatureExtractor(**params).fit(table)
+    absolute, _, meta = ext.absolute_features(table)
+    return absolute, meta
+
+
+def _reference_rule(meta: pd.DataFrame | None, match: str) -> str | None:
+    if meta is None:
+        return None
+    from features import baseline_rows
+
+    return baseline_rows(meta, match=match)[1]
+
+
+def _validate(est: Pipeline, F: pd.DataFrame, rows: pd.DataFrame, target: str,
+              limit: float | None) -> dict:
+    """Metrics of a fitted feature pipeline on held-out rows from their ready features."""
+    final = est[-1]
+    Z = est[1:-1].transform(F)
+    if target == "severity":
+        return evaluate_predictions(rows, target, final.predict(Z), limit_factor=limit)
+    proba = final.predict_proba(Z) if hasattr(final, "predict_proba") else None
+    pred = (np.asarray(final.classes_)[np.argmax(proba, axis=1)] if proba is not None
+            else final.predict(Z))
+    return evaluate_predictions(rows, target, pred, proba, classes=list(final.classes_))
