@@ -330,13 +330,19 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
                       ) -> pd.DataFrame:
         """This extractor's output from absolute features (``absolute_features``' first result).
 
+        ``absolute`` may hold more columns (e.g. of more groups) than this extractor uses.
         ``meta`` (``unit_id``, ``operating_point``, ``grade_index``, ``role``) is needed for
         ``baseline=True``.
         """
         check_is_fitted(self, "feature_names_out_")
+        missing = [c for c in self.absolute_names_ if c not in absolute.columns]
+        if missing:
+            raise ValueError(f"absolute features do not match this extractor's layout "
+                             f"({len(missing)} of its features missing, e.g. {missing[0]}): "
+                             "compute them with the same channels and orders and at least the "
+                             "same groups")
         if list(absolute.columns) != list(self.absolute_names_):
-            raise ValueError("absolute features do not match this extractor's layout (fit "
-                             "both with the same channels, groups and orders)")
+            absolute = absolute[list(self.absolute_names_)]
         feats = absolute.to_numpy(dtype=float)[:, self._keep_]
         names = list(self.absolute_names_[self._keep_])
         if self.baseline is True:

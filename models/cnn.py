@@ -1,4 +1,4 @@
-"""A 1-D convolutional network on the raw multichannel acceleration, as scikit-learn estimators.
+"""A 1-D convolutional network on the angle-domain synchronous average, as scikit-learn estimators.
 
 ``CNNClassifier`` and ``CNNRegressor`` take the generator's table (one row per
 recording: channel columns holding acceleration [m/s^2], ``fs`` [Hz] and
@@ -7,13 +7,18 @@ recording: channel columns holding acceleration [m/s^2], ``fs`` [Hz] and
 
 Input
 -----
-*Table.* Each recording is resampled (``scipy.signal.resample_poly``) to
-``samples_per_rev`` samples per shaft revolution (to within 5e-5, see
-``resample_revolutions``), using its own ``fs`` and ``omega``, and cut into
-windows of ``revolutions`` whole revolutions. The
-network therefore sees the same angle grid whatever the sampling rate or the
-speed; the resampling's anti-alias filter keeps shaft orders below
-``samples_per_rev / 2`` (default 128: the piston orders 7 ... 126).
+*Table* (``input="average"``, the default). Each recording (its ``fs`` [Hz] and
+``omega`` [rad/s]) becomes ``averages`` windows: the exact synchronous average
+(``features.synchronous_fit``) of each of ``averages`` consecutive parts of it,
+sampled at ``samples_per_rev`` angles per revolution (orders below
+``samples_per_rev / 2``: with the default 256, the piston orders 7 ... 126), repeated
+``revolutions`` times. Noise that is not shaft-synchronous is averaged away before the
+network sees anything, and a window of 7 x 256 numbers trains in seconds.
+``input="resampled"``: each recording is resampled (``scipy.signal.resample_poly``) to
+``samples_per_rev`` samples per revolution (to within 5e-5, see
+``resample_revolutions``) and cut into windows of ``revolutions`` whole revolutions.
+Either way the network sees the same angle grid whatever the sampling rate or the
+speed.
 
 *Array* ``(n, channels, samples)`` or ``(n, samples)`` (one channel): each row is
 taken as one window already sampled on a fixed angle grid and used as it is.
@@ -211,8 +216,9 @@ class _CNNBase(BaseEstimator):
 
     _task = ""  # "classification" | "regression"
 
-    def __init__(self, *, channels: tuple[str, ...] | None = None, revolutions: int = 2,
-                 samples_per_rev: int = 256, normalization: str = "channel",
+    def __init__(self, *, channels: tuple[str, ...] | None = None, revolutions: int = 1,
+                 samples_per_rev: int = 256, input: str = "average", averages: int = 1,
+                 normalization: str = "channel",
                  filters: tuple[int, ...] = (16, 32, 64), kernel_size: int = 7,
                  dropout: float = 0.1, max_epochs: int = 60, batch_size: int = 64,
                  learning_rate: float = 3e-3, weight_decay: float = 1e-4,
@@ -222,6 +228,8 @@ class _CNNBase(BaseEstimator):
         self.channels = channels
         self.revolutions = revolutions
         self.samples_per_rev = samples_per_rev
+        self.input = input
+        self.averages = averages
         self.normalization = normalization
         self.filters = filters
         self.kernel_size = kernel_size
@@ -246,8 +254,10 @@ class _CNNBase(BaseEstimator):
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
 
         for name in ("revolutions", "samples_per_rev", "kernel_size", "max_epochs",
-                     "batch_size", "patience"):
+                     "batch_size", "patience", "averages"):
             positive_int(name)
+        if self.input not in ("average", "resampled"):
+            raise ValueError(f"input must be 'average' or 'resampled', got {self.input!r}")
         if self.kernel_size % 2 == 0:
             raise ValueError(f"kernel_size must be odd, got {self.kernel_size}")
         if self.max_windows is not None:
@@ -315,6 +325,11 @@ class _CNNBase(BaseEstimator):
             n = min(s.size for s in sigs)
             if any(s.size != n for s in sigs):
                 raise ValueError(f"recording {name}: channels have different lengths")
+            if self.input == "average":
+                avg = self._averaged_windows(np.stack(sigs), fs, omega / (2 * math.pi), name)
+                wins.extend(avg)
+                rows.extend([i] * len(avg))
+                continue
             y, per_rev = resample_revolutions(np.stack(sigs), fs, omega / (2 * math.pi),
                                               int(self.samples_per_rev))
             step = per_rev * int(self.revolutions)  # one window of whole revolutions
@@ -331,6 +346,29 @@ class _CNNBase(BaseEstimator):
             wins.extend(y[:, s:s + L] for s in starts)
             rows.extend([i] * len(starts))
         return np.stack(wins).astype(np.float32), np.asarray(rows, dtype=np.int64)
+
+    def _averaged_windows(self, x: np.ndarray, fs: float, shaft_hz: float,
+                          name: str) -> list[np.ndarray]:
+        """Exact synchronous averages of ``averages`` consecutive parts, on the angle grid."""
+        from features import synchronous_fit, synthesize_revolution
+        from features.integrate import highest_order
+
+        S = int(self.samples_per_rev)
+        K = min(S // 2 - 1, highest_order(fs, shaft_hz))
+        if K < 1:
+            raise ValueError(f"recording {name}: fs = {fs:g} Hz holds no shaft order below "
+                             "its Nyquist frequency")
+        parts = int(self.averages)
+        n = x.shape[-1] // parts
+        out = []
+        for j in range(parts):
+            try:
+                fit = synchronous_fit(x[:, j * n:(j + 1) * n], fs, shaft_hz, K, min_revolutions=1)
+            except ValueError as exc:
+                raise ValueError(f"recording {name}: {exc}") from None
+            rev = synthesize_revolution(fit.coefficients, S)
+            out.append(np.tile(rev, (1, int(self.revolutions))))
+        return out
 
     def _windows(self, X: Any, *, fit: bool) -> tuple[np.ndarray, np.ndarray, int]:
         """Windows (W, C, L) float32, the recording index of each window, and the recordings."""
@@ -597,7 +635,12 @@ class CNNClassifier(ClassifierMixin, _CNNBase):
     revolutions : int
         Shaft revolutions per window [1].
     samples_per_rev : int
-        Samples per revolution after resampling [1]; orders below half of it survive.
+        Samples per revolution [1]; orders below half of it survive.
+    input : {"average", "resampled"}
+        Windows of a recordings table: synchronous averages (default) or resampled raw
+        signal (see the module docstring).
+    averages : int
+        ``input="average"``: synchronous averages per recording (consecutive parts).
     normalization : {"channel", "window"}
         ``"channel"``: per-channel mean and standard deviation learned in ``fit``;
         ``"window"``: each window divided by its own per-channel RMS first (scale-free).

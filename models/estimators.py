@@ -4,12 +4,17 @@
 generator's recording table (channel columns, ``fs``, ``omega``, and for the
 ``baseline`` variant ``unit_id``, ``operating_point``, ``grade_index``, ``role``):
 
-* ``"logistic"`` (classifier only), ``"forest"``, ``"gbm"``: the
-  ``sklearn.pipeline.Pipeline`` ``features -> additive -> scale -> model`` of
-  ``features.FeatureExtractor``, ``features.LogAngleTransformer`` (logarithms of
-  amplitudes, (cos, sin) of phases), ``StandardScaler`` and a logistic regression whose
-  ``C`` is chosen on held-out pump units (``models.linear.GroupedLogisticCV``, ordinal
-  over the grades), extremely randomised trees, or a histogram gradient boosting;
+* ``"logistic"`` (classifier only), ``"forest"``, ``"gbm"``: a
+  ``sklearn.pipeline.Pipeline`` of a feature stage and a logistic regression whose ``C``
+  is chosen on held-out pump units (``models.linear.GroupedLogisticCV``, ordinal over
+  the grades), extremely randomised trees, or a histogram gradient boosting. The feature
+  stage is ``features.FeatureExtractor`` -> ``features.LogAngleTransformer``
+  (logarithms of amplitudes, (cos, sin) of phases) -> ``StandardScaler``; for the
+  ``plain`` and ``scale_free`` variants it is wrapped in
+  ``models.nuisance.PhysicsProjection`` (``physics=True``, the default), which removes
+  the feature directions that the physics model says pump-to-pump spread and the
+  operating point move (steps ``features -> model``); else the steps are ``features ->
+  additive -> scale -> model``;
 * ``"cnn"``: ``models.cnn.CNNClassifier`` / ``CNNRegressor`` on the angle-domain
   synchronous average of each channel.
 
@@ -44,6 +49,7 @@ from sklearn.preprocessing import StandardScaler
 
 from .cnn import CNNClassifier, CNNRegressor
 from .linear import GroupedLogisticCV
+from .nuisance import PhysicsProjection
 
 __all__ = [
     "CLASSIFIER_KINDS",
@@ -62,6 +68,8 @@ CLASSIFIER_KINDS: tuple[str, ...] = ("logistic", "forest", "gbm", "cnn")
 REGRESSOR_KINDS: tuple[str, ...] = ("forest", "gbm", "cnn")
 #: ``features.FeatureExtractor`` hyperparameters of the feature models (overridable).
 DEFAULT_FEATURES: dict[str, Any] = {"groups": ("order",)}
+#: Share of the predicted nuisance variance that ``PhysicsProjection`` removes [1].
+PHYSICS_VARIANCE = 0.99
 
 
 def extractor_params(variant: str, feature_params: Mapping | None) -> dict[str, Any]:
@@ -87,18 +95,27 @@ def _check(kind: str, variant: str, kinds: tuple[str, ...], what: str) -> None:
         raise ValueError("the CNN has no 'baseline' variant (use 'plain' or 'scale_free')")
 
 
-def _pipeline(variant: str, extractor: Any, feature_params: Mapping | None,
-              model: Any) -> Pipeline:
+def _pipeline(variant: str, extractor: Any, feature_params: Mapping | None, model: Any,
+              physics: bool | None) -> Pipeline:
     from features import LogAngleTransformer
 
-    return Pipeline([("features", _extractor(variant, extractor, feature_params)),
-                     ("additive", LogAngleTransformer()), ("scale", StandardScaler()),
-                     ("model", model)])
+    ext = _extractor(variant, extractor, feature_params)
+    if physics is None:
+        physics = variant in ("plain", "scale_free") and extractor is None
+    if physics:
+        if variant == "baseline":
+            raise ValueError("physics=True is for the plain and scale_free variants (the "
+                             "baseline variant removes the unit's spread by its reference)")
+        return Pipeline([("features", PhysicsProjection(extractor=ext,
+                                                        variance=PHYSICS_VARIANCE)),
+                         ("model", model)])
+    return Pipeline([("features", ext), ("additive", LogAngleTransformer()),
+                     ("scale", StandardScaler()), ("model", model)])
 
 
 def make_classifier(kind: str, *, variant: str = "plain", random_state: int = 0,
                     feature_params: Mapping | None = None, extractor: Any = None,
-                    **kw: Any) -> Any:
+                    physics: bool | None = None, **kw: Any) -> Any:
     """An unfitted wear-state classifier (grade or ``beyond_limit``).
 
     Parameters
@@ -114,6 +131,9 @@ def make_classifier(kind: str, *, variant: str = "plain", random_state: int = 0,
     extractor : transformer, optional
         Feature stage to use instead of ``features.FeatureExtractor`` (cloned; the
         variant and ``feature_params`` are then not applied; ignored for ``"cnn"``).
+    physics : bool, optional
+        Wrap the feature stage in ``PhysicsProjection`` (default: for the ``plain`` and
+        ``scale_free`` variants of ``features.FeatureExtractor``).
     **kw
         Hyperparameters of the final model (``GroupedLogisticCV`` — e.g. ``order``, the
         grades from least to most worn, for an ordinal model —, ``ExtraTreesClassifier``,
@@ -138,12 +158,12 @@ def make_classifier(kind: str, *, variant: str = "plain", random_state: int = 0,
                                                    "random_state": random_state} | kw))
     else:
         model = GroupedLogisticCV(**kw)
-    return _pipeline(variant, extractor, feature_params, model)
+    return _pipeline(variant, extractor, feature_params, model, physics)
 
 
 def make_regressor(kind: str, *, variant: str = "plain", random_state: int = 0,
                    feature_params: Mapping | None = None, extractor: Any = None,
-                   **kw: Any) -> Any:
+                   physics: bool | None = None, **kw: Any) -> Any:
     """An unfitted severity regressor; fit it on, and it predicts, ``log(wear_factor)``.
 
     Parameters as ``make_classifier``, with ``kind`` in ``"forest"``
@@ -162,7 +182,7 @@ def make_regressor(kind: str, *, variant: str = "plain", random_state: int = 0,
                                                   "max_leaf_nodes": 8,
                                                   "l2_regularization": 1.0,
                                                   "random_state": random_state} | kw))
-    return _pipeline(variant, extractor, feature_params, model)
+    return _pipeline(variant, extractor, feature_params, model, physics)
 
 
 def make_model(kind: str, target: str, **kw: Any) -> Any:

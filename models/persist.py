@@ -159,7 +159,8 @@ def _describe(model: Any) -> dict:
     names = None
     if hasattr(model, "steps") and len(model.steps) > 1:
         try:  # the features the first step computes (the later ones only rescale them)
-            names = [str(v) for v in model[:1].get_feature_names_out()]
+            first = getattr(model[0], "extractor_", model[0])  # PhysicsProjection holds one
+            names = [str(v) for v in first.get_feature_names_out()]
         except Exception:  # a step without feature names: leave them out
             names = None
     if names is None and hasattr(model, "feature_names_in_"):

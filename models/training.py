@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from sklearn.base import clone
 from sklearn.pipeline import Pipeline
 
 from .cnn import table_channels
@@ -35,10 +36,12 @@ from .evaluation import (
     severity_interval,
     target_values,
 )
+from .nuisance import PhysicsProjection
 from .ood import OODDetector, fit_ood
 from .splits import Split, group_split
 
-__all__ = ["SEVERITY_COVERAGE", "TrainedModel", "train_model"]
+__all__ = ["SEVERITY_COVERAGE", "TrainedModel", "fit_feature_stage", "shared_stage",
+           "train_model"]
 
 #: Coverage of the severity interval stored by ``train_model`` [1].
 SEVERITY_COVERAGE = 0.9
@@ -194,21 +197,19 @@ def train_model(table: pd.DataFrame, target: str, kind: str = "logistic", *,
     for v in variants:
         est = make_model(kind, target, variant=v, random_state=seed,
                          feature_params=feature_params, extractor=extractor, **kw)
-        if isinstance(est, Pipeline) and est[0].__class__.__name__ == "FeatureExtractor" \
-                and extractor is None and v in ("plain", "scale_free", "baseline"):
-            if v == "baseline":
+        stage = shared_stage(est) if extractor is None else None
+        if stage is not None:
+            if stage == "extractor" and v == "baseline":
                 est[0].set_params(baseline_match=baseline_match)
             if shared is None:
                 shared = _absolute(table, feature_params)
-            est[0].fit(table)
-            F = est[0].from_absolute(shared[0], shared[1])
+            Z, Z_test = fit_feature_stage(est, stage, shared, table, train, test)
             if v == "baseline":
                 rules[v] = _reference_rule(shared[1], baseline_match)
-            Z = est[1:-1].fit_transform(F.iloc[train])
             _fit_final(est[-1], Z, y[train], groups)
             oods[v] = OODDetector(quantile=ood_quantile, random_state=seed).fit(
                 Z, groups=groups)
-            rep = _validate(est, F.iloc[test], table.iloc[test], target, limit)
+            rep = _validate(est[-1], Z_test, table.iloc[test], target, limit)
             rep["n_baseline"] = int(part_te.size - test.size)
         elif isinstance(est, Pipeline):
             F = est[0].fit(table.iloc[part_tr]).transform(table.iloc[part_tr])
@@ -276,11 +277,59 @@ def _reference_rule(meta: pd.DataFrame | None, match: str) -> str | None:
     return baseline_rows(meta, match=match)[1]
 
 
-def _validate(est: Pipeline, F: pd.DataFrame, rows: pd.DataFrame, target: str,
+def shared_stage(est: Any) -> str | None:
+    """How the feature stage of ``est`` can use the shared absolute features, if it can."""
+    from features import FeatureExtractor
+
+    if not isinstance(est, Pipeline):
+        return None
+    first = est[0]
+    if isinstance(first, PhysicsProjection) and isinstance(first.extractor, FeatureExtractor):
+        return "physics"
+    if isinstance(first, FeatureExtractor):
+        return "extractor"
+    return None
+
+
+def fit_feature_stage(est: Pipeline, stage: str, shared: tuple[pd.DataFrame, Any],
+                      table: pd.DataFrame, train: np.ndarray, test: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Fit a pipeline's feature stage on the training rows from shared absolute features.
+
+    Parameters
+    ----------
+    est : Pipeline
+        From ``make_model``; ``stage = shared_stage(est)`` (``"physics"`` or
+        ``"extractor"``).
+    shared : (DataFrame, DataFrame or None)
+        ``FeatureExtractor.absolute_features`` of every row of ``table`` (at least the
+        groups the pipeline uses) and its grouping columns.
+    table : DataFrame
+        The rows: channel columns (their cells may be placeholders: only the channel names
+        are read), ``omega``, ``p1``, ``dp``, ``fs``.
+    train, test : ndarray of int
+        Positions of the training and of the held-out rows.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        The final estimator's inputs of the training and of the held-out rows.
+    """
+    absolute, meta = shared
+    if stage == "physics":
+        proj = est[0]
+        ext = clone(proj.extractor).fit(table)
+        F = ext.from_absolute(absolute, meta)
+        proj.fit_features(ext, F.iloc[train], table.iloc[train])
+        return proj.transform_features(F.iloc[train]), proj.transform_features(F.iloc[test])
+    est[0].fit(table)
+    F = est[0].from_absolute(absolute, meta)
+    return est[1:-1].fit_transform(F.iloc[train]), est[1:-1].transform(F.iloc[test])
+
+
+def _validate(final: Any, Z: np.ndarray, rows: pd.DataFrame, target: str,
               limit: float | None) -> dict:
-    """Metrics of a fitted feature pipeline on held-out rows from their ready features."""
-    final = est[-1]
-    Z = est[1:-1].transform(F)
+    """Metrics of a fitted final estimator on held-out rows from their model inputs ``Z``."""
     if target == "severity":
         return evaluate_predictions(rows, target, final.predict(Z), limit_factor=limit)
     proba = final.predict_proba(Z) if hasattr(final, "predict_proba") else None

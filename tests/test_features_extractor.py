@@ -207,8 +207,12 @@ def test_variants_derive_from_one_absolute_computation(table, features):
         ext = FeatureExtractor(**params).fit(t)
         np.testing.assert_array_equal(ext.from_absolute(absolute, meta).to_numpy(),
                                       ext.transform(t).to_numpy())
+    # A superset of columns (more groups) is fine; a missing feature is not.
+    sub = FeatureExtractor(groups=("order",)).fit(t)
+    np.testing.assert_array_equal(sub.from_absolute(absolute, meta).to_numpy(),
+                                  sub.transform(t).to_numpy())
     with pytest.raises(ValueError, match="layout"):
-        FeatureExtractor(groups=("order",)).fit(t).from_absolute(absolute, meta)
+        plain.from_absolute(sub.absolute_features(t)[0], meta)
 
 
 def test_groups_select_what_is_computed(table, features):

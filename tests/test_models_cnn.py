@@ -97,9 +97,31 @@ def test_predictions_do_not_depend_on_the_sampling_rate(table):
     assert np.abs(a - b).max() <= 0.02 * np.ptp(a)
 
 
-def test_windows_are_whole_revolutions(table):
-    m = CNNClassifier(max_epochs=1, revolutions=1, samples_per_rev=64, num_threads=1).fit(
+def test_average_windows_are_the_exact_synchronous_averages(table):
+    """input="average": each window is the synchronous average of a part of the recording."""
+    from features import synchronous_fit, synthesize_revolution
+
+    m = CNNClassifier(max_epochs=1, samples_per_rev=64, averages=2, num_threads=1).fit(
         table, table["grade"])
+    assert set(m.n_windows(table)) == {2}
+    W, rows, _ = m._windows(table, fit=False)
+    row = table.iloc[3]
+    x = np.stack([row[c].astype(float) for c in CHANNELS])
+    f = row["omega"] / (2 * math.pi)
+    want = synthesize_revolution(synchronous_fit(x[:, 500:], 5000.0, f, 31,
+                                                 min_revolutions=1).coefficients, 64)
+    # float32 windows: 1e-6 of the window's peak.
+    np.testing.assert_allclose(W[rows == 3][1], want, atol=1e-6 * np.abs(want).max())
+    short = table.iloc[:1].copy()
+    for c in CHANNELS:
+        short[c] = [short[c].iloc[0][:20]]
+    with pytest.raises(ValueError, match="u0-op0-g0.*revolutions"):
+        m.predict(short)
+
+
+def test_windows_are_whole_revolutions(table):
+    m = CNNClassifier(max_epochs=1, revolutions=1, samples_per_rev=64, num_threads=1,
+                      input="resampled").fit(table, table["grade"])
     # 0.2 s at 150 or 157 rad/s is 4.8 or 5.0 revolutions; the resampling trims about
     # 12 samples (0.2 revolution) at each end: 4 whole revolutions remain.
     assert set(m.n_windows(table)) == {4}

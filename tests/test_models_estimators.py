@@ -25,6 +25,7 @@ from models import (
     make_regressor,
     train_model,
 )
+from models.nuisance import PhysicsProjection
 
 FEATURES_5KHZ = {"max_order": 98}  # the tiny table is sampled at 5 kHz
 
@@ -35,10 +36,18 @@ FEATURES_5KHZ = {"max_order": 98}  # the tiny table is sampled at 5 kHz
 @pytest.mark.parametrize("variant", ["plain", "scale_free", "baseline"])
 def test_classifiers_are_feature_additive_scaler_model_pipelines(kind, cls, variant):
     m = make_classifier(kind, variant=variant, random_state=3)
-    assert [name for name, _ in m.steps] == ["features", "additive", "scale", "model"]
-    fx, add, scale, model = (step for _, step in m.steps)
-    assert isinstance(fx, FeatureExtractor) and isinstance(scale, StandardScaler)
-    assert isinstance(add, LogAngleTransformer)
+    if variant == "baseline":  # the reference removes the unit's spread: no projection
+        assert [name for name, _ in m.steps] == ["features", "additive", "scale", "model"]
+        fx, add, scale, model = (step for _, step in m.steps)
+        assert isinstance(scale, StandardScaler) and isinstance(add, LogAngleTransformer)
+    else:  # the physics projection holds the extractor, the additive scale and the scaler
+        assert [name for name, _ in m.steps] == ["features", "model"]
+        proj, model = (step for _, step in m.steps)
+        assert isinstance(proj, PhysicsProjection) and proj.variance == 0.99
+        fx = proj.extractor
+        plain = make_classifier(kind, variant=variant, physics=False)
+        assert [name for name, _ in plain.steps] == ["features", "additive", "scale", "model"]
+    assert isinstance(fx, FeatureExtractor)
     assert fx.scale_free == (variant == "scale_free") and fx.baseline == (variant == "baseline")
     assert fx.groups == ("order",)  # models.DEFAULT_FEATURES
     assert isinstance(model, cls)
@@ -49,7 +58,9 @@ def test_classifiers_are_feature_additive_scaler_model_pipelines(kind, cls, vari
 def test_regressors_keyword_overrides_and_the_cnn():
     r = make_regressor("forest", n_estimators=7, feature_params={"max_order": 50})
     assert isinstance(r[-1], ExtraTreesRegressor) and r[-1].n_estimators == 7
-    assert r[0].max_order == 50
+    assert r[0].extractor.max_order == 50
+    with pytest.raises(ValueError, match="physics=True"):
+        make_classifier("logistic", variant="baseline", physics=True)
     c = make_classifier("cnn", variant="scale_free", max_epochs=3)
     assert isinstance(c, CNNClassifier) and c.normalization == "window" and c.max_epochs == 3
     assert isinstance(make_model("cnn", "severity"), CNNRegressor)

@@ -205,5 +205,6 @@ def test_feature_pipelines_round_trip(tmp_path, kind, kw):
     np.testing.assert_array_equal(back.predict_proba(t), m.predict_proba(t))
     info = read_metadata(tmp_path / "p.zip")["components"]["model"]
     assert info["channels"] == list(CHANNELS)
-    assert info["feature_names"] == list(m[0].get_feature_names_out())
+    # The features the extractor computes (inside the physics projection of these variants).
+    assert info["feature_names"] == list(m[0].extractor_.get_feature_names_out())
     assert all(n.split("__")[0] in CHANNELS for n in info["feature_names"])
