@@ -43,17 +43,20 @@ class Design:
     raw: np.ndarray | None
     raw_fs: float | None
     seconds: float
+    max_order: int  # highest shaft order of the features (the config's harmonics)
     extract_seconds: float  # the models' feature stage (order group), summed over recordings
 
 
 def design_config(snr_db: float, *, units: int = 20, recordings: int = 5, seed: int = 20261216,
-                  tolerance: float = 0.02, operating_points: int = 3):
+                  tolerance: float = 0.02, operating_points: int = 3, fs: float = 20000.0,
+                  duration: float = 1.0, harmonics: int = 200):
     """The benchmark's generator config: real course, one baseline per (unit, op)."""
     from simulate.dataset import build_config, load_config
 
     raw = copy.deepcopy(load_config().raw)
     raw.update(seed=int(seed), recordings_per_grade=int(recordings), baseline_recordings=1,
-               courses=["real"])
+               courses=["real"], fs=float(fs), duration=float(duration),
+               harmonics=int(harmonics))
     raw["units"] = dict(raw["units"], count=int(units), tolerance=float(tolerance))
     raw["operating_points"] = dict(raw["operating_points"], count=int(operating_points))
     raw["noise"] = dict(raw["noise"], snr_db=[float(snr_db)])
@@ -70,14 +73,15 @@ def _shard(args):
     with threadpool_limits(1):
         t = pq.read_table(io.BytesIO(build_shard(raw_cfg, pdata, shard))).to_pandas()
         chans = [c for c in pdata["channels"]]
+        K = int(pdata["max_order"])
         # The models' own feature stage (the order group) is what the timing counts.
         t0 = time.perf_counter()
-        FeatureExtractor(groups=("order",)).fit(t).absolute_features(t)
+        FeatureExtractor(groups=("order",), max_order=K).fit(t).absolute_features(t)
         dt = time.perf_counter() - t0
-        absolute, _, _ = FeatureExtractor().fit(t).absolute_features(t)
+        absolute, _, _ = FeatureExtractor(max_order=K).fit(t).absolute_features(t)
         leg = None
         if legacy:
-            leg = FeatureExtractor(**LEGACY).fit(t).absolute_features(t)[0]
+            leg = FeatureExtractor(max_order=K, **LEGACY).fit(t).absolute_features(t)[0]
         revs, raws = [], []
         for _, row in t.iterrows():
             x = np.stack([np.asarray(row[c], dtype=float) for c in chans])
@@ -104,7 +108,8 @@ def simulate_design(cfg, *, workers: int = 2, legacy: bool = False, decimate: in
 
     t0 = time.perf_counter()
     plan = make_plan(cfg)
-    pdata = plan_data(cfg, plan, config_hash(cfg)) | {"channels": list(cfg.channels)}
+    pdata = plan_data(cfg, plan, config_hash(cfg)) | {"channels": list(cfg.channels),
+                                                       "max_order": cfg.harmonics}
     tasks = [(cfg.raw, pdata, s, legacy, decimate) for s in plan.shards]
     if workers > 1:
         ctx = multiprocessing.get_context("fork" if "fork" in
@@ -127,4 +132,5 @@ def simulate_design(cfg, *, workers: int = 2, legacy: bool = False, decimate: in
         "recording")
     return Design(meta, absolute.reset_index(drop=True),
                   None if leg is None else leg.reset_index(drop=True), revs, raw,
-                  cfg.fs / decimate if decimate else None, time.perf_counter() - t0, extract)
+                  cfg.fs / decimate if decimate else None, time.perf_counter() - t0,
+                  int(cfg.harmonics), extract)

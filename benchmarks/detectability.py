@@ -142,7 +142,7 @@ def cross_validate(row: Row, design: Design, folds, channels: Sequence[str], *, 
     seconds = []
     per_rec = design.extract_seconds / len(meta)
     context = _context(design, channels)
-    fp = {"groups": row.groups} | (LEGACY if row.legacy else {})
+    fp = {"groups": row.groups, "max_order": design.max_order} | (LEGACY if row.legacy else {})
     shared = (design.legacy if row.legacy else design.absolute, meta)
     with threadpool_limits(threads):
         for tr, te in _fold_rows(meta, folds, train_units, seed):

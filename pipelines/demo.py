@@ -1,14 +1,17 @@
 """python -m pipelines.demo: the whole toolkit end to end on the embedded default, in minutes.
 
-1. generate a small dataset (the default config, 2 recordings per unit, operating
-   point and grade: 144 recordings of 7 channels, 1 s at 20 kHz);
-2. train random-forest models for the three targets (wear grade, the
-   limit-trajectory detector ``beyond_limit``, severity) on 4 of the 6 pump units;
-3. evaluate them on the 2 held-out units (reports with figures);
+1. generate a dataset (the default config: 24 pump units, 3 operating points each,
+   2 recordings per grade and one recording of each unit as commissioned: 648
+   recordings of 7 channels, 1 s at 20 kHz);
+2. train models for the three targets (wear grade and the limit-trajectory detector
+   ``beyond_limit``: the default logistic regression; severity: the forest) on 18 of
+   the 24 pump units;
+3. evaluate them on the 6 held-out units (reports with figures);
 4. simulate a pump unit none of the models has seen (another seed), write its
-   recordings at each wear grade as CSV and WAV files, like an accelerometer
-   export, plus a healthy recording of it as a baseline;
-5. score those files without and with the baseline, as a user would.
+   commissioning recording (wear factor 1) and its later recordings at each wear grade
+   as CSV and WAV files, like an accelerometer export;
+5. score those files without and with the commissioning recording as baseline, as a
+   user would.
 
 Everything goes under ``--out`` (default ``out/demo``). The steps call the same
 commands a user runs (``pipelines.generate``, ``train``, ``evaluate``, ``score``).
@@ -44,7 +47,9 @@ def build_parser():
     p.add_argument("--workers", type=int, default=0, help="generator processes (0: one per CPU)")
     p.add_argument("--recordings-per-grade", type=int, default=2, metavar="N",
                    help="recordings per (unit, operating point, grade) (default 2)")
-    p.add_argument("--model", choices=("forest", "gbm"), default="forest")
+    p.add_argument("--model", choices=("logistic", "forest", "gbm"), default="logistic",
+                   help="classifier of the grade and limit models (default logistic; "
+                        "severity always uses the forest)")
     return p
 
 
@@ -67,7 +72,8 @@ def _call(module, args: list) -> str:
 
 def field_recordings(out: Path, seed: int, workers: int) -> pd.DataFrame:
     """Simulate an unseen pump unit (another seed) at every grade: the 'field' files."""
-    cfg = load_config().with_overrides(seed=seed + 1, recordings_per_grade=2)
+    cfg = load_config().with_overrides(seed=seed + 1, recordings_per_grade=2,
+                                       baseline_recordings=1)
     raw = dict(cfg.raw)
     raw["units"] = dict(raw["units"], count=1)
     raw["operating_points"] = dict(raw["operating_points"], count=1)
@@ -90,15 +96,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     _call(generate, ["--out", data, "--recordings-per-grade", args.recordings_per_grade,
                      "--workers", args.workers, "--overwrite", "--quiet"])  # fmt: skip
     manifest = json.loads((data / "_manifest.json").read_text())
+    limit = manifest.get("limit_factor")
     print(f"{manifest['rows']} recordings in {data} ({time.perf_counter() - t:.0f} s); "
-          f"limit_factor = {manifest['limit_factor']:g}")
+          f"limit_factor = {'none (explicit grades)' if limit is None else format(limit, 'g')}")
 
     models = {}
     for target, name in TARGETS:
-        t = _step(f"2/5 train {args.model} for {target} (pipelines.train)")
+        kind = "forest" if target == "severity" else args.model
+        t = _step(f"2/5 train {kind} for {target} (pipelines.train)")
         models[name] = out / "models" / f"{name}.zip"
-        _call(train, ["--data", data, "--model", args.model, "--target", target,
-                      "--out", models[name]])  # fmt: skip
+        _call(train, ["--data", data, "--model", kind, "--target", target,
+                      "--out", models[name]])
 
     for target, name in TARGETS:
         _step(f"3/5 evaluate the {target} model on the held-out units (pipelines.evaluate)")
@@ -114,8 +122,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     for _, row in field.iterrows():
         signals = {c: row[c].astype(float) for c in channels}
         k = int(row.recording_id[-3:])
-        if row.grade_index == 0 and k == 0:
-            baseline = write_recording(rec_dir / "healthy_baseline.csv", signals, fs=row.fs)
+        if row.role == "baseline":
+            baseline = write_recording(rec_dir / "commissioning.csv", signals, fs=row.fs)
             continue
         if k != 1:
             continue
@@ -124,13 +132,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             files.append(write_recording(rec_dir / f"{stem}.{suffix}", signals, fs=row.fs))
         truth.append(f"  {stem}: wear factor {row.wear_factor:.3g} "
                      f"(beyond_limit {bool(row.beyond_limit)}), {row.omega * 30 / math.pi:.0f} rpm")
-    print("true state of the unseen unit's recordings (SNR 30 dB):")
+    print("true state of the unseen unit's later recordings (SNR 30 dB; commissioning.csv: "
+          "the same pump as new, wear factor 1):")
     print("\n".join(truth))
 
     model_args = [a for m in models.values() for a in ("--model", m)]
     _step("5/5 score them (pipelines.score), without a baseline: scale-free features")
     _call(score, model_args + ["--out", out / "scores.txt", *files])
-    _step("5/5 score them with the healthy baseline recording of the same pump")
+    _step("5/5 score them with the commissioning recording of the same pump as baseline")
     _call(score, model_args + ["--baseline", baseline, "--out", out / "scores_baseline.txt",
                                *files])  # fmt: skip
     _call(score, model_args + ["--baseline", baseline, "--json", "--out",

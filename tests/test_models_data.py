@@ -44,27 +44,38 @@ def clean_signals(unit: int, omega: float, factor: float, fs: float, duration: f
 
 def tiny_table(units: int = 2, omegas: tuple[float, ...] = (150.0, 157.0),
                factors: tuple[float, ...] = FACTORS, snrs: tuple[float, ...] = (math.inf,),
-               fs: float = 5000.0, duration: float = 0.2, seed: int = 0) -> pd.DataFrame:
-    """Recordings for every (unit, operating point, factor, snr), generator columns."""
+               fs: float = 5000.0, duration: float = 0.2, seed: int = 0,
+               baseline: bool = False) -> pd.DataFrame:
+    """Recordings for every (unit, operating point, factor, snr), generator columns.
+
+    ``baseline=True`` adds one as-commissioned recording (role "baseline", factor 1) per
+    (unit, operating point), like the generator's ``baseline_recordings = 1``; every
+    other row then has role "test".
+    """
     rng = np.random.default_rng(seed)
     rows = []
     for u in range(units):
         for op, omega in enumerate(omegas):
-            for g, factor in enumerate(factors):
-                for snr in snrs:
-                    t0 = round(float(rng.uniform(0, 2 * math.pi / omega)), 4)
-                    x = clean_signals(u, omega, factor, fs, duration, t0).copy()
-                    if math.isfinite(snr):
-                        rms = np.sqrt(np.mean(x**2, axis=1, keepdims=True))
-                        x = x + rng.standard_normal(x.shape) * rms * 10 ** (-snr / 20)
-                    row = {"recording_id": f"u{u}-op{op}-g{g}-s{snr}", "unit_id": u,
-                           "operating_point": op, "grade": GRADES[g % len(GRADES)],
-                           "grade_index": g, "beyond_limit": factor >= 8.0,
-                           "wear_factor": factor, "omega": omega, "p1": 6.6e6, "dp": 0.6e6,
-                           "course": "real", "snr_db": float(snr), "fs": fs, "seed": u,
-                           "start_angle": omega * t0, "duration": duration}
-                    row |= {c: x[j].astype(np.float32) for j, c in enumerate(CHANNELS)}
-                    rows.append(row)
+            cells = [(g, f, s, "test") for g, f in enumerate(factors) for s in snrs]
+            if baseline:
+                cells.insert(0, (0, 1.0, snrs[0], "baseline"))
+            for g, factor, snr, role in cells:
+                t0 = round(float(rng.uniform(0, 2 * math.pi / omega)), 4)
+                x = clean_signals(u, omega, factor, fs, duration, t0).copy()
+                if math.isfinite(snr):
+                    rms = np.sqrt(np.mean(x**2, axis=1, keepdims=True))
+                    x = x + rng.standard_normal(x.shape) * rms * 10 ** (-snr / 20)
+                tag = "base" if role == "baseline" else f"g{g}-s{snr}"
+                row = {"recording_id": f"u{u}-op{op}-{tag}", "unit_id": u,
+                       "operating_point": op, "grade": GRADES[g % len(GRADES)],
+                       "grade_index": g, "beyond_limit": factor >= 8.0,
+                       "wear_factor": factor, "omega": omega, "p1": 6.6e6, "dp": 0.6e6,
+                       "course": "real", "snr_db": float(snr), "fs": fs, "seed": u,
+                       "start_angle": omega * t0, "duration": duration}
+                if baseline:
+                    row["role"] = role
+                row |= {c: x[j].astype(np.float32) for j, c in enumerate(CHANNELS)}
+                rows.append(row)
     return pd.DataFrame(rows)
 
 
