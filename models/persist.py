@@ -16,9 +16,11 @@ variant's files lie under ``variants/<name>/``.
 Loading never runs pickle. skops files are checked with
 ``skops.io.get_untrusted_types`` and accepted only when every type it reports is a
 class (or a NumPy ufunc) defined in one of the allowed packages ``sklearn``,
-``numpy``, ``scipy``, ``features`` or ``models``; torch models are rebuilt from
-their JSON architecture and safetensors weights, and only the classes in
-``TORCH_CLASSES`` can be named. ``load`` verifies each payload file's sha256 and
+``numpy``, ``scipy``, ``features`` or ``models``. The names are judged as strings
+first (dotted identifiers, no ``__main__`` or other dunder part) and then looked up
+only among the modules already imported: a name in a file never imports a module.
+Torch models are rebuilt from their JSON architecture and safetensors weights, and
+only the classes in ``TORCH_CLASSES`` can be named. ``load`` verifies each payload file's sha256 and
 the schema version (``simulate.schema.MODEL_SCHEMA_VERSION``): a tampered,
 truncated or newer file raises ``ValueError`` naming the file.
 """
@@ -32,6 +34,8 @@ import json
 import math
 import platform
 import re
+import sys
+import types
 import zipfile
 import zlib
 from collections.abc import Mapping
@@ -301,16 +305,70 @@ def _resolve(name: str) -> Any:
     return None
 
 
-def _check_types(types: list[str], where: str) -> list[str]:
-    bad = []
-    for name in types:
-        obj = _resolve(name) if name.split(".")[0] in ALLOWED_PACKAGES else None
-        if obj is None or not (isinstance(obj, type) or isinstance(obj, np.ufunc)):
-            bad.append(name)
+#: A dotted type name as skops writes it: identifiers joined by dots.
+_TYPE_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)+$")
+#: Our own packages, imported (their fixed top level, never a name from a file) before the
+#: check so that their classes are loaded; every other module must be loaded already.
+_FIRST_PARTY = ("features", "models")
+
+
+def _allowed_type_name(name: Any) -> bool:
+    """Whether ``name`` may name an allowed class, judged from the string alone.
+
+    A dotted identifier under one of ``ALLOWED_PACKAGES`` with no dunder part (so never a
+    ``__main__``, ``__init__`` or ``__builtins__``).
+    """
+    if not isinstance(name, str) or not _TYPE_NAME_RE.match(name):
+        return False
+    parts = name.split(".")
+    return parts[0] in ALLOWED_PACKAGES and not any(p.startswith("__") for p in parts)
+
+
+def _resolve_loaded(name: str) -> Any:
+    """The class or ufunc ``name`` refers to, from modules already imported; else None.
+
+    Nothing is imported and no module ``__getattr__`` hook runs: the longest prefix of
+    ``name`` must be a module in ``sys.modules``, and the rest is looked up in the
+    ``__dict__`` of that module and of the classes below it (never through another
+    module). A class counts only under its own name (``__module__.__qualname__``), so a
+    name cannot reach a class of another package through an allowed module's imports.
+    """
+    parts = name.split(".")
+    for i in range(len(parts) - 1, 0, -1):
+        module = sys.modules.get(".".join(parts[:i]))
+        if not isinstance(module, types.ModuleType):
+            continue
+        obj: Any = module
+        for attr in parts[i:]:
+            obj = vars(obj).get(attr) if hasattr(obj, "__dict__") else None
+            if obj is None or isinstance(obj, types.ModuleType):
+                return None
+        if isinstance(obj, type):
+            own = f"{obj.__module__}.{obj.__qualname__}"
+            return obj if own == name and own.split(".")[0] in ALLOWED_PACKAGES else None
+        if isinstance(obj, np.ufunc) and parts[0] == "numpy":
+            return obj
+        return None
+    return None
+
+
+def _check_types(types_: list[str], where: str) -> list[str]:
+    """``types_`` if every name is an allowed, already loaded class; else ``ValueError``.
+
+    The names are checked as strings first (``_allowed_type_name``); only then are they
+    looked up, and only among modules already imported (``_resolve_loaded``): a name in
+    a file never makes a module run.
+    """
+    for pkg in _FIRST_PARTY:
+        importlib.import_module(pkg)
+    bad = [name for name in types_
+           if not _allowed_type_name(name) or _resolve_loaded(name) is None]
     if bad:
+        shown = ", ".join(repr(b) if not isinstance(b, str) else b for b in bad)
         raise ValueError(f"{where} contains types outside the allow-list "
-                         f"({', '.join(ALLOWED_PACKAGES)}): {', '.join(bad)}; refusing to load")
-    return types
+                         f"({', '.join(ALLOWED_PACKAGES)}; classes of modules already "
+                         f"loaded): {shown}; refusing to load")
+    return types_
 
 
 def _read(zf: zipfile.ZipFile, name: str, path: Path, sha: Mapping[str, str]) -> bytes:
@@ -357,10 +415,10 @@ def _load_component(zf: zipfile.ZipFile, files: list[str], fmt: str, path: Path,
         (name,) = files
         data = _read(zf, name, path, sha)
         try:
-            types = sio.get_untrusted_types(data=data)
+            names = sio.get_untrusted_types(data=data)
         except Exception as exc:
             raise ValueError(f"{path}: {name} is not a valid skops file ({exc})") from None
-        trusted = _check_types(types, f"{path}: {name}")
+        trusted = _check_types(names, f"{path}: {name}")
         try:
             return sio.loads(data, trusted=trusted)
         except Exception as exc:

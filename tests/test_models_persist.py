@@ -207,3 +207,65 @@ def test_feature_pipelines_round_trip(tmp_path, kind, kw):
     assert info["channels"] == list(CHANNELS)
     assert info["feature_names"] == list(m[0].get_feature_names_out())
     assert all(n.split("__")[0] in CHANNELS for n in info["feature_names"])
+
+
+def _evil_copy(path, tmp_path, module: str, cls: str):
+    """``path`` with its OOD detector's skops root renamed to ``module.cls``, sha256 updated.
+
+    An attacker can recompute the sha256 of a payload, so the checksum is no defence here:
+    only the allow-list is.
+    """
+    import io
+
+    with zipfile.ZipFile(path) as zf:
+        entries = {n: zf.read(n) for n in zf.namelist()}
+    with zipfile.ZipFile(io.BytesIO(entries["ood.skops"])) as inner:
+        parts = {n: inner.read(n) for n in inner.namelist()}
+    schema = json.loads(parts["schema.json"])
+    schema["__module__"], schema["__class__"] = module, cls
+    parts["schema.json"] = json.dumps(schema).encode()
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as out:
+        for n, b in parts.items():
+            out.writestr(n, b)
+    meta = json.loads(entries["metadata.json"])
+    meta["sha256"]["ood.skops"] = hashlib.sha256(buf.getvalue()).hexdigest()
+    entries |= {"ood.skops": buf.getvalue(), "metadata.json": json.dumps(meta).encode()}
+    evil = tmp_path / f"evil-{module}.zip"
+    with zipfile.ZipFile(evil, "w") as out:
+        for n, b in entries.items():
+            out.writestr(n, b)
+    return evil
+
+
+def test_a_type_name_in_a_model_file_never_imports_a_module(tmp_path, data):
+    # numpy.f2py.__main__ runs f2py's command line when imported: it used to be imported
+    # while checking the allow-list, and it ended `pipelines.score` with exit 0 and no
+    # output. Names are now judged as strings and looked up among loaded modules only.
+    import subprocess
+    import sys
+
+    X, y = data
+    good = save(LogisticRegression().fit(X, y), tmp_path / "m.zip",
+                ood=OODDetector().fit(X.to_numpy()))
+    rec = tmp_path / "r.csv"
+    rec.write_text("time,P1_x\n0,0\n0.001,1\n")
+    names = [("numpy.f2py.__main__", "OODDetector"),  # the reported attack
+             ("numpy.f2py", "__main__"),
+             ("numpy.testing", "TestCase"),  # unittest's class under a numpy name
+             ("scipy.odr._odrpack", "ODR"),  # a scipy class, of a module not yet loaded
+             ("models.persist.zipfile", "ZipFile"),  # another package's class via an import
+             ("models.ood", "OODDetector; import os")]  # not an identifier
+    for module, cls in names:
+        evil = _evil_copy(good, tmp_path, module, cls)
+        proc = subprocess.run([sys.executable, "-m", "pipelines.score", "--model", str(evil),
+                               str(rec)], capture_output=True, text=True, cwd=tmp_path)
+        assert proc.returncode == 2, (module, proc.stdout, proc.stderr)
+        assert "outside the allow-list" in proc.stderr and str(evil) in proc.stderr
+        assert proc.stderr.count("\n") == 1 and "Unknown option" not in proc.stdout + proc.stderr
+    probe = ("import sys, models\n"
+             f"try:\n    models.load_bundle({str(_evil_copy(good, tmp_path, *names[3]))!r})\n"
+             "except ValueError:\n    pass\n"
+             "print('scipy.odr' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert out.stdout.strip() == "False", out.stderr
