@@ -55,6 +55,7 @@ from .evaluation import (
     severity_interval,
     target_values,
 )
+from .guards import check_trainable
 from .ood import OODDetector, fit_ood
 
 #: Feature variants.
@@ -257,6 +258,7 @@ def train_model(table: pd.DataFrame, target: str, kind: str = "forest", *,
         raise ValueError("variants must name at least one feature variant")
     split = split if split is not None else group_split(table, by, test_size=test_size, seed=seed)
     train, test = split
+    check_trainable(table, y, train, test, target)  # one class would train a model that lies
     tr_table, te_table = table.iloc[train], table.iloc[test]
     groups = tr_table["unit_id"].to_numpy() if "unit_id" in table.columns else None
     models, oods, validation = {}, {}, {}

@@ -8,9 +8,10 @@ feature variants) and a recording as channel arrays [m/s^2] at ``fs`` [Hz]:
    ``baseline`` variant in the file, that variant is used; otherwise the
    ``scale_free`` variant (the simulator's absolute levels need not match a real
    casing; a warning says so), and only failing that ``plain`` (with a warning).
-2. **Channels.** A variant needs every channel it was trained on. When the
-   recording lacks some, that model gives no answer: its fields are None,
-   ``ood`` is True and a warning names the missing channels.
+2. **Channels.** A variant needs every channel it was trained on. A recording that
+   lacks one for every variant of a model is an error (``ValueError`` naming the
+   channels), not "out of distribution"; a baseline recording lacking one only rules
+   out the ``baseline`` variant (a warning says so).
 3. **Shaft speed.** Given (``shaft_hz``), else estimated from all channels with
    ``features.estimate_shaft_hz`` (its comb score is ``speed_score``; below 0.5 a
    warning); ``shaft_source`` says which.
@@ -40,6 +41,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .guards import check_bundles
 from .ood import model_features, row_scores
 from .persist import ModelBundle
 
@@ -95,14 +97,16 @@ def _target_of(info: Mapping, metadata: Mapping) -> str:
     return "beyond_limit" if labels and all(isinstance(v, bool) for v in labels) else "grade"
 
 
-def _candidates(bundle: ModelBundle, available: set[str], has_baseline: bool
+def _candidates(bundle: ModelBundle, available: set[str], base_available: set[str] | None
                 ) -> tuple[list[tuple[str, str | None]], list[str], list[str]]:
     """Usable variants in order of preference, each with the warning its use implies.
 
     Returns ``([(variant, warning or None), ...], general warnings, missing channels of
-    the preferred variant)``. Order: ``baseline`` (only with a baseline recording),
-    ``scale_free``, ``plain``; a variant lacking a channel of the recording is skipped.
+    the preferred variant)``. Order: ``baseline`` (only with a baseline recording that
+    has its channels), ``scale_free``, ``plain``; a variant needing a channel the
+    recording lacks is skipped. ``base_available`` is None without a baseline recording.
     """
+    has_baseline = base_available is not None
     comps = bundle.metadata["components"]
     names = list(bundle.variants) or ["model"]
     order = [v for v in _VARIANT_ORDER if v in names] + [v for v in names
@@ -120,8 +124,14 @@ def _candidates(bundle: ModelBundle, available: set[str], has_baseline: bool
         if missing:
             first_missing = first_missing or missing
             continue
-        if v == "baseline" and not has_baseline:
-            continue
+        if v == "baseline":
+            if not has_baseline:
+                continue
+            lacking = [c for c in need if c not in base_available]
+            if lacking:
+                general.append(f"baseline recording lacks channel(s) {', '.join(lacking)}: "
+                               "baseline features not used")
+                continue
         warn = None
         if v == "scale_free" and "baseline" in names and not has_baseline:
             warn = "no baseline recording: scale-free features only"
@@ -207,11 +217,14 @@ def score_recording(bundles: ModelBundle | Sequence[ModelBundle], signals: Mappi
     ------
     ValueError
         For bad samples (NaN, empty, unequal lengths), a bad ``fs`` or shaft speed, a
-        recording shorter than one training window, or a feature extraction failure.
+        recording shorter than one training window, a channel a model needs, a feature
+        extraction failure, or models that ``models.guards.check_bundles`` refuses (two
+        for one target, a classifier of one class).
     """
     bundles = [bundles] if isinstance(bundles, ModelBundle) else list(bundles)
     if not bundles:
         raise ValueError("no model to score with")
+    check_bundles(bundles)  # one model per target, labels its target can be read from
     sig = _check_signals(signals, fs, name)
     base = (_check_signals(baseline, baseline_fs or fs, f"baseline of {name}")
             if baseline is not None else None)
@@ -227,24 +240,28 @@ def score_recording(bundles: ModelBundle | Sequence[ModelBundle], signals: Mappi
             raise ValueError(f"{name}: shaft speed must be positive [Hz], got {shaft_hz!r}")
         out["shaft_source"] = "given"
     out["shaft_hz"] = float(shaft_hz)
-    available = set(sig) if base is None else set(sig) & set(base)
     ood_scores, variants = [], []
     for bundle in bundles:
-        usable, general, missing = _candidates(bundle, available, base is not None)
+        usable, general, missing = _candidates(bundle, set(sig),
+                                               None if base is None else set(base))
         first = (bundle.variants or ("model",))[0]
         target = _target_of(bundle.metadata["components"][usable[0][0] if usable else first],
                             bundle.metadata)
         out["warnings"].extend(general)
-        if not usable:
-            out["ood"] = True
-            out["warnings"].append(f"{target} model: missing channel(s) {', '.join(missing)}; "
-                                   "no prediction")
-            continue
+        if not usable:  # this recording cannot be scored: an error, not "out of distribution"
+            if missing:
+                raise ValueError(f"{name}: the {target} model needs channel(s) "
+                                 f"{', '.join(missing)}, which the recording lacks (it has "
+                                 f"{', '.join(sig)}); map columns with --channel POINT_AXIS="
+                                 "COLUMN")
+            raise ValueError(f"{name}: the {target} model ({bundle.path}) has only a baseline "
+                             "variant; give a baseline recording")
         first_flagged = None
         for i, (variant, warn) in enumerate(usable):
             more = i + 1 < len(usable)
             model, ood, info = bundle.get(variant if bundle.variants else None)
-            chans = info.get("channels") or bundle.metadata.get("channels") or sorted(available)
+            chans = info.get("channels") or bundle.metadata.get("channels") or sorted(
+                set(sig) if base is None else set(sig) & set(base))
             duration = bundle.metadata.get("duration")
             table = _window_table(sig, fs, shaft_hz, duration, chans, name, 1)
             n_win = len(table)
@@ -319,7 +336,10 @@ def _predict_into(out: dict, target: str, model: Any, inputs: Any, rows: np.ndar
     proba = np.asarray(model.predict_proba(inputs), dtype=float)[rows].mean(axis=0)
     classes = [v.item() if isinstance(v, np.generic) else v for v in model.classes_]
     if target == "beyond_limit":
-        pos = classes.index(True) if True in classes else len(classes) - 1
+        if sorted(map(repr, classes)) != ["False", "True"]:  # check_bundles refuses these
+            raise ValueError(f"{bundle.path}: beyond_limit classes {classes} are not False "
+                             "and True")
+        pos = classes.index(True)
         out["beyond_limit_probability"] = float(proba[pos])
         out["beyond_limit"] = bool(proba[pos] >= 0.5)
         return

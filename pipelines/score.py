@@ -13,6 +13,7 @@ from typing import Any
 
 from features.readers import FORMATS, read_recording, shaft_hz_from_tachometer
 from models import load_bundle, score_recording
+from models.guards import check_bundles
 from models.persist import jsonable
 from simulate._util import atomic_write_text
 from simulate.schema import is_channel_name
@@ -189,6 +190,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise UserError(f"--pulses-per-rev must be >= 1, got {args.pulses_per_rev}")
     channel_map = _channel_map(args.channel)
     bundles = [load_bundle(m) for m in args.model]
+    check_bundles(bundles)  # one model per target; classifiers of two classes or more
     baseline = None if args.baseline is None else _read(args.baseline, args, channel_map)
     results, failed = [], 0
     for path in args.recordings:

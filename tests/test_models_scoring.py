@@ -93,13 +93,23 @@ def test_several_models_fill_every_field(bundles):
     np.testing.assert_allclose(r["severity_interval"], r["severity"] * np.exp(band))
 
 
-def test_missing_channels_give_no_grade_but_a_flag_and_a_warning(bundles):
+def test_missing_channels_are_an_error_for_the_recording(bundles):
+    # A model cannot use a recording that lacks one of its channels: that is a failure of
+    # this recording (pipelines.score: exit 2), not "out of distribution".
     b, unit = bundles
     sig = _recording(unit, 1.0, 0.6)
     del sig["P7_z"]
-    r = score_recording(b["grade"], sig, FS, shaft_hz=HZ)
-    assert r["grade"] is None and r["ood"] is True
-    assert any("missing channel(s) P7_z" in w for w in r["warnings"])
+    with pytest.raises(ValueError, match=r"pump\.csv: the grade model needs channel\(s\) P7_z"):
+        score_recording(b["grade"], sig, FS, shaft_hz=HZ, name="pump.csv")
+
+
+def test_a_baseline_without_a_channel_falls_back_to_scale_free(bundles):
+    b, unit = bundles
+    base = _recording(unit, 1.0, 0.4)
+    del base["P7_z"]
+    r = score_recording(b["grade"], _recording(unit, 64.0, 0.4), FS, shaft_hz=HZ, baseline=base)
+    assert r["feature_variant"] == "scale_free" and r["grade"] is not None
+    assert any("baseline recording lacks channel(s) P7_z" in w for w in r["warnings"])
 
 
 def test_a_recording_of_another_machine_is_flagged_not_graded(bundles):
@@ -153,3 +163,25 @@ def test_a_real_bearing_rig_recording_is_flagged_not_graded(table, tmp_path):
     r = score_recording(bundle, {"P7_z": de[:24000]}, 12000.0, shaft_hz=1797 / 60)
     assert r["windows"] == 10 and r["feature_variant"] == "scale_free"
     assert r["ood"] is True and r["grade"] is None and r["ood_score"] > 1
+
+
+def test_two_models_for_one_target_are_refused(bundles):
+    b, unit = bundles
+    with pytest.raises(ValueError, match="are both grade models; give one model per target"):
+        score_recording([b["grade"], b["severity"], b["grade"]], _recording(unit, 1.0, 0.6), FS,
+                        shaft_hz=HZ)
+
+
+def test_a_one_class_limit_model_is_never_read_as_beyond_the_limit(tmp_path):
+    # Such a model used to answer "beyond_limit true, p = 1.00" for every recording: the
+    # last (only) class, False, was taken as the positive one.
+    from sklearn.ensemble import RandomForestClassifier
+
+    from models import save
+
+    X = np.random.default_rng(0).standard_normal((20, 3))
+    model = RandomForestClassifier(n_estimators=5, random_state=0).fit(X, [False] * 20)
+    bundle = load_bundle(save(model, tmp_path / "one.zip", {"target": "beyond_limit"}))
+    with pytest.raises(ValueError, match=r"one\.zip: the beyond_limit model \(model\) knows only "
+                                         r"the class False"):
+        score_recording(bundle, {"P1_x": np.sin(np.arange(3000.0))}, FS, shaft_hz=HZ)

@@ -1,0 +1,70 @@
+"""Bad input a new user (or an attacker) would try: issue #11, one test per failure class.
+
+Each test here failed before its fix: it names the repro it stands for. Datasets are
+tiny (a few recordings of 0.2 s at 5 kHz) so that the whole module runs in seconds.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_models_data import tiny_table
+
+from models import Split, train_model
+from pipelines import generate, train
+from pipelines._cli import run
+
+ONE_GRADE = """
+recordings_per_grade = 2
+fs = 5000.0
+duration = 0.2
+harmonics = 98
+channels = ["P1_x", "P7_z"]
+[units]
+count = 4
+[operating_points]
+count = 1
+[[wear.grades]]
+name = "healthy"
+low = 1.0
+high = 2.0
+"""
+
+
+def cli(module, args) -> int:
+    return run(module.main, [str(a) for a in args], prog=module.__name__)
+
+
+# ------------------------------------------------- 1. one class trains a model that lies --
+@pytest.fixture(scope="module")
+def one_grade(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("one")
+    (root / "one.toml").write_text(ONE_GRADE)
+    assert cli(generate, ["--config", root / "one.toml", "--out", root / "data", "--quiet",
+                          "--workers", "1"]) == 0
+    return root
+
+
+@pytest.mark.parametrize("target", ["grade", "beyond_limit", "severity"])
+def test_training_on_one_class_fails_in_one_line(one_grade, capsys, target):
+    out = one_grade / f"{target}.zip"
+    assert cli(train, ["--data", one_grade / "data", "--target", target, "--out", out,
+                       "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"cannot train a {target} model: the training rows" in err
+    assert not out.exists()
+
+
+def test_a_held_out_part_of_one_class_is_refused_too():
+    t = tiny_table(units=3, omegas=(157.0,), factors=(1.0, 64.0))
+    held = np.flatnonzero(t["unit_id"].to_numpy() == 2)
+    healthy_held = held[t["grade_index"].to_numpy()[held] == 0]
+    train_rows = np.flatnonzero(t["unit_id"].to_numpy() != 2)
+    split = Split(train_rows, healthy_held, "group", {"unit_id": [2]}, "unit 2 held out")
+    for target in ("grade", "beyond_limit", "severity"):
+        with pytest.raises(ValueError, match=f"cannot train a {target} model: the held-out rows "
+                                             r"\(1 recordings\) hold only the"):
+            train_model(t, target, "forest", split=split, feature_params={"max_order": 98},
+                        n_estimators=5)
