@@ -68,3 +68,42 @@ def test_a_held_out_part_of_one_class_is_refused_too():
                                              r"\(1 recordings\) hold only the"):
             train_model(t, target, "forest", split=split, feature_params={"max_order": 98},
                         n_estimators=5)
+
+
+# ------------------------------------------------ 5. the user's files are never deleted --
+def _write_foreign(path: Path) -> bytes:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    pq.write_table(pa.table({"x": [1.0, 2.0]}), path)
+    return path.read_bytes()
+
+
+def test_generate_never_removes_files_its_manifest_does_not_name(one_grade, tmp_path, capsys):
+    out = tmp_path / "ds"
+    args = ["--config", one_grade / "one.toml", "--out", out, "--quiet", "--workers", "1"]
+    assert cli(generate, args) == 0
+    mine = {n: _write_foreign(out / n) for n in ("my_results.parquet", "features.parquet")}
+    assert cli(generate, args) == 0  # the same config: resumes, used to delete both files
+    assert cli(generate, [*args, "--seed", "3"]) == 2  # a different dataset: refused ...
+    assert "different dataset" in capsys.readouterr().err
+    assert cli(generate, [*args, "--seed", "3", "--overwrite"]) == 0  # ... or replaced
+    for name, data in mine.items():
+        assert (out / name).read_bytes() == data, name
+    from simulate.dataset import read_dataset
+
+    table, manifest = read_dataset(out)
+    assert (table["seed"] == 3).all() and len(table) == manifest["rows"] == 12
+
+
+def test_generate_refuses_a_foreign_file_with_a_part_file_name(one_grade, tmp_path, capsys):
+    out = tmp_path / "ds"
+    out.mkdir()
+    data = _write_foreign(out / "part-u000-op00-c000.parquet")
+    for extra in ([], ["--overwrite"]):
+        assert cli(generate, ["--config", one_grade / "one.toml", "--out", out, "--quiet",
+                              "--workers", "1", *extra]) == 2
+        err = capsys.readouterr().err
+        assert "part-u000-op00-c000.parquet" in err and "no manifest" in err
+        assert (out / "part-u000-op00-c000.parquet").read_bytes() == data
+        assert sorted(p.name for p in out.iterdir()) == ["part-u000-op00-c000.parquet"]

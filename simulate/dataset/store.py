@@ -259,41 +259,68 @@ def plan_data(cfg: GenerateConfig, plan: Plan, chash: str) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------- execution --
-def _prepare_out(out: Path, chash: str, overwrite: bool) -> set[str]:
-    """Check ``out`` and return the names of complete shards that can be kept (resume)."""
+def _manifest_names(manifest: Any) -> set[str]:
+    """The part files a manifest names (planned and written); plain names only."""
+    if not isinstance(manifest, dict):
+        return set()
+    names = list(manifest.get("planned_files") or [])
+    names += [f.get("name") for f in manifest.get("files") or [] if isinstance(f, dict)]
+    return {n for n in names if isinstance(n, str) and n and Path(n).name == n
+            and n not in (".", "..")}
+
+
+def _prepare_out(out: Path, chash: str, overwrite: bool, planned: set[str] | None = None
+                 ) -> set[str]:
+    """Check ``out`` and return the names of complete shards that can be kept (resume).
+
+    Only files that the folder's manifest names are ever removed: a different dataset
+    (another config hash) is replaced with ``overwrite`` by deleting the files its
+    manifest names; any other file (``my_results.parquet``) is left alone, and one that
+    has the name of a part file of ``planned`` but no manifest naming it is an error.
+    """
     if out.exists() and not out.is_dir():
         raise ConfigError(f"{out}: exists and is not a directory")
     out.mkdir(parents=True, exist_ok=True)
     if not os.access(out, os.W_OK):
         raise PermissionError(f"{out}: output directory is not writable")
-    existing = sorted(out.glob("*.parquet"))
     manifest_path = out / MANIFEST
-    same = False
+    old: Any = None
     if manifest_path.exists():
         try:
             old = json.loads(manifest_path.read_text(encoding="utf-8"))
-            same = old.get("config_hash") == chash
-        except json.JSONDecodeError:
-            same = False
-    if (existing or manifest_path.exists()) and not same:
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            old = None
+    ours = _manifest_names(old)
+    same = isinstance(old, dict) and old.get("config_hash") == chash
+    if manifest_path.exists() and not same:
         if not overwrite:
             raise FileExistsError(
-                f"{out}: holds a different dataset (or foreign Parquet files); "
-                "use --overwrite to replace it, or choose another --out"
+                f"{out}: holds a different dataset; use --overwrite to replace it (that "
+                "removes the files its manifest names, nothing else), or choose another --out"
             )
-        for p in existing:
-            p.unlink()
-        manifest_path.unlink(missing_ok=True)
-        existing = []
-    for tmp in out.glob(".part-*.tmp"):
+        for name in sorted(ours):
+            (out / name).unlink(missing_ok=True)
+        manifest_path.unlink()
+        ours = set()
+    clash = sorted(n for n in (planned or ()) if (out / n).exists() and n not in ours)
+    if clash:
+        more = f" (and {len(clash) - 1} more)" if len(clash) > 1 else ""
+        raise FileExistsError(
+            f"{out / clash[0]}{more}: has the name of a part file of this dataset but no "
+            "manifest of this folder names it; it is not replaced: move it away or choose "
+            "another --out")
+    for tmp in out.glob(".part-*.tmp"):  # atomic_path's temporary names of our part files
         tmp.unlink()
     keep = set()
-    for p in existing:
+    for name in sorted(ours):
+        p = out / name
+        if not p.is_file():
+            continue
         try:
             meta = json.loads(pq.read_schema(p).metadata[b"pumpwear"])
             if meta.get("config_hash") == chash:
                 keep.add(p.name)
-        except Exception:  # noqa: BLE001 - unreadable leftovers are simply recomputed
+        except Exception:  # noqa: BLE001 - unreadable leftovers of ours are recomputed
             p.unlink()
     return keep
 
@@ -376,7 +403,7 @@ def generate(
     out = Path(out)
     chash = config_hash(cfg)
     plan = make_plan(cfg)  # before touching the disk: config errors write nothing
-    keep = _prepare_out(out, chash, overwrite)
+    keep = _prepare_out(out, chash, overwrite, {s.name for s in plan.shards})
     pdata = plan_data(cfg, plan, chash)
     manifest: dict[str, Any] = {
         "format": "pumpwear-dataset",
