@@ -68,6 +68,7 @@ __all__ = [
     "Recording",
     "RecordingError",
     "read_recording",
+    "read_recordings",
     "shaft_hz_from_tachometer",
     "write_recording",
 ]
@@ -287,6 +288,60 @@ def read_recording(path: str | os.PathLike, *, format: str = "auto", fs: float |
                          channels=channels)
     except _Fail as exc:
         raise RecordingError(path, str(exc)) from None
+
+
+def read_recordings(path: str | os.PathLike, *, format: str = "auto", fs: float | None = None,
+                    units: str | None = None, channel_map: Mapping[str, str] | None = None,
+                    channels: Iterable[str] | None = None) -> Iterator[Recording]:
+    """Every recording of a file, read once: one per row of a dataset shard, else one.
+
+    A Parquet file in the generator's layout (list columns: one recording per row, as
+    ``pipelines.generate`` writes) gives one :class:`Recording` per row, in file order,
+    each with the row's scalar columns in ``metadata`` (``recording_id``, ``omega``
+    [rad/s], ...); any other file gives what :func:`read_recording` returns. Parameters
+    as :func:`read_recording`.
+
+    Yields
+    ------
+    Recording
+
+    Raises
+    ------
+    RecordingError
+        When the file cannot be read (before the first recording is yielded), or a row
+        cannot (when that row is reached).
+    """
+    path = Path(path)
+    data, inner = _load_bytes(path)
+    fmt = _choose_format(path, data, inner, format)
+    if fmt != "parquet":
+        del data
+        yield read_recording(path, format=fmt, fs=fs, units=units, channel_map=channel_map,
+                             channels=channels)
+        return
+    try:
+        try:
+            table, meta, listy = _parquet_table(data)
+        except _Fail:
+            raise
+        except Exception as exc:  # pyarrow's own error on a damaged file
+            raise _Fail(f"cannot read as parquet, the file is corrupt or truncated "
+                        f"({type(exc).__name__}: {exc})") from exc
+    except _Fail as exc:
+        raise RecordingError(path, str(exc)) from None
+    del data
+    if not listy:
+        yield read_recording(path, format=fmt, fs=fs, units=units, channel_map=channel_map,
+                             channels=channels)
+        return
+    for r in range(table.num_rows):
+        try:
+            raw = _parquet_row(table, meta, listy, r)
+            rec = _assemble(path, fmt, raw, fs=fs, units=units, channel_map=channel_map,
+                            channels=channels)
+        except _Fail as exc:
+            raise RecordingError(path, f"row {r}: {exc}") from None
+        yield rec
 
 
 def write_recording(path: str | os.PathLike, recording: Recording | Mapping[str, Any],
@@ -804,38 +859,74 @@ def _sniff(lines: Iterable[str]) -> tuple[str | None, int]:
     return None, max(set(counts), key=counts.count)
 
 
-def _read_parquet(data: bytes, *, row: int | None = None) -> _Raw:
+def _parquet_table(data: bytes) -> tuple[Any, dict[str, Any], list[str]]:
+    """The table of a Parquet file, its ``pumpwear`` metadata and its list columns."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     if data[:4] != b"PAR1" or data[-4:] != b"PAR1":
         raise _Fail("not a Parquet file, or a truncated one (no PAR1 marker at both ends)")
     table = pq.read_table(io.BytesIO(data))
-    meta = json.loads((table.schema.metadata or {}).get(b"pumpwear", b"{}"))
-    raw = _Raw(columns={}, fs=meta.get("fs"), units=meta.get("units"))
+    try:
+        meta = json.loads((table.schema.metadata or {}).get(b"pumpwear", b"{}"))
+    except ValueError:
+        meta = {}
     listy = [f.name for f in table.schema if pa.types.is_list(f.type)
              or pa.types.is_large_list(f.type) or pa.types.is_fixed_size_list(f.type)]
+    return table, (meta if isinstance(meta, dict) else {}), listy
+
+
+def _parquet_raw(table: Any, meta: dict[str, Any]) -> _Raw:
+    """An empty ``_Raw`` with what the ``pumpwear`` metadata says (rate and units).
+
+    The generator's datasets store ``units`` as a mapping column -> unit, the writer of
+    this module as one string for every channel.
+    """
+    fs = meta.get("fs")
+    units = meta.get("units")
+    raw = _Raw(columns={}, fs=float(fs) if isinstance(fs, int | float)
+               and not isinstance(fs, bool) else None)
+    if isinstance(units, str):
+        raw.units = units
+    elif isinstance(units, dict):
+        raw.column_units = {_clean(k): v for k, v in units.items() if isinstance(v, str)}
+    return raw
+
+
+def _parquet_row(table: Any, meta: dict[str, Any], listy: list[str], r: int) -> _Raw:
+    """Row ``r`` of a table with one recording per row (list columns) as a ``_Raw``."""
+    raw = _parquet_raw(table, meta)
+    raw.column_units = {k: v for k, v in raw.column_units.items() if k in map(_clean, listy)}
+    for name in listy:
+        cell = table.column(name)[r].values
+        if cell is None:
+            raise _Fail(f"column {name!r} is empty (null) in row {r}")
+        raw.columns[_clean(name)] = _as_float(name, cell.to_numpy(zero_copy_only=False))
+    for f in table.schema:
+        if f.name not in listy:
+            value = table.column(f.name)[r].as_py()
+            if f.name == "fs":
+                raw.fs = float(value)
+            elif isinstance(value, int | float | str | bool):
+                raw.metadata[f.name] = value
+    return raw
+
+
+def _read_parquet(data: bytes, *, row: int | None = None) -> _Raw:
+    import pyarrow as pa
+
+    table, meta, listy = _parquet_table(data)
     if listy:  # the generator's layout: one recording per row
         r = 0 if row is None else int(row)
         if not 0 <= r < table.num_rows:
             raise _Fail(f"row {r} out of range: the file holds {table.num_rows} recording(s)")
+        raw = _parquet_row(table, meta, listy, r)
         if row is None and table.num_rows > 1:
             raw.warnings.append(f"the file holds {table.num_rows} recordings; read row 0")
-        for name in listy:
-            cell = table.column(name)[r].values
-            if cell is None:
-                raise _Fail(f"column {name!r} is empty (null) in row {r}")
-            raw.columns[_clean(name)] = _as_float(name, cell.to_numpy(zero_copy_only=False))
-        for f in table.schema:
-            if f.name not in listy:
-                value = table.column(f.name)[r].as_py()
-                if f.name == "fs":
-                    raw.fs = float(value)
-                elif isinstance(value, (int, float, str, bool)):
-                    raw.metadata[f.name] = value
         return raw
     if row is not None:
         raise _Fail("row= applies to files with one recording per row (list columns)")
+    raw = _parquet_raw(table, meta)
     values, names = [], []
     for f in table.schema:
         if f.name.startswith("__index_level_"):  # a pandas index, not a channel

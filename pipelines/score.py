@@ -6,12 +6,13 @@ import csv
 import io
 import json
 import math
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from features.readers import FORMATS, read_recording, shaft_hz_from_tachometer
+from features.readers import FORMATS, read_recording, read_recordings, shaft_hz_from_tachometer
 from models import load_bundle, score_recording
 from models.guards import check_bundles
 from models.persist import jsonable
@@ -23,7 +24,8 @@ from ._cli import UserError, parser, run
 #: Keys of each result (JSON object / CSV column), in order.
 KEYS = ("file", "grade", "grade_probability", "severity", "severity_interval", "beyond_limit",
         "beyond_limit_probability", "ood_score", "ood", "shaft_hz", "shaft_source",
-        "speed_score", "feature_variant", "windows", "probabilities", "warnings", "error")
+        "speed_score", "feature_variant", "windows", "probabilities", "warnings", "error",
+        "recording_id")
 
 EPILOG = """\
 examples:
@@ -43,7 +45,9 @@ training duration; probabilities are averaged over windows.
 Without --baseline only scale-free features are used (the simulator's absolute
 levels need not match a real casing) and the output says so. A recording unlike the
 training data is flagged out of distribution (ood) and its wear state is not
-reported. Give one --model per target (grade, beyond_limit, severity).
+reported. Give one --model per target (grade, beyond_limit, severity). A dataset
+shard (Parquet with one recording per row, from pipelines.generate) is scored row by
+row, each result with its recording_id.
 
 Exit status: 0 when every recording was scored, 2 when any failed (each failure is
 reported with the file and the problem; the others are still scored).
@@ -97,8 +101,8 @@ def _read(path: Path, args, channel_map):
                           channel_map=channel_map)  # fmt: skip
 
 
-def _score_one(path: Path, bundles, args, channel_map, baseline) -> dict[str, Any]:
-    rec = _read(path, args, channel_map)
+def _score_one(rec, bundles, args, baseline) -> dict[str, Any]:
+    path = rec.source
     shaft_hz, source = None, None
     warnings: list[str] = list(rec.warnings)
     if args.rpm is not None:
@@ -112,11 +116,57 @@ def _score_one(path: Path, bundles, args, channel_map, baseline) -> dict[str, An
     res = score_recording(bundles, rec.channels, rec.fs, shaft_hz=shaft_hz,
                           baseline=None if baseline is None else baseline.channels,
                           baseline_fs=None if baseline is None else baseline.fs,
-                          name=str(path))  # fmt: skip
+                          name=_label(path, rec.metadata.get("recording_id")))  # fmt: skip
     if source is not None:
         res["shaft_source"] = source
     res["warnings"] = warnings + list(res.get("warnings") or [])
     return res
+
+
+def _label(path: Any, recording_id: Any) -> str:
+    """How a recording is named: its file, and its ``recording_id`` in a dataset shard."""
+    return str(path) if recording_id is None else f"{path} [{recording_id}]"
+
+
+def _error(path: Path, recording_id: Any, exc: BaseException) -> dict[str, Any]:
+    """The result of a recording that failed, its one-line message printed on stderr."""
+    where = _label(path, recording_id)
+    if isinstance(exc, MemoryError):
+        msg = (f"{where}: not enough memory to read or score it (MemoryError); lower "
+               "--max-samples or split the recording")
+    elif isinstance(exc, ValueError):  # RecordingError and bad-signal errors name the file
+        msg = str(exc) if str(path) in str(exc) else f"{where}: {exc}"
+    else:  # a bug of ours: still one line, and the other recordings are scored
+        msg = f"{where}: unexpected {type(exc).__name__}: {exc} (please report this)"
+    msg = " ".join(msg.split())
+    print(f"pipelines.score: error: {msg}", file=sys.stderr)
+    return {"file": str(path), "recording_id": recording_id,
+            "error": msg.removeprefix(f"{where}: ").removeprefix(f"{path}: ")}
+
+
+def _score_file(path: Path, bundles, args, channel_map, baseline) -> Iterator[dict[str, Any]]:
+    """The result of every recording of ``path`` (one, or one per row of a dataset shard).
+
+    A failure is the result of that recording (or of the file, when it cannot be read),
+    never of the recordings before or after it.
+    """
+    recordings = read_recordings(path, format=args.format, fs=args.fs, units=args.units,
+                                 channel_map=channel_map)
+    while True:
+        try:
+            rec = next(recordings)
+        except StopIteration:
+            return
+        except Exception as exc:  # noqa: BLE001 - reported as this file's error
+            yield _error(path, None, exc)
+            return
+        rid = rec.metadata.get("recording_id")
+        rid = rid if isinstance(rid, str) else None
+        try:
+            res = _score_one(rec, bundles, args, baseline) | {"error": None}
+        except Exception as exc:  # noqa: BLE001 - reported as this recording's error
+            res = _error(path, rid, exc)
+        yield res | {"file": str(path), "recording_id": rid}
 
 
 def _plain(res: dict) -> dict:
@@ -142,15 +192,16 @@ def _table(results: list[dict]) -> str:
             "score", "shaft Hz", "variant"]
     rows = []
     for r in results:
+        name = _label(r["file"], r["recording_id"])
         if r["error"]:
-            rows.append([r["file"], "ERROR"] + [""] * (len(head) - 2))
+            rows.append([name, "ERROR"] + [""] * (len(head) - 2))
             continue
         sev = "-" if r["severity"] is None else _fmt(r["severity"], ".3g")
         if r["severity_interval"]:
             lo, hi = r["severity_interval"]
             sev += f" [{lo:.3g}, {hi:.3g}]"
         shaft = "-" if r["shaft_hz"] is None else f"{r['shaft_hz']:.3f} ({r['shaft_source']})"
-        rows.append([r["file"], r["grade"] or "-", _fmt(r["grade_probability"], ".2f"), sev,
+        rows.append([name, r["grade"] or "-", _fmt(r["grade_probability"], ".2f"), sev,
                      "-" if r["beyond_limit"] is None else str(r["beyond_limit"]).lower(),
                      _fmt(r["beyond_limit_probability"], ".2f"), "yes" if r["ood"] else "no",
                      _fmt(r["ood_score"], ".3g"), shaft, r["feature_variant"] or "-"])
@@ -180,8 +231,27 @@ def _csv(results: list[dict]) -> str:
     return buf.getvalue()
 
 
+def _check_out(out: Path, inputs: list[Path]) -> None:
+    """Refuse an ``--out`` that cannot be written, or that is one of the inputs."""
+    if out.is_dir():
+        raise UserError(f"--out {out}: is a directory; give a file name")
+    if not out.parent.is_dir():
+        raise UserError(f"--out {out}: the folder {out.parent} does not exist")
+    target = out.resolve()
+    for p in inputs:
+        same = p.resolve() == target
+        if not same and out.exists() and p.exists():
+            same = os.path.samefile(out, p)  # hard links, bind mounts
+        if same:
+            raise UserError(f"--out {out}: is one of the inputs ({p}); it would be "
+                            "overwritten: choose another file")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.out is not None:  # before anything is read: nothing is scored in vain
+        _check_out(args.out, [*args.recordings, *args.model,
+                              *([args.baseline] if args.baseline is not None else [])])
     if args.fs is not None and not (math.isfinite(args.fs) and args.fs > 0):
         raise UserError(f"--fs must be a positive sampling rate [Hz], got {args.fs}")
     if args.rpm is not None and not (math.isfinite(args.rpm) and args.rpm > 0):
@@ -194,14 +264,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     baseline = None if args.baseline is None else _read(args.baseline, args, channel_map)
     results, failed = [], 0
     for path in args.recordings:
-        try:
-            res = _score_one(path, bundles, args, channel_map, baseline) | {"error": None}
-        except ValueError as exc:  # RecordingError and bad-signal errors name the file
-            msg = str(exc) if str(path) in str(exc) else f"{path}: {exc}"
-            print(f"pipelines.score: error: {msg}", file=sys.stderr)
-            res = {"error": msg.removeprefix(f"{path}: ")}
-            failed += 1
-        results.append(_plain(res | {"file": str(path)}))
+        for res in _score_file(path, bundles, args, channel_map, baseline):
+            failed += res["error"] is not None
+            results.append(_plain(res))
     if args.json:
         text = json.dumps(jsonable(results), indent=1) + "\n"
     elif args.csv:

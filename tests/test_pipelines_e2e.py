@@ -306,3 +306,62 @@ def test_real_recordings_of_other_machines_get_no_confident_grade(three_channel_
     assert len(results) == len(files)
     for r in results:
         assert r["grade"] is None and r["ood"] is True, r
+
+
+# ------------------------------------------------- issue #11: what scoring refuses --
+def test_a_dataset_shard_is_scored_row_by_row(work, tmp_path, capsys):
+    # A shard used to crash the command ('dict' object has no attribute 'strip', from the
+    # schema's units mapping) and lose the results of the files before it.
+    root, models = work
+    good = _write_all_formats(_held_out_rows(root, models["grade"]).iloc[0], tmp_path)[0]
+    shard = sorted((root / "data").glob("part-*.parquet"))[0]
+    ids = pd.read_parquet(shard)["recording_id"].tolist()
+    capsys.readouterr()
+    assert cli(score, ["--model", models["grade"], "--json", good, shard]) == 0
+    results = json.loads(capsys.readouterr().out)
+    assert [r["file"] for r in results] == [str(good)] + [str(shard)] * len(ids)
+    assert [r["recording_id"] for r in results] == [None, *ids]
+    assert all(r["error"] is None and r["windows"] == 1 for r in results)
+
+
+def test_a_recording_without_the_model_channels_fails_the_command(work, tmp_path, capsys):
+    root, models = work
+    rec = _held_out_rows(root, models["grade"]).iloc[0]
+    good = _write_all_formats(rec, tmp_path)[0]
+    one = write_recording(tmp_path / "one.wav", {"P1_x": np.asarray(rec["P1_x"], float)},
+                          fs=float(rec.fs))
+    capsys.readouterr()
+    assert cli(score, ["--model", models["grade"], "--json", good, one]) == 2
+    out = capsys.readouterr()
+    results = json.loads(out.out)
+    assert results[0]["error"] is None and results[0]["grade"] is not None
+    assert "needs channel(s) P2_x, P3_x, P4_y, P5_y, P6_y, P7_z" in results[1]["error"]
+    assert str(one) in out.err and out.err.count("\n") == 1
+
+
+def test_two_models_for_one_target_are_refused_before_scoring(work, tmp_path, capsys):
+    root, models = work
+    good = _write_all_formats(_held_out_rows(root, models["grade"]).iloc[0], tmp_path)[0]
+    capsys.readouterr()
+    assert cli(score, ["--model", models["grade"], "--model", models["gbm"], good]) == 2
+    out = capsys.readouterr()
+    assert out.out == "" and "are both grade models" in out.err and out.err.count("\n") == 1
+
+
+def test_score_out_must_not_be_an_input_nor_in_a_missing_folder(work, tmp_path, capsys):
+    root, models = work
+    good = _write_all_formats(_held_out_rows(root, models["grade"]).iloc[0], tmp_path)[0]
+    model = tmp_path / "m.zip"
+    model.write_bytes(models["grade"].read_bytes())
+    before = {p: p.read_bytes() for p in (good, model)}
+    for out in (good, model, tmp_path / "." / good.name):
+        capsys.readouterr()
+        assert cli(score, ["--model", model, "--out", out, good]) == 2
+        err = capsys.readouterr()
+        assert err.out == "" and "is one of the inputs" in err.err, out
+    assert {p: p.read_bytes() for p in before} == before
+    missing = tmp_path / "missing_dir" / "s.txt"
+    assert cli(score, ["--model", model, "--out", missing, good]) == 2
+    err = capsys.readouterr()
+    assert err.out == "" and str(missing) in err.err and "does not exist" in err.err
+    assert ".tmp" not in err.err
