@@ -18,6 +18,7 @@ import pyarrow.parquet as pq
 
 from features import FeatureExtractor, reference_to_baseline
 from simulate._util import atomic_path, progress
+from simulate.dataset import dataset_files
 
 from ._cli import UserError, parser, run
 
@@ -60,14 +61,11 @@ def build_parser():
 
 
 def _part_files(data: Path) -> list[Path]:
-    if not data.exists():
-        raise UserError(f"{data}: no such dataset directory")
-    if not data.is_dir():
-        raise UserError(f"{data}: not a directory")
-    files = sorted(p for p in data.glob("*.parquet") if not p.name.startswith(("_", ".")))
-    if not files:
-        raise UserError(f"{data}: no .parquet part files")
-    return files
+    """The part files of a complete dataset: the rule of every command (``check_dataset``)."""
+    try:
+        return dataset_files(data)
+    except ValueError as exc:  # missing, incomplete, a part file absent or cut short
+        raise UserError(str(exc)) from None
 
 
 def _schema_columns(files: list[Path], channels: list[str] | None) -> tuple[list[str], list[str]]:

@@ -49,8 +49,25 @@ def write_dataset(root, *, nan_in=None):
                                        for k, v in r.items()} for r in chunk], schema=schema)
         pq.write_table(table, root / f"part-{part:05d}.parquet",
                        row_group_size=2 if part else 3)
-    (root / "_manifest.json").write_text("{}")
+    write_manifest(root)
     return root
+
+
+def write_manifest(root: Path, planned: int | None = None) -> None:
+    """A complete manifest naming every part file in ``root`` (the generator's rule)."""
+    import hashlib
+    import json
+
+    from simulate.dataset import dataset_identity
+
+    parts = sorted(root.glob("part-*.parquet"))
+    files = [{"name": p.name, "rows": pq.read_metadata(p).num_rows,
+              "sha256": hashlib.sha256(p.read_bytes()).hexdigest()} for p in parts]
+    manifest = {"format": "pumpwear-dataset", "schema_version": 1, "status": "complete",
+                "files": files, "planned_files": [f["name"] for f in files],
+                "rows": sum(f["rows"] for f in files)}
+    manifest["identity"] = dataset_identity(manifest)
+    (root / "_manifest.json").write_text(json.dumps(manifest))
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +122,7 @@ def test_user_errors_exit_2(dataset, tmp_path, capsys):
     empty = tmp_path / "empty"
     empty.mkdir()
     code, err = run_cli(["--data", str(empty), "--out", str(out)], capsys)
-    assert code == 2 and "no .parquet part files" in err
+    assert code == 2 and "not a pumpwear dataset (no _manifest.json)" in err
     code, err = run_cli(["--data", str(dataset), "--out", str(out), "--channels", "P9_x"],
                         capsys)
     assert code == 2 and "P9_x" in err
@@ -113,6 +130,7 @@ def test_user_errors_exit_2(dataset, tmp_path, capsys):
     nofs.mkdir()
     pq.write_table(pq.read_table(dataset / "part-00000.parquet").drop_columns(["fs"]),
                    nofs / "part-00000.parquet")
+    write_manifest(nofs)
     code, err = run_cli(["--data", str(nofs), "--out", str(out)], capsys)
     assert code == 2 and "'fs'" in err
     code, err = run_cli(["--data", str(dataset), "--out", str(out), "--max-order", "3"], capsys)
@@ -134,3 +152,29 @@ def test_module_entry_point(tmp_path):
                           capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert proc.returncode == 2
     assert proc.stderr.startswith("pipelines.features: error:") and "Traceback" not in proc.stderr
+
+
+def test_an_incomplete_dataset_is_refused_as_train_refuses_it(dataset, tmp_path, capsys):
+    # pipelines.features used to read whatever *.parquet it found ("wrote 12 of 12" with a
+    # part file missing); it now applies simulate.dataset.check_dataset like every command.
+    import json
+    import shutil
+
+    out = tmp_path / "x.parquet"
+    lost = tmp_path / "lost"
+    shutil.copytree(dataset, lost)
+    (lost / "part-00001.parquet").unlink()
+    code, err = run_cli(["--data", str(lost), "--out", str(out)], capsys)
+    assert code == 2 and "part file(s) missing: part-00001.parquet" in err
+    killed = tmp_path / "killed"
+    shutil.copytree(dataset, killed)
+    manifest = json.loads((killed / "_manifest.json").read_text())
+    manifest |= {"status": "incomplete", "planned_files": [*manifest["planned_files"],
+                                                          "part-00002.parquet"]}
+    (killed / "_manifest.json").write_text(json.dumps(manifest))
+    code, err = run_cli(["--data", str(killed), "--out", str(out)], capsys)
+    assert code == 2 and "incomplete (2 of 3 part files written)" in err
+    pq.write_table(pq.read_table(dataset / "part-00000.parquet"), killed / "extra.parquet")
+    (killed / "_manifest.json").write_text((dataset / "_manifest.json").read_text())
+    assert main(["--data", str(killed), "--out", str(out), "--max-order", "70", "--quiet"]) == 0
+    assert len(pd.read_parquet(out)) == 6  # the manifest's part files only, not extra.parquet
