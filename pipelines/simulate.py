@@ -23,6 +23,11 @@ from simulate._util import atomic_path, progress
 from simulate.limit import one_revolution as loops_one_revolution
 from simulate.solve import harmonic_rms
 
+#: Most samples per signal (``--fs`` x ``--duration``): 100 s at 20 kHz; signals.csv then
+#: holds about 1 GB of text and the solution a few GB of arrays.
+MAX_SAMPLES = 2_000_000
+#: Highest shaft order ``--harmonics`` may ask for.
+MAX_HARMONICS = 100_000
 PROG = "python -m pipelines.simulate"
 DEFAULT_OUT = Path("out/simulate")
 DEFAULT_POINTS = ("P1", "P4", "P7")
@@ -476,14 +481,50 @@ def _sweep_study(params: simulate.PumpParameters, args: argparse.Namespace, out:
     return [out / "campbell.png", out / "speed_sweep.csv"]
 
 
+def check_signal_size(params: simulate.PumpParameters, args: argparse.Namespace) -> None:
+    """``UserError`` for a ``--fs``/``--duration``/``--harmonics`` that cannot be simulated.
+
+    Checked before anything is written or allocated: a positive finite rate and length,
+    at least 2 and at most ``MAX_SAMPLES`` samples, a highest order below Nyquist and at
+    most ``MAX_HARMONICS``.
+    """
+    fs, duration, harmonics = args.fs, args.duration, args.harmonics
+    if not (math.isfinite(fs) and fs > 0):
+        raise UserError(f"--fs must be a positive sampling rate [Hz], got {fs}")
+    if not (math.isfinite(duration) and duration > 0):
+        raise UserError(f"--duration must be > 0 [s], got {duration}")
+    n = round(fs * duration)
+    if n < 2:
+        raise UserError(f"--fs {fs:g} Hz x --duration {duration:g} s gives {n} sample(s); "
+                        "at least 2 are needed")
+    if n > MAX_SAMPLES:
+        raise UserError(f"--fs {fs:g} Hz x --duration {duration:g} s gives {n:.3g} samples per "
+                        f"signal, more than the limit {MAX_SAMPLES:,} "
+                        "(pipelines.simulate.MAX_SAMPLES); ask for less")
+    if not 0 <= harmonics <= MAX_HARMONICS:
+        raise UserError(f"--harmonics must lie in [0, {MAX_HARMONICS:,}], got {harmonics}")
+    f_top = harmonics * params.omega / (2 * math.pi)
+    if f_top >= fs / 2:
+        raise UserError(f"--harmonics {harmonics} reaches {f_top:.1f} Hz, not below the "
+                        f"Nyquist frequency --fs / 2 = {fs / 2:.1f} Hz; raise --fs or lower "
+                        "--harmonics")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; see ``--help``. Returns the exit code."""
     args = build_parser().parse_args(argv)
     say = (lambda *a, **k: None) if args.quiet else print
     params = load_parameters(args.config, args.sets)
+    check_signal_size(params, args)  # before --out is created: a bad value writes nothing
     out: Path = args.out
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
-    written = _figures_and_csv(params, args, out)
+    try:
+        written = _figures_and_csv(params, args, out)
+    except BaseException:
+        if created and not any(out.iterdir()):
+            out.rmdir()  # ours and empty: leave no folder behind
+        raise
     table, more = _wear_study(params, args, out)
     written += more
     say(f"pump: {args.config or 'Table 1 defaults'}"

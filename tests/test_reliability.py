@@ -14,6 +14,7 @@ from test_models_data import tiny_table
 
 from models import Split, train_model
 from pipelines import generate, train
+from pipelines import simulate as simulate_cli
 from pipelines._cli import run
 
 ONE_GRADE = """
@@ -107,3 +108,49 @@ def test_generate_refuses_a_foreign_file_with_a_part_file_name(one_grade, tmp_pa
         assert "part-u000-op00-c000.parquet" in err and "no manifest" in err
         assert (out / "part-u000-op00-c000.parquet").read_bytes() == data
         assert sorted(p.name for p in out.iterdir()) == ["part-u000-op00-c000.parquet"]
+
+
+# ---------------------------------------------- 4. huge values are refused before planning --
+@pytest.mark.parametrize(("toml", "what"), [
+    ("recordings_per_grade = 1000000000000\n", "the dataset's recordings"),
+    ("[units]\ncount = 1000000000000\n", "'units.count'"),
+    ("harmonics = 1000000000\nfs = 1e12\n", "'harmonics'"),
+    ("duration = 1e9\n", "the samples per recording"),
+    ("fs = 1e12\n", "the samples per recording"),
+    ("duration = 400.0\nshard_size = 64\n", "the memory of one worker"),
+    ("recordings_per_grade = 1000\nduration = 20.0\n", "the dataset's size in bytes"),
+])
+def test_huge_config_values_are_refused_and_nothing_is_written(tmp_path, capsys, toml, what):
+    # Each used to plan for minutes, die in a MemoryError traceback, or leave an
+    # "incomplete" manifest behind after failing to allocate terabytes.
+    import time
+
+    (tmp_path / "huge.toml").write_text(toml)
+    out = tmp_path / "out"
+    t0 = time.perf_counter()
+    assert cli(generate, ["--config", tmp_path / "huge.toml", "--out", out, "--quiet"]) == 2
+    assert time.perf_counter() - t0 < 5.0  # refused from the counts, not after planning
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and what in err and "exceeds the limit" in err, err
+    assert not out.exists()
+
+
+def test_a_huge_recordings_per_grade_option_is_refused(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert cli(generate, ["--recordings-per-grade", 10**12, "--out", out]) == 2
+    assert "exceeds the limit" in capsys.readouterr().err and not out.exists()
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--duration", "1e7"], "more than the limit"),
+    (["--duration", "0"], "--duration must be > 0"),
+    (["--fs", "nan"], "--fs must be a positive"),
+    (["--fs", "1000"], "not below the Nyquist frequency"),
+])
+def test_simulate_refuses_bad_signal_sizes_and_leaves_no_folder(tmp_path, capsys, args,
+                                                               message):
+    out = tmp_path / "sim"
+    assert cli(simulate_cli, ["--out", out, "--quiet", *args]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and "Traceback" not in err
+    assert not out.exists()
