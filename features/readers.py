@@ -369,7 +369,10 @@ def write_recording(path: str | os.PathLike, recording: Recording | Mapping[str,
     Stored precision: float64 everywhere except WAV (float32) and UFF (ASCII, 12
     significant digits; the increment 1/fs has 6). CSV and Parquet hold a ``time``
     column [s]; MAT and NPZ a scalar ``fs`` and a ``units`` string; WAV the channel
-    names in a LIST/INFO chunk; TDMS ``wf_increment``/``unit_string`` properties.
+    names in a LIST/INFO chunk; TDMS ``wf_increment``/``unit_string`` properties. The
+    time of the first sample (a Recording's ``time_offset`` [s]) is kept by every format:
+    the time column (CSV, Parquet), a scalar ``time_offset`` (MAT, NPZ), the LIST/INFO
+    comment (WAV), ``wf_start_offset`` (TDMS) and the abscissa minimum (UFF).
     """
     path = Path(path)
     if isinstance(recording, Recording):
@@ -738,6 +741,8 @@ def _vector_or_scalar(name: str, arr: np.ndarray, raw: _Raw, skipped: list[str])
         value = float(arr.ravel()[0])
         if name.lower() in _FS_NAMES:
             raw.fs = value
+        elif name.lower() == "time_offset":  # written by write_recording: first sample [s]
+            raw.time_offset = value
         else:
             raw.metadata["rpm" if name.lower().endswith("rpm") else name] = value
     elif sum(d > 1 for d in arr.shape) == 1:  # (N,), (N, 1) or MATLAB's (1, N)
@@ -964,7 +969,7 @@ def _riff_chunks(data: bytes) -> Iterator[tuple[bytes, bytes]]:
 def _read_wav(data: bytes) -> _Raw:
     from scipy.io import wavfile
 
-    names, units = None, None
+    names, units, offset = None, None, 0.0
     if data[:4] not in (b"RIFF", b"RF64") or data[8:12] != b"WAVE":
         raise _Fail("not a WAV file (no RIFF/WAVE header)")
     if data[:4] == b"RIFF":
@@ -978,8 +983,11 @@ def _read_wav(data: bytes) -> _Raw:
                     text = body[pos + 8:pos + 8 + size].split(b"\0")[0].decode("utf-8", "replace")
                     if sid == b"ICMT" and (m := re.search(r"channels=([^;]*)", text)):
                         names = m.group(1).split(",")
-                        if u := re.search(r"units=(\S+)", text):
+                        if u := re.search(r"units=([^;\s]+)", text):
                             units = u.group(1)
+                        if o := re.search(r"time_offset=([^;\s]+)", text):
+                            with contextlib.suppress(ValueError):
+                                offset = float(o.group(1))
                     pos += 8 + size + (size & 1)
         if b"fmt " not in ids or b"data" not in ids:
             raise _Fail("truncated or incomplete WAV file (no 'fmt ' or 'data' chunk)")
@@ -1012,6 +1020,7 @@ def _read_wav(data: bytes) -> _Raw:
         names = [f"ch{j}" for j in range(samples.shape[1])]
     raw.columns = _named(names, samples.astype(np.float64).T)
     raw.fs, raw.units = float(rate), units
+    raw.time_offset = offset if np.isfinite(offset) else 0.0
     return raw
 
 
@@ -1182,6 +1191,8 @@ _READERS = {"csv": _read_csv, "parquet": _read_parquet, "wav": _read_wav, "mat":
 # --------------------------------------------------------------------------------------
 
 _NAME_OK = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+#: Names the writers use for the time base and the file's own scalars.
+_RESERVED_NAMES = ("time", "fs", "units", "time_offset")
 
 
 def _check_channels_for_writing(path: Path, chans: Mapping[str, Any]) -> dict[str, np.ndarray]:
@@ -1189,9 +1200,10 @@ def _check_channels_for_writing(path: Path, chans: Mapping[str, Any]) -> dict[st
         raise RecordingError(path, "no channels to write")
     out = {}
     for name, values in chans.items():
-        if not _NAME_OK.match(str(name)) or str(name).lower() in ("time", "fs", "units"):
+        if not _NAME_OK.match(str(name)) or str(name).lower() in _RESERVED_NAMES:
             raise RecordingError(path, f"channel name {name!r} cannot be written: use letters, "
-                                 "digits and '_', starting with a letter (not time/fs/units)")
+                                 "digits and '_', starting with a letter (not "
+                                 f"{'/'.join(_RESERVED_NAMES)})")
         arr = np.asarray(values, dtype=np.float64)
         if arr.ndim != 1 or arr.size < 2 or not np.all(np.isfinite(arr)):
             raise RecordingError(path, f"channel {name!r} must be a finite 1-D array of at least "
@@ -1232,7 +1244,8 @@ def _write_wav(chans: dict[str, np.ndarray], fs: float, offset: float) -> bytes:
         raise _Fail(f"WAV stores an integer sampling rate; fs={fs} Hz is not one")
     buf = io.BytesIO()
     wavfile.write(buf, int(round(fs)), np.column_stack(list(chans.values())).astype(np.float32))
-    text = f"pumpwear channels={','.join(chans)}; units=m/s^2".encode("ascii") + b"\0"
+    text = (f"pumpwear channels={','.join(chans)}; units=m/s^2; "
+            f"time_offset={float(offset)!r}").encode("ascii") + b"\0"
     info = b"INFO" + b"ICMT" + struct.pack("<I", len(text)) + text + b"\0" * (len(text) & 1)
     out = bytearray(buf.getvalue()) + b"LIST" + struct.pack("<I", len(info)) + info
     out[4:8] = struct.pack("<I", len(out) - 8)
@@ -1244,13 +1257,15 @@ def _write_mat(chans: dict[str, np.ndarray], fs: float, offset: float) -> bytes:
 
     buf = io.BytesIO()
     variables = {k: v[:, None] for k, v in chans.items()}
-    scipy.io.savemat(buf, {**variables, "fs": fs, "units": "m/s^2"}, format="5")
+    scipy.io.savemat(buf, {**variables, "fs": fs, "units": "m/s^2", "time_offset": offset},
+                     format="5")
     return buf.getvalue()
 
 
 def _write_npz(chans: dict[str, np.ndarray], fs: float, offset: float) -> bytes:
     buf = io.BytesIO()
-    np.savez(buf, **chans, fs=np.float64(fs), units=np.array("m/s^2"))
+    np.savez(buf, **chans, fs=np.float64(fs), units=np.array("m/s^2"),
+             time_offset=np.float64(offset))
     return buf.getvalue()
 
 

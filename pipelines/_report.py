@@ -27,6 +27,17 @@ def format_metrics(target: str, report: dict) -> str:
     return line
 
 
+def format_limit(limit_factor: Any) -> str:
+    """The dataset's limit factor for a summary line; ``None`` when it did not converge.
+
+    With explicit ``[[wear.grades]]`` a dataset can be generated although the loop areas
+    never settle within the sweep: its manifest then has ``limit_factor = None``.
+    """
+    if limit_factor is None:
+        return "none (the loop areas do not converge within the sweep; beyond_limit is false)"
+    return format(float(limit_factor), "g")
+
+
 def snr_label(snr: float) -> str:
     """``"inf"`` for noiseless, else the SNR in dB."""
     return "noiseless" if math.isinf(float(snr)) else f"{float(snr):g} dB"

@@ -32,6 +32,7 @@ from simulate.dataset import load_config
 
 from . import evaluate, generate, score, train
 from ._cli import parser, run
+from ._report import format_limit
 
 TARGETS = (("grade", "grade"), ("beyond_limit", "limit"), ("severity", "severity"))
 
@@ -91,7 +92,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                      "--workers", args.workers, "--overwrite", "--quiet"])  # fmt: skip
     manifest = json.loads((data / "_manifest.json").read_text())
     print(f"{manifest['rows']} recordings in {data} ({time.perf_counter() - t:.0f} s); "
-          f"limit_factor = {manifest['limit_factor']:g}")
+          f"limit_factor = {format_limit(manifest['limit_factor'])}")
 
     models = {}
     for target, name in TARGETS:

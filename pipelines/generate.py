@@ -11,6 +11,7 @@ from pathlib import Path
 from simulate.dataset import generate, load_config
 
 from ._cli import UserError, parser, run
+from ._report import format_limit
 
 EPILOG = """\
 examples:
@@ -86,7 +87,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         grades = ", ".join(f"{g['name']} [{g['low']:g}, {g['high']:g})" for g in manifest["grades"])
         print(f"wrote {manifest['rows']} recordings in {len(manifest['files'])} files "
               f"({size:.1f} MB) to {args.out} in {time.perf_counter() - t0:.1f} s")  # fmt: skip
-        print(f"limit_factor = {manifest['limit_factor']:g} (C_Sw, K_Sw x factor); "
+        print(f"limit_factor = {format_limit(manifest['limit_factor'])} (C_Sw, K_Sw x factor); "
               f"grades: {grades}")
         print(f"dataset identity {manifest['identity']}")
     return 0

@@ -90,15 +90,26 @@ def test_round_trip_every_format(tmp_path, fmt, gz):
         np.testing.assert_allclose(rec.channels[name], want, rtol=rtol, atol=0)
 
 
-@pytest.mark.parametrize("fmt", ["csv", "parquet", "tdms", "uff"])
-def test_round_trip_keeps_tachometer_and_time_offset(tmp_path, fmt):
+@pytest.mark.parametrize("gz", ["", ".gz"])
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_round_trip_keeps_tachometer_and_time_offset(tmp_path, fmt, gz):
+    # WAV, MAT and NPZ used to drop the time offset silently (read back as 0).
     fs = 10000.0
     rec = Recording(channels=_signals(1), fs=fs, tachometer=_tacho(fs, N, 50.0),
                     time_offset=0.25)
-    back = read_recording(write_recording(tmp_path / f"r.{SUFFIX[fmt]}", rec))
+    back = read_recording(write_recording(tmp_path / f"r.{SUFFIX[fmt]}{gz}", rec))
     assert back.names == rec.names and back.fs == fs
     np.testing.assert_array_equal(back.tachometer, rec.tachometer)  # 0/5 V: exact everywhere
     assert back.time_offset == pytest.approx(0.25, abs=1e-12)  # 0.25 is exact in every format
+    if fmt in ("wav", "mat", "npz", "tdms"):  # stored as a double (WAV: its repr): exact
+        odd = Recording(channels=_signals(1), fs=fs, time_offset=1 / 3)
+        back = read_recording(write_recording(tmp_path / f"o.{SUFFIX[fmt]}{gz}", odd))
+        assert back.time_offset == 1 / 3
+
+
+def test_time_offset_is_not_a_channel_name(tmp_path):
+    with pytest.raises(RecordingError, match="cannot be written"):
+        write_recording(tmp_path / "r.npz", {"time_offset": np.zeros(4)}, FS)
 
 
 @pytest.mark.parametrize("fmt", ["csv", "parquet", "mat", "npz", "tdms", "uff"])

@@ -154,3 +154,22 @@ def test_simulate_refuses_bad_signal_sizes_and_leaves_no_folder(tmp_path, capsys
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err and "Traceback" not in err
     assert not out.exists()
+
+
+# ------------------------------------------- 11. a limit that never converges is printed --
+def test_a_limit_that_never_converges_is_reported_not_a_traceback(tmp_path, capsys):
+    # With explicit grades the plan allows limit_factor = None; pipelines.generate (and
+    # pipelines.demo) then crashed formatting None with ':g'.
+    from pipelines._report import format_limit
+
+    (tmp_path / "c.toml").write_text(ONE_GRADE.replace("[units]\ncount = 4", "[units]\ncount = 1")
+                                     + "[wear]\nlimit_tol = 1e-12\n")
+    assert cli(generate, ["--config", tmp_path / "c.toml", "--out", tmp_path / "d",
+                          "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "limit_factor = none (the loop areas do not converge" in out
+    from simulate.dataset import read_dataset
+
+    table, manifest = read_dataset(tmp_path / "d")
+    assert manifest["limit_factor"] is None and not table["beyond_limit"].any()
+    assert format_limit(8.0) == "8"
