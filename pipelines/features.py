@@ -5,6 +5,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import json
 import multiprocessing
+import os
 import time
 from collections import deque
 from collections.abc import Iterator, Sequence
@@ -17,7 +18,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from features import FeatureExtractor, reference_to_baseline
-from simulate._util import atomic_path, progress
+from simulate._util import atomic_path, exit_with_parent, progress
 from simulate.dataset import dataset_files
 
 from ._cli import UserError, parser, run
@@ -133,7 +134,8 @@ def _results(params, channels, scalars, tasks, workers) -> Iterator[pa.Table]:
             yield _extract(params, channels, scalars, t)
         return
     ctx = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,  # workers end with us
+                                initializer=exit_with_parent, initargs=(os.getpid(),)) as ex:
         pending: deque[cf.Future] = deque()
         it = iter(tasks)
         for t in it:

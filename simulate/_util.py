@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import sys
 import tempfile
+import threading
+import time
 import tomllib
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -66,6 +69,46 @@ def read_toml(path: str | os.PathLike, what: str,
         raise error(f"{path}: is a directory, not a {what} file") from None
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{path}: not valid TOML ({exc})") from None
+
+
+#: prctl option: the signal a process gets when its parent dies (linux/prctl.h).
+_PR_SET_PDEATHSIG = 1
+
+
+def exit_with_parent(parent_pid: int, poll: float = 0.5) -> None:
+    """End this process when ``parent_pid``, its parent, dies: for a pool's initializer.
+
+    A worker of a process pool whose parent is killed (``kill -9``) would otherwise go on
+    computing, and then wait for work forever, as an orphan. On Linux the kernel sends
+    SIGKILL when the parent dies (``prctl(PR_SET_PDEATHSIG)``, through ctypes); everywhere
+    a daemon thread also checks every ``poll`` seconds [s] that the parent is still the
+    same process, and ends this one with ``os._exit`` when it is not.
+
+    Parameters
+    ----------
+    parent_pid : int
+        ``os.getpid()`` of the process that starts the pool.
+    poll : float
+        Interval of the parent check [s].
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):  # no libc prctl: the watchdog below still works
+            pass
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def progress(iterable: Iterable[T], *, total: int | None = None, desc: str = "",

@@ -6,6 +6,8 @@ tiny (a few recordings of 0.2 s at 5 kHz) so that the whole module runs in secon
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -173,3 +175,62 @@ def test_a_limit_that_never_converges_is_reported_not_a_traceback(tmp_path, caps
     table, manifest = read_dataset(tmp_path / "d")
     assert manifest["limit_factor"] is None and not table["beyond_limit"].any()
     assert format_limit(8.0) == "8"
+
+
+# ------------------------------------------------ 10. workers end when their parent dies --
+def _children(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(entry.name))
+    return out
+
+
+def _running(pid: int) -> bool:
+    """Whether ``pid`` exists and is not a zombie (dead, not yet reaped)."""
+    try:
+        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+def test_generate_workers_exit_when_the_parent_is_killed(tmp_path):
+    # After `kill -9` of pipelines.generate its pool workers used to run on (parent PID 1)
+    # for minutes and then wait for work forever.
+    import os
+    import signal
+    import time
+
+    (tmp_path / "c.toml").write_text(
+        "recordings_per_grade = 8\nfs = 5000.0\nduration = 1.0\nharmonics = 98\n"
+        "shard_size = 4\n[units]\ncount = 4\n[operating_points]\ncount = 2\n")
+    proc = subprocess.Popen([sys.executable, "-m", "pipelines.generate", "--config", "c.toml",
+                             "--out", "d", "--workers", "2", "--quiet"], cwd=tmp_path)
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 60
+        while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.05)
+            workers = _children(proc.pid)
+        assert len(workers) == 2, "the pool did not start"
+        time.sleep(0.3)  # the workers are computing their first shards
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        # SIGKILL from the kernel is immediate; the watchdog polls every 0.5 s: 5 s is ample
+        deadline = time.monotonic() + 5
+        while any(map(_running, workers)) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not any(map(_running, workers)), "orphaned workers still running"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for pid in workers:  # only the workers this test started
+            if _running(pid):
+                os.kill(pid, signal.SIGKILL)

@@ -32,7 +32,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .._util import atomic_path, atomic_write_text
+from .._util import atomic_path, atomic_write_text, exit_with_parent
 from ..parameters import UNITS as PARAM_UNITS
 from ..parameters import PumpParameters
 from ..schema import CHANNEL_UNIT, COLUMN_UNITS, DATASET_SCHEMA_VERSION
@@ -343,7 +343,8 @@ def _iter_local(raw, pdata, shards, workers) -> Iterator[tuple[Shard, bytes]]:
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
     import pandas  # noqa: F401 - pyarrow imports it on the first table (0.2 s): once, here
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,  # workers end with us
+                                initializer=exit_with_parent, initargs=(os.getpid(),)) as ex:
         pending: dict[cf.Future, Shard] = {}
         it = iter(shards)
         for s in it:  # keep at most 2 shards per worker in flight: bounded memory
