@@ -234,3 +234,25 @@ def test_generate_workers_exit_when_the_parent_is_killed(tmp_path):
         for pid in workers:  # only the workers this test started
             if _running(pid):
                 os.kill(pid, signal.SIGKILL)
+
+
+# ------------------------- 6. the commands work from any folder, whatever folders it holds --
+def test_commands_run_from_a_folder_holding_package_named_folders(tmp_path):
+    # With the old `pip install -e .` (an import hook after the path search) a `models/`
+    # folder in the working directory, as the demo writes (out/demo/models/), was imported
+    # as a namespace package: "cannot import name 'load_bundle' from 'models'".
+    for name in ("models", "features", "simulate", "pipelines", "benchmarks"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "grade.zip").write_bytes(b"not a model")
+    modules = ["pipelines.simulate", "pipelines.limit", "pipelines.generate",
+               "pipelines.features", "pipelines.train", "pipelines.evaluate", "pipelines.score",
+               "pipelines.demo"]
+    code = f"import importlib\nfor m in {modules!r}:\n    importlib.import_module(m)\nprint('ok')"
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                          text=True)
+    assert proc.returncode == 0 and proc.stdout == "ok\n", proc.stderr
+    proc = subprocess.run([sys.executable, "-m", "pipelines.score", "--model",
+                           "models/grade.zip", "r.csv"], cwd=tmp_path, capture_output=True,
+                          text=True)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.startswith("pipelines.score: error: models/grade.zip: not a pumpwear")
