@@ -633,6 +633,7 @@ def _assemble(path: Path, fmt: str, raw: _Raw, *, fs: float | None, units: str |
         used_units.add(unit)
     if not cols:
         raise _Fail("no acceleration channels in the file")
+    warn += _clipping_warnings(cols)
 
     inverse = {src: dst for dst, src in resolved.items()}
     out: dict[str, np.ndarray] = {}
@@ -652,6 +653,37 @@ def _assemble(path: Path, fmt: str, raw: _Raw, *, fs: float | None, units: str |
     return Recording(channels=out, fs=rate, source=str(path), format=fmt, tachometer=tachometer,
                      time_offset=float(offset), units=",".join(sorted(used_units)) or "m/s2",
                      warnings=tuple(warn), metadata=dict(raw.metadata))
+
+
+#: A flat top: at least this many samples, and this fraction of them, sit at a channel's
+#: maximum (or minimum) in runs of two or more (isolated equal peaks are no flat top) ...
+_CLIP_MIN_SAMPLES, _CLIP_MIN_FRACTION = 5, 1e-4
+#: ... and the extreme holds this many times the samples of the next value inside it: a
+#: smooth peak, even quantised, passes through its top levels about equally fast.
+_CLIP_RATIO = 4.0
+
+
+def _clipping_warnings(cols: Mapping[str, np.ndarray]) -> list[str]:
+    """A warning for each channel with flat tops at its extremes (clipped at ADC rails?)."""
+    out = []
+    for name, v in cols.items():
+        hi, lo = float(v.max()), float(v.min())
+        if not hi > lo:
+            continue
+        need = max(_CLIP_MIN_SAMPLES, _CLIP_MIN_FRACTION * v.size)
+        for edge, inner in ((hi, float(np.max(v, where=v < hi, initial=-np.inf))),
+                            (lo, float(np.min(v, where=v > lo, initial=np.inf)))):
+            eq = v == edge
+            held = eq[1:] & eq[:-1]  # the extreme held from one sample to the next
+            at = int(np.count_nonzero(held)) + int(np.count_nonzero(np.diff(held.view(np.int8))
+                                                                   == 1)) + int(held[0])
+            near = int(np.count_nonzero(v == inner))
+            if at >= need and at >= _CLIP_RATIO * near:
+                out.append(f"channel {name!r}: {at} samples ({100 * at / v.size:.2g} %) sit at "
+                           f"its {'maximum' if edge == hi else 'minimum'} {edge:.6g}: clipped at "
+                           "the ADC's range? Clipping distorts the features")
+                break
+    return out
 
 
 def _resolve_map(cols: Mapping[str, np.ndarray], channel_map: Mapping[str, str] | None,

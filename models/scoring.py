@@ -17,8 +17,11 @@ feature variants) and a recording as channel arrays [m/s^2] at ``fs`` [Hz]:
    warning); ``shaft_source`` says which.
 4. **Windows.** The recording is cut into consecutive windows of the training
    duration (``metadata["duration"]`` [s]); a recording shorter than one window is
-   a ``ValueError``. Class probabilities (and the log-factor predictions of a
-   severity model) are averaged over the windows.
+   a ``ValueError``. Each window is kept in float64 with its own mean removed (and,
+   for the ``scale_free`` variant, multiplied by an exact power of two), so that a DC
+   offset, a gain or the magnitude of the numbers changes nothing. Class
+   probabilities (and the log-factor predictions of a severity model) are averaged
+   over the windows.
 5. **Out of distribution.** The variant's OOD detector scores each window
    (``models.ood``); the recording's ``ood_score`` is the median over windows, and
    non-finite features count as infinitely far. Above 1 the variant is out of
@@ -84,7 +87,11 @@ def estimate_shaft_hz(signals: np.ndarray, fs: float, *, n_pistons: int = 7
     """
     from features import estimate_shaft_hz as estimate
 
-    est = estimate(np.atleast_2d(np.asarray(signals, dtype=float)), fs, n_pistons=n_pistons)
+    x = np.atleast_2d(np.asarray(signals, dtype=float))
+    peak = float(np.max(np.abs(x))) if x.size else 0.0
+    if peak > 0 and math.isfinite(peak):  # an exact power of two: the estimate is scale-free
+        x = np.ldexp(x, -int(np.frexp(peak)[1]))
+    est = estimate(x, fs, n_pistons=n_pistons)
     return float(est.shaft_hz), float(est.score)
 
 
@@ -142,17 +149,40 @@ def _candidates(bundle: ModelBundle, available: set[str], base_available: set[st
     return usable, general, ([] if usable else first_missing)
 
 
+def scale_exponent(signals: Mapping[str, np.ndarray]) -> int:
+    """``e`` with ``max |x| 2^-e`` in [0.5, 1): the exact power-of-two scale of a recording.
+
+    Multiplying by ``2^-e`` (``np.ldexp``) is exact in binary floating point, so
+    dimensionless features of the scaled windows are those of the recording itself, at
+    any magnitude float64 can hold (no overflow in squares or spectra).
+    """
+    peak = max((float(np.max(np.abs(a))) for a in signals.values()), default=0.0)
+    return int(np.frexp(peak)[1]) if peak > 0 and math.isfinite(peak) else 0
+
+
 def _window_table(signals: Mapping[str, np.ndarray], fs: float, shaft_hz: float,
                   duration: float | None, channels: Sequence[str], what: str,
-                  grade_index: int) -> pd.DataFrame:
+                  grade_index: int, exponent: int = 0) -> pd.DataFrame:
+    """Consecutive windows of the training duration, one row each, in float64.
+
+    Each window is multiplied by ``2^-exponent`` (exact) and its own mean is removed, in
+    float64, before anything else sees it: a DC offset, a large magnitude or a storage in
+    other units loses nothing (a cast to float32 first would round a small signal on a
+    large offset away, and turn values beyond 3.4e38 into infinities).
+    """
     n = next(iter(signals.values())).size
     w = n if duration is None else int(round(duration * fs))
     if w < 1 or n < w:
         raise ValueError(f"{what}: {n / fs:.4g} s is shorter than one window of the model's "
                          f"training duration ({w / fs:.4g} s)")
     k = n // w
-    rows = {c: [signals[c][i * w:(i + 1) * w].astype(np.float32) for i in range(k)]
-            for c in channels}
+
+    def window(x: np.ndarray) -> np.ndarray:
+        x = np.ldexp(x, -exponent) if exponent else np.array(x, dtype=np.float64)
+        x -= x.mean()
+        return x
+
+    rows = {c: [window(signals[c][i * w:(i + 1) * w]) for i in range(k)] for c in channels}
     return pd.DataFrame({"recording_id": [f"{what} window {i}" for i in range(k)],
                          "unit_id": 0, "operating_point": 0, "grade_index": grade_index,
                          "fs": float(fs), "omega": 2 * math.pi * shaft_hz, **rows,
@@ -263,7 +293,10 @@ def score_recording(bundles: ModelBundle | Sequence[ModelBundle], signals: Mappi
             chans = info.get("channels") or bundle.metadata.get("channels") or sorted(
                 set(sig) if base is None else set(sig) & set(base))
             duration = bundle.metadata.get("duration")
-            table = _window_table(sig, fs, shaft_hz, duration, chans, name, 1)
+            # Dimensionless features: the recording at an exact power-of-two scale.
+            exponent = scale_exponent({c: sig[c] for c in chans}) if variant == "scale_free" \
+                else 0
+            table = _window_table(sig, fs, shaft_hz, duration, chans, name, 1, exponent)
             n_win = len(table)
             if variant == "baseline":
                 b_hz = shaft_hz if out["shaft_source"] == "given" else estimate_shaft_hz(

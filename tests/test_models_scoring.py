@@ -63,10 +63,16 @@ def test_probabilities_are_averaged_over_the_windows(bundles):
     joined = {c: np.concatenate([healthy[c], worn[c]]) for c in CHANNELS}
     r = score_recording(b["grade"], joined, FS, shaft_hz=HZ)
     model, _, _ = b["grade"].get("scale_free")
-    # The windows are stored as float32, like the dataset's channel columns.
+    # The windows are float64 with their own mean removed, scaled by the recording's exact
+    # power of two (scale-free features do not change under it).
+    e = int(np.frexp(max(np.abs(joined[c]).max() for c in CHANNELS))[1])
+
+    def win(x):
+        x = np.ldexp(x, -e)
+        return x - x.mean()
+
     rows = pd.DataFrame({"fs": FS, "omega": OMEGA,
-                         **{c: [healthy[c].astype(np.float32), worn[c].astype(np.float32)]
-                            for c in CHANNELS}})
+                         **{c: [win(healthy[c]), win(worn[c])] for c in CHANNELS}})
     expected = model.predict_proba(rows).mean(axis=0)
     got = [r["probabilities"][str(c)] for c in model.classes_]
     np.testing.assert_allclose(got, expected, rtol=1e-12)
@@ -185,3 +191,46 @@ def test_a_one_class_limit_model_is_never_read_as_beyond_the_limit(tmp_path):
     with pytest.raises(ValueError, match=r"one\.zip: the beyond_limit model \(model\) knows only "
                                          r"the class False"):
         score_recording(bundle, {"P1_x": np.sin(np.arange(3000.0))}, FS, shaft_hz=HZ)
+
+
+@pytest.mark.parametrize("change", ["gravity offset", "offset 1e3", "times 2^140",
+                                    "times 2^-140", "int16 WAV"])
+def test_harmless_transformations_give_the_same_wear_result(bundles, tmp_path, change):
+    # The windows used to be cast to float32 before their mean was removed: an offset
+    # rounded a small signal away, and values beyond 3.4e38 became infinite.
+    from features.readers import read_recording
+
+    b, unit = bundles
+    models = [b["grade"], b["severity"]]  # scale-free features: no baseline given
+    sig = _recording(unit, 64.0, 0.6)
+    if change == "int16 WAV":  # 16-bit counts, scaled by 2^-15 (exact): guards that path
+        lsb = 2.0**-18  # [m/s^2]: the signal (~0.02 m/s^2) spans about +-5000 counts
+        sig = {c: np.round(v / lsb) * lsb for c, v in sig.items()}
+        counts = np.column_stack([np.round(sig[c] / lsb) for c in CHANNELS]).astype(np.int16)
+        from scipy.io import wavfile
+
+        wavfile.write(tmp_path / "r.wav", int(FS), counts)
+        rec = read_recording(tmp_path / "r.wav", channel_map={c: f"ch{j}" for j, c in
+                                                             enumerate(CHANNELS)})
+        other = dict(rec.channels)
+    else:
+        other = {"gravity offset": lambda v: v + 9.80665, "offset 1e3": lambda v: v + 1e3,
+                 "times 2^140": lambda v: np.ldexp(v, 140),
+                 "times 2^-140": lambda v: np.ldexp(v, -140)}[change]
+        other = {c: other(v) for c, v in sig.items()}
+    ref = score_recording(models, sig, FS, shaft_hz=HZ)
+    got = score_recording(models, other, FS, shaft_hz=HZ)
+    assert not ref["ood"] and got["grade"] == ref["grade"] and got["ood"] == ref["ood"]
+    if change.startswith(("times", "int16")):  # exact powers of two: bit for bit
+        assert got["probabilities"] == ref["probabilities"]
+        assert got["severity"] == ref["severity"] and got["ood_score"] == ref["ood_score"]
+    else:
+        # An offset stored in float64 rounds each sample to its ulp (1.1e-13 m/s^2 at 1e3,
+        # 6e-12 of the 0.02 m/s^2 signal); the features amplify that at most ~1e5-fold
+        # (an offset of 1e6 moved them by 2.5e-5 relative), so they move by < 1e-6: the
+        # trees answer the same unless a feature lies that close to a split, and the OOD
+        # distance and the severity move by less than 1e-6.
+        for k, p in ref["probabilities"].items():
+            assert got["probabilities"][k] == pytest.approx(p, abs=1e-9)
+        assert got["severity"] == pytest.approx(ref["severity"], rel=1e-6)
+        assert got["ood_score"] == pytest.approx(ref["ood_score"], rel=1e-6)

@@ -580,3 +580,23 @@ def test_wav_info_chunk_is_valid_riff(tmp_path):
     data, rate = soundfile.read(io.BytesIO(payload), dtype="float32")
     assert rate == FS and data.shape == (N, 2)
     np.testing.assert_array_equal(data[:, 0], _signals()["P1_x"].astype(np.float32))
+
+
+def test_clipped_channels_get_a_warning(tmp_path):
+    chans = _signals(3)
+    peak = np.abs(chans["P7_z"]).max()
+    clipped = chans | {"P7_z": np.clip(chans["P7_z"], -0.8 * peak, 0.8 * peak)}
+    rec = read_recording(write_recording(tmp_path / "c.npz", clipped, FS))
+    assert len(rec.warnings) == 1 and "channel 'P7_z'" in rec.warnings[0]
+    assert "clipped" in rec.warnings[0] and "maximum" in rec.warnings[0]
+    # 16-bit quantisation of a smooth signal and integer PCM at full level are no clipping:
+    # the top codes are held about as long as the ones just inside them.
+    t = np.arange(40000) / FS
+    smooth = np.round(3000 * np.sin(2 * np.pi * 50 * t) + 800 * np.sin(2 * np.pi * 350 * t))
+    rec = read_recording(write_recording(tmp_path / "q.npz", {"P1_x": smooth}, FS))
+    assert rec.warnings == ()
+    pcm = io.BytesIO()
+    wavfile.write(pcm, int(FS), np.clip(smooth * 20, -32768, 32767).astype(np.int16))
+    (tmp_path / "pcm.wav").write_bytes(pcm.getvalue())
+    rec = read_recording(tmp_path / "pcm.wav")
+    assert any("clipped" in w and "'ch0'" in w for w in rec.warnings)  # rails of int16
