@@ -43,6 +43,7 @@ Conventions
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import dataclasses
 import gzip
 import io
@@ -75,6 +76,18 @@ __all__ = [
 
 #: Formats understood by :func:`read_recording` and :func:`write_recording`.
 FORMATS: tuple[str, ...] = ("csv", "parquet", "wav", "mat", "npz", "tdms", "uff")
+
+#: Default cap on a file's (decompressed) size [B]: bigger files are refused before they
+#: are read (``max_bytes=`` of the readers, ``--max-bytes`` of ``pipelines.score``).
+MAX_BYTES: int = 4 << 30
+#: Default cap on the samples of a recording, all channels together (``max_samples=``,
+#: ``--max-samples``): 100 million samples are 800 MB as float64.
+MAX_SAMPLES: int = 100_000_000
+#: A gzip stream that expands more than this is refused (real recordings compress a few
+#: times at most; a "gzip bomb" of zeros expands a thousand times).
+MAX_GZIP_RATIO: float = 200.0
+_LIMIT_SAMPLES: contextvars.ContextVar[int] = contextvars.ContextVar("max_samples",
+                                                                     default=MAX_SAMPLES)
 
 #: Acceleration units accepted by ``units=`` and their factor to [m/s^2].
 ACCELERATION_UNITS: dict[str, float] = {"m/s2": 1.0, "g": STANDARD_GRAVITY, "mm/s2": 1e-3}
@@ -210,7 +223,15 @@ class Recording:
 
 
 def _frozen(values: Any) -> np.ndarray:
-    arr = np.array(values, dtype=np.float64)  # a copy: the caller's array stays writable
+    """``values`` as a read-only float64 array: a copy, so the caller's array stays writable.
+
+    An array that is already read-only, float64 and contiguous is kept as it is (nobody
+    can write it): the readers hand their own arrays over without a second copy.
+    """
+    if (isinstance(values, np.ndarray) and values.dtype == np.float64 and values.ndim == 1
+            and values.flags.c_contiguous and not values.flags.writeable):
+        return values
+    arr = np.array(values, dtype=np.float64)
     arr.setflags(write=False)
     return arr
 
@@ -239,7 +260,8 @@ class _Fail(Exception):
 
 def read_recording(path: str | os.PathLike, *, format: str = "auto", fs: float | None = None,
                    units: str | None = None, channel_map: Mapping[str, str] | None = None,
-                   channels: Iterable[str] | None = None, row: int | None = None) -> Recording:
+                   channels: Iterable[str] | None = None, row: int | None = None,
+                   max_bytes: int | None = None, max_samples: int | None = None) -> Recording:
     """Read a vibration recording from a file of any supported format.
 
     Parameters
@@ -262,6 +284,13 @@ def read_recording(path: str | os.PathLike, *, format: str = "auto", fs: float |
     row : int, optional
         For Parquet datasets with one recording per row (list columns): the row to read
         (default 0, with a warning when the file holds several).
+    max_bytes : int, optional
+        Refuse a file bigger than this [B] once decompressed (default :data:`MAX_BYTES`);
+        a gzip stream expanding more than :data:`MAX_GZIP_RATIO` times is refused too.
+    max_samples : int, optional
+        Refuse a recording of more samples, all channels together (default
+        :data:`MAX_SAMPLES`); checked before the samples are converted where the format
+        says how many it holds. Text tables are parsed as a stream, never held whole.
 
     Returns
     -------
@@ -273,33 +302,67 @@ def read_recording(path: str | os.PathLike, *, format: str = "auto", fs: float |
         For every problem with the file or the options, message ``"<path>: <problem>"``.
     """
     path = Path(path)
-    data, inner = _load_bytes(path)
-    fmt = _choose_format(path, data, inner, format)
-    reader = _READERS[fmt]
+    token = _LIMIT_SAMPLES.set(_limit(max_samples, MAX_SAMPLES, "max_samples"))
     try:
+        src = _open_source(path, _limit(max_bytes, MAX_BYTES, "max_bytes"))
+        fmt = _choose_format(path, src.head, src.inner, format)
         try:
-            raw = reader(data, row=row) if fmt == "parquet" else reader(data)
-        except (_Fail, MemoryError):
-            raise
-        except Exception as exc:  # a library's own error on a damaged file
-            raise _Fail(f"cannot read as {fmt}, the file is corrupt or truncated "
-                        f"({type(exc).__name__}: {exc})") from exc
-        return _assemble(path, fmt, raw, fs=fs, units=units, channel_map=channel_map,
-                         channels=channels)
-    except _Fail as exc:
-        raise RecordingError(path, str(exc)) from None
+            return _read_source(src, fmt, row=row, fs=fs, units=units, channel_map=channel_map,
+                                channels=channels)
+        except _Fail as exc:
+            raise RecordingError(path, str(exc)) from None
+    finally:
+        _LIMIT_SAMPLES.reset(token)
+
+
+def _limit(value: int | None, default: int, name: str) -> int:
+    if value is None:
+        return int(default)
+    if isinstance(value, bool) or int(value) != value or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+def _read_source(src: _Source, fmt: str, *, row: int | None, **assemble: Any) -> Recording:
+    """Parse ``src`` as ``fmt`` and assemble the Recording (``_Fail`` on a problem).
+
+    Binary formats are read whole (within the caps) and their bytes are released as soon
+    as the format's reader has parsed them; text tables are parsed as a stream.
+    """
+    try:
+        if fmt == "csv":
+            raw = _read_csv_stream(src)
+        else:
+            box = [src.read_all()]
+            reader = _READERS[fmt]
+            raw = reader(box.pop(), row=row) if fmt == "parquet" else reader(box.pop())
+    except (_Fail, MemoryError):
+        raise
+    except Exception as exc:  # a library's own error on a damaged file
+        raise _Fail(f"cannot read as {fmt}, the file is corrupt or truncated "
+                    f"({type(exc).__name__}: {exc})") from exc
+    return _assemble(src.path, fmt, raw, **assemble)
+
+
+def _check_samples(n: int, what: str = "the recording") -> None:
+    """``_Fail`` when ``n`` samples exceed the ``max_samples`` of this read."""
+    limit = _LIMIT_SAMPLES.get()
+    if n > limit:
+        raise _Fail(f"{what} holds {n:,} samples, more than the limit {limit:,} "
+                    "(max_samples=, --max-samples): refusing to read it")
 
 
 def read_recordings(path: str | os.PathLike, *, format: str = "auto", fs: float | None = None,
                     units: str | None = None, channel_map: Mapping[str, str] | None = None,
-                    channels: Iterable[str] | None = None) -> Iterator[Recording]:
+                    channels: Iterable[str] | None = None, max_bytes: int | None = None,
+                    max_samples: int | None = None) -> Iterator[Recording]:
     """Every recording of a file, read once: one per row of a dataset shard, else one.
 
     A Parquet file in the generator's layout (list columns: one recording per row, as
     ``pipelines.generate`` writes) gives one :class:`Recording` per row, in file order,
     each with the row's scalar columns in ``metadata`` (``recording_id``, ``omega``
     [rad/s], ...); any other file gives what :func:`read_recording` returns. Parameters
-    as :func:`read_recording`.
+    as :func:`read_recording` (``max_samples`` applies to each recording).
 
     Yields
     ------
@@ -312,16 +375,24 @@ def read_recordings(path: str | os.PathLike, *, format: str = "auto", fs: float 
         cannot (when that row is reached).
     """
     path = Path(path)
-    data, inner = _load_bytes(path)
-    fmt = _choose_format(path, data, inner, format)
+    limit = _limit(max_samples, MAX_SAMPLES, "max_samples")
+    src = _open_source(path, _limit(max_bytes, MAX_BYTES, "max_bytes"))
+    fmt = _choose_format(path, src.head, src.inner, format)
+    kw = {"fs": fs, "units": units, "channel_map": channel_map, "channels": channels}
     if fmt != "parquet":
-        del data
-        yield read_recording(path, format=fmt, fs=fs, units=units, channel_map=channel_map,
-                             channels=channels)
+        token = _LIMIT_SAMPLES.set(limit)
+        try:
+            rec = _read_source(src, fmt, row=None, **kw)
+        except _Fail as exc:
+            raise RecordingError(path, str(exc)) from None
+        finally:
+            _LIMIT_SAMPLES.reset(token)
+        yield rec
         return
     try:
         try:
-            table, meta, listy = _parquet_table(data)
+            box = [src.read_all()]
+            table, meta, listy = _parquet_table(box.pop())
         except _Fail:
             raise
         except Exception as exc:  # pyarrow's own error on a damaged file
@@ -329,18 +400,16 @@ def read_recordings(path: str | os.PathLike, *, format: str = "auto", fs: float 
                         f"({type(exc).__name__}: {exc})") from exc
     except _Fail as exc:
         raise RecordingError(path, str(exc)) from None
-    del data
-    if not listy:
-        yield read_recording(path, format=fmt, fs=fs, units=units, channel_map=channel_map,
-                             channels=channels)
-        return
-    for r in range(table.num_rows):
+    rows = table.num_rows if listy else 1
+    for r in range(rows):
+        token = _LIMIT_SAMPLES.set(limit)
         try:
-            raw = _parquet_row(table, meta, listy, r)
-            rec = _assemble(path, fmt, raw, fs=fs, units=units, channel_map=channel_map,
-                            channels=channels)
+            raw = _parquet_row(table, meta, listy, r) if listy else _parquet_columns(table, meta)
+            rec = _assemble(path, fmt, raw, **kw)
         except _Fail as exc:
-            raise RecordingError(path, f"row {r}: {exc}") from None
+            raise RecordingError(path, f"row {r}: {exc}" if listy else str(exc)) from None
+        finally:
+            _LIMIT_SAMPLES.reset(token)
         yield rec
 
 
@@ -461,10 +530,82 @@ def shaft_hz_from_tachometer(signal: Any, fs: float, pulses_per_rev: int = 1) ->
 # --------------------------------------------------------------------------------------
 
 
-def _load_bytes(path: Path) -> tuple[bytes, Path]:
-    """The file's (decompressed) content and its name without ``.gz``."""
+class _Capped(io.RawIOBase):
+    """A read-only stream of a file's (decompressed) bytes that stops past the limits.
+
+    More than ``max_bytes`` decompressed bytes, or (for gzip) an expansion beyond
+    :data:`MAX_GZIP_RATIO` once past :data:`_RATIO_FREE` bytes, raise ``_Fail``.
+    """
+
+    def __init__(self, path: Path, gz: bool, size: int, max_bytes: int) -> None:
+        super().__init__()
+        self._raw = path.open("rb")
+        self._stream: Any = gzip.GzipFile(fileobj=self._raw, mode="rb") if gz else self._raw
+        self._gz, self._size, self._max, self._read = gz, size, int(max_bytes), 0
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer: Any) -> int:
+        try:
+            n = self._stream.readinto(buffer)
+        except EOFError:
+            raise _Fail("truncated gzip stream (the compressed file is cut short)") from None
+        except (OSError, zlib.error) as exc:
+            raise _Fail(f"corrupt gzip data ({exc})") from None
+        self._read += n
+        if self._read > self._max:
+            what = "decompresses to" if self._gz else "holds"
+            raise _Fail(f"{what} more than {self._max:,} bytes, the limit (max_bytes=, "
+                        "--max-bytes): refusing to read it")
+        if self._gz and self._read > max(_RATIO_FREE, MAX_GZIP_RATIO * self._size):
+            raise _Fail(f"gzip data expands more than {MAX_GZIP_RATIO:g} times (a gzip bomb?): "
+                        "refusing to read it")
+        return n
+
+    def close(self) -> None:
+        if not self.closed:
+            self._stream.close()
+            self._raw.close()
+        super().close()
+
+
+@dataclasses.dataclass
+class _Source:
+    """A recording file: its name without ``.gz``, its first bytes and capped streams."""
+
+    path: Path
+    inner: Path
+    gz: bool
+    size: int
+    max_bytes: int
+    head: bytes = b""
+
+    def stream(self) -> io.BufferedReader:
+        """The (decompressed) content from its start, capped (``_Fail`` past the limits)."""
+        return io.BufferedReader(_Capped(self.path, self.gz, self.size, self.max_bytes),
+                                 buffer_size=1 << 20)
+
+    def read_all(self) -> bytes:
+        """The whole (decompressed) content, capped."""
+        with self.stream() as fh:
+            return fh.read()
+
+
+#: Bytes of a file read to identify its format and sniff a text table.
+_HEAD_BYTES = 1 << 20
+#: Decompressed bytes below which the gzip ratio is not checked [B].
+_RATIO_FREE = 64 << 20
+
+
+def _open_source(path: Path, max_bytes: int) -> _Source:
+    """The file as a ``_Source`` (RecordingError if missing, empty or not what it says)."""
     try:
-        data = path.read_bytes()
+        size = path.stat().st_size
+        if path.is_dir():
+            raise IsADirectoryError(path)
+        with path.open("rb") as fh:
+            magic = fh.read(2)
     except FileNotFoundError:
         raise RecordingError(path, "no such file") from None
     except IsADirectoryError:
@@ -473,23 +614,25 @@ def _load_bytes(path: Path) -> tuple[bytes, Path]:
         raise RecordingError(path, "permission denied") from None
     except OSError as exc:
         raise RecordingError(path, f"cannot read the file ({exc.strerror or exc})") from None
-    if not data:
+    if size == 0:
         raise RecordingError(path, "empty file")
     gz_suffix = path.suffix.lower() == ".gz"
     inner = path.with_suffix("") if gz_suffix else path
-    if data[:2] == b"\x1f\x8b":
-        try:
-            data = gzip.decompress(data)
-        except EOFError:
-            raise RecordingError(path, "truncated gzip stream (the compressed file is cut short)")\
-                from None
-        except (OSError, zlib.error) as exc:
-            raise RecordingError(path, f"corrupt gzip data ({exc})") from None
-        if not data:
-            raise RecordingError(path, "empty file (after gzip decompression)")
-    elif gz_suffix:
+    gz = magic == b"\x1f\x8b"
+    if gz_suffix and not gz:
         raise RecordingError(path, "named .gz but not gzip-compressed data")
-    return data, inner
+    if not gz and size > max_bytes:
+        raise RecordingError(path, f"holds {size:,} bytes, more than the limit {max_bytes:,} "
+                             "(max_bytes=, --max-bytes): refusing to read it")
+    src = _Source(path, inner, gz, size, int(max_bytes))
+    try:
+        with src.stream() as fh:
+            src.head = fh.read(_HEAD_BYTES)
+    except _Fail as exc:
+        raise RecordingError(path, str(exc)) from None
+    if not src.head:
+        raise RecordingError(path, "empty file (after gzip decompression)")
+    return src
 
 
 def _magic_format(data: bytes) -> str | None:
@@ -578,14 +721,17 @@ def _assemble(path: Path, fmt: str, raw: _Raw, *, fs: float | None, units: str |
     time_name = next((k for k in cols if _TIME_RE.match(k)), None)
     if time_name is not None:
         scale = _TIME_SCALE[(_TIME_RE.match(time_name).group("unit") or "s").lower()]
-        t = cols.pop(time_name) * scale
+        t = cols.pop(time_name)
+        t = t * scale if scale != 1.0 else t
         fs_t = _fs_from_time(time_name, t)
         if file_fs is not None and abs(fs_t - file_fs) > 1e-3 * file_fs:
             raise _Fail(f"the time column {time_name!r} gives {fs_t:.6g} Hz but the file's "
                         f"metadata says {file_fs:.6g} Hz")
         file_fs, offset = (file_fs or fs_t), float(t[0])
+        del t
         if not cols:
             raise _Fail(f"only a time column ({time_name!r}), no channels")
+    _check_samples(n * len(cols))
     if fs is not None:
         if not (np.isfinite(fs) and fs > 0):
             raise _Fail(f"fs must be > 0 Hz, got {fs}")
@@ -629,7 +775,8 @@ def _assemble(path: Path, fmt: str, raw: _Raw, *, fs: float | None, units: str |
         else:
             warn.append(f"column {name!r} has unknown unit {label!r}; assumed m/s^2")
             unit = "m/s2"
-        cols[name] = cols[name] * ACCELERATION_UNITS[unit]
+        if ACCELERATION_UNITS[unit] != 1.0:
+            cols[name] = cols[name] * ACCELERATION_UNITS[unit]
         used_units.add(unit)
     if not cols:
         raise _Fail("no acceleration channels in the file")
@@ -650,6 +797,9 @@ def _assemble(path: Path, fmt: str, raw: _Raw, *, fs: float | None, units: str |
             raise _Fail(f"channel(s) {', '.join(map(repr, missing))} not in the file; "
                         f"available: {', '.join(out)}")
         out = {c: out[c] for c in wanted}
+    for values in out.values():  # the readers' own arrays: no second copy in Recording
+        if values.flags.c_contiguous and values.flags.writeable:
+            values.setflags(write=False)
     return Recording(channels=out, fs=rate, source=str(path), format=fmt, tachometer=tachometer,
                      time_offset=float(offset), units=",".join(sorted(used_units)) or "m/s2",
                      warnings=tuple(warn), metadata=dict(raw.metadata))
@@ -710,18 +860,24 @@ def _resolve_map(cols: Mapping[str, np.ndarray], channel_map: Mapping[str, str] 
 
 def _fs_from_time(name: str, t: np.ndarray) -> float:
     """Sampling rate [Hz] of a uniform time column ``t`` [s]."""
-    steps = np.diff(t)
-    if not np.all(steps > 0):
-        raise _Fail(f"time column {name!r} is not strictly increasing "
-                    f"(at sample {int(np.argmin(steps > 0)) + 1})")
     dt = (t[-1] - t[0]) / (t.size - 1)
-    off_grid = np.abs(t - (t[0] + dt * np.arange(t.size)))
-    worst = int(np.argmax(off_grid))
+    worst, off = 0, 0.0
+    block = 1 << 20  # in blocks: a long time column needs no more than a few blocks' memory
+    for a in range(0, t.size, block):
+        seg = t[a:a + block + 1]
+        steps = np.diff(seg)
+        if not np.all(steps > 0):
+            raise _Fail(f"time column {name!r} is not strictly increasing "
+                        f"(at sample {a + int(np.argmin(steps > 0)) + 1})")
+        grid = np.abs(seg - (t[0] + dt * np.arange(a, a + seg.size)))
+        i = int(np.argmax(grid))
+        if grid[i] > off:
+            worst, off = a + i, float(grid[i])
     # 10 % of a step tolerates printed rounding and float32 time stamps, and still
     # catches one missing or duplicated sample (which shifts the rest by a whole step)
-    if off_grid[worst] > 0.1 * dt:
+    if off > 0.1 * dt:
         raise _Fail(f"time column {name!r} is not uniform: sample {worst} is "
-                    f"{off_grid[worst] / dt:.2g} steps off the grid of {dt:.6g} s")
+                    f"{off / dt:.2g} steps off the grid of {dt:.6g} s")
     return _snap(1.0 / dt)
 
 
@@ -760,7 +916,7 @@ def _as_float(name: str, values: Any) -> np.ndarray:
     arr = np.asarray(values)
     if arr.dtype.kind not in "biuf":
         raise _Fail(f"column {name!r} is not numeric (dtype {arr.dtype})")
-    return arr.astype(np.float64).ravel()
+    return np.asarray(arr, dtype=np.float64).ravel()
 
 
 def _vector_or_scalar(name: str, arr: np.ndarray, raw: _Raw, skipped: list[str]) -> None:
@@ -780,7 +936,7 @@ def _vector_or_scalar(name: str, arr: np.ndarray, raw: _Raw, skipped: list[str])
     elif sum(d > 1 for d in arr.shape) == 1:  # (N,), (N, 1) or MATLAB's (1, N)
         match = _CWRU_RE.match(name)
         key = match.group("loc") if match and match.group("loc") not in raw.columns else name
-        raw.columns[_clean(key)] = arr.astype(np.float64).ravel()
+        raw.columns[_clean(key)] = np.asarray(arr, dtype=np.float64).ravel()
     else:
         skipped.append(f"{name} {arr.shape}")
 
@@ -798,30 +954,58 @@ def _split(line: str, delim: str | None) -> list[str]:
     return fields
 
 
-def _read_csv(data: bytes) -> _Raw:
-    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
-        data = data.decode("utf-16").encode("utf-8")
-    if not _is_text(data):
-        hint = _magic_format(data)
+#: Text-table lines (not comments or blank) read before the layout is decided.
+_CSV_SAMPLE_LINES = 200
+#: Data lines parsed at a time (np.loadtxt on a list of lines).
+_CSV_CHUNK_LINES = 1 << 16
+#: Comment lines kept after the first data row (for units and fs comments).
+_CSV_MAX_COMMENTS = 1000
+
+
+def _text_lines(src: _Source) -> Iterator[str]:
+    """The lines of a text table, decoded as a stream (``_Fail`` for binary data)."""
+    head = src.head
+    utf16 = head[:2] in (b"\xff\xfe", b"\xfe\xff")
+    probe = head.decode("utf-16", errors="replace").encode("utf-8") if utf16 else head
+    if not _is_text(probe):
+        hint = _magic_format(head)
         raise _Fail("binary data, not a text table" + (f" (it looks like {hint}; pass "
                     f"--format {hint})" if hint and hint != "csv" else ""))
-    text = data.decode("utf-8-sig", errors="replace")
-    content: list[tuple[int, str]] = []  # (line number, text) of non-comment lines
+    with src.stream() as raw, io.TextIOWrapper(raw, encoding="utf-16" if utf16 else "utf-8-sig",
+                                               errors="replace", newline=None) as text:
+        yield from text
+
+
+def _read_csv_stream(src: _Source) -> _Raw:
+    """A text table, parsed as a stream: its layout from the first lines, then in chunks.
+
+    The delimiter, decimal comma, header and first data row are decided from the first
+    :data:`_CSV_SAMPLE_LINES` lines that are not comments; the rows are then parsed by
+    ``np.loadtxt`` :data:`_CSV_CHUNK_LINES` at a time and kept as float64 columns, so
+    memory stays near the size of the numbers (never the text). A chunk that does not
+    parse is read again line by line to say which line and column is the problem.
+    """
+    lines = _text_lines(src)
+    content: list[tuple[int, str]] = []  # (line number, text) of the first non-comment lines
     comments: list[tuple[int, str]] = []
-    for number, line in enumerate(text.splitlines(), start=1):
+    number, last = 0, ""
+    for number, line in enumerate(lines, start=1):  # noqa: B007 - numbering goes on below
+        last = line
         stripped = line.strip()
         if not stripped:
             continue
         if stripped[0] in "%#":
             comments.append((number, stripped.lstrip("%#").strip()))
-        else:
-            content.append((number, line))
+            continue
+        content.append((number, line.rstrip("\r\n")))
+        if len(content) >= _CSV_SAMPLE_LINES:
+            break
     if not content:
         raise _Fail("no data rows (only comments or blank lines)")
     delim, ncols = _sniff(line for _, line in content[-50:])
     decimal_comma = delim != "," and "," in content[-1][1]
 
-    def number(field: str) -> bool:
+    def num(field: str) -> bool:
         try:
             float(field.replace(",", ".") if decimal_comma else field)
         except ValueError:
@@ -829,16 +1013,16 @@ def _read_csv(data: bytes) -> _Raw:
         return True
 
     def numeric(fields: list[str]) -> bool:
-        return len(fields) == ncols and all(map(number, fields))
+        return len(fields) == ncols and all(map(num, fields))
 
     first = next((i for i, (_, ln) in enumerate(content) if numeric(_split(ln, delim))), None)
-    if first is None:  # no numeric row at all: say which cell is the problem
-        rows = [(num, _split(ln, delim)) for num, ln in content if len(_split(ln, delim)) == ncols]
+    if first is None:  # no numeric row among the first lines: say which cell is the problem
+        rows = [(n, _split(ln, delim)) for n, ln in content if len(_split(ln, delim)) == ncols]
         header = rows[0][1] if rows else []
-        for num, fields in rows[1:2]:
+        for n, fields in rows[1:2]:
             for j, f in enumerate(fields):
-                if not number(f):
-                    raise _Fail(f"column {header[j]!r} is not numeric (line {num}: {f!r})")
+                if not num(f):
+                    raise _Fail(f"column {header[j]!r} is not numeric (line {n}: {f!r})")
         raise _Fail("no numeric data rows")
     # the header is the last line (plain or comment) before the first numeric row
     start_line = content[first][0]
@@ -852,28 +1036,74 @@ def _read_csv(data: bytes) -> _Raw:
         elif first > 0 and before[-1] == content[first - 1]:
             warn.append(f"line {before[-1][0]} has {len(fields)} names for {ncols} columns; "
                         "columns named ch0, ch1, ...")
-    rows = [_split(ln, delim) for _, ln in content[first:]]
-    for k, fields in enumerate(rows):
-        if len(fields) != ncols:
-            num = content[first + k][0]
-            last = k == len(rows) - 1
-            raise _Fail(f"line {num} has {len(fields)} fields, expected {ncols}"
-                        + (" (truncated file?)" if last else ""))
-    if decimal_comma:
-        rows = [[f.replace(",", ".") for f in fields] for fields in rows]
-    try:
-        table = np.array(rows, dtype=np.float64)
-    except ValueError:
-        for k, fields in enumerate(rows):
+    trailing = delim is not None and content[first][1].rstrip().endswith(delim)
+
+    def clean(line: str) -> str:
+        if trailing:  # a trailing delimiter, as in the TDMS-to-ASCII exports
+            line = line.rstrip()
+            while line.endswith(delim):
+                line = line[:-1]
+        return line.replace(",", ".") if decimal_comma else line
+
+    pieces: list[list[np.ndarray]] = [[] for _ in range(ncols)]
+    rows_read = 0
+    per_row = max(1, sum(not _TIME_RE.match(_clean(n)) for n in names))  # samples, not time
+
+    def parse(chunk: list[str], numbers: list[int], final: bool) -> None:
+        nonlocal rows_read
+        try:
+            table = np.loadtxt(chunk, delimiter=delim, dtype=np.float64, ndmin=2,
+                               comments=None, quotechar='"')
+        except ValueError:
+            table = None
+        if table is None or table.shape != (len(chunk), ncols):
+            _diagnose(chunk, numbers, final)
+            raise _Fail(f"lines {numbers[0]}-{numbers[-1]} do not parse as {ncols} numbers each")
+        rows_read += len(chunk)
+        _check_samples(rows_read * per_row, f"the table (at line {numbers[-1]})")
+        for j in range(ncols):
+            pieces[j].append(np.ascontiguousarray(table[:, j]))
+
+    def _diagnose(chunk: list[str], numbers: list[int], final: bool) -> None:
+        for k, (line, n) in enumerate(zip(chunk, numbers, strict=True)):
+            fields = _split(line, delim)
+            if len(fields) != ncols:
+                cut = final and k == len(chunk) - 1
+                raise _Fail(f"line {n} has {len(fields)} fields, expected {ncols}"
+                            + (" (truncated file?)" if cut else ""))
             for j, f in enumerate(fields):
                 try:
                     float(f)
                 except ValueError:
-                    raise _Fail(f"column {names[j]!r} is not numeric (line "
-                                f"{content[first + k][0]}: {f!r})") from None
-        raise
-    raw = _Raw(columns=_named(names, table.T), warnings=warn)
-    if not text.endswith(("\n", "\r")):  # a cut between rows is otherwise invisible
+                    raise _Fail(f"column {names[j]!r} is not numeric (line {n}: {f!r})") \
+                        from None
+
+    chunk = [clean(ln) for _, ln in content[first:]]
+    numbers = [n for n, _ in content[first:]]
+    start = number + 1
+    for number, line in enumerate(lines, start=start):
+        last = line
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if stripped[0] in "%#":
+            if len(comments) < _CSV_MAX_COMMENTS + len(before):
+                comments.append((number, stripped.lstrip("%#").strip()))
+            continue
+        chunk.append(clean(line.rstrip("\r\n")))
+        numbers.append(number)
+        if len(chunk) >= _CSV_CHUNK_LINES:
+            parse(chunk, numbers, False)
+            chunk, numbers = [], []
+    if chunk:
+        parse(chunk, numbers, True)
+    columns = []
+    for j in range(ncols):  # one column at a time: the pieces of a column go as it is made
+        parts, pieces[j] = pieces[j], []
+        columns.append(parts[0] if len(parts) == 1 else np.concatenate(parts))
+        del parts
+    raw = _Raw(columns=_named(names, columns), warnings=warn)
+    if not last.endswith(("\n", "\r")):  # a cut between rows is otherwise invisible
         raw.warnings.append("the last line has no line end: the file may be truncated")
     for _, txt in comments:
         if m := _UNITS_COMMENT_RE.search(txt):
@@ -934,6 +1164,7 @@ def _parquet_row(table: Any, meta: dict[str, Any], listy: list[str], r: int) -> 
     """Row ``r`` of a table with one recording per row (list columns) as a ``_Raw``."""
     raw = _parquet_raw(table, meta)
     raw.column_units = {k: v for k, v in raw.column_units.items() if k in map(_clean, listy)}
+    _check_samples(sum(len(table.column(name)[r].values or ()) for name in listy))
     for name in listy:
         cell = table.column(name)[r].values
         if cell is None:
@@ -950,9 +1181,8 @@ def _parquet_row(table: Any, meta: dict[str, Any], listy: list[str], r: int) -> 
 
 
 def _read_parquet(data: bytes, *, row: int | None = None) -> _Raw:
-    import pyarrow as pa
-
     table, meta, listy = _parquet_table(data)
+    del data
     if listy:  # the generator's layout: one recording per row
         r = 0 if row is None else int(row)
         if not 0 <= r < table.num_rows:
@@ -963,7 +1193,17 @@ def _read_parquet(data: bytes, *, row: int | None = None) -> _Raw:
         return raw
     if row is not None:
         raise _Fail("row= applies to files with one recording per row (list columns)")
+    return _parquet_columns(table, meta)
+
+
+def _parquet_columns(table: Any, meta: dict[str, Any]) -> _Raw:
+    """A table with one sample per row and one column per channel as a ``_Raw``."""
+    import pyarrow as pa
+
     raw = _parquet_raw(table, meta)
+    _check_samples(table.num_rows * sum(not _TIME_RE.match(_clean(f.name))
+                                        and not pa.types.is_timestamp(f.type)
+                                        for f in table.schema))
     values, names = [], []
     for f in table.schema:
         if f.name.startswith("__index_level_"):  # a pandas index, not a channel
@@ -1045,12 +1285,17 @@ def _read_wav(data: bytes) -> _Raw:
     if samples.dtype.kind in "iu":
         bits = 8 * samples.dtype.itemsize
         zero = 2.0 ** (bits - 1) if samples.dtype.kind == "u" else 0.0
-        samples = (samples.astype(np.float64) - zero) / 2.0 ** (bits - 1)
+        samples = samples.astype(np.float64)
+        samples -= zero
+        samples /= 2.0 ** (bits - 1)
         raw.warnings.append(f"integer PCM ({bits}-bit) scaled to full scale [-1, 1): the "
                             "physical scale of the counts is unknown")
     if names is None or len(names) != samples.shape[1]:
         names = [f"ch{j}" for j in range(samples.shape[1])]
-    raw.columns = _named(names, samples.astype(np.float64).T)
+    _check_samples(samples.size)
+    raw.columns = _named(names, [np.array(samples[:, j], dtype=np.float64)
+                                 for j in range(samples.shape[1])])
+    del samples
     raw.fs, raw.units = float(rate), units
     raw.time_offset = offset if np.isfinite(offset) else 0.0
     return raw
@@ -1066,6 +1311,7 @@ def _read_mat(data: bytes) -> _Raw:
                 if not isinstance(obj, h5py.Dataset) or name.startswith("#"):
                     skipped.append(name)
                     continue
+                _check_samples(int(np.prod(obj.shape, dtype=np.int64)), f"variable {name!r}")
                 arr = obj[()]
                 if obj.attrs.get("MATLAB_class", b"") in (b"char", "char"):
                     arr = np.array("".join(map(chr, np.asarray(arr).ravel())))
@@ -1075,6 +1321,11 @@ def _read_mat(data: bytes) -> _Raw:
 
         if data[:6] == b"MATLAB" and b"MATLAB 7.3" in data[:128]:
             raise _Fail("truncated MAT v7.3 file (no HDF5 block)")
+        total = 0
+        with contextlib.suppress(Exception):  # the sizes first; loadmat reports damage
+            total = sum(int(np.prod(shape, dtype=np.int64)) for _, shape, _ in
+                        scipy.io.whosmat(io.BytesIO(data)) if sum(d > 1 for d in shape) == 1)
+        _check_samples(total)
         mat = scipy.io.loadmat(io.BytesIO(data), squeeze_me=False, chars_as_strings=True)
         for name, arr in mat.items():
             if not name.startswith("__"):
@@ -1089,6 +1340,7 @@ def _read_npz(data: bytes) -> _Raw:
         raise _Fail("not an NPZ (zip) archive")
     raw, skipped = _Raw(columns={}), []
     with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+        _check_samples(_npz_samples(npz))  # from the headers, before any array is loaded
         for name in npz.files:
             try:
                 arr = npz[name]
@@ -1098,6 +1350,23 @@ def _read_npz(data: bytes) -> _Raw:
     if skipped:
         raw.warnings.append(f"skipped arrays that are not vectors: {', '.join(skipped)}")
     return raw
+
+
+def _npz_samples(npz: Any) -> int:
+    """Elements of the vector arrays of an NPZ archive, from their ``.npy`` headers."""
+    total = 0
+    for name in npz.files:
+        try:
+            with npz.zip.open(f"{name}.npy") as fh:
+                version = np.lib.format.read_magic(fh)
+                read = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                        else np.lib.format.read_array_header_2_0)
+                shape, _, _ = read(fh)
+        except Exception:  # noqa: BLE001 - an odd member: np.load says what is wrong
+            continue
+        if sum(d > 1 for d in shape) == 1:
+            total += int(np.prod(shape, dtype=np.int64))
+    return total
 
 
 class _Capture(logging.Filter):
@@ -1214,7 +1483,7 @@ def _read_uff(data: bytes) -> _Raw:
     return raw
 
 
-_READERS = {"csv": _read_csv, "parquet": _read_parquet, "wav": _read_wav, "mat": _read_mat,
+_READERS = {"parquet": _read_parquet, "wav": _read_wav, "mat": _read_mat,
             "npz": _read_npz, "tdms": _read_tdms, "uff": _read_uff}
 
 

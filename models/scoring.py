@@ -14,7 +14,8 @@ feature variants) and a recording as channel arrays [m/s^2] at ``fs`` [Hz]:
    out the ``baseline`` variant (a warning says so).
 3. **Shaft speed.** Given (``shaft_hz``), else estimated from all channels with
    ``features.estimate_shaft_hz`` (its comb score is ``speed_score``; below 0.5 a
-   warning); ``shaft_source`` says which.
+   warning), over the middle ``SPEED_MAX_SAMPLES`` samples of a longer recording;
+   ``shaft_source`` says which.
 4. **Windows.** The recording is cut into consecutive windows of the training
    duration (``metadata["duration"]`` [s]); a recording shorter than one window is
    a ``ValueError``. Each window is kept in float64 with its own mean removed (and,
@@ -56,6 +57,10 @@ RESULT_KEYS: tuple[str, ...] = (
 )
 #: Comb score of an estimated shaft speed below which a warning is given [1].
 SPEED_SCORE_WARNING = 0.5
+#: Samples per channel the shaft speed is estimated from at most: the middle of a longer
+#: recording (6.6 s at 20 kHz; the comb search costs memory and time in proportion to
+#: the length, and the speed of a steady pump needs no more).
+SPEED_MAX_SAMPLES = 1 << 17
 _VARIANT_ORDER = ("baseline", "scale_free", "plain")
 
 
@@ -93,6 +98,13 @@ def estimate_shaft_hz(signals: np.ndarray, fs: float, *, n_pistons: int = 7
         x = np.ldexp(x, -int(np.frexp(peak)[1]))
     est = estimate(x, fs, n_pistons=n_pistons)
     return float(est.shaft_hz), float(est.score)
+
+
+def _excerpt(signals: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The channels (C, n) over the middle ``SPEED_MAX_SAMPLES`` samples (all if fewer)."""
+    n = next(iter(signals.values())).size
+    a = max(0, (n - SPEED_MAX_SAMPLES) // 2)
+    return np.stack([v[a:a + SPEED_MAX_SAMPLES] for v in signals.values()])
 
 
 def _target_of(info: Mapping, metadata: Mapping) -> str:
@@ -260,7 +272,7 @@ def score_recording(bundles: ModelBundle | Sequence[ModelBundle], signals: Mappi
             if baseline is not None else None)
     out = _empty()
     if shaft_hz is None:
-        shaft_hz, score = estimate_shaft_hz(np.stack(list(sig.values())), fs)
+        shaft_hz, score = estimate_shaft_hz(_excerpt(sig), fs)
         out["shaft_source"], out["speed_score"] = "estimated", score
         if score < SPEED_SCORE_WARNING:
             out["warnings"].append(f"shaft speed estimate {shaft_hz:.4g} Hz is uncertain (comb "
@@ -300,7 +312,7 @@ def score_recording(bundles: ModelBundle | Sequence[ModelBundle], signals: Mappi
             n_win = len(table)
             if variant == "baseline":
                 b_hz = shaft_hz if out["shaft_source"] == "given" else estimate_shaft_hz(
-                    np.stack(list(base.values())), baseline_fs or fs)[0]
+                    _excerpt(base), baseline_fs or fs)[0]
                 btab = _window_table(base, baseline_fs or fs, b_hz, duration, chans,
                                      f"baseline of {name}", 0)
                 table = pd.concat([btab, table], ignore_index=True)

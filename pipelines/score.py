@@ -12,7 +12,14 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from features.readers import FORMATS, read_recording, read_recordings, shaft_hz_from_tachometer
+from features.readers import (
+    FORMATS,
+    MAX_BYTES,
+    MAX_SAMPLES,
+    read_recording,
+    read_recordings,
+    shaft_hz_from_tachometer,
+)
 from models import load_bundle, score_recording
 from models.guards import check_bundles
 from models.persist import jsonable
@@ -76,6 +83,11 @@ def build_parser():
     out.add_argument("--json", action="store_true", help="print a JSON array")
     out.add_argument("--csv", action="store_true", help="print CSV for spreadsheets")
     p.add_argument("--out", type=Path, help="also write the output to this file (atomically)")
+    p.add_argument("--max-samples", type=int, default=MAX_SAMPLES, metavar="N",
+                   help="refuse a recording of more samples, all channels together "
+                        f"(default {MAX_SAMPLES:,}: {MAX_SAMPLES * 8 / 1e6:.0f} MB as float64)")
+    p.add_argument("--max-bytes", type=int, default=MAX_BYTES, metavar="B",
+                   help=f"refuse a file of more bytes once decompressed (default {MAX_BYTES:,})")
     return p
 
 
@@ -98,7 +110,8 @@ def _channel_map(items: list[str]) -> dict[str, str] | None:
 
 def _read(path: Path, args, channel_map):
     return read_recording(path, format=args.format, fs=args.fs, units=args.units,
-                          channel_map=channel_map)  # fmt: skip
+                          channel_map=channel_map, max_bytes=args.max_bytes,
+                          max_samples=args.max_samples)  # fmt: skip
 
 
 def _score_one(rec, bundles, args, baseline) -> dict[str, Any]:
@@ -132,8 +145,8 @@ def _error(path: Path, recording_id: Any, exc: BaseException) -> dict[str, Any]:
     """The result of a recording that failed, its one-line message printed on stderr."""
     where = _label(path, recording_id)
     if isinstance(exc, MemoryError):
-        msg = (f"{where}: not enough memory to read or score it (MemoryError); lower "
-               "--max-samples or split the recording")
+        msg = (f"{where}: not enough memory to read or score it (MemoryError); split the "
+               "recording, or lower --max-samples to refuse such files up front")
     elif isinstance(exc, ValueError):  # RecordingError and bad-signal errors name the file
         msg = str(exc) if str(path) in str(exc) else f"{where}: {exc}"
     else:  # a bug of ours: still one line, and the other recordings are scored
@@ -150,8 +163,14 @@ def _score_file(path: Path, bundles, args, channel_map, baseline) -> Iterator[di
     A failure is the result of that recording (or of the file, when it cannot be read),
     never of the recordings before or after it.
     """
-    recordings = read_recordings(path, format=args.format, fs=args.fs, units=args.units,
-                                 channel_map=channel_map)
+    try:
+        recordings = iter(read_recordings(path, format=args.format, fs=args.fs,
+                                          units=args.units, channel_map=channel_map,
+                                          max_bytes=args.max_bytes,
+                                          max_samples=args.max_samples))
+    except Exception as exc:  # noqa: BLE001 - reported as this file's error
+        yield _error(path, None, exc)
+        return
     while True:
         try:
             rec = next(recordings)
@@ -258,6 +277,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise UserError(f"--rpm must be positive [rev/min], got {args.rpm}")
     if args.pulses_per_rev < 1:
         raise UserError(f"--pulses-per-rev must be >= 1, got {args.pulses_per_rev}")
+    for name, value in (("--max-samples", args.max_samples), ("--max-bytes", args.max_bytes)):
+        if value < 1:
+            raise UserError(f"{name} must be >= 1, got {value}")
     channel_map = _channel_map(args.channel)
     bundles = [load_bundle(m) for m in args.model]
     check_bundles(bundles)  # one model per target; classifiers of two classes or more

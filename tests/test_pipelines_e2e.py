@@ -365,3 +365,29 @@ def test_score_out_must_not_be_an_input_nor_in_a_missing_folder(work, tmp_path, 
     err = capsys.readouterr()
     assert err.out == "" and str(missing) in err.err and "does not exist" in err.err
     assert ".tmp" not in err.err
+
+
+def test_a_memory_error_or_a_cap_fails_that_file_and_the_others_are_scored(work, tmp_path,
+                                                                          capsys, monkeypatch):
+    # A MemoryError used to end the command with a traceback and no result at all.
+    root, models = work
+    good = _write_all_formats(_held_out_rows(root, models["grade"]).iloc[0], tmp_path)[0]
+    boom = tmp_path / "boom.csv"
+    boom.write_bytes(good.read_bytes())
+    real = score.read_recordings
+
+    def read(path, **kw):
+        if Path(path).name == "boom.csv":
+            raise MemoryError
+        return real(path, **kw)
+
+    monkeypatch.setattr(score, "read_recordings", read)
+    capsys.readouterr()
+    assert cli(score, ["--model", models["grade"], "--json", boom, good]) == 2
+    out = capsys.readouterr()
+    results = json.loads(out.out)
+    assert "not enough memory" in results[0]["error"] and results[1]["error"] is None
+    assert out.err.count("\n") == 1 and str(boom) in out.err and "Traceback" not in out.err
+    assert cli(score, ["--model", models["grade"], "--json", "--max-samples", "1000", good]) == 2
+    res = json.loads(capsys.readouterr().out)[0]
+    assert "more than the limit 1,000 (max_samples=, --max-samples)" in res["error"]

@@ -600,3 +600,62 @@ def test_clipped_channels_get_a_warning(tmp_path):
     (tmp_path / "pcm.wav").write_bytes(pcm.getvalue())
     rec = read_recording(tmp_path / "pcm.wav")
     assert any("clipped" in w and "'ch0'" in w for w in rec.warnings)  # rails of int16
+
+
+# --------------------------------------------------------------------------------------
+# bounded memory: caps on bytes and samples, text tables parsed as a stream
+# --------------------------------------------------------------------------------------
+
+
+def test_caps_on_bytes_and_samples_are_one_line_errors(tmp_path):
+    chans = _signals()  # 2 channels x 2000 samples
+    for fmt in ("csv", "npz", "wav", "mat", "parquet", "tdms", "uff"):
+        path = write_recording(tmp_path / f"r.{SUFFIX[fmt]}", chans, FS)
+        with pytest.raises(RecordingError, match=r"holds [\d,]+ samples, more than the limit "
+                                                 r"3,999 \(max_samples=, --max-samples\)"):
+            read_recording(path, max_samples=3999)
+        assert read_recording(path, max_samples=4000).n_samples == N  # 2 x 2000: at the cap
+    path = write_recording(tmp_path / "r.csv.gz", chans, FS)
+    for cap in (1000, 10000):  # the compressed file is ~70 kB, its text ~110 kB
+        with pytest.raises(RecordingError, match=rf"r\.csv\.gz: decompresses to more than "
+                                                 rf"{cap:,} bytes, the limit"):
+            read_recording(path, max_bytes=cap)
+    with pytest.raises(RecordingError, match=r"r\.csv: holds [\d,]+ bytes, more than the limit"):
+        read_recording(tmp_path / "r.csv", max_bytes=1000)
+
+
+def test_a_gzip_bomb_is_refused_before_it_is_inflated(tmp_path, monkeypatch):
+    # A text "bomb" (gzip of one repeated line) passes the binary-data check; it is the
+    # expansion ratio that stops it. The ratio is checked past _RATIO_FREE bytes (64 MiB);
+    # lowered here so that the test writes 8 MB instead of hundreds.
+    import features.readers as readers
+
+    monkeypatch.setattr(readers, "_RATIO_FREE", 1 << 20)
+    bomb = tmp_path / "bomb.csv.gz"
+    bomb.write_bytes(gzip.compress(b"time,P1_x\n" + b"0.0,0.0\n" * 1_000_000, 9))
+    with pytest.raises(RecordingError, match="expands more than 200 times"):
+        read_recording(bomb)
+
+
+def test_a_long_text_table_is_parsed_in_chunks_with_exact_line_errors(tmp_path, monkeypatch):
+    import features.readers as readers
+
+    monkeypatch.setattr(readers, "_CSV_CHUNK_LINES", 128)  # many chunks from a small file
+    chans = _signals()
+    path = write_recording(tmp_path / "r.csv", chans, FS)
+    rec = read_recording(path)
+    for name, values in chans.items():
+        np.testing.assert_array_equal(rec.channels[name], values)  # '%.17g': exact
+    lines = path.read_text().splitlines()
+    for i, line, match in ((1500, "1,2", r"line 1501 has 2 fields, expected 3"),
+                           (1700, "0.1,abc,3", r"column 'P1_x' is not numeric \(line 1701: "
+                                               r"'abc'\)")):
+        bad = lines.copy()
+        bad[i] = line
+        (tmp_path / "bad.csv").write_text("\n".join(bad) + "\n")
+        with pytest.raises(RecordingError, match=match):
+            read_recording(tmp_path / "bad.csv")
+    cut = tmp_path / "cut.csv"
+    cut.write_text("\n".join(lines[:-1]) + "\n" + lines[-1][:5])
+    with pytest.raises(RecordingError, match=r"line \d+ has 1 fields, expected 3 \(truncated"):
+        read_recording(cut)
