@@ -160,7 +160,7 @@ def _real_recordings():
         yield path.name, np.stack([z[k].ravel() for k in z.files]), 48000.0
 
 
-@pytest.mark.skipif(not REALDATA.exists(), reason="shared/realdata not available")
+@pytest.mark.realdata
 def test_real_recordings_of_other_machines():
     # A centrifugal pump (6400 Hz) and a CWRU motor bearing (48 kHz): no 7-piston comb.
     # The estimate must come back (never raise) with a score well below a pump's.

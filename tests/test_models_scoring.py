@@ -156,7 +156,7 @@ def test_bad_recordings_raise_value_errors(bundles, change, match):
 REAL = Path(__file__).resolve().parents[2] / "shared" / "realdata" / "cwru_bearing_npz"
 
 
-@pytest.mark.skipif(not REAL.is_dir(), reason="the shared real recordings are not present")
+@pytest.mark.realdata
 def test_a_real_bearing_rig_recording_is_flagged_not_graded(table, tmp_path):
     # CWRU drive-end accelerometer (in g) of a motor/bearing rig at 1797 rpm: real data of
     # another machine. A one-channel model of the simulated pump must not grade it.

@@ -276,7 +276,7 @@ def three_channel_model(tmp_path_factory):
     return model
 
 
-@pytest.mark.skipif(not REALDATA.is_dir(), reason="../shared/realdata is not present")
+@pytest.mark.realdata
 @pytest.mark.parametrize("folder, extra", [
     ("centrifugal_pump_cavitation", ["--channel", "P1_x=ch0", "--channel", "P4_y=ch1",
                                      "--channel", "P7_z=ch2"]),

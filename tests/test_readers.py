@@ -2,7 +2,7 @@
 
 Fixtures are written at run time into ``tmp_path`` (no binary files in the repository).
 The real data lives in ``../shared/realdata`` (see each SOURCE.md); those tests are
-skipped where that folder is absent.
+skipped where that folder is absent, and fail under ``CI=true`` (conftest).
 """
 
 from __future__ import annotations
@@ -34,8 +34,7 @@ from simulate.schema import STANDARD_GRAVITY
 REALDATA = Path(__file__).resolve().parents[2] / "shared" / "realdata"
 CENTRIFUGAL = REALDATA / "centrifugal_pump_cavitation"
 CWRU = REALDATA / "cwru_bearing_npz"
-needs_realdata = pytest.mark.skipif(not CWRU.is_dir() or not CENTRIFUGAL.is_dir(),
-                                    reason="../shared/realdata is not present")
+needs_realdata = pytest.mark.realdata  # conftest: skipped where absent, failed under CI=true
 
 FS = 20000.0  # [Hz], the dataset default
 N = 2000

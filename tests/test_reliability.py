@@ -256,3 +256,21 @@ def test_commands_run_from_a_folder_holding_package_named_folders(tmp_path):
                           text=True)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.startswith("pipelines.score: error: models/grade.zip: not a pumpwear")
+
+
+# --------------------------- the real-recording tests run in CI: absent data is a failure --
+def test_real_recording_tests_fail_under_ci_when_the_data_are_absent(tmp_path):
+    import os
+
+    root = Path(__file__).resolve().parents[1]
+    test = "tests/test_readers.py::test_cwru_recordings_need_fs_and_match_the_table"
+    env = {k: v for k, v in os.environ.items() if k != "CI" and not k.startswith("PYTEST_")}
+    env["PUMPWEAR_REALDATA"] = str(tmp_path / "absent")
+    args = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "no:xdist",
+            test]
+    local = subprocess.run(args, cwd=root, env=env, capture_output=True, text=True)
+    assert local.returncode == 0 and "1 skipped" in local.stdout, local.stdout
+    ci = subprocess.run(args, cwd=root, env=env | {"CI": "true"}, capture_output=True,
+                        text=True)
+    assert ci.returncode == 1 and "1 error" in ci.stdout, ci.stdout
+    assert "under CI=true the real-recording tests must run" in ci.stdout
