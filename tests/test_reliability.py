@@ -274,3 +274,46 @@ def test_real_recording_tests_fail_under_ci_when_the_data_are_absent(tmp_path):
                         text=True)
     assert ci.returncode == 1 and "1 error" in ci.stdout, ci.stdout
     assert "under CI=true the real-recording tests must run" in ci.stdout
+
+
+# ------------------------ 13. the declared dependencies are what the code needs ---------
+#: Import name -> distribution name, where they differ.
+_DISTRIBUTION = {"sklearn": "scikit-learn", "nptdms": "npTDMS", "tomli_w": "tomli-w",
+                 "distributed": "dask"}
+#: Lowest versions that the APIs the code uses exist in: (distribution, version, evidence).
+_FLOORS = [("scikit-learn", (1, 6), r"\bvalidate_data\b|__sklearn_tags__|ensure_all_finite="),
+           ("numpy", (1, 23), r"quotechar=")]
+
+
+def test_declared_dependencies_cover_the_imports_and_api_floors():
+    # scikit-learn>=1.4 was declared although validate_data and __sklearn_tags__ need
+    # 1.6, and threadpoolctl was imported without being declared. The lowest declared
+    # versions themselves are checked by .ci/min-versions (a venv at those versions).
+    import ast
+    import re
+    import tomllib
+
+    root = Path(__file__).resolve().parents[1]
+    project = tomllib.loads((root / "pyproject.toml").read_text())["project"]
+    declared = {}
+    for dep in project["dependencies"] + project["optional-dependencies"]["dask"]:
+        m = re.match(r"^([A-Za-z0-9_.\-]+)(?:\[[^\]]*\])?\s*>=\s*([0-9.]+)", dep)
+        declared[m.group(1).lower()] = tuple(int(v) for v in m.group(2).split(".") if v)
+    ours = {"simulate", "features", "models", "pipelines"}
+    imported, sources = set(), []
+    for package in sorted(ours):
+        for path in (root / package).rglob("*.py"):
+            text = path.read_text(encoding="utf-8")
+            sources.append(text)
+            for node in ast.walk(ast.parse(text)):
+                if isinstance(node, ast.Import):
+                    imported |= {a.name.split(".")[0] for a in node.names}
+                elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    imported.add(node.module.split(".")[0])
+    third = {m for m in imported - ours if m not in sys.stdlib_module_names}
+    missing = sorted(m for m in third if _DISTRIBUTION.get(m, m).lower() not in declared)
+    assert not missing, f"imported but not declared in pyproject.toml: {missing}"
+    code = "\n".join(sources)
+    for dist, floor, evidence in _FLOORS:
+        if re.search(evidence, code):
+            assert declared[dist.lower()] >= floor, (dist, declared[dist.lower()], floor)
