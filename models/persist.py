@@ -315,13 +315,12 @@ _FIRST_PARTY = ("features", "models")
 def _allowed_type_name(name: Any) -> bool:
     """Whether ``name`` may name an allowed class, judged from the string alone.
 
-    A dotted identifier under one of ``ALLOWED_PACKAGES`` with no dunder part (so never a
-    ``__main__``, ``__init__`` or ``__builtins__``).
+    A dotted identifier with no dunder part (so never a ``__main__``, ``__init__`` or
+    ``__builtins__``); whether it lies in an allowed package is ``_resolve_loaded``'s.
     """
     if not isinstance(name, str) or not _TYPE_NAME_RE.match(name):
         return False
-    parts = name.split(".")
-    return parts[0] in ALLOWED_PACKAGES and not any(p.startswith("__") for p in parts)
+    return not any(p.startswith("__") for p in name.split("."))
 
 
 def _resolve_loaded(name: str) -> Any:
@@ -334,6 +333,8 @@ def _resolve_loaded(name: str) -> Any:
     name cannot reach a class of another package through an allowed module's imports.
     """
     parts = name.split(".")
+    if parts[0] not in ALLOWED_PACKAGES:
+        return _resolve_extension_class(name)
     for i in range(len(parts) - 1, 0, -1):
         module = sys.modules.get(".".join(parts[:i]))
         if not isinstance(module, types.ModuleType):
@@ -349,6 +350,25 @@ def _resolve_loaded(name: str) -> Any:
         if isinstance(obj, np.ufunc) and parts[0] == "numpy":
             return obj
         return None
+    return None
+
+
+def _resolve_extension_class(name: str) -> Any:
+    """A class of a compiled module of an allowed package that names itself by its bare name.
+
+    Cython classes of some scikit-learn builds say ``__module__ = "_loss"`` (skops then
+    writes ``_loss.CyHalfMultinomialLoss``) although they live in ``sklearn._loss._loss``.
+    Such a name is accepted only when a module already loaded under an allowed package
+    ends with that module name and holds a class whose own ``__module__`` and
+    ``__qualname__`` are exactly the name; nothing is imported.
+    """
+    module_name, _, cls_name = name.rpartition(".")
+    for loaded, module in list(sys.modules.items()):
+        if loaded.split(".")[0] not in ALLOWED_PACKAGES or not loaded.endswith(f".{module_name}"):
+            continue
+        obj = vars(module).get(cls_name) if isinstance(module, types.ModuleType) else None
+        if isinstance(obj, type) and f"{obj.__module__}.{obj.__qualname__}" == name:
+            return obj
     return None
 
 

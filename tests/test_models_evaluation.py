@@ -132,7 +132,9 @@ def test_detector_metrics_roc_auc_and_brier():
     assert m["roc_auc"] == pytest.approx(0.75)
     assert m["brier"] == pytest.approx(np.mean((p_true - [0, 0, 1, 1]) ** 2))
     roc = roc_curve_data(y, p_true)
-    assert np.trapezoid(roc["tpr"], roc["fpr"]) == pytest.approx(0.75)
+    from sklearn.metrics import auc  # the trapezoid area (numpy < 2 has no np.trapezoid)
+
+    assert auc(roc["fpr"], roc["tpr"]) == pytest.approx(0.75)
 
 
 def test_regression_metrics_on_a_known_example():
