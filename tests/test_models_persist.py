@@ -269,3 +269,25 @@ def test_a_type_name_in_a_model_file_never_imports_a_module(tmp_path, data):
              "print('scipy.odr' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
     assert out.stdout.strip() == "False", out.stderr
+
+
+def test_a_cython_class_named_by_its_bare_module_is_found_among_loaded_modules(monkeypatch):
+    # scikit-learn 1.6-1.8 wheels name the Cython loss of a multi-class gradient boosting
+    # model "_loss.CyHalfMultinomialLoss" (its __module__ is "_loss"): it is accepted when
+    # a loaded module of an allowed package ends in "._loss" and holds exactly that class.
+    import sys
+    import types
+
+    from models.persist import _check_types
+
+    ext = types.ModuleType("sklearn._fake._ext")
+    cls = type("Loss", (), {"__module__": "_ext"})
+    ext.Loss = cls
+    monkeypatch.setitem(sys.modules, "sklearn._fake._ext", ext)
+    assert _check_types(["_ext.Loss"], "m.skops") == ["_ext.Loss"]
+    other = types.ModuleType("zipfile_like._ext")  # not an allowed package
+    other.Other = type("Other", (), {"__module__": "_ext"})
+    monkeypatch.setitem(sys.modules, "zipfile_like._ext", other)
+    for bad in ("_ext.Other", "_ext.Missing", "_ext.__class__"):
+        with pytest.raises(ValueError, match="outside the allow-list"):
+            _check_types([bad], "m.skops")
