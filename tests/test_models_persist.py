@@ -256,13 +256,16 @@ def test_a_type_name_in_a_model_file_never_imports_a_module(tmp_path, data):
              ("scipy.odr._odrpack", "ODR"),  # a scipy class, of a module not yet loaded
              ("models.persist.zipfile", "ZipFile"),  # another package's class via an import
              ("models.ood", "OODDetector; import os")]  # not an identifier
-    for module, cls in names:
-        evil = _evil_copy(good, tmp_path, module, cls)
-        proc = subprocess.run([sys.executable, "-m", "pipelines.score", "--model", str(evil),
-                               str(rec)], capture_output=True, text=True, cwd=tmp_path)
-        assert proc.returncode == 2, (module, proc.stdout, proc.stderr)
-        assert "outside the allow-list" in proc.stderr and str(evil) in proc.stderr
-        assert proc.stderr.count("\n") == 1 and "Unknown option" not in proc.stdout + proc.stderr
+    # The reported attack through the command line (importing it would end this process).
+    evil = _evil_copy(good, tmp_path, *names[0])
+    proc = subprocess.run([sys.executable, "-m", "pipelines.score", "--model", str(evil),
+                           str(rec)], capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    assert "outside the allow-list" in proc.stderr and str(evil) in proc.stderr
+    assert proc.stderr.count("\n") == 1 and "Unknown option" not in proc.stdout + proc.stderr
+    for module, cls in names[1:]:  # names that import nothing harmful: checked here
+        with pytest.raises(ValueError, match="outside the allow-list"):
+            load_bundle(_evil_copy(good, tmp_path, module, cls))
     probe = ("import sys, models\n"
              f"try:\n    models.load_bundle({str(_evil_copy(good, tmp_path, *names[3]))!r})\n"
              "except ValueError:\n    pass\n"
