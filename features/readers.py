@@ -9,7 +9,10 @@ starts with the file path; no library traceback escapes.
 Conventions
 -----------
 - Any file may be gzip-compressed (suffix ``.gz`` or gzip magic bytes); it is
-  decompressed in memory.
+  decompressed as a stream. Memory is bounded: a file above :data:`MAX_BYTES`
+  (decompressed), a gzip stream expanding more than :data:`MAX_GZIP_RATIO` times and a
+  recording of more than :data:`MAX_SAMPLES` samples are refused (``max_bytes=``,
+  ``max_samples=``); text tables are parsed in chunks, never held whole as text.
 - Column names are *cleaned* by removing all whitespace: the centrifugal-pump files'
   ``Time``, ``ch 0`` ... ``ch 4`` become ``Time``, ``ch0`` ... ``ch4``. Names given in
   ``channel_map`` are cleaned the same way, so ``"ch 0"`` and ``"ch0"`` both work.
@@ -140,7 +143,9 @@ class Recording:
     ----------
     channels : dict of str to ndarray
         Acceleration [m/s^2] per channel, 1-D float64 arrays of one length (stored
-        read-only). Keys are ``P<k>_<axis>`` where mapped, else the cleaned file names.
+        read-only: copies, except arrays that are already read-only contiguous float64,
+        which nobody can change and which are kept as they are). Keys are
+        ``P<k>_<axis>`` where mapped, else the cleaned file names.
     fs : float
         Sampling rate [Hz].
     source : str
