@@ -8,16 +8,21 @@ feature variants) and a recording as channel arrays [m/s^2] at ``fs`` [Hz]:
    ``baseline`` variant in the file, that variant is used; otherwise the
    ``scale_free`` variant (the simulator's absolute levels need not match a real
    casing; a warning says so), and only failing that ``plain`` (with a warning).
-2. **Channels.** A variant needs every channel it was trained on. When the
-   recording lacks some, that model gives no answer: its fields are None,
-   ``ood`` is True and a warning names the missing channels.
+2. **Channels.** A variant needs every channel it was trained on. A recording that
+   lacks one for every variant of a model is an error (``ValueError`` naming the
+   channels), not "out of distribution"; a baseline recording lacking one only rules
+   out the ``baseline`` variant (a warning says so).
 3. **Shaft speed.** Given (``shaft_hz``), else estimated from all channels with
    ``features.estimate_shaft_hz`` (its comb score is ``speed_score``; below 0.5 a
-   warning); ``shaft_source`` says which.
+   warning), over the middle ``SPEED_MAX_SAMPLES`` samples of a longer recording;
+   ``shaft_source`` says which.
 4. **Windows.** The recording is cut into consecutive windows of the training
    duration (``metadata["duration"]`` [s]); a recording shorter than one window is
-   a ``ValueError``. Class probabilities (and the log-factor predictions of a
-   severity model) are averaged over the windows.
+   a ``ValueError``. Each window is kept in float64 with its own mean removed (and,
+   for the ``scale_free`` variant, multiplied by an exact power of two), so that a DC
+   offset, a gain or the magnitude of the numbers changes nothing. Class
+   probabilities (and the log-factor predictions of a severity model) are averaged
+   over the windows.
 5. **Out of distribution.** The variant's OOD detector scores each window
    (``models.ood``); the recording's ``ood_score`` is the median over windows, and
    non-finite features count as infinitely far. Above 1 the variant is out of
@@ -41,6 +46,7 @@ import numpy as np
 import pandas as pd
 
 from .evaluation import severity_reading
+from .guards import check_bundles
 from .ood import model_features, row_scores
 from .persist import ModelBundle
 
@@ -53,6 +59,10 @@ RESULT_KEYS: tuple[str, ...] = (
 )
 #: Comb score of an estimated shaft speed below which a warning is given [1].
 SPEED_SCORE_WARNING = 0.5
+#: Samples per channel the shaft speed is estimated from at most: the middle of a longer
+#: recording (6.6 s at 20 kHz; the comb search costs memory and time in proportion to
+#: the length, and the speed of a steady pump needs no more).
+SPEED_MAX_SAMPLES = 1 << 17
 _VARIANT_ORDER = ("baseline", "scale_free", "plain")
 
 
@@ -84,8 +94,19 @@ def estimate_shaft_hz(signals: np.ndarray, fs: float, *, n_pistons: int = 7
     """
     from features import estimate_shaft_hz as estimate
 
-    est = estimate(np.atleast_2d(np.asarray(signals, dtype=float)), fs, n_pistons=n_pistons)
+    x = np.atleast_2d(np.asarray(signals, dtype=float))
+    peak = float(np.max(np.abs(x))) if x.size else 0.0
+    if peak > 0 and math.isfinite(peak):  # an exact power of two: the estimate is scale-free
+        x = np.ldexp(x, -int(np.frexp(peak)[1]))
+    est = estimate(x, fs, n_pistons=n_pistons)
     return float(est.shaft_hz), float(est.score)
+
+
+def _excerpt(signals: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The channels (C, n) over the middle ``SPEED_MAX_SAMPLES`` samples (all if fewer)."""
+    n = next(iter(signals.values())).size
+    a = max(0, (n - SPEED_MAX_SAMPLES) // 2)
+    return np.stack([v[a:a + SPEED_MAX_SAMPLES] for v in signals.values()])
 
 
 def _target_of(info: Mapping, metadata: Mapping) -> str:
@@ -97,14 +118,16 @@ def _target_of(info: Mapping, metadata: Mapping) -> str:
     return "beyond_limit" if labels and all(isinstance(v, bool) for v in labels) else "grade"
 
 
-def _candidates(bundle: ModelBundle, available: set[str], has_baseline: bool
+def _candidates(bundle: ModelBundle, available: set[str], base_available: set[str] | None
                 ) -> tuple[list[tuple[str, str | None]], list[str], list[str]]:
     """Usable variants in order of preference, each with the warning its use implies.
 
     Returns ``([(variant, warning or None), ...], general warnings, missing channels of
-    the preferred variant)``. Order: ``baseline`` (only with a baseline recording),
-    ``scale_free``, ``plain``; a variant lacking a channel of the recording is skipped.
+    the preferred variant)``. Order: ``baseline`` (only with a baseline recording that
+    has its channels), ``scale_free``, ``plain``; a variant needing a channel the
+    recording lacks is skipped. ``base_available`` is None without a baseline recording.
     """
+    has_baseline = base_available is not None
     comps = bundle.metadata["components"]
     names = list(bundle.variants) or ["model"]
     order = [v for v in _VARIANT_ORDER if v in names] + [v for v in names
@@ -122,8 +145,14 @@ def _candidates(bundle: ModelBundle, available: set[str], has_baseline: bool
         if missing:
             first_missing = first_missing or missing
             continue
-        if v == "baseline" and not has_baseline:
-            continue
+        if v == "baseline":
+            if not has_baseline:
+                continue
+            lacking = [c for c in need if c not in base_available]
+            if lacking:
+                general.append(f"baseline recording lacks channel(s) {', '.join(lacking)}: "
+                               "baseline features not used")
+                continue
         warn = None
         if v == "scale_free" and "baseline" in names and not has_baseline:
             warn = "no baseline recording: scale-free features only"
@@ -134,17 +163,40 @@ def _candidates(bundle: ModelBundle, available: set[str], has_baseline: bool
     return usable, general, ([] if usable else first_missing)
 
 
+def scale_exponent(signals: Mapping[str, np.ndarray]) -> int:
+    """``e`` with ``max |x| 2^-e`` in [0.5, 1): the exact power-of-two scale of a recording.
+
+    Multiplying by ``2^-e`` (``np.ldexp``) is exact in binary floating point, so
+    dimensionless features of the scaled windows are those of the recording itself, at
+    any magnitude float64 can hold (no overflow in squares or spectra).
+    """
+    peak = max((float(np.max(np.abs(a))) for a in signals.values()), default=0.0)
+    return int(np.frexp(peak)[1]) if peak > 0 and math.isfinite(peak) else 0
+
+
 def _window_table(signals: Mapping[str, np.ndarray], fs: float, shaft_hz: float,
                   duration: float | None, channels: Sequence[str], what: str,
-                  role: str) -> pd.DataFrame:
+                  role: str, exponent: int = 0) -> pd.DataFrame:
+    """Consecutive windows of the training duration, one row each, in float64.
+
+    Each window is multiplied by ``2^-exponent`` (exact) and its own mean is removed, in
+    float64, before anything else sees it: a DC offset, a large magnitude or a storage in
+    other units loses nothing (a cast to float32 first would round a small signal on a
+    large offset away, and turn values beyond 3.4e38 into infinities).
+    """
     n = next(iter(signals.values())).size
     w = n if duration is None else int(round(duration * fs))
     if w < 1 or n < w:
         raise ValueError(f"{what}: {n / fs:.4g} s is shorter than one window of the model's "
                          f"training duration ({w / fs:.4g} s)")
     k = n // w
-    rows = {c: [signals[c][i * w:(i + 1) * w].astype(np.float32) for i in range(k)]
-            for c in channels}
+
+    def window(x: np.ndarray) -> np.ndarray:
+        x = np.ldexp(x, -exponent) if exponent else np.array(x, dtype=np.float64)
+        x -= x.mean()
+        return x
+
+    rows = {c: [window(signals[c][i * w:(i + 1) * w]) for i in range(k)] for c in channels}
     # One pump (unit 0) at one condition: the baseline windows (role "baseline", the pump
     # as commissioned) are the references of the baseline variant's features.
     return pd.DataFrame({"recording_id": [f"{what} window {i}" for i in range(k)],
@@ -214,17 +266,20 @@ def score_recording(bundles: ModelBundle | Sequence[ModelBundle], signals: Mappi
     ------
     ValueError
         For bad samples (NaN, empty, unequal lengths), a bad ``fs`` or shaft speed, a
-        recording shorter than one training window, or a feature extraction failure.
+        recording shorter than one training window, a channel a model needs, a feature
+        extraction failure, or models that ``models.guards.check_bundles`` refuses (two
+        for one target, a classifier of one class).
     """
     bundles = [bundles] if isinstance(bundles, ModelBundle) else list(bundles)
     if not bundles:
         raise ValueError("no model to score with")
+    check_bundles(bundles)  # one model per target, labels its target can be read from
     sig = _check_signals(signals, fs, name)
     base = (_check_signals(baseline, baseline_fs or fs, f"baseline of {name}")
             if baseline is not None else None)
     out = _empty()
     if shaft_hz is None:
-        shaft_hz, score = estimate_shaft_hz(np.stack(list(sig.values())), fs)
+        shaft_hz, score = estimate_shaft_hz(_excerpt(sig), fs)
         out["shaft_source"], out["speed_score"] = "estimated", score
         if score < SPEED_SCORE_WARNING:
             out["warnings"].append(f"shaft speed estimate {shaft_hz:.4g} Hz is uncertain (comb "
@@ -234,30 +289,37 @@ def score_recording(bundles: ModelBundle | Sequence[ModelBundle], signals: Mappi
             raise ValueError(f"{name}: shaft speed must be positive [Hz], got {shaft_hz!r}")
         out["shaft_source"] = "given"
     out["shaft_hz"] = float(shaft_hz)
-    available = set(sig) if base is None else set(sig) & set(base)
     ood_scores, variants = [], []
     for bundle in bundles:
-        usable, general, missing = _candidates(bundle, available, base is not None)
+        usable, general, missing = _candidates(bundle, set(sig),
+                                               None if base is None else set(base))
         first = (bundle.variants or ("model",))[0]
         target = _target_of(bundle.metadata["components"][usable[0][0] if usable else first],
                             bundle.metadata)
         out["warnings"].extend(general)
-        if not usable:
-            out["ood"] = True
-            out["warnings"].append(f"{target} model: missing channel(s) {', '.join(missing)}; "
-                                   "no prediction")
-            continue
+        if not usable:  # this recording cannot be scored: an error, not "out of distribution"
+            if missing:
+                raise ValueError(f"{name}: the {target} model needs channel(s) "
+                                 f"{', '.join(missing)}, which the recording lacks (it has "
+                                 f"{', '.join(sig)}); map columns with --channel POINT_AXIS="
+                                 "COLUMN")
+            raise ValueError(f"{name}: the {target} model ({bundle.path}) has only a baseline "
+                             "variant; give a baseline recording")
         first_flagged = None
         for i, (variant, warn) in enumerate(usable):
             more = i + 1 < len(usable)
             model, ood, info = bundle.get(variant if bundle.variants else None)
-            chans = info.get("channels") or bundle.metadata.get("channels") or sorted(available)
+            chans = info.get("channels") or bundle.metadata.get("channels") or sorted(
+                set(sig) if base is None else set(sig) & set(base))
             duration = bundle.metadata.get("duration")
-            table = _window_table(sig, fs, shaft_hz, duration, chans, name, "test")
+            # Dimensionless features: the recording at an exact power-of-two scale.
+            exponent = scale_exponent({c: sig[c] for c in chans}) if variant == "scale_free" \
+                else 0
+            table = _window_table(sig, fs, shaft_hz, duration, chans, name, "test", exponent)
             n_win = len(table)
             if variant == "baseline":
                 b_hz = shaft_hz if out["shaft_source"] == "given" else estimate_shaft_hz(
-                    np.stack(list(base.values())), baseline_fs or fs)[0]
+                    _excerpt(base), baseline_fs or fs)[0]
                 btab = _window_table(base, baseline_fs or fs, b_hz, duration, chans,
                                      f"baseline of {name}", "baseline")
                 table = pd.concat([btab, table], ignore_index=True)
@@ -324,7 +386,10 @@ def _predict_into(out: dict, target: str, model: Any, inputs: Any, rows: np.ndar
     proba = np.asarray(model.predict_proba(inputs), dtype=float)[rows].mean(axis=0)
     classes = [v.item() if isinstance(v, np.generic) else v for v in model.classes_]
     if target == "beyond_limit":
-        pos = classes.index(True) if True in classes else len(classes) - 1
+        if sorted(map(repr, classes)) != ["False", "True"]:  # check_bundles refuses these
+            raise ValueError(f"{bundle.path}: beyond_limit classes {classes} are not False "
+                             "and True")
+        pos = classes.index(True)
         out["beyond_limit_probability"] = float(proba[pos])
         out["beyond_limit"] = bool(proba[pos] >= 0.5)
         return

@@ -36,6 +36,7 @@ from .evaluation import (
     severity_interval,
     target_values,
 )
+from .guards import check_trainable
 from .nuisance import PhysicsProjection
 from .ood import OODDetector, fit_ood
 from .splits import Split, group_split
@@ -105,15 +106,6 @@ def _with_references(table: pd.DataFrame, rows: np.ndarray) -> np.ndarray:
     units = set(table["unit_id"].iloc[rows])
     base = np.flatnonzero(~is_test_row(table) & table["unit_id"].isin(units).to_numpy())
     return np.union1d(rows, base)
-
-
-def _check_classes(y: np.ndarray, train: np.ndarray, test: np.ndarray, target: str) -> None:
-    for side, rows in (("training", train), ("held-out", test)):
-        found = np.unique(y[rows])
-        if found.size < 2:
-            raise ValueError(f"the {side} rows hold one {target} class only ({found[0]!r}); "
-                             f"a {target} model needs recordings of at least two classes on "
-                             "each side of the split")
 
 
 def _fit_final(model: Any, Z: np.ndarray, y: np.ndarray, groups: np.ndarray | None) -> None:
@@ -186,8 +178,7 @@ def train_model(table: pd.DataFrame, target: str, kind: str = "logistic", *,
     train, test = test_pos[inner.train], test_pos[inner.test]
     outer = Split(train, test, inner.kind, inner.held_out, inner.description, inner.dropped,
                   inner.params)
-    if target != "severity":
-        _check_classes(y, train, test, target)
+    check_trainable(table, y, train, test, target)  # every target, severity by its grades
     if kind == "logistic" and target == "grade" and "order" not in kw:
         kw = kw | {"order": grade_order(tests)}
     groups = table["unit_id"].to_numpy()[train] if "unit_id" in table.columns else None

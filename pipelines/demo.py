@@ -35,6 +35,7 @@ from simulate.dataset import load_config
 
 from . import evaluate, generate, score, train
 from ._cli import parser, run
+from ._report import format_limit
 
 TARGETS = (("grade", "grade"), ("beyond_limit", "limit"), ("severity", "severity"))
 
@@ -96,9 +97,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     _call(generate, ["--out", data, "--recordings-per-grade", args.recordings_per_grade,
                      "--workers", args.workers, "--overwrite", "--quiet"])  # fmt: skip
     manifest = json.loads((data / "_manifest.json").read_text())
-    limit = manifest.get("limit_factor")
     print(f"{manifest['rows']} recordings in {data} ({time.perf_counter() - t:.0f} s); "
-          f"limit_factor = {'none (explicit grades)' if limit is None else format(limit, 'g')}")
+          f"limit_factor = {format_limit(manifest['limit_factor'])}")
 
     models = {}
     for target, name in TARGETS:

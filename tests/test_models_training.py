@@ -92,7 +92,7 @@ def test_without_baseline_rows_the_reference_is_one_other_healthy_recording():
 
 def test_one_class_on_a_side_of_the_split_is_refused(table):
     healthy = table[table["grade_index"] == 0]
-    with pytest.raises(ValueError, match="one beyond_limit class only"):
+    with pytest.raises(ValueError, match="cannot train a beyond_limit model"):
         train_model(healthy, "beyond_limit", "logistic", test_size=0.34,
                     feature_params=FEATURES_5KHZ)
 

@@ -2,7 +2,7 @@
 
 Fixtures are written at run time into ``tmp_path`` (no binary files in the repository).
 The real data lives in ``../shared/realdata`` (see each SOURCE.md); those tests are
-skipped where that folder is absent.
+skipped where that folder is absent, and fail under ``CI=true`` (conftest).
 """
 
 from __future__ import annotations
@@ -34,8 +34,7 @@ from simulate.schema import STANDARD_GRAVITY
 REALDATA = Path(__file__).resolve().parents[2] / "shared" / "realdata"
 CENTRIFUGAL = REALDATA / "centrifugal_pump_cavitation"
 CWRU = REALDATA / "cwru_bearing_npz"
-needs_realdata = pytest.mark.skipif(not CWRU.is_dir() or not CENTRIFUGAL.is_dir(),
-                                    reason="../shared/realdata is not present")
+needs_realdata = pytest.mark.realdata  # conftest: skipped where absent, failed under CI=true
 
 FS = 20000.0  # [Hz], the dataset default
 N = 2000
@@ -90,15 +89,26 @@ def test_round_trip_every_format(tmp_path, fmt, gz):
         np.testing.assert_allclose(rec.channels[name], want, rtol=rtol, atol=0)
 
 
-@pytest.mark.parametrize("fmt", ["csv", "parquet", "tdms", "uff"])
-def test_round_trip_keeps_tachometer_and_time_offset(tmp_path, fmt):
+@pytest.mark.parametrize("gz", ["", ".gz"])
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_round_trip_keeps_tachometer_and_time_offset(tmp_path, fmt, gz):
+    # WAV, MAT and NPZ used to drop the time offset silently (read back as 0).
     fs = 10000.0
     rec = Recording(channels=_signals(1), fs=fs, tachometer=_tacho(fs, N, 50.0),
                     time_offset=0.25)
-    back = read_recording(write_recording(tmp_path / f"r.{SUFFIX[fmt]}", rec))
+    back = read_recording(write_recording(tmp_path / f"r.{SUFFIX[fmt]}{gz}", rec))
     assert back.names == rec.names and back.fs == fs
     np.testing.assert_array_equal(back.tachometer, rec.tachometer)  # 0/5 V: exact everywhere
     assert back.time_offset == pytest.approx(0.25, abs=1e-12)  # 0.25 is exact in every format
+    if fmt in ("wav", "mat", "npz", "tdms"):  # stored as a double (WAV: its repr): exact
+        odd = Recording(channels=_signals(1), fs=fs, time_offset=1 / 3)
+        back = read_recording(write_recording(tmp_path / f"o.{SUFFIX[fmt]}{gz}", odd))
+        assert back.time_offset == 1 / 3
+
+
+def test_time_offset_is_not_a_channel_name(tmp_path):
+    with pytest.raises(RecordingError, match="cannot be written"):
+        write_recording(tmp_path / "r.npz", {"time_offset": np.zeros(4)}, FS)
 
 
 @pytest.mark.parametrize("fmt", ["csv", "parquet", "mat", "npz", "tdms", "uff"])
@@ -569,3 +579,82 @@ def test_wav_info_chunk_is_valid_riff(tmp_path):
     data, rate = soundfile.read(io.BytesIO(payload), dtype="float32")
     assert rate == FS and data.shape == (N, 2)
     np.testing.assert_array_equal(data[:, 0], _signals()["P1_x"].astype(np.float32))
+
+
+def test_clipped_channels_get_a_warning(tmp_path):
+    chans = _signals(3)
+    peak = np.abs(chans["P7_z"]).max()
+    clipped = chans | {"P7_z": np.clip(chans["P7_z"], -0.8 * peak, 0.8 * peak)}
+    rec = read_recording(write_recording(tmp_path / "c.npz", clipped, FS))
+    assert len(rec.warnings) == 1 and "channel 'P7_z'" in rec.warnings[0]
+    assert "clipped" in rec.warnings[0] and "maximum" in rec.warnings[0]
+    # 16-bit quantisation of a smooth signal and integer PCM at full level are no clipping:
+    # the top codes are held about as long as the ones just inside them.
+    t = np.arange(40000) / FS
+    smooth = np.round(3000 * np.sin(2 * np.pi * 50 * t) + 800 * np.sin(2 * np.pi * 350 * t))
+    rec = read_recording(write_recording(tmp_path / "q.npz", {"P1_x": smooth}, FS))
+    assert rec.warnings == ()
+    pcm = io.BytesIO()
+    wavfile.write(pcm, int(FS), np.clip(smooth * 20, -32768, 32767).astype(np.int16))
+    (tmp_path / "pcm.wav").write_bytes(pcm.getvalue())
+    rec = read_recording(tmp_path / "pcm.wav")
+    assert any("clipped" in w and "'ch0'" in w for w in rec.warnings)  # rails of int16
+
+
+# --------------------------------------------------------------------------------------
+# bounded memory: caps on bytes and samples, text tables parsed as a stream
+# --------------------------------------------------------------------------------------
+
+
+def test_caps_on_bytes_and_samples_are_one_line_errors(tmp_path):
+    chans = _signals()  # 2 channels x 2000 samples
+    for fmt in ("csv", "npz", "wav", "mat", "parquet", "tdms", "uff"):
+        path = write_recording(tmp_path / f"r.{SUFFIX[fmt]}", chans, FS)
+        with pytest.raises(RecordingError, match=r"holds [\d,]+ samples, more than the limit "
+                                                 r"3,999 \(max_samples=, --max-samples\)"):
+            read_recording(path, max_samples=3999)
+        assert read_recording(path, max_samples=4000).n_samples == N  # 2 x 2000: at the cap
+    path = write_recording(tmp_path / "r.csv.gz", chans, FS)
+    for cap in (1000, 10000):  # the compressed file is ~70 kB, its text ~110 kB
+        with pytest.raises(RecordingError, match=rf"r\.csv\.gz: decompresses to more than "
+                                                 rf"{cap:,} bytes, the limit"):
+            read_recording(path, max_bytes=cap)
+    with pytest.raises(RecordingError, match=r"r\.csv: holds [\d,]+ bytes, more than the limit"):
+        read_recording(tmp_path / "r.csv", max_bytes=1000)
+
+
+def test_a_gzip_bomb_is_refused_before_it_is_inflated(tmp_path, monkeypatch):
+    # A text "bomb" (gzip of one repeated line) passes the binary-data check; it is the
+    # expansion ratio that stops it. The ratio is checked past _RATIO_FREE bytes (64 MiB);
+    # lowered here so that the test writes 8 MB instead of hundreds.
+    import features.readers as readers
+
+    monkeypatch.setattr(readers, "_RATIO_FREE", 1 << 20)
+    bomb = tmp_path / "bomb.csv.gz"
+    bomb.write_bytes(gzip.compress(b"time,P1_x\n" + b"0.0,0.0\n" * 1_000_000, 9))
+    with pytest.raises(RecordingError, match="expands more than 200 times"):
+        read_recording(bomb)
+
+
+def test_a_long_text_table_is_parsed_in_chunks_with_exact_line_errors(tmp_path, monkeypatch):
+    import features.readers as readers
+
+    monkeypatch.setattr(readers, "_CSV_CHUNK_LINES", 128)  # many chunks from a small file
+    chans = _signals()
+    path = write_recording(tmp_path / "r.csv", chans, FS)
+    rec = read_recording(path)
+    for name, values in chans.items():
+        np.testing.assert_array_equal(rec.channels[name], values)  # '%.17g': exact
+    lines = path.read_text().splitlines()
+    for i, line, match in ((1500, "1,2", r"line 1501 has 2 fields, expected 3"),
+                           (1700, "0.1,abc,3", r"column 'P1_x' is not numeric \(line 1701: "
+                                               r"'abc'\)")):
+        bad = lines.copy()
+        bad[i] = line
+        (tmp_path / "bad.csv").write_text("\n".join(bad) + "\n")
+        with pytest.raises(RecordingError, match=match):
+            read_recording(tmp_path / "bad.csv")
+    cut = tmp_path / "cut.csv"
+    cut.write_text("\n".join(lines[:-1]) + "\n" + lines[-1][:5])
+    with pytest.raises(RecordingError, match=r"line \d+ has 1 fields, expected 3 \(truncated"):
+        read_recording(cut)
