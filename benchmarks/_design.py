@@ -89,7 +89,9 @@ def _shard(args):
             K = min(REV_SAMPLES // 2 - 1, int(row["fs"] / (2 * f)) - 1)
             c = synchronous_fit(x, row["fs"], f, K).coefficients
             revs.append(synthesize_revolution(c, REV_SAMPLES).astype(np.float32))
-            if decimate:
+            if decimate == 1:
+                raws.append(x.astype(np.float32))
+            elif decimate:
                 import scipy.signal
 
                 raws.append(scipy.signal.decimate(x, decimate, ftype="fir", axis=-1,

@@ -27,8 +27,8 @@ physics model says pump-to-pump spread and the operating point move
 
 Also: the feature groups at noiseless and 20 dB (what the paper's trajectory
 descriptors contribute; the former 1068-column default), a learning curve (4, 8, 16
-training units), aeon's MiniRocket on the signals decimated to 5 kHz (orders <= 98; bench
-venv, ``benchmarks._minirocket``), and the bound of what the recordings hold in
+training units), aeon's MiniRocket on the full 20 kHz signals (``--minirocket-decimate``;
+bench venv, ``benchmarks._minirocket``), and the bound of what the recordings hold in
 principle (``benchmarks._bound``). About 40 minutes on 2 cores; ``--quick`` is a
 smoke run of a few minutes.
 """
@@ -230,7 +230,7 @@ def run(args) -> dict:
         key_snr = lab in ("inf", "20")
         mr = args.minirocket and lab in args.minirocket_snr.split(",")
         design = simulate_design(cfg, workers=args.workers, legacy=key_snr and args.groups,
-                                 decimate=4 if mr else 0, say=say)
+                                 decimate=args.minirocket_decimate if mr else 0, say=say)
         channels = list(cfg.channels)
         tests = design.meta[design.meta["role"] == "test"].reset_index(drop=True)
         folds = leave_units_out(tests, n_splits=args.folds, seed=args.seed)
@@ -362,6 +362,8 @@ def _jsonable(obj):
         return [_jsonable(v) for v in obj]
     if isinstance(obj, np.generic):
         return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
     if isinstance(obj, float) and not math.isfinite(obj):
         return str(obj)
     return obj
@@ -385,6 +387,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-minirocket", dest="minirocket", action="store_false")
     p.add_argument("--minirocket-python", default=None)
     p.add_argument("--minirocket-snr", default="20", help="SNRs [dB] MiniRocket runs at")
+    p.add_argument("--minirocket-decimate", type=int, default=1, metavar="Q",
+                   help="hand MiniRocket the signals decimated by Q (default 1: the full 20 kHz, "
+                        "as benchmarks.classifiers did)")
     p.add_argument("--quick", action="store_true", help="a smoke run: 6 units, 1 recording "
                    "per cell, noiseless, 3 folds, logistic only, no extras")
     p.add_argument("--out", type=Path, help="write the results as JSON")

@@ -115,7 +115,7 @@ def _fit_final(model: Any, Z: np.ndarray, y: np.ndarray, groups: np.ndarray | No
         model.fit(Z, y)
 
 
-def train_model(table: pd.DataFrame, target: str, kind: str = "logistic", *,
+def train_model(table: pd.DataFrame, target: str, kind: str = "forest", *,
                 variants: Sequence[str] | None = None, split: Split | None = None,
                 by: Sequence[str] = ("unit_id",), test_size: float = 0.25, seed: int = 0,
                 ood_quantile: float = 0.99, feature_params: Mapping | None = None,

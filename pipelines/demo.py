@@ -3,9 +3,10 @@
 1. generate a dataset (the default config: 24 pump units, 3 operating points each,
    2 recordings per grade and one recording of each unit as commissioned: 648
    recordings of 7 channels, 1 s at 20 kHz);
-2. train models for the three targets (wear grade and the limit-trajectory detector
-   ``beyond_limit``: the default logistic regression; severity: the forest) on 18 of
-   the 24 pump units;
+2. train the default model (extremely randomised trees on the piston-order features,
+   the physics projection for the variants without a baseline) for the three targets
+   (wear grade, the limit-trajectory detector ``beyond_limit``, severity) on 18 of the
+   24 pump units;
 3. evaluate them on the 6 held-out units (reports with figures);
 4. simulate a pump unit none of the models has seen (another seed), write its
    commissioning recording (wear factor 1) and its later recordings at each wear grade
@@ -48,9 +49,9 @@ def build_parser():
     p.add_argument("--workers", type=int, default=0, help="generator processes (0: one per CPU)")
     p.add_argument("--recordings-per-grade", type=int, default=2, metavar="N",
                    help="recordings per (unit, operating point, grade) (default 2)")
-    p.add_argument("--model", choices=("logistic", "forest", "gbm"), default="logistic",
-                   help="classifier of the grade and limit models (default logistic; "
-                        "severity always uses the forest)")
+    p.add_argument("--model", choices=("forest", "logistic", "gbm"), default="forest",
+                   help="classifier of the grade and limit models (default forest; "
+                        "severity: the forest, or gbm with --model gbm)")
     return p
 
 
@@ -102,7 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     models = {}
     for target, name in TARGETS:
-        kind = "forest" if target == "severity" else args.model
+        kind = "forest" if target == "severity" and args.model == "logistic" else args.model
         t = _step(f"2/5 train {kind} for {target} (pipelines.train)")
         models[name] = out / "models" / f"{name}.zip"
         _call(train, ["--data", data, "--model", kind, "--target", target,

@@ -38,7 +38,7 @@ KEYS = ("file", "grade", "grade_probability", "severity", "severity_at_limit",
 EPILOG = """\
 examples:
   python -m pipelines.score --model grade.zip --model limit.zip --model sev.zip run1.csv
-  python -m pipelines.score --model grade.zip --baseline healthy.wav --rpm 1500 worn.wav
+  python -m pipelines.score --model grade.zip --baseline commissioning.wav --rpm 1500 worn.wav
   python -m pipelines.score --model grade.zip --fs 12000 --units g \\
       --channel P1_x=DE --channel P7_z=FE --json bearing.npz.gz
 
@@ -50,7 +50,10 @@ by --channel POINT_AXIS=COLUMN or by column names like P1_x. The shaft speed is
 comb (the output says which). A recording is cut into windows of the model's
 training duration; probabilities are averaged over windows.
 
-Without --baseline only scale-free features are used (the simulator's absolute
+--baseline is a recording of this pump when it was new (as commissioned, before any
+wear): the baseline variant references every feature to it, which removes most of the
+unit-to-unit spread (docs/models.md), best when it was recorded at a similar operating
+point. Without --baseline only scale-free features are used (the simulator's absolute
 levels need not match a real casing) and the output says so. A recording unlike the
 training data is flagged out of distribution (ood) and its wear state is not
 reported. Give one --model per target (grade, beyond_limit, severity). A dataset
@@ -68,8 +71,8 @@ def build_parser():
     p.add_argument("recordings", nargs="+", type=Path, metavar="RECORDING")
     p.add_argument("--model", type=Path, action="append", required=True,
                    help="model file (repeat for several targets)")  # fmt: skip
-    p.add_argument("--baseline", type=Path, metavar="HEALTHY_RECORDING",
-                   help="recording of the same pump in a known healthy state")  # fmt: skip
+    p.add_argument("--baseline", type=Path, metavar="COMMISSIONING_RECORDING",
+                   help="a recording of this pump when it was new (as commissioned)")
     p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate for files without one")
     p.add_argument("--rpm", type=float, help="shaft speed [rev/min] (default: from a "
                    "tachometer channel, else estimated)")  # fmt: skip

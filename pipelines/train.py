@@ -17,16 +17,18 @@ EPILOG = """\
 examples:
   python -m pipelines.train --data data/default --target grade --out grade.zip
   python -m pipelines.train --data data/default --target beyond_limit --out limit.zip
-  python -m pipelines.train --data data/default --model forest --target severity --out sev.zip
+  python -m pipelines.train --data data/default --target severity --out sev.zip
+  python -m pipelines.train --data data/default --model logistic --target grade --out g2.zip
   python -m pipelines.train --data data/default --model cnn --target grade --out cnn.zip
 
 Targets: grade (multi-class wear grade), beyond_limit (the limit-trajectory
 detector), severity (regression of log wear factor up to the limit factor; a
-prediction at the limit reads ">= limit"). Models: logistic (default; the best of
-benchmarks.detectability, see docs/models.md), forest, gbm, cnn (severity: forest,
-gbm, cnn). The split never mixes recordings of one pump unit across training and
-validation (--split units, the default), or trains on one speed range and validates
-on another (--split operating-range). One estimator is fitted per feature variant
+prediction at the limit reads ">= limit"). Models: forest (default: the best of
+benchmarks.detectability over the variants, see docs/models.md), logistic (as good
+without a baseline, the fastest), gbm, cnn (severity: forest, gbm, cnn). The split
+never mixes recordings of one pump unit across training and validation (--split
+units, the default), or trains on one speed range and validates on another (--split
+operating-range). One estimator is fitted per feature variant
 (plain, scale_free, baseline; the CNN: plain, scale_free) with an
 out-of-distribution detector each, so that scoring can use whichever variant a real
 recording allows. The baseline variant references each recording to one of its
@@ -48,8 +50,8 @@ def build_parser():
     p = parser("python -m pipelines.train", "Train a wear classifier or severity regressor on a "
                "pumpwear dataset and save it (models.save).", EPILOG)  # fmt: skip
     p.add_argument("--data", type=Path, required=True, help="dataset directory")
-    p.add_argument("--model", choices=CLASSIFIER_KINDS, default=None,
-                   help="estimator kind (default: logistic; forest for severity)")
+    p.add_argument("--model", choices=CLASSIFIER_KINDS, default="forest",
+                   help="estimator kind (default forest)")
     p.add_argument("--target", choices=TARGETS, default="grade", help="what to predict")
     p.add_argument("--out", type=Path, required=True, help="model file to write (.zip)")
     p.add_argument("--seed", type=int, default=0, help="seed of the split and estimators")
@@ -73,8 +75,6 @@ def build_parser():
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.model is None:
-        args.model = "forest" if args.target == "severity" else "logistic"
     if args.target == "severity" and args.model == "logistic":
         raise UserError("--model logistic is a classifier; use forest, gbm or cnn for severity")
     if not 0.0 < args.test_size < 1.0:
