@@ -327,3 +327,39 @@ def _predict_into(out: dict, target: str, model: Any, inputs: Any, rows: np.ndar
     out["grade"] = str(classes[j])
     out["grade_probability"] = float(proba[j])
     out["probabilities"] = {str(c): float(p) for c, p in zip(classes, proba, strict=True)}
+
+
+#: Keys that ``score_twin`` adds to a result.
+TWIN_KEYS: tuple[str, ...] = (
+    "wear_factor", "wear_factor_interval", "twin_grade", "twin_grade_probability",
+    "twin_probabilities", "twin_beyond_limit_probability", "twin_consistent", "twin_chi2",
+)
+
+
+def score_twin(twin: Any, signals: Mapping[str, Any], fs: float, *,
+               shaft_hz: float | None = None, name: str = "recording") -> dict[str, Any]:
+    """The twin's reading of one recording (``models.twin.Twin.identify``) as result fields.
+
+    Returns the ``TWIN_KEYS`` plus ``shaft_hz``, ``shaft_source``, ``speed_score`` and
+    ``warnings``. ``twin_chi2`` is the total ``chi^2 / dof`` (per channel in
+    ``twin_chi2_channels``). A recording the twin cannot explain (``twin_consistent`` False)
+    gets a warning and no wear verdict: its wear fields are None.
+    """
+    sig = _check_signals(signals, fs, name)
+    est = twin.identify({"channels": sig, "fs": fs, "shaft_hz": shaft_hz, "name": name})
+    out: dict[str, Any] = {
+        "wear_factor": est.factor, "wear_factor_interval": list(est.interval),
+        "twin_grade": est.grade, "twin_grade_probability": est.grade_probability,
+        "twin_probabilities": dict(est.probabilities),
+        "twin_beyond_limit_probability": est.beyond_limit_probability,
+        "twin_consistent": est.consistent, "twin_chi2": est.chi2_total,
+        "twin_chi2_channels": dict(est.chi2), "shaft_hz": est.shaft_hz,
+        "shaft_source": est.shaft_source, "speed_score": est.speed_score,
+        "warnings": list(est.warnings),
+    }
+    if not est.consistent:
+        for k in ("wear_factor", "wear_factor_interval", "twin_grade", "twin_grade_probability",
+                  "twin_probabilities", "twin_beyond_limit_probability"):
+            out[k] = None
+        out["warnings"].append("twin: no wear verdict for a recording it cannot explain")
+    return out

@@ -14,6 +14,7 @@ from typing import Any
 from features.readers import FORMATS, read_recording, shaft_hz_from_tachometer
 from models import load_bundle, score_recording
 from models.persist import jsonable
+from models.scoring import score_twin
 from simulate._util import atomic_write_text
 from simulate.schema import is_channel_name
 
@@ -23,6 +24,9 @@ from ._cli import UserError, parser, run
 KEYS = ("file", "grade", "grade_probability", "severity", "severity_interval", "beyond_limit",
         "beyond_limit_probability", "ood_score", "ood", "shaft_hz", "shaft_source",
         "speed_score", "feature_variant", "windows", "probabilities", "warnings", "error")
+#: Keys added with --twin (models.scoring.score_twin).
+TWIN_KEYS = ("wear_factor", "wear_factor_interval", "twin_grade", "twin_grade_probability",
+             "twin_beyond_limit_probability", "twin_consistent", "twin_chi2")
 
 EPILOG = """\
 examples:
@@ -30,6 +34,7 @@ examples:
   python -m pipelines.score --model grade.zip --baseline healthy.wav --rpm 1500 worn.wav
   python -m pipelines.score --model grade.zip --fs 12000 --units g \\
       --channel P1_x=DE --channel P7_z=FE --json bearing.npz.gz
+  python -m pipelines.score --twin twin.zip later.csv   # the pump's own twin (pipelines.calibrate)
 
 Formats (any may be gzip-compressed): csv/tsv/txt/dat (comment lines with % or #,
 header row; sampling rate from a time column or --fs), parquet, wav, mat (v5, v7.3),
@@ -44,6 +49,13 @@ levels need not match a real casing) and the output says so. A recording unlike 
 training data is flagged out of distribution (ood) and its wear state is not
 reported. Give one --model per target (grade, beyond_limit, severity).
 
+With --twin (a twin of this pump from pipelines.calibrate) each result also gets the
+wear factor read off the calibrated physics: wear_factor, its 90 % interval, twin_grade
+and its probability, twin_beyond_limit_probability, twin_consistent and twin_chi2; with
+--twin and no --model, grade, beyond_limit and severity come from the twin. A recording
+the twin cannot explain (another pump or fault, a moved sensor) gets twin_consistent
+false, a warning and no wear verdict.
+
 Exit status: 0 when every recording was scored, 2 when any failed (each failure is
 reported with the file and the problem; the others are still scored).
 """
@@ -53,8 +65,9 @@ def build_parser():
     p = parser("python -m pipelines.score", "Score accelerometer recordings of an axial piston "
                "pump with saved wear models.", EPILOG)  # fmt: skip
     p.add_argument("recordings", nargs="+", type=Path, metavar="RECORDING")
-    p.add_argument("--model", type=Path, action="append", required=True,
+    p.add_argument("--model", type=Path, action="append", default=[],
                    help="model file (repeat for several targets)")  # fmt: skip
+    p.add_argument("--twin", type=Path, help="twin of this pump (pipelines.calibrate)")
     p.add_argument("--baseline", type=Path, metavar="HEALTHY_RECORDING",
                    help="recording of the same pump in a known healthy state")  # fmt: skip
     p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate for files without one")
@@ -96,7 +109,29 @@ def _read(path: Path, args, channel_map):
                           channel_map=channel_map)  # fmt: skip
 
 
-def _score_one(path: Path, bundles, args, channel_map, baseline) -> dict[str, Any]:
+def _score_twin_into(res: dict[str, Any], twin, rec, shaft_hz, source, has_models: bool) -> None:
+    """Add the twin's fields to a result (and, without models, its grade and severity)."""
+    tw = score_twin(twin, rec.channels, rec.fs, shaft_hz=shaft_hz, name=str(rec.source))
+    for k in TWIN_KEYS:
+        res[k] = tw[k]
+    res["warnings"] = list(res.get("warnings") or []) + tw["warnings"]
+    if not has_models:
+        res["shaft_hz"], res["speed_score"] = tw["shaft_hz"], tw["speed_score"]
+        res["shaft_source"] = source or tw["shaft_source"]
+        res["feature_variant"] = "twin"
+        if tw["twin_consistent"]:
+            res["grade"], res["grade_probability"] = tw["twin_grade"], tw["twin_grade_probability"]
+            res["probabilities"] = tw["twin_probabilities"]
+            res["severity"] = tw["wear_factor"]
+            res["severity_interval"] = tw["wear_factor_interval"]
+            p = tw["twin_beyond_limit_probability"]
+            res["beyond_limit_probability"], res["beyond_limit"] = p, p >= 0.5
+        res["ood"] = not tw["twin_consistent"]
+
+
+def _score_one(path: Path, bundles, args, channel_map, baseline, twin=None) -> dict[str, Any]:
+    if not bundles:
+        return _score_twin_only(path, args, channel_map, twin)
     rec = _read(path, args, channel_map)
     shaft_hz, source = None, None
     warnings: list[str] = list(rec.warnings)
@@ -115,11 +150,29 @@ def _score_one(path: Path, bundles, args, channel_map, baseline) -> dict[str, An
     if source is not None:
         res["shaft_source"] = source
     res["warnings"] = warnings + list(res.get("warnings") or [])
+    if twin is not None:
+        _score_twin_into(res, twin, rec, shaft_hz, source, True)
     return res
 
 
-def _plain(res: dict) -> dict:
-    out = {k: res.get(k) for k in KEYS}
+def _score_twin_only(path: Path, args, channel_map, twin) -> dict[str, Any]:
+    rec = _read(path, args, channel_map)
+    shaft_hz, source = None, None
+    res: dict[str, Any] = {k: None for k in KEYS} | {"warnings": list(rec.warnings)}
+    if args.rpm is not None:
+        shaft_hz, source = args.rpm / 60.0, "given"
+    elif rec.tachometer is not None:
+        try:
+            shaft_hz = shaft_hz_from_tachometer(rec.tachometer, rec.fs, args.pulses_per_rev)
+            source = "tachometer"
+        except ValueError as exc:
+            res["warnings"].append(f"tachometer channel unusable ({exc}); speed estimated")
+    _score_twin_into(res, twin, rec, shaft_hz, source, False)
+    return res
+
+
+def _plain(res: dict, twin: bool = False) -> dict:
+    out = {k: res.get(k) for k in KEYS + (TWIN_KEYS if twin else ())}
     out["warnings"] = list(out["warnings"] or [])
     score = out["ood_score"]
     if isinstance(score, float) and not math.isfinite(score):
@@ -164,13 +217,39 @@ def _table(results: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _csv(results: list[dict]) -> str:
+def _twin_table(results: list[dict]) -> str:
+    """The twin's columns: wear factor with its 90 % interval, grade, limit, consistency."""
+    head = ["file", "wear factor [90% interval]", "twin grade", "p", "beyond_limit p",
+            "consistent", "chi2/dof"]
+    rows = []
+    for r in results:
+        if r["error"]:
+            continue
+        wf = "-" if r["wear_factor"] is None else _fmt(r["wear_factor"], ".3g")
+        if r["wear_factor_interval"]:
+            lo, hi = r["wear_factor_interval"]
+            wf += f" [{lo:.3g}, {hi:.3g}]"
+        rows.append([r["file"], wf, r["twin_grade"] or "-", _fmt(r["twin_grade_probability"],
+                     ".2f"), _fmt(r["twin_beyond_limit_probability"], ".2f"),
+                     "-" if r["twin_consistent"] is None else str(r["twin_consistent"]).lower(),
+                     _fmt(r["twin_chi2"], ".3g")])
+    if not rows:
+        return ""
+    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
+    lines = ["", "twin (pipelines.calibrate):"]
+    for row in [head, *rows]:
+        lines.append("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
+    return "\n".join(lines) + "\n"
+
+
+def _csv(results: list[dict], twin: bool = False) -> str:
+    keys = KEYS + (TWIN_KEYS if twin else ())
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(KEYS)
+    w.writerow(keys)
     for r in results:
         row = []
-        for k in KEYS:
+        for k in keys:
             v = r[k]
             if isinstance(v, list | dict):
                 v = "; ".join(v) if k == "warnings" else json.dumps(jsonable(v))
@@ -187,25 +266,32 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise UserError(f"--rpm must be positive [rev/min], got {args.rpm}")
     if args.pulses_per_rev < 1:
         raise UserError(f"--pulses-per-rev must be >= 1, got {args.pulses_per_rev}")
+    if not args.model and args.twin is None:
+        raise UserError("give at least one --model or a --twin")
     channel_map = _channel_map(args.channel)
     bundles = [load_bundle(m) for m in args.model]
+    twin = None
+    if args.twin is not None:
+        from models.twin import load_twin
+
+        twin = load_twin(args.twin)
     baseline = None if args.baseline is None else _read(args.baseline, args, channel_map)
     results, failed = [], 0
     for path in args.recordings:
         try:
-            res = _score_one(path, bundles, args, channel_map, baseline) | {"error": None}
+            res = _score_one(path, bundles, args, channel_map, baseline, twin) | {"error": None}
         except ValueError as exc:  # RecordingError and bad-signal errors name the file
             msg = str(exc) if str(path) in str(exc) else f"{path}: {exc}"
             print(f"pipelines.score: error: {msg}", file=sys.stderr)
             res = {"error": msg.removeprefix(f"{path}: ")}
             failed += 1
-        results.append(_plain(res | {"file": str(path)}))
+        results.append(_plain(res | {"file": str(path)}, twin is not None))
     if args.json:
         text = json.dumps(jsonable(results), indent=1) + "\n"
     elif args.csv:
-        text = _csv(results)
+        text = _csv(results, twin is not None)
     else:
-        text = _table(results)
+        text = _table(results) + (_twin_table(results) if twin is not None else "")
     sys.stdout.write(text)
     if args.out is not None:
         atomic_write_text(args.out, text)

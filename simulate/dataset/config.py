@@ -16,6 +16,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import tomli_w
 
 from .._util import read_toml
@@ -251,6 +252,7 @@ def validate(cfg: GenerateConfig) -> None:
     for name in u["fixed"]:
         if name not in known:
             raise ConfigError(f"{src}: units.fixed: {name!r} is not a PumpParameters field")
+    _check_posterior(cfg, u.get("posterior", {}), known)
 
     op = r["operating_points"]
     _num(cfg, op["count"], "operating_points.count", low=0, integer=True)
@@ -319,3 +321,34 @@ def validate(cfg: GenerateConfig) -> None:
     if nz["adc_bits"] > 32:
         raise ConfigError(f"{src}: 'noise.adc_bits' must be <= 32, got {nz['adc_bits']}")
     _num(cfg, nz["adc_full_scale"], "noise.adc_full_scale", low=0)
+
+
+def _check_posterior(cfg: GenerateConfig, post: Any, known: set[str]) -> None:
+    """``units.posterior``: names (fields, not fixed), mean (one per name), covariance (PSD)."""
+    src = cfg.source
+    if not isinstance(post, dict) or set(post) - {"names", "mean", "covariance"}:
+        raise ConfigError(f"{src}: 'units.posterior' must be a table of names, mean, covariance")
+    names, mean, cov = post.get("names", []), post.get("mean", []), post.get("covariance", [])
+    if not (isinstance(names, list) and isinstance(mean, list) and isinstance(cov, list)):
+        raise ConfigError(f"{src}: units.posterior names, mean and covariance must be lists")
+    for name in names:
+        if name not in known or name == "n":
+            raise ConfigError(f"{src}: units.posterior.names: {name!r} is not a PumpParameters "
+                              "float field")
+        if name in cfg.raw["units"]["fixed"]:
+            raise ConfigError(f"{src}: units.posterior.names: {name!r} is in units.fixed")
+    if len(set(names)) != len(names):
+        raise ConfigError(f"{src}: units.posterior.names lists a field twice")
+    if len(mean) != len(names) or len(cov) != len(names) or any(
+            not isinstance(row, list) or len(row) != len(names) for row in cov):
+        raise ConfigError(f"{src}: units.posterior: mean needs {len(names)} values and "
+                          f"covariance {len(names)} rows of {len(names)}")
+    for i, v in enumerate(mean):
+        _num(cfg, v, f"units.posterior.mean[{i}]")
+    if names:
+        C = np.array([[_num(cfg, v, "units.posterior.covariance") for v in row] for row in cov])
+        w = np.linalg.eigvalsh(0.5 * (C + C.T))
+        if np.max(np.abs(C - C.T)) > 1e-9 * max(np.max(np.abs(C)), 1e-300) or \
+                w.min() < -1e-9 * max(w.max(), 1e-300):
+            raise ConfigError(f"{src}: units.posterior.covariance must be symmetric positive "
+                              "semi-definite")

@@ -91,6 +91,9 @@ def _rng(seed: int, *key: int) -> np.random.Generator:
 def draw_unit(cfg: GenerateConfig, unit_id: int) -> PumpParameters:
     """The parameter realisation of one unit: each non-fixed field x (1 + tol U(-1, 1)).
 
+    Fields named in ``units.posterior`` are drawn instead as ``log|x| ~ N(mean, covariance)``
+    (a calibrated pump, ``pipelines.generate --twin``), the sign of ``[pump]``'s value kept.
+
     Bearing positions from the rotor (``L_Cj``) are derived from ``L_Fj`` and
     ``L_CF`` afterwards (``consistent_geometry``), so each bearing stays in one place.
     """
@@ -105,6 +108,13 @@ def draw_unit(cfg: GenerateConfig, unit_id: int) -> PumpParameters:
         if name in fixed or name == "n":
             continue
         values[name] = values[name] * (1.0 + tol * ui)
+    post = cfg.units.get("posterior") or {}
+    if post.get("names"):  # a calibrated pump: log|x| ~ N(mean, covariance), after the draws above
+        w, V = np.linalg.eigh(np.asarray(post["covariance"], dtype=float))
+        z = rng.standard_normal(len(post["names"]))
+        logs = np.asarray(post["mean"], dtype=float) + V @ (np.sqrt(np.maximum(w, 0.0)) * z)
+        for name, v in zip(post["names"], logs, strict=True):
+            values[name] = float(np.copysign(np.exp(v), base.to_dict()[name] or 1.0))
     try:
         params = consistent_geometry(PumpParameters.from_dict(values, source=f"unit {unit_id}"))
     except ValueError as exc:

@@ -1,0 +1,243 @@
+"""What a twin reads from a recording: the complex piston-order coefficients and their noise.
+
+A recording is given as a ``features.Recording``, a mapping ``{"channels": {name: samples},
+"fs": Hz, "shaft_hz": Hz (optional), "name": str (optional)}``, or a row of the generator's
+table (a ``pandas.Series`` with channel columns, ``fs`` and ``omega`` [rad/s]; its speed is
+then known). Samples are acceleration [m/s^2].
+
+From it (:func:`order_data`): the shaft speed (given, else ``features.estimate_shaft_hz``
+with its phase-slope refinement), the exact least-squares synchronous average
+(``features.synchronous_fit``) and, at the piston orders ``k = n, 2n, ... <= max_order`` below
+the Nyquist frequency, the coefficients ``y_ck`` (one-sided, piston 1's angle reference at
+the first sample) and the noise SD of each coefficient ``sd_c = 2 sigma_c / sqrt(n_samples)``
+(``SynchronousFit.coefficient_sd``, from the non-synchronous residual of channel ``c``).
+
+Whitening (:meth:`OrderData.sigma`): ``s_c^2 = sd_c^2 + (model_error * a_c)^2`` with ``a_c`` the
+RMS of the channel's piston-order coefficients: the measured noise, floored by a relative
+model error. Without the floor a noiseless recording (float32 samples: ``sd ~ 1e-8 a``) would
+weigh differences far below anything the model claims to reproduce; see ``docs/twin.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from features import estimate_shaft_hz, synchronous_fit
+from features.integrate import fit_order
+from simulate.points import POINTS
+from simulate.schema import AXES, is_channel_name, parse_channel
+
+#: Piston-order power of the strongest channel, in units of one coefficient's noise power,
+#: below which a recording is said to hold no synchronous content [1]. Pure noise gives 1
+#: on average; the generator's recordings give ~3e3 at 10 dB SNR and ~3e5 at 30 dB.
+MIN_SYNCHRONOUS_POWER = 10.0
+#: Comb score of an estimated speed (``features.estimate_shaft_hz``) below which the recording
+#: has no comb of lines at all [1]: white noise scores 0.000, recordings of other machines in
+#: ``../shared/realdata`` 0.13-0.55, the model's recordings ~1.
+MIN_COMB_SCORE = 0.05
+
+
+@dataclass(frozen=True)
+class Signals:
+    """A recording reduced to what the twin needs (samples [m/s^2], fs [Hz], speed [Hz])."""
+
+    channels: dict[str, np.ndarray]
+    fs: float
+    shaft_hz: float | None
+    name: str
+
+
+def _row_signals(row: Any, name: str) -> Signals:
+    chans = {str(c): np.asarray(row[c], dtype=float) for c in row.index
+             if is_channel_name(str(c)) and _is_samples(row[c])}
+    omega = row.get("omega") if hasattr(row, "get") else None
+    shaft = float(omega) / (2 * math.pi) if omega is not None and np.isfinite(omega) else None
+    rid = row.get("recording_id") if hasattr(row, "get") else None
+    return Signals(chans, float(row["fs"]), shaft, str(rid) if rid is not None else name)
+
+
+def _is_samples(value: Any) -> bool:
+    return isinstance(value, np.ndarray | list | tuple) and np.ndim(value) == 1 and len(value) > 1
+
+
+def as_signals(recording: Any, name: str = "recording") -> Signals:
+    """Normalise one recording (see the module docstring); ``ValueError`` naming what is wrong."""
+    try:
+        import pandas as pd
+    except ImportError:  # pragma: no cover - pandas is a dependency
+        pd = None
+    if pd is not None and isinstance(recording, pd.Series):
+        if "fs" not in recording.index:
+            raise ValueError(f"{name}: a table row needs an 'fs' column [Hz]")
+        return _row_signals(recording, name)
+    if hasattr(recording, "channels") and hasattr(recording, "fs") and not isinstance(
+            recording, Mapping):
+        shaft = getattr(recording, "shaft_hz", None)
+        return Signals({str(k): np.asarray(v, dtype=float) for k, v in recording.channels.items()},
+                       float(recording.fs), shaft, str(getattr(recording, "source", name)))
+    if isinstance(recording, Mapping):
+        if "channels" not in recording or "fs" not in recording:
+            raise ValueError(f"{name}: a recording mapping needs 'channels' and 'fs' keys")
+        chans = recording["channels"]
+        if not isinstance(chans, Mapping):
+            raise ValueError(f"{name}: 'channels' must map channel names to sample arrays")
+        shaft = recording.get("shaft_hz")
+        return Signals({str(k): np.asarray(v, dtype=float) for k, v in chans.items()},
+                       float(recording["fs"]), None if shaft is None else float(shaft),
+                       str(recording.get("name", name)))
+    raise ValueError(f"{name}: expected a features.Recording, a mapping with 'channels' and "
+                     f"'fs', or a table row; got {type(recording).__name__}")
+
+
+def as_signal_list(recordings: Any) -> list[Signals]:
+    """A list of ``Signals`` from one recording, a sequence of them, or a table (its rows)."""
+    try:
+        import pandas as pd
+    except ImportError:  # pragma: no cover
+        pd = None
+    if pd is not None and isinstance(recordings, pd.DataFrame):
+        return [as_signals(row, f"row {i}") for i, (_, row) in enumerate(recordings.iterrows())]
+    if isinstance(recordings, Mapping) or hasattr(recordings, "channels") or (
+            pd is not None and isinstance(recordings, pd.Series)):
+        return [as_signals(recordings)]
+    if isinstance(recordings, Sequence) and not isinstance(recordings, str | bytes):
+        return [as_signals(r, f"recording {i}") for i, r in enumerate(recordings)]
+    raise ValueError(f"recordings: expected a recording, a sequence of recordings or a table, "
+                     f"got {type(recordings).__name__}")
+
+
+def measurement_channels(names: Sequence[str]) -> list[str]:
+    """The names that are known measurement channels ``P<k>_<axis>`` (file columns dropped)."""
+    out = []
+    for n in names:
+        if is_channel_name(n):
+            point, axis = parse_channel(n)
+            if point in POINTS and axis in AXES:
+                out.append(f"{point}_{axis}")
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class OrderData:
+    """Piston-order coefficients of one recording (see the module docstring).
+
+    Attributes
+    ----------
+    name : str
+    channels : tuple of str
+    orders : ndarray (H,)
+        Piston orders ``k`` used.
+    y : ndarray complex (C, H)
+        One-sided coefficients [m/s^2].
+    sd : ndarray (C,)
+        Noise SD of each complex coefficient [m/s^2] (``2 sigma / sqrt(n)``).
+    scale : ndarray (C,)
+        RMS of ``|y_ck|`` over the orders [m/s^2].
+    shaft_hz : float
+    shaft_source : {"given", "estimated"}
+    speed_score : float or None
+        Comb score of an estimated speed (``features.estimate_shaft_hz``).
+    noise_rms : ndarray (C,)
+        Non-synchronous residual RMS per channel [m/s^2].
+    revolutions : int
+    """
+
+    name: str
+    channels: tuple[str, ...]
+    orders: np.ndarray
+    y: np.ndarray
+    sd: np.ndarray
+    scale: np.ndarray
+    shaft_hz: float
+    shaft_source: str
+    speed_score: float | None
+    noise_rms: np.ndarray
+    revolutions: int
+
+    @property
+    def omega(self) -> float:
+        """Shaft speed [rad/s]."""
+        return 2 * math.pi * self.shaft_hz
+
+    def sigma(self, model_error: float) -> np.ndarray:
+        """Whitening SD per channel [m/s^2]: the noise floored by ``model_error * scale``."""
+        return np.sqrt(self.sd**2 + (model_error * self.scale) ** 2)
+
+    def synchronous_power(self) -> np.ndarray:
+        """``sum_k |y_ck|^2 / (H sd_c^2)`` per channel: about 1 for pure noise [1]."""
+        tiny = np.finfo(float).tiny
+        return np.sum(np.abs(self.y) ** 2, axis=1) / (self.orders.size
+                                                       * np.maximum(self.sd**2, tiny))
+
+
+def order_data(sig: Signals, channels: Sequence[str], n_pistons: int, max_order: int, *,
+               shaft_hz: float | None = None, check_content: bool = True) -> OrderData:
+    """The piston-order coefficients of ``sig`` at ``channels`` (``ValueError`` when unusable).
+
+    Parameters
+    ----------
+    sig : Signals
+    channels : sequence of str
+        Channels to read; every one must be in the recording.
+    n_pistons : int
+        ``n``: the orders used are ``n, 2n, ...``.
+    max_order : int
+        Highest shaft order used (also limited to two frequency bins below ``fs / 2``).
+    shaft_hz : float, optional
+        Shaft frequency [Hz]; default the recording's own, else estimated.
+    check_content : bool or "lenient"
+        Raise when no channel carries piston orders above the noise; ``"lenient"``: only when
+        moreover an estimated speed found no comb of lines at all (a recording of another
+        machine is then returned, for the caller to find it inconsistent).
+    """
+    missing = [c for c in channels if c not in sig.channels]
+    if missing:
+        have = ", ".join(sig.channels) or "none"
+        raise ValueError(f"{sig.name}: missing channel(s) {', '.join(missing)} (it has {have})")
+    x = np.stack([np.asarray(sig.channels[c], dtype=float).ravel() for c in channels])
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{sig.name}: NaN or infinite samples")
+    if not (math.isfinite(sig.fs) and sig.fs > 0):
+        raise ValueError(f"{sig.name}: fs must be a positive sampling rate [Hz], got {sig.fs!r}")
+    given = shaft_hz if shaft_hz is not None else sig.shaft_hz
+    score = None
+    if given is None:
+        try:
+            est = estimate_shaft_hz(x, sig.fs, n_pistons=n_pistons)
+        except ValueError as exc:
+            raise ValueError(f"{sig.name}: {exc}") from None
+        given, score, source = est.shaft_hz, float(est.score), "estimated"
+    else:
+        if not (math.isfinite(given) and given > 0):
+            raise ValueError(f"{sig.name}: shaft speed must be positive [Hz], got {given!r}")
+        source = "given"
+    duration = x.shape[1] / sig.fs
+    top = min(int(max_order), fit_order(sig.fs, given, duration))
+    orders = np.arange(n_pistons, top + 1, n_pistons)
+    if orders.size < 2:
+        raise ValueError(f"{sig.name}: fs = {sig.fs:g} Hz at {given:.4g} Hz shaft speed leaves "
+                         f"fewer than two piston orders below the Nyquist frequency")
+    try:
+        fit = synchronous_fit(x, sig.fs, given, int(orders[-1]))
+    except ValueError as exc:
+        raise ValueError(f"{sig.name}: {exc}") from None
+    y = fit.coefficients[:, orders]
+    scale = np.sqrt(np.mean(np.abs(y) ** 2, axis=1))
+    data = OrderData(sig.name, tuple(channels), orders, y, np.asarray(fit.coefficient_sd),
+                     scale, float(given), source, score, np.asarray(fit.noise_rms),
+                     fit.revolutions)
+    empty = float(np.max(data.synchronous_power())) < MIN_SYNCHRONOUS_POWER
+    if check_content == "lenient":
+        empty = empty and (source == "given" or (score or 0.0) < MIN_COMB_SCORE)
+    if check_content and empty:
+        raise ValueError(
+            f"{sig.name}: no shaft-synchronous content: the piston orders of {n_pistons} x "
+            f"{given:.4g} Hz carry at most {float(np.max(data.synchronous_power())):.3g} times "
+            "the noise power of one coefficient (pure noise gives 1); is this a recording of "
+            "the pump at that speed?")
+    return data

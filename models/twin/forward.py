@@ -1,0 +1,303 @@
+"""The forward model of a twin: unit parameters -> order coefficients at the channels, derivatives.
+
+For one recording of a pump unit at shaft speed ``omega`` [rad/s] with swash-plate wear
+factor ``f``, the one-sided complex acceleration amplitude at channel ``c`` and piston
+order ``k`` is (``simulate.harmonic_amplitudes`` and ``simulate.dataset.synth``)::
+
+    m_ck = g_c exp(i k phi) (-(k omega)^2) T_c Z_k^-1 2 B Q_k(p1, dp)
+    Z_k  = K_rest + f K_Sw-part - (k omega)^2 M + i k omega (C_rest + f C_Sw-part + omega G_1)
+
+``phi`` is the shaft angle of piston 1 at the first sample, ``g_c`` the channel's gain,
+``T_c`` its kinematic row, ``B`` the load distribution and ``Q_k`` the harmonics of the three
+piston-force sums. ``K`` and ``C`` are linear in ``K_Sw`` and ``C_Sw``, and ``G`` in ``omega``,
+so one assembly at ``f = 1`` and one at ``f = 2`` give every ``(omega, f)``. The real pressure
+course is affine in ``p1`` and ``dp`` while ``dp >= p0`` (``a = min(dp, p0) = p0`` in
+``simulate.pressure``), the theoretical one in ``p1`` (``dp`` does not enter):
+``Q_k = Q0_k + p1 Q1_k + dp Q2_k``, which lets ``p1`` and ``dp`` be solved linearly.
+
+Unit parameters are handled as ``u = log|x|`` (the sign of the nominal value kept; only
+``delivery_start`` is negative), so that a relative tolerance is one prior SD for all.
+Bearing positions from the rotor (``L_C1..L_C3``) follow ``L_F1..L_F3`` and ``L_CF``
+(``simulate.consistent_geometry``): a perturbation moves both by the same amount.
+
+Derivatives. ``dm/du_j = g e^{ik phi} (-(k omega)^2) [dT_j X + T Z^-1 (2 d(B Q)_j - dZ_j X)]``
+with ``X = Z^-1 2 B Q``: exact through the solve. ``dM_j, dK_j, dC_j, dG_j, dB_j, dT_j`` and the
+load's ``dQ_j`` come from central differences of ``simulate.assemble`` (and of the pressure
+harmonics) in ``u_j`` with step ``DIFF_STEP``: ``assemble`` is real arithmetic of low-degree
+polynomials and trigonometric functions of the parameters, so the truncation error is
+``h^2/6`` relative (~2e-11) and the round-off ``eps/h`` (~2e-11); ``tests/test_models_twin.py``
+checks the Jacobian against differences of the whole model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from simulate.dataset.synth import channel_rows
+from simulate.matrices import assemble
+from simulate.parameters import PumpParameters, swash_plate_wear
+from simulate.pressure import COURSES, load_sum_harmonics
+
+#: Fields that are per recording (operating point) or per wear state, never unit parameters.
+OPERATING: tuple[str, ...] = ("n", "omega", "p1", "dp")
+#: Fields the generator keeps fixed by default besides the operating point: the suction
+#: pressure, the wear parameters and the derived bearing positions.
+NOT_TOLERANCED: tuple[str, ...] = ("p0", "C_Sw", "K_Sw", "L_C1", "L_C2", "L_C3")
+#: Fields that shape the load (pressure course and piston area).
+LOAD_FIELDS: tuple[str, ...] = ("A", "p0", "ramp_width", "delivery_start", "ring_decay",
+                                "ring_period")
+#: Central-difference step in ``u = log|x|`` [1] (see the module docstring).
+DIFF_STEP = 1e-5
+_DERIVED = {"L_C1": (("L_F1", 1.0), ("L_CF", 1.0)), "L_C2": (("L_F2", 1.0), ("L_CF", -1.0)),
+            "L_C3": (("L_F3", 1.0), ("L_CF", -1.0))}
+
+
+def toleranced_fields(params: PumpParameters | None = None) -> tuple[str, ...]:
+    """The unit parameters a build tolerance covers: every field but ``OPERATING`` and
+    ``NOT_TOLERANCED`` (50 for Table 1; the generator's default ``units.fixed``)."""
+    p = params or PumpParameters()
+    skip = set(OPERATING) | set(NOT_TOLERANCED)
+    return tuple(f.name for f in fields(p) if f.name not in skip and getattr(p, f.name) != 0)
+
+
+class UnitMap:
+    """``u = log|x|`` of the named fields <-> ``PumpParameters`` (L_C1..L_C3 follow L_F, L_CF).
+
+    Parameters
+    ----------
+    base : PumpParameters
+        The values of every field not in ``names`` (and the signs of those in it).
+    names : sequence of str
+        The fields that ``u`` holds, in order; none of ``OPERATING`` or ``L_C1..L_C3``.
+    """
+
+    def __init__(self, base: PumpParameters, names: tuple[str, ...]) -> None:
+        known = {f.name for f in fields(base)}
+        for name in names:
+            if name not in known:
+                raise ValueError(f"free parameter {name!r} is not a PumpParameters field")
+            if name in OPERATING or name in _DERIVED:
+                raise ValueError(f"free parameter {name!r} cannot be calibrated (it is "
+                                 + ("per recording" if name in OPERATING else
+                                    "derived from L_F1..L_F3 and L_CF") + ")")
+            if getattr(base, name) == 0:
+                raise ValueError(f"free parameter {name!r} is 0 in the nominal parameters; "
+                                 "a relative tolerance cannot move it")
+        self.base = base
+        self.names = tuple(names)
+        self.sign = np.array([math.copysign(1.0, getattr(base, n)) for n in self.names])
+        self.u0 = np.array([math.log(abs(getattr(base, n))) for n in self.names])
+
+    def params(self, u: np.ndarray) -> PumpParameters:
+        """The parameters at ``u`` (bearing positions from the rotor kept consistent)."""
+        values = {n: float(s * math.exp(v)) for n, s, v in zip(self.names, self.sign, u,
+                                                              strict=True)}
+        for derived, parts in _DERIVED.items():
+            shift = sum(w * (values[src] - getattr(self.base, src))
+                        for src, w in parts if src in values)
+            if shift:
+                values[derived] = getattr(self.base, derived) + shift
+        return self.base.replace(**values)
+
+    def values(self, u: np.ndarray) -> dict[str, float]:
+        """The named fields at ``u`` [SI]."""
+        return {n: float(s * math.exp(v)) for n, s, v in zip(self.names, self.sign, u,
+                                                            strict=True)}
+
+
+@dataclass(frozen=True, eq=False)
+class Structure:
+    """The speed- and wear-independent matrices of one parameter set (``K, C`` split by wear).
+
+    ``K(f) = K_rest + f K_sw``, ``C(f) = C_rest + f C_sw``, ``G(omega) = omega G1``; ``T`` (C, 13)
+    are the channels' kinematic rows; ``B`` (13, 3) the load distribution.
+    """
+
+    M: np.ndarray
+    K_rest: np.ndarray
+    K_sw: np.ndarray
+    C_rest: np.ndarray
+    C_sw: np.ndarray
+    G1: np.ndarray
+    B: np.ndarray
+    T: np.ndarray
+
+    @classmethod
+    def of(cls, params: PumpParameters, channels: tuple[str, ...]) -> Structure:
+        p = params.replace(omega=1.0)
+        S1 = assemble(p)
+        S2 = assemble(swash_plate_wear(p, 2.0))
+        K_sw, C_sw = S2.K - S1.K, S2.C - S1.C
+        return cls(S1.M, S1.K - K_sw, K_sw, S1.C - C_sw, C_sw, S1.G, S1.B,
+                   channel_rows(params, channels))
+
+    def arrays(self) -> list[np.ndarray]:
+        return [self.M, self.K_rest, self.K_sw, self.C_rest, self.C_sw, self.G1, self.B, self.T]
+
+    def Z(self, Om: np.ndarray, omega: float, f: float) -> np.ndarray:
+        """Dynamic stiffness ``Z(Om)`` (H, 13, 13) at frequencies ``Om = k omega`` [rad/s]."""
+        K = self.K_rest + f * self.K_sw
+        C = self.C_rest + f * self.C_sw + omega * self.G1
+        return K[None] - (Om**2)[:, None, None] * self.M[None] + 1j * Om[:, None, None] * C[None]
+
+
+def load_basis(params: PumpParameters, orders: np.ndarray, course: str) -> np.ndarray:
+    """Harmonics of the load sums as ``Q = Q0 + p1 Q1 + dp Q2``: array (3, H, 3) [N, N/Pa, N/Pa].
+
+    Exact by linearity (``simulate.pressure``): the real course is affine in ``p1`` and ``dp``
+    for ``dp >= p0``, the theoretical one in ``p1`` (``Q2 = 0``).
+    """
+    if course not in COURSES:
+        raise ValueError(f"course must be one of {COURSES}, got {course!r}")
+    P, D, step = 6.0e6, max(0.6e6, 2 * params.p0), 1.0e6  # any point with dp >= p0
+    ref = load_sum_harmonics(params.replace(p1=P, dp=D), orders, course)
+    Q1 = (load_sum_harmonics(params.replace(p1=P + step, dp=D), orders, course) - ref) / step
+    Q2 = (load_sum_harmonics(params.replace(p1=P, dp=D + step), orders, course) - ref) / step
+    if course == "theoretical":
+        Q2 = np.zeros_like(Q2)
+    return np.stack([ref - P * Q1 - D * Q2, Q1, Q2])
+
+
+@dataclass(frozen=True, eq=False)
+class Derivatives:
+    """``d/du_j`` of the ``Structure`` arrays and of the load basis per course.
+
+    The 13 x 13 matrices are kept flattened and transposed, (169, J), for one matrix product
+    per term; ``dB``, ``dT`` and the loads only for the parameters that move them
+    (``b_idx``, ``t_idx``, ``q_idx``).
+    """
+
+    M: np.ndarray
+    K_rest: np.ndarray
+    K_sw: np.ndarray
+    C_rest: np.ndarray
+    C_sw: np.ndarray
+    G1: np.ndarray
+    b_idx: np.ndarray
+    B: np.ndarray  # (len(b_idx), 13, 3)
+    t_idx: np.ndarray
+    T: np.ndarray  # (len(t_idx), C, 13)
+    q_idx: np.ndarray
+    load: dict[str, np.ndarray]  # course -> (len(q_idx), 3, H, 3)
+
+
+def _flat(d: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(d.reshape(d.shape[0], -1).T)
+
+
+class Forward:
+    """The model of one unit (``UnitMap`` at ``u``) at given channels, orders and courses."""
+
+    def __init__(self, unit: UnitMap, u: np.ndarray, channels: tuple[str, ...],
+                 orders: np.ndarray, courses: tuple[str, ...]) -> None:
+        self.unit = unit
+        self.u = np.asarray(u, dtype=float)
+        self.params = unit.params(self.u)
+        self.channels = tuple(channels)
+        self.orders = np.asarray(orders, dtype=int)
+        self.courses = tuple(courses)
+        self.structure = Structure.of(self.params, self.channels)
+        self.loads = {c: load_basis(self.params, self.orders, c) for c in self.courses}
+        self._derivatives: Derivatives | None = None
+
+    def reuse_derivatives(self, other: Forward) -> None:
+        """Take ``other``'s derivatives (same parameters, channels, orders, courses) instead of
+        computing them at this ``u``: a Jacobian for iterating, not for the final covariance."""
+        if other._derivatives is not None and other.unit.names == self.unit.names and \
+                np.array_equal(other.orders, self.orders) and other.courses == self.courses:
+            self._derivatives = other._derivatives
+
+    # ----------------------------------------------------------------- model --
+    def _rows(self, orders: np.ndarray) -> np.ndarray:
+        idx = np.searchsorted(self.orders, orders)
+        if np.any(idx >= self.orders.size) or np.any(self.orders[np.minimum(
+                idx, self.orders.size - 1)] != orders):
+            raise ValueError("orders outside the forward model's order set")
+        return idx
+
+    def basis(self, omega: float, f: float, course: str, orders: np.ndarray | None = None,
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Acceleration bases ``A`` (H, C, 3) [m/s^2 per N, per Pa, per Pa], and the solve.
+
+        ``m = sum_a beta_a A[..., a]`` with ``beta = (1, p1, dp)``, before gain and phase.
+        Also returns ``X`` (H, 13, 3), the displacement per basis, and ``Z`` (H, 13, 13).
+        """
+        k = self.orders if orders is None else np.asarray(orders)
+        rows = slice(None) if orders is None else self._rows(k)
+        S = self.structure
+        Om = k * float(omega)
+        Z = S.Z(Om, omega, f)
+        F = 2.0 * np.einsum("ij,ahj->hia", S.B, self.loads[course][:, rows])  # (H, 13, 3)
+        X = np.linalg.solve(Z, F)
+        A = -(Om**2)[:, None, None] * np.einsum("ci,hia->hca", S.T, X)
+        return A, X, Z
+
+    def derivatives(self) -> Derivatives:
+        """Central differences of the structure and loads in each ``u_j`` (computed once)."""
+        if self._derivatives is None:
+            J = len(self.unit.names)
+            d = [np.zeros((J,) + a.shape) for a in self.structure.arrays()]
+            q_idx = [j for j, name in enumerate(self.unit.names) if name in LOAD_FIELDS]
+            d_load = {c: np.zeros((len(q_idx),) + q.shape, dtype=complex)
+                      for c, q in self.loads.items()}
+            for j in range(J):
+                e = np.zeros(J)
+                e[j] = DIFF_STEP
+                p_hi, p_lo = self.unit.params(self.u + e), self.unit.params(self.u - e)
+                hi = Structure.of(p_hi, self.channels).arrays()
+                lo = Structure.of(p_lo, self.channels).arrays()
+                for dj, a, b in zip(d, hi, lo, strict=True):
+                    dj[j] = (a - b) / (2 * DIFF_STEP)
+                if j in q_idx:
+                    for c in self.courses:
+                        d_load[c][q_idx.index(j)] = (load_basis(p_hi, self.orders, c)
+                                                     - load_basis(p_lo, self.orders, c)
+                                                     ) / (2 * DIFF_STEP)
+            dM, dKr, dKs, dCr, dCs, dG1, dB, dT = d
+            b_idx = np.flatnonzero(np.abs(dB).reshape(J, -1).max(axis=1) > 0)
+            t_idx = np.flatnonzero(np.abs(dT).reshape(J, -1).max(axis=1) > 0)
+            self._derivatives = Derivatives(
+                _flat(dM), _flat(dKr), _flat(dKs), _flat(dCr), _flat(dCs), _flat(dG1),
+                b_idx, dB[b_idx], t_idx, dT[t_idx], np.array(q_idx, dtype=int), d_load)
+        return self._derivatives
+
+    def jacobian(self, omega: float, f: float, course: str, beta: np.ndarray,
+                 orders: np.ndarray | None = None,
+                 solved: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """``d m / d u`` (H, C, J) at ``beta = (1, p1, dp)``, before gain and phase [m/s^2]."""
+        k = self.orders if orders is None else np.asarray(orders)
+        rows = slice(None) if orders is None else self._rows(k)
+        _, X, Z = solved if solved is not None else self.basis(omega, f, course, orders)
+        D = self.derivatives()
+        S = self.structure
+        Om = k * float(omega)
+        beta = np.asarray(beta, dtype=float)
+        Xb = X @ beta  # (H, 13)
+        H, C, J = Xb.shape[0], S.T.shape[0], len(self.unit.names)
+        # Adjoint form: T Z^-1 rhs_j = W rhs_j with W = T Z^-1 (H, C, 13), and
+        # W dZ_j X = <W_c X^T, dZ_j> (a product with the flattened 13 x 13 derivatives).
+        Zt = np.swapaxes(Z, 1, 2)
+        W = np.swapaxes(np.linalg.solve(Zt, np.broadcast_to(S.T.T, (H,) + S.T.T.shape)), 1, 2)
+        O = (W[:, :, :, None] * Xb[:, None, None, :]).reshape(H * C, -1)  # (H C, 169)
+        Ore, Oim = np.ascontiguousarray(O.real), np.ascontiguousarray(O.imag)
+
+        def prod(Dflat: np.ndarray) -> np.ndarray:
+            return (Ore @ Dflat + 1j * (Oim @ Dflat)).reshape(H, C, J)
+
+        w2 = (Om**2)[:, None, None]
+        w1 = 1j * Om[:, None, None]
+        dA = w2 * prod(D.M) - prod(D.K_rest + f * D.K_sw)
+        dA -= w1 * prod(D.C_rest + f * D.C_sw + omega * D.G1)
+        if D.b_idx.size:  # W 2 dB_j Q
+            Qb = np.einsum("a,ahj->hj", beta, self.loads[course][:, rows])  # (H, 3)
+            dBQ = np.einsum("zij,hj->hiz", D.B, Qb)
+            dA[:, :, D.b_idx] += 2.0 * (W @ dBQ)
+        if D.q_idx.size:  # W 2 B dQ_j
+            dQb = np.einsum("a,zahj->hjz", beta, D.load[course][:, :, rows])  # (H, 3, q)
+            dA[:, :, D.q_idx] += 2.0 * (W @ (S.B @ dQb))
+        if D.t_idx.size:  # dT_j X
+            dA[:, :, D.t_idx] += np.einsum("zci,hi->hcz", D.T, Xb)
+        return -w2 * dA

@@ -1,0 +1,169 @@
+"""Save and load a ``Twin`` as one verified zip file: JSON and NumPy arrays, never pickle.
+
+Layout (``models.persist`` conventions)::
+
+    metadata.json   format "pumpwear-twin", schema_version, sha256 of each payload, versions
+    twin.json       parameters, free fields, channels, grades, chi-square, operating points, ...
+    arrays.npz      mean, prior_sd, log_gains, covariance, singular_values, directions (float64)
+
+``load_twin`` verifies the format, the schema version (a newer file is refused), every
+payload's sha256 (a modified or truncated file is refused), reads the arrays with
+``allow_pickle=False`` and checks their shapes against the JSON, raising ``ValueError``
+naming the file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.metadata
+import io
+import json
+import math
+import platform
+import zipfile
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+from simulate._util import atomic_path
+from simulate.dataset.config import Grade
+from simulate.parameters import PumpParameters
+
+#: Version of the twin file layout written by ``save_twin``.
+TWIN_SCHEMA_VERSION = 1
+_FORMAT = "pumpwear-twin"
+_ARRAYS = ("mean", "prior_sd", "log_gains", "covariance", "singular_values", "directions")
+_PACKAGES = ("pumpwear", "numpy", "scipy")
+
+
+def _jsonable(obj):
+    from models.persist import jsonable
+
+    return jsonable(obj)
+
+
+def _unjson(obj):
+    """Undo ``jsonable``'s strings for non-finite floats."""
+    if isinstance(obj, dict):
+        return {k: _unjson(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_unjson(v) for v in obj]
+    if obj in ("inf", "-inf", "nan"):
+        return float(obj)
+    return obj
+
+
+def _versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for pkg in _PACKAGES:
+        try:
+            out[pkg] = importlib.metadata.version(pkg)
+        except importlib.metadata.PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+def save_twin(twin, path: str | Path) -> Path:
+    """Write ``twin`` to ``path`` (one zip, written under a temporary name and renamed)."""
+    path = Path(path)
+    body = {
+        "params": twin.params.to_dict(), "nominal": twin.nominal.to_dict(),
+        "free": list(twin.free), "fit_gains": twin.fit_gains, "channels": list(twin.channels),
+        "max_order": twin.max_order, "courses": list(twin.courses),
+        "model_error": twin.model_error, "tolerance": twin.tolerance,
+        "grades": [{"name": g.name, "low": g.low, "high": g.high} for g in twin.grades],
+        "limit_factor": twin.limit_factor, "chi2": twin.chi2,
+        "operating_points": list(twin.operating_points), "sensitivity": twin.sensitivity,
+        "info": twin.info,
+    }
+    text = json.dumps(_jsonable(body), indent=1, allow_nan=False).encode()
+    buf = io.BytesIO()
+    np.savez(buf, **{name: np.asarray(getattr(twin, name), dtype=float) for name in _ARRAYS})
+    files = {"twin.json": text, "arrays.npz": buf.getvalue()}
+    meta = {"format": _FORMAT, "schema_version": TWIN_SCHEMA_VERSION, "versions": _versions(),
+            "sha256": {n: hashlib.sha256(d).hexdigest() for n, d in sorted(files.items())}}
+    with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in sorted(files.items()):
+            zf.writestr(name, data)
+        zf.writestr("metadata.json", json.dumps(meta, indent=1))
+    return path
+
+
+def _read(zf: zipfile.ZipFile, name: str, path: Path, sha: dict) -> bytes:
+    if not isinstance(sha.get(name), str):
+        raise ValueError(f"{path}: {name} has no sha256 in metadata.json")
+    try:
+        data = zf.read(name)
+    except KeyError:
+        raise ValueError(f"{path}: {name} is missing from the archive") from None
+    except (zipfile.BadZipFile, zlib.error, OSError, EOFError, ValueError) as exc:
+        raise ValueError(f"{path}: {name} is corrupt ({exc})") from None
+    if hashlib.sha256(data).hexdigest() != sha[name]:
+        raise ValueError(f"{path}: {name} fails its sha256 check (the file was modified or is "
+                         "corrupt); refusing to load")
+    return data
+
+
+def load_twin(path: str | Path):
+    """Load and verify a twin written by ``save_twin`` (``ValueError`` naming the file)."""
+    from .twin import Twin
+
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: no such twin file")
+    try:
+        zf = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+        raise ValueError(f"{path}: not a pumpwear twin file (not a readable zip archive: {exc})"
+                         ) from None
+    with zf:
+        try:
+            meta = json.loads(zf.read("metadata.json"))
+        except KeyError:
+            raise ValueError(f"{path}: not a pumpwear twin file (no metadata.json)") from None
+        except (zipfile.BadZipFile, zlib.error, OSError, EOFError, ValueError) as exc:
+            raise ValueError(f"{path}: metadata.json is corrupt ({exc})") from None
+        if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
+            raise ValueError(f"{path}: not a pumpwear twin file (format is not {_FORMAT!r}; a "
+                             "model file? load it with models.load_bundle)")
+        version = meta.get("schema_version")
+        if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+            raise ValueError(f"{path}: invalid twin schema_version {version!r}")
+        if version > TWIN_SCHEMA_VERSION:
+            raise ValueError(f"{path}: twin schema version {version} is newer than this "
+                             f"pumpwear reads ({TWIN_SCHEMA_VERSION}); upgrade pumpwear")
+        sha = meta.get("sha256")
+        if not isinstance(sha, dict):
+            raise ValueError(f"{path}: metadata.json lacks sha256")
+        body = _unjson(json.loads(_read(zf, "twin.json", path, sha)))
+        raw = _read(zf, "arrays.npz", path, sha)
+    try:
+        with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
+            arrays = {name: np.array(npz[name], dtype=float) for name in _ARRAYS}
+        twin = Twin(
+            params=PumpParameters.from_dict(body["params"], source=f"{path}: params"),
+            nominal=PumpParameters.from_dict(body["nominal"], source=f"{path}: nominal"),
+            free=tuple(body["free"]), fit_gains=bool(body["fit_gains"]),
+            channels=tuple(body["channels"]), max_order=int(body["max_order"]),
+            courses=tuple(body["courses"]), model_error=float(body["model_error"]),
+            tolerance=float(body["tolerance"]),
+            grades=tuple(Grade(str(g["name"]), float(g["low"]), float(g["high"]))
+                         for g in body["grades"]),
+            limit_factor=None if body["limit_factor"] is None else float(body["limit_factor"]),
+            chi2={str(k): float(v) for k, v in body["chi2"].items()},
+            operating_points=tuple(body["operating_points"]),
+            sensitivity={str(k): float(v) for k, v in body["sensitivity"].items()},
+            info=dict(body["info"]), **arrays)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: twin.json or arrays.npz is malformed ({exc})") from None
+    J, C = len(twin.free), len(twin.channels)
+    G = C if twin.fit_gains else 0
+    shapes = {"mean": (J,), "prior_sd": (J,), "log_gains": (C,), "covariance": (J + G, J + G)}
+    for name, shape in shapes.items():
+        if getattr(twin, name).shape != shape:
+            raise ValueError(f"{path}: {name} has shape {getattr(twin, name).shape}, expected "
+                             f"{shape} for {J} free parameters and {C} channels")
+    if not all(math.isfinite(float(v)) for v in twin.mean):
+        raise ValueError(f"{path}: non-finite calibrated parameters")
+    return twin
