@@ -5,7 +5,9 @@
 (``models.estimators``, ``models.cnn``); ``models.evaluation`` holds leak-free
 splits and metrics, ``models.ood`` the out-of-distribution detector,
 ``models.persist`` the verified model files and ``models.scoring`` the scoring of
-a recording. Severity regressors predict ``log(wear_factor)``.
+a recording. Severity regressors predict ``log(wear_factor)``. ``models.twin`` calibrates
+the 13-DOF model to one pump and reads its wear factor by inverting the physics
+(``Twin``, ``WearEstimate``, ``load_twin`` here; ``models.twin.calibrate``).
 """
 
 from .cnn import CNNClassifier, CNNRegressor
@@ -40,7 +42,19 @@ from .evaluation import (
 from .limit import LimitResult, find_limit, phase_loops, sweep_limit
 from .ood import OODDetector, fit_ood, model_features, row_scores
 from .persist import ModelBundle, jsonable, load, load_bundle, read_metadata, save
-from .scoring import score_recording
+from .scoring import score_recording, score_twin
+
+_TWIN_NAMES = ("Twin", "WearEstimate", "load_twin")
+
+
+def __getattr__(name: str):
+    """``models.Twin``, ``models.WearEstimate``, ``models.load_twin`` from ``models.twin``
+    (imported on first use: it imports ``features``)."""
+    if name in _TWIN_NAMES:
+        from . import twin
+
+        return getattr(twin, name)
+    raise AttributeError(f"module 'models' has no attribute {name!r}")
 
 __all__ = [
     "CLASSIFIER_KINDS",
@@ -53,7 +67,9 @@ __all__ = [
     "Split",
     "TARGETS",
     "TrainedModel",
+    "Twin",
     "VARIANTS",
+    "WearEstimate",
     "apply_split",
     "classification_metrics",
     "evaluate_model",
@@ -66,6 +82,7 @@ __all__ = [
     "leave_units_out",
     "load",
     "load_bundle",
+    "load_twin",
     "make_classifier",
     "make_model",
     "make_regressor",
@@ -80,6 +97,7 @@ __all__ = [
     "row_scores",
     "save",
     "score_recording",
+    "score_twin",
     "severity_interval",
     "sweep_limit",
     "target_values",

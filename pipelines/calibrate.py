@@ -44,9 +44,9 @@ def build_parser():
     p.add_argument("--pump", type=Path, help="TOML of PumpParameters (default Table 1)")
     p.add_argument("--tolerance", type=float, default=0.02,
                    help="build tolerance of the parameters, relative (default 0.02)")
-    p.add_argument("--shape-tolerance", type=float, default=None, metavar="TOL",
-                   help="prior tolerance of the pressure-course shape (default --tolerance; "
-                        "widen it, e.g. 0.3, for a pump whose course is unknown)")
+    p.add_argument("--shape-tolerance", type=float, default=0.25, metavar="TOL",
+                   help="prior tolerance of the pressure course's ramp width and delivery "
+                        "start (default 0.25; the paper does not print the course)")
     p.add_argument("--model-error", type=float, default=1e-3, metavar="EPS",
                    help="relative model-error floor of the whitening (default 1e-3)")
     p.add_argument("--max-order", type=int, default=196, metavar="K",

@@ -8,7 +8,9 @@
 4. simulate a pump unit none of the models has seen (another seed), write its
    recordings at each wear grade as CSV and WAV files, like an accelerometer
    export, plus a healthy recording of it as a baseline;
-5. score those files without and with the baseline, as a user would.
+5. score those files without and with the baseline, as a user would;
+6. calibrate a twin of the unseen unit on its as-commissioned recording and score the
+   files with it beside the classifiers (``pipelines.calibrate``, ``score --twin``).
 
 Everything goes under ``--out`` (default ``out/demo``). The steps call the same
 commands a user runs (``pipelines.generate``, ``train``, ``evaluate``, ``score``).
@@ -30,7 +32,7 @@ import pandas as pd
 from features.readers import write_recording
 from simulate.dataset import load_config
 
-from . import evaluate, generate, score, train
+from . import calibrate, evaluate, generate, score, train
 from ._cli import parser, run
 
 TARGETS = (("grade", "grade"), ("beyond_limit", "limit"), ("severity", "severity"))
@@ -77,6 +79,28 @@ def field_recordings(out: Path, seed: int, workers: int) -> pd.DataFrame:
     _call(generate, ["--config", toml, "--out", out / "field_data", "--quiet", "--overwrite",
                      "--workers", workers])  # fmt: skip
     return pd.read_parquet(out / "field_data").sort_values("recording_id")
+
+
+def twin_step(out: Path, field: pd.DataFrame, channels: list[str], files: list[Path],
+              model_args: list) -> None:
+    """Calibrate a twin on the unseen unit's commissioning recording; score its files with it.
+
+    The commissioning recording is the unit's as-commissioned (``role == "baseline"``, wear
+    factor exactly 1) recording, written as a CSV file like the others; the twin then reads
+    the wear factor of each later recording beside the classifiers.
+    """
+    _step("6/6 calibrate a twin of the unseen unit on its commissioning recording "
+          "(pipelines.calibrate) and score with it (pipelines.score --twin)")
+    base = field[field["role"] == "baseline"] if "role" in field.columns else field.iloc[0:0]
+    if base.empty:
+        print("the field data hold no as-commissioned recording; twin step skipped")
+        return
+    row = base.iloc[0]
+    commissioning = write_recording(out / "recordings" / "commissioning.csv",
+                                    {c: row[c].astype(float) for c in channels}, fs=row.fs)
+    twin = out / "models" / "twin.zip"
+    _call(calibrate, ["--baseline", commissioning, "--out", twin])
+    _call(score, model_args + ["--twin", twin, "--out", out / "scores_twin.txt", *files])
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -135,6 +159,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                *files])  # fmt: skip
     _call(score, model_args + ["--baseline", baseline, "--json", "--out",
                                out / "scores_baseline.json", *files[:1]])  # fmt: skip
+    twin_step(out, field, channels, files, model_args)
 
     print(f"\ndone in {time.perf_counter() - t_all:.0f} s. Under {out}: data/ (dataset), "
           "models/ (grade, limit, severity), reports/<model>/report.md with figures, "

@@ -18,6 +18,7 @@ examples:
   python -m pipelines.generate --print-config > my.toml # the effective config, editable
   python -m pipelines.generate --config my.toml --out data/mine --workers 2
   python -m pipelines.generate --recordings-per-grade 1 --seed 7 --out data/tiny
+  python -m pipelines.generate --twin twin.zip --out data/my_pump   # one calibrated pump
 
 The default config (about 6 units x 3 operating points x 4 grades x 4 recordings,
 1 s at 20 kHz, 7 channels) is shipped in simulate/dataset/default.toml; every key
@@ -25,6 +26,10 @@ is documented there. Output: part-*.parquet files (one row per recording) and
 _manifest.json; read with pandas.read_parquet(DIR) or pyarrow.dataset.dataset(DIR).
 The same config and seed give bit-identical files whatever --workers; a killed run
 resumes when rerun with the same arguments.
+
+With --twin (a twin from pipelines.calibrate) the dataset is around that one pump: every
+unit is a draw from the twin's posterior (units.posterior) instead of the population
+tolerance, with the twin's parameters, channels and grades; the rest is the config's.
 """
 
 
@@ -47,7 +52,16 @@ def build_parser():
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.add_argument("--print-config", action="store_true",
                    help="print the effective config as TOML and exit")  # fmt: skip
+    p.add_argument("--twin", type=Path, metavar="TWIN",
+                   help="draw the units from this calibrated pump's posterior "
+                        "(pipelines.calibrate)")
     return p
+
+
+def _apply_twin(cfg, path: Path):
+    from models.twin import load_twin
+
+    return load_twin(path).generator_config(cfg)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -60,6 +74,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise UserError(f"--workers must be >= 0, got {args.workers}")
     cfg = load_config(args.config).with_overrides(
         recordings_per_grade=args.recordings_per_grade, seed=args.seed)
+    if args.twin is not None:
+        cfg = _apply_twin(cfg, args.twin)
     if args.print_config:
         sys.stdout.write(cfg.to_toml())
         return 0

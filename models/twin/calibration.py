@@ -276,18 +276,23 @@ def _project_out(A: np.ndarray, N: np.ndarray) -> np.ndarray:
     return A - Q @ (Q.T @ A)
 
 
-def solve(problem: Problem, *, max_iter: int = 60, max_switches: int = 3) -> Solution:
+def solve(problem: Problem, *, max_iter: int = 60, max_switches: int = 3,
+          start: tuple[np.ndarray, list[RecordingState]] | None = None) -> Solution:
     """MAP by Levenberg-Marquardt from the prior centre, then the Laplace posterior.
 
     The pressure courses are discrete: the fit is run from the courses that fit best at the
     prior centre and from every recording on each course alone, each followed by switching
-    any recording whose other course fits better; the lowest cost wins.
+    any recording whose other course fits better; the lowest cost wins. ``start`` (unit
+    coordinates ``[xi, gamma]`` and the recordings' states) replaces those starts by one.
     """
     n_unit = problem.J + problem.Cg
     x_unit = np.zeros(n_unit)
     problem.init_states(x_unit)
     starts = [tuple(s.course for s in problem.states)]
     starts += [(c,) * len(problem.data) for c in problem.courses]
+    if start is not None:
+        x_unit, states = start
+        starts = [tuple(s.course for s in states)]
     total_it = 0
 
     def run(x: np.ndarray, iterations: int) -> tuple[np.ndarray, float]:
@@ -304,8 +309,11 @@ def solve(problem: Problem, *, max_iter: int = 60, max_switches: int = 3) -> Sol
 
     tried = []
     for assignment in dict.fromkeys(starts):  # a few steps from each start ...
-        problem.init_states(x_unit, assignment)
-        x, cost = run(problem.pack(x_unit[:problem.J], np.zeros(problem.Cg)), PROBE_ITERATIONS)
+        if start is None:
+            problem.init_states(x_unit, assignment)
+        else:
+            problem.states = [RecordingState(s.course, s.phi, s.beta.copy()) for s in states]
+        x, cost = run(problem.pack(x_unit[:problem.J], x_unit[problem.J:]), PROBE_ITERATIONS)
         tried.append((cost, x, list(problem.states)))
     cost, x, problem.states = min(tried, key=lambda t: t[0])  # ... then the best to the end
     x, cost = run(x, max_iter)

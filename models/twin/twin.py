@@ -26,6 +26,8 @@ from .forward import Forward, UnitMap, toleranced_fields
 DEFAULT_MAX_ORDER = 196
 #: Default relative model-error floor of the whitening (``models.twin.data``) [1].
 DEFAULT_MODEL_ERROR = 1e-3
+#: Default prior tolerance of the pressure-course shape (``calibrate``) [1].
+DEFAULT_SHAPE_TOLERANCE = 0.25
 #: A parameter is calibrated by default when one prior SD of it moves the whitened data by
 #: at least this many noise SDs (to first order, start angles and loads refitted) [1].
 MIN_SENSITIVITY = 0.05
@@ -250,7 +252,7 @@ def calibrate(recordings: Any, params: PumpParameters | None = None, *,
               channels: Sequence[str] | None = None, grades: Any = None,
               gains: bool = True, model_error: float = DEFAULT_MODEL_ERROR,
               max_order: int = DEFAULT_MAX_ORDER, courses: Sequence[str] = COURSES,
-              shape_tolerance: float | None = None) -> Twin:
+              shape_tolerance: float | None = DEFAULT_SHAPE_TOLERANCE) -> Twin:
     """Calibrate the 13-DOF model to one pump from its as-commissioned recordings.
 
     Parameters
@@ -268,7 +270,8 @@ def calibrate(recordings: Any, params: PumpParameters | None = None, *,
         of each ``log|x|`` (the SD of ``x (1 + tolerance U(-1, 1))``).
     free : sequence of str, optional
         The fields to calibrate; default those of ``toleranced_fields`` that the data respond
-        to (``sensitivity >= MIN_SENSITIVITY``); the others keep ``params``' values.
+        to under some allowed course (``sensitivity >= MIN_SENSITIVITY``, the recordings'
+        start angles and loads refitted); the others keep ``params``' values.
     channels : sequence of str, optional
         Channels to use (``P<k>_<axis>``); default every measurement channel of the first
         recording. Every recording must have them.
@@ -282,10 +285,12 @@ def calibrate(recordings: Any, params: PumpParameters | None = None, *,
         Highest shaft order used (the model's band; the generator simulates up to 196).
     courses : sequence of str
         Pressure courses a recording may follow (``"real"``, ``"theoretical"``).
-    shape_tolerance : float, optional
-        Prior tolerance of the pressure-course shape (``ramp_width``, ``delivery_start``,
-        ``ring_decay``, ``ring_period``), default ``tolerance``: widen it when the shape is
-        not known (a real pump; the shipped values are documented choices).
+    shape_tolerance : float or None
+        Prior tolerance of the pressure course's timing (``ramp_width``, ``delivery_start``)
+        [1]; None: ``tolerance``. The default is wide (``DEFAULT_SHAPE_TOLERANCE``): the
+        paper does not print the course (Fig. 4), so its shape is a documented choice, not a
+        build tolerance; the data determine both far better than either prior (posterior
+        SD 0.3-1 % of a 2 % prior's). The ringing keeps ``tolerance`` (see ``_SHAPE``).
 
     Returns
     -------
@@ -328,15 +333,20 @@ def calibrate(recordings: Any, params: PumpParameters | None = None, *,
         sd = np.array([(shape_tol if n in _SHAPE else tolerance) / math.sqrt(3)
                        for n in candidates])
         problem = Problem(unit, data, sd, gains, float(model_error), courses)
-        problem.init_states(np.zeros(len(candidates) + problem.Cg))
-        x0 = problem.pack(np.zeros(len(candidates)), np.zeros(problem.Cg))
-        sens = sensitivity(problem, x0)
+        # The sensitivity under every course the twin allows: a later recording may follow
+        # another course than the commissioning ones (the ringing enters the real one only).
+        sens = np.zeros(len(candidates))
+        for c in courses:
+            problem.init_states(np.zeros(len(candidates) + problem.Cg), (c,) * len(data))
+            x0 = problem.pack(np.zeros(len(candidates)), np.zeros(problem.Cg))
+            sens = np.maximum(sens, sensitivity(problem, x0))
         if free is None:
             keep = [i for i, s in enumerate(sens) if s >= MIN_SENSITIVITY]
             unit = UnitMap(nominal, tuple(candidates[i] for i in keep))
             sd = sd[keep]
             problem = Problem(unit, data, sd, gains, float(model_error), courses)
-        sol = solve(problem)
+        sol = _solve_continued(problem, unit, data, sd, tolerance, gains, float(model_error),
+                               courses)
         J = len(unit.names)
         u = unit.u0 + sd * sol.x[:J]
         scale = np.concatenate([sd, np.full(problem.Cg, GAIN_SD)])
@@ -375,7 +385,35 @@ def calibrate(recordings: Any, params: PumpParameters | None = None, *,
               "warnings": warnings})
 
 
-_SHAPE = ("ramp_width", "delivery_start", "ring_decay", "ring_period")
+#: The fields ``shape_tolerance`` applies to: the timing of the pressure course, which both
+#: courses share. The ringing (``ring_decay``, ``ring_period``) enters the real course only,
+#: so a calibration on theoretical-course recordings cannot determine it; it keeps the
+#: build tolerance, within which the identification's first-order propagation of the
+#: twin's uncertainty holds (a 25 % prior on the ringing period turns the high orders'
+#: phases by radians: measured, every real-course recording of a twin calibrated on a
+#: theoretical-course one then came out inconsistent).
+_SHAPE = ("ramp_width", "delivery_start")
+
+
+def _solve_continued(problem: Problem, unit: UnitMap, data, sd: np.ndarray, tolerance: float,
+                     gains: bool, model_error: float, courses: tuple[str, ...]):
+    """``solve``, by continuation when some priors are wider than the build tolerance.
+
+    The pressure-course shape moves the high piston orders' phases by many radians over a
+    wide prior, so a fit started there can settle in a wrong basin; the shape is, on the
+    other hand, the best determined part of the model (its posterior SD is 0.3-5 % of the
+    tolerance's). So the fit is first made with every prior SD at most the tolerance's,
+    which follows the shape out of the prior as far as the data pull it, and then with
+    the given priors from that point.
+    """
+    tight = np.minimum(sd, tolerance / math.sqrt(3))
+    if np.allclose(tight, sd):
+        return solve(problem)
+    first = Problem(unit, data, tight, gains, model_error, courses)
+    sol0 = solve(first)
+    x_unit = sol0.x[:first.J + first.Cg].copy()
+    x_unit[:first.J] *= tight / sd
+    return solve(problem, start=(x_unit, sol0.states))
 
 
 def _baseline_rows(recordings: Any) -> Any:
