@@ -7,9 +7,10 @@ grade probabilities and a consistency check; ``Twin.save`` / ``load_twin`` keep 
 verified zip file. See ``docs/twin.md``.
 """
 
+from .calibration import calibrate
 from .identification import WearEstimate, identify
 from .persist import TWIN_SCHEMA_VERSION, load_twin, save_twin
-from .twin import Twin, calibrate, resolve_twin_grades
+from .twin import Twin, resolve_twin_grades
 
 __all__ = [
     "TWIN_SCHEMA_VERSION",

@@ -1,344 +1,228 @@
-"""Calibration: the MAP unit parameters of one pump from its as-commissioned recordings.
+"""``calibrate``: the 13-DOF model fitted to one pump from its as-commissioned recordings.
 
-Unknowns (scaled so that one unit is one prior SD or a natural unit):
-
-* ``xi_j = (u_j - u0_j) / sd_j`` for the free unit parameters, ``u = log|x|``, with the prior
-  ``xi ~ N(0, 1)``: ``sd_j = tolerance / sqrt(3)`` (the SD of ``x (1 + tolerance U(-1, 1))``);
-* ``gamma_c = log(g_c) / GAIN_SD`` per channel (sensor sensitivity), prior ``N(0, 1)``, when
-  gains are fitted;
-* per recording: the start angle ``phi`` [rad] and the load ``p1``, ``dp`` [MPa] (no prior;
-  ``p1 >= 0``, ``dp >= p0``), and the pressure course (discrete: the one that fits best).
-
-The cost is ``sum_r ||w (y_r - m_r)||^2 + ||xi||^2 + ||gamma||^2`` (whitened residuals, see
-``models.twin.data``), minimised by Levenberg-Marquardt from the prior's centre, with the start
-angle and load of each recording first found by projection (``models.twin.fit``). At the
-minimum the Gauss-Newton Hessian ``H = J^T J`` gives the Laplace posterior ``H^-1``; its
-``(xi, gamma)`` block, with the nuisance of every recording marginalised, is the twin's
-posterior. The data part of the Jacobian with the nuisance directions projected out,
-``J_perp``, has singular values ``s_i``: a direction with ``s_i > 1`` is determined by the data
-(posterior SD ``~ 1/s_i`` prior SDs), one with ``s_i < 1`` by the prior.
+The estimation problem (unknowns, priors, solver, Laplace posterior, identifiability) is in
+``models.twin.problem``; the result is a ``models.twin.twin.Twin``. See ``docs/twin.md``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass
+import time
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
-from .data import OrderData
-from .fit import PRESSURE_SCALE, PhaseLoad, lm, phase_and_load
-from .forward import Forward, UnitMap
+from simulate.parameters import PumpParameters
 
-#: Prior SD of a channel's log gain (sensor sensitivity tolerance) [1].
-GAIN_SD = 0.05
-#: Relative cost improvement for which a recording switches its pressure course [1].
-COURSE_SWITCH = 1e-6
-#: While iterating, derivative matrices are reused within this many prior SDs [1].
-REUSE_SD = 0.5
-#: Levenberg-Marquardt steps from each start before the best start is iterated to the end.
-PROBE_ITERATIONS = 8
+from .data import as_signal_list, measurement_channels, order_data
+from .forward import UnitMap, toleranced_fields
+from .problem import GAIN_SD, Problem, sensitivity, solve
+from .twin import COURSES, Twin, resolve_twin_grades
 
-
-@dataclass
-class RecordingState:
-    """Nuisance of one recording: course, start angle [rad], ``beta = (1, p1, dp)`` [Pa]."""
-
-    course: str
-    phi: float
-    beta: np.ndarray
-
-    def active(self) -> np.ndarray:
-        """Indices of the fitted load terms (``dp`` does not enter the theoretical course)."""
-        return np.array([1, 2]) if self.course == "real" else np.array([1])
+#: Highest shaft order the twin uses by default: the generator's default band (``harmonics``).
+DEFAULT_MAX_ORDER = 196
+#: Default relative model-error floor of the whitening (``models.twin.data``) [1].
+DEFAULT_MODEL_ERROR = 1e-3
+#: Default prior tolerance of the pressure-course timing (``calibrate``) [1].
+DEFAULT_SHAPE_TOLERANCE = 0.25
+#: A parameter is calibrated by default when one prior SD of it moves the whitened data by
+#: at least this many noise SDs (to first order, start angles and loads refitted) [1].
+MIN_SENSITIVITY = 0.05
+#: ``chi^2 / dof`` of a channel at the calibration above which a warning is given [1]: the
+#: generator's recordings give 0.6-1.5 on a converged fit.
+CALIBRATION_CHI2_WARNING = 2.0
 
 
-class Problem:
-    """The calibration least-squares problem, ``x = [xi, gamma, (phi, p1, dp) per recording]``."""
-
-    def __init__(self, unit: UnitMap, data: list[OrderData], prior_sd: np.ndarray,
-                 fit_gains: bool, model_error: float, courses: tuple[str, ...]) -> None:
-        self.unit = unit
-        self.data = data
-        self.prior_sd = np.asarray(prior_sd, dtype=float)
-        self.J = len(unit.names)
-        self.channels = data[0].channels
-        self.Cg = len(self.channels) if fit_gains else 0
-        self.courses = courses
-        self.orders = np.unique(np.concatenate([d.orders for d in data]))
-        self.w = [math.sqrt(2.0) / d.sigma(model_error) for d in data]
-        self.Y = [d.y * w[:, None] for d, w in zip(data, self.w, strict=True)]
-        self.p0 = unit.base.p0
-        self.n = unit.base.n
-        self.states: list[RecordingState] = []
-        self._fwd: tuple[bytes, Forward] | None = None
-        self._deriv: tuple[np.ndarray, Forward] | None = None
-        self.exact = False
-
-    # ------------------------------------------------------------------ layout --
-    def u(self, x: np.ndarray) -> np.ndarray:
-        return self.unit.u0 + self.prior_sd * x[:self.J]
-
-    def log_gains(self, x: np.ndarray) -> np.ndarray:
-        if not self.Cg:
-            return np.zeros(len(self.channels))
-        return GAIN_SD * x[self.J:self.J + self.Cg]
-
-    def slices(self) -> list[slice]:
-        out, i = [], self.J + self.Cg
-        for s in self.states:
-            size = 1 + s.active().size
-            out.append(slice(i, i + size))
-            i += size
-        return out
-
-    def pack(self, xi: np.ndarray, gamma: np.ndarray) -> np.ndarray:
-        parts = [xi, gamma[:self.Cg]]
-        for s in self.states:
-            parts.append(np.concatenate([[s.phi], s.beta[s.active()] / PRESSURE_SCALE]))
-        return np.concatenate(parts)
-
-    def unpack(self, x: np.ndarray) -> list[RecordingState]:
-        out = []
-        for s, sl in zip(self.states, self.slices(), strict=True):
-            beta = s.beta.copy()
-            beta[s.active()] = x[sl][1:] * PRESSURE_SCALE
-            out.append(RecordingState(s.course, float(x[sl][0]), beta))
-        return out
-
-    def forward(self, u: np.ndarray) -> Forward:
-        """The model at ``u``. While iterating (``self.exact`` False) it reuses the derivative
-        matrices of a point within ``REUSE_SD`` prior SDs: the residual stays exact, only the
-        step direction is approximate; the final covariance is computed with exact ones."""
-        key = np.asarray(u).tobytes()
-        if self._fwd is None or self._fwd[0] != key:
-            fwd = Forward(self.unit, u, self.channels, self.orders, self.courses)
-            if not self.exact and self._deriv is not None and np.max(
-                    np.abs(u - self._deriv[0]) / self.prior_sd) <= REUSE_SD:
-                fwd.reuse_derivatives(self._deriv[1])
-            self._fwd = (key, fwd)
-        return self._fwd[1]
-
-    def _track(self, fwd: Forward) -> None:
-        if self._deriv is None or self._deriv[1] is not fwd and fwd._derivatives is not \
-                self._deriv[1]._derivatives:
-            self._deriv = (fwd.u.copy(), fwd)
-
-    # -------------------------------------------------------------- nuisance --
-    def phase_load(self, fwd: Forward, r: int, course: str, log_g: np.ndarray) -> PhaseLoad:
-        d = self.data[r]
-        A, _, _ = fwd.basis(d.omega, 1.0, course, d.orders)
-        P = A * (self.w[r] * np.exp(log_g))[None, :, None]
-        return phase_and_load(P, self.Y[r], d.orders, self.n, np.array([0.0, 0.0, self.p0]))
-
-    def init_states(self, x_unit: np.ndarray, assignment: tuple[str, ...] | None = None) -> None:
-        """Course, start angle and load of every recording at the unit parameters ``x_unit``.
-
-        ``assignment`` gives each recording's course; default the one that fits best there.
-        """
-        fwd = self.forward(self.u(x_unit))
-        log_g = self.log_gains(x_unit)
-        self.states = []
-        for r in range(len(self.data)):
-            options = self.courses if assignment is None else (assignment[r],)
-            best = min(((self.phase_load(fwd, r, c, log_g), c) for c in options),
-                       key=lambda t: t[0].cost)
-            self.states.append(RecordingState(best[1], best[0].phi, best[0].beta))
-
-    def switch_courses(self, x: np.ndarray) -> bool:
-        """Give each recording the course that fits best at ``x``; True if any changed."""
-        fwd = self.forward(self.u(x))
-        log_g = self.log_gains(x)
-        states = self.unpack(x)
-        changed = False
-        for r, s in enumerate(states):
-            own = self.phase_load(fwd, r, s.course, log_g)
-            for c in self.courses:
-                if c == s.course:
-                    continue
-                other = self.phase_load(fwd, r, c, log_g)
-                if other.cost < own.cost * (1 - COURSE_SWITCH):
-                    states[r] = RecordingState(c, other.phi, other.beta)
-                    own, changed = other, True
-        if changed:
-            self.states = states
-        return changed
-
-    # ----------------------------------------------------------- residuals --
-    def _model(self, fwd: Forward, r: int, s: RecordingState, log_g: np.ndarray,
-               with_jac: bool) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
-        d = self.data[r]
-        solved = fwd.basis(d.omega, 1.0, s.course, d.orders)
-        A = solved[0]
-        rot = np.exp(1j * d.orders * s.phi)[:, None]  # (H, 1)
-        gw = (self.w[r] * np.exp(log_g))[None, :]  # (1, C)
-        m = rot * gw * (A @ s.beta)  # whitened model (H, C)
-        if not with_jac:
-            return m, None, None
-        Ju = fwd.jacobian(d.omega, 1.0, s.course, s.beta, d.orders, solved)
-        Ju = (rot * gw)[:, :, None] * Ju * self.prior_sd[None, None, :]
-        nuis = [1j * d.orders[:, None] * m]  # d/dphi
-        for a in s.active():
-            nuis.append(rot * gw * A[:, :, a] * PRESSURE_SCALE)
-        return m, Ju, np.stack(nuis, axis=-1)
-
-    def residual(self, x: np.ndarray) -> np.ndarray:
-        try:
-            fwd = self.forward(self.u(x))
-        except ValueError:
-            return np.full(1, np.inf)
-        log_g = self.log_gains(x)
-        parts = []
-        for r, s in enumerate(self.unpack(x)):
-            m, _, _ = self._model(fwd, r, s, log_g, False)
-            res = (self.Y[r].T - m).ravel()
-            parts += [res.real, res.imag]
-        parts += [x[:self.J + self.Cg]]
-        return np.concatenate(parts)
-
-    def jacobian(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Residual and its Jacobian (rows: data of each recording (real, imag), then priors)."""
-        fwd = self.forward(self.u(x))
-        log_g = self.log_gains(x)
-        n_par = x.size
-        rows_r, rows_J = [], []
-        for r, (s, sl) in enumerate(zip(self.unpack(x), self.slices(), strict=True)):
-            m, Ju, Jn = self._model(fwd, r, s, log_g, True)
-            H, C = m.shape
-            res = (self.Y[r].T - m).ravel()
-            Jc = np.zeros((H * C, n_par), dtype=complex)
-            Jc[:, :self.J] = -Ju.reshape(H * C, -1)
-            if self.Cg:
-                Jg = np.zeros((H, C, C), dtype=complex)
-                Jg[:, np.arange(C), np.arange(C)] = m * GAIN_SD
-                Jc[:, self.J:self.J + self.Cg] = -Jg.reshape(H * C, C)
-            Jc[:, sl] = -Jn.reshape(H * C, -1)
-            rows_r += [res.real, res.imag]
-            rows_J += [Jc.real, Jc.imag]
-        self._track(fwd)
-        prior = np.zeros((self.J + self.Cg, n_par))
-        prior[:, :self.J + self.Cg] = np.eye(self.J + self.Cg)
-        rows_r.append(x[:self.J + self.Cg])
-        rows_J.append(prior)
-        return np.concatenate(rows_r), np.vstack(rows_J)
-
-    def data_rows(self) -> list[np.ndarray]:
-        """Row indices of the residual vector for each channel (all recordings)."""
-        out = [[] for _ in self.channels]
-        start = 0
-        C = len(self.channels)
-        for d in self.data:
-            H = d.orders.size
-            idx = np.arange(H * C).reshape(H, C)
-            for c in range(C):
-                out[c] += list(start + idx[:, c]) + list(start + H * C + idx[:, c])
-            start += 2 * H * C
-        return [np.array(o, dtype=int) for o in out]
+def _check_tolerance(value: float, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not (
+            math.isfinite(value) and 0 < value < 0.5):
+        raise ValueError(f"{what} must be a relative tolerance in (0, 0.5), got {value!r}")
+    return float(value)
 
 
-@dataclass(frozen=True)
-class Solution:
-    """The MAP of a calibration and its Laplace posterior (see the module docstring)."""
+def calibrate(recordings: Any, params: PumpParameters | None = None, *,
+              tolerance: float = 0.02, free: Sequence[str] | None = None,
+              channels: Sequence[str] | None = None, grades: Any = None,
+              gains: bool = True, model_error: float = DEFAULT_MODEL_ERROR,
+              max_order: int = DEFAULT_MAX_ORDER, courses: Sequence[str] = COURSES,
+              shape_tolerance: float | None = DEFAULT_SHAPE_TOLERANCE) -> Twin:
+    """Calibrate the 13-DOF model to one pump from its as-commissioned recordings.
 
-    x: np.ndarray
-    states: list[RecordingState]
-    cost: float
-    iterations: int
-    covariance: np.ndarray  # (J + Cg, J + Cg) of (xi, gamma)
-    chi2: np.ndarray  # (C,) chi^2 per channel
-    dof: np.ndarray  # (C,) residual degrees of freedom per channel
-    chi2_recording: np.ndarray  # (R,) chi^2 / dof per recording
-    singular_values: np.ndarray
-    directions: np.ndarray  # (J + Cg, q) right singular vectors of J_perp
+    Parameters
+    ----------
+    recordings : recording, sequence of recordings, or table
+        One or more recordings of ONE pump in its as-commissioned state (wear factor 1), at
+        one or more operating points: ``features.Recording``, mappings ``{"channels": {name:
+        samples [m/s^2]}, "fs": Hz, "shaft_hz": Hz (optional)}``, or the generator's rows
+        (a ``DataFrame``: only rows with ``role == "baseline"`` are used when it has a
+        ``role`` column; their ``omega`` gives the speed).
+    params : PumpParameters, optional
+        The prior's centre: the pump as designed (default Table 1).
+    tolerance : float
+        Build tolerance of the unit parameters, relative [1]: prior SD ``tolerance / sqrt(3)``
+        of each ``log|x|`` (the SD of ``x (1 + tolerance U(-1, 1))``).
+    free : sequence of str, optional
+        The fields to calibrate; default those of ``toleranced_fields`` that the data respond
+        to under some allowed course (``sensitivity >= MIN_SENSITIVITY``, the recordings'
+        start angles and loads refitted); the others keep ``params``' values.
+    channels : sequence of str, optional
+        Channels to use (``P<k>_<axis>``); default every measurement channel of the first
+        recording. Every recording must have them.
+    grades : optional
+        Grade names and ranges (``resolve_twin_grades``): default the generator's default.
+    gains : bool
+        Fit a gain per channel (sensor sensitivity, prior SD ``GAIN_SD``).
+    model_error : float
+        Relative floor of the whitening [1] (``models.twin.data``).
+    max_order : int
+        Highest shaft order used (the model's band; the generator simulates up to 196).
+    courses : sequence of str
+        Pressure courses a recording may follow (``"real"``, ``"theoretical"``).
+    shape_tolerance : float or None
+        Prior tolerance of the pressure course's timing (``ramp_width``, ``delivery_start``)
+        [1]; None: ``tolerance``. The default is wide (``DEFAULT_SHAPE_TOLERANCE``): the
+        paper does not print the course (Fig. 4), so its shape is a documented choice, not a
+        build tolerance; the data determine both far better than either prior (posterior
+        SD 0.3-1 % of a 2 % prior's). The ringing keeps ``tolerance`` (see ``_SHAPE``).
 
+    Returns
+    -------
+    Twin
 
-def sensitivity(problem: Problem, x: np.ndarray) -> np.ndarray:
-    """Norm of each unit parameter's column of ``J_perp`` at ``x`` (prior-scaled) [1].
-
-    How many noise SDs the whitened data move when the parameter moves by one prior SD,
-    the start angles and loads refitted (to first order).
+    Raises
+    ------
+    ValueError
+        For no usable recordings, missing channels, no synchronous content, bad options.
     """
-    r, Jm = problem.jacobian(x)
-    Jd, Jp = _split(problem, Jm)
-    Jperp = _project_out(Jd[:, :problem.J], Jd[:, problem.J + problem.Cg:])
-    return np.sqrt(np.sum(Jperp**2, axis=0))
+    t0 = time.perf_counter()
+    tolerance = _check_tolerance(tolerance, "tolerance")
+    shape_tol = tolerance if shape_tolerance is None else _check_tolerance(
+        shape_tolerance, "shape_tolerance")
+    if not (isinstance(model_error, int | float) and 0 <= model_error < 1):
+        raise ValueError(f"model_error must be in [0, 1), got {model_error!r}")
+    courses = tuple(courses)
+    bad = [c for c in courses if c not in COURSES] or ([] if courses else ["(none)"])
+    if bad:
+        raise ValueError(f"courses must be some of {COURSES}, got {bad}")
+    nominal = params if params is not None else PumpParameters()
+    table = _baseline_rows(recordings)
+    sigs = as_signal_list(table)
+    if not sigs:
+        raise ValueError("calibrate: no recordings given")
+    if channels is None:
+        channels = measurement_channels(list(sigs[0].channels))
+        if not channels:
+            raise ValueError(f"{sigs[0].name}: no measurement channels named like P1_x (it has "
+                             f"{', '.join(sigs[0].channels)}); map the columns to channels")
+    channels = tuple(channels)
+    bad_ch = [c for c in channels if c not in measurement_channels([c])]
+    if bad_ch:
+        raise ValueError(f"channels: {', '.join(bad_ch)} are not measurement channels like P1_x")
+    grades_t = resolve_twin_grades(grades)
+    with threadpool_limits(1):
+        data = [order_data(s, channels, nominal.n, max_order) for s in sigs]
+        candidates = toleranced_fields(nominal) if free is None else tuple(free)
+        unit = UnitMap(nominal, candidates)
+        sd = np.array([(shape_tol if n in _SHAPE else tolerance) / math.sqrt(3)
+                       for n in candidates])
+        problem = Problem(unit, data, sd, gains, float(model_error), courses)
+        # The sensitivity under every course the twin allows: a later recording may follow
+        # another course than the commissioning ones (the ringing enters the real one only).
+        sens = np.zeros(len(candidates))
+        for c in courses:
+            problem.init_states(np.zeros(len(candidates) + problem.Cg), (c,) * len(data))
+            x0 = problem.pack(np.zeros(len(candidates)), np.zeros(problem.Cg))
+            sens = np.maximum(sens, sensitivity(problem, x0))
+        if free is None:
+            keep = [i for i, s in enumerate(sens) if s >= MIN_SENSITIVITY]
+            unit = UnitMap(nominal, tuple(candidates[i] for i in keep))
+            sd = sd[keep]
+            problem = Problem(unit, data, sd, gains, float(model_error), courses)
+        sol = _solve_continued(problem, unit, data, sd, tolerance, gains, float(model_error),
+                               courses)
+        J = len(unit.names)
+        u = unit.u0 + sd * sol.x[:J]
+        scale = np.concatenate([sd, np.full(problem.Cg, GAIN_SD)])
+        cov = sol.covariance * np.outer(scale, scale)
+        log_g = problem.log_gains(sol.x)
+        calibrated = unit.params(u)
+        first = sol.states[0]
+        calibrated = calibrated.replace(omega=data[0].omega, p1=float(first.beta[1]),
+                                        dp=float(first.beta[2]) if first.course == "real"
+                                        else calibrated.dp)
+        from models.limit import sweep_limit
+
+        limit = sweep_limit(calibrated.replace(omega=data[0].omega)).factor
+    warnings = [f"channel {c}: chi2/dof {x / d:.3g} at the calibration; the model does not "
+                "reproduce this channel within its noise and model-error floor"
+                for c, x, d in zip(channels, sol.chi2, sol.dof, strict=True)
+                if x / d > CALIBRATION_CHI2_WARNING]
+    ops = []
+    for d, s, chi in zip(data, sol.states, sol.chi2_recording, strict=True):
+        ops.append({"name": d.name, "shaft_hz": d.shaft_hz, "shaft_source": d.shaft_source,
+                    "omega": d.omega, "p1": float(s.beta[1]),
+                    "dp": float(s.beta[2]) if s.course == "real" else None,
+                    "course": s.course, "start_angle": s.phi, "chi2": float(chi),
+                    "orders": int(d.orders[-1])})
+    return Twin(
+        params=calibrated, nominal=nominal, free=unit.names, mean=u, prior_sd=sd,
+        log_gains=log_g, fit_gains=bool(gains), covariance=cov, channels=channels,
+        max_order=int(max_order), courses=courses, model_error=float(model_error),
+        tolerance=tolerance, grades=grades_t, limit_factor=limit,
+        chi2={c: float(x / d) for c, x, d in zip(channels, sol.chi2, sol.dof, strict=True)},
+        operating_points=tuple(ops), singular_values=sol.singular_values,
+        directions=sol.directions,
+        sensitivity={n: float(s) for n, s in zip(candidates, sens, strict=True)},
+        info={"seconds": time.perf_counter() - t0, "iterations": sol.iterations,
+              "cost": sol.cost, "recordings": len(data), "shape_tolerance": shape_tol,
+              "warnings": warnings})
 
 
-def _split(problem: Problem, Jm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    n_prior = problem.J + problem.Cg
-    return Jm[:-n_prior], Jm[-n_prior:]
+#: The fields ``shape_tolerance`` applies to: the timing of the pressure course, which both
+#: courses share. The ringing (``ring_decay``, ``ring_period``) enters the real course only,
+#: so a calibration on theoretical-course recordings cannot determine it; it keeps the
+#: build tolerance, within which the identification's first-order propagation of the
+#: twin's uncertainty holds (a 25 % prior on the ringing period turns the high orders'
+#: phases by radians: measured, every real-course recording of a twin calibrated on a
+#: theoretical-course one then came out inconsistent).
+_SHAPE = ("ramp_width", "delivery_start")
 
 
-def _project_out(A: np.ndarray, N: np.ndarray) -> np.ndarray:
-    if N.shape[1] == 0:
-        return A
-    Q, _ = np.linalg.qr(N)
-    return A - Q @ (Q.T @ A)
+def _solve_continued(problem: Problem, unit: UnitMap, data, sd: np.ndarray, tolerance: float,
+                     gains: bool, model_error: float, courses: tuple[str, ...]):
+    """``solve``, by continuation when some priors are wider than the build tolerance.
 
-
-def solve(problem: Problem, *, max_iter: int = 60, max_switches: int = 3,
-          start: tuple[np.ndarray, list[RecordingState]] | None = None) -> Solution:
-    """MAP by Levenberg-Marquardt from the prior centre, then the Laplace posterior.
-
-    The pressure courses are discrete: the fit is run from the courses that fit best at the
-    prior centre and from every recording on each course alone, each followed by switching
-    any recording whose other course fits better; the lowest cost wins. ``start`` (unit
-    coordinates ``[xi, gamma]`` and the recordings' states) replaces those starts by one.
+    The pressure-course shape moves the high piston orders' phases by many radians over a
+    wide prior, so a fit started there can settle in a wrong basin; the shape is, on the
+    other hand, the best determined part of the model (its posterior SD is 0.3-5 % of the
+    tolerance's). So the fit is first made with every prior SD at most the tolerance's,
+    which follows the shape out of the prior as far as the data pull it, and then with
+    the given priors from that point.
     """
-    n_unit = problem.J + problem.Cg
-    x_unit = np.zeros(n_unit)
-    problem.init_states(x_unit)
-    starts = [tuple(s.course for s in problem.states)]
-    starts += [(c,) * len(problem.data) for c in problem.courses]
-    if start is not None:
-        x_unit, states = start
-        starts = [tuple(s.course for s in states)]
-    total_it = 0
+    tight = np.minimum(sd, tolerance / math.sqrt(3))
+    if np.allclose(tight, sd):
+        return solve(problem)
+    first = Problem(unit, data, tight, gains, model_error, courses)
+    sol0 = solve(first)
+    x_unit = sol0.x[:first.J + first.Cg].copy()
+    x_unit[:first.J] *= tight / sd
+    sol = solve(problem, start=(x_unit, sol0.states))
+    return dataclasses.replace(sol, iterations=sol0.iterations + sol.iterations)
 
-    def run(x: np.ndarray, iterations: int) -> tuple[np.ndarray, float]:
-        nonlocal total_it
-        cost = math.inf
-        for _ in range(max_switches + 1):
-            x, cost, it = lm(problem.residual, problem.jacobian, x, max_iter=iterations)
-            total_it += it
-            problem.states = problem.unpack(x)
-            if not problem.switch_courses(x):
-                break
-            x = problem.pack(x[:problem.J], x[problem.J:n_unit])
-        return x, cost
 
-    tried = []
-    for assignment in dict.fromkeys(starts):  # a few steps from each start ...
-        if start is None:
-            problem.init_states(x_unit, assignment)
-        else:
-            problem.states = [RecordingState(s.course, s.phi, s.beta.copy()) for s in states]
-        x, cost = run(problem.pack(x_unit[:problem.J], x_unit[problem.J:]), PROBE_ITERATIONS)
-        tried.append((cost, x, list(problem.states)))
-    cost, x, problem.states = min(tried, key=lambda t: t[0])  # ... then the best to the end
-    x, cost = run(x, max_iter)
-    best = (x, cost, list(problem.states))
-    x, _, problem.states = best
-    states = problem.unpack(x)
-    problem.exact = True
-    problem._fwd = None
-    r, Jm = problem.jacobian(x)
-    cost = float(r @ r)
-    Hm = Jm.T @ Jm
-    cov_all = np.linalg.pinv(Hm, hermitian=True)
-    cov = cov_all[:n_unit, :n_unit]
-    Jd, _ = _split(problem, Jm)
-    rd = r[:Jd.shape[0]]
-    hat = np.einsum("ij,jk,ik->i", Jd, cov_all, Jd)  # leverage of each data row
-    rows = problem.data_rows()
-    chi2 = np.array([float(np.sum(rd[i] ** 2)) for i in rows])
-    dof = np.array([max(float(i.size - np.sum(hat[i])), 1.0) for i in rows])
-    per_rec, start = [], 0
-    for d in problem.data:
-        size = 2 * d.orders.size * len(problem.channels)
-        sl = slice(start, start + size)
-        per_rec.append(float(np.sum(rd[sl] ** 2) / max(size - np.sum(hat[sl]), 1.0)))
-        start += size
-    Jperp = _project_out(Jd[:, :n_unit], Jd[:, n_unit:])
-    _, s, Vt = np.linalg.svd(Jperp, full_matrices=False)
-    return Solution(x, states, cost, total_it, cov, chi2, dof, np.array(per_rec), s, Vt.T)
+def _baseline_rows(recordings: Any) -> Any:
+    try:
+        import pandas as pd
+    except ImportError:  # pragma: no cover
+        return recordings
+    if isinstance(recordings, pd.DataFrame) and "role" in recordings.columns:
+        base = recordings[recordings["role"].astype(str) == "baseline"]
+        if base.empty:
+            raise ValueError("calibrate: the table has no rows with role == 'baseline' (the "
+                             "as-commissioned recordings; generate with baseline_recordings "
+                             ">= 1)")
+        return base
+    return recordings

@@ -202,6 +202,8 @@ class Forward:
         self.structure = Structure.of(self.params, self.channels)
         self.loads = {c: load_basis(self.params, self.orders, c) for c in self.courses}
         self._derivatives: Derivatives | None = None
+        #: True when the derivatives are another point's (``reuse_derivatives``).
+        self.reused = False
 
     def reuse_derivatives(self, other: Forward) -> None:
         """Take ``other``'s derivatives (same parameters, channels, orders, courses) instead of
@@ -209,6 +211,7 @@ class Forward:
         if other._derivatives is not None and other.unit.names == self.unit.names and \
                 np.array_equal(other.orders, self.orders) and other.courses == self.courses:
             self._derivatives = other._derivatives
+            self.reused = True
 
     # ----------------------------------------------------------------- model --
     def _rows(self, orders: np.ndarray) -> np.ndarray:

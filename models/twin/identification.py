@@ -19,14 +19,17 @@ exp(-D_c / 2)``.
 Reported: ``factor`` the minimiser of ``D``; the 90 % ``interval`` ``{f: D(f) - min D <=
 chi2_1(0.90) = 2.706}`` (a likelihood-ratio interval: where the likelihood is flat, beyond
 the limit, it reaches ``max_factor``, and it is never narrower than the data allow); the
-posterior probability of each grade and of ``f >= limit_factor`` with a prior uniform in
-``log f`` on ``[1, max_factor]``; ``chi2`` per channel at the best fit (``chi^2 / dof``), and
-``consistent``: the total ``chi^2 / dof`` within ``CONSISTENT_SD`` standard deviations of the
-chi-square distribution (plus a ``CONSISTENT_RATIO`` allowance for the linearisation), the
-piston orders above the noise (``models.twin.data.MIN_SYNCHRONOUS_POWER``) and a positive
-fitted ``p1``. A recording the twin cannot explain (another pump, another fault, a moved
-sensor) fails it. A recording with no synchronous content at all (no comb of lines at an
-estimated speed, or nothing at the piston orders of a given one) is an error.
+posterior probability of each grade and of ``f >= limit_factor`` with every grade equally
+probable a priori and ``log f`` uniform within each (as the generator draws the wear
+factor; a prior uniform in ``log f`` over ``[1, 1e4]`` would give the last grade, wide only
+because nothing changes in it, 77 % of the prior mass); ``chi2`` per channel at the best
+fit (``chi^2 / dof``); and ``consistent``: the total ``chi^2 / dof`` within
+``CONSISTENT_SD`` standard deviations of the chi-square distribution (plus a
+``CONSISTENT_RATIO`` allowance for the linearisation), the piston orders above the noise
+(``models.twin.data.MIN_SYNCHRONOUS_POWER``) and a positive fitted ``p1``. A recording the
+twin cannot explain (another pump, another fault, a moved sensor) fails it. A recording
+with no synchronous content at all (no comb of lines at an estimated speed, or nothing at
+the piston orders of a given one) is an error.
 """
 
 from __future__ import annotations
@@ -54,7 +57,6 @@ LR_90 = 2.705543454095404
 #: Consistency: ``chi2/dof <= 1 + CONSISTENT_RATIO + CONSISTENT_SD * sqrt(2 / dof)``.
 CONSISTENT_SD = 6.0
 CONSISTENT_RATIO = 0.5
-_GN_ITERATIONS = 4
 
 
 @dataclass(frozen=True)
@@ -144,7 +146,7 @@ class _Course:
         self.L = L
         self.lower = np.array([0.0, 0.0, twin.params.p0])
         self.anchors: dict[int, np.ndarray] = {}
-        self.points: dict[float, _Point] = {}
+        self.points: dict[tuple[float, bool], _Point] = {}
 
     def _bases(self, f: float) -> tuple[np.ndarray, tuple]:
         solved = self.fwd.basis(self.data.omega, f, self.course, self.k)
@@ -255,11 +257,19 @@ def _minimum(grid: np.ndarray, D: np.ndarray) -> float:
     return float(grid[i])
 
 
-def _posterior_mass(grid: np.ndarray, D: np.ndarray, edges: list[tuple[float, float]]
-                    ) -> np.ndarray:
-    """Posterior mass of each ``[lo, hi)`` in ``log f`` (prior uniform in ``log f``)."""
+def _prior(x: np.ndarray, grades: list[tuple[float, float]]) -> np.ndarray:
+    """Prior density in ``log f``: every grade equally probable, uniform in ``log f`` within."""
+    out = np.zeros_like(x)
+    for lo, hi in grades:
+        out[(x >= lo) & (x < hi) | ((hi == grades[-1][1]) & (x == hi))] = 1.0 / (hi - lo)
+    return out / len(grades)
+
+
+def _posterior_mass(grid: np.ndarray, D: np.ndarray, edges: list[tuple[float, float]],
+                    grades: list[tuple[float, float]]) -> np.ndarray:
+    """Posterior mass of each ``[lo, hi)`` in ``log f`` (``_prior`` of the ``grades``)."""
     x = np.linspace(grid[0], grid[-1], 20001)
-    p = np.exp(-(np.interp(x, grid, D) - D.min()) / 2.0)
+    p = np.exp(-(np.interp(x, grid, D) - D.min()) / 2.0) * _prior(x, grades)
     cdf = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(x))])
     cdf /= cdf[-1]
     return np.array([np.interp(min(hi, x[-1]), x, cdf) - np.interp(max(lo, x[0]), x, cdf)
@@ -313,11 +323,12 @@ def identify(twin, recording: Any, *, shaft_hz: float | None = None) -> WearEsti
     consistent = (chi2_total <= 1.0 + CONSISTENT_RATIO + CONSISTENT_SD * math.sqrt(2.0 / dof)
                   and content >= MIN_SYNCHRONOUS_POWER and pt.beta[1] > 0.0)
     edges = [(math.log(g.low), math.log(g.high)) for g in twin.grades]
-    mass = _posterior_mass(grid, D, edges)
+    mass = _posterior_mass(grid, D, edges, edges)
     probs = {g.name: float(p) for g, p in zip(twin.grades, mass, strict=True)}
     g_best = max(probs, key=probs.get)
     lim = twin.limit_factor
-    p_beyond = float(_posterior_mass(grid, D, [(math.log(lim), top + 1.0)])[0]) if lim else 0.0
+    p_beyond = float(_posterior_mass(grid, D, [(math.log(lim), top + 1.0)], edges)[0]) \
+        if lim else 0.0
     warnings = []
     if content < MIN_SYNCHRONOUS_POWER:
         warnings.append(f"the piston orders of {data.shaft_hz:.4g} Hz carry no more than the "
