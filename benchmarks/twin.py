@@ -2,6 +2,7 @@
 
     python -m benchmarks.twin [--units 6] [--tolerances 0.02,0.05] [--snr inf,40,30,20,10]
                               [--no-classifier] [--population DIR] [--out FILE.json]
+    python -m benchmarks.twin --table FILE.json     # the table of a saved run
 
 Units. For each tolerance, ``--units`` pump units drawn as the generator draws them (every
 non-fixed Table 1 field x (1 + tolerance U(-1, 1))), one dataset per unit (seed ``--seed +
@@ -214,12 +215,14 @@ def run_classifier(trained, channels, table: pd.DataFrame, snr: float) -> dict:
 
 
 def report(results: list[dict]) -> str:
+    """The markdown table: the twin's metrics and the forest's (accuracy / limit ROC-AUC)."""
     head = ("| tolerance | channels | SNR dB | grade acc | beyond_limit AUC | MAE log f (f<8) | "
             "90 % coverage (all / f<8) | consistent | s / calibration | s / identification | "
-            "forest plain acc / AUC | forest baseline acc / AUC |")
-    lines = [head, "|" + "---|" * 12]
+            "forest plain | forest scale_free | forest baseline |")
+    lines = [head, "|" + "---|" * 13]
+
     def cl(c: dict, v: str) -> str:
-        return f"{c[v]['accuracy']:.2f} / {c[v]['auc']:.3f}" if v in c else "-"
+        return f"{c[v]['accuracy']:.2f} / {c[v]['auc']:.2f}" if v in c else "-"
 
     for r in results:
         m, c = r["twin"], r.get("classifier") or {}
@@ -227,7 +230,8 @@ def report(results: list[dict]) -> str:
             f"| ±{r['tolerance']:.0%} | {r['channels']} | {r['snr']:g} | {m['accuracy']:.3f} | "
             f"{m['auc']:.4f} | {m['mae_log_f']:.3f} | {m['coverage']:.2f} / "
             f"{m['coverage_below_limit']:.2f} | {m['consistent']:.2f} | {m['calibration_s']:.1f} "
-            f"| {m['identification_s']:.2f} | {cl(c, 'plain')} | {cl(c, 'baseline')} |")
+            f"| {m['identification_s']:.2f} | {cl(c, 'plain')} | {cl(c, 'scale_free')} | "
+            f"{cl(c, 'baseline')} |")
     return "\n".join(lines) + "\n"
 
 
@@ -243,12 +247,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--population", type=Path, default=Path("data/benchmark_population"),
                    help="population dataset for the classifier (generated when absent)")
     p.add_argument("--out", type=Path, help="write the results (JSON) here")
+    p.add_argument("--table", type=Path, metavar="JSON",
+                   help="print the table of results saved with --out, and exit")
     p.add_argument("--quiet", action="store_true")
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.table is not None:
+        try:
+            sys.stdout.write(report(json.loads(args.table.read_text())))
+        except (OSError, ValueError, KeyError) as exc:
+            raise UserError(f"{args.table}: not a results file of {PROG} ({exc})") from None
+        return 0
     try:
         tols = [float(v) for v in args.tolerances.split(",")]
         snrs = [float(v) for v in args.snr.split(",")]
