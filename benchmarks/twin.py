@@ -227,7 +227,8 @@ def report(results: list[dict]) -> str:
     for r in results:
         m, c = r["twin"], r.get("classifier") or {}
         lines.append(
-            f"| ±{r['tolerance']:.0%} | {r['channels']} | {r['snr']:g} | {m['accuracy']:.3f} | "
+            f"| ±{r['tolerance']:.0%} | {r['channels']} | {float(r['snr']):g} | "
+            f"{m['accuracy']:.3f} | "
             f"{m['auc']:.4f} | {m['mae_log_f']:.3f} | {m['coverage']:.2f} / "
             f"{m['coverage_below_limit']:.2f} | {m['consistent']:.2f} | {m['calibration_s']:.1f} "
             f"| {m['identification_s']:.2f} | {cl(c, 'plain')} | {cl(c, 'scale_free')} | "

@@ -258,8 +258,8 @@ def sensitivity(problem: Problem, x: np.ndarray) -> np.ndarray:
     How many noise SDs the whitened data move when the parameter moves by one prior SD,
     the start angles and loads refitted (to first order).
     """
-    r, Jm = problem.jacobian(x)
-    Jd, Jp = _split(problem, Jm)
+    _, Jm = problem.jacobian(x)
+    Jd, _ = _split(problem, Jm)
     Jperp = _project_out(Jd[:, :problem.J], Jd[:, problem.J + problem.Cg:])
     return np.sqrt(np.sum(Jperp**2, axis=0))
 
