@@ -6,13 +6,22 @@ import csv
 import io
 import json
 import math
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from features.readers import FORMATS, read_recording, shaft_hz_from_tachometer
+from features.readers import (
+    FORMATS,
+    MAX_BYTES,
+    MAX_SAMPLES,
+    read_recording,
+    read_recordings,
+    shaft_hz_from_tachometer,
+)
 from models import load_bundle, score_recording
+from models.guards import check_bundles
 from models.persist import jsonable
 from models.scoring import score_twin
 from simulate._util import atomic_write_text
@@ -21,9 +30,11 @@ from simulate.schema import is_channel_name
 from ._cli import UserError, parser, run
 
 #: Keys of each result (JSON object / CSV column), in order.
-KEYS = ("file", "grade", "grade_probability", "severity", "severity_interval", "beyond_limit",
+KEYS = ("file", "grade", "grade_probability", "severity", "severity_at_limit",
+        "severity_interval", "beyond_limit",
         "beyond_limit_probability", "ood_score", "ood", "shaft_hz", "shaft_source",
-        "speed_score", "feature_variant", "windows", "probabilities", "warnings", "error")
+        "speed_score", "feature_variant", "windows", "probabilities", "warnings", "error",
+        "recording_id")
 #: Keys added with --twin (models.scoring.score_twin).
 TWIN_KEYS = ("wear_factor", "wear_factor_interval", "twin_grade", "twin_grade_probability",
              "twin_beyond_limit_probability", "twin_consistent", "twin_chi2")
@@ -34,7 +45,6 @@ examples:
   python -m pipelines.score --model grade.zip --baseline healthy.wav --rpm 1500 worn.wav
   python -m pipelines.score --model grade.zip --fs 12000 --units g \\
       --channel P1_x=DE --channel P7_z=FE --json bearing.npz.gz
-  python -m pipelines.score --twin twin.zip later.csv   # the pump's own twin (pipelines.calibrate)
 
 Formats (any may be gzip-compressed): csv/tsv/txt/dat (comment lines with % or #,
 header row; sampling rate from a time column or --fs), parquet, wav, mat (v5, v7.3),
@@ -47,7 +57,9 @@ training duration; probabilities are averaged over windows.
 Without --baseline only scale-free features are used (the simulator's absolute
 levels need not match a real casing) and the output says so. A recording unlike the
 training data is flagged out of distribution (ood) and its wear state is not
-reported. Give one --model per target (grade, beyond_limit, severity).
+reported. Give one --model per target (grade, beyond_limit, severity). A dataset
+shard (Parquet with one recording per row, from pipelines.generate) is scored row by
+row, each result with its recording_id.
 
 With --twin (a twin of this pump from pipelines.calibrate) each result also gets the
 wear factor read off the calibrated physics: wear_factor, its 90 % interval, twin_grade
@@ -84,6 +96,11 @@ def build_parser():
     out.add_argument("--json", action="store_true", help="print a JSON array")
     out.add_argument("--csv", action="store_true", help="print CSV for spreadsheets")
     p.add_argument("--out", type=Path, help="also write the output to this file (atomically)")
+    p.add_argument("--max-samples", type=int, default=MAX_SAMPLES, metavar="N",
+                   help="refuse a recording of more samples, all channels together "
+                        f"(default {MAX_SAMPLES:,}: {MAX_SAMPLES * 8 / 1e6:.0f} MB as float64)")
+    p.add_argument("--max-bytes", type=int, default=MAX_BYTES, metavar="B",
+                   help=f"refuse a file of more bytes once decompressed (default {MAX_BYTES:,})")
     return p
 
 
@@ -106,12 +123,14 @@ def _channel_map(items: list[str]) -> dict[str, str] | None:
 
 def _read(path: Path, args, channel_map):
     return read_recording(path, format=args.format, fs=args.fs, units=args.units,
-                          channel_map=channel_map)  # fmt: skip
+                          channel_map=channel_map, max_bytes=args.max_bytes,
+                          max_samples=args.max_samples)  # fmt: skip
 
 
 def _score_twin_into(res: dict[str, Any], twin, rec, shaft_hz, source, has_models: bool) -> None:
     """Add the twin's fields to a result (and, without models, its grade and severity)."""
-    tw = score_twin(twin, rec.channels, rec.fs, shaft_hz=shaft_hz, name=str(rec.source))
+    tw = score_twin(twin, rec.channels, rec.fs, shaft_hz=shaft_hz,
+                    name=_label(rec.source, rec.metadata.get("recording_id")))
     for k in TWIN_KEYS:
         res[k] = tw[k]
     res["warnings"] = list(res.get("warnings") or []) + tw["warnings"]
@@ -129,10 +148,8 @@ def _score_twin_into(res: dict[str, Any], twin, rec, shaft_hz, source, has_model
         res["ood"] = not tw["twin_consistent"]
 
 
-def _score_one(path: Path, bundles, args, channel_map, baseline, twin=None) -> dict[str, Any]:
-    if not bundles:
-        return _score_twin_only(path, args, channel_map, twin)
-    rec = _read(path, args, channel_map)
+def _score_one(rec, bundles, args, baseline, twin=None) -> dict[str, Any]:
+    path = rec.source
     shaft_hz, source = None, None
     warnings: list[str] = list(rec.warnings)
     if args.rpm is not None:
@@ -143,10 +160,14 @@ def _score_one(path: Path, bundles, args, channel_map, baseline, twin=None) -> d
             source = "tachometer"
         except ValueError as exc:
             warnings.append(f"tachometer channel unusable ({exc}); speed estimated")
+    if not bundles:  # the twin alone
+        res: dict[str, Any] = {k: None for k in KEYS} | {"warnings": warnings}
+        _score_twin_into(res, twin, rec, shaft_hz, source, False)
+        return res
     res = score_recording(bundles, rec.channels, rec.fs, shaft_hz=shaft_hz,
                           baseline=None if baseline is None else baseline.channels,
                           baseline_fs=None if baseline is None else baseline.fs,
-                          name=str(path))  # fmt: skip
+                          name=_label(path, rec.metadata.get("recording_id")))  # fmt: skip
     if source is not None:
         res["shaft_source"] = source
     res["warnings"] = warnings + list(res.get("warnings") or [])
@@ -155,20 +176,57 @@ def _score_one(path: Path, bundles, args, channel_map, baseline, twin=None) -> d
     return res
 
 
-def _score_twin_only(path: Path, args, channel_map, twin) -> dict[str, Any]:
-    rec = _read(path, args, channel_map)
-    shaft_hz, source = None, None
-    res: dict[str, Any] = {k: None for k in KEYS} | {"warnings": list(rec.warnings)}
-    if args.rpm is not None:
-        shaft_hz, source = args.rpm / 60.0, "given"
-    elif rec.tachometer is not None:
+def _label(path: Any, recording_id: Any) -> str:
+    """How a recording is named: its file, and its ``recording_id`` in a dataset shard."""
+    return str(path) if recording_id is None else f"{path} [{recording_id}]"
+
+
+def _error(path: Path, recording_id: Any, exc: BaseException) -> dict[str, Any]:
+    """The result of a recording that failed, its one-line message printed on stderr."""
+    where = _label(path, recording_id)
+    if isinstance(exc, MemoryError):
+        msg = (f"{where}: not enough memory to read or score it (MemoryError); split the "
+               "recording, or lower --max-samples to refuse such files up front")
+    elif isinstance(exc, ValueError):  # RecordingError and bad-signal errors name the file
+        msg = str(exc) if str(path) in str(exc) else f"{where}: {exc}"
+    else:  # a bug of ours: still one line, and the other recordings are scored
+        msg = f"{where}: unexpected {type(exc).__name__}: {exc} (please report this)"
+    msg = " ".join(msg.split())
+    print(f"pipelines.score: error: {msg}", file=sys.stderr)
+    return {"file": str(path), "recording_id": recording_id,
+            "error": msg.removeprefix(f"{where}: ").removeprefix(f"{path}: ")}
+
+
+def _score_file(path: Path, bundles, args, channel_map, baseline, twin=None
+                ) -> Iterator[dict[str, Any]]:
+    """The result of every recording of ``path`` (one, or one per row of a dataset shard).
+
+    A failure is the result of that recording (or of the file, when it cannot be read),
+    never of the recordings before or after it.
+    """
+    try:
+        recordings = iter(read_recordings(path, format=args.format, fs=args.fs,
+                                          units=args.units, channel_map=channel_map,
+                                          max_bytes=args.max_bytes,
+                                          max_samples=args.max_samples))
+    except Exception as exc:  # noqa: BLE001 - reported as this file's error
+        yield _error(path, None, exc)
+        return
+    while True:
         try:
-            shaft_hz = shaft_hz_from_tachometer(rec.tachometer, rec.fs, args.pulses_per_rev)
-            source = "tachometer"
-        except ValueError as exc:
-            res["warnings"].append(f"tachometer channel unusable ({exc}); speed estimated")
-    _score_twin_into(res, twin, rec, shaft_hz, source, False)
-    return res
+            rec = next(recordings)
+        except StopIteration:
+            return
+        except Exception as exc:  # noqa: BLE001 - reported as this file's error
+            yield _error(path, None, exc)
+            return
+        rid = rec.metadata.get("recording_id")
+        rid = rid if isinstance(rid, str) else None
+        try:
+            res = _score_one(rec, bundles, args, baseline, twin) | {"error": None}
+        except Exception as exc:  # noqa: BLE001 - reported as this recording's error
+            res = _error(path, rid, exc)
+        yield res | {"file": str(path), "recording_id": rid}
 
 
 def _plain(res: dict, twin: bool = False) -> dict:
@@ -194,15 +252,18 @@ def _table(results: list[dict]) -> str:
             "score", "shaft Hz", "variant"]
     rows = []
     for r in results:
+        name = _label(r["file"], r["recording_id"])
         if r["error"]:
-            rows.append([r["file"], "ERROR"] + [""] * (len(head) - 2))
+            rows.append([name, "ERROR"] + [""] * (len(head) - 2))
             continue
         sev = "-" if r["severity"] is None else _fmt(r["severity"], ".3g")
+        if r.get("severity_at_limit"):
+            sev = ">= limit"
         if r["severity_interval"]:
             lo, hi = r["severity_interval"]
-            sev += f" [{lo:.3g}, {hi:.3g}]"
+            sev += f" [{lo:.3g}, {_fmt(hi, '.3g')}]"
         shaft = "-" if r["shaft_hz"] is None else f"{r['shaft_hz']:.3f} ({r['shaft_source']})"
-        rows.append([r["file"], r["grade"] or "-", _fmt(r["grade_probability"], ".2f"), sev,
+        rows.append([name, r["grade"] or "-", _fmt(r["grade_probability"], ".2f"), sev,
                      "-" if r["beyond_limit"] is None else str(r["beyond_limit"]).lower(),
                      _fmt(r["beyond_limit_probability"], ".2f"), "yes" if r["ood"] else "no",
                      _fmt(r["ood_score"], ".3g"), shaft, r["feature_variant"] or "-"])
@@ -229,8 +290,9 @@ def _twin_table(results: list[dict]) -> str:
         if r["wear_factor_interval"]:
             lo, hi = r["wear_factor_interval"]
             wf += f" [{lo:.3g}, {hi:.3g}]"
-        rows.append([r["file"], wf, r["twin_grade"] or "-", _fmt(r["twin_grade_probability"],
-                     ".2f"), _fmt(r["twin_beyond_limit_probability"], ".2f"),
+        rows.append([_label(r["file"], r.get("recording_id")), wf, r["twin_grade"] or "-",
+                     _fmt(r["twin_grade_probability"], ".2f"),
+                     _fmt(r["twin_beyond_limit_probability"], ".2f"),
                      "-" if r["twin_consistent"] is None else str(r["twin_consistent"]).lower(),
                      _fmt(r["twin_chi2"], ".3g")])
     if not rows:
@@ -258,18 +320,43 @@ def _csv(results: list[dict], twin: bool = False) -> str:
     return buf.getvalue()
 
 
+def _check_out(out: Path, inputs: list[Path]) -> None:
+    """Refuse an ``--out`` that cannot be written, or that is one of the inputs."""
+    if out.is_dir():
+        raise UserError(f"--out {out}: is a directory; give a file name")
+    if not out.parent.is_dir():
+        raise UserError(f"--out {out}: the folder {out.parent} does not exist")
+    target = out.resolve()
+    for p in inputs:
+        same = p.resolve() == target
+        if not same and out.exists() and p.exists():
+            same = os.path.samefile(out, p)  # hard links, bind mounts
+        if same:
+            raise UserError(f"--out {out}: is one of the inputs ({p}); it would be "
+                            "overwritten: choose another file")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.out is not None:  # before anything is read: nothing is scored in vain
+        _check_out(args.out, [*args.recordings, *args.model,
+                              *([args.baseline] if args.baseline is not None else []),
+                              *([args.twin] if args.twin is not None else [])])
     if args.fs is not None and not (math.isfinite(args.fs) and args.fs > 0):
         raise UserError(f"--fs must be a positive sampling rate [Hz], got {args.fs}")
     if args.rpm is not None and not (math.isfinite(args.rpm) and args.rpm > 0):
         raise UserError(f"--rpm must be positive [rev/min], got {args.rpm}")
     if args.pulses_per_rev < 1:
         raise UserError(f"--pulses-per-rev must be >= 1, got {args.pulses_per_rev}")
+    for name, value in (("--max-samples", args.max_samples), ("--max-bytes", args.max_bytes)):
+        if value < 1:
+            raise UserError(f"{name} must be >= 1, got {value}")
     if not args.model and args.twin is None:
         raise UserError("give at least one --model or a --twin")
     channel_map = _channel_map(args.channel)
     bundles = [load_bundle(m) for m in args.model]
+    if bundles:
+        check_bundles(bundles)  # one model per target; classifiers of two classes or more
     twin = None
     if args.twin is not None:
         from models.twin import load_twin
@@ -278,14 +365,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     baseline = None if args.baseline is None else _read(args.baseline, args, channel_map)
     results, failed = [], 0
     for path in args.recordings:
-        try:
-            res = _score_one(path, bundles, args, channel_map, baseline, twin) | {"error": None}
-        except ValueError as exc:  # RecordingError and bad-signal errors name the file
-            msg = str(exc) if str(path) in str(exc) else f"{path}: {exc}"
-            print(f"pipelines.score: error: {msg}", file=sys.stderr)
-            res = {"error": msg.removeprefix(f"{path}: ")}
-            failed += 1
-        results.append(_plain(res | {"file": str(path)}, twin is not None))
+        for res in _score_file(path, bundles, args, channel_map, baseline, twin):
+            failed += res["error"] is not None
+            results.append(_plain(res, twin is not None))
     if args.json:
         text = json.dumps(jsonable(results), indent=1) + "\n"
     elif args.csv:

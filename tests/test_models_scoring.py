@@ -63,10 +63,16 @@ def test_probabilities_are_averaged_over_the_windows(bundles):
     joined = {c: np.concatenate([healthy[c], worn[c]]) for c in CHANNELS}
     r = score_recording(b["grade"], joined, FS, shaft_hz=HZ)
     model, _, _ = b["grade"].get("scale_free")
-    # The windows are stored as float32, like the dataset's channel columns.
+    # The windows are float64 with their own mean removed, scaled by the recording's exact
+    # power of two (scale-free features do not change under it).
+    e = int(np.frexp(max(np.abs(joined[c]).max() for c in CHANNELS))[1])
+
+    def win(x):
+        x = np.ldexp(x, -e)
+        return x - x.mean()
+
     rows = pd.DataFrame({"fs": FS, "omega": OMEGA,
-                         **{c: [healthy[c].astype(np.float32), worn[c].astype(np.float32)]
-                            for c in CHANNELS}})
+                         **{c: [win(healthy[c]), win(worn[c])] for c in CHANNELS}})
     expected = model.predict_proba(rows).mean(axis=0)
     got = [r["probabilities"][str(c)] for c in model.classes_]
     np.testing.assert_allclose(got, expected, rtol=1e-12)
@@ -93,13 +99,23 @@ def test_several_models_fill_every_field(bundles):
     np.testing.assert_allclose(r["severity_interval"], r["severity"] * np.exp(band))
 
 
-def test_missing_channels_give_no_grade_but_a_flag_and_a_warning(bundles):
+def test_missing_channels_are_an_error_for_the_recording(bundles):
+    # A model cannot use a recording that lacks one of its channels: that is a failure of
+    # this recording (pipelines.score: exit 2), not "out of distribution".
     b, unit = bundles
     sig = _recording(unit, 1.0, 0.6)
     del sig["P7_z"]
-    r = score_recording(b["grade"], sig, FS, shaft_hz=HZ)
-    assert r["grade"] is None and r["ood"] is True
-    assert any("missing channel(s) P7_z" in w for w in r["warnings"])
+    with pytest.raises(ValueError, match=r"pump\.csv: the grade model needs channel\(s\) P7_z"):
+        score_recording(b["grade"], sig, FS, shaft_hz=HZ, name="pump.csv")
+
+
+def test_a_baseline_without_a_channel_falls_back_to_scale_free(bundles):
+    b, unit = bundles
+    base = _recording(unit, 1.0, 0.4)
+    del base["P7_z"]
+    r = score_recording(b["grade"], _recording(unit, 64.0, 0.4), FS, shaft_hz=HZ, baseline=base)
+    assert r["feature_variant"] == "scale_free" and r["grade"] is not None
+    assert any("baseline recording lacks channel(s) P7_z" in w for w in r["warnings"])
 
 
 def test_a_recording_of_another_machine_is_flagged_not_graded(bundles):
@@ -140,7 +156,7 @@ def test_bad_recordings_raise_value_errors(bundles, change, match):
 REAL = Path(__file__).resolve().parents[2] / "shared" / "realdata" / "cwru_bearing_npz"
 
 
-@pytest.mark.skipif(not REAL.is_dir(), reason="the shared real recordings are not present")
+@pytest.mark.realdata
 def test_a_real_bearing_rig_recording_is_flagged_not_graded(table, tmp_path):
     # CWRU drive-end accelerometer (in g) of a motor/bearing rig at 1797 rpm: real data of
     # another machine. A one-channel model of the simulated pump must not grade it.
@@ -153,3 +169,68 @@ def test_a_real_bearing_rig_recording_is_flagged_not_graded(table, tmp_path):
     r = score_recording(bundle, {"P7_z": de[:24000]}, 12000.0, shaft_hz=1797 / 60)
     assert r["windows"] == 10 and r["feature_variant"] == "scale_free"
     assert r["ood"] is True and r["grade"] is None and r["ood_score"] > 1
+
+
+def test_two_models_for_one_target_are_refused(bundles):
+    b, unit = bundles
+    with pytest.raises(ValueError, match="are both grade models; give one model per target"):
+        score_recording([b["grade"], b["severity"], b["grade"]], _recording(unit, 1.0, 0.6), FS,
+                        shaft_hz=HZ)
+
+
+def test_a_one_class_limit_model_is_never_read_as_beyond_the_limit(tmp_path):
+    # Such a model used to answer "beyond_limit true, p = 1.00" for every recording: the
+    # last (only) class, False, was taken as the positive one.
+    from sklearn.ensemble import RandomForestClassifier
+
+    from models import save
+
+    X = np.random.default_rng(0).standard_normal((20, 3))
+    model = RandomForestClassifier(n_estimators=5, random_state=0).fit(X, [False] * 20)
+    bundle = load_bundle(save(model, tmp_path / "one.zip", {"target": "beyond_limit"}))
+    with pytest.raises(ValueError, match=r"one\.zip: the beyond_limit model \(model\) knows only "
+                                         r"the class False"):
+        score_recording(bundle, {"P1_x": np.sin(np.arange(3000.0))}, FS, shaft_hz=HZ)
+
+
+@pytest.mark.parametrize("change", ["gravity offset", "offset 1e3", "times 2^140",
+                                    "times 2^-140", "int16 WAV"])
+def test_harmless_transformations_give_the_same_wear_result(bundles, tmp_path, change):
+    # The windows used to be cast to float32 before their mean was removed: an offset
+    # rounded a small signal away, and values beyond 3.4e38 became infinite.
+    from features.readers import read_recording
+
+    b, unit = bundles
+    models = [b["grade"], b["severity"]]  # scale-free features: no baseline given
+    sig = _recording(unit, 64.0, 0.6)
+    if change == "int16 WAV":  # 16-bit counts, scaled by 2^-15 (exact): guards that path
+        lsb = 2.0**-18  # [m/s^2]: the signal (~0.02 m/s^2) spans about +-5000 counts
+        sig = {c: np.round(v / lsb) * lsb for c, v in sig.items()}
+        counts = np.column_stack([np.round(sig[c] / lsb) for c in CHANNELS]).astype(np.int16)
+        from scipy.io import wavfile
+
+        wavfile.write(tmp_path / "r.wav", int(FS), counts)
+        rec = read_recording(tmp_path / "r.wav", channel_map={c: f"ch{j}" for j, c in
+                                                             enumerate(CHANNELS)})
+        other = dict(rec.channels)
+    else:
+        other = {"gravity offset": lambda v: v + 9.80665, "offset 1e3": lambda v: v + 1e3,
+                 "times 2^140": lambda v: np.ldexp(v, 140),
+                 "times 2^-140": lambda v: np.ldexp(v, -140)}[change]
+        other = {c: other(v) for c, v in sig.items()}
+    ref = score_recording(models, sig, FS, shaft_hz=HZ)
+    got = score_recording(models, other, FS, shaft_hz=HZ)
+    assert not ref["ood"] and got["grade"] == ref["grade"] and got["ood"] == ref["ood"]
+    if change.startswith(("times", "int16")):  # exact powers of two: bit for bit
+        assert got["probabilities"] == ref["probabilities"]
+        assert got["severity"] == ref["severity"] and got["ood_score"] == ref["ood_score"]
+    else:
+        # An offset stored in float64 rounds each sample to its ulp (1.1e-13 m/s^2 at 1e3,
+        # 6e-12 of the 0.02 m/s^2 signal); the features amplify that at most ~1e5-fold
+        # (an offset of 1e6 moved them by 2.5e-5 relative), so they move by < 1e-6: the
+        # trees answer the same unless a feature lies that close to a split, and the OOD
+        # distance and the severity move by less than 1e-6.
+        for k, p in ref["probabilities"].items():
+            assert got["probabilities"][k] == pytest.approx(p, abs=1e-9)
+        assert got["severity"] == pytest.approx(ref["severity"], rel=1e-6)
+        assert got["ood_score"] == pytest.approx(ref["ood_score"], rel=1e-6)

@@ -10,6 +10,7 @@ import gzip
 import io
 import json
 import math
+import os
 import zipfile
 from pathlib import Path
 
@@ -27,7 +28,8 @@ from simulate.dataset.plan import draw_unit, make_plan, resolve_grades
 from simulate.dataset.synth import ChannelSynth, channel_rows
 from simulate.parameters import geometry_residual
 
-REALDATA = Path(__file__).resolve().parents[2] / "shared" / "realdata"
+REALDATA = Path(os.environ.get("PUMPWEAR_REALDATA")
+                or Path(__file__).resolve().parents[2] / "shared" / "realdata")
 CH7 = simulate.DEFAULT_CHANNELS
 CH3 = ("P1_x", "P4_y", "P7_z")
 FS, DUR, TOP = 10000.0, 0.5, 196
@@ -252,7 +254,7 @@ def test_another_pump_is_inconsistent(twin7):
     assert any("does not explain" in w for w in est.warnings)
 
 
-@pytest.mark.skipif(not REALDATA.is_dir(), reason="../shared/realdata is not present")
+@pytest.mark.realdata
 def test_real_recordings_of_other_machines_are_inconsistent(twin3):
     from features import read_recording
 
