@@ -26,16 +26,17 @@ for ``f`` below the limit (8), coverage of the 90 % interval (all recordings, an
 the limit), the fraction found consistent, seconds per calibration and per identification
 (wall clock, one BLAS thread; the machine is shared, so they are noisy).
 
-Beside the twin, the project's classifier: ``models.train_model(population, "grade",
-"forest")`` (the random forest on ``features.FeatureExtractor``, variants ``plain``,
-``scale_free`` and ``baseline``) trained on a population dataset (the shipped default config:
-24 units x 3 operating points x 4 grades x 4 recordings, other seeds than the benchmark's)
-once for the seven channels and once for P1_x/P4_y/P7_z. On the same noisy test recordings:
-grade accuracy and the ROC-AUC of its probability of the ``limit`` grade; ``baseline``
-references each test recording to the same one commissioning recording the twin was
-calibrated on (as ``pipelines.score --baseline`` does). The CNN, the project's most accurate
-grade model on held-out units (README), is not trained here: its training takes tens of
-minutes on 2 cores.
+Beside the twin, the project's classifier: ``models.train_model(population, "grade", kind,
+baseline_match="other_op")`` with ``kind`` = ``--classifier`` (default ``logistic``, the
+default of ``train_model`` and ``pipelines.train``: the ordinal logistic regression with its
+C chosen on held-out units, on ``features.FeatureExtractor``; variants ``plain``,
+``scale_free`` and ``baseline``), trained on a population dataset (the shipped default
+config: 24 units x 3 operating points x 4 grades x 4 recordings plus the baselines, other
+seeds than the benchmark's) once for the seven channels and once for P1_x/P4_y/P7_z. On the
+same noisy test recordings: grade accuracy and the ROC-AUC of its probability of the
+``limit`` grade; ``baseline`` references each test recording to the same one commissioning
+recording the twin was calibrated on (at another operating point). The CNN is not trained
+here: its training takes tens of minutes on 2 cores.
 """
 
 from __future__ import annotations
@@ -156,8 +157,13 @@ def run_twin(table: pd.DataFrame, tolerance: float, channels, snr: float) -> tup
     return metrics, rows
 
 
-def population_models(population: Path, channel_sets: dict, quiet: bool) -> dict:
-    """``models.train_model(table, "grade", "forest")`` per channel set, on the population."""
+def population_models(population: Path, channel_sets: dict, quiet: bool,
+                      kind: str = "logistic") -> dict:
+    """``models.train_model(table, "grade", kind, baseline_match="other_op")`` per channel set.
+
+    Trained on the population dataset; the ``baseline`` variant references each recording
+    to its unit as commissioned at another operating point, as the twin is used.
+    """
     from models import train_model
 
     if not population.exists():
@@ -172,53 +178,60 @@ def population_models(population: Path, channel_sets: dict, quiet: bool) -> dict
         drop = [c for c in manifest["channels"] if c not in keep]
         t = table.drop(columns=drop)
         t0 = time.perf_counter()
-        out[name] = (train_model(t, "grade", "forest"), keep)
+        out[name] = (train_model(t, "grade", kind, baseline_match="other_op"), keep)
         if not quiet:
-            print(f"trained the forest ({name}) in {time.perf_counter() - t0:.0f} s",
+            print(f"trained the {kind} model ({name}) in {time.perf_counter() - t0:.0f} s",
                   file=sys.stderr)
     return out
 
 
 def run_classifier(trained, channels, table: pd.DataFrame, snr: float) -> dict:
-    """Grade accuracy and limit ROC-AUC of each variant on the same noisy test recordings."""
+    """Grade accuracy and limit ROC-AUC of each variant on the same noisy test recordings.
+
+    The table holds, per unit, its commissioning recording (``role == "baseline"``,
+    operating point 0, the one the twin is calibrated on) and its test recordings at the
+    other operating points; the ``baseline`` variant references each test recording to
+    that commissioning recording (``baseline_match = "other_op"``; it is listed as the
+    baseline of every operating point, the same samples each time).
+    """
     test, base = split_roles(table)
-    rows, refs = [], []
+    rows = []
+    meta = ("recording_id", "unit_id", "operating_point", "grade_index", "fs", "omega",
+            "duration", "grade", "beyond_limit")
     for u in sorted(table["unit_id"].unique()):
         b = base[(base["unit_id"] == u) & (base["operating_point"] == 0)].iloc[0]
         brec = noisy(b, channels, snr, (int(u), 0, int(snr) if math.isfinite(snr) else 999))
+        # The one commissioning recording, listed under each operating point so that the
+        # "other_op" rule (which takes another point's baseline row) always finds it.
+        for op in (0, 1, 2):
+            rows.append({k: b[k] for k in meta} | {"role": "baseline", "operating_point": op,
+                                                   **brec["channels"]})
         for i, (_, r) in enumerate(test[(test["unit_id"] == u)
                                         & (test["operating_point"] != 0)].iterrows()):
             rec = noisy(r, channels, snr, (int(u), i + 1, int(snr) if math.isfinite(snr)
                                            else 999))
-            rows.append({"recording_id": r["recording_id"], "unit_id": int(u),
-                         "operating_point": int(r["operating_point"]), "grade_index": 1,
-                         "fs": float(r["fs"]), "omega": float(r["omega"]),
-                         "duration": float(r["duration"]), "grade": r["grade"],
-                         "beyond_limit": bool(r["beyond_limit"]), **rec["channels"]})
-        for op in (1, 2):  # the commissioning recording (op 0) as the reference of op 1, 2
-            refs.append({"recording_id": f"ref-{u}-{op}", "unit_id": int(u),
-                         "operating_point": op, "grade_index": 0, "fs": float(b["fs"]),
-                         "omega": float(b["omega"]), "duration": float(b["duration"]),
-                         "grade": "reference", "beyond_limit": False, **brec["channels"]})
+            rows.append({k: r[k] for k in meta} | {"role": "test", **rec["channels"]})
     tab = pd.DataFrame(rows)
-    both = pd.concat([pd.DataFrame(refs), tab], ignore_index=True)
+    is_test = (tab["role"] == "test").to_numpy()
     out = {}
     for variant, model in trained.models.items():
-        inputs = both if variant == "baseline" else tab
-        proba = model.predict_proba(inputs)[len(inputs) - len(tab):]
+        inputs = tab if variant == "baseline" else tab[is_test].reset_index(drop=True)
+        proba = np.asarray(model.predict_proba(inputs))
+        proba = proba[is_test] if variant == "baseline" else proba
         classes = [str(c) for c in model.classes_]
         pred = np.array(classes)[np.argmax(proba, axis=1)]
-        p_lim = proba[:, classes.index("limit")] if "limit" in classes else np.zeros(len(tab))
-        out[variant] = {"accuracy": float((pred == tab["grade"].to_numpy()).mean()),
-                        "auc": _auc(tab["beyond_limit"].to_numpy(), p_lim)}
+        truth = tab.loc[is_test, "grade"].to_numpy()
+        p_lim = proba[:, classes.index("limit")] if "limit" in classes else np.zeros(len(pred))
+        out[variant] = {"accuracy": float((pred == truth).mean()),
+                        "auc": _auc(tab.loc[is_test, "beyond_limit"].to_numpy(), p_lim)}
     return out
 
 
 def report(results: list[dict]) -> str:
-    """The markdown table: the twin's metrics and the forest's (accuracy / limit ROC-AUC)."""
+    """The markdown table: the twin's metrics and the classifier's (accuracy / limit AUC)."""
     head = ("| tolerance | channels | SNR dB | grade acc | beyond_limit AUC | MAE log f (f<8) | "
             "90 % coverage (all / f<8) | consistent | s / calibration | s / identification | "
-            "forest plain | forest scale_free | forest baseline |")
+            "classifier plain | scale_free | baseline (other op) |")
     lines = [head, "|" + "---|" * 13]
 
     def cl(c: dict, v: str) -> str:
@@ -245,6 +258,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--channel-sets", default="7 ch,P1_x/P4_y/P7_z")
     p.add_argument("--seed", type=int, default=50000, help="first unit seed (minus one)")
     p.add_argument("--no-classifier", action="store_true")
+    p.add_argument("--classifier", default="logistic",
+                   help="kind of the project's classifier beside the twin (default logistic, "
+                        "models.train_model's default)")
     p.add_argument("--population", type=Path, default=Path("data/benchmark_population"),
                    help="population dataset for the classifier (generated when absent)")
     p.add_argument("--out", type=Path, help="write the results (JSON) here")
@@ -277,7 +293,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     load0 = os.getloadavg()
     t_all = time.perf_counter()
     trained = None if args.no_classifier else population_models(args.population, sets,
-                                                                args.quiet)
+                                                                args.quiet, args.classifier)
     results = []
     with tempfile.TemporaryDirectory() as tmp, threadpool_limits(1):
         for tol in tols:
