@@ -12,7 +12,9 @@
    commissioning recording (wear factor 1) and its later recordings at each wear grade
    as CSV and WAV files, like an accelerometer export;
 5. score those files without and with the commissioning recording as baseline, as a
-   user would.
+   user would;
+6. calibrate a twin of the unseen unit on its commissioning recording and score the
+   files with it beside the classifiers (``pipelines.calibrate``, ``score --twin``).
 
 Everything goes under ``--out`` (default ``out/demo``). The steps call the same
 commands a user runs (``pipelines.generate``, ``train``, ``evaluate``, ``score``).
@@ -34,7 +36,7 @@ import pandas as pd
 from features.readers import write_recording
 from simulate.dataset import load_config
 
-from . import evaluate, generate, score, train
+from . import calibrate, evaluate, generate, score, train
 from ._cli import parser, run
 from ._report import format_limit
 
@@ -85,6 +87,19 @@ def field_recordings(out: Path, seed: int, workers: int) -> pd.DataFrame:
     _call(generate, ["--config", toml, "--out", out / "field_data", "--quiet", "--overwrite",
                      "--workers", workers])  # fmt: skip
     return pd.read_parquet(out / "field_data").sort_values("recording_id")
+
+
+def twin_step(out: Path, commissioning: Path, files: list[Path], model_args: list) -> None:
+    """Calibrate a twin on the unseen unit's commissioning recording; score its files with it.
+
+    The commissioning recording is the unit as commissioned (wear factor exactly 1); the
+    twin then reads the wear factor of each later recording beside the classifiers.
+    """
+    _step("6/6 calibrate a twin of the unseen unit on its commissioning recording "
+          "(pipelines.calibrate) and score with it (pipelines.score --twin)")
+    twin = out / "models" / "twin.zip"
+    _call(calibrate, ["--baseline", commissioning, "--out", twin])
+    _call(score, model_args + ["--twin", twin, "--out", out / "scores_twin.txt", *files])
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -145,6 +160,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                *files])  # fmt: skip
     _call(score, model_args + ["--baseline", baseline, "--json", "--out",
                                out / "scores_baseline.json", *files[:1]])  # fmt: skip
+    twin_step(out, baseline, files, model_args)
 
     print(f"\ndone in {time.perf_counter() - t_all:.0f} s. Under {out}: data/ (dataset), "
           "models/ (grade, limit, severity), reports/<model>/report.md with figures, "

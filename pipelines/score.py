@@ -23,6 +23,7 @@ from features.readers import (
 from models import load_bundle, score_recording
 from models.guards import check_bundles
 from models.persist import jsonable
+from models.scoring import score_twin
 from simulate._util import atomic_write_text
 from simulate.schema import is_channel_name
 
@@ -34,6 +35,9 @@ KEYS = ("file", "grade", "grade_probability", "severity", "severity_at_limit",
         "beyond_limit_probability", "ood_score", "ood", "shaft_hz", "shaft_source",
         "speed_score", "feature_variant", "windows", "probabilities", "warnings", "error",
         "recording_id")
+#: Keys added with --twin (models.scoring.score_twin).
+TWIN_KEYS = ("wear_factor", "wear_factor_interval", "twin_grade", "twin_grade_probability",
+             "twin_beyond_limit_probability", "twin_consistent", "twin_chi2")
 
 EPILOG = """\
 examples:
@@ -60,6 +64,13 @@ reported. Give one --model per target (grade, beyond_limit, severity). A dataset
 shard (Parquet with one recording per row, from pipelines.generate) is scored row by
 row, each result with its recording_id.
 
+With --twin (a twin of this pump from pipelines.calibrate) each result also gets the
+wear factor read off the calibrated physics: wear_factor, its 90 % interval, twin_grade
+and its probability, twin_beyond_limit_probability, twin_consistent and twin_chi2; with
+--twin and no --model, grade, beyond_limit and severity come from the twin. A recording
+the twin cannot explain (another pump or fault, a moved sensor) gets twin_consistent
+false, a warning and no wear verdict.
+
 Exit status: 0 when every recording was scored, 2 when any failed (each failure is
 reported with the file and the problem; the others are still scored).
 """
@@ -69,8 +80,9 @@ def build_parser():
     p = parser("python -m pipelines.score", "Score accelerometer recordings of an axial piston "
                "pump with saved wear models.", EPILOG)  # fmt: skip
     p.add_argument("recordings", nargs="+", type=Path, metavar="RECORDING")
-    p.add_argument("--model", type=Path, action="append", required=True,
+    p.add_argument("--model", type=Path, action="append", default=[],
                    help="model file (repeat for several targets)")  # fmt: skip
+    p.add_argument("--twin", type=Path, help="twin of this pump (pipelines.calibrate)")
     p.add_argument("--baseline", type=Path, metavar="COMMISSIONING_RECORDING",
                    help="a recording of this pump when it was new (as commissioned)")
     p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate for files without one")
@@ -118,7 +130,28 @@ def _read(path: Path, args, channel_map):
                           max_samples=args.max_samples)  # fmt: skip
 
 
-def _score_one(rec, bundles, args, baseline) -> dict[str, Any]:
+def _score_twin_into(res: dict[str, Any], twin, rec, shaft_hz, source, has_models: bool) -> None:
+    """Add the twin's fields to a result (and, without models, its grade and severity)."""
+    tw = score_twin(twin, rec.channels, rec.fs, shaft_hz=shaft_hz,
+                    name=_label(rec.source, rec.metadata.get("recording_id")))
+    for k in TWIN_KEYS:
+        res[k] = tw[k]
+    res["warnings"] = list(res.get("warnings") or []) + tw["warnings"]
+    if not has_models:
+        res["shaft_hz"], res["speed_score"] = tw["shaft_hz"], tw["speed_score"]
+        res["shaft_source"] = source or tw["shaft_source"]
+        res["feature_variant"] = "twin"
+        if tw["twin_consistent"]:
+            res["grade"], res["grade_probability"] = tw["twin_grade"], tw["twin_grade_probability"]
+            res["probabilities"] = tw["twin_probabilities"]
+            res["severity"] = tw["wear_factor"]
+            res["severity_interval"] = tw["wear_factor_interval"]
+            p = tw["twin_beyond_limit_probability"]
+            res["beyond_limit_probability"], res["beyond_limit"] = p, p >= 0.5
+        res["ood"] = not tw["twin_consistent"]
+
+
+def _score_one(rec, bundles, args, baseline, twin=None) -> dict[str, Any]:
     path = rec.source
     shaft_hz, source = None, None
     warnings: list[str] = list(rec.warnings)
@@ -130,6 +163,10 @@ def _score_one(rec, bundles, args, baseline) -> dict[str, Any]:
             source = "tachometer"
         except ValueError as exc:
             warnings.append(f"tachometer channel unusable ({exc}); speed estimated")
+    if not bundles:  # the twin alone
+        res: dict[str, Any] = {k: None for k in KEYS} | {"warnings": warnings}
+        _score_twin_into(res, twin, rec, shaft_hz, source, False)
+        return res
     res = score_recording(bundles, rec.channels, rec.fs, shaft_hz=shaft_hz,
                           baseline=None if baseline is None else baseline.channels,
                           baseline_fs=None if baseline is None else baseline.fs,
@@ -137,6 +174,8 @@ def _score_one(rec, bundles, args, baseline) -> dict[str, Any]:
     if source is not None:
         res["shaft_source"] = source
     res["warnings"] = warnings + list(res.get("warnings") or [])
+    if twin is not None:
+        _score_twin_into(res, twin, rec, shaft_hz, source, True)
     return res
 
 
@@ -161,7 +200,8 @@ def _error(path: Path, recording_id: Any, exc: BaseException) -> dict[str, Any]:
             "error": msg.removeprefix(f"{where}: ").removeprefix(f"{path}: ")}
 
 
-def _score_file(path: Path, bundles, args, channel_map, baseline) -> Iterator[dict[str, Any]]:
+def _score_file(path: Path, bundles, args, channel_map, baseline, twin=None
+                ) -> Iterator[dict[str, Any]]:
     """The result of every recording of ``path`` (one, or one per row of a dataset shard).
 
     A failure is the result of that recording (or of the file, when it cannot be read),
@@ -186,14 +226,14 @@ def _score_file(path: Path, bundles, args, channel_map, baseline) -> Iterator[di
         rid = rec.metadata.get("recording_id")
         rid = rid if isinstance(rid, str) else None
         try:
-            res = _score_one(rec, bundles, args, baseline) | {"error": None}
+            res = _score_one(rec, bundles, args, baseline, twin) | {"error": None}
         except Exception as exc:  # noqa: BLE001 - reported as this recording's error
             res = _error(path, rid, exc)
         yield res | {"file": str(path), "recording_id": rid}
 
 
-def _plain(res: dict) -> dict:
-    out = {k: res.get(k) for k in KEYS}
+def _plain(res: dict, twin: bool = False) -> dict:
+    out = {k: res.get(k) for k in KEYS + (TWIN_KEYS if twin else ())}
     out["warnings"] = list(out["warnings"] or [])
     score = out["ood_score"]
     if isinstance(score, float) and not math.isfinite(score):
@@ -241,13 +281,40 @@ def _table(results: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _csv(results: list[dict]) -> str:
+def _twin_table(results: list[dict]) -> str:
+    """The twin's columns: wear factor with its 90 % interval, grade, limit, consistency."""
+    head = ["file", "wear factor [90% interval]", "twin grade", "p", "beyond_limit p",
+            "consistent", "chi2/dof"]
+    rows = []
+    for r in results:
+        if r["error"]:
+            continue
+        wf = "-" if r["wear_factor"] is None else _fmt(r["wear_factor"], ".3g")
+        if r["wear_factor_interval"]:
+            lo, hi = r["wear_factor_interval"]
+            wf += f" [{lo:.3g}, {hi:.3g}]"
+        rows.append([_label(r["file"], r.get("recording_id")), wf, r["twin_grade"] or "-",
+                     _fmt(r["twin_grade_probability"], ".2f"),
+                     _fmt(r["twin_beyond_limit_probability"], ".2f"),
+                     "-" if r["twin_consistent"] is None else str(r["twin_consistent"]).lower(),
+                     _fmt(r["twin_chi2"], ".3g")])
+    if not rows:
+        return ""
+    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
+    lines = ["", "twin (pipelines.calibrate):"]
+    for row in [head, *rows]:
+        lines.append("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
+    return "\n".join(lines) + "\n"
+
+
+def _csv(results: list[dict], twin: bool = False) -> str:
+    keys = KEYS + (TWIN_KEYS if twin else ())
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(KEYS)
+    w.writerow(keys)
     for r in results:
         row = []
-        for k in KEYS:
+        for k in keys:
             v = r[k]
             if isinstance(v, list | dict):
                 v = "; ".join(v) if k == "warnings" else json.dumps(jsonable(v))
@@ -276,7 +343,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.out is not None:  # before anything is read: nothing is scored in vain
         _check_out(args.out, [*args.recordings, *args.model,
-                              *([args.baseline] if args.baseline is not None else [])])
+                              *([args.baseline] if args.baseline is not None else []),
+                              *([args.twin] if args.twin is not None else [])])
     if args.fs is not None and not (math.isfinite(args.fs) and args.fs > 0):
         raise UserError(f"--fs must be a positive sampling rate [Hz], got {args.fs}")
     if args.rpm is not None and not (math.isfinite(args.rpm) and args.rpm > 0):
@@ -286,21 +354,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name, value in (("--max-samples", args.max_samples), ("--max-bytes", args.max_bytes)):
         if value < 1:
             raise UserError(f"{name} must be >= 1, got {value}")
+    if not args.model and args.twin is None:
+        raise UserError("give at least one --model or a --twin")
     channel_map = _channel_map(args.channel)
     bundles = [load_bundle(m) for m in args.model]
-    check_bundles(bundles)  # one model per target; classifiers of two classes or more
+    if bundles:
+        check_bundles(bundles)  # one model per target; classifiers of two classes or more
+    twin = None
+    if args.twin is not None:
+        from models.twin import load_twin
+
+        twin = load_twin(args.twin)
     baseline = None if args.baseline is None else _read(args.baseline, args, channel_map)
     results, failed = [], 0
     for path in args.recordings:
-        for res in _score_file(path, bundles, args, channel_map, baseline):
+        for res in _score_file(path, bundles, args, channel_map, baseline, twin):
             failed += res["error"] is not None
-            results.append(_plain(res))
+            results.append(_plain(res, twin is not None))
     if args.json:
         text = json.dumps(jsonable(results), indent=1) + "\n"
     elif args.csv:
-        text = _csv(results)
+        text = _csv(results, twin is not None)
     else:
-        text = _table(results)
+        text = _table(results) + (_twin_table(results) if twin is not None else "")
     sys.stdout.write(text)
     if args.out is not None:
         atomic_write_text(args.out, text)

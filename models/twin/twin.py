@@ -1,0 +1,225 @@
+"""The ``Twin``: the 13-DOF model calibrated to one pump (``models.twin.calibrate``), its grades.
+
+See ``models.twin.problem`` for the estimation problem and ``docs/twin.md`` for its use.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from simulate.dataset.config import GenerateConfig, Grade
+from simulate.parameters import PumpParameters
+
+from .forward import Forward, UnitMap
+
+#: Singular value of the prior-scaled whitened Jacobian above which a direction counts as
+#: determined by the data [1] (posterior SD below ~ 1 / s prior SDs).
+IDENTIFIED = 1.0
+COURSES = ("real", "theoretical")
+
+
+@functools.lru_cache(maxsize=4)
+def _config_grades(cfg_toml: str) -> tuple[tuple[Grade, ...], float | None]:
+    import tomllib
+
+    from simulate.dataset.config import build_config
+    from simulate.dataset.plan import resolve_grades
+    from simulate.limit import limit_factor
+
+    cfg = build_config(tomllib.loads(cfg_toml), source="config")
+    lim = limit_factor(cfg.pump, tol=float(cfg.wear["limit_tol"]), element=cfg.wear["element"])
+    return resolve_grades(cfg, lim["limit_factor"]), lim["limit_factor"]
+
+
+def resolve_twin_grades(grades: Any = None) -> tuple[Grade, ...]:
+    """The grades of a twin: those a generator config resolves to (default: the shipped one).
+
+    ``grades`` may be None (the default config), a ``GenerateConfig``, or a sequence of
+    ``Grade``, ``(name, low, high)`` tuples or ``{"name", "low", "high"}`` mappings, contiguous
+    and increasing from 1.
+    """
+    if grades is None or isinstance(grades, GenerateConfig):
+        from simulate.dataset import load_config
+
+        cfg = load_config() if grades is None else grades
+        return _config_grades(cfg.to_toml())[0]
+    out = []
+    for i, g in enumerate(grades):
+        if isinstance(g, Grade):
+            out.append(g)
+        elif isinstance(g, Mapping):
+            out.append(Grade(str(g["name"]), float(g["low"]), float(g["high"])))
+        else:
+            name, low, high = g
+            out.append(Grade(str(name), float(low), float(high)))
+        lo, hi = out[-1].low, out[-1].high
+        if not (math.isfinite(lo) and math.isfinite(hi) and 1.0 <= lo < hi):
+            raise ValueError(f"grades[{i}]: need 1 <= low < high, got [{lo}, {hi})")
+        if i and abs(lo - out[-2].high) > 1e-9 * hi:
+            raise ValueError(f"grades[{i}]: low {lo} does not continue the previous grade's "
+                             f"high {out[-2].high}")
+    if not out:
+        raise ValueError("grades: at least one grade is needed")
+    if len({g.name for g in out}) != len(out):
+        raise ValueError("grades: a grade name is used twice")
+    return tuple(out)
+
+
+@dataclass(frozen=True, eq=False)
+class Twin:
+    """The 13-DOF model calibrated to one pump (``calibrate``); ``identify`` reads wear.
+
+    Attributes
+    ----------
+    params : PumpParameters
+        The calibrated unit (MAP), SI units; its ``omega``, ``p1``, ``dp`` are those of the
+        first calibration recording.
+    nominal : PumpParameters
+        The prior's centre (Table 1 or the given pump).
+    free : tuple of str
+        The calibrated fields; ``mean`` holds their ``log|x|`` at the MAP.
+    prior_sd : ndarray (J,)
+        Prior SD of each free ``log|x|`` [1].
+    log_gains : ndarray (C,)
+        Natural log of each channel's gain (zeros when gains were not fitted).
+    covariance : ndarray (J + G, J + G)
+        Laplace posterior of ``[log|x| of free, log gains (G = C if fitted, else 0)]``.
+    channels, max_order, courses, model_error, tolerance
+        What the twin reads and how (see ``calibrate``).
+    grades : tuple of Grade
+        Grade names and wear-factor ranges; ``max_factor`` is the top of the last one.
+    limit_factor : float or None
+        The limit trajectory of the twin's own parameters (``models.sweep_limit``).
+    chi2 : dict of str to float
+        ``chi^2 / dof`` per channel at the calibration.
+    operating_points : tuple of dict
+        Per calibration recording: name, shaft_hz, omega, p1, dp, course, start_angle, chi2.
+    singular_values : ndarray
+        Of the prior-scaled whitened Jacobian (nuisance projected out), descending.
+    directions : ndarray (J + G, q)
+        Its right singular vectors (prior-scaled coordinates ``xi``, ``gamma``).
+    sensitivity : dict of str to float
+        Per candidate parameter, the data's response to one prior SD (in noise SDs).
+    info : dict
+        Seconds taken, iterations, cost.
+    """
+
+    params: PumpParameters
+    nominal: PumpParameters
+    free: tuple[str, ...]
+    mean: np.ndarray
+    prior_sd: np.ndarray
+    log_gains: np.ndarray
+    fit_gains: bool
+    covariance: np.ndarray
+    channels: tuple[str, ...]
+    max_order: int
+    courses: tuple[str, ...]
+    model_error: float
+    tolerance: float
+    grades: tuple[Grade, ...]
+    limit_factor: float | None
+    chi2: dict[str, float]
+    operating_points: tuple[dict, ...]
+    singular_values: np.ndarray
+    directions: np.ndarray
+    sensitivity: dict[str, float]
+    info: dict = field(default_factory=dict)
+
+    @property
+    def max_factor(self) -> float:
+        """Largest wear factor considered: the top of the last grade [1]."""
+        return float(self.grades[-1].high)
+
+    @property
+    def unit(self) -> UnitMap:
+        return UnitMap(self.nominal, self.free)
+
+    @functools.cached_property
+    def _forwards(self) -> dict:
+        return {}
+
+    def forward(self, orders: np.ndarray) -> Forward:
+        """The twin's forward model at these piston orders (the last few kept)."""
+        key = tuple(int(k) for k in orders)
+        cache = self._forwards
+        if key not in cache:
+            if len(cache) >= 4:
+                cache.pop(next(iter(cache)))
+            cache[key] = Forward(self.unit, self.mean, self.channels, np.asarray(key),
+                                 self.courses)
+        return cache[key]
+
+    def scale_tril(self) -> np.ndarray:
+        """Cholesky factor of ``covariance`` (eigenvalue-floored for a PSD round-off)."""
+        w, V = np.linalg.eigh(0.5 * (self.covariance + self.covariance.T))
+        return V * np.sqrt(np.maximum(w, 0.0))[None, :]
+
+    def identified(self, threshold: float = IDENTIFIED) -> list[dict]:
+        """The directions the data determine (``s > threshold``) with their main parameters."""
+        names = list(self.free) + [f"gain {c}" for c in (self.channels if self.fit_gains
+                                                          else ())]
+        out = []
+        for s, v in zip(self.singular_values, self.directions.T, strict=False):
+            if s <= threshold:
+                break
+            top = np.argsort(-np.abs(v))[:3]
+            out.append({"singular_value": float(s),
+                        "loadings": {names[i]: float(v[i]) for i in top}})
+        return out
+
+    def identify(self, recording: Any, *, shaft_hz: float | None = None):
+        """Wear factor of a later recording of this pump (see ``models.twin.identification``).
+
+        Returns a ``WearEstimate``.
+        """
+        from .identification import identify
+
+        return identify(self, recording, shaft_hz=shaft_hz)
+
+    def save(self, path) -> Any:
+        """Write the twin to one verified zip file (``models.twin.persist``)."""
+        from .persist import save_twin
+
+        return save_twin(self, path)
+
+    def generator_config(self, cfg: GenerateConfig | None = None) -> GenerateConfig:
+        """A dataset config around this pump (``pipelines.generate --twin``).
+
+        ``cfg`` (default: the shipped config) with ``[pump]`` the calibrated parameters,
+        ``units.posterior`` the twin's posterior of its free fields (so every generated unit
+        is a draw of this pump as the healthy data leave it), the twin's channels and its
+        grades. Operating points, noise, sizes and seed stay ``cfg``'s.
+        """
+        from simulate.dataset import load_config
+        from simulate.dataset.config import build_config
+
+        cfg = cfg if cfg is not None else load_config()
+        raw = {k: (dict(v) if isinstance(v, dict) else v) for k, v in cfg.raw.items()}
+        raw["pump"] = self.params.to_dict()
+        J = len(self.free)
+        raw["units"] = dict(raw["units"], posterior={
+            "names": list(self.free), "mean": [float(v) for v in self.mean],
+            "covariance": [[float(v) for v in row] for row in self.covariance[:J, :J]]})
+        raw["channels"] = list(self.channels)
+        raw["wear"] = dict(raw["wear"], max_factor=self.max_factor, grades=[
+            {"name": g.name, "low": g.low, "high": g.high} for g in self.grades])
+        return build_config(raw, source=f"{cfg.source} + twin")
+
+    def summary(self) -> dict:
+        """Plain-data summary (JSON-able) of the calibration."""
+        return {
+            "free": list(self.free), "channels": list(self.channels),
+            "chi2": dict(self.chi2), "operating_points": [dict(o) for o in self.operating_points],
+            "identified": self.identified(), "singular_values": self.singular_values.tolist(),
+            "limit_factor": self.limit_factor,
+            "grades": [{"name": g.name, "low": g.low, "high": g.high} for g in self.grades],
+            "gains": dict(zip(self.channels, np.exp(self.log_gains).tolist(), strict=True)),
+            "info": dict(self.info),
+        }
