@@ -48,13 +48,21 @@ def _coefficients(theta, log_f, p1, dp, phi, names, orders, omega):
     d.update(p1=p1, dp=dp, omega=omega)
     p = swash_plate_wear(consistent_geometry(PumpParameters.from_dict(d)), math.exp(log_f))
     X = harmonic_amplitudes(p, orders, course="real", system=assemble(p))
-    A = (X @ channel_rows(p, CHANNELS).T) * (-(orders * omega) ** 2)[:, None]
+    A = (X @ channel_rows(p, CHANNELS).T) * (-((orders * omega) ** 2))[:, None]
     return A * np.exp(1j * orders * phi)[:, None]
 
 
-def log_factor_sd(factor: float, snr_db: float, baseline: str | None = None, *,
-                  tolerance: float = 0.02, n_samples: int = 20000, omega: float = 155.0,
-                  p1: float = 6.5e6, dp: float = 0.6e6) -> float:
+def log_factor_sd(
+    factor: float,
+    snr_db: float,
+    baseline: str | None = None,
+    *,
+    tolerance: float = 0.02,
+    n_samples: int = 20000,
+    omega: float = 155.0,
+    p1: float = 6.5e6,
+    dp: float = 0.6e6,
+) -> float:
     """Bayesian CRB on ``log f`` [1] (module docstring); ``baseline``: None, same_op, other_op."""
     from simulate import PumpParameters
 
@@ -64,15 +72,31 @@ def log_factor_sd(factor: float, snr_db: float, baseline: str | None = None, *,
     i_p1, i_dp, i_phi = 1 + nth, 2 + nth, 3 + nth
 
     def data(x):
-        th = x[1:1 + nth]
-        out = [_coefficients(th, x[0], x[i_p1] * 1e6, x[i_dp] * 1e6, x[i_phi], names, orders,
-                             omega).ravel()]
+        th = x[1 : 1 + nth]
+        out = [
+            _coefficients(
+                th, x[0], x[i_p1] * 1e6, x[i_dp] * 1e6, x[i_phi], names, orders, omega
+            ).ravel()
+        ]
         if baseline == "same_op":
-            out.append(_coefficients(th, 0.0, x[i_p1] * 1e6, x[i_dp] * 1e6, x[i_phi + 1], names,
-                                     orders, omega).ravel())
+            out.append(
+                _coefficients(
+                    th, 0.0, x[i_p1] * 1e6, x[i_dp] * 1e6, x[i_phi + 1], names, orders, omega
+                ).ravel()
+            )
         elif baseline == "other_op":
-            out.append(_coefficients(th, 0.0, x[i_phi + 2] * 1e6, x[i_phi + 3] * 1e6,
-                                     x[i_phi + 1], names, orders, omega * 1.03).ravel())
+            out.append(
+                _coefficients(
+                    th,
+                    0.0,
+                    x[i_phi + 2] * 1e6,
+                    x[i_phi + 3] * 1e6,
+                    x[i_phi + 1],
+                    names,
+                    orders,
+                    omega * 1.03,
+                ).ravel()
+            )
         return np.concatenate(out)
 
     x0 = [math.log(factor), *np.zeros(nth), p1 / 1e6, dp / 1e6, 0.3]
@@ -82,18 +106,21 @@ def log_factor_sd(factor: float, snr_db: float, baseline: str | None = None, *,
         x0 += [p1 / 1e6 * 0.9, dp / 1e6 * 1.2]
     x0 = np.asarray(x0, dtype=float)
     h = 1e-4
-    J = np.stack([(data(x0 + h * e) - data(x0 - h * e)) / (2 * h) for e in np.eye(x0.size)],
-                 axis=-1)
+    J = np.stack(
+        [(data(x0 + h * e) - data(x0 - h * e)) / (2 * h) for e in np.eye(x0.size)], axis=-1
+    )
     A0 = _coefficients(np.zeros(nth), 0.0, p1, dp, 0.0, names, orders, omega)
     rms = np.sqrt(0.5 * np.sum(np.abs(A0) ** 2, axis=0))
     snr = min(snr_db, NOISELESS_FLOOR_DB)
     sd = 2 * rms * 10 ** (-snr / 20) / math.sqrt(n_samples)  # per complex coefficient
-    w = np.tile(np.broadcast_to(1 / sd, (orders.size, len(CHANNELS))).ravel(),
-                J.shape[0] // (orders.size * len(CHANNELS)))
+    w = np.tile(
+        np.broadcast_to(1 / sd, (orders.size, len(CHANNELS))).ravel(),
+        J.shape[0] // (orders.size * len(CHANNELS)),
+    )
     Jw = J * w[:, None]
     fisher = 2 * np.real(Jw.conj().T @ Jw)  # var sd^2 / 2 per real part
     prior = np.zeros(x0.size)
-    prior[1:1 + nth] = (math.sqrt(3) / tolerance) ** 2
+    prior[1 : 1 + nth] = (math.sqrt(3) / tolerance) ** 2
     prior[i_p1], prior[i_dp] = 1 / 0.577**2, 1 / 0.115**2  # uniform 5.5-7.5, 0.4-0.8 MPa
     if baseline == "other_op":
         prior[i_phi + 2], prior[i_phi + 3] = 1 / 0.577**2, 1 / 0.115**2
@@ -101,9 +128,14 @@ def log_factor_sd(factor: float, snr_db: float, baseline: str | None = None, *,
     return float(math.sqrt(cov[0, 0]))
 
 
-def accuracy_bound(snr_db: float, baseline: str | None = None, *,
-                   edges: tuple[float, ...] = (1.0, 2.0, 4.0, 8.0, 1e4),
-                   points: int = 6, tolerance: float = 0.02) -> float:
+def accuracy_bound(
+    snr_db: float,
+    baseline: str | None = None,
+    *,
+    edges: tuple[float, ...] = (1.0, 2.0, 4.0, 8.0, 1e4),
+    points: int = 6,
+    tolerance: float = 0.02,
+) -> float:
     """Grade accuracy an estimator at the bound would reach (module docstring)."""
     lo_edges = np.log(edges[:-1])
     hi_edges = np.log(edges[1:])

@@ -47,16 +47,31 @@ class Design:
     extract_seconds: float  # the models' feature stage (order group), summed over recordings
 
 
-def design_config(snr_db: float, *, units: int = 20, recordings: int = 5, seed: int = 20261216,
-                  tolerance: float = 0.02, operating_points: int = 3, fs: float = 20000.0,
-                  duration: float = 1.0, harmonics: int = 200):
+def design_config(
+    snr_db: float,
+    *,
+    units: int = 20,
+    recordings: int = 5,
+    seed: int = 20261216,
+    tolerance: float = 0.02,
+    operating_points: int = 3,
+    fs: float = 20000.0,
+    duration: float = 1.0,
+    harmonics: int = 200,
+):
     """The benchmark's generator config: real course, one baseline per (unit, op)."""
     from simulate.dataset import build_config, load_config
 
     raw = copy.deepcopy(load_config().raw)
-    raw.update(seed=int(seed), recordings_per_grade=int(recordings), baseline_recordings=1,
-               courses=["real"], fs=float(fs), duration=float(duration),
-               harmonics=int(harmonics))
+    raw.update(
+        seed=int(seed),
+        recordings_per_grade=int(recordings),
+        baseline_recordings=1,
+        courses=["real"],
+        fs=float(fs),
+        duration=float(duration),
+        harmonics=int(harmonics),
+    )
     raw["units"] = dict(raw["units"], count=int(units), tolerance=float(tolerance))
     raw["operating_points"] = dict(raw["operating_points"], count=int(operating_points))
     raw["noise"] = dict(raw["noise"], snr_db=[float(snr_db)])
@@ -94,28 +109,40 @@ def _shard(args):
             elif decimate:
                 import scipy.signal
 
-                raws.append(scipy.signal.decimate(x, decimate, ftype="fir", axis=-1,
-                                                  zero_phase=True).astype(np.float32))
+                raws.append(
+                    scipy.signal.decimate(
+                        x, decimate, ftype="fir", axis=-1, zero_phase=True
+                    ).astype(np.float32)
+                )
     meta = t[[c for c in t.columns if c not in chans]].reset_index(drop=True)
-    return (meta, absolute.reset_index(drop=True),
-            None if leg is None else leg.reset_index(drop=True), np.stack(revs),
-            np.stack(raws) if raws else None, dt)
+    return (
+        meta,
+        absolute.reset_index(drop=True),
+        None if leg is None else leg.reset_index(drop=True),
+        np.stack(revs),
+        np.stack(raws) if raws else None,
+        dt,
+    )
 
 
-def simulate_design(cfg, *, workers: int = 2, legacy: bool = False, decimate: int = 0,
-                    say=print) -> Design:
+def simulate_design(
+    cfg, *, workers: int = 2, legacy: bool = False, decimate: int = 0, say=print
+) -> Design:
     """Generate the design of ``cfg`` in memory and reduce each recording (module docstring)."""
     from simulate.dataset import make_plan
     from simulate.dataset.store import config_hash, plan_data
 
     t0 = time.perf_counter()
     plan = make_plan(cfg)
-    pdata = plan_data(cfg, plan, config_hash(cfg)) | {"channels": list(cfg.channels),
-                                                       "max_order": cfg.harmonics}
+    pdata = plan_data(cfg, plan, config_hash(cfg)) | {
+        "channels": list(cfg.channels),
+        "max_order": cfg.harmonics,
+    }
     tasks = [(cfg.raw, pdata, s, legacy, decimate) for s in plan.shards]
     if workers > 1:
-        ctx = multiprocessing.get_context("fork" if "fork" in
-                                          multiprocessing.get_all_start_methods() else "spawn")
+        ctx = multiprocessing.get_context(
+            "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+        )
         with cf.ProcessPoolExecutor(workers, mp_context=ctx) as ex:
             parts = list(ex.map(_shard, tasks))
     else:
@@ -124,15 +151,23 @@ def simulate_design(cfg, *, workers: int = 2, legacy: bool = False, decimate: in
     order = np.argsort(meta["recording_id"].to_numpy(), kind="stable")
     meta = meta.iloc[order].reset_index(drop=True)
     absolute = pd.concat([p[1] for p in parts], ignore_index=True).iloc[order]
-    leg = (pd.concat([p[2] for p in parts], ignore_index=True).iloc[order] if legacy
-           else None)
+    leg = pd.concat([p[2] for p in parts], ignore_index=True).iloc[order] if legacy else None
     revs = np.concatenate([p[3] for p in parts])[order]
     raw = np.concatenate([p[4] for p in parts])[order] if decimate else None
     extract = float(sum(p[5] for p in parts))
-    say(f"  simulated {len(meta)} recordings ({plan.n_recordings} planned) in "
+    say(
+        f"  simulated {len(meta)} recordings ({plan.n_recordings} planned) in "
         f"{time.perf_counter() - t0:.1f} s; features {1e3 * extract / len(meta):.1f} ms per "
-        "recording")
-    return Design(meta, absolute.reset_index(drop=True),
-                  None if leg is None else leg.reset_index(drop=True), revs, raw,
-                  cfg.fs / decimate if decimate else None, time.perf_counter() - t0,
-                  int(cfg.harmonics), extract)
+        "recording"
+    )
+    return Design(
+        meta,
+        absolute.reset_index(drop=True),
+        None if leg is None else leg.reset_index(drop=True),
+        revs,
+        raw,
+        cfg.fs / decimate if decimate else None,
+        time.perf_counter() - t0,
+        int(cfg.harmonics),
+        extract,
+    )

@@ -16,17 +16,22 @@ ROOT = Path(__file__).resolve().parent.parent
 BENCH_PYTHON = ROOT / ".bench-venv" / "bin" / "python"
 
 
-class EnvironmentMissing(ValueError):
+class EnvironmentMissingError(ValueError):
     """The peer library is not importable by any candidate interpreter (one line)."""
 
 
-def find_python(module: str, import_line: str, setup: str, option: str,
-                explicit: str | os.PathLike | None = None) -> str:
+def find_python(
+    module: str,
+    import_line: str,
+    setup: str,
+    option: str,
+    explicit: str | os.PathLike | None = None,
+) -> str:
     """The interpreter that imports ``module``: ``explicit``, this one, or ``.bench-venv``'s.
 
     Raises
     ------
-    EnvironmentMissing
+    EnvironmentMissingError
         If none of them runs ``import_line``; the message says how to make the venv.
     """
     if explicit is not None:
@@ -49,5 +54,7 @@ def find_python(module: str, import_line: str, setup: str, option: str,
         last = (proc.stderr.strip().splitlines() or ["failed"])[-1]
         tried.append(f"{py} ({last})")
     where = "; tried " + ", ".join(tried) if tried else ""
-    raise EnvironmentMissing(f"{module} is not importable{where}. Make the benchmark venv from "
-                             f"the repository root: {setup}; or pass {option} PATH")
+    raise EnvironmentMissingError(
+        f"{module} is not importable{where}. Make the benchmark venv from "
+        f"the repository root: {setup}; or pass {option} PATH"
+    )

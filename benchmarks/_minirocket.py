@@ -19,14 +19,14 @@ from pathlib import Path
 import numpy as np
 import scipy.stats
 
-from benchmarks._env import EnvironmentMissing, find_python
+from benchmarks._env import EnvironmentMissingError, find_python
 
 WORKER = Path(__file__).resolve().parent / "_minirocket_worker.py"
 #: Exit code of the worker when aeon is not importable (``_minirocket_worker.NO_AEON``).
 NO_AEON = 3
 SETUP = "python3 -m venv .bench-venv && .bench-venv/bin/pip install aeon"
 
-__all__ = ["SETUP", "EnvironmentMissing", "find_aeon_python", "mcnemar", "run_minirocket"]
+__all__ = ["SETUP", "EnvironmentMissingError", "find_aeon_python", "mcnemar", "run_minirocket"]
 
 
 def find_aeon_python(explicit: str | os.PathLike | None = None) -> str:
@@ -34,15 +34,27 @@ def find_aeon_python(explicit: str | os.PathLike | None = None) -> str:
 
     Raises
     ------
-    EnvironmentMissing
+    EnvironmentMissingError
         If none of them imports aeon; the message says how to make the venv.
     """
-    return find_python("aeon", "import aeon.classification.convolution_based", SETUP,
-                       "--minirocket-python", explicit)
+    return find_python(
+        "aeon",
+        "import aeon.classification.convolution_based",
+        SETUP,
+        "--minirocket-python",
+        explicit,
+    )
 
 
-def run_minirocket(X_train: np.ndarray, y_train: np.ndarray, X_test: np.ndarray, *,
-                   python: str, seed: int = 0, threads: int = 1) -> dict:
+def run_minirocket(
+    X_train: np.ndarray,
+    y_train: np.ndarray,
+    X_test: np.ndarray,
+    *,
+    python: str,
+    seed: int = 0,
+    threads: int = 1,
+) -> dict:
     """aeon's ``MiniRocketClassifier`` fitted on ``X_train`` and predicting ``X_test``.
 
     Parameters
@@ -64,14 +76,27 @@ def run_minirocket(X_train: np.ndarray, y_train: np.ndarray, X_test: np.ndarray,
     """
     with tempfile.TemporaryDirectory(prefix="pumpwear-minirocket-") as tmp:
         src, dst = Path(tmp) / "data.npz", Path(tmp) / "pred.npz"
-        np.savez(src, X_train=np.asarray(X_train, dtype=np.float32),
-                 y_train=np.asarray(y_train).astype(str),
-                 X_test=np.asarray(X_test, dtype=np.float32))
-        cmd = [python, str(WORKER), str(src), str(dst), "--threads", str(threads),
-               "--seed", str(seed)]
+        np.savez(
+            src,
+            X_train=np.asarray(X_train, dtype=np.float32),
+            y_train=np.asarray(y_train).astype(str),
+            X_test=np.asarray(X_test, dtype=np.float32),
+        )
+        cmd = [
+            python,
+            str(WORKER),
+            str(src),
+            str(dst),
+            "--threads",
+            str(threads),
+            "--seed",
+            str(seed),
+        ]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode == NO_AEON:
-            raise EnvironmentMissing(f"{proc.stderr.strip()}. Make the benchmark venv: {SETUP}")
+            raise EnvironmentMissingError(
+                f"{proc.stderr.strip()}. Make the benchmark venv: {SETUP}"
+            )
         if proc.returncode != 0:
             tail = "\n".join(proc.stderr.strip().splitlines()[-15:])
             raise RuntimeError(f"the MiniRocket worker failed (exit {proc.returncode}):\n{tail}")
@@ -79,8 +104,10 @@ def run_minirocket(X_train: np.ndarray, y_train: np.ndarray, X_test: np.ndarray,
         with np.load(dst, allow_pickle=False) as z:
             info["y_pred"] = z["y_pred"].astype(str)
     if info["y_pred"].shape != (len(X_test),):
-        raise RuntimeError(f"the MiniRocket worker returned {info['y_pred'].shape} predictions "
-                           f"for {len(X_test)} test cases")
+        raise RuntimeError(
+            f"the MiniRocket worker returned {info['y_pred'].shape} predictions "
+            f"for {len(X_test)} test cases"
+        )
     return info
 
 
@@ -94,6 +121,5 @@ def mcnemar(correct_a: np.ndarray, correct_b: np.ndarray) -> dict:
     if a.shape != b.shape:
         raise ValueError(f"rows scored on different test sets ({a.size} vs {b.size} rows)")
     only_a, only_b = int(np.sum(a & ~b)), int(np.sum(~a & b))
-    p = (scipy.stats.binomtest(only_a, only_a + only_b, 0.5).pvalue if only_a + only_b
-         else 1.0)
+    p = scipy.stats.binomtest(only_a, only_a + only_b, 0.5).pvalue if only_a + only_b else 1.0
     return {"only_a": only_a, "only_b": only_b, "p": float(p)}

@@ -32,15 +32,13 @@ import sys
 import time
 
 #: Environment variables that bound the BLAS / OpenMP / numba threads.
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
-                "NUMBA_NUM_THREADS")
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 #: Exit code when aeon is not importable (the benchmark turns it into a clear message).
 NO_AEON = 3
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="_minirocket_worker.py",
-                                 description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="_minirocket_worker.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("data")
     ap.add_argument("out")
     ap.add_argument("--threads", type=int, default=1)
@@ -85,15 +83,28 @@ def main(argv: list[str] | None = None) -> int:
     os.replace(tmp, args.out)
     params = getattr(getattr(clf, "_transformer", None), "parameters", None)
     dilations = [int(d) for d in params[2]] if params is not None else []
-    print(json.dumps({
-        "fit_s": t1 - t0, "predict_s": t2 - t1, "warmup_s": warmup,
-        "n_train": int(X_train.shape[0]), "n_test": int(X_test.shape[0]),
-        "channels": int(X_train.shape[1]), "samples": int(X_train.shape[2]),
-        "n_features": int(len(params[4])) if params is not None else None,
-        "dilations": dilations, "threads": threads, "seed": int(args.seed),
-        "aeon": aeon_version, "numba": numba.__version__, "numpy": np.__version__,
-        "sklearn": sklearn.__version__, "python": sys.version.split()[0],
-    }))
+    print(
+        json.dumps(
+            {
+                "fit_s": t1 - t0,
+                "predict_s": t2 - t1,
+                "warmup_s": warmup,
+                "n_train": int(X_train.shape[0]),
+                "n_test": int(X_test.shape[0]),
+                "channels": int(X_train.shape[1]),
+                "samples": int(X_train.shape[2]),
+                "n_features": int(len(params[4])) if params is not None else None,
+                "dilations": dilations,
+                "threads": threads,
+                "seed": int(args.seed),
+                "aeon": aeon_version,
+                "numba": numba.__version__,
+                "numpy": np.__version__,
+                "sklearn": sklearn.__version__,
+                "python": sys.version.split()[0],
+            }
+        )
+    )
     return 0
 
 

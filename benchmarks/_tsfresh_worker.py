@@ -30,8 +30,7 @@ import time
 import warnings
 
 #: Environment variables that bound the BLAS / OpenMP threads of each process.
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
-                "NUMBA_NUM_THREADS")
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 #: Exit code when tsfresh is not importable (the benchmark turns it into a clear message).
 NO_TSFRESH = 3
 
@@ -60,18 +59,24 @@ def main(argv: list[str] | None = None) -> int:
         signals = z["signals"]
         channels = [str(c) for c in z["channels"]]
     n_rec, n_ch, n_samp = signals.shape
-    frame = pd.DataFrame({
-        "id": np.repeat(np.arange(n_rec), n_samp),
-        "time": np.tile(np.arange(n_samp), n_rec),
-        **{c: signals[:, j, :].astype(np.float64).ravel() for j, c in enumerate(channels)},
-    })
+    frame = pd.DataFrame(
+        {
+            "id": np.repeat(np.arange(n_rec), n_samp),
+            "time": np.tile(np.arange(n_samp), n_rec),
+            **{c: signals[:, j, :].astype(np.float64).ravel() for j, c in enumerate(channels)},
+        }
+    )
     del signals
     warnings.simplefilter("ignore")  # tsfresh's calculators warn on every degenerate series
     t0 = time.perf_counter()
-    feats = extract_features(frame, column_id="id", column_sort="time",
-                             default_fc_parameters=EfficientFCParameters(),
-                             n_jobs=0 if args.workers <= 1 else args.workers,
-                             disable_progressbar=not args.progress)
+    feats = extract_features(
+        frame,
+        column_id="id",
+        column_sort="time",
+        default_fc_parameters=EfficientFCParameters(),
+        n_jobs=0 if args.workers <= 1 else args.workers,
+        disable_progressbar=not args.progress,
+    )
     seconds = time.perf_counter() - t0
     feats = feats.loc[np.arange(n_rec)]
     values = feats.to_numpy(dtype=np.float64)
@@ -79,15 +84,28 @@ def main(argv: list[str] | None = None) -> int:
     all_bad = int((~np.isfinite(values)).all(axis=0).sum())
     feats = impute(feats)
     tmp = f"{args.out}.tmp-{os.getpid()}.npz"
-    np.savez(tmp, features=feats.to_numpy(dtype=np.float64),
-             names=np.asarray(feats.columns, dtype=str))
+    np.savez(
+        tmp, features=feats.to_numpy(dtype=np.float64), names=np.asarray(feats.columns, dtype=str)
+    )
     os.replace(tmp, args.out)
-    print(json.dumps({"seconds": seconds, "recordings": n_rec, "series": n_rec * n_ch,
-                      "samples": n_samp, "features": int(feats.shape[1]),
-                      "nonfinite_values": nonfinite, "nonfinite_columns": all_bad,
-                      "tsfresh": tsfresh.__version__, "numpy": np.__version__,
-                      "pandas": pd.__version__, "python": sys.version.split()[0],
-                      "n_jobs": 0 if args.workers <= 1 else args.workers}))
+    print(
+        json.dumps(
+            {
+                "seconds": seconds,
+                "recordings": n_rec,
+                "series": n_rec * n_ch,
+                "samples": n_samp,
+                "features": int(feats.shape[1]),
+                "nonfinite_values": nonfinite,
+                "nonfinite_columns": all_bad,
+                "tsfresh": tsfresh.__version__,
+                "numpy": np.__version__,
+                "pandas": pd.__version__,
+                "python": sys.version.split()[0],
+                "n_jobs": 0 if args.workers <= 1 else args.workers,
+            }
+        )
+    )
     return 0
 
 

@@ -81,9 +81,9 @@ from sklearn.ensemble import RandomForestClassifier
 from sklearn.model_selection import LeaveOneGroupOut
 from threadpoolctl import threadpool_limits
 
-from benchmarks._env import EnvironmentMissing, find_python
+from benchmarks._env import EnvironmentMissingError, find_python
 from features import FeatureExtractor
-from pipelines._cli import UserError, run
+from pipelines.cli import UserError, run
 from simulate.schema import is_channel_name
 
 PROG = "python -m benchmarks.features"
@@ -92,10 +92,17 @@ WORKER = Path(__file__).resolve().parent / "_tsfresh_worker.py"
 #: Exit code of the worker when tsfresh is not importable (``_tsfresh_worker.NO_TSFRESH``).
 NO_TSFRESH = 3
 #: The one classifier every feature set is scored with (fixed hyperparameters and seed).
-FOREST = {"n_estimators": 500, "max_features": "sqrt", "min_samples_leaf": 1,
-          "class_weight": None, "random_state": 0}
-SETUP = ('python3 -m venv .bench-venv && .bench-venv/bin/pip install "torch>=2.2,<2.14" '
-         '-e ".[bench]"   (or: .bench-venv/bin/pip install tsfresh)')
+FOREST = {
+    "n_estimators": 500,
+    "max_features": "sqrt",
+    "min_samples_leaf": 1,
+    "class_weight": None,
+    "random_state": 0,
+}
+SETUP = (
+    'python3 -m venv .bench-venv && .bench-venv/bin/pip install "torch>=2.2,<2.14" '
+    '-e ".[bench]"   (or: .bench-venv/bin/pip install tsfresh)'
+)
 
 
 # ---------------------------------------------------------------------------- selection
@@ -149,13 +156,22 @@ def select_recordings(meta: pd.DataFrame, n: int, seed: int = 0) -> np.ndarray:
     grades = meta["grade"].astype(str).to_numpy()
     units = meta["unit_id"].to_numpy()
     g_names, u_names = np.unique(grades), np.unique(units)
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n > len(meta) \
-            or n < max(len(g_names), len(u_names)):
-        raise ValueError(f"n must be an integer from {max(len(g_names), len(u_names))} (the "
-                         f"number of grades / units) to {len(meta)} (the recordings), got {n!r}")
+    if (
+        isinstance(n, bool)
+        or not isinstance(n, int | np.integer)
+        or n > len(meta)
+        or n < max(len(g_names), len(u_names))
+    ):
+        raise ValueError(
+            f"n must be an integer from {max(len(g_names), len(u_names))} (the "
+            f"number of grades / units) to {len(meta)} (the recordings), got {n!r}"
+        )
     rng = np.random.default_rng(seed)
-    g_take = _allocate(np.array([(grades == g).sum() for g in g_names], float), int(n),
-                       rng.permutation(len(g_names)))
+    g_take = _allocate(
+        np.array([(grades == g).sum() for g in g_names], float),
+        int(n),
+        rng.permutation(len(g_names)),
+    )
     picked = np.zeros(len(u_names), dtype=int)  # picks per unit so far
     chosen = []
     for g, k in zip(g_names, g_take, strict=True):
@@ -175,12 +191,14 @@ def select_recordings(meta: pd.DataFrame, n: int, seed: int = 0) -> np.ndarray:
 def composition(meta: pd.DataFrame) -> str:
     """``"healthy 50, mild 50, ...; units 0..5, 33-34 each"`` for a selection."""
     g = meta["grade"].astype(str).value_counts(sort=False)
-    order = (meta.drop_duplicates("grade").sort_values("grade_index")["grade"].astype(str)
-             if "grade_index" in meta.columns else sorted(g.index))
+    order = (
+        meta.drop_duplicates("grade").sort_values("grade_index")["grade"].astype(str)
+        if "grade_index" in meta.columns
+        else sorted(g.index)
+    )
     u = meta["unit_id"].value_counts()
     span = f"{u.min()}" if u.min() == u.max() else f"{u.min()}-{u.max()}"
-    return (", ".join(f"{name} {g[name]}" for name in order)
-            + f"; {len(u)} units, {span} each")
+    return ", ".join(f"{name} {g[name]}" for name in order) + f"; {len(u)} units, {span} each"
 
 
 # ---------------------------------------------------------------------------- extraction
@@ -189,8 +207,9 @@ def _extract_chunk(table: pd.DataFrame, channels: list[str]) -> pd.DataFrame:
         return FeatureExtractor(channels=channels).fit_transform(table)
 
 
-def time_ours(table: pd.DataFrame, channels: Sequence[str], *, workers: int = 1,
-              repeats: int = 3) -> tuple[pd.DataFrame, list[float]]:
+def time_ours(
+    table: pd.DataFrame, channels: Sequence[str], *, workers: int = 1, repeats: int = 3
+) -> tuple[pd.DataFrame, list[float]]:
     """Features of ``table`` by ``FeatureExtractor(channels=channels)`` and the wall times.
 
     Parameters
@@ -241,12 +260,18 @@ def find_tsfresh_python(explicit: str | os.PathLike | None = None) -> str:
     """
     try:
         return find_python("tsfresh", "import tsfresh", SETUP, "--tsfresh-python", explicit)
-    except EnvironmentMissing as exc:
+    except EnvironmentMissingError as exc:
         raise UserError(str(exc)) from None
 
 
-def run_tsfresh(table: pd.DataFrame, channels: Sequence[str], *, python: str, workers: int = 1,
-                show_progress: bool = False) -> tuple[pd.DataFrame, dict]:
+def run_tsfresh(
+    table: pd.DataFrame,
+    channels: Sequence[str],
+    *,
+    python: str,
+    workers: int = 1,
+    show_progress: bool = False,
+) -> tuple[pd.DataFrame, dict]:
     """tsfresh ``EfficientFCParameters`` features of ``table``, in a subprocess of ``python``.
 
     Returns
@@ -261,8 +286,10 @@ def run_tsfresh(table: pd.DataFrame, channels: Sequence[str], *, python: str, wo
     arrays = [[np.asarray(v, dtype=np.float32) for v in table[c]] for c in channels]
     lengths = {a.size for col in arrays for a in col}
     if len(lengths) != 1:
-        raise ValueError(f"recordings of different lengths ({sorted(lengths)} samples): "
-                         "the tsfresh frame needs one length")
+        raise ValueError(
+            f"recordings of different lengths ({sorted(lengths)} samples): "
+            "the tsfresh frame needs one length"
+        )
     signals = np.stack([np.stack(col) for col in arrays], axis=1)  # (recordings, channels, N)
     with tempfile.TemporaryDirectory(prefix="pumpwear-tsfresh-") as tmp:
         src, dst = Path(tmp) / "signals.npz", Path(tmp) / "features.npz"
@@ -271,8 +298,12 @@ def run_tsfresh(table: pd.DataFrame, channels: Sequence[str], *, python: str, wo
         cmd = [python, str(WORKER), str(src), str(dst), "--workers", str(workers)]
         if show_progress:
             cmd.append("--progress")
-        proc = subprocess.run(cmd, stdout=subprocess.PIPE,
-                              stderr=None if show_progress else subprocess.PIPE, text=True)
+        proc = subprocess.run(
+            cmd,
+            stdout=subprocess.PIPE,
+            stderr=None if show_progress else subprocess.PIPE,
+            text=True,
+        )
         if proc.returncode == NO_TSFRESH:
             raise UserError(f"{(proc.stderr or '').strip()}. Make the benchmark venv: {SETUP}")
         if proc.returncode != 0:
@@ -280,14 +311,21 @@ def run_tsfresh(table: pd.DataFrame, channels: Sequence[str], *, python: str, wo
             raise RuntimeError(f"the tsfresh worker failed (exit {proc.returncode}):\n{tail}")
         info = json.loads(proc.stdout.strip().splitlines()[-1])
         with np.load(dst, allow_pickle=False) as z:
-            feats = pd.DataFrame(z["features"], columns=[str(s) for s in z["names"]],
-                                 index=table.index)
+            feats = pd.DataFrame(
+                z["features"], columns=[str(s) for s in z["names"]], index=table.index
+            )
     return feats, info
 
 
 # ---------------------------------------------------------------------------- scoring
-def grouped_cv_accuracy(X: pd.DataFrame | np.ndarray, y: Sequence, groups: Sequence, *,
-                        workers: int = 1, forest: dict | None = None) -> dict:
+def grouped_cv_accuracy(
+    X: pd.DataFrame | np.ndarray,
+    y: Sequence,
+    groups: Sequence,
+    *,
+    workers: int = 1,
+    forest: dict | None = None,
+) -> dict:
     """Out-of-fold accuracy of a random forest in a leave-one-group-out CV.
 
     Non-finite features (inf) are set to NaN, which the forest handles.
@@ -323,8 +361,13 @@ def grouped_cv_accuracy(X: pd.DataFrame | np.ndarray, y: Sequence, groups: Seque
         folds.append(float(np.mean(pred[test] == y[test])))
     correct = int(np.sum(pred == y))
     acc = correct / len(y)
-    return {"accuracy": acc, "correct": correct, "total": len(y), "folds": folds,
-            "stderr": math.sqrt(acc * (1 - acc) / len(y))}
+    return {
+        "accuracy": acc,
+        "correct": correct,
+        "total": len(y),
+        "folds": folds,
+        "stderr": math.sqrt(acc * (1 - acc) / len(y)),
+    }
 
 
 # ---------------------------------------------------------------------------- benchmark
@@ -332,19 +375,30 @@ def load_dataset(data: Path, *, quiet: bool = False) -> pd.DataFrame:
     """``pandas.read_parquet(data)``, generating the default dataset there first if missing."""
     if not data.exists():
         if not quiet:
-            print(f"{data} does not exist: generating the default dataset there "
-                  "(python -m pipelines.generate --quiet)", file=sys.stderr)
-        subprocess.run([sys.executable, "-m", "pipelines.generate", "--out", str(data),
-                        "--quiet"], check=True)
+            print(
+                f"{data} does not exist: generating the default dataset there "
+                "(python -m pipelines.generate --quiet)",
+                file=sys.stderr,
+            )
+        subprocess.run(
+            [sys.executable, "-m", "pipelines.generate", "--out", str(data), "--quiet"], check=True
+        )
     try:
         return pd.read_parquet(data)
     except (OSError, ValueError) as exc:
         raise UserError(f"{data}: not a readable dataset ({exc})") from None
 
 
-def run_benchmark(table: pd.DataFrame, *, n: int = 200, seed: int = 0, workers: int = 1,
-                  tsfresh_n: int = 48, tsfresh_python: str | None = None,
-                  quiet: bool = False) -> dict:
+def run_benchmark(
+    table: pd.DataFrame,
+    *,
+    n: int = 200,
+    seed: int = 0,
+    workers: int = 1,
+    tsfresh_n: int = 48,
+    tsfresh_python: str | None = None,
+    quiet: bool = False,
+) -> dict:
     """Select, extract with both, score; the numbers that :func:`report` prints.
 
     Parameters
@@ -396,10 +450,17 @@ def run_benchmark(table: pd.DataFrame, *, n: int = 200, seed: int = 0, workers: 
     est, t_est = time_ours(inputs.drop(columns="omega"), channels, workers=workers)
     _, t_est_sub = time_ours(inputs.drop(columns="omega").iloc[sub], channels, workers=workers)
     per_rec = 18.0 if workers == 1 else 21.0 / workers  # [s], measured on 2 cores
-    say(f"tsfresh EfficientFCParameters on {tsfresh_n} recordings with {python} "
-        f"(about {per_rec * tsfresh_n / 60:.0f} min on a 2-core machine) ...")
-    tsf, info = run_tsfresh(inputs.iloc[sub], channels, python=python, workers=workers,
-                            show_progress=not quiet and sys.stderr.isatty())
+    say(
+        f"tsfresh EfficientFCParameters on {tsfresh_n} recordings with {python} "
+        f"(about {per_rec * tsfresh_n / 60:.0f} min on a 2-core machine) ..."
+    )
+    tsf, info = run_tsfresh(
+        inputs.iloc[sub],
+        channels,
+        python=python,
+        workers=workers,
+        show_progress=not quiet and sys.stderr.isatty(),
+    )
     say("grouped cross-validation of the forests ...")
     y, groups = data["grade"].astype(str).to_numpy(), data["unit_id"].to_numpy()
     acc = {
@@ -411,20 +472,33 @@ def run_benchmark(table: pd.DataFrame, *, n: int = 200, seed: int = 0, workers: 
     }
     med = statistics.median
     return {
-        "n": n, "seed": seed, "workers": workers, "tsfresh_n": tsfresh_n, "rows": len(table),
-        "composition": composition(data), "composition_sub": composition(data.iloc[sub]),
-        "units": int(data["unit_id"].nunique()), "channels": channels,
+        "n": n,
+        "seed": seed,
+        "workers": workers,
+        "tsfresh_n": tsfresh_n,
+        "rows": len(table),
+        "composition": composition(data),
+        "composition_sub": composition(data.iloc[sub]),
+        "units": int(data["unit_id"].nunique()),
+        "channels": channels,
         "samples": int(np.asarray(data[channels[0]].iloc[0]).size),
-        "features_ours": ours.shape[1], "features_tsfresh": tsf.shape[1],
-        "ours_s": med(t_ours), "ours_sub_s": med(t_ours_sub),
-        "est_s": med(t_est), "est_sub_s": med(t_est_sub),
-        "tsfresh_sub_s": info["seconds"], "tsfresh_info": info,
-        "tsfresh_s": info["seconds"] * n / tsfresh_n, "accuracy": acc,
+        "features_ours": ours.shape[1],
+        "features_tsfresh": tsf.shape[1],
+        "ours_s": med(t_ours),
+        "ours_sub_s": med(t_ours_sub),
+        "est_s": med(t_est),
+        "est_sub_s": med(t_est_sub),
+        "tsfresh_sub_s": info["seconds"],
+        "tsfresh_info": info,
+        "tsfresh_s": info["seconds"] * n / tsfresh_n,
+        "accuracy": acc,
         "ours_nonfinite": int((~np.isfinite(ours.to_numpy())).sum()),
-        "same_subset_check": bool(len(ours_sub) == len(sub)
-                                  and np.allclose(ours_sub.to_numpy(), ours.iloc[sub].to_numpy(),
-                                                  equal_nan=True)),
-        "cpus": os.cpu_count(), "load": load,
+        "same_subset_check": bool(
+            len(ours_sub) == len(sub)
+            and np.allclose(ours_sub.to_numpy(), ours.iloc[sub].to_numpy(), equal_nan=True)
+        ),
+        "cpus": os.cpu_count(),
+        "load": load,
     }
 
 
@@ -438,12 +512,33 @@ def report(r: dict) -> str:
         return "n/a" if d is None else f"{d['accuracy']:.3f} ({d['correct']}/{d['total']})"
 
     rows = [
-        ("pumpwear FeatureExtractor", r["features_ours"], r["ours_sub_s"], r["ours_s"], False,
-         a["ours_sub"], a["ours"]),
-        ("  same, shaft speed estimated", r["features_ours"], r["est_sub_s"], r["est_s"], False,
-         a["est_sub"], a["est"]),
-        (f"tsfresh {info['tsfresh']} Efficient", r["features_tsfresh"], r["tsfresh_sub_s"],
-         r["tsfresh_s"], not full, a["tsfresh_sub"], a["tsfresh_sub"] if full else None),
+        (
+            "pumpwear FeatureExtractor",
+            r["features_ours"],
+            r["ours_sub_s"],
+            r["ours_s"],
+            False,
+            a["ours_sub"],
+            a["ours"],
+        ),
+        (
+            "  same, shaft speed estimated",
+            r["features_ours"],
+            r["est_sub_s"],
+            r["est_s"],
+            False,
+            a["est_sub"],
+            a["est"],
+        ),
+        (
+            f"tsfresh {info['tsfresh']} Efficient",
+            r["features_tsfresh"],
+            r["tsfresh_sub_s"],
+            r["tsfresh_s"],
+            not full,
+            a["tsfresh_sub"],
+            a["tsfresh_sub"] if full else None,
+        ),
     ]
     head_k, head_n = f"time {k} rec [s]", f"time {n} rec [s]"
     lines = [
@@ -453,9 +548,11 @@ def report(r: dict) -> str:
     if full:
         lines.append(f"tsfresh: measured on all {n} recordings")
     else:
-        lines.append(f"tsfresh: measured on a stratified subset of {k} of them "
-                     f"({r['composition_sub']}); its time for {n} is the measured time x "
-                     f"{n}/{k} (linear scaling), marked *")
+        lines.append(
+            f"tsfresh: measured on a stratified subset of {k} of them "
+            f"({r['composition_sub']}); its time for {n} is the measured time x "
+            f"{n}/{k} (linear scaling), marked *"
+        )
     lines += [
         f"workers: {w} for both (tsfresh n_jobs={info['n_jobs']}); ours: median of 3 runs, "
         "tsfresh: one run; data in memory (reading and tsfresh's frame not timed)",
@@ -470,8 +567,10 @@ def report(r: dict) -> str:
     ]
     for name, nf, t_k, t_n, extrap, acc_k, acc_n in rows:
         t_n_txt = f"{t_n:,.1f}{'*' if extrap else ' '}"
-        lines.append(f"{name:<31}{nf:>9}{t_k:>18,.2f}{1e3 * t_k / k:>10,.1f}{t_n_txt:>18}"
-                     f"{fmt_acc(acc_k):>18}{fmt_acc(acc_n):>19}")
+        lines.append(
+            f"{name:<31}{nf:>9}{t_k:>18,.2f}{1e3 * t_k / k:>10,.1f}{t_n_txt:>18}"
+            f"{fmt_acc(acc_k):>18}{fmt_acc(acc_n):>19}"
+        )
     speed_k = r["tsfresh_sub_s"] / r["ours_sub_s"]
     speed_n = r["tsfresh_s"] / r["ours_s"]
     est_k = r["tsfresh_sub_s"] / r["est_sub_s"]
@@ -499,21 +598,37 @@ def report(r: dict) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; see ``--help``."""
-    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0],
-                                 epilog="\n\n".join(__doc__.split("\n\n")[1:]),
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=Path("data/default"),
-                    help="dataset directory; generated there if missing (default data/default)")
+    ap = argparse.ArgumentParser(
+        prog=PROG,
+        description=__doc__.split("\n\n")[0],
+        epilog="\n\n".join(__doc__.split("\n\n")[1:]),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument(
+        "--data",
+        type=Path,
+        default=Path("data/default"),
+        help="dataset directory; generated there if missing (default data/default)",
+    )
     ap.add_argument("--n", type=int, default=200, help="recordings compared (default 200)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the selection (default 0)")
-    ap.add_argument("--workers", type=int, default=1,
-                    help="processes of each extractor (default 1)")
-    ap.add_argument("--tsfresh-n", type=int, default=48, metavar="K",
-                    help="recordings tsfresh runs on, a stratified subset of the n "
-                         "(default 48; = n for the full measurement)")
-    ap.add_argument("--tsfresh-python", metavar="PATH",
-                    help="Python that runs tsfresh (default: this one if it has tsfresh, "
-                         "else .bench-venv/bin/python)")
+    ap.add_argument(
+        "--workers", type=int, default=1, help="processes of each extractor (default 1)"
+    )
+    ap.add_argument(
+        "--tsfresh-n",
+        type=int,
+        default=48,
+        metavar="K",
+        help="recordings tsfresh runs on, a stratified subset of the n "
+        "(default 48; = n for the full measurement)",
+    )
+    ap.add_argument(
+        "--tsfresh-python",
+        metavar="PATH",
+        help="Python that runs tsfresh (default: this one if it has tsfresh, "
+        "else .bench-venv/bin/python)",
+    )
     ap.add_argument("--quiet", action="store_true", help="no status lines on stderr")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -523,8 +638,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise UserError(f"--tsfresh-n must be from 1 to --n ({args.n}), got {args.tsfresh_n}")
     python = find_tsfresh_python(args.tsfresh_python)  # before generating or reading anything
     table = load_dataset(args.data, quiet=args.quiet)
-    result = run_benchmark(table, n=args.n, seed=args.seed, workers=args.workers,
-                           tsfresh_n=args.tsfresh_n, tsfresh_python=python, quiet=args.quiet)
+    result = run_benchmark(
+        table,
+        n=args.n,
+        seed=args.seed,
+        workers=args.workers,
+        tsfresh_n=args.tsfresh_n,
+        tsfresh_python=python,
+        quiet=args.quiet,
+    )
     print(f"pumpwear features vs tsfresh (EfficientFCParameters) on {args.data}")
     print(report(result))
     print(f"benchmark wall time: {time.perf_counter() - t0:.0f} s (reading the data included)")

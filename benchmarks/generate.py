@@ -41,8 +41,12 @@ print(json.dumps({"rows": m["rows"], "seconds": dt, "rss_self_mb": own / 1024,
 
 
 def run_generator(out: Path, recordings_per_grade: int, workers: int) -> dict:
-    proc = subprocess.run([sys.executable, "-c", _CHILD, str(out), str(recordings_per_grade),
-                           str(workers)], capture_output=True, text=True, check=True)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-c", _CHILD, str(out), str(recordings_per_grade), str(workers)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
@@ -66,8 +70,11 @@ def time_domain_peer(n: int = 2, stretch: float = 0.05) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.generate", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="python -m benchmarks.generate",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--scale", type=int, default=10, help="the larger run has this many x rows")
     ap.add_argument("--keep", type=Path, help="keep the datasets under this directory")
@@ -80,10 +87,12 @@ def main(argv=None) -> int:
             r["rate"] = r["rows"] / r["seconds"]
             r["rss_peak_mb"] = max(r["rss_self_mb"], r["rss_children_mb"])
             results[label] = r
-            print(f"{label:>4}: {r['rows']:5d} recordings in {r['seconds']:6.1f} s = "
-                  f"{r['rate']:6.1f} rec/s with {args.workers} workers; "
-                  f"{r['bytes'] / 1e6:7.1f} MB; peak RSS main {r['rss_self_mb']:.0f} MB, "
-                  f"largest worker {r['rss_children_mb']:.0f} MB")  # fmt: skip
+            print(
+                f"{label:>4}: {r['rows']:5d} recordings in {r['seconds']:6.1f} s = "
+                f"{r['rate']:6.1f} rec/s with {args.workers} workers; "
+                f"{r['bytes'] / 1e6:7.1f} MB; peak RSS main {r['rss_self_mb']:.0f} MB, "
+                f"largest worker {r['rss_children_mb']:.0f} MB"
+            )
             if not args.keep:
                 shutil.rmtree(root / label, ignore_errors=True)
     finally:
@@ -95,14 +104,20 @@ def main(argv=None) -> int:
     print(f"peak RSS growth 1x -> {args.scale}x: {growth:+.1%} (target within +-30 %)")
     peer = time_domain_peer()
     rate_td = 1.0 / peer["seconds_per_recording"]
-    print(f"peer simulate.time_domain: {peer['seconds_per_recording']:.1f} s per 1 s recording "
-          f"(extrapolated from {peer['recordings']} x {peer['stretch_s']} s, one process) = "
-          f"{rate_td:.4f} rec/s")  # fmt: skip
-    print(f"ratio generator ({args.workers} workers) / time_domain (1 process): "
-          f"{small['rate'] / rate_td:,.0f}x; per process: "
-          f"{small['rate'] / args.workers / rate_td:,.0f}x")  # fmt: skip
-    print(f"target >= 200 rec/s: {'met' if small['rate'] >= 200 else 'NOT met'} "
-          f"({small['rate']:.0f} rec/s at 1x, {big['rate']:.0f} rec/s at {args.scale}x)")
+    print(
+        f"peer simulate.time_domain: {peer['seconds_per_recording']:.1f} s per 1 s recording "
+        f"(extrapolated from {peer['recordings']} x {peer['stretch_s']} s, one process) = "
+        f"{rate_td:.4f} rec/s"
+    )
+    print(
+        f"ratio generator ({args.workers} workers) / time_domain (1 process): "
+        f"{small['rate'] / rate_td:,.0f}x; per process: "
+        f"{small['rate'] / args.workers / rate_td:,.0f}x"
+    )
+    print(
+        f"target >= 200 rec/s: {'met' if small['rate'] >= 200 else 'NOT met'} "
+        f"({small['rate']:.0f} rec/s at 1x, {big['rate']:.0f} rec/s at {args.scale}x)"
+    )
     return 0
 
 

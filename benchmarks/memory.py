@@ -44,11 +44,37 @@ def make_model(root: Path) -> Path:
     from pipelines import generate, train
 
     (root / "tiny.toml").write_text(TINY)
-    assert generate.main(["--config", str(root / "tiny.toml"), "--out", str(root / "data"),
-                          "--quiet", "--workers", "1"]) == 0
+    assert (
+        generate.main(
+            [
+                "--config",
+                str(root / "tiny.toml"),
+                "--out",
+                str(root / "data"),
+                "--quiet",
+                "--workers",
+                "1",
+            ]
+        )
+        == 0
+    )
     model = root / "grade.zip"
-    assert train.main(["--data", str(root / "data"), "--target", "grade", "--variants",
-                       "scale_free", "--out", str(model), "--quiet"]) == 0
+    assert (
+        train.main(
+            [
+                "--data",
+                str(root / "data"),
+                "--target",
+                "grade",
+                "--variants",
+                "scale_free",
+                "--out",
+                str(model),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     return model
 
 
@@ -92,12 +118,20 @@ def peak_rss_mb(module: str, args: list[str]) -> tuple[float, float, int, str]:
         report = Path(tmp) / "hwm"
         t0 = time.perf_counter()
         if Path("/proc/self/status").exists():
-            proc = subprocess.run([sys.executable, "-c", _WRAP, str(report), module, *args],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            proc = subprocess.run(
+                [sys.executable, "-c", _WRAP, str(report), module, *args],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
             rss = float(report.read_text()) / 1024.0 if report.exists() else float("nan")
         else:  # elsewhere: getrusage of the child (includes the forked parent's pages)
-            proc = subprocess.run([sys.executable, "-m", module, *args],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            proc = subprocess.run(
+                [sys.executable, "-m", module, *args],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
             import resource
 
             rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
@@ -107,11 +141,17 @@ def peak_rss_mb(module: str, args: list[str]) -> tuple[float, float, int, str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.memory", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="python -m benchmarks.memory",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     ap.add_argument("--seconds", type=float, default=600.0, help="recording length [s]")
-    ap.add_argument("--formats", default="npz,csv,csv.gz,wav",
-                    help="comma list of file suffixes to write and score")
+    ap.add_argument(
+        "--formats",
+        default="npz,csv,csv.gz,wav",
+        help="comma list of file suffixes to write and score",
+    )
     ap.add_argument("--keep", type=Path, help="write the files here and keep them")
     args = ap.parse_args(argv)
     root = args.keep or Path(tempfile.mkdtemp(prefix="pumpwear-memory-"))
@@ -128,29 +168,34 @@ def main(argv: list[str] | None = None) -> int:
             t0 = time.perf_counter()
             write_recording(path, signals, FS)
             written = time.perf_counter() - t0
-            rss, wall, code, err = peak_rss_mb("pipelines.score", ["--model", str(model),
-                                                                   str(path)])
-            rows.append((suffix, path.stat().st_size / 1e6, f64_mb, rss, wall, code, err,
-                         written))
+            rss, wall, code, err = peak_rss_mb(
+                "pipelines.score", ["--model", str(model), str(path)]
+            )
+            rows.append((suffix, path.stat().st_size / 1e6, f64_mb, rss, wall, code, err, written))
         del signals
         bomb = root / "bomb.csv.gz"
         with gzip.open(bomb, "wb", compresslevel=9) as fh:
             block = b"\0" * (1 << 20)
             for _ in range(1024):
                 fh.write(block)
-        rss, wall, code, err = peak_rss_mb("pipelines.score", ["--model", str(model),
-                                                               str(bomb)])
+        rss, wall, code, err = peak_rss_mb("pipelines.score", ["--model", str(model), str(bomb)])
         rows.append(("gzip bomb", bomb.stat().st_size / 1e6, 0.0, rss, wall, code, err, 0.0))
         rss0, _, _, _ = peak_rss_mb("pipelines.score", ["--help"])
-        print(f"{args.seconds:g} s x {len(CHANNELS)} channels at {FS:g} Hz; the interpreter "
-              f"with the scoring libraries alone peaks at {rss0:.0f} MB")
-        head = (f"{'file':10} {'file MB':>8} {'f64 MB':>7} {'peak MB':>8} {'budget':>7} "
-                f"{'ratio':>6} {'wall s':>7} {'exit':>4}  message")
+        print(
+            f"{args.seconds:g} s x {len(CHANNELS)} channels at {FS:g} Hz; the interpreter "
+            f"with the scoring libraries alone peaks at {rss0:.0f} MB"
+        )
+        head = (
+            f"{'file':10} {'file MB':>8} {'f64 MB':>7} {'peak MB':>8} {'budget':>7} "
+            f"{'ratio':>6} {'wall s':>7} {'exit':>4}  message"
+        )
         print(head)
         for suffix, size, f64, rss, wall, code, err, _ in rows:
             budget = 3 * f64 + BASE_MB
-            print(f"{suffix:10} {size:8.1f} {f64:7.1f} {rss:8.0f} {budget:7.0f} "
-                  f"{rss / budget:6.2f} {wall:7.1f} {code:4d}  {err[:90]}")
+            print(
+                f"{suffix:10} {size:8.1f} {f64:7.1f} {rss:8.0f} {budget:7.0f} "
+                f"{rss / budget:6.2f} {wall:7.1f} {code:4d}  {err[:90]}"
+            )
     finally:
         if args.keep is None:
             shutil.rmtree(root, ignore_errors=True)

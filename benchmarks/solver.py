@@ -28,7 +28,7 @@ from collections.abc import Sequence
 import numpy as np
 
 import simulate
-from pipelines._cli import run
+from pipelines.cli import run
 
 PROG = "python -m benchmarks.solver"
 #: Oversampling factor of the high-harmonic reference (harmonics and fs both multiplied).
@@ -42,9 +42,15 @@ def _relative_rms(ref: np.ndarray, other: np.ndarray) -> float:
     return float(np.sqrt(np.mean((a - b) ** 2) / np.mean(a**2)))
 
 
-def run_benchmark(params: simulate.PumpParameters | None = None, *, duration: float = 1.0,
-                  fs: float = 20000.0, harmonics: int = 400, course: str = "real",
-                  repeats: int = 5) -> dict:
+def run_benchmark(
+    params: simulate.PumpParameters | None = None,
+    *,
+    duration: float = 1.0,
+    fs: float = 20000.0,
+    harmonics: int = 400,
+    course: str = "real",
+    repeats: int = 5,
+) -> dict:
     """Time both solvers on the same record and measure their agreement.
 
     Parameters
@@ -81,25 +87,43 @@ def run_benchmark(params: simulate.PumpParameters | None = None, *, duration: fl
         ss = simulate.steady_state(params, fs, duration, course=course, harmonics=harmonics)
         times.append(time.perf_counter() - t)
     t = time.perf_counter()
-    td = simulate.time_domain(params, fs, duration, course=course, t0=float(ss.t[0]),
-                              q0=ss.q[0], qd0=ss.qd[0])
+    td = simulate.time_domain(
+        params, fs, duration, course=course, t0=float(ss.t[0]), q0=ss.q[0], qd0=ss.qd[0]
+    )
     t_td = time.perf_counter() - t
-    hi = simulate.steady_state(params, OVERSAMPLE * fs, duration, course=course,
-                               harmonics=OVERSAMPLE * harmonics, t0=float(ss.t[0]))
+    hi = simulate.steady_state(
+        params,
+        OVERSAMPLE * fs,
+        duration,
+        course=course,
+        harmonics=OVERSAMPLE * harmonics,
+        t0=float(ss.t[0]),
+    )
     disp, acc, acc_hi = {}, {}, {}
     for name, point in simulate.POINTS.items():
-        disp[name] = _relative_rms(ss.channel(name, point.axis, "displacement"),
-                                   td.channel(name, point.axis, "displacement"))
+        disp[name] = _relative_rms(
+            ss.channel(name, point.axis, "displacement"),
+            td.channel(name, point.axis, "displacement"),
+        )
         a_td = td.channel(name, point.axis, "acceleration")
         acc[name] = _relative_rms(ss.channel(name, point.axis, "acceleration"), a_td)
         a_hi = hi.channel(name, point.axis, "acceleration")[::OVERSAMPLE][: len(a_td)]
         acc_hi[name] = _relative_rms(a_hi, a_td)
     best = min(times)
-    return {"steady_state_s": best, "time_domain_s": t_td, "ratio": t_td / best,
-            "displacement_error": disp, "acceleration_error": acc,
-            "acceleration_error_reference": acc_hi, "samples": len(ss.t),
-            "repeats": repeats, "harmonics": harmonics, "duration": duration, "fs": fs,
-            **{k: td.info[k] for k in ("nfev", "njev", "nlu")}}
+    return {
+        "steady_state_s": best,
+        "time_domain_s": t_td,
+        "ratio": t_td / best,
+        "displacement_error": disp,
+        "acceleration_error": acc,
+        "acceleration_error_reference": acc_hi,
+        "samples": len(ss.t),
+        "repeats": repeats,
+        "harmonics": harmonics,
+        "duration": duration,
+        "fs": fs,
+        **{k: td.info[k] for k in ("nfev", "njev", "nlu")},
+    }
 
 
 def report(result: dict) -> str:
@@ -129,20 +153,37 @@ def report(result: dict) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; see ``--help``."""
-    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog=PROG,
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     ap.add_argument("--duration", type=float, default=1.0, help="record length [s] (default 1.0)")
-    ap.add_argument("--fs", type=float, default=20000.0,
-                    help="sampling rate [Hz] (default 20000)")
-    ap.add_argument("--harmonics", type=int, default=400,
-                    help="highest shaft order of the steady state (default 400)")
-    ap.add_argument("--course", choices=simulate.COURSES, default="real",
-                    help="pressure course (default real)")
-    ap.add_argument("--repeats", type=int, default=5,
-                    help="steady_state runs, best time reported (default 5)")
+    ap.add_argument("--fs", type=float, default=20000.0, help="sampling rate [Hz] (default 20000)")
+    ap.add_argument(
+        "--harmonics",
+        type=int,
+        default=400,
+        help="highest shaft order of the steady state (default 400)",
+    )
+    ap.add_argument(
+        "--course", choices=simulate.COURSES, default="real", help="pressure course (default real)"
+    )
+    ap.add_argument(
+        "--repeats", type=int, default=5, help="steady_state runs, best time reported (default 5)"
+    )
     args = ap.parse_args(argv)
-    print(report(run_benchmark(duration=args.duration, fs=args.fs, harmonics=args.harmonics,
-                               course=args.course, repeats=args.repeats)))
+    print(
+        report(
+            run_benchmark(
+                duration=args.duration,
+                fs=args.fs,
+                harmonics=args.harmonics,
+                course=args.course,
+                repeats=args.repeats,
+            )
+        )
+    )
     return 0
 
 

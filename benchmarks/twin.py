@@ -58,7 +58,7 @@ from sklearn.metrics import roc_auc_score
 from threadpoolctl import threadpool_limits
 
 from models.twin import calibrate
-from pipelines._cli import UserError, run
+from pipelines.cli import UserError, run
 from simulate.dataset import generate, load_config, read_dataset, split_roles
 from simulate.dataset.config import ConfigError, build_config
 from simulate.dataset.plan import make_plan
@@ -125,21 +125,36 @@ def run_twin(table: pd.DataFrame, tolerance: float, channels, snr: float) -> tup
         b = base[(base["unit_id"] == u) & (base["operating_point"] == 0)].iloc[0]
         chans = channels or tuple(c for c in load_config().channels)
         t0 = time.perf_counter()
-        twin = calibrate(noisy(b, chans, snr, (int(u), 0, int(snr) if math.isfinite(snr)
-                                               else 999)), tolerance=tolerance, channels=chans)
+        twin = calibrate(
+            noisy(b, chans, snr, (int(u), 0, int(snr) if math.isfinite(snr) else 999)),
+            tolerance=tolerance,
+            channels=chans,
+        )
         t_cal.append(time.perf_counter() - t0)
-        for i, (_, r) in enumerate(test[(test["unit_id"] == u)
-                                        & (test["operating_point"] != 0)].iterrows()):
+        for i, (_, r) in enumerate(
+            test[(test["unit_id"] == u) & (test["operating_point"] != 0)].iterrows()
+        ):
             rec = noisy(r, chans, snr, (int(u), i + 1, int(snr) if math.isfinite(snr) else 999))
             t0 = time.perf_counter()
             est = twin.identify(rec)
-            rows.append({"unit": int(u), "recording_id": r["recording_id"],
-                         "f": float(r["wear_factor"]), "grade": r["grade"],
-                         "beyond_limit": bool(r["beyond_limit"]), "est": est.factor,
-                         "lo": est.interval[0], "hi": est.interval[1], "est_grade": est.grade,
-                         "p_beyond": est.beyond_limit_probability, "chi2": est.chi2_total,
-                         "consistent": est.consistent, "course_ok": est.course == r["course"],
-                         "seconds": time.perf_counter() - t0})
+            rows.append(
+                {
+                    "unit": int(u),
+                    "recording_id": r["recording_id"],
+                    "f": float(r["wear_factor"]),
+                    "grade": r["grade"],
+                    "beyond_limit": bool(r["beyond_limit"]),
+                    "est": est.factor,
+                    "lo": est.interval[0],
+                    "hi": est.interval[1],
+                    "est_grade": est.grade,
+                    "p_beyond": est.beyond_limit_probability,
+                    "chi2": est.chi2_total,
+                    "consistent": est.consistent,
+                    "course_ok": est.course == r["course"],
+                    "seconds": time.perf_counter() - t0,
+                }
+            )
     d = pd.DataFrame(rows)
     below = d[d["f"] < LIMIT]
     metrics = {
@@ -147,18 +162,21 @@ def run_twin(table: pd.DataFrame, tolerance: float, channels, snr: float) -> tup
         "auc": _auc(d["beyond_limit"].to_numpy(), d["p_beyond"].to_numpy()),
         "mae_log_f": float(np.abs(np.log(below["est"] / below["f"])).mean()),
         "coverage": float(((d["lo"] <= d["f"]) & (d["f"] <= d["hi"])).mean()),
-        "coverage_below_limit": float(((below["lo"] <= below["f"])
-                                       & (below["f"] <= below["hi"])).mean()),
+        "coverage_below_limit": float(
+            ((below["lo"] <= below["f"]) & (below["f"] <= below["hi"])).mean()
+        ),
         "consistent": float(d["consistent"].mean()),
         "course": float(d["course_ok"].mean()),
-        "calibration_s": float(np.mean(t_cal)), "identification_s": float(d["seconds"].mean()),
+        "calibration_s": float(np.mean(t_cal)),
+        "identification_s": float(d["seconds"].mean()),
         "n": len(d),
     }
     return metrics, rows
 
 
-def population_models(population: Path, channel_sets: dict, quiet: bool,
-                      kind: str = "logistic") -> dict:
+def population_models(
+    population: Path, channel_sets: dict, quiet: bool, kind: str = "logistic"
+) -> dict:
     """``models.train_model(table, "grade", kind, baseline_match="other_op")`` per channel set.
 
     Trained on the population dataset; the ``baseline`` variant references each recording
@@ -168,8 +186,10 @@ def population_models(population: Path, channel_sets: dict, quiet: bool,
 
     if not population.exists():
         if not quiet:
-            print(f"generating the population dataset in {population} (default config)",
-                  file=sys.stderr)
+            print(
+                f"generating the population dataset in {population} (default config)",
+                file=sys.stderr,
+            )
         generate(load_config(), population, workers=1)
     table, manifest = read_dataset(population)
     out = {}
@@ -180,8 +200,10 @@ def population_models(population: Path, channel_sets: dict, quiet: bool,
         t0 = time.perf_counter()
         out[name] = (train_model(t, "grade", kind, baseline_match="other_op"), keep)
         if not quiet:
-            print(f"trained the {kind} model ({name}) in {time.perf_counter() - t0:.0f} s",
-                  file=sys.stderr)
+            print(
+                f"trained the {kind} model ({name}) in {time.perf_counter() - t0:.0f} s",
+                file=sys.stderr,
+            )
     return out
 
 
@@ -196,20 +218,31 @@ def run_classifier(trained, channels, table: pd.DataFrame, snr: float) -> dict:
     """
     test, base = split_roles(table)
     rows = []
-    meta = ("recording_id", "unit_id", "operating_point", "grade_index", "fs", "omega",
-            "duration", "grade", "beyond_limit")
+    meta = (
+        "recording_id",
+        "unit_id",
+        "operating_point",
+        "grade_index",
+        "fs",
+        "omega",
+        "duration",
+        "grade",
+        "beyond_limit",
+    )
     for u in sorted(table["unit_id"].unique()):
         b = base[(base["unit_id"] == u) & (base["operating_point"] == 0)].iloc[0]
         brec = noisy(b, channels, snr, (int(u), 0, int(snr) if math.isfinite(snr) else 999))
         # The one commissioning recording, listed under each operating point so that the
         # "other_op" rule (which takes another point's baseline row) always finds it.
         for op in (0, 1, 2):
-            rows.append({k: b[k] for k in meta} | {"role": "baseline", "operating_point": op,
-                                                   **brec["channels"]})
-        for i, (_, r) in enumerate(test[(test["unit_id"] == u)
-                                        & (test["operating_point"] != 0)].iterrows()):
-            rec = noisy(r, channels, snr, (int(u), i + 1, int(snr) if math.isfinite(snr)
-                                           else 999))
+            rows.append(
+                {k: b[k] for k in meta}
+                | {"role": "baseline", "operating_point": op, **brec["channels"]}
+            )
+        for i, (_, r) in enumerate(
+            test[(test["unit_id"] == u) & (test["operating_point"] != 0)].iterrows()
+        ):
+            rec = noisy(r, channels, snr, (int(u), i + 1, int(snr) if math.isfinite(snr) else 999))
             rows.append({k: r[k] for k in meta} | {"role": "test", **rec["channels"]})
     tab = pd.DataFrame(rows)
     is_test = (tab["role"] == "test").to_numpy()
@@ -222,16 +255,20 @@ def run_classifier(trained, channels, table: pd.DataFrame, snr: float) -> dict:
         pred = np.array(classes)[np.argmax(proba, axis=1)]
         truth = tab.loc[is_test, "grade"].to_numpy()
         p_lim = proba[:, classes.index("limit")] if "limit" in classes else np.zeros(len(pred))
-        out[variant] = {"accuracy": float((pred == truth).mean()),
-                        "auc": _auc(tab.loc[is_test, "beyond_limit"].to_numpy(), p_lim)}
+        out[variant] = {
+            "accuracy": float((pred == truth).mean()),
+            "auc": _auc(tab.loc[is_test, "beyond_limit"].to_numpy(), p_lim),
+        }
     return out
 
 
 def report(results: list[dict]) -> str:
     """The markdown table: the twin's metrics and the classifier's (accuracy / limit AUC)."""
-    head = ("| tolerance | channels | SNR dB | grade acc | beyond_limit AUC | MAE log f (f<8) | "
-            "90 % coverage (all / f<8) | consistent | s / calibration | s / identification | "
-            "classifier plain | scale_free | baseline (other op) |")
+    head = (
+        "| tolerance | channels | SNR dB | grade acc | beyond_limit AUC | MAE log f (f<8) | "
+        "90 % coverage (all / f<8) | consistent | s / calibration | s / identification | "
+        "classifier plain | scale_free | baseline (other op) |"
+    )
     lines = [head, "|" + "---|" * 13]
 
     def cl(c: dict, v: str) -> str:
@@ -245,27 +282,42 @@ def report(results: list[dict]) -> str:
             f"{m['auc']:.4f} | {m['mae_log_f']:.3f} | {m['coverage']:.2f} / "
             f"{m['coverage_below_limit']:.2f} | {m['consistent']:.2f} | {m['calibration_s']:.1f} "
             f"| {m['identification_s']:.2f} | {cl(c, 'plain')} | {cl(c, 'scale_free')} | "
-            f"{cl(c, 'baseline')} |")
+            f"{cl(c, 'baseline')} |"
+        )
     return "\n".join(lines) + "\n"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog=PROG,
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--units", type=int, default=6, help="units per tolerance (default 6)")
     p.add_argument("--tolerances", default="0.02,0.05")
     p.add_argument("--snr", default="inf,40,30,20,10", help="SNRs [dB] (inf = noiseless)")
     p.add_argument("--channel-sets", default="7 ch,P1_x/P4_y/P7_z")
     p.add_argument("--seed", type=int, default=50000, help="first unit seed (minus one)")
     p.add_argument("--no-classifier", action="store_true")
-    p.add_argument("--classifier", default="logistic",
-                   help="kind of the project's classifier beside the twin (default logistic, "
-                        "models.train_model's default)")
-    p.add_argument("--population", type=Path, default=Path("data/benchmark_population"),
-                   help="population dataset for the classifier (generated when absent)")
+    p.add_argument(
+        "--classifier",
+        default="logistic",
+        help="kind of the project's classifier beside the twin (default logistic, "
+        "models.train_model's default)",
+    )
+    p.add_argument(
+        "--population",
+        type=Path,
+        default=Path("data/benchmark_population"),
+        help="population dataset for the classifier (generated when absent)",
+    )
     p.add_argument("--out", type=Path, help="write the results (JSON) here")
-    p.add_argument("--table", type=Path, metavar="JSON",
-                   help="print the table of results saved with --out, and exit")
+    p.add_argument(
+        "--table",
+        type=Path,
+        metavar="JSON",
+        help="print the table of results saved with --out, and exit",
+    )
     p.add_argument("--quiet", action="store_true")
     return p
 
@@ -292,8 +344,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise UserError(f"--units must be >= 1, got {args.units}")
     load0 = os.getloadavg()
     t_all = time.perf_counter()
-    trained = None if args.no_classifier else population_models(args.population, sets,
-                                                                args.quiet, args.classifier)
+    trained = (
+        None
+        if args.no_classifier
+        else population_models(args.population, sets, args.quiet, args.classifier)
+    )
     results = []
     with tempfile.TemporaryDirectory() as tmp, threadpool_limits(1):
         for tol in tols:
@@ -301,8 +356,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             for name, chans in sets.items():
                 for snr in snrs:
                     m, rows = run_twin(table, tol, chans, snr)
-                    res = {"tolerance": tol, "channels": name, "snr": snr, "twin": m,
-                           "unit_seeds": seeds, "rows": rows}
+                    res = {
+                        "tolerance": tol,
+                        "channels": name,
+                        "snr": snr,
+                        "twin": m,
+                        "unit_seeds": seeds,
+                        "rows": rows,
+                    }
                     if trained is not None:
                         model, keep = trained[name]
                         res["classifier"] = run_classifier(model, keep, table, snr)
@@ -312,12 +373,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     text = report(results)
     load1 = os.getloadavg()
     sys.stdout.write(text)
-    print(f"\n{PROG}: {time.perf_counter() - t_all:.0f} s on {os.cpu_count()} cores, load "
-          f"average {load0[0]:.1f} at the start and {load1[0]:.1f} at the end (the machine "
-          "is shared: timings are as measured)")
+    print(
+        f"\n{PROG}: {time.perf_counter() - t_all:.0f} s on {os.cpu_count()} cores, load "
+        f"average {load0[0]:.1f} at the start and {load1[0]:.1f} at the end (the machine "
+        "is shared: timings are as measured)"
+    )
     if args.out is not None:
         from models.persist import jsonable
-        from simulate._util import atomic_write_text
+        from simulate.support import atomic_write_text
 
         atomic_write_text(args.out, json.dumps(jsonable(results), indent=1))
     return 0

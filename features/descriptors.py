@@ -68,8 +68,17 @@ __all__ = [
     "trajectory_descriptors",
 ]
 
-_SHAPE = ("area_norm", "perimeter", "compactness", "major_axis", "minor_axis", "eccentricity",
-          "orientation", "hull_area", "solidity")
+_SHAPE = (
+    "area_norm",
+    "perimeter",
+    "compactness",
+    "major_axis",
+    "minor_axis",
+    "eccentricity",
+    "orientation",
+    "hull_area",
+    "solidity",
+)
 
 #: How each descriptor is compared: ``(kind, period)``; see :func:`descriptor_change`.
 DESCRIPTOR_KINDS: dict[str, tuple[str, float | None]] = {
@@ -105,8 +114,9 @@ def descriptor_kind(name: str) -> tuple[str, float | None]:
     raise ValueError(f"unknown descriptor {name!r}")
 
 
-def descriptor_change(before: np.ndarray | float, after: np.ndarray | float, kind: str,
-                      period: float | None = None) -> np.ndarray:
+def descriptor_change(
+    before: np.ndarray | float, after: np.ndarray | float, kind: str, period: float | None = None
+) -> np.ndarray:
     """Size of the change from ``before`` to ``after`` on a common scale (1 = 100 %).
 
     Parameters
@@ -150,8 +160,14 @@ def _hull_area(u: np.ndarray, w: np.ndarray) -> float:
         return 0.0
 
 
-def loop_descriptors(p: np.ndarray, q: np.ndarray, *, cycles: int = 1, n_fourier: int = 3,
-                     labels: tuple[str, str] = ("x", "v")) -> dict[str, np.ndarray]:
+def loop_descriptors(
+    p: np.ndarray,
+    q: np.ndarray,
+    *,
+    cycles: int = 1,
+    n_fourier: int = 3,
+    labels: tuple[str, str] = ("x", "v"),
+) -> dict[str, np.ndarray]:
     """:func:`trajectory_descriptors` of several loops at once: rows of (C, S) arrays.
 
     Returns a dict of arrays of shape (C,), keys as :func:`descriptor_names`.
@@ -284,7 +300,8 @@ def trajectory_descriptors(
     p = np.asarray(displacement, dtype=float)
     q = np.asarray(velocity, dtype=float)
     if p.ndim != 1 or q.shape != p.shape:
-        raise ValueError(f"displacement and velocity must be 1-D of equal length, got "
-                         f"{p.shape} and {q.shape}")
+        raise ValueError(
+            f"displacement and velocity must be 1-D of equal length, got {p.shape} and {q.shape}"
+        )
     d = loop_descriptors(p[None], q[None], cycles=cycles, n_fourier=n_fourier, labels=labels)
     return {key: float(val[0]) for key, val in d.items()}

@@ -90,8 +90,12 @@ NUMERIC_CHANNEL = "ch0"
 def _positive(value: Any, name: str, *, allow_none: bool = False) -> float | None:
     if value is None and allow_none:
         return None
-    if isinstance(value, bool) or not isinstance(value, int | float | np.number) \
-            or not math.isfinite(float(value)) or value <= 0:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float | np.number)
+        or not math.isfinite(float(value))
+        or value <= 0
+    ):
         raise ValueError(f"{name} must be a positive number, got {value!r}")
     return float(value)
 
@@ -239,25 +243,33 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         else:
             validate_data(self, X, dtype="numeric", reset=True)
             if self.channels is not None and len(self.channels) != 1:
-                raise ValueError("a numeric 2-D array holds one channel per row; "
-                                 f"channels must name one channel, got {self.channels!r}")
+                raise ValueError(
+                    "a numeric 2-D array holds one channel per row; "
+                    f"channels must name one channel, got {self.channels!r}"
+                )
             self.channels_ = [str(self.channels[0]) if self.channels else NUMERIC_CHANNEL]
             self._numeric_ = True
         ref = self.reference_channel if self.reference_channel is not None else self.channels_[0]
         if ref not in self.channels_:
-            raise ValueError(f"reference_channel {ref!r} is not one of the channels "
-                             f"{self.channels_}")
+            raise ValueError(
+                f"reference_channel {ref!r} is not one of the channels {self.channels_}"
+            )
         self.reference_channel_ = str(ref)
-        self.groups_ = tuple(GROUPS if self.groups is None else
-                             [g for g in GROUPS if g in set(self.groups)])
-        self.samples_per_rev_ = (default_samples_per_rev(self.max_order)
-                                 if self.samples_per_rev is None else int(self.samples_per_rev))
+        self.groups_ = tuple(
+            GROUPS if self.groups is None else [g for g in GROUPS if g in set(self.groups)]
+        )
+        self.samples_per_rev_ = (
+            default_samples_per_rev(self.max_order)
+            if self.samples_per_rev is None
+            else int(self.samples_per_rev)
+        )
         self.bands_ = band_edges(self.n_pistons, self.max_order)
         keys, layout, names = self._layout()
         self._keys_, self._layout_ = keys, layout
         self.absolute_names_ = np.asarray(names, dtype=object)
-        keep = [i for i, nm in enumerate(names)
-                if not self.scale_free or feature_info(nm).scale_free]
+        keep = [
+            i for i, nm in enumerate(names) if not self.scale_free or feature_info(nm).scale_free
+        ]
         self._keep_ = np.asarray(keep, dtype=int)
         out = [names[i] for i in keep]
         if self.baseline is not False and self.baseline is not None:
@@ -283,8 +295,10 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
             if known is not None and not np.array_equal(given, known):
                 raise ValueError("input_features is not equal to feature_names_in_")
             if given.size != self.n_features_in_:
-                raise ValueError("input_features should have length equal to number of "
-                                 f"features ({self.n_features_in_}), got {given.size}")
+                raise ValueError(
+                    "input_features should have length equal to number of "
+                    f"features ({self.n_features_in_}), got {given.size}"
+                )
         return self.feature_names_out_.copy()
 
     # ------------------------------------------------------------------ public extras
@@ -303,8 +317,7 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         absolute, info, meta = self.absolute_features(X)
         return self.from_absolute(absolute, meta), info
 
-    def absolute_features(self, X: Any) -> tuple[pd.DataFrame, pd.DataFrame,
-                                                   pd.DataFrame | None]:
+    def absolute_features(self, X: Any) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame | None]:
         """Every absolute feature (``absolute_names_``), the speed info, and the grouping columns.
 
         The expensive part of :meth:`transform`: extractors that differ only in
@@ -318,16 +331,20 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         for i, rec in enumerate(recordings):
             values[i], info[i] = self._features(rec)
         absolute = pd.DataFrame(values, columns=list(self.absolute_names_), index=index)
-        inf = pd.DataFrame({
-            "shaft_hz": info[:, 0],
-            "shaft_hz_estimated": info[:, 1].astype(bool),
-            "speed_score": info[:, 2],
-            "revolutions": info[:, 3].astype(np.int64),
-        }, index=index)
+        inf = pd.DataFrame(
+            {
+                "shaft_hz": info[:, 0],
+                "shaft_hz_estimated": info[:, 1].astype(bool),
+                "speed_score": info[:, 2],
+                "revolutions": info[:, 3].astype(np.int64),
+            },
+            index=index,
+        )
         return absolute, inf, meta
 
-    def from_absolute(self, absolute: pd.DataFrame, meta: pd.DataFrame | None = None
-                      ) -> pd.DataFrame:
+    def from_absolute(
+        self, absolute: pd.DataFrame, meta: pd.DataFrame | None = None
+    ) -> pd.DataFrame:
         """This extractor's output from absolute features (``absolute_features``' first result).
 
         ``absolute`` may hold more columns (e.g. of more groups) than this extractor uses.
@@ -337,19 +354,23 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         check_is_fitted(self, "feature_names_out_")
         missing = [c for c in self.absolute_names_ if c not in absolute.columns]
         if missing:
-            raise ValueError(f"absolute features do not match this extractor's layout "
-                             f"({len(missing)} of its features missing, e.g. {missing[0]}): "
-                             "compute them with the same channels and orders and at least the "
-                             "same groups")
+            raise ValueError(
+                f"absolute features do not match this extractor's layout "
+                f"({len(missing)} of its features missing, e.g. {missing[0]}): "
+                "compute them with the same channels and orders and at least the "
+                "same groups"
+            )
         if list(absolute.columns) != list(self.absolute_names_):
             absolute = absolute[list(self.absolute_names_)]
         feats = absolute.to_numpy(dtype=float)[:, self._keep_]
         names = list(self.absolute_names_[self._keep_])
         if self.baseline is True:
             if meta is None:
-                raise ValueError("baseline=True needs a recordings table with columns "
-                                 "unit_id, operating_point, grade_index (and role); or pass "
-                                 "baseline=<a recording of the pump when it was new>")
+                raise ValueError(
+                    "baseline=True needs a recordings table with columns "
+                    "unit_id, operating_point, grade_index (and role); or pass "
+                    "baseline=<a recording of the pump when it was new>"
+                )
             pos, _ = baseline_rows(meta, match=self.baseline_match)
             feats = np.hstack([feats, reference(feats, feats[pos], names)])
         elif self.baseline is not False and self.baseline is not None:
@@ -363,22 +384,32 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
             raise ValueError(f"scale_free must be True or False, got {self.scale_free!r}")
         b = self.baseline
         if not (b is True or b is False or isinstance(b, pd.DataFrame | Mapping)):
-            raise ValueError("baseline must be True, False, a recordings table or a mapping "
-                             f"{{channel: samples}}, got {type(b).__name__}")
+            raise ValueError(
+                "baseline must be True, False, a recordings table or a mapping "
+                f"{{channel: samples}}, got {type(b).__name__}"
+            )
         if self.baseline_match not in MATCHES:
-            raise ValueError(f"baseline_match must be one of {', '.join(MATCHES)}, "
-                             f"got {self.baseline_match!r}")
+            raise ValueError(
+                f"baseline_match must be one of {', '.join(MATCHES)}, got {self.baseline_match!r}"
+            )
         if self.groups is not None:
             g = self.groups
             if isinstance(g, str) or not g or any(x not in GROUPS for x in g):
-                raise ValueError(f"groups must be a non-empty sequence of {', '.join(GROUPS)}, "
-                                 f"got {g!r}")
+                raise ValueError(
+                    f"groups must be a non-empty sequence of {', '.join(GROUPS)}, got {g!r}"
+                )
         chans = self.channels
         if chans is not None:
-            if isinstance(chans, str) or not all(isinstance(c, str) for c in chans) \
-                    or len(chans) == 0 or len(set(chans)) != len(chans):
-                raise ValueError("channels must be a non-empty sequence of distinct names, "
-                                 f"got {self.channels!r}")
+            if (
+                isinstance(chans, str)
+                or not all(isinstance(c, str) for c in chans)
+                or len(chans) == 0
+                or len(set(chans)) != len(chans)
+            ):
+                raise ValueError(
+                    "channels must be a non-empty sequence of distinct names, "
+                    f"got {self.channels!r}"
+                )
             bad = [c for c in self.channels if FEATURE_SEP in c or not c]
             if bad:
                 raise ValueError(f"channel names may not contain {FEATURE_SEP!r}: {bad}")
@@ -400,8 +431,10 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         if self.channels is not None:
             missing = [c for c in self.channels if c not in found]
             if missing:
-                raise ValueError(f"channel(s) {', '.join(missing)} not in the input; it has "
-                                 f"{', '.join(found) or 'no channel columns'}")
+                raise ValueError(
+                    f"channel(s) {', '.join(missing)} not in the input; it has "
+                    f"{', '.join(found) or 'no channel columns'}"
+                )
             chans = [str(c) for c in self.channels]
         else:
             chans = found
@@ -416,8 +449,12 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         self._numeric_ = False
 
     def _order_params(self) -> dict[str, int]:
-        return {"shaft_orders": self.shaft_orders, "piston_orders": self.piston_orders,
-                "sidebands": self.sidebands, "phase_orders": self.phase_orders}
+        return {
+            "shaft_orders": self.shaft_orders,
+            "piston_orders": self.piston_orders,
+            "sidebands": self.sidebands,
+            "phase_orders": self.phase_orders,
+        }
 
     def _keys(self) -> list[str]:
         """Per-channel feature keys ``group__name`` computed for every channel."""
@@ -425,19 +462,25 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         keys: list[str] = []
         dummy = np.ones((1, K + 1), dtype=complex)
         if "time" in G:
-            keys += [f"time{sep}{k}" for k in
-                     ("rms", "peak", "crest", "kurtosis", "skewness", "sync")]
+            keys += [
+                f"time{sep}{k}" for k in ("rms", "peak", "crest", "kurtosis", "skewness", "sync")
+            ]
         if "order" in G:
-            keys += [f"order{sep}{k}" for k in
-                     order_features(dummy, n_pistons=n, **self._order_params())]
+            keys += [
+                f"order{sep}{k}" for k in order_features(dummy, n_pistons=n, **self._order_params())
+            ]
         if "band" in G:
             keys += [f"band{sep}{k}" for k in band_features(dummy, self.bands_)]
         if "trajectory" in G:
-            keys += [f"trajectory{sep}{k}" for k in
-                     descriptor_names(n_fourier=self.n_fourier, labels=("x", "v"))]
+            keys += [
+                f"trajectory{sep}{k}"
+                for k in descriptor_names(n_fourier=self.n_fourier, labels=("x", "v"))
+            ]
         if "trajectory_va" in G:
-            keys += [f"trajectory_va{sep}{k}" for k in
-                     descriptor_names(n_fourier=self.n_fourier, labels=("v", "a"))]
+            keys += [
+                f"trajectory_va{sep}{k}"
+                for k in descriptor_names(n_fourier=self.n_fourier, labels=("v", "a"))
+            ]
         if "ratio" in G:
             keys += [f"ratio{sep}rms", f"ratio{sep}area"]
         return keys
@@ -459,22 +502,30 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         """Normalise any accepted input to recordings, the output index and grouping columns."""
         if isinstance(X, Mapping) and not isinstance(X, pd.DataFrame):
             if self.fs is None:
-                raise ValueError("a mapping {channel: samples} is one recording: give its "
-                                 "sampling rate as FeatureExtractor(fs=...)")
+                raise ValueError(
+                    "a mapping {channel: samples} is one recording: give its "
+                    "sampling rate as FeatureExtractor(fs=...)"
+                )
             X = recording_table(X, self.fs, self.shaft_hz)
         if is_table(X):
             return table_recordings(X, self.channels_, fs=self.fs, shaft_hz=self.shaft_hz)
         if getattr(self, "_numeric_", False) is False:
-            raise ValueError(f"this extractor was fitted on named channels {self.channels_}; "
-                             "pass a recordings table or a mapping {channel: samples}")
+            raise ValueError(
+                f"this extractor was fitted on named channels {self.channels_}; "
+                "pass a recordings table or a mapping {channel: samples}"
+            )
         A = validate_data(self, X, dtype="numeric", ensure_all_finite=False, reset=False)
         A = np.asarray(A, dtype=float)
         if self.fs is None:
-            raise ValueError("a numeric 2-D array holds one recording per row: give its "
-                             "sampling rate as FeatureExtractor(fs=...)")
+            raise ValueError(
+                "a numeric 2-D array holds one recording per row: give its "
+                "sampling rate as FeatureExtractor(fs=...)"
+            )
         index = X.index if isinstance(X, pd.DataFrame) else pd.RangeIndex(A.shape[0])
-        recs = [RecordingArrays(f"row {i}", A[i:i + 1], float(self.fs), self.shaft_hz)
-                for i in range(A.shape[0])]
+        recs = [
+            RecordingArrays(f"row {i}", A[i : i + 1], float(self.fs), self.shaft_hz)
+            for i in range(A.shape[0])
+        ]
         return recs, index, None
 
     def _check_recording(self, rec: RecordingArrays) -> None:
@@ -484,8 +535,10 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
                 raise ValueError(f"{rec.label}, channel {c}: no samples")
             bad = ~np.isfinite(row)
             if bad.any():
-                raise ValueError(f"{rec.label}, channel {c}: {int(bad.sum())} NaN or infinite "
-                                 f"sample(s), the first at index {int(np.argmax(bad))}")
+                raise ValueError(
+                    f"{rec.label}, channel {c}: {int(bad.sum())} NaN or infinite "
+                    f"sample(s), the first at index {int(np.argmax(bad))}"
+                )
             span = float(np.ptp(row))
             if span == 0 or span <= 1e-12 * float(np.max(np.abs(row))):
                 raise ValueError(f"{rec.label}, channel {c}: the signal is constant")
@@ -493,29 +546,45 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
     def _speed(self, rec: RecordingArrays) -> tuple[float, bool, float]:
         if rec.shaft_hz is not None:
             return float(rec.shaft_hz), False, math.nan
-        est = estimate_shaft_hz(rec.arrays, rec.fs, n_pistons=self.n_pistons,
-                                shaft_hz_range=self.shaft_hz_range)
+        est = estimate_shaft_hz(
+            rec.arrays, rec.fs, n_pistons=self.n_pistons, shaft_hz_range=self.shaft_hz_range
+        )
         return est.shaft_hz, True, est.score
 
     def _features(self, rec: RecordingArrays) -> tuple[np.ndarray, np.ndarray]:
         """All absolute feature values (``absolute_names_`` order) and info of one recording."""
         self._check_recording(rec)
         chans = ", ".join(self.channels_)
-        A, fs, n, K, G, sep = (rec.arrays, rec.fs, self.n_pistons, self.max_order, self.groups_,
-                               FEATURE_SEP)
+        A, fs, n, K, G, sep = (
+            rec.arrays,
+            rec.fs,
+            self.n_pistons,
+            self.max_order,
+            self.groups_,
+            FEATURE_SEP,
+        )
         estimated, score = rec.shaft_hz is None, math.nan
         try:
             shaft, estimated, score = self._speed(rec)
             if n * shaft >= fs / 2:
                 raise ValueError(
                     f"fs = {fs:g} Hz is too low for the first piston order {n} at shaft speed "
-                    f"{shaft:.4g} Hz ({n * shaft:.1f} Hz is not below fs/2)")
-            x, v, a, c, R = trajectories(A, fs, shaft, max_order=K,
-                                         samples_per_rev=self.samples_per_rev_,
-                                         min_revolutions=self.min_revolutions)
+                    f"{shaft:.4g} Hz ({n * shaft:.1f} Hz is not below fs/2)"
+                )
+            x, v, a, c, R = trajectories(
+                A,
+                fs,
+                shaft,
+                max_order=K,
+                samples_per_rev=self.samples_per_rev_,
+                min_revolutions=self.min_revolutions,
+            )
         except ValueError as exc:
-            how = (f" (shaft speed estimated from the signals, comb score {score:.2f})"
-                   if estimated and math.isfinite(score) else "")
+            how = (
+                f" (shaft speed estimated from the signals, comb score {score:.2f})"
+                if estimated and math.isfinite(score)
+                else ""
+            )
             raise ValueError(f"{rec.label}, channel(s) {chans}: {exc}{how}") from None
         ref = self.channels_.index(self.reference_channel_)
         d: dict[str, np.ndarray] = {}
@@ -523,21 +592,20 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
             for k, val in time_statistics(A, synchronous_rms(c)).items():
                 d[f"time{sep}{k}"] = val
         if "order" in G:
-            for k, val in order_features(c, n_pistons=n, reference=ref,
-                                         **self._order_params()).items():
+            for k, val in order_features(
+                c, n_pistons=n, reference=ref, **self._order_params()
+            ).items():
                 d[f"order{sep}{k}"] = val
         if "band" in G:
             for k, val in band_features(c, self.bands_).items():
                 d[f"band{sep}{k}"] = val
         try:
             if "trajectory" in G or "ratio" in G:
-                xv = loop_descriptors(x, v, cycles=n, n_fourier=self.n_fourier,
-                                      labels=("x", "v"))
+                xv = loop_descriptors(x, v, cycles=n, n_fourier=self.n_fourier, labels=("x", "v"))
                 for k, val in xv.items():
                     d[f"trajectory{sep}{k}"] = val
             if "trajectory_va" in G:
-                va = loop_descriptors(v, a, cycles=n, n_fourier=self.n_fourier,
-                                      labels=("v", "a"))
+                va = loop_descriptors(v, a, cycles=n, n_fourier=self.n_fourier, labels=("v", "a"))
                 for k, val in va.items():
                     d[f"trajectory_va{sep}{k}"] = val
         except ValueError as exc:
@@ -565,8 +633,9 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         return mean_features(vals, list(self.absolute_names_[self._keep_]))
 
 
-def extract(channels: Mapping[str, Any], fs: float, shaft_hz: float | None = None,
-            **params: Any) -> pd.DataFrame:
+def extract(
+    channels: Mapping[str, Any], fs: float, shaft_hz: float | None = None, **params: Any
+) -> pd.DataFrame:
     """Features of one recording given as ``{channel: samples}``: a one-row DataFrame.
 
     Parameters

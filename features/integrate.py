@@ -98,7 +98,7 @@ class _OrderPlan:
         self.L = scipy.fft.next_fast_len(n + M - 1)
         h = np.zeros(self.L, dtype=complex)
         h[:M] = np.conj(c[:M])
-        h[self.L - (n - 1):] = np.conj(c[n - 1:0:-1])
+        h[self.L - (n - 1) :] = np.conj(c[n - 1 : 0 : -1])
         self.H = scipy.fft.fft(h)
         self.M = M
         self.gram = _Gram(n, max_order, step)
@@ -130,8 +130,8 @@ class _Gram:
         self.size = scipy.fft.next_fast_len(2 * M - 1)
         kernel = np.zeros(self.size, dtype=complex)
         h = np.conj(g)  # h(e) = g(-e) for e = -(M-1) ... M-1
-        kernel[:M] = h[M - 1:]
-        kernel[self.size - (M - 1):] = h[:M - 1]
+        kernel[:M] = h[M - 1 :]
+        kernel[self.size - (M - 1) :] = h[: M - 1]
         self.K = scipy.fft.fft(kernel)
 
     def __matmul__(self, z: np.ndarray) -> np.ndarray:
@@ -159,8 +159,10 @@ class _Gram:
             beta = np.divide(rz_new, rz, out=np.zeros_like(rz), where=rz > 0)
             p = r / self.n + beta[:, None] * p
             rz = rz_new
-        raise ValueError("the synchronous least-squares fit did not converge (orders too "
-                         "close to the Nyquist frequency for this recording length?)")
+        raise ValueError(
+            "the synchronous least-squares fit did not converge (orders too "
+            "close to the Nyquist frequency for this recording length?)"
+        )
 
 
 @functools.lru_cache(maxsize=32)
@@ -312,7 +314,7 @@ def synchronous_fit(
     fitted = np.sum(np.conj(b) * z, axis=-1).real
     dof = max(n - (2 * L + 1), 1)
     noise = np.sqrt(np.maximum(energy - fitted, 0.0) / dof)
-    c = 2.0 * z[:, L:L + max_order + 1]
+    c = 2.0 * z[:, L : L + max_order + 1]
     c[:, 0] = z[:, L].real + mean.reshape(-1)
     shape = x.shape[:-1]
     return SynchronousFit(c.reshape(*shape, max_order + 1), R, n, L, noise.reshape(shape))

@@ -80,8 +80,10 @@ def parse_feature_name(name: str) -> FeatureName:
     """
     parts = str(name).split(FEATURE_SEP)
     if len(parts) != 3 or not all(parts):
-        raise ValueError(f"feature name {name!r} is not of the form "
-                         f"'<channel>{FEATURE_SEP}<group>{FEATURE_SEP}<name>'")
+        raise ValueError(
+            f"feature name {name!r} is not of the form "
+            f"'<channel>{FEATURE_SEP}<group>{FEATURE_SEP}<name>'"
+        )
     return FeatureName(*parts)
 
 
@@ -118,8 +120,10 @@ def _absolute_info(name: str, ch: str, group: str, short: str) -> tuple[str, str
         if short not in ("rms", "area"):
             raise ValueError(f"unknown ratio feature {name!r}")
     else:
-        raise ValueError(f"unknown feature group {group!r} in {name!r}; known: {GROUPS} "
-                         f"(each also with the suffix {REF_SUFFIX!r})")
+        raise ValueError(
+            f"unknown feature group {group!r} in {name!r}; known: {GROUPS} "
+            f"(each also with the suffix {REF_SUFFIX!r})"
+        )
     return unit, kind, period
 
 

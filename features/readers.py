@@ -64,8 +64,8 @@ from typing import Any
 
 import numpy as np
 
-from simulate._util import atomic_write_bytes
 from simulate.schema import STANDARD_GRAVITY, is_channel_name
+from simulate.support import atomic_write_bytes
 
 __all__ = [
     "FORMATS",
@@ -89,27 +89,70 @@ MAX_SAMPLES: int = 100_000_000
 #: A gzip stream that expands more than this is refused (real recordings compress a few
 #: times at most; a "gzip bomb" of zeros expands a thousand times).
 MAX_GZIP_RATIO: float = 200.0
-_LIMIT_SAMPLES: contextvars.ContextVar[int] = contextvars.ContextVar("max_samples",
-                                                                     default=MAX_SAMPLES)
+_LIMIT_SAMPLES: contextvars.ContextVar[int] = contextvars.ContextVar(
+    "max_samples", default=MAX_SAMPLES
+)
 
 #: Acceleration units accepted by ``units=`` and their factor to [m/s^2].
 ACCELERATION_UNITS: dict[str, float] = {"m/s2": 1.0, "g": STANDARD_GRAVITY, "mm/s2": 1e-3}
 
-_SUFFIXES = {".csv": "csv", ".tsv": "csv", ".txt": "csv", ".dat": "csv", ".parquet": "parquet",
-             ".pq": "parquet", ".wav": "wav", ".mat": "mat", ".npz": "npz", ".tdms": "tdms",
-             ".uff": "uff", ".unv": "uff"}
+_SUFFIXES = {
+    ".csv": "csv",
+    ".tsv": "csv",
+    ".txt": "csv",
+    ".dat": "csv",
+    ".parquet": "parquet",
+    ".pq": "parquet",
+    ".wav": "wav",
+    ".mat": "mat",
+    ".npz": "npz",
+    ".tdms": "tdms",
+    ".uff": "uff",
+    ".unv": "uff",
+}
 _AMBIGUOUS_SUFFIXES = {".txt", ".dat"}  # often binary files in disguise: trust magic bytes
 _FORMAT_ALIASES = {"tsv": "csv", "txt": "csv", "dat": "csv", "pq": "parquet", "unv": "uff"}
-_UNIT_ALIASES = {"m/s2": "m/s2", "ms-2": "m/s2", "m/s/s": "m/s2", "g": "g", "gn": "g",
-                 "mm/s2": "mm/s2", "mms-2": "mm/s2", "mm/s/s": "mm/s2"}
-_NOT_ACCELERATION = {"pa", "kpa", "bar", "v", "mv", "m/s", "mm/s", "in/s", "m", "mm", "um",
-                     "µm", "n", "a", "c", "°c", "k", "rpm", "hz", "db"}
+_UNIT_ALIASES = {
+    "m/s2": "m/s2",
+    "ms-2": "m/s2",
+    "m/s/s": "m/s2",
+    "g": "g",
+    "gn": "g",
+    "mm/s2": "mm/s2",
+    "mms-2": "mm/s2",
+    "mm/s/s": "mm/s2",
+}
+_NOT_ACCELERATION = {
+    "pa",
+    "kpa",
+    "bar",
+    "v",
+    "mv",
+    "m/s",
+    "mm/s",
+    "in/s",
+    "m",
+    "mm",
+    "um",
+    "µm",
+    "n",
+    "a",
+    "c",
+    "°c",
+    "k",
+    "rpm",
+    "hz",
+    "db",
+}
 _NO_UNIT = {"", "none", "-", "1", "eu", "?"}
 _FS_NAMES = {"fs", "sample_rate", "samplerate", "sampling_rate", "samplingrate", "sr"}
 _TIME_RE = re.compile(r"^(?:time|t|zeit)(?:[\[(_]?(?P<unit>s|sec|ms|us|µs|μs)[\])]?)?$", re.I)
 _TIME_SCALE = {None: 1.0, "s": 1.0, "sec": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "μs": 1e-6}
-_TACHO_RE = re.compile(r"^(?:tach(?:o.*)?|key[-_]?phasor.*|rpm[-_]?pulses?|"
-                       r"once[-_]?per[-_]?rev(?:olution)?|1/?rev)$", re.I)
+_TACHO_RE = re.compile(
+    r"^(?:tach(?:o.*)?|key[-_]?phasor.*|rpm[-_]?pulses?|"
+    r"once[-_]?per[-_]?rev(?:olution)?|1/?rev)$",
+    re.I,
+)
 _CWRU_RE = re.compile(r"^X\d+_(?P<loc>DE|FE|BA)_time$")
 # comment lines such as "# pumpwear recording, units m/s^2" or "% fs = 6400"
 _UNITS_COMMENT_RE = re.compile(r"\bunits?\s*[:=]?\s*(m/s\^?2|m/s²|mm/s\^?2|mm/s²|g)(?![\w/])", re.I)
@@ -217,8 +260,11 @@ class Recording:
         names = list(names)
         missing = [n for n in names if n not in self.channels]
         if missing:
-            raise RecordingError(self.source, f"channel(s) {', '.join(map(repr, missing))} not in "
-                                 f"the recording; available: {', '.join(self.channels)}")
+            raise RecordingError(
+                self.source,
+                f"channel(s) {', '.join(map(repr, missing))} not in "
+                f"the recording; available: {', '.join(self.channels)}",
+            )
         return dataclasses.replace(self, channels={n: self.channels[n] for n in names})
 
     def as_array(self, names: Iterable[str] | None = None) -> np.ndarray:
@@ -233,8 +279,13 @@ def _frozen(values: Any) -> np.ndarray:
     An array that is already read-only, float64 and contiguous is kept as it is (nobody
     can write it): the readers hand their own arrays over without a second copy.
     """
-    if (isinstance(values, np.ndarray) and values.dtype == np.float64 and values.ndim == 1
-            and values.flags.c_contiguous and not values.flags.writeable):
+    if (
+        isinstance(values, np.ndarray)
+        and values.dtype == np.float64
+        and values.ndim == 1
+        and values.flags.c_contiguous
+        and not values.flags.writeable
+    ):
         return values
     arr = np.array(values, dtype=np.float64)
     arr.setflags(write=False)
@@ -254,7 +305,7 @@ class _Raw:
     metadata: dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
-class _Fail(Exception):
+class _Failed(Exception):  # noqa: N818 (a private signal inside the readers)
     """Raised inside readers with a problem text; turned into RecordingError with the path."""
 
 
@@ -263,10 +314,18 @@ class _Fail(Exception):
 # --------------------------------------------------------------------------------------
 
 
-def read_recording(path: str | os.PathLike, *, format: str = "auto", fs: float | None = None,
-                   units: str | None = None, channel_map: Mapping[str, str] | None = None,
-                   channels: Iterable[str] | None = None, row: int | None = None,
-                   max_bytes: int | None = None, max_samples: int | None = None) -> Recording:
+def read_recording(
+    path: str | os.PathLike,
+    *,
+    format: str = "auto",
+    fs: float | None = None,
+    units: str | None = None,
+    channel_map: Mapping[str, str] | None = None,
+    channels: Iterable[str] | None = None,
+    row: int | None = None,
+    max_bytes: int | None = None,
+    max_samples: int | None = None,
+) -> Recording:
     """Read a vibration recording from a file of any supported format.
 
     Parameters
@@ -312,9 +371,10 @@ def read_recording(path: str | os.PathLike, *, format: str = "auto", fs: float |
         src = _open_source(path, _limit(max_bytes, MAX_BYTES, "max_bytes"))
         fmt = _choose_format(path, src.head, src.inner, format)
         try:
-            return _read_source(src, fmt, row=row, fs=fs, units=units, channel_map=channel_map,
-                                channels=channels)
-        except _Fail as exc:
+            return _read_source(
+                src, fmt, row=row, fs=fs, units=units, channel_map=channel_map, channels=channels
+            )
+        except _Failed as exc:
             raise RecordingError(path, str(exc)) from None
     finally:
         _LIMIT_SAMPLES.reset(token)
@@ -329,7 +389,7 @@ def _limit(value: int | None, default: int, name: str) -> int:
 
 
 def _read_source(src: _Source, fmt: str, *, row: int | None, **assemble: Any) -> Recording:
-    """Parse ``src`` as ``fmt`` and assemble the Recording (``_Fail`` on a problem).
+    """Parse ``src`` as ``fmt`` and assemble the Recording (``_Failed`` on a problem).
 
     Binary formats are read whole (within the caps) and their bytes are released as soon
     as the format's reader has parsed them; text tables are parsed as a stream.
@@ -341,26 +401,36 @@ def _read_source(src: _Source, fmt: str, *, row: int | None, **assemble: Any) ->
             box = [src.read_all()]
             reader = _READERS[fmt]
             raw = reader(box.pop(), row=row) if fmt == "parquet" else reader(box.pop())
-    except (_Fail, MemoryError):
+    except (_Failed, MemoryError):
         raise
     except Exception as exc:  # a library's own error on a damaged file
-        raise _Fail(f"cannot read as {fmt}, the file is corrupt or truncated "
-                    f"({type(exc).__name__}: {exc})") from exc
+        raise _Failed(
+            f"cannot read as {fmt}, the file is corrupt or truncated ({type(exc).__name__}: {exc})"
+        ) from exc
     return _assemble(src.path, fmt, raw, **assemble)
 
 
 def _check_samples(n: int, what: str = "the recording") -> None:
-    """``_Fail`` when ``n`` samples exceed the ``max_samples`` of this read."""
+    """``_Failed`` when ``n`` samples exceed the ``max_samples`` of this read."""
     limit = _LIMIT_SAMPLES.get()
     if n > limit:
-        raise _Fail(f"{what} holds {n:,} samples, more than the limit {limit:,} "
-                    "(max_samples=, --max-samples): refusing to read it")
+        raise _Failed(
+            f"{what} holds {n:,} samples, more than the limit {limit:,} "
+            "(max_samples=, --max-samples): refusing to read it"
+        )
 
 
-def read_recordings(path: str | os.PathLike, *, format: str = "auto", fs: float | None = None,
-                    units: str | None = None, channel_map: Mapping[str, str] | None = None,
-                    channels: Iterable[str] | None = None, max_bytes: int | None = None,
-                    max_samples: int | None = None) -> Iterator[Recording]:
+def read_recordings(
+    path: str | os.PathLike,
+    *,
+    format: str = "auto",
+    fs: float | None = None,
+    units: str | None = None,
+    channel_map: Mapping[str, str] | None = None,
+    channels: Iterable[str] | None = None,
+    max_bytes: int | None = None,
+    max_samples: int | None = None,
+) -> Iterator[Recording]:
     """Every recording of a file, read once: one per row of a dataset shard, else one.
 
     A Parquet file in the generator's layout (list columns: one recording per row, as
@@ -388,7 +458,7 @@ def read_recordings(path: str | os.PathLike, *, format: str = "auto", fs: float 
         token = _LIMIT_SAMPLES.set(limit)
         try:
             rec = _read_source(src, fmt, row=None, **kw)
-        except _Fail as exc:
+        except _Failed as exc:
             raise RecordingError(path, str(exc)) from None
         finally:
             _LIMIT_SAMPLES.reset(token)
@@ -398,12 +468,14 @@ def read_recordings(path: str | os.PathLike, *, format: str = "auto", fs: float 
         try:
             box = [src.read_all()]
             table, meta, listy = _parquet_table(box.pop())
-        except _Fail:
+        except _Failed:
             raise
         except Exception as exc:  # pyarrow's own error on a damaged file
-            raise _Fail(f"cannot read as parquet, the file is corrupt or truncated "
-                        f"({type(exc).__name__}: {exc})") from exc
-    except _Fail as exc:
+            raise _Failed(
+                f"cannot read as parquet, the file is corrupt or truncated "
+                f"({type(exc).__name__}: {exc})"
+            ) from exc
+    except _Failed as exc:
         raise RecordingError(path, str(exc)) from None
     rows = table.num_rows if listy else 1
     for r in range(rows):
@@ -411,15 +483,20 @@ def read_recordings(path: str | os.PathLike, *, format: str = "auto", fs: float 
         try:
             raw = _parquet_row(table, meta, listy, r) if listy else _parquet_columns(table, meta)
             rec = _assemble(path, fmt, raw, **kw)
-        except _Fail as exc:
+        except _Failed as exc:
             raise RecordingError(path, f"row {r}: {exc}" if listy else str(exc)) from None
         finally:
             _LIMIT_SAMPLES.reset(token)
         yield rec
 
 
-def write_recording(path: str | os.PathLike, recording: Recording | Mapping[str, Any],
-                    fs: float | None = None, *, format: str = "auto") -> Path:
+def write_recording(
+    path: str | os.PathLike,
+    recording: Recording | Mapping[str, Any],
+    fs: float | None = None,
+    *,
+    format: str = "auto",
+) -> Path:
     """Write channels [m/s^2] to ``path`` atomically, gzip-compressed if it ends in ``.gz``.
 
     Parameters
@@ -466,11 +543,14 @@ def write_recording(path: str | os.PathLike, recording: Recording | Mapping[str,
     if fmt == "auto":
         fmt = _SUFFIXES.get(inner.suffix.lower(), "")
     if fmt not in _WRITERS:
-        raise RecordingError(path, f"unknown format {format!r} for writing (suffix "
-                             f"{inner.suffix!r}); choose from {', '.join(FORMATS)}")
+        raise RecordingError(
+            path,
+            f"unknown format {format!r} for writing (suffix "
+            f"{inner.suffix!r}); choose from {', '.join(FORMATS)}",
+        )
     try:
         payload = _WRITERS[fmt](chans, float(fs), float(offset))
-    except _Fail as exc:
+    except _Failed as exc:
         raise RecordingError(path, str(exc)) from None
     if path.suffix.lower() == ".gz":
         payload = gzip.compress(payload, compresslevel=6, mtime=0)
@@ -539,7 +619,7 @@ class _Capped(io.RawIOBase):
     """A read-only stream of a file's (decompressed) bytes that stops past the limits.
 
     More than ``max_bytes`` decompressed bytes, or (for gzip) an expansion beyond
-    :data:`MAX_GZIP_RATIO` once past :data:`_RATIO_FREE` bytes, raise ``_Fail``.
+    :data:`MAX_GZIP_RATIO` once past :data:`_RATIO_FREE` bytes, raise ``_Failed``.
     """
 
     def __init__(self, path: Path, gz: bool, size: int, max_bytes: int) -> None:
@@ -555,17 +635,21 @@ class _Capped(io.RawIOBase):
         try:
             n = self._stream.readinto(buffer)
         except EOFError:
-            raise _Fail("truncated gzip stream (the compressed file is cut short)") from None
+            raise _Failed("truncated gzip stream (the compressed file is cut short)") from None
         except (OSError, zlib.error) as exc:
-            raise _Fail(f"corrupt gzip data ({exc})") from None
+            raise _Failed(f"corrupt gzip data ({exc})") from None
         self._read += n
         if self._read > self._max:
             what = "decompresses to" if self._gz else "holds"
-            raise _Fail(f"{what} more than {self._max:,} bytes, the limit (max_bytes=, "
-                        "--max-bytes): refusing to read it")
+            raise _Failed(
+                f"{what} more than {self._max:,} bytes, the limit (max_bytes=, "
+                "--max-bytes): refusing to read it"
+            )
         if self._gz and self._read > max(_RATIO_FREE, MAX_GZIP_RATIO * self._size):
-            raise _Fail(f"gzip data expands more than {MAX_GZIP_RATIO:g} times (a gzip bomb?): "
-                        "refusing to read it")
+            raise _Failed(
+                f"gzip data expands more than {MAX_GZIP_RATIO:g} times (a gzip bomb?): "
+                "refusing to read it"
+            )
         return n
 
     def close(self) -> None:
@@ -587,9 +671,10 @@ class _Source:
     head: bytes = b""
 
     def stream(self) -> io.BufferedReader:
-        """The (decompressed) content from its start, capped (``_Fail`` past the limits)."""
-        return io.BufferedReader(_Capped(self.path, self.gz, self.size, self.max_bytes),
-                                 buffer_size=1 << 20)
+        """The (decompressed) content from its start, capped (``_Failed`` past the limits)."""
+        return io.BufferedReader(
+            _Capped(self.path, self.gz, self.size, self.max_bytes), buffer_size=1 << 20
+        )
 
     def read_all(self) -> bytes:
         """The whole (decompressed) content, capped."""
@@ -627,13 +712,16 @@ def _open_source(path: Path, max_bytes: int) -> _Source:
     if gz_suffix and not gz:
         raise RecordingError(path, "named .gz but not gzip-compressed data")
     if not gz and size > max_bytes:
-        raise RecordingError(path, f"holds {size:,} bytes, more than the limit {max_bytes:,} "
-                             "(max_bytes=, --max-bytes): refusing to read it")
+        raise RecordingError(
+            path,
+            f"holds {size:,} bytes, more than the limit {max_bytes:,} "
+            "(max_bytes=, --max-bytes): refusing to read it",
+        )
     src = _Source(path, inner, gz, size, int(max_bytes))
     try:
         with src.stream() as fh:
             src.head = fh.read(_HEAD_BYTES)
-    except _Fail as exc:
+    except _Failed as exc:
         raise RecordingError(path, str(exc)) from None
     if not src.head:
         raise RecordingError(path, "empty file (after gzip decompression)")
@@ -664,8 +752,9 @@ def _choose_format(path: Path, data: bytes, inner: Path, format: str) -> str:
     fmt = _FORMAT_ALIASES.get(format.lower(), format.lower())
     if fmt != "auto":
         if fmt not in FORMATS:
-            raise RecordingError(path, f"unknown format {format!r}; choose from auto, "
-                                 f"{', '.join(FORMATS)}")
+            raise RecordingError(
+                path, f"unknown format {format!r}; choose from auto, {', '.join(FORMATS)}"
+            )
         return fmt
     suffix = inner.suffix.lower()
     by_suffix = _SUFFIXES.get(suffix)
@@ -676,8 +765,11 @@ def _choose_format(path: Path, data: bytes, inner: Path, format: str) -> str:
         return by_magic
     if by_suffix is not None:  # .txt/.dat with binary content: the text reader says why
         return by_suffix
-    raise RecordingError(path, f"unknown format: neither the suffix {suffix or '(none)'!r} nor "
-                         f"the content identifies one of {', '.join(FORMATS)}")
+    raise RecordingError(
+        path,
+        f"unknown format: neither the suffix {suffix or '(none)'!r} nor "
+        f"the content identifies one of {', '.join(FORMATS)}",
+    )
 
 
 def _is_text(data: bytes) -> bool:
@@ -699,30 +791,41 @@ def _is_text(data: bytes) -> bool:
 # --------------------------------------------------------------------------------------
 
 
-def _assemble(path: Path, fmt: str, raw: _Raw, *, fs: float | None, units: str | None,
-              channel_map: Mapping[str, str] | None, channels: Iterable[str] | None) -> Recording:
+def _assemble(
+    path: Path,
+    fmt: str,
+    raw: _Raw,
+    *,
+    fs: float | None,
+    units: str | None,
+    channel_map: Mapping[str, str] | None,
+    channels: Iterable[str] | None,
+) -> Recording:
     cols = dict(raw.columns)
     warn = list(raw.warnings)
     if not cols:
-        raise _Fail("no numeric channels in the file")
+        raise _Failed("no numeric channels in the file")
     lengths = {k: int(v.size) for k, v in cols.items()}
     if len(set(lengths.values())) > 1:
         listing = ", ".join(f"{k} {n}" for k, n in lengths.items())
-        raise _Fail(f"channels have different lengths ({listing} samples)")
+        raise _Failed(f"channels have different lengths ({listing} samples)")
     n = next(iter(lengths.values()))
     if n < 2:
-        raise _Fail(f"{'no samples' if n == 0 else 'a single sample'}; a recording needs at "
-                    "least 2")
+        raise _Failed(
+            f"{'no samples' if n == 0 else 'a single sample'}; a recording needs at least 2"
+        )
     for name, v in cols.items():
         bad = np.flatnonzero(~np.isfinite(v))
         if bad.size:
             what = "a NaN" if np.isnan(v[bad[0]]) else "an infinite"
-            raise _Fail(f"column {name!r} has {what} sample at index {bad[0]} "
-                        f"({bad.size} bad samples in all)")
+            raise _Failed(
+                f"column {name!r} has {what} sample at index {bad[0]} "
+                f"({bad.size} bad samples in all)"
+            )
 
     file_fs, offset = raw.fs, raw.time_offset
     if file_fs is not None and not (np.isfinite(file_fs) and file_fs > 0):
-        raise _Fail(f"the file's sampling rate is {file_fs} Hz")
+        raise _Failed(f"the file's sampling rate is {file_fs} Hz")
     time_name = next((k for k in cols if _TIME_RE.match(k)), None)
     if time_name is not None:
         scale = _TIME_SCALE[(_TIME_RE.match(time_name).group("unit") or "s").lower()]
@@ -730,20 +833,22 @@ def _assemble(path: Path, fmt: str, raw: _Raw, *, fs: float | None, units: str |
         t = t * scale if scale != 1.0 else t
         fs_t = _fs_from_time(time_name, t)
         if file_fs is not None and abs(fs_t - file_fs) > 1e-3 * file_fs:
-            raise _Fail(f"the time column {time_name!r} gives {fs_t:.6g} Hz but the file's "
-                        f"metadata says {file_fs:.6g} Hz")
+            raise _Failed(
+                f"the time column {time_name!r} gives {fs_t:.6g} Hz but the file's "
+                f"metadata says {file_fs:.6g} Hz"
+            )
         file_fs, offset = (file_fs or fs_t), float(t[0])
         del t
         if not cols:
-            raise _Fail(f"only a time column ({time_name!r}), no channels")
+            raise _Failed(f"only a time column ({time_name!r}), no channels")
     _check_samples(n * len(cols))
     if fs is not None:
         if not (np.isfinite(fs) and fs > 0):
-            raise _Fail(f"fs must be > 0 Hz, got {fs}")
+            raise _Failed(f"fs must be > 0 Hz, got {fs}")
         if file_fs is not None and abs(fs - file_fs) > 1e-3 * file_fs:
-            raise _Fail(f"--fs {fs:g} Hz disagrees with the file's time base, {file_fs:.6g} Hz")
+            raise _Failed(f"--fs {fs:g} Hz disagrees with the file's time base, {file_fs:.6g} Hz")
     if file_fs is None and fs is None:
-        raise _Fail("no time base in the file and no --fs given")
+        raise _Failed("no time base in the file and no --fs given")
     rate = float(file_fs if file_fs is not None else fs)
 
     resolved = _resolve_map(cols, channel_map, time_name)
@@ -756,16 +861,17 @@ def _assemble(path: Path, fmt: str, raw: _Raw, *, fs: float | None, units: str |
 
     explicit = _canonical_unit(units) if units is not None else None
     if units is not None and explicit is None:
-        raise _Fail(f"unknown unit {units!r}; use one of {', '.join(ACCELERATION_UNITS)}")
+        raise _Failed(f"unknown unit {units!r}; use one of {', '.join(ACCELERATION_UNITS)}")
     used_units = set()
     for name in list(cols):
         label = raw.column_units.get(name, raw.units)
         declared = _canonical_unit(label) if label is not None else None
         if explicit is not None:
-            if label is not None and label.strip().lower() not in _NO_UNIT \
-                    and declared != explicit:
-                warn.append(f"column {name!r} is labelled {label!r} in the file; "
-                            f"read as {explicit} as requested")
+            if label is not None and label.strip().lower() not in _NO_UNIT and declared != explicit:
+                warn.append(
+                    f"column {name!r} is labelled {label!r} in the file; "
+                    f"read as {explicit} as requested"
+                )
             unit = explicit
         elif label is None or label.strip().lower() in _NO_UNIT:
             unit = "m/s2"
@@ -773,7 +879,7 @@ def _assemble(path: Path, fmt: str, raw: _Raw, *, fs: float | None, units: str |
             unit = declared
         elif _unit_key(label) in _NOT_ACCELERATION:
             if name in mapped_sources:
-                raise _Fail(f"column {name!r} is in {label!r}, not an acceleration")
+                raise _Failed(f"column {name!r} is in {label!r}, not an acceleration")
             cols.pop(name)
             warn.append(f"column {name!r} in {label!r} is not an acceleration: skipped")
             continue
@@ -784,7 +890,7 @@ def _assemble(path: Path, fmt: str, raw: _Raw, *, fs: float | None, units: str |
             cols[name] = cols[name] * ACCELERATION_UNITS[unit]
         used_units.add(unit)
     if not cols:
-        raise _Fail("no acceleration channels in the file")
+        raise _Failed("no acceleration channels in the file")
     warn += _clipping_warnings(cols)
 
     inverse = {src: dst for dst, src in resolved.items()}
@@ -792,22 +898,33 @@ def _assemble(path: Path, fmt: str, raw: _Raw, *, fs: float | None, units: str |
     for name, values in cols.items():
         new = inverse.get(name, name)
         if new in out:
-            raise _Fail(f"channel {new!r} is both a column of the file and mapped from "
-                        f"{resolved[new]!r}")
+            raise _Failed(
+                f"channel {new!r} is both a column of the file and mapped from {resolved[new]!r}"
+            )
         out[new] = values
     if channels is not None:
         wanted = list(channels)
         missing = [c for c in wanted if c not in out]
         if missing:
-            raise _Fail(f"channel(s) {', '.join(map(repr, missing))} not in the file; "
-                        f"available: {', '.join(out)}")
+            raise _Failed(
+                f"channel(s) {', '.join(map(repr, missing))} not in the file; "
+                f"available: {', '.join(out)}"
+            )
         out = {c: out[c] for c in wanted}
     for values in out.values():  # the readers' own arrays: no second copy in Recording
         if values.flags.c_contiguous and values.flags.writeable:
             values.setflags(write=False)
-    return Recording(channels=out, fs=rate, source=str(path), format=fmt, tachometer=tachometer,
-                     time_offset=float(offset), units=",".join(sorted(used_units)) or "m/s2",
-                     warnings=tuple(warn), metadata=dict(raw.metadata))
+    return Recording(
+        channels=out,
+        fs=rate,
+        source=str(path),
+        format=fmt,
+        tachometer=tachometer,
+        time_offset=float(offset),
+        units=",".join(sorted(used_units)) or "m/s2",
+        warnings=tuple(warn),
+        metadata=dict(raw.metadata),
+    )
 
 
 #: A flat top: at least this many samples, and this fraction of them, sit at a channel's
@@ -826,28 +943,36 @@ def _clipping_warnings(cols: Mapping[str, np.ndarray]) -> list[str]:
         if not hi > lo:
             continue
         need = max(_CLIP_MIN_SAMPLES, _CLIP_MIN_FRACTION * v.size)
-        for edge, inner in ((hi, float(np.max(v, where=v < hi, initial=-np.inf))),
-                            (lo, float(np.min(v, where=v > lo, initial=np.inf)))):
+        for edge, inner in (
+            (hi, float(np.max(v, where=v < hi, initial=-np.inf))),
+            (lo, float(np.min(v, where=v > lo, initial=np.inf))),
+        ):
             eq = v == edge
             held = eq[1:] & eq[:-1]  # the extreme held from one sample to the next
-            at = int(np.count_nonzero(held)) + int(np.count_nonzero(np.diff(held.view(np.int8))
-                                                                   == 1)) + int(held[0])
+            at = (
+                int(np.count_nonzero(held))
+                + int(np.count_nonzero(np.diff(held.view(np.int8)) == 1))
+                + int(held[0])
+            )
             near = int(np.count_nonzero(v == inner))
             if at >= need and at >= _CLIP_RATIO * near:
-                out.append(f"channel {name!r}: {at} samples ({100 * at / v.size:.2g} %) sit at "
-                           f"its {'maximum' if edge == hi else 'minimum'} {edge:.6g}: clipped at "
-                           "the ADC's range? Clipping distorts the features")
+                out.append(
+                    f"channel {name!r}: {at} samples ({100 * at / v.size:.2g} %) sit at "
+                    f"its {'maximum' if edge == hi else 'minimum'} {edge:.6g}: clipped at "
+                    "the ADC's range? Clipping distorts the features"
+                )
                 break
     return out
 
 
-def _resolve_map(cols: Mapping[str, np.ndarray], channel_map: Mapping[str, str] | None,
-                 time_name: str | None) -> dict[str, str]:
+def _resolve_map(
+    cols: Mapping[str, np.ndarray], channel_map: Mapping[str, str] | None, time_name: str | None
+) -> dict[str, str]:
     """Measurement channel -> column name in ``cols`` (cleaned), validated."""
     resolved: dict[str, str] = {}
     for target, source in (channel_map or {}).items():
         if not is_channel_name(target):
-            raise _Fail(f"channel map target {target!r} is not a channel name like 'P1_x'")
+            raise _Failed(f"channel map target {target!r} is not a channel name like 'P1_x'")
         want = _clean(source)
         hit = want if want in cols else None
         if hit is None:
@@ -855,10 +980,11 @@ def _resolve_map(cols: Mapping[str, np.ndarray], channel_map: Mapping[str, str] 
             hit = folded[0] if len(folded) == 1 else None
         if hit is None:
             why = "is the time base" if want == time_name else "is not in the file"
-            raise _Fail(f"column {source!r} (for {target}) {why}; available columns: "
-                        f"{', '.join(cols)}")
+            raise _Failed(
+                f"column {source!r} (for {target}) {why}; available columns: {', '.join(cols)}"
+            )
         if hit in resolved.values():
-            raise _Fail(f"column {hit!r} is mapped to more than one channel")
+            raise _Failed(f"column {hit!r} is mapped to more than one channel")
         resolved[target.strip()] = hit
     return resolved
 
@@ -869,11 +995,13 @@ def _fs_from_time(name: str, t: np.ndarray) -> float:
     worst, off = 0, 0.0
     block = 1 << 20  # in blocks: a long time column needs no more than a few blocks' memory
     for a in range(0, t.size, block):
-        seg = t[a:a + block + 1]
+        seg = t[a : a + block + 1]
         steps = np.diff(seg)
         if not np.all(steps > 0):
-            raise _Fail(f"time column {name!r} is not strictly increasing "
-                        f"(at sample {a + int(np.argmin(steps > 0)) + 1})")
+            raise _Failed(
+                f"time column {name!r} is not strictly increasing "
+                f"(at sample {a + int(np.argmin(steps > 0)) + 1})"
+            )
         grid = np.abs(seg - (t[0] + dt * np.arange(a, a + seg.size)))
         i = int(np.argmax(grid))
         if grid[i] > off:
@@ -881,8 +1009,10 @@ def _fs_from_time(name: str, t: np.ndarray) -> float:
     # 10 % of a step tolerates printed rounding and float32 time stamps, and still
     # catches one missing or duplicated sample (which shifts the rest by a whole step)
     if off > 0.1 * dt:
-        raise _Fail(f"time column {name!r} is not uniform: sample {worst} is "
-                    f"{off / dt:.2g} steps off the grid of {dt:.6g} s")
+        raise _Failed(
+            f"time column {name!r} is not uniform: sample {worst} is "
+            f"{off / dt:.2g} steps off the grid of {dt:.6g} s"
+        )
     return _snap(1.0 / dt)
 
 
@@ -912,7 +1042,7 @@ def _named(names: Iterable[Any], values: Iterable[np.ndarray]) -> dict[str, np.n
     for i, (name, v) in enumerate(zip(names, values, strict=True)):
         key = _clean(name) or f"ch{i}"
         if key in out:
-            raise _Fail(f"duplicate column name {key!r} (names are compared without spaces)")
+            raise _Failed(f"duplicate column name {key!r} (names are compared without spaces)")
         out[key] = v
     return out
 
@@ -920,7 +1050,7 @@ def _named(names: Iterable[Any], values: Iterable[np.ndarray]) -> dict[str, np.n
 def _as_float(name: str, values: Any) -> np.ndarray:
     arr = np.asarray(values)
     if arr.dtype.kind not in "biuf":
-        raise _Fail(f"column {name!r} is not numeric (dtype {arr.dtype})")
+        raise _Failed(f"column {name!r} is not numeric (dtype {arr.dtype})")
     return np.asarray(arr, dtype=np.float64).ravel()
 
 
@@ -968,16 +1098,22 @@ _CSV_MAX_COMMENTS = 1000
 
 
 def _text_lines(src: _Source) -> Iterator[str]:
-    """The lines of a text table, decoded as a stream (``_Fail`` for binary data)."""
+    """The lines of a text table, decoded as a stream (``_Failed`` for binary data)."""
     head = src.head
     utf16 = head[:2] in (b"\xff\xfe", b"\xfe\xff")
     probe = head.decode("utf-16", errors="replace").encode("utf-8") if utf16 else head
     if not _is_text(probe):
         hint = _magic_format(head)
-        raise _Fail("binary data, not a text table" + (f" (it looks like {hint}; pass "
-                    f"--format {hint})" if hint and hint != "csv" else ""))
-    with src.stream() as raw, io.TextIOWrapper(raw, encoding="utf-16" if utf16 else "utf-8-sig",
-                                               errors="replace", newline=None) as text:
+        raise _Failed(
+            "binary data, not a text table"
+            + (f" (it looks like {hint}; pass --format {hint})" if hint and hint != "csv" else "")
+        )
+    with (
+        src.stream() as raw,
+        io.TextIOWrapper(
+            raw, encoding="utf-16" if utf16 else "utf-8-sig", errors="replace", newline=None
+        ) as text,
+    ):
         yield from text
 
 
@@ -1006,7 +1142,7 @@ def _read_csv_stream(src: _Source) -> _Raw:
         if len(content) >= _CSV_SAMPLE_LINES:
             break
     if not content:
-        raise _Fail("no data rows (only comments or blank lines)")
+        raise _Failed("no data rows (only comments or blank lines)")
     delim, ncols = _sniff(line for _, line in content[-50:])
     decimal_comma = delim != "," and "," in content[-1][1]
 
@@ -1027,8 +1163,8 @@ def _read_csv_stream(src: _Source) -> _Raw:
         for n, fields in rows[1:2]:
             for j, f in enumerate(fields):
                 if not num(f):
-                    raise _Fail(f"column {header[j]!r} is not numeric (line {n}: {f!r})")
-        raise _Fail("no numeric data rows")
+                    raise _Failed(f"column {header[j]!r} is not numeric (line {n}: {f!r})")
+        raise _Failed("no numeric data rows")
     # the header is the last line (plain or comment) before the first numeric row
     start_line = content[first][0]
     before = sorted(content[:first] + [c for c in comments if c[0] < start_line])
@@ -1039,8 +1175,10 @@ def _read_csv_stream(src: _Source) -> _Raw:
         if len(fields) == ncols:
             names = fields
         elif first > 0 and before[-1] == content[first - 1]:
-            warn.append(f"line {before[-1][0]} has {len(fields)} names for {ncols} columns; "
-                        "columns named ch0, ch1, ...")
+            warn.append(
+                f"line {before[-1][0]} has {len(fields)} names for {ncols} columns; "
+                "columns named ch0, ch1, ..."
+            )
     trailing = delim is not None and content[first][1].rstrip().endswith(delim)
 
     def clean(line: str) -> str:
@@ -1057,13 +1195,14 @@ def _read_csv_stream(src: _Source) -> _Raw:
     def parse(chunk: list[str], numbers: list[int], final: bool) -> None:
         nonlocal rows_read
         try:
-            table = np.loadtxt(chunk, delimiter=delim, dtype=np.float64, ndmin=2,
-                               comments=None, quotechar='"')
+            table = np.loadtxt(
+                chunk, delimiter=delim, dtype=np.float64, ndmin=2, comments=None, quotechar='"'
+            )
         except ValueError:
             table = None
         if table is None or table.shape != (len(chunk), ncols):
             _diagnose(chunk, numbers, final)
-            raise _Fail(f"lines {numbers[0]}-{numbers[-1]} do not parse as {ncols} numbers each")
+            raise _Failed(f"lines {numbers[0]}-{numbers[-1]} do not parse as {ncols} numbers each")
         rows_read += len(chunk)
         _check_samples(rows_read * per_row, f"the table (at line {numbers[-1]})")
         for j in range(ncols):
@@ -1074,14 +1213,15 @@ def _read_csv_stream(src: _Source) -> _Raw:
             fields = _split(line, delim)
             if len(fields) != ncols:
                 cut = final and k == len(chunk) - 1
-                raise _Fail(f"line {n} has {len(fields)} fields, expected {ncols}"
-                            + (" (truncated file?)" if cut else ""))
+                raise _Failed(
+                    f"line {n} has {len(fields)} fields, expected {ncols}"
+                    + (" (truncated file?)" if cut else "")
+                )
             for j, f in enumerate(fields):
                 try:
                     float(f)
                 except ValueError:
-                    raise _Fail(f"column {names[j]!r} is not numeric (line {n}: {f!r})") \
-                        from None
+                    raise _Failed(f"column {names[j]!r} is not numeric (line {n}: {f!r})") from None
 
     chunk = [clean(ln) for _, ln in content[first:]]
     numbers = [n for n, _ in content[first:]]
@@ -1137,14 +1277,19 @@ def _parquet_table(data: bytes) -> tuple[Any, dict[str, Any], list[str]]:
     import pyarrow.parquet as pq
 
     if data[:4] != b"PAR1" or data[-4:] != b"PAR1":
-        raise _Fail("not a Parquet file, or a truncated one (no PAR1 marker at both ends)")
+        raise _Failed("not a Parquet file, or a truncated one (no PAR1 marker at both ends)")
     table = pq.read_table(io.BytesIO(data))
     try:
         meta = json.loads((table.schema.metadata or {}).get(b"pumpwear", b"{}"))
     except ValueError:
         meta = {}
-    listy = [f.name for f in table.schema if pa.types.is_list(f.type)
-             or pa.types.is_large_list(f.type) or pa.types.is_fixed_size_list(f.type)]
+    listy = [
+        f.name
+        for f in table.schema
+        if pa.types.is_list(f.type)
+        or pa.types.is_large_list(f.type)
+        or pa.types.is_fixed_size_list(f.type)
+    ]
     return table, (meta if isinstance(meta, dict) else {}), listy
 
 
@@ -1156,8 +1301,10 @@ def _parquet_raw(table: Any, meta: dict[str, Any]) -> _Raw:
     """
     fs = meta.get("fs")
     units = meta.get("units")
-    raw = _Raw(columns={}, fs=float(fs) if isinstance(fs, int | float)
-               and not isinstance(fs, bool) else None)
+    raw = _Raw(
+        columns={},
+        fs=float(fs) if isinstance(fs, int | float) and not isinstance(fs, bool) else None,
+    )
     if isinstance(units, str):
         raw.units = units
     elif isinstance(units, dict):
@@ -1173,7 +1320,7 @@ def _parquet_row(table: Any, meta: dict[str, Any], listy: list[str], r: int) -> 
     for name in listy:
         cell = table.column(name)[r].values
         if cell is None:
-            raise _Fail(f"column {name!r} is empty (null) in row {r}")
+            raise _Failed(f"column {name!r} is empty (null) in row {r}")
         raw.columns[_clean(name)] = _as_float(name, cell.to_numpy(zero_copy_only=False))
     for f in table.schema:
         if f.name not in listy:
@@ -1191,13 +1338,13 @@ def _read_parquet(data: bytes, *, row: int | None = None) -> _Raw:
     if listy:  # the generator's layout: one recording per row
         r = 0 if row is None else int(row)
         if not 0 <= r < table.num_rows:
-            raise _Fail(f"row {r} out of range: the file holds {table.num_rows} recording(s)")
+            raise _Failed(f"row {r} out of range: the file holds {table.num_rows} recording(s)")
         raw = _parquet_row(table, meta, listy, r)
         if row is None and table.num_rows > 1:
             raw.warnings.append(f"the file holds {table.num_rows} recordings; read row 0")
         return raw
     if row is not None:
-        raise _Fail("row= applies to files with one recording per row (list columns)")
+        raise _Failed("row= applies to files with one recording per row (list columns)")
     return _parquet_columns(table, meta)
 
 
@@ -1206,9 +1353,13 @@ def _parquet_columns(table: Any, meta: dict[str, Any]) -> _Raw:
     import pyarrow as pa
 
     raw = _parquet_raw(table, meta)
-    _check_samples(table.num_rows * sum(not _TIME_RE.match(_clean(f.name))
-                                        and not pa.types.is_timestamp(f.type)
-                                        for f in table.schema))
+    _check_samples(
+        table.num_rows
+        * sum(
+            not _TIME_RE.match(_clean(f.name)) and not pa.types.is_timestamp(f.type)
+            for f in table.schema
+        )
+    )
     values, names = [], []
     for f in table.schema:
         if f.name.startswith("__index_level_"):  # a pandas index, not a channel
@@ -1220,9 +1371,12 @@ def _parquet_columns(table: Any, meta: dict[str, Any]) -> _Raw:
             values.append((ticks - ticks[0]) * scale if ticks.size else ticks)
             names.append(f.name if _TIME_RE.match(_clean(f.name)) else "time")
             continue
-        if not (pa.types.is_integer(f.type) or pa.types.is_floating(f.type)
-                or pa.types.is_boolean(f.type)):
-            raise _Fail(f"column {f.name!r} is not numeric (type {f.type})")
+        if not (
+            pa.types.is_integer(f.type)
+            or pa.types.is_floating(f.type)
+            or pa.types.is_boolean(f.type)
+        ):
+            raise _Failed(f"column {f.name!r} is not numeric (type {f.type})")
         values.append(col.cast(pa.float64()).to_numpy(zero_copy_only=False))
         names.append(f.name)
     raw.columns = _named(names, values)
@@ -1230,16 +1384,18 @@ def _parquet_columns(table: Any, meta: dict[str, Any]) -> _Raw:
 
 
 def _riff_chunks(data: bytes) -> Iterator[tuple[bytes, bytes]]:
-    """``(id, body)`` of each chunk of a RIFF/WAVE file; _Fail if one is cut short."""
+    """``(id, body)`` of each chunk of a RIFF/WAVE file; _Failed if one is cut short."""
     if len(data) < 12 or data[:4] != b"RIFF" or data[8:12] != b"WAVE":
-        raise _Fail("not a WAV file (no RIFF/WAVE header)")
+        raise _Failed("not a WAV file (no RIFF/WAVE header)")
     pos = 12
     while pos + 8 <= len(data):
-        cid, size = data[pos:pos + 4], struct.unpack("<I", data[pos + 4:pos + 8])[0]
+        cid, size = data[pos : pos + 4], struct.unpack("<I", data[pos + 4 : pos + 8])[0]
         if pos + 8 + size > len(data):
-            raise _Fail(f"truncated WAV file: chunk {cid.decode('latin-1')!r} declares {size} "
-                        f"bytes, {len(data) - pos - 8} present")
-        yield cid, data[pos + 8:pos + 8 + size]
+            raise _Failed(
+                f"truncated WAV file: chunk {cid.decode('latin-1')!r} declares {size} "
+                f"bytes, {len(data) - pos - 8} present"
+            )
+        yield cid, data[pos + 8 : pos + 8 + size]
         pos += 8 + size + (size & 1)
 
 
@@ -1248,7 +1404,7 @@ def _read_wav(data: bytes) -> _Raw:
 
     names, units, offset = None, None, 0.0
     if data[:4] not in (b"RIFF", b"RF64") or data[8:12] != b"WAVE":
-        raise _Fail("not a WAV file (no RIFF/WAVE header)")
+        raise _Failed("not a WAV file (no RIFF/WAVE header)")
     if data[:4] == b"RIFF":
         ids = []
         for cid, body in _riff_chunks(data):
@@ -1256,8 +1412,8 @@ def _read_wav(data: bytes) -> _Raw:
             if cid == b"LIST" and body[:4] == b"INFO":
                 pos = 4
                 while pos + 8 <= len(body):
-                    sid, size = body[pos:pos + 4], struct.unpack("<I", body[pos + 4:pos + 8])[0]
-                    text = body[pos + 8:pos + 8 + size].split(b"\0")[0].decode("utf-8", "replace")
+                    sid, size = body[pos : pos + 4], struct.unpack("<I", body[pos + 4 : pos + 8])[0]
+                    text = body[pos + 8 : pos + 8 + size].split(b"\0")[0].decode("utf-8", "replace")
                     if sid == b"ICMT" and (m := re.search(r"channels=([^;]*)", text)):
                         names = m.group(1).split(",")
                         if u := re.search(r"units=([^;\s]+)", text):
@@ -1267,7 +1423,7 @@ def _read_wav(data: bytes) -> _Raw:
                                 offset = float(o.group(1))
                     pos += 8 + size + (size & 1)
         if b"fmt " not in ids or b"data" not in ids:
-            raise _Fail("truncated or incomplete WAV file (no 'fmt ' or 'data' chunk)")
+            raise _Failed("truncated or incomplete WAV file (no 'fmt ' or 'data' chunk)")
     raw = _Raw(columns={})
     try:
         with warnings.catch_warnings():
@@ -1280,10 +1436,11 @@ def _read_wav(data: bytes) -> _Raw:
             samples, rate = soundfile.read(io.BytesIO(data), dtype="float64", always_2d=True)
             subtype = soundfile.info(io.BytesIO(data)).subtype
         except Exception:
-            raise _Fail(f"cannot decode the WAV data ({scipy_exc})") from None
+            raise _Failed(f"cannot decode the WAV data ({scipy_exc})") from None
         if subtype not in ("FLOAT", "DOUBLE"):
-            raw.warnings.append(f"{subtype} samples scaled to full scale [-1, 1): the "
-                                "physical scale is unknown")
+            raw.warnings.append(
+                f"{subtype} samples scaled to full scale [-1, 1): the physical scale is unknown"
+            )
     samples = np.asarray(samples)
     if samples.ndim == 1:
         samples = samples[:, None]
@@ -1293,13 +1450,16 @@ def _read_wav(data: bytes) -> _Raw:
         samples = samples.astype(np.float64)
         samples -= zero
         samples /= 2.0 ** (bits - 1)
-        raw.warnings.append(f"integer PCM ({bits}-bit) scaled to full scale [-1, 1): the "
-                            "physical scale of the counts is unknown")
+        raw.warnings.append(
+            f"integer PCM ({bits}-bit) scaled to full scale [-1, 1): the "
+            "physical scale of the counts is unknown"
+        )
     if names is None or len(names) != samples.shape[1]:
         names = [f"ch{j}" for j in range(samples.shape[1])]
     _check_samples(samples.size)
-    raw.columns = _named(names, [np.array(samples[:, j], dtype=np.float64)
-                                 for j in range(samples.shape[1])])
+    raw.columns = _named(
+        names, [np.array(samples[:, j], dtype=np.float64) for j in range(samples.shape[1])]
+    )
     del samples
     raw.fs, raw.units = float(rate), units
     raw.time_offset = offset if np.isfinite(offset) else 0.0
@@ -1325,11 +1485,14 @@ def _read_mat(data: bytes) -> _Raw:
         import scipy.io
 
         if data[:6] == b"MATLAB" and b"MATLAB 7.3" in data[:128]:
-            raise _Fail("truncated MAT v7.3 file (no HDF5 block)")
+            raise _Failed("truncated MAT v7.3 file (no HDF5 block)")
         total = 0
         with contextlib.suppress(Exception):  # the sizes first; loadmat reports damage
-            total = sum(int(np.prod(shape, dtype=np.int64)) for _, shape, _ in
-                        scipy.io.whosmat(io.BytesIO(data)) if sum(d > 1 for d in shape) == 1)
+            total = sum(
+                int(np.prod(shape, dtype=np.int64))
+                for _, shape, _ in scipy.io.whosmat(io.BytesIO(data))
+                if sum(d > 1 for d in shape) == 1
+            )
         _check_samples(total)
         mat = scipy.io.loadmat(io.BytesIO(data), squeeze_me=False, chars_as_strings=True)
         for name, arr in mat.items():
@@ -1342,7 +1505,7 @@ def _read_mat(data: bytes) -> _Raw:
 
 def _read_npz(data: bytes) -> _Raw:
     if data[:4] not in (b"PK\x03\x04", b"PK\x05\x06"):
-        raise _Fail("not an NPZ (zip) archive")
+        raise _Failed("not an NPZ (zip) archive")
     raw, skipped = _Raw(columns={}), []
     with np.load(io.BytesIO(data), allow_pickle=False) as npz:
         _check_samples(_npz_samples(npz))  # from the headers, before any array is loaded
@@ -1350,7 +1513,7 @@ def _read_npz(data: bytes) -> _Raw:
             try:
                 arr = npz[name]
             except ValueError as exc:  # object arrays would need pickle: never
-                raise _Fail(f"array {name!r} cannot be loaded without pickle ({exc})") from None
+                raise _Failed(f"array {name!r} cannot be loaded without pickle ({exc})") from None
             _vector_or_scalar(name, arr, raw, skipped)
     if skipped:
         raw.warnings.append(f"skipped arrays that are not vectors: {', '.join(skipped)}")
@@ -1364,8 +1527,11 @@ def _npz_samples(npz: Any) -> int:
         try:
             with npz.zip.open(f"{name}.npy") as fh:
                 version = np.lib.format.read_magic(fh)
-                read = (np.lib.format.read_array_header_1_0 if version == (1, 0)
-                        else np.lib.format.read_array_header_2_0)
+                read = (
+                    np.lib.format.read_array_header_1_0
+                    if version == (1, 0)
+                    else np.lib.format.read_array_header_2_0
+                )
                 shape, _, _ = read(fh)
         except Exception:  # noqa: BLE001 - an odd member: np.load says what is wrong
             continue
@@ -1389,9 +1555,9 @@ def _read_tdms(data: bytes) -> _Raw:
     from nptdms.log import log_manager
 
     if data[:4] == b"TDSh":
-        raise _Fail("a TDMS index file (.tdms_index), not the data file")
+        raise _Failed("a TDMS index file (.tdms_index), not the data file")
     if data[:4] != b"TDSm":
-        raise _Fail("not a TDMS file (no TDSm header)")
+        raise _Failed("not a TDMS file (no TDSm header)")
     capture = _Capture()
     loggers = list(log_manager.loggers.values())
     for log in loggers:
@@ -1401,10 +1567,13 @@ def _read_tdms(data: bytes) -> _Raw:
     finally:
         for log in loggers:
             log.removeFilter(capture)
-    cut = [m for m in capture.messages if "less data" in m or "incomplete" in m
-           or "not a multiple" in m]
+    cut = [
+        m
+        for m in capture.messages
+        if "less data" in m or "incomplete" in m or "not a multiple" in m
+    ]
     if cut:
-        raise _Fail(f"truncated TDMS file ({cut[0]})")
+        raise _Failed(f"truncated TDMS file ({cut[0]})")
     raw, names, values, increments, skipped = _Raw(columns={}), [], [], {}, []
     entries = [(g.name, c) for g in tdms.groups() for c in g.channels()]
     short = [c.name for _, c in entries]
@@ -1428,8 +1597,9 @@ def _read_tdms(data: bytes) -> _Raw:
     if increments:
         lo, hi = min(increments.values()), max(increments.values())
         if hi - lo > 1e-9 * hi:
-            raise _Fail("channels have different sampling increments (wf_increment "
-                        f"{lo:g} .. {hi:g} s)")
+            raise _Failed(
+                f"channels have different sampling increments (wf_increment {lo:g} .. {hi:g} s)"
+            )
         raw.fs = _snap(1.0 / lo)
     if skipped:
         raw.warnings.append(f"skipped non-numeric or empty channels: {', '.join(skipped)}")
@@ -1441,7 +1611,7 @@ def _read_uff(data: bytes) -> _Raw:
 
     text_lines = data.splitlines()
     if sum(ln.strip() == b"-1" for ln in text_lines) % 2:
-        raise _Fail("truncated UFF file (a data set has no closing '-1' line)")
+        raise _Failed("truncated UFF file (a data set has no closing '-1' line)")
     with tempfile.TemporaryDirectory() as tmp:
         name = Path(tmp) / "recording.uff"
         name.write_bytes(data)
@@ -1449,16 +1619,22 @@ def _read_uff(data: bytes) -> _Raw:
             sets = pyuff.UFF(str(name)).read_sets()
     sets = [sets] if isinstance(sets, dict) else list(sets)
     if not sets:
-        raise _Fail("no UFF data sets found (not a Universal File?)")
-    series = [s for s in sets if s.get("type") == 58 and s.get("func_type") in (0, 1)
-              and not np.iscomplexobj(s.get("data"))]
+        raise _Failed("no UFF data sets found (not a Universal File?)")
+    series = [
+        s
+        for s in sets
+        if s.get("type") == 58
+        and s.get("func_type") in (0, 1)
+        and not np.iscomplexobj(s.get("data"))
+    ]
     if not series:
         kinds = sorted({f"{s.get('type')}/{s.get('func_type', '-')}" for s in sets})
-        raise _Fail(f"no time-response data sets (type 58, function type 1); found {kinds}")
+        raise _Failed(f"no time-response data sets (type 58, function type 1); found {kinds}")
     raw = _Raw(columns={})
     if len(series) < len(sets):
-        raw.warnings.append(f"skipped {len(sets) - len(series)} UFF sets that are not real "
-                            "time responses")
+        raw.warnings.append(
+            f"skipped {len(sets) - len(series)} UFF sets that are not real time responses"
+        )
     ids = [str(s.get("id1", "")).strip() for s in series]
     use_ids = all(i and i.upper() != "NONE" for i in ids) and len(set(ids)) == len(ids)
     names, values, increments = [], [], []
@@ -1466,8 +1642,9 @@ def _read_uff(data: bytes) -> _Raw:
         name = ident if use_ids else f"node{s.get('rsp_node')}_dir{s.get('rsp_dir')}"
         values_s = np.asarray(s["data"], dtype=np.float64)
         if "num_pts" in s and int(s["num_pts"]) != values_s.size:
-            raise _Fail(f"truncated UFF data set {name!r}: {values_s.size} of "
-                        f"{int(s['num_pts'])} values")
+            raise _Failed(
+                f"truncated UFF data set {name!r}: {values_s.size} of {int(s['num_pts'])} values"
+            )
         scale = _TIME_SCALE.get(str(s.get("abscissa_axis_units_lab", "s")).strip().lower(), 1.0)
         if s.get("abscissa_spacing") == 1 and float(s.get("abscissa_inc", 0)) > 0:
             increments.append(float(s["abscissa_inc"]) * scale)
@@ -1483,13 +1660,19 @@ def _read_uff(data: bytes) -> _Raw:
     if increments:
         lo, hi = min(increments), max(increments)
         if hi - lo > _FS_SNAP_REL * hi:
-            raise _Fail(f"data sets have different abscissa increments ({lo:g} .. {hi:g} s)")
+            raise _Failed(f"data sets have different abscissa increments ({lo:g} .. {hi:g} s)")
         raw.fs = _snap(1.0 / lo)
     return raw
 
 
-_READERS = {"parquet": _read_parquet, "wav": _read_wav, "mat": _read_mat,
-            "npz": _read_npz, "tdms": _read_tdms, "uff": _read_uff}
+_READERS = {
+    "parquet": _read_parquet,
+    "wav": _read_wav,
+    "mat": _read_mat,
+    "npz": _read_npz,
+    "tdms": _read_tdms,
+    "uff": _read_uff,
+}
 
 
 # --------------------------------------------------------------------------------------
@@ -1507,13 +1690,17 @@ def _check_channels_for_writing(path: Path, chans: Mapping[str, Any]) -> dict[st
     out = {}
     for name, values in chans.items():
         if not _NAME_OK.match(str(name)) or str(name).lower() in _RESERVED_NAMES:
-            raise RecordingError(path, f"channel name {name!r} cannot be written: use letters, "
-                                 "digits and '_', starting with a letter (not "
-                                 f"{'/'.join(_RESERVED_NAMES)})")
+            raise RecordingError(
+                path,
+                f"channel name {name!r} cannot be written: use letters, "
+                "digits and '_', starting with a letter (not "
+                f"{'/'.join(_RESERVED_NAMES)})",
+            )
         arr = np.asarray(values, dtype=np.float64)
         if arr.ndim != 1 or arr.size < 2 or not np.all(np.isfinite(arr)):
-            raise RecordingError(path, f"channel {name!r} must be a finite 1-D array of at least "
-                                 "2 samples")
+            raise RecordingError(
+                path, f"channel {name!r} must be a finite 1-D array of at least 2 samples"
+            )
         out[str(name)] = arr
     if len({v.size for v in out.values()}) != 1:
         raise RecordingError(path, "channels have different lengths")
@@ -1547,11 +1734,12 @@ def _write_wav(chans: dict[str, np.ndarray], fs: float, offset: float) -> bytes:
     from scipy.io import wavfile
 
     if fs != round(fs):
-        raise _Fail(f"WAV stores an integer sampling rate; fs={fs} Hz is not one")
+        raise _Failed(f"WAV stores an integer sampling rate; fs={fs} Hz is not one")
     buf = io.BytesIO()
     wavfile.write(buf, int(round(fs)), np.column_stack(list(chans.values())).astype(np.float32))
-    text = (f"pumpwear channels={','.join(chans)}; units=m/s^2; "
-            f"time_offset={float(offset)!r}").encode("ascii") + b"\0"
+    text = (
+        f"pumpwear channels={','.join(chans)}; units=m/s^2; time_offset={float(offset)!r}"
+    ).encode("ascii") + b"\0"
     info = b"INFO" + b"ICMT" + struct.pack("<I", len(text)) + text + b"\0" * (len(text) & 1)
     out = bytearray(buf.getvalue()) + b"LIST" + struct.pack("<I", len(info)) + info
     out[4:8] = struct.pack("<I", len(out) - 8)
@@ -1563,15 +1751,17 @@ def _write_mat(chans: dict[str, np.ndarray], fs: float, offset: float) -> bytes:
 
     buf = io.BytesIO()
     variables = {k: v[:, None] for k, v in chans.items()}
-    scipy.io.savemat(buf, {**variables, "fs": fs, "units": "m/s^2", "time_offset": offset},
-                     format="5")
+    scipy.io.savemat(
+        buf, {**variables, "fs": fs, "units": "m/s^2", "time_offset": offset}, format="5"
+    )
     return buf.getvalue()
 
 
 def _write_npz(chans: dict[str, np.ndarray], fs: float, offset: float) -> bytes:
     buf = io.BytesIO()
-    np.savez(buf, **chans, fs=np.float64(fs), units=np.array("m/s^2"),
-             time_offset=np.float64(offset))
+    np.savez(
+        buf, **chans, fs=np.float64(fs), units=np.array("m/s^2"), time_offset=np.float64(offset)
+    )
     return buf.getvalue()
 
 
@@ -1579,9 +1769,19 @@ def _write_tdms(chans: dict[str, np.ndarray], fs: float, offset: float) -> bytes
     from nptdms import ChannelObject, TdmsWriter
 
     buf = io.BytesIO()
-    objects = [ChannelObject("pumpwear", name, values, properties={
-        "wf_increment": 1.0 / fs, "wf_start_offset": offset,
-        "unit_string": "" if _TACHO_RE.match(name) else "m/s^2"}) for name, values in chans.items()]
+    objects = [
+        ChannelObject(
+            "pumpwear",
+            name,
+            values,
+            properties={
+                "wf_increment": 1.0 / fs,
+                "wf_start_offset": offset,
+                "unit_string": "" if _TACHO_RE.match(name) else "m/s^2",
+            },
+        )
+        for name, values in chans.items()
+    ]
     with TdmsWriter(buf) as writer:
         writer.write_segment(objects)
     return buf.getvalue()
@@ -1596,12 +1796,26 @@ def _write_uff(chans: dict[str, np.ndarray], fs: float, offset: float) -> bytes:
         m = re.match(r"^P(\d+)_([xyz])$", name)
         node, direction = (int(m.group(1)), "xyz".index(m.group(2)) + 1) if m else (i + 1, 0)
         tacho = bool(_TACHO_RE.match(name))
-        sets.append(pyuff.prepare_58(
-            binary=0, func_type=1, id1=name, rsp_node=node, rsp_dir=direction, ref_node=0,
-            ref_dir=0, data=values, x=t, abscissa_spacing=1, abscissa_spec_data_type=17,
-            abscissa_axis_units_lab="s", ordinate_spec_data_type=0 if tacho else 12,
-            ordinate_axis_units_lab="NONE" if tacho else "m/s^2", orddenom_spec_data_type=0,
-            z_axis_spec_data_type=0))
+        sets.append(
+            pyuff.prepare_58(
+                binary=0,
+                func_type=1,
+                id1=name,
+                rsp_node=node,
+                rsp_dir=direction,
+                ref_node=0,
+                ref_dir=0,
+                data=values,
+                x=t,
+                abscissa_spacing=1,
+                abscissa_spec_data_type=17,
+                abscissa_axis_units_lab="s",
+                ordinate_spec_data_type=0 if tacho else 12,
+                ordinate_axis_units_lab="NONE" if tacho else "m/s^2",
+                orddenom_spec_data_type=0,
+                z_axis_spec_data_type=0,
+            )
+        )
     with tempfile.TemporaryDirectory() as tmp:
         name = Path(tmp) / "recording.uff"
         with contextlib.redirect_stdout(io.StringIO()):
@@ -1609,5 +1823,12 @@ def _write_uff(chans: dict[str, np.ndarray], fs: float, offset: float) -> bytes:
         return name.read_bytes()
 
 
-_WRITERS = {"csv": _write_csv, "parquet": _write_parquet, "wav": _write_wav, "mat": _write_mat,
-            "npz": _write_npz, "tdms": _write_tdms, "uff": _write_uff}
+_WRITERS = {
+    "csv": _write_csv,
+    "parquet": _write_parquet,
+    "wav": _write_wav,
+    "mat": _write_mat,
+    "npz": _write_npz,
+    "tdms": _write_tdms,
+    "uff": _write_uff,
+}

@@ -150,21 +150,25 @@ def baseline_rows(meta: pd.DataFrame, *, match: str = "same_op") -> tuple[np.nda
             else:
                 others = [x for x in ops_of[u] if x != o]
                 if not others:
-                    raise ValueError(f"match='other_op': unit {u} has no baseline recording "
-                                     f"at an operating point other than {o}")
+                    raise ValueError(
+                        f"match='other_op': unit {u} has no baseline recording "
+                        f"at an operating point other than {o}"
+                    )
                 nxt = next((x for x in others if x > o), others[0])
                 out[i] = by_cell[(u, nxt)][0]
         return out, "as_commissioned"
     grade = m["grade_index"].to_numpy()
     for _, idx in m.groupby(["unit_id", "operating_point"], sort=False).indices.items():
         healthy = idx[grade[idx] == grade[idx].min()]
-        out[idx] = np.where(idx == healthy[0], healthy[1] if healthy.size > 1 else healthy[0],
-                            healthy[0])
+        out[idx] = np.where(
+            idx == healthy[0], healthy[1] if healthy.size > 1 else healthy[0], healthy[0]
+        )
     return out, "lowest_grade"
 
 
-def reference_to_baseline(features: pd.DataFrame, meta: pd.DataFrame, *,
-                          match: str = "same_op") -> pd.DataFrame:
+def reference_to_baseline(
+    features: pd.DataFrame, meta: pd.DataFrame, *, match: str = "same_op"
+) -> pd.DataFrame:
     """Reference each row's features to its baseline row (:func:`baseline_rows`).
 
     Parameters

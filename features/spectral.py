@@ -39,8 +39,14 @@ __all__ = [
 ]
 
 
-def order_set(n_pistons: int, max_order: int, *, shaft_orders: int = 4, piston_orders: int = 8,
-              sidebands: int = 2) -> list[int]:
+def order_set(
+    n_pistons: int,
+    max_order: int,
+    *,
+    shaft_orders: int = 4,
+    piston_orders: int = 8,
+    sidebands: int = 2,
+) -> list[int]:
     """Shaft orders whose amplitudes are features: ``1 ... shaft_orders`` and ``j n +- s``.
 
     Sorted, unique, within ``1 ... max_order``.
@@ -114,8 +120,13 @@ def order_features(
     rms = np.sqrt(energy)
     out: dict[str, np.ndarray] = {}
     with np.errstate(divide="ignore", invalid="ignore"):
-        for k in order_set(n_pistons, K, shaft_orders=shaft_orders, piston_orders=piston_orders,
-                           sidebands=sidebands):
+        for k in order_set(
+            n_pistons,
+            K,
+            shaft_orders=shaft_orders,
+            piston_orders=piston_orders,
+            sidebands=sidebands,
+        ):
             out[f"amp_{k}"] = mag[:, k]
             out[f"rel_{k}"] = mag[:, k] / rms
         ref = np.angle(c[reference, n_pistons]) if n_pistons <= K else 0.0
@@ -146,8 +157,9 @@ def band_features(coefficients: np.ndarray, bands: list[tuple[int, int]]) -> dic
     return out
 
 
-def time_statistics(signal: np.ndarray, synchronous_rms: np.ndarray | None = None
-                    ) -> dict[str, np.ndarray]:
+def time_statistics(
+    signal: np.ndarray, synchronous_rms: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
     """RMS, peak, crest factor, kurtosis, skewness (and ``sync``) of channels (C, N).
 
     Parameters
@@ -172,7 +184,7 @@ def time_statistics(signal: np.ndarray, synchronous_rms: np.ndarray | None = Non
             "peak": peak,
             "crest": peak / rms,
             "kurtosis": m4 / m2**2,
-            "skewness": m3 / m2 ** 1.5,
+            "skewness": m3 / m2**1.5,
         }
         if synchronous_rms is not None:
             out["sync"] = np.asarray(synchronous_rms, dtype=float) ** 2 / m2

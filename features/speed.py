@@ -39,7 +39,6 @@ On a recording of another machine the estimate is still returned (it never
 raises for lack of lines); its ``score`` then is low and the caller can flag it.
 """
 
-
 from __future__ import annotations
 
 import math
@@ -93,7 +92,8 @@ def _check_range(shaft_hz_range: tuple[float, float]) -> tuple[float, float]:
         lo, hi = (float(v) for v in shaft_hz_range)
     except (TypeError, ValueError):
         raise ValueError(
-            f"shaft_hz_range must be (low, high) [Hz], got {shaft_hz_range!r}") from None
+            f"shaft_hz_range must be (low, high) [Hz], got {shaft_hz_range!r}"
+        ) from None
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
         raise ValueError(f"shaft_hz_range must be 0 < low < high [Hz], got {shaft_hz_range!r}")
     return lo, hi
@@ -268,8 +268,9 @@ def _phase_slope(c1: np.ndarray, c2: np.ndarray, t2: float, f: float) -> float:
     return df
 
 
-def refine_shaft_hz(signal: np.ndarray, fs: float, shaft_hz: float, *,
-                    iterations: int = 2) -> float:
+def refine_shaft_hz(
+    signal: np.ndarray, fs: float, shaft_hz: float, *, iterations: int = 2
+) -> float:
     """Refine a shaft-frequency estimate [Hz] by the phase slope between two halves.
 
     Parameters
@@ -307,8 +308,6 @@ def refine_shaft_hz(signal: np.ndarray, fs: float, shaft_hz: float, *,
         if K < 1:
             return f
         c1 = synchronous_fit(x[:, :h], fs, f, K).coefficients
-        c2 = synchronous_fit(x[:, h:2 * h], fs, f, K).coefficients
+        c2 = synchronous_fit(x[:, h : 2 * h], fs, f, K).coefficients
         f = f + _phase_slope(c1, c2, h / fs, f)
     return f
-
-

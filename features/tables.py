@@ -45,18 +45,25 @@ def is_table(X: Any) -> bool:
         return False
     if "fs" in X.columns:
         return True
-    return len(X) > 0 and any(X[c].dtype == object and is_array_cell(X[c].iloc[0])
-                              for c in X.columns)
+    return len(X) > 0 and any(
+        X[c].dtype == object and is_array_cell(X[c].iloc[0]) for c in X.columns
+    )
 
 
 def channel_columns(X: pd.DataFrame) -> list[str]:
     """The columns of a table whose cells hold sample arrays, in table order."""
-    return [str(c) for c in X.columns if X[c].dtype == object and len(X)
-            and is_array_cell(X[c].iloc[0])]
+    return [
+        str(c) for c in X.columns if X[c].dtype == object and len(X) and is_array_cell(X[c].iloc[0])
+    ]
 
 
-def recording_table(channels: Mapping[str, Any], fs: float, shaft_hz: float | None = None, *,
-                    recording_id: str = "recording") -> pd.DataFrame:
+def recording_table(
+    channels: Mapping[str, Any],
+    fs: float,
+    shaft_hz: float | None = None,
+    *,
+    recording_id: str = "recording",
+) -> pd.DataFrame:
     """A one-row recordings table from a mapping ``{channel: samples}``.
 
     Parameters
@@ -73,22 +80,29 @@ def recording_table(channels: Mapping[str, Any], fs: float, shaft_hz: float | No
     if not isinstance(channels, Mapping) or not channels:
         raise ValueError("channels must be a non-empty mapping {name: 1-D array}")
     if fs is None or not (isinstance(fs, int | float | np.number) and math.isfinite(fs) and fs > 0):
-        raise ValueError(f"recording {recording_id!r}: fs must be a positive sampling rate [Hz], "
-                         f"got {fs!r}")
+        raise ValueError(
+            f"recording {recording_id!r}: fs must be a positive sampling rate [Hz], got {fs!r}"
+        )
     omega = math.nan if shaft_hz is None else 2 * math.pi * float(shaft_hz)
     row: dict[str, Any] = {"recording_id": recording_id, "fs": float(fs), "omega": omega}
     for name, samples in channels.items():
         arr = np.asarray(samples, dtype=float)
         if arr.ndim != 1:
-            raise ValueError(f"recording {recording_id!r}, channel {name}: samples must be 1-D, "
-                             f"got shape {arr.shape}")
+            raise ValueError(
+                f"recording {recording_id!r}, channel {name}: samples must be 1-D, "
+                f"got shape {arr.shape}"
+            )
         row[str(name)] = arr
     return pd.DataFrame({k: [v] for k, v in row.items()})
 
 
-def table_recordings(X: pd.DataFrame, channels: Sequence[str], *, fs: float | None = None,
-                     shaft_hz: float | None = None
-                     ) -> tuple[list[RecordingArrays], pd.Index, pd.DataFrame | None]:
+def table_recordings(
+    X: pd.DataFrame,
+    channels: Sequence[str],
+    *,
+    fs: float | None = None,
+    shaft_hz: float | None = None,
+) -> tuple[list[RecordingArrays], pd.Index, pd.DataFrame | None]:
     """The recordings of a table, its index, and its grouping columns (or None).
 
     Parameters
@@ -120,22 +134,30 @@ def table_recordings(X: pd.DataFrame, channels: Sequence[str], *, fs: float | No
     if missing:
         raise ValueError(f"channel column(s) {', '.join(missing)} missing from the table")
     if "fs" not in X.columns and fs is None:
-        raise ValueError("the recordings table has no 'fs' column [Hz] (and no "
-                         "FeatureExtractor(fs=...) is set)")
+        raise ValueError(
+            "the recordings table has no 'fs' column [Hz] (and no FeatureExtractor(fs=...) is set)"
+        )
     n = len(X)
     has_id = "recording_id" in X.columns
     ids = X["recording_id"].astype(str).tolist() if has_id else [f"row {i}" for i in X.index]
-    fs_all = (pd.to_numeric(X["fs"], errors="coerce").to_numpy(float) if "fs" in X.columns
-              else np.full(n, float(fs)))
-    omega = (pd.to_numeric(X["omega"], errors="coerce").to_numpy(float)
-             if "omega" in X.columns else np.full(n, np.nan))
+    fs_all = (
+        pd.to_numeric(X["fs"], errors="coerce").to_numpy(float)
+        if "fs" in X.columns
+        else np.full(n, float(fs))
+    )
+    omega = (
+        pd.to_numeric(X["omega"], errors="coerce").to_numpy(float)
+        if "omega" in X.columns
+        else np.full(n, np.nan)
+    )
     cols = [X[c].to_numpy() for c in channels]
     recs = []
     for i in range(n):
         label = f"recording {ids[i]!r}" if has_id else ids[i]
         if not (math.isfinite(fs_all[i]) and fs_all[i] > 0):
-            raise ValueError(f"{label}: fs must be a positive sampling rate [Hz], "
-                             f"got {X['fs'].iloc[i]!r}")
+            raise ValueError(
+                f"{label}: fs must be a positive sampling rate [Hz], got {X['fs'].iloc[i]!r}"
+            )
         arrays = []
         for c, col in zip(channels, cols, strict=True):
             try:
@@ -143,8 +165,7 @@ def table_recordings(X: pd.DataFrame, channels: Sequence[str], *, fs: float | No
             except (TypeError, ValueError):
                 raise ValueError(f"{label}, channel {c}: samples are not numbers") from None
             if a.ndim != 1:
-                raise ValueError(f"{label}, channel {c}: samples must be 1-D, got shape "
-                                 f"{a.shape}")
+                raise ValueError(f"{label}, channel {c}: samples must be 1-D, got shape {a.shape}")
             arrays.append(a)
         sizes = [a.size for a in arrays]
         if len(set(sizes)) > 1:
@@ -152,8 +173,9 @@ def table_recordings(X: pd.DataFrame, channels: Sequence[str], *, fs: float | No
             raise ValueError(f"{label}, channels of different lengths ({lengths} samples)")
         shaft = omega[i] / (2 * math.pi) if math.isfinite(omega[i]) else shaft_hz
         if shaft is not None and not (math.isfinite(shaft) and shaft > 0):
-            raise ValueError(f"{label}: omega must be a positive shaft speed [rad/s], "
-                             f"got {omega[i]!r}")
+            raise ValueError(
+                f"{label}: omega must be a positive shaft speed [rad/s], got {omega[i]!r}"
+            )
         recs.append(RecordingArrays(label, np.vstack(arrays), float(fs_all[i]), shaft))
     meta = None
     if all(c in X.columns for c in META_COLUMNS):

@@ -82,11 +82,17 @@ class Trajectory:
     def descriptors(self, plane: str = "xv", *, n_fourier: int = 3) -> dict[str, float]:
         """:func:`features.trajectory_descriptors` of the ``"xv"`` or ``"va"`` plane."""
         if plane == "xv":
-            return trajectory_descriptors(self.displacement, self.velocity,
-                                          cycles=self.n_pistons, n_fourier=n_fourier)
+            return trajectory_descriptors(
+                self.displacement, self.velocity, cycles=self.n_pistons, n_fourier=n_fourier
+            )
         if plane == "va":
-            return trajectory_descriptors(self.velocity, self.acceleration, cycles=self.n_pistons,
-                                          n_fourier=n_fourier, labels=("v", "a"))
+            return trajectory_descriptors(
+                self.velocity,
+                self.acceleration,
+                cycles=self.n_pistons,
+                n_fourier=n_fourier,
+                labels=("v", "a"),
+            )
         raise ValueError(f"plane must be 'xv' or 'va', got {plane!r}")
 
 
@@ -127,8 +133,9 @@ def trajectories(
     at a known shaft frequency ``shaft_hz`` [Hz]; ``acceleration`` (C, N) in
     [m/s^2] at ``fs`` [Hz]. Returns ``(x, v, a, coefficients, revolutions)``.
     """
-    c, R = synchronous_orders(acceleration, fs, shaft_hz, max_order,
-                              min_revolutions=min_revolutions)
+    c, R = synchronous_orders(
+        acceleration, fs, shaft_hz, max_order, min_revolutions=min_revolutions
+    )
     a = synthesize_revolution(integrate_orders(c, shaft_hz, 0), samples_per_rev)
     v = synthesize_revolution(integrate_orders(c, shaft_hz, 1), samples_per_rev)
     x = synthesize_revolution(integrate_orders(c, shaft_hz, 2), samples_per_rev)
@@ -202,11 +209,20 @@ def phase_trajectory(
         )
     K = _resolve_orders(fs, shaft_hz, n, max_order)
     S = default_samples_per_rev(K) if samples_per_rev is None else int(samples_per_rev)
-    d, v, a, c, R = trajectories(x, fs, shaft_hz, max_order=K, samples_per_rev=S,
-                                 min_revolutions=min_revolutions)
-    return Trajectory(displacement=d, velocity=v, acceleration=a, shaft_hz=shaft_hz,
-                      revolutions=R, shaft_hz_estimated=estimated, speed_score=score,
-                      n_pistons=n, coefficients=c)
+    d, v, a, c, R = trajectories(
+        x, fs, shaft_hz, max_order=K, samples_per_rev=S, min_revolutions=min_revolutions
+    )
+    return Trajectory(
+        displacement=d,
+        velocity=v,
+        acceleration=a,
+        shaft_hz=shaft_hz,
+        revolutions=R,
+        shaft_hz_estimated=estimated,
+        speed_score=score,
+        n_pistons=n,
+        coefficients=c,
+    )
 
 
 def check_signal(x: np.ndarray) -> None:

@@ -76,8 +76,9 @@ class LogAngleTransformer(TransformerMixin, BaseEstimator):
             med = np.where(np.isfinite(med) & (med > 0), med, 1.0)
             floor[ratio] = _FLOOR * med
         self.floor_ = floor
-        cols = [str(c) for c in names] if names is not None else [f"x{j}" for j in
-                                                                   range(A.shape[1])]
+        cols = (
+            [str(c) for c in names] if names is not None else [f"x{j}" for j in range(A.shape[1])]
+        )
         out = []
         for c, k in zip(cols, self.kinds_, strict=True):
             if k == "ratio":

@@ -59,6 +59,7 @@ def __getattr__(name: str):
         return getattr(twin, name)
     raise AttributeError(f"module 'models' has no attribute {name!r}")
 
+
 __all__ = [
     "CLASSIFIER_KINDS",
     "CNNClassifier",

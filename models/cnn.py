@@ -90,8 +90,12 @@ _LOG_FLOOR = 1e-4
 
 def is_recording_table(X: Any) -> bool:
     """True when ``X`` is a recording table: a DataFrame with ``fs``, ``omega`` and channels."""
-    return (isinstance(X, pd.DataFrame) and "fs" in X.columns and "omega" in X.columns
-            and any(is_channel_name(c) for c in X.columns))
+    return (
+        isinstance(X, pd.DataFrame)
+        and "fs" in X.columns
+        and "omega" in X.columns
+        and any(is_channel_name(c) for c in X.columns)
+    )
 
 
 def table_channels(table: pd.DataFrame) -> list[str]:
@@ -108,8 +112,9 @@ def _lowpass(up: int, down: int) -> np.ndarray:
     return h
 
 
-def resample_revolutions(x: np.ndarray, fs: float, shaft_hz: float,
-                         samples_per_rev: int) -> tuple[np.ndarray, float]:
+def resample_revolutions(
+    x: np.ndarray, fs: float, shaft_hz: float, samples_per_rev: int
+) -> tuple[np.ndarray, float]:
     """Resample signals ``x`` (channels, N) at ``fs`` [Hz] to ``samples_per_rev`` per revolution.
 
     The ratio ``samples_per_rev * shaft_hz / fs`` is approximated by a fraction
@@ -134,7 +139,7 @@ def resample_revolutions(x: np.ndarray, fs: float, shaft_hz: float,
     up, down = ratio.numerator, ratio.denominator
     y = scipy.signal.resample_poly(x, up, down, axis=-1, window=_lowpass(up, down))
     edge = int(math.ceil(10 * max(up, down) / down)) + 1  # half filter length, output samples
-    y = y[..., edge:y.shape[-1] - edge] if y.shape[-1] > 2 * edge else y[..., :0]
+    y = y[..., edge : y.shape[-1] - edge] if y.shape[-1] > 2 * edge else y[..., :0]
     return y, fs * up / down / shaft_hz
 
 
@@ -156,12 +161,19 @@ class _Net(nn.Module):
     """Circular convolutions (ReLU and max pooling between them, the last one linear), then
     global pooling of each channel to its mean and its log mean square, and a linear head."""
 
-    def __init__(self, n_channels: int, n_outputs: int, filters: tuple[int, ...],
-                 kernel_size: int, dropout: float) -> None:
+    def __init__(
+        self,
+        n_channels: int,
+        n_outputs: int,
+        filters: tuple[int, ...],
+        kernel_size: int,
+        dropout: float,
+    ) -> None:
         super().__init__()
         widths = (n_channels, *filters)
-        self.convs = nn.ModuleList(_CircularConv(a, b, kernel_size)
-                                   for a, b in zip(widths[:-1], widths[1:], strict=True))
+        self.convs = nn.ModuleList(
+            _CircularConv(a, b, kernel_size) for a, b in zip(widths[:-1], widths[1:], strict=True)
+        )
         self.dropout = nn.Dropout(dropout)
         self.head = nn.Linear(2 * widths[-1], n_outputs)
 
@@ -216,15 +228,30 @@ class _CNNBase(BaseEstimator):
 
     _task = ""  # "classification" | "regression"
 
-    def __init__(self, *, channels: tuple[str, ...] | None = None, revolutions: int = 1,
-                 samples_per_rev: int = 256, input: str = "average", averages: int = 1,
-                 normalization: str = "channel",
-                 filters: tuple[int, ...] = (16, 32, 64), kernel_size: int = 7,
-                 dropout: float = 0.1, max_epochs: int = 60, batch_size: int = 64,
-                 learning_rate: float = 3e-3, weight_decay: float = 1e-4,
-                 validation_fraction: float = 0.2, patience: int = 8,
-                 max_windows: int | None = None, random_state: int = 0, device: str = "auto",
-                 num_threads: int | None = None, verbose: bool = False) -> None:
+    def __init__(
+        self,
+        *,
+        channels: tuple[str, ...] | None = None,
+        revolutions: int = 1,
+        samples_per_rev: int = 256,
+        input: str = "average",
+        averages: int = 1,
+        normalization: str = "channel",
+        filters: tuple[int, ...] = (16, 32, 64),
+        kernel_size: int = 7,
+        dropout: float = 0.1,
+        max_epochs: int = 60,
+        batch_size: int = 64,
+        learning_rate: float = 3e-3,
+        weight_decay: float = 1e-4,
+        validation_fraction: float = 0.2,
+        patience: int = 8,
+        max_windows: int | None = None,
+        random_state: int = 0,
+        device: str = "auto",
+        num_threads: int | None = None,
+        verbose: bool = False,
+    ) -> None:
         self.channels = channels
         self.revolutions = revolutions
         self.samples_per_rev = samples_per_rev
@@ -253,8 +280,15 @@ class _CNNBase(BaseEstimator):
             if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
 
-        for name in ("revolutions", "samples_per_rev", "kernel_size", "max_epochs",
-                     "batch_size", "patience", "averages"):
+        for name in (
+            "revolutions",
+            "samples_per_rev",
+            "kernel_size",
+            "max_epochs",
+            "batch_size",
+            "patience",
+            "averages",
+        ):
             positive_int(name)
         if self.input not in ("average", "resampled"):
             raise ValueError(f"input must be 'average' or 'resampled', got {self.input!r}")
@@ -263,18 +297,22 @@ class _CNNBase(BaseEstimator):
         if self.max_windows is not None:
             positive_int("max_windows")
         if self.normalization not in ("channel", "window"):
-            raise ValueError("normalization must be 'channel' or 'window', "
-                             f"got {self.normalization!r}")
+            raise ValueError(
+                f"normalization must be 'channel' or 'window', got {self.normalization!r}"
+            )
         f = tuple(self.filters) if isinstance(self.filters, list | tuple) else ()
-        if not f or any(isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1
-                        for v in f):
-            raise ValueError(f"filters must be a non-empty tuple of positive ints, "
-                             f"got {self.filters!r}")
+        if not f or any(
+            isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1 for v in f
+        ):
+            raise ValueError(
+                f"filters must be a non-empty tuple of positive ints, got {self.filters!r}"
+            )
         if not 0.0 <= float(self.dropout) < 1.0:
             raise ValueError(f"dropout must lie in [0, 1), got {self.dropout!r}")
         if not 0.0 <= float(self.validation_fraction) < 1.0:
-            raise ValueError(f"validation_fraction must lie in [0, 1), "
-                             f"got {self.validation_fraction!r}")
+            raise ValueError(
+                f"validation_fraction must lie in [0, 1), got {self.validation_fraction!r}"
+            )
         for name in ("learning_rate", "weight_decay"):
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v >= 0) or (name == "learning_rate" and v == 0):
@@ -295,16 +333,22 @@ class _CNNBase(BaseEstimator):
     def _window_length(self) -> int:
         return int(self.revolutions) * int(self.samples_per_rev)
 
-    def _table_windows(self, table: pd.DataFrame, channels: list[str]
-                       ) -> tuple[np.ndarray, np.ndarray]:
+    def _table_windows(
+        self, table: pd.DataFrame, channels: list[str]
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Windows (W, C, L) of whole revolutions and the row index (W,) of each."""
         missing = [c for c in channels if c not in table.columns]
         if missing:
-            raise ValueError(f"recording table lacks channel column(s) {', '.join(missing)} "
-                             f"that the model uses ({', '.join(channels)})")
+            raise ValueError(
+                f"recording table lacks channel column(s) {', '.join(missing)} "
+                f"that the model uses ({', '.join(channels)})"
+            )
         L = self._window_length
-        names = (table["recording_id"].astype(str).to_numpy() if "recording_id" in table.columns
-                 else np.array([f"row {i}" for i in range(len(table))]))
+        names = (
+            table["recording_id"].astype(str).to_numpy()
+            if "recording_id" in table.columns
+            else np.array([f"row {i}" for i in range(len(table))])
+        )
         fs_all = pd.to_numeric(table["fs"], errors="coerce").to_numpy(float)
         om_all = pd.to_numeric(table["omega"], errors="coerce").to_numpy(float)
         wins, rows = [], []
@@ -313,8 +357,9 @@ class _CNNBase(BaseEstimator):
             if not (math.isfinite(fs) and fs > 0):
                 raise ValueError(f"recording {name}: fs must be a positive rate [Hz], got {fs!r}")
             if not (math.isfinite(omega) and omega > 0):
-                raise ValueError(f"recording {name}: omega must be a positive shaft speed "
-                                 f"[rad/s], got {omega!r}")
+                raise ValueError(
+                    f"recording {name}: omega must be a positive shaft speed [rad/s], got {omega!r}"
+                )
             sigs = []
             for c in channels:
                 cell = table[c].iloc[i]
@@ -330,25 +375,29 @@ class _CNNBase(BaseEstimator):
                 wins.extend(avg)
                 rows.extend([i] * len(avg))
                 continue
-            y, per_rev = resample_revolutions(np.stack(sigs), fs, omega / (2 * math.pi),
-                                              int(self.samples_per_rev))
+            y, per_rev = resample_revolutions(
+                np.stack(sigs), fs, omega / (2 * math.pi), int(self.samples_per_rev)
+            )
             step = per_rev * int(self.revolutions)  # one window of whole revolutions
             k = int((y.shape[-1] - L) // step) + 1 if y.shape[-1] >= L else 0
             if k == 0:
                 revs = n * omega / (2 * math.pi * fs)
-                raise ValueError(f"recording {name}: {revs:.2f} revolutions, fewer than a window "
-                                 f"of {self.revolutions} (plus the resampling edges)")
+                raise ValueError(
+                    f"recording {name}: {revs:.2f} revolutions, fewer than a window "
+                    f"of {self.revolutions} (plus the resampling edges)"
+                )
             starts = np.round(np.arange(k) * step).astype(int)
             starts = starts[starts + L <= y.shape[-1]]
             if self.max_windows is not None and starts.size > self.max_windows:
                 pick = np.linspace(0, starts.size - 1, int(self.max_windows)).round().astype(int)
                 starts = starts[pick]
-            wins.extend(y[:, s:s + L] for s in starts)
+            wins.extend(y[:, s : s + L] for s in starts)
             rows.extend([i] * len(starts))
         return np.stack(wins).astype(np.float32), np.asarray(rows, dtype=np.int64)
 
-    def _averaged_windows(self, x: np.ndarray, fs: float, shaft_hz: float,
-                          name: str) -> list[np.ndarray]:
+    def _averaged_windows(
+        self, x: np.ndarray, fs: float, shaft_hz: float, name: str
+    ) -> list[np.ndarray]:
         """Exact synchronous averages of ``averages`` consecutive parts, on the angle grid."""
         from features import synchronous_fit, synthesize_revolution
         from features.integrate import highest_order
@@ -356,14 +405,15 @@ class _CNNBase(BaseEstimator):
         S = int(self.samples_per_rev)
         K = min(S // 2 - 1, highest_order(fs, shaft_hz))
         if K < 1:
-            raise ValueError(f"recording {name}: fs = {fs:g} Hz holds no shaft order below "
-                             "its Nyquist frequency")
+            raise ValueError(
+                f"recording {name}: fs = {fs:g} Hz holds no shaft order below its Nyquist frequency"
+            )
         parts = int(self.averages)
         n = x.shape[-1] // parts
         out = []
         for j in range(parts):
             try:
-                fit = synchronous_fit(x[:, j * n:(j + 1) * n], fs, shaft_hz, K, min_revolutions=1)
+                fit = synchronous_fit(x[:, j * n : (j + 1) * n], fs, shaft_hz, K, min_revolutions=1)
             except ValueError as exc:
                 raise ValueError(f"recording {name}: {exc}") from None
             rev = synthesize_revolution(fit.coefficients, S)
@@ -374,11 +424,11 @@ class _CNNBase(BaseEstimator):
         """Windows (W, C, L) float32, the recording index of each window, and the recordings."""
         if is_recording_table(X):
             if fit:
-                chans = (list(self.channels) if self.channels is not None
-                         else table_channels(X))
+                chans = list(self.channels) if self.channels is not None else table_channels(X)
                 if not chans or not all(is_channel_name(c) for c in chans):
-                    raise ValueError(f"channels must name channel columns like 'P1_x', "
-                                     f"got {self.channels!r}")
+                    raise ValueError(
+                        f"channels must name channel columns like 'P1_x', got {self.channels!r}"
+                    )
                 self.channels_ = tuple(chans)
                 self.input_kind_ = "table"
                 self.window_shape_ = (len(chans), self._window_length)
@@ -407,8 +457,10 @@ class _CNNBase(BaseEstimator):
         if fit:
             self.window_shape_ = tuple(int(v) for v in arr.shape[1:])
         elif tuple(arr.shape[1:]) != tuple(expected):
-            raise ValueError(f"X has windows of shape {tuple(arr.shape[1:])} (channels, "
-                             f"samples), but {type(self).__name__} is expecting {tuple(expected)}")
+            raise ValueError(
+                f"X has windows of shape {tuple(arr.shape[1:])} (channels, "
+                f"samples), but {type(self).__name__} is expecting {tuple(expected)}"
+            )
         n = arr.shape[0]
         return arr.astype(np.float32), np.arange(n), n
 
@@ -426,8 +478,9 @@ class _CNNBase(BaseEstimator):
         return (W - self.channel_mean_[None, :, None]) / self.channel_scale_[None, :, None]
 
     # ------------------------------------------------------------ training --
-    def _validation_mask(self, X: Any, y_rec: np.ndarray, n: int,
-                         rng: np.random.Generator) -> np.ndarray:
+    def _validation_mask(
+        self, X: Any, y_rec: np.ndarray, n: int, rng: np.random.Generator
+    ) -> np.ndarray:
         """Boolean mask over recordings of the validation part (all False: no validation)."""
         mask = np.zeros(n, dtype=bool)
         frac = float(self.validation_fraction)
@@ -456,8 +509,9 @@ class _CNNBase(BaseEstimator):
     def _fit(self, X: Any, y: Any) -> _CNNBase:
         self._check_params()
         if y is None:
-            raise ValueError(f"{type(self).__name__} requires y to be passed, "
-                             "but the target y is None")
+            raise ValueError(
+                f"{type(self).__name__} requires y to be passed, but the target y is None"
+            )
         W, rows, n = self._windows(X, fit=True)
         y_rec = self._encode_y(y, n)
         rng = np.random.default_rng(self.random_state)
@@ -467,21 +521,34 @@ class _CNNBase(BaseEstimator):
         self.device_ = str(dev)
         seed = int(np.random.default_rng(self.random_state).integers(2**31 - 1))
         with _torch_context(dev, seed, self.num_threads):
-            net = _Net(W.shape[1], self._n_outputs(), tuple(int(f) for f in self.filters),
-                       int(self.kernel_size), float(self.dropout)).to(dev)
+            net = _Net(
+                W.shape[1],
+                self._n_outputs(),
+                tuple(int(f) for f in self.filters),
+                int(self.kernel_size),
+                float(self.dropout),
+            ).to(dev)
             self._train(net, W, y_rec[rows], val_rec[rows], dev, rng)
         self.network_ = net.cpu().eval()
         return self
 
-    def _train(self, net: _Net, W: np.ndarray, y_win: np.ndarray, val_win: np.ndarray,
-               dev: torch.device, rng: np.random.Generator) -> None:
+    def _train(
+        self,
+        net: _Net,
+        W: np.ndarray,
+        y_win: np.ndarray,
+        val_win: np.ndarray,
+        dev: torch.device,
+        rng: np.random.Generator,
+    ) -> None:
         Xt = torch.from_numpy(np.ascontiguousarray(W[~val_win])).to(dev)
         yt = torch.from_numpy(y_win[~val_win]).to(dev)
         has_val = bool(val_win.any())
         Xv = torch.from_numpy(np.ascontiguousarray(W[val_win])).to(dev) if has_val else None
         yv = torch.from_numpy(y_win[val_win]).to(dev) if has_val else None
-        opt = torch.optim.Adam(net.parameters(), lr=float(self.learning_rate),
-                               weight_decay=float(self.weight_decay))
+        opt = torch.optim.Adam(
+            net.parameters(), lr=float(self.learning_rate), weight_decay=float(self.weight_decay)
+        )
         best, best_state, best_epoch, wait = math.inf, None, 0, 0
         self.history_ = []
         bs = int(self.batch_size)
@@ -490,7 +557,7 @@ class _CNNBase(BaseEstimator):
             order = torch.from_numpy(rng.permutation(len(Xt))).to(dev)
             total = 0.0
             for s in range(0, len(Xt), bs):
-                idx = order[s:s + bs]
+                idx = order[s : s + bs]
                 opt.zero_grad()
                 loss = self._loss(net(Xt[idx]), yt[idx])
                 loss.backward()
@@ -500,8 +567,13 @@ class _CNNBase(BaseEstimator):
             if has_val:
                 net.eval()
                 with torch.no_grad():
-                    val = float(sum(self._loss(net(Xv[s:s + bs]), yv[s:s + bs]) * len(yv[s:s + bs])
-                                    for s in range(0, len(Xv), bs)) / len(Xv))
+                    val = float(
+                        sum(
+                            self._loss(net(Xv[s : s + bs]), yv[s : s + bs]) * len(yv[s : s + bs])
+                            for s in range(0, len(Xv), bs)
+                        )
+                        / len(Xv)
+                    )
                 record["val_loss"] = val
                 if val < best - 1e-7:
                     best, best_epoch, wait = val, epoch, 0
@@ -510,8 +582,10 @@ class _CNNBase(BaseEstimator):
                     wait += 1
             self.history_.append(record)
             if self.verbose:
-                print(f"epoch {epoch}: " + ", ".join(f"{k} {v:.4g}" for k, v in record.items()
-                                                      if k != "epoch"))
+                print(
+                    f"epoch {epoch}: "
+                    + ", ".join(f"{k} {v:.4g}" for k, v in record.items() if k != "epoch")
+                )
             if has_val and wait >= int(self.patience):
                 break
         if best_state is not None:
@@ -530,7 +604,7 @@ class _CNNBase(BaseEstimator):
         outs = []
         with torch.no_grad(), _threads(self.num_threads):
             for s in range(0, len(W), 256):
-                xb = torch.from_numpy(np.ascontiguousarray(W[s:s + 256]))
+                xb = torch.from_numpy(np.ascontiguousarray(W[s : s + 256]))
                 outs.append((net.embed(xb) if what == "embed" else net(xb)).numpy())
         return np.concatenate(outs), rows, n
 
@@ -563,9 +637,12 @@ class _CNNBase(BaseEstimator):
         if params["channels"] is not None:
             params["channels"] = [str(c) for c in params["channels"]]
         attrs: dict[str, Any] = {
-            "input_kind_": self.input_kind_, "channels_": list(self.channels_),
+            "input_kind_": self.input_kind_,
+            "channels_": list(self.channels_),
             "window_shape_": list(self.window_shape_) if hasattr(self, "window_shape_") else None,
-            "device_": self.device_, "n_epochs_": self.n_epochs_, "best_epoch_": self.best_epoch_,
+            "device_": self.device_,
+            "n_epochs_": self.n_epochs_,
+            "best_epoch_": self.best_epoch_,
             "history_": self.history_,
         }
         if hasattr(self, "n_features_in_"):
@@ -573,15 +650,25 @@ class _CNNBase(BaseEstimator):
         if hasattr(self, "feature_names_in_"):
             attrs["feature_names_in_"] = [str(v) for v in self.feature_names_in_]
         attrs.update(self._target_state())
-        tensors = {f"network.{k}": v.detach().cpu().contiguous()
-                   for k, v in self.network_.state_dict().items()}
+        tensors = {
+            f"network.{k}": v.detach().cpu().contiguous()
+            for k, v in self.network_.state_dict().items()
+        }
         tensors["channel_mean_"] = torch.from_numpy(self.channel_mean_.copy())
         tensors["channel_scale_"] = torch.from_numpy(self.channel_scale_.copy())
-        arch = {"n_channels": int(self.channel_mean_.size), "n_outputs": self._n_outputs(),
-                "filters": params["filters"], "kernel_size": int(self.kernel_size),
-                "dropout": float(self.dropout)}
-        return {"class": type(self).__name__, "params": params, "architecture": arch,
-                "attributes": attrs}, tensors
+        arch = {
+            "n_channels": int(self.channel_mean_.size),
+            "n_outputs": self._n_outputs(),
+            "filters": params["filters"],
+            "kernel_size": int(self.kernel_size),
+            "dropout": float(self.dropout),
+        }
+        return {
+            "class": type(self).__name__,
+            "params": params,
+            "architecture": arch,
+            "attributes": attrs,
+        }, tensors
 
     @classmethod
     def _from_state(cls, state: dict, tensors: dict[str, torch.Tensor]) -> _CNNBase:
@@ -603,9 +690,14 @@ class _CNNBase(BaseEstimator):
         for k, v in attrs.items():
             setattr(est, k, v)
         a = state["architecture"]
-        net = _Net(int(a["n_channels"]), int(a["n_outputs"]), tuple(a["filters"]),
-                   int(a["kernel_size"]), float(a["dropout"]))
-        sd = {k[len("network."):]: v for k, v in tensors.items() if k.startswith("network.")}
+        net = _Net(
+            int(a["n_channels"]),
+            int(a["n_outputs"]),
+            tuple(a["filters"]),
+            int(a["kernel_size"]),
+            float(a["dropout"]),
+        )
+        sd = {k[len("network.") :]: v for k, v in tensors.items() if k.startswith("network.")}
         net.load_state_dict(sd, strict=True)
         est.network_ = net.eval()
         est.channel_mean_ = tensors["channel_mean_"].numpy().copy()

@@ -74,8 +74,11 @@ PHYSICS_VARIANCE = 0.99
 
 def extractor_params(variant: str, feature_params: Mapping | None) -> dict[str, Any]:
     """The ``FeatureExtractor`` hyperparameters of a variant's feature stage."""
-    return ({"scale_free": variant == "scale_free", "baseline": variant == "baseline"}
-            | DEFAULT_FEATURES | dict(feature_params or {}))
+    return (
+        {"scale_free": variant == "scale_free", "baseline": variant == "baseline"}
+        | DEFAULT_FEATURES
+        | dict(feature_params or {})
+    )
 
 
 def _extractor(variant: str, extractor: Any, feature_params: Mapping | None) -> Any:
@@ -95,8 +98,9 @@ def _check(kind: str, variant: str, kinds: tuple[str, ...], what: str) -> None:
         raise ValueError("the CNN has no 'baseline' variant (use 'plain' or 'scale_free')")
 
 
-def _pipeline(variant: str, extractor: Any, feature_params: Mapping | None, model: Any,
-              physics: bool | None) -> Pipeline:
+def _pipeline(
+    variant: str, extractor: Any, feature_params: Mapping | None, model: Any, physics: bool | None
+) -> Pipeline:
     from features import LogAngleTransformer
 
     ext = _extractor(variant, extractor, feature_params)
@@ -104,18 +108,36 @@ def _pipeline(variant: str, extractor: Any, feature_params: Mapping | None, mode
         physics = variant in ("plain", "scale_free") and extractor is None
     if physics:
         if variant == "baseline":
-            raise ValueError("physics=True is for the plain and scale_free variants (the "
-                             "baseline variant removes the unit's spread by its reference)")
-        return Pipeline([("features", PhysicsProjection(extractor=ext,
-                                                        variance=PHYSICS_VARIANCE)),
-                         ("model", model)])
-    return Pipeline([("features", ext), ("additive", LogAngleTransformer()),
-                     ("scale", StandardScaler()), ("model", model)])
+            raise ValueError(
+                "physics=True is for the plain and scale_free variants (the "
+                "baseline variant removes the unit's spread by its reference)"
+            )
+        return Pipeline(
+            [
+                ("features", PhysicsProjection(extractor=ext, variance=PHYSICS_VARIANCE)),
+                ("model", model),
+            ]
+        )
+    return Pipeline(
+        [
+            ("features", ext),
+            ("additive", LogAngleTransformer()),
+            ("scale", StandardScaler()),
+            ("model", model),
+        ]
+    )
 
 
-def make_classifier(kind: str, *, variant: str = "plain", random_state: int = 0,
-                    feature_params: Mapping | None = None, extractor: Any = None,
-                    physics: bool | None = None, **kw: Any) -> Any:
+def make_classifier(
+    kind: str,
+    *,
+    variant: str = "plain",
+    random_state: int = 0,
+    feature_params: Mapping | None = None,
+    extractor: Any = None,
+    physics: bool | None = None,
+    **kw: Any,
+) -> Any:
     """An unfitted wear-state classifier (grade or ``beyond_limit``).
 
     Parameters
@@ -148,22 +170,45 @@ def make_classifier(kind: str, *, variant: str = "plain", random_state: int = 0,
         params = {"normalization": "window" if variant == "scale_free" else "channel"} | kw
         return CNNClassifier(random_state=random_state, **params)
     if kind == "forest":
-        model = ExtraTreesClassifier(**({"n_estimators": 300, "max_features": 0.3,
-                                         "class_weight": "balanced",
-                                         "random_state": random_state} | kw))
+        model = ExtraTreesClassifier(
+            **(
+                {
+                    "n_estimators": 300,
+                    "max_features": 0.3,
+                    "class_weight": "balanced",
+                    "random_state": random_state,
+                }
+                | kw
+            )
+        )
     elif kind == "gbm":
-        model = HistGradientBoostingClassifier(**({"max_iter": 300, "learning_rate": 0.05,
-                                                   "max_leaf_nodes": 8,
-                                                   "l2_regularization": 1.0,
-                                                   "random_state": random_state} | kw))
+        model = HistGradientBoostingClassifier(
+            **(
+                {
+                    "max_iter": 300,
+                    "learning_rate": 0.05,
+                    "max_leaf_nodes": 8,
+                    "l2_regularization": 1.0,
+                    "random_state": random_state,
+                }
+                | kw
+            )
+        )
     else:
         model = GroupedLogisticCV(**kw)
     return _pipeline(variant, extractor, feature_params, model, physics)
 
 
-def make_regressor(kind: str, *, variant: str = "plain", random_state: int = 0,
-                   feature_params: Mapping | None = None, extractor: Any = None,
-                   physics: bool | None = None, **kw: Any) -> Any:
+def make_regressor(
+    kind: str,
+    *,
+    variant: str = "plain",
+    random_state: int = 0,
+    feature_params: Mapping | None = None,
+    extractor: Any = None,
+    physics: bool | None = None,
+    **kw: Any,
+) -> Any:
     """An unfitted severity regressor; fit it on, and it predicts, ``log(wear_factor)``.
 
     Parameters as ``make_classifier``, with ``kind`` in ``"forest"``
@@ -175,13 +220,22 @@ def make_regressor(kind: str, *, variant: str = "plain", random_state: int = 0,
         params = {"normalization": "window" if variant == "scale_free" else "channel"} | kw
         return CNNRegressor(random_state=random_state, **params)
     if kind == "forest":
-        model = ExtraTreesRegressor(**({"n_estimators": 300, "max_features": 0.3,
-                                        "random_state": random_state} | kw))
+        model = ExtraTreesRegressor(
+            **({"n_estimators": 300, "max_features": 0.3, "random_state": random_state} | kw)
+        )
     else:
-        model = HistGradientBoostingRegressor(**({"max_iter": 300, "learning_rate": 0.05,
-                                                  "max_leaf_nodes": 8,
-                                                  "l2_regularization": 1.0,
-                                                  "random_state": random_state} | kw))
+        model = HistGradientBoostingRegressor(
+            **(
+                {
+                    "max_iter": 300,
+                    "learning_rate": 0.05,
+                    "max_leaf_nodes": 8,
+                    "l2_regularization": 1.0,
+                    "random_state": random_state,
+                }
+                | kw
+            )
+        )
     return _pipeline(variant, extractor, feature_params, model, physics)
 
 

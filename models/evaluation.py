@@ -32,8 +32,9 @@ TARGETS: tuple[str, ...] = ("grade", "beyond_limit", "severity")
 
 
 # ---------------------------------------------------------------- targets --
-def target_values(table: pd.DataFrame, target: str, *,
-                  limit_factor: float | None = None) -> np.ndarray:
+def target_values(
+    table: pd.DataFrame, target: str, *, limit_factor: float | None = None
+) -> np.ndarray:
     """The target of each row: grade names, ``beyond_limit`` (bool) or ``log(wear_factor)``.
 
     For ``"severity"`` with ``limit_factor`` [1], the log factor is capped at
@@ -97,8 +98,9 @@ def _positive(labels: Sequence) -> Any:
     return True if any(v is True or v is np.True_ for v in labels) else labels[-1]
 
 
-def classification_metrics(y_true: Any, y_pred: Any, *, proba: np.ndarray | None = None,
-                           labels: Sequence | None = None) -> dict:
+def classification_metrics(
+    y_true: Any, y_pred: Any, *, proba: np.ndarray | None = None, labels: Sequence | None = None
+) -> dict:
     """Accuracy, macro-F1, confusion matrix and, for a binary detector, ROC-AUC and Brier score.
 
     Parameters
@@ -120,13 +122,19 @@ def classification_metrics(y_true: Any, y_pred: Any, *, proba: np.ndarray | None
     """
     yt, yp = np.asarray(y_true), np.asarray(y_pred)
     if yt.shape != yp.shape or yt.ndim != 1:
-        raise ValueError(f"y_true and y_pred must be 1-D of equal length, got {yt.shape}, "
-                         f"{yp.shape}")
+        raise ValueError(
+            f"y_true and y_pred must be 1-D of equal length, got {yt.shape}, {yp.shape}"
+        )
     labs = list(labels) if labels is not None else sorted(set(yt.tolist()) | set(yp.tolist()))
     out: dict[str, Any] = {"n": int(yt.size)}
     if yt.size == 0:
-        return out | {"accuracy": None, "macro_f1": None, "labels": labs,
-                      "confusion_matrix": [[0] * len(labs) for _ in labs], "recall": {}}
+        return out | {
+            "accuracy": None,
+            "macro_f1": None,
+            "labels": labs,
+            "confusion_matrix": [[0] * len(labs) for _ in labs],
+            "recall": {},
+        }
     cm = skm.confusion_matrix(yt, yp, labels=labs)
     out["accuracy"] = float(np.mean(yt == yp))
     out["macro_f1"] = float(skm.f1_score(yt, yp, labels=labs, average="macro", zero_division=0))
@@ -134,8 +142,10 @@ def classification_metrics(y_true: Any, y_pred: Any, *, proba: np.ndarray | None
     out["confusion_matrix"] = cm.tolist()
     with np.errstate(invalid="ignore", divide="ignore"):
         rec = cm.diagonal() / cm.sum(axis=1)
-    out["recall"] = {str(_plain(v)): (None if not np.isfinite(r) else float(r))
-                     for v, r in zip(labs, rec, strict=True)}
+    out["recall"] = {
+        str(_plain(v)): (None if not np.isfinite(r) else float(r))
+        for v, r in zip(labs, rec, strict=True)
+    }
     if proba is not None and len(labs) == 2:
         p = np.asarray(proba, dtype=float)
         if p.shape != (yt.size, 2):
@@ -143,8 +153,9 @@ def classification_metrics(y_true: Any, y_pred: Any, *, proba: np.ndarray | None
         pos = _positive(labs)
         score = p[:, labs.index(pos)]
         is_pos = yt == pos
-        out["roc_auc"] = (float(skm.roc_auc_score(is_pos, score))
-                          if 0 < is_pos.sum() < is_pos.size else None)
+        out["roc_auc"] = (
+            float(skm.roc_auc_score(is_pos, score)) if 0 < is_pos.sum() < is_pos.size else None
+        )
         out["brier"] = float(np.mean((score - is_pos) ** 2))
     return out
 
@@ -158,17 +169,29 @@ def regression_metrics(y_true_log: Any, y_pred_log: Any) -> dict:
     yt = np.asarray(y_true_log, dtype=float)
     yp = np.asarray(y_pred_log, dtype=float)
     if yt.shape != yp.shape or yt.ndim != 1:
-        raise ValueError(f"y_true_log and y_pred_log must be 1-D of equal length, got "
-                         f"{yt.shape}, {yp.shape}")
+        raise ValueError(
+            f"y_true_log and y_pred_log must be 1-D of equal length, got {yt.shape}, {yp.shape}"
+        )
     if yt.size == 0:
-        return {"n": 0, "mae_log": None, "rmse_log": None, "median_ae_log": None, "r2": None,
-                "factor_error": None}
+        return {
+            "n": 0,
+            "mae_log": None,
+            "rmse_log": None,
+            "median_ae_log": None,
+            "r2": None,
+            "factor_error": None,
+        }
     err = yp - yt
     mae = float(np.mean(np.abs(err)))
     r2 = float(skm.r2_score(yt, yp)) if yt.size > 1 and np.ptp(yt) > 0 else None
-    return {"n": int(yt.size), "mae_log": mae, "rmse_log": float(np.sqrt(np.mean(err**2))),
-            "median_ae_log": float(np.median(np.abs(err))), "r2": r2,
-            "factor_error": float(math.exp(mae))}
+    return {
+        "n": int(yt.size),
+        "mae_log": mae,
+        "rmse_log": float(np.sqrt(np.mean(err**2))),
+        "median_ae_log": float(np.median(np.abs(err))),
+        "r2": r2,
+        "factor_error": float(math.exp(mae)),
+    }
 
 
 def severity_metrics(y_true_log: Any, y_pred_log: Any, limit_factor: float | None) -> dict:
@@ -204,13 +227,15 @@ def severity_metrics(y_true_log: Any, y_pred_log: Any, limit_factor: float | Non
     out["limit_factor"] = float(limit_factor)
     out["n_below_limit"] = int(below.sum())
     beyond = ~below
-    out["beyond_limit_reported"] = (float(np.mean(yp[beyond] >= cap - 1e-9))
-                                    if beyond.any() else None)
+    out["beyond_limit_reported"] = (
+        float(np.mean(yp[beyond] >= cap - 1e-9)) if beyond.any() else None
+    )
     return out
 
 
-def severity_reading(log_factor: float, limit_factor: float | None,
-                     interval_log: Sequence[float] | None = None) -> dict:
+def severity_reading(
+    log_factor: float, limit_factor: float | None, interval_log: Sequence[float] | None = None
+) -> dict:
     """How a severity prediction is reported: a factor, or ``>= limit`` at the limit.
 
     Returns ``{"severity": factor or None, "severity_at_limit": bool, "severity_interval":
@@ -222,14 +247,27 @@ def severity_reading(log_factor: float, limit_factor: float | None,
         lo_hi = [math.exp(log_factor + interval_log[0]), math.exp(log_factor + interval_log[1])]
     if limit_factor is not None and log_factor >= math.log(_limit(limit_factor)) - 1e-9:
         lo = None if lo_hi is None else min(lo_hi[0], float(limit_factor))
-        return {"severity": None, "severity_at_limit": True,
-                "severity_interval": None if lo is None else [lo, math.inf]}
-    return {"severity": math.exp(log_factor), "severity_at_limit": False,
-            "severity_interval": lo_hi}
+        return {
+            "severity": None,
+            "severity_at_limit": True,
+            "severity_interval": None if lo is None else [lo, math.inf],
+        }
+    return {
+        "severity": math.exp(log_factor),
+        "severity_at_limit": False,
+        "severity_interval": lo_hi,
+    }
 
 
-def metrics_by_snr(snr_db: Any, y_true: Any, y_pred: Any, *, proba: np.ndarray | None = None,
-                   task: str = "classification", labels: Sequence | None = None) -> pd.DataFrame:
+def metrics_by_snr(
+    snr_db: Any,
+    y_true: Any,
+    y_pred: Any,
+    *,
+    proba: np.ndarray | None = None,
+    task: str = "classification",
+    labels: Sequence | None = None,
+) -> pd.DataFrame:
     """The detectability curve: metrics at each SNR [dB] (``inf`` = noiseless), one row each.
 
     Columns: ``snr_db``, ``n``, and ``accuracy``, ``macro_f1`` (+ ``roc_auc`` for a
@@ -249,22 +287,33 @@ def metrics_by_snr(snr_db: Any, y_true: Any, y_pred: Any, *, proba: np.ndarray |
     for s in np.unique(snr):
         m = snr == s
         if task == "classification":
-            r = classification_metrics(yt[m], yp[m], labels=labs,
-                                       proba=None if proba is None else np.asarray(proba)[m])
-            row = {"snr_db": float(s), "n": r["n"], "accuracy": r["accuracy"],
-                   "macro_f1": r["macro_f1"]}
+            r = classification_metrics(
+                yt[m], yp[m], labels=labs, proba=None if proba is None else np.asarray(proba)[m]
+            )
+            row = {
+                "snr_db": float(s),
+                "n": r["n"],
+                "accuracy": r["accuracy"],
+                "macro_f1": r["macro_f1"],
+            }
             if "roc_auc" in r:
                 row["roc_auc"] = r["roc_auc"]
         else:
             r = regression_metrics(yt[m], yp[m])
-            row = {"snr_db": float(s), "n": r["n"], "mae_log": r["mae_log"],
-                   "rmse_log": r["rmse_log"], "r2": r["r2"]}
+            row = {
+                "snr_db": float(s),
+                "n": r["n"],
+                "mae_log": r["mae_log"],
+                "rmse_log": r["rmse_log"],
+                "r2": r["r2"],
+            }
         rows.append(row)
     return pd.DataFrame(rows)
 
 
-def reliability_curve(y_true: Any, proba: np.ndarray, labels: Sequence, *,
-                      n_bins: int = 10) -> pd.DataFrame:
+def reliability_curve(
+    y_true: Any, proba: np.ndarray, labels: Sequence, *, n_bins: int = 10
+) -> pd.DataFrame:
     """Reliability-diagram data: predicted probability against observed frequency, per bin.
 
     For two labels the predicted probability is that of the positive class
@@ -296,11 +345,18 @@ def reliability_curve(y_true: Any, proba: np.ndarray, labels: Sequence, *,
     for b in range(int(n_bins)):
         m = idx == b
         if m.any():
-            rows.append({"bin_lower": float(edges[b]), "bin_upper": float(edges[b + 1]),
-                         "count": int(m.sum()), "mean_predicted": float(conf[m].mean()),
-                         "observed_frequency": float(hit[m].mean())})
-    return pd.DataFrame(rows, columns=["bin_lower", "bin_upper", "count", "mean_predicted",
-                                       "observed_frequency"])
+            rows.append(
+                {
+                    "bin_lower": float(edges[b]),
+                    "bin_upper": float(edges[b + 1]),
+                    "count": int(m.sum()),
+                    "mean_predicted": float(conf[m].mean()),
+                    "observed_frequency": float(hit[m].mean()),
+                }
+            )
+    return pd.DataFrame(
+        rows, columns=["bin_lower", "bin_upper", "count", "mean_predicted", "observed_frequency"]
+    )
 
 
 def expected_calibration_error(curve: pd.DataFrame) -> float | None:
@@ -323,10 +379,17 @@ def roc_curve_data(y_true: Any, score: Any, *, positive: Any = True) -> pd.DataF
 
 
 # ------------------------------------------------------------ whole model --
-def evaluate_predictions(table: pd.DataFrame, target: str, y_pred: Any,
-                         proba: np.ndarray | None = None, *, classes: Sequence | None = None,
-                         labels: Sequence | None = None, limit_factor: float | None = None,
-                         n_bins: int = 10) -> dict:
+def evaluate_predictions(
+    table: pd.DataFrame,
+    target: str,
+    y_pred: Any,
+    proba: np.ndarray | None = None,
+    *,
+    classes: Sequence | None = None,
+    labels: Sequence | None = None,
+    limit_factor: float | None = None,
+    n_bins: int = 10,
+) -> dict:
     """Every metric of a target from predictions of ``table``'s rows (all of them test rows).
 
     See :func:`evaluate_model` for the result; ``proba`` columns follow ``classes``.
@@ -336,28 +399,43 @@ def evaluate_predictions(table: pd.DataFrame, target: str, y_pred: Any,
     out: dict[str, Any] = {"target": target, "n": int(len(table))}
     if target == "severity":
         yp = np.asarray(y_pred, dtype=float)
-        out |= {"task": "regression", "overall": severity_metrics(y, yp, limit_factor),
-                "y_true": y, "y_pred": yp, "proba": None, "limit_factor": limit_factor}
+        out |= {
+            "task": "regression",
+            "overall": severity_metrics(y, yp, limit_factor),
+            "y_true": y,
+            "y_pred": yp,
+            "proba": None,
+            "limit_factor": limit_factor,
+        }
         if snr is not None:
             cap = math.log(limit_factor) if limit_factor is not None else math.inf
-            out["by_snr"] = metrics_by_snr(snr, np.minimum(y, cap), np.minimum(yp, cap),
-                                           task="regression")
+            out["by_snr"] = metrics_by_snr(
+                snr, np.minimum(y, cap), np.minimum(yp, cap), task="regression"
+            )
         return out
     yp = np.asarray(y_pred)
     classes = list(classes) if classes is not None else sorted(set(yp.tolist()))
-    labs = list(labels) if labels is not None else (
-        grade_order(table) if target == "grade" and "grade" in table.columns else classes)
+    labs = (
+        list(labels)
+        if labels is not None
+        else (grade_order(table) if target == "grade" and "grade" in table.columns else classes)
+    )
     labs = labs + [c for c in classes if c not in labs]
     if proba is not None and classes != labs:  # reorder columns to ``labs``
         full = np.zeros((len(yp), len(labs)))
         for j, c in enumerate(classes):
             full[:, labs.index(c)] = np.asarray(proba)[:, j]
         proba = full
-    out |= {"task": "classification", "labels": labs, "y_true": y, "y_pred": yp, "proba": proba,
-            "overall": classification_metrics(y, yp, proba=proba, labels=labs)}
+    out |= {
+        "task": "classification",
+        "labels": labs,
+        "y_true": y,
+        "y_pred": yp,
+        "proba": proba,
+        "overall": classification_metrics(y, yp, proba=proba, labels=labs),
+    }
     if snr is not None:
-        out["by_snr"] = metrics_by_snr(snr, y, yp, proba=proba, task="classification",
-                                       labels=labs)
+        out["by_snr"] = metrics_by_snr(snr, y, yp, proba=proba, task="classification", labels=labs)
     if proba is not None:
         curve = reliability_curve(y, proba, labs, n_bins=n_bins)
         out["reliability"] = curve
@@ -371,8 +449,9 @@ def evaluate_predictions(table: pd.DataFrame, target: str, y_pred: Any,
     return out
 
 
-def predict_table(model: Any, table: pd.DataFrame, target: str) -> tuple[np.ndarray,
-                                                                        np.ndarray | None]:
+def predict_table(
+    model: Any, table: pd.DataFrame, target: str
+) -> tuple[np.ndarray, np.ndarray | None]:
     """``(labels or log factors, probabilities or None)`` of every row of ``table``.
 
     A classifier with ``predict_proba`` is run once: its label is the most probable class
@@ -386,9 +465,15 @@ def predict_table(model: Any, table: pd.DataFrame, target: str) -> tuple[np.ndar
     return np.asarray(model.predict(table)), None
 
 
-def evaluate_model(model: Any, table: pd.DataFrame, target: str, *,
-                   labels: Sequence | None = None, limit_factor: float | None = None,
-                   n_bins: int = 10) -> dict:
+def evaluate_model(
+    model: Any,
+    table: pd.DataFrame,
+    target: str,
+    *,
+    labels: Sequence | None = None,
+    limit_factor: float | None = None,
+    n_bins: int = 10,
+) -> dict:
     """Predict ``table`` with ``model`` and compute every metric of its ``target``.
 
     Rows with ``role == "baseline"`` are predicted with the others (the ``baseline``
@@ -405,15 +490,23 @@ def evaluate_model(model: Any, table: pd.DataFrame, target: str, *,
     yp, proba = predict_table(model, table, target)
     keep = is_test_row(table)
     classes = list(getattr(model, "classes_", [])) or None
-    out = evaluate_predictions(table[keep], target, yp[keep],
-                               None if proba is None else proba[keep], classes=classes,
-                               labels=labels, limit_factor=limit_factor, n_bins=n_bins)
+    out = evaluate_predictions(
+        table[keep],
+        target,
+        yp[keep],
+        None if proba is None else proba[keep],
+        classes=classes,
+        labels=labels,
+        limit_factor=limit_factor,
+        n_bins=n_bins,
+    )
     out["n_baseline"] = int((~keep).sum())
     return out
 
 
-def severity_interval(y_true_log: Any, y_pred_log: Any, *, coverage: float = 0.9
-                      ) -> tuple[float, float]:
+def severity_interval(
+    y_true_log: Any, y_pred_log: Any, *, coverage: float = 0.9
+) -> tuple[float, float]:
     """Residual quantiles ``(lo, hi)`` of log factor on held-out data (a split-conformal band).
 
     A new prediction ``p`` (log factor) gets the interval ``exp(p + lo) .. exp(p + hi)``

@@ -21,8 +21,9 @@ def _shown(values: Sequence[Any]) -> str:
     return ", ".join(map(str, values[:5])) + (", ..." if len(values) > 5 else "")
 
 
-def check_trainable(table: pd.DataFrame, y: np.ndarray, train: np.ndarray, test: np.ndarray,
-                    target: str) -> None:
+def check_trainable(
+    table: pd.DataFrame, y: np.ndarray, train: np.ndarray, test: np.ndarray, target: str
+) -> None:
     """``ValueError`` unless the training and the held-out rows each hold two classes.
 
     Parameters
@@ -38,8 +39,9 @@ def check_trainable(table: pd.DataFrame, y: np.ndarray, train: np.ndarray, test:
         distinct wear factors): a regressor fitted within one grade cannot tell another.
     """
     if target == "severity":
-        labels = (table["grade"].astype(str).to_numpy() if "grade" in table.columns
-                  else np.asarray(y))
+        labels = (
+            table["grade"].astype(str).to_numpy() if "grade" in table.columns else np.asarray(y)
+        )
         what, whats = "wear grade", "wear grades"
     else:
         labels, what, whats = np.asarray(y), "class", "classes"
@@ -50,7 +52,8 @@ def check_trainable(table: pd.DataFrame, y: np.ndarray, train: np.ndarray, test:
             raise ValueError(
                 f"cannot train a {target} model: the {side} rows ({len(rows)} recordings) hold "
                 f"{held}; the training and the held-out rows each need at least two "
-                f"{whats} (generate a dataset with more grades, units or recordings)")
+                f"{whats} (generate a dataset with more grades, units or recordings)"
+            )
 
 
 def _target(bundle: Any) -> str:
@@ -72,8 +75,10 @@ def check_bundles(bundles: Sequence[Any]) -> list[str]:
     for bundle in bundles:
         target = _target(bundle)
         if target in targets:
-            raise ValueError(f"{targets[target].path} and {bundle.path} are both {target} "
-                             "models; give one model per target")
+            raise ValueError(
+                f"{targets[target].path} and {bundle.path} are both {target} "
+                "models; give one model per target"
+            )
         targets[target] = bundle
         if target == "severity":
             continue
@@ -82,10 +87,14 @@ def check_bundles(bundles: Sequence[Any]) -> list[str]:
             if labels is None:
                 continue
             if len(labels) < 2:
-                raise ValueError(f"{bundle.path}: the {target} model ({name}) knows only the "
-                                 f"class {_shown(labels)}; it cannot tell anything apart "
-                                 "(retrain it on data with at least two classes)")
+                raise ValueError(
+                    f"{bundle.path}: the {target} model ({name}) knows only the "
+                    f"class {_shown(labels)}; it cannot tell anything apart "
+                    "(retrain it on data with at least two classes)"
+                )
             if target == "beyond_limit" and sorted(map(repr, labels)) != ["False", "True"]:
-                raise ValueError(f"{bundle.path}: the beyond_limit model ({name}) has labels "
-                                 f"{_shown(labels)}, not False and True")
+                raise ValueError(
+                    f"{bundle.path}: the beyond_limit model ({name}) has labels "
+                    f"{_shown(labels)}, not False and True"
+                )
     return list(targets)

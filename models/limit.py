@@ -92,22 +92,33 @@ class LimitResult:
         if not 0 <= j < len(self.columns):
             raise ValueError(f"column {name!r} is not one of {', '.join(self.columns)}")
         params = PumpParameters().replace(C_Sw=self.nominal[0], K_Sw=self.nominal[1])
-        return find_limit(self.factors, self.measure[:, j], tol=self.tol, params=params,
-                          columns=(self.columns[j],))
+        return find_limit(
+            self.factors,
+            self.measure[:, j],
+            tol=self.tol,
+            params=params,
+            columns=(self.columns[j],),
+        )
 
     def summary(self) -> dict:
         """Plain-data summary: factor, C_Sw, K_Sw, bracket, tol and the per-column limits."""
-        return {"limit_factor": self.factor, "C_Sw": self.C_Sw, "K_Sw": self.K_Sw,
-                "bracket": list(self.bracket), "tol": self.tol,
-                "per_column": dict(self.column_factors),
-                "factors": self.factors.tolist()}
+        return {
+            "limit_factor": self.factor,
+            "C_Sw": self.C_Sw,
+            "K_Sw": self.K_Sw,
+            "bracket": list(self.bracket),
+            "tol": self.tol,
+            "per_column": dict(self.column_factors),
+            "factors": self.factors.tolist(),
+        }
 
 
 def _check_sweep(factors: Sequence[float] | np.ndarray) -> np.ndarray:
     f = np.asarray(factors, dtype=float)
     if f.ndim != 1 or f.size < 2:
-        raise ValueError(f"factors must be a 1-D sweep of at least 2 wear factors, "
-                         f"got shape {f.shape}")
+        raise ValueError(
+            f"factors must be a 1-D sweep of at least 2 wear factors, got shape {f.shape}"
+        )
     if not np.all(np.isfinite(f)) or np.any(f <= 0):
         raise ValueError("factors must be finite and positive [1]")
     if np.any(np.diff(f) <= 0):
@@ -115,9 +126,14 @@ def _check_sweep(factors: Sequence[float] | np.ndarray) -> np.ndarray:
     return f
 
 
-def find_limit(factors: Sequence[float] | np.ndarray, measure: Sequence | np.ndarray, *,
-               tol: float = 0.01, params: PumpParameters | None = None,
-               columns: Sequence[str] | None = None) -> LimitResult:
+def find_limit(
+    factors: Sequence[float] | np.ndarray,
+    measure: Sequence | np.ndarray,
+    *,
+    tol: float = 0.01,
+    params: PumpParameters | None = None,
+    columns: Sequence[str] | None = None,
+) -> LimitResult:
     """The smallest factor of a sweep past which ``measure`` changes by less than ``tol``.
 
     Parameters
@@ -152,15 +168,23 @@ def find_limit(factors: Sequence[float] | np.ndarray, measure: Sequence | np.nda
     if m.ndim == 1:
         m = m[:, None]
     if m.ndim != 2 or m.shape[0] != f.size or m.shape[1] < 1:
-        raise ValueError(f"measure must have shape ({f.size},) or ({f.size}, m) to match "
-                         f"{f.size} factors, got {np.shape(measure)}")
+        raise ValueError(
+            f"measure must have shape ({f.size},) or ({f.size}, m) to match "
+            f"{f.size} factors, got {np.shape(measure)}"
+        )
     if not np.all(np.isfinite(m)):
         raise ValueError("measure must be finite")
-    if isinstance(tol, bool) or not isinstance(tol, int | float) or not (
-            math.isfinite(tol) and tol > 0):
+    if (
+        isinstance(tol, bool)
+        or not isinstance(tol, int | float)
+        or not (math.isfinite(tol) and tol > 0)
+    ):
         raise ValueError(f"tol must be a positive number [1], got {tol!r}")
-    names = tuple(str(c) for c in columns) if columns is not None else tuple(
-        str(j) for j in range(m.shape[1]))
+    names = (
+        tuple(str(c) for c in columns)
+        if columns is not None
+        else tuple(str(j) for j in range(m.shape[1]))
+    )
     if len(names) != m.shape[1]:
         raise ValueError(f"columns has {len(names)} names for {m.shape[1]} measure columns")
     params = params if params is not None else PumpParameters()
@@ -173,18 +197,35 @@ def find_limit(factors: Sequence[float] | np.ndarray, measure: Sequence | np.nda
     else:
         factor = float(f[idx])
         C, K = params.C_Sw * factor, params.K_Sw * factor
-        bracket = (float(f[idx - 1]) if idx > 0 else None,
-                   float(f[idx + 1]) if idx + 1 < f.size else None)
-    return LimitResult(factor=factor, index=idx, C_Sw=C, K_Sw=K, bracket=bracket,
-                       tol=float(tol), factors=f, measure=m, changes=relative_change(m),
-                       columns=names, column_factors=col_fac, column_index=col_idx,
-                       nominal=(float(params.C_Sw), float(params.K_Sw)))
+        bracket = (
+            float(f[idx - 1]) if idx > 0 else None,
+            float(f[idx + 1]) if idx + 1 < f.size else None,
+        )
+    return LimitResult(
+        factor=factor,
+        index=idx,
+        C_Sw=C,
+        K_Sw=K,
+        bracket=bracket,
+        tol=float(tol),
+        factors=f,
+        measure=m,
+        changes=relative_change(m),
+        columns=names,
+        column_factors=col_fac,
+        column_index=col_idx,
+        nominal=(float(params.C_Sw), float(params.K_Sw)),
+    )
 
 
-def sweep_limit(params: PumpParameters | None = None,
-                factors: Sequence[float] = DEFAULT_FACTORS,
-                points: Sequence[str | MeasurementPoint] = LIMIT_POINTS, *,
-                tol: float = 0.01, course: str = "real") -> LimitResult:
+def sweep_limit(
+    params: PumpParameters | None = None,
+    factors: Sequence[float] = DEFAULT_FACTORS,
+    points: Sequence[str | MeasurementPoint] = LIMIT_POINTS,
+    *,
+    tol: float = 0.01,
+    course: str = "real",
+) -> LimitResult:
     """Sweep the physics model and find its limit: ``simulate.limit.loop_areas`` -> ``find_limit``.
 
     The measure is the phase-loop area [m^2/s] over one revolution at each point,
@@ -201,10 +242,15 @@ def sweep_limit(params: PumpParameters | None = None,
     return find_limit(f, areas, tol=tol, params=params, columns=[p.name for p in pts])
 
 
-def phase_loops(params: PumpParameters | None, factors: Sequence[float],
-                points: Sequence[str | MeasurementPoint] = LIMIT_POINTS, *,
-                course: str = "real", samples_per_rev: int = 1024,
-                harmonics: int = 200) -> dict[str, np.ndarray]:
+def phase_loops(
+    params: PumpParameters | None,
+    factors: Sequence[float],
+    points: Sequence[str | MeasurementPoint] = LIMIT_POINTS,
+    *,
+    course: str = "real",
+    samples_per_rev: int = 1024,
+    harmonics: int = 200,
+) -> dict[str, np.ndarray]:
     """Displacement and velocity over one revolution at each point, for each wear factor.
 
     Uses ``simulate.steady_state`` sampled ``samples_per_rev`` times over one
@@ -220,8 +266,13 @@ def phase_loops(params: PumpParameters | None, factors: Sequence[float],
     names = [resolve_point(p).name for p in points]
     out = {name: np.empty((len(factors), 2, samples_per_rev)) for name in names}
     for i, fac in enumerate(factors):
-        loops = one_revolution(swash_plate_wear(params, float(fac)), points, course=course,
-                               harmonics=harmonics, samples_per_rev=samples_per_rev)
+        loops = one_revolution(
+            swash_plate_wear(params, float(fac)),
+            points,
+            course=course,
+            harmonics=harmonics,
+            samples_per_rev=samples_per_rev,
+        )
         for name in names:
             out[name][i, 0], out[name][i, 1] = loops[name]
     return out

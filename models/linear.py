@@ -69,9 +69,14 @@ class GroupedLogisticCV(ClassifierMixin, BaseEstimator):
     n_features_in_ : int
     """
 
-    def __init__(self, Cs: Sequence[float] = DEFAULT_CS, n_splits: int = 4,
-                 order: Sequence | None = None, class_weight: str | None = "balanced",
-                 max_iter: int = 2000) -> None:
+    def __init__(
+        self,
+        Cs: Sequence[float] = DEFAULT_CS,
+        n_splits: int = 4,
+        order: Sequence | None = None,
+        class_weight: str | None = "balanced",
+        max_iter: int = 2000,
+    ) -> None:
         self.Cs = Cs
         self.n_splits = n_splits
         self.order = order
@@ -86,13 +91,15 @@ class GroupedLogisticCV(ClassifierMixin, BaseEstimator):
         Cs = [float(c) for c in np.atleast_1d(np.asarray(self.Cs, dtype=float))]
         if not Cs or not all(math.isfinite(c) and c > 0 for c in Cs):
             raise ValueError(f"Cs must be positive numbers, got {self.Cs!r}")
-        if isinstance(self.n_splits, bool) or int(self.n_splits) != self.n_splits \
-                or self.n_splits < 2:
+        if (
+            isinstance(self.n_splits, bool)
+            or int(self.n_splits) != self.n_splits
+            or self.n_splits < 2
+        ):
             raise ValueError(f"n_splits must be an integer >= 2, got {self.n_splits!r}")
         self.classes_ = np.unique(y)
         if self.classes_.size < 2:
-            raise ValueError(f"got 1 class ({self.classes_[0]!r}); a classifier needs at "
-                             "least 2")
+            raise ValueError(f"got 1 class ({self.classes_[0]!r}); a classifier needs at least 2")
         rank = self._ranks(y)
         splits = self._splits(y, groups)
         scores = np.full(len(Cs), np.nan)
@@ -102,20 +109,20 @@ class GroupedLogisticCV(ClassifierMixin, BaseEstimator):
                 for tr, te in splits:
                     if np.unique(y[tr]).size < self.classes_.size:
                         continue
-                    models = self._fit_models(X[tr], y[tr], None if rank is None else rank[tr],
-                                              C)
+                    models = self._fit_models(X[tr], y[tr], None if rank is None else rank[tr], C)
                     P = self._proba(models, X[te])
                     col = np.searchsorted(self.classes_, y[te])
-                    losses.append(-np.mean(np.log(np.clip(P[np.arange(te.size), col],
-                                                          _EPS, 1.0))))
+                    losses.append(-np.mean(np.log(np.clip(P[np.arange(te.size), col], _EPS, 1.0))))
                 if losses:
                     scores[i] = float(np.mean(losses))
         best = int(np.nanargmin(scores)) if np.isfinite(scores).any() else len(Cs) // 2
         self.C_ = Cs[best]
         self.cv_scores_ = scores
         self.estimators_ = self._fit_models(X, y, rank, self.C_)
-        self.n_iter_ = np.array([int(np.max(m.n_iter_)) for m in self.estimators_
-                                 if isinstance(m, LogisticRegression)] or [0])
+        self.n_iter_ = np.array(
+            [int(np.max(m.n_iter_)) for m in self.estimators_ if isinstance(m, LogisticRegression)]
+            or [0]
+        )
         return self
 
     def _ranks(self, y: np.ndarray) -> np.ndarray | None:
@@ -147,11 +154,14 @@ class GroupedLogisticCV(ClassifierMixin, BaseEstimator):
             return []
         return list(StratifiedKFold(k, shuffle=True, random_state=0).split(y, y))
 
-    def _fit_models(self, X: np.ndarray, y: np.ndarray, rank: np.ndarray | None,
-                    C: float) -> list[LogisticRegression]:
+    def _fit_models(
+        self, X: np.ndarray, y: np.ndarray, rank: np.ndarray | None, C: float
+    ) -> list[LogisticRegression]:
         def make() -> LogisticRegression:
-            return LogisticRegression(C=C, max_iter=int(self.max_iter),
-                                      class_weight=self.class_weight)
+            return LogisticRegression(
+                C=C, max_iter=int(self.max_iter), class_weight=self.class_weight
+            )
+
         if rank is None:
             return [make().fit(X, y)]
         models = []

@@ -45,8 +45,18 @@ __all__ = ["DEFAULT_FIXED", "PhysicsProjection"]
 
 #: Fields of ``PumpParameters`` that the unit-to-unit spread does not change (the
 #: generator's default ``units.fixed``, and the derived bearing positions).
-DEFAULT_FIXED: tuple[str, ...] = ("n", "omega", "p0", "p1", "dp", "C_Sw", "K_Sw", "L_C1",
-                                  "L_C2", "L_C3")
+DEFAULT_FIXED: tuple[str, ...] = (
+    "n",
+    "omega",
+    "p0",
+    "p1",
+    "dp",
+    "C_Sw",
+    "K_Sw",
+    "L_C1",
+    "L_C2",
+    "L_C3",
+)
 _OP_SPREAD = {"p1": 0.577e6, "dp": 0.115e6, "omega": 2.89}  # SD of the default ranges
 
 
@@ -94,11 +104,18 @@ class PhysicsProjection(TransformerMixin, BaseEstimator):
     n_components_ : int
     """
 
-    def __init__(self, extractor: Any = None, variance: float = 0.95, tolerance: float = 0.02,
-                 pump: Mapping | None = None, fixed: Sequence[str] = DEFAULT_FIXED,
-                 wear_factors: Sequence[float] = (1.0, 2.8, 8.0),
-                 operating_spread: Mapping | None = None, step: float = 1e-3,
-                 revolutions: int = 8) -> None:
+    def __init__(
+        self,
+        extractor: Any = None,
+        variance: float = 0.95,
+        tolerance: float = 0.02,
+        pump: Mapping | None = None,
+        fixed: Sequence[str] = DEFAULT_FIXED,
+        wear_factors: Sequence[float] = (1.0, 2.8, 8.0),
+        operating_spread: Mapping | None = None,
+        step: float = 1e-3,
+        revolutions: int = 8,
+    ) -> None:
         self.extractor = extractor
         self.variance = variance
         self.tolerance = tolerance
@@ -139,7 +156,7 @@ class PhysicsProjection(TransformerMixin, BaseEstimator):
         k = int(np.searchsorted(share, float(self.variance)) + 1)
         self.singular_values_ = s
         self.n_components_ = min(k, U.shape[1])
-        self.components_ = U[:, :self.n_components_]
+        self.components_ = U[:, : self.n_components_]
         self.n_features_in_ = getattr(self.extractor_, "n_features_in_", None)
         return self
 
@@ -152,17 +169,30 @@ class PhysicsProjection(TransformerMixin, BaseEstimator):
 
         base = PumpParameters.from_dict({**PumpParameters().to_dict(), **dict(self.pump or {})})
         table = X if isinstance(X, pd.DataFrame) else pd.DataFrame()
-        base = base.replace(omega=_median(table, "omega", base.omega),
-                            p1=_median(table, "p1", base.p1), dp=_median(table, "dp", base.dp))
+        base = base.replace(
+            omega=_median(table, "omega", base.omega),
+            p1=_median(table, "p1", base.p1),
+            dp=_median(table, "dp", base.dp),
+        )
         fs = _median(table, "fs", 20000.0)
         spread = _OP_SPREAD | dict(self.operating_spread or {})
-        layout = {k: v for k, v in self.extractor_.get_params().items()
-                  if k not in ("scale_free", "baseline", "baseline_match", "fs", "shaft_hz")}
+        layout = {
+            k: v
+            for k, v in self.extractor_.get_params().items()
+            if k not in ("scale_free", "baseline", "baseline_match", "fs", "shaft_hz")
+        }
         layout["channels"] = tuple(self.extractor_.channels_)
-        key = (_freeze(layout), _freeze(base.to_dict()), float(fs),
-               tuple(float(f) for f in self.wear_factors), float(self.tolerance),
-               tuple(sorted(self.fixed)), float(self.step), int(self.revolutions),
-               _freeze(spread))
+        key = (
+            _freeze(layout),
+            _freeze(base.to_dict()),
+            float(fs),
+            tuple(float(f) for f in self.wear_factors),
+            float(self.tolerance),
+            tuple(sorted(self.fixed)),
+            float(self.step),
+            int(self.revolutions),
+            _freeze(spread),
+        )
         absolute, scale = _synthetic_features(key)
         F = self.extractor_.from_absolute(absolute)
         Z = self.scaler_.transform(self.additive_.transform(F))
@@ -196,8 +226,7 @@ class PhysicsProjection(TransformerMixin, BaseEstimator):
 
 
 def _freeze(d: Mapping) -> tuple:
-    return tuple(sorted((k, tuple(v) if isinstance(v, list | tuple) else v)
-                        for k, v in d.items()))
+    return tuple(sorted((k, tuple(v) if isinstance(v, list | tuple) else v) for k, v in d.items()))
 
 
 @functools.lru_cache(maxsize=8)
@@ -215,8 +244,9 @@ def _synthetic_features(key: tuple) -> tuple[pd.DataFrame, np.ndarray]:
     base = PumpParameters.from_dict(dict(base_items))
     chans = list(layout["channels"])
     omega = base.omega
-    harmonics = max(base.n, min(int(layout["max_order"]),
-                                int(fs / 2 / (omega / (2 * math.pi))) - 1))
+    harmonics = max(
+        base.n, min(int(layout["max_order"]), int(fs / 2 / (omega / (2 * math.pi))) - 1)
+    )
     duration = revolutions * 2 * math.pi / omega
     sd_log = tolerance / math.sqrt(3)
     names = [k for k in base.to_dict() if k not in set(fixed)]

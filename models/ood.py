@@ -131,8 +131,14 @@ class OODDetector(OutlierMixin, BaseEstimator):
         Out-of-fold distances of the training rows.
     """
 
-    def __init__(self, quantile: float = 0.99, n_folds: int = 5, margin: float = 1.0,
-                 random_state: int = 0, clip: float = 8.0) -> None:
+    def __init__(
+        self,
+        quantile: float = 0.99,
+        n_folds: int = 5,
+        margin: float = 1.0,
+        random_state: int = 0,
+        clip: float = 8.0,
+    ) -> None:
         self.quantile = quantile
         self.n_folds = n_folds
         self.margin = margin
@@ -174,7 +180,10 @@ class OODDetector(OutlierMixin, BaseEstimator):
         fit = _robust_fit(X, clip)
         self.center_, self.scale_, self.mean_ = fit.center, fit.scale, fit.mean
         self.components_, self.variances_, self.rest_variance_ = (
-            fit.components, fit.variances, fit.rest)
+            fit.components,
+            fit.variances,
+            fit.rest,
+        )
         if oof is None:
             oof = _distance(X, fit, clip)
         self.train_distances_ = oof
@@ -191,8 +200,14 @@ class OODDetector(OutlierMixin, BaseEstimator):
     def distance(self, X: Any) -> np.ndarray:
         """Robust Mahalanobis RMS distance (n,) [standard deviations]."""
         X = self._features(X)
-        fit = _Fit(self.center_, self.scale_, self.mean_, self.components_, self.variances_,
-                   self.rest_variance_)
+        fit = _Fit(
+            self.center_,
+            self.scale_,
+            self.mean_,
+            self.components_,
+            self.variances_,
+            self.rest_variance_,
+        )
         return _distance(X, fit, float(self.clip))
 
     def ood_score(self, X: Any) -> np.ndarray:
@@ -246,8 +261,9 @@ def row_scores(ood: OODDetector, features: np.ndarray) -> np.ndarray:
     return scores
 
 
-def fit_ood(model: Any, X: Any, *, groups: Any = None, quantile: float = 0.99,
-            random_state: int = 0) -> OODDetector:
+def fit_ood(
+    model: Any, X: Any, *, groups: Any = None, quantile: float = 0.99, random_state: int = 0
+) -> OODDetector:
     """An ``OODDetector`` fitted on ``model_features(model, X)`` of the training data."""
     feats = model_features(model, X)
     return OODDetector(quantile=quantile, random_state=random_state).fit(feats, groups=groups)

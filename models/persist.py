@@ -49,20 +49,34 @@ from sklearn.base import is_classifier, is_regressor
 from sklearn.exceptions import NotFittedError
 from sklearn.utils.validation import check_is_fitted
 
-from simulate._util import atomic_path
 from simulate.schema import FEATURE_SEP, MODEL_SCHEMA_VERSION, is_channel_name
+from simulate.support import atomic_path
 
 #: Packages whose classes a skops payload may instantiate.
 ALLOWED_PACKAGES: tuple[str, ...] = ("sklearn", "numpy", "scipy", "features", "models")
 #: Torch estimator classes that ``load`` can rebuild from ``architecture.json``.
 TORCH_CLASSES: tuple[str, ...] = ("models.cnn.CNNClassifier", "models.cnn.CNNRegressor")
 #: Keys of ``metadata.json`` that ``save`` writes itself (your metadata may not use them).
-RESERVED_KEYS: tuple[str, ...] = ("format", "schema_version", "sha256", "versions", "components",
-                                  "layout")
+RESERVED_KEYS: tuple[str, ...] = (
+    "format",
+    "schema_version",
+    "sha256",
+    "versions",
+    "components",
+    "layout",
+)
 _FORMAT = "pumpwear-model"
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
-_PACKAGES = ("pumpwear", "numpy", "scipy", "scikit-learn", "pandas", "torch", "skops",
-             "safetensors")
+_PACKAGES = (
+    "pumpwear",
+    "numpy",
+    "scipy",
+    "scikit-learn",
+    "pandas",
+    "torch",
+    "skops",
+    "safetensors",
+)
 
 
 @dataclass(frozen=True)
@@ -96,8 +110,9 @@ class ModelBundle:
                 raise ValueError(f"{self.path}: holds a single model, not variant {variant!r}")
             return self.model, self.ood, comps["model"]
         if variant is None or variant not in self.variants:
-            raise ValueError(f"{self.path}: variant must be one of {', '.join(self.variants)}, "
-                             f"got {variant!r}")
+            raise ValueError(
+                f"{self.path}: variant must be one of {', '.join(self.variants)}, got {variant!r}"
+            )
         ood = self.ood.get(variant) if isinstance(self.ood, dict) else None
         return self.model[variant], ood, comps[variant]
 
@@ -133,8 +148,9 @@ def jsonable(obj: Any) -> Any:
         return "nan" if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
     if isinstance(obj, Path):
         return str(obj)
-    raise ValueError(f"metadata value {obj!r} of type {type(obj).__name__} cannot be stored "
-                     "as JSON")
+    raise ValueError(
+        f"metadata value {obj!r} of type {type(obj).__name__} cannot be stored as JSON"
+    )
 
 
 def _versions() -> dict[str, str]:
@@ -158,8 +174,9 @@ def _is_torch_model(model: Any) -> bool:
 def _describe(model: Any) -> dict:
     """Class, kind, feature names, labels and channels of a fitted estimator (where it has them)."""
     info: dict[str, Any] = {"class": _class_path(model)}
-    info["kind"] = ("classifier" if is_classifier(model) else
-                    "regressor" if is_regressor(model) else "other")
+    info["kind"] = (
+        "classifier" if is_classifier(model) else "regressor" if is_regressor(model) else "other"
+    )
     names = None
     if hasattr(model, "steps") and len(model.steps) > 1:
         try:  # the features the first step computes (the later ones only rescale them)
@@ -188,15 +205,18 @@ def _check_fitted(model: Any, what: str) -> None:
     try:
         check_is_fitted(model)
     except NotFittedError:
-        raise ValueError(f"{what} ({type(model).__name__}) is not fitted; fit it before saving") \
-            from None
+        raise ValueError(
+            f"{what} ({type(model).__name__}) is not fitted; fit it before saving"
+        ) from None
     except TypeError:
-        raise ValueError(f"{what} ({type(model).__name__}) is not a scikit-learn estimator") \
-            from None
+        raise ValueError(
+            f"{what} ({type(model).__name__}) is not a scikit-learn estimator"
+        ) from None
 
 
-def _payload(model: Any, prefix: str, what: str, stem: str = "model"
-             ) -> tuple[dict[str, bytes], str]:
+def _payload(
+    model: Any, prefix: str, what: str, stem: str = "model"
+) -> tuple[dict[str, bytes], str]:
     """Files of one estimator and its format ("skops" or "torch")."""
     _check_fitted(model, what)
     if _is_torch_model(model):
@@ -205,21 +225,23 @@ def _payload(model: Any, prefix: str, what: str, stem: str = "model"
         state, tensors = model._get_state()
         state["class"] = _class_path(model)
         arch = json.dumps(jsonable(state), indent=1, allow_nan=False).encode()
-        return {f"{prefix}weights.safetensors": st_save(tensors),
-                f"{prefix}architecture.json": arch}, "torch"
+        return {
+            f"{prefix}weights.safetensors": st_save(tensors),
+            f"{prefix}architecture.json": arch,
+        }, "torch"
     import skops.io as sio
 
     try:
         data = sio.dumps(model)
     except Exception as exc:  # skops cannot represent some object inside
-        raise ValueError(f"{what} ({type(model).__name__}) cannot be saved with skops: {exc}") \
-            from None
+        raise ValueError(
+            f"{what} ({type(model).__name__}) cannot be saved with skops: {exc}"
+        ) from None
     return {f"{prefix}{stem}.skops": data}, "skops"
 
 
 # ------------------------------------------------------------------- save --
-def save(model: Any, path: str | Path, metadata: Mapping | None = None, *,
-         ood: Any = None) -> Path:
+def save(model: Any, path: str | Path, metadata: Mapping | None = None, *, ood: Any = None) -> Path:
     """Write a fitted model (and optionally its OOD detector) to one zip file, atomically.
 
     Parameters
@@ -277,8 +299,11 @@ def save(model: Any, path: str | Path, metadata: Mapping | None = None, *,
         files |= payload
         components[name] = info
     meta = {
-        "format": _FORMAT, "schema_version": MODEL_SCHEMA_VERSION, "layout": layout,
-        "components": components, "versions": _versions(),
+        "format": _FORMAT,
+        "schema_version": MODEL_SCHEMA_VERSION,
+        "layout": layout,
+        "components": components,
+        "versions": _versions(),
         "sha256": {name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())},
     } | user
     text = json.dumps(meta, indent=1, allow_nan=False, sort_keys=False)
@@ -382,13 +407,14 @@ def _check_types(types_: list[str], where: str) -> list[str]:
     """
     for pkg in _FIRST_PARTY:
         importlib.import_module(pkg)
-    bad = [name for name in types_
-           if not _allowed_type_name(name) or _resolve_loaded(name) is None]
+    bad = [name for name in types_ if not _allowed_type_name(name) or _resolve_loaded(name) is None]
     if bad:
         shown = ", ".join(repr(b) if not isinstance(b, str) else b for b in bad)
-        raise ValueError(f"{where} contains types outside the allow-list "
-                         f"({', '.join(ALLOWED_PACKAGES)}; classes of modules already "
-                         f"loaded): {shown}; refusing to load")
+        raise ValueError(
+            f"{where} contains types outside the allow-list "
+            f"({', '.join(ALLOWED_PACKAGES)}; classes of modules already "
+            f"loaded): {shown}; refusing to load"
+        )
     return types_
 
 
@@ -399,17 +425,25 @@ def _read(zf: zipfile.ZipFile, name: str, path: Path, sha: Mapping[str, str]) ->
         data = zf.read(name)
     except KeyError:
         raise ValueError(f"{path}: {name} is missing from the archive") from None
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, OSError, EOFError,
-            ValueError) as exc:
+    except (
+        zipfile.BadZipFile,
+        zipfile.LargeZipFile,
+        zlib.error,
+        OSError,
+        EOFError,
+        ValueError,
+    ) as exc:
         raise ValueError(f"{path}: {name} is corrupt ({exc})") from None
     if hashlib.sha256(data).hexdigest() != sha[name]:
-        raise ValueError(f"{path}: {name} fails its sha256 check (the file was modified or "
-                         "is corrupt)")
+        raise ValueError(
+            f"{path}: {name} fails its sha256 check (the file was modified or is corrupt)"
+        )
     return data
 
 
-def _load_component(zf: zipfile.ZipFile, files: list[str], fmt: str, path: Path,
-                    sha: Mapping[str, str]) -> Any:
+def _load_component(
+    zf: zipfile.ZipFile, files: list[str], fmt: str, path: Path, sha: Mapping[str, str]
+) -> Any:
     if fmt == "torch":
         from safetensors.torch import load as st_load
 
@@ -418,13 +452,14 @@ def _load_component(zf: zipfile.ZipFile, files: list[str], fmt: str, path: Path,
         state = json.loads(_read(zf, arch_name, path, sha))
         cls_path = state.get("class")
         if cls_path not in TORCH_CLASSES:
-            raise ValueError(f"{path}: {arch_name} names class {cls_path!r}, not one of "
-                             f"{', '.join(TORCH_CLASSES)}")
+            raise ValueError(
+                f"{path}: {arch_name} names class {cls_path!r}, not one of "
+                f"{', '.join(TORCH_CLASSES)}"
+            )
         try:
             tensors = st_load(_read(zf, w_name, path, sha))
         except Exception as exc:  # safetensors raises its own error type
-            raise ValueError(f"{path}: {w_name} is not a valid safetensors file ({exc})") \
-                from None
+            raise ValueError(f"{path}: {w_name} is not a valid safetensors file ({exc})") from None
         cls = _resolve(cls_path)
         try:
             return cls._from_state(state, tensors)
@@ -454,8 +489,10 @@ def _open(path: str | Path) -> tuple[Path, zipfile.ZipFile, dict]:
     try:
         zf = zipfile.ZipFile(path)
     except (zipfile.BadZipFile, OSError, EOFError) as exc:
-        raise ValueError(f"{path}: not a pumpwear model file (not a readable zip archive: "
-                         f"truncated or corrupt? {exc})") from None
+        raise ValueError(
+            f"{path}: not a pumpwear model file (not a readable zip archive: "
+            f"truncated or corrupt? {exc})"
+        ) from None
     try:
         meta = json.loads(zf.read("metadata.json"))
     except KeyError:
@@ -466,16 +503,19 @@ def _open(path: str | Path) -> tuple[Path, zipfile.ZipFile, dict]:
         raise ValueError(f"{path}: metadata.json is corrupt ({exc})") from None
     if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
         zf.close()
-        raise ValueError(f"{path}: not a pumpwear model file (metadata.json format is not "
-                         f"{_FORMAT!r})")
+        raise ValueError(
+            f"{path}: not a pumpwear model file (metadata.json format is not {_FORMAT!r})"
+        )
     version = meta.get("schema_version")
     if isinstance(version, bool) or not isinstance(version, int) or version < 1:
         zf.close()
         raise ValueError(f"{path}: invalid model schema_version {version!r}")
     if version > MODEL_SCHEMA_VERSION:
         zf.close()
-        raise ValueError(f"{path}: model schema version {version} is newer than this pumpwear "
-                         f"reads ({MODEL_SCHEMA_VERSION}); upgrade pumpwear to load it")
+        raise ValueError(
+            f"{path}: model schema version {version} is newer than this pumpwear "
+            f"reads ({MODEL_SCHEMA_VERSION}); upgrade pumpwear to load it"
+        )
     if not isinstance(meta.get("sha256"), dict) or not isinstance(meta.get("components"), dict):
         zf.close()
         raise ValueError(f"{path}: metadata.json lacks sha256 or components")
@@ -501,8 +541,7 @@ def load_bundle(path: str | Path) -> ModelBundle:
                 if info.get("ood_files"):
                     oods[name] = _load_component(zf, info["ood_files"], "skops", path, sha)
         except (KeyError, TypeError, StopIteration) as exc:
-            raise ValueError(f"{path}: metadata.json components are malformed ({exc!r})") \
-                from None
+            raise ValueError(f"{path}: metadata.json components are malformed ({exc!r})") from None
     if meta.get("layout") == "variants":
         return ModelBundle(models, oods or None, meta, path, tuple(models))
     return ModelBundle(models["model"], oods.get("model"), meta, path)

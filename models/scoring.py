@@ -52,10 +52,22 @@ from .persist import ModelBundle
 
 #: Keys of the dict ``score_recording`` returns.
 RESULT_KEYS: tuple[str, ...] = (
-    "grade", "grade_probability", "probabilities", "severity", "severity_at_limit",
+    "grade",
+    "grade_probability",
+    "probabilities",
+    "severity",
+    "severity_at_limit",
     "severity_interval",
-    "beyond_limit", "beyond_limit_probability", "ood_score", "ood", "shaft_hz",
-    "shaft_source", "speed_score", "feature_variant", "windows", "warnings",
+    "beyond_limit",
+    "beyond_limit_probability",
+    "ood_score",
+    "ood",
+    "shaft_hz",
+    "shaft_source",
+    "speed_score",
+    "feature_variant",
+    "windows",
+    "warnings",
 )
 #: Comb score of an estimated shaft speed below which a warning is given [1].
 SPEED_SCORE_WARNING = 0.5
@@ -85,8 +97,7 @@ def _check_signals(signals: Mapping[str, Any], fs: float, what: str) -> dict[str
     return out
 
 
-def estimate_shaft_hz(signals: np.ndarray, fs: float, *, n_pistons: int = 7
-                      ) -> tuple[float, float]:
+def estimate_shaft_hz(signals: np.ndarray, fs: float, *, n_pistons: int = 7) -> tuple[float, float]:
     """Shaft frequency [Hz] from acceleration ``signals`` (C, N) at ``fs`` [Hz], and its score.
 
     ``features.estimate_shaft_hz``: the comb of piston orders; the score is near 1
@@ -106,7 +117,7 @@ def _excerpt(signals: Mapping[str, np.ndarray]) -> np.ndarray:
     """The channels (C, n) over the middle ``SPEED_MAX_SAMPLES`` samples (all if fewer)."""
     n = next(iter(signals.values())).size
     a = max(0, (n - SPEED_MAX_SAMPLES) // 2)
-    return np.stack([v[a:a + SPEED_MAX_SAMPLES] for v in signals.values()])
+    return np.stack([v[a : a + SPEED_MAX_SAMPLES] for v in signals.values()])
 
 
 def _target_of(info: Mapping, metadata: Mapping) -> str:
@@ -118,8 +129,9 @@ def _target_of(info: Mapping, metadata: Mapping) -> str:
     return "beyond_limit" if labels and all(isinstance(v, bool) for v in labels) else "grade"
 
 
-def _candidates(bundle: ModelBundle, available: set[str], base_available: set[str] | None
-                ) -> tuple[list[tuple[str, str | None]], list[str], list[str]]:
+def _candidates(
+    bundle: ModelBundle, available: set[str], base_available: set[str] | None
+) -> tuple[list[tuple[str, str | None]], list[str], list[str]]:
     """Usable variants in order of preference, each with the warning its use implies.
 
     Returns ``([(variant, warning or None), ...], general warnings, missing channels of
@@ -130,8 +142,9 @@ def _candidates(bundle: ModelBundle, available: set[str], base_available: set[st
     has_baseline = base_available is not None
     comps = bundle.metadata["components"]
     names = list(bundle.variants) or ["model"]
-    order = [v for v in _VARIANT_ORDER if v in names] + [v for v in names
-                                                         if v not in _VARIANT_ORDER]
+    order = [v for v in _VARIANT_ORDER if v in names] + [
+        v for v in names if v not in _VARIANT_ORDER
+    ]
     if not has_baseline:
         order = [v for v in order if v != "baseline"] or order
     general: list[str] = []
@@ -150,15 +163,16 @@ def _candidates(bundle: ModelBundle, available: set[str], base_available: set[st
                 continue
             lacking = [c for c in need if c not in base_available]
             if lacking:
-                general.append(f"baseline recording lacks channel(s) {', '.join(lacking)}: "
-                               "baseline features not used")
+                general.append(
+                    f"baseline recording lacks channel(s) {', '.join(lacking)}: "
+                    "baseline features not used"
+                )
                 continue
         warn = None
         if v == "scale_free" and "baseline" in names and not has_baseline:
             warn = "no baseline recording: scale-free features only"
         elif v == "plain" and bundle.variants:
-            warn = ("plain features: absolute levels of the simulator need not match a real "
-                    "casing")
+            warn = "plain features: absolute levels of the simulator need not match a real casing"
         usable.append((v, warn))
     return usable, general, ([] if usable else first_missing)
 
@@ -174,9 +188,16 @@ def scale_exponent(signals: Mapping[str, np.ndarray]) -> int:
     return int(np.frexp(peak)[1]) if peak > 0 and math.isfinite(peak) else 0
 
 
-def _window_table(signals: Mapping[str, np.ndarray], fs: float, shaft_hz: float,
-                  duration: float | None, channels: Sequence[str], what: str,
-                  role: str, exponent: int = 0) -> pd.DataFrame:
+def _window_table(
+    signals: Mapping[str, np.ndarray],
+    fs: float,
+    shaft_hz: float,
+    duration: float | None,
+    channels: Sequence[str],
+    what: str,
+    role: str,
+    exponent: int = 0,
+) -> pd.DataFrame:
     """Consecutive windows of the training duration, one row each, in float64.
 
     Each window is multiplied by ``2^-exponent`` (exact) and its own mean is removed, in
@@ -187,8 +208,10 @@ def _window_table(signals: Mapping[str, np.ndarray], fs: float, shaft_hz: float,
     n = next(iter(signals.values())).size
     w = n if duration is None else int(round(duration * fs))
     if w < 1 or n < w:
-        raise ValueError(f"{what}: {n / fs:.4g} s is shorter than one window of the model's "
-                         f"training duration ({w / fs:.4g} s)")
+        raise ValueError(
+            f"{what}: {n / fs:.4g} s is shorter than one window of the model's "
+            f"training duration ({w / fs:.4g} s)"
+        )
     k = n // w
 
     def window(x: np.ndarray) -> np.ndarray:
@@ -196,14 +219,22 @@ def _window_table(signals: Mapping[str, np.ndarray], fs: float, shaft_hz: float,
         x -= x.mean()
         return x
 
-    rows = {c: [window(signals[c][i * w:(i + 1) * w]) for i in range(k)] for c in channels}
+    rows = {c: [window(signals[c][i * w : (i + 1) * w]) for i in range(k)] for c in channels}
     # One pump (unit 0) at one condition: the baseline windows (role "baseline", the pump
     # as commissioned) are the references of the baseline variant's features.
-    return pd.DataFrame({"recording_id": [f"{what} window {i}" for i in range(k)],
-                         "unit_id": 0, "operating_point": 0,
-                         "grade_index": 0 if role == "baseline" else 1, "role": role,
-                         "fs": float(fs), "omega": 2 * math.pi * shaft_hz, **rows,
-                         "duration": w / fs})
+    return pd.DataFrame(
+        {
+            "recording_id": [f"{what} window {i}" for i in range(k)],
+            "unit_id": 0,
+            "operating_point": 0,
+            "grade_index": 0 if role == "baseline" else 1,
+            "role": role,
+            "fs": float(fs),
+            "omega": 2 * math.pi * shaft_hz,
+            **rows,
+            "duration": w / fs,
+        }
+    )
 
 
 def _split_model(model: Any, table: pd.DataFrame) -> tuple[Any, Any, np.ndarray]:
@@ -223,10 +254,17 @@ def _empty() -> dict[str, Any]:
     return {k: None for k in RESULT_KEYS} | {"warnings": [], "ood": False}
 
 
-def score_recording(bundles: ModelBundle | Sequence[ModelBundle], signals: Mapping[str, Any],
-                    fs: float, *, shaft_hz: float | None = None,
-                    baseline: Mapping[str, Any] | None = None, baseline_fs: float | None = None,
-                    withhold_when_ood: bool = True, name: str = "recording") -> dict[str, Any]:
+def score_recording(
+    bundles: ModelBundle | Sequence[ModelBundle],
+    signals: Mapping[str, Any],
+    fs: float,
+    *,
+    shaft_hz: float | None = None,
+    baseline: Mapping[str, Any] | None = None,
+    baseline_fs: float | None = None,
+    withhold_when_ood: bool = True,
+    name: str = "recording",
+) -> dict[str, Any]:
     """Wear grade, severity, ``beyond_limit`` and OOD flag of one recording.
 
     Parameters
@@ -275,15 +313,20 @@ def score_recording(bundles: ModelBundle | Sequence[ModelBundle], signals: Mappi
         raise ValueError("no model to score with")
     check_bundles(bundles)  # one model per target, labels its target can be read from
     sig = _check_signals(signals, fs, name)
-    base = (_check_signals(baseline, baseline_fs or fs, f"baseline of {name}")
-            if baseline is not None else None)
+    base = (
+        _check_signals(baseline, baseline_fs or fs, f"baseline of {name}")
+        if baseline is not None
+        else None
+    )
     out = _empty()
     if shaft_hz is None:
         shaft_hz, score = estimate_shaft_hz(_excerpt(sig), fs)
         out["shaft_source"], out["speed_score"] = "estimated", score
         if score < SPEED_SCORE_WARNING:
-            out["warnings"].append(f"shaft speed estimate {shaft_hz:.4g} Hz is uncertain (comb "
-                                   f"score {score:.2f}: no clear comb of piston orders)")
+            out["warnings"].append(
+                f"shaft speed estimate {shaft_hz:.4g} Hz is uncertain (comb "
+                f"score {score:.2f}: no clear comb of piston orders)"
+            )
     else:
         if not (math.isfinite(shaft_hz) and shaft_hz > 0):
             raise ValueError(f"{name}: shaft speed must be positive [Hz], got {shaft_hz!r}")
@@ -291,37 +334,55 @@ def score_recording(bundles: ModelBundle | Sequence[ModelBundle], signals: Mappi
     out["shaft_hz"] = float(shaft_hz)
     ood_scores, variants = [], []
     for bundle in bundles:
-        usable, general, missing = _candidates(bundle, set(sig),
-                                               None if base is None else set(base))
+        usable, general, missing = _candidates(
+            bundle, set(sig), None if base is None else set(base)
+        )
         first = (bundle.variants or ("model",))[0]
-        target = _target_of(bundle.metadata["components"][usable[0][0] if usable else first],
-                            bundle.metadata)
+        target = _target_of(
+            bundle.metadata["components"][usable[0][0] if usable else first], bundle.metadata
+        )
         out["warnings"].extend(general)
         if not usable:  # this recording cannot be scored: an error, not "out of distribution"
             if missing:
-                raise ValueError(f"{name}: the {target} model needs channel(s) "
-                                 f"{', '.join(missing)}, which the recording lacks (it has "
-                                 f"{', '.join(sig)}); map columns with --channel POINT_AXIS="
-                                 "COLUMN")
-            raise ValueError(f"{name}: the {target} model ({bundle.path}) has only a baseline "
-                             "variant; give a baseline recording")
+                raise ValueError(
+                    f"{name}: the {target} model needs channel(s) "
+                    f"{', '.join(missing)}, which the recording lacks (it has "
+                    f"{', '.join(sig)}); map columns with --channel POINT_AXIS="
+                    "COLUMN"
+                )
+            raise ValueError(
+                f"{name}: the {target} model ({bundle.path}) has only a baseline "
+                "variant; give a baseline recording"
+            )
         first_flagged = None
         for i, (variant, warn) in enumerate(usable):
             more = i + 1 < len(usable)
             model, ood, info = bundle.get(variant if bundle.variants else None)
-            chans = info.get("channels") or bundle.metadata.get("channels") or sorted(
-                set(sig) if base is None else set(sig) & set(base))
+            chans = (
+                info.get("channels")
+                or bundle.metadata.get("channels")
+                or sorted(set(sig) if base is None else set(sig) & set(base))
+            )
             duration = bundle.metadata.get("duration")
             # Dimensionless features: the recording at an exact power-of-two scale.
-            exponent = scale_exponent({c: sig[c] for c in chans}) if variant == "scale_free" \
-                else 0
+            exponent = scale_exponent({c: sig[c] for c in chans}) if variant == "scale_free" else 0
             table = _window_table(sig, fs, shaft_hz, duration, chans, name, "test", exponent)
             n_win = len(table)
             if variant == "baseline":
-                b_hz = shaft_hz if out["shaft_source"] == "given" else estimate_shaft_hz(
-                    _excerpt(base), baseline_fs or fs)[0]
-                btab = _window_table(base, baseline_fs or fs, b_hz, duration, chans,
-                                     f"baseline of {name}", "baseline")
+                b_hz = (
+                    shaft_hz
+                    if out["shaft_source"] == "given"
+                    else estimate_shaft_hz(_excerpt(base), baseline_fs or fs)[0]
+                )
+                btab = _window_table(
+                    base,
+                    baseline_fs or fs,
+                    b_hz,
+                    duration,
+                    chans,
+                    f"baseline of {name}",
+                    "baseline",
+                )
                 table = pd.concat([btab, table], ignore_index=True)
             rows = np.arange(len(table) - n_win, len(table))
             out["windows"] = n_win
@@ -337,7 +398,8 @@ def score_recording(bundles: ModelBundle | Sequence[ModelBundle], signals: Mappi
                 out["warnings"].append(
                     f"{target} model: features cannot be computed at the estimated shaft speed "
                     f"{shaft_hz:.4g} Hz (comb score {out['speed_score']:.2f}): {exc}; treated "
-                    "as out of distribution (give --rpm if the speed is known)")
+                    "as out of distribution (give --rpm if the speed is known)"
+                )
                 break
             score = _ood_score(ood, feats[rows])
             flagged = score is not None and not score <= 1.0
@@ -349,32 +411,43 @@ def score_recording(bundles: ModelBundle | Sequence[ModelBundle], signals: Mappi
             if flagged and first_flagged is not None:
                 variant, warn, score, final, inputs, rows = first_flagged
             elif first_flagged is not None:
-                out["warnings"].append(f"{target} model: {first_flagged[0]} features out of "
-                                       f"distribution (score {first_flagged[2]:.3g} > 1); "
-                                       f"used {variant} features")
+                out["warnings"].append(
+                    f"{target} model: {first_flagged[0]} features out of "
+                    f"distribution (score {first_flagged[2]:.3g} > 1); "
+                    f"used {variant} features"
+                )
             if score is not None:
                 ood_scores.append(float(score))
             if warn:
                 out["warnings"].append(warn)
-            variants.append(variant if bundle.variants else
-                            bundle.metadata.get("variant", "plain"))
+            variants.append(variant if bundle.variants else bundle.metadata.get("variant", "plain"))
             if flagged:
                 out["ood"] = True
                 if withhold_when_ood:
-                    out["warnings"].append(f"{target} model: out of distribution (score "
-                                           f"{score:.3g} > 1); wear state not reported")
+                    out["warnings"].append(
+                        f"{target} model: out of distribution (score "
+                        f"{score:.3g} > 1); wear state not reported"
+                    )
                     break
             _predict_into(out, target, final, inputs, rows, bundle, variant)
             break
     out["warnings"] = list(dict.fromkeys(out["warnings"]))  # each warning once
     out["ood_score"] = max(ood_scores) if ood_scores else None
-    out["feature_variant"] = variants[0] if len(set(variants)) == 1 else (
-        ",".join(dict.fromkeys(variants)) or None)
+    out["feature_variant"] = (
+        variants[0] if len(set(variants)) == 1 else (",".join(dict.fromkeys(variants)) or None)
+    )
     return out
 
 
-def _predict_into(out: dict, target: str, model: Any, inputs: Any, rows: np.ndarray,
-                  bundle: ModelBundle, variant: str) -> None:
+def _predict_into(
+    out: dict,
+    target: str,
+    model: Any,
+    inputs: Any,
+    rows: np.ndarray,
+    bundle: ModelBundle,
+    variant: str,
+) -> None:
     if target == "severity":
         pred = np.asarray(model.predict(inputs), dtype=float)[rows]
         mean_log = float(np.mean(pred))
@@ -387,8 +460,9 @@ def _predict_into(out: dict, target: str, model: Any, inputs: Any, rows: np.ndar
     classes = [v.item() if isinstance(v, np.generic) else v for v in model.classes_]
     if target == "beyond_limit":
         if sorted(map(repr, classes)) != ["False", "True"]:  # check_bundles refuses these
-            raise ValueError(f"{bundle.path}: beyond_limit classes {classes} are not False "
-                             "and True")
+            raise ValueError(
+                f"{bundle.path}: beyond_limit classes {classes} are not False and True"
+            )
         pos = classes.index(True)
         out["beyond_limit_probability"] = float(proba[pos])
         out["beyond_limit"] = bool(proba[pos] >= 0.5)
@@ -401,13 +475,25 @@ def _predict_into(out: dict, target: str, model: Any, inputs: Any, rows: np.ndar
 
 #: Keys that ``score_twin`` adds to a result.
 TWIN_KEYS: tuple[str, ...] = (
-    "wear_factor", "wear_factor_interval", "twin_grade", "twin_grade_probability",
-    "twin_probabilities", "twin_beyond_limit_probability", "twin_consistent", "twin_chi2",
+    "wear_factor",
+    "wear_factor_interval",
+    "twin_grade",
+    "twin_grade_probability",
+    "twin_probabilities",
+    "twin_beyond_limit_probability",
+    "twin_consistent",
+    "twin_chi2",
 )
 
 
-def score_twin(twin: Any, signals: Mapping[str, Any], fs: float, *,
-               shaft_hz: float | None = None, name: str = "recording") -> dict[str, Any]:
+def score_twin(
+    twin: Any,
+    signals: Mapping[str, Any],
+    fs: float,
+    *,
+    shaft_hz: float | None = None,
+    name: str = "recording",
+) -> dict[str, Any]:
     """The twin's reading of one recording (``models.twin.Twin.identify``) as result fields.
 
     Returns the ``TWIN_KEYS`` plus ``shaft_hz``, ``shaft_source``, ``speed_score`` and
@@ -418,18 +504,29 @@ def score_twin(twin: Any, signals: Mapping[str, Any], fs: float, *,
     sig = _check_signals(signals, fs, name)
     est = twin.identify({"channels": sig, "fs": fs, "shaft_hz": shaft_hz, "name": name})
     out: dict[str, Any] = {
-        "wear_factor": est.factor, "wear_factor_interval": list(est.interval),
-        "twin_grade": est.grade, "twin_grade_probability": est.grade_probability,
+        "wear_factor": est.factor,
+        "wear_factor_interval": list(est.interval),
+        "twin_grade": est.grade,
+        "twin_grade_probability": est.grade_probability,
         "twin_probabilities": dict(est.probabilities),
         "twin_beyond_limit_probability": est.beyond_limit_probability,
-        "twin_consistent": est.consistent, "twin_chi2": est.chi2_total,
-        "twin_chi2_channels": dict(est.chi2), "shaft_hz": est.shaft_hz,
-        "shaft_source": est.shaft_source, "speed_score": est.speed_score,
+        "twin_consistent": est.consistent,
+        "twin_chi2": est.chi2_total,
+        "twin_chi2_channels": dict(est.chi2),
+        "shaft_hz": est.shaft_hz,
+        "shaft_source": est.shaft_source,
+        "speed_score": est.speed_score,
         "warnings": list(est.warnings),
     }
     if not est.consistent:
-        for k in ("wear_factor", "wear_factor_interval", "twin_grade", "twin_grade_probability",
-                  "twin_probabilities", "twin_beyond_limit_probability"):
+        for k in (
+            "wear_factor",
+            "wear_factor_interval",
+            "twin_grade",
+            "twin_grade_probability",
+            "twin_probabilities",
+            "twin_beyond_limit_probability",
+        ):
             out[k] = None
         out["warnings"].append("twin: no wear verdict for a recording it cannot explain")
     return out

@@ -55,9 +55,15 @@ class Split:
 
     def to_dict(self) -> dict:
         """JSON-able description (kind, held-out values, parameters, sizes) to store."""
-        return {"kind": self.kind, "held_out": self.held_out, "params": self.params,
-                "description": self.description, "n_train": int(self.train.size),
-                "n_test": int(self.test.size), "dropped": int(self.dropped)}
+        return {
+            "kind": self.kind,
+            "held_out": self.held_out,
+            "params": self.params,
+            "description": self.description,
+            "n_train": int(self.train.size),
+            "n_test": int(self.test.size),
+            "dropped": int(self.dropped),
+        }
 
 
 def _columns(table: pd.DataFrame, by: str | Sequence[str]) -> list[str]:
@@ -74,8 +80,9 @@ def _plain(v: Any) -> Any:
     return v.item() if isinstance(v, np.generic) else v
 
 
-def _group_rows(table: pd.DataFrame, cols: list[str], held: dict[str, list]
-                ) -> tuple[np.ndarray, np.ndarray, int]:
+def _group_rows(
+    table: pd.DataFrame, cols: list[str], held: dict[str, list]
+) -> tuple[np.ndarray, np.ndarray, int]:
     in_test = np.ones(len(table), dtype=bool)
     in_train = np.ones(len(table), dtype=bool)
     for c in cols:
@@ -86,8 +93,13 @@ def _group_rows(table: pd.DataFrame, cols: list[str], held: dict[str, list]
     return np.flatnonzero(in_train), np.flatnonzero(in_test), dropped
 
 
-def group_split(table: pd.DataFrame, by: str | Sequence[str] = ("unit_id",), *,
-                test_size: float = 0.25, seed: int = 0) -> Split:
+def group_split(
+    table: pd.DataFrame,
+    by: str | Sequence[str] = ("unit_id",),
+    *,
+    test_size: float = 0.25,
+    seed: int = 0,
+) -> Split:
     """Hold out whole groups: no value of any ``by`` column is on both sides.
 
     For each column of ``by``, a random ``test_size`` fraction of its distinct values
@@ -115,23 +127,34 @@ def group_split(table: pd.DataFrame, by: str | Sequence[str] = ("unit_id",), *,
     for c in cols:
         values = np.sort(table[c].dropna().unique())
         if values.size < 2:
-            raise ValueError(f"column {c!r} has {values.size} distinct value(s); a group split "
-                             "needs at least 2")
+            raise ValueError(
+                f"column {c!r} has {values.size} distinct value(s); a group split needs at least 2"
+            )
         k = min(max(1, int(round(float(test_size) * values.size))), values.size - 1)
         held[c] = sorted(_plain(v) for v in rng.permutation(values)[:k])
     train, test, dropped = _group_rows(table, cols, held)
     if train.size == 0 or test.size == 0:
         raise ValueError(f"group split by {', '.join(cols)} leaves an empty side")
-    desc = (f"grouped split by {', '.join(cols)}: held out "
-            + "; ".join(f"{c} = {', '.join(map(str, held[c]))}" for c in cols)
-            + f" ({test.size} test, {train.size} train rows" + (f", {dropped} dropped)"
-                                                                 if dropped else ")"))
-    return Split(train, test, "group", held, desc, dropped,
-                 {"by": cols, "test_size": float(test_size), "seed": int(seed)})
+    desc = (
+        f"grouped split by {', '.join(cols)}: held out "
+        + "; ".join(f"{c} = {', '.join(map(str, held[c]))}" for c in cols)
+        + f" ({test.size} test, {train.size} train rows"
+        + (f", {dropped} dropped)" if dropped else ")")
+    )
+    return Split(
+        train,
+        test,
+        "group",
+        held,
+        desc,
+        dropped,
+        {"by": cols, "test_size": float(test_size), "seed": int(seed)},
+    )
 
 
-def leave_units_out(table: pd.DataFrame, *, n_splits: int | None = None,
-                    by: str = "unit_id", seed: int = 0) -> list[Split]:
+def leave_units_out(
+    table: pd.DataFrame, *, n_splits: int | None = None, by: str = "unit_id", seed: int = 0
+) -> list[Split]:
     """Cross-validation folds that each hold out whole units (every unit is tested once).
 
     ``n_splits=None`` leaves one unit out per fold; otherwise the units are shuffled
@@ -141,21 +164,37 @@ def leave_units_out(table: pd.DataFrame, *, n_splits: int | None = None,
     units = np.sort(table[col].dropna().unique())
     k = units.size if n_splits is None else int(n_splits)
     if not 2 <= k <= units.size:
-        raise ValueError(f"n_splits must lie in [2, {units.size}] for {units.size} values of "
-                         f"{col!r}, got {n_splits!r}")
+        raise ValueError(
+            f"n_splits must lie in [2, {units.size}] for {units.size} values of "
+            f"{col!r}, got {n_splits!r}"
+        )
     order = units if n_splits is None else np.random.default_rng(seed).permutation(units)
     folds = []
     for f in range(k):
         held = {col: sorted(_plain(v) for v in order[f::k])}
         train, test, _ = _group_rows(table, [col], held)
         desc = f"fold {f + 1}/{k}: held out {col} = {', '.join(map(str, held[col]))}"
-        folds.append(Split(train, test, "group", held, desc, 0,
-                           {"by": [col], "fold": f, "n_splits": k, "seed": int(seed)}))
+        folds.append(
+            Split(
+                train,
+                test,
+                "group",
+                held,
+                desc,
+                0,
+                {"by": [col], "fold": f, "n_splits": k, "seed": int(seed)},
+            )
+        )
     return folds
 
 
-def operating_range_split(table: pd.DataFrame, column: str = "omega", *,
-                          threshold: float | None = None, train: str = "low") -> Split:
+def operating_range_split(
+    table: pd.DataFrame,
+    column: str = "omega",
+    *,
+    threshold: float | None = None,
+    train: str = "low",
+) -> Split:
     """Train on one range of an operating condition and test on the other.
 
     Rows with ``column <= threshold`` form the low range, the rest the high range
@@ -174,14 +213,24 @@ def operating_range_split(table: pd.DataFrame, column: str = "omega", *,
     low = x <= thr
     tr, te = (low, ~low) if train == "low" else (~low, low)
     if not tr.any() or not te.any():
-        raise ValueError(f"threshold {thr!r} on {col!r} leaves an empty side "
-                         f"(range {x.min()!r} .. {x.max()!r})")
+        raise ValueError(
+            f"threshold {thr!r} on {col!r} leaves an empty side (range {x.min()!r} .. {x.max()!r})"
+        )
     lo, hi = float(x[te].min()), float(x[te].max())
     rel = "<=" if train == "low" else ">"
-    desc = (f"operating-range split on {col}: train {train} ({col} {rel} {thr:.6g}), "
-            f"test {lo:.6g} .. {hi:.6g} ({te.sum()} test, {tr.sum()} train rows)")
-    return Split(np.flatnonzero(tr), np.flatnonzero(te), "operating_range", {col: [lo, hi]},
-                 desc, 0, {"column": col, "threshold": thr, "train": train})
+    desc = (
+        f"operating-range split on {col}: train {train} ({col} {rel} {thr:.6g}), "
+        f"test {lo:.6g} .. {hi:.6g} ({te.sum()} test, {tr.sum()} train rows)"
+    )
+    return Split(
+        np.flatnonzero(tr),
+        np.flatnonzero(te),
+        "operating_range",
+        {col: [lo, hi]},
+        desc,
+        0,
+        {"column": col, "threshold": thr, "train": train},
+    )
 
 
 def apply_split(table: pd.DataFrame, split: dict) -> Split:
@@ -190,11 +239,11 @@ def apply_split(table: pd.DataFrame, split: dict) -> Split:
     if kind == "group" and isinstance(held, dict):
         cols = _columns(table, list(held))
         train, test, dropped = _group_rows(table, cols, held)
-        return Split(train, test, "group", held, str(split.get("description", "")), dropped,
-                     dict(params))
+        return Split(
+            train, test, "group", held, str(split.get("description", "")), dropped, dict(params)
+        )
     if kind == "operating_range":
-        return operating_range_split(table, params["column"], threshold=params["threshold"],
-                                     train=params["train"])
+        return operating_range_split(
+            table, params["column"], threshold=params["threshold"], train=params["train"]
+        )
     raise ValueError(f"unknown split description {split!r}")
-
-

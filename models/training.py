@@ -41,8 +41,7 @@ from .nuisance import PhysicsProjection
 from .ood import OODDetector, fit_ood
 from .splits import Split, group_split
 
-__all__ = ["SEVERITY_COVERAGE", "TrainedModel", "fit_feature_stage", "shared_stage",
-           "train_model"]
+__all__ = ["SEVERITY_COVERAGE", "TrainedModel", "fit_feature_stage", "shared_stage", "train_model"]
 
 #: Coverage of the severity interval stored by ``train_model`` [1].
 SEVERITY_COVERAGE = 0.9
@@ -115,12 +114,23 @@ def _fit_final(model: Any, Z: np.ndarray, y: np.ndarray, groups: np.ndarray | No
         model.fit(Z, y)
 
 
-def train_model(table: pd.DataFrame, target: str, kind: str = "forest", *,
-                variants: Sequence[str] | None = None, split: Split | None = None,
-                by: Sequence[str] = ("unit_id",), test_size: float = 0.25, seed: int = 0,
-                ood_quantile: float = 0.99, feature_params: Mapping | None = None,
-                extractor: Any = None, limit_factor: float | None = None,
-                baseline_match: str = "same_op", **kw: Any) -> TrainedModel:
+def train_model(
+    table: pd.DataFrame,
+    target: str,
+    kind: str = "forest",
+    *,
+    variants: Sequence[str] | None = None,
+    split: Split | None = None,
+    by: Sequence[str] = ("unit_id",),
+    test_size: float = 0.25,
+    seed: int = 0,
+    ood_quantile: float = 0.99,
+    feature_params: Mapping | None = None,
+    extractor: Any = None,
+    limit_factor: float | None = None,
+    baseline_match: str = "same_op",
+    **kw: Any,
+) -> TrainedModel:
     """Train one model per feature variant on the training units and validate on the others.
 
     Parameters
@@ -167,17 +177,20 @@ def train_model(table: pd.DataFrame, target: str, kind: str = "forest", *,
     if test_pos.size == 0:
         raise ValueError("the table holds no test rows (only role == 'baseline')")
     tests = table.iloc[test_pos].reset_index(drop=True)
-    variants = tuple(variants) if variants is not None else (
-        ("plain", "scale_free") if kind == "cnn" else VARIANTS)
+    variants = (
+        tuple(variants)
+        if variants is not None
+        else (("plain", "scale_free") if kind == "cnn" else VARIANTS)
+    )
     if not variants:
         raise ValueError("variants must name at least one feature variant")
     limit = limit_factor if limit_factor is not None else infer_limit_factor(table)
     y = target_values(table, target, limit_factor=limit if target == "severity" else None)
-    inner = split if split is not None else group_split(tests, by, test_size=test_size,
-                                                        seed=seed)
+    inner = split if split is not None else group_split(tests, by, test_size=test_size, seed=seed)
     train, test = test_pos[inner.train], test_pos[inner.test]
-    outer = Split(train, test, inner.kind, inner.held_out, inner.description, inner.dropped,
-                  inner.params)
+    outer = Split(
+        train, test, inner.kind, inner.held_out, inner.description, inner.dropped, inner.params
+    )
     check_trainable(table, y, train, test, target)  # every target, severity by its grades
     if kind == "logistic" and target == "grade" and "order" not in kw:
         kw = kw | {"order": grade_order(tests)}
@@ -186,8 +199,15 @@ def train_model(table: pd.DataFrame, target: str, kind: str = "forest", *,
     shared = None
     models, oods, validation, intervals, rules = {}, {}, {}, {}, {}
     for v in variants:
-        est = make_model(kind, target, variant=v, random_state=seed,
-                         feature_params=feature_params, extractor=extractor, **kw)
+        est = make_model(
+            kind,
+            target,
+            variant=v,
+            random_state=seed,
+            feature_params=feature_params,
+            extractor=extractor,
+            **kw,
+        )
         stage = shared_stage(est) if extractor is None else None
         if stage is not None:
             if stage == "extractor" and v == "baseline":
@@ -198,8 +218,7 @@ def train_model(table: pd.DataFrame, target: str, kind: str = "forest", *,
             if v == "baseline":
                 rules[v] = _reference_rule(shared[1], baseline_match)
             _fit_final(est[-1], Z, y[train], groups)
-            oods[v] = OODDetector(quantile=ood_quantile, random_state=seed).fit(
-                Z, groups=groups)
+            oods[v] = OODDetector(quantile=ood_quantile, random_state=seed).fit(Z, groups=groups)
             rep = _validate(est[-1], Z_test, table.iloc[test], target, limit)
             rep["n_baseline"] = int(part_te.size - test.size)
         elif isinstance(est, Pipeline):
@@ -207,35 +226,48 @@ def train_model(table: pd.DataFrame, target: str, kind: str = "forest", *,
             keep = is_test_row(table.iloc[part_tr])
             Z = est[1:-1].fit_transform(F[keep])
             _fit_final(est[-1], Z, y[part_tr][keep], groups)
-            oods[v] = OODDetector(quantile=ood_quantile, random_state=seed).fit(
-                Z, groups=groups)
+            oods[v] = OODDetector(quantile=ood_quantile, random_state=seed).fit(Z, groups=groups)
             rep = evaluate_model(est, table.iloc[part_te], target, limit_factor=limit)
         else:
             est.fit(table.iloc[train], y[train])
-            oods[v] = fit_ood(est, table.iloc[train], groups=groups, quantile=ood_quantile,
-                              random_state=seed)
+            oods[v] = fit_ood(
+                est, table.iloc[train], groups=groups, quantile=ood_quantile, random_state=seed
+            )
             rep = evaluate_model(est, table.iloc[test], target, limit_factor=limit)
         models[v] = est
         validation[v] = _summary(rep)
         if target == "severity":
             below = rep["y_true"] < (np.log(limit) if limit is not None else np.inf)
             rows = below if below.any() else np.ones_like(below)
-            intervals[v] = list(severity_interval(rep["y_true"][rows], rep["y_pred"][rows],
-                                                  coverage=SEVERITY_COVERAGE))
+            intervals[v] = list(
+                severity_interval(
+                    rep["y_true"][rows], rep["y_pred"][rows], coverage=SEVERITY_COVERAGE
+                )
+            )
     first = models[variants[0]]
     units = table["unit_id"] if "unit_id" in table.columns else None
     meta: dict[str, Any] = {
-        "target": target, "kind": kind, "variants": list(variants), "seed": int(seed),
-        "duration": _duration(table), "fs": float(pd.to_numeric(table["fs"]).median()),
-        "channels": table_channels(table), "split": outer.to_dict(),
-        "n_train": int(len(train)), "n_test": int(len(test)), "validation": validation,
+        "target": target,
+        "kind": kind,
+        "variants": list(variants),
+        "seed": int(seed),
+        "duration": _duration(table),
+        "fs": float(pd.to_numeric(table["fs"]).median()),
+        "channels": table_channels(table),
+        "split": outer.to_dict(),
+        "n_train": int(len(train)),
+        "n_test": int(len(test)),
+        "validation": validation,
         "ood_quantile": float(ood_quantile),
         "n_train_units": None if units is None else int(units.iloc[train].nunique()),
-        "roles": {"train_test_rows": int(len(train)),
-                  "train_baseline_rows": int(part_tr.size - train.size),
-                  "held_out_test_rows": int(len(test)),
-                  "held_out_baseline_rows": int(part_te.size - test.size)},
-        "baseline_reference": rules.get("baseline"), "baseline_match": baseline_match,
+        "roles": {
+            "train_test_rows": int(len(train)),
+            "train_baseline_rows": int(part_tr.size - train.size),
+            "held_out_test_rows": int(len(test)),
+            "held_out_baseline_rows": int(part_te.size - test.size),
+        },
+        "baseline_reference": rules.get("baseline"),
+        "baseline_match": baseline_match,
         "limit_factor": None if limit is None else float(limit),
     }
     if target == "grade":
@@ -243,9 +275,12 @@ def train_model(table: pd.DataFrame, target: str, kind: str = "forest", *,
     if hasattr(first, "classes_"):
         meta["labels"] = [v.item() if isinstance(v, np.generic) else v for v in first.classes_]
     if target == "severity":
-        meta |= {"target_transform": "log", "severity_interval_log": intervals,
-                 "severity_coverage": SEVERITY_COVERAGE,
-                 "severity_cap": "log(limit_factor)" if limit is not None else None}
+        meta |= {
+            "target_transform": "log",
+            "severity_interval_log": intervals,
+            "severity_coverage": SEVERITY_COVERAGE,
+            "severity_cap": "log(limit_factor)" if limit is not None else None,
+        }
     return TrainedModel(models, oods, outer, validation, meta)
 
 
@@ -282,9 +317,14 @@ def shared_stage(est: Any) -> str | None:
     return None
 
 
-def fit_feature_stage(est: Pipeline, stage: str, shared: tuple[pd.DataFrame, Any],
-                      table: pd.DataFrame, train: np.ndarray, test: np.ndarray
-                      ) -> tuple[np.ndarray, np.ndarray]:
+def fit_feature_stage(
+    est: Pipeline,
+    stage: str,
+    shared: tuple[pd.DataFrame, Any],
+    table: pd.DataFrame,
+    train: np.ndarray,
+    test: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """Fit a pipeline's feature stage on the training rows from shared absolute features.
 
     Parameters
@@ -318,12 +358,16 @@ def fit_feature_stage(est: Pipeline, stage: str, shared: tuple[pd.DataFrame, Any
     return est[1:-1].fit_transform(F.iloc[train]), est[1:-1].transform(F.iloc[test])
 
 
-def _validate(final: Any, Z: np.ndarray, rows: pd.DataFrame, target: str,
-              limit: float | None) -> dict:
+def _validate(
+    final: Any, Z: np.ndarray, rows: pd.DataFrame, target: str, limit: float | None
+) -> dict:
     """Metrics of a fitted final estimator on held-out rows from their model inputs ``Z``."""
     if target == "severity":
         return evaluate_predictions(rows, target, final.predict(Z), limit_factor=limit)
     proba = final.predict_proba(Z) if hasattr(final, "predict_proba") else None
-    pred = (np.asarray(final.classes_)[np.argmax(proba, axis=1)] if proba is not None
-            else final.predict(Z))
+    pred = (
+        np.asarray(final.classes_)[np.argmax(proba, axis=1)]
+        if proba is not None
+        else final.predict(Z)
+    )
     return evaluate_predictions(rows, target, pred, proba, classes=list(final.classes_))

@@ -8,7 +8,7 @@ import pandas as pd
 
 from simulate.dataset import read_dataset
 
-from ._cli import UserError
+from .cli import UserError
 
 
 def load_dataset(directory: Path) -> tuple[pd.DataFrame, dict]:

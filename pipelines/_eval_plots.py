@@ -38,8 +38,15 @@ def confusion(matrices: Mapping[str, np.ndarray], labels: Sequence[str], title: 
         im = ax.imshow(frac, vmin=0, vmax=1, cmap="Blues")
         for i in range(cm.shape[0]):
             for j in range(cm.shape[1]):
-                ax.text(j, i, f"{int(cm[i, j])}", ha="center", va="center",
-                        color="white" if frac[i, j] > 0.6 else "black", fontsize=9)
+                ax.text(
+                    j,
+                    i,
+                    f"{int(cm[i, j])}",
+                    ha="center",
+                    va="center",
+                    color="white" if frac[i, j] > 0.6 else "black",
+                    fontsize=9,
+                )
         ax.set_xticks(range(len(labels)), [str(v) for v in labels], rotation=30, ha="right")
         ax.set_yticks(range(len(labels)), [str(v) for v in labels])
         ax.set_xlabel("predicted")
@@ -50,8 +57,13 @@ def confusion(matrices: Mapping[str, np.ndarray], labels: Sequence[str], title: 
     return fig
 
 
-def detectability(by_snr: Mapping[str, pd.DataFrame], metric: str, ylabel: str,
-                  title: str, chance: float | None = None) -> Figure:
+def detectability(
+    by_snr: Mapping[str, pd.DataFrame],
+    metric: str,
+    ylabel: str,
+    title: str,
+    chance: float | None = None,
+) -> Figure:
     """A metric against SNR [dB], one line per variant (the detectability curve)."""
     fig = _figure(6.4, 4.0)
     ax = fig.subplots()
@@ -65,13 +77,23 @@ def detectability(by_snr: Mapping[str, pd.DataFrame], metric: str, ylabel: str,
         if "n" in df:
             for xi, yi, ni in zip(x, df[metric], df["n"], strict=True):
                 if yi is not None and np.isfinite(yi):
-                    ax.annotate(f"n={ni}", (xi, yi), textcoords="offset points", xytext=(4, 4),
-                                fontsize=7, color="0.4")
+                    ax.annotate(
+                        f"n={ni}",
+                        (xi, yi),
+                        textcoords="offset points",
+                        xytext=(4, 4),
+                        fontsize=7,
+                        color="0.4",
+                    )
     if labels is not None:
         ax.set_xticks(xs, labels)
     if chance is not None:
-        ax.axhline(chance, color="0.5", ls=":", label="chance (majority class)"
-                   if metric == "accuracy" else "chance")
+        ax.axhline(
+            chance,
+            color="0.5",
+            ls=":",
+            label="chance (majority class)" if metric == "accuracy" else "chance",
+        )
     ax.set_xlabel("signal-to-noise ratio [dB]")
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
@@ -118,8 +140,11 @@ def roc(curves: Mapping[str, tuple[pd.DataFrame, float | None]], title: str) -> 
     return fig
 
 
-def severity_scatter(points: Mapping[str, tuple[np.ndarray, np.ndarray]], title: str,
-                     limit_factor: float | None = None) -> Figure:
+def severity_scatter(
+    points: Mapping[str, tuple[np.ndarray, np.ndarray]],
+    title: str,
+    limit_factor: float | None = None,
+) -> Figure:
     """Predicted against true wear factor (log axes), one panel per variant."""
     k = len(points)
     fig = _figure(3.8 * k + 0.4, 3.8)

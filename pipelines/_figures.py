@@ -11,7 +11,7 @@ import os
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from simulate._util import atomic_path
+from simulate.support import atomic_path
 
 
 def figure(width: float, height: float) -> Figure:

@@ -27,9 +27,15 @@ def _fmt(f: float) -> str:
     return f"{f:g}"
 
 
-def measure_figure(factors: np.ndarray, measure: np.ndarray, columns: Sequence[str],
-                   changes: np.ndarray, column_limits: Mapping[str, float | None],
-                   limit: float | None, tol: float) -> Figure:
+def measure_figure(
+    factors: np.ndarray,
+    measure: np.ndarray,
+    columns: Sequence[str],
+    changes: np.ndarray,
+    column_limits: Mapping[str, float | None],
+    limit: float | None,
+    tol: float,
+) -> Figure:
     """Loop area against wear factor (log axis, normalised to factor 1) and its change per step.
 
     Parameters
@@ -55,19 +61,32 @@ def measure_figure(factors: np.ndarray, measure: np.ndarray, columns: Sequence[s
     for j, name in enumerate(columns):
         c = colors(j % 10)
         lim = column_limits.get(name)
-        top.semilogx(factors, measure[:, j] / measure[0, j], "o-", color=c, ms=4, base=2,
-                     label=f"{name} (limit {_fmt(lim) if lim else 'none'})")
-        bottom.semilogy(factors[:-1], np.maximum(changes[:, j], 1e-12), "o-", color=c, ms=4,
-                        label=name)
+        top.semilogx(
+            factors,
+            measure[:, j] / measure[0, j],
+            "o-",
+            color=c,
+            ms=4,
+            base=2,
+            label=f"{name} (limit {_fmt(lim) if lim else 'none'})",
+        )
+        bottom.semilogy(
+            factors[:-1], np.maximum(changes[:, j], 1e-12), "o-", color=c, ms=4, label=name
+        )
         if lim:
             for ax in (top, bottom):
                 ax.axvline(lim, color=c, ls=":", lw=1)
     if limit is not None:
         for ax in (top, bottom):
             ax.axvline(limit, color=_LIMIT_COLOR, lw=2, alpha=0.7)
-        top.annotate(f"limit trajectory\nfactor {_fmt(limit)}", xy=(limit, top.get_ylim()[1]),
-                     xytext=(6, -6), textcoords="offset points", va="top",
-                     color=_LIMIT_COLOR)
+        top.annotate(
+            f"limit trajectory\nfactor {_fmt(limit)}",
+            xy=(limit, top.get_ylim()[1]),
+            xytext=(6, -6),
+            textcoords="offset points",
+            va="top",
+            color=_LIMIT_COLOR,
+        )
     bottom.axhline(tol, color="k", ls="--", lw=1, label=f"tol = {tol:g}")
     top.set_ylabel("loop area A(f) / A(1) [1]")
     top.set_title("phase-loop area over one revolution against swash-plate wear")
@@ -81,8 +100,14 @@ def measure_figure(factors: np.ndarray, measure: np.ndarray, columns: Sequence[s
     return fig
 
 
-def _wear_arrows(x0: np.ndarray, v0: np.ndarray, x1: np.ndarray, v1: np.ndarray,
-                 count: int = 4, length: float = 0.15) -> tuple[list[int], float]:
+def _wear_arrows(
+    x0: np.ndarray,
+    v0: np.ndarray,
+    x1: np.ndarray,
+    v1: np.ndarray,
+    count: int = 4,
+    length: float = 0.15,
+) -> tuple[list[int], float]:
     """Where to draw the arrows of change, and the factor that makes them visible.
 
     Picks up to ``count`` samples where the loop moves most, in coordinates
@@ -103,8 +128,12 @@ def _wear_arrows(x0: np.ndarray, v0: np.ndarray, x1: np.ndarray, v1: np.ndarray,
     return picks, (max(1.0, length / dmax) if dmax > 0 else 1.0)
 
 
-def trajectory_figure(loops: Mapping[str, np.ndarray], factors: Sequence[float],
-                      limit: float | None, axes: Mapping[str, str]) -> Figure:
+def trajectory_figure(
+    loops: Mapping[str, np.ndarray],
+    factors: Sequence[float],
+    limit: float | None,
+    axes: Mapping[str, str],
+) -> Figure:
     """Phase trajectories (displacement vs velocity over one revolution) per point.
 
     Parameters
@@ -130,20 +159,39 @@ def trajectory_figure(loops: Mapping[str, np.ndarray], factors: Sequence[float],
             x, v = arr[i, 0] * _NM, arr[i, 1] * _UM
             if i == k_lim:
                 continue
-            ax.plot(np.append(x, x[0]), np.append(v, v[0]), lw=1,
-                    color=cmap(i / max(len(factors) - 1, 1)), label=f"f = {_fmt(f)}")
+            ax.plot(
+                np.append(x, x[0]),
+                np.append(v, v[0]),
+                lw=1,
+                color=cmap(i / max(len(factors) - 1, 1)),
+                label=f"f = {_fmt(f)}",
+            )
         if k_lim is not None:
             x, v = arr[k_lim, 0] * _NM, arr[k_lim, 1] * _UM
-            ax.plot(np.append(x, x[0]), np.append(v, v[0]), lw=2.5, color=_LIMIT_COLOR,
-                    label=f"limit f = {_fmt(factors[k_lim])}")
+            ax.plot(
+                np.append(x, x[0]),
+                np.append(v, v[0]),
+                lw=2.5,
+                color=_LIMIT_COLOR,
+                label=f"limit f = {_fmt(factors[k_lim])}",
+            )
             x0, v0 = arr[0, 0] * _NM, arr[0, 1] * _UM
             picks, k = _wear_arrows(x0, v0, x, v)
             for j in picks:
                 end = (x0[j] + k * (x[j] - x0[j]), v0[j] + k * (v[j] - v0[j]))
-                ax.annotate("", xy=end, xytext=(x0[j], v0[j]),
-                            arrowprops={"arrowstyle": "-|>", "color": "k", "lw": 1.5})
-            ax.text(0.02, 0.02, f"arrows: no wear -> limit, length x {k:.3g}",
-                    transform=ax.transAxes, fontsize="small")
+                ax.annotate(
+                    "",
+                    xy=end,
+                    xytext=(x0[j], v0[j]),
+                    arrowprops={"arrowstyle": "-|>", "color": "k", "lw": 1.5},
+                )
+            ax.text(
+                0.02,
+                0.02,
+                f"arrows: no wear -> limit, length x {k:.3g}",
+                transform=ax.transAxes,
+                fontsize="small",
+            )
         ax.set_title(f"{name}, {axes.get(name, '').upper()} direction")
         ax.set_xlabel("displacement [nm]")
         ax.set_ylabel("velocity [um/s]")

@@ -20,12 +20,16 @@ def format_metrics(target: str, report: dict) -> str:
         below = o.get("below_limit")
         if below is not None:
             seen = o.get("beyond_limit_reported")
-            return (f"n={n}  MAE(log factor) below the limit={_f(below.get('mae_log'))} "
-                    f"(x{_f(below.get('factor_error'), '.2f')}, n={below.get('n')}), all rows "
-                    f"capped at the limit={_f(o.get('mae_log'))}; beyond the limit read as "
-                    f">= limit: {_f(seen, '.0%')}")
-        return (f"n={n}  MAE(log factor)={_f(o.get('mae_log'))}  "
-                f"typical factor error x{_f(o.get('factor_error'), '.2f')}  R2={_f(o.get('r2'))}")
+            return (
+                f"n={n}  MAE(log factor) below the limit={_f(below.get('mae_log'))} "
+                f"(x{_f(below.get('factor_error'), '.2f')}, n={below.get('n')}), all rows "
+                f"capped at the limit={_f(o.get('mae_log'))}; beyond the limit read as "
+                f">= limit: {_f(seen, '.0%')}"
+            )
+        return (
+            f"n={n}  MAE(log factor)={_f(o.get('mae_log'))}  "
+            f"typical factor error x{_f(o.get('factor_error'), '.2f')}  R2={_f(o.get('r2'))}"
+        )
     line = f"n={n}  accuracy={_f(o.get('accuracy'))}  macro-F1={_f(o.get('macro_f1'))}"
     if o.get("roc_auc") is not None:
         line += f"  ROC-AUC={_f(o.get('roc_auc'))}"

@@ -26,8 +26,9 @@ _COURSE_TITLES = {
 }
 
 
-def pressure_courses(alpha: np.ndarray, courses: Mapping[str, np.ndarray],
-                     delivery_start: float) -> Figure:
+def pressure_courses(
+    alpha: np.ndarray, courses: Mapping[str, np.ndarray], delivery_start: float
+) -> Figure:
     """Cylinder pressure over one revolution, one axis per course (Fig. 4a, 4b).
 
     Parameters
@@ -45,18 +46,36 @@ def pressure_courses(alpha: np.ndarray, courses: Mapping[str, np.ndarray],
     start = math.degrees(delivery_start)
     delivering = np.mod(deg - start, 360.0) < 180.0
     marks = (np.array([start, start + 180.0]) - deg[0]) % 360.0 + deg[0]
-    labels = [((deg[i] + deg[j]) / 2, "delivery" if delivering[i] else "suction")
-              for mask in (delivering, ~delivering) for i, j in _runs(mask)
-              if deg[j] - deg[i] > 30.0]
+    labels = [
+        ((deg[i] + deg[j]) / 2, "delivery" if delivering[i] else "suction")
+        for mask in (delivering, ~delivering)
+        for i, j in _runs(mask)
+        if deg[j] - deg[i] > 30.0
+    ]
     for ax, (name, p) in zip(axes, courses.items(), strict=True):
-        ax.fill_between(deg, 0, 1, where=delivering, transform=ax.get_xaxis_transform(),
-                        color="C1", alpha=0.08, lw=0)
+        ax.fill_between(
+            deg,
+            0,
+            1,
+            where=delivering,
+            transform=ax.get_xaxis_transform(),
+            color="C1",
+            alpha=0.08,
+            lw=0,
+        )
         ax.plot(deg, np.asarray(p) / 1e6, color="C0", lw=1.4)
         for s in marks:
             ax.axvline(s, color="0.5", ls=":", lw=0.9)
         for x, text in labels:
-            ax.text(x, 0.45, text, transform=ax.get_xaxis_transform(), ha="center",
-                    fontsize=8, color="0.35")
+            ax.text(
+                x,
+                0.45,
+                text,
+                transform=ax.get_xaxis_transform(),
+                ha="center",
+                fontsize=8,
+                color="0.35",
+            )
         ax.set_title(_COURSE_TITLES.get(name, name), fontsize=10)
         ax.set_ylabel("pressure p [MPa]")
         ax.grid(alpha=0.3)
@@ -67,8 +86,9 @@ def pressure_courses(alpha: np.ndarray, courses: Mapping[str, np.ndarray],
     return fig
 
 
-def acceleration_courses(t: np.ndarray, signals: Mapping[str, np.ndarray],
-                         title: str = "") -> Figure:
+def acceleration_courses(
+    t: np.ndarray, signals: Mapping[str, np.ndarray], title: str = ""
+) -> Figure:
     """Acceleration courses, one axis per channel (Fig. 7).
 
     Parameters
@@ -93,14 +113,16 @@ def acceleration_courses(t: np.ndarray, signals: Mapping[str, np.ndarray],
     return fig
 
 
-def _phase_axis(ax, x: np.ndarray, v: np.ndarray, label: str | None, color: str,
-                lw: float = 1.1) -> None:
+def _phase_axis(
+    ax, x: np.ndarray, v: np.ndarray, label: str | None, color: str, lw: float = 1.1
+) -> None:
     xs, vs = np.append(x, x[0]) * _NM, np.append(v, v[0]) * _UM  # close the loop
     ax.plot(xs, vs, lw=lw, color=color, label=label)
 
 
-def phase_courses(trajectories: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray]]],
-                  title: str = "") -> Figure:
+def phase_courses(
+    trajectories: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray]]], title: str = ""
+) -> Figure:
     """Phase trajectories over one revolution, one axis per course and point (Figs. 8, 9).
 
     Courses run down the rows and points across the columns (transposed for more
@@ -133,8 +155,9 @@ def phase_courses(trajectories: Mapping[str, Mapping[str, tuple[np.ndarray, np.n
     return fig
 
 
-def phase_wear(label: str, trajectories: Mapping[float, tuple[np.ndarray, np.ndarray]],
-               title: str = "") -> Figure:
+def phase_wear(
+    label: str, trajectories: Mapping[float, tuple[np.ndarray, np.ndarray]], title: str = ""
+) -> Figure:
     """Phase trajectories at one point for several wear factors, overlaid (Figs. 10-12).
 
     Parameters
@@ -174,10 +197,18 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return out
 
 
-def speed_sweep(rpm: np.ndarray, order_hz: np.ndarray, order_labels: Sequence[str],
-                natural_hz: np.ndarray, light_hz: np.ndarray, rms: Mapping[str, np.ndarray],
-                near: np.ndarray, near_hits: Sequence[tuple[float, float]] = (),
-                operating_rpm: float | None = None, title: str = "") -> Figure:
+def speed_sweep(
+    rpm: np.ndarray,
+    order_hz: np.ndarray,
+    order_labels: Sequence[str],
+    natural_hz: np.ndarray,
+    light_hz: np.ndarray,
+    rms: Mapping[str, np.ndarray],
+    near: np.ndarray,
+    near_hits: Sequence[tuple[float, float]] = (),
+    operating_rpm: float | None = None,
+    title: str = "",
+) -> Figure:
     """Campbell diagram (top) and RMS accelerations against speed (bottom).
 
     Parameters
@@ -217,21 +248,48 @@ def speed_sweep(rpm: np.ndarray, order_hz: np.ndarray, order_labels: Sequence[st
         if k < 6 or j < len(rpm):
             jj = min(j, len(rpm)) - 1
             if jj >= 0 and f[jj] < f_top and (k < 6 or k % 4 == 3):
-                top.annotate(lab, (rpm[jj], f[jj]), fontsize=7, color="C0",
-                             xytext=(2, 0), textcoords="offset points", va="center")
+                top.annotate(
+                    lab,
+                    (rpm[jj], f[jj]),
+                    fontsize=7,
+                    color="C0",
+                    xytext=(2, 0),
+                    textcoords="offset points",
+                    va="center",
+                )
     for m in range(light_hz.shape[1]):
-        top.plot(rpm, light_hz[:, m], color="C3", lw=2.0,
-                 label="lightly damped modes (zeta < 0.01)" if m == 0 else None)
+        top.plot(
+            rpm,
+            light_hz[:, m],
+            color="C3",
+            lw=2.0,
+            label="lightly damped modes (zeta < 0.01)" if m == 0 else None,
+        )
     if len(near_hits):
         hx, hy = np.asarray(near_hits).T
-        top.plot(hx, hy, "o", ms=3.5, mfc="none", mec="k", mew=0.8,
-                 label="order within 2 % of a lightly damped mode")
+        top.plot(
+            hx,
+            hy,
+            "o",
+            ms=3.5,
+            mfc="none",
+            mec="k",
+            mew=0.8,
+            label="order within 2 % of a lightly damped mode",
+        )
     top.plot([], [], color="C0", lw=0.8, label="piston orders k n f_shaft")
     top.plot([], [], color="0.55", lw=0.7, ls="--", label="undamped natural frequencies")
     top.set_ylim(0.0, f_top)
     top.set_ylabel("frequency [Hz]")
-    top.legend(fontsize=7.5, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2,
-               frameon=False, title="Campbell diagram", title_fontsize=9)
+    top.legend(
+        fontsize=7.5,
+        loc="lower center",
+        bbox_to_anchor=(0.5, 1.0),
+        ncol=2,
+        frameon=False,
+        title="Campbell diagram",
+        title_fontsize=9,
+    )
     top.grid(alpha=0.25)
     for i, (label, r) in enumerate(rms.items()):
         bottom.semilogy(rpm, r, lw=1.2, color=f"C{i}", label=label)
@@ -242,16 +300,23 @@ def speed_sweep(rpm: np.ndarray, order_hz: np.ndarray, order_labels: Sequence[st
     bottom.axvspan(np.nan, np.nan, color="C3", alpha=0.10, label="near a lightly damped mode")
     if operating_rpm is not None:
         for ax in (top, bottom):
-            ax.axvline(operating_rpm, color="k", lw=1.0, ls="-.",
-                       label="operating speed" if ax is bottom else None)
+            ax.axvline(
+                operating_rpm,
+                color="k",
+                lw=1.0,
+                ls="-.",
+                label="operating speed" if ax is bottom else None,
+            )
     bottom.set_ylabel("RMS acceleration [m/s$^2$]")
     bottom.set_xlabel("shaft speed [rpm]")
     bottom.set_xlim(rpm[0] - step / 2, rpm[-1] + step / 2)
     bottom.grid(alpha=0.3, which="both")
-    bottom.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3,
-                  frameon=False)
+    bottom.legend(
+        fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3, frameon=False
+    )
     secax = bottom.secondary_xaxis(
-        "top", functions=(lambda x: x * math.pi / 30.0, lambda w: w * 30.0 / math.pi))
+        "top", functions=(lambda x: x * math.pi / 30.0, lambda w: w * 30.0 / math.pi)
+    )
     secax.set_xlabel("shaft speed [rad/s]", fontsize=8)
     secax.tick_params(labelsize=7)
     fig.suptitle(title or "Speed sweep", fontsize=11)

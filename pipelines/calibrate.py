@@ -13,7 +13,7 @@ from features.readers import FORMATS, read_recording, shaft_hz_from_tachometer
 from models.twin import calibrate
 from simulate.parameters import PumpParameters
 
-from ._cli import UserError, parser, run
+from .cli import UserError, parser, run
 from .score import _channel_map
 
 EPILOG = """\
@@ -36,33 +36,82 @@ dataset config (--config dataset.toml) or of a generated dataset (--config DIR).
 
 
 def build_parser():
-    p = parser("python -m pipelines.calibrate", "Calibrate the 13-DOF pump model to one pump "
-               "from its healthy recordings and save the twin.", EPILOG)  # fmt: skip
-    p.add_argument("--baseline", type=Path, nargs="+", required=True, metavar="FILE",
-                   help="as-commissioned (healthy) recordings of the pump")
+    p = parser(
+        "python -m pipelines.calibrate",
+        "Calibrate the 13-DOF pump model to one pump "
+        "from its healthy recordings and save the twin.",
+        EPILOG,
+    )
+    p.add_argument(
+        "--baseline",
+        type=Path,
+        nargs="+",
+        required=True,
+        metavar="FILE",
+        help="as-commissioned (healthy) recordings of the pump",
+    )
     p.add_argument("--out", type=Path, required=True, help="twin file to write (.zip)")
     p.add_argument("--pump", type=Path, help="TOML of PumpParameters (default Table 1)")
-    p.add_argument("--tolerance", type=float, default=0.02,
-                   help="build tolerance of the parameters, relative (default 0.02)")
-    p.add_argument("--shape-tolerance", type=float, default=0.25, metavar="TOL",
-                   help="prior tolerance of the pressure course's ramp width and delivery "
-                        "start (default 0.25; the paper does not print the course)")
-    p.add_argument("--model-error", type=float, default=1e-3, metavar="EPS",
-                   help="relative model-error floor of the whitening (default 1e-3)")
-    p.add_argument("--max-order", type=int, default=196, metavar="K",
-                   help="highest shaft order used (default 196)")
+    p.add_argument(
+        "--tolerance",
+        type=float,
+        default=0.02,
+        help="build tolerance of the parameters, relative (default 0.02)",
+    )
+    p.add_argument(
+        "--shape-tolerance",
+        type=float,
+        default=0.25,
+        metavar="TOL",
+        help="prior tolerance of the pressure course's ramp width and delivery "
+        "start (default 0.25; the paper does not print the course)",
+    )
+    p.add_argument(
+        "--model-error",
+        type=float,
+        default=1e-3,
+        metavar="EPS",
+        help="relative model-error floor of the whitening (default 1e-3)",
+    )
+    p.add_argument(
+        "--max-order",
+        type=int,
+        default=196,
+        metavar="K",
+        help="highest shaft order used (default 196)",
+    )
     p.add_argument("--no-gains", action="store_true", help="do not fit a gain per channel")
-    p.add_argument("--config", type=Path, help="dataset config TOML or dataset directory "
-                   "whose grades the twin uses")
+    p.add_argument(
+        "--config",
+        type=Path,
+        help="dataset config TOML or dataset directory whose grades the twin uses",
+    )
     p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate for files without one")
-    p.add_argument("--rpm", type=float, help="shaft speed [rev/min] of every baseline (default: "
-                   "a tachometer channel, else estimated)")
-    p.add_argument("--pulses-per-rev", type=int, default=1, metavar="N",
-                   help="tachometer pulses per revolution (default 1)")
-    p.add_argument("--units", choices=("m/s2", "g", "mm/s2"),
-                   help="unit of the samples (default: the file's label, else m/s2)")
-    p.add_argument("--channel", action="append", default=[], metavar="POINT_AXIS=COLUMN",
-                   help="map a file column to a measurement channel, e.g. P1_x='ch 0'")
+    p.add_argument(
+        "--rpm",
+        type=float,
+        help="shaft speed [rev/min] of every baseline (default: "
+        "a tachometer channel, else estimated)",
+    )
+    p.add_argument(
+        "--pulses-per-rev",
+        type=int,
+        default=1,
+        metavar="N",
+        help="tachometer pulses per revolution (default 1)",
+    )
+    p.add_argument(
+        "--units",
+        choices=("m/s2", "g", "mm/s2"),
+        help="unit of the samples (default: the file's label, else m/s2)",
+    )
+    p.add_argument(
+        "--channel",
+        action="append",
+        default=[],
+        metavar="POINT_AXIS=COLUMN",
+        help="map a file column to a measurement channel, e.g. P1_x='ch 0'",
+    )
     p.add_argument("--format", choices=("auto",) + FORMATS, default="auto")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
@@ -82,8 +131,9 @@ def _grades(path: Path | None):
 
 
 def _recording(path: Path, args, channel_map) -> dict:
-    rec = read_recording(path, format=args.format, fs=args.fs, units=args.units,
-                         channel_map=channel_map)
+    rec = read_recording(
+        path, format=args.format, fs=args.fs, units=args.units, channel_map=channel_map
+    )
     shaft = None
     if args.rpm is not None:
         shaft = args.rpm / 60.0
@@ -94,31 +144,39 @@ def _recording(path: Path, args, channel_map) -> dict:
 
 def summary_text(twin) -> str:
     """The calibration summary printed by the command."""
-    lines = [f"calibrated {len(twin.free)} unit parameters"
-             + (f" and {len(twin.channels)} channel gains" if twin.fit_gains else "")
-             + f" on {len(twin.operating_points)} recording(s) in "
-             f"{twin.info.get('seconds', float('nan')):.1f} s"]
-    lines.append("chi2/dof per channel: " + ", ".join(f"{c} {v:.3g}"
-                                                     for c, v in twin.chi2.items()))
+    lines = [
+        f"calibrated {len(twin.free)} unit parameters"
+        + (f" and {len(twin.channels)} channel gains" if twin.fit_gains else "")
+        + f" on {len(twin.operating_points)} recording(s) in "
+        f"{twin.info.get('seconds', float('nan')):.1f} s"
+    ]
+    lines.append("chi2/dof per channel: " + ", ".join(f"{c} {v:.3g}" for c, v in twin.chi2.items()))
     lines.append("operating points:")
     for op in twin.operating_points:
         dp = "-" if op["dp"] is None else f"{op['dp'] / 1e6:.3f}"
-        lines.append(f"  {op['name']}: {op['shaft_hz'] * 60:.1f} rpm ({op['shaft_source']}), "
-                     f"p1 {op['p1'] / 1e6:.3f} MPa, dp {dp} MPa, {op['course']} course, "
-                     f"start angle {op['start_angle']:.3f} rad, chi2/dof {op['chi2']:.3g}")
+        lines.append(
+            f"  {op['name']}: {op['shaft_hz'] * 60:.1f} rpm ({op['shaft_source']}), "
+            f"p1 {op['p1'] / 1e6:.3f} MPa, dp {dp} MPa, {op['course']} course, "
+            f"start angle {op['start_angle']:.3f} rad, chi2/dof {op['chi2']:.3g}"
+        )
     ident = twin.identified()
     s = twin.singular_values
-    lines.append(f"identifiable directions: {len(ident)} of {s.size} determined by the data "
-                 f"(singular value > 1; the others by the prior); largest {s[0]:.3g}, "
-                 f"smallest {s[-1]:.3g}")
+    lines.append(
+        f"identifiable directions: {len(ident)} of {s.size} determined by the data "
+        f"(singular value > 1; the others by the prior); largest {s[0]:.3g}, "
+        f"smallest {s[-1]:.3g}"
+    )
     for i, d in enumerate(ident[:5]):
         load = ", ".join(f"{n} {v:+.2f}" for n, v in d["loadings"].items())
         lines.append(f"  {i + 1}. s = {d['singular_value']:.3g}: {load}")
     if len(ident) > 5:
         lines.append(f"  ... {len(ident) - 5} more")
     lim = twin.limit_factor
-    lines.append("grades: " + ", ".join(f"{g.name} [{g.low:g}, {g.high:g})" for g in twin.grades)
-                 + (f"; limit factor {lim:g}" if lim else ""))
+    lines.append(
+        "grades: "
+        + ", ".join(f"{g.name} [{g.low:g}, {g.high:g})" for g in twin.grades)
+        + (f"; limit factor {lim:g}" if lim else "")
+    )
     for w in twin.info.get("warnings", []):
         lines.append(f"warning: {w}")
     return "\n".join(lines) + "\n"
@@ -141,15 +199,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     grades = _grades(args.config)
     recs = [_recording(p, args, channel_map) for p in args.baseline]
     t0 = time.perf_counter()
-    twin = calibrate(recs, params, tolerance=args.tolerance, grades=grades,
-                     gains=not args.no_gains, model_error=args.model_error,
-                     max_order=args.max_order, shape_tolerance=args.shape_tolerance)
+    twin = calibrate(
+        recs,
+        params,
+        tolerance=args.tolerance,
+        grades=grades,
+        gains=not args.no_gains,
+        model_error=args.model_error,
+        max_order=args.max_order,
+        shape_tolerance=args.shape_tolerance,
+    )
     twin.save(args.out)
     if args.json:
         from models.persist import jsonable
 
-        sys.stdout.write(json.dumps(jsonable(twin.summary() | {"out": str(args.out)}),
-                                    indent=1) + "\n")
+        sys.stdout.write(
+            json.dumps(jsonable(twin.summary() | {"out": str(args.out)}), indent=1) + "\n"
+        )
     else:
         sys.stdout.write(summary_text(twin))
         print(f"wrote {args.out} ({time.perf_counter() - t0:.1f} s)")

@@ -37,23 +37,35 @@ from features.readers import write_recording
 from simulate.dataset import load_config
 
 from . import calibrate, evaluate, generate, score, train
-from ._cli import parser, run
 from ._report import format_limit
+from .cli import parser, run
 
 TARGETS = (("grade", "grade"), ("beyond_limit", "limit"), ("severity", "severity"))
 
 
 def build_parser():
-    p = parser("python -m pipelines.demo", "Generate, train, evaluate and score: the toolkit "
-               "end to end on the embedded default (a few minutes on 2 cores).",
-               "example:\n  python -m pipelines.demo --out out/demo\n")  # fmt: skip
+    p = parser(
+        "python -m pipelines.demo",
+        "Generate, train, evaluate and score: the toolkit "
+        "end to end on the embedded default (a few minutes on 2 cores).",
+        "example:\n  python -m pipelines.demo --out out/demo\n",
+    )
     p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
     p.add_argument("--workers", type=int, default=0, help="generator processes (0: one per CPU)")
-    p.add_argument("--recordings-per-grade", type=int, default=2, metavar="N",
-                   help="recordings per (unit, operating point, grade) (default 2)")
-    p.add_argument("--model", choices=("forest", "logistic", "gbm"), default="forest",
-                   help="classifier of the grade and limit models (default forest; "
-                        "severity: the forest, or gbm with --model gbm)")
+    p.add_argument(
+        "--recordings-per-grade",
+        type=int,
+        default=2,
+        metavar="N",
+        help="recordings per (unit, operating point, grade) (default 2)",
+    )
+    p.add_argument(
+        "--model",
+        choices=("forest", "logistic", "gbm"),
+        default="forest",
+        help="classifier of the grade and limit models (default forest; "
+        "severity: the forest, or gbm with --model gbm)",
+    )
     return p
 
 
@@ -76,16 +88,26 @@ def _call(module, args: list) -> str:
 
 def field_recordings(out: Path, seed: int, workers: int) -> pd.DataFrame:
     """Simulate an unseen pump unit (another seed) at every grade: the 'field' files."""
-    cfg = load_config().with_overrides(seed=seed + 1, recordings_per_grade=2,
-                                       baseline_recordings=1)
+    cfg = load_config().with_overrides(seed=seed + 1, recordings_per_grade=2, baseline_recordings=1)
     raw = dict(cfg.raw)
     raw["units"] = dict(raw["units"], count=1)
     raw["operating_points"] = dict(raw["operating_points"], count=1)
     raw["noise"] = dict(raw["noise"], snr_db=[30.0])
     toml = out / "field.toml"
     toml.write_text(type(cfg)(raw=raw, source=str(toml)).to_toml())
-    _call(generate, ["--config", toml, "--out", out / "field_data", "--quiet", "--overwrite",
-                     "--workers", workers])  # fmt: skip
+    _call(
+        generate,
+        [
+            "--config",
+            toml,
+            "--out",
+            out / "field_data",
+            "--quiet",
+            "--overwrite",
+            "--workers",
+            workers,
+        ],
+    )
     return pd.read_parquet(out / "field_data").sort_values("recording_id")
 
 
@@ -95,8 +117,10 @@ def twin_step(out: Path, commissioning: Path, files: list[Path], model_args: lis
     The commissioning recording is the unit as commissioned (wear factor exactly 1); the
     twin then reads the wear factor of each later recording beside the classifiers.
     """
-    _step("6/6 calibrate a twin of the unseen unit on its commissioning recording "
-          "(pipelines.calibrate) and score with it (pipelines.score --twin)")
+    _step(
+        "6/6 calibrate a twin of the unseen unit on its commissioning recording "
+        "(pipelines.calibrate) and score with it (pipelines.score --twin)"
+    )
     twin = out / "models" / "twin.zip"
     _call(calibrate, ["--baseline", commissioning, "--out", twin])
     _call(score, model_args + ["--twin", twin, "--out", out / "scores_twin.txt", *files])
@@ -110,24 +134,35 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     t = _step("1/5 generate a small dataset (pipelines.generate)")
     data = out / "data"
-    _call(generate, ["--out", data, "--recordings-per-grade", args.recordings_per_grade,
-                     "--workers", args.workers, "--overwrite", "--quiet"])  # fmt: skip
+    _call(
+        generate,
+        [
+            "--out",
+            data,
+            "--recordings-per-grade",
+            args.recordings_per_grade,
+            "--workers",
+            args.workers,
+            "--overwrite",
+            "--quiet",
+        ],
+    )
     manifest = json.loads((data / "_manifest.json").read_text())
-    print(f"{manifest['rows']} recordings in {data} ({time.perf_counter() - t:.0f} s); "
-          f"limit_factor = {format_limit(manifest['limit_factor'])}")
+    print(
+        f"{manifest['rows']} recordings in {data} ({time.perf_counter() - t:.0f} s); "
+        f"limit_factor = {format_limit(manifest['limit_factor'])}"
+    )
 
     models = {}
     for target, name in TARGETS:
         kind = "forest" if target == "severity" and args.model == "logistic" else args.model
         t = _step(f"2/5 train {kind} for {target} (pipelines.train)")
         models[name] = out / "models" / f"{name}.zip"
-        _call(train, ["--data", data, "--model", kind, "--target", target,
-                      "--out", models[name]])
+        _call(train, ["--data", data, "--model", kind, "--target", target, "--out", models[name]])
 
     for target, name in TARGETS:
         _step(f"3/5 evaluate the {target} model on the held-out units (pipelines.evaluate)")
-        _call(evaluate, ["--model", models[name], "--data", data, "--out",
-                         out / "reports" / name])  # fmt: skip
+        _call(evaluate, ["--model", models[name], "--data", data, "--out", out / "reports" / name])
 
     _step("4/5 simulate an unseen pump unit and write its recordings as CSV and WAV")
     rec_dir = out / "recordings"
@@ -146,25 +181,35 @@ def main(argv: Sequence[str] | None = None) -> int:
         stem = f"{row.grade_index}_{row.grade}"
         for suffix in ("csv", "wav"):
             files.append(write_recording(rec_dir / f"{stem}.{suffix}", signals, fs=row.fs))
-        truth.append(f"  {stem}: wear factor {row.wear_factor:.3g} "
-                     f"(beyond_limit {bool(row.beyond_limit)}), {row.omega * 30 / math.pi:.0f} rpm")
-    print("true state of the unseen unit's later recordings (SNR 30 dB; commissioning.csv: "
-          "the same pump as new, wear factor 1):")
+        truth.append(
+            f"  {stem}: wear factor {row.wear_factor:.3g} "
+            f"(beyond_limit {bool(row.beyond_limit)}), {row.omega * 30 / math.pi:.0f} rpm"
+        )
+    print(
+        "true state of the unseen unit's later recordings (SNR 30 dB; commissioning.csv: "
+        "the same pump as new, wear factor 1):"
+    )
     print("\n".join(truth))
 
     model_args = [a for m in models.values() for a in ("--model", m)]
     _step("5/5 score them (pipelines.score), without a baseline: scale-free features")
     _call(score, model_args + ["--out", out / "scores.txt", *files])
     _step("5/5 score them with the commissioning recording of the same pump as baseline")
-    _call(score, model_args + ["--baseline", baseline, "--out", out / "scores_baseline.txt",
-                               *files])  # fmt: skip
-    _call(score, model_args + ["--baseline", baseline, "--json", "--out",
-                               out / "scores_baseline.json", *files[:1]])  # fmt: skip
+    _call(
+        score, model_args + ["--baseline", baseline, "--out", out / "scores_baseline.txt", *files]
+    )
+    _call(
+        score,
+        model_args
+        + ["--baseline", baseline, "--json", "--out", out / "scores_baseline.json", *files[:1]],
+    )
     twin_step(out, baseline, files, model_args)
 
-    print(f"\ndone in {time.perf_counter() - t_all:.0f} s. Under {out}: data/ (dataset), "
-          "models/ (grade, limit, severity), reports/<model>/report.md with figures, "
-          "recordings/ (CSV, WAV), scores*.txt")
+    print(
+        f"\ndone in {time.perf_counter() - t_all:.0f} s. Under {out}: data/ (dataset), "
+        "models/ (grade, limit, severity), reports/<model>/report.md with figures, "
+        "recordings/ (CSV, WAV), scores*.txt"
+    )
     return 0
 
 

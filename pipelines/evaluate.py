@@ -21,13 +21,13 @@ from models import (
     row_scores,
 )
 from models.persist import jsonable
-from simulate._util import atomic_write_text
+from simulate.support import atomic_write_text
 
 from . import _eval_plots as plots
-from ._cli import UserError, parser, run
 from ._data import load_dataset
 from ._figures import save
 from ._report import format_metrics, snr_label
+from .cli import UserError, parser, run
 
 EPILOG = """\
 example:
@@ -43,13 +43,19 @@ reliability curve, ROC of the limit detector, predicted vs true severity).
 
 
 def build_parser():
-    p = parser("python -m pipelines.evaluate", "Evaluate a saved wear model on a dataset and "
-               "write a report with figures.", EPILOG)  # fmt: skip
+    p = parser(
+        "python -m pipelines.evaluate",
+        "Evaluate a saved wear model on a dataset and write a report with figures.",
+        EPILOG,
+    )
     p.add_argument("--model", type=Path, required=True, help="model file from pipelines.train")
     p.add_argument("--data", type=Path, required=True, help="dataset directory")
     p.add_argument("--out", type=Path, required=True, help="report directory (created)")
-    p.add_argument("--all-rows", action="store_true",
-                   help="evaluate every recording, even those the model was trained on")
+    p.add_argument(
+        "--all-rows",
+        action="store_true",
+        help="evaluate every recording, even those the model was trained on",
+    )
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return p
 
@@ -57,8 +63,11 @@ def build_parser():
 def _rows(table: pd.DataFrame, manifest: dict, meta: dict, all_rows: bool) -> tuple:
     """Positions of the test rows to evaluate (baseline rows never count) and what they are."""
     trained_on = (meta.get("dataset") or {}).get("identity")
-    is_test = (table["role"] == "test").to_numpy() if "role" in table.columns else np.ones(
-        len(table), dtype=bool)
+    is_test = (
+        (table["role"] == "test").to_numpy()
+        if "role" in table.columns
+        else np.ones(len(table), dtype=bool)
+    )
     if all_rows:
         rows, which = np.arange(len(table)), "all recordings (--all-rows; includes training rows)"
     elif trained_on == manifest["identity"] and meta.get("split"):
@@ -109,24 +118,39 @@ def main(argv: Sequence[str] | None = None) -> int:
         ood_rates[v] = _ood_rate(est, ood, sub)
     figures = _figures(args.out, target, reports, meta)
     summary = {
-        "model": str(args.model), "target": target, "kind": meta.get("kind"),
-        "dataset": {"path": str(args.data), "identity": manifest["identity"],
-                    "rows": int(len(table))},
-        "trained_on": meta.get("dataset"), "which": which,
+        "model": str(args.model),
+        "target": target,
+        "kind": meta.get("kind"),
+        "dataset": {
+            "path": str(args.data),
+            "identity": manifest["identity"],
+            "rows": int(len(table)),
+        },
+        "trained_on": meta.get("dataset"),
+        "which": which,
         "evaluated_rows": int(is_test_row(sub).sum()),
         "baseline_rows": int((~is_test_row(sub)).sum()),
         "baseline_reference": meta.get("baseline_reference"),
-        "baseline_match": meta.get("baseline_match"), "limit_factor": limit,
-        "seconds": time.perf_counter() - t0, "figures": figures,
-        "variants": {v: {k: r.get(k) for k in ("n", "overall", "labels", "ece")}
-                     | {"by_snr": r["by_snr"].to_dict(orient="records") if "by_snr" in r
-                        else None, "ood_rate": ood_rates[v]} for v, r in reports.items()},
-    }  # fmt: skip
+        "baseline_match": meta.get("baseline_match"),
+        "limit_factor": limit,
+        "seconds": time.perf_counter() - t0,
+        "figures": figures,
+        "variants": {
+            v: {k: r.get(k) for k in ("n", "overall", "labels", "ece")}
+            | {
+                "by_snr": r["by_snr"].to_dict(orient="records") if "by_snr" in r else None,
+                "ood_rate": ood_rates[v],
+            }
+            for v, r in reports.items()
+        },
+    }
     atomic_write_text(args.out / "metrics.json", json.dumps(jsonable(summary), indent=1))
     atomic_write_text(args.out / "report.md", _markdown(summary, reports))
     if not args.quiet:
-        print(f"evaluated {args.model} ({target}) on {summary['evaluated_rows']} recordings "
-              f"({summary['baseline_rows']} baseline recordings as references only): {which}")
+        print(
+            f"evaluated {args.model} ({target}) on {summary['evaluated_rows']} recordings "
+            f"({summary['baseline_rows']} baseline recordings as references only): {which}"
+        )
         for v, r in reports.items():
             rate = ood_rates[v]
             extra = "" if rate is None else f"  flagged OOD {rate:.1%}"
@@ -144,29 +168,54 @@ def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
 
     by_snr = {v: r.get("by_snr") for v, r in reports.items()}
     if target == "severity":
-        put(plots.detectability(by_snr, "mae_log", "MAE of log wear factor",
-                                "Severity error against SNR (held-out recordings)"),
-            "detectability.png")  # fmt: skip
+        put(
+            plots.detectability(
+                by_snr,
+                "mae_log",
+                "MAE of log wear factor",
+                "Severity error against SNR (held-out recordings)",
+            ),
+            "detectability.png",
+        )
         lim = (meta.get("dataset") or {}).get("limit_factor")
-        put(plots.severity_scatter({v: (r["y_true"], r["y_pred"]) for v, r in reports.items()},
-                                   "Severity: predicted vs true wear factor", lim),
-            "severity.png")  # fmt: skip
+        put(
+            plots.severity_scatter(
+                {v: (r["y_true"], r["y_pred"]) for v, r in reports.items()},
+                "Severity: predicted vs true wear factor",
+                lim,
+            ),
+            "severity.png",
+        )
         return names
     labels = next(iter(reports.values()))["labels"]
     cms = {v: np.asarray(r["overall"]["confusion_matrix"]) for v, r in reports.items()}
     put(plots.confusion(cms, labels, f"Confusion matrix: {target}"), "confusion.png")
     if target == "beyond_limit":
-        put(plots.detectability(by_snr, "roc_auc", "ROC-AUC",
-                                "Detectability of the limit trajectory against SNR", 0.5),
-            "detectability.png")  # fmt: skip
+        put(
+            plots.detectability(
+                by_snr,
+                "roc_auc",
+                "ROC-AUC",
+                "Detectability of the limit trajectory against SNR",
+                0.5,
+            ),
+            "detectability.png",
+        )
     else:
         # "chance" is the accuracy of always answering the most frequent class
         counts = next(iter(reports.values()))["overall"]["confusion_matrix"]
         totals = [sum(row) for row in counts]
         chance = max(totals) / max(sum(totals), 1)
-        put(plots.detectability(by_snr, "accuracy", "accuracy",
-                                f"Detectability: {target} accuracy against SNR", chance),
-            "detectability.png")  # fmt: skip
+        put(
+            plots.detectability(
+                by_snr,
+                "accuracy",
+                "accuracy",
+                f"Detectability: {target} accuracy against SNR",
+                chance,
+            ),
+            "detectability.png",
+        )
     curves = {v: r.get("reliability") for v, r in reports.items() if r.get("proba") is not None}
     if curves:
         put(plots.reliability(curves, f"Reliability: {target}"), "reliability.png")
@@ -180,12 +229,17 @@ def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
 def _reference_text(summary: dict) -> str:
     rule = summary.get("baseline_reference")
     if rule == "as_commissioned":
-        where = ("the same operating point" if summary.get("baseline_match") != "other_op"
-                 else "another operating point")
+        where = (
+            "the same operating point"
+            if summary.get("baseline_match") != "other_op"
+            else "another operating point"
+        )
         return f"one recording of the unit as commissioned, at {where}"
     if rule == "lowest_grade":
-        return ("one other healthy recording of the unit (the training data had no "
-                "as-commissioned recordings)")
+        return (
+            "one other healthy recording of the unit (the training data had no "
+            "as-commissioned recordings)"
+        )
     return "n/a"
 
 
@@ -213,45 +267,61 @@ def _markdown(summary: dict, reports: dict) -> str:
         "",
     ]
     if target == "severity":
-        lines += [f"Severity is the log wear factor up to the limit factor "
-                  f"({_cell(summary.get('limit_factor'), 'g')}): beyond it the trajectories no "
-                  "longer change, and a prediction at the limit reads `>= limit`.", "",
-                  "| variant | n below limit | MAE log factor below limit | typical factor "
-                  "error | n all | MAE all (capped at the limit) | beyond limit read `>= limit` "
-                  "| flagged OOD |", "|---|---|---|---|---|---|---|---|"]
+        lines += [
+            f"Severity is the log wear factor up to the limit factor "
+            f"({_cell(summary.get('limit_factor'), 'g')}): beyond it the trajectories no "
+            "longer change, and a prediction at the limit reads `>= limit`.",
+            "",
+            "| variant | n below limit | MAE log factor below limit | typical factor "
+            "error | n all | MAE all (capped at the limit) | beyond limit read `>= limit` "
+            "| flagged OOD |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         for v, r in reports.items():
             o = r["overall"]
             b = o.get("below_limit") or o
             rate = summary["variants"][v]["ood_rate"]
-            lines.append(f"| {v} | {b.get('n')} | {_cell(b.get('mae_log'))} | "
-                         f"x{_cell(b.get('factor_error'), '.2f')} | {o['n']} | "
-                         f"{_cell(o.get('mae_log'))} | "
-                         f"{_cell(o.get('beyond_limit_reported'), '.0%')} | "
-                         f"{_cell(rate, '.1%')} |")
+            lines.append(
+                f"| {v} | {b.get('n')} | {_cell(b.get('mae_log'))} | "
+                f"x{_cell(b.get('factor_error'), '.2f')} | {o['n']} | "
+                f"{_cell(o.get('mae_log'))} | "
+                f"{_cell(o.get('beyond_limit_reported'), '.0%')} | "
+                f"{_cell(rate, '.1%')} |"
+            )
     else:
-        lines += ["| variant | n | accuracy | macro-F1 | ROC-AUC | ECE | flagged OOD |",
-                  "|---|---|---|---|---|---|---|"]
+        lines += [
+            "| variant | n | accuracy | macro-F1 | ROC-AUC | ECE | flagged OOD |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for v, r in reports.items():
             o = r["overall"]
             rate = summary["variants"][v]["ood_rate"]
-            lines.append(f"| {v} | {o['n']} | {_cell(o.get('accuracy'))} | "
-                         f"{_cell(o.get('macro_f1'))} | {_cell(o.get('roc_auc'))} | "
-                         f"{_cell(r.get('ece'))} | {_cell(rate, '.1%')} |")  # fmt: skip
+            lines.append(
+                f"| {v} | {o['n']} | {_cell(o.get('accuracy'))} | "
+                f"{_cell(o.get('macro_f1'))} | {_cell(o.get('roc_auc'))} | "
+                f"{_cell(r.get('ece'))} | {_cell(rate, '.1%')} |"
+            )
     lines += ["", "## Against SNR (detectability)", ""]
     metric = "mae_log" if target == "severity" else "accuracy"
     for v, r in reports.items():
         df = r.get("by_snr")
         if df is None:
             continue
-        cells = ", ".join(f"{snr_label(s)}: {_cell(m)} (n={n})"
-                          for s, m, n in zip(df["snr_db"], df[metric], df["n"], strict=True))
+        cells = ", ".join(
+            f"{snr_label(s)}: {_cell(m)} (n={n})"
+            for s, m, n in zip(df["snr_db"], df[metric], df["n"], strict=True)
+        )
         lines.append(f"- {v}, {metric}: {cells}")
     if target != "severity":
         lines += ["", "## Confusion matrices (rows true, columns predicted)", ""]
         for v, r in reports.items():
             labels = [str(x) for x in r["labels"]]
-            lines += [f"**{v}**", "", "| true \\ predicted | " + " | ".join(labels) + " |",
-                      "|---" * (len(labels) + 1) + "|"]
+            lines += [
+                f"**{v}**",
+                "",
+                "| true \\ predicted | " + " | ".join(labels) + " |",
+                "|---" * (len(labels) + 1) + "|",
+            ]
             for lab, row in zip(labels, r["overall"]["confusion_matrix"], strict=True):
                 lines.append(f"| {lab} | " + " | ".join(str(c) for c in row) + " |")
             lines.append("")

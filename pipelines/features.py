@@ -18,10 +18,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from features import FeatureExtractor, reference_to_baseline
-from simulate._util import atomic_path, exit_with_parent, progress
 from simulate.dataset import dataset_files
+from simulate.support import atomic_path, exit_with_parent, progress
 
-from ._cli import UserError, parser, run
+from .cli import UserError, parser, run
 
 EPILOG = """\
 examples:
@@ -43,20 +43,35 @@ _INFO = ("shaft_hz", "shaft_hz_estimated", "speed_score", "revolutions")
 
 
 def build_parser():
-    p = parser("python -m pipelines.features",
-               "Compute phase-trajectory, order-spectrum and time-domain features of every "
-               "recording of a dataset and write them to one Parquet file.", EPILOG)
+    p = parser(
+        "python -m pipelines.features",
+        "Compute phase-trajectory, order-spectrum and time-domain features of every "
+        "recording of a dataset and write them to one Parquet file.",
+        EPILOG,
+    )
     p.add_argument("--data", type=Path, required=True, help="dataset directory (part-*.parquet)")
     p.add_argument("--out", type=Path, required=True, help="output Parquet file")
-    p.add_argument("--workers", type=int, default=1, metavar="N",
-                   help="worker processes (default 1)")
-    p.add_argument("--channels", metavar="LIST",
-                   help="comma-separated channels (default: every list column of the dataset)")
+    p.add_argument(
+        "--workers", type=int, default=1, metavar="N", help="worker processes (default 1)"
+    )
+    p.add_argument(
+        "--channels",
+        metavar="LIST",
+        help="comma-separated channels (default: every list column of the dataset)",
+    )
     p.add_argument("--scale-free", action="store_true", help="only dimensionless features")
-    p.add_argument("--baseline", action="store_true",
-                   help="reference to the healthy recordings of the same unit and operating point")
-    p.add_argument("--max-order", type=int, default=200, metavar="K",
-                   help="highest shaft order of the synchronous average (default 200)")
+    p.add_argument(
+        "--baseline",
+        action="store_true",
+        help="reference to the healthy recordings of the same unit and operating point",
+    )
+    p.add_argument(
+        "--max-order",
+        type=int,
+        default=200,
+        metavar="K",
+        help="highest shaft order of the synchronous average (default 200)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     return p
 
@@ -83,8 +98,10 @@ def _schema_columns(files: list[Path], channels: list[str] | None) -> tuple[list
         channels = lists
     missing = [c for c in channels if c not in lists]
     if missing:
-        raise UserError(f"{files[0]}: no channel column(s) {', '.join(missing)} (list columns: "
-                        f"{', '.join(lists) or 'none'})")
+        raise UserError(
+            f"{files[0]}: no channel column(s) {', '.join(missing)} (list columns: "
+            f"{', '.join(lists) or 'none'})"
+        )
     if not channels:
         raise UserError(f"{files[0]}: no channel columns (columns holding sample lists)")
     clash = [c for c in _INFO if c in scalars]
@@ -110,8 +127,9 @@ def _tasks(files: list[Path]) -> list[tuple[str, int, int]]:
     return out
 
 
-def _extract(params: dict[str, Any], channels: list[str], scalars: list[str],
-             task: tuple[str, int, int]) -> pa.Table:
+def _extract(
+    params: dict[str, Any], channels: list[str], scalars: list[str], task: tuple[str, int, int]
+) -> pa.Table:
     """Features of one row group as an Arrow table (runs in a worker process)."""
     path, group, _ = task
     try:
@@ -134,8 +152,12 @@ def _results(params, channels, scalars, tasks, workers) -> Iterator[pa.Table]:
             yield _extract(params, channels, scalars, t)
         return
     ctx = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,  # workers end with us
-                                initializer=exit_with_parent, initargs=(os.getpid(),)) as ex:
+    with cf.ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=ctx,  # workers end with us
+        initializer=exit_with_parent,
+        initargs=(os.getpid(),),
+    ) as ex:
         pending: deque[cf.Future] = deque()
         it = iter(tasks)
         for t in it:
@@ -154,8 +176,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.workers < 1:
         raise UserError(f"--workers must be >= 1, got {args.workers}")
     files = _part_files(args.data)
-    wanted = None if args.channels is None else [c.strip() for c in args.channels.split(",")
-                                                 if c.strip()]
+    wanted = (
+        None
+        if args.channels is None
+        else [c.strip() for c in args.channels.split(",") if c.strip()]
+    )
     channels, scalars = _schema_columns(files, wanted)
     ext = FeatureExtractor(channels=channels, scale_free=args.scale_free, max_order=args.max_order)
     n_features = len(ext.fit(_probe(channels)).feature_names_out_)  # bad options fail here
@@ -164,13 +189,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     total = sum(t[2] for t in tasks)
     if not args.out.parent.exists():
         raise UserError(f"{args.out.parent}: output directory does not exist")
-    meta = {"pumpwear.features": json.dumps({"params": {k: v for k, v in params.items()
-                                                        if k != "baseline"},
-                                             "baseline": bool(args.baseline),
-                                             "data": str(args.data)})}
+    meta = {
+        "pumpwear.features": json.dumps(
+            {
+                "params": {k: v for k, v in params.items() if k != "baseline"},
+                "baseline": bool(args.baseline),
+                "data": str(args.data),
+            }
+        )
+    }
     t0 = time.perf_counter()
-    frames = progress(_results(params, channels, scalars, tasks, args.workers), total=len(tasks),
-                      desc="row groups", quiet=args.quiet)
+    frames = progress(
+        _results(params, channels, scalars, tasks, args.workers),
+        total=len(tasks),
+        desc="row groups",
+        quiet=args.quiet,
+    )
     rows = 0
     with atomic_path(args.out) as tmp:
         if args.baseline:
@@ -181,16 +215,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             names = [c for c in table.columns if c not in scalars and c not in _INFO]
             table[names] = reference_to_baseline(table[names], table)
             out = pa.Table.from_pandas(table, preserve_index=False)
-            pq.write_table(out.replace_schema_metadata({**(out.schema.metadata or {}), **meta}),
-                           tmp)
+            pq.write_table(
+                out.replace_schema_metadata({**(out.schema.metadata or {}), **meta}), tmp
+            )
             rows = len(table)
         else:
             writer = None
             try:
                 for part in frames:
                     if writer is None:
-                        schema = part.schema.with_metadata({**(part.schema.metadata or {}),
-                                                            **meta})
+                        schema = part.schema.with_metadata({**(part.schema.metadata or {}), **meta})
                         writer = pq.ParquetWriter(tmp, schema)
                     writer.write_table(part.cast(writer.schema))
                     rows += part.num_rows
@@ -200,8 +234,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             if writer is None:
                 raise UserError(f"{args.data}: the part files hold no recordings")
     if not args.quiet:
-        print(f"wrote {rows} of {total} recordings x {n_features} features to {args.out} "
-              f"in {time.perf_counter() - t0:.1f} s")
+        print(
+            f"wrote {rows} of {total} recordings x {n_features} features to {args.out} "
+            f"in {time.perf_counter() - t0:.1f} s"
+        )
     return 0
 
 

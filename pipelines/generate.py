@@ -10,8 +10,8 @@ from pathlib import Path
 
 from simulate.dataset import generate, load_config
 
-from ._cli import UserError, parser, run
 from ._report import format_limit
+from .cli import UserError, parser, run
 
 EPILOG = """\
 examples:
@@ -35,27 +35,51 @@ tolerance, with the twin's parameters, channels and grades; the rest is the conf
 
 
 def build_parser():
-    p = parser("python -m pipelines.generate",
-               "Simulate the 13-DOF pump model across graded swash-plate wear and write a "
-               "labelled Parquet dataset of accelerometer recordings [m/s^2].", EPILOG)  # fmt: skip
+    p = parser(
+        "python -m pipelines.generate",
+        "Simulate the 13-DOF pump model across graded swash-plate wear and write a "
+        "labelled Parquet dataset of accelerometer recordings [m/s^2].",
+        EPILOG,
+    )
     p.add_argument("--config", type=Path, help="dataset config TOML (default: the shipped one)")
-    p.add_argument("--out", type=Path, default=Path("data/default"),
-                   help="output directory (default: data/default)")  # fmt: skip
-    p.add_argument("--recordings-per-grade", type=int, metavar="N",
-                   help="recordings per (unit, operating point, grade); overrides the config")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("data/default"),
+        help="output directory (default: data/default)",
+    )
+    p.add_argument(
+        "--recordings-per-grade",
+        type=int,
+        metavar="N",
+        help="recordings per (unit, operating point, grade); overrides the config",
+    )
     p.add_argument("--seed", type=int, metavar="N", help="dataset seed; overrides the config")
-    p.add_argument("--workers", type=int, default=0, metavar="N",
-                   help="local worker processes (default 0: one per CPU)")  # fmt: skip
-    p.add_argument("--dask", metavar="ADDRESS",
-                   help="run the shards on a Dask scheduler at ADDRESS (extra pumpwear[dask])")
-    p.add_argument("--overwrite", action="store_true",
-                   help="replace a different dataset found in --out")  # fmt: skip
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="local worker processes (default 0: one per CPU)",
+    )
+    p.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        help="run the shards on a Dask scheduler at ADDRESS (extra pumpwear[dask])",
+    )
+    p.add_argument(
+        "--overwrite", action="store_true", help="replace a different dataset found in --out"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
-    p.add_argument("--print-config", action="store_true",
-                   help="print the effective config as TOML and exit")  # fmt: skip
-    p.add_argument("--twin", type=Path, metavar="TWIN",
-                   help="draw the units from this calibrated pump's posterior "
-                        "(pipelines.calibrate)")
+    p.add_argument(
+        "--print-config", action="store_true", help="print the effective config as TOML and exit"
+    )
+    p.add_argument(
+        "--twin",
+        type=Path,
+        metavar="TWIN",
+        help="draw the units from this calibrated pump's posterior (pipelines.calibrate)",
+    )
     return p
 
 
@@ -74,7 +98,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.workers < 0:
         raise UserError(f"--workers must be >= 0, got {args.workers}")
     cfg = load_config(args.config).with_overrides(
-        recordings_per_grade=args.recordings_per_grade, seed=args.seed)
+        recordings_per_grade=args.recordings_per_grade, seed=args.seed
+    )
     if args.twin is not None:
         cfg = _apply_twin(cfg, args.twin)
     if args.print_config:
@@ -93,18 +118,28 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     t0 = time.perf_counter()
     try:
-        manifest = generate(cfg, args.out, workers=workers, dask=args.dask,
-                            overwrite=args.overwrite, on_shard=on_shard)  # fmt: skip
+        manifest = generate(
+            cfg,
+            args.out,
+            workers=workers,
+            dask=args.dask,
+            overwrite=args.overwrite,
+            on_shard=on_shard,
+        )
     finally:
         if bar is not None:
             bar.close()
     if not args.quiet:
         size = sum(f["bytes"] for f in manifest["files"]) / 1e6
         grades = ", ".join(f"{g['name']} [{g['low']:g}, {g['high']:g})" for g in manifest["grades"])
-        print(f"wrote {manifest['rows']} recordings in {len(manifest['files'])} files "
-              f"({size:.1f} MB) to {args.out} in {time.perf_counter() - t0:.1f} s")  # fmt: skip
-        print(f"limit_factor = {format_limit(manifest['limit_factor'])} (C_Sw, K_Sw x factor); "
-              f"grades: {grades}")
+        print(
+            f"wrote {manifest['rows']} recordings in {len(manifest['files'])} files "
+            f"({size:.1f} MB) to {args.out} in {time.perf_counter() - t0:.1f} s"
+        )
+        print(
+            f"limit_factor = {format_limit(manifest['limit_factor'])} (C_Sw, K_Sw x factor); "
+            f"grades: {grades}"
+        )
         print(f"dataset identity {manifest['identity']}")
     return 0
 

@@ -20,9 +20,9 @@ import numpy as np
 import simulate
 from models.limit import LimitResult, phase_loops, sweep_limit
 from pipelines import _limit_plots as plots
-from pipelines._cli import UserError, run
-from simulate._util import atomic_write_text
+from pipelines.cli import UserError, run
 from simulate.limit import DEFAULT_FACTORS, LIMIT_POINTS
+from simulate.support import atomic_write_text
 
 PROG = "python -m pipelines.limit"
 DEFAULT_OUT = Path("out/limit")
@@ -67,8 +67,10 @@ def _points(text: str) -> list[str]:
     names = [s.strip().upper() for s in text.split(",") if s.strip()]
     bad = [s for s in names if s not in simulate.POINTS]
     if not names or bad:
-        raise UserError(f"--points: unknown point(s) {', '.join(bad) or repr(text)}; known: "
-                        f"{', '.join(simulate.POINTS)}")
+        raise UserError(
+            f"--points: unknown point(s) {', '.join(bad) or repr(text)}; known: "
+            f"{', '.join(simulate.POINTS)}"
+        )
     return list(dict.fromkeys(names))
 
 
@@ -86,8 +88,9 @@ def _factors(text: str) -> list[float]:
     try:
         f = [float(s) for s in text.split(",") if s.strip()]
     except ValueError:
-        raise UserError(f"--trajectory-factors must be numbers such as 1,4,64, got {text!r}") \
-            from None
+        raise UserError(
+            f"--trajectory-factors must be numbers such as 1,4,64, got {text!r}"
+        ) from None
     if not f or any(not (math.isfinite(v) and v >= 1) for v in f):
         raise UserError(f"--trajectory-factors must be finite and >= 1, got {text!r}")
     return sorted(set(f))
@@ -95,23 +98,50 @@ def _factors(text: str) -> list[float]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser; every bad option becomes a one-line ``UserError`` (exit 2)."""
-    ap = _OneLineErrors(prog=PROG, description=DESCRIPTION, epilog=EPILOG,
-                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--config", type=Path, metavar="TOML",
-                    help="pump parameters (simulate.PumpParameters.from_toml); default Table 1")
-    ap.add_argument("--points", default=",".join(LIMIT_POINTS), metavar="P1,P4,...",
-                    help=f"measurement points, each along its own axis "
-                         f"(default: {','.join(LIMIT_POINTS)})")
-    ap.add_argument("--tol", default="0.01", metavar="TOL",
-                    help="relative change per doubling below which the area has settled [1] "
-                         "(default: 0.01)")
-    ap.add_argument("--course", choices=simulate.COURSES, default="real",
-                    help="cylinder pressure course (default: real)")
-    ap.add_argument("--trajectory-factors", default=None, metavar="F1,F2,...",
-                    help="wear factors of the phase trajectories (default: the sweep up to "
-                         "the limit, then 8 x limit and the last factor)")
-    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
-                    help=f"output directory, created if needed (default: {DEFAULT_OUT})")
+    ap = _OneLineErrors(
+        prog=PROG,
+        description=DESCRIPTION,
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument(
+        "--config",
+        type=Path,
+        metavar="TOML",
+        help="pump parameters (simulate.PumpParameters.from_toml); default Table 1",
+    )
+    ap.add_argument(
+        "--points",
+        default=",".join(LIMIT_POINTS),
+        metavar="P1,P4,...",
+        help=f"measurement points, each along its own axis (default: {','.join(LIMIT_POINTS)})",
+    )
+    ap.add_argument(
+        "--tol",
+        default="0.01",
+        metavar="TOL",
+        help="relative change per doubling below which the area has settled [1] (default: 0.01)",
+    )
+    ap.add_argument(
+        "--course",
+        choices=simulate.COURSES,
+        default="real",
+        help="cylinder pressure course (default: real)",
+    )
+    ap.add_argument(
+        "--trajectory-factors",
+        default=None,
+        metavar="F1,F2,...",
+        help="wear factors of the phase trajectories (default: the sweep up to "
+        "the limit, then 8 x limit and the last factor)",
+    )
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=DEFAULT_OUT,
+        metavar="DIR",
+        help=f"output directory, created if needed (default: {DEFAULT_OUT})",
+    )
     return ap
 
 
@@ -125,15 +155,21 @@ def _trajectory_factors(result: LimitResult) -> list[float]:
 
 
 def _print_table(result: LimitResult, params: simulate.PumpParameters, course: str) -> None:
-    print(f"limit trajectory: tol {result.tol:g} per doubling, {course} course, "
-          f"factors {result.factors[0]:g} .. {result.factors[-1]:g}")
-    print(f"{'point':<8}{'axis':<6}{'factor':>8}{'C_Sw [N s/m]':>15}{'K_Sw [N/m]':>13}"
-          f"  bracket (previous, next)")
+    print(
+        f"limit trajectory: tol {result.tol:g} per doubling, {course} course, "
+        f"factors {result.factors[0]:g} .. {result.factors[-1]:g}"
+    )
+    print(
+        f"{'point':<8}{'axis':<6}{'factor':>8}{'C_Sw [N s/m]':>15}{'K_Sw [N/m]':>13}"
+        f"  bracket (previous, next)"
+    )
 
     def row(label: str, axis: str, r: LimitResult) -> None:
         if r.factor is None:
-            print(f"{label:<8}{axis:<6}{'none':>8}{'-':>15}{'-':>13}  "
-                  f"still changing at {r.bracket[0]:g}")
+            print(
+                f"{label:<8}{axis:<6}{'none':>8}{'-':>15}{'-':>13}  "
+                f"still changing at {r.bracket[0]:g}"
+            )
             return
         lo = "-" if r.bracket[0] is None else f"{r.bracket[0]:g}"
         hi = "-" if r.bracket[1] is None else f"{r.bracket[1]:g}"
@@ -151,36 +187,58 @@ def main(argv: Sequence[str] | None = None) -> int:
     points = _points(args.points)
     tol = _tol(args.tol)
     traj = None if args.trajectory_factors is None else _factors(args.trajectory_factors)
-    params = (simulate.PumpParameters.from_toml(args.config) if args.config is not None
-              else simulate.PumpParameters())
+    params = (
+        simulate.PumpParameters.from_toml(args.config)
+        if args.config is not None
+        else simulate.PumpParameters()
+    )
     out: Path = args.out
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
     result = sweep_limit(params, DEFAULT_FACTORS, points, tol=tol, course=args.course)
     _print_table(result, params, args.course)
     out.mkdir(parents=True, exist_ok=True)
-    plots.save(plots.measure_figure(result.factors, result.measure, result.columns,
-                                    result.changes, result.column_factors, result.factor, tol),
-               out / "limit_measure.png")
+    plots.save(
+        plots.measure_figure(
+            result.factors,
+            result.measure,
+            result.columns,
+            result.changes,
+            result.column_factors,
+            result.factor,
+            tol,
+        ),
+        out / "limit_measure.png",
+    )
     factors = traj if traj is not None else _trajectory_factors(result)
     if result.factor is not None and result.factor not in factors:
         factors = sorted({*factors, result.factor})
     loops = phase_loops(params, factors, points, course=args.course)
-    fig = plots.trajectory_figure(loops, factors, result.factor,
-                                  {p: simulate.POINTS[p].axis for p in points})
+    fig = plots.trajectory_figure(
+        loops, factors, result.factor, {p: simulate.POINTS[p].axis for p in points}
+    )
     plots.save(fig, out / "limit_trajectories.png")
     summary = result.summary() | {
-        "course": args.course, "points": points,
-        "per_point": {p: {"factor": result.column(p).factor, "C_Sw": result.column(p).C_Sw,
-                          "K_Sw": result.column(p).K_Sw,
-                          "bracket": list(result.column(p).bracket)} for p in points},
+        "course": args.course,
+        "points": points,
+        "per_point": {
+            p: {
+                "factor": result.column(p).factor,
+                "C_Sw": result.column(p).C_Sw,
+                "K_Sw": result.column(p).K_Sw,
+                "bracket": list(result.column(p).bracket),
+            }
+            for p in points
+        },
         "areas": np.asarray(result.measure).tolist(),
-        "changes": [[float(v) if math.isfinite(v) else None for v in row]
-                    for row in result.changes],
+        "changes": [
+            [float(v) if math.isfinite(v) else None for v in row] for row in result.changes
+        ],
     }
     atomic_write_text(out / "limit.json", json.dumps(summary, indent=1) + "\n")
-    print(f"wrote {out / 'limit_measure.png'}, {out / 'limit_trajectories.png'}, "
-          f"{out / 'limit.json'}")
+    print(
+        f"wrote {out / 'limit_measure.png'}, {out / 'limit_trajectories.png'}, {out / 'limit.json'}"
+    )
     return 0
 
 

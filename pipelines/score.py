@@ -24,20 +24,43 @@ from models import load_bundle, score_recording
 from models.guards import check_bundles
 from models.persist import jsonable
 from models.scoring import score_twin
-from simulate._util import atomic_write_text
 from simulate.schema import is_channel_name
+from simulate.support import atomic_write_text
 
-from ._cli import UserError, parser, run
+from .cli import UserError, parser, run
 
 #: Keys of each result (JSON object / CSV column), in order.
-KEYS = ("file", "grade", "grade_probability", "severity", "severity_at_limit",
-        "severity_interval", "beyond_limit",
-        "beyond_limit_probability", "ood_score", "ood", "shaft_hz", "shaft_source",
-        "speed_score", "feature_variant", "windows", "probabilities", "warnings", "error",
-        "recording_id")
+KEYS = (
+    "file",
+    "grade",
+    "grade_probability",
+    "severity",
+    "severity_at_limit",
+    "severity_interval",
+    "beyond_limit",
+    "beyond_limit_probability",
+    "ood_score",
+    "ood",
+    "shaft_hz",
+    "shaft_source",
+    "speed_score",
+    "feature_variant",
+    "windows",
+    "probabilities",
+    "warnings",
+    "error",
+    "recording_id",
+)
 #: Keys added with --twin (models.scoring.score_twin).
-TWIN_KEYS = ("wear_factor", "wear_factor_interval", "twin_grade", "twin_grade_probability",
-             "twin_beyond_limit_probability", "twin_consistent", "twin_chi2")
+TWIN_KEYS = (
+    "wear_factor",
+    "wear_factor_interval",
+    "twin_grade",
+    "twin_grade_probability",
+    "twin_beyond_limit_probability",
+    "twin_consistent",
+    "twin_chi2",
+)
 
 EPILOG = """\
 examples:
@@ -77,33 +100,71 @@ reported with the file and the problem; the others are still scored).
 
 
 def build_parser():
-    p = parser("python -m pipelines.score", "Score accelerometer recordings of an axial piston "
-               "pump with saved wear models.", EPILOG)  # fmt: skip
+    p = parser(
+        "python -m pipelines.score",
+        "Score accelerometer recordings of an axial piston pump with saved wear models.",
+        EPILOG,
+    )
     p.add_argument("recordings", nargs="+", type=Path, metavar="RECORDING")
-    p.add_argument("--model", type=Path, action="append", default=[],
-                   help="model file (repeat for several targets)")  # fmt: skip
+    p.add_argument(
+        "--model",
+        type=Path,
+        action="append",
+        default=[],
+        help="model file (repeat for several targets)",
+    )
     p.add_argument("--twin", type=Path, help="twin of this pump (pipelines.calibrate)")
-    p.add_argument("--baseline", type=Path, metavar="COMMISSIONING_RECORDING",
-                   help="a recording of this pump when it was new (as commissioned)")
+    p.add_argument(
+        "--baseline",
+        type=Path,
+        metavar="COMMISSIONING_RECORDING",
+        help="a recording of this pump when it was new (as commissioned)",
+    )
     p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate for files without one")
-    p.add_argument("--rpm", type=float, help="shaft speed [rev/min] (default: from a "
-                   "tachometer channel, else estimated)")  # fmt: skip
-    p.add_argument("--pulses-per-rev", type=int, default=1, metavar="N",
-                   help="tachometer pulses per revolution (default 1)")  # fmt: skip
-    p.add_argument("--units", choices=("m/s2", "g", "mm/s2"),
-                   help="unit of the samples (default: the file's label, else m/s2)")
-    p.add_argument("--channel", action="append", default=[], metavar="POINT_AXIS=COLUMN",
-                   help="map a file column to a measurement channel, e.g. P1_x='ch 0'")
+    p.add_argument(
+        "--rpm",
+        type=float,
+        help="shaft speed [rev/min] (default: from a tachometer channel, else estimated)",
+    )
+    p.add_argument(
+        "--pulses-per-rev",
+        type=int,
+        default=1,
+        metavar="N",
+        help="tachometer pulses per revolution (default 1)",
+    )
+    p.add_argument(
+        "--units",
+        choices=("m/s2", "g", "mm/s2"),
+        help="unit of the samples (default: the file's label, else m/s2)",
+    )
+    p.add_argument(
+        "--channel",
+        action="append",
+        default=[],
+        metavar="POINT_AXIS=COLUMN",
+        help="map a file column to a measurement channel, e.g. P1_x='ch 0'",
+    )
     p.add_argument("--format", choices=("auto",) + FORMATS, default="auto")
     out = p.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="print a JSON array")
     out.add_argument("--csv", action="store_true", help="print CSV for spreadsheets")
     p.add_argument("--out", type=Path, help="also write the output to this file (atomically)")
-    p.add_argument("--max-samples", type=int, default=MAX_SAMPLES, metavar="N",
-                   help="refuse a recording of more samples, all channels together "
-                        f"(default {MAX_SAMPLES:,}: {MAX_SAMPLES * 8 / 1e6:.0f} MB as float64)")
-    p.add_argument("--max-bytes", type=int, default=MAX_BYTES, metavar="B",
-                   help=f"refuse a file of more bytes once decompressed (default {MAX_BYTES:,})")
+    p.add_argument(
+        "--max-samples",
+        type=int,
+        default=MAX_SAMPLES,
+        metavar="N",
+        help="refuse a recording of more samples, all channels together "
+        f"(default {MAX_SAMPLES:,}: {MAX_SAMPLES * 8 / 1e6:.0f} MB as float64)",
+    )
+    p.add_argument(
+        "--max-bytes",
+        type=int,
+        default=MAX_BYTES,
+        metavar="B",
+        help=f"refuse a file of more bytes once decompressed (default {MAX_BYTES:,})",
+    )
     return p
 
 
@@ -125,15 +186,26 @@ def _channel_map(items: list[str]) -> dict[str, str] | None:
 
 
 def _read(path: Path, args, channel_map):
-    return read_recording(path, format=args.format, fs=args.fs, units=args.units,
-                          channel_map=channel_map, max_bytes=args.max_bytes,
-                          max_samples=args.max_samples)  # fmt: skip
+    return read_recording(
+        path,
+        format=args.format,
+        fs=args.fs,
+        units=args.units,
+        channel_map=channel_map,
+        max_bytes=args.max_bytes,
+        max_samples=args.max_samples,
+    )
 
 
 def _score_twin_into(res: dict[str, Any], twin, rec, shaft_hz, source, has_models: bool) -> None:
     """Add the twin's fields to a result (and, without models, its grade and severity)."""
-    tw = score_twin(twin, rec.channels, rec.fs, shaft_hz=shaft_hz,
-                    name=_label(rec.source, rec.metadata.get("recording_id")))
+    tw = score_twin(
+        twin,
+        rec.channels,
+        rec.fs,
+        shaft_hz=shaft_hz,
+        name=_label(rec.source, rec.metadata.get("recording_id")),
+    )
     for k in TWIN_KEYS:
         res[k] = tw[k]
     res["warnings"] = list(res.get("warnings") or []) + tw["warnings"]
@@ -167,10 +239,15 @@ def _score_one(rec, bundles, args, baseline, twin=None) -> dict[str, Any]:
         res: dict[str, Any] = {k: None for k in KEYS} | {"warnings": warnings}
         _score_twin_into(res, twin, rec, shaft_hz, source, False)
         return res
-    res = score_recording(bundles, rec.channels, rec.fs, shaft_hz=shaft_hz,
-                          baseline=None if baseline is None else baseline.channels,
-                          baseline_fs=None if baseline is None else baseline.fs,
-                          name=_label(path, rec.metadata.get("recording_id")))  # fmt: skip
+    res = score_recording(
+        bundles,
+        rec.channels,
+        rec.fs,
+        shaft_hz=shaft_hz,
+        baseline=None if baseline is None else baseline.channels,
+        baseline_fs=None if baseline is None else baseline.fs,
+        name=_label(path, rec.metadata.get("recording_id")),
+    )
     if source is not None:
         res["shaft_source"] = source
     res["warnings"] = warnings + list(res.get("warnings") or [])
@@ -188,30 +265,43 @@ def _error(path: Path, recording_id: Any, exc: BaseException) -> dict[str, Any]:
     """The result of a recording that failed, its one-line message printed on stderr."""
     where = _label(path, recording_id)
     if isinstance(exc, MemoryError):
-        msg = (f"{where}: not enough memory to read or score it (MemoryError); split the "
-               "recording, or lower --max-samples to refuse such files up front")
+        msg = (
+            f"{where}: not enough memory to read or score it (MemoryError); split the "
+            "recording, or lower --max-samples to refuse such files up front"
+        )
     elif isinstance(exc, ValueError):  # RecordingError and bad-signal errors name the file
         msg = str(exc) if str(path) in str(exc) else f"{where}: {exc}"
     else:  # a bug of ours: still one line, and the other recordings are scored
         msg = f"{where}: unexpected {type(exc).__name__}: {exc} (please report this)"
     msg = " ".join(msg.split())
     print(f"pipelines.score: error: {msg}", file=sys.stderr)
-    return {"file": str(path), "recording_id": recording_id,
-            "error": msg.removeprefix(f"{where}: ").removeprefix(f"{path}: ")}
+    return {
+        "file": str(path),
+        "recording_id": recording_id,
+        "error": msg.removeprefix(f"{where}: ").removeprefix(f"{path}: "),
+    }
 
 
-def _score_file(path: Path, bundles, args, channel_map, baseline, twin=None
-                ) -> Iterator[dict[str, Any]]:
+def _score_file(
+    path: Path, bundles, args, channel_map, baseline, twin=None
+) -> Iterator[dict[str, Any]]:
     """The result of every recording of ``path`` (one, or one per row of a dataset shard).
 
     A failure is the result of that recording (or of the file, when it cannot be read),
     never of the recordings before or after it.
     """
     try:
-        recordings = iter(read_recordings(path, format=args.format, fs=args.fs,
-                                          units=args.units, channel_map=channel_map,
-                                          max_bytes=args.max_bytes,
-                                          max_samples=args.max_samples))
+        recordings = iter(
+            read_recordings(
+                path,
+                format=args.format,
+                fs=args.fs,
+                units=args.units,
+                channel_map=channel_map,
+                max_bytes=args.max_bytes,
+                max_samples=args.max_samples,
+            )
+        )
     except Exception as exc:  # noqa: BLE001 - reported as this file's error
         yield _error(path, None, exc)
         return
@@ -251,8 +341,18 @@ def _fmt(x: Any, spec: str) -> str:
 
 
 def _table(results: list[dict]) -> str:
-    head = ["file", "grade", "p", "severity [90% interval]", "beyond_limit", "p", "ood",
-            "score", "shaft Hz", "variant"]
+    head = [
+        "file",
+        "grade",
+        "p",
+        "severity [90% interval]",
+        "beyond_limit",
+        "p",
+        "ood",
+        "score",
+        "shaft Hz",
+        "variant",
+    ]
     rows = []
     for r in results:
         name = _label(r["file"], r["recording_id"])
@@ -266,10 +366,20 @@ def _table(results: list[dict]) -> str:
             lo, hi = r["severity_interval"]
             sev += f" [{lo:.3g}, {_fmt(hi, '.3g')}]"
         shaft = "-" if r["shaft_hz"] is None else f"{r['shaft_hz']:.3f} ({r['shaft_source']})"
-        rows.append([name, r["grade"] or "-", _fmt(r["grade_probability"], ".2f"), sev,
-                     "-" if r["beyond_limit"] is None else str(r["beyond_limit"]).lower(),
-                     _fmt(r["beyond_limit_probability"], ".2f"), "yes" if r["ood"] else "no",
-                     _fmt(r["ood_score"], ".3g"), shaft, r["feature_variant"] or "-"])
+        rows.append(
+            [
+                name,
+                r["grade"] or "-",
+                _fmt(r["grade_probability"], ".2f"),
+                sev,
+                "-" if r["beyond_limit"] is None else str(r["beyond_limit"]).lower(),
+                _fmt(r["beyond_limit_probability"], ".2f"),
+                "yes" if r["ood"] else "no",
+                _fmt(r["ood_score"], ".3g"),
+                shaft,
+                r["feature_variant"] or "-",
+            ]
+        )
     widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
     lines = ["  ".join(str(x).ljust(w) for x, w in zip(head, widths, strict=True)).rstrip()]
     for row, r in zip(rows, results, strict=True):
@@ -283,8 +393,15 @@ def _table(results: list[dict]) -> str:
 
 def _twin_table(results: list[dict]) -> str:
     """The twin's columns: wear factor with its 90 % interval, grade, limit, consistency."""
-    head = ["file", "wear factor [90% interval]", "twin grade", "p", "beyond_limit p",
-            "consistent", "chi2/dof"]
+    head = [
+        "file",
+        "wear factor [90% interval]",
+        "twin grade",
+        "p",
+        "beyond_limit p",
+        "consistent",
+        "chi2/dof",
+    ]
     rows = []
     for r in results:
         if r["error"]:
@@ -293,11 +410,17 @@ def _twin_table(results: list[dict]) -> str:
         if r["wear_factor_interval"]:
             lo, hi = r["wear_factor_interval"]
             wf += f" [{lo:.3g}, {hi:.3g}]"
-        rows.append([_label(r["file"], r.get("recording_id")), wf, r["twin_grade"] or "-",
-                     _fmt(r["twin_grade_probability"], ".2f"),
-                     _fmt(r["twin_beyond_limit_probability"], ".2f"),
-                     "-" if r["twin_consistent"] is None else str(r["twin_consistent"]).lower(),
-                     _fmt(r["twin_chi2"], ".3g")])
+        rows.append(
+            [
+                _label(r["file"], r.get("recording_id")),
+                wf,
+                r["twin_grade"] or "-",
+                _fmt(r["twin_grade_probability"], ".2f"),
+                _fmt(r["twin_beyond_limit_probability"], ".2f"),
+                "-" if r["twin_consistent"] is None else str(r["twin_consistent"]).lower(),
+                _fmt(r["twin_chi2"], ".3g"),
+            ]
+        )
     if not rows:
         return ""
     widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
@@ -335,16 +458,24 @@ def _check_out(out: Path, inputs: list[Path]) -> None:
         if not same and out.exists() and p.exists():
             same = os.path.samefile(out, p)  # hard links, bind mounts
         if same:
-            raise UserError(f"--out {out}: is one of the inputs ({p}); it would be "
-                            "overwritten: choose another file")
+            raise UserError(
+                f"--out {out}: is one of the inputs ({p}); it would be "
+                "overwritten: choose another file"
+            )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.out is not None:  # before anything is read: nothing is scored in vain
-        _check_out(args.out, [*args.recordings, *args.model,
-                              *([args.baseline] if args.baseline is not None else []),
-                              *([args.twin] if args.twin is not None else [])])
+        _check_out(
+            args.out,
+            [
+                *args.recordings,
+                *args.model,
+                *([args.baseline] if args.baseline is not None else []),
+                *([args.twin] if args.twin is not None else []),
+            ],
+        )
     if args.fs is not None and not (math.isfinite(args.fs) and args.fs > 0):
         raise UserError(f"--fs must be a positive sampling rate [Hz], got {args.fs}")
     if args.rpm is not None and not (math.isfinite(args.rpm) and args.rpm > 0):

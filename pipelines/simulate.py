@@ -18,10 +18,10 @@ import numpy as np
 
 import simulate
 from pipelines import _sim_plots as plots
-from pipelines._cli import UserError, run
-from simulate._util import atomic_path, progress
+from pipelines.cli import UserError, run
 from simulate.limit import one_revolution as loops_one_revolution
 from simulate.solve import harmonic_rms
+from simulate.support import atomic_path, progress
 
 #: Most samples per signal (``--fs`` x ``--duration``): 100 s at 20 kHz; signals.csv then
 #: holds about 1 GB of text and the solution a few GB of arrays.
@@ -102,7 +102,8 @@ def _points(text: str) -> list[str]:
     bad = [s for s in names if s not in simulate.POINTS]
     if bad:
         raise argparse.ArgumentTypeError(
-            f"unknown point(s) {', '.join(bad)}; known: {', '.join(simulate.POINTS)}")
+            f"unknown point(s) {', '.join(bad)}; known: {', '.join(simulate.POINTS)}"
+        )
     return list(dict.fromkeys(names))
 
 
@@ -111,7 +112,8 @@ def _wear(text: str) -> list[float]:
         factors = [float(s) for s in text.split(",") if s.strip()]
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"{text!r} is not a comma-separated list of numbers such as 1,2,5,10,100") from None
+            f"{text!r} is not a comma-separated list of numbers such as 1,2,5,10,100"
+        ) from None
     bad = [f for f in factors if not (math.isfinite(f) and f >= 1.0)]
     if not factors or bad:
         raise argparse.ArgumentTypeError(f"wear factors must be finite numbers >= 1, got {text!r}")
@@ -124,14 +126,15 @@ def _sweep(text: str) -> np.ndarray:
         lo, hi, step = (float(s) for s in parts)
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"expected LO:HI:STEP in rpm (e.g. 500:3000:5), got {text!r}") from None
+            f"expected LO:HI:STEP in rpm (e.g. 500:3000:5), got {text!r}"
+        ) from None
     if not all(math.isfinite(v) for v in (lo, hi, step)) or lo <= 0 or hi < lo or step <= 0:
-        raise argparse.ArgumentTypeError(
-            f"need 0 < LO <= HI and STEP > 0 [rpm], got {text!r}")
+        raise argparse.ArgumentTypeError(f"need 0 < LO <= HI and STEP > 0 [rpm], got {text!r}")
     count = int(math.floor((hi - lo) / step + 1e-9)) + 1
     if count > MAX_SWEEP_POINTS:
         raise argparse.ArgumentTypeError(
-            f"{count} speeds is too many (at most {MAX_SWEEP_POINTS}); raise STEP")
+            f"{count} speeds is too many (at most {MAX_SWEEP_POINTS}); raise STEP"
+        )
     return lo + step * np.arange(count)
 
 
@@ -152,42 +155,94 @@ class _OneLineErrors(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``python -m pipelines.simulate``.
 
-    Formatted like ``pipelines._cli.parser``; every bad option (unknown option,
+    Formatted like ``pipelines.cli.parser``; every bad option (unknown option,
     bad ``--points``, ``--wear``, ``--course``, ``--speed-sweep``) becomes a
     one-line ``UserError``.
     """
-    ap = _OneLineErrors(prog=PROG, description=DESCRIPTION, epilog=EPILOG,
-                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--config", type=Path, metavar="TOML",
-                    help="pump parameters file (simulate.PumpParameters.from_toml); "
-                         "absent keys take the Table 1 defaults")
-    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="sets",
-                    help="override one PumpParameters field, SI units (repeatable), "
-                         "e.g. --set K_Sw=8.6e7 --set omega=200")
-    ap.add_argument("--course", choices=simulate.COURSES, default="real",
-                    help="cylinder pressure course: real (Fig. 4b) or theoretical (Fig. 4a) "
-                         "(default: real)")
+    ap = _OneLineErrors(
+        prog=PROG,
+        description=DESCRIPTION,
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument(
+        "--config",
+        type=Path,
+        metavar="TOML",
+        help="pump parameters file (simulate.PumpParameters.from_toml); "
+        "absent keys take the Table 1 defaults",
+    )
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        dest="sets",
+        help="override one PumpParameters field, SI units (repeatable), "
+        "e.g. --set K_Sw=8.6e7 --set omega=200",
+    )
+    ap.add_argument(
+        "--course",
+        choices=simulate.COURSES,
+        default="real",
+        help="cylinder pressure course: real (Fig. 4b) or theoretical (Fig. 4a) (default: real)",
+    )
     axes = ", ".join(f"{k} {v.axis.upper()}" for k, v in simulate.POINTS.items())
-    ap.add_argument("--points", type=_points, default=list(DEFAULT_POINTS), metavar="P1,P4,...",
-                    help=f"measurement points, each read along its own axis ({axes}) "
-                         f"(default: {','.join(DEFAULT_POINTS)})")
-    ap.add_argument("--wear", type=_wear, default=list(DEFAULT_WEAR), metavar="F1,F2,...",
-                    help="swash-plate wear factors >= 1 [1] multiplying C_Sw and K_Sw "
-                         "(default: 1,2,5,10,100)")
-    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
-                    help=f"output directory, created if needed (default: {DEFAULT_OUT})")
-    ap.add_argument("--fs", type=float, default=20000.0, metavar="HZ",
-                    help="sampling rate of signals.csv and Fig. 7 [Hz] (default: 20000)")
-    ap.add_argument("--duration", type=float, default=1.0, metavar="S",
-                    help="length of signals.csv [s] (default: 1.0)")
-    ap.add_argument("--harmonics", type=int, default=200, metavar="N",
-                    help="highest shaft order kept [1]; only multiples of n are non-zero; "
-                         "N omega / 2 pi must stay below fs / 2 (default: 200)")
-    ap.add_argument("--speed-sweep", type=_sweep, default=None, metavar="LO:HI:STEP",
-                    help="also sweep the shaft speed from LO to HI in steps of STEP [rpm]; "
-                         "writes campbell.png and speed_sweep.csv")
-    ap.add_argument("--quiet", action="store_true",
-                    help="print nothing but errors (files are still written)")
+    ap.add_argument(
+        "--points",
+        type=_points,
+        default=list(DEFAULT_POINTS),
+        metavar="P1,P4,...",
+        help=f"measurement points, each read along its own axis ({axes}) "
+        f"(default: {','.join(DEFAULT_POINTS)})",
+    )
+    ap.add_argument(
+        "--wear",
+        type=_wear,
+        default=list(DEFAULT_WEAR),
+        metavar="F1,F2,...",
+        help="swash-plate wear factors >= 1 [1] multiplying C_Sw and K_Sw (default: 1,2,5,10,100)",
+    )
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=DEFAULT_OUT,
+        metavar="DIR",
+        help=f"output directory, created if needed (default: {DEFAULT_OUT})",
+    )
+    ap.add_argument(
+        "--fs",
+        type=float,
+        default=20000.0,
+        metavar="HZ",
+        help="sampling rate of signals.csv and Fig. 7 [Hz] (default: 20000)",
+    )
+    ap.add_argument(
+        "--duration",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="length of signals.csv [s] (default: 1.0)",
+    )
+    ap.add_argument(
+        "--harmonics",
+        type=int,
+        default=200,
+        metavar="N",
+        help="highest shaft order kept [1]; only multiples of n are non-zero; "
+        "N omega / 2 pi must stay below fs / 2 (default: 200)",
+    )
+    ap.add_argument(
+        "--speed-sweep",
+        type=_sweep,
+        default=None,
+        metavar="LO:HI:STEP",
+        help="also sweep the shaft speed from LO to HI in steps of STEP [rpm]; "
+        "writes campbell.png and speed_sweep.csv",
+    )
+    ap.add_argument(
+        "--quiet", action="store_true", help="print nothing but errors (files are still written)"
+    )
     return ap
 
 
@@ -238,8 +293,13 @@ def _orders(params: simulate.PumpParameters, harmonics: int) -> np.ndarray:
     return np.arange(0, harmonics + 1, params.n)
 
 
-def rms_acceleration(amplitudes: np.ndarray, orders: np.ndarray, omega: float,
-                     point: str, params: simulate.PumpParameters) -> np.ndarray:
+def rms_acceleration(
+    amplitudes: np.ndarray,
+    orders: np.ndarray,
+    omega: float,
+    point: str,
+    params: simulate.PumpParameters,
+) -> np.ndarray:
     """Exact RMS acceleration of a periodic steady state at a point (Parseval).
 
     ``RMS^2 = sum_{k>0} |(k omega)^2 T X_k|^2 / 2`` with ``T`` the point's
@@ -270,15 +330,27 @@ def rms_acceleration(amplitudes: np.ndarray, orders: np.ndarray, omega: float,
     return harmonic_rms(acc, orders)
 
 
-def one_revolution(params: simulate.PumpParameters, points: Sequence[str], course: str,
-                   harmonics: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def one_revolution(
+    params: simulate.PumpParameters, points: Sequence[str], course: str, harmonics: int
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """``simulate.limit.one_revolution`` with ``LOOP_SAMPLES`` (or ``4 * harmonics``) samples."""
-    return loops_one_revolution(params, points, course=course, harmonics=harmonics,
-                                samples_per_rev=max(LOOP_SAMPLES, 4 * harmonics))
+    return loops_one_revolution(
+        params,
+        points,
+        course=course,
+        harmonics=harmonics,
+        samples_per_rev=max(LOOP_SAMPLES, 4 * harmonics),
+    )
 
 
-def speed_sweep(params: simulate.PumpParameters, rpm: np.ndarray, points: Sequence[str],
-                course: str, harmonics: int, quiet: bool = True) -> dict:
+def speed_sweep(
+    params: simulate.PumpParameters,
+    rpm: np.ndarray,
+    points: Sequence[str],
+    course: str,
+    harmonics: int,
+    quiet: bool = True,
+) -> dict:
     """RMS accelerations, lightly damped modes and order/mode coincidences against speed.
 
     Parameters
@@ -308,8 +380,10 @@ def speed_sweep(params: simulate.PumpParameters, rpm: np.ndarray, points: Sequen
     """
     K = harmonics // params.n
     if K < 1:
-        raise UserError(f"--harmonics {harmonics} keeps no piston order (n = {params.n}); "
-                        f"use at least {params.n}")
+        raise UserError(
+            f"--harmonics {harmonics} keeps no piston order (n = {params.n}); "
+            f"use at least {params.n}"
+        )
     orders = _orders(params, harmonics)
     k_orders = np.arange(1, K + 1) * params.n  # shaft orders of the piston orders 1..K
     rms = np.empty((len(rpm), len(points)))
@@ -332,8 +406,15 @@ def speed_sweep(params: simulate.PumpParameters, rpm: np.ndarray, points: Sequen
         s = int(np.argmin(np.where(close[k, :, m], dist[k, :, m], np.inf)))
         f_m = light_hz[s, m]
         hits.append((60.0 * f_m / k_orders[k], f_m))
-    return {"rpm": rpm, "rms": rms, "light_hz": light_hz, "order_hz": order_hz,
-            "k_orders": k_orders, "near": close.any(axis=(0, 2)), "hits": hits}
+    return {
+        "rpm": rpm,
+        "rms": rms,
+        "light_hz": light_hz,
+        "order_hz": order_hz,
+        "k_orders": k_orders,
+        "near": close.any(axis=(0, 2)),
+        "hits": hits,
+    }
 
 
 def clear_ranges(rpm: np.ndarray, near: np.ndarray) -> list[tuple[float, float]]:
@@ -357,31 +438,38 @@ def clear_ranges(rpm: np.ndarray, near: np.ndarray) -> list[tuple[float, float]]
 # --------------------------------------------------------------- printing ---
 def format_modes(m: simulate.Modes) -> str:
     """Tables of the 13 undamped natural frequencies and the damped eigenvalues."""
-    lines = ["Undamped natural frequencies sqrt(eig(K, M)) / 2 pi:",
-             "  mode      f [Hz]"]
+    lines = ["Undamped natural frequencies sqrt(eig(K, M)) / 2 pi:", "  mode      f [Hz]"]
     lines += [f"  {i:4d}  {f:10.4f}" for i, f in enumerate(m.frequency_hz, 1)]
     lam = m.eigenvalues
     osc = np.nonzero(lam.imag > 0)[0]
     real = np.nonzero(lam.imag == 0)[0]
-    lines.append(f"Damped eigenvalues of M, C + G, K: {len(osc)} oscillatory pairs, "
-                 f"{len(real)} real (overdamped); stable: {'yes' if m.is_stable else 'NO'}")
+    lines.append(
+        f"Damped eigenvalues of M, C + G, K: {len(osc)} oscillatory pairs, "
+        f"{len(real)} real (overdamped); stable: {'yes' if m.is_stable else 'NO'}"
+    )
     lines.append("  |lambda|/2pi [Hz]  Im/2pi [Hz]  damping ratio [1]  decay time [s]")
     for i in osc[np.argsort(np.abs(lam[osc]))]:
         light = "  lightly damped" if m.damping_ratio[i] < LIGHT_DAMPING else ""
-        lines.append(f"  {abs(lam[i]) / (2 * math.pi):17.4f}  {lam[i].imag / (2 * math.pi):11.4f}"
-                     f"  {m.damping_ratio[i]:17.3e}  {-1 / lam[i].real:14.4g}{light}")
+        lines.append(
+            f"  {abs(lam[i]) / (2 * math.pi):17.4f}  {lam[i].imag / (2 * math.pi):11.4f}"
+            f"  {m.damping_ratio[i]:17.3e}  {-1 / lam[i].real:14.4g}{light}"
+        )
     if len(real):
         tau = -1.0 / lam[real].real
-        lines.append(f"  real eigenvalues: decay times {tau.min():.3g} .. {tau.max():.3g} s "
-                     "(damping ratio 1)")
+        lines.append(
+            f"  real eigenvalues: decay times {tau.min():.3g} .. {tau.max():.3g} s "
+            "(damping ratio 1)"
+        )
     return "\n".join(lines)
 
 
 def format_rms(table: dict[float, dict[str, np.ndarray]], course: str, harmonics: int) -> str:
     """RMS accelerations (X, Y, Z) per wear factor and point."""
-    lines = [f"RMS acceleration [m/s^2], {course} course, exact steady state "
-             f"(shaft orders <= {harmonics}):",
-             f"  {'wear factor':>11}  {'point':>5}  {'X':>11}  {'Y':>11}  {'Z':>11}"]
+    lines = [
+        f"RMS acceleration [m/s^2], {course} course, exact steady state "
+        f"(shaft orders <= {harmonics}):",
+        f"  {'wear factor':>11}  {'point':>5}  {'X':>11}  {'Y':>11}  {'Z':>11}",
+    ]
     for factor, row in table.items():
         for pt, v in row.items():
             lines.append(f"  {factor:11g}  {pt:>5}  {v[0]:11.4e}  {v[1]:11.4e}  {v[2]:11.4e}")
@@ -395,35 +483,46 @@ def _write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
 
 
 # ------------------------------------------------------------------ main ----
-def _figures_and_csv(params: simulate.PumpParameters, args: argparse.Namespace,
-                     out: Path) -> list[Path]:
+def _figures_and_csv(
+    params: simulate.PumpParameters, args: argparse.Namespace, out: Path
+) -> list[Path]:
     """Figs. 4, 7, 8/9 and signals.csv of the base case."""
     course, H, points = args.course, args.harmonics, args.points
     base = simulate.steady_state(params, args.fs, args.duration, course=course, harmonics=H)
     alpha = np.linspace(-math.pi, math.pi, 3601)
     pressures = {c: simulate.pressure_course(alpha, params, c) for c in simulate.COURSES}
-    plots.save(plots.pressure_courses(alpha, pressures, params.delivery_start),
-               out / "pressure_courses.png")
+    plots.save(
+        plots.pressure_courses(alpha, pressures, params.delivery_start),
+        out / "pressure_courses.png",
+    )
     n7 = min(len(base.t), int(round(FIG7_REVOLUTIONS * 2 * math.pi / params.omega * args.fs)))
     signals = {_label(p): base.channel(p, simulate.POINTS[p].axis)[:n7] for p in points}
-    plots.save(plots.acceleration_courses(
-        base.t[:n7], signals, f"Vibration accelerations, {course} course (Fig. 7)"),
-        out / "acceleration.png")
+    plots.save(
+        plots.acceleration_courses(
+            base.t[:n7], signals, f"Vibration accelerations, {course} course (Fig. 7)"
+        ),
+        out / "acceleration.png",
+    )
     cols = {"t_s": base.t}
     for p in points:
         axis = simulate.POINTS[p].axis
         for q, unit in (("displacement", "m"), ("velocity", "m_s"), ("acceleration", "m_s2")):
             cols[f"{simulate.channel_name(p, axis)}_{q}_{unit}"] = base.channel(p, axis, q)
     _write_csv(out / "signals.csv", cols)
-    loops = {c: {_label(p): xv for p, xv in one_revolution(params, points, c, H).items()}
-             for c in simulate.COURSES}
+    loops = {
+        c: {_label(p): xv for p, xv in one_revolution(params, points, c, H).items()}
+        for c in simulate.COURSES
+    }
     plots.save(plots.phase_courses(loops), out / "phase_courses.png")
-    return [out / n for n in ("pressure_courses.png", "acceleration.png", "signals.csv",
-                              "phase_courses.png")]
+    return [
+        out / n
+        for n in ("pressure_courses.png", "acceleration.png", "signals.csv", "phase_courses.png")
+    ]
 
 
-def _wear_study(params: simulate.PumpParameters, args: argparse.Namespace,
-                out: Path) -> tuple[dict[float, dict[str, np.ndarray]], list[Path]]:
+def _wear_study(
+    params: simulate.PumpParameters, args: argparse.Namespace, out: Path
+) -> tuple[dict[float, dict[str, np.ndarray]], list[Path]]:
     """Figs. 10-12 and the RMS table (X, Y, Z per point) for every wear factor."""
     course, H, points = args.course, args.harmonics, args.points
     orders = _orders(params, H)
@@ -438,25 +537,40 @@ def _wear_study(params: simulate.PumpParameters, args: argparse.Namespace,
     written = []
     for p in points:
         title = f"Phase trajectories at {_label(p)}, {course} course, swash-plate wear"
-        plots.save(plots.phase_wear(_label(p), loops[p], title + " (Figs. 10-12)"),
-                   out / f"phase_wear_{p}.png")
+        plots.save(
+            plots.phase_wear(_label(p), loops[p], title + " (Figs. 10-12)"),
+            out / f"phase_wear_{p}.png",
+        )
         written.append(out / f"phase_wear_{p}.png")
     return table, written
 
 
-def _sweep_study(params: simulate.PumpParameters, args: argparse.Namespace, out: Path,
-                 say) -> list[Path]:
+def _sweep_study(
+    params: simulate.PumpParameters, args: argparse.Namespace, out: Path, say
+) -> list[Path]:
     """campbell.png, speed_sweep.csv and the printed clear speed ranges."""
     points = args.points
-    sw = speed_sweep(params, args.speed_sweep, points, args.course, args.harmonics,
-                     quiet=args.quiet)
+    sw = speed_sweep(
+        params, args.speed_sweep, points, args.course, args.harmonics, quiet=args.quiet
+    )
     rpm, k_orders = sw["rpm"], sw["k_orders"]
     rms = {_label(p): sw["rms"][:, j] for j, p in enumerate(points)}
     title = f"Speed sweep, {args.course} course, piston orders up to {k_orders[-1]}x shaft"
-    plots.save(plots.speed_sweep(
-        rpm, sw["order_hz"], [f"{k}x" for k in k_orders], simulate.modes(params).frequency_hz,
-        sw["light_hz"], rms, sw["near"], sw["hits"], params.omega * 30.0 / math.pi, title),
-        out / "campbell.png")
+    plots.save(
+        plots.speed_sweep(
+            rpm,
+            sw["order_hz"],
+            [f"{k}x" for k in k_orders],
+            simulate.modes(params).frequency_hz,
+            sw["light_hz"],
+            rms,
+            sw["near"],
+            sw["hits"],
+            params.omega * 30.0 / math.pi,
+            title,
+        ),
+        out / "campbell.png",
+    )
     cols = {"speed_rpm": rpm, "omega_rad_s": rpm * math.pi / 30.0}
     for j, p in enumerate(points):
         cols[f"{simulate.channel_name(p, simulate.POINTS[p].axis)}_rms_m_s2"] = sw["rms"][:, j]
@@ -464,20 +578,26 @@ def _sweep_study(params: simulate.PumpParameters, args: argparse.Namespace, out:
     _write_csv(out / "speed_sweep.csv", cols)
 
     light = ", ".join(f"{f:.1f}" for f in np.nanmean(sw["light_hz"], axis=0))
-    say(f"Speed sweep {rpm[0]:g} .. {rpm[-1]:g} rpm ({len(rpm)} speeds). Speed ranges where "
+    say(
+        f"Speed sweep {rpm[0]:g} .. {rpm[-1]:g} rpm ({len(rpm)} speeds). Speed ranges where "
         f"every piston order {k_orders[0]}x .. {k_orders[-1]}x shaft is at least "
         f"{100 * RESONANCE_BAND:g} % away from each lightly damped mode ({light} Hz), "
-        "to the sweep's resolution:")
+        "to the sweep's resolution:"
+    )
     ranges = clear_ranges(rpm, sw["near"])
     for lo, hi in ranges:
-        say(f"  {lo:8.1f} .. {hi:8.1f} rpm   ({lo * math.pi / 30:7.2f} .. "
-            f"{hi * math.pi / 30:7.2f} rad/s)")
+        say(
+            f"  {lo:8.1f} .. {hi:8.1f} rpm   ({lo * math.pi / 30:7.2f} .. "
+            f"{hi * math.pi / 30:7.2f} rad/s)"
+        )
     if not ranges:
         say("  none in the sweep")
     for label, r in rms.items():
         s = int(np.argmax(r))
-        say(f"  {label}: RMS acceleration {r.min():.3e} .. {r[s]:.3e} m/s^2, "
-            f"largest at {rpm[s]:g} rpm")
+        say(
+            f"  {label}: RMS acceleration {r.min():.3e} .. {r[s]:.3e} m/s^2, "
+            f"largest at {rpm[s]:g} rpm"
+        )
     return [out / "campbell.png", out / "speed_sweep.csv"]
 
 
@@ -495,19 +615,24 @@ def check_signal_size(params: simulate.PumpParameters, args: argparse.Namespace)
         raise UserError(f"--duration must be > 0 [s], got {duration}")
     n = round(fs * duration)
     if n < 2:
-        raise UserError(f"--fs {fs:g} Hz x --duration {duration:g} s gives {n} sample(s); "
-                        "at least 2 are needed")
+        raise UserError(
+            f"--fs {fs:g} Hz x --duration {duration:g} s gives {n} sample(s); at least 2 are needed"
+        )
     if n > MAX_SAMPLES:
-        raise UserError(f"--fs {fs:g} Hz x --duration {duration:g} s gives {n:.3g} samples per "
-                        f"signal, more than the limit {MAX_SAMPLES:,} "
-                        "(pipelines.simulate.MAX_SAMPLES); ask for less")
+        raise UserError(
+            f"--fs {fs:g} Hz x --duration {duration:g} s gives {n:.3g} samples per "
+            f"signal, more than the limit {MAX_SAMPLES:,} "
+            "(pipelines.simulate.MAX_SAMPLES); ask for less"
+        )
     if not 0 <= harmonics <= MAX_HARMONICS:
         raise UserError(f"--harmonics must lie in [0, {MAX_HARMONICS:,}], got {harmonics}")
     f_top = harmonics * params.omega / (2 * math.pi)
     if f_top >= fs / 2:
-        raise UserError(f"--harmonics {harmonics} reaches {f_top:.1f} Hz, not below the "
-                        f"Nyquist frequency --fs / 2 = {fs / 2:.1f} Hz; raise --fs or lower "
-                        "--harmonics")
+        raise UserError(
+            f"--harmonics {harmonics} reaches {f_top:.1f} Hz, not below the "
+            f"Nyquist frequency --fs / 2 = {fs / 2:.1f} Hz; raise --fs or lower "
+            "--harmonics"
+        )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -527,9 +652,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise
     table, more = _wear_study(params, args, out)
     written += more
-    say(f"pump: {args.config or 'Table 1 defaults'}"
+    say(
+        f"pump: {args.config or 'Table 1 defaults'}"
         + (f" with {', '.join(args.sets)}" if args.sets else "")
-        + f"; omega = {params.omega:g} rad/s ({params.omega * 30 / math.pi:.1f} rpm)")
+        + f"; omega = {params.omega:g} rad/s ({params.omega * 30 / math.pi:.1f} rpm)"
+    )
     say(format_modes(simulate.modes(params)))
     say(format_rms(table, args.course, args.harmonics))
     if args.speed_sweep is not None:

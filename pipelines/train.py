@@ -9,9 +9,9 @@ from pathlib import Path
 
 from models import CLASSIFIER_KINDS, TARGETS, VARIANTS, operating_range_split, train_model
 
-from ._cli import UserError, parser, run
 from ._data import load_dataset
 from ._report import format_metrics
+from .cli import UserError, parser, run
 
 EPILOG = """\
 examples:
@@ -47,28 +47,62 @@ MIN_TRAINING_UNITS = 12
 
 
 def build_parser():
-    p = parser("python -m pipelines.train", "Train a wear classifier or severity regressor on a "
-               "pumpwear dataset and save it (models.save).", EPILOG)  # fmt: skip
+    p = parser(
+        "python -m pipelines.train",
+        "Train a wear classifier or severity regressor on a "
+        "pumpwear dataset and save it (models.save).",
+        EPILOG,
+    )
     p.add_argument("--data", type=Path, required=True, help="dataset directory")
-    p.add_argument("--model", choices=CLASSIFIER_KINDS, default="forest",
-                   help="estimator kind (default forest)")
+    p.add_argument(
+        "--model",
+        choices=CLASSIFIER_KINDS,
+        default="forest",
+        help="estimator kind (default forest)",
+    )
     p.add_argument("--target", choices=TARGETS, default="grade", help="what to predict")
     p.add_argument("--out", type=Path, required=True, help="model file to write (.zip)")
     p.add_argument("--seed", type=int, default=0, help="seed of the split and estimators")
-    p.add_argument("--variants", default=None,
-                   help=f"comma list of feature variants (default: all of {','.join(VARIANTS)})")
-    p.add_argument("--split", choices=("units", "operating-range"), default="units",
-                   help="hold out whole units (default) or the top speed range")
-    p.add_argument("--test-size", type=float, default=0.25, metavar="F",
-                   help="fraction of units (or of the speed range) held out (default 0.25)")
-    p.add_argument("--baseline-match", choices=("same_op", "other_op"), default="same_op",
-                   help="baseline variant: reference each recording to its unit as "
-                        "commissioned at the same operating point (default) or at another")
-    p.add_argument("--max-order", type=int, default=None, metavar="K",
-                   help="feature models: highest shaft order used (default: the dataset's "
-                        "'harmonics'; scoring then needs fs > 2 K x shaft frequency)")
-    p.add_argument("--max-epochs", type=int, default=None, metavar="N",
-                   help="CNN only: upper bound on training epochs")
+    p.add_argument(
+        "--variants",
+        default=None,
+        help=f"comma list of feature variants (default: all of {','.join(VARIANTS)})",
+    )
+    p.add_argument(
+        "--split",
+        choices=("units", "operating-range"),
+        default="units",
+        help="hold out whole units (default) or the top speed range",
+    )
+    p.add_argument(
+        "--test-size",
+        type=float,
+        default=0.25,
+        metavar="F",
+        help="fraction of units (or of the speed range) held out (default 0.25)",
+    )
+    p.add_argument(
+        "--baseline-match",
+        choices=("same_op", "other_op"),
+        default="same_op",
+        help="baseline variant: reference each recording to its unit as "
+        "commissioned at the same operating point (default) or at another",
+    )
+    p.add_argument(
+        "--max-order",
+        type=int,
+        default=None,
+        metavar="K",
+        help="feature models: highest shaft order used (default: the dataset's "
+        "'harmonics'; scoring then needs fs > 2 K x shaft frequency)",
+    )
+    p.add_argument(
+        "--max-epochs",
+        type=int,
+        default=None,
+        metavar="N",
+        help="CNN only: upper bound on training epochs",
+    )
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return p
 
@@ -86,8 +120,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         variants = [v.strip() for v in args.variants.split(",") if v.strip()]
         bad = [v for v in variants if v not in VARIANTS]
         if bad:
-            raise UserError(f"--variants: unknown variant(s) {', '.join(bad)}; "
-                            f"choose from {', '.join(VARIANTS)}")  # fmt: skip
+            raise UserError(
+                f"--variants: unknown variant(s) {', '.join(bad)}; "
+                f"choose from {', '.join(VARIANTS)}"
+            )
     table, manifest = load_dataset(args.data)
     split = None
     if args.split == "operating-range":
@@ -109,45 +145,80 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise UserError("--max-epochs applies to --model cnn only")
         kw["max_epochs"] = args.max_epochs
     t0 = time.perf_counter()
-    trained = train_model(table, args.target, args.model, variants=variants, split=split,
-                          test_size=args.test_size, seed=args.seed,
-                          feature_params=feature_params, limit_factor=manifest.get("limit_factor"),
-                          baseline_match=args.baseline_match, **kw)
+    trained = train_model(
+        table,
+        args.target,
+        args.model,
+        variants=variants,
+        split=split,
+        test_size=args.test_size,
+        seed=args.seed,
+        feature_params=feature_params,
+        limit_factor=manifest.get("limit_factor"),
+        baseline_match=args.baseline_match,
+        **kw,
+    )
     elapsed = time.perf_counter() - t0
     meta = {
-        "training": {"command": "pipelines.train", "args": {
-            "data": str(args.data), "model": args.model, "target": args.target,
-            "seed": args.seed, "variants": variants, "split": args.split,
-            "baseline_match": args.baseline_match,
-            "test_size": args.test_size, "max_epochs": args.max_epochs,
-            "feature_params": feature_params}, "seconds": elapsed},
-        "dataset": {"path": str(args.data), "identity": manifest["identity"],
-                    "rows": manifest["rows"], "schema_version": manifest["schema_version"],
-                    "limit_factor": manifest.get("limit_factor"),
-                    "grades": manifest.get("grades")},
-    }  # fmt: skip
+        "training": {
+            "command": "pipelines.train",
+            "args": {
+                "data": str(args.data),
+                "model": args.model,
+                "target": args.target,
+                "seed": args.seed,
+                "variants": variants,
+                "split": args.split,
+                "baseline_match": args.baseline_match,
+                "test_size": args.test_size,
+                "max_epochs": args.max_epochs,
+                "feature_params": feature_params,
+            },
+            "seconds": elapsed,
+        },
+        "dataset": {
+            "path": str(args.data),
+            "identity": manifest["identity"],
+            "rows": manifest["rows"],
+            "schema_version": manifest["schema_version"],
+            "limit_factor": manifest.get("limit_factor"),
+            "grades": manifest.get("grades"),
+        },
+    }
     trained.save(args.out, meta)
     n_units = trained.metadata.get("n_train_units")
     if n_units is not None and n_units < MIN_TRAINING_UNITS:
-        print(f"pipelines.train: warning: {n_units} training units; a model learns to tell wear "
-              f"from unit-to-unit spread only with more (>= {MIN_TRAINING_UNITS}; the default "
-              "dataset has 24): expect lower accuracy on unseen pumps", file=sys.stderr)
+        print(
+            f"pipelines.train: warning: {n_units} training units; a model learns to tell wear "
+            f"from unit-to-unit spread only with more (>= {MIN_TRAINING_UNITS}; the default "
+            "dataset has 24): expect lower accuracy on unseen pumps",
+            file=sys.stderr,
+        )
     if not args.quiet:
         sp = trained.split
         roles = trained.metadata["roles"]
         ref = trained.metadata.get("baseline_reference")
-        print(f"trained {args.model} for {args.target} on {len(sp.train)} recordings of "
-              f"{n_units} pump units in {elapsed:.1f} s; validated on {len(sp.test)} held out "
-              f"({sp.description})")
+        print(
+            f"trained {args.model} for {args.target} on {len(sp.train)} recordings of "
+            f"{n_units} pump units in {elapsed:.1f} s; validated on {len(sp.test)} held out "
+            f"({sp.description})"
+        )
         if "baseline" in trained.models:
-            how = ("its unit as commissioned " + ("at the same operating point"
-                                                  if args.baseline_match == "same_op"
-                                                  else "at another operating point")
-                   if ref == "as_commissioned" else
-                   "one other healthy recording of its unit (the dataset has no baseline rows)")
-            print(f"  baseline variant: each recording referenced to {how}; baseline rows "
-                  f"used as references: {roles['train_baseline_rows']} training, "
-                  f"{roles['held_out_baseline_rows']} held out")
+            how = (
+                "its unit as commissioned "
+                + (
+                    "at the same operating point"
+                    if args.baseline_match == "same_op"
+                    else "at another operating point"
+                )
+                if ref == "as_commissioned"
+                else "one other healthy recording of its unit (the dataset has no baseline rows)"
+            )
+            print(
+                f"  baseline variant: each recording referenced to {how}; baseline rows "
+                f"used as references: {roles['train_baseline_rows']} training, "
+                f"{roles['held_out_baseline_rows']} held out"
+            )
         for variant, report in trained.validation.items():
             print(f"  [{variant}] {format_metrics(args.target, report)}")
         print(f"wrote {args.out}")

@@ -125,10 +125,14 @@ def one_revolution(
     """
     pts = [resolve_point(p) for p in points]
     period = 2 * math.pi / params.omega
-    r = steady_state(params, samples_per_rev / period, period, course=course,
-                     harmonics=harmonics)
-    return {p.name: (r.point(p, "displacement")[:, axis_index(p.axis)],
-                     r.point(p, "velocity")[:, axis_index(p.axis)]) for p in pts}
+    r = steady_state(params, samples_per_rev / period, period, course=course, harmonics=harmonics)
+    return {
+        p.name: (
+            r.point(p, "displacement")[:, axis_index(p.axis)],
+            r.point(p, "velocity")[:, axis_index(p.axis)],
+        )
+        for p in pts
+    }
 
 
 def limit_factor(
@@ -156,5 +160,12 @@ def limit_factor(
         per_point[name] = None if idx is None else float(factors[idx])
     known = [v for v in per_point.values() if v is not None]
     lim = None if len(known) < len(per_point) else max(known)
-    return {"limit_factor": lim, "per_point": per_point, "factors": [float(f) for f in factors],
-            "areas": areas.tolist(), "tol": tol, "course": course, "element": element}
+    return {
+        "limit_factor": lim,
+        "per_point": per_point,
+        "factors": [float(f) for f in factors],
+        "areas": areas.tolist(),
+        "tol": tol,
+        "course": course,
+        "element": element,
+    }

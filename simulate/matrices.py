@@ -65,8 +65,13 @@ class Coupling:
 def shell_mass(p: PumpParameters) -> np.ndarray:
     """Shell: ``M_F`` on X_F, Y_F, Z_F; ``I_Fx`` on phi_F, ``I_Fy`` on theta_F (eqs. 1-5)."""
     M = np.zeros((NDOF, NDOF))
-    for name, value in (("X_F", p.M_F), ("Y_F", p.M_F), ("Z_F", p.M_F),
-                        ("phi_F", p.I_Fx), ("theta_F", p.I_Fy)):  # fmt: skip
+    for name, value in (
+        ("X_F", p.M_F),
+        ("Y_F", p.M_F),
+        ("Z_F", p.M_F),
+        ("phi_F", p.I_Fx),
+        ("theta_F", p.I_Fy),
+    ):
         M[DOF_INDEX[name], DOF_INDEX[name]] = value
     return M
 
@@ -87,8 +92,9 @@ def rotor_mass(p: PumpParameters) -> np.ndarray:
     couple = p.M_P * L + n * (p.m_T + p.m_S) * L - n * p.m_T * p.b  # = n[m_T(L-b)+m_S L]+M_P L
     arm = n * (p.m_T * (L - p.b) ** 2 + p.m_S * L**2)
     I_phi = p.I_Cx + arm + n * 0.5 * (p.m_T + p.m_S) * p.R**2 * t2 + p.M_P * L**2 + n * p.I_T
-    I_theta = (p.I_Cy + arm + n * 0.5 * (p.m_T + p.m_S) * p.R**2 * (t2 + t2**2)
-               + p.M_P * L**2 + n * p.I_T)  # fmt: skip
+    I_theta = (
+        p.I_Cy + arm + n * 0.5 * (p.m_T + p.m_S) * p.R**2 * (t2 + t2**2) + p.M_P * L**2 + n * p.I_T
+    )
     M = np.zeros((NDOF, NDOF))
     i = DOF_INDEX
     M[i["X_C"], i["X_C"]] = lateral
@@ -153,11 +159,21 @@ def swash_plate(p: PumpParameters) -> list[Coupling]:
     normal = _vec(Z_F=c, Z_P=-c, X_F=s, X_C=-s, theta_C=L * s, theta_F=-p.L_PF * s)
     return [
         Coupling("swash_plate_normal", n * p.K_Sw, n * p.C_Sw, normal, "(1),(3),(5),(6),(10),(11)"),
-        Coupling("swash_plate_tilt_x", 0.5 * n * p.K_Sw * p.R**2, 0.5 * n * p.C_Sw * p.R**2,
-                 _vec(phi_P=1.0, phi_F=-c), "(4),(12)"),
-        Coupling("swash_plate_tilt_y", 0.5 * n * p.K_Sw * p.R**2 / c**2,
-                 0.5 * n * p.C_Sw * p.R**2 / c**2, _vec(theta_P=1.0, theta_F=-1.0), "(5),(13)"),
-    ]  # fmt: skip
+        Coupling(
+            "swash_plate_tilt_x",
+            0.5 * n * p.K_Sw * p.R**2,
+            0.5 * n * p.C_Sw * p.R**2,
+            _vec(phi_P=1.0, phi_F=-c),
+            "(4),(12)",
+        ),
+        Coupling(
+            "swash_plate_tilt_y",
+            0.5 * n * p.K_Sw * p.R**2 / c**2,
+            0.5 * n * p.C_Sw * p.R**2 / c**2,
+            _vec(theta_P=1.0, theta_F=-1.0),
+            "(5),(13)",
+        ),
+    ]
 
 
 def bearings(p: PumpParameters) -> list[Coupling]:
@@ -173,10 +189,24 @@ def bearings(p: PumpParameters) -> list[Coupling]:
         L_F, L_C = getattr(p, f"L_F{j}"), getattr(p, f"L_C{j}")
         ax = _vec(X_F=1.0, theta_F=sign * L_F, X_C=-1.0, theta_C=-sign * L_C)
         ay = _vec(Y_F=1.0, phi_F=-sign * L_F, Y_C=-1.0, phi_C=sign * L_C)
-        out.append(Coupling(f"bearing{j}_x", getattr(p, f"K_Sh{j}x"), getattr(p, f"C_Sh{j}x"),
-                            ax, "(1),(5),(6),(10)"))  # fmt: skip
-        out.append(Coupling(f"bearing{j}_y", getattr(p, f"K_Sh{j}y"), getattr(p, f"C_Sh{j}y"),
-                            ay, "(2),(4),(7),(9)"))  # fmt: skip
+        out.append(
+            Coupling(
+                f"bearing{j}_x",
+                getattr(p, f"K_Sh{j}x"),
+                getattr(p, f"C_Sh{j}x"),
+                ax,
+                "(1),(5),(6),(10)",
+            )
+        )
+        out.append(
+            Coupling(
+                f"bearing{j}_y",
+                getattr(p, f"K_Sh{j}y"),
+                getattr(p, f"C_Sh{j}y"),
+                ay,
+                "(2),(4),(7),(9)",
+            )
+        )
     return out
 
 
@@ -204,11 +234,17 @@ def valve_plate(p: PumpParameters) -> list[Coupling]:
     half = 0.5 * p.R_V**2
     return [
         Coupling("valve_plate_z", p.K_V, p.C_V, _vec(Z_F=1.0, Z_C=-1.0), "(3),(8)"),
-        Coupling("valve_plate_tilt_x", half * p.K_V, half * p.C_V,
-                 _vec(phi_F=1.0, phi_C=-1.0), "(4),(9)"),
-        Coupling("valve_plate_tilt_y", half * p.K_V, half * p.C_V,
-                 _vec(theta_F=1.0, theta_C=-1.0), "(5),(10)"),
-    ]  # fmt: skip
+        Coupling(
+            "valve_plate_tilt_x", half * p.K_V, half * p.C_V, _vec(phi_F=1.0, phi_C=-1.0), "(4),(9)"
+        ),
+        Coupling(
+            "valve_plate_tilt_y",
+            half * p.K_V,
+            half * p.C_V,
+            _vec(theta_F=1.0, theta_C=-1.0),
+            "(5),(10)",
+        ),
+    ]
 
 
 def piston_cylinder(p: PumpParameters) -> list[Coupling]:
@@ -223,11 +259,21 @@ def piston_cylinder(p: PumpParameters) -> list[Coupling]:
     return [
         Coupling("piston_cylinder_z", n * p.K_Hz, n * p.C_Hz, _vec(Z_C=1.0, Z_P=-1.0), "(8),(11)"),
         Coupling("separator_spring", p.K_P, 0.0, _vec(Z_C=1.0, Z_P=-1.0), "(8),(11)"),
-        Coupling("piston_cylinder_tilt_x", 0.5 * n * p.K_Hz * p.R**2, 0.5 * n * p.C_Hz * p.R**2,
-                 _vec(phi_C=1.0, phi_P=-1.0 / c), "(9),(12)"),
-        Coupling("piston_cylinder_tilt_y", 0.5 * n * p.K_Hz * p.R**2 / c**4,
-                 0.5 * n * p.C_Hz * p.R**2 / c**4, _vec(theta_C=1.0, theta_P=-1.0), "(10),(13)"),
-    ]  # fmt: skip
+        Coupling(
+            "piston_cylinder_tilt_x",
+            0.5 * n * p.K_Hz * p.R**2,
+            0.5 * n * p.C_Hz * p.R**2,
+            _vec(phi_C=1.0, phi_P=-1.0 / c),
+            "(9),(12)",
+        ),
+        Coupling(
+            "piston_cylinder_tilt_y",
+            0.5 * n * p.K_Hz * p.R**2 / c**4,
+            0.5 * n * p.C_Hz * p.R**2 / c**4,
+            _vec(theta_C=1.0, theta_P=-1.0),
+            "(10),(13)",
+        ),
+    ]
 
 
 def couplings(p: PumpParameters) -> list[Coupling]:

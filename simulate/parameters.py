@@ -14,7 +14,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from ._util import atomic_write_text, read_toml
+from .support import atomic_write_text, read_toml
 
 # Units of every field, used for validation messages, TOML comments and docs.
 UNITS: dict[str, str] = {}

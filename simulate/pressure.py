@@ -199,8 +199,17 @@ def load_sum_harmonics(
 
 
 #: The fields that determine the pressure course and the load sums.
-_COURSE_FIELDS = ("n", "A", "p0", "p1", "dp", "ramp_width", "delivery_start", "ring_decay",
-                  "ring_period")
+_COURSE_FIELDS = (
+    "n",
+    "A",
+    "p0",
+    "p1",
+    "dp",
+    "ramp_width",
+    "delivery_start",
+    "ring_decay",
+    "ring_period",
+)
 
 
 @functools.lru_cache(maxsize=64)

@@ -61,52 +61,96 @@ def printed_matrices(p: PumpParameters) -> dict[str, np.ndarray]:
         bolts = kind == "K"  # bolts and the separator spring have stiffness only
         rows = {}
         # (1)
-        rows["X_F"] = (n * s * sw(Sw) + bx(1, Sx[0]) + bx(2, Sx[1]) + bx(3, Sx[2])
-                       + (4 * p.K_Box * _row(X_F=1.0, theta_F=p.L_F4) if bolts else 0))
+        rows["X_F"] = (
+            n * s * sw(Sw)
+            + bx(1, Sx[0])
+            + bx(2, Sx[1])
+            + bx(3, Sx[2])
+            + (4 * p.K_Box * _row(X_F=1.0, theta_F=p.L_F4) if bolts else 0)
+        )
         # (2)
-        rows["Y_F"] = (by(1, Sy[0]) + by(2, Sy[1]) + by(3, Sy[2])
-                       + (4 * p.K_Boy * _row(Y_F=1.0, phi_F=-p.L_F4) if bolts else 0))
+        rows["Y_F"] = (
+            by(1, Sy[0])
+            + by(2, Sy[1])
+            + by(3, Sy[2])
+            + (4 * p.K_Boy * _row(Y_F=1.0, phi_F=-p.L_F4) if bolts else 0)
+        )
         # (3)
-        rows["Z_F"] = (n * c * sw(Sw) + SV * _row(Z_F=1.0, Z_C=-1.0)
-                       + (4 * p.K_Boz * _row(Z_F=1.0) if bolts else 0))
+        rows["Z_F"] = (
+            n * c * sw(Sw)
+            + SV * _row(Z_F=1.0, Z_C=-1.0)
+            + (4 * p.K_Boz * _row(Z_F=1.0) if bolts else 0)
+        )
         # (4)
-        rows["phi_F"] = (Sw * p.R**2 * n / 2 * c * _row(phi_F=c, phi_P=-1.0)
-                         + by(1, Sy[0]) * p.L_F1 - by(2, Sy[1]) * p.L_F2 - by(3, Sy[2]) * p.L_F3
-                         + 0.5 * SV * p.R_V**2 * _row(phi_F=1.0, phi_C=-1.0)
-                         + (-4 * p.K_Boy * _row(Y_F=1.0, phi_F=-p.L_F4) * p.L_F4
-                            + 4 * p.K_Boz * p.L_b**2 * _row(phi_F=1.0) if bolts else 0))
+        rows["phi_F"] = (
+            Sw * p.R**2 * n / 2 * c * _row(phi_F=c, phi_P=-1.0)
+            + by(1, Sy[0]) * p.L_F1
+            - by(2, Sy[1]) * p.L_F2
+            - by(3, Sy[2]) * p.L_F3
+            + 0.5 * SV * p.R_V**2 * _row(phi_F=1.0, phi_C=-1.0)
+            + (
+                -4 * p.K_Boy * _row(Y_F=1.0, phi_F=-p.L_F4) * p.L_F4
+                + 4 * p.K_Boz * p.L_b**2 * _row(phi_F=1.0)
+                if bolts
+                else 0
+            )
+        )
         # (5)
-        rows["theta_F"] = (-p.L_PF * n * s * sw(Sw)
-                           + Sw * n / 2 * p.R**2 / c**2 * _row(theta_F=1.0, theta_P=-1.0)
-                           - bx(1, Sx[0]) * p.L_F1 + bx(2, Sx[1]) * p.L_F2 + bx(3, Sx[2]) * p.L_F3
-                           + 0.5 * SV * p.R_V**2 * _row(theta_F=1.0, theta_C=-1.0)
-                           + (4 * p.K_Box * _row(X_F=1.0, theta_F=p.L_F4) * p.L_F4
-                              + 4 * p.K_Boz * p.L_b**2 * _row(theta_F=1.0) if bolts else 0))
+        rows["theta_F"] = (
+            -p.L_PF * n * s * sw(Sw)
+            + Sw * n / 2 * p.R**2 / c**2 * _row(theta_F=1.0, theta_P=-1.0)
+            - bx(1, Sx[0]) * p.L_F1
+            + bx(2, Sx[1]) * p.L_F2
+            + bx(3, Sx[2]) * p.L_F3
+            + 0.5 * SV * p.R_V**2 * _row(theta_F=1.0, theta_C=-1.0)
+            + (
+                4 * p.K_Box * _row(X_F=1.0, theta_F=p.L_F4) * p.L_F4
+                + 4 * p.K_Boz * p.L_b**2 * _row(theta_F=1.0)
+                if bolts
+                else 0
+            )
+        )
         # (6)
         rows["X_C"] = -n * s * sw(Sw) - bx(1, Sx[0]) - bx(2, Sx[1]) - bx(3, Sx[2])
         # (7)
         rows["Y_C"] = -by(1, Sy[0]) - by(2, Sy[1]) - by(3, Sy[2])
         # (8)
-        rows["Z_C"] = (SHz * n * _row(Z_C=1.0, Z_P=-1.0) + SV * _row(Z_C=1.0, Z_F=-1.0)
-                       + (p.K_P * _row(Z_C=1.0, Z_P=-1.0) if bolts else 0))
+        rows["Z_C"] = (
+            SHz * n * _row(Z_C=1.0, Z_P=-1.0)
+            + SV * _row(Z_C=1.0, Z_F=-1.0)
+            + (p.K_P * _row(Z_C=1.0, Z_P=-1.0) if bolts else 0)
+        )
         # (9)
-        rows["phi_C"] = (-by(1, Sy[0]) * p.L_C1 + by(2, Sy[1]) * p.L_C2 + by(3, Sy[2]) * p.L_C3
-                         + SHz * n / 2 * p.R**2 * _row(phi_C=1.0, phi_P=-1.0 / c)
-                         + 0.5 * SV * p.R_V**2 * _row(phi_C=1.0, phi_F=-1.0))
+        rows["phi_C"] = (
+            -by(1, Sy[0]) * p.L_C1
+            + by(2, Sy[1]) * p.L_C2
+            + by(3, Sy[2]) * p.L_C3
+            + SHz * n / 2 * p.R**2 * _row(phi_C=1.0, phi_P=-1.0 / c)
+            + 0.5 * SV * p.R_V**2 * _row(phi_C=1.0, phi_F=-1.0)
+        )
         # (10) -- as printed: the C_Hz/K_Hz bracket is (theta_C - theta_F)
-        rows["theta_C"] = (L * s * n * sw(Sw)
-                           + bx(1, Sx[0]) * p.L_C1 - bx(2, Sx[1]) * p.L_C2 - bx(3, Sx[2]) * p.L_C3
-                           + SHz * n / 2 * p.R**2 / c**4 * _row(theta_C=1.0, theta_F=-1.0)
-                           + 0.5 * SV * p.R_V**2 * _row(theta_C=1.0, theta_F=-1.0))
+        rows["theta_C"] = (
+            L * s * n * sw(Sw)
+            + bx(1, Sx[0]) * p.L_C1
+            - bx(2, Sx[1]) * p.L_C2
+            - bx(3, Sx[2]) * p.L_C3
+            + SHz * n / 2 * p.R**2 / c**4 * _row(theta_C=1.0, theta_F=-1.0)
+            + 0.5 * SV * p.R_V**2 * _row(theta_C=1.0, theta_F=-1.0)
+        )
         # (11)
-        rows["Z_P"] = (-n * c * sw(Sw) + SHz * n * _row(Z_P=1.0, Z_C=-1.0)
-                       + (p.K_P * _row(Z_P=1.0, Z_C=-1.0) if bolts else 0))
+        rows["Z_P"] = (
+            -n * c * sw(Sw)
+            + SHz * n * _row(Z_P=1.0, Z_C=-1.0)
+            + (p.K_P * _row(Z_P=1.0, Z_C=-1.0) if bolts else 0)
+        )
         # (12)
-        rows["phi_P"] = (Sw * n / 2 * p.R**2 * _row(phi_P=1.0, phi_F=-c)
-                         + SHz * n / 2 * p.R**2 * _row(phi_P=1.0 / c**2, phi_C=-1.0 / c))
+        rows["phi_P"] = Sw * n / 2 * p.R**2 * _row(
+            phi_P=1.0, phi_F=-c
+        ) + SHz * n / 2 * p.R**2 * _row(phi_P=1.0 / c**2, phi_C=-1.0 / c)
         # (13)
-        rows["theta_P"] = (Sw * n / 2 * p.R**2 / c**2 * _row(theta_P=1.0, theta_F=-1.0)
-                           + SHz * n / 2 * p.R**2 / c**4 * _row(theta_P=1.0, theta_C=-1.0))
+        rows["theta_P"] = Sw * n / 2 * p.R**2 / c**2 * _row(
+            theta_P=1.0, theta_F=-1.0
+        ) + SHz * n / 2 * p.R**2 / c**4 * _row(theta_P=1.0, theta_C=-1.0)
         out[kind] = np.array([rows[name] for name in DOFS])
 
     M = np.zeros((_N, _N))
@@ -115,19 +159,26 @@ def printed_matrices(p: PumpParameters) -> dict[str, np.ndarray]:
     cpl = p.M_P * L + n * mts * L - n * p.m_T * p.b
     cpl9 = n * (p.m_T * (L - p.b) + p.m_S * L) + p.M_P * L
     arm = n * (p.m_T * (L - p.b) ** 2 + p.m_S * L**2)
-    for name, value in (("X_F", p.M_F), ("Y_F", p.M_F), ("Z_F", p.M_F),
-                        ("phi_F", p.I_Fx), ("theta_F", p.I_Fy)):
+    for name, value in (
+        ("X_F", p.M_F),
+        ("Y_F", p.M_F),
+        ("Z_F", p.M_F),
+        ("phi_F", p.I_Fx),
+        ("theta_F", p.I_Fy),
+    ):
         M[i[name], i[name]] = value  # (1)-(5)
     M[i["X_C"], i["X_C"]] = lat  # (6)
     M[i["X_C"], i["theta_C"]] = -cpl
     M[i["Y_C"], i["Y_C"]] = lat  # (7)
     M[i["Y_C"], i["phi_C"]] = cpl
     M[i["Z_C"], i["Z_C"]] = p.M_C  # (8)
-    M[i["phi_C"], i["phi_C"]] = (p.I_Cx + arm + n * 0.5 * mts * p.R**2 * t2
-                                 + p.M_P * L**2 + n * p.I_T)  # (9), psi_C read as phi_C
+    M[i["phi_C"], i["phi_C"]] = (
+        p.I_Cx + arm + n * 0.5 * mts * p.R**2 * t2 + p.M_P * L**2 + n * p.I_T
+    )  # (9), psi_C read as phi_C
     M[i["phi_C"], i["Y_C"]] = cpl9
-    M[i["theta_C"], i["theta_C"]] = (p.I_Cy + arm + n * 0.5 * mts * p.R**2 * (t2 + t2**2)
-                                     + p.M_P * L**2 + n * p.I_T)  # (10)
+    M[i["theta_C"], i["theta_C"]] = (
+        p.I_Cy + arm + n * 0.5 * mts * p.R**2 * (t2 + t2**2) + p.M_P * L**2 + n * p.I_T
+    )  # (10)
     M[i["theta_C"], i["theta_P"]] = -mts * n / 2 * p.R**2 * t2 / c**2
     M[i["theta_C"], i["X_C"]] = -cpl9
     M[i["Z_P"], i["Z_P"]] = p.M_P + n * mts  # (11)
@@ -142,7 +193,7 @@ def printed_matrices(p: PumpParameters) -> dict[str, np.ndarray]:
     G[i["phi_P"], i["theta_P"]] = p.I_Pz * p.omega  # (12)
     G[i["theta_P"], i["phi_P"]] = -p.I_Pz * p.omega  # (13)
     out["G"] = G
-    return out  # fmt: skip
+    return out
 
 
 #: The entries (row, column) of K and C where the corrected model departs from print.

@@ -97,9 +97,7 @@ class Response:
     amplitudes: np.ndarray | None = None
     info: dict = field(default_factory=dict)
 
-    def point(
-        self, name: str | MeasurementPoint, quantity: str = "acceleration"
-    ) -> np.ndarray:
+    def point(self, name: str | MeasurementPoint, quantity: str = "acceleration") -> np.ndarray:
         """X, Y, Z components (N, 3) at a measurement point.
 
         ``quantity`` is ``"displacement"`` [m], ``"velocity"`` [m/s] or
@@ -112,8 +110,9 @@ class Response:
         T = resolve_point(name).kinematics(self.params)
         return data[quantity] @ T.T
 
-    def channel(self, name: str | MeasurementPoint, axis: str,
-                quantity: str = "acceleration") -> np.ndarray:
+    def channel(
+        self, name: str | MeasurementPoint, axis: str, quantity: str = "acceleration"
+    ) -> np.ndarray:
         """One component (N,) at a point, e.g. ``channel("P1", "x")``."""
         return self.point(name, quantity)[:, axis_index(axis)]
 
@@ -155,8 +154,7 @@ def harmonic_amplitudes(
     k = np.asarray(orders, dtype=int)
     Qk = load_sum_harmonics(params, k, course) @ S.B.T  # (H, 13) one-sided coefficients
     Om = k * params.omega
-    Z = (S.K[None] - (Om**2)[:, None, None] * S.M[None]
-         + 1j * Om[:, None, None] * (S.C + S.G)[None])  # fmt: skip
+    Z = S.K[None] - (Om**2)[:, None, None] * S.M[None] + 1j * Om[:, None, None] * (S.C + S.G)[None]
     try:
         X = np.linalg.solve(Z, Qk[..., None])[..., 0]
     except np.linalg.LinAlgError:
@@ -197,7 +195,10 @@ def harmonic_basis(t: np.ndarray, orders: np.ndarray, omega: float) -> np.ndarra
 
 
 def _synthesize_all(
-    amplitudes: np.ndarray, orders: np.ndarray, omega: float, t: np.ndarray,
+    amplitudes: np.ndarray,
+    orders: np.ndarray,
+    omega: float,
+    t: np.ndarray,
     derivatives: tuple[int, ...],
 ) -> list[np.ndarray]:
     """Several derivatives of the series at once, sharing one ``exp(i k omega t)`` matrix."""
@@ -260,8 +261,18 @@ def steady_state(
     orders = np.arange(0, harmonics + 1, params.n)
     X = harmonic_amplitudes(params, orders, course=course)
     q, qd, qdd = _synthesize_all(X, orders, params.omega, t, (0, 1, 2))
-    return Response(t=t, q=q, qd=qd, qdd=qdd, params=params, fs=float(fs), course=course,
-                    orders=orders, amplitudes=X, info={"method": "fourier", "harmonics": harmonics})
+    return Response(
+        t=t,
+        q=q,
+        qd=qd,
+        qdd=qdd,
+        params=params,
+        fs=float(fs),
+        course=course,
+        orders=orders,
+        amplitudes=X,
+        info={"method": "fourier", "harmonics": harmonics},
+    )
 
 
 def _first_order_system(S: SystemMatrices) -> tuple[np.ndarray, np.ndarray]:
@@ -337,8 +348,16 @@ def time_domain(
         dy[n:] += MiB @ load(np.array([tt]))[0]
         return dy
 
-    sol = solve_ivp(rhs, (t[0], t[-1]), np.concatenate([q0, qd0]), method=method, t_eval=t,
-                    rtol=rtol, atol=atol, jac=A)
+    sol = solve_ivp(
+        rhs,
+        (t[0], t[-1]),
+        np.concatenate([q0, qd0]),
+        method=method,
+        t_eval=t,
+        rtol=rtol,
+        atol=atol,
+        jac=A,
+    )
     if not sol.success:
         raise RuntimeError(f"time integration failed: {sol.message}")
     y = sol.y.T
@@ -346,8 +365,16 @@ def time_domain(
     qdd = (A[n:] @ y.T).T + load(t) @ MiB.T
     if not np.all(np.isfinite(y)):
         raise ValueError("non-finite time-domain response")
-    return Response(t=t, q=q, qd=qd, qdd=qdd, params=params, fs=float(fs), course=course,
-                    info={"method": method, "nfev": sol.nfev, "njev": sol.njev, "nlu": sol.nlu})
+    return Response(
+        t=t,
+        q=q,
+        qd=qd,
+        qdd=qdd,
+        params=params,
+        fs=float(fs),
+        course=course,
+        info={"method": method, "nfev": sol.nfev, "njev": sol.njev, "nlu": sol.nlu},
+    )
 
 
 def frf(

@@ -14,14 +14,19 @@ import pytest  # noqa: E402
 
 #: The real recordings beside the clone (CI has them: ../shared/realdata). The variable
 #: PUMPWEAR_REALDATA only serves to test the rule below with a folder that is absent.
-REALDATA = Path(os.environ.get("PUMPWEAR_REALDATA")
-                or Path(__file__).resolve().parents[2] / "shared" / "realdata")
+REALDATA = Path(
+    os.environ.get("PUMPWEAR_REALDATA")
+    or Path(__file__).resolve().parents[2] / "shared" / "realdata"
+)
 REALDATA_FOLDERS = ("centrifugal_pump_cavitation", "cwru_bearing_npz")
 
 
 def pytest_configure(config):
-    config.addinivalue_line("markers", "realdata: reads ../shared/realdata; where it is absent "
-                                       "the test is skipped, and fails under CI=true")
+    config.addinivalue_line(
+        "markers",
+        "realdata: reads ../shared/realdata; where it is absent "
+        "the test is skipped, and fails under CI=true",
+    )
 
 
 def pytest_runtest_setup(item):

@@ -15,8 +15,9 @@ from models import leave_units_out
 
 @pytest.fixture(scope="module")
 def design():
-    cfg = design_config(math.inf, units=4, recordings=1, seed=5, fs=5000.0, duration=0.5,
-                        harmonics=98)
+    cfg = design_config(
+        math.inf, units=4, recordings=1, seed=5, fs=5000.0, duration=0.5, harmonics=98
+    )
     return cfg, simulate_design(cfg, workers=1, legacy=True, say=lambda *_: None)
 
 
@@ -30,9 +31,13 @@ def test_the_design_holds_baselines_features_and_averages(design):
     assert list(d.meta["recording_id"]) == sorted(d.meta["recording_id"])
 
 
-@pytest.mark.parametrize("row", [bench.Row("logistic plain", "logistic", "plain"),
-                                 bench.Row("logistic baseline", "logistic", "baseline",
-                                           "same_op")])
+@pytest.mark.parametrize(
+    "row",
+    [
+        bench.Row("logistic plain", "logistic", "plain"),
+        bench.Row("logistic baseline", "logistic", "baseline", "same_op"),
+    ],
+)
 def test_every_test_row_is_predicted_once_by_a_model_that_never_saw_its_unit(design, row):
     cfg, d = design
     tests = d.meta[d.meta["role"] == "test"].reset_index(drop=True)
@@ -53,14 +58,23 @@ def test_the_report_states_each_target(design):
     tests = d.meta[d.meta["role"] == "test"].reset_index(drop=True)
     folds = leave_units_out(tests, n_splits=2, seed=1)
     models = {}
-    for row in (bench.Row("logistic plain", "logistic", "plain"),
-                bench.Row("logistic baseline (same op)", "logistic", "baseline", "same_op")):
+    for row in (
+        bench.Row("logistic plain", "logistic", "plain"),
+        bench.Row("logistic baseline (same op)", "logistic", "baseline", "same_op"),
+    ):
         r = bench.cross_validate(row, d, folds, cfg.channels, seed=1, threads=1, epochs=2)
         models[row.name] = {k: v for k, v in r.items() if k != "correct"} | {
-            "row": bench.asdict(row), "_correct": r["correct"]}
-    out = {"args": {"units": 4, "recordings": 1, "folds": 2, "seed": 1},
-           "models": {"inf": models}, "groups": {}, "curve": {}, "bound": {},
-           "minirocket": {}}
+            "row": bench.asdict(row),
+            "_correct": r["correct"],
+        }
+    out = {
+        "args": {"units": 4, "recordings": 1, "folds": 2, "seed": 1},
+        "models": {"inf": models},
+        "groups": {},
+        "curve": {},
+        "bound": {},
+        "minirocket": {},
+    }
     text = bench.report(out)
     assert "| logistic plain |" in text and "best without a baseline" in text
     assert "target 0.88" in text and "target 0.93" in text and "ROC-AUC" in text

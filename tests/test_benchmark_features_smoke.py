@@ -10,14 +10,18 @@ import pytest
 
 from benchmarks import features as bench
 from features import FeatureExtractor
-from pipelines._cli import UserError
+from pipelines.cli import UserError
 
 GRADES = ("healthy", "mild", "moderate", "limit")
 
 
 def _meta(units: int = 5, per_cell: int = 6) -> pd.DataFrame:
-    rows = [{"unit_id": u, "grade": g, "grade_index": gi}
-            for u in range(units) for gi, g in enumerate(GRADES) for _ in range(per_cell)]
+    rows = [
+        {"unit_id": u, "grade": g, "grade_index": gi}
+        for u in range(units)
+        for gi, g in enumerate(GRADES)
+        for _ in range(per_cell)
+    ]
     return pd.DataFrame(rows)
 
 
@@ -48,8 +52,12 @@ def test_nested_subset_keeps_the_strata_and_unequal_cells_are_respected():
     assert (sub.groupby(["grade", "unit_id"]).size() == 2).all()  # 48 / 24 cells
     # A unit with only 2 recordings of "limit": its cell is never over-drawn, grades stay
     # proportional to their rows (70, 70, 70, 60 of 270 -> 52, 52, 52, 44 of 200 +- 1).
-    uneven = pd.concat([meta[~((meta.unit_id == 0) & (meta.grade == "limit"))],
-                        meta[(meta.unit_id == 0) & (meta.grade == "limit")].iloc[:2]])
+    uneven = pd.concat(
+        [
+            meta[~((meta.unit_id == 0) & (meta.grade == "limit"))],
+            meta[(meta.unit_id == 0) & (meta.grade == "limit")].iloc[:2],
+        ]
+    )
     uneven = uneven.drop(uneven[(uneven.unit_id == 1) & (uneven.grade == "limit")].index[:10])
     got = uneven.iloc[bench.select_recordings(uneven, 200, seed=0)]
     assert len(got) == 200
@@ -74,9 +82,14 @@ def _recordings(n: int = 4, fs: float = 20000.0, duration: float = 0.2) -> pd.Da
     f = 25.0
     rows = []
     for i in range(n):
-        chans = {c: (np.sin(2 * np.pi * 7 * f * t + i) + 0.3 * np.sin(2 * np.pi * 14 * f * t)
-                     + 0.01 * rng.standard_normal(t.size)).astype(np.float32)
-                 for c in ("P1_x", "P7_z")}
+        chans = {
+            c: (
+                np.sin(2 * np.pi * 7 * f * t + i)
+                + 0.3 * np.sin(2 * np.pi * 14 * f * t)
+                + 0.01 * rng.standard_normal(t.size)
+            ).astype(np.float32)
+            for c in ("P1_x", "P7_z")
+        }
         rows.append({"recording_id": f"r{i}", "fs": fs, "omega": 2 * np.pi * f, **chans})
     return pd.DataFrame(rows)
 
@@ -105,8 +118,12 @@ def test_grouped_cv_never_sees_the_held_out_unit():
     assert leaky["accuracy"] == 0.0 and leaky["total"] == 24 and len(leaky["folds"]) == 3
     # Grade written into the features, every grade in every unit: perfectly learnable.
     grades = np.tile(np.arange(4), 6)
-    good = bench.grouped_cv_accuracy(grades[:, None] + 0.01 * rng.standard_normal((24, 2)),
-                                     np.array(GRADES)[grades], units, forest=small)
+    good = bench.grouped_cv_accuracy(
+        grades[:, None] + 0.01 * rng.standard_normal((24, 2)),
+        np.array(GRADES)[grades],
+        units,
+        forest=small,
+    )
     assert good["accuracy"] == 1.0 and good["stderr"] == 0.0
 
 
@@ -122,16 +139,44 @@ def test_report_states_extrapolation_and_verdicts():
     acc = {"accuracy": 0.5, "correct": 24, "total": 48, "folds": [0.25, 0.75], "stderr": 0.07}
     better = {**acc, "accuracy": 0.75, "correct": 36}
     result = {
-        "n": 200, "seed": 0, "workers": 1, "tsfresh_n": 48, "rows": 288,
-        "composition": "c", "composition_sub": "s", "units": 6, "channels": ["P1_x"],
-        "samples": 20000, "features_ours": 10, "features_tsfresh": 700,
-        "ours_s": 2.0, "ours_sub_s": 0.5, "est_s": 4.0, "est_sub_s": 1.0,
-        "tsfresh_sub_s": 25.0, "tsfresh_s": 25.0 * 200 / 48,
-        "tsfresh_info": {"tsfresh": "0", "n_jobs": 0, "python": "3", "numpy": "2",
-                         "pandas": "3", "nonfinite_values": 0, "nonfinite_columns": 0},
-        "accuracy": {"ours": better, "ours_sub": better, "est": acc, "est_sub": acc,
-                     "tsfresh_sub": acc},
-        "ours_nonfinite": 0, "same_subset_check": True, "cpus": 2, "load": 0.0,
+        "n": 200,
+        "seed": 0,
+        "workers": 1,
+        "tsfresh_n": 48,
+        "rows": 288,
+        "composition": "c",
+        "composition_sub": "s",
+        "units": 6,
+        "channels": ["P1_x"],
+        "samples": 20000,
+        "features_ours": 10,
+        "features_tsfresh": 700,
+        "ours_s": 2.0,
+        "ours_sub_s": 0.5,
+        "est_s": 4.0,
+        "est_sub_s": 1.0,
+        "tsfresh_sub_s": 25.0,
+        "tsfresh_s": 25.0 * 200 / 48,
+        "tsfresh_info": {
+            "tsfresh": "0",
+            "n_jobs": 0,
+            "python": "3",
+            "numpy": "2",
+            "pandas": "3",
+            "nonfinite_values": 0,
+            "nonfinite_columns": 0,
+        },
+        "accuracy": {
+            "ours": better,
+            "ours_sub": better,
+            "est": acc,
+            "est_sub": acc,
+            "tsfresh_sub": acc,
+        },
+        "ours_nonfinite": 0,
+        "same_subset_check": True,
+        "cpus": 2,
+        "load": 0.0,
     }
     text = bench.report(result)
     assert "x 200/48 (linear scaling)" in text and "104.2*" in text  # 25 s x 200/48

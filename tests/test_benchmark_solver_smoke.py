@@ -18,7 +18,8 @@ def test_benchmark_runs_and_both_solvers_agree_on_a_short_record():
     # The acceleration tail decays slowly with the order, so more harmonics must bring the
     # series closer to the integrator at every point.
     for name in simulate.POINTS:
-        assert (result["acceleration_error_reference"][name]
-                < result["acceleration_error"][name]), name
+        assert result["acceleration_error_reference"][name] < result["acceleration_error"][name], (
+            name
+        )
     text = solver.report(result)
     assert "speed-up" in text and "P7_z" in text

@@ -16,7 +16,7 @@ import simulate
 from features.readers import write_recording
 from models.twin.forward import toleranced_fields
 from pipelines import calibrate, generate, score
-from pipelines._cli import run
+from pipelines.cli import run
 from simulate.dataset import read_dataset
 from tests.test_models_twin import CH3, OP_A, OP_B, recording, unit_params
 
@@ -56,16 +56,22 @@ def files(tmp_path_factory):
 
 def test_calibrate_prints_what_it_fitted(files, capsys):
     twin = files["root"] / "again.zip"
-    assert cli(calibrate, ["--baseline", files["base"], "--out", twin, "--rpm",
-                           OP_A[0] * 30 / math.pi]) == 0  # fmt: skip
+    assert (
+        cli(
+            calibrate, ["--baseline", files["base"], "--out", twin, "--rpm", OP_A[0] * 30 / math.pi]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "chi2/dof per channel: P1_x" in text
     assert "identifiable directions:" in text and "determined by the data" in text
     assert "healthy.csv: 1451.5 rpm (given)" in text
     assert "p1 6." in text and "grades: healthy [1, 2)" in text
     assert twin.is_file()
-    assert cli(calibrate, ["--baseline", files["base"], "--out", files["root"] / "j.zip",
-                           "--json"]) == 0  # fmt: skip
+    assert (
+        cli(calibrate, ["--baseline", files["base"], "--out", files["root"] / "j.zip", "--json"])
+        == 0
+    )
     summary = json.loads(capsys.readouterr().out)
     assert set(summary["chi2"]) == {"P1_x", "P2_x", "P3_x", "P4_y", "P5_y", "P6_y", "P7_z"}
     assert summary["operating_points"][0]["shaft_source"] == "estimated"
@@ -100,16 +106,24 @@ def test_a_recording_the_twin_cannot_explain_gets_no_verdict(files, capsys):
     (res,) = json.loads(capsys.readouterr().out)
     assert res["twin_consistent"] is False and res["twin_chi2"] > 3
     assert res["ood"] is True
-    for key in ("wear_factor", "wear_factor_interval", "twin_grade", "grade", "severity",
-                "beyond_limit", "twin_beyond_limit_probability"):
+    for key in (
+        "wear_factor",
+        "wear_factor_interval",
+        "twin_grade",
+        "grade",
+        "severity",
+        "beyond_limit",
+        "twin_beyond_limit_probability",
+    ):
         assert res[key] is None, key
     assert any("no wear verdict" in w for w in res["warnings"])
 
 
 def test_score_with_the_twin_reports_bad_files_and_keeps_going(files, capsys):
     capsys.readouterr()
-    code = cli(score, ["--twin", files["twin"], "--json", files["three"], files["noise"],
-                       files["mild"]])  # fmt: skip
+    code = cli(
+        score, ["--twin", files["twin"], "--json", files["three"], files["noise"], files["mild"]]
+    )
     assert code == 2  # two of three failed, each named
     three, noise, mild = json.loads(capsys.readouterr().out)
     assert "fewer channels than the twin: missing P2_x" in three["error"]
@@ -149,24 +163,41 @@ def test_calibrate_maps_columns_and_units(files, capsys):
     later = recording(truth, OP_B, 3.0, 0.1, 30.0, channels=CH3, seed=7)
     cols = {f"ch{i}": later["channels"][c] / STANDARD_GRAVITY for i, c in enumerate(CH3)}
     later_file = write_recording(files["root"] / "later.csv", cols, fs=later["fs"])
-    mapping = ["--channel", "P1_x=ch0", "--channel", "P4_y=ch1", "--channel", "P7_z=ch2",
-               "--units", "g"]
+    mapping = [
+        "--channel",
+        "P1_x=ch0",
+        "--channel",
+        "P4_y=ch1",
+        "--channel",
+        "P7_z=ch2",
+        "--units",
+        "g",
+    ]
     twin = files["root"] / "three.zip"
     assert cli(calibrate, ["--baseline", base, *mapping, "--out", twin]) == 0
     capsys.readouterr()
     assert cli(score, ["--twin", twin, "--json", *mapping, later_file]) == 0
     (res,) = json.loads(capsys.readouterr().out)
-    assert res["twin_consistent"] and res["wear_factor_interval"][0] <= 3.0 <= \
-        res["wear_factor_interval"][1]
+    assert (
+        res["twin_consistent"]
+        and res["wear_factor_interval"][0] <= 3.0 <= res["wear_factor_interval"][1]
+    )
 
 
 def test_generate_around_the_twin(files, capsys, tmp_path):
     cfg = tmp_path / "tiny.toml"
-    cfg.write_text("recordings_per_grade = 1\nfs = 5000.0\nduration = 0.25\nharmonics = 98\n"
-                   "[units]\ncount = 2\n[operating_points]\ncount = 1\n")
+    cfg.write_text(
+        "recordings_per_grade = 1\nfs = 5000.0\nduration = 0.25\nharmonics = 98\n"
+        "[units]\ncount = 2\n[operating_points]\ncount = 1\n"
+    )
     out = tmp_path / "data"
-    assert cli(generate, ["--config", cfg, "--twin", files["twin"], "--out", out, "--quiet",
-                          "--workers", "1"]) == 0  # fmt: skip
+    assert (
+        cli(
+            generate,
+            ["--config", cfg, "--twin", files["twin"], "--out", out, "--quiet", "--workers", "1"],
+        )
+        == 0
+    )
     table, manifest = read_dataset(out)
     from models.twin import load_twin
 
@@ -179,7 +210,7 @@ def test_generate_around_the_twin(files, capsys, tmp_path):
         logs = np.log(np.abs([u["params"][n] for n in twin.free]))
         # every unit is a draw of this pump: within 6 posterior SDs of the twin, while a
         # draw from the 2 % tolerance would be up to 1.7 prior SDs off in every field
-        sd = np.sqrt(np.diag(twin.covariance)[:len(twin.free)])
+        sd = np.sqrt(np.diag(twin.covariance)[: len(twin.free)])
         assert np.all(np.abs(logs - twin.mean) < 6 * sd + 1e-12)
     assert len(table) == 2 * (1 + 4)
     assert cli(generate, ["--twin", files["mild"], "--out", tmp_path / "x", "--quiet"]) == 2

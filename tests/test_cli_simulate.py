@@ -15,13 +15,19 @@ import pytest
 
 import simulate
 from pipelines import simulate as cli
-from pipelines._cli import run
+from pipelines.cli import run
 
 ROOT = Path(__file__).resolve().parents[1]
 # Small but valid: 24 harmonics (shaft orders 0, 7, ..., 21) reach 600 Hz < fs/2 = 2 kHz.
 FAST = ["--fs", "4000", "--duration", "0.05", "--harmonics", "24", "--wear", "1,8"]
-FIGURES = ["pressure_courses.png", "acceleration.png", "phase_courses.png",
-           "phase_wear_P1.png", "phase_wear_P4.png", "phase_wear_P7.png"]
+FIGURES = [
+    "pressure_courses.png",
+    "acceleration.png",
+    "phase_courses.png",
+    "phase_wear_P1.png",
+    "phase_wear_P4.png",
+    "phase_wear_P7.png",
+]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
@@ -49,8 +55,9 @@ def test_writes_every_figure_as_png_and_the_csv(base_run):
 def test_csv_holds_the_steady_state_along_each_points_axis(base_run):
     out, _ = base_run
     data = np.genfromtxt(out / "signals.csv", delimiter=",", names=True)
-    ref = simulate.steady_state(simulate.PumpParameters(), 4000.0, 0.05, course="real",
-                                harmonics=24)
+    ref = simulate.steady_state(
+        simulate.PumpParameters(), 4000.0, 0.05, course="real", harmonics=24
+    )
     assert len(data) == len(ref.t) == 200
     # %.10e in the file: 11 significant digits, so 1e-9 relative covers the rounding.
     np.testing.assert_allclose(data["t_s"], ref.t, rtol=1e-9, atol=1e-15)
@@ -68,8 +75,9 @@ def test_printed_natural_frequencies_match_simulate_modes(base_run):
     assert [int(i) for i, _ in rows] == list(range(1, 14))
     printed = np.array([float(f) for _, f in rows])
     # printed with 4 decimals: 5e-5 Hz of rounding
-    np.testing.assert_allclose(printed, simulate.modes(simulate.PumpParameters()).frequency_hz,
-                               rtol=0, atol=5.1e-5)
+    np.testing.assert_allclose(
+        printed, simulate.modes(simulate.PumpParameters()).frequency_hz, rtol=0, atol=5.1e-5
+    )
     # the five lightly damped modes are flagged, with their damping ratios
     assert text.count("lightly damped") == 5
 
@@ -110,15 +118,33 @@ def test_rms_helper_is_parseval_of_the_sampled_steady_state():
 
 
 def test_set_overrides_reach_the_simulation(tmp_path, capsys):
-    assert cli.main([*FAST, "--out", str(tmp_path), "--set", "K_Sw=8.6e7", "--set",
-                     "C_Sw=3.72e6", "--points", "P7", "--wear", "1", "--quiet"]) == 0
+    assert (
+        cli.main(
+            [
+                *FAST,
+                "--out",
+                str(tmp_path),
+                "--set",
+                "K_Sw=8.6e7",
+                "--set",
+                "C_Sw=3.72e6",
+                "--points",
+                "P7",
+                "--wear",
+                "1",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert capsys.readouterr().out == ""  # --quiet prints nothing
     data = np.genfromtxt(tmp_path / "signals.csv", delimiter=",", names=True)
     worn = simulate.swash_plate_wear(simulate.PumpParameters(), 2.0)
     ref = simulate.steady_state(worn, 4000.0, 0.05, harmonics=24)
     want = ref.channel("P7", "z")
-    np.testing.assert_allclose(data["P7_z_acceleration_m_s2"], want, rtol=1e-9,
-                               atol=1e-9 * np.abs(want).max())
+    np.testing.assert_allclose(
+        data["P7_z_acceleration_m_s2"], want, rtol=1e-9, atol=1e-9 * np.abs(want).max()
+    )
 
 
 @pytest.mark.parametrize(
@@ -149,7 +175,10 @@ def test_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, needle):
 def test_module_exit_code_and_message_in_a_subprocess(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "pipelines.simulate", "--set", "bogus=1", "--out", str(tmp_path)],
-        cwd=ROOT, capture_output=True, text=True, timeout=120,
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
@@ -166,8 +195,24 @@ def test_speed_sweep_writes_the_campbell_figure_and_flags_resonance(tmp_path, ca
     # Orders 7x and 14x (harmonics 14). 7x crosses the lightly damped 222.5 Hz pair at
     # 60 * 222.5 / 7 = 1907 rpm; no other order/mode pair comes within 2 % in 1700..2100 rpm,
     # so the sweep must flag a band around 1907 rpm and leave both ends clear.
-    code = cli.main(["--fs", "4000", "--duration", "0.02", "--harmonics", "14", "--wear", "1",
-                     "--points", "P1", "--speed-sweep", "1700:2100:10", "--out", str(tmp_path)])
+    code = cli.main(
+        [
+            "--fs",
+            "4000",
+            "--duration",
+            "0.02",
+            "--harmonics",
+            "14",
+            "--wear",
+            "1",
+            "--points",
+            "P1",
+            "--speed-sweep",
+            "1700:2100:10",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     assert code == 0
     assert (tmp_path / "campbell.png").read_bytes()[:8] == PNG_MAGIC
     sweep = np.genfromtxt(tmp_path / "speed_sweep.csv", delimiter=",", names=True)

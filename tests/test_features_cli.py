@@ -13,7 +13,7 @@ import pytest
 
 import simulate as s
 from features import FeatureExtractor
-from pipelines._cli import run
+from pipelines.cli import run
 from pipelines.features import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,9 +28,18 @@ def write_dataset(root, *, nan_in=None):
         for grade, factor in enumerate((1.0, 4.0, 64.0)):
             p = s.swash_plate_wear(s.PumpParameters().replace(omega=omega), factor)
             rec = s.steady_state(p, FS, 0.25, harmonics=70, t0=0.01 * grade)
-            row = {"recording_id": f"u0-op{op}-g{grade}", "unit_id": 0, "operating_point": op,
-                   "grade": f"G{grade}", "grade_index": grade, "beyond_limit": factor >= 8,
-                   "wear_factor": factor, "omega": omega, "fs": FS, "snr_db": math.inf}
+            row = {
+                "recording_id": f"u0-op{op}-g{grade}",
+                "unit_id": 0,
+                "operating_point": op,
+                "grade": f"G{grade}",
+                "grade_index": grade,
+                "beyond_limit": factor >= 8,
+                "wear_factor": factor,
+                "omega": omega,
+                "fs": FS,
+                "snr_db": math.inf,
+            }
             for ch in CHANNELS:
                 row[ch] = rec.channel(*ch.split("_")).astype(np.float32)
             rows.append(row)
@@ -38,17 +47,30 @@ def write_dataset(root, *, nan_in=None):
         rows[nan_in]["P7_z"] = rows[nan_in]["P7_z"].copy()
         rows[nan_in]["P7_z"][17] = np.nan
     root.mkdir(parents=True, exist_ok=True)
-    schema = pa.schema([("recording_id", pa.string()), ("unit_id", pa.int64()),
-                        ("operating_point", pa.int64()), ("grade", pa.string()),
-                        ("grade_index", pa.int64()), ("beyond_limit", pa.bool_()),
-                        ("wear_factor", pa.float64()), ("omega", pa.float64()),
-                        ("fs", pa.float64()), ("snr_db", pa.float64()),
-                        *[(c, pa.list_(pa.float32())) for c in CHANNELS]])
+    schema = pa.schema(
+        [
+            ("recording_id", pa.string()),
+            ("unit_id", pa.int64()),
+            ("operating_point", pa.int64()),
+            ("grade", pa.string()),
+            ("grade_index", pa.int64()),
+            ("beyond_limit", pa.bool_()),
+            ("wear_factor", pa.float64()),
+            ("omega", pa.float64()),
+            ("fs", pa.float64()),
+            ("snr_db", pa.float64()),
+            *[(c, pa.list_(pa.float32())) for c in CHANNELS],
+        ]
+    )
     for part, chunk in enumerate((rows[:3], rows[3:])):
-        table = pa.Table.from_pylist([{k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                                       for k, v in r.items()} for r in chunk], schema=schema)
-        pq.write_table(table, root / f"part-{part:05d}.parquet",
-                       row_group_size=2 if part else 3)
+        table = pa.Table.from_pylist(
+            [
+                {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in r.items()}
+                for r in chunk
+            ],
+            schema=schema,
+        )
+        pq.write_table(table, root / f"part-{part:05d}.parquet", row_group_size=2 if part else 3)
     write_manifest(root)
     return root
 
@@ -61,11 +83,22 @@ def write_manifest(root: Path, planned: int | None = None) -> None:
     from simulate.dataset import dataset_identity
 
     parts = sorted(root.glob("part-*.parquet"))
-    files = [{"name": p.name, "rows": pq.read_metadata(p).num_rows,
-              "sha256": hashlib.sha256(p.read_bytes()).hexdigest()} for p in parts]
-    manifest = {"format": "pumpwear-dataset", "schema_version": 1, "status": "complete",
-                "files": files, "planned_files": [f["name"] for f in files],
-                "rows": sum(f["rows"] for f in files)}
+    files = [
+        {
+            "name": p.name,
+            "rows": pq.read_metadata(p).num_rows,
+            "sha256": hashlib.sha256(p.read_bytes()).hexdigest(),
+        }
+        for p in parts
+    ]
+    manifest = {
+        "format": "pumpwear-dataset",
+        "schema_version": 1,
+        "status": "complete",
+        "files": files,
+        "planned_files": [f["name"] for f in files],
+        "rows": sum(f["rows"] for f in files),
+    }
     manifest["identity"] = dataset_identity(manifest)
     (root / "_manifest.json").write_text(json.dumps(manifest))
 
@@ -79,8 +112,9 @@ def test_features_table(dataset, tmp_path):
     out = tmp_path / "f.parquet"
     assert main(["--data", str(dataset), "--out", str(out), "--max-order", "70", "--quiet"]) == 0
     got = pd.read_parquet(out)
-    src = pd.concat([pd.read_parquet(p) for p in sorted(dataset.glob("part-*.parquet"))],
-                    ignore_index=True)
+    src = pd.concat(
+        [pd.read_parquet(p) for p in sorted(dataset.glob("part-*.parquet"))], ignore_index=True
+    )
     assert list(got["recording_id"]) == list(src["recording_id"])  # input order kept
     for col in ("unit_id", "grade", "beyond_limit", "wear_factor", "omega"):
         assert list(got[col]) == list(src[col])
@@ -102,8 +136,21 @@ def test_workers_give_identical_output(dataset, tmp_path):
 
 def test_baseline(dataset, tmp_path):
     out = tmp_path / "b.parquet"
-    assert main(["--data", str(dataset), "--out", str(out), "--max-order", "70", "--quiet",
-                 "--baseline"]) == 0
+    assert (
+        main(
+            [
+                "--data",
+                str(dataset),
+                "--out",
+                str(out),
+                "--max-order",
+                "70",
+                "--quiet",
+                "--baseline",
+            ]
+        )
+        == 0
+    )
     got = pd.read_parquet(out)
     healthy = got["grade_index"] == 0
     assert np.allclose(got.loc[healthy, "P7_z__trajectory__area"], 1.0, rtol=1e-12)
@@ -123,13 +170,14 @@ def test_user_errors_exit_2(dataset, tmp_path, capsys):
     empty.mkdir()
     code, err = run_cli(["--data", str(empty), "--out", str(out)], capsys)
     assert code == 2 and "not a pumpwear dataset (no _manifest.json)" in err
-    code, err = run_cli(["--data", str(dataset), "--out", str(out), "--channels", "P9_x"],
-                        capsys)
+    code, err = run_cli(["--data", str(dataset), "--out", str(out), "--channels", "P9_x"], capsys)
     assert code == 2 and "P9_x" in err
     nofs = tmp_path / "nofs"
     nofs.mkdir()
-    pq.write_table(pq.read_table(dataset / "part-00000.parquet").drop_columns(["fs"]),
-                   nofs / "part-00000.parquet")
+    pq.write_table(
+        pq.read_table(dataset / "part-00000.parquet").drop_columns(["fs"]),
+        nofs / "part-00000.parquet",
+    )
     write_manifest(nofs)
     code, err = run_cli(["--data", str(nofs), "--out", str(out)], capsys)
     assert code == 2 and "'fs'" in err
@@ -147,9 +195,21 @@ def test_bad_recording_leaves_no_output(tmp_path, capsys):
 
 
 def test_module_entry_point(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "pipelines.features", "--data",
-                           str(tmp_path / "none"), "--out", str(tmp_path / "o.parquet")],
-                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pipelines.features",
+            "--data",
+            str(tmp_path / "none"),
+            "--out",
+            str(tmp_path / "o.parquet"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
     assert proc.returncode == 2
     assert proc.stderr.startswith("pipelines.features: error:") and "Traceback" not in proc.stderr
 
@@ -169,8 +229,10 @@ def test_an_incomplete_dataset_is_refused_as_train_refuses_it(dataset, tmp_path,
     killed = tmp_path / "killed"
     shutil.copytree(dataset, killed)
     manifest = json.loads((killed / "_manifest.json").read_text())
-    manifest |= {"status": "incomplete", "planned_files": [*manifest["planned_files"],
-                                                          "part-00002.parquet"]}
+    manifest |= {
+        "status": "incomplete",
+        "planned_files": [*manifest["planned_files"], "part-00002.parquet"],
+    }
     (killed / "_manifest.json").write_text(json.dumps(manifest))
     code, err = run_cli(["--data", str(killed), "--out", str(out)], capsys)
     assert code == 2 and "incomplete (2 of 3 part files written)" in err

@@ -152,12 +152,15 @@ def test_loop_without_area():
         assert math.isnan(d[k]), k
 
 
-@pytest.mark.parametrize(("p", "q", "match"), [
-    (np.ones(10), np.arange(10.0), "does not vary"),
-    (np.arange(10.0), np.arange(9.0), "equal length"),
-    (np.array([0.0, 1, np.nan, 3]), np.arange(4.0), "NaN"),
-    (np.arange(3.0), np.arange(3.0), "at least 4"),
-])
+@pytest.mark.parametrize(
+    ("p", "q", "match"),
+    [
+        (np.ones(10), np.arange(10.0), "does not vary"),
+        (np.arange(10.0), np.arange(9.0), "equal length"),
+        (np.array([0.0, 1, np.nan, 3]), np.arange(4.0), "NaN"),
+        (np.arange(3.0), np.arange(3.0), "at least 4"),
+    ],
+)
 def test_bad_loops(p, q, match):
     with pytest.raises(ValueError, match=match):
         trajectory_descriptors(p, q)

@@ -25,16 +25,24 @@ CHANNELS = ("P1_x", "P4_y", "P7_z")
 # Numeric 2-D arrays are read as one single-channel recording per row, at the fs and
 # shaft_hz hyperparameters. scikit-learn's checks use rows of 2 to 10 samples, so they run
 # on a pump with one "piston" and orders 0, 1 only: 3 samples per revolution, 1 revolution.
-SMALL = FeatureExtractor(fs=3.0, shaft_hz=1.0, n_pistons=1, max_order=1, shaft_orders=1,
-                         piston_orders=1, sidebands=0, min_revolutions=1)
+SMALL = FeatureExtractor(
+    fs=3.0,
+    shaft_hz=1.0,
+    n_pistons=1,
+    max_order=1,
+    shaft_orders=1,
+    piston_orders=1,
+    sidebands=0,
+    min_revolutions=1,
+)
 
 EXPECTED_FAILED = {
     "check_estimators_dtypes": "its integer arrays (values 0-2, rows of 5) hold constant rows, "
-                               "which transform rejects as a constant signal (bad input)",
+    "which transform rejects as a constant signal (bad input)",
     "check_transformer_preserve_dtypes": "transform returns a pandas DataFrame (float64 "
-                                         "columns), which has no single .dtype",
+    "columns), which has no single .dtype",
     "check_fit_idempotent": "it transforms rows of 2 samples: less than one revolution at any "
-                            "speed whose first order lies below Nyquist",
+    "speed whose first order lies below Nyquist",
 }
 
 
@@ -43,15 +51,18 @@ def test_sklearn_compatible(estimator, check):
     check(estimator)
 
 
-@pytest.mark.parametrize("name", [
-    "check_transformer_get_feature_names_out",
-    "check_transformer_get_feature_names_out_pandas",
-    "check_set_output_transform",
-    "check_set_output_transform_pandas",
-    "check_global_output_transform_pandas",
-    "check_dataframe_column_names_consistency",
-    "check_get_feature_names_out_error",
-])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "check_transformer_get_feature_names_out",
+        "check_transformer_get_feature_names_out_pandas",
+        "check_set_output_transform",
+        "check_set_output_transform_pandas",
+        "check_global_output_transform_pandas",
+        "check_dataframe_column_names_consistency",
+        "check_get_feature_names_out_error",
+    ],
+)
 @pytest.mark.filterwarnings("ignore::UserWarning")
 def test_sklearn_feature_name_checks(name):
     # Checks that parametrize_with_checks does not yield (scikit-learn runs them itself).
@@ -66,8 +77,14 @@ def simulated_table(snr_db=np.inf, seed=0):
         for grade, factor in enumerate((1.0, 16.0)):
             p = s.swash_plate_wear(s.PumpParameters().replace(omega=omega), factor)
             rec = s.steady_state(p, FS, 1.0, t0=rng.uniform(0, 0.1))
-            row = {"recording_id": f"u0-op{op}-g{grade}", "unit_id": 0, "operating_point": op,
-                   "grade_index": grade, "fs": FS, "omega": omega}
+            row = {
+                "recording_id": f"u0-op{op}-g{grade}",
+                "unit_id": 0,
+                "operating_point": op,
+                "grade_index": grade,
+                "fs": FS,
+                "omega": omega,
+            }
             for ch in CHANNELS:
                 a = rec.channel(*ch.split("_"))
                 if np.isfinite(snr_db):
@@ -96,8 +113,11 @@ def test_table_output(table, features):
     groups = {parse_feature_name(c).group for c in features.columns}
     assert groups == {"time", "order", "band", "trajectory", "trajectory_va", "ratio"}
     # Only piston orders by default (identical pistons excite nothing else).
-    orders = {int(parse_feature_name(c).name.split("_")[1]) for c in features.columns
-              if parse_feature_name(c).name.startswith(("amp_", "rel_", "phase_"))}
+    orders = {
+        int(parse_feature_name(c).name.split("_")[1])
+        for c in features.columns
+        if parse_feature_name(c).name.startswith(("amp_", "rel_", "phase_"))
+    }
     assert orders == set(range(7, 99, 7))
     assert {parse_feature_name(c).channel for c in features.columns} == set(CHANNELS)
     assert "P7_z__trajectory__area" in features.columns
@@ -109,10 +129,12 @@ def test_table_output(table, features):
     # Matches the direct computation (same code path, but checks the wiring of names).
     from features import phase_trajectory
 
-    tr = phase_trajectory(table["P7_z"].iloc[2].astype(float), FS, 150.0 / (2 * math.pi),
-                          max_order=200)
+    tr = phase_trajectory(
+        table["P7_z"].iloc[2].astype(float), FS, 150.0 / (2 * math.pi), max_order=200
+    )
     assert features["P7_z__trajectory__area"].iloc[2] == pytest.approx(
-        tr.descriptors()["area"], rel=1e-12)
+        tr.descriptors()["area"], rel=1e-12
+    )
     # The worn rows have the larger P7 loop (+6 % from factor 1 to 16).
     area = features["P7_z__trajectory__area"].to_numpy()
     assert area[1] > 1.02 * area[0] and area[3] > 1.02 * area[2]
@@ -137,11 +159,13 @@ def test_scale_free_is_dimensionless(table, features):
     scaled = table.copy()
     for ch in CHANNELS:
         scaled[ch] = [a * np.float32(4.0) for a in table[ch]]
-    np.testing.assert_allclose(fe.transform(scaled).to_numpy(), sf.to_numpy(), rtol=1e-12,
-                               atol=1e-300)
+    np.testing.assert_allclose(
+        fe.transform(scaled).to_numpy(), sf.to_numpy(), rtol=1e-12, atol=1e-300
+    )
     full = FeatureExtractor().fit(table).transform(scaled)
-    np.testing.assert_allclose(full["P7_z__trajectory__area"],
-                               16 * features["P7_z__trajectory__area"], rtol=1e-12)
+    np.testing.assert_allclose(
+        full["P7_z__trajectory__area"], 16 * features["P7_z__trajectory__area"], rtol=1e-12
+    )
 
 
 def _ref(name):
@@ -155,8 +179,7 @@ def test_baseline_true_keeps_absolute_features_beside_the_referenced(table, feat
     np.testing.assert_array_equal(out[list(features.columns)].to_numpy(), features.to_numpy())
     ref = out[[_ref(c) for c in features.columns]]
     assert list(out.columns) == list(features.columns) + list(ref.columns)
-    assert all(feature_info(c).scale_free or feature_info(c).kind != "ratio"
-               for c in ref.columns)
+    assert all(feature_info(c).scale_free or feature_info(c).kind != "ratio" for c in ref.columns)
     healthy = table["grade_index"].to_numpy() == 0
     ratio = [c for c in ref.columns if feature_info(c).kind == "ratio"]
     other = [c for c in ref.columns if feature_info(c).kind != "ratio"]
@@ -166,10 +189,12 @@ def test_baseline_true_keeps_absolute_features_beside_the_referenced(table, feat
     np.testing.assert_allclose(ref.loc[healthy, other].to_numpy(), 0.0, atol=1e-12)
     # A worn row is divided by the healthy row of its own operating point (row 10 for 11).
     c = "P7_z__trajectory__area"
-    assert ref[_ref(c)].iloc[1] == pytest.approx(features[c].iloc[1] / features[c].iloc[0],
-                                                 rel=1e-12)
-    assert ref[_ref(c)].iloc[3] == pytest.approx(features[c].iloc[3] / features[c].iloc[2],
-                                                 rel=1e-12)
+    assert ref[_ref(c)].iloc[1] == pytest.approx(
+        features[c].iloc[1] / features[c].iloc[0], rel=1e-12
+    )
+    assert ref[_ref(c)].iloc[3] == pytest.approx(
+        features[c].iloc[3] / features[c].iloc[2], rel=1e-12
+    )
     p = "P7_z__order__phase_14"
     d = features[p].iloc[3] - features[p].iloc[2]
     assert ref[_ref(p)].iloc[3] == pytest.approx(math.remainder(d, 2 * math.pi), abs=1e-12)
@@ -187,8 +212,9 @@ def test_baseline_true_uses_the_as_commissioned_rows(table, features):
     np.testing.assert_allclose(same, [1.0, a[1] / a[0], 1.0, a[3] / a[2]], rtol=1e-12)
     # At another operating point: op 0 rows to op 1's baseline and vice versa.
     other = FeatureExtractor(baseline=True, baseline_match="other_op").fit(t).transform(t)
-    np.testing.assert_allclose(other[_ref(c)].to_numpy(), [1.0, a[1] / a[2], 1.0, a[3] / a[0]],
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        other[_ref(c)].to_numpy(), [1.0, a[1] / a[2], 1.0, a[3] / a[0]], rtol=1e-12
+    )
     t1 = t[t.operating_point == 0]
     with pytest.raises(ValueError, match="other than"):
         FeatureExtractor(baseline=True, baseline_match="other_op").fit(t1).transform(t1)
@@ -202,15 +228,20 @@ def test_variants_derive_from_one_absolute_computation(table, features):
     t = table.assign(role=["baseline", "test", "baseline", "test"])
     plain = FeatureExtractor().fit(t)
     absolute, _, meta = plain.absolute_features(t)
-    for params in ({"scale_free": True}, {"baseline": True}, {"baseline": True,
-                                                               "baseline_match": "other_op"}):
+    for params in (
+        {"scale_free": True},
+        {"baseline": True},
+        {"baseline": True, "baseline_match": "other_op"},
+    ):
         ext = FeatureExtractor(**params).fit(t)
-        np.testing.assert_array_equal(ext.from_absolute(absolute, meta).to_numpy(),
-                                      ext.transform(t).to_numpy())
+        np.testing.assert_array_equal(
+            ext.from_absolute(absolute, meta).to_numpy(), ext.transform(t).to_numpy()
+        )
     # A superset of columns (more groups) is fine; a missing feature is not.
     sub = FeatureExtractor(groups=("order",)).fit(t)
-    np.testing.assert_array_equal(sub.from_absolute(absolute, meta).to_numpy(),
-                                  sub.transform(t).to_numpy())
+    np.testing.assert_array_equal(
+        sub.from_absolute(absolute, meta).to_numpy(), sub.transform(t).to_numpy()
+    )
     with pytest.raises(ValueError, match="layout"):
         plain.from_absolute(sub.absolute_features(t)[0], meta)
 
@@ -231,8 +262,11 @@ def test_baseline_recording_at_scoring_time(table, features):
     np.testing.assert_array_equal(ref[c], features[c])
     # The same baseline given as a mapping of channels, with fs as a hyperparameter.
     mapping = {ch: healthy[ch].iloc[0] for ch in CHANNELS}
-    ref2 = FeatureExtractor(baseline=mapping, fs=FS, shaft_hz=150.0 / (2 * math.pi)).fit(
-        table).transform(table)
+    ref2 = (
+        FeatureExtractor(baseline=mapping, fs=FS, shaft_hz=150.0 / (2 * math.pi))
+        .fit(table)
+        .transform(table)
+    )
     np.testing.assert_allclose(ref2.to_numpy(), ref.to_numpy(), rtol=1e-12, atol=1e-12)
 
 
@@ -241,11 +275,13 @@ def test_mapping_and_extract_match_the_table(table, features):
     channels = {ch: np.asarray(row[ch], dtype=float) for ch in CHANNELS}
     f0 = row["omega"] / (2 * math.pi)
     one = extract(channels, FS, f0)
-    np.testing.assert_allclose(one.to_numpy()[0], features.iloc[1].to_numpy(), rtol=1e-12,
-                               atol=1e-300)
+    np.testing.assert_allclose(
+        one.to_numpy()[0], features.iloc[1].to_numpy(), rtol=1e-12, atol=1e-300
+    )
     fe = FeatureExtractor(fs=FS, shaft_hz=f0).fit(channels)
-    np.testing.assert_allclose(fe.transform(channels).to_numpy(), one.to_numpy(), rtol=1e-12,
-                               atol=1e-300)
+    np.testing.assert_allclose(
+        fe.transform(channels).to_numpy(), one.to_numpy(), rtol=1e-12, atol=1e-300
+    )
     t = recording_table(channels, FS)
     assert math.isnan(t["omega"].iloc[0]) and t["recording_id"].iloc[0] == "recording"
 
@@ -285,21 +321,35 @@ def _spike(t, row, ch, value):
     return _with(t, row, ch, np.where(np.arange(20000) == 7, value, t[ch].iloc[row]))
 
 
-@pytest.mark.parametrize(("make", "match"), [
-    (lambda t: _spike(t, 1, "P4_y", np.nan), "'u0-op0-g1', channel P4_y: 1 NaN"),
-    (lambda t: _spike(t, 2, "P7_z", np.inf), "'u0-op1-g0', channel P7_z.*inf"),
-    (lambda t: _with(t, 0, "P1_x", np.full(20000, 0.25)), "'u0-op0-g0', channel P1_x: .*constant"),
-    (lambda t: _with(t, 3, "P1_x", t["P1_x"].iloc[3][:100]),
-     "'u0-op1-g1', channels of different lengths \\(P1_x: 100,"),
-    (lambda t: t.assign(**{c: [a[:1000] for a in t[c]] for c in CHANNELS}),
-     "'u0-op0-g0', channel.*P1_x.*complete revolutions"),
-    (lambda t: t.assign(**{c: [a[::8] for a in t[c]] for c in CHANNELS}, fs=FS / 8),
-     "'u0-op0-g0', channel.*P1_x.*too low for shaft order 200"),
-    (lambda t: t.assign(**{c: [a[::80] for a in t[c]] for c in CHANNELS}, fs=FS / 80),
-     "'u0-op0-g0', channel.*too low for the first piston order 7"),
-    (lambda t: t.drop(columns=["P4_y"]), "P4_y missing"),
-    (lambda t: t.assign(fs=-1.0), "'u0-op0-g0': fs must be"),
-])
+@pytest.mark.parametrize(
+    ("make", "match"),
+    [
+        (lambda t: _spike(t, 1, "P4_y", np.nan), "'u0-op0-g1', channel P4_y: 1 NaN"),
+        (lambda t: _spike(t, 2, "P7_z", np.inf), "'u0-op1-g0', channel P7_z.*inf"),
+        (
+            lambda t: _with(t, 0, "P1_x", np.full(20000, 0.25)),
+            "'u0-op0-g0', channel P1_x: .*constant",
+        ),
+        (
+            lambda t: _with(t, 3, "P1_x", t["P1_x"].iloc[3][:100]),
+            "'u0-op1-g1', channels of different lengths \\(P1_x: 100,",
+        ),
+        (
+            lambda t: t.assign(**{c: [a[:1000] for a in t[c]] for c in CHANNELS}),
+            "'u0-op0-g0', channel.*P1_x.*complete revolutions",
+        ),
+        (
+            lambda t: t.assign(**{c: [a[::8] for a in t[c]] for c in CHANNELS}, fs=FS / 8),
+            "'u0-op0-g0', channel.*P1_x.*too low for shaft order 200",
+        ),
+        (
+            lambda t: t.assign(**{c: [a[::80] for a in t[c]] for c in CHANNELS}, fs=FS / 80),
+            "'u0-op0-g0', channel.*too low for the first piston order 7",
+        ),
+        (lambda t: t.drop(columns=["P4_y"]), "P4_y missing"),
+        (lambda t: t.assign(fs=-1.0), "'u0-op0-g0': fs must be"),
+    ],
+)
 def test_bad_input_names_recording_and_channel(table, make, match):
     fe = FeatureExtractor().fit(table)
     with pytest.raises(ValueError, match=match):
@@ -312,16 +362,19 @@ def test_bad_input_without_recording_id(table):
         FeatureExtractor().fit(table).transform(bad)
 
 
-@pytest.mark.parametrize(("params", "match"), [
-    ({"n_pistons": 0}, "n_pistons"),
-    ({"max_order": 5}, "max_order"),
-    ({"channels": ["P1_x", "P1_x"]}, "distinct"),
-    ({"channels": ["P9_q"]}, "P9_q"),
-    ({"reference_channel": "P2_x"}, "reference_channel"),
-    ({"baseline": 3}, "baseline"),
-    ({"samples_per_rev": 100}, "samples_per_rev"),
-    ({"shaft_hz_range": (10.0, 5.0)}, "shaft_hz_range"),
-])
+@pytest.mark.parametrize(
+    ("params", "match"),
+    [
+        ({"n_pistons": 0}, "n_pistons"),
+        ({"max_order": 5}, "max_order"),
+        ({"channels": ["P1_x", "P1_x"]}, "distinct"),
+        ({"channels": ["P9_q"]}, "P9_q"),
+        ({"reference_channel": "P2_x"}, "reference_channel"),
+        ({"baseline": 3}, "baseline"),
+        ({"samples_per_rev": 100}, "samples_per_rev"),
+        ({"shaft_hz_range": (10.0, 5.0)}, "shaft_hz_range"),
+    ],
+)
 def test_bad_hyperparameters(table, params, match):
     with pytest.raises(ValueError, match=match):
         FeatureExtractor(**params).fit(table)
@@ -347,14 +400,16 @@ def test_reference_to_baseline_uses_one_other_healthy_recording():
 
     cols = ["P7_z__trajectory__area", "P7_z__order__phase_14"]
     feats = pd.DataFrame([[2.0, 0.1], [4.0, 0.3], [8.0, 0.2], [6.0, 0.0]], columns=cols)
-    meta = pd.DataFrame({"unit_id": [0, 0, 0, 0], "operating_point": [0, 0, 0, 0],
-                         "grade_index": [0, 0, 1, 1]})
+    meta = pd.DataFrame(
+        {"unit_id": [0, 0, 0, 0], "operating_point": [0, 0, 0, 0], "grade_index": [0, 0, 1, 1]}
+    )
     ref = reference_to_baseline(feats, meta)
     # No as-commissioned rows: healthy rows 0 and 1 refer to each other, worn rows to the
     # first healthy row (0).
     np.testing.assert_allclose(ref[cols[0]], [2.0 / 4.0, 4.0 / 2.0, 8.0 / 2.0, 6.0 / 2.0])
-    np.testing.assert_allclose(ref[cols[1]], [0.1 - 0.3, 0.3 - 0.1, 0.2 - 0.1, 0.0 - 0.1],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        ref[cols[1]], [0.1 - 0.3, 0.3 - 0.1, 0.2 - 0.1, 0.0 - 0.1], atol=1e-12
+    )
 
 
 def test_log_angle_transformer_puts_features_on_additive_scales():
@@ -365,8 +420,11 @@ def test_log_angle_transformer_puts_features_on_additive_scales():
     tr = LogAngleTransformer().fit(X)
     out = tr.transform(X)
     assert list(tr.get_feature_names_out()) == [
-        "log:P7_z__order__amp_7", "cos:P7_z__order__phase_14", "sin:P7_z__order__phase_14",
-        "P7_z__time__skewness"]
+        "log:P7_z__order__amp_7",
+        "cos:P7_z__order__phase_14",
+        "sin:P7_z__order__phase_14",
+        "P7_z__time__skewness",
+    ]
     np.testing.assert_allclose(out[:2, 0], np.log([1e-3, 4e-3]), rtol=1e-14)
     # A zero amplitude is floored at 1e-12 of the column's median absolute value (1e-3).
     assert out[2, 0] == pytest.approx(math.log(1e-15), rel=1e-12)

@@ -21,8 +21,10 @@ F0 = 157.0 / (2 * math.pi)  # the pump's shaft frequency [Hz], not a divisor of 
 def multi_harmonic(orders, amps, phases, n=20000, offset=0.0):
     """x = offset + sum A_k cos(k Omega t + phi_k) [m/s^2] and its exact order amplitudes."""
     t = np.arange(n) / FS
-    x = offset + sum(a * np.cos(k * 2 * math.pi * F0 * t + p)
-                     for k, a, p in zip(orders, amps, phases, strict=True))
+    x = offset + sum(
+        a * np.cos(k * 2 * math.pi * F0 * t + p)
+        for k, a, p in zip(orders, amps, phases, strict=True)
+    )
     return x, np.asarray(amps) * np.exp(1j * np.asarray(phases))
 
 
@@ -58,8 +60,10 @@ def test_time_domain_loop_matches_analytic_displacement():
     S = 512
     x = synthesize_revolution(integrate_orders(c, F0, 2), S)
     theta = 2 * math.pi * np.arange(S) / S
-    exact = sum(-a / (k * 2 * math.pi * F0) ** 2 * np.cos(k * theta + p)
-                for k, a, p in zip(orders, amps, phases, strict=True))
+    exact = sum(
+        -a / (k * 2 * math.pi * F0) ** 2 * np.cos(k * theta + p)
+        for k, a, p in zip(orders, amps, phases, strict=True)
+    )
     # Relative to the peak displacement; same 1e-6 margin as above.
     assert np.max(np.abs(x - exact)) < 1e-6 * np.max(np.abs(exact))
 
@@ -86,8 +90,9 @@ def test_exact_synchronous_average_recovers_known_orders_to_1e_9():
     orders = np.array([0, 1, 2, 3, 7, 13, 14, 21, 50, 98, 196, 199])
     coef = rng.normal(size=orders.size) + 1j * rng.normal(size=orders.size)
     coef[0] = coef[0].real + 3.0
-    x = sum((a * np.exp(1j * k * 2 * math.pi * f0 * t)).real
-            for k, a in zip(orders, coef, strict=True))
+    x = sum(
+        (a * np.exp(1j * k * 2 * math.pi * f0 * t)).real for k, a in zip(orders, coef, strict=True)
+    )
     fit = synchronous_fit(np.vstack([x, 2 * x]), FS, f0, 200)
     want = np.zeros(201, dtype=complex)
     want[orders] = coef
@@ -146,13 +151,16 @@ def test_synchronous_average_is_the_averaged_revolution():
     assert R == 24
 
 
-@pytest.mark.parametrize(("kwargs", "match"), [
-    ({"fs": FS, "shaft_hz": F0, "max_order": 500}, "too low for shaft order 500"),
-    ({"fs": FS, "shaft_hz": 0.5, "max_order": 10}, "complete revolutions"),
-    ({"fs": -1.0, "shaft_hz": F0, "max_order": 10}, "fs must be"),
-    ({"fs": FS, "shaft_hz": float("nan"), "max_order": 10}, "shaft_hz must be"),
-    ({"fs": FS, "shaft_hz": F0, "max_order": 0}, "max_order"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"fs": FS, "shaft_hz": F0, "max_order": 500}, "too low for shaft order 500"),
+        ({"fs": FS, "shaft_hz": 0.5, "max_order": 10}, "complete revolutions"),
+        ({"fs": -1.0, "shaft_hz": F0, "max_order": 10}, "fs must be"),
+        ({"fs": FS, "shaft_hz": float("nan"), "max_order": 10}, "shaft_hz must be"),
+        ({"fs": FS, "shaft_hz": F0, "max_order": 0}, "max_order"),
+    ],
+)
 def test_bad_arguments(kwargs, match):
     acc, _ = multi_harmonic([7], [1.0], [0.0])
     with pytest.raises(ValueError, match=match):

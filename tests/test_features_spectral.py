@@ -14,11 +14,27 @@ FS = 20000.0
 
 
 def test_order_set_and_bands():
-    assert order_set(7, 200, shaft_orders=2, piston_orders=2, sidebands=1) == [1, 2, 6, 7, 8,
-                                                                              13, 14, 15]
+    assert order_set(7, 200, shaft_orders=2, piston_orders=2, sidebands=1) == [
+        1,
+        2,
+        6,
+        7,
+        8,
+        13,
+        14,
+        15,
+    ]
     # Overlapping sidebands (n = 3) are listed once.
-    assert order_set(3, 50, shaft_orders=0, piston_orders=2, sidebands=2) == [1, 2, 3, 4, 5, 6,
-                                                                             7, 8]
+    assert order_set(3, 50, shaft_orders=0, piston_orders=2, sidebands=2) == [
+        1,
+        2,
+        3,
+        4,
+        5,
+        6,
+        7,
+        8,
+    ]
     bands = band_edges(7, 200)
     assert bands == [(1, 6), (7, 13), (14, 27), (28, 55), (56, 111), (112, 200)]
 
@@ -78,7 +94,8 @@ def test_time_statistics_match_scipy():
     np.testing.assert_allclose(st["rms"], np.sqrt(np.mean(xc**2, axis=1)), rtol=1e-12)
     np.testing.assert_allclose(st["peak"], np.max(np.abs(xc), axis=1), rtol=1e-12)
     np.testing.assert_allclose(st["crest"], st["peak"] / st["rms"], rtol=1e-12)
-    np.testing.assert_allclose(st["kurtosis"], scipy.stats.kurtosis(x, axis=1, fisher=False),
-                               rtol=1e-10)
+    np.testing.assert_allclose(
+        st["kurtosis"], scipy.stats.kurtosis(x, axis=1, fisher=False), rtol=1e-10
+    )
     np.testing.assert_allclose(st["skewness"], scipy.stats.skew(x, axis=1), rtol=1e-10)
     np.testing.assert_allclose(st["sync"], np.array([0.25, 0.01]) / st["rms"] ** 2, rtol=1e-12)

@@ -45,11 +45,13 @@ def test_features_from_acceleration_match_exact_motion(nominal):
     for point, axis in POINTS:
         tr = phase_trajectory(rec.channel(point, axis), FS, f0, max_order=200)
         assert tr.revolutions == 24 and tr.samples_per_rev == 1024
-        ex = {q: exact.channel(point, axis, q) for q in ("displacement", "velocity",
-                                                         "acceleration")}
+        ex = {
+            q: exact.channel(point, axis, q) for q in ("displacement", "velocity", "acceleration")
+        }
         ref_xv = trajectory_descriptors(ex["displacement"], ex["velocity"], cycles=7)
-        ref_va = trajectory_descriptors(ex["velocity"], ex["acceleration"], cycles=7,
-                                        labels=("v", "a"))
+        ref_va = trajectory_descriptors(
+            ex["velocity"], ex["acceleration"], cycles=7, labels=("v", "a")
+        )
         # Required: 1 %. The measured worst is ~2e-4 (a peak-to-peak value read on a
         # different sample grid), so this also guards against silent degradation.
         for ref, got in ((ref_xv, tr.descriptors("xv")), (ref_va, tr.descriptors("va"))):
@@ -86,8 +88,9 @@ def test_wear_sweep_converges_by_factor_64():
     i64 = factors.index(64.0)
     for (point, plane, k), vals in values.items():
         kind = descriptor_kind(k)
-        late = [float(descriptor_change(vals[j], vals[j + 1], *kind))
-                for j in range(i64, len(vals) - 1)]
+        late = [
+            float(descriptor_change(vals[j], vals[j + 1], *kind)) for j in range(i64, len(vals) - 1)
+        ]
         assert max(late) < 0.01, (point, plane, k, late)
     area = values[("P7", "xv", "area")]
     assert area[i64] / area[0] - 1 > 0.02  # wear is visible: +10 % from 1 to 64
@@ -146,13 +149,16 @@ def test_default_orders_follow_fs(nominal):
     assert tr.samples_per_rev == 2048 and tr.samples_per_rev > 4 * tr.max_order
 
 
-@pytest.mark.parametrize(("mutate", "fs", "match"), [
-    (lambda a: np.where(np.arange(a.size) == 5, np.nan, a), FS, "NaN"),
-    (lambda a: np.where(np.arange(a.size) == 5, np.inf, a), FS, "NaN or infinite"),
-    (lambda a: np.full_like(a, 0.3), FS, "constant"),
-    (lambda a: a[:1200], FS, "complete revolutions"),  # 1.5 revolutions
-    (lambda a: a[::60], FS / 60, "too low for the first piston order"),  # fs = 333 Hz
-])
+@pytest.mark.parametrize(
+    ("mutate", "fs", "match"),
+    [
+        (lambda a: np.where(np.arange(a.size) == 5, np.nan, a), FS, "NaN"),
+        (lambda a: np.where(np.arange(a.size) == 5, np.inf, a), FS, "NaN or infinite"),
+        (lambda a: np.full_like(a, 0.3), FS, "constant"),
+        (lambda a: a[:1200], FS, "complete revolutions"),  # 1.5 revolutions
+        (lambda a: a[::60], FS / 60, "too low for the first piston order"),  # fs = 333 Hz
+    ],
+)
 def test_bad_input(nominal, mutate, fs, match):
     p, rec = nominal
     acc = mutate(rec.channel("P1", "x"))

@@ -62,8 +62,9 @@ def test_dask_local_cluster_gives_the_same_files(tiny_config, tmp_path):
     distributed = pytest.importorskip("distributed")
     cfg = load_config(tiny_config)
     ref = generate(cfg, tmp_path / "ref", workers=1)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                                  dashboard_address=None) as cluster:  # fmt: skip
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
         with distributed.Client(cluster) as client:
             out = generate(cfg, tmp_path / "dask", dask=client)
     assert out["identity"] == ref["identity"]
@@ -84,8 +85,7 @@ def test_interrupted_run_resumes_to_the_same_dataset(tiny_config, tmp_path):
     assert read_manifest(tmp_path / "run")["status"] == "incomplete"
     assert len(list((tmp_path / "run").glob("part-*.parquet"))) == 3
     resumed = []
-    out = generate(cfg, tmp_path / "run", workers=1,
-                   on_shard=lambda s, r: resumed.append(s.name))  # fmt: skip
+    out = generate(cfg, tmp_path / "run", workers=1, on_shard=lambda s, r: resumed.append(s.name))
     assert out["identity"] == ref["identity"]
     assert _files(tmp_path / "run") == _files(tmp_path / "ref")
 
@@ -93,11 +93,22 @@ def test_interrupted_run_resumes_to_the_same_dataset(tiny_config, tmp_path):
 def test_killed_process_resumes_to_the_same_dataset(tmp_path):
     """SIGKILL a real `python -m pipelines.generate` midway, rerun, compare with a clean run."""
     cfg_path = tmp_path / "slow.toml"
-    cfg_path.write_text(TINY.replace("shard_size = 2", "shard_size = 1")
-                        .replace("duration = 0.2", "duration = 2.0"))  # fmt: skip
+    cfg_path.write_text(
+        TINY.replace("shard_size = 2", "shard_size = 1").replace("duration = 0.2", "duration = 2.0")
+    )
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "pipelines.generate", "--config", str(cfg_path), "--out",
-           str(out), "--workers", "1", "--quiet"]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "pipelines.generate",
+        "--config",
+        str(cfg_path),
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--quiet",
+    ]
     proc = subprocess.Popen(cmd)
     deadline = time.time() + 120
     while time.time() < deadline and len(list(out.glob("part-*.parquet"))) < 2:
@@ -118,9 +129,27 @@ def test_readers_need_no_custom_code_and_schema_carries_units(tiny_config, tmp_p
     generate(load_config(tiny_config), out, workers=1)
     df = pd.read_parquet(out)
     assert len(df) == 20
-    for col in ("recording_id", "unit_id", "operating_point", "role", "grade", "grade_index",
-                "beyond_limit", "wear_factor", "C_Sw", "K_Sw", "omega", "p1", "dp", "course",
-                "snr_db", "fs", "seed", "start_angle", "resonance_margin"):  # fmt: skip
+    for col in (
+        "recording_id",
+        "unit_id",
+        "operating_point",
+        "role",
+        "grade",
+        "grade_index",
+        "beyond_limit",
+        "wear_factor",
+        "C_Sw",
+        "K_Sw",
+        "omega",
+        "p1",
+        "dp",
+        "course",
+        "snr_db",
+        "fs",
+        "seed",
+        "start_angle",
+        "resonance_margin",
+    ):
         assert col in df.columns, col
     for ch in ("P1_x", "P2_x", "P3_x", "P4_y", "P5_y", "P6_y", "P7_z"):
         assert df[ch].iloc[0].dtype == np.float32 and df[ch].iloc[0].size == 1000
@@ -142,8 +171,14 @@ def test_each_row_is_reproducible_from_its_stored_parameters(tiny_config, tmp_pa
     fields = PumpParameters().to_dict()
     for _, row in df.iterrows():
         params = PumpParameters.from_dict({k: row[k] for k in fields})
-        r = steady_state(params, row.fs, row.duration, course=row.course, harmonics=98,
-                         t0=row.start_angle / row.omega)  # fmt: skip
+        r = steady_state(
+            params,
+            row.fs,
+            row.duration,
+            course=row.course,
+            harmonics=98,
+            t0=row.start_angle / row.omega,
+        )
         for ch in ("P1_x", "P4_y", "P7_z"):
             clean = r.channel(ch[:2], ch[-1])
             rec = row[ch].astype(float)
@@ -155,9 +190,9 @@ def test_each_row_is_reproducible_from_its_stored_parameters(tiny_config, tmp_pa
                 # SNR definition: noise RMS = clean RMS 10^(-SNR/20). The RMS estimate of 1000
                 # white samples has relative standard deviation 1/sqrt(2000) = 2.2 %: allow 4 sigma.
                 assert row[f"{ch}_noise_rms"] == pytest.approx(
-                    row[f"{ch}_clean_rms"] * 10 ** (-row.snr_db / 20), rel=1e-12)
-                assert np.sqrt(np.mean(noise**2)) == pytest.approx(row[f"{ch}_noise_rms"],
-                                                                   rel=0.09)
+                    row[f"{ch}_clean_rms"] * 10 ** (-row.snr_db / 20), rel=1e-12
+                )
+                assert np.sqrt(np.mean(noise**2)) == pytest.approx(row[f"{ch}_noise_rms"], rel=0.09)
             # clean_rms is the exact RMS of the periodic signal (sampled RMS of 0.2 s: ~1 %).
             assert np.sqrt(np.mean(clean**2)) == pytest.approx(row[f"{ch}_clean_rms"], rel=0.03)
 
@@ -175,8 +210,12 @@ def test_labels_follow_the_measured_limit(tiny_config, tmp_path):
         assert (sel.grade == grade["name"]).all()
         assert sel.wear_factor.between(grade["low"], grade["high"]).all()
     np.testing.assert_array_equal(df.beyond_limit, df.wear_factor >= lim)
-    np.testing.assert_allclose(df.C_Sw / df.wear_factor, df.groupby("unit_id").C_Sw.transform(
-        lambda s: s.iloc[0] / df.loc[s.index[0], "wear_factor"]))
+    np.testing.assert_allclose(
+        df.C_Sw / df.wear_factor,
+        df.groupby("unit_id").C_Sw.transform(
+            lambda s: s.iloc[0] / df.loc[s.index[0], "wear_factor"]
+        ),
+    )
 
 
 def test_default_config_units_are_consistent_and_away_from_resonance():
@@ -205,11 +244,22 @@ def test_print_config_round_trip_reproduces_the_dataset(tiny_config, tmp_path, c
 
 def test_existing_different_dataset_is_not_overwritten(tiny_config, tmp_path, capsys):
     out = tmp_path / "ds"
-    assert cli.main(["--config", str(tiny_config), "--out", str(out), "--quiet",
-                     "--workers", "1"]) == 0  # fmt: skip
+    assert (
+        cli.main(["--config", str(tiny_config), "--out", str(out), "--quiet", "--workers", "1"])
+        == 0
+    )
     before = _files(out)
-    args = ["--config", str(tiny_config), "--out", str(out), "--quiet", "--workers", "1",
-            "--seed", "5"]  # fmt: skip
+    args = [
+        "--config",
+        str(tiny_config),
+        "--out",
+        str(out),
+        "--quiet",
+        "--workers",
+        "1",
+        "--seed",
+        "5",
+    ]
     code = cli_run(args)
     assert code == 2
     assert "different dataset" in capsys.readouterr().err
@@ -219,7 +269,7 @@ def test_existing_different_dataset_is_not_overwritten(tiny_config, tmp_path, ca
 
 
 def cli_run(args):
-    from pipelines._cli import run
+    from pipelines.cli import run
 
     return run(cli.main, args, prog="pipelines.generate")
 
@@ -229,8 +279,10 @@ BAD = [
     ("fs = -1.0\n", "'fs' must be > 0"),
     ("fs = 4000.0\n", "twice the highest harmonic"),
     ("[wear]\ngrades = []\n", "wear.grades"),
-    ("[[wear.grades]]\nname='a'\nlow=1.0\nhigh=4.0\n[[wear.grades]]\nname='b'\nlow=3.0\nhigh=9.0\n",
-     "overlaps"),
+    (
+        "[[wear.grades]]\nname='a'\nlow=1.0\nhigh=4.0\n[[wear.grades]]\nname='b'\nlow=3.0\nhigh=9.0\n",
+        "overlaps",
+    ),
     ("[[wear.grades]]\nname='a'\nlow=5.0\nhigh=2.0\n", "inverted"),
     ("[pump]\nK_V = -1.0\n", "K_V"),
     ("[pump]\nC_Hz_typo = 1.0\n", "C_Hz_typo"),
@@ -271,8 +323,11 @@ def test_bad_command_line_values_exit_2(capsys):
 
 
 def test_subprocess_error_has_no_traceback(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "pipelines.generate", "--config",
-                           str(tmp_path / "missing.toml")], capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "pipelines.generate", "--config", str(tmp_path / "missing.toml")],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2
     assert "missing.toml" in proc.stderr and "Traceback" not in proc.stderr
 
@@ -309,8 +364,9 @@ def test_baseline_rows_are_the_units_as_commissioned(tiny_config, tmp_path):
     for _, grp in base.groupby(["unit_id", "operating_point"]):
         assert grp.start_angle.nunique() == 2
     # The graded recordings do not depend on how many baselines there are (own streams).
-    ref = generate(load_config(tiny_config).with_overrides(baseline_recordings=0),
-                   tmp_path / "none", workers=1)
+    ref = generate(
+        load_config(tiny_config).with_overrides(baseline_recordings=0), tmp_path / "none", workers=1
+    )
     assert ref["roles"] == {"baseline": 0, "test": 16}
     none = pd.read_parquet(tmp_path / "none").set_index("recording_id").sort_index()
     test = test.set_index("recording_id").sort_index()

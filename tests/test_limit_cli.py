@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from pipelines._cli import run
+from pipelines.cli import run
 from pipelines.limit import PROG, main
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -28,16 +28,19 @@ def test_cli_prints_limits_and_writes_figures(tmp_path, capsys):
     assert summary["bracket"] == [4.0, 16.0]
 
 
-@pytest.mark.parametrize("argv", [
-    ["--points", "P1,P9"],
-    ["--points", ""],
-    ["--tol", "abc"],
-    ["--tol", "0"],
-    ["--tol", "-1"],
-    ["--config", "missing.toml"],
-    ["--trajectory-factors", "0.5"],
-    ["--no-such-option"],
-])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--points", "P1,P9"],
+        ["--points", ""],
+        ["--tol", "abc"],
+        ["--tol", "0"],
+        ["--tol", "-1"],
+        ["--config", "missing.toml"],
+        ["--trajectory-factors", "0.5"],
+        ["--no-such-option"],
+    ],
+)
 def test_bad_input_exits_2_with_one_line(tmp_path, capsys, argv):
     assert run(main, [*argv, "--out", str(tmp_path / "o")], PROG) == 2
     err = capsys.readouterr().err.strip()

@@ -71,9 +71,9 @@ def test_fit_is_deterministic_and_leaves_torch_global_state_alone(table):
 
 def test_learns_the_training_grades_from_the_table(table):
     # One mini-batch per epoch here (32 windows): 150 epochs are 150 Adam steps.
-    m = CNNClassifier(max_epochs=150, samples_per_rev=64, validation_fraction=0.0,
-                      num_threads=1).fit(
-        table, table["grade"])
+    m = CNNClassifier(
+        max_epochs=150, samples_per_rev=64, validation_fraction=0.0, num_threads=1
+    ).fit(table, table["grade"])
     assert m.channels_ == CHANNELS and list(m.classes_) == sorted(set(table["grade"]))
     # 16 noiseless recordings of 4 grades: a network that works fits them (chance: 0.25).
     assert m.score(table, table["grade"]) >= 0.9
@@ -83,8 +83,9 @@ def test_learns_the_training_grades_from_the_table(table):
 def test_predictions_do_not_depend_on_the_sampling_rate(table):
     # 128 samples per revolution keep the orders <= 56 of the tiny data (it holds up to 98),
     # which lie in the pass band of the anti-alias filter at both rates.
-    m = CNNRegressor(max_epochs=10, samples_per_rev=128, validation_fraction=0.0,
-                     num_threads=1).fit(table, np.log(table["wear_factor"]))
+    m = CNNRegressor(
+        max_epochs=10, samples_per_rev=128, validation_fraction=0.0, num_threads=1
+    ).fit(table, np.log(table["wear_factor"]))
     other = tiny_table(units=2, omegas=(150.0, 157.0), fs=6000.0)
     # The same recordings sampled at 5 and 6 kHz give the same angle-grid windows, up to
     # the resampling filter's ripple (measured 2e-4 of the peak; 2e-3 leaves margin) ...
@@ -102,14 +103,16 @@ def test_average_windows_are_the_exact_synchronous_averages(table):
     from features import synchronous_fit, synthesize_revolution
 
     m = CNNClassifier(max_epochs=1, samples_per_rev=64, averages=2, num_threads=1).fit(
-        table, table["grade"])
+        table, table["grade"]
+    )
     assert set(m.n_windows(table)) == {2}
     W, rows, _ = m._windows(table, fit=False)
     row = table.iloc[3]
     x = np.stack([row[c].astype(float) for c in CHANNELS])
     f = row["omega"] / (2 * math.pi)
-    want = synthesize_revolution(synchronous_fit(x[:, 500:], 5000.0, f, 31,
-                                                 min_revolutions=1).coefficients, 64)
+    want = synthesize_revolution(
+        synchronous_fit(x[:, 500:], 5000.0, f, 31, min_revolutions=1).coefficients, 64
+    )
     # float32 windows: 1e-6 of the window's peak.
     np.testing.assert_allclose(W[rows == 3][1], want, atol=1e-6 * np.abs(want).max())
     short = table.iloc[:1].copy()
@@ -120,8 +123,9 @@ def test_average_windows_are_the_exact_synchronous_averages(table):
 
 
 def test_windows_are_whole_revolutions(table):
-    m = CNNClassifier(max_epochs=1, revolutions=1, samples_per_rev=64, num_threads=1,
-                      input="resampled").fit(table, table["grade"])
+    m = CNNClassifier(
+        max_epochs=1, revolutions=1, samples_per_rev=64, num_threads=1, input="resampled"
+    ).fit(table, table["grade"])
     # 0.2 s at 150 or 157 rad/s is 4.8 or 5.0 revolutions; the resampling trims about
     # 12 samples (0.2 revolution) at each end: 4 whole revolutions remain.
     assert set(m.n_windows(table)) == {4}
@@ -157,14 +161,16 @@ def test_validation_split_holds_out_whole_units():
     mask = m._validation_mask(t, t["grade_index"].to_numpy(), len(t), np.random.default_rng(0))
     held = set(t["unit_id"][mask])
     assert len(held) == 1 and not held & set(t["unit_id"][~mask])
-    fitted = CNNClassifier(max_epochs=3, samples_per_rev=64, validation_fraction=0.34,
-                           num_threads=1).fit(t, t["grade"])
+    fitted = CNNClassifier(
+        max_epochs=3, samples_per_rev=64, validation_fraction=0.34, num_threads=1
+    ).fit(t, t["grade"])
     assert all("val_loss" in h for h in fitted.history_)
 
 
 def test_window_normalisation_is_scale_free(table):
-    m = CNNClassifier(max_epochs=5, samples_per_rev=64, normalization="window",
-                      num_threads=1).fit(table, table["grade"])
+    m = CNNClassifier(max_epochs=5, samples_per_rev=64, normalization="window", num_threads=1).fit(
+        table, table["grade"]
+    )
     louder = table.copy()
     for c in CHANNELS:  # a casing that transmits 30 times more on every channel
         louder[c] = [v * np.float32(30.0) for v in table[c]]

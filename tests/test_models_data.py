@@ -26,8 +26,9 @@ GRADES = ("healthy", "mild", "moderate", "beyond")
 
 
 @functools.lru_cache(maxsize=8)
-def clean_signals(unit: int, omega: float, factor: float, fs: float, duration: float,
-           t0: float) -> np.ndarray:
+def clean_signals(
+    unit: int, omega: float, factor: float, fs: float, duration: float, t0: float
+) -> np.ndarray:
     """Noiseless acceleration (3, N) [m/s^2] of a unit at ``omega`` [rad/s] and wear ``factor``.
 
     Cached: callers must not modify the returned array in place.
@@ -35,17 +36,27 @@ def clean_signals(unit: int, omega: float, factor: float, fs: float, duration: f
     base = simulate.PumpParameters()
     # A unit's own realisation: +-2 % on the shell mass and the bolt stiffness.
     rng = np.random.default_rng(unit)
-    p = base.replace(M_F=base.M_F * (1 + 0.02 * rng.standard_normal()),
-                     K_Box=base.K_Box * (1 + 0.02 * rng.standard_normal()), omega=omega)
-    r = simulate.steady_state(simulate.swash_plate_wear(p, factor), fs, duration,
-                              harmonics=98, t0=t0)
+    p = base.replace(
+        M_F=base.M_F * (1 + 0.02 * rng.standard_normal()),
+        K_Box=base.K_Box * (1 + 0.02 * rng.standard_normal()),
+        omega=omega,
+    )
+    r = simulate.steady_state(
+        simulate.swash_plate_wear(p, factor), fs, duration, harmonics=98, t0=t0
+    )
     return np.stack([r.channel(c.split("_")[0], c.split("_")[1]) for c in CHANNELS])
 
 
-def tiny_table(units: int = 2, omegas: tuple[float, ...] = (150.0, 157.0),
-               factors: tuple[float, ...] = FACTORS, snrs: tuple[float, ...] = (math.inf,),
-               fs: float = 5000.0, duration: float = 0.2, seed: int = 0,
-               baseline: bool = False) -> pd.DataFrame:
+def tiny_table(
+    units: int = 2,
+    omegas: tuple[float, ...] = (150.0, 157.0),
+    factors: tuple[float, ...] = FACTORS,
+    snrs: tuple[float, ...] = (math.inf,),
+    fs: float = 5000.0,
+    duration: float = 0.2,
+    seed: int = 0,
+    baseline: bool = False,
+) -> pd.DataFrame:
     """Recordings for every (unit, operating point, factor, snr), generator columns.
 
     ``baseline=True`` adds one as-commissioned recording (role "baseline", factor 1) per
@@ -66,12 +77,24 @@ def tiny_table(units: int = 2, omegas: tuple[float, ...] = (150.0, 157.0),
                     rms = np.sqrt(np.mean(x**2, axis=1, keepdims=True))
                     x = x + rng.standard_normal(x.shape) * rms * 10 ** (-snr / 20)
                 tag = "base" if role == "baseline" else f"g{g}-s{snr}"
-                row = {"recording_id": f"u{u}-op{op}-{tag}", "unit_id": u,
-                       "operating_point": op, "grade": GRADES[g % len(GRADES)],
-                       "grade_index": g, "beyond_limit": factor >= 8.0,
-                       "wear_factor": factor, "omega": omega, "p1": 6.6e6, "dp": 0.6e6,
-                       "course": "real", "snr_db": float(snr), "fs": fs, "seed": u,
-                       "start_angle": omega * t0, "duration": duration}
+                row = {
+                    "recording_id": f"u{u}-op{op}-{tag}",
+                    "unit_id": u,
+                    "operating_point": op,
+                    "grade": GRADES[g % len(GRADES)],
+                    "grade_index": g,
+                    "beyond_limit": factor >= 8.0,
+                    "wear_factor": factor,
+                    "omega": omega,
+                    "p1": 6.6e6,
+                    "dp": 0.6e6,
+                    "course": "real",
+                    "snr_db": float(snr),
+                    "fs": fs,
+                    "seed": u,
+                    "start_angle": omega * t0,
+                    "duration": duration,
+                }
                 if baseline:
                     row["role"] = role
                 row |= {c: x[j].astype(np.float32) for j, c in enumerate(CHANNELS)}

@@ -30,9 +30,14 @@ from models.nuisance import PhysicsProjection
 FEATURES_5KHZ = {"max_order": 98}  # the tiny table is sampled at 5 kHz
 
 
-@pytest.mark.parametrize(("kind", "cls"), [("forest", ExtraTreesClassifier),
-                                           ("gbm", HistGradientBoostingClassifier),
-                                           ("logistic", GroupedLogisticCV)])
+@pytest.mark.parametrize(
+    ("kind", "cls"),
+    [
+        ("forest", ExtraTreesClassifier),
+        ("gbm", HistGradientBoostingClassifier),
+        ("logistic", GroupedLogisticCV),
+    ],
+)
 @pytest.mark.parametrize("variant", ["plain", "scale_free", "baseline"])
 def test_classifiers_are_feature_additive_scaler_model_pipelines(kind, cls, variant):
     m = make_classifier(kind, variant=variant, random_state=3)
@@ -67,12 +72,15 @@ def test_regressors_keyword_overrides_and_the_cnn():
     assert isinstance(make_model("cnn", "grade"), CNNClassifier)
 
 
-@pytest.mark.parametrize(("call", "match"), [
-    (lambda: make_classifier("svm"), "classifier kind must be one of"),
-    (lambda: make_regressor("logistic"), "regressor kind must be one of"),
-    (lambda: make_classifier("forest", variant="raw"), "variant must be one of"),
-    (lambda: make_classifier("cnn", variant="baseline"), "no 'baseline' variant"),
-])
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda: make_classifier("svm"), "classifier kind must be one of"),
+        (lambda: make_regressor("logistic"), "regressor kind must be one of"),
+        (lambda: make_classifier("forest", variant="raw"), "variant must be one of"),
+        (lambda: make_classifier("cnn", variant="baseline"), "no 'baseline' variant"),
+    ],
+)
 def test_bad_kinds_and_variants(call, match):
     with pytest.raises(ValueError, match=match):
         call()
@@ -84,8 +92,9 @@ def table():
 
 
 def test_train_model_holds_out_units_and_validates_each_variant(table):
-    tm = train_model(table, "grade", "forest", test_size=0.34, feature_params=FEATURES_5KHZ,
-                     n_estimators=50)
+    tm = train_model(
+        table, "grade", "forest", test_size=0.34, feature_params=FEATURES_5KHZ, n_estimators=50
+    )
     train, test = tm.split
     assert not set(table["unit_id"].iloc[train]) & set(table["unit_id"].iloc[test])
     assert set(tm.models) == set(tm.ood) == {"plain", "scale_free", "baseline"}
@@ -105,8 +114,15 @@ def test_train_model_holds_out_units_and_validates_each_variant(table):
 
 
 def test_severity_regressors_predict_the_log_factor(table):
-    tm = train_model(table, "severity", "forest", variants=("scale_free",), test_size=0.34,
-                     feature_params=FEATURES_5KHZ, n_estimators=50)
+    tm = train_model(
+        table,
+        "severity",
+        "forest",
+        variants=("scale_free",),
+        test_size=0.34,
+        feature_params=FEATURES_5KHZ,
+        n_estimators=50,
+    )
     _, test = tm.split
     pred = tm.models["scale_free"].predict(table.iloc[test])
     truth = np.log(table["wear_factor"].iloc[test].to_numpy())
@@ -117,8 +133,15 @@ def test_severity_regressors_predict_the_log_factor(table):
 
 
 def test_cnn_training_recipe(table):
-    tm = train_model(table, "beyond_limit", "cnn", test_size=0.34, max_epochs=5,
-                     samples_per_rev=64, num_threads=1)
+    tm = train_model(
+        table,
+        "beyond_limit",
+        "cnn",
+        test_size=0.34,
+        max_epochs=5,
+        samples_per_rev=64,
+        num_threads=1,
+    )
     assert set(tm.models) == {"plain", "scale_free"}
     assert tm.metadata["labels"] == [False, True]
     assert tm.models["scale_free"].normalization == "window"
@@ -132,9 +155,13 @@ def _ordinal_xfails(est):
     return {"check_dtype_object": why, "check_classifiers_classes": why}
 
 
-@parametrize_with_checks([GroupedLogisticCV(Cs=(0.1, 1.0), n_splits=2),
-                          GroupedLogisticCV(Cs=(1.0,), n_splits=2, order=(0, 1, 2))],
-                         expected_failed_checks=_ordinal_xfails)
+@parametrize_with_checks(
+    [
+        GroupedLogisticCV(Cs=(0.1, 1.0), n_splits=2),
+        GroupedLogisticCV(Cs=(1.0,), n_splits=2, order=(0, 1, 2)),
+    ],
+    expected_failed_checks=_ordinal_xfails,
+)
 def test_grouped_logistic_is_a_scikit_learn_classifier(estimator, check):
     check(estimator)
 
@@ -146,8 +173,11 @@ def test_grouped_logistic_chooses_C_on_held_out_groups():
     g = np.repeat(np.arange(n_groups), per)
     y = np.tile(np.repeat([0, 1, 2, 3], per // 4), n_groups)
     offset = rng.normal(size=(n_groups, 6))[g]  # unit-to-unit spread in every feature
-    X = offset * 3 + 0.6 * y[:, None] * np.array([1, 0, 0, 0, 0, 0]) + rng.normal(
-        size=(g.size, 6)) * 0.3
+    X = (
+        offset * 3
+        + 0.6 * y[:, None] * np.array([1, 0, 0, 0, 0, 0])
+        + rng.normal(size=(g.size, 6)) * 0.3
+    )
     m = GroupedLogisticCV(order=(0, 1, 2, 3)).fit(X, y, groups=g)
     assert m.ordinal_ and m.C_ in m.Cs and np.isfinite(m.cv_scores_).all()
     P = m.predict_proba(X)

@@ -30,10 +30,18 @@ from models import (
 def _table(units=6, ops=3, grades=4, reps=2):
     rows = []
     for u, op, g, r in itertools.product(range(units), range(ops), range(grades), range(reps)):
-        rows.append({"unit_id": u, "operating_point": op, "grade_index": g,
-                     "grade": ["healthy", "mild", "moderate", "beyond"][g % 4],
-                     "wear_factor": 2.0 ** (3 * g), "beyond_limit": g == 3,
-                     "omega": 140.0 + 3 * op + u, "snr_db": [math.inf, 20.0][r]})
+        rows.append(
+            {
+                "unit_id": u,
+                "operating_point": op,
+                "grade_index": g,
+                "grade": ["healthy", "mild", "moderate", "beyond"][g % 4],
+                "wear_factor": 2.0 ** (3 * g),
+                "beyond_limit": g == 3,
+                "omega": 140.0 + 3 * op + u,
+                "snr_db": [math.inf, 20.0][r],
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -126,8 +134,9 @@ def test_classification_metrics_on_a_known_example():
 def test_detector_metrics_roc_auc_and_brier():
     y = [False, False, True, True]
     p_true = np.array([0.1, 0.4, 0.35, 0.8])
-    m = classification_metrics(y, p_true >= 0.5, proba=np.column_stack([1 - p_true, p_true]),
-                               labels=[False, True])
+    m = classification_metrics(
+        y, p_true >= 0.5, proba=np.column_stack([1 - p_true, p_true]), labels=[False, True]
+    )
     # Of the 4 (positive, negative) pairs, 3 are ordered correctly (0.35 < 0.4 is not).
     assert m["roc_auc"] == pytest.approx(0.75)
     assert m["brier"] == pytest.approx(np.mean((p_true - [0, 0, 1, 1]) ** 2))

@@ -57,16 +57,19 @@ def test_params_keyword_scales_its_own_nominal_values():
     assert (r.factor, r.C_Sw, r.K_Sw) == (1.0, 2.0e6, 5.0e7)
 
 
-@pytest.mark.parametrize(("factors", "measure", "match"), [
-    ([1, 4, 2], [1, 2, 3], "increase"),
-    ([0, 1, 2], [1, 2, 3], "positive"),
-    ([1, np.inf, 2], [1, 2, 3], "finite"),
-    ([1], [1], "at least 2"),
-    ([[1, 2]], [1, 2], "1-D"),
-    ([1, 2, 4], [1, 2], r"shape \(3,\)"),
-    ([1, 2, 4], [[1, 2, 3]], r"shape \(3,\)"),
-    ([1, 2, 4], [1, np.nan, 2], "finite"),
-])
+@pytest.mark.parametrize(
+    ("factors", "measure", "match"),
+    [
+        ([1, 4, 2], [1, 2, 3], "increase"),
+        ([0, 1, 2], [1, 2, 3], "positive"),
+        ([1, np.inf, 2], [1, 2, 3], "finite"),
+        ([1], [1], "at least 2"),
+        ([[1, 2]], [1, 2], "1-D"),
+        ([1, 2, 4], [1, 2], r"shape \(3,\)"),
+        ([1, 2, 4], [[1, 2, 3]], r"shape \(3,\)"),
+        ([1, 2, 4], [1, np.nan, 2], "finite"),
+    ],
+)
 def test_bad_input_raises_a_clear_value_error(factors, measure, match):
     with pytest.raises(ValueError, match=match):
         find_limit(factors, measure)

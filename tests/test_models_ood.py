@@ -76,9 +76,10 @@ def test_fit_ood_uses_a_pipelines_scaled_features(gauss):
     assert det.is_ood(model_features(pipe, fresh)).mean() <= 0.03
 
 
-@pytest.mark.parametrize(("kw", "match"), [({"quantile": 0}, "quantile"),
-                                           ({"margin": -1}, "margin"),
-                                           ({"n_folds": 0}, "n_folds")])
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [({"quantile": 0}, "quantile"), ({"margin": -1}, "margin"), ({"n_folds": 0}, "n_folds")],
+)
 def test_bad_parameters(kw, match):
     with pytest.raises(ValueError, match=match):
         OODDetector(**kw).fit(np.ones((10, 2)) + np.arange(10)[:, None])

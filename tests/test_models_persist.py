@@ -47,10 +47,13 @@ def _rewrite(path, changes: dict[str, bytes]) -> None:
             zf.writestr(n, b)
 
 
-@pytest.mark.parametrize("make", [
-    lambda: RandomForestClassifier(n_estimators=10, random_state=0),
-    lambda: Pipeline([("s", StandardScaler()), ("m", LogisticRegression())]),
-])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: RandomForestClassifier(n_estimators=10, random_state=0),
+        lambda: Pipeline([("s", StandardScaler()), ("m", LogisticRegression())]),
+    ],
+)
 def test_sklearn_classifiers_round_trip_with_identical_predictions(tmp_path, data, make):
     X, y = data
     m = make().fit(X, y)
@@ -193,13 +196,13 @@ def test_save_refuses_bad_models_and_metadata_and_keeps_the_old_file(tmp_path, d
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.zip"]  # no temporary left
 
 
-@pytest.mark.parametrize(("kind", "kw"), [("forest", {"n_estimators": 20}),
-                                          ("gbm", {"max_iter": 10}), ("logistic", {})])
+@pytest.mark.parametrize(
+    ("kind", "kw"), [("forest", {"n_estimators": 20}), ("gbm", {"max_iter": 10}), ("logistic", {})]
+)
 def test_feature_pipelines_round_trip(tmp_path, kind, kw):
     t = tiny_table(units=2, omegas=(157.0,))
     # The tiny table is sampled at 5 kHz: the synchronous average can keep orders <= 98.
-    m = models.make_classifier(kind, variant="scale_free", feature_params={"max_order": 98},
-                               **kw)
+    m = models.make_classifier(kind, variant="scale_free", feature_params={"max_order": 98}, **kw)
     m.fit(t, t["grade"])
     back = load(save(m, tmp_path / "p.zip"))
     np.testing.assert_array_equal(back.predict_proba(t), m.predict_proba(t))
@@ -247,30 +250,39 @@ def test_a_type_name_in_a_model_file_never_imports_a_module(tmp_path, data):
     import sys
 
     X, y = data
-    good = save(LogisticRegression().fit(X, y), tmp_path / "m.zip",
-                ood=OODDetector().fit(X.to_numpy()))
+    good = save(
+        LogisticRegression().fit(X, y), tmp_path / "m.zip", ood=OODDetector().fit(X.to_numpy())
+    )
     rec = tmp_path / "r.csv"
     rec.write_text("time,P1_x\n0,0\n0.001,1\n")
-    names = [("numpy.f2py.__main__", "OODDetector"),  # the reported attack
-             ("numpy.f2py", "__main__"),
-             ("numpy.testing", "TestCase"),  # unittest's class under a numpy name
-             ("scipy.odr._odrpack", "ODR"),  # a scipy class, of a module not yet loaded
-             ("models.persist.zipfile", "ZipFile"),  # another package's class via an import
-             ("models.ood", "OODDetector; import os")]  # not an identifier
+    names = [
+        ("numpy.f2py.__main__", "OODDetector"),  # the reported attack
+        ("numpy.f2py", "__main__"),
+        ("numpy.testing", "TestCase"),  # unittest's class under a numpy name
+        ("scipy.odr._odrpack", "ODR"),  # a scipy class, of a module not yet loaded
+        ("models.persist.zipfile", "ZipFile"),  # another package's class via an import
+        ("models.ood", "OODDetector; import os"),
+    ]  # not an identifier
     # The reported attack through the command line (importing it would end this process).
     evil = _evil_copy(good, tmp_path, *names[0])
-    proc = subprocess.run([sys.executable, "-m", "pipelines.score", "--model", str(evil),
-                           str(rec)], capture_output=True, text=True, cwd=tmp_path)
+    proc = subprocess.run(
+        [sys.executable, "-m", "pipelines.score", "--model", str(evil), str(rec)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
     assert proc.returncode == 2, (proc.stdout, proc.stderr)
     assert "outside the allow-list" in proc.stderr and str(evil) in proc.stderr
     assert proc.stderr.count("\n") == 1 and "Unknown option" not in proc.stdout + proc.stderr
     for module, cls in names[1:]:  # names that import nothing harmful: checked here
         with pytest.raises(ValueError, match="outside the allow-list"):
             load_bundle(_evil_copy(good, tmp_path, module, cls))
-    probe = ("import sys, models\n"
-             f"try:\n    models.load_bundle({str(_evil_copy(good, tmp_path, *names[3]))!r})\n"
-             "except ValueError:\n    pass\n"
-             "print('scipy.odr' in sys.modules)")
+    probe = (
+        "import sys, models\n"
+        f"try:\n    models.load_bundle({str(_evil_copy(good, tmp_path, *names[3]))!r})\n"
+        "except ValueError:\n    pass\n"
+        "print('scipy.odr' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
     assert out.stdout.strip() == "False", out.stderr
 

@@ -27,15 +27,41 @@ def table():
 @pytest.fixture(scope="module")
 def bundles(table, tmp_path_factory):
     d = tmp_path_factory.mktemp("models")
-    grade = train_model(table, "grade", "forest", test_size=0.34, seed=0,
-                        feature_params={"max_order": 98}, n_estimators=50)
-    sev = train_model(table, "severity", "forest", variants=("scale_free",), test_size=0.34,
-                      seed=0, feature_params={"max_order": 98}, n_estimators=50)
-    lim = train_model(table, "beyond_limit", "cnn", variants=("plain",), test_size=0.34,
-                      seed=0, max_epochs=20, samples_per_rev=64, num_threads=1)
+    grade = train_model(
+        table,
+        "grade",
+        "forest",
+        test_size=0.34,
+        seed=0,
+        feature_params={"max_order": 98},
+        n_estimators=50,
+    )
+    sev = train_model(
+        table,
+        "severity",
+        "forest",
+        variants=("scale_free",),
+        test_size=0.34,
+        seed=0,
+        feature_params={"max_order": 98},
+        n_estimators=50,
+    )
+    lim = train_model(
+        table,
+        "beyond_limit",
+        "cnn",
+        variants=("plain",),
+        test_size=0.34,
+        seed=0,
+        max_epochs=20,
+        samples_per_rev=64,
+        num_threads=1,
+    )
     held = grade.metadata["split"]["held_out"]["unit_id"]
-    return {k: load_bundle(m.save(d / f"{k}.zip")) for k, m in
-            (("grade", grade), ("severity", sev), ("beyond_limit", lim))}, held[0]
+    return {
+        k: load_bundle(m.save(d / f"{k}.zip"))
+        for k, m in (("grade", grade), ("severity", sev), ("beyond_limit", lim))
+    }, held[0]
 
 
 def _recording(unit: int, factor: float, seconds: float) -> dict[str, np.ndarray]:
@@ -71,8 +97,9 @@ def test_probabilities_are_averaged_over_the_windows(bundles):
         x = np.ldexp(x, -e)
         return x - x.mean()
 
-    rows = pd.DataFrame({"fs": FS, "omega": OMEGA,
-                         **{c: [win(healthy[c]), win(worn[c])] for c in CHANNELS}})
+    rows = pd.DataFrame(
+        {"fs": FS, "omega": OMEGA, **{c: [win(healthy[c]), win(worn[c])] for c in CHANNELS}}
+    )
     expected = model.predict_proba(rows).mean(axis=0)
     got = [r["probabilities"][str(c)] for c in model.classes_]
     np.testing.assert_allclose(got, expected, rtol=1e-12)
@@ -80,8 +107,13 @@ def test_probabilities_are_averaged_over_the_windows(bundles):
 
 def test_a_baseline_recording_selects_the_baseline_variant(bundles):
     b, unit = bundles
-    r = score_recording(b["grade"], _recording(unit, 64.0, 0.4), FS, shaft_hz=HZ,
-                        baseline=_recording(unit, 1.0, 0.4))
+    r = score_recording(
+        b["grade"],
+        _recording(unit, 64.0, 0.4),
+        FS,
+        shaft_hz=HZ,
+        baseline=_recording(unit, 1.0, 0.4),
+    )
     assert r["feature_variant"] == "baseline" and r["grade"] == "beyond" and not r["ood"]
     assert not any("scale-free" in w for w in r["warnings"])
 
@@ -137,20 +169,23 @@ def test_an_estimated_shaft_speed_is_reported(bundles):
     assert r["shaft_hz"] == pytest.approx(HZ, rel=1e-2)
 
 
-@pytest.mark.parametrize(("change", "match"), [
-    (lambda s: {c: v[:500] for c, v in s.items()}, "shorter than one window"),
-    (lambda s: s | {"P1_x": np.full(3000, np.nan)}, "P1_x: NaN"),
-    (lambda s: s | {"P1_x": s["P1_x"][:-1]}, "different lengths"),
-    (lambda s: {}, "no channels"),
-])
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        (lambda s: {c: v[:500] for c, v in s.items()}, "shorter than one window"),
+        (lambda s: s | {"P1_x": np.full(3000, np.nan)}, "P1_x: NaN"),
+        (lambda s: s | {"P1_x": s["P1_x"][:-1]}, "different lengths"),
+        (lambda s: {}, "no channels"),
+    ],
+)
 def test_bad_recordings_raise_value_errors(bundles, change, match):
     b, unit = bundles
     with pytest.raises(ValueError, match=match):
-        score_recording(b["grade"], change(_recording(unit, 1.0, 0.6)), FS, shaft_hz=HZ,
-                        name="pump.csv")
+        score_recording(
+            b["grade"], change(_recording(unit, 1.0, 0.6)), FS, shaft_hz=HZ, name="pump.csv"
+        )
     with pytest.raises(ValueError, match="fs must be a positive"):
         score_recording(b["grade"], _recording(unit, 1.0, 0.6), -1.0)
-
 
 
 REAL = Path(__file__).resolve().parents[2] / "shared" / "realdata" / "cwru_bearing_npz"
@@ -161,8 +196,15 @@ def test_a_real_bearing_rig_recording_is_flagged_not_graded(table, tmp_path):
     # CWRU drive-end accelerometer (in g) of a motor/bearing rig at 1797 rpm: real data of
     # another machine. A one-channel model of the simulated pump must not grade it.
     one = table.drop(columns=["P1_x", "P4_y"])
-    tm = train_model(one, "grade", "forest", variants=("plain", "scale_free"), test_size=0.34,
-                     feature_params={"max_order": 98}, n_estimators=30)
+    tm = train_model(
+        one,
+        "grade",
+        "forest",
+        variants=("plain", "scale_free"),
+        test_size=0.34,
+        feature_params={"max_order": 98},
+        n_estimators=30,
+    )
     bundle = load_bundle(tm.save(tmp_path / "p7.zip"))
     with gzip.open(REAL / "1797_Normal.npz.gz") as fh:
         de = np.load(io.BytesIO(fh.read()))["DE"][:, 0] * 9.80665  # g -> m/s^2
@@ -174,8 +216,9 @@ def test_a_real_bearing_rig_recording_is_flagged_not_graded(table, tmp_path):
 def test_two_models_for_one_target_are_refused(bundles):
     b, unit = bundles
     with pytest.raises(ValueError, match="are both grade models; give one model per target"):
-        score_recording([b["grade"], b["severity"], b["grade"]], _recording(unit, 1.0, 0.6), FS,
-                        shaft_hz=HZ)
+        score_recording(
+            [b["grade"], b["severity"], b["grade"]], _recording(unit, 1.0, 0.6), FS, shaft_hz=HZ
+        )
 
 
 def test_a_one_class_limit_model_is_never_read_as_beyond_the_limit(tmp_path):
@@ -188,13 +231,17 @@ def test_a_one_class_limit_model_is_never_read_as_beyond_the_limit(tmp_path):
     X = np.random.default_rng(0).standard_normal((20, 3))
     model = RandomForestClassifier(n_estimators=5, random_state=0).fit(X, [False] * 20)
     bundle = load_bundle(save(model, tmp_path / "one.zip", {"target": "beyond_limit"}))
-    with pytest.raises(ValueError, match=r"one\.zip: the beyond_limit model \(model\) knows only "
-                                         r"the class False"):
+    with pytest.raises(
+        ValueError,
+        match=r"one\.zip: the beyond_limit model \(model\) knows only "
+        r"the class False",
+    ):
         score_recording(bundle, {"P1_x": np.sin(np.arange(3000.0))}, FS, shaft_hz=HZ)
 
 
-@pytest.mark.parametrize("change", ["gravity offset", "offset 1e3", "times 2^140",
-                                    "times 2^-140", "int16 WAV"])
+@pytest.mark.parametrize(
+    "change", ["gravity offset", "offset 1e3", "times 2^140", "times 2^-140", "int16 WAV"]
+)
 def test_harmless_transformations_give_the_same_wear_result(bundles, tmp_path, change):
     # The windows used to be cast to float32 before their mean was removed: an offset
     # rounded a small signal away, and values beyond 3.4e38 became infinite.
@@ -210,13 +257,17 @@ def test_harmless_transformations_give_the_same_wear_result(bundles, tmp_path, c
         from scipy.io import wavfile
 
         wavfile.write(tmp_path / "r.wav", int(FS), counts)
-        rec = read_recording(tmp_path / "r.wav", channel_map={c: f"ch{j}" for j, c in
-                                                             enumerate(CHANNELS)})
+        rec = read_recording(
+            tmp_path / "r.wav", channel_map={c: f"ch{j}" for j, c in enumerate(CHANNELS)}
+        )
         other = dict(rec.channels)
     else:
-        other = {"gravity offset": lambda v: v + 9.80665, "offset 1e3": lambda v: v + 1e3,
-                 "times 2^140": lambda v: np.ldexp(v, 140),
-                 "times 2^-140": lambda v: np.ldexp(v, -140)}[change]
+        other = {
+            "gravity offset": lambda v: v + 9.80665,
+            "offset 1e3": lambda v: v + 1e3,
+            "times 2^140": lambda v: np.ldexp(v, 140),
+            "times 2^-140": lambda v: np.ldexp(v, -140),
+        }[change]
         other = {c: other(v) for c, v in sig.items()}
     ref = score_recording(models, sig, FS, shaft_hz=HZ)
     got = score_recording(models, other, FS, shaft_hz=HZ)

@@ -43,8 +43,12 @@ def test_baseline_rows_are_references_never_training_or_test_rows(table):
     held = set(table["unit_id"].iloc[test])
     r = tm.metadata["roles"]
     # One baseline per (unit, operating point): 2 per held-out unit, 2 per training unit.
-    assert r == {"train_test_rows": len(train), "train_baseline_rows": 2 * (3 - len(held)),
-                 "held_out_test_rows": len(test), "held_out_baseline_rows": 2 * len(held)}
+    assert r == {
+        "train_test_rows": len(train),
+        "train_baseline_rows": 2 * (3 - len(held)),
+        "held_out_test_rows": len(test),
+        "held_out_baseline_rows": 2 * len(held),
+    }
     assert tm.metadata["baseline_reference"] == "as_commissioned"
     assert tm.metadata["baseline_match"] == "same_op"
     assert tm.validation["baseline"]["n"] == len(test)
@@ -59,8 +63,14 @@ def test_baseline_rows_are_references_never_training_or_test_rows(table):
 
 def test_the_baseline_variant_references_the_unit_as_commissioned(table):
     """Its referenced features are those against the unit's own role == "baseline" row."""
-    tm = train_model(table, "beyond_limit", "logistic", variants=("baseline",),
-                     test_size=0.34, feature_params=FEATURES_5KHZ)
+    tm = train_model(
+        table,
+        "beyond_limit",
+        "logistic",
+        variants=("baseline",),
+        test_size=0.34,
+        feature_params=FEATURES_5KHZ,
+    )
     ext = tm.models["baseline"][0]
     u0 = table[table["unit_id"] == 0]
     out = ext.transform(u0)
@@ -71,9 +81,15 @@ def test_the_baseline_variant_references_the_unit_as_commissioned(table):
         b = absolute[c][here & (u0["role"] == "baseline").to_numpy()].iloc[0]
         np.testing.assert_allclose(out[ref][here], absolute[c][here] / b, rtol=1e-12)
     # At another operating point: op 0 rows refer to op 1's baseline and vice versa.
-    other = train_model(table, "beyond_limit", "logistic", variants=("baseline",),
-                        test_size=0.34, feature_params=FEATURES_5KHZ,
-                        baseline_match="other_op")
+    other = train_model(
+        table,
+        "beyond_limit",
+        "logistic",
+        variants=("baseline",),
+        test_size=0.34,
+        feature_params=FEATURES_5KHZ,
+        baseline_match="other_op",
+    )
     assert other.metadata["baseline_match"] == "other_op"
     out2 = other.models["baseline"][0].transform(u0)
     # (a baseline row itself is referenced to a baseline of its own cell: itself here)
@@ -84,8 +100,9 @@ def test_the_baseline_variant_references_the_unit_as_commissioned(table):
 
 def test_without_baseline_rows_the_reference_is_one_other_healthy_recording():
     t = tiny_table(units=3)
-    tm = train_model(t, "grade", "logistic", variants=("baseline",), test_size=0.34,
-                     feature_params=FEATURES_5KHZ)
+    tm = train_model(
+        t, "grade", "logistic", variants=("baseline",), test_size=0.34, feature_params=FEATURES_5KHZ
+    )
     assert tm.metadata["baseline_reference"] == "lowest_grade"
     assert tm.metadata["roles"]["train_baseline_rows"] == 0
 
@@ -93,43 +110,61 @@ def test_without_baseline_rows_the_reference_is_one_other_healthy_recording():
 def test_one_class_on_a_side_of_the_split_is_refused(table):
     healthy = table[table["grade_index"] == 0]
     with pytest.raises(ValueError, match="cannot train a beyond_limit model"):
-        train_model(healthy, "beyond_limit", "logistic", test_size=0.34,
-                    feature_params=FEATURES_5KHZ)
+        train_model(
+            healthy, "beyond_limit", "logistic", test_size=0.34, feature_params=FEATURES_5KHZ
+        )
 
 
 def test_severity_is_capped_at_the_limit_and_read_as_at_least_the_limit(table):
     lim = 8.0
     y = target_values(table, "severity", limit_factor=lim)
-    assert y.max() == pytest.approx(math.log(lim)) and (y[table["wear_factor"] < lim]
-                                                         == np.log(table["wear_factor"])[
-                                                             table["wear_factor"] < lim]).all()
+    assert (
+        y.max() == pytest.approx(math.log(lim))
+        and (
+            y[table["wear_factor"] < lim]
+            == np.log(table["wear_factor"])[table["wear_factor"] < lim]
+        ).all()
+    )
     # A prediction at the limit: no number, the interval open above.
     at = severity_reading(math.log(lim), lim, [-0.2, 0.3])
     assert at["severity"] is None and at["severity_at_limit"]
     assert at["severity_interval"][1] == math.inf
     below = severity_reading(math.log(3.0), lim, [-0.2, 0.3])
     assert below["severity"] == pytest.approx(3.0) and not below["severity_at_limit"]
-    np.testing.assert_allclose(below["severity_interval"], [3 * math.exp(-0.2),
-                                                            3 * math.exp(0.3)])
+    np.testing.assert_allclose(below["severity_interval"], [3 * math.exp(-0.2), 3 * math.exp(0.3)])
     # Metrics: below the limit against the truth; every row beyond it read ">= limit".
     truth = np.log([1.0, 2.0, 4.0, 64.0, 1000.0])
     pred = np.log([1.1, 2.0, 5.0, 9.0, 8.0])
     m = severity_metrics(truth, pred, lim)
     assert m["below_limit"]["n"] == 3 and m["n_below_limit"] == 3
-    assert m["below_limit"]["mae_log"] == pytest.approx(
-        np.mean(np.abs(np.log([1.1, 1.0, 1.25]))))
+    assert m["below_limit"]["mae_log"] == pytest.approx(np.mean(np.abs(np.log([1.1, 1.0, 1.25]))))
     assert m["beyond_limit_reported"] == 1.0
     assert m["mae_log"] == pytest.approx(np.mean(np.abs(np.log([1.1, 1.0, 1.25, 1.0, 1.0]))))
 
 
 def test_a_worn_recording_scored_at_the_limit_has_no_severity_number(table):
-    tm = train_model(table, "severity", "forest", variants=("scale_free",), test_size=0.34,
-                     feature_params=FEATURES_5KHZ, n_estimators=30)
+    tm = train_model(
+        table,
+        "severity",
+        "forest",
+        variants=("scale_free",),
+        test_size=0.34,
+        feature_params=FEATURES_5KHZ,
+        n_estimators=30,
+    )
     # Without the manifest's value the limit is bracketed by the labels: the smallest
     # factor of a beyond-limit row (64 in this table, whose limit is 8).
     assert tm.metadata["limit_factor"] == 64.0
-    tm = train_model(table, "severity", "forest", variants=("scale_free",), test_size=0.34,
-                     feature_params=FEATURES_5KHZ, n_estimators=30, limit_factor=8.0)
+    tm = train_model(
+        table,
+        "severity",
+        "forest",
+        variants=("scale_free",),
+        test_size=0.34,
+        feature_params=FEATURES_5KHZ,
+        n_estimators=30,
+        limit_factor=8.0,
+    )
     assert tm.metadata["limit_factor"] == 8.0
     import tempfile
     from pathlib import Path
@@ -139,8 +174,12 @@ def test_a_worn_recording_scored_at_the_limit_has_no_severity_number(table):
     with tempfile.TemporaryDirectory() as tmp:
         bundle = load_bundle(tm.save(Path(tmp) / "sev.zip"))
     worn = table[(table["wear_factor"] == 64.0) & (table["unit_id"] == 0)].iloc[0]
-    res = score_recording(bundle, {c: worn[c] for c in ("P1_x", "P4_y", "P7_z")}, 5000.0,
-                          shaft_hz=worn["omega"] / (2 * math.pi))
+    res = score_recording(
+        bundle,
+        {c: worn[c] for c in ("P1_x", "P4_y", "P7_z")},
+        5000.0,
+        shaft_hz=worn["omega"] / (2 * math.pi),
+    )
     # Trained on log factors capped at log 8: a factor-64 recording is predicted at (or
     # near) the cap. Whatever the number, it is reported as the rule says.
     if res["severity_at_limit"]:

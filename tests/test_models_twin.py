@@ -28,8 +28,10 @@ from simulate.dataset.plan import draw_unit, make_plan, resolve_grades
 from simulate.dataset.synth import ChannelSynth, channel_rows
 from simulate.parameters import geometry_residual
 
-REALDATA = Path(os.environ.get("PUMPWEAR_REALDATA")
-                or Path(__file__).resolve().parents[2] / "shared" / "realdata")
+REALDATA = Path(
+    os.environ.get("PUMPWEAR_REALDATA")
+    or Path(__file__).resolve().parents[2] / "shared" / "realdata"
+)
 CH7 = simulate.DEFAULT_CHANNELS
 CH3 = ("P1_x", "P4_y", "P7_z")
 FS, DUR, TOP = 10000.0, 0.5, 196
@@ -44,8 +46,7 @@ def unit_params(seed: int, tolerance: float = 0.02) -> simulate.PumpParameters:
     return draw_unit(build_config(raw), 0)
 
 
-def recording(params, op, f, phi, snr, *, course="real", channels=CH7, seed=0, fs=FS,
-              duration=DUR):
+def recording(params, op, f, phi, snr, *, course="real", channels=CH7, seed=0, fs=FS, duration=DUR):
     """Acceleration [m/s^2] of ``params`` at ``op`` with wear ``f``, as the generator makes it."""
     omega, p1, dp = op
     p = simulate.swash_plate_wear(params.replace(omega=omega, p1=p1, dp=dp), f)
@@ -58,8 +59,7 @@ def recording(params, op, f, phi, snr, *, course="real", channels=CH7, seed=0, f
         rms = np.sqrt(0.5 * np.sum(np.abs(A[1:]) ** 2, axis=0))
         noise = np.random.default_rng(seed).standard_normal(x.shape)
         x = x + (noise * rms * 10 ** (-snr / 20)).astype(np.float32)
-    return {"channels": {c: x[:, i] for i, c in enumerate(channels)}, "fs": fs,
-            "name": f"f={f:g}"}
+    return {"channels": {c: x[:, i] for i, c in enumerate(channels)}, "fs": fs, "name": f"f={f:g}"}
 
 
 @pytest.fixture(scope="module")
@@ -89,8 +89,9 @@ def test_unit_map_keeps_bearing_positions_consistent():
     p = unit.params(u)
     assert geometry_residual(p) < 1e-15  # L_Cj follow L_Fj and L_CF
     assert p.delivery_start < 0  # log|x|, the sign kept
-    np.testing.assert_allclose([getattr(p, n) for n in unit.names],
-                               [v for v in unit.values(u).values()], rtol=1e-15)
+    np.testing.assert_allclose(
+        [getattr(p, n) for n in unit.names], [v for v in unit.values(u).values()], rtol=1e-15
+    )
     with pytest.raises(ValueError, match="per recording"):
         UnitMap(nominal, ("p1",))
     with pytest.raises(ValueError, match="derived"):
@@ -104,6 +105,7 @@ def test_jacobian_matches_differences_of_the_whole_model(truth):
     fwd = Forward(unit, unit.u0, CH7, orders, ("real",))
     beta = np.array([1.0, 6.4e6, 0.55e6])
     J = fwd.jacobian(155.0, 3.0, "real", beta)
+
     def central(j, h):
         e = np.zeros(len(unit.names))
         e[j] = h
@@ -111,8 +113,17 @@ def test_jacobian_matches_differences_of_the_whole_model(truth):
         lo = Forward(unit, unit.u0 - e, CH7, orders, ("real",)).basis(155.0, 3.0, "real")[0]
         return (hi - lo) @ beta / (2 * h)
 
-    for name in ("M_F", "K_Hz", "delta_0", "L_CF", "L_F1", "A", "ramp_width",
-                 "delivery_start", "I_Cz"):
+    for name in (
+        "M_F",
+        "K_Hz",
+        "delta_0",
+        "L_CF",
+        "L_F1",
+        "A",
+        "ramp_width",
+        "delivery_start",
+        "I_Cz",
+    ):
         j = unit.names.index(name)
         # Richardson-extrapolated central differences of the whole model (steps 1e-4, 5e-5):
         # truncation ~(k x h)^4 (x h the step in radians for delivery_start, k <= 196:
@@ -156,9 +167,15 @@ def test_start_angle_and_load_by_projection(truth):
 # ---------------------------------------------------------------------- calibration --
 def test_calibrated_unit_predicts_a_held_out_operating_point(truth, twin7):
     """Noiseless: the twin's prediction at OP_B is far closer than the wear effect f 1 -> 2."""
+
     def coefficients(params, f):
-        data = order_data(as_signals(recording(params, OP_B, f, 0.9, math.inf)), CH7, 7, TOP,
-                          shaft_hz=OP_B[0] / (2 * math.pi))
+        data = order_data(
+            as_signals(recording(params, OP_B, f, 0.9, math.inf)),
+            CH7,
+            7,
+            TOP,
+            shaft_hz=OP_B[0] / (2 * math.pi),
+        )
         return data
 
     measured = coefficients(truth, 1.0)
@@ -212,8 +229,10 @@ def test_noiseless_identification_at_another_operating_point(truth, twin7):
 
     # The inversion itself: the twin given the unit's true parameters reads f within 2 %.
     exact = dataclasses.replace(
-        twin7, mean=np.log(np.abs([getattr(truth, n) for n in twin7.free])),
-        log_gains=np.zeros(len(twin7.channels)))
+        twin7,
+        mean=np.log(np.abs([getattr(truth, n) for n in twin7.free])),
+        log_gains=np.zeros(len(twin7.channels)),
+    )
     for f in (1.0, 1.5, 3.0, 6.0):
         est = exact.identify(recording(truth, OP_B, f, 2.9, math.inf, course="theoretical"))
         assert abs(math.log(est.factor / f)) < 0.02, f
@@ -260,13 +279,17 @@ def test_real_recordings_of_other_machines_are_inconsistent(twin3):
 
     recs = []
     for path in sorted((REALDATA / "centrifugal_pump_cavitation").glob("*.gz")):
-        recs.append(read_recording(path, channel_map={"P1_x": "ch0", "P4_y": "ch1",
-                                                      "P7_z": "ch2"}))
+        recs.append(read_recording(path, channel_map={"P1_x": "ch0", "P4_y": "ch1", "P7_z": "ch2"}))
     for path in sorted((REALDATA / "cwru_bearing_npz").glob("*DE12*.gz")):
         z = np.load(io.BytesIO(gzip.decompress(path.read_bytes())))
         g = 9.80665
-        recs.append({"channels": {"P1_x": z["DE"] * g, "P4_y": z["FE"] * g,
-                                  "P7_z": z["DE"] * g}, "fs": 12000.0, "name": path.name})
+        recs.append(
+            {
+                "channels": {"P1_x": z["DE"] * g, "P4_y": z["FE"] * g, "P7_z": z["DE"] * g},
+                "fs": 12000.0,
+                "name": path.name,
+            }
+        )
     assert len(recs) >= 10
     for rec in recs:
         est = twin3.identify(rec)
@@ -305,8 +328,7 @@ def test_save_load_round_trip_and_tampered_files(truth, twin3, tmp_path):
     path = twin3.save(tmp_path / "twin.zip")
     back = load_twin(path)
     assert isinstance(back, Twin)
-    for name in ("mean", "prior_sd", "log_gains", "covariance", "singular_values",
-                 "directions"):
+    for name in ("mean", "prior_sd", "log_gains", "covariance", "singular_values", "directions"):
         np.testing.assert_array_equal(getattr(back, name), getattr(twin3, name))
     assert back.params == twin3.params and back.grades == twin3.grades
     assert back.free == twin3.free and back.chi2 == twin3.chi2
@@ -358,8 +380,9 @@ def test_generator_config_draws_units_from_the_posterior(twin3):
     assert gen.channels == CH3 and gen.pump == twin3.params
     assert [g.name for g in gen.explicit_grades()] == [g.name for g in twin3.grades]
     J = len(twin3.free)
-    logs = np.array([[math.log(abs(getattr(draw_unit(gen, u), n))) for n in twin3.free]
-                     for u in range(40)])
+    logs = np.array(
+        [[math.log(abs(getattr(draw_unit(gen, u), n))) for n in twin3.free] for u in range(40)]
+    )
     sd = np.sqrt(np.diag(twin3.covariance)[:J])
     z = (logs.mean(axis=0) - twin3.mean) / (sd / math.sqrt(40))
     assert np.abs(z).max() < 5  # the draws centre on the twin (5 SE of 40 draws)
@@ -369,8 +392,7 @@ def test_generator_config_draws_units_from_the_posterior(twin3):
     plan = make_plan(gen)
     assert plan.limit["limit_factor"] == twin3.limit_factor
     # with no posterior the draws are those of before (the tolerance): bit-identical
-    assert draw_unit(cfg, 0) == draw_unit(load_config().with_overrides(recordings_per_grade=1),
-                                          0)
+    assert draw_unit(cfg, 0) == draw_unit(load_config().with_overrides(recordings_per_grade=1), 0)
 
 
 def test_posterior_key_is_validated():
@@ -385,6 +407,8 @@ def test_posterior_key_is_validated():
         raw["units"] = dict(load_config().raw["units"], posterior=post)
         with pytest.raises(ConfigError, match=msg):
             build_config(raw)
-    raw["units"] = dict(load_config().raw["units"], posterior={
-        "names": ["M_F"], "mean": [math.log(13.0)], "covariance": [[0.0]]})
+    raw["units"] = dict(
+        load_config().raw["units"],
+        posterior={"names": ["M_F"], "mean": [math.log(13.0)], "covariance": [[0.0]]},
+    )
     assert draw_unit(build_config(raw), 0).M_F == pytest.approx(13.0, rel=1e-12)

@@ -20,7 +20,7 @@ import pytest
 
 from features.readers import FORMATS, write_recording
 from pipelines import evaluate, generate, score, train
-from pipelines._cli import run
+from pipelines.cli import run
 
 REALDATA = Path(__file__).resolve().parents[2] / "shared" / "realdata"
 CHANNELS = ["P1_x", "P2_x", "P3_x", "P4_y", "P5_y", "P6_y", "P7_z"]
@@ -61,8 +61,24 @@ def work(tmp_path_factory):
         ("cnn", "cnn", "grade", ["--variants", "plain", "--max-epochs", "2"]),
     ]:
         out = root / f"{name}.zip"
-        assert cli(train, ["--data", root / "data", "--model", kind, "--target", target,
-                           "--out", out, "--quiet", *extra]) == 0  # fmt: skip
+        assert (
+            cli(
+                train,
+                [
+                    "--data",
+                    root / "data",
+                    "--model",
+                    kind,
+                    "--target",
+                    target,
+                    "--out",
+                    out,
+                    "--quiet",
+                    *extra,
+                ],
+            )
+            == 0
+        )
         models[name] = out
     return root, models
 
@@ -71,8 +87,9 @@ def test_every_kind_trains_evaluates_and_writes_its_report(work):
     root, models = work
     for name, path in models.items():
         rep = root / f"report_{name}"
-        assert cli(evaluate, ["--model", path, "--data", root / "data", "--out", rep,
-                              "--quiet"]) == 0  # fmt: skip
+        assert (
+            cli(evaluate, ["--model", path, "--data", root / "data", "--out", rep, "--quiet"]) == 0
+        )
         metrics = json.loads((rep / "metrics.json").read_text())
         assert "held-out part of the training split" in metrics["which"]
         # the split holds out whole units: 1 of 4 units x 4 grades x 2 recordings
@@ -81,10 +98,10 @@ def test_every_kind_trains_evaluates_and_writes_its_report(work):
         assert metrics["dataset"]["identity"] in text
         for fig in metrics["figures"]:
             assert (rep / fig).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-        expected = {"severity": {"detectability.png", "severity.png"},
-                    "limit": {"confusion.png", "detectability.png", "reliability.png",
-                              "roc.png"}}.get(name, {"confusion.png", "detectability.png",
-                                                     "reliability.png"})  # fmt: skip
+        expected = {
+            "severity": {"detectability.png", "severity.png"},
+            "limit": {"confusion.png", "detectability.png", "reliability.png", "roc.png"},
+        }.get(name, {"confusion.png", "detectability.png", "reliability.png"})
         assert set(metrics["figures"]) == expected
 
 
@@ -99,8 +116,15 @@ def _write_all_formats(rec: pd.Series, folder: Path) -> list[Path]:
     channels = {c: np.asarray(rec[c], dtype=np.float32).astype(float) for c in CHANNELS}
     paths = []
     for fmt in FORMATS:
-        suffix = {"csv": "csv", "parquet": "parquet", "wav": "wav", "mat": "mat", "npz": "npz",
-                  "tdms": "tdms", "uff": "uff"}[fmt]
+        suffix = {
+            "csv": "csv",
+            "parquet": "parquet",
+            "wav": "wav",
+            "mat": "mat",
+            "npz": "npz",
+            "tdms": "tdms",
+            "uff": "uff",
+        }[fmt]
         paths.append(write_recording(folder / f"rec.{suffix}", channels, fs=float(rec.fs)))
     paths.append(write_recording(folder / "rec.csv.gz", channels, fs=float(rec.fs)))
     paths.append(write_recording(folder / "rec.npz.gz", channels, fs=float(rec.fs)))
@@ -112,23 +136,45 @@ def test_the_same_recording_scores_the_same_in_every_format(work, tmp_path, caps
     rows = _held_out_rows(root, models["grade"])
     worn = rows[rows.grade_index == 3].iloc[0]
     paths = _write_all_formats(worn, tmp_path)
-    args = ["--model", models["grade"], "--model", models["limit"], "--model",
-            models["severity"], "--json", *paths]  # fmt: skip
+    args = [
+        "--model",
+        models["grade"],
+        "--model",
+        models["limit"],
+        "--model",
+        models["severity"],
+        "--json",
+        *paths,
+    ]
     capsys.readouterr()
     assert cli(score, args) == 0
     results = json.loads(capsys.readouterr().out)
     assert [r["file"] for r in results] == [str(p) for p in paths]
     ref = results[0]
-    for key in ("file", "grade", "grade_probability", "severity", "beyond_limit",
-                "beyond_limit_probability", "ood_score", "ood", "shaft_hz", "feature_variant",
-                "warnings", "error"):  # fmt: skip
+    for key in (
+        "file",
+        "grade",
+        "grade_probability",
+        "severity",
+        "beyond_limit",
+        "beyond_limit_probability",
+        "ood_score",
+        "ood",
+        "shaft_hz",
+        "feature_variant",
+        "warnings",
+        "error",
+    ):
         assert key in ref
     assert ref["error"] is None and ref["feature_variant"] == "scale_free"
     assert any("scale-free" in w for w in ref["warnings"])
     for r in results[1:]:
         assert r["error"] is None, r
-        assert (r["grade"], r["beyond_limit"], r["ood"]) == (ref["grade"], ref["beyond_limit"],
-                                                             ref["ood"])  # fmt: skip
+        assert (r["grade"], r["beyond_limit"], r["ood"]) == (
+            ref["grade"],
+            ref["beyond_limit"],
+            ref["ood"],
+        )
         # Every format stores the float32 samples exactly except UFF (12 significant digits),
         # so probabilities and the speed estimate agree to far better than 1e-6.
         for key in ("grade_probability", "beyond_limit_probability", "severity", "shaft_hz"):
@@ -157,8 +203,10 @@ def test_table_output_is_one_line_per_recording(work, tmp_path, capsys):
     rows = _held_out_rows(root, models["grade"])
     paths = _write_all_formats(rows.iloc[0], tmp_path)[:2]
     capsys.readouterr()
-    assert cli(score, ["--model", models["grade"], "--rpm", rows.iloc[0].omega * 30 / np.pi,
-                       *paths]) == 0  # fmt: skip
+    assert (
+        cli(score, ["--model", models["grade"], "--rpm", rows.iloc[0].omega * 30 / np.pi, *paths])
+        == 0
+    )
     lines = [ln for ln in capsys.readouterr().out.splitlines() if not ln.startswith("    ")]
     assert len(lines) == 1 + len(paths)
     assert "(given)" in lines[1]
@@ -253,10 +301,19 @@ def test_bad_model_file_exits_2_with_one_line(work, tmp_path, capsys, damage):
 
 def test_user_errors_from_a_subprocess_have_no_traceback(work, tmp_path):
     root, models = work
-    for args in (["pipelines.score", "--model", str(tmp_path / "none.zip"), "x.csv"],
-                 ["pipelines.train", "--data", str(tmp_path / "nodata"), "--out", "m.zip"],
-                 ["pipelines.evaluate", "--model", str(models["grade"]), "--data",
-                  str(tmp_path / "nodata"), "--out", str(tmp_path / "r")]):  # fmt: skip
+    for args in (
+        ["pipelines.score", "--model", str(tmp_path / "none.zip"), "x.csv"],
+        ["pipelines.train", "--data", str(tmp_path / "nodata"), "--out", "m.zip"],
+        [
+            "pipelines.evaluate",
+            "--model",
+            str(models["grade"]),
+            "--data",
+            str(tmp_path / "nodata"),
+            "--out",
+            str(tmp_path / "r"),
+        ],
+    ):
         proc = subprocess.run([sys.executable, "-m", *args], capture_output=True, text=True)
         assert proc.returncode == 2, args
         assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
@@ -271,20 +328,54 @@ def three_channel_model(tmp_path_factory):
     gen = ["--config", cfg, "--out", root / "data", "--quiet", "--workers", "1"]
     assert cli(generate, gen) == 0
     model = root / "grade3.zip"
-    assert cli(train, ["--data", root / "data", "--model", "forest", "--target", "grade",
-                       "--out", model, "--quiet"]) == 0  # fmt: skip
+    assert (
+        cli(
+            train,
+            [
+                "--data",
+                root / "data",
+                "--model",
+                "forest",
+                "--target",
+                "grade",
+                "--out",
+                model,
+                "--quiet",
+            ],
+        )
+        == 0
+    )
     return model
 
 
 @pytest.mark.realdata
-@pytest.mark.parametrize("folder, extra", [
-    ("centrifugal_pump_cavitation", ["--channel", "P1_x=ch0", "--channel", "P4_y=ch1",
-                                     "--channel", "P7_z=ch2"]),
-    ("cwru_bearing_npz", ["--fs", "12000", "--units", "g", "--channel", "P1_x=DE",
-                          "--channel", "P4_y=FE", "--channel", "P7_z=DE_copy"]),
-])  # fmt: skip
-def test_real_recordings_of_other_machines_get_no_confident_grade(three_channel_model, tmp_path,
-                                                                  capsys, folder, extra):
+@pytest.mark.parametrize(
+    "folder, extra",
+    [
+        (
+            "centrifugal_pump_cavitation",
+            ["--channel", "P1_x=ch0", "--channel", "P4_y=ch1", "--channel", "P7_z=ch2"],
+        ),
+        (
+            "cwru_bearing_npz",
+            [
+                "--fs",
+                "12000",
+                "--units",
+                "g",
+                "--channel",
+                "P1_x=DE",
+                "--channel",
+                "P4_y=FE",
+                "--channel",
+                "P7_z=DE_copy",
+            ],
+        ),
+    ],
+)
+def test_real_recordings_of_other_machines_get_no_confident_grade(
+    three_channel_model, tmp_path, capsys, folder, extra
+):
     files = sorted((REALDATA / folder).glob("*.gz"))
     if folder == "cwru_bearing_npz":
         # CWRU files have DE and FE (and sometimes BA): give the third channel a column of its
@@ -328,8 +419,9 @@ def test_a_recording_without_the_model_channels_fails_the_command(work, tmp_path
     root, models = work
     rec = _held_out_rows(root, models["grade"]).iloc[0]
     good = _write_all_formats(rec, tmp_path)[0]
-    one = write_recording(tmp_path / "one.wav", {"P1_x": np.asarray(rec["P1_x"], float)},
-                          fs=float(rec.fs))
+    one = write_recording(
+        tmp_path / "one.wav", {"P1_x": np.asarray(rec["P1_x"], float)}, fs=float(rec.fs)
+    )
     capsys.readouterr()
     assert cli(score, ["--model", models["grade"], "--json", good, one]) == 2
     out = capsys.readouterr()
@@ -367,8 +459,9 @@ def test_score_out_must_not_be_an_input_nor_in_a_missing_folder(work, tmp_path, 
     assert ".tmp" not in err.err
 
 
-def test_a_memory_error_or_a_cap_fails_that_file_and_the_others_are_scored(work, tmp_path,
-                                                                          capsys, monkeypatch):
+def test_a_memory_error_or_a_cap_fails_that_file_and_the_others_are_scored(
+    work, tmp_path, capsys, monkeypatch
+):
     # A MemoryError used to end the command with a traceback and no result at all.
     root, models = work
     good = _write_all_formats(_held_out_rows(root, models["grade"]).iloc[0], tmp_path)[0]

@@ -39,8 +39,15 @@ needs_realdata = pytest.mark.realdata  # conftest: skipped where absent, failed 
 FS = 20000.0  # [Hz], the dataset default
 N = 2000
 SHAFT_HZ = 157.0 / (2 * np.pi)  # [Hz]
-SUFFIX = {"csv": "csv", "parquet": "parquet", "wav": "wav", "mat": "mat", "npz": "npz",
-          "tdms": "tdms", "uff": "uff"}
+SUFFIX = {
+    "csv": "csv",
+    "parquet": "parquet",
+    "wav": "wav",
+    "mat": "mat",
+    "npz": "npz",
+    "tdms": "tdms",
+    "uff": "uff",
+}
 
 
 def _signals(seed: int = 0) -> dict[str, np.ndarray]:
@@ -48,8 +55,10 @@ def _signals(seed: int = 0) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
     t = np.arange(N) / FS
     line = np.sin(2 * np.pi * 7 * SHAFT_HZ * t)
-    return {"P1_x": 0.0138 * line + 1e-3 * rng.standard_normal(N),
-            "P7_z": 0.0102 * np.cos(2 * np.pi * 14 * SHAFT_HZ * t) + 1e-3 * rng.standard_normal(N)}
+    return {
+        "P1_x": 0.0138 * line + 1e-3 * rng.standard_normal(N),
+        "P7_z": 0.0102 * np.cos(2 * np.pi * 14 * SHAFT_HZ * t) + 1e-3 * rng.standard_normal(N),
+    }
 
 
 def _expected(fmt: str, values: np.ndarray) -> tuple[np.ndarray, float]:
@@ -94,8 +103,7 @@ def test_round_trip_every_format(tmp_path, fmt, gz):
 def test_round_trip_keeps_tachometer_and_time_offset(tmp_path, fmt, gz):
     # WAV, MAT and NPZ used to drop the time offset silently (read back as 0).
     fs = 10000.0
-    rec = Recording(channels=_signals(1), fs=fs, tachometer=_tacho(fs, N, 50.0),
-                    time_offset=0.25)
+    rec = Recording(channels=_signals(1), fs=fs, tachometer=_tacho(fs, N, 50.0), time_offset=0.25)
     back = read_recording(write_recording(tmp_path / f"r.{SUFFIX[fmt]}{gz}", rec))
     assert back.names == rec.names and back.fs == fs
     np.testing.assert_array_equal(back.tachometer, rec.tachometer)  # 0/5 V: exact everywhere
@@ -152,8 +160,14 @@ def test_csv_writer_layout(tmp_path):
 # --------------------------------------------------------------------------------------
 
 
-def _table_text(delim: str, *, header: str | None, comments: str = "", decimal: str = ".",
-                time: str | None = "time") -> str:
+def _table_text(
+    delim: str,
+    *,
+    header: str | None,
+    comments: str = "",
+    decimal: str = ".",
+    time: str | None = "time",
+) -> str:
     chans = _signals()
     t = np.arange(N) / FS
     lines = [comments] if comments else []
@@ -165,12 +179,14 @@ def _table_text(delim: str, *, header: str | None, comments: str = "", decimal: 
     return "\n".join(lines) + "\n"
 
 
-@pytest.mark.parametrize(("delim", "decimal"), [(",", "."), ("\t", "."), (";", "."),
-                                                (";", ","), (" ", ".")])
+@pytest.mark.parametrize(
+    ("delim", "decimal"), [(",", "."), ("\t", "."), (";", "."), (";", ","), (" ", ".")]
+)
 def test_csv_delimiters_and_decimal_comma(tmp_path, delim, decimal):
     path = tmp_path / "r.txt"
-    path.write_text(_table_text(delim, header=delim.join(["time", "P1_x", "P7_z"]),
-                                decimal=decimal))
+    path.write_text(
+        _table_text(delim, header=delim.join(["time", "P1_x", "P7_z"]), decimal=decimal)
+    )
     rec = read_recording(path)
     assert rec.names == ("P1_x", "P7_z") and rec.fs == FS
     np.testing.assert_array_equal(rec.channels["P1_x"], _signals()["P1_x"])  # repr: exact
@@ -233,10 +249,13 @@ def test_tdms_unit_labels_and_non_acceleration_channel(tmp_path):
     x = np.linspace(-1.0, 1.0, 100)
     props = {"wf_increment": 1 / 6400, "wf_start_offset": 0.0}
     with TdmsWriter(path) as writer:
-        writer.write_segment([
-            ChannelObject("rig", "acc 1", x, properties={**props, "unit_string": "g"}),
-            ChannelObject("rig", "mic", x, properties={**props, "unit_string": "Pa"}),
-            ChannelObject("rig", "Tacho", x, properties={**props, "unit_string": "V"})])
+        writer.write_segment(
+            [
+                ChannelObject("rig", "acc 1", x, properties={**props, "unit_string": "g"}),
+                ChannelObject("rig", "mic", x, properties={**props, "unit_string": "Pa"}),
+                ChannelObject("rig", "Tacho", x, properties={**props, "unit_string": "V"}),
+            ]
+        )
     rec = read_recording(path)
     assert rec.names == ("acc1",) and rec.fs == 6400.0 and rec.units == "g"
     np.testing.assert_allclose(rec.channels["acc1"], x * STANDARD_GRAVITY, rtol=1e-15)
@@ -248,14 +267,19 @@ def test_tdms_unit_labels_and_non_acceleration_channel(tmp_path):
 
 def test_channel_map_and_selection(tmp_path):
     path = tmp_path / "r.dat"
-    path.write_text("Time [s]\tch 0\tch 1\tP3_x\n" + "".join(
-        f"{i / 100!r}\t{i}\t{-i}\t{2 * i}\n" for i in range(50)))
+    path.write_text(
+        "Time [s]\tch 0\tch 1\tP3_x\n"
+        + "".join(f"{i / 100!r}\t{i}\t{-i}\t{2 * i}\n" for i in range(50))
+    )
     rec = read_recording(path, channel_map={"P1_x": "ch 0", "P2_x": "ch1"})
     assert rec.names == ("P1_x", "P2_x", "P3_x") and rec.fs == 100.0
     np.testing.assert_array_equal(rec.channels["P2_x"], -np.arange(50.0))
     assert read_recording(path, channels=["P3_x", "ch0"]).names == ("P3_x", "ch0")
-    with pytest.raises(RecordingError, match=r"'ch 7' \(for P1_x\) is not in the file; "
-                                             r"available columns: ch0, ch1, P3_x"):
+    with pytest.raises(
+        RecordingError,
+        match=r"'ch 7' \(for P1_x\) is not in the file; "
+        r"available columns: ch0, ch1, P3_x",
+    ):
         read_recording(path, channel_map={"P1_x": "ch 7"})
     with pytest.raises(RecordingError, match="both a column of the file and mapped"):
         read_recording(path, channel_map={"P3_x": "ch0"})
@@ -271,8 +295,10 @@ def test_channel_map_and_selection(tmp_path):
 def test_tachometer_column_and_shaft_speed(tmp_path):
     fs, n = 20000.0, 40000  # 2 s: 49 revolutions at 24.99 Hz
     path = tmp_path / "t.csv"
-    path.write_text("time,P1_x,Keyphasor\n" + "".join(
-        f"{i / fs!r},0.0,{float(k)!r}\n" for i, k in enumerate(_tacho(fs, n, SHAFT_HZ))))
+    path.write_text(
+        "time,P1_x,Keyphasor\n"
+        + "".join(f"{i / fs!r},0.0,{float(k)!r}\n" for i, k in enumerate(_tacho(fs, n, SHAFT_HZ)))
+    )
     rec = read_recording(path, units="g")
     assert rec.names == ("P1_x",) and rec.tachometer.max() == 5.0  # not scaled by g
     # sharp 0 -> 5 V edges: each crossing estimate is off the true edge by an amount in an
@@ -303,8 +329,12 @@ def test_shaft_hz_from_a_noisy_sine_and_pulses_per_rev():
 
 def test_parquet_dataset_layout_and_row(tmp_path):
     chans = _signals()
-    rows = {"recording_id": ["a", "b"], "fs": [FS, FS], "omega": [157.0, 150.0],
-            "P1_x": [chans["P1_x"].astype(np.float32), chans["P7_z"].astype(np.float32)]}
+    rows = {
+        "recording_id": ["a", "b"],
+        "fs": [FS, FS],
+        "omega": [157.0, 150.0],
+        "P1_x": [chans["P1_x"].astype(np.float32), chans["P7_z"].astype(np.float32)],
+    }
     path = tmp_path / "part-00000.parquet"
     pq.write_table(pa.table(rows), path)
     rec = read_recording(path)
@@ -360,8 +390,10 @@ def test_quoted_utf16_csv_and_pandas_parquet(tmp_path):
 
 def test_mat_v5_and_v73_cwru_style(tmp_path):
     de, fe = _signals()["P1_x"], _signals()["P7_z"]
-    scipy.io.savemat(tmp_path / "105.mat", {"X105_DE_time": de[:, None],
-                                            "X105_FE_time": fe[:, None], "X105RPM": 1797.0})
+    scipy.io.savemat(
+        tmp_path / "105.mat",
+        {"X105_DE_time": de[:, None], "X105_FE_time": fe[:, None], "X105RPM": 1797.0},
+    )
     path73 = tmp_path / "v73.mat"
     with h5py.File(path73, "w", userblock_size=512) as h5:
         h5["X105_DE_time"] = de[None, :]  # MATLAB's (N, 1) column, transposed by HDF5
@@ -408,7 +440,7 @@ CWRU_TABLE = {  # name: (fs [Hz], samples, channels, DE std [g] as printed)
 def _half_unit(printed: str) -> float:
     """Half a unit of the last printed digit, plus a hair for the float computation."""
     decimals = len(printed.split(".")[1]) if "." in printed else 0
-    return 0.5 * 10.0 ** -decimals + 1e-9
+    return 0.5 * 10.0**-decimals + 1e-9
 
 
 @needs_realdata
@@ -424,8 +456,9 @@ def test_centrifugal_pump_recordings():
         assert rec.warnings == () and rec.tachometer is None
         name = path.name.removesuffix(".dat.gz")
         if name in CENTRIFUGAL_STD:  # independent numbers: np.loadtxt by the data's curator
-            for (ch, values), printed in zip(rec.channels.items(), CENTRIFUGAL_STD[name].split(),
-                                             strict=True):
+            for (ch, values), printed in zip(
+                rec.channels.items(), CENTRIFUGAL_STD[name].split(), strict=True
+            ):
                 assert abs(values.std() - float(printed)) <= _half_unit(printed), (name, ch)
 
 
@@ -469,7 +502,8 @@ def _cut(fraction: float):
         good = path.with_name("good" + "".join(path.suffixes))
         data = write_recording(good, _signals(), FS).read_bytes()
         good.unlink()
-        path.write_bytes(data[:int(len(data) * fraction)])
+        path.write_bytes(data[: int(len(data) * fraction)])
+
     return make
 
 
@@ -501,23 +535,32 @@ BAD = {
     "cut.tdms": (_cut(0.9), "truncated TDMS file"),
     "cut.uff": (_cut(0.75), "truncated UFF file"),
     "cut.csv": (_cut(0.5), "truncated file?"),
-    "nan.csv": (_text("time,a,b\n0,1,2\n0.1,3,nan\n0.2,4,5\n"),
-                "column 'b' has a NaN sample at index 1"),
-    "inf.npz": (_npz(a=np.array([1.0, 2.0, np.inf]), fs=10.0),
-                "column 'a' has an infinite sample at index 2"),
+    "nan.csv": (
+        _text("time,a,b\n0,1,2\n0.1,3,nan\n0.2,4,5\n"),
+        "column 'b' has a NaN sample at index 1",
+    ),
+    "inf.npz": (
+        _npz(a=np.array([1.0, 2.0, np.inf]), fs=10.0),
+        "column 'a' has an infinite sample at index 2",
+    ),
     "text.csv": (_text("time,a,label\n0,1,x\n0.1,2,y\n"), "column 'label' is not numeric"),
-    "mixed.csv": (_text("time,a\n0,1\n0.1,oops\n0.2,3\n"),
-                  "column 'a' is not numeric (line 3: 'oops')"),
+    "mixed.csv": (
+        _text("time,a\n0,1\n0.1,oops\n0.2,3\n"),
+        "column 'a' is not numeric (line 3: 'oops')",
+    ),
     "one.csv": (_text("time,a\n0,1\n"), "a single sample"),
-    "lengths.npz": (_npz(a=np.zeros(10), b=np.zeros(9), fs=10.0),
-                    "different lengths (a 10, b 9 samples)"),
+    "lengths.npz": (
+        _npz(a=np.zeros(10), b=np.zeros(9), fs=10.0),
+        "different lengths (a 10, b 9 samples)",
+    ),
     "ragged.csv": (_text("a,b\n1,2\n3\n4,5\n"), "line 3 has 1 fields, expected 2"),
     "badtime.csv": (_text("time,a\n0,1\n0.1,2\n0.15,3\n0.3,4\n"), "not uniform"),
     "pickled.npz": (_npz(a=np.array([{"x": 1}, 2], dtype=object)), "without pickle"),
     "onlytime.csv": (_text("time\n0\n0.1\n"), "only a time column"),
-    "strings.parquet": (lambda path: pq.write_table(pa.table({"time": [0.0, 0.1],
-                                                              "label": ["a", "b"]}), path),
-                        "column 'label' is not numeric (type string)"),
+    "strings.parquet": (
+        lambda path: pq.write_table(pa.table({"time": [0.0, 0.1], "label": ["a", "b"]}), path),
+        "column 'label' is not numeric (type string)",
+    ),
     "zerofs.npz": (_npz(a=np.zeros(4), fs=0.0), "the file's sampling rate is 0.0 Hz"),
 }
 
@@ -610,14 +653,20 @@ def test_caps_on_bytes_and_samples_are_one_line_errors(tmp_path):
     chans = _signals()  # 2 channels x 2000 samples
     for fmt in ("csv", "npz", "wav", "mat", "parquet", "tdms", "uff"):
         path = write_recording(tmp_path / f"r.{SUFFIX[fmt]}", chans, FS)
-        with pytest.raises(RecordingError, match=r"holds [\d,]+ samples, more than the limit "
-                                                 r"3,999 \(max_samples=, --max-samples\)"):
+        with pytest.raises(
+            RecordingError,
+            match=r"holds [\d,]+ samples, more than the limit "
+            r"3,999 \(max_samples=, --max-samples\)",
+        ):
             read_recording(path, max_samples=3999)
         assert read_recording(path, max_samples=4000).n_samples == N  # 2 x 2000: at the cap
     path = write_recording(tmp_path / "r.csv.gz", chans, FS)
     for cap in (1000, 10000):  # the compressed file is ~70 kB, its text ~110 kB
-        with pytest.raises(RecordingError, match=rf"r\.csv\.gz: decompresses to more than "
-                                                 rf"{cap:,} bytes, the limit"):
+        with pytest.raises(
+            RecordingError,
+            match=rf"r\.csv\.gz: decompresses to more than "
+            rf"{cap:,} bytes, the limit",
+        ):
             read_recording(path, max_bytes=cap)
     with pytest.raises(RecordingError, match=r"r\.csv: holds [\d,]+ bytes, more than the limit"):
         read_recording(tmp_path / "r.csv", max_bytes=1000)
@@ -646,9 +695,15 @@ def test_a_long_text_table_is_parsed_in_chunks_with_exact_line_errors(tmp_path, 
     for name, values in chans.items():
         np.testing.assert_array_equal(rec.channels[name], values)  # '%.17g': exact
     lines = path.read_text().splitlines()
-    for i, line, match in ((1500, "1,2", r"line 1501 has 2 fields, expected 3"),
-                           (1700, "0.1,abc,3", r"column 'P1_x' is not numeric \(line 1701: "
-                                               r"'abc'\)")):
+    for i, line, match in (
+        (1500, "1,2", r"line 1501 has 2 fields, expected 3"),
+        (
+            1700,
+            "0.1,abc,3",
+            r"column 'P1_x' is not numeric \(line 1701: "
+            r"'abc'\)",
+        ),
+    ):
         bad = lines.copy()
         bad[i] = line
         (tmp_path / "bad.csv").write_text("\n".join(bad) + "\n")

@@ -17,7 +17,7 @@ from test_models_data import tiny_table
 from models import Split, train_model
 from pipelines import generate, train
 from pipelines import simulate as simulate_cli
-from pipelines._cli import run
+from pipelines.cli import run
 
 ONE_GRADE = """
 recordings_per_grade = 2
@@ -45,16 +45,22 @@ def cli(module, args) -> int:
 def one_grade(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("one")
     (root / "one.toml").write_text(ONE_GRADE)
-    assert cli(generate, ["--config", root / "one.toml", "--out", root / "data", "--quiet",
-                          "--workers", "1"]) == 0
+    assert (
+        cli(
+            generate,
+            ["--config", root / "one.toml", "--out", root / "data", "--quiet", "--workers", "1"],
+        )
+        == 0
+    )
     return root
 
 
 @pytest.mark.parametrize("target", ["grade", "beyond_limit", "severity"])
 def test_training_on_one_class_fails_in_one_line(one_grade, capsys, target):
     out = one_grade / f"{target}.zip"
-    assert cli(train, ["--data", one_grade / "data", "--target", target, "--out", out,
-                       "--quiet"]) == 2
+    assert (
+        cli(train, ["--data", one_grade / "data", "--target", target, "--out", out, "--quiet"]) == 2
+    )
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"cannot train a {target} model: the training rows" in err
     assert not out.exists()
@@ -67,10 +73,14 @@ def test_a_held_out_part_of_one_class_is_refused_too():
     train_rows = np.flatnonzero(t["unit_id"].to_numpy() != 2)
     split = Split(train_rows, healthy_held, "group", {"unit_id": [2]}, "unit 2 held out")
     for target in ("grade", "beyond_limit", "severity"):
-        with pytest.raises(ValueError, match=f"cannot train a {target} model: the held-out rows "
-                                             r"\(1 recordings\) hold only the"):
-            train_model(t, target, "forest", split=split, feature_params={"max_order": 98},
-                        n_estimators=5)
+        with pytest.raises(
+            ValueError,
+            match=f"cannot train a {target} model: the held-out rows "
+            r"\(1 recordings\) hold only the",
+        ):
+            train_model(
+                t, target, "forest", split=split, feature_params={"max_order": 98}, n_estimators=5
+            )
 
 
 # ------------------------------------------------ 5. the user's files are never deleted --
@@ -104,8 +114,22 @@ def test_generate_refuses_a_foreign_file_with_a_part_file_name(one_grade, tmp_pa
     out.mkdir()
     data = _write_foreign(out / "part-u000-op00-c000.parquet")
     for extra in ([], ["--overwrite"]):
-        assert cli(generate, ["--config", one_grade / "one.toml", "--out", out, "--quiet",
-                              "--workers", "1", *extra]) == 2
+        assert (
+            cli(
+                generate,
+                [
+                    "--config",
+                    one_grade / "one.toml",
+                    "--out",
+                    out,
+                    "--quiet",
+                    "--workers",
+                    "1",
+                    *extra,
+                ],
+            )
+            == 2
+        )
         err = capsys.readouterr().err
         assert "part-u000-op00-c000.parquet" in err and "no manifest" in err
         assert (out / "part-u000-op00-c000.parquet").read_bytes() == data
@@ -113,15 +137,18 @@ def test_generate_refuses_a_foreign_file_with_a_part_file_name(one_grade, tmp_pa
 
 
 # ---------------------------------------------- 4. huge values are refused before planning --
-@pytest.mark.parametrize(("toml", "what"), [
-    ("recordings_per_grade = 1000000000000\n", "the dataset's recordings"),
-    ("[units]\ncount = 1000000000000\n", "'units.count'"),
-    ("harmonics = 1000000000\nfs = 1e12\n", "'harmonics'"),
-    ("duration = 1e9\n", "the samples per recording"),
-    ("fs = 1e12\n", "the samples per recording"),
-    ("duration = 400.0\nshard_size = 64\n", "the memory of one worker"),
-    ("recordings_per_grade = 1000\nduration = 20.0\n", "the dataset's size in bytes"),
-])
+@pytest.mark.parametrize(
+    ("toml", "what"),
+    [
+        ("recordings_per_grade = 1000000000000\n", "the dataset's recordings"),
+        ("[units]\ncount = 1000000000000\n", "'units.count'"),
+        ("harmonics = 1000000000\nfs = 1e12\n", "'harmonics'"),
+        ("duration = 1e9\n", "the samples per recording"),
+        ("fs = 1e12\n", "the samples per recording"),
+        ("duration = 400.0\nshard_size = 64\n", "the memory of one worker"),
+        ("recordings_per_grade = 1000\nduration = 20.0\n", "the dataset's size in bytes"),
+    ],
+)
 def test_huge_config_values_are_refused_and_nothing_is_written(tmp_path, capsys, toml, what):
     # Each used to plan for minutes, die in a MemoryError traceback, or leave an
     # "incomplete" manifest behind after failing to allocate terabytes.
@@ -143,14 +170,16 @@ def test_a_huge_recordings_per_grade_option_is_refused(tmp_path, capsys):
     assert "exceeds the limit" in capsys.readouterr().err and not out.exists()
 
 
-@pytest.mark.parametrize(("args", "message"), [
-    (["--duration", "1e7"], "more than the limit"),
-    (["--duration", "0"], "--duration must be > 0"),
-    (["--fs", "nan"], "--fs must be a positive"),
-    (["--fs", "1000"], "not below the Nyquist frequency"),
-])
-def test_simulate_refuses_bad_signal_sizes_and_leaves_no_folder(tmp_path, capsys, args,
-                                                               message):
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--duration", "1e7"], "more than the limit"),
+        (["--duration", "0"], "--duration must be > 0"),
+        (["--fs", "nan"], "--fs must be a positive"),
+        (["--fs", "1000"], "not below the Nyquist frequency"),
+    ],
+)
+def test_simulate_refuses_bad_signal_sizes_and_leaves_no_folder(tmp_path, capsys, args, message):
     out = tmp_path / "sim"
     assert cli(simulate_cli, ["--out", out, "--quiet", *args]) == 2
     err = capsys.readouterr().err
@@ -164,10 +193,14 @@ def test_a_limit_that_never_converges_is_reported_not_a_traceback(tmp_path, caps
     # pipelines.demo) then crashed formatting None with ':g'.
     from pipelines._report import format_limit
 
-    (tmp_path / "c.toml").write_text(ONE_GRADE.replace("[units]\ncount = 4", "[units]\ncount = 1")
-                                     + "[wear]\nlimit_tol = 1e-12\n")
-    assert cli(generate, ["--config", tmp_path / "c.toml", "--out", tmp_path / "d",
-                          "--workers", "1"]) == 0
+    (tmp_path / "c.toml").write_text(
+        ONE_GRADE.replace("[units]\ncount = 4", "[units]\ncount = 1")
+        + "[wear]\nlimit_tol = 1e-12\n"
+    )
+    assert (
+        cli(generate, ["--config", tmp_path / "c.toml", "--out", tmp_path / "d", "--workers", "1"])
+        == 0
+    )
     out = capsys.readouterr().out
     assert "limit_factor = none (the loop areas do not converge" in out
     from simulate.dataset import read_dataset
@@ -210,9 +243,23 @@ def test_generate_workers_exit_when_the_parent_is_killed(tmp_path):
 
     (tmp_path / "c.toml").write_text(
         "recordings_per_grade = 8\nfs = 5000.0\nduration = 1.0\nharmonics = 98\n"
-        "shard_size = 4\n[units]\ncount = 4\n[operating_points]\ncount = 2\n")
-    proc = subprocess.Popen([sys.executable, "-m", "pipelines.generate", "--config", "c.toml",
-                             "--out", "d", "--workers", "2", "--quiet"], cwd=tmp_path)
+        "shard_size = 4\n[units]\ncount = 4\n[operating_points]\ncount = 2\n"
+    )
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "pipelines.generate",
+            "--config",
+            "c.toml",
+            "--out",
+            "d",
+            "--workers",
+            "2",
+            "--quiet",
+        ],
+        cwd=tmp_path,
+    )
     workers: list[int] = []
     try:
         deadline = time.monotonic() + 60
@@ -245,9 +292,12 @@ def test_commands_run_from_a_folder_holding_package_named_folders(tmp_path):
         (tmp_path / name).mkdir()
         (tmp_path / name / "grade.zip").write_bytes(b"not a model")
     # pipelines.score imports from all four packages (models, features, simulate, pipelines)
-    proc = subprocess.run([sys.executable, "-m", "pipelines.score", "--model",
-                           "models/grade.zip", "r.csv"], cwd=tmp_path, capture_output=True,
-                          text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "pipelines.score", "--model", "models/grade.zip", "r.csv"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.startswith("pipelines.score: error: models/grade.zip: not a pumpwear")
 
@@ -260,23 +310,27 @@ def test_real_recording_tests_fail_under_ci_when_the_data_are_absent(tmp_path):
     test = "tests/test_readers.py::test_cwru_recordings_need_fs_and_match_the_table"
     env = {k: v for k, v in os.environ.items() if k != "CI" and not k.startswith("PYTEST_")}
     env["PUMPWEAR_REALDATA"] = str(tmp_path / "absent")
-    args = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "no:xdist",
-            test]
+    args = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "no:xdist", test]
     local = subprocess.run(args, cwd=root, env=env, capture_output=True, text=True)
     assert local.returncode == 0 and "1 skipped" in local.stdout, local.stdout
-    ci = subprocess.run(args, cwd=root, env=env | {"CI": "true"}, capture_output=True,
-                        text=True)
+    ci = subprocess.run(args, cwd=root, env=env | {"CI": "true"}, capture_output=True, text=True)
     assert ci.returncode == 1 and "1 error" in ci.stdout, ci.stdout
     assert "under CI=true the real-recording tests must run" in ci.stdout
 
 
 # ------------------------ 13. the declared dependencies are what the code needs ---------
 #: Import name -> distribution name, where they differ.
-_DISTRIBUTION = {"sklearn": "scikit-learn", "nptdms": "npTDMS", "tomli_w": "tomli-w",
-                 "distributed": "dask"}
+_DISTRIBUTION = {
+    "sklearn": "scikit-learn",
+    "nptdms": "npTDMS",
+    "tomli_w": "tomli-w",
+    "distributed": "dask",
+}
 #: Lowest versions that the APIs the code uses exist in: (distribution, version, evidence).
-_FLOORS = [("scikit-learn", (1, 6), r"\bvalidate_data\b|__sklearn_tags__|ensure_all_finite="),
-           ("numpy", (1, 23), r"quotechar=")]
+_FLOORS = [
+    ("scikit-learn", (1, 6), r"\bvalidate_data\b|__sklearn_tags__|ensure_all_finite="),
+    ("numpy", (1, 23), r"quotechar="),
+]
 
 
 def test_declared_dependencies_cover_the_imports_and_api_floors():

@@ -12,8 +12,21 @@ IDX = {n: i for i, n in enumerate(DOFS)}
 
 
 def test_dof_order_is_eq_14():
-    assert DOFS == ("X_F", "Y_F", "Z_F", "phi_F", "theta_F", "X_C", "Y_C", "Z_C", "phi_C",
-                    "theta_C", "Z_P", "phi_P", "theta_P")  # fmt: skip
+    assert DOFS == (
+        "X_F",
+        "Y_F",
+        "Z_F",
+        "phi_F",
+        "theta_F",
+        "X_C",
+        "Y_C",
+        "Z_C",
+        "phi_C",
+        "theta_C",
+        "Z_P",
+        "phi_P",
+        "theta_P",
+    )
 
 
 @pytest.mark.parametrize("factor", [1.0, 1e4])
@@ -40,8 +53,12 @@ def test_printed_equations_break_symmetry_only_at_the_eq10_piston_bracket():
         asym = np.abs(A - A.T) > 1e-12 * np.abs(A).max()
         pairs = {(DOFS[i], DOFS[j]) for i, j in zip(*np.nonzero(asym), strict=True)}
         # As printed, eq. (10) attaches the K_Hz/C_Hz bracket to theta_F instead of theta_P.
-        assert pairs == {("theta_C", "theta_F"), ("theta_F", "theta_C"),
-                         ("theta_C", "theta_P"), ("theta_P", "theta_C")}  # fmt: skip
+        assert pairs == {
+            ("theta_C", "theta_F"),
+            ("theta_F", "theta_C"),
+            ("theta_C", "theta_P"),
+            ("theta_P", "theta_C"),
+        }
         diff = ~np.isclose(A, getattr(S, name), rtol=1e-13, atol=0)
         changed = {(DOFS[i], DOFS[j]) for i, j in zip(*np.nonzero(diff), strict=True)}
         assert changed == set(CORRECTED_ENTRIES)
@@ -60,7 +77,8 @@ def test_corrected_eq10_entry_matches_eq13_by_symmetry():
     # The printed (theta_C, theta_F) entry holds the misplaced -k_hz on top of the other terms.
     printed = printed_matrices(p)["K"]
     assert S.K[IDX["theta_C"], IDX["theta_F"]] == pytest.approx(
-        printed[IDX["theta_C"], IDX["theta_F"]] + k_hz, rel=1e-12)
+        printed[IDX["theta_C"], IDX["theta_F"]] + k_hz, rel=1e-12
+    )
 
 
 def test_four_K_Boz_L_b_squared_kept_as_printed():
@@ -111,8 +129,9 @@ def test_point_kinematics_reproduce_the_bearing_brackets():
     """A bearing couples one physical point of shell and rotor: its bracket is u_shell - u_rotor."""
     p = PumpParameters()
     z_bearing = {1: -p.L_F1, 2: p.L_F2, 3: p.L_F3}
-    for cpl, (j, axis) in zip(bearings(p), [(1, 0), (1, 1), (2, 0), (2, 1), (3, 0), (3, 1)],
-                              strict=True):
+    for cpl, (j, axis) in zip(
+        bearings(p), [(1, 0), (1, 1), (2, 0), (2, 1), (3, 0), (3, 1)], strict=True
+    ):
         pos = (0.0, 0.0, z_bearing[j])
         shell = MeasurementPoint("s", "shell", pos).kinematics(p)[axis]
         rotor = MeasurementPoint("r", "rotor", pos).kinematics(p)[axis]

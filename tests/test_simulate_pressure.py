@@ -59,8 +59,7 @@ def test_exact_fourier_coefficients_match_a_dense_fft(course):
     m = np.arange(0, 401)
     np.testing.assert_allclose(pressure_fourier(P, m, course), c_fft[m], atol=1e-6 * P.p1)
     # Negative orders are the conjugates.
-    np.testing.assert_allclose(pressure_fourier(P, -m, course), np.conj(c_fft[m]),
-                               atol=1e-6 * P.p1)
+    np.testing.assert_allclose(pressure_fourier(P, -m, course), np.conj(c_fft[m]), atol=1e-6 * P.p1)
 
 
 @pytest.mark.parametrize("course", ["theoretical", "real"])

@@ -111,8 +111,9 @@ def test_steady_state_agrees_with_independent_time_integration(integration):
     errors = {}
     for H in (100, 200, 400):
         ss = steady_state(P, fs, dur, course=course, harmonics=H)
-        errors[H] = [_rel_rms(ss.point(p, "displacement"), td.point(p, "displacement"))
-                     for p in PTS]  # fmt: skip
+        errors[H] = [
+            _rel_rms(ss.point(p, "displacement"), td.point(p, "displacement")) for p in PTS
+        ]
     # Truncating the series is the dominant error: it must fall as harmonics grow...
     for j in range(len(PTS)):
         assert errors[100][j] > errors[200][j] > errors[400][j]
@@ -156,9 +157,10 @@ def test_wear_limit_equals_the_rigid_shoe_plate_interface():
     rigid = _rigid_interface_amplitudes(P, orders)
     errs = {}
     for factor in (1.0, 100.0, 1e4):
-        X = harmonic_amplitudes(swash_plate_wear(P, factor), orders) / np.where(orders == 0, 1, 2)[
-            :, None
-        ]
+        X = (
+            harmonic_amplitudes(swash_plate_wear(P, factor), orders)
+            / np.where(orders == 0, 1, 2)[:, None]
+        )
         e = []
         for name in ("P1", "P4", "P7"):
             pt = POINTS[name]
@@ -218,4 +220,4 @@ def test_frf_peaks_at_a_lightly_damped_mode_and_matches_the_harmonic_solve():
     X = harmonic_response(S.M, S.C + S.G, S.K, S.B[:, 2], 2 * math.pi * 500.0)
     T = POINTS["P7"].kinematics(P)[2]
     h500 = frf(P, [500.0], point="P7", axis="z", load="tilt_y", quantity="acceleration")[0]
-    assert h500 == pytest.approx(-(2 * math.pi * 500.0) ** 2 * (T @ X), rel=1e-12)
+    assert h500 == pytest.approx(-((2 * math.pi * 500.0) ** 2) * (T @ X), rel=1e-12)

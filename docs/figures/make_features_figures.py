@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 
 import simulate as s  # noqa: E402
 from features import phase_trajectory  # noqa: E402
-from simulate._util import atomic_path  # noqa: E402
+from simulate.support import atomic_path  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 FS = 20000.0
@@ -50,13 +50,17 @@ def loops_figure(sweep) -> None:
             label = f"wear x{factor:g}"
             axes[0, j].plot(tr.displacement * 1e9, tr.velocity * 1e6, style, lw=1, label=label)
             axes[1, j].plot(tr.velocity * 1e6, tr.acceleration * 1e3, style, lw=1, label=label)
-        axes[0, j].set(title=f"{pt}_{ax}: displacement-velocity", xlabel="x [nm]",
-                       ylabel="v [um/s]")
-        axes[1, j].set(title=f"{pt}_{ax}: velocity-acceleration", xlabel="v [um/s]",
-                       ylabel="a [mm/s^2]")
+        axes[0, j].set(
+            title=f"{pt}_{ax}: displacement-velocity", xlabel="x [nm]", ylabel="v [um/s]"
+        )
+        axes[1, j].set(
+            title=f"{pt}_{ax}: velocity-acceleration", xlabel="v [um/s]", ylabel="a [mm/s^2]"
+        )
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle("Phase trajectories integrated from 1 s of acceleration (one averaged "
-                 "revolution, 7 piston cycles)")
+    fig.suptitle(
+        "Phase trajectories integrated from 1 s of acceleration (one averaged "
+        "revolution, 7 piston cycles)"
+    )
     fig.tight_layout()
     save(fig, "features_loops.png")
 
@@ -86,8 +90,10 @@ def wear_figure(table) -> None:
         a.grid(True, which="both", lw=0.3)
     axes[0].set_ylabel("change from factor 1 [%]")
     axes[-1].legend(fontsize=8, loc="lower right")
-    fig.suptitle("Loop descriptors against wear (displacement-velocity plane unless noted), "
-                 "from noiseless acceleration")
+    fig.suptitle(
+        "Loop descriptors against wear (displacement-velocity plane unless noted), "
+        "from noiseless acceleration"
+    )
     fig.tight_layout()
     save(fig, "features_wear.png")
 
@@ -109,12 +115,16 @@ def integration_figure() -> None:
     axes[0].set(xlabel="t [s]", ylabel="v [um/s]", title="Time-domain integration of P7_z")
     axes[0].legend(fontsize=8)
     theta = np.arange(tr.samples_per_rev) / tr.samples_per_rev
-    ex_rev = s.steady_state(p, tr.samples_per_rev * f0, 1 / f0, t0=0.0).channel("P7", "z",
-                                                                               "velocity")
+    ex_rev = s.steady_state(p, tr.samples_per_rev * f0, 1 / f0, t0=0.0).channel(
+        "P7", "z", "velocity"
+    )
     axes[1].plot(theta, (ex_rev - ex_rev.mean()) * 1e6, lw=2, alpha=0.5, label="exact v")
     axes[1].plot(theta, tr.velocity * 1e6, lw=0.8, label="synchronous average, order domain")
-    axes[1].set(xlabel="shaft angle [rev]", ylabel="v [um/s]",
-                title="Order-domain integration (20 dB noise + offset)")
+    axes[1].set(
+        xlabel="shaft angle [rev]",
+        ylabel="v [um/s]",
+        title="Order-domain integration (20 dB noise + offset)",
+    )
     axes[1].legend(fontsize=8)
     fig.tight_layout()
     save(fig, "features_integration.png")
@@ -129,8 +139,11 @@ def print_table(table) -> None:
         for plane, k in [("xv", n) for n in SHOWN] + [("va", "area")]:
             v = table[(pt, plane, k)][idx]
             cells = [f"{x:.4g}" for x in v]
-            print(f"| {pt}_{ax} | {k}{' (v-a)' if plane == 'va' else ''} | " + " | ".join(cells)
-                  + " |")
+            print(
+                f"| {pt}_{ax} | {k}{' (v-a)' if plane == 'va' else ''} | "
+                + " | ".join(cells)
+                + " |"
+            )
 
 
 def main() -> None:

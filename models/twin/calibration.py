@@ -37,18 +37,29 @@ CALIBRATION_CHI2_WARNING = 2.0
 
 
 def _check_tolerance(value: float, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not (
-            math.isfinite(value) and 0 < value < 0.5):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or not (math.isfinite(value) and 0 < value < 0.5)
+    ):
         raise ValueError(f"{what} must be a relative tolerance in (0, 0.5), got {value!r}")
     return float(value)
 
 
-def calibrate(recordings: Any, params: PumpParameters | None = None, *,
-              tolerance: float = 0.02, free: Sequence[str] | None = None,
-              channels: Sequence[str] | None = None, grades: Any = None,
-              gains: bool = True, model_error: float = DEFAULT_MODEL_ERROR,
-              max_order: int = DEFAULT_MAX_ORDER, courses: Sequence[str] = COURSES,
-              shape_tolerance: float | None = DEFAULT_SHAPE_TOLERANCE) -> Twin:
+def calibrate(
+    recordings: Any,
+    params: PumpParameters | None = None,
+    *,
+    tolerance: float = 0.02,
+    free: Sequence[str] | None = None,
+    channels: Sequence[str] | None = None,
+    grades: Any = None,
+    gains: bool = True,
+    model_error: float = DEFAULT_MODEL_ERROR,
+    max_order: int = DEFAULT_MAX_ORDER,
+    courses: Sequence[str] = COURSES,
+    shape_tolerance: float | None = DEFAULT_SHAPE_TOLERANCE,
+) -> Twin:
     """Calibrate the 13-DOF model to one pump from its as-commissioned recordings.
 
     Parameters
@@ -99,8 +110,11 @@ def calibrate(recordings: Any, params: PumpParameters | None = None, *,
     """
     t0 = time.perf_counter()
     tolerance = _check_tolerance(tolerance, "tolerance")
-    shape_tol = tolerance if shape_tolerance is None else _check_tolerance(
-        shape_tolerance, "shape_tolerance")
+    shape_tol = (
+        tolerance
+        if shape_tolerance is None
+        else _check_tolerance(shape_tolerance, "shape_tolerance")
+    )
     if not (isinstance(model_error, int | float) and 0 <= model_error < 1):
         raise ValueError(f"model_error must be in [0, 1), got {model_error!r}")
     courses = tuple(courses)
@@ -115,8 +129,10 @@ def calibrate(recordings: Any, params: PumpParameters | None = None, *,
     if channels is None:
         channels = measurement_channels(list(sigs[0].channels))
         if not channels:
-            raise ValueError(f"{sigs[0].name}: no measurement channels named like P1_x (it has "
-                             f"{', '.join(sigs[0].channels)}); map the columns to channels")
+            raise ValueError(
+                f"{sigs[0].name}: no measurement channels named like P1_x (it has "
+                f"{', '.join(sigs[0].channels)}); map the columns to channels"
+            )
     channels = tuple(channels)
     bad_ch = [c for c in channels if c not in measurement_channels([c])]
     if bad_ch:
@@ -126,8 +142,9 @@ def calibrate(recordings: Any, params: PumpParameters | None = None, *,
         data = [order_data(s, channels, nominal.n, max_order) for s in sigs]
         candidates = toleranced_fields(nominal) if free is None else tuple(free)
         unit = UnitMap(nominal, candidates)
-        sd = np.array([(shape_tol if n in _SHAPE else tolerance) / math.sqrt(3)
-                       for n in candidates])
+        sd = np.array(
+            [(shape_tol if n in _SHAPE else tolerance) / math.sqrt(3) for n in candidates]
+        )
         problem = Problem(unit, data, sd, gains, float(model_error), courses)
         # The sensitivity under every course the twin allows: a later recording may follow
         # another course than the commissioning ones (the ringing enters the real one only).
@@ -141,8 +158,9 @@ def calibrate(recordings: Any, params: PumpParameters | None = None, *,
             unit = UnitMap(nominal, tuple(candidates[i] for i in keep))
             sd = sd[keep]
             problem = Problem(unit, data, sd, gains, float(model_error), courses)
-        sol = _solve_continued(problem, unit, data, sd, tolerance, gains, float(model_error),
-                               courses)
+        sol = _solve_continued(
+            problem, unit, data, sd, tolerance, gains, float(model_error), courses
+        )
         J = len(unit.names)
         u = unit.u0 + sd * sol.x[:J]
         scale = np.concatenate([sd, np.full(problem.Cg, GAIN_SD)])
@@ -150,35 +168,66 @@ def calibrate(recordings: Any, params: PumpParameters | None = None, *,
         log_g = problem.log_gains(sol.x)
         calibrated = unit.params(u)
         first = sol.states[0]
-        calibrated = calibrated.replace(omega=data[0].omega, p1=float(first.beta[1]),
-                                        dp=float(first.beta[2]) if first.course == "real"
-                                        else calibrated.dp)
+        calibrated = calibrated.replace(
+            omega=data[0].omega,
+            p1=float(first.beta[1]),
+            dp=float(first.beta[2]) if first.course == "real" else calibrated.dp,
+        )
         from models.limit import sweep_limit
 
         limit = sweep_limit(calibrated.replace(omega=data[0].omega)).factor
-    warnings = [f"channel {c}: chi2/dof {x / d:.3g} at the calibration; the model does not "
-                "reproduce this channel within its noise and model-error floor"
-                for c, x, d in zip(channels, sol.chi2, sol.dof, strict=True)
-                if x / d > CALIBRATION_CHI2_WARNING]
+    warnings = [
+        f"channel {c}: chi2/dof {x / d:.3g} at the calibration; the model does not "
+        "reproduce this channel within its noise and model-error floor"
+        for c, x, d in zip(channels, sol.chi2, sol.dof, strict=True)
+        if x / d > CALIBRATION_CHI2_WARNING
+    ]
     ops = []
     for d, s, chi in zip(data, sol.states, sol.chi2_recording, strict=True):
-        ops.append({"name": d.name, "shaft_hz": d.shaft_hz, "shaft_source": d.shaft_source,
-                    "omega": d.omega, "p1": float(s.beta[1]),
-                    "dp": float(s.beta[2]) if s.course == "real" else None,
-                    "course": s.course, "start_angle": s.phi, "chi2": float(chi),
-                    "orders": int(d.orders[-1])})
+        ops.append(
+            {
+                "name": d.name,
+                "shaft_hz": d.shaft_hz,
+                "shaft_source": d.shaft_source,
+                "omega": d.omega,
+                "p1": float(s.beta[1]),
+                "dp": float(s.beta[2]) if s.course == "real" else None,
+                "course": s.course,
+                "start_angle": s.phi,
+                "chi2": float(chi),
+                "orders": int(d.orders[-1]),
+            }
+        )
     return Twin(
-        params=calibrated, nominal=nominal, free=unit.names, mean=u, prior_sd=sd,
-        log_gains=log_g, fit_gains=bool(gains), covariance=cov, channels=channels,
-        max_order=int(max_order), courses=courses, model_error=float(model_error),
-        tolerance=tolerance, grades=grades_t, limit_factor=limit,
+        params=calibrated,
+        nominal=nominal,
+        free=unit.names,
+        mean=u,
+        prior_sd=sd,
+        log_gains=log_g,
+        fit_gains=bool(gains),
+        covariance=cov,
+        channels=channels,
+        max_order=int(max_order),
+        courses=courses,
+        model_error=float(model_error),
+        tolerance=tolerance,
+        grades=grades_t,
+        limit_factor=limit,
         chi2={c: float(x / d) for c, x, d in zip(channels, sol.chi2, sol.dof, strict=True)},
-        operating_points=tuple(ops), singular_values=sol.singular_values,
+        operating_points=tuple(ops),
+        singular_values=sol.singular_values,
         directions=sol.directions,
         sensitivity={n: float(s) for n, s in zip(candidates, sens, strict=True)},
-        info={"seconds": time.perf_counter() - t0, "iterations": sol.iterations,
-              "cost": sol.cost, "recordings": len(data), "shape_tolerance": shape_tol,
-              "warnings": warnings})
+        info={
+            "seconds": time.perf_counter() - t0,
+            "iterations": sol.iterations,
+            "cost": sol.cost,
+            "recordings": len(data),
+            "shape_tolerance": shape_tol,
+            "warnings": warnings,
+        },
+    )
 
 
 #: The fields ``shape_tolerance`` applies to: the timing of the pressure course, which both
@@ -191,8 +240,16 @@ def calibrate(recordings: Any, params: PumpParameters | None = None, *,
 _SHAPE = ("ramp_width", "delivery_start")
 
 
-def _solve_continued(problem: Problem, unit: UnitMap, data, sd: np.ndarray, tolerance: float,
-                     gains: bool, model_error: float, courses: tuple[str, ...]):
+def _solve_continued(
+    problem: Problem,
+    unit: UnitMap,
+    data,
+    sd: np.ndarray,
+    tolerance: float,
+    gains: bool,
+    model_error: float,
+    courses: tuple[str, ...],
+):
     """``solve``, by continuation when some priors are wider than the build tolerance.
 
     The pressure-course shape moves the high piston orders' phases by many radians over a
@@ -207,8 +264,8 @@ def _solve_continued(problem: Problem, unit: UnitMap, data, sd: np.ndarray, tole
         return solve(problem)
     first = Problem(unit, data, tight, gains, model_error, courses)
     sol0 = solve(first)
-    x_unit = sol0.x[:first.J + first.Cg].copy()
-    x_unit[:first.J] *= tight / sd
+    x_unit = sol0.x[: first.J + first.Cg].copy()
+    x_unit[: first.J] *= tight / sd
     sol = solve(problem, start=(x_unit, sol0.states))
     return dataclasses.replace(sol, iterations=sol0.iterations + sol.iterations)
 
@@ -221,8 +278,10 @@ def _baseline_rows(recordings: Any) -> Any:
     if isinstance(recordings, pd.DataFrame) and "role" in recordings.columns:
         base = recordings[recordings["role"].astype(str) == "baseline"]
         if base.empty:
-            raise ValueError("calibrate: the table has no rows with role == 'baseline' (the "
-                             "as-commissioned recordings; generate with baseline_recordings "
-                             ">= 1)")
+            raise ValueError(
+                "calibrate: the table has no rows with role == 'baseline' (the "
+                "as-commissioned recordings; generate with baseline_recordings "
+                ">= 1)"
+            )
         return base
     return recordings

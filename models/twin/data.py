@@ -53,8 +53,11 @@ class Signals:
 
 
 def _row_signals(row: Any, name: str) -> Signals:
-    chans = {str(c): np.asarray(row[c], dtype=float) for c in row.index
-             if is_channel_name(str(c)) and _is_samples(row[c])}
+    chans = {
+        str(c): np.asarray(row[c], dtype=float)
+        for c in row.index
+        if is_channel_name(str(c)) and _is_samples(row[c])
+    }
     omega = row.get("omega") if hasattr(row, "get") else None
     shaft = float(omega) / (2 * math.pi) if omega is not None and np.isfinite(omega) else None
     rid = row.get("recording_id") if hasattr(row, "get") else None
@@ -75,11 +78,18 @@ def as_signals(recording: Any, name: str = "recording") -> Signals:
         if "fs" not in recording.index:
             raise ValueError(f"{name}: a table row needs an 'fs' column [Hz]")
         return _row_signals(recording, name)
-    if hasattr(recording, "channels") and hasattr(recording, "fs") and not isinstance(
-            recording, Mapping):
+    if (
+        hasattr(recording, "channels")
+        and hasattr(recording, "fs")
+        and not isinstance(recording, Mapping)
+    ):
         shaft = getattr(recording, "shaft_hz", None)
-        return Signals({str(k): np.asarray(v, dtype=float) for k, v in recording.channels.items()},
-                       float(recording.fs), shaft, str(getattr(recording, "source", name)))
+        return Signals(
+            {str(k): np.asarray(v, dtype=float) for k, v in recording.channels.items()},
+            float(recording.fs),
+            shaft,
+            str(getattr(recording, "source", name)),
+        )
     if isinstance(recording, Mapping):
         if "channels" not in recording or "fs" not in recording:
             raise ValueError(f"{name}: a recording mapping needs 'channels' and 'fs' keys")
@@ -87,11 +97,16 @@ def as_signals(recording: Any, name: str = "recording") -> Signals:
         if not isinstance(chans, Mapping):
             raise ValueError(f"{name}: 'channels' must map channel names to sample arrays")
         shaft = recording.get("shaft_hz")
-        return Signals({str(k): np.asarray(v, dtype=float) for k, v in chans.items()},
-                       float(recording["fs"]), None if shaft is None else float(shaft),
-                       str(recording.get("name", name)))
-    raise ValueError(f"{name}: expected a features.Recording, a mapping with 'channels' and "
-                     f"'fs', or a table row; got {type(recording).__name__}")
+        return Signals(
+            {str(k): np.asarray(v, dtype=float) for k, v in chans.items()},
+            float(recording["fs"]),
+            None if shaft is None else float(shaft),
+            str(recording.get("name", name)),
+        )
+    raise ValueError(
+        f"{name}: expected a features.Recording, a mapping with 'channels' and "
+        f"'fs', or a table row; got {type(recording).__name__}"
+    )
 
 
 def as_signal_list(recordings: Any) -> list[Signals]:
@@ -102,13 +117,18 @@ def as_signal_list(recordings: Any) -> list[Signals]:
         pd = None
     if pd is not None and isinstance(recordings, pd.DataFrame):
         return [as_signals(row, f"row {i}") for i, (_, row) in enumerate(recordings.iterrows())]
-    if isinstance(recordings, Mapping) or hasattr(recordings, "channels") or (
-            pd is not None and isinstance(recordings, pd.Series)):
+    if (
+        isinstance(recordings, Mapping)
+        or hasattr(recordings, "channels")
+        or (pd is not None and isinstance(recordings, pd.Series))
+    ):
         return [as_signals(recordings)]
     if isinstance(recordings, Sequence) and not isinstance(recordings, str | bytes):
         return [as_signals(r, f"recording {i}") for i, r in enumerate(recordings)]
-    raise ValueError(f"recordings: expected a recording, a sequence of recordings or a table, "
-                     f"got {type(recordings).__name__}")
+    raise ValueError(
+        f"recordings: expected a recording, a sequence of recordings or a table, "
+        f"got {type(recordings).__name__}"
+    )
 
 
 def measurement_channels(names: Sequence[str]) -> list[str]:
@@ -171,12 +191,20 @@ class OrderData:
     def synchronous_power(self) -> np.ndarray:
         """``sum_k |y_ck|^2 / (H sd_c^2)`` per channel: about 1 for pure noise [1]."""
         tiny = np.finfo(float).tiny
-        return np.sum(np.abs(self.y) ** 2, axis=1) / (self.orders.size
-                                                       * np.maximum(self.sd**2, tiny))
+        return np.sum(np.abs(self.y) ** 2, axis=1) / (
+            self.orders.size * np.maximum(self.sd**2, tiny)
+        )
 
 
-def order_data(sig: Signals, channels: Sequence[str], n_pistons: int, max_order: int, *,
-               shaft_hz: float | None = None, check_content: bool = True) -> OrderData:
+def order_data(
+    sig: Signals,
+    channels: Sequence[str],
+    n_pistons: int,
+    max_order: int,
+    *,
+    shaft_hz: float | None = None,
+    check_content: bool = True,
+) -> OrderData:
     """The piston-order coefficients of ``sig`` at ``channels`` (``ValueError`` when unusable).
 
     Parameters
@@ -220,17 +248,29 @@ def order_data(sig: Signals, channels: Sequence[str], n_pistons: int, max_order:
     top = min(int(max_order), fit_order(sig.fs, given, duration))
     orders = np.arange(n_pistons, top + 1, n_pistons)
     if orders.size < 2:
-        raise ValueError(f"{sig.name}: fs = {sig.fs:g} Hz at {given:.4g} Hz shaft speed leaves "
-                         f"fewer than two piston orders below the Nyquist frequency")
+        raise ValueError(
+            f"{sig.name}: fs = {sig.fs:g} Hz at {given:.4g} Hz shaft speed leaves "
+            f"fewer than two piston orders below the Nyquist frequency"
+        )
     try:
         fit = synchronous_fit(x, sig.fs, given, int(orders[-1]))
     except ValueError as exc:
         raise ValueError(f"{sig.name}: {exc}") from None
     y = fit.coefficients[:, orders]
     scale = np.sqrt(np.mean(np.abs(y) ** 2, axis=1))
-    data = OrderData(sig.name, tuple(channels), orders, y, np.asarray(fit.coefficient_sd),
-                     scale, float(given), source, score, np.asarray(fit.noise_rms),
-                     fit.revolutions)
+    data = OrderData(
+        sig.name,
+        tuple(channels),
+        orders,
+        y,
+        np.asarray(fit.coefficient_sd),
+        scale,
+        float(given),
+        source,
+        score,
+        np.asarray(fit.noise_rms),
+        fit.revolutions,
+    )
     empty = float(np.max(data.synchronous_power())) < MIN_SYNCHRONOUS_POWER
     if check_content == "lenient":
         empty = empty and (source == "given" or (score or 0.0) < MIN_COMB_SCORE)
@@ -239,5 +279,6 @@ def order_data(sig: Signals, channels: Sequence[str], n_pistons: int, max_order:
             f"{sig.name}: no shaft-synchronous content: the piston orders of {n_pistons} x "
             f"{given:.4g} Hz carry at most {float(np.max(data.synchronous_power())):.3g} times "
             "the noise power of one coefficient (pure noise gives 1); is this a recording of "
-            "the pump at that speed?")
+            "the pump at that speed?"
+        )
     return data

@@ -71,8 +71,9 @@ class _BetaSolver:
         ok = np.all(x >= lo, axis=1)
         if not ok.all():
             best = np.where(ok[:, None], x, np.nan)
-            best_cost = np.where(ok, np.einsum("mi,ij,mj->m", x, Gff, x)
-                                 - 2 * np.sum(x * rhs, axis=1), np.inf)
+            best_cost = np.where(
+                ok, np.einsum("mi,ij,mj->m", x, Gff, x) - 2 * np.sum(x * rhs, axis=1), np.inf
+            )
             for free, inv, cross in self.subsets:
                 xc = np.broadcast_to(lo, x.shape).copy()
                 if inv is not None:
@@ -89,9 +90,16 @@ class _BetaSolver:
         return beta, total
 
 
-def phase_and_load(P: np.ndarray, Y: np.ndarray, orders: np.ndarray, n: int,
-                   lower: np.ndarray, J: np.ndarray | None = None, grid: int = 8,
-                   refine: bool = True) -> PhaseLoad:
+def phase_and_load(
+    P: np.ndarray,
+    Y: np.ndarray,
+    orders: np.ndarray,
+    n: int,
+    lower: np.ndarray,
+    J: np.ndarray | None = None,
+    grid: int = 8,
+    refine: bool = True,
+) -> PhaseLoad:
     """Start angle and load of one recording by projection (module docstring).
 
     Parameters
@@ -181,10 +189,15 @@ def phase_and_load(P: np.ndarray, Y: np.ndarray, orders: np.ndarray, n: int,
     return PhaseLoad(float(np.mod(psi, 2 * math.pi) / n), beta, float(cost[0]), zeta, logdet)
 
 
-def lm(fun: Callable[[np.ndarray], np.ndarray],
-       jac: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
-       x0: np.ndarray, *, max_iter: int = 60, rtol: float = 1e-9, atol: float = 1e-3,
-       ) -> tuple[np.ndarray, float, int]:
+def lm(
+    fun: Callable[[np.ndarray], np.ndarray],
+    jac: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    x0: np.ndarray,
+    *,
+    max_iter: int = 60,
+    rtol: float = 1e-9,
+    atol: float = 1e-3,
+) -> tuple[np.ndarray, float, int]:
     """Levenberg-Marquardt on a residual vector in scaled coordinates.
 
     ``fun(x)`` returns the residual ``r``; ``jac(x)`` returns ``(r, J)``. The damping is

@@ -47,12 +47,21 @@ OPERATING: tuple[str, ...] = ("n", "omega", "p1", "dp")
 #: pressure, the wear parameters and the derived bearing positions.
 NOT_TOLERANCED: tuple[str, ...] = ("p0", "C_Sw", "K_Sw", "L_C1", "L_C2", "L_C3")
 #: Fields that shape the load (pressure course and piston area).
-LOAD_FIELDS: tuple[str, ...] = ("A", "p0", "ramp_width", "delivery_start", "ring_decay",
-                                "ring_period")
+LOAD_FIELDS: tuple[str, ...] = (
+    "A",
+    "p0",
+    "ramp_width",
+    "delivery_start",
+    "ring_decay",
+    "ring_period",
+)
 #: Central-difference step in ``u = log|x|`` [1] (see the module docstring).
 DIFF_STEP = 1e-5
-_DERIVED = {"L_C1": (("L_F1", 1.0), ("L_CF", 1.0)), "L_C2": (("L_F2", 1.0), ("L_CF", -1.0)),
-            "L_C3": (("L_F3", 1.0), ("L_CF", -1.0))}
+_DERIVED = {
+    "L_C1": (("L_F1", 1.0), ("L_CF", 1.0)),
+    "L_C2": (("L_F2", 1.0), ("L_CF", -1.0)),
+    "L_C3": (("L_F3", 1.0), ("L_CF", -1.0)),
+}
 
 
 def toleranced_fields(params: PumpParameters | None = None) -> tuple[str, ...]:
@@ -80,12 +89,16 @@ class UnitMap:
             if name not in known:
                 raise ValueError(f"free parameter {name!r} is not a PumpParameters field")
             if name in OPERATING or name in _DERIVED:
-                raise ValueError(f"free parameter {name!r} cannot be calibrated (it is "
-                                 + ("per recording" if name in OPERATING else
-                                    "derived from L_F1..L_F3 and L_CF") + ")")
+                raise ValueError(
+                    f"free parameter {name!r} cannot be calibrated (it is "
+                    + ("per recording" if name in OPERATING else "derived from L_F1..L_F3 and L_CF")
+                    + ")"
+                )
             if getattr(base, name) == 0:
-                raise ValueError(f"free parameter {name!r} is 0 in the nominal parameters; "
-                                 "a relative tolerance cannot move it")
+                raise ValueError(
+                    f"free parameter {name!r} is 0 in the nominal parameters; "
+                    "a relative tolerance cannot move it"
+                )
         self.base = base
         self.names = tuple(names)
         self.sign = np.array([math.copysign(1.0, getattr(base, n)) for n in self.names])
@@ -93,19 +106,20 @@ class UnitMap:
 
     def params(self, u: np.ndarray) -> PumpParameters:
         """The parameters at ``u`` (bearing positions from the rotor kept consistent)."""
-        values = {n: float(s * math.exp(v)) for n, s, v in zip(self.names, self.sign, u,
-                                                              strict=True)}
+        values = {
+            n: float(s * math.exp(v)) for n, s, v in zip(self.names, self.sign, u, strict=True)
+        }
         for derived, parts in _DERIVED.items():
-            shift = sum(w * (values[src] - getattr(self.base, src))
-                        for src, w in parts if src in values)
+            shift = sum(
+                w * (values[src] - getattr(self.base, src)) for src, w in parts if src in values
+            )
             if shift:
                 values[derived] = getattr(self.base, derived) + shift
         return self.base.replace(**values)
 
     def values(self, u: np.ndarray) -> dict[str, float]:
         """The named fields at ``u`` [SI]."""
-        return {n: float(s * math.exp(v)) for n, s, v in zip(self.names, self.sign, u,
-                                                            strict=True)}
+        return {n: float(s * math.exp(v)) for n, s, v in zip(self.names, self.sign, u, strict=True)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,8 +145,9 @@ class Structure:
         S1 = assemble(p)
         S2 = assemble(swash_plate_wear(p, 2.0))
         K_sw, C_sw = S2.K - S1.K, S2.C - S1.C
-        return cls(S1.M, S1.K - K_sw, K_sw, S1.C - C_sw, C_sw, S1.G, S1.B,
-                   channel_rows(params, channels))
+        return cls(
+            S1.M, S1.K - K_sw, K_sw, S1.C - C_sw, C_sw, S1.G, S1.B, channel_rows(params, channels)
+        )
 
     def arrays(self) -> list[np.ndarray]:
         return [self.M, self.K_rest, self.K_sw, self.C_rest, self.C_sw, self.G1, self.B, self.T]
@@ -191,8 +206,14 @@ def _flat(d: np.ndarray) -> np.ndarray:
 class Forward:
     """The model of one unit (``UnitMap`` at ``u``) at given channels, orders and courses."""
 
-    def __init__(self, unit: UnitMap, u: np.ndarray, channels: tuple[str, ...],
-                 orders: np.ndarray, courses: tuple[str, ...]) -> None:
+    def __init__(
+        self,
+        unit: UnitMap,
+        u: np.ndarray,
+        channels: tuple[str, ...],
+        orders: np.ndarray,
+        courses: tuple[str, ...],
+    ) -> None:
         self.unit = unit
         self.u = np.asarray(u, dtype=float)
         self.params = unit.params(self.u)
@@ -208,21 +229,31 @@ class Forward:
     def reuse_derivatives(self, other: Forward) -> None:
         """Take ``other``'s derivatives (same parameters, channels, orders, courses) instead of
         computing them at this ``u``: a Jacobian for iterating, not for the final covariance."""
-        if other._derivatives is not None and other.unit.names == self.unit.names and \
-                np.array_equal(other.orders, self.orders) and other.courses == self.courses:
+        if (
+            other._derivatives is not None
+            and other.unit.names == self.unit.names
+            and np.array_equal(other.orders, self.orders)
+            and other.courses == self.courses
+        ):
             self._derivatives = other._derivatives
             self.reused = True
 
     # ----------------------------------------------------------------- model --
     def _rows(self, orders: np.ndarray) -> np.ndarray:
         idx = np.searchsorted(self.orders, orders)
-        if np.any(idx >= self.orders.size) or np.any(self.orders[np.minimum(
-                idx, self.orders.size - 1)] != orders):
+        if np.any(idx >= self.orders.size) or np.any(
+            self.orders[np.minimum(idx, self.orders.size - 1)] != orders
+        ):
             raise ValueError("orders outside the forward model's order set")
         return idx
 
-    def basis(self, omega: float, f: float, course: str, orders: np.ndarray | None = None,
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def basis(
+        self,
+        omega: float,
+        f: float,
+        course: str,
+        orders: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Acceleration bases ``A`` (H, C, 3) [m/s^2 per N, per Pa, per Pa], and the solve.
 
         ``m = sum_a beta_a A[..., a]`` with ``beta = (1, p1, dp)``, before gain and phase.
@@ -244,8 +275,9 @@ class Forward:
             J = len(self.unit.names)
             d = [np.zeros((J,) + a.shape) for a in self.structure.arrays()]
             q_idx = [j for j, name in enumerate(self.unit.names) if name in LOAD_FIELDS]
-            d_load = {c: np.zeros((len(q_idx),) + q.shape, dtype=complex)
-                      for c, q in self.loads.items()}
+            d_load = {
+                c: np.zeros((len(q_idx),) + q.shape, dtype=complex) for c, q in self.loads.items()
+            }
             for j in range(J):
                 e = np.zeros(J)
                 e[j] = DIFF_STEP
@@ -256,20 +288,37 @@ class Forward:
                     dj[j] = (a - b) / (2 * DIFF_STEP)
                 if j in q_idx:
                     for c in self.courses:
-                        d_load[c][q_idx.index(j)] = (load_basis(p_hi, self.orders, c)
-                                                     - load_basis(p_lo, self.orders, c)
-                                                     ) / (2 * DIFF_STEP)
+                        d_load[c][q_idx.index(j)] = (
+                            load_basis(p_hi, self.orders, c) - load_basis(p_lo, self.orders, c)
+                        ) / (2 * DIFF_STEP)
             dM, dKr, dKs, dCr, dCs, dG1, dB, dT = d
             b_idx = np.flatnonzero(np.abs(dB).reshape(J, -1).max(axis=1) > 0)
             t_idx = np.flatnonzero(np.abs(dT).reshape(J, -1).max(axis=1) > 0)
             self._derivatives = Derivatives(
-                _flat(dM), _flat(dKr), _flat(dKs), _flat(dCr), _flat(dCs), _flat(dG1),
-                b_idx, dB[b_idx], t_idx, dT[t_idx], np.array(q_idx, dtype=int), d_load)
+                _flat(dM),
+                _flat(dKr),
+                _flat(dKs),
+                _flat(dCr),
+                _flat(dCs),
+                _flat(dG1),
+                b_idx,
+                dB[b_idx],
+                t_idx,
+                dT[t_idx],
+                np.array(q_idx, dtype=int),
+                d_load,
+            )
         return self._derivatives
 
-    def jacobian(self, omega: float, f: float, course: str, beta: np.ndarray,
-                 orders: np.ndarray | None = None,
-                 solved: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    def jacobian(
+        self,
+        omega: float,
+        f: float,
+        course: str,
+        beta: np.ndarray,
+        orders: np.ndarray | None = None,
+        solved: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    ) -> np.ndarray:
         """``d m / d u`` (H, C, J) at ``beta = (1, p1, dp)``, before gain and phase [m/s^2]."""
         k = self.orders if orders is None else np.asarray(orders)
         rows = slice(None) if orders is None else self._rows(k)

@@ -184,8 +184,9 @@ class _Course:
         if key not in self.points:
             P, _ = self._bases(math.exp(logf))
             Jz = self.jacobian(logf) if marginal else None
-            pl = phase_and_load(P, self.Y, self.k, self.twin.params.n, self.lower, Jz,
-                                refine=marginal)
+            pl = phase_and_load(
+                P, self.Y, self.k, self.twin.params.n, self.lower, Jz, refine=marginal
+            )
             self.points[key] = _Point(pl.cost + pl.logdet, logf, pl.phi, pl.beta, pl.zeta)
         return self.points[key]
 
@@ -239,16 +240,19 @@ def _interval(grid: np.ndarray, D: np.ndarray, level: float) -> tuple[float, flo
     inside = np.flatnonzero(d <= level)
     i, j = inside[0], inside[-1]
     lo = grid[0] if i == 0 else float(np.interp(level, [d[i], d[i - 1]], [grid[i], grid[i - 1]]))
-    hi = grid[-1] if j == grid.size - 1 else float(
-        np.interp(level, [d[j], d[j + 1]], [grid[j], grid[j + 1]]))
+    hi = (
+        grid[-1]
+        if j == grid.size - 1
+        else float(np.interp(level, [d[j], d[j + 1]], [grid[j], grid[j + 1]]))
+    )
     return lo, hi
 
 
 def _minimum(grid: np.ndarray, D: np.ndarray) -> float:
     i = int(np.argmin(D))
     if 0 < i < grid.size - 1:
-        x0, x1, x2 = grid[i - 1:i + 2]
-        y0, y1, y2 = D[i - 1:i + 2]
+        x0, x1, x2 = grid[i - 1 : i + 2]
+        y0, y1, y2 = D[i - 1 : i + 2]
         den = (x0 - x1) * (x0 - x2) * (x1 - x2)
         a = (x2 * (y1 - y0) + x1 * (y0 - y2) + x0 * (y2 - y1)) / den
         b = (x2**2 * (y0 - y1) + x1**2 * (y2 - y0) + x0**2 * (y1 - y2)) / den
@@ -265,15 +269,20 @@ def _prior(x: np.ndarray, grades: list[tuple[float, float]]) -> np.ndarray:
     return out / len(grades)
 
 
-def _posterior_mass(grid: np.ndarray, D: np.ndarray, edges: list[tuple[float, float]],
-                    grades: list[tuple[float, float]]) -> np.ndarray:
+def _posterior_mass(
+    grid: np.ndarray,
+    D: np.ndarray,
+    edges: list[tuple[float, float]],
+    grades: list[tuple[float, float]],
+) -> np.ndarray:
     """Posterior mass of each ``[lo, hi)`` in ``log f`` (``_prior`` of the ``grades``)."""
     x = np.linspace(grid[0], grid[-1], 20001)
     p = np.exp(-(np.interp(x, grid, D) - D.min()) / 2.0) * _prior(x, grades)
     cdf = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(x))])
     cdf /= cdf[-1]
-    return np.array([np.interp(min(hi, x[-1]), x, cdf) - np.interp(max(lo, x[0]), x, cdf)
-                     for lo, hi in edges])
+    return np.array(
+        [np.interp(min(hi, x[-1]), x, cdf) - np.interp(max(lo, x[0]), x, cdf) for lo, hi in edges]
+    )
 
 
 def identify(twin, recording: Any, *, shaft_hz: float | None = None) -> WearEstimate:
@@ -296,19 +305,30 @@ def identify(twin, recording: Any, *, shaft_hz: float | None = None) -> WearEsti
     sig = as_signals(recording)
     missing = [c for c in twin.channels if c not in sig.channels]
     if missing:
-        raise ValueError(f"{sig.name}: has fewer channels than the twin: missing "
-                         f"{', '.join(missing)} (the twin was calibrated on "
-                         f"{', '.join(twin.channels)})")
+        raise ValueError(
+            f"{sig.name}: has fewer channels than the twin: missing "
+            f"{', '.join(missing)} (the twin was calibrated on "
+            f"{', '.join(twin.channels)})"
+        )
     with threadpool_limits(1):
-        data = order_data(sig, twin.channels, twin.params.n, twin.max_order, shaft_hz=shaft_hz,
-                          check_content="lenient")
+        data = order_data(
+            sig,
+            twin.channels,
+            twin.params.n,
+            twin.max_order,
+            shaft_hz=shaft_hz,
+            check_content="lenient",
+        )
         L = twin.scale_tril()
         top = math.log(twin.max_factor)
         courses = [_Course(twin, data, c, L) for c in twin.courses]
         coarse = _grid(top, COARSE_STEP)
         quick = [min(c.evaluate(x, marginal=False).deviance for x in coarse) for c in courses]
-        courses = [c for c, q in zip(courses, quick, strict=True) if q <= min(quick)
-                   + COURSE_MARGIN * max(1.0, min(quick) / (2 * data.y.size))]
+        courses = [
+            c
+            for c, q in zip(courses, quick, strict=True)
+            if q <= min(quick) + COURSE_MARGIN * max(1.0, min(quick) / (2 * data.y.size))
+        ]
         grid, D = _profile(courses, top)
     logf = _minimum(grid, D)
     lo, hi = _interval(grid, D, LR_90)
@@ -320,35 +340,61 @@ def identify(twin, recording: Any, *, shaft_hz: float | None = None) -> WearEsti
     chi2_total = float(np.sum(chi2) / dof)
     per_dof = dof / N * 2 * data.orders.size
     content = float(np.max(data.synchronous_power()))
-    consistent = (chi2_total <= 1.0 + CONSISTENT_RATIO + CONSISTENT_SD * math.sqrt(2.0 / dof)
-                  and content >= MIN_SYNCHRONOUS_POWER and pt.beta[1] > 0.0)
+    consistent = (
+        chi2_total <= 1.0 + CONSISTENT_RATIO + CONSISTENT_SD * math.sqrt(2.0 / dof)
+        and content >= MIN_SYNCHRONOUS_POWER
+        and pt.beta[1] > 0.0
+    )
     edges = [(math.log(g.low), math.log(g.high)) for g in twin.grades]
     mass = _posterior_mass(grid, D, edges, edges)
     probs = {g.name: float(p) for g, p in zip(twin.grades, mass, strict=True)}
     g_best = max(probs, key=probs.get)
     lim = twin.limit_factor
-    p_beyond = float(_posterior_mass(grid, D, [(math.log(lim), top + 1.0)], edges)[0]) \
-        if lim else 0.0
+    p_beyond = (
+        float(_posterior_mass(grid, D, [(math.log(lim), top + 1.0)], edges)[0]) if lim else 0.0
+    )
     warnings = []
     if content < MIN_SYNCHRONOUS_POWER:
-        warnings.append(f"the piston orders of {data.shaft_hz:.4g} Hz carry no more than the "
-                        f"noise ({content:.3g} x one coefficient's noise power): not this pump?")
+        warnings.append(
+            f"the piston orders of {data.shaft_hz:.4g} Hz carry no more than the "
+            f"noise ({content:.3g} x one coefficient's noise power): not this pump?"
+        )
     elif pt.beta[1] <= 0.0:
-        warnings.append("the fitted delivery pressure p1 is 0: the twin cannot explain this "
-                        "recording with a positive load")
+        warnings.append(
+            "the fitted delivery pressure p1 is 0: the twin cannot explain this "
+            "recording with a positive load"
+        )
     if not consistent:
-        warnings.append(f"the twin does not explain this recording (chi2/dof {chi2_total:.3g}): "
-                        "another pump, another fault or a moved sensor?")
+        warnings.append(
+            f"the twin does not explain this recording (chi2/dof {chi2_total:.3g}): "
+            "another pump, another fault or a moved sensor?"
+        )
     if data.shaft_source == "estimated" and (data.speed_score or 0.0) < 0.5:
-        warnings.append(f"shaft speed estimate {data.shaft_hz:.4g} Hz is uncertain (comb score "
-                        f"{data.speed_score:.2f})")
+        warnings.append(
+            f"shaft speed estimate {data.shaft_hz:.4g} Hz is uncertain (comb score "
+            f"{data.speed_score:.2f})"
+        )
     return WearEstimate(
-        factor=float(math.exp(logf)), interval=(float(math.exp(lo)), float(math.exp(hi))),
-        grade=g_best, grade_probability=probs[g_best], probabilities=probs,
-        beyond_limit=p_beyond >= 0.5, beyond_limit_probability=p_beyond, limit_factor=lim,
+        factor=float(math.exp(logf)),
+        interval=(float(math.exp(lo)), float(math.exp(hi))),
+        grade=g_best,
+        grade_probability=probs[g_best],
+        probabilities=probs,
+        beyond_limit=p_beyond >= 0.5,
+        beyond_limit_probability=p_beyond,
+        limit_factor=lim,
         chi2={c: float(x / per_dof) for c, x in zip(twin.channels, chi2, strict=True)},
-        chi2_total=chi2_total, consistent=bool(consistent), shaft_hz=data.shaft_hz,
-        shaft_source=data.shaft_source, speed_score=data.speed_score, course=best_c.course,
-        p1=float(pt.beta[1]), dp=float(pt.beta[2]) if best_c.course == "real" else None,
-        start_angle=pt.phi, name=data.name, log_factors=grid, deviance=D - D.min(),
-        warnings=tuple(warnings))
+        chi2_total=chi2_total,
+        consistent=bool(consistent),
+        shaft_hz=data.shaft_hz,
+        shaft_source=data.shaft_source,
+        speed_score=data.speed_score,
+        course=best_c.course,
+        p1=float(pt.beta[1]),
+        dp=float(pt.beta[2]) if best_c.course == "real" else None,
+        start_angle=pt.phi,
+        name=data.name,
+        log_factors=grid,
+        deviance=D - D.min(),
+        warnings=tuple(warnings),
+    )

@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from simulate._util import atomic_path
 from simulate.dataset.config import Grade
 from simulate.parameters import PumpParameters
+from simulate.support import atomic_path
 
 #: Version of the twin file layout written by ``save_twin``.
 TWIN_SCHEMA_VERSION = 1
@@ -68,21 +68,32 @@ def save_twin(twin, path: str | Path) -> Path:
     """Write ``twin`` to ``path`` (one zip, written under a temporary name and renamed)."""
     path = Path(path)
     body = {
-        "params": twin.params.to_dict(), "nominal": twin.nominal.to_dict(),
-        "free": list(twin.free), "fit_gains": twin.fit_gains, "channels": list(twin.channels),
-        "max_order": twin.max_order, "courses": list(twin.courses),
-        "model_error": twin.model_error, "tolerance": twin.tolerance,
+        "params": twin.params.to_dict(),
+        "nominal": twin.nominal.to_dict(),
+        "free": list(twin.free),
+        "fit_gains": twin.fit_gains,
+        "channels": list(twin.channels),
+        "max_order": twin.max_order,
+        "courses": list(twin.courses),
+        "model_error": twin.model_error,
+        "tolerance": twin.tolerance,
         "grades": [{"name": g.name, "low": g.low, "high": g.high} for g in twin.grades],
-        "limit_factor": twin.limit_factor, "chi2": twin.chi2,
-        "operating_points": list(twin.operating_points), "sensitivity": twin.sensitivity,
+        "limit_factor": twin.limit_factor,
+        "chi2": twin.chi2,
+        "operating_points": list(twin.operating_points),
+        "sensitivity": twin.sensitivity,
         "info": twin.info,
     }
     text = json.dumps(_jsonable(body), indent=1, allow_nan=False).encode()
     buf = io.BytesIO()
     np.savez(buf, **{name: np.asarray(getattr(twin, name), dtype=float) for name in _ARRAYS})
     files = {"twin.json": text, "arrays.npz": buf.getvalue()}
-    meta = {"format": _FORMAT, "schema_version": TWIN_SCHEMA_VERSION, "versions": _versions(),
-            "sha256": {n: hashlib.sha256(d).hexdigest() for n, d in sorted(files.items())}}
+    meta = {
+        "format": _FORMAT,
+        "schema_version": TWIN_SCHEMA_VERSION,
+        "versions": _versions(),
+        "sha256": {n: hashlib.sha256(d).hexdigest() for n, d in sorted(files.items())},
+    }
     with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
         for name, data in sorted(files.items()):
             zf.writestr(name, data)
@@ -100,8 +111,10 @@ def _read(zf: zipfile.ZipFile, name: str, path: Path, sha: dict) -> bytes:
     except (zipfile.BadZipFile, zlib.error, OSError, EOFError, ValueError) as exc:
         raise ValueError(f"{path}: {name} is corrupt ({exc})") from None
     if hashlib.sha256(data).hexdigest() != sha[name]:
-        raise ValueError(f"{path}: {name} fails its sha256 check (the file was modified or is "
-                         "corrupt); refusing to load")
+        raise ValueError(
+            f"{path}: {name} fails its sha256 check (the file was modified or is "
+            "corrupt); refusing to load"
+        )
     return data
 
 
@@ -115,8 +128,9 @@ def load_twin(path: str | Path):
     try:
         zf = zipfile.ZipFile(path)
     except (zipfile.BadZipFile, OSError, EOFError) as exc:
-        raise ValueError(f"{path}: not a pumpwear twin file (not a readable zip archive: {exc})"
-                         ) from None
+        raise ValueError(
+            f"{path}: not a pumpwear twin file (not a readable zip archive: {exc})"
+        ) from None
     with zf:
         try:
             meta = json.loads(zf.read("metadata.json"))
@@ -125,14 +139,18 @@ def load_twin(path: str | Path):
         except (zipfile.BadZipFile, zlib.error, OSError, EOFError, ValueError) as exc:
             raise ValueError(f"{path}: metadata.json is corrupt ({exc})") from None
         if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
-            raise ValueError(f"{path}: not a pumpwear twin file (format is not {_FORMAT!r}; a "
-                             "model file? load it with models.load_bundle)")
+            raise ValueError(
+                f"{path}: not a pumpwear twin file (format is not {_FORMAT!r}; a "
+                "model file? load it with models.load_bundle)"
+            )
         version = meta.get("schema_version")
         if isinstance(version, bool) or not isinstance(version, int) or version < 1:
             raise ValueError(f"{path}: invalid twin schema_version {version!r}")
         if version > TWIN_SCHEMA_VERSION:
-            raise ValueError(f"{path}: twin schema version {version} is newer than this "
-                             f"pumpwear reads ({TWIN_SCHEMA_VERSION}); upgrade pumpwear")
+            raise ValueError(
+                f"{path}: twin schema version {version} is newer than this "
+                f"pumpwear reads ({TWIN_SCHEMA_VERSION}); upgrade pumpwear"
+            )
         sha = meta.get("sha256")
         if not isinstance(sha, dict):
             raise ValueError(f"{path}: metadata.json lacks sha256")
@@ -144,17 +162,23 @@ def load_twin(path: str | Path):
         twin = Twin(
             params=PumpParameters.from_dict(body["params"], source=f"{path}: params"),
             nominal=PumpParameters.from_dict(body["nominal"], source=f"{path}: nominal"),
-            free=tuple(body["free"]), fit_gains=bool(body["fit_gains"]),
-            channels=tuple(body["channels"]), max_order=int(body["max_order"]),
-            courses=tuple(body["courses"]), model_error=float(body["model_error"]),
+            free=tuple(body["free"]),
+            fit_gains=bool(body["fit_gains"]),
+            channels=tuple(body["channels"]),
+            max_order=int(body["max_order"]),
+            courses=tuple(body["courses"]),
+            model_error=float(body["model_error"]),
             tolerance=float(body["tolerance"]),
-            grades=tuple(Grade(str(g["name"]), float(g["low"]), float(g["high"]))
-                         for g in body["grades"]),
+            grades=tuple(
+                Grade(str(g["name"]), float(g["low"]), float(g["high"])) for g in body["grades"]
+            ),
             limit_factor=None if body["limit_factor"] is None else float(body["limit_factor"]),
             chi2={str(k): float(v) for k, v in body["chi2"].items()},
             operating_points=tuple(body["operating_points"]),
             sensitivity={str(k): float(v) for k, v in body["sensitivity"].items()},
-            info=dict(body["info"]), **arrays)
+            info=dict(body["info"]),
+            **arrays,
+        )
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{path}: twin.json or arrays.npz is malformed ({exc})") from None
     J, C = len(twin.free), len(twin.channels)
@@ -162,8 +186,10 @@ def load_twin(path: str | Path):
     shapes = {"mean": (J,), "prior_sd": (J,), "log_gains": (C,), "covariance": (J + G, J + G)}
     for name, shape in shapes.items():
         if getattr(twin, name).shape != shape:
-            raise ValueError(f"{path}: {name} has shape {getattr(twin, name).shape}, expected "
-                             f"{shape} for {J} free parameters and {C} channels")
+            raise ValueError(
+                f"{path}: {name} has shape {getattr(twin, name).shape}, expected "
+                f"{shape} for {J} free parameters and {C} channels"
+            )
     if not all(math.isfinite(float(v)) for v in twin.mean):
         raise ValueError(f"{path}: non-finite calibrated parameters")
     return twin

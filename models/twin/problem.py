@@ -56,8 +56,15 @@ class RecordingState:
 class Problem:
     """The calibration least-squares problem, ``x = [xi, gamma, (phi, p1, dp) per recording]``."""
 
-    def __init__(self, unit: UnitMap, data: list[OrderData], prior_sd: np.ndarray,
-                 fit_gains: bool, model_error: float, courses: tuple[str, ...]) -> None:
+    def __init__(
+        self,
+        unit: UnitMap,
+        data: list[OrderData],
+        prior_sd: np.ndarray,
+        fit_gains: bool,
+        model_error: float,
+        courses: tuple[str, ...],
+    ) -> None:
         self.unit = unit
         self.data = data
         self.prior_sd = np.asarray(prior_sd, dtype=float)
@@ -77,12 +84,12 @@ class Problem:
 
     # ------------------------------------------------------------------ layout --
     def u(self, x: np.ndarray) -> np.ndarray:
-        return self.unit.u0 + self.prior_sd * x[:self.J]
+        return self.unit.u0 + self.prior_sd * x[: self.J]
 
     def log_gains(self, x: np.ndarray) -> np.ndarray:
         if not self.Cg:
             return np.zeros(len(self.channels))
-        return GAIN_SD * x[self.J:self.J + self.Cg]
+        return GAIN_SD * x[self.J : self.J + self.Cg]
 
     def slices(self) -> list[slice]:
         out, i = [], self.J + self.Cg
@@ -93,7 +100,7 @@ class Problem:
         return out
 
     def pack(self, xi: np.ndarray, gamma: np.ndarray) -> np.ndarray:
-        parts = [xi, gamma[:self.Cg]]
+        parts = [xi, gamma[: self.Cg]]
         for s in self.states:
             parts.append(np.concatenate([[s.phi], s.beta[s.active()] / PRESSURE_SCALE]))
         return np.concatenate(parts)
@@ -113,8 +120,11 @@ class Problem:
         key = np.asarray(u).tobytes()
         if self._fwd is None or self._fwd[0] != key:
             fwd = Forward(self.unit, u, self.channels, self.orders, self.courses)
-            if not self.exact and self._deriv is not None and np.max(
-                    np.abs(u - self._deriv[0]) / self.prior_sd) <= REUSE_SD:
+            if (
+                not self.exact
+                and self._deriv is not None
+                and np.max(np.abs(u - self._deriv[0]) / self.prior_sd) <= REUSE_SD
+            ):
                 fwd.reuse_derivatives(self._deriv[1])
             self._fwd = (key, fwd)
         return self._fwd[1]
@@ -141,8 +151,9 @@ class Problem:
         self.states = []
         for r in range(len(self.data)):
             options = self.courses if assignment is None else (assignment[r],)
-            best = min(((self.phase_load(fwd, r, c, log_g), c) for c in options),
-                       key=lambda t: t[0].cost)
+            best = min(
+                ((self.phase_load(fwd, r, c, log_g), c) for c in options), key=lambda t: t[0].cost
+            )
             self.states.append(RecordingState(best[1], best[0].phi, best[0].beta))
 
     def switch_courses(self, x: np.ndarray) -> bool:
@@ -165,8 +176,9 @@ class Problem:
         return changed
 
     # ----------------------------------------------------------- residuals --
-    def _model(self, fwd: Forward, r: int, s: RecordingState, log_g: np.ndarray,
-               with_jac: bool) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    def _model(
+        self, fwd: Forward, r: int, s: RecordingState, log_g: np.ndarray, with_jac: bool
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         d = self.data[r]
         solved = fwd.basis(d.omega, 1.0, s.course, d.orders)
         A = solved[0]
@@ -193,7 +205,7 @@ class Problem:
             m, _, _ = self._model(fwd, r, s, log_g, False)
             res = (self.Y[r].T - m).ravel()
             parts += [res.real, res.imag]
-        parts += [x[:self.J + self.Cg]]
+        parts += [x[: self.J + self.Cg]]
         return np.concatenate(parts)
 
     def jacobian(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -207,18 +219,18 @@ class Problem:
             H, C = m.shape
             res = (self.Y[r].T - m).ravel()
             Jc = np.zeros((H * C, n_par), dtype=complex)
-            Jc[:, :self.J] = -Ju.reshape(H * C, -1)
+            Jc[:, : self.J] = -Ju.reshape(H * C, -1)
             if self.Cg:
                 Jg = np.zeros((H, C, C), dtype=complex)
                 Jg[:, np.arange(C), np.arange(C)] = m * GAIN_SD
-                Jc[:, self.J:self.J + self.Cg] = -Jg.reshape(H * C, C)
+                Jc[:, self.J : self.J + self.Cg] = -Jg.reshape(H * C, C)
             Jc[:, sl] = -Jn.reshape(H * C, -1)
             rows_r += [res.real, res.imag]
             rows_J += [Jc.real, Jc.imag]
         self._track(fwd)
         prior = np.zeros((self.J + self.Cg, n_par))
-        prior[:, :self.J + self.Cg] = np.eye(self.J + self.Cg)
-        rows_r.append(x[:self.J + self.Cg])
+        prior[:, : self.J + self.Cg] = np.eye(self.J + self.Cg)
+        rows_r.append(x[: self.J + self.Cg])
         rows_J.append(prior)
         return np.concatenate(rows_r), np.vstack(rows_J)
 
@@ -260,7 +272,7 @@ def sensitivity(problem: Problem, x: np.ndarray) -> np.ndarray:
     """
     _, Jm = problem.jacobian(x)
     Jd, _ = _split(problem, Jm)
-    Jperp = _project_out(Jd[:, :problem.J], Jd[:, problem.J + problem.Cg:])
+    Jperp = _project_out(Jd[:, : problem.J], Jd[:, problem.J + problem.Cg :])
     return np.sqrt(np.sum(Jperp**2, axis=0))
 
 
@@ -276,8 +288,13 @@ def _project_out(A: np.ndarray, N: np.ndarray) -> np.ndarray:
     return A - Q @ (Q.T @ A)
 
 
-def solve(problem: Problem, *, max_iter: int = 60, max_switches: int = 3,
-          start: tuple[np.ndarray, list[RecordingState]] | None = None) -> Solution:
+def solve(
+    problem: Problem,
+    *,
+    max_iter: int = 60,
+    max_switches: int = 3,
+    start: tuple[np.ndarray, list[RecordingState]] | None = None,
+) -> Solution:
     """MAP by Levenberg-Marquardt from the prior centre, then the Laplace posterior.
 
     The pressure courses are discrete: the fit is run from the courses that fit best at the
@@ -304,7 +321,7 @@ def solve(problem: Problem, *, max_iter: int = 60, max_switches: int = 3,
             problem.states = problem.unpack(x)
             if not problem.switch_courses(x):
                 break
-            x = problem.pack(x[:problem.J], x[problem.J:n_unit])
+            x = problem.pack(x[: problem.J], x[problem.J : n_unit])
         return x, cost
 
     tried = []
@@ -313,7 +330,7 @@ def solve(problem: Problem, *, max_iter: int = 60, max_switches: int = 3,
             problem.init_states(x_unit, assignment)
         else:
             problem.states = [RecordingState(s.course, s.phi, s.beta.copy()) for s in states]
-        x, cost = run(problem.pack(x_unit[:problem.J], x_unit[problem.J:]), PROBE_ITERATIONS)
+        x, cost = run(problem.pack(x_unit[: problem.J], x_unit[problem.J :]), PROBE_ITERATIONS)
         tried.append((cost, x, list(problem.states)))
     cost, x, problem.states = min(tried, key=lambda t: t[0])  # ... then the best to the end
     x, cost = run(x, max_iter)
@@ -328,7 +345,7 @@ def solve(problem: Problem, *, max_iter: int = 60, max_switches: int = 3,
     cov_all = np.linalg.pinv(Hm, hermitian=True)
     cov = cov_all[:n_unit, :n_unit]
     Jd, _ = _split(problem, Jm)
-    rd = r[:Jd.shape[0]]
+    rd = r[: Jd.shape[0]]
     hat = np.einsum("ij,jk,ik->i", Jd, cov_all, Jd)  # leverage of each data row
     rows = problem.data_rows()
     chi2 = np.array([float(np.sum(rd[i] ** 2)) for i in rows])

@@ -62,8 +62,9 @@ def resolve_twin_grades(grades: Any = None) -> tuple[Grade, ...]:
         if not (math.isfinite(lo) and math.isfinite(hi) and 1.0 <= lo < hi):
             raise ValueError(f"grades[{i}]: need 1 <= low < high, got [{lo}, {hi})")
         if i and abs(lo - out[-2].high) > 1e-9 * hi:
-            raise ValueError(f"grades[{i}]: low {lo} does not continue the previous grade's "
-                             f"high {out[-2].high}")
+            raise ValueError(
+                f"grades[{i}]: low {lo} does not continue the previous grade's high {out[-2].high}"
+            )
     if not out:
         raise ValueError("grades: at least one grade is needed")
     if len({g.name for g in out}) != len(out):
@@ -152,8 +153,7 @@ class Twin:
         if key not in cache:
             if len(cache) >= 4:
                 cache.pop(next(iter(cache)))
-            cache[key] = Forward(self.unit, self.mean, self.channels, np.asarray(key),
-                                 self.courses)
+            cache[key] = Forward(self.unit, self.mean, self.channels, np.asarray(key), self.courses)
         return cache[key]
 
     def scale_tril(self) -> np.ndarray:
@@ -163,15 +163,15 @@ class Twin:
 
     def identified(self, threshold: float = IDENTIFIED) -> list[dict]:
         """The directions the data determine (``s > threshold``) with their main parameters."""
-        names = list(self.free) + [f"gain {c}" for c in (self.channels if self.fit_gains
-                                                          else ())]
+        names = list(self.free) + [f"gain {c}" for c in (self.channels if self.fit_gains else ())]
         out = []
         for s, v in zip(self.singular_values, self.directions.T, strict=False):
             if s <= threshold:
                 break
             top = np.argsort(-np.abs(v))[:3]
-            out.append({"singular_value": float(s),
-                        "loadings": {names[i]: float(v[i]) for i in top}})
+            out.append(
+                {"singular_value": float(s), "loadings": {names[i]: float(v[i]) for i in top}}
+            )
         return out
 
     def identify(self, recording: Any, *, shaft_hz: float | None = None):
@@ -204,20 +204,31 @@ class Twin:
         raw = {k: (dict(v) if isinstance(v, dict) else v) for k, v in cfg.raw.items()}
         raw["pump"] = self.params.to_dict()
         J = len(self.free)
-        raw["units"] = dict(raw["units"], posterior={
-            "names": list(self.free), "mean": [float(v) for v in self.mean],
-            "covariance": [[float(v) for v in row] for row in self.covariance[:J, :J]]})
+        raw["units"] = dict(
+            raw["units"],
+            posterior={
+                "names": list(self.free),
+                "mean": [float(v) for v in self.mean],
+                "covariance": [[float(v) for v in row] for row in self.covariance[:J, :J]],
+            },
+        )
         raw["channels"] = list(self.channels)
-        raw["wear"] = dict(raw["wear"], max_factor=self.max_factor, grades=[
-            {"name": g.name, "low": g.low, "high": g.high} for g in self.grades])
+        raw["wear"] = dict(
+            raw["wear"],
+            max_factor=self.max_factor,
+            grades=[{"name": g.name, "low": g.low, "high": g.high} for g in self.grades],
+        )
         return build_config(raw, source=f"{cfg.source} + twin")
 
     def summary(self) -> dict:
         """Plain-data summary (JSON-able) of the calibration."""
         return {
-            "free": list(self.free), "channels": list(self.channels),
-            "chi2": dict(self.chi2), "operating_points": [dict(o) for o in self.operating_points],
-            "identified": self.identified(), "singular_values": self.singular_values.tolist(),
+            "free": list(self.free),
+            "channels": list(self.channels),
+            "chi2": dict(self.chi2),
+            "operating_points": [dict(o) for o in self.operating_points],
+            "identified": self.identified(),
+            "singular_values": self.singular_values.tolist(),
             "limit_factor": self.limit_factor,
             "grades": [{"name": g.name, "low": g.low, "high": g.high} for g in self.grades],
             "gains": dict(zip(self.channels, np.exp(self.log_gains).tolist(), strict=True)),

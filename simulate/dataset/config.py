@@ -19,11 +19,11 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from .._util import read_toml
 from ..parameters import WEAR_ELEMENTS, PumpParameters
 from ..points import POINTS
 from ..pressure import COURSES
 from ..schema import AXES, parse_channel
+from ..support import read_toml
 
 _DEFAULT_FILE = "default.toml"
 
@@ -205,8 +205,16 @@ def build_config(raw: dict[str, Any], source: str = "config") -> GenerateConfig:
 
 
 # ------------------------------------------------------------- validation --
-def _num(cfg: GenerateConfig, value: Any, key: str, *, low: float | None = None,
-         strict: bool = True, integer: bool = False, allow_inf: bool = False) -> float:
+def _num(
+    cfg: GenerateConfig,
+    value: Any,
+    key: str,
+    *,
+    low: float | None = None,
+    strict: bool = True,
+    integer: bool = False,
+    allow_inf: bool = False,
+) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ConfigError(f"{cfg.source}: '{key}' must be a number, got {value!r}")
     if integer and (not isinstance(value, int) or isinstance(value, bool)):
@@ -234,8 +242,14 @@ def validate(cfg: GenerateConfig) -> None:
     r, src = cfg.raw, cfg.source
     _num(cfg, r["seed"], "seed", low=0, strict=False, integer=True)
     _num(cfg, r["recordings_per_grade"], "recordings_per_grade", low=0, integer=True)
-    _num(cfg, r.get("baseline_recordings", 0), "baseline_recordings", low=0, strict=False,
-         integer=True)
+    _num(
+        cfg,
+        r.get("baseline_recordings", 0),
+        "baseline_recordings",
+        low=0,
+        strict=False,
+        integer=True,
+    )
     fs = _num(cfg, r["fs"], "fs", low=0)
     _num(cfg, r["duration"], "duration", low=0)
     h = _num(cfg, r["harmonics"], "harmonics", low=0, integer=True)
@@ -269,7 +283,8 @@ def validate(cfg: GenerateConfig) -> None:
     _num(cfg, u["tolerance"], "units.tolerance", low=0, strict=False)
     if u["tolerance"] >= 0.5:
         raise ConfigError(
-            f"{src}: 'units.tolerance' must be < 0.5 (relative), got {u['tolerance']}")
+            f"{src}: 'units.tolerance' must be < 0.5 (relative), got {u['tolerance']}"
+        )
     known = set(PumpParameters().to_dict())
     for name in u["fixed"]:
         if name not in known:
@@ -302,8 +317,10 @@ def validate(cfg: GenerateConfig) -> None:
     grades = w["grades"]
     if grades != "auto":
         if not isinstance(grades, list) or not grades:
-            raise ConfigError(f"{src}: 'wear.grades' must be \"auto\" or a non-empty list of "
-                              "{name, low, high} tables")  # fmt: skip
+            raise ConfigError(
+                f"{src}: 'wear.grades' must be \"auto\" or a non-empty list of "
+                "{name, low, high} tables"
+            )
         names = set()
         prev_high = 1.0
         for i, g in enumerate(grades):
@@ -316,7 +333,8 @@ def validate(cfg: GenerateConfig) -> None:
                 raise ConfigError(f"{src}: '{key}' is inverted or empty (low {lo} >= high {hi})")
             if lo < prev_high - 1e-12 and i > 0:
                 raise ConfigError(
-                    f"{src}: '{key}' overlaps the previous grade (low {lo} < {prev_high})")
+                    f"{src}: '{key}' overlaps the previous grade (low {lo} < {prev_high})"
+                )
             prev_high = hi
             if g["name"] in names:
                 raise ConfigError(f"{src}: '{key}.name' {g['name']!r} is used twice")
@@ -367,28 +385,45 @@ def check_size(cfg: GenerateConfig) -> None:
     channels = len(r["channels"])
     orders = int(r["harmonics"]) // int(cfg.pump.n) + 1
     shard = min(int(r["shard_size"]), per_op)
-    worker = (shard * channels * samples * _SHARD_BYTES_PER_SAMPLE
-              + _CACHED_BASES * samples * 2 * orders * 8)
+    worker = (
+        shard * channels * samples * _SHARD_BYTES_PER_SAMPLE
+        + _CACHED_BASES * samples * 2 * orders * 8
+    )
     checks = [
         ("units", units, "'units.count'"),
         ("operating_points", ops, "'operating_points.count'"),
         ("harmonics", int(r["harmonics"]), "'harmonics'"),
-        ("recordings", recordings,
-         f"the dataset's recordings (units.count {units} x operating_points.count {ops} x "
-         f"({n_grades} grades x recordings_per_grade {r['recordings_per_grade']} + "
-         f"baseline_recordings {r.get('baseline_recordings', 0)}))"),
-        ("samples", samples, f"the samples per recording (fs {r['fs']} Hz x duration "
-                             f"{r['duration']} s)"),
-        ("bytes", recordings * channels * samples * 4,
-         f"the dataset's size in bytes ({channels} channels x float32 samples)"),
-        ("worker_bytes", worker, f"the memory of one worker in bytes (shard_size {shard}, "
-                                 f"{samples} samples, {orders} shaft orders)"),
+        (
+            "recordings",
+            recordings,
+            f"the dataset's recordings (units.count {units} x operating_points.count {ops} x "
+            f"({n_grades} grades x recordings_per_grade {r['recordings_per_grade']} + "
+            f"baseline_recordings {r.get('baseline_recordings', 0)}))",
+        ),
+        (
+            "samples",
+            samples,
+            f"the samples per recording (fs {r['fs']} Hz x duration {r['duration']} s)",
+        ),
+        (
+            "bytes",
+            recordings * channels * samples * 4,
+            f"the dataset's size in bytes ({channels} channels x float32 samples)",
+        ),
+        (
+            "worker_bytes",
+            worker,
+            f"the memory of one worker in bytes (shard_size {shard}, "
+            f"{samples} samples, {orders} shaft orders)",
+        ),
     ]
     for key, value, what in checks:
         if value > LIMITS[key]:
-            raise ConfigError(f"{src}: {what} = {_count(value)} exceeds the limit "
-                              f"{_count(LIMITS[key])} (simulate.dataset.config.LIMITS"
-                              f"[{key!r}]); ask for less")
+            raise ConfigError(
+                f"{src}: {what} = {_count(value)} exceeds the limit "
+                f"{_count(LIMITS[key])} (simulate.dataset.config.LIMITS"
+                f"[{key!r}]); ask for less"
+            )
 
 
 def _check_posterior(cfg: GenerateConfig, post: Any, known: set[str]) -> None:
@@ -401,22 +436,30 @@ def _check_posterior(cfg: GenerateConfig, post: Any, known: set[str]) -> None:
         raise ConfigError(f"{src}: units.posterior names, mean and covariance must be lists")
     for name in names:
         if name not in known or name == "n":
-            raise ConfigError(f"{src}: units.posterior.names: {name!r} is not a PumpParameters "
-                              "float field")
+            raise ConfigError(
+                f"{src}: units.posterior.names: {name!r} is not a PumpParameters float field"
+            )
         if name in cfg.raw["units"]["fixed"]:
             raise ConfigError(f"{src}: units.posterior.names: {name!r} is in units.fixed")
     if len(set(names)) != len(names):
         raise ConfigError(f"{src}: units.posterior.names lists a field twice")
-    if len(mean) != len(names) or len(cov) != len(names) or any(
-            not isinstance(row, list) or len(row) != len(names) for row in cov):
-        raise ConfigError(f"{src}: units.posterior: mean needs {len(names)} values and "
-                          f"covariance {len(names)} rows of {len(names)}")
+    if (
+        len(mean) != len(names)
+        or len(cov) != len(names)
+        or any(not isinstance(row, list) or len(row) != len(names) for row in cov)
+    ):
+        raise ConfigError(
+            f"{src}: units.posterior: mean needs {len(names)} values and "
+            f"covariance {len(names)} rows of {len(names)}"
+        )
     for i, v in enumerate(mean):
         _num(cfg, v, f"units.posterior.mean[{i}]")
     if names:
         C = np.array([[_num(cfg, v, "units.posterior.covariance") for v in row] for row in cov])
         w = np.linalg.eigvalsh(0.5 * (C + C.T))
-        if np.max(np.abs(C - C.T)) > 1e-9 * max(np.max(np.abs(C)), 1e-300) or \
-                w.min() < -1e-9 * max(w.max(), 1e-300):
-            raise ConfigError(f"{src}: units.posterior.covariance must be symmetric positive "
-                              "semi-definite")
+        if np.max(np.abs(C - C.T)) > 1e-9 * max(np.max(np.abs(C)), 1e-300) or w.min() < -1e-9 * max(
+            w.max(), 1e-300
+        ):
+            raise ConfigError(
+                f"{src}: units.posterior.covariance must be symmetric positive semi-definite"
+            )

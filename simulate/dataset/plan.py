@@ -188,11 +188,13 @@ def resolve_grades(cfg: GenerateConfig, limit: float | None) -> tuple[Grade, ...
     if limit is None:
         raise ConfigError(
             f"{cfg.source}: the loop areas do not converge within the sweep, so "
-            'wear.grades cannot be "auto"; give [[wear.grades]] explicitly')
+            'wear.grades cannot be "auto"; give [[wear.grades]] explicitly'
+        )
     if limit <= 1.0 or limit >= top:
         raise ConfigError(
             f"{cfg.source}: limit_factor {limit} leaves no room for the default grades below "
-            f"wear.max_factor = {top}; give [[wear.grades]] explicitly")
+            f"wear.max_factor = {top}; give [[wear.grades]] explicitly"
+        )
     edges = np.geomspace(1.0, limit, 4)
     grades = [Grade(GRADE_NAMES[i], float(edges[i]), float(edges[i + 1])) for i in range(3)]
     grades.append(Grade(GRADE_NAMES[3], float(limit), top))
@@ -214,10 +216,14 @@ def make_plan(cfg: GenerateConfig) -> Plan:
         units.append(Unit(u, params, modes_hz))
     units_t = tuple(units)
     check_resonance(cfg, units_t)
-    ops = tuple(draw_operating_point(cfg, u.unit_id, o) for u in units_t
-                for o in range(int(cfg.operating_points["count"])))  # fmt: skip
+    ops = tuple(
+        draw_operating_point(cfg, u.unit_id, o)
+        for u in units_t
+        for o in range(int(cfg.operating_points["count"]))
+    )
     items = tuple(Item(0, k, "baseline") for k in range(cfg.baseline_recordings)) + tuple(
-        Item(g, k) for g in range(len(grades)) for k in range(cfg.recordings_per_grade))
+        Item(g, k) for g in range(len(grades)) for k in range(cfg.recordings_per_grade)
+    )
     size = cfg.shard_size
     shards = tuple(
         Shard(op.unit_id, op.op_id, c, items[c * size : (c + 1) * size])

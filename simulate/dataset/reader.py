@@ -33,8 +33,9 @@ def check_dataset(directory: str | Path) -> dict[str, Any]:
     """
     directory = Path(directory)
     if not directory.is_dir():
-        raise ValueError(f"{directory}: no such dataset directory (make one with "
-                         "python -m pipelines.generate)")
+        raise ValueError(
+            f"{directory}: no such dataset directory (make one with python -m pipelines.generate)"
+        )
     manifest = read_manifest(directory)
     if manifest.get("format") != "pumpwear-dataset":
         raise ValueError(f"{directory / MANIFEST}: not a pumpwear dataset manifest")
@@ -42,14 +43,18 @@ def check_dataset(directory: str | Path) -> dict[str, Any]:
     if not isinstance(version, int) or version < 1:
         raise ValueError(f"{directory / MANIFEST}: invalid schema_version {version!r}")
     if version > DATASET_SCHEMA_VERSION:
-        raise ValueError(f"{directory}: dataset schema version {version} is newer than this "
-                         f"pumpwear reads ({DATASET_SCHEMA_VERSION}); upgrade pumpwear")
+        raise ValueError(
+            f"{directory}: dataset schema version {version} is newer than this "
+            f"pumpwear reads ({DATASET_SCHEMA_VERSION}); upgrade pumpwear"
+        )
     if manifest.get("status") != "complete":
         planned = len(manifest.get("planned_files") or [])
         have = sum(1 for n in manifest.get("planned_files") or [] if (directory / n).is_file())
-        raise ValueError(f"{directory}: the dataset is incomplete ({have} of {planned} part "
-                         "files written); rerun pipelines.generate with the same arguments "
-                         "to finish it")
+        raise ValueError(
+            f"{directory}: the dataset is incomplete ({have} of {planned} part "
+            "files written); rerun pipelines.generate with the same arguments "
+            "to finish it"
+        )
     files = manifest.get("files")
     if not isinstance(files, list) or not files:
         raise ValueError(f"{directory / MANIFEST}: lists no part files")
@@ -67,8 +72,10 @@ def check_dataset(directory: str | Path) -> dict[str, Any]:
         except (OSError, pa.ArrowException) as exc:
             raise ValueError(f"{path}: not a readable Parquet file ({exc})") from None
         if rows != f.get("rows"):
-            raise ValueError(f"{path}: holds {rows} recordings, the manifest says "
-                             f"{f.get('rows')}; regenerate the dataset")
+            raise ValueError(
+                f"{path}: holds {rows} recordings, the manifest says "
+                f"{f.get('rows')}; regenerate the dataset"
+            )
     manifest["identity"] = manifest.get("identity") or dataset_identity(manifest)
     return manifest
 
@@ -80,8 +87,9 @@ def dataset_files(directory: str | Path, manifest: dict[str, Any] | None = None)
     return [directory / name for name in sorted(f["name"] for f in manifest["files"])]
 
 
-def read_dataset(directory: str | Path, *, columns: Sequence[str] | None = None
-                 ) -> tuple[pd.DataFrame, dict[str, Any]]:
+def read_dataset(
+    directory: str | Path, *, columns: Sequence[str] | None = None
+) -> tuple[pd.DataFrame, dict[str, Any]]:
     """All recordings of a dataset (``check_dataset`` first) and its manifest.
 
     Parameters
@@ -129,6 +137,7 @@ def split_roles(table: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     role = table["role"].astype(str)
     bad = sorted(set(role) - {"baseline", "test"})
     if bad:
-        raise ValueError(f"unknown role value(s) {', '.join(map(repr, bad))}; "
-                         "expected 'baseline' or 'test'")
+        raise ValueError(
+            f"unknown role value(s) {', '.join(map(repr, bad))}; expected 'baseline' or 'test'"
+        )
     return table[role == "test"], table[role == "baseline"]

@@ -32,10 +32,10 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .._util import atomic_path, atomic_write_text, exit_with_parent
 from ..parameters import UNITS as PARAM_UNITS
 from ..parameters import PumpParameters
 from ..schema import CHANNEL_UNIT, COLUMN_UNITS, DATASET_SCHEMA_VERSION
+from ..support import atomic_path, atomic_write_text, exit_with_parent
 from .config import ConfigError, GenerateConfig, Grade, build_config
 from .plan import Plan, Shard, light_modes, make_plan, resonance_margin
 from .synth import (
@@ -127,6 +127,7 @@ def _jsonable(obj: Any) -> Any:
 # ------------------------------------------------------------------ schema --
 def arrow_schema(cfg: GenerateConfig, sweep_elements: list[str], chash: str) -> pa.Schema:
     """The Parquet schema, with units and descriptions as field and schema metadata."""
+
     def fld(name: str, typ: pa.DataType, unit: str = "", desc: str = "") -> pa.Field:
         meta = {"unit": unit} if unit else {}
         if desc:
@@ -156,16 +157,23 @@ def arrow_schema(cfg: GenerateConfig, sweep_elements: list[str], chash: str) -> 
         typ = pa.int64() if name == "n" else pa.float64()
         fields.append(fld(name, typ, unit, f"PumpParameters.{name} of this recording"))
     for ch in cfg.channels:
-        fields.append(fld(f"{ch}_clean_rms", pa.float64(), CHANNEL_UNIT,
-                          f"exact RMS of {ch} before noise"))  # fmt: skip
-        fields.append(fld(f"{ch}_noise_rms", pa.float64(), CHANNEL_UNIT,
-                          f"RMS of the noise added to {ch}"))  # fmt: skip
+        fields.append(
+            fld(f"{ch}_clean_rms", pa.float64(), CHANNEL_UNIT, f"exact RMS of {ch} before noise")
+        )
+        fields.append(
+            fld(f"{ch}_noise_rms", pa.float64(), CHANNEL_UNIT, f"RMS of the noise added to {ch}")
+        )
     for ch in cfg.channels:
         fields.append(fld(ch, pa.list_(pa.float32()), CHANNEL_UNIT, f"acceleration at {ch}"))
     units = {**COLUMN_UNITS, **PARAM_UNITS, **{ch: CHANNEL_UNIT for ch in cfg.channels}}
-    meta = {"schema_version": DATASET_SCHEMA_VERSION, "channels": list(cfg.channels),
-            "units": units, "descriptions": DESCRIPTIONS, "config_hash": chash,
-            "package_version": package_version()}  # fmt: skip
+    meta = {
+        "schema_version": DATASET_SCHEMA_VERSION,
+        "channels": list(cfg.channels),
+        "units": units,
+        "descriptions": DESCRIPTIONS,
+        "config_hash": chash,
+        "package_version": package_version(),
+    }
     return pa.schema(fields, metadata={"pumpwear": json.dumps(meta, sort_keys=True)})
 
 
@@ -180,8 +188,7 @@ def build_shard(raw: dict[str, Any], plan_data: dict[str, Any], shard: Shard) ->
     sink = io.BytesIO()
     # Float signals (noise above all) do not compress: snappy saved 0.1 % and cost 40 %
     # of the write time, so the pages are stored uncompressed.
-    pq.write_table(table, sink, compression="none", use_dictionary=False,
-                   write_statistics=False)  # fmt: skip
+    pq.write_table(table, sink, compression="none", use_dictionary=False, write_statistics=False)
     return sink.getvalue()
 
 
@@ -214,19 +221,28 @@ def _shard_table(cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard) -
     clean_all = synth.evaluate(np.concatenate([p[7] for p in pending], axis=1))
     clean_all = clean_all.astype(np.float32)  # what is stored; noise is added in float32
     for i, (grade_index, k, role, grade, rng, draw, params, _, clean_rms) in enumerate(pending):
-        rec = measure(clean_all[:, i * C:(i + 1) * C], clean_rms, draw, cfg, rng)
-        margin = resonance_margin(params.omega, params.n, cfg.harmonics,
-                                  light_modes(params, damping))  # fmt: skip
+        rec = measure(clean_all[:, i * C : (i + 1) * C], clean_rms, draw, cfg, rng)
+        margin = resonance_margin(
+            params.omega, params.n, cfg.harmonics, light_modes(params, damping)
+        )
         tag = "base" if role == "baseline" else f"g{grade_index}"
         row = {
             "recording_id": f"u{shard.unit_id:03d}-op{shard.op_id:02d}-{tag}-r{k:03d}",
-            "unit_id": shard.unit_id, "operating_point": shard.op_id, "role": role,
-            "grade": grade.name, "grade_index": grade_index,
+            "unit_id": shard.unit_id,
+            "operating_point": shard.op_id,
+            "role": role,
+            "grade": grade.name,
+            "grade_index": grade_index,
             "beyond_limit": bool(limit is not None and draw.wear_factor >= limit),
-            "wear_factor": draw.wear_factor, "course": draw.course,
-            "start_angle": draw.start_angle, "snr_db": draw.snr_db, "fs": cfg.fs,
-            "duration": N / cfg.fs, "seed": cfg.seed, "resonance_margin": margin,
-        }  # fmt: skip
+            "wear_factor": draw.wear_factor,
+            "course": draw.course,
+            "start_angle": draw.start_angle,
+            "snr_db": draw.snr_db,
+            "fs": cfg.fs,
+            "duration": N / cfg.fs,
+            "seed": cfg.seed,
+            "resonance_margin": margin,
+        }
         for el, f in draw.sweep:
             row[f"wear_{el}"] = f
         row.update(params.to_dict())
@@ -265,12 +281,14 @@ def _manifest_names(manifest: Any) -> set[str]:
         return set()
     names = list(manifest.get("planned_files") or [])
     names += [f.get("name") for f in manifest.get("files") or [] if isinstance(f, dict)]
-    return {n for n in names if isinstance(n, str) and n and Path(n).name == n
-            and n not in (".", "..")}
+    return {
+        n for n in names if isinstance(n, str) and n and Path(n).name == n and n not in (".", "..")
+    }
 
 
-def _prepare_out(out: Path, chash: str, overwrite: bool, planned: set[str] | None = None
-                 ) -> set[str]:
+def _prepare_out(
+    out: Path, chash: str, overwrite: bool, planned: set[str] | None = None
+) -> set[str]:
     """Check ``out`` and return the names of complete shards that can be kept (resume).
 
     Only files that the folder's manifest names are ever removed: a different dataset
@@ -308,7 +326,8 @@ def _prepare_out(out: Path, chash: str, overwrite: bool, planned: set[str] | Non
         raise FileExistsError(
             f"{out / clash[0]}{more}: has the name of a part file of this dataset but no "
             "manifest of this folder names it; it is not replaced: move it away or choose "
-            "another --out")
+            "another --out"
+        )
     for tmp in out.glob(".part-*.tmp"):  # atomic_path's temporary names of our part files
         tmp.unlink()
     keep = set()
@@ -343,8 +362,13 @@ def _iter_local(raw, pdata, shards, workers) -> Iterator[tuple[Shard, bytes]]:
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
     import pandas  # noqa: F401 - pyarrow imports it on the first table (0.2 s): once, here
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,  # workers end with us
-                                initializer=exit_with_parent, initargs=(os.getpid(),)) as ex:
+
+    with cf.ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=ctx,  # workers end with us
+        initializer=exit_with_parent,
+        initargs=(os.getpid(),),
+    ) as ex:
         pending: dict[cf.Future, Shard] = {}
         it = iter(shards)
         for s in it:  # keep at most 2 shards per worker in flight: bounded memory
@@ -421,8 +445,14 @@ def generate(
         "limit": _jsonable(plan.limit),
         "limit_factor": plan.limit["limit_factor"],
         "grades": [asdict(g) for g in plan.grades],
-        "units": [{"unit_id": u.unit_id, "light_modes_hz": list(u.light_modes_hz),
-                   "params": u.params.to_dict()} for u in plan.units],  # fmt: skip
+        "units": [
+            {
+                "unit_id": u.unit_id,
+                "light_modes_hz": list(u.light_modes_hz),
+                "params": u.params.to_dict(),
+            }
+            for u in plan.units
+        ],
         "operating_points": [asdict(o) for o in plan.operating_points],
         "planned_files": [s.name for s in plan.shards],
     }
@@ -431,8 +461,11 @@ def generate(
     for s in plan.shards:
         if s.name in keep and on_shard is not None:
             on_shard(s, len(s.items))
-    stream = (_iter_dask(cfg.raw, pdata, todo, dask) if dask is not None
-              else _iter_local(cfg.raw, pdata, todo, max(1, int(workers))))  # fmt: skip
+    stream = (
+        _iter_dask(cfg.raw, pdata, todo, dask)
+        if dask is not None
+        else _iter_local(cfg.raw, pdata, todo, max(1, int(workers)))
+    )
     digests = {}
     for shard, data in stream:
         digests[shard.name] = _write_part(out, shard.name, data)
@@ -442,11 +475,16 @@ def generate(
     for s in plan.shards:
         p = out / s.name
         sha = digests.get(s.name) or _sha256(p)  # kept (resumed) shards are read back
-        files.append({"name": s.name, "rows": len(s.items), "bytes": p.stat().st_size,
-                      "sha256": sha})  # fmt: skip
+        files.append(
+            {"name": s.name, "rows": len(s.items), "bytes": p.stat().st_size, "sha256": sha}
+        )
     n_base = sum(1 for s in plan.shards for it in s.items if it.role == "baseline")
-    manifest.update(status="complete", rows=plan.n_recordings, files=files,
-                    roles={"baseline": n_base, "test": plan.n_recordings - n_base})
+    manifest.update(
+        status="complete",
+        rows=plan.n_recordings,
+        files=files,
+        roles={"baseline": n_base, "test": plan.n_recordings - n_base},
+    )
     manifest["identity"] = dataset_identity(manifest)
     atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True))
     return manifest

@@ -40,8 +40,9 @@ class Draw:
     sweep: tuple[tuple[str, float], ...]  # (element, factor) of other worn elements
 
 
-def recording_rng(seed: int, unit_id: int, op_id: int, grade_index: int, k: int, *,
-                  baseline: bool = False):
+def recording_rng(
+    seed: int, unit_id: int, op_id: int, grade_index: int, k: int, *, baseline: bool = False
+):
     """The generator of one recording: ``SeedSequence(seed, spawn_key=(unit, op, grade, k))``.
 
     The ``k``-th as-commissioned baseline recording of an operating point has the key
@@ -95,11 +96,13 @@ class ChannelSynth:
         self.omega = float(omega)
         self.orders = np.asarray(orders)
         # Re(sum_k A_k exp(i k omega t)) = [cos | sin] @ [Re A; -Im A] is one real product.
-        self._CS = _cos_sin(self.omega, float(fs), int(n_samples),
-                            tuple(int(k) for k in self.orders))
+        self._CS = _cos_sin(
+            self.omega, float(fs), int(n_samples), tuple(int(k) for k in self.orders)
+        )
 
-    def amplitudes(self, X: np.ndarray, T: np.ndarray, start_angle: float,
-                   sensor: np.ndarray | None = None) -> np.ndarray:
+    def amplitudes(
+        self, X: np.ndarray, T: np.ndarray, start_angle: float, sensor: np.ndarray | None = None
+    ) -> np.ndarray:
         """One-sided complex acceleration amplitudes (H, C) [m/s^2] at channels ``T`` (C, 13).
 
         ``X`` are the one-sided amplitudes (H, 13) from ``harmonic_amplitudes``;
@@ -132,8 +135,9 @@ def channel_rows(params: PumpParameters, channels: tuple[str, ...]) -> np.ndarra
     return np.array(rows)
 
 
-def recording_params(unit_params: PumpParameters, omega: float, p1: float, dp: float,
-                     element: str, draw: Draw) -> PumpParameters:
+def recording_params(
+    unit_params: PumpParameters, omega: float, p1: float, dp: float, element: str, draw: Draw
+) -> PumpParameters:
     """Parameters of one recording: the unit at its operating point with its wear."""
     p = unit_params.replace(omega=omega, p1=p1, dp=dp)
     p = element_wear(p, element, draw.wear_factor)
@@ -149,8 +153,13 @@ class Measured:
     noise_rms: np.ndarray  # (C,) [m/s^2]
 
 
-def measure(clean: np.ndarray, clean_rms: np.ndarray, draw: Draw, cfg: GenerateConfig,
-            rng: np.random.Generator) -> Measured:
+def measure(
+    clean: np.ndarray,
+    clean_rms: np.ndarray,
+    draw: Draw,
+    cfg: GenerateConfig,
+    rng: np.random.Generator,
+) -> Measured:
     """Add the measurement chain's noise and quantisation to the clean signals.
 
     ``clean_rms`` [m/s^2] is the exact RMS of each periodic clean signal (from its
@@ -173,8 +182,9 @@ def measure(clean: np.ndarray, clean_rms: np.ndarray, draw: Draw, cfg: GenerateC
     return Measured(np.asarray(x, dtype=np.float32), clean_rms, noise_rms)
 
 
-def clean_amplitudes(cfg: GenerateConfig, synth: ChannelSynth, params: PumpParameters,
-                     draw: Draw) -> tuple[np.ndarray, np.ndarray]:
+def clean_amplitudes(
+    cfg: GenerateConfig, synth: ChannelSynth, params: PumpParameters, draw: Draw
+) -> tuple[np.ndarray, np.ndarray]:
     """Acceleration amplitudes (H, C) at the channels (sensor applied) and their exact RMS (C,)."""
     if draw.course not in COURSES:
         raise ValueError(f"unknown course {draw.course!r}")

@@ -1,4 +1,8 @@
-"""Small shared utilities: atomic file writes and progress bars (used by every layer)."""
+"""What every layer shares: atomic file writes, TOML reading, progress bars, worker lifetime.
+
+Public on purpose: `features`, `models` and `pipelines` import it, so it lives in the lowest layer
+that needs it.
+"""
 
 from __future__ import annotations
 
@@ -53,8 +57,9 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
         tmp.write_bytes(data)
 
 
-def read_toml(path: str | os.PathLike, what: str,
-              error: type[ValueError] = ValueError) -> dict[str, Any]:
+def read_toml(
+    path: str | os.PathLike, what: str, error: type[ValueError] = ValueError
+) -> dict[str, Any]:
     """Parse a TOML file; a missing file, a directory or bad TOML raise ``error`` naming it.
 
     ``what`` names the kind of file in the message (``"no such config file"``).
@@ -111,8 +116,15 @@ def exit_with_parent(parent_pid: int, poll: float = 0.5) -> None:
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
-def progress(iterable: Iterable[T], *, total: int | None = None, desc: str = "",
-             quiet: bool = False, unit: str = "it", **kwargs: Any) -> Iterable[T]:
+def progress(
+    iterable: Iterable[T],
+    *,
+    total: int | None = None,
+    desc: str = "",
+    quiet: bool = False,
+    unit: str = "it",
+    **kwargs: Any,
+) -> Iterable[T]:
     """A tqdm progress bar on stderr, silent with ``quiet`` or when stderr is not a terminal."""
     disable = quiet or not sys.stderr.isatty()
     if disable:

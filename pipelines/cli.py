@@ -1,4 +1,7 @@
-"""Shared command-line plumbing: one-line errors with exit code 2 for user mistakes."""
+"""Shared command-line plumbing: one-line errors with exit code 2 for user mistakes.
+
+Public: the benchmarks and the tests drive the command lines through `run`.
+"""
 
 from __future__ import annotations
 
@@ -23,8 +26,11 @@ USER_ERRORS: tuple[type[BaseException], ...] = (
 )
 
 
-def run(main: Callable[[Sequence[str] | None], int | None], argv: Sequence[str] | None = None,
-        prog: str = "pumpwear") -> int:
+def run(
+    main: Callable[[Sequence[str] | None], int | None],
+    argv: Sequence[str] | None = None,
+    prog: str = "pumpwear",
+) -> int:
     """Call ``main(argv)``; turn user errors into ``error: ...`` on stderr and exit code 2."""
     try:
         code = main(argv)
@@ -43,6 +49,8 @@ def run(main: Callable[[Sequence[str] | None], int | None], argv: Sequence[str] 
 def parser(prog: str, description: str, epilog: str | None = None) -> argparse.ArgumentParser:
     """An ``ArgumentParser`` with the project's formatting (defaults shown, raw epilog)."""
     return argparse.ArgumentParser(
-        prog=prog, description=description, epilog=epilog,
+        prog=prog,
+        description=description,
+        epilog=epilog,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
