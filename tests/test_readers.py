@@ -579,7 +579,7 @@ def test_bad_input_gives_one_line_recording_error(tmp_path, name):
     assert isinstance(err.value, ValueError)  # the CLI's USER_ERRORS catch it
 
 
-def test_bad_options(tmp_path):
+def test_bad_format_fs_or_path_is_refused_and_format_overrides_the_suffix(tmp_path):
     path = write_recording(tmp_path / "r.npz", _signals(), FS)
     with pytest.raises(RecordingError, match="unknown format 'xls'"):
         read_recording(path, format="xls")
@@ -676,7 +676,7 @@ def test_a_gzip_bomb_is_refused_before_it_is_inflated(tmp_path, monkeypatch):
     # A text "bomb" (gzip of one repeated line) passes the binary-data check; it is the
     # expansion ratio that stops it. The ratio is checked past _RATIO_FREE bytes (64 MiB);
     # lowered here so that the test writes 8 MB instead of hundreds.
-    import features.readers as readers
+    import features.readers.source as readers
 
     monkeypatch.setattr(readers, "_RATIO_FREE", 1 << 20)
     bomb = tmp_path / "bomb.csv.gz"
@@ -686,7 +686,7 @@ def test_a_gzip_bomb_is_refused_before_it_is_inflated(tmp_path, monkeypatch):
 
 
 def test_a_long_text_table_is_parsed_in_chunks_with_exact_line_errors(tmp_path, monkeypatch):
-    import features.readers as readers
+    import features.readers.text as readers
 
     monkeypatch.setattr(readers, "_CSV_CHUNK_LINES", 128)  # many chunks from a small file
     chans = _signals()

@@ -1,0 +1,229 @@
+"""Common assembly of what a format reader found: time base, sampling rate, tachometer,
+units, channel mapping and selection, clipping warnings (package-internal).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+from simulate.schema import is_channel_name
+
+from .base import (
+    _NO_UNIT,
+    _NOT_ACCELERATION,
+    _TACHO_RE,
+    _TIME_RE,
+    _TIME_SCALE,
+    ACCELERATION_UNITS,
+    Recording,
+    _canonical_unit,
+    _check_samples,
+    _clean,
+    _Failed,
+    _fs_from_time,
+    _Raw,
+    _unit_key,
+)
+
+
+def _assemble(
+    path: Path,
+    fmt: str,
+    raw: _Raw,
+    *,
+    fs: float | None,
+    units: str | None,
+    channel_map: Mapping[str, str] | None,
+    channels: Iterable[str] | None,
+) -> Recording:
+    cols = dict(raw.columns)
+    warn = list(raw.warnings)
+    if not cols:
+        raise _Failed("no numeric channels in the file")
+    lengths = {k: int(v.size) for k, v in cols.items()}
+    if len(set(lengths.values())) > 1:
+        listing = ", ".join(f"{k} {n}" for k, n in lengths.items())
+        raise _Failed(f"channels have different lengths ({listing} samples)")
+    n = next(iter(lengths.values()))
+    if n < 2:
+        raise _Failed(
+            f"{'no samples' if n == 0 else 'a single sample'}; a recording needs at least 2"
+        )
+    for name, v in cols.items():
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            what = "a NaN" if np.isnan(v[bad[0]]) else "an infinite"
+            raise _Failed(
+                f"column {name!r} has {what} sample at index {bad[0]} "
+                f"({bad.size} bad samples in all)"
+            )
+
+    file_fs, offset = raw.fs, raw.time_offset
+    if file_fs is not None and not (np.isfinite(file_fs) and file_fs > 0):
+        raise _Failed(f"the file's sampling rate is {file_fs} Hz")
+    time_name = next((k for k in cols if _TIME_RE.match(k)), None)
+    if time_name is not None:
+        scale = _TIME_SCALE[(_TIME_RE.match(time_name).group("unit") or "s").lower()]
+        t = cols.pop(time_name)
+        t = t * scale if scale != 1.0 else t
+        fs_t = _fs_from_time(time_name, t)
+        if file_fs is not None and abs(fs_t - file_fs) > 1e-3 * file_fs:
+            raise _Failed(
+                f"the time column {time_name!r} gives {fs_t:.6g} Hz but the file's "
+                f"metadata says {file_fs:.6g} Hz"
+            )
+        file_fs, offset = (file_fs or fs_t), float(t[0])
+        del t
+        if not cols:
+            raise _Failed(f"only a time column ({time_name!r}), no channels")
+    _check_samples(n * len(cols))
+    if fs is not None:
+        if not (np.isfinite(fs) and fs > 0):
+            raise _Failed(f"fs must be > 0 Hz, got {fs}")
+        if file_fs is not None and abs(fs - file_fs) > 1e-3 * file_fs:
+            raise _Failed(f"--fs {fs:g} Hz disagrees with the file's time base, {file_fs:.6g} Hz")
+    if file_fs is None and fs is None:
+        raise _Failed("no time base in the file and no --fs given")
+    rate = float(file_fs if file_fs is not None else fs)
+
+    resolved = _resolve_map(cols, channel_map, time_name)
+    mapped_sources = set(resolved.values())
+    tachos = [k for k in cols if _TACHO_RE.match(k) and k not in mapped_sources]
+    tachometer = cols.pop(tachos[0]) if tachos else None
+    for extra in tachos[1:]:
+        cols.pop(extra)
+        warn.append(f"several tachometer columns; used {tachos[0]!r}, ignored {extra!r}")
+
+    explicit = _canonical_unit(units) if units is not None else None
+    if units is not None and explicit is None:
+        raise _Failed(f"unknown unit {units!r}; use one of {', '.join(ACCELERATION_UNITS)}")
+    used_units = set()
+    for name in list(cols):
+        label = raw.column_units.get(name, raw.units)
+        declared = _canonical_unit(label) if label is not None else None
+        if explicit is not None:
+            if label is not None and label.strip().lower() not in _NO_UNIT and declared != explicit:
+                warn.append(
+                    f"column {name!r} is labelled {label!r} in the file; "
+                    f"read as {explicit} as requested"
+                )
+            unit = explicit
+        elif label is None or label.strip().lower() in _NO_UNIT:
+            unit = "m/s2"
+        elif declared is not None:
+            unit = declared
+        elif _unit_key(label) in _NOT_ACCELERATION:
+            if name in mapped_sources:
+                raise _Failed(f"column {name!r} is in {label!r}, not an acceleration")
+            cols.pop(name)
+            warn.append(f"column {name!r} in {label!r} is not an acceleration: skipped")
+            continue
+        else:
+            warn.append(f"column {name!r} has unknown unit {label!r}; assumed m/s^2")
+            unit = "m/s2"
+        if ACCELERATION_UNITS[unit] != 1.0:
+            cols[name] = cols[name] * ACCELERATION_UNITS[unit]
+        used_units.add(unit)
+    if not cols:
+        raise _Failed("no acceleration channels in the file")
+    warn += _clipping_warnings(cols)
+
+    inverse = {src: dst for dst, src in resolved.items()}
+    out: dict[str, np.ndarray] = {}
+    for name, values in cols.items():
+        new = inverse.get(name, name)
+        if new in out:
+            raise _Failed(
+                f"channel {new!r} is both a column of the file and mapped from {resolved[new]!r}"
+            )
+        out[new] = values
+    if channels is not None:
+        wanted = list(channels)
+        missing = [c for c in wanted if c not in out]
+        if missing:
+            raise _Failed(
+                f"channel(s) {', '.join(map(repr, missing))} not in the file; "
+                f"available: {', '.join(out)}"
+            )
+        out = {c: out[c] for c in wanted}
+    for values in out.values():  # the readers' own arrays: no second copy in Recording
+        if values.flags.c_contiguous and values.flags.writeable:
+            values.setflags(write=False)
+    return Recording(
+        channels=out,
+        fs=rate,
+        source=str(path),
+        format=fmt,
+        tachometer=tachometer,
+        time_offset=float(offset),
+        units=",".join(sorted(used_units)) or "m/s2",
+        warnings=tuple(warn),
+        metadata=dict(raw.metadata),
+    )
+
+
+#: A flat top: at least this many samples, and this fraction of them, sit at a channel's
+#: maximum (or minimum) in runs of two or more (isolated equal peaks are no flat top) ...
+_CLIP_MIN_SAMPLES, _CLIP_MIN_FRACTION = 5, 1e-4
+
+
+#: ... and the extreme holds this many times the samples of the next value inside it: a
+#: smooth peak, even quantised, passes through its top levels about equally fast.
+_CLIP_RATIO = 4.0
+
+
+def _clipping_warnings(cols: Mapping[str, np.ndarray]) -> list[str]:
+    """A warning for each channel with flat tops at its extremes (clipped at ADC rails?)."""
+    out = []
+    for name, v in cols.items():
+        hi, lo = float(v.max()), float(v.min())
+        if not hi > lo:
+            continue
+        need = max(_CLIP_MIN_SAMPLES, _CLIP_MIN_FRACTION * v.size)
+        for edge, inner in (
+            (hi, float(np.max(v, where=v < hi, initial=-np.inf))),
+            (lo, float(np.min(v, where=v > lo, initial=np.inf))),
+        ):
+            eq = v == edge
+            held = eq[1:] & eq[:-1]  # the extreme held from one sample to the next
+            at = (
+                int(np.count_nonzero(held))
+                + int(np.count_nonzero(np.diff(held.view(np.int8)) == 1))
+                + int(held[0])
+            )
+            near = int(np.count_nonzero(v == inner))
+            if at >= need and at >= _CLIP_RATIO * near:
+                out.append(
+                    f"channel {name!r}: {at} samples ({100 * at / v.size:.2g} %) sit at "
+                    f"its {'maximum' if edge == hi else 'minimum'} {edge:.6g}: clipped at "
+                    "the ADC's range? Clipping distorts the features"
+                )
+                break
+    return out
+
+
+def _resolve_map(
+    cols: Mapping[str, np.ndarray], channel_map: Mapping[str, str] | None, time_name: str | None
+) -> dict[str, str]:
+    """Measurement channel -> column name in ``cols`` (cleaned), validated."""
+    resolved: dict[str, str] = {}
+    for target, source in (channel_map or {}).items():
+        if not is_channel_name(target):
+            raise _Failed(f"channel map target {target!r} is not a channel name like 'P1_x'")
+        want = _clean(source)
+        hit = want if want in cols else None
+        if hit is None:
+            folded = [k for k in cols if k.lower() == want.lower()]
+            hit = folded[0] if len(folded) == 1 else None
+        if hit is None:
+            why = "is the time base" if want == time_name else "is not in the file"
+            raise _Failed(
+                f"column {source!r} (for {target}) {why}; available columns: {', '.join(cols)}"
+            )
+        if hit in resolved.values():
+            raise _Failed(f"column {hit!r} is mapped to more than one channel")
+        resolved[target.strip()] = hit
+    return resolved

@@ -1,0 +1,227 @@
+"""Text tables (CSV, TSV, whitespace-separated; ``.csv .tsv .txt .dat``), parsed as a stream.
+
+Delimiter sniffed (tab, ``;``, ``,``, whitespace; with ``;`` or tab a decimal comma is
+accepted); lines starting with ``%`` or ``#`` are comments (``units`` and ``fs``
+comments are understood); the header, optional, is the last line (comment or not)
+before the first numeric row. Rows are parsed in chunks, never held whole as text.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import re
+from collections.abc import Iterable, Iterator
+
+import numpy as np
+
+from .base import _TIME_RE, _check_samples, _clean, _Failed, _named, _Raw, _time
+from .source import _is_text, _magic_format, _Source
+
+# comment lines such as "# pumpwear recording, units m/s^2" or "% fs = 6400"
+_UNITS_COMMENT_RE = re.compile(r"\bunits?\s*[:=]?\s*(m/s\^?2|m/s²|mm/s\^?2|mm/s²|g)(?![\w/])", re.I)
+
+
+_FS_COMMENT_RE = re.compile(r"\b(?:fs|sampl\w*\s*rate)\s*[:=]\s*([0-9.eE+-]+)", re.I)
+
+
+def _split(line: str, delim: str | None) -> list[str]:
+    fields = [f.strip() for f in (line.split() if delim is None else line.split(delim))]
+    fields = [f[1:-1].strip() if len(f) > 1 and f[0] == f[-1] == '"' else f for f in fields]
+    while fields and not fields[-1] and delim is not None:
+        fields.pop()  # a trailing delimiter, as in the TDMS-to-ASCII exports
+    return fields
+
+
+#: Text-table lines (not comments or blank) read before the layout is decided.
+_CSV_SAMPLE_LINES = 200
+
+
+#: Data lines parsed at a time (np.loadtxt on a list of lines).
+_CSV_CHUNK_LINES = 1 << 16
+
+
+#: Comment lines kept after the first data row (for units and fs comments).
+_CSV_MAX_COMMENTS = 1000
+
+
+def _text_lines(src: _Source) -> Iterator[str]:
+    """The lines of a text table, decoded as a stream (``_Failed`` for binary data)."""
+    head = src.head
+    utf16 = head[:2] in (b"\xff\xfe", b"\xfe\xff")
+    probe = head.decode("utf-16", errors="replace").encode("utf-8") if utf16 else head
+    if not _is_text(probe):
+        hint = _magic_format(head)
+        raise _Failed(
+            "binary data, not a text table"
+            + (f" (it looks like {hint}; pass --format {hint})" if hint and hint != "csv" else "")
+        )
+    with (
+        src.stream() as raw,
+        io.TextIOWrapper(
+            raw, encoding="utf-16" if utf16 else "utf-8-sig", errors="replace", newline=None
+        ) as text,
+    ):
+        yield from text
+
+
+def _read_csv_stream(src: _Source) -> _Raw:
+    """A text table, parsed as a stream: its layout from the first lines, then in chunks.
+
+    The delimiter, decimal comma, header and first data row are decided from the first
+    :data:`_CSV_SAMPLE_LINES` lines that are not comments; the rows are then parsed by
+    ``np.loadtxt`` :data:`_CSV_CHUNK_LINES` at a time and kept as float64 columns, so
+    memory stays near the size of the numbers (never the text). A chunk that does not
+    parse is read again line by line to say which line and column is the problem.
+    """
+    lines = _text_lines(src)
+    content: list[tuple[int, str]] = []  # (line number, text) of the first non-comment lines
+    comments: list[tuple[int, str]] = []
+    number, last = 0, ""
+    for number, line in enumerate(lines, start=1):  # noqa: B007 - numbering goes on below
+        last = line
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if stripped[0] in "%#":
+            comments.append((number, stripped.lstrip("%#").strip()))
+            continue
+        content.append((number, line.rstrip("\r\n")))
+        if len(content) >= _CSV_SAMPLE_LINES:
+            break
+    if not content:
+        raise _Failed("no data rows (only comments or blank lines)")
+    delim, ncols = _sniff(line for _, line in content[-50:])
+    decimal_comma = delim != "," and "," in content[-1][1]
+
+    def num(field: str) -> bool:
+        try:
+            float(field.replace(",", ".") if decimal_comma else field)
+        except ValueError:
+            return False
+        return True
+
+    def numeric(fields: list[str]) -> bool:
+        return len(fields) == ncols and all(map(num, fields))
+
+    first = next((i for i, (_, ln) in enumerate(content) if numeric(_split(ln, delim))), None)
+    if first is None:  # no numeric row among the first lines: say which cell is the problem
+        rows = [(n, _split(ln, delim)) for n, ln in content if len(_split(ln, delim)) == ncols]
+        header = rows[0][1] if rows else []
+        for n, fields in rows[1:2]:
+            for j, f in enumerate(fields):
+                if not num(f):
+                    raise _Failed(f"column {header[j]!r} is not numeric (line {n}: {f!r})")
+        raise _Failed("no numeric data rows")
+    # the header is the last line (plain or comment) before the first numeric row
+    start_line = content[first][0]
+    before = sorted(content[:first] + [c for c in comments if c[0] < start_line])
+    names: list[str] = [f"ch{j}" for j in range(ncols)]
+    warn = []
+    if before:
+        fields = _split(before[-1][1], delim)
+        if len(fields) == ncols:
+            names = fields
+        elif first > 0 and before[-1] == content[first - 1]:
+            warn.append(
+                f"line {before[-1][0]} has {len(fields)} names for {ncols} columns; "
+                "columns named ch0, ch1, ..."
+            )
+    trailing = delim is not None and content[first][1].rstrip().endswith(delim)
+
+    def clean(line: str) -> str:
+        if trailing:  # a trailing delimiter, as in the TDMS-to-ASCII exports
+            line = line.rstrip()
+            while line.endswith(delim):
+                line = line[:-1]
+        return line.replace(",", ".") if decimal_comma else line
+
+    pieces: list[list[np.ndarray]] = [[] for _ in range(ncols)]
+    rows_read = 0
+    per_row = max(1, sum(not _TIME_RE.match(_clean(n)) for n in names))  # samples, not time
+
+    def parse(chunk: list[str], numbers: list[int], final: bool) -> None:
+        nonlocal rows_read
+        try:
+            table = np.loadtxt(
+                chunk, delimiter=delim, dtype=np.float64, ndmin=2, comments=None, quotechar='"'
+            )
+        except ValueError:
+            table = None
+        if table is None or table.shape != (len(chunk), ncols):
+            _diagnose(chunk, numbers, final)
+            raise _Failed(f"lines {numbers[0]}-{numbers[-1]} do not parse as {ncols} numbers each")
+        rows_read += len(chunk)
+        _check_samples(rows_read * per_row, f"the table (at line {numbers[-1]})")
+        for j in range(ncols):
+            pieces[j].append(np.ascontiguousarray(table[:, j]))
+
+    def _diagnose(chunk: list[str], numbers: list[int], final: bool) -> None:
+        for k, (line, n) in enumerate(zip(chunk, numbers, strict=True)):
+            fields = _split(line, delim)
+            if len(fields) != ncols:
+                cut = final and k == len(chunk) - 1
+                raise _Failed(
+                    f"line {n} has {len(fields)} fields, expected {ncols}"
+                    + (" (truncated file?)" if cut else "")
+                )
+            for j, f in enumerate(fields):
+                try:
+                    float(f)
+                except ValueError:
+                    raise _Failed(f"column {names[j]!r} is not numeric (line {n}: {f!r})") from None
+
+    chunk = [clean(ln) for _, ln in content[first:]]
+    numbers = [n for n, _ in content[first:]]
+    start = number + 1
+    for number, line in enumerate(lines, start=start):
+        last = line
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if stripped[0] in "%#":
+            if len(comments) < _CSV_MAX_COMMENTS + len(before):
+                comments.append((number, stripped.lstrip("%#").strip()))
+            continue
+        chunk.append(clean(line.rstrip("\r\n")))
+        numbers.append(number)
+        if len(chunk) >= _CSV_CHUNK_LINES:
+            parse(chunk, numbers, False)
+            chunk, numbers = [], []
+    if chunk:
+        parse(chunk, numbers, True)
+    columns = []
+    for j in range(ncols):  # one column at a time: the pieces of a column go as it is made
+        parts, pieces[j] = pieces[j], []
+        columns.append(parts[0] if len(parts) == 1 else np.concatenate(parts))
+        del parts
+    raw = _Raw(columns=_named(names, columns), warnings=warn)
+    if not last.endswith(("\n", "\r")):  # a cut between rows is otherwise invisible
+        raw.warnings.append("the last line has no line end: the file may be truncated")
+    for _, txt in comments:
+        if m := _UNITS_COMMENT_RE.search(txt):
+            raw.units = m.group(1)
+        if m := _FS_COMMENT_RE.search(txt):
+            with contextlib.suppress(ValueError):
+                raw.fs = float(m.group(1))
+    return raw
+
+
+def _sniff(lines: Iterable[str]) -> tuple[str | None, int]:
+    """Delimiter (None = whitespace) and column count, from sample data lines."""
+    sample = list(lines)
+    for delim in ("\t", ";", ","):
+        counts = [len(_split(ln, delim)) for ln in sample]
+        mode = max(set(counts), key=counts.count)
+        if mode > 1 and counts.count(mode) > 0.5 * len(counts):
+            return delim, mode
+    counts = [len(ln.split()) for ln in sample]
+    return None, max(set(counts), key=counts.count)
+
+
+def _write_csv(chans: dict[str, np.ndarray], fs: float, offset: float) -> bytes:
+    buf = io.StringIO()
+    table = np.column_stack([_time(chans, fs, offset), *chans.values()])
+    header = "pumpwear recording, units m/s^2\ntime," + ",".join(chans)
+    np.savetxt(buf, table, fmt="%.17g", delimiter=",", header=header, comments="# ")
+    return buf.getvalue().replace("# time,", "time,", 1).encode("utf-8")
