@@ -3,8 +3,11 @@
 Phase trajectories (displacement-velocity and velocity-acceleration loops of one
 synchronously averaged revolution), their area and shape descriptors, order
 spectra and time-domain statistics; ``FeatureExtractor`` maps recordings to a
-``pandas.DataFrame`` of named features for scikit-learn. See ``docs/features.md``.
+``pandas.DataFrame`` of named features for scikit-learn; ``extract_dataset`` writes
+the feature table of a whole generated dataset. See ``docs/features.md``.
 """
+
+from typing import Any
 
 from .descriptors import (
     DESCRIPTOR_KINDS,
@@ -42,6 +45,7 @@ from .transform import LogAngleTransformer
 __all__ = [
     "DEFAULT_SHAFT_HZ_RANGE",
     "DESCRIPTOR_KINDS",
+    "DatasetFeatures",
     "FeatureExtractor",
     "FeatureInfo",
     "FeatureName",
@@ -62,6 +66,7 @@ __all__ = [
     "descriptor_names",
     "estimate_shaft_hz",
     "extract",
+    "extract_dataset",
     "feature_info",
     "integrate_orders",
     "loop_descriptors",
@@ -82,3 +87,12 @@ __all__ = [
     "trajectory_descriptors",
     "write_recording",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """``extract_dataset`` and ``DatasetFeatures``, imported when first used (Parquet I/O)."""
+    if name in ("extract_dataset", "DatasetFeatures"):
+        from . import dataset
+
+        return getattr(dataset, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -132,3 +132,55 @@ def progress(
     from tqdm.auto import tqdm
 
     return tqdm(iterable, total=total, desc=desc, unit=unit, file=sys.stderr, **kwargs)
+
+
+#: Environment variables that cap the threads of the BLAS and OpenMP libraries.
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def process_pool(workers: int, *, start_method: str | None = None, threads: int | None = 1) -> Any:
+    """A ``concurrent.futures.ProcessPoolExecutor`` whose workers end with this process.
+
+    The one way the project starts worker processes: each worker runs
+    :func:`exit_with_parent` (no orphans when this process is killed) and, with
+    ``threads``, caps the threads of its BLAS/OpenMP libraries (``workers`` processes of
+    ``threads`` threads each, not ``workers`` times every core).
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes.
+    start_method : {"fork", "spawn", "forkserver"}, optional
+        How workers start; default ``"fork"`` where it exists (workers inherit the
+        imported modules), else ``"spawn"``.
+    threads : int, optional
+        Threads per worker for BLAS/OpenMP (``threadpoolctl`` and the ``*_NUM_THREADS``
+        variables); None leaves them as they are.
+
+    Returns
+    -------
+    concurrent.futures.ProcessPoolExecutor
+        To be used as a context manager.
+    """
+    import concurrent.futures as cf
+    import multiprocessing
+
+    if start_method is None:
+        start_method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    return cf.ProcessPoolExecutor(
+        max_workers=int(workers),
+        mp_context=multiprocessing.get_context(start_method),
+        initializer=_start_worker,
+        initargs=(os.getpid(), threads),
+    )
+
+
+def _start_worker(parent_pid: int, threads: int | None) -> None:
+    """Initializer of :func:`process_pool`'s workers."""
+    exit_with_parent(parent_pid)
+    if threads is not None:
+        for name in _THREAD_VARIABLES:  # libraries loaded later read these
+            os.environ[name] = str(int(threads))
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(int(threads))  # libraries already loaded: for the worker's life

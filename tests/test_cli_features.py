@@ -1,4 +1,4 @@
-"""python -m pipelines.features on a tiny dataset written here with pyarrow."""
+"""python -m pipelines.features and features.extract_dataset on a tiny dataset written here."""
 
 import math
 import subprocess
@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 
 import simulate as s
-from features import FeatureExtractor
+from features import DatasetFeatures, FeatureExtractor, extract_dataset
 from pipelines.cli import run
 from pipelines.features import main
 
@@ -108,7 +108,7 @@ def dataset(tmp_path_factory):
     return write_dataset(tmp_path_factory.mktemp("data") / "tiny")
 
 
-def test_features_table(dataset, tmp_path):
+def test_the_table_keeps_the_dataset_columns_in_order_and_equals_the_extractor(dataset, tmp_path):
     out = tmp_path / "f.parquet"
     assert main(["--data", str(dataset), "--out", str(out), "--max-order", "70", "--quiet"]) == 0
     got = pd.read_parquet(out)
@@ -134,7 +134,7 @@ def test_workers_give_identical_output(dataset, tmp_path):
     pd.testing.assert_frame_equal(pd.read_parquet(one), pd.read_parquet(two), check_exact=True)
 
 
-def test_baseline(dataset, tmp_path):
+def test_baseline_puts_healthy_loop_areas_at_one_and_worn_ones_above(dataset, tmp_path):
     out = tmp_path / "b.parquet"
     assert (
         main(
@@ -240,3 +240,44 @@ def test_an_incomplete_dataset_is_refused_as_train_refuses_it(dataset, tmp_path,
     (killed / "_manifest.json").write_text((dataset / "_manifest.json").read_text())
     assert main(["--data", str(killed), "--out", str(out), "--max-order", "70", "--quiet"]) == 0
     assert len(pd.read_parquet(out)) == 6  # the manifest's part files only, not extra.parquet
+
+
+def test_the_library_writes_the_cli_file_byte_for_byte(dataset, tmp_path):
+    lib, cli = tmp_path / "lib.parquet", tmp_path / "cli.parquet"
+    got = extract_dataset(dataset, lib, max_order=70, scale_free=True, workers=2)
+    assert (
+        main(
+            [
+                "--data",
+                str(dataset),
+                "--out",
+                str(cli),
+                "--max-order",
+                "70",
+                "--quiet",
+                "--scale-free",
+            ]
+        )
+        == 0
+    )
+    assert lib.read_bytes() == cli.read_bytes()
+    assert isinstance(got, DatasetFeatures) and (got.rows, got.recordings) == (6, 6)
+    assert got.channels == CHANNELS and got.n_features == pd.read_parquet(lib).shape[1] - 14
+    assert got.to_dict()["out"] == str(lib) and got.to_dict()["channels"] == list(CHANNELS)
+
+
+def test_library_errors_name_arguments_and_the_cli_names_flags(tmp_path, capsys):
+    data = write_dataset(tmp_path / "nounit")
+    for part in sorted(data.glob("part-*.parquet")):
+        pq.write_table(pq.read_table(part).drop_columns(["unit_id"]), part)
+    write_manifest(data)
+    with pytest.raises(ValueError, match=r"baseline=True needs column\(s\) unit_id"):
+        extract_dataset(data, tmp_path / "x.parquet", max_order=70, baseline=True)
+    with pytest.raises(ValueError, match="workers must be >= 1, got 0"):
+        extract_dataset(data, tmp_path / "x.parquet", workers=0)
+    argv = ["--data", str(data), "--out", str(tmp_path / "x.parquet"), "--max-order", "70"]
+    code, err = run_cli([*argv, "--baseline"], capsys)
+    assert code == 2 and "--baseline needs column(s) unit_id" in err
+    code, err = run_cli([*argv, "--workers", "0"], capsys)
+    assert code == 2 and "--workers must be >= 1, got 0" in err
+    assert not (tmp_path / "x.parquet").exists()
