@@ -64,7 +64,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import multiprocessing
 import os
 import statistics
 import subprocess
@@ -72,7 +71,6 @@ import sys
 import tempfile
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -85,6 +83,7 @@ from benchmarks._env import EnvironmentMissingError, find_python
 from features import FeatureExtractor
 from pipelines.cli import UserError, run
 from simulate.schema import is_channel_name
+from simulate.support import process_pool
 
 PROG = "python -m benchmarks.features"
 ROOT = Path(__file__).resolve().parent.parent
@@ -242,8 +241,7 @@ def time_ours(
             feats = _extract_chunk(table, channels)
         else:
             parts = [p for p in np.array_split(np.arange(len(table)), 4 * workers) if p.size]
-            ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
+            with process_pool(workers, threads=None) as ex:  # fork where it exists
                 futs = [ex.submit(_extract_chunk, table.iloc[p], channels) for p in parts]
                 feats = pd.concat([f.result() for f in futs])
         times.append(time.perf_counter() - t0)
