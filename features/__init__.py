@@ -36,9 +36,10 @@ from .readers import (
     write_recording,
 )
 from .reference import MATCHES, baseline_rows, reference_to_baseline
+from .signals import check_signal
 from .spectral import band_edges, band_features, order_features, order_set, time_statistics
 from .speed import DEFAULT_SHAFT_HZ_RANGE, SpeedEstimate, estimate_shaft_hz, refine_shaft_hz
-from .tables import recording_table
+from .tables import channel_columns, recording_table
 from .trajectory import Trajectory, phase_trajectory
 from .transform import LogAngleTransformer
 
@@ -60,6 +61,8 @@ __all__ = [
     "band_edges",
     "baseline_rows",
     "band_features",
+    "channel_columns",
+    "check_signal",
     "complete_revolutions",
     "descriptor_change",
     "descriptor_kind",

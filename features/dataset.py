@@ -33,6 +33,7 @@ from simulate.support import atomic_path, process_pool, progress
 
 from .extractor import FeatureExtractor
 from .reference import reference_to_baseline
+from .tables import channel_columns
 
 __all__ = ["INFO_COLUMNS", "DatasetFeatures", "extract_dataset", "extract_row_group"]
 
@@ -200,7 +201,7 @@ def _schema_columns(files: list[Path], channels: list[str] | None) -> tuple[list
         schema = pq.read_schema(files[0])
     except (OSError, pa.ArrowException) as exc:
         raise ValueError(f"{files[0]}: not a readable Parquet file ({exc})") from None
-    lists = [f.name for f in schema if pa.types.is_list(f.type) or pa.types.is_large_list(f.type)]
+    lists = channel_columns(schema)
     scalars = [f.name for f in schema if f.name not in lists]
     if "fs" not in scalars:
         raise ValueError(f"{files[0]}: no 'fs' column [Hz]; columns: {', '.join(schema.names)}")

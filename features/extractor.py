@@ -68,6 +68,7 @@ from .reference import (
     reference_names,
     reference_to_baseline,
 )
+from .signals import check_signal
 from .spectral import band_edges, band_features, order_features, synchronous_rms, time_statistics
 from .speed import DEFAULT_SHAFT_HZ_RANGE, _check_range, estimate_shaft_hz
 from .tables import RecordingArrays, channel_columns, is_table, recording_table, table_recordings
@@ -530,18 +531,7 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
 
     def _check_recording(self, rec: RecordingArrays) -> None:
         for ci, c in enumerate(self.channels_):
-            row = rec.arrays[ci]
-            if row.size == 0:
-                raise ValueError(f"{rec.label}, channel {c}: no samples")
-            bad = ~np.isfinite(row)
-            if bad.any():
-                raise ValueError(
-                    f"{rec.label}, channel {c}: {int(bad.sum())} NaN or infinite "
-                    f"sample(s), the first at index {int(np.argmax(bad))}"
-                )
-            span = float(np.ptp(row))
-            if span == 0 or span <= 1e-12 * float(np.max(np.abs(row))):
-                raise ValueError(f"{rec.label}, channel {c}: the signal is constant")
+            check_signal(rec.arrays[ci], what=f"{rec.label}, channel {c}")
 
     def _speed(self, rec: RecordingArrays) -> tuple[float, bool, float]:
         if rec.shaft_hz is not None:

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-__all__ = ["RecordingArrays", "is_table", "recording_table", "table_recordings"]
+__all__ = ["RecordingArrays", "channel_columns", "is_table", "recording_table", "table_recordings"]
 
 #: Columns that describe where a recording comes from (used for baseline referencing).
 META_COLUMNS = ("unit_id", "operating_point", "grade_index")
@@ -50,11 +50,35 @@ def is_table(X: Any) -> bool:
     )
 
 
-def channel_columns(X: pd.DataFrame) -> list[str]:
-    """The columns of a table whose cells hold sample arrays, in table order."""
-    return [
-        str(c) for c in X.columns if X[c].dtype == object and len(X) and is_array_cell(X[c].iloc[0])
-    ]
+def channel_columns(X: Any) -> list[str]:
+    """The channel columns of a recordings table: those holding sample arrays, in order.
+
+    The one rule of the project for which columns are channels: a column is a channel when
+    its cells hold 1-D arrays of samples, whatever its name.
+
+    Parameters
+    ----------
+    X : pandas.DataFrame or pyarrow.Schema
+        A recordings table (object columns whose first cell is a 1-D array, list or
+        tuple), or the schema of a Parquet dataset before it is read (list, large-list
+        and fixed-size-list columns).
+
+    Returns
+    -------
+    list of str
+    """
+    if isinstance(X, pd.DataFrame):
+        return [
+            str(c)
+            for c in X.columns
+            if X[c].dtype == object and len(X) and is_array_cell(X[c].iloc[0])
+        ]
+    import pyarrow as pa
+
+    if isinstance(X, pa.Schema):
+        kinds = (pa.types.is_list, pa.types.is_large_list, pa.types.is_fixed_size_list)
+        return [f.name for f in X if any(kind(f.type) for kind in kinds)]
+    raise TypeError(f"a DataFrame or a pyarrow.Schema is needed, got {type(X).__name__}")
 
 
 def recording_table(

@@ -22,6 +22,7 @@ from .integrate import (
     synchronous_orders,
     synthesize_revolution,
 )
+from .signals import check_signal
 from .speed import DEFAULT_SHAFT_HZ_RANGE, _check_n_pistons, estimate_shaft_hz
 
 __all__ = [
@@ -192,7 +193,7 @@ def phase_trajectory(
         raise ValueError(f"acceleration must be one channel of shape (N,), got {x.shape}")
     if not (isinstance(fs, int | float | np.number) and math.isfinite(fs) and fs > 0):
         raise ValueError(f"fs must be a positive sampling rate [Hz], got {fs!r}")
-    check_signal(x)
+    check_signal(x, what="acceleration")
     estimated = shaft_hz is None
     score = float("nan")
     if estimated:
@@ -223,17 +224,3 @@ def phase_trajectory(
         n_pistons=n,
         coefficients=c,
     )
-
-
-def check_signal(x: np.ndarray) -> None:
-    """Raise ``ValueError`` for non-finite samples or a constant signal (1-D or rows of 2-D)."""
-    x = np.asarray(x, dtype=float)
-    if x.size == 0:
-        raise ValueError("signal is empty")
-    if not np.all(np.isfinite(x)):
-        bad = int(np.count_nonzero(~np.isfinite(x)))
-        raise ValueError(f"signal holds {bad} NaN or infinite sample(s)")
-    span = np.ptp(x, axis=-1)
-    scale = np.max(np.abs(x), axis=-1)
-    if np.any(span <= 1e-12 * scale) or np.any(span == 0):
-        raise ValueError("signal is constant (no vibration to analyse)")

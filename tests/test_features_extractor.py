@@ -438,3 +438,54 @@ def test_log_angle_transformer_puts_features_on_additive_scales():
 @parametrize_with_checks([__import__("features").LogAngleTransformer()])
 def test_log_angle_transformer_is_a_scikit_learn_transformer(estimator, check):
     check(estimator)
+
+
+@pytest.mark.parametrize(
+    ("samples", "problem"),
+    [
+        (np.array([]), "no samples"),
+        (
+            np.r_[np.sin(np.arange(4000.0)), np.nan, np.inf],
+            "2 NaN or infinite sample(s), the first at index 4000",
+        ),
+        (np.full(4001, 3.0) + 1e-13 * (np.arange(4001) % 2), "the signal is constant"),
+    ],
+)
+def test_a_bad_channel_gets_the_same_words_from_every_entry_point(samples, problem):
+    # a span of 1e-13 on an offset of 3 is below CONSTANT_REL (1e-12) of the magnitude
+    import re
+
+    from features import check_signal, phase_trajectory
+
+    with pytest.raises(ValueError, match="^" + re.escape(f"signal: {problem}")):
+        check_signal(samples)
+    with pytest.raises(ValueError, match="^" + re.escape(f"acceleration: {problem}")):
+        phase_trajectory(samples, FS, shaft_hz=25.0)
+    table = recording_table({"P1_x": samples}, FS, 25.0, recording_id="r1")
+    with pytest.raises(
+        ValueError, match="^" + re.escape(f"recording 'r1', channel P1_x: {problem}")
+    ):
+        FeatureExtractor(max_order=20).fit(table).transform(table)
+
+
+def test_channels_are_the_array_columns_of_a_table_and_the_list_columns_of_its_schema():
+    import pyarrow as pa
+
+    from features import channel_columns
+
+    table = pd.DataFrame(
+        {
+            "recording_id": ["a"],
+            "fs": [FS],
+            "P1_x": [np.zeros(4)],
+            "acc": [[0.0, 1.0]],
+            "P2_y": [1.0],
+        }
+    )
+    assert channel_columns(table) == ["P1_x", "acc"]  # by content, not by name
+    schema = pa.Table.from_pandas(table, preserve_index=False).schema
+    assert channel_columns(schema) == ["P1_x", "acc"]
+    fixed = pa.schema([("fs", pa.float64()), ("P3_z", pa.list_(pa.float32(), 4))])
+    assert channel_columns(fixed) == ["P3_z"]
+    with pytest.raises(TypeError, match="DataFrame or a pyarrow.Schema"):
+        channel_columns({"P1_x": np.zeros(4)})

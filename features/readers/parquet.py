@@ -10,12 +10,12 @@ from typing import Any
 
 import numpy as np
 
+from ..tables import channel_columns
 from .base import _TIME_RE, _as_float, _check_samples, _clean, _Failed, _named, _Raw, _time
 
 
 def _parquet_table(data: bytes) -> tuple[Any, dict[str, Any], list[str]]:
     """The table of a Parquet file, its ``pumpwear`` metadata and its list columns."""
-    import pyarrow as pa
     import pyarrow.parquet as pq
 
     if data[:4] != b"PAR1" or data[-4:] != b"PAR1":
@@ -25,13 +25,7 @@ def _parquet_table(data: bytes) -> tuple[Any, dict[str, Any], list[str]]:
         meta = json.loads((table.schema.metadata or {}).get(b"pumpwear", b"{}"))
     except ValueError:
         meta = {}
-    listy = [
-        f.name
-        for f in table.schema
-        if pa.types.is_list(f.type)
-        or pa.types.is_large_list(f.type)
-        or pa.types.is_fixed_size_list(f.type)
-    ]
+    listy = channel_columns(table.schema)  # one recording per row: list columns
     return table, (meta if isinstance(meta, dict) else {}), listy
 
 
