@@ -21,16 +21,7 @@ named ``<channel>__<group>__<name>`` (:mod:`features.naming`), for the ``groups`
 chosen (default all). All come from the exact synchronous average
 (:func:`features.synchronous_fit`) except the ``time`` statistics of the raw signal.
 
-Which features, and why these defaults
---------------------------------------
-Identical pistons excite only the piston orders ``j n``: every other shaft order of a
-simulated recording is zero, so its amplitude is noise (or round-off) and a model fed
-with it learns noise. On a real pump, piston-to-piston differences put lines at the
-shaft orders and their sidebands, a symptom of other faults than swash-plate wear:
-``shaft_orders`` and ``sidebands`` bring them in on request (default 0). Amplitudes of
-the piston orders up to ``piston_orders x n`` (default 14, orders 7 ... 98) and phases
-of the first ``phase_orders`` (default 5, orders 7 ... 35) carry the wear signature
-that survives unit-to-unit spread; see ``docs/models.md`` for the measurements.
+The groups, and why these defaults: :mod:`features.groups`.
 
 Variants
 --------
@@ -47,7 +38,6 @@ pump against a recording of it when it was new.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -58,21 +48,20 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from simulate.schema import FEATURE_SEP
 
-from .descriptors import descriptor_names, loop_descriptors
+from .groups import feature_layout, group_keys, recording_features
 from .naming import GROUPS, FeatureInfo, FeatureName, feature_info, parse_feature_name
+from .params import check_params
 from .reference import (
-    MATCHES,
     baseline_rows,
     mean_features,
     reference,
     reference_names,
     reference_to_baseline,
 )
-from .signals import check_signal
-from .spectral import band_edges, band_features, order_features, synchronous_rms, time_statistics
-from .speed import DEFAULT_SHAFT_HZ_RANGE, _check_range, estimate_shaft_hz
+from .spectral import band_edges
+from .speed import DEFAULT_SHAFT_HZ_RANGE
 from .tables import RecordingArrays, channel_columns, is_table, recording_table, table_recordings
-from .trajectory import default_samples_per_rev, trajectories
+from .trajectory import default_samples_per_rev
 
 __all__ = [
     "FeatureExtractor",
@@ -86,25 +75,6 @@ __all__ = [
 ]
 
 NUMERIC_CHANNEL = "ch0"
-
-
-def _positive(value: Any, name: str, *, allow_none: bool = False) -> float | None:
-    if value is None and allow_none:
-        return None
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, int | float | np.number)
-        or not math.isfinite(float(value))
-        or value <= 0
-    ):
-        raise ValueError(f"{name} must be a positive number, got {value!r}")
-    return float(value)
-
-
-def _count(value: Any, name: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
 
 
 class FeatureExtractor(TransformerMixin, BaseEstimator):
@@ -381,52 +351,7 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
 
     # ------------------------------------------------------------------ internals
     def _check_params(self) -> None:
-        if not isinstance(self.scale_free, bool | np.bool_):
-            raise ValueError(f"scale_free must be True or False, got {self.scale_free!r}")
-        b = self.baseline
-        if not (b is True or b is False or isinstance(b, pd.DataFrame | Mapping)):
-            raise ValueError(
-                "baseline must be True, False, a recordings table or a mapping "
-                f"{{channel: samples}}, got {type(b).__name__}"
-            )
-        if self.baseline_match not in MATCHES:
-            raise ValueError(
-                f"baseline_match must be one of {', '.join(MATCHES)}, got {self.baseline_match!r}"
-            )
-        if self.groups is not None:
-            g = self.groups
-            if isinstance(g, str) or not g or any(x not in GROUPS for x in g):
-                raise ValueError(
-                    f"groups must be a non-empty sequence of {', '.join(GROUPS)}, got {g!r}"
-                )
-        chans = self.channels
-        if chans is not None:
-            if (
-                isinstance(chans, str)
-                or not all(isinstance(c, str) for c in chans)
-                or len(chans) == 0
-                or len(set(chans)) != len(chans)
-            ):
-                raise ValueError(
-                    "channels must be a non-empty sequence of distinct names, "
-                    f"got {self.channels!r}"
-                )
-            bad = [c for c in self.channels if FEATURE_SEP in c or not c]
-            if bad:
-                raise ValueError(f"channel names may not contain {FEATURE_SEP!r}: {bad}")
-        n = _count(self.n_pistons, "n_pistons", 1)
-        _count(self.max_order, "max_order", n)
-        _count(self.shaft_orders, "shaft_orders", 0)
-        _count(self.piston_orders, "piston_orders", 1)
-        _count(self.phase_orders, "phase_orders", 0)
-        _count(self.sidebands, "sidebands", 0)
-        _count(self.n_fourier, "n_fourier", 0)
-        _count(self.min_revolutions, "min_revolutions", 1)
-        if self.samples_per_rev is not None:
-            _count(self.samples_per_rev, "samples_per_rev", 2 * self.max_order + 1)
-        _positive(self.fs, "fs [Hz]", allow_none=True)
-        _positive(self.shaft_hz, "shaft_hz [Hz]", allow_none=True)
-        _check_range(self.shaft_hz_range)
+        check_params(self)
 
     def _fit_named(self, found: list[str]) -> None:
         if self.channels is not None:
@@ -457,47 +382,19 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
             "phase_orders": self.phase_orders,
         }
 
-    def _keys(self) -> list[str]:
-        """Per-channel feature keys ``group__name`` computed for every channel."""
-        n, K, sep, G = self.n_pistons, self.max_order, FEATURE_SEP, self.groups_
-        keys: list[str] = []
-        dummy = np.ones((1, K + 1), dtype=complex)
-        if "time" in G:
-            keys += [
-                f"time{sep}{k}" for k in ("rms", "peak", "crest", "kurtosis", "skewness", "sync")
-            ]
-        if "order" in G:
-            keys += [
-                f"order{sep}{k}" for k in order_features(dummy, n_pistons=n, **self._order_params())
-            ]
-        if "band" in G:
-            keys += [f"band{sep}{k}" for k in band_features(dummy, self.bands_)]
-        if "trajectory" in G:
-            keys += [
-                f"trajectory{sep}{k}"
-                for k in descriptor_names(n_fourier=self.n_fourier, labels=("x", "v"))
-            ]
-        if "trajectory_va" in G:
-            keys += [
-                f"trajectory_va{sep}{k}"
-                for k in descriptor_names(n_fourier=self.n_fourier, labels=("v", "a"))
-            ]
-        if "ratio" in G:
-            keys += [f"ratio{sep}rms", f"ratio{sep}area"]
-        return keys
-
     def _layout(self) -> tuple[list[str], np.ndarray, list[str]]:
-        keys = self._keys()
-        sep = FEATURE_SEP
-        ref_skip = {f"order{sep}phase_{self.n_pistons}", f"ratio{sep}rms", f"ratio{sep}area"}
-        layout, names = [], []
-        for ci, ch in enumerate(self.channels_):
-            for ki, key in enumerate(keys):
-                if ch == self.reference_channel_ and key in ref_skip:
-                    continue
-                layout.append((ki, ci))
-                names.append(f"{ch}{sep}{key}")
-        return keys, np.asarray(layout, dtype=int).reshape(-1, 2), names
+        keys = group_keys(
+            self.groups_,
+            n_pistons=self.n_pistons,
+            max_order=self.max_order,
+            n_fourier=self.n_fourier,
+            bands=self.bands_,
+            orders=self._order_params(),
+        )
+        layout, names = feature_layout(
+            keys, self.channels_, self.reference_channel_, self.n_pistons
+        )
+        return keys, layout, names
 
     def _recordings(self, X: Any) -> tuple[list[RecordingArrays], pd.Index, pd.DataFrame | None]:
         """Normalise any accepted input to recordings, the output index and grouping columns."""
@@ -529,85 +426,24 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         ]
         return recs, index, None
 
-    def _check_recording(self, rec: RecordingArrays) -> None:
-        for ci, c in enumerate(self.channels_):
-            check_signal(rec.arrays[ci], what=f"{rec.label}, channel {c}")
-
-    def _speed(self, rec: RecordingArrays) -> tuple[float, bool, float]:
-        if rec.shaft_hz is not None:
-            return float(rec.shaft_hz), False, math.nan
-        est = estimate_shaft_hz(
-            rec.arrays, rec.fs, n_pistons=self.n_pistons, shaft_hz_range=self.shaft_hz_range
-        )
-        return est.shaft_hz, True, est.score
-
     def _features(self, rec: RecordingArrays) -> tuple[np.ndarray, np.ndarray]:
         """All absolute feature values (``absolute_names_`` order) and info of one recording."""
-        self._check_recording(rec)
-        chans = ", ".join(self.channels_)
-        A, fs, n, K, G, sep = (
-            rec.arrays,
-            rec.fs,
-            self.n_pistons,
-            self.max_order,
-            self.groups_,
-            FEATURE_SEP,
+        return recording_features(
+            rec,
+            channels=self.channels_,
+            reference_channel=self.reference_channel_,
+            groups=self.groups_,
+            keys=self._keys_,
+            layout=self._layout_,
+            n_pistons=self.n_pistons,
+            max_order=self.max_order,
+            samples_per_rev=self.samples_per_rev_,
+            min_revolutions=self.min_revolutions,
+            shaft_hz_range=self.shaft_hz_range,
+            n_fourier=self.n_fourier,
+            bands=self.bands_,
+            orders=self._order_params(),
         )
-        estimated, score = rec.shaft_hz is None, math.nan
-        try:
-            shaft, estimated, score = self._speed(rec)
-            if n * shaft >= fs / 2:
-                raise ValueError(
-                    f"fs = {fs:g} Hz is too low for the first piston order {n} at shaft speed "
-                    f"{shaft:.4g} Hz ({n * shaft:.1f} Hz is not below fs/2)"
-                )
-            x, v, a, c, R = trajectories(
-                A,
-                fs,
-                shaft,
-                max_order=K,
-                samples_per_rev=self.samples_per_rev_,
-                min_revolutions=self.min_revolutions,
-            )
-        except ValueError as exc:
-            how = (
-                f" (shaft speed estimated from the signals, comb score {score:.2f})"
-                if estimated and math.isfinite(score)
-                else ""
-            )
-            raise ValueError(f"{rec.label}, channel(s) {chans}: {exc}{how}") from None
-        ref = self.channels_.index(self.reference_channel_)
-        d: dict[str, np.ndarray] = {}
-        if "time" in G or "ratio" in G:
-            for k, val in time_statistics(A, synchronous_rms(c)).items():
-                d[f"time{sep}{k}"] = val
-        if "order" in G:
-            for k, val in order_features(
-                c, n_pistons=n, reference=ref, **self._order_params()
-            ).items():
-                d[f"order{sep}{k}"] = val
-        if "band" in G:
-            for k, val in band_features(c, self.bands_).items():
-                d[f"band{sep}{k}"] = val
-        try:
-            if "trajectory" in G or "ratio" in G:
-                xv = loop_descriptors(x, v, cycles=n, n_fourier=self.n_fourier, labels=("x", "v"))
-                for k, val in xv.items():
-                    d[f"trajectory{sep}{k}"] = val
-            if "trajectory_va" in G:
-                va = loop_descriptors(v, a, cycles=n, n_fourier=self.n_fourier, labels=("v", "a"))
-                for k, val in va.items():
-                    d[f"trajectory_va{sep}{k}"] = val
-        except ValueError as exc:
-            raise ValueError(f"{rec.label}, channel(s) {chans}: {exc}") from None
-        if "ratio" in G:
-            rms, area = d[f"time{sep}rms"], d[f"trajectory{sep}area"]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                d[f"ratio{sep}rms"] = rms / rms[ref]
-                d[f"ratio{sep}area"] = area / area[ref]
-        table = np.stack([d[k] for k in self._keys_])  # (keys, C)
-        values = table[self._layout_[:, 0], self._layout_[:, 1]]
-        return values, np.array([shaft, float(estimated), score, R], dtype=float)
 
     def _baseline_features(self) -> np.ndarray:
         """Mean (circular for angles) of the selected features of the baseline recording(s)."""
