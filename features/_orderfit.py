@@ -25,23 +25,23 @@ class _OrderPlan:
     """
 
     def __init__(self, n: int, max_order: int, step: float) -> None:
-        K, M = max_order, 2 * max_order + 1
-        d = np.arange(max(n + K, M), dtype=np.int64)
+        L, M = max_order, 2 * max_order + 1
+        d = np.arange(max(n + L, M), dtype=np.int64)
         c = np.exp(-0.5j * step * (d * d).astype(float))  # d^2 exact in int64
         j = np.arange(n)
-        # exp(-i (m-K) step j) = exp(i step K^2/2) c_{|j-K|} c_m conj(c_{|m-j|})
-        self.pre = c[np.abs(j - K)]
-        self.post = np.exp(0.5j * step * K * K) * c[:M]
-        self.L = scipy.fft.next_fast_len(n + M - 1)
-        h = np.zeros(self.L, dtype=complex)
+        # exp(-i (m-L) step j) = exp(i step L^2/2) c_{|j-L|} c_m conj(c_{|m-j|})
+        self.pre = c[np.abs(j - L)]
+        self.post = np.exp(0.5j * step * L * L) * c[:M]
+        self.nfft = scipy.fft.next_fast_len(n + M - 1)
+        h = np.zeros(self.nfft, dtype=complex)
         h[:M] = np.conj(c[:M])
-        h[self.L - (n - 1) :] = np.conj(c[n - 1 : 0 : -1])
+        h[self.nfft - (n - 1) :] = np.conj(c[n - 1 : 0 : -1])
         self.H = scipy.fft.fft(h)
         self.M = M
         self.gram = _Gram(n, max_order, step)
 
     def __call__(self, z: np.ndarray) -> np.ndarray:
-        Y = scipy.fft.fft(z * self.pre, n=self.L, axis=-1)
+        Y = scipy.fft.fft(z * self.pre, n=self.nfft, axis=-1)
         Y *= self.H
         return scipy.fft.ifft(Y, axis=-1)[..., : self.M] * self.post
 
@@ -69,11 +69,11 @@ class _Gram:
         h = np.conj(g)  # h(e) = g(-e) for e = -(M-1) ... M-1
         kernel[:M] = h[M - 1 :]
         kernel[self.size - (M - 1) :] = h[: M - 1]
-        self.K = scipy.fft.fft(kernel)
+        self.kernel_fft = scipy.fft.fft(kernel)
 
     def __matmul__(self, z: np.ndarray) -> np.ndarray:
         Z = scipy.fft.fft(z, n=self.size, axis=-1)
-        return scipy.fft.ifft(Z * self.K, axis=-1)[..., : self.M]
+        return scipy.fft.ifft(Z * self.kernel_fft, axis=-1)[..., : self.M]
 
     def solve(self, b: np.ndarray, *, rtol: float = 1e-14, max_iter: int = 60) -> np.ndarray:
         """``G^{-1} b`` for rows of ``b`` by conjugate gradients (preconditioner ``1 / n``)."""

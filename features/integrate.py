@@ -8,10 +8,10 @@ velocity and displacement are obtained from the *synchronous average* instead:
    ``R = floor(N f / fs)``).
 2. Fit every shaft order below the Nyquist frequency to them by least squares
    (:func:`synchronous_fit`), and keep the one-sided complex amplitudes ``c_k`` of
-   orders ``k = 0 ... K``: one averaged revolution is ``a(theta) = sum_k Re(c_k exp(i k
+   orders ``k = 0 ... max_order``: one averaged revolution is ``a(theta) = sum_k Re(c_k exp(i k
    theta))``.
-3. Integrate in the order domain: ``v_k = c_k / (i k Omega)``, ``x_k = c_k / (i k
-   Omega)^2`` with ``Omega = 2 pi f``. Order 0 is dropped: this is the high-pass of
+3. Integrate in the order domain: ``v_k = c_k / (i k 2 pi f)``, ``x_k = c_k / (i k 2
+   pi f)^2``. Order 0 is dropped: this is the high-pass of
    the method, and the loops it gives are mean-removed. No other filter is applied.
 
 The exact synchronous average
@@ -102,10 +102,10 @@ class SynchronousFit:
 
     Attributes
     ----------
-    coefficients : ndarray, complex, shape (K + 1,) or (C, K + 1)
-        One-sided amplitudes ``c_k`` of orders ``0 ... K`` [unit of the signal]: one averaged
-        revolution is ``sum_k Re(c_k exp(i k theta))``, ``theta`` the shaft angle from the
-        first sample; ``c_0`` is the (real) mean.
+    coefficients : ndarray, complex, shape (max_order + 1,) or (C, max_order + 1)
+        One-sided amplitudes ``c_k`` of orders ``0 ... max_order`` [unit of the signal]:
+        one averaged revolution is ``sum_k Re(c_k exp(i k theta))``, ``theta`` the shaft
+        angle from the first sample; ``c_0`` is the (real) mean.
     revolutions : int
         ``R``, the complete revolutions fitted.
     samples : int
@@ -169,8 +169,8 @@ def synchronous_fit(
     shaft_hz : float
         Shaft frequency [Hz].
     max_order : int
-        Highest shaft order ``K`` returned; ``K * shaft_hz`` must lie below ``fs / 2``.
-        Every order up to :func:`fit_order` is fitted whatever ``K`` is.
+        Highest shaft order returned; ``max_order * shaft_hz`` must lie below ``fs / 2``.
+        Every order up to :func:`fit_order` is fitted whatever ``max_order`` is.
     min_revolutions : int
         Fewest complete revolutions accepted.
 
@@ -241,7 +241,7 @@ def synchronous_orders(
 
     Returns
     -------
-    coefficients : numpy.ndarray, complex, shape (K + 1,) or (C, K + 1)
+    coefficients : numpy.ndarray, complex, shape (max_order + 1,) or (C, max_order + 1)
         ``c_k`` such that one averaged revolution is ``sum_k Re(c_k exp(i k theta))``,
         ``theta`` the shaft angle from the first sample; ``c_0`` is the (real) mean.
     revolutions : int
@@ -252,15 +252,15 @@ def synchronous_orders(
 
 
 def integrate_orders(coefficients: np.ndarray, shaft_hz: float, times: int = 1) -> np.ndarray:
-    """Integrate order coefficients ``times`` times: ``c_k / (i k Omega)^times``, order 0 dropped.
+    """Integrate order coefficients ``times`` times: ``c_k / (2 pi i k f)^times``, no order 0.
 
     Parameters
     ----------
-    coefficients : array_like, complex, shape (..., K + 1)
+    coefficients : array_like, complex, shape (..., max_order + 1)
         One-sided order amplitudes (as from :func:`synchronous_orders`) of a
-        quantity in [u], orders ``0 ... K`` along the last axis.
+        quantity in [u], orders ``0 ... max_order`` along the last axis.
     shaft_hz : float
-        Shaft frequency [Hz]; ``Omega = 2 pi shaft_hz`` [rad/s].
+        Shaft frequency ``f`` [Hz].
     times : int
         1 for velocity from acceleration, 2 for displacement; 0 only removes the mean.
 
@@ -283,19 +283,21 @@ def synthesize_revolution(coefficients: np.ndarray, samples_per_rev: int) -> np.
 
     Parameters
     ----------
-    coefficients : array_like, complex, shape (..., K + 1)
+    coefficients : array_like, complex, shape (..., max_order + 1)
         One-sided order amplitudes, ``c_0`` the mean.
     samples_per_rev : int
-        ``S``; must exceed ``2 K`` so that every order is represented exactly.
+        ``S``; must exceed ``2 max_order`` so that every order is represented exactly.
 
     Returns
     -------
     numpy.ndarray, shape (..., S)
     """
     c = np.asarray(coefficients, dtype=complex)
-    K = c.shape[-1] - 1
-    if samples_per_rev <= 2 * K:
-        raise ValueError(f"samples_per_rev = {samples_per_rev} must exceed 2 * max_order = {2 * K}")
+    max_order = c.shape[-1] - 1
+    if samples_per_rev <= 2 * max_order:
+        raise ValueError(
+            f"samples_per_rev = {samples_per_rev} must exceed 2 * max_order = {2 * max_order}"
+        )
     spec = c * (samples_per_rev / 2.0)
     spec[..., 0] = c[..., 0].real * samples_per_rev
     return np.fft.irfft(spec, n=samples_per_rev, axis=-1)

@@ -42,6 +42,7 @@ raises for lack of lines); its ``score`` then is low and the caller can flag it.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,13 +73,25 @@ class SpeedEstimate:
         Comb score in [-1, 1] of the chosen piston frequency: near 1 when every
         piston harmonic is a clear line (an axial piston pump with ``n`` pistons),
         near 0 when the recording has no such comb.
-    harmonics : int
-        Number of piston harmonics used by the refinement (0: the coarse comb value).
+    n_harmonics : int
+        Number of piston harmonics used by the refinement (0: the coarse comb value);
+        also readable as ``harmonics``, deprecated (``harmonics`` names a highest order
+        elsewhere in the project).
     """
 
     shaft_hz: float
     score: float
-    harmonics: int
+    n_harmonics: int
+
+    @property
+    def harmonics(self) -> int:
+        """Deprecated alias of :attr:`n_harmonics`."""
+        warnings.warn(
+            "SpeedEstimate.harmonics is deprecated; use n_harmonics (a count)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.n_harmonics
 
 
 def _check_n_pistons(n_pistons: int) -> int:
@@ -142,7 +155,7 @@ def estimate_shaft_hz(
         Shaft frequencies searched [Hz]; the piston frequency ``n f`` must fall below
         ``fs / 2``.
     max_harmonics : int
-        Most piston harmonics used in the comb and the refinement.
+        Highest piston harmonic tried by the refinement.
     refine : bool
         Refine the estimate by the phase slope (:func:`refine_shaft_hz`, stage 3).
 
@@ -183,13 +196,13 @@ def estimate_shaft_hz(
     M = pres.size
 
     # Stage 1: comb over a grid fine enough that the last tooth lands within a bin of its line.
-    K = int(max(1, min(_COARSE_TEETH, math.floor(0.95 * nyq / F_lo))))
-    step = df / K
+    n_teeth = int(max(1, min(_COARSE_TEETH, math.floor(0.95 * nyq / F_lo))))
+    step = df / n_teeth
     F = np.arange(F_lo, F_hi + step, step)
-    j = np.arange(1, K + 1, dtype=float)
+    j = np.arange(1, n_teeth + 1, dtype=float)
 
     def mean_presence(offset: float) -> np.ndarray:
-        f = np.outer(F, j - offset)  # (G, K)
+        f = np.outer(F, j - offset)  # (G, n_teeth)
         valid = f < 0.95 * nyq
         idx = np.minimum(np.rint(f / df).astype(np.int64), M - 1)
         vals = np.where(valid, pres[idx], 0.0)
@@ -240,11 +253,11 @@ def estimate_shaft_hz(
         f_ref = refine_shaft_hz(x, fs, f_hat)
         if abs(f_ref / f_hat - 1) < 1e-3:  # a phase slope only corrects, never jumps
             f_hat = f_ref
-    return SpeedEstimate(shaft_hz=f_hat, score=best, harmonics=used)
+    return SpeedEstimate(shaft_hz=f_hat, score=best, n_harmonics=used)
 
 
 def _phase_slope(c1: np.ndarray, c2: np.ndarray, t2: float, f: float) -> float:
-    """Speed error [Hz] from the order coefficients (C, K + 1) of two halves starting 0, t2."""
+    """Speed error [Hz] from the order coefficients (C, L + 1) of two halves starting 0, t2 [s]."""
     k = np.arange(c1.shape[-1])
     # The second half's angle reference is its own first sample: undo the nominal turn.
     ratio = c2 * np.conj(c1) * np.exp(-2j * math.pi * k * f * t2)
@@ -304,10 +317,10 @@ def refine_shaft_hz(
     for _ in range(int(iterations)):
         if complete_revolutions(h, fs, f) < 2:
             return f
-        K = fit_order(fs, f, h / fs)
-        if K < 1:
+        max_order = fit_order(fs, f, h / fs)
+        if max_order < 1:
             return f
-        c1 = synchronous_fit(x[:, :h], fs, f, K).coefficients
-        c2 = synchronous_fit(x[:, h : 2 * h], fs, f, K).coefficients
+        c1 = synchronous_fit(x[:, :h], fs, f, max_order).coefficients
+        c2 = synchronous_fit(x[:, h : 2 * h], fs, f, max_order).coefficients
         f = f + _phase_slope(c1, c2, h / fs, f)
     return f

@@ -49,8 +49,8 @@ class Trajectory:
         Shaft frequency used [Hz], given or estimated.
     revolutions : int
         Number of complete revolutions averaged.
-    coefficients : ndarray (K + 1,) complex
-        Order amplitudes of the averaged acceleration [m/s^2], orders ``0 ... K``
+    coefficients : ndarray (max_order + 1,) complex
+        Order amplitudes of the averaged acceleration [m/s^2], orders ``0 ... max_order``
         (``a(theta) = sum_k Re(c_k exp(i k theta))``); ``c_0`` is the recording's mean.
     n_pistons : int
         Number of pistons (times the loop is traced per revolution).
@@ -77,7 +77,7 @@ class Trajectory:
 
     @property
     def max_order(self) -> int:
-        """Highest shaft order ``K`` kept."""
+        """Highest shaft order kept (``max_order``)."""
         return int(self.coefficients.shape[-1] - 1)
 
     def descriptors(self, plane: str = "xv", *, n_fourier: int = 3) -> dict[str, float]:
@@ -113,7 +113,7 @@ def _resolve_orders(fs: float, shaft_hz: float, n: int, max_order: int | None) -
 def default_samples_per_rev(max_order: int) -> int:
     """The smallest power of two above ``4 * max_order``.
 
-    With ``S > 4 K`` samples the second moments of the loop (products of up to four
+    With ``S > 4 max_order`` samples the second moments of the loop (products of up to four
     band-limited factors) are integrated exactly.
     """
     return 1 << int(4 * max_order).bit_length()
@@ -128,7 +128,9 @@ def trajectories(
     samples_per_rev: int,
     min_revolutions: int = 2,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
-    """Displacement, velocity, acceleration revolutions (C, S) and order amplitudes (C, K + 1).
+    """Displacement, velocity, acceleration revolutions (C, S) and order amplitudes (C, L + 1).
+
+    ``L`` is ``max_order``.
 
     The vectorised core of :func:`phase_trajectory` for channels recorded together
     at a known shaft frequency ``shaft_hz`` [Hz]; ``acceleration`` (C, N) in
@@ -208,10 +210,10 @@ def phase_trajectory(
             f"recording of {x.size / fs:.4g} s holds {x.size * shaft_hz / fs:.3g} revolutions "
             f"at {shaft_hz:.4g} Hz; at least {min_revolutions} complete revolutions are needed"
         )
-    K = _resolve_orders(fs, shaft_hz, n, max_order)
-    S = default_samples_per_rev(K) if samples_per_rev is None else int(samples_per_rev)
+    max_order = _resolve_orders(fs, shaft_hz, n, max_order)
+    S = default_samples_per_rev(max_order) if samples_per_rev is None else int(samples_per_rev)
     d, v, a, c, R = trajectories(
-        x, fs, shaft_hz, max_order=K, samples_per_rev=S, min_revolutions=min_revolutions
+        x, fs, shaft_hz, max_order=max_order, samples_per_rev=S, min_revolutions=min_revolutions
     )
     return Trajectory(
         displacement=d,

@@ -1,6 +1,6 @@
 """Feature columns on additive scales, for models: logarithms of ratios, angles as (cos, sin).
 
-A wear grade changes the order amplitudes of a pump by factors, and pump units built
+A wear grade changes the order amplitudes of a pump by factors, and pumps (``unit_id``) built
 within a tolerance differ by factors too: on a logarithmic scale both become
 additive shifts, the form that linear models and the OOD detector's Gaussian distances
 handle, and that gives amplitudes spanning decades a common scale. A phase is a point

@@ -53,7 +53,7 @@ def build_parser():
         "--max-order",
         type=int,
         default=200,
-        metavar="K",
+        metavar="ORDER",
         help="highest shaft order of the synchronous average (default 200)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
