@@ -281,3 +281,25 @@ def test_library_errors_name_arguments_and_the_cli_names_flags(tmp_path, capsys)
     code, err = run_cli([*argv, "--workers", "0"], capsys)
     assert code == 2 and "--workers must be >= 1, got 0" in err
     assert not (tmp_path / "x.parquet").exists()
+
+
+def _worker_threads(_):
+    import os
+
+    from threadpoolctl import threadpool_info
+
+    return os.environ.get("OMP_NUM_THREADS"), {i["num_threads"] for i in threadpool_info()}
+
+
+def test_the_pool_helper_caps_each_worker_at_its_threads():
+    # simulate.support.process_pool, the one way workers start (here by fork): every
+    # worker holds `threads` BLAS/OpenMP threads, or the libraries' own with threads=None
+    from threadpoolctl import threadpool_info
+
+    from simulate.support import process_pool
+
+    with process_pool(2, threads=1) as ex:
+        assert list(ex.map(_worker_threads, range(2))) == [("1", {1})] * 2
+    own = {i["num_threads"] for i in threadpool_info()}
+    with process_pool(1, threads=None) as ex:
+        assert ex.submit(_worker_threads, 0).result()[1] == own
