@@ -8,10 +8,10 @@ velocity and displacement are obtained from the *synchronous average* instead:
    ``R = floor(N f / fs)``).
 2. Fit every shaft order below the Nyquist frequency to them by least squares
    (:func:`synchronous_fit`), and keep the one-sided complex amplitudes ``c_k`` of
-   orders ``k = 0 ... K``: one averaged revolution is ``a(theta) = sum_k Re(c_k exp(i k
+   orders ``k = 0 ... max_order``: one averaged revolution is ``a(theta) = sum_k Re(c_k exp(i k
    theta))``.
-3. Integrate in the order domain: ``v_k = c_k / (i k Omega)``, ``x_k = c_k / (i k
-   Omega)^2`` with ``Omega = 2 pi f``. Order 0 is dropped: this is the high-pass of
+3. Integrate in the order domain: ``v_k = c_k / (i k 2 pi f)``, ``x_k = c_k / (i k 2
+   pi f)^2``. Order 0 is dropped: this is the high-pass of
    the method, and the loops it gives are mean-removed. No other filter is applied.
 
 The exact synchronous average
@@ -40,12 +40,12 @@ RMS :func:`synchronous_fit` reports as the noise level of each channel.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.fft
+
+from ._orderfit import plan as _plan
 
 __all__ = [
     "SynchronousFit",
@@ -77,99 +77,6 @@ def complete_revolutions(n_samples: int, fs: float, shaft_hz: float) -> int:
     return int(math.floor(n_samples * shaft_hz / fs * (1 + 1e-12)))
 
 
-class _OrderPlan:
-    """Sums ``b_m = sum_j z_j exp(-i (m - L) step j)``, ``m = 0 ... 2L``, by Bluestein's chirp-z.
-
-    With ``m j = (m^2 + j^2 - (m - j)^2) / 2`` the sum is a convolution with the chirp
-    ``exp(i step d^2 / 2)``, done by FFTs of length ``>= n + 2L``. Every factor comes
-    from one chirp table ``c_d = exp(-i step d^2 / 2)``, so building a plan costs about
-    ``n + L`` complex exponentials; plans are cached per (``n``, ``L``, ``step``), i.e.
-    per shaft speed and recording length.
-    """
-
-    def __init__(self, n: int, max_order: int, step: float) -> None:
-        K, M = max_order, 2 * max_order + 1
-        d = np.arange(max(n + K, M), dtype=np.int64)
-        c = np.exp(-0.5j * step * (d * d).astype(float))  # d^2 exact in int64
-        j = np.arange(n)
-        # exp(-i (m-K) step j) = exp(i step K^2/2) c_{|j-K|} c_m conj(c_{|m-j|})
-        self.pre = c[np.abs(j - K)]
-        self.post = np.exp(0.5j * step * K * K) * c[:M]
-        self.L = scipy.fft.next_fast_len(n + M - 1)
-        h = np.zeros(self.L, dtype=complex)
-        h[:M] = np.conj(c[:M])
-        h[self.L - (n - 1) :] = np.conj(c[n - 1 : 0 : -1])
-        self.H = scipy.fft.fft(h)
-        self.M = M
-        self.gram = _Gram(n, max_order, step)
-
-    def __call__(self, z: np.ndarray) -> np.ndarray:
-        Y = scipy.fft.fft(z * self.pre, n=self.L, axis=-1)
-        Y *= self.H
-        return scipy.fft.ifft(Y, axis=-1)[..., : self.M] * self.post
-
-
-class _Gram:
-    """The Gram matrix ``G_mk = g(k - m)`` of ``exp(i k step j)``, ``|k| <= L``, ``j < n``.
-
-    ``g(d) = sum_j exp(i d step j) = (1 - w^n) / (1 - w)``, ``w = exp(i d step)``. Products
-    ``G z`` are convolutions with ``conj(g)``, done by FFTs of length ``>= 4L + 1``.
-    """
-
-    def __init__(self, n: int, max_order: int, step: float) -> None:
-        M = 2 * max_order + 1
-        d = np.arange(-(M - 1), M)
-        w = np.exp(1j * step * d)
-        # (1 - w^n) / (1 - w) = exp(i (n-1) a / 2) sin(n a / 2) / sin(a / 2), a = d step:
-        # the ratio of sines keeps full relative precision where w is close to 1.
-        a = step * d
-        with np.errstate(invalid="ignore", divide="ignore"):
-            g = np.exp(0.5j * (n - 1) * a) * np.sin(0.5 * n * a) / np.sin(0.5 * a)
-        g = np.where(np.abs(1 - w) == 0, float(n), g)
-        self.n, self.M = n, M
-        self.size = scipy.fft.next_fast_len(2 * M - 1)
-        kernel = np.zeros(self.size, dtype=complex)
-        h = np.conj(g)  # h(e) = g(-e) for e = -(M-1) ... M-1
-        kernel[:M] = h[M - 1 :]
-        kernel[self.size - (M - 1) :] = h[: M - 1]
-        self.K = scipy.fft.fft(kernel)
-
-    def __matmul__(self, z: np.ndarray) -> np.ndarray:
-        Z = scipy.fft.fft(z, n=self.size, axis=-1)
-        return scipy.fft.ifft(Z * self.K, axis=-1)[..., : self.M]
-
-    def solve(self, b: np.ndarray, *, rtol: float = 1e-14, max_iter: int = 60) -> np.ndarray:
-        """``G^{-1} b`` for rows of ``b`` by conjugate gradients (preconditioner ``1 / n``)."""
-        b = np.atleast_2d(b)
-        x = b / self.n
-        r = b - self @ x
-        p = r / self.n
-        rz = np.sum(np.conj(r) * r, axis=-1).real / self.n
-        norm_b = np.sqrt(np.sum(np.abs(b) ** 2, axis=-1))
-        for _ in range(max_iter):
-            res = np.sqrt(np.sum(np.abs(r) ** 2, axis=-1))
-            if np.all(res <= rtol * np.maximum(norm_b, np.finfo(float).tiny)):
-                return x
-            Gp = self @ p
-            pGp = np.sum(np.conj(p) * Gp, axis=-1).real
-            alpha = np.divide(rz, pGp, out=np.zeros_like(rz), where=pGp > 0)
-            x = x + alpha[:, None] * p
-            r = r - alpha[:, None] * Gp
-            rz_new = np.sum(np.conj(r) * r, axis=-1).real / self.n
-            beta = np.divide(rz_new, rz, out=np.zeros_like(rz), where=rz > 0)
-            p = r / self.n + beta[:, None] * p
-            rz = rz_new
-        raise ValueError(
-            "the synchronous least-squares fit did not converge (orders too "
-            "close to the Nyquist frequency for this recording length?)"
-        )
-
-
-@functools.lru_cache(maxsize=32)
-def _plan(n: int, max_order: int, step: float) -> _OrderPlan:
-    return _OrderPlan(n, max_order, step)
-
-
 def fit_order(fs: float, shaft_hz: float, duration: float) -> int:
     """Highest shaft order fitted: at least two frequency bins ``2 / duration`` below ``fs / 2``.
 
@@ -195,10 +102,10 @@ class SynchronousFit:
 
     Attributes
     ----------
-    coefficients : ndarray, complex, shape (K + 1,) or (C, K + 1)
-        One-sided amplitudes ``c_k`` of orders ``0 ... K`` [unit of the signal]: one averaged
-        revolution is ``sum_k Re(c_k exp(i k theta))``, ``theta`` the shaft angle from the
-        first sample; ``c_0`` is the (real) mean.
+    coefficients : ndarray, complex, shape (max_order + 1,) or (C, max_order + 1)
+        One-sided amplitudes ``c_k`` of orders ``0 ... max_order`` [unit of the signal]:
+        one averaged revolution is ``sum_k Re(c_k exp(i k theta))``, ``theta`` the shaft
+        angle from the first sample; ``c_0`` is the (real) mean.
     revolutions : int
         ``R``, the complete revolutions fitted.
     samples : int
@@ -262,8 +169,8 @@ def synchronous_fit(
     shaft_hz : float
         Shaft frequency [Hz].
     max_order : int
-        Highest shaft order ``K`` returned; ``K * shaft_hz`` must lie below ``fs / 2``.
-        Every order up to :func:`fit_order` is fitted whatever ``K`` is.
+        Highest shaft order returned; ``max_order * shaft_hz`` must lie below ``fs / 2``.
+        Every order up to :func:`fit_order` is fitted whatever ``max_order`` is.
     min_revolutions : int
         Fewest complete revolutions accepted.
 
@@ -334,7 +241,7 @@ def synchronous_orders(
 
     Returns
     -------
-    coefficients : numpy.ndarray, complex, shape (K + 1,) or (C, K + 1)
+    coefficients : numpy.ndarray, complex, shape (max_order + 1,) or (C, max_order + 1)
         ``c_k`` such that one averaged revolution is ``sum_k Re(c_k exp(i k theta))``,
         ``theta`` the shaft angle from the first sample; ``c_0`` is the (real) mean.
     revolutions : int
@@ -345,15 +252,15 @@ def synchronous_orders(
 
 
 def integrate_orders(coefficients: np.ndarray, shaft_hz: float, times: int = 1) -> np.ndarray:
-    """Integrate order coefficients ``times`` times: ``c_k / (i k Omega)^times``, order 0 dropped.
+    """Integrate order coefficients ``times`` times: ``c_k / (2 pi i k f)^times``, no order 0.
 
     Parameters
     ----------
-    coefficients : array_like, complex, shape (..., K + 1)
+    coefficients : array_like, complex, shape (..., max_order + 1)
         One-sided order amplitudes (as from :func:`synchronous_orders`) of a
-        quantity in [u], orders ``0 ... K`` along the last axis.
+        quantity in [u], orders ``0 ... max_order`` along the last axis.
     shaft_hz : float
-        Shaft frequency [Hz]; ``Omega = 2 pi shaft_hz`` [rad/s].
+        Shaft frequency ``f`` [Hz].
     times : int
         1 for velocity from acceleration, 2 for displacement; 0 only removes the mean.
 
@@ -376,19 +283,21 @@ def synthesize_revolution(coefficients: np.ndarray, samples_per_rev: int) -> np.
 
     Parameters
     ----------
-    coefficients : array_like, complex, shape (..., K + 1)
+    coefficients : array_like, complex, shape (..., max_order + 1)
         One-sided order amplitudes, ``c_0`` the mean.
     samples_per_rev : int
-        ``S``; must exceed ``2 K`` so that every order is represented exactly.
+        ``S``; must exceed ``2 max_order`` so that every order is represented exactly.
 
     Returns
     -------
     numpy.ndarray, shape (..., S)
     """
     c = np.asarray(coefficients, dtype=complex)
-    K = c.shape[-1] - 1
-    if samples_per_rev <= 2 * K:
-        raise ValueError(f"samples_per_rev = {samples_per_rev} must exceed 2 * max_order = {2 * K}")
+    max_order = c.shape[-1] - 1
+    if samples_per_rev <= 2 * max_order:
+        raise ValueError(
+            f"samples_per_rev = {samples_per_rev} must exceed 2 * max_order = {2 * max_order}"
+        )
     spec = c * (samples_per_rev / 2.0)
     spec[..., 0] = c[..., 0].real * samples_per_rev
     return np.fft.irfft(spec, n=samples_per_rev, axis=-1)
