@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from .matrices import assemble
+from .matrices import SystemMatrices, assemble
 from .parameters import PumpParameters
 
 
@@ -52,9 +52,30 @@ class Modes:
 
         One entry per conjugate pair (the eigenvalue with positive imaginary part).
         """
-        lam = self.eigenvalues
-        sel = (lam.imag > 0) & (self.damping_ratio < threshold)
-        return np.sort(np.abs(lam[sel]) / (2 * math.pi))
+        return lightly_damped_hz(self.eigenvalues, threshold)
+
+
+def state_eigenvalues(system: SystemMatrices) -> np.ndarray:
+    """Eigenvalues [rad/s] of ``M q'' + (C + G) q' + K q = 0`` in state space, sorted.
+
+    Sorted by ``|Im|`` then by ``Im`` (conjugate pairs adjacent), as ``Modes.eigenvalues``.
+    """
+    S = system
+    n = S.M.shape[0]
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    A[n:, :n] = -np.linalg.solve(S.M, S.K)
+    A[n:, n:] = -np.linalg.solve(S.M, S.C + S.G)
+    lam = np.linalg.eigvals(A)
+    return lam[np.lexsort((lam.imag, np.abs(lam.imag)))]
+
+
+def lightly_damped_hz(eigenvalues: np.ndarray, threshold: float = 0.01) -> np.ndarray:
+    """Frequencies ``|lambda| / 2 pi`` [Hz] of the oscillatory eigenvalues with damping ratio
+    ``-Re(lambda) / |lambda|`` below ``threshold`` [1], ascending, one per conjugate pair."""
+    lam = np.asarray(eigenvalues)
+    sel = (lam.imag > 0) & (-lam.real / np.abs(lam) < threshold)
+    return np.sort(np.abs(lam[sel]) / (2 * math.pi))
 
 
 def modes(params: PumpParameters) -> Modes:
@@ -63,14 +84,7 @@ def modes(params: PumpParameters) -> Modes:
     w2, V = scipy.linalg.eigh(S.K, S.M)
     if np.any(w2 <= 0):
         raise ValueError("K is not positive definite: the structure has a free mode")
-    n = S.M.shape[0]
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -np.linalg.solve(S.M, S.K)
-    A[n:, n:] = -np.linalg.solve(S.M, S.C + S.G)
-    lam = np.linalg.eigvals(A)
-    order = np.lexsort((lam.imag, np.abs(lam.imag)))
-    lam = lam[order]
+    lam = state_eigenvalues(S)
     zeta = -lam.real / np.abs(lam)
     return Modes(
         frequency_hz=np.sqrt(w2) / (2 * math.pi),

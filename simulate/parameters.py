@@ -279,12 +279,26 @@ def element_wear(params: PumpParameters, element: str, factor: float) -> PumpPar
     -------
     PumpParameters
     """
+    return params.replace(**wear_changes(params, element, factor))
+
+
+def wear_changes(
+    params: PumpParameters, element: str, factor: float, changes: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """The fields that ``element_wear`` changes, as ``{name: value}`` (not validated as a set).
+
+    ``changes``: fields already changed (read instead of ``params``'), updated and returned,
+    so that several elements are worn in one ``params.replace(**changes)``.
+    """
     if element not in WEAR_ELEMENTS:
         raise ValueError(f"element must be one of {sorted(WEAR_ELEMENTS)}, got {element!r}")
     factor = float(factor)
     if not math.isfinite(factor) or factor < 1.0:
         raise ValueError(f"wear factor must be finite and >= 1, got {factor!r}")
-    return params.replace(**{k: getattr(params, k) * factor for k in WEAR_ELEMENTS[element]})
+    out = {} if changes is None else changes
+    for k in WEAR_ELEMENTS[element]:
+        out[k] = (out[k] if k in out else getattr(params, k)) * factor
+    return out
 
 
 def swash_plate_wear(params: PumpParameters, factor: float) -> PumpParameters:

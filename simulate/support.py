@@ -132,3 +132,41 @@ def progress(
     from tqdm.auto import tqdm
 
     return tqdm(iterable, total=total, desc=desc, unit=unit, file=sys.stderr, **kwargs)
+
+
+def jsonable(obj: Any) -> Any:
+    """``obj`` as plain JSON data: NumPy and pandas objects to lists/dicts, Paths to str.
+
+    DataFrames become lists of row records, Series and mappings dicts (keys as ``str``),
+    arrays, tuples and sets lists.
+
+    Non-finite floats become the strings ``"inf"``, ``"-inf"`` and ``"nan"`` so that
+    the output is standard JSON (``json.dumps(..., allow_nan=False)`` accepts it). Raises
+    ``ValueError`` for anything else that JSON cannot hold.
+    """
+    import math
+    from collections.abc import Mapping
+
+    pd = sys.modules.get("pandas")  # a pandas object exists only once pandas is imported
+    if isinstance(obj, Mapping):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if pd is not None and isinstance(obj, pd.DataFrame):
+        return [jsonable(r) for r in obj.to_dict(orient="records")]
+    if pd is not None and isinstance(obj, pd.Series):
+        return jsonable(obj.to_dict())
+    if isinstance(obj, list | tuple | set | frozenset):
+        return [jsonable(v) for v in obj]
+    np = sys.modules.get("numpy")
+    if np is not None and isinstance(obj, np.ndarray):
+        return [jsonable(v) for v in obj.tolist()]
+    if np is not None and isinstance(obj, np.generic):
+        return jsonable(obj.item())
+    if isinstance(obj, bool) or obj is None or isinstance(obj, str | int):
+        return obj
+    if isinstance(obj, float):
+        if math.isfinite(obj):
+            return obj
+        return "nan" if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    if isinstance(obj, Path):
+        return str(obj)
+    raise ValueError(f"value {obj!r} of type {type(obj).__name__} cannot be stored as JSON")

@@ -16,7 +16,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ..limit import limit_factor as measure_limit
-from ..modal import modes
+from ..matrices import SystemMatrices
+from ..modal import lightly_damped_hz, modes, state_eigenvalues
 from ..parameters import PumpParameters, consistent_geometry, element_wear
 from .config import ConfigError, GenerateConfig, Grade
 
@@ -122,12 +123,19 @@ def draw_unit(cfg: GenerateConfig, unit_id: int) -> PumpParameters:
     return params
 
 
-def light_modes(params: PumpParameters, damping: float) -> tuple[float, ...]:
-    """Frequencies [Hz] of the modes with damping ratio below ``damping``."""
-    m = modes(params)
-    if not m.is_stable:
+def light_modes(
+    params: PumpParameters, damping: float, *, system: SystemMatrices | None = None
+) -> tuple[float, ...]:
+    """Frequencies [Hz] of the modes with damping ratio below ``damping`` [1].
+
+    ``system``: the assembled matrices of ``params`` when the caller has them already (a
+    recording of a planned unit); without it, ``simulate.modes`` also checks that ``K`` is
+    positive definite.
+    """
+    lam = modes(params).eigenvalues if system is None else state_eigenvalues(system)
+    if not np.all(lam.real < 0):
         raise ConfigError("unstable parameter set: an eigenvalue has a non-negative real part")
-    return tuple(float(f) for f in m.lightly_damped(damping))
+    return tuple(float(f) for f in lightly_damped_hz(lam, damping))
 
 
 def piston_orders(n: int, harmonics: int) -> np.ndarray:

@@ -17,8 +17,8 @@ different dataset is never touched without ``overwrite``.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import functools
 import hashlib
-import io
 import json
 import math
 import multiprocessing
@@ -32,10 +32,11 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from ..matrices import assemble
 from ..parameters import UNITS as PARAM_UNITS
 from ..parameters import PumpParameters
 from ..schema import CHANNEL_UNIT, COLUMN_UNITS, DATASET_SCHEMA_VERSION
-from ..support import atomic_path, atomic_write_text, exit_with_parent
+from ..support import atomic_path, atomic_write_text, exit_with_parent, jsonable
 from .config import ConfigError, GenerateConfig, Grade, build_config
 from .plan import Plan, Shard, light_modes, make_plan, resonance_margin
 from .synth import (
@@ -43,7 +44,7 @@ from .synth import (
     clean_amplitudes,
     draw_baseline,
     draw_recording,
-    measure,
+    measure_into,
     recording_params,
     recording_rng,
 )
@@ -69,6 +70,7 @@ DESCRIPTIONS = {
 }
 
 
+@functools.lru_cache(maxsize=1)
 def package_version() -> str:
     try:
         from importlib.metadata import version
@@ -111,17 +113,6 @@ def read_manifest(directory: str | Path) -> dict[str, Any]:
 
 def _json_constant(name: str) -> float:
     return {"Infinity": math.inf, "-Infinity": -math.inf, "NaN": math.nan}[name]
-
-
-def _jsonable(obj: Any) -> Any:
-    """Replace inf by the string "inf" so that the manifest is strict JSON."""
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return "inf" if obj > 0 else ("-inf" if obj < 0 else "nan")
-    return obj
 
 
 # ------------------------------------------------------------------ schema --
@@ -184,15 +175,48 @@ def build_shard(raw: dict[str, Any], plan_data: dict[str, Any], shard: Shard) ->
 
     cfg = build_config(raw, source="config")
     with threadpool_limits(1):  # same BLAS path in every process: bit-identical output
-        table = _shard_table(cfg, plan_data, shard)
-    sink = io.BytesIO()
+        return _shard_parquet(cfg, plan_data, shard, _schema(cfg, plan_data)).to_pybytes()
+
+
+def write_shards(
+    raw: dict[str, Any], plan_data: dict[str, Any], shards: list[Shard], out: str | Path
+) -> list[tuple[str, str]]:
+    """Compute shards and write each to ``out`` atomically (runs in a worker process).
+
+    The shards are best those of one operating point, which share the sample-time basis.
+    Returns ``(name, sha256)`` of each part file, in the order of ``shards``.
+    """
+    from threadpoolctl import threadpool_limits
+
+    cfg = build_config(raw, source="config")
+    schema = _schema(cfg, plan_data)
+    done = []
+    with threadpool_limits(1):  # same BLAS path in every process: bit-identical output
+        for shard in shards:
+            data = _shard_parquet(cfg, plan_data, shard, schema)
+            done.append((shard.name, _write_part(Path(out), shard.name, data)))
+    return done
+
+
+def _schema(cfg: GenerateConfig, plan_data: dict[str, Any]) -> pa.Schema:
+    sweep_elements = [sw["element"] for sw in cfg.wear["sweep"]]
+    return arrow_schema(cfg, sweep_elements, plan_data["config_hash"])
+
+
+def _shard_parquet(
+    cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard, schema: pa.Schema
+) -> pa.Buffer:
+    table = _shard_table(cfg, plan_data, shard, schema)
+    sink = pa.BufferOutputStream()
     # Float signals (noise above all) do not compress: snappy saved 0.1 % and cost 40 %
     # of the write time, so the pages are stored uncompressed.
     pq.write_table(table, sink, compression="none", use_dictionary=False, write_statistics=False)
     return sink.getvalue()
 
 
-def _shard_table(cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard) -> pa.Table:
+def _shard_table(
+    cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard, schema: pa.Schema
+) -> pa.Table:
     grades = plan_data["grades"]
     unit = PumpParameters.from_dict(plan_data["units"][shard.unit_id])
     op = plan_data["operating_points"][f"{shard.unit_id}/{shard.op_id}"]
@@ -201,10 +225,7 @@ def _shard_table(cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard) -
     N = int(round(cfg.fs * cfg.duration))
     orders = np.arange(0, cfg.harmonics + 1, unit.n)
     synth = ChannelSynth(op["omega"], cfg.fs, N, orders)
-    sweep_elements = [sw["element"] for sw in cfg.wear["sweep"]]
-    schema = arrow_schema(cfg, sweep_elements, plan_data["config_hash"])
     cols: dict[str, list] = {f.name: [] for f in schema}
-    signals: dict[str, list[np.ndarray]] = {ch: [] for ch in cfg.channels}
     pending = []
     for grade_index, k, role in shard.items:
         g = grades[grade_index]
@@ -213,18 +234,23 @@ def _shard_table(cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard) -
         rng = recording_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
         draw = draw_baseline(cfg, rng) if base else draw_recording(cfg, rng, grade)
         params = recording_params(unit, op["omega"], op["p1"], op["dp"], cfg.wear["element"], draw)
-        A, clean_rms = clean_amplitudes(cfg, synth, params, draw)
-        pending.append((grade_index, k, role, grade, rng, draw, params, A, clean_rms))
+        system = assemble(params)  # once per recording: the response and the light modes
+        A, clean_rms = clean_amplitudes(cfg, synth, params, draw, system=system)
+        modes_hz = light_modes(params, damping, system=system)
+        margin = resonance_margin(params.omega, params.n, cfg.harmonics, modes_hz)
+        pending.append((grade_index, k, role, grade, rng, draw, params, A, clean_rms, margin))
     # All clean signals of the shard in one matrix product (the sample-time basis is read
-    # once instead of once per recording), then noise from each recording's own generator.
-    C = len(cfg.channels)
-    clean_all = synth.evaluate(np.concatenate([p[7] for p in pending], axis=1))
-    clean_all = clean_all.astype(np.float32)  # what is stored; noise is added in float32
-    for i, (grade_index, k, role, grade, rng, draw, params, _, clean_rms) in enumerate(pending):
-        rec = measure(clean_all[:, i * C : (i + 1) * C], clean_rms, draw, cfg, rng)
-        margin = resonance_margin(
-            params.omega, params.n, cfg.harmonics, light_modes(params, damping)
-        )
+    # once instead of once per recording), cast to float32 (what is stored; noise is added
+    # in float32) straight into the layout of the list columns: channel, recording, sample.
+    C, R = len(cfg.channels), len(pending)
+    signals = np.empty((C, R, N), dtype=np.float32)
+    clean = synth.evaluate_rows(np.concatenate([p[7] for p in pending], axis=1))  # (R C, N)
+    signals.transpose(1, 0, 2)[...] = clean.reshape(R, C, N)
+    del clean
+    for i, (grade_index, k, role, grade, rng, draw, params, _, clean_rms, margin) in enumerate(
+        pending
+    ):
+        noise_rms = measure_into(signals[:, i, :].T, clean_rms, draw, cfg, rng)
         tag = "base" if role == "baseline" else f"g{grade_index}"
         row = {
             "recording_id": f"u{shard.unit_id:03d}-op{shard.op_id:02d}-{tag}-r{k:03d}",
@@ -247,17 +273,16 @@ def _shard_table(cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard) -
             row[f"wear_{el}"] = f
         row.update(params.to_dict())
         for j, ch in enumerate(cfg.channels):
-            row[f"{ch}_clean_rms"] = float(rec.clean_rms[j])
-            row[f"{ch}_noise_rms"] = float(rec.noise_rms[j])
-            signals[ch].append(rec.acceleration[:, j])
+            row[f"{ch}_clean_rms"] = float(clean_rms[j])
+            row[f"{ch}_noise_rms"] = float(noise_rms[j])
         for key, value in row.items():
             cols[key].append(value)
+    offsets = pa.array(np.arange(0, R * N + 1, N, dtype=np.int32))
     arrays = []
     for f in schema:
-        if f.name in signals:
-            values = np.concatenate(signals[f.name]).astype(np.float32)
-            offsets = np.arange(0, values.size + 1, N, dtype=np.int32)
-            arrays.append(pa.ListArray.from_arrays(pa.array(offsets), pa.array(values)))
+        if f.name in cfg.channels:  # zero-copy views of the shard's signal block
+            values = pa.array(signals[cfg.channels.index(f.name)].reshape(-1))
+            arrays.append(pa.ListArray.from_arrays(offsets, values))
         else:
             arrays.append(pa.array(cols[f.name], type=f.type))
     return pa.Table.from_arrays(arrays, schema=schema)
@@ -344,21 +369,33 @@ def _prepare_out(
     return keep
 
 
-def _write_part(out: Path, name: str, data: bytes) -> str:
+def _write_part(out: Path, name: str, data: bytes | pa.Buffer) -> str:
     """Write one part file atomically; return the sha256 of its bytes."""
     with atomic_path(out / name) as tmp:
         tmp.write_bytes(data)
     return hashlib.sha256(data).hexdigest()
 
 
-def _iter_local(raw, pdata, shards, workers) -> Iterator[tuple[Shard, bytes]]:
+def _by_operating_point(shards: list[Shard]) -> list[list[Shard]]:
+    """The shards in groups of one (unit, operating point), in their order."""
+    groups: dict[tuple[int, int], list[Shard]] = {}
+    for s in shards:
+        groups.setdefault((s.unit_id, s.op_id), []).append(s)
+    return list(groups.values())
+
+
+def _iter_local(raw, pdata, shards, workers, out: Path) -> Iterator[tuple[Shard, str]]:
+    """Compute and write the shards here or in worker processes; yield (shard, sha256)."""
     if workers <= 1:
         for s in shards:
-            yield s, build_shard(raw, pdata, s)
+            ((_, sha),) = write_shards(raw, pdata, [s], out)
+            yield s, sha
         return
     # fork: the workers inherit the imported generator (spawn would re-import numpy, scipy
     # and pyarrow in each, about 1 s, more than the whole default dataset takes to compute);
-    # spawn where fork does not exist. Each shard only reads its arguments.
+    # spawn where fork does not exist. Each task only reads its arguments and writes its
+    # own part files, so no signal travels back through a pipe; a task is the shards of
+    # one operating point (they share the sample-time basis), computed one at a time.
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
     import pandas  # noqa: F401 - pyarrow imports it on the first table (0.2 s): once, here
@@ -369,23 +406,25 @@ def _iter_local(raw, pdata, shards, workers) -> Iterator[tuple[Shard, bytes]]:
         initializer=exit_with_parent,
         initargs=(os.getpid(),),
     ) as ex:
-        pending: dict[cf.Future, Shard] = {}
-        it = iter(shards)
-        for s in it:  # keep at most 2 shards per worker in flight: bounded memory
-            pending[ex.submit(build_shard, raw, pdata, s)] = s
+        pending: dict[cf.Future, list[Shard]] = {}
+        it = iter(_by_operating_point(shards))
+        for g in it:  # keep at most 2 tasks per worker in flight
+            pending[ex.submit(write_shards, raw, pdata, g, out)] = g
             if len(pending) >= 2 * workers:
                 break
         while pending:
             done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
             for fut in done:
-                s = pending.pop(fut)
-                yield s, fut.result()
+                g = pending.pop(fut)
+                for s, (_, sha) in zip(g, fut.result(), strict=True):
+                    yield s, sha
                 nxt = next(it, None)
                 if nxt is not None:
-                    pending[ex.submit(build_shard, raw, pdata, nxt)] = nxt
+                    pending[ex.submit(write_shards, raw, pdata, nxt, out)] = nxt
 
 
-def _iter_dask(raw, pdata, shards, address) -> Iterator[tuple[Shard, bytes]]:
+def _iter_dask(raw, pdata, shards, address, out: Path) -> Iterator[tuple[Shard, str]]:
+    """Compute the shards on a Dask cluster (bytes come back), write them here."""
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -394,7 +433,8 @@ def _iter_dask(raw, pdata, shards, address) -> Iterator[tuple[Shard, bytes]]:
     try:
         futures = {client.submit(build_shard, raw, pdata, s, pure=False): s for s in shards}
         for fut in as_completed(futures):
-            yield futures[fut], fut.result()
+            s = futures[fut]
+            yield s, _write_part(out, s.name, fut.result())
     finally:
         if isinstance(address, str):
             client.close()
@@ -437,12 +477,12 @@ def generate(
         "status": "incomplete",
         "config_hash": chash,
         "config_toml": cfg.to_toml(),
-        "config": _jsonable(cfg.raw),
+        "config": jsonable(cfg.raw),
         "seed": cfg.seed,
         "channels": list(cfg.channels),
         "fs": cfg.fs,
         "duration": cfg.duration,
-        "limit": _jsonable(plan.limit),
+        "limit": jsonable(plan.limit),
         "limit_factor": plan.limit["limit_factor"],
         "grades": [asdict(g) for g in plan.grades],
         "units": [
@@ -462,13 +502,13 @@ def generate(
         if s.name in keep and on_shard is not None:
             on_shard(s, len(s.items))
     stream = (
-        _iter_dask(cfg.raw, pdata, todo, dask)
+        _iter_dask(cfg.raw, pdata, todo, dask, out)
         if dask is not None
-        else _iter_local(cfg.raw, pdata, todo, max(1, int(workers)))
+        else _iter_local(cfg.raw, pdata, todo, max(1, int(workers)), out)
     )
     digests = {}
-    for shard, data in stream:
-        digests[shard.name] = _write_part(out, shard.name, data)
+    for shard, sha in stream:
+        digests[shard.name] = sha
         if on_shard is not None:
             on_shard(shard, len(shard.items))
     files = []

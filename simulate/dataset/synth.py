@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..matrices import assemble
-from ..parameters import PumpParameters, element_wear
+from ..matrices import SystemMatrices, assemble
+from ..parameters import PumpParameters, wear_changes
 from ..points import axis_index, resolve_point
 from ..pressure import COURSES
 from ..schema import parse_channel
@@ -119,6 +119,10 @@ class ChannelSynth:
         """``sum_k Re(A_k exp(i k omega t))`` at the sample times, (N, C)."""
         return self._CS @ np.concatenate([A.real, -A.imag], axis=0)
 
+    def evaluate_rows(self, A: np.ndarray) -> np.ndarray:
+        """``evaluate(A).T`` (C, N), computed in that layout (one row per signal)."""
+        return np.concatenate([A.real, -A.imag], axis=0).T @ self._CS.T
+
 
 def butterworth2(f: np.ndarray, fc: float) -> np.ndarray:
     """Complex response of a 2-pole Butterworth low-pass with corner ``fc`` [Hz] at ``f`` [Hz]."""
@@ -138,12 +142,16 @@ def channel_rows(params: PumpParameters, channels: tuple[str, ...]) -> np.ndarra
 def recording_params(
     unit_params: PumpParameters, omega: float, p1: float, dp: float, element: str, draw: Draw
 ) -> PumpParameters:
-    """Parameters of one recording: the unit at its operating point with its wear."""
-    p = unit_params.replace(omega=omega, p1=p1, dp=dp)
-    p = element_wear(p, element, draw.wear_factor)
+    """Parameters of one recording: the unit at its operating point with its wear.
+
+    The same as ``element_wear`` applied for the graded element and then for each swept
+    one, in one validated copy.
+    """
+    changes: dict[str, float] = {"omega": omega, "p1": p1, "dp": dp}
+    wear_changes(unit_params, element, draw.wear_factor, changes)
     for other, f in draw.sweep:
-        p = element_wear(p, other, f)
-    return p
+        wear_changes(unit_params, other, f, changes)
+    return unit_params.replace(**changes)
 
 
 @dataclass(frozen=True)
@@ -165,30 +173,54 @@ def measure(
     ``clean_rms`` [m/s^2] is the exact RMS of each periodic clean signal (from its
     harmonics), which defines the SNR independently of the recording length.
     """
-    clean = np.asarray(clean, dtype=np.float32)
+    x = np.array(clean, dtype=np.float32)
+    noise_rms = measure_into(x, clean_rms, draw, cfg, rng)
+    return Measured(x, clean_rms, noise_rms)
+
+
+def measure_into(
+    x: np.ndarray,
+    clean_rms: np.ndarray,
+    draw: Draw,
+    cfg: GenerateConfig,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """``measure`` in place: ``x`` (N, C) float32 [m/s^2], any strides; returns the noise RMS.
+
+    The noise is drawn as one (N, C) float32 block from ``rng`` whatever the layout of
+    ``x``, so a recording's numbers do not depend on how the shard stores them.
+    """
     if math.isinf(draw.snr_db):
         noise_rms = np.zeros_like(clean_rms)
-        x = clean
     else:
         noise_rms = clean_rms * 10.0 ** (-draw.snr_db / 20.0)
-        noise = rng.standard_normal(clean.shape, dtype=np.float32)
+        noise = rng.standard_normal(x.shape, dtype=np.float32)
         noise *= noise_rms.astype(np.float32)[None, :]
-        x = clean + noise
+        x += noise
     bits = int(cfg.noise["adc_bits"])
     if bits > 0:
         fsc = float(cfg.noise["adc_full_scale"])
         step = 2.0 * fsc / 2.0**bits
-        x = np.clip(np.round(x / step) * step, -fsc, fsc - step)
-    return Measured(np.asarray(x, dtype=np.float32), clean_rms, noise_rms)
+        x[...] = np.clip(np.round(x / step) * step, -fsc, fsc - step)
+    return noise_rms
 
 
 def clean_amplitudes(
-    cfg: GenerateConfig, synth: ChannelSynth, params: PumpParameters, draw: Draw
+    cfg: GenerateConfig,
+    synth: ChannelSynth,
+    params: PumpParameters,
+    draw: Draw,
+    *,
+    system: SystemMatrices | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Acceleration amplitudes (H, C) at the channels (sensor applied) and their exact RMS (C,)."""
+    """Acceleration amplitudes (H, C) at the channels (sensor applied) and their exact RMS (C,).
+
+    ``system``: the assembled matrices of ``params``, when the caller has them already.
+    """
     if draw.course not in COURSES:
         raise ValueError(f"unknown course {draw.course!r}")
-    X = harmonic_amplitudes(params, synth.orders, course=draw.course, system=assemble(params))
+    S = system if system is not None else assemble(params)
+    X = harmonic_amplitudes(params, synth.orders, course=draw.course, system=S)
     T = channel_rows(params, cfg.channels)
     fc = float(cfg.noise["band_limit_hz"])
     sensor = None
