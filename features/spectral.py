@@ -30,6 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from simulate.solve import harmonic_rms
+
 __all__ = [
     "band_edges",
     "band_features",
@@ -116,8 +118,8 @@ def order_features(
     c = np.atleast_2d(np.asarray(coefficients, dtype=complex))
     K = c.shape[1] - 1
     mag = np.abs(c)
-    energy = 0.5 * np.sum(mag[:, 1:] ** 2, axis=1)
-    rms = np.sqrt(energy)
+    rms = harmonic_rms(c, np.arange(K + 1), axis=1)
+    energy = 0.5 * np.sum(mag[:, 1:] ** 2, axis=1)  # rms**2 before the square root
     out: dict[str, np.ndarray] = {}
     with np.errstate(divide="ignore", invalid="ignore"):
         for k in order_set(
@@ -194,4 +196,4 @@ def time_statistics(
 def synchronous_rms(coefficients: np.ndarray) -> np.ndarray:
     """RMS [m/s^2] of synchronous averages from their order amplitudes (C, K + 1), mean excluded."""
     c = np.atleast_2d(np.asarray(coefficients, dtype=complex))
-    return np.sqrt(0.5 * np.sum(np.abs(c[:, 1:]) ** 2, axis=1))
+    return harmonic_rms(c, np.arange(c.shape[1]), axis=1)

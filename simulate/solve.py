@@ -10,6 +10,7 @@ course, as an independent reference.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,12 +27,62 @@ QUANTITIES = ("displacement", "velocity", "acceleration")
 LOADS = {"axial": 0, "tilt_x": 1, "tilt_y": 2}
 
 
-def harmonic_response(
-    M: np.ndarray, C: np.ndarray, K: np.ndarray, Q: np.ndarray, Omega: float
+def dynamic_stiffness(
+    M: np.ndarray, C: np.ndarray, K: np.ndarray, omega: float | np.ndarray
 ) -> np.ndarray:
-    """Complex amplitude ``X`` of ``M q'' + C q' + K q = Re(Q exp(i Omega t))``.
+    """``Z(omega) = K - omega^2 M + i omega C``, one (m, m) matrix per angular frequency.
 
-    Solves ``(K - Omega^2 M + i Omega C) X = Q`` by one LU solve (no inverse).
+    Parameters
+    ----------
+    M, C, K : ndarray, shape (m, m)
+        Mass [kg], damping including any gyroscopic part (``C + G``) [N s/m] and
+        stiffness [N/m] matrices.
+    omega : float or ndarray, shape (H,)
+        Angular frequency [rad/s] of each harmonic.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex, shape (m, m) for a scalar ``omega``, else (H, m, m) [N/m].
+    """
+    w = np.asarray(omega, dtype=float)
+    return K - (w**2)[..., None, None] * M + 1j * w[..., None, None] * C
+
+
+def solve_harmonics(
+    M: np.ndarray, C: np.ndarray, K: np.ndarray, Q: np.ndarray, omega: float | np.ndarray
+) -> np.ndarray:
+    """``X = Z(omega)^{-1} Q``, one linear solve (LU, no inverse) per harmonic.
+
+    ``omega`` [rad/s] is a scalar (``Q`` (m,) or (m, r)) or an array (H,) (``Q`` (H, m)),
+    ``C`` includes the gyroscopic part. Raises ``ValueError`` naming the frequency when
+    ``Z`` is singular or the result is not finite (a harmonic on an undamped mode).
+    """
+    w = np.asarray(omega, dtype=float)
+    Z = dynamic_stiffness(M, C, K, w)
+    Qc = np.asarray(Q, dtype=complex)
+    at = f"omega = {float(w)!r} rad/s" if w.ndim == 0 else f"one of omega = {w.tolist()} rad/s"
+    try:
+        X = np.linalg.solve(Z, Qc) if w.ndim == 0 else np.linalg.solve(Z, Qc[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        raise ValueError(f"dynamic stiffness is singular at {at}") from None
+    if not np.all(np.isfinite(X)):
+        raise ValueError(f"non-finite harmonic response at {at}; check the parameters")
+    return X
+
+
+def harmonic_response(
+    M: np.ndarray,
+    C: np.ndarray,
+    K: np.ndarray,
+    Q: np.ndarray,
+    omega: float | None = None,
+    *,
+    Omega: float | None = None,
+) -> np.ndarray:
+    """Complex amplitude ``X`` of ``M q'' + C q' + K q = Re(Q exp(i omega t))``.
+
+    Solves ``(K - omega^2 M + i omega C) X = Q`` by one LU solve (no inverse).
 
     Parameters
     ----------
@@ -40,8 +91,10 @@ def harmonic_response(
         [N/m] matrices of any linear system.
     Q : array_like, shape (m,) or (m, r)
         Complex force amplitude(s) [N].
-    Omega : float
+    omega : float
         Angular frequency [rad/s].
+    Omega : float, optional
+        Deprecated name of ``omega``.
 
     Returns
     -------
@@ -53,15 +106,13 @@ def harmonic_response(
     ValueError
         If the dynamic stiffness is singular or the result is not finite.
     """
+    if Omega is not None:
+        warnings.warn("harmonic_response: Omega is now omega", DeprecationWarning, stacklevel=2)
+        omega = Omega if omega is None else omega
+    if omega is None:
+        raise TypeError("harmonic_response() missing the angular frequency omega [rad/s]")
     M, C, K = (np.asarray(a, dtype=float) for a in (M, C, K))
-    Z = K - Omega**2 * M + 1j * Omega * C
-    try:
-        X = np.linalg.solve(Z, np.asarray(Q, dtype=complex))
-    except np.linalg.LinAlgError:
-        raise ValueError(f"dynamic stiffness is singular at Omega = {Omega!r} rad/s") from None
-    if not np.all(np.isfinite(X)):
-        raise ValueError(f"non-finite harmonic response at Omega = {Omega!r} rad/s")
-    return X
+    return solve_harmonics(M, C, K, Q, float(omega))
 
 
 @dataclass(frozen=True)
@@ -153,26 +204,23 @@ def harmonic_amplitudes(
     S = system if system is not None else assemble(params)
     k = np.asarray(orders, dtype=int)
     Qk = load_sum_harmonics(params, k, course) @ S.B.T  # (H, 13) one-sided coefficients
-    Om = k * params.omega
-    Z = S.K[None] - (Om**2)[:, None, None] * S.M[None] + 1j * Om[:, None, None] * (S.C + S.G)[None]
-    try:
-        X = np.linalg.solve(Z, Qk[..., None])[..., 0]
-    except np.linalg.LinAlgError:
-        raise ValueError("dynamic stiffness is singular at a forcing harmonic") from None
-    if not np.all(np.isfinite(X)):
-        raise ValueError("non-finite harmonic response; check the parameters")
+    X = solve_harmonics(S.M, S.C + S.G, S.K, Qk, k * params.omega)
     weight = np.where(k == 0, 1.0, 2.0)
     return X * weight[:, None]
 
 
-def harmonic_rms(amplitudes: np.ndarray, orders: np.ndarray) -> np.ndarray:
-    """Exact RMS of each column of a periodic series from its one-sided amplitudes (Parseval).
+def harmonic_rms(amplitudes: np.ndarray, orders: np.ndarray, *, axis: int = 0) -> np.ndarray:
+    """Exact RMS of a periodic series from its one-sided amplitudes (Parseval).
 
     ``RMS^2 = sum_{k > 0} |A_k|^2 / 2`` for ``q(t) = sum_k Re(A_k exp(i k omega t))``; the
-    mean (order 0) is left out. ``amplitudes`` is (H, m), ``orders`` (H,); returns (m,).
+    mean (order 0) is left out. The orders run along ``axis`` of ``amplitudes``: (H, m)
+    with ``axis=0`` (``simulate``'s layout), (C, K + 1) with ``axis=1`` (``features``'
+    order amplitudes); ``orders`` (H,). Returns the RMS of each series, shape (m,) or (C,),
+    in the unit of the amplitudes.
     """
     A = np.asarray(amplitudes)
-    return np.sqrt(0.5 * np.sum(np.abs(A[np.asarray(orders) > 0]) ** 2, axis=0))
+    nonzero = np.compress(np.asarray(orders) > 0, A, axis=axis)
+    return np.sqrt(0.5 * np.sum(np.abs(nonzero) ** 2, axis=axis))
 
 
 def harmonic_basis(t: np.ndarray, orders: np.ndarray, omega: float) -> np.ndarray:
@@ -416,9 +464,8 @@ def frf(
     T = resolve_point(point).kinematics(params)[axis_index(axis)]
     f = np.atleast_1d(np.asarray(frequencies, dtype=float))
     Om = 2 * math.pi * f
-    Z = S.K[None] - (Om**2)[:, None, None] * S.M[None] + 1j * Om[:, None, None] * (S.C + S.G)[None]
     rhs = np.broadcast_to(S.B[:, LOADS[load]].astype(complex), (f.size, S.B.shape[0]))
-    X = np.linalg.solve(Z, rhs[..., None])[..., 0]
+    X = solve_harmonics(S.M, S.C + S.G, S.K, rhs, Om)
     H = X @ T * (1j * Om) ** QUANTITIES.index(quantity)
     if not np.all(np.isfinite(H)):
         raise ValueError("non-finite frequency response (a frequency hits an undamped mode?)")
