@@ -10,8 +10,11 @@ recordings with ``simulate.time_domain`` (Radau, the independent reference,
 started on the periodic orbit) over a short stretch and extrapolates its cost
 to the same 1 s recordings, as the peer of the comparison.
 
-Targets (issue 3): at least 200 recordings/s on a 2-core machine, and peak
-RSS flat within 30 % from 1x to 10x.
+Targets (issues 3 and 12): at least 400 recordings/s at 10x on a 2-core machine, and
+peak RSS flat within 30 % from 1x to 10x. On a shared machine the wall-clock rate
+depends on the other load; the CPU time of the run (the process and its workers, user
+and system, imports included) does much less, so each run also prints its recordings
+per CPU-second and what that is on ``--workers`` idle cores.
 """
 
 from __future__ import annotations
@@ -32,10 +35,11 @@ cfg = load_config().with_overrides(recordings_per_grade=int(sys.argv[2]))
 t0 = time.perf_counter()
 m = generate(cfg, sys.argv[1], workers=int(sys.argv[3]), overwrite=True)
 dt = time.perf_counter() - t0
-own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-print(json.dumps({"rows": m["rows"], "seconds": dt, "rss_self_mb": own / 1024,
-                  "rss_children_mb": kids / 1024,
+own = resource.getrusage(resource.RUSAGE_SELF)
+kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+cpu = own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+print(json.dumps({"rows": m["rows"], "seconds": dt, "rss_self_mb": own.ru_maxrss / 1024,
+                  "rss_children_mb": kids.ru_maxrss / 1024, "cpu_seconds": cpu,
                   "bytes": sum(f["bytes"] for f in m["files"])}))
 """
 
@@ -86,12 +90,15 @@ def main(argv=None) -> int:
             r = run_generator(root / label, rpg, args.workers)
             r["rate"] = r["rows"] / r["seconds"]
             r["rss_peak_mb"] = max(r["rss_self_mb"], r["rss_children_mb"])
+            r["rate_cpu"] = r["rows"] / r["cpu_seconds"]
             results[label] = r
             print(
                 f"{label:>4}: {r['rows']:5d} recordings in {r['seconds']:6.1f} s = "
                 f"{r['rate']:6.1f} rec/s with {args.workers} workers; "
                 f"{r['bytes'] / 1e6:7.1f} MB; peak RSS main {r['rss_self_mb']:.0f} MB, "
-                f"largest worker {r['rss_children_mb']:.0f} MB"
+                f"largest worker {r['rss_children_mb']:.0f} MB; CPU {r['cpu_seconds']:.1f} s = "
+                f"{r['rate_cpu']:.1f} rec per CPU-s ({r['rate_cpu'] * args.workers:.0f} rec/s "
+                f"on {args.workers} idle cores)"
             )
             if not args.keep:
                 shutil.rmtree(root / label, ignore_errors=True)
@@ -115,8 +122,9 @@ def main(argv=None) -> int:
         f"{small['rate'] / args.workers / rate_td:,.0f}x"
     )
     print(
-        f"target >= 200 rec/s: {'met' if small['rate'] >= 200 else 'NOT met'} "
-        f"({small['rate']:.0f} rec/s at 1x, {big['rate']:.0f} rec/s at {args.scale}x)"
+        f"target >= 400 rec/s at {args.scale}x: {'met' if big['rate'] >= 400 else 'NOT met'} "
+        f"({small['rate']:.0f} rec/s at 1x, {big['rate']:.0f} rec/s at {args.scale}x; "
+        f"CPU-bound {big['rate_cpu'] * args.workers:.0f} rec/s at {args.scale}x)"
     )
     return 0
 
