@@ -8,8 +8,9 @@ under-estimate of the polygon formulas.
 
 Area and the ``T v_rms^2`` identity
 -----------------------------------
-``area = |1/2 oint (p dq - q dp)|`` (the shoelace / Green's-theorem area, each part
-of the plane counted with its winding number). With ``p = sum Re(P_k e^{ik theta})``
+``area = |1/2 oint (p dq - q dp)|`` (the Green's-theorem area, each part of the plane
+counted with its winding number; ``simulate.limit.sampled_loop_area``, the one definition
+that the limit rule and the dataset's labels use too). With ``p = sum Re(P_k e^{ik theta})``
 and ``q = sum Re(Q_k e^{ik theta})`` it is ``|pi sum_k k Im(P_k conj(Q_k))|``. For
 ``q = dp/dt`` over a period ``T`` this is ``T q_rms^2`` exactly: the area carries no
 more information than the RMS velocity, and the same loop area belongs to
@@ -58,6 +59,8 @@ import math
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
+
+from simulate.limit import sampled_loop_area
 
 __all__ = [
     "DESCRIPTOR_KINDS",
@@ -145,14 +148,6 @@ def descriptor_change(
     raise ValueError(f"kind must be 'ratio', 'difference' or 'angle', got {kind!r}")
 
 
-def _signed_area(P: np.ndarray, Q: np.ndarray, S: int) -> np.ndarray:
-    """``1/2 oint (p dq - q dp)`` from one-sided DFTs ``P = rfft(p) / S`` (..., M)."""
-    k = np.arange(P.shape[-1])
-    if S % 2 == 0:
-        k[-1] = 0  # the Nyquist bin of an even S has no direction of travel: no area
-    return 4 * np.pi * np.sum(k * np.imag(P * np.conj(Q)), axis=-1)
-
-
 def _hull_area(u: np.ndarray, w: np.ndarray) -> float:
     try:
         return float(ConvexHull(np.column_stack([u, w])).volume)
@@ -191,7 +186,7 @@ def loop_descriptors(
     q = q - q.mean(axis=1, keepdims=True)
     P = np.fft.rfft(p, axis=1) / S
     Q = np.fft.rfft(q, axis=1) / S
-    signed = _signed_area(P, Q, S)
+    signed = sampled_loop_area(P, Q, S)
     out["area"] = np.abs(signed)
     out[f"{labels[0]}_pp"] = np.ptp(p, axis=1)
     out[f"{labels[1]}_pp"] = np.ptp(q, axis=1)

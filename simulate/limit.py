@@ -29,16 +29,58 @@ DEFAULT_FACTORS: tuple[float, ...] = tuple(float(2**j) for j in range(14))
 LIMIT_POINTS: tuple[str, ...] = ("P1", "P4", "P7")
 
 
-def loop_area(x: np.ndarray, v: np.ndarray) -> float:
-    """Absolute signed (shoelace) area [m^2/s] of the closed loop ``(x, v)``.
+def signed_loop_area(a: np.ndarray, b: np.ndarray, orders: np.ndarray) -> np.ndarray:
+    """Signed area ``1/2 oint (x dy - y dx)`` of a closed curve from its harmonics (Green).
 
-    The samples should cover exactly one period; the loop is closed from the last
-    sample back to the first. For a periodic signal this equals ``T v_rms^2``.
+    ``x(theta) = sum_k Re(a_k exp(i k theta))`` and ``y`` likewise with ``b_k``, over one
+    period ``theta in [0, 2 pi)``: the area is ``pi sum_k k Im(a_k conj(b_k))`` exactly
+    (different orders enclose no area together), positive when the curve turns
+    counter-clockwise. This is the one definition of a phase-loop area in pumpwear: the
+    limit rule and the dataset labels (``loop_areas``) and the features
+    (``features.descriptors``) use it.
+
+    Parameters
+    ----------
+    a, b : ndarray (..., H)
+        One-sided complex amplitudes of the two coordinates, orders along the last axis.
+    orders : ndarray (H,)
+        The order ``k`` of each amplitude (cycles per period).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``a.shape[:-1]``, in the product of the coordinates' units (``[m^2/s]``
+        for displacement and velocity).
+    """
+    k = np.asarray(orders)
+    return np.pi * np.sum(k * np.imag(np.asarray(a) * np.conj(np.asarray(b))), axis=-1)
+
+
+def sampled_loop_area(P: np.ndarray, Q: np.ndarray, n_samples: int) -> np.ndarray:
+    """``signed_loop_area`` of sampled periodic coordinates from ``P = rfft(p) / S`` (..., M).
+
+    ``S = n_samples`` samples cover exactly one period. The one-sided amplitudes are
+    ``2 P_k``; the Nyquist bin of an even ``S`` has no direction of travel and adds no
+    area. Exact for a band-limited curve (orders below ``S / 2``), where the polygon
+    through the samples is only an approximation (it falls short by O((k / S)^2)).
+    """
+    k = np.arange(np.shape(P)[-1])
+    if n_samples % 2 == 0:
+        k[-1] = 0
+    return signed_loop_area(2 * np.asarray(P), 2 * np.asarray(Q), k)
+
+
+def loop_area(x: np.ndarray, v: np.ndarray) -> float:
+    """Absolute area [m^2/s] of the closed loop ``(x, v)`` sampled over exactly one period.
+
+    ``|sampled_loop_area|`` of the samples (the Green's-theorem area of the band-limited
+    curve through them). When ``v = dx/dt`` over the period ``T`` it equals
+    ``T v_rms^2`` (mean removed) up to the orders at or above ``S / 2``, which it leaves out.
     """
     x = np.asarray(x, dtype=float)
     v = np.asarray(v, dtype=float)
-    xs, vs = np.roll(x, -1), np.roll(v, -1)
-    return float(abs(0.5 * np.sum(x * vs - xs * v)))
+    S = x.size
+    return float(abs(sampled_loop_area(np.fft.rfft(x) / S, np.fft.rfft(v) / S, S)))
 
 
 def relative_change(measure: np.ndarray) -> np.ndarray:
@@ -86,15 +128,15 @@ def loop_areas(
 ) -> np.ndarray:
     """Phase-loop areas [m^2/s] over one revolution at each point, for each wear factor.
 
-    Uses the exact steady state of ``simulate.steady_state`` (displacement and
-    velocity along each point's own axis), sampled ``samples_per_rev`` times over
-    one revolution; ``element`` is worn by each factor (``simulate.element_wear``).
-    Returns an array (len(factors), len(points)).
+    The exact area (``signed_loop_area``, absolute) of the displacement-velocity loop of
+    the steady state (``simulate.harmonic_amplitudes``) along each point's own axis;
+    ``element`` is worn by each factor (``simulate.element_wear``). Returns an array
+    (len(factors), len(points)). ``samples_per_rev`` is not used any more (the area was
+    the polygon through that many samples, short of the exact one by O((k / S)^2)); it
+    is kept so that calls naming it still work.
     """
     pts = [resolve_point(p) for p in points]
     orders = np.arange(0, harmonics + 1, params.n)
-    theta = 2 * math.pi * np.arange(samples_per_rev) / samples_per_rev
-    E = np.exp(1j * np.outer(theta, orders))  # one revolution in shaft angle
     Om = orders * params.omega
     out = np.empty((len(factors), len(pts)))
     for i, f in enumerate(factors):
@@ -103,9 +145,7 @@ def loop_areas(
         for j, pt in enumerate(pts):
             T = pt.kinematics(worn)[axis_index(pt.axis)]
             a = X @ T
-            x = (E @ a).real
-            v = (E @ (1j * Om * a)).real
-            out[i, j] = loop_area(x, v)
+            out[i, j] = abs(float(signed_loop_area(a, 1j * Om * a, orders)))
     return out
 
 

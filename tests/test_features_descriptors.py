@@ -22,9 +22,11 @@ def test_circle_area_is_pi_x2_w():
     x, v = X * np.sin(w * t), X * w * np.cos(w * t)
     d = trajectory_descriptors(x, v)
     assert d["area"] == pytest.approx(math.pi * X**2 * w, rel=1e-6)
-    # The plain polygon shoelace (simulate.limit) agrees to its O((2 pi / 4000)^2 / 6)
-    # = 4e-7 discretisation error, so 1e-6 covers it too.
-    assert loop_area(x, v) == pytest.approx(math.pi * X**2 * w, rel=1e-6)
+    # simulate.limit.loop_area is the same (spectral) definition: the one harmonic is
+    # resolved exactly, so only rounding remains (1e-12 relative; the polygon through the
+    # samples would fall short by (2 pi / 4000)^2 / 6 = 4e-7 and fail this).
+    assert loop_area(x, v) == pytest.approx(math.pi * X**2 * w, rel=1e-12)
+    assert loop_area(x, v) == d["area"]
     assert d["x_pp"] == pytest.approx(2 * X, rel=1e-6)
     assert d["v_pp"] == pytest.approx(2 * X * w, rel=1e-6)
     # A circle in normalised coordinates: compactness 1, hull = area, axes equal.

@@ -102,10 +102,10 @@ def test_physics_sweep_reproduces_the_generators_limit_factor_8():
 
 
 def test_phase_loops_have_the_areas_of_the_limit_measure():
-    # Two computations of one revolution: steady_state in the time domain here, the
-    # harmonic amplitudes in loop_areas. Both are exact trigonometric sums with orders
-    # <= 196, and 1024 samples resolve the shoelace products (orders <= 392) exactly, so
-    # they agree to rounding (1e-9 relative leaves room for summation order).
+    # Two computations of one revolution: 1024 samples of steady_state here (the area of
+    # their band-limited curve, loop_area), the harmonic amplitudes themselves in
+    # loop_areas. The orders (<= 196) lie below 1024 / 2, so both are exact and agree to
+    # rounding (1e-9 relative leaves room for the FFT and the summation order).
     factors = [1.0, 8.0, 1024.0]
     loops = phase_loops(None, factors, ("P1", "P7"))
     areas = loop_areas(simulate.PumpParameters(), factors, ("P1", "P7"))
