@@ -14,6 +14,8 @@ import matplotlib as mpl
 import numpy as np
 from matplotlib.figure import Figure
 
+from simulate.sweep import true_runs
+
 from ._figures import figure as _figure
 from ._figures import save  # noqa: F401 - re-exported for the commands
 
@@ -49,7 +51,7 @@ def pressure_courses(
     labels = [
         ((deg[i] + deg[j]) / 2, "delivery" if delivering[i] else "suction")
         for mask in (delivering, ~delivering)
-        for i, j in _runs(mask)
+        for i, j in true_runs(mask)
         if deg[j] - deg[i] > 30.0
     ]
     for ax, (name, p) in zip(axes, courses.items(), strict=True):
@@ -183,20 +185,6 @@ def phase_wear(
     return fig
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Index ranges ``[i, j]`` (inclusive) of the consecutive ``True`` entries of ``mask``."""
-    out, start = [], None
-    for i, m in enumerate(mask):
-        if m and start is None:
-            start = i
-        if not m and start is not None:
-            out.append((start, i - 1))
-            start = None
-    if start is not None:
-        out.append((start, len(mask) - 1))
-    return out
-
-
 def speed_sweep(
     rpm: np.ndarray,
     order_hz: np.ndarray,
@@ -294,7 +282,7 @@ def speed_sweep(
     for i, (label, r) in enumerate(rms.items()):
         bottom.semilogy(rpm, r, lw=1.2, color=f"C{i}", label=label)
     step = float(rpm[1] - rpm[0]) if len(rpm) > 1 else 1.0
-    for i, j in _runs(np.asarray(near, dtype=bool)):
+    for i, j in true_runs(np.asarray(near, dtype=bool)):
         for ax in (top, bottom):
             ax.axvspan(rpm[i] - step / 2, rpm[j] + step / 2, color="C3", alpha=0.10, lw=0)
     bottom.axvspan(np.nan, np.nan, color="C3", alpha=0.10, label="near a lightly damped mode")

@@ -20,8 +20,13 @@ import simulate
 from pipelines import _sim_plots as plots
 from pipelines.cli import UserError, run
 from simulate.limit import one_revolution as loops_one_revolution
-from simulate.solve import harmonic_rms
 from simulate.support import atomic_path, progress
+from simulate.sweep import (  # noqa: F401 - rms_acceleration: importable here as before
+    LIGHT_DAMPING,
+    RESONANCE_BAND,
+    rms_acceleration,
+    speed_sweep,
+)
 
 #: Most samples per signal (``--fs`` x ``--duration``): 100 s at 20 kHz; signals.csv then
 #: holds about 1 GB of text and the solution a few GB of arrays.
@@ -36,10 +41,6 @@ DEFAULT_WEAR = (1.0, 2.0, 5.0, 10.0, 100.0)
 FIG7_REVOLUTIONS = 3
 #: Samples per revolution of the phase trajectories (at least 4 per kept harmonic).
 LOOP_SAMPLES = 2048
-#: Damping ratio below which a mode counts as lightly damped [1].
-LIGHT_DAMPING = 0.01
-#: Relative distance |f_order - f_mode| / f_mode below which an order is "near" a mode [1].
-RESONANCE_BAND = 0.02
 #: Largest number of speeds a sweep may have.
 MAX_SWEEP_POINTS = 100_000
 
@@ -285,49 +286,8 @@ def _label(point: str) -> str:
     return f"{point} ({simulate.POINTS[point].axis.upper()})"
 
 
-def _axis(point: str) -> int:
-    return simulate.AXES.index(simulate.POINTS[point].axis)
-
-
 def _orders(params: simulate.PumpParameters, harmonics: int) -> np.ndarray:
     return np.arange(0, harmonics + 1, params.n)
-
-
-def rms_acceleration(
-    amplitudes: np.ndarray,
-    orders: np.ndarray,
-    omega: float,
-    point: str,
-    params: simulate.PumpParameters,
-) -> np.ndarray:
-    """Exact RMS acceleration of a periodic steady state at a point (Parseval).
-
-    ``RMS^2 = sum_{k>0} |(k omega)^2 T X_k|^2 / 2`` with ``T`` the point's
-    kinematics; the static term ``k = 0`` carries no acceleration.
-
-    Parameters
-    ----------
-    amplitudes : ndarray (H, 13)
-        One-sided complex amplitudes ``X_k`` [m, rad] from
-        ``simulate.harmonic_amplitudes``.
-    orders : ndarray (H,)
-        Their shaft orders ``k`` [1].
-    omega : float
-        Shaft angular velocity [rad/s].
-    point : str
-        Measurement point name (``"P1"`` ... ``"P7"``).
-    params : PumpParameters
-        The pump (for the point's kinematics).
-
-    Returns
-    -------
-    ndarray (3,)
-        RMS acceleration [m/s^2] in X, Y, Z.
-    """
-    T = simulate.POINTS[point].kinematics(params)
-    Om = np.asarray(orders, dtype=float) * omega
-    acc = (amplitudes @ T.T) * (Om**2)[:, None]  # (H, 3) one-sided acceleration amplitudes
-    return harmonic_rms(acc, orders)
 
 
 def one_revolution(
@@ -341,98 +301,6 @@ def one_revolution(
         harmonics=harmonics,
         samples_per_rev=max(LOOP_SAMPLES, 4 * harmonics),
     )
-
-
-def speed_sweep(
-    params: simulate.PumpParameters,
-    rpm: np.ndarray,
-    points: Sequence[str],
-    course: str,
-    harmonics: int,
-    quiet: bool = True,
-) -> dict:
-    """RMS accelerations, lightly damped modes and order/mode coincidences against speed.
-
-    Parameters
-    ----------
-    params : PumpParameters
-        The pump; ``omega`` is replaced by each speed.
-    rpm : ndarray (S,)
-        Shaft speeds [rpm].
-    points : sequence of str
-        Measurement points, each read along its own axis.
-    course : {"real", "theoretical"}
-    harmonics : int
-        Highest shaft order [1]; the piston orders are ``k n``, ``k = 1 .. harmonics // n``.
-    quiet : bool
-        No progress bar.
-
-    Returns
-    -------
-    dict
-        ``rpm``; ``rms`` (S, len(points)) exact RMS acceleration [m/s^2];
-        ``light_hz`` (S, L) lightly damped mode frequencies ``|lambda| / 2 pi`` [Hz]
-        at each speed (damping ratio < ``LIGHT_DAMPING``; NaN-padded);
-        ``order_hz`` (K, S) piston-order frequencies [Hz]; ``k_orders`` (K,) their
-        shaft orders; ``near`` (S,) bool, some order within ``RESONANCE_BAND`` of a
-        lightly damped mode (``|f_k - f_m| < RESONANCE_BAND f_m``); ``hits``, the
-        (rpm, Hz) of each order/mode crossing in the sweep.
-    """
-    K = harmonics // params.n
-    if K < 1:
-        raise UserError(
-            f"--harmonics {harmonics} keeps no piston order (n = {params.n}); "
-            f"use at least {params.n}"
-        )
-    orders = _orders(params, harmonics)
-    k_orders = np.arange(1, K + 1) * params.n  # shaft orders of the piston orders 1..K
-    rms = np.empty((len(rpm), len(points)))
-    light: list[np.ndarray] = []
-    for s, speed in enumerate(progress(rpm, total=len(rpm), desc="speed sweep", quiet=quiet)):
-        p = params.replace(omega=speed * math.pi / 30.0)
-        X = simulate.harmonic_amplitudes(p, orders, course=course)
-        for j, pt in enumerate(points):
-            rms[s, j] = rms_acceleration(X, orders, p.omega, pt, p)[_axis(pt)]
-        light.append(simulate.modes(p).lightly_damped(LIGHT_DAMPING))
-    width = max((len(f) for f in light), default=0)
-    light_hz = np.full((len(rpm), max(width, 1)), np.nan)
-    for s, f in enumerate(light):
-        light_hz[s, : len(f)] = f
-    order_hz = k_orders[:, None] * rpm[None, :] / 60.0  # (K, S)
-    dist = np.abs(order_hz[:, :, None] - light_hz[None]) / light_hz[None]  # (K, S, L)
-    close = np.nan_to_num(dist, nan=np.inf) < RESONANCE_BAND
-    hits = []
-    for k, m in zip(*np.nonzero(close.any(axis=1)), strict=True):
-        s = int(np.argmin(np.where(close[k, :, m], dist[k, :, m], np.inf)))
-        f_m = light_hz[s, m]
-        hits.append((60.0 * f_m / k_orders[k], f_m))
-    return {
-        "rpm": rpm,
-        "rms": rms,
-        "light_hz": light_hz,
-        "order_hz": order_hz,
-        "k_orders": k_orders,
-        "near": close.any(axis=(0, 2)),
-        "hits": hits,
-    }
-
-
-def clear_ranges(rpm: np.ndarray, near: np.ndarray) -> list[tuple[float, float]]:
-    """Speed ranges of consecutive sweep points that are not near a lightly damped mode.
-
-    Parameters
-    ----------
-    rpm : ndarray (S,)
-        Sweep speeds [rpm].
-    near : ndarray of bool (S,)
-        ``speed_sweep(...)["near"]``.
-
-    Returns
-    -------
-    list of (float, float)
-        First and last speed [rpm] of each clear run of sweep points.
-    """
-    return [(float(rpm[i]), float(rpm[j])) for i, j in plots._runs(~np.asarray(near))]
 
 
 # --------------------------------------------------------------- printing ---
@@ -550,22 +418,25 @@ def _sweep_study(
 ) -> list[Path]:
     """campbell.png, speed_sweep.csv and the printed clear speed ranges."""
     points = args.points
-    sw = speed_sweep(
-        params, args.speed_sweep, points, args.course, args.harmonics, quiet=args.quiet
-    )
-    rpm, k_orders = sw["rpm"], sw["k_orders"]
-    rms = {_label(p): sw["rms"][:, j] for j, p in enumerate(points)}
+    try:
+        sw = speed_sweep(
+            params, args.speed_sweep, points, args.course, args.harmonics, quiet=args.quiet
+        )
+    except ValueError as exc:
+        raise UserError(f"--harmonics: {exc}") from None
+    rpm, k_orders = sw.rpm, sw.k_orders
+    rms = {_label(p): sw.rms[:, j] for j, p in enumerate(points)}
     title = f"Speed sweep, {args.course} course, piston orders up to {k_orders[-1]}x shaft"
     plots.save(
         plots.speed_sweep(
             rpm,
-            sw["order_hz"],
+            sw.order_hz,
             [f"{k}x" for k in k_orders],
             simulate.modes(params).frequency_hz,
-            sw["light_hz"],
+            sw.light_hz,
             rms,
-            sw["near"],
-            sw["hits"],
+            sw.near,
+            sw.hits,
             params.omega * 30.0 / math.pi,
             title,
         ),
@@ -573,18 +444,18 @@ def _sweep_study(
     )
     cols = {"speed_rpm": rpm, "omega_rad_s": rpm * math.pi / 30.0}
     for j, p in enumerate(points):
-        cols[f"{simulate.channel_name(p, simulate.POINTS[p].axis)}_rms_m_s2"] = sw["rms"][:, j]
-    cols["near_lightly_damped_mode"] = sw["near"].astype(float)
+        cols[f"{simulate.channel_name(p, simulate.POINTS[p].axis)}_rms_m_s2"] = sw.rms[:, j]
+    cols["near_lightly_damped_mode"] = sw.near.astype(float)
     _write_csv(out / "speed_sweep.csv", cols)
 
-    light = ", ".join(f"{f:.1f}" for f in np.nanmean(sw["light_hz"], axis=0))
+    light = ", ".join(f"{f:.1f}" for f in np.nanmean(sw.light_hz, axis=0))
     say(
         f"Speed sweep {rpm[0]:g} .. {rpm[-1]:g} rpm ({len(rpm)} speeds). Speed ranges where "
         f"every piston order {k_orders[0]}x .. {k_orders[-1]}x shaft is at least "
         f"{100 * RESONANCE_BAND:g} % away from each lightly damped mode ({light} Hz), "
         "to the sweep's resolution:"
     )
-    ranges = clear_ranges(rpm, sw["near"])
+    ranges = sw.clear_ranges()
     for lo, hi in ranges:
         say(
             f"  {lo:8.1f} .. {hi:8.1f} rpm   ({lo * math.pi / 30:7.2f} .. "

@@ -19,6 +19,7 @@ from ..limit import limit_factor as measure_limit
 from ..matrices import SystemMatrices
 from ..modal import lightly_damped_hz, modes, state_eigenvalues
 from ..parameters import PumpParameters, consistent_geometry, element_wear
+from ..sweep import piston_orders, resonance_margin, resonant_omega  # noqa: F401 - re-exported
 from .config import ConfigError, GenerateConfig, Grade
 
 GRADE_NAMES = ("healthy", "mild", "moderate", "limit")
@@ -138,22 +139,12 @@ def light_modes(
     return tuple(float(f) for f in lightly_damped_hz(lam, damping))
 
 
-def piston_orders(n: int, harmonics: int) -> np.ndarray:
-    """Shaft orders ``k`` excited by ``n`` identical pistons up to ``harmonics`` (k > 0)."""
-    return np.arange(n, harmonics + 1, n)
-
-
-def resonance_margin(omega: float, n: int, harmonics: int, modes_hz: tuple[float, ...]) -> float:
-    """Smallest ``|k omega / 2 pi - f_m| / f_m`` over piston orders ``k`` and modes ``f_m`` [1]."""
-    if not modes_hz:
-        return math.inf
-    f = piston_orders(n, harmonics) * omega / (2 * math.pi)
-    fm = np.asarray(modes_hz)
-    return float(np.min(np.abs(f[:, None] - fm[None, :]) / fm[None, :]))
-
-
 def check_resonance(cfg: GenerateConfig, units: tuple[Unit, ...]) -> None:
-    """Error when the speed range brings a piston order within the margin of a light mode."""
+    """Error when the speed range brings a piston order within the margin of a light mode.
+
+    The rule of ``simulate.sweep`` (``detuning < operating_points.resonance_margin``) for
+    some speed of the configured range.
+    """
     op = cfg.operating_points
     if op["allow_resonance"]:
         return
@@ -162,8 +153,7 @@ def check_resonance(cfg: GenerateConfig, units: tuple[Unit, ...]) -> None:
     for unit in units:
         for k in piston_orders(unit.params.n, cfg.harmonics):
             for fm in unit.light_modes_hz:
-                a = 2 * math.pi * fm * (1 - margin) / k
-                b = 2 * math.pi * fm * (1 + margin) / k
+                a, b = resonant_omega(fm, int(k), margin)
                 if a < hi and b > lo:
                     raise ConfigError(
                         f"{cfg.source}: operating_points.omega = [{lo}, {hi}] rad/s crosses the "

@@ -37,8 +37,9 @@ from ..parameters import UNITS as PARAM_UNITS
 from ..parameters import PumpParameters
 from ..schema import CHANNEL_UNIT, COLUMN_UNITS, DATASET_SCHEMA_VERSION
 from ..support import atomic_path, atomic_write_text, exit_with_parent, jsonable
+from ..sweep import resonance_margin
 from .config import ConfigError, GenerateConfig, Grade, build_config
-from .plan import Plan, Shard, light_modes, make_plan, resonance_margin
+from .plan import Plan, Shard, light_modes, make_plan
 from .synth import (
     ChannelSynth,
     clean_amplitudes,
