@@ -201,7 +201,9 @@ def resolve_grades(cfg: GenerateConfig, limit: float | None) -> tuple[Grade, ...
 
 def make_plan(cfg: GenerateConfig) -> Plan:
     """Measure the limit, draw units and operating points, check resonance, cut shards."""
-    limit = measure_limit(cfg.pump, tol=float(cfg.wear["limit_tol"]), element=cfg.wear["element"])
+    limit = measure_limit(
+        cfg.pump, tol=float(cfg.wear["limit_tol"]), element=cfg.wear["element"]
+    ).to_dict()
     grades = resolve_grades(cfg, limit["limit_factor"])
     damping = float(cfg.operating_points["resonance_damping"])
     top = max(g.high for g in grades)
