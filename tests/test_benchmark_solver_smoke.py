@@ -1,4 +1,4 @@
-"""benchmarks.solver runs end to end on a tiny record (no timing assertions)."""
+"""benchmarks.solver on a tiny record: the two solvers it times agree (no timing assertions)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,10 @@ def test_benchmark_runs_and_both_solvers_agree_on_a_short_record():
     assert result["steady_state_s"] > 0 and result["time_domain_s"] > 0
     assert set(result["displacement_error"]) == set(simulate.POINTS)
     # Started on the periodic orbit, the two solutions agree in displacement to the series'
-    # truncation error at 400 harmonics (about 4e-4 at P6 over 1 s; the issue asks 1e-3).
+    # truncation error at 400 harmonics: measured 3.6e-4 at P6 (the worst point; 1e-5 ..
+    # 1e-4 elsewhere), so 1e-3 leaves a factor ~3 for the integrator's rtol. The bound can
+    # fail: a series truncated at 200 harmonics misses it (2.2e-3 at P6), and so would a
+    # wrong sign or term in either solver.
     assert max(result["displacement_error"].values()) < 1e-3
     # The acceleration tail decays slowly with the order, so more harmonics must bring the
     # series closer to the integrator at every point.

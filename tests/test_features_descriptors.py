@@ -95,7 +95,7 @@ def test_rotated_ellipse_second_moments():
     assert d["compactness"] < 1
 
 
-def test_invariances():
+def test_shape_descriptors_ignore_start_point_sensor_sign_and_units():
     # Start point (a shift of the samples), sign of the sensor and units do not change
     # the shape descriptors; the area scales with the product of the units.
     rng = np.random.default_rng(7)
@@ -163,6 +163,6 @@ def test_loop_without_area():
         (np.arange(3.0), np.arange(3.0), "at least 4"),
     ],
 )
-def test_bad_loops(p, q, match):
+def test_constant_unequal_nonfinite_or_short_loops_raise_value_error(p, q, match):
     with pytest.raises(ValueError, match=match):
         trajectory_descriptors(p, q)
