@@ -381,7 +381,7 @@ def loop_areas(
     """
     pts = [resolve_point(p) for p in points]
     orders = np.arange(0, harmonics + 1, params.n)
-    Om = orders * params.omega
+    omega_k = orders * params.omega
     out = np.empty((len(factors), len(pts)))
     for i, f in enumerate(factors):
         worn = element_wear(params, element, f)
@@ -389,7 +389,7 @@ def loop_areas(
         for j, pt in enumerate(pts):
             T = pt.kinematics(worn)[axis_index(pt.axis)]
             a = X @ T
-            out[i, j] = abs(float(signed_loop_area(a, 1j * Om * a, orders)))
+            out[i, j] = abs(float(signed_loop_area(a, 1j * omega_k * a, orders)))
     return out
 
 

@@ -77,7 +77,7 @@ def shell_mass(p: PumpParameters) -> np.ndarray:
 
 
 def rotor_mass(p: PumpParameters) -> np.ndarray:
-    """Rotor with pistons, shoes and retaining ring carried laterally (eqs. 6-10).
+    """Rotor with pistons, shoes and separator carried laterally (eqs. 6-10).
 
     ``L = L_CF + L_PF``. Eq. (6)/(7): ``M_C + M_P + n(m_T + m_S)`` on X_C, Y_C and
     the coupling ``M_P L + n(m_T + m_S) L - n m_T b`` with theta_C (minus sign)
@@ -108,7 +108,7 @@ def rotor_mass(p: PumpParameters) -> np.ndarray:
 
 
 def separator_mass(p: PumpParameters) -> np.ndarray:
-    """Retaining ring with pistons and shoes (eqs. 11-13, and the theta_P term of eq. 10).
+    """Separator with pistons and shoes (eqs. 11-13, and the theta_P term of eq. 10).
 
     Eq. (11): ``M_P + n(m_T + m_S)`` on Z_P. Eq. (12): ``I_Px' + n (m_T + m_S) R^2 /
     (2 cos^2 delta_0)`` on phi_P. Eq. (13): ``I_Py' + n (m_T + m_S) R^2 / (2 cos^4

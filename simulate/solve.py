@@ -250,8 +250,8 @@ def _synthesize_all(
     derivatives: tuple[int, ...],
 ) -> list[np.ndarray]:
     """Several derivatives of the series at once, sharing one ``exp(i k omega t)`` matrix."""
-    Om = np.asarray(orders, dtype=float) * omega
-    A = np.concatenate([amplitudes * ((1j * Om) ** d)[:, None] for d in derivatives], axis=1)
+    omega_k = np.asarray(orders, dtype=float) * omega
+    A = np.concatenate([amplitudes * ((1j * omega_k) ** d)[:, None] for d in derivatives], axis=1)
     m = amplitudes.shape[1]
     out = np.empty((t.size, A.shape[1]))
     step = 16384  # bounds the basis matrix to step x H complex entries
@@ -463,10 +463,10 @@ def frf(
     S = assemble(params)
     T = resolve_point(point).kinematics(params)[axis_index(axis)]
     f = np.atleast_1d(np.asarray(frequencies, dtype=float))
-    Om = 2 * math.pi * f
+    omega_k = 2 * math.pi * f
     rhs = np.broadcast_to(S.B[:, LOADS[load]].astype(complex), (f.size, S.B.shape[0]))
-    X = solve_harmonics(S.M, S.C + S.G, S.K, rhs, Om)
-    H = X @ T * (1j * Om) ** QUANTITIES.index(quantity)
+    X = solve_harmonics(S.M, S.C + S.G, S.K, rhs, omega_k)
+    H = X @ T * (1j * omega_k) ** QUANTITIES.index(quantity)
     if not np.all(np.isfinite(H)):
         raise ValueError("non-finite frequency response (a frequency hits an undamped mode?)")
     return H

@@ -115,8 +115,8 @@ def rms_acceleration(
         RMS acceleration [m/s^2] in X, Y, Z.
     """
     T = resolve_point(point).kinematics(params)
-    Om = np.asarray(orders, dtype=float) * omega
-    acc = (amplitudes @ T.T) * (Om**2)[:, None]  # (H, 3) one-sided acceleration amplitudes
+    omega_k = np.asarray(orders, dtype=float) * omega
+    acc = (amplitudes @ T.T) * (omega_k**2)[:, None]  # (H, 3) one-sided acceleration amplitudes
     return harmonic_rms(acc, orders)
 
 

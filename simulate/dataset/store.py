@@ -157,11 +157,11 @@ def arrow_schema(cfg: GenerateConfig, sweep_elements: list[str], chash: str) -> 
         )
     for ch in cfg.channels:
         fields.append(fld(ch, pa.list_(pa.float32()), CHANNEL_UNIT, f"acceleration at {ch}"))
-    units = {**COLUMN_UNITS, **PARAM_UNITS, **{ch: CHANNEL_UNIT for ch in cfg.channels}}
+    column_units = {**COLUMN_UNITS, **PARAM_UNITS, **{ch: CHANNEL_UNIT for ch in cfg.channels}}
     meta = {
         "schema_version": DATASET_SCHEMA_VERSION,
         "channels": list(cfg.channels),
-        "units": units,
+        "units": column_units,  # physical units (the manifest's "units" are the pumps)
         "descriptions": DESCRIPTIONS,
         "config_hash": chash,
         "package_version": package_version(),
@@ -219,12 +219,12 @@ def _shard_table(
     cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard, schema: pa.Schema
 ) -> pa.Table:
     grades = plan_data["grades"]
-    unit = PumpParameters.from_dict(plan_data["units"][shard.unit_id])
+    pump = PumpParameters.from_dict(plan_data["units"][shard.unit_id])  # the pump unit
     op = plan_data["operating_points"][f"{shard.unit_id}/{shard.op_id}"]
     limit = plan_data["limit_factor"]
     damping = float(cfg.operating_points["resonance_damping"])
     N = int(round(cfg.fs * cfg.duration))
-    orders = np.arange(0, cfg.harmonics + 1, unit.n)
+    orders = np.arange(0, cfg.harmonics + 1, pump.n)
     synth = ChannelSynth(op["omega"], cfg.fs, N, orders)
     cols: dict[str, list] = {f.name: [] for f in schema}
     pending = []
@@ -234,7 +234,7 @@ def _shard_table(
         base = role == "baseline"
         rng = recording_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
         draw = draw_baseline(cfg, rng) if base else draw_recording(cfg, rng, grade)
-        params = recording_params(unit, op["omega"], op["p1"], op["dp"], cfg.wear["element"], draw)
+        params = recording_params(pump, op["omega"], op["p1"], op["dp"], cfg.wear["element"], draw)
         system = assemble(params)  # once per recording: the response and the light modes
         A, clean_rms = clean_amplitudes(cfg, synth, params, draw, system=system)
         modes_hz = light_modes(params, damping, system=system)

@@ -108,8 +108,8 @@ class ChannelSynth:
         ``X`` are the one-sided amplitudes (H, 13) from ``harmonic_amplitudes``;
         ``sensor`` an optional complex response per order (H,).
         """
-        Om = self.orders * self.omega
-        A = (X @ T.T) * (-(Om**2))[:, None]
+        omega_k = self.orders * self.omega
+        A = (X @ T.T) * (-(omega_k**2))[:, None]
         A = A * np.exp(1j * self.orders * start_angle)[:, None]  # piston 1 at start_angle
         if sensor is not None:
             A = A * sensor[:, None]
