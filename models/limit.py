@@ -28,7 +28,7 @@ from simulate.limit import (  # noqa: F401 - LimitResult, find_limit: importable
     LimitResult,
     check_sweep,
     find_limit,
-    loop_areas,
+    limit_factor,
     one_revolution,
 )
 from simulate.parameters import PumpParameters, swash_plate_wear
@@ -50,15 +50,10 @@ def sweep_limit(
     ``K_Sw`` multiplied by each factor. For the defaults this is exactly
     ``simulate.limit.limit_factor`` (8.0 for the nominal pump).
     """
-    params = params if params is not None else PumpParameters()
     pts = [resolve_point(p) for p in points]
     if not pts:
         raise ValueError("points must name at least one measurement point")
-    f = check_sweep(factors)
-    areas = loop_areas(params, f.tolist(), pts, course=course)
-    return find_limit(
-        f, areas, tol=tol, params=params, columns=[p.name for p in pts], course=course
-    )
+    return limit_factor(params, check_sweep(factors).tolist(), pts, tol=tol, course=course)
 
 
 def phase_loops(
