@@ -1,0 +1,245 @@
+"""One shard of a dataset: its recordings computed, as an Arrow table and Parquet bytes.
+
+``build_shard`` and ``write_shards`` run in worker processes (or a Dask worker): each
+reads only the config, the plan's plain data and its shard, so the output is
+bit-identical whatever runs it. ``simulate.dataset.store`` plans, schedules and writes
+the manifest.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..matrices import assemble
+from ..parameters import UNITS as PARAM_UNITS
+from ..parameters import PumpParameters
+from ..schema import CHANNEL_UNIT, COLUMN_UNITS, DATASET_SCHEMA_VERSION
+from ..support import atomic_path
+from ..sweep import resonance_margin
+from .config import GenerateConfig, Grade, build_config
+from .plan import Shard, light_modes
+from .synth import (
+    ChannelSynth,
+    clean_amplitudes,
+    draw_baseline,
+    draw_recording,
+    measure_into,
+    recording_params,
+    recording_rng,
+)
+
+DESCRIPTIONS = {
+    "recording_id": "unique id u<unit>-op<op>-g<grade_index>-r<k>, or u<unit>-op<op>-base-r<k>",
+    "role": "baseline (the unit as commissioned, wear factor exactly 1) or test",
+    "unit_id": "simulated pump unit (parameter realisation)",
+    "operating_point": "operating point index within the unit",
+    "grade": "wear grade name",
+    "grade_index": "wear grade index (0 = least worn)",
+    "beyond_limit": "wear_factor >= limit_factor (the limit trajectory)",
+    "wear_factor": "multiplier of the graded element's damping and stiffness",
+    "course": "pressure course: real (Fig. 4b) or theoretical (Fig. 4a)",
+    "start_angle": "shaft angle of piston 1 at the first sample",
+    "snr_db": "signal-to-noise ratio 20 log10(clean RMS / noise RMS); inf = noiseless",
+    "fs": "sampling rate",
+    "duration": "recording length",
+    "seed": "dataset seed (recording k: SeedSequence(seed, spawn_key=(unit, op, grade, k)))",
+    "resonance_margin": "min |piston order - lightly damped mode| / mode over orders and modes",
+}
+
+
+@functools.lru_cache(maxsize=1)
+def package_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("pumpwear")
+    except Exception:  # noqa: BLE001 - running from a source tree without metadata
+        return "0+unknown"
+
+
+# ------------------------------------------------------------------ schema --
+def arrow_schema(cfg: GenerateConfig, sweep_elements: list[str], chash: str) -> pa.Schema:
+    """The Parquet schema, with units and descriptions as field and schema metadata."""
+
+    def fld(name: str, typ: pa.DataType, unit: str = "", desc: str = "") -> pa.Field:
+        meta = {"unit": unit} if unit else {}
+        if desc:
+            meta["description"] = desc
+        return pa.field(name, typ, metadata=meta or None)
+
+    fields = [
+        fld("recording_id", pa.string(), desc=DESCRIPTIONS["recording_id"]),
+        fld("unit_id", pa.int64(), desc=DESCRIPTIONS["unit_id"]),
+        fld("operating_point", pa.int64(), desc=DESCRIPTIONS["operating_point"]),
+        fld("role", pa.string(), desc=DESCRIPTIONS["role"]),
+        fld("grade", pa.string(), desc=DESCRIPTIONS["grade"]),
+        fld("grade_index", pa.int64(), desc=DESCRIPTIONS["grade_index"]),
+        fld("beyond_limit", pa.bool_(), desc=DESCRIPTIONS["beyond_limit"]),
+        fld("wear_factor", pa.float64(), "1", DESCRIPTIONS["wear_factor"]),
+        fld("course", pa.string(), desc=DESCRIPTIONS["course"]),
+        fld("start_angle", pa.float64(), "rad", DESCRIPTIONS["start_angle"]),
+        fld("snr_db", pa.float64(), "dB", DESCRIPTIONS["snr_db"]),
+        fld("fs", pa.float64(), "Hz", DESCRIPTIONS["fs"]),
+        fld("duration", pa.float64(), "s", DESCRIPTIONS["duration"]),
+        fld("seed", pa.int64(), desc=DESCRIPTIONS["seed"]),
+        fld("resonance_margin", pa.float64(), "1", DESCRIPTIONS["resonance_margin"]),
+    ]
+    for el in sweep_elements:
+        fields.append(fld(f"wear_{el}", pa.float64(), "1", f"wear factor of {el}"))
+    for name, unit in PARAM_UNITS.items():
+        typ = pa.int64() if name == "n" else pa.float64()
+        fields.append(fld(name, typ, unit, f"PumpParameters.{name} of this recording"))
+    for ch in cfg.channels:
+        fields.append(
+            fld(f"{ch}_clean_rms", pa.float64(), CHANNEL_UNIT, f"exact RMS of {ch} before noise")
+        )
+        fields.append(
+            fld(f"{ch}_noise_rms", pa.float64(), CHANNEL_UNIT, f"RMS of the noise added to {ch}")
+        )
+    for ch in cfg.channels:
+        fields.append(fld(ch, pa.list_(pa.float32()), CHANNEL_UNIT, f"acceleration at {ch}"))
+    column_units = {**COLUMN_UNITS, **PARAM_UNITS, **{ch: CHANNEL_UNIT for ch in cfg.channels}}
+    meta = {
+        "schema_version": DATASET_SCHEMA_VERSION,
+        "channels": list(cfg.channels),
+        "units": column_units,  # physical units (the manifest's "units" are the pumps)
+        "descriptions": DESCRIPTIONS,
+        "config_hash": chash,
+        "package_version": package_version(),
+    }
+    return pa.schema(fields, metadata={"pumpwear": json.dumps(meta, sort_keys=True)})
+
+
+# ------------------------------------------------------------------ shards --
+def build_shard(raw: dict[str, Any], plan_data: dict[str, Any], shard: Shard) -> bytes:
+    """Compute one shard and return it as Parquet bytes (runs in a worker process)."""
+    from threadpoolctl import threadpool_limits
+
+    cfg = build_config(raw, source="config")
+    with threadpool_limits(1):  # same BLAS path in every process: bit-identical output
+        return _shard_parquet(cfg, plan_data, shard, _schema(cfg, plan_data)).to_pybytes()
+
+
+def write_shards(
+    raw: dict[str, Any], plan_data: dict[str, Any], shards: list[Shard], out: str | Path
+) -> list[tuple[str, str]]:
+    """Compute shards and write each to ``out`` atomically (runs in a worker process).
+
+    The shards are best those of one operating point, which share the sample-time basis.
+    Returns ``(name, sha256)`` of each part file, in the order of ``shards``.
+    """
+    from threadpoolctl import threadpool_limits
+
+    cfg = build_config(raw, source="config")
+    schema = _schema(cfg, plan_data)
+    done = []
+    with threadpool_limits(1):  # same BLAS path in every process: bit-identical output
+        for shard in shards:
+            data = _shard_parquet(cfg, plan_data, shard, schema)
+            done.append((shard.name, write_part(Path(out), shard.name, data)))
+    return done
+
+
+def _schema(cfg: GenerateConfig, plan_data: dict[str, Any]) -> pa.Schema:
+    sweep_elements = [sw["element"] for sw in cfg.wear["sweep"]]
+    return arrow_schema(cfg, sweep_elements, plan_data["config_hash"])
+
+
+def _shard_parquet(
+    cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard, schema: pa.Schema
+) -> pa.Buffer:
+    table = _shard_table(cfg, plan_data, shard, schema)
+    sink = pa.BufferOutputStream()
+    # Float signals (noise above all) do not compress: snappy saved 0.1 % and cost 40 %
+    # of the write time, so the pages are stored uncompressed.
+    pq.write_table(table, sink, compression="none", use_dictionary=False, write_statistics=False)
+    return sink.getvalue()
+
+
+def _shard_table(
+    cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard, schema: pa.Schema
+) -> pa.Table:
+    grades = plan_data["grades"]
+    pump = PumpParameters.from_dict(plan_data["units"][shard.unit_id])  # the pump unit
+    op = plan_data["operating_points"][f"{shard.unit_id}/{shard.op_id}"]
+    limit = plan_data["limit_factor"]
+    damping = float(cfg.operating_points["resonance_damping"])
+    N = int(round(cfg.fs * cfg.duration))
+    orders = np.arange(0, cfg.harmonics + 1, pump.n)
+    synth = ChannelSynth(op["omega"], cfg.fs, N, orders)
+    cols: dict[str, list] = {f.name: [] for f in schema}
+    pending = []
+    for grade_index, k, role in shard.items:
+        g = grades[grade_index]
+        grade = Grade(g["name"], g["low"], g["high"])
+        base = role == "baseline"
+        rng = recording_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
+        draw = draw_baseline(cfg, rng) if base else draw_recording(cfg, rng, grade)
+        params = recording_params(pump, op["omega"], op["p1"], op["dp"], cfg.wear["element"], draw)
+        system = assemble(params)  # once per recording: the response and the light modes
+        A, clean_rms = clean_amplitudes(cfg, synth, params, draw, system=system)
+        modes_hz = light_modes(params, damping, system=system)
+        margin = resonance_margin(params.omega, params.n, cfg.harmonics, modes_hz)
+        pending.append((grade_index, k, role, grade, rng, draw, params, A, clean_rms, margin))
+    # All clean signals of the shard in one matrix product (the sample-time basis is read
+    # once instead of once per recording), cast to float32 (what is stored; noise is added
+    # in float32) straight into the layout of the list columns: channel, recording, sample.
+    C, R = len(cfg.channels), len(pending)
+    signals = np.empty((C, R, N), dtype=np.float32)
+    clean = synth.evaluate_rows(np.concatenate([p[7] for p in pending], axis=1))  # (R C, N)
+    signals.transpose(1, 0, 2)[...] = clean.reshape(R, C, N)
+    del clean
+    for i, (grade_index, k, role, grade, rng, draw, params, _, clean_rms, margin) in enumerate(
+        pending
+    ):
+        noise_rms = measure_into(signals[:, i, :].T, clean_rms, draw, cfg, rng)
+        tag = "base" if role == "baseline" else f"g{grade_index}"
+        row = {
+            "recording_id": f"u{shard.unit_id:03d}-op{shard.op_id:02d}-{tag}-r{k:03d}",
+            "unit_id": shard.unit_id,
+            "operating_point": shard.op_id,
+            "role": role,
+            "grade": grade.name,
+            "grade_index": grade_index,
+            "beyond_limit": bool(limit is not None and draw.wear_factor >= limit),
+            "wear_factor": draw.wear_factor,
+            "course": draw.course,
+            "start_angle": draw.start_angle,
+            "snr_db": draw.snr_db,
+            "fs": cfg.fs,
+            "duration": N / cfg.fs,
+            "seed": cfg.seed,
+            "resonance_margin": margin,
+        }
+        for el, f in draw.sweep:
+            row[f"wear_{el}"] = f
+        row.update(params.to_dict())
+        for j, ch in enumerate(cfg.channels):
+            row[f"{ch}_clean_rms"] = float(clean_rms[j])
+            row[f"{ch}_noise_rms"] = float(noise_rms[j])
+        for key, value in row.items():
+            cols[key].append(value)
+    offsets = pa.array(np.arange(0, R * N + 1, N, dtype=np.int32))
+    arrays = []
+    for f in schema:
+        if f.name in cfg.channels:  # zero-copy views of the shard's signal block
+            values = pa.array(signals[cfg.channels.index(f.name)].reshape(-1))
+            arrays.append(pa.ListArray.from_arrays(offsets, values))
+        else:
+            arrays.append(pa.array(cols[f.name], type=f.type))
+    return pa.Table.from_arrays(arrays, schema=schema)
+
+
+def write_part(out: Path, name: str, data: bytes | pa.Buffer) -> str:
+    """Write one part file atomically; return the sha256 of its bytes."""
+    with atomic_path(out / name) as tmp:
+        tmp.write_bytes(data)
+    return hashlib.sha256(data).hexdigest()

@@ -1,0 +1,119 @@
+"""The time-domain reference: ``M q'' + (C + G) q' + K q = Q(t)`` integrated with ``solve_ivp``.
+
+Independent of the Fourier series of ``simulate.solve``: the pressure of every piston is
+evaluated directly from its course at each time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+from scipy.integrate import solve_ivp
+
+from .matrices import SystemMatrices, assemble
+from .parameters import PumpParameters
+from .pressure import load_sum_harmonics, load_sums
+from .schema import DOFS
+from .solve import Response, _sample_times
+
+
+def _first_order_system(S: SystemMatrices) -> tuple[np.ndarray, np.ndarray]:
+    """``A`` (26 x 26) and ``M^{-1} B`` for ``y' = A y + [0; M^{-1} B s(t)]`` (Cholesky solves)."""
+    n = S.M.shape[0]
+    cho = scipy.linalg.cho_factor(S.M)
+    MiK = scipy.linalg.cho_solve(cho, S.K)
+    MiC = scipy.linalg.cho_solve(cho, S.C + S.G)
+    MiB = scipy.linalg.cho_solve(cho, S.B)
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    A[n:, :n] = -MiK
+    A[n:, n:] = -MiC
+    return A, MiB
+
+
+def time_domain(
+    params: PumpParameters,
+    fs: float,
+    duration: float,
+    *,
+    course: str = "real",
+    t0: float = 0.0,
+    q0: np.ndarray | None = None,
+    qd0: np.ndarray | None = None,
+    method: str = "Radau",
+    rtol: float = 1e-8,
+    atol: float | np.ndarray | None = None,
+) -> Response:
+    """Integrate the ODE in time with ``scipy.integrate.solve_ivp`` (independent reference).
+
+    The pressure of every piston is evaluated directly from its course at each
+    time (not from the Fourier series). Defaults: Radau, ``rtol = 1e-8``, the
+    constant Jacobian passed, and absolute tolerances ``rtol`` times the static
+    displacement of each coordinate (floored at 1e-3 of the largest), velocities
+    scaled by the first piston-order frequency ``n omega``.
+
+    Parameters
+    ----------
+    params, fs, duration, course, t0
+        As for ``steady_state``.
+    q0, qd0 : array_like (13,), optional
+        State at ``t0`` [m, rad; m/s, rad/s]. ``None``: the static equilibrium
+        under the load at ``t0`` (``K q0 = Q(t0)``), at rest. Note that the
+        bolt-mounted modes are almost undamped (decay times of seconds): start on
+        the periodic orbit (``steady_state``'s state at ``t0``) to compare.
+    method, rtol, atol
+        Passed to ``solve_ivp``.
+    """
+    t = _sample_times(fs, duration, t0)
+    S = assemble(params)
+    A, MiB = _first_order_system(S)
+    n = len(DOFS)
+
+    def load(tt: np.ndarray) -> np.ndarray:
+        return load_sums(np.atleast_1d(tt), params, course)  # (N, 3)
+
+    Q0 = S.B @ load(np.array([t0]))[0]
+    q_static_mean = np.linalg.solve(S.K, S.B @ load_sum_harmonics(params, [0], course)[0].real)
+    if q0 is None:
+        q0 = np.linalg.solve(S.K, Q0)
+    if qd0 is None:
+        qd0 = np.zeros(n)
+    q0 = np.asarray(q0, dtype=float).reshape(n)
+    qd0 = np.asarray(qd0, dtype=float).reshape(n)
+    if atol is None:
+        scale = np.abs(q_static_mean)
+        scale = np.maximum(scale, 1e-3 * scale.max())
+        atol = rtol * np.concatenate([scale, scale * params.n * params.omega])
+
+    def rhs(tt: float, y: np.ndarray) -> np.ndarray:
+        dy = A @ y
+        dy[n:] += MiB @ load(np.array([tt]))[0]
+        return dy
+
+    sol = solve_ivp(
+        rhs,
+        (t[0], t[-1]),
+        np.concatenate([q0, qd0]),
+        method=method,
+        t_eval=t,
+        rtol=rtol,
+        atol=atol,
+        jac=A,
+    )
+    if not sol.success:
+        raise RuntimeError(f"time integration failed: {sol.message}")
+    y = sol.y.T
+    q, qd = y[:, :n], y[:, n:]
+    qdd = (A[n:] @ y.T).T + load(t) @ MiB.T
+    if not np.all(np.isfinite(y)):
+        raise ValueError("non-finite time-domain response")
+    return Response(
+        t=t,
+        q=q,
+        qd=qd,
+        qdd=qdd,
+        params=params,
+        fs=float(fs),
+        course=course,
+        info={"method": method, "nfev": sol.nfev, "njev": sol.njev, "nlu": sol.nlu},
+    )
