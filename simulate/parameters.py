@@ -48,10 +48,10 @@ class PumpParameters:
     I_Cx: float = _f(106.007e-4, "kg m^2", "moment of inertia of the rotor about x")
     I_Cy: float = _f(105.998e-4, "kg m^2", "moment of inertia of the rotor about y")
     I_Cz: float = _f(24.950e-4, "kg m^2", "polar moment of inertia of the rotor")
-    M_P: float = _f(0.082, "kg", "mass of the retaining ring")
-    I_Px: float = _f(0.246e-4, "kg m^2", "I_Px', retaining ring about x'")
-    I_Py: float = _f(0.246e-4, "kg m^2", "I_Py', retaining ring about y'")
-    I_Pz: float = _f(0.437e-4, "kg m^2", "I_Pz', retaining ring about z' (polar)")
+    M_P: float = _f(0.082, "kg", "mass of the separator")
+    I_Px: float = _f(0.246e-4, "kg m^2", "I_Px', separator about x'")
+    I_Py: float = _f(0.246e-4, "kg m^2", "I_Py', separator about y'")
+    I_Pz: float = _f(0.437e-4, "kg m^2", "I_Pz', separator about z' (polar)")
     m_S: float = _f(0.016, "kg", "mass of a piston shoe")
     m_T: float = _f(0.048, "kg", "mass of a piston")
     I_T: float = _f(0.127e-4, "kg m^2", "moment of inertia of a piston (transverse)")
@@ -279,12 +279,26 @@ def element_wear(params: PumpParameters, element: str, factor: float) -> PumpPar
     -------
     PumpParameters
     """
+    return params.replace(**wear_changes(params, element, factor))
+
+
+def wear_changes(
+    params: PumpParameters, element: str, factor: float, changes: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """The fields that ``element_wear`` changes, as ``{name: value}`` (not validated as a set).
+
+    ``changes``: fields already changed (read instead of ``params``'), updated and returned,
+    so that several elements are worn in one ``params.replace(**changes)``.
+    """
     if element not in WEAR_ELEMENTS:
         raise ValueError(f"element must be one of {sorted(WEAR_ELEMENTS)}, got {element!r}")
     factor = float(factor)
     if not math.isfinite(factor) or factor < 1.0:
         raise ValueError(f"wear factor must be finite and >= 1, got {factor!r}")
-    return params.replace(**{k: getattr(params, k) * factor for k in WEAR_ELEMENTS[element]})
+    out = {} if changes is None else changes
+    for k in WEAR_ELEMENTS[element]:
+        out[k] = (out[k] if k in out else getattr(params, k)) * factor
+    return out
 
 
 def swash_plate_wear(params: PumpParameters, factor: float) -> PumpParameters:

@@ -2,36 +2,85 @@
 
 ``steady_state`` is the paper's method (Sec. 3 of [1]): the periodic load is a
 Fourier series, each harmonic is one complex linear solve, and the responses
-are superposed. ``time_domain`` integrates the same ODE with
-``scipy.integrate.solve_ivp`` and evaluates the pressure directly from the
-course, as an independent reference.
+are superposed. ``time_domain`` (``simulate.timedomain``, re-exported here)
+integrates the same ODE with ``scipy.integrate.solve_ivp`` and evaluates the
+pressure directly from the course, as an independent reference.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
-from scipy.integrate import solve_ivp
 
 from .matrices import SystemMatrices, assemble
 from .parameters import PumpParameters
 from .points import MeasurementPoint, axis_index, resolve_point
-from .pressure import load_sum_harmonics, load_sums
+from .pressure import load_sum_harmonics
 from .schema import DOFS
 
 QUANTITIES = ("displacement", "velocity", "acceleration")
 LOADS = {"axial": 0, "tilt_x": 1, "tilt_y": 2}
 
 
-def harmonic_response(
-    M: np.ndarray, C: np.ndarray, K: np.ndarray, Q: np.ndarray, Omega: float
+def dynamic_stiffness(
+    M: np.ndarray, C: np.ndarray, K: np.ndarray, omega: float | np.ndarray
 ) -> np.ndarray:
-    """Complex amplitude ``X`` of ``M q'' + C q' + K q = Re(Q exp(i Omega t))``.
+    """``Z(omega) = K - omega^2 M + i omega C``, one (m, m) matrix per angular frequency.
 
-    Solves ``(K - Omega^2 M + i Omega C) X = Q`` by one LU solve (no inverse).
+    Parameters
+    ----------
+    M, C, K : ndarray, shape (m, m)
+        Mass [kg], damping including any gyroscopic part (``C + G``) [N s/m] and
+        stiffness [N/m] matrices.
+    omega : float or ndarray, shape (H,)
+        Angular frequency [rad/s] of each harmonic.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex, shape (m, m) for a scalar ``omega``, else (H, m, m) [N/m].
+    """
+    w = np.asarray(omega, dtype=float)
+    return K - (w**2)[..., None, None] * M + 1j * w[..., None, None] * C
+
+
+def solve_harmonics(
+    M: np.ndarray, C: np.ndarray, K: np.ndarray, Q: np.ndarray, omega: float | np.ndarray
+) -> np.ndarray:
+    """``X = Z(omega)^{-1} Q``, one linear solve (LU, no inverse) per harmonic.
+
+    ``omega`` [rad/s] is a scalar (``Q`` (m,) or (m, r)) or an array (H,) (``Q`` (H, m)),
+    ``C`` includes the gyroscopic part. Raises ``ValueError`` naming the frequency when
+    ``Z`` is singular or the result is not finite (a harmonic on an undamped mode).
+    """
+    w = np.asarray(omega, dtype=float)
+    Z = dynamic_stiffness(M, C, K, w)
+    Qc = np.asarray(Q, dtype=complex)
+    at = f"omega = {float(w)!r} rad/s" if w.ndim == 0 else f"one of omega = {w.tolist()} rad/s"
+    try:
+        X = np.linalg.solve(Z, Qc) if w.ndim == 0 else np.linalg.solve(Z, Qc[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        raise ValueError(f"dynamic stiffness is singular at {at}") from None
+    if not np.all(np.isfinite(X)):
+        raise ValueError(f"non-finite harmonic response at {at}; check the parameters")
+    return X
+
+
+def harmonic_response(
+    M: np.ndarray,
+    C: np.ndarray,
+    K: np.ndarray,
+    Q: np.ndarray,
+    omega: float | None = None,
+    *,
+    Omega: float | None = None,
+) -> np.ndarray:
+    """Complex amplitude ``X`` of ``M q'' + C q' + K q = Re(Q exp(i omega t))``.
+
+    Solves ``(K - omega^2 M + i omega C) X = Q`` by one LU solve (no inverse).
 
     Parameters
     ----------
@@ -40,8 +89,10 @@ def harmonic_response(
         [N/m] matrices of any linear system.
     Q : array_like, shape (m,) or (m, r)
         Complex force amplitude(s) [N].
-    Omega : float
+    omega : float
         Angular frequency [rad/s].
+    Omega : float, optional
+        Deprecated name of ``omega``.
 
     Returns
     -------
@@ -53,15 +104,13 @@ def harmonic_response(
     ValueError
         If the dynamic stiffness is singular or the result is not finite.
     """
+    if Omega is not None:
+        warnings.warn("harmonic_response: Omega is now omega", DeprecationWarning, stacklevel=2)
+        omega = Omega if omega is None else omega
+    if omega is None:
+        raise TypeError("harmonic_response() missing the angular frequency omega [rad/s]")
     M, C, K = (np.asarray(a, dtype=float) for a in (M, C, K))
-    Z = K - Omega**2 * M + 1j * Omega * C
-    try:
-        X = np.linalg.solve(Z, np.asarray(Q, dtype=complex))
-    except np.linalg.LinAlgError:
-        raise ValueError(f"dynamic stiffness is singular at Omega = {Omega!r} rad/s") from None
-    if not np.all(np.isfinite(X)):
-        raise ValueError(f"non-finite harmonic response at Omega = {Omega!r} rad/s")
-    return X
+    return solve_harmonics(M, C, K, Q, float(omega))
 
 
 @dataclass(frozen=True)
@@ -153,26 +202,23 @@ def harmonic_amplitudes(
     S = system if system is not None else assemble(params)
     k = np.asarray(orders, dtype=int)
     Qk = load_sum_harmonics(params, k, course) @ S.B.T  # (H, 13) one-sided coefficients
-    Om = k * params.omega
-    Z = S.K[None] - (Om**2)[:, None, None] * S.M[None] + 1j * Om[:, None, None] * (S.C + S.G)[None]
-    try:
-        X = np.linalg.solve(Z, Qk[..., None])[..., 0]
-    except np.linalg.LinAlgError:
-        raise ValueError("dynamic stiffness is singular at a forcing harmonic") from None
-    if not np.all(np.isfinite(X)):
-        raise ValueError("non-finite harmonic response; check the parameters")
+    X = solve_harmonics(S.M, S.C + S.G, S.K, Qk, k * params.omega)
     weight = np.where(k == 0, 1.0, 2.0)
     return X * weight[:, None]
 
 
-def harmonic_rms(amplitudes: np.ndarray, orders: np.ndarray) -> np.ndarray:
-    """Exact RMS of each column of a periodic series from its one-sided amplitudes (Parseval).
+def harmonic_rms(amplitudes: np.ndarray, orders: np.ndarray, *, axis: int = 0) -> np.ndarray:
+    """Exact RMS of a periodic series from its one-sided amplitudes (Parseval).
 
     ``RMS^2 = sum_{k > 0} |A_k|^2 / 2`` for ``q(t) = sum_k Re(A_k exp(i k omega t))``; the
-    mean (order 0) is left out. ``amplitudes`` is (H, m), ``orders`` (H,); returns (m,).
+    mean (order 0) is left out. The orders run along ``axis`` of ``amplitudes``: (H, m)
+    with ``axis=0`` (``simulate``'s layout), (C, K + 1) with ``axis=1`` (``features``'
+    order amplitudes); ``orders`` (H,). Returns the RMS of each series, shape (m,) or (C,),
+    in the unit of the amplitudes.
     """
     A = np.asarray(amplitudes)
-    return np.sqrt(0.5 * np.sum(np.abs(A[np.asarray(orders) > 0]) ** 2, axis=0))
+    nonzero = np.compress(np.asarray(orders) > 0, A, axis=axis)
+    return np.sqrt(0.5 * np.sum(np.abs(nonzero) ** 2, axis=axis))
 
 
 def harmonic_basis(t: np.ndarray, orders: np.ndarray, omega: float) -> np.ndarray:
@@ -202,8 +248,8 @@ def _synthesize_all(
     derivatives: tuple[int, ...],
 ) -> list[np.ndarray]:
     """Several derivatives of the series at once, sharing one ``exp(i k omega t)`` matrix."""
-    Om = np.asarray(orders, dtype=float) * omega
-    A = np.concatenate([amplitudes * ((1j * Om) ** d)[:, None] for d in derivatives], axis=1)
+    omega_k = np.asarray(orders, dtype=float) * omega
+    A = np.concatenate([amplitudes * ((1j * omega_k) ** d)[:, None] for d in derivatives], axis=1)
     m = amplitudes.shape[1]
     out = np.empty((t.size, A.shape[1]))
     step = 16384  # bounds the basis matrix to step x H complex entries
@@ -275,108 +321,6 @@ def steady_state(
     )
 
 
-def _first_order_system(S: SystemMatrices) -> tuple[np.ndarray, np.ndarray]:
-    """``A`` (26 x 26) and ``M^{-1} B`` for ``y' = A y + [0; M^{-1} B s(t)]`` (Cholesky solves)."""
-    n = S.M.shape[0]
-    cho = scipy.linalg.cho_factor(S.M)
-    MiK = scipy.linalg.cho_solve(cho, S.K)
-    MiC = scipy.linalg.cho_solve(cho, S.C + S.G)
-    MiB = scipy.linalg.cho_solve(cho, S.B)
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -MiK
-    A[n:, n:] = -MiC
-    return A, MiB
-
-
-def time_domain(
-    params: PumpParameters,
-    fs: float,
-    duration: float,
-    *,
-    course: str = "real",
-    t0: float = 0.0,
-    q0: np.ndarray | None = None,
-    qd0: np.ndarray | None = None,
-    method: str = "Radau",
-    rtol: float = 1e-8,
-    atol: float | np.ndarray | None = None,
-) -> Response:
-    """Integrate the ODE in time with ``scipy.integrate.solve_ivp`` (independent reference).
-
-    The pressure of every piston is evaluated directly from its course at each
-    time (not from the Fourier series). Defaults: Radau, ``rtol = 1e-8``, the
-    constant Jacobian passed, and absolute tolerances ``rtol`` times the static
-    displacement of each coordinate (floored at 1e-3 of the largest), velocities
-    scaled by the first piston-order frequency ``n omega``.
-
-    Parameters
-    ----------
-    params, fs, duration, course, t0
-        As for ``steady_state``.
-    q0, qd0 : array_like (13,), optional
-        State at ``t0`` [m, rad; m/s, rad/s]. ``None``: the static equilibrium
-        under the load at ``t0`` (``K q0 = Q(t0)``), at rest. Note that the
-        bolt-mounted modes are almost undamped (decay times of seconds): start on
-        the periodic orbit (``steady_state``'s state at ``t0``) to compare.
-    method, rtol, atol
-        Passed to ``solve_ivp``.
-    """
-    t = _sample_times(fs, duration, t0)
-    S = assemble(params)
-    A, MiB = _first_order_system(S)
-    n = len(DOFS)
-
-    def load(tt: np.ndarray) -> np.ndarray:
-        return load_sums(np.atleast_1d(tt), params, course)  # (N, 3)
-
-    Q0 = S.B @ load(np.array([t0]))[0]
-    q_static_mean = np.linalg.solve(S.K, S.B @ load_sum_harmonics(params, [0], course)[0].real)
-    if q0 is None:
-        q0 = np.linalg.solve(S.K, Q0)
-    if qd0 is None:
-        qd0 = np.zeros(n)
-    q0 = np.asarray(q0, dtype=float).reshape(n)
-    qd0 = np.asarray(qd0, dtype=float).reshape(n)
-    if atol is None:
-        scale = np.abs(q_static_mean)
-        scale = np.maximum(scale, 1e-3 * scale.max())
-        atol = rtol * np.concatenate([scale, scale * params.n * params.omega])
-
-    def rhs(tt: float, y: np.ndarray) -> np.ndarray:
-        dy = A @ y
-        dy[n:] += MiB @ load(np.array([tt]))[0]
-        return dy
-
-    sol = solve_ivp(
-        rhs,
-        (t[0], t[-1]),
-        np.concatenate([q0, qd0]),
-        method=method,
-        t_eval=t,
-        rtol=rtol,
-        atol=atol,
-        jac=A,
-    )
-    if not sol.success:
-        raise RuntimeError(f"time integration failed: {sol.message}")
-    y = sol.y.T
-    q, qd = y[:, :n], y[:, n:]
-    qdd = (A[n:] @ y.T).T + load(t) @ MiB.T
-    if not np.all(np.isfinite(y)):
-        raise ValueError("non-finite time-domain response")
-    return Response(
-        t=t,
-        q=q,
-        qd=qd,
-        qdd=qdd,
-        params=params,
-        fs=float(fs),
-        course=course,
-        info={"method": method, "nfev": sol.nfev, "njev": sol.njev, "nlu": sol.nlu},
-    )
-
-
 def frf(
     params: PumpParameters,
     frequencies: np.ndarray,
@@ -415,11 +359,14 @@ def frf(
     S = assemble(params)
     T = resolve_point(point).kinematics(params)[axis_index(axis)]
     f = np.atleast_1d(np.asarray(frequencies, dtype=float))
-    Om = 2 * math.pi * f
-    Z = S.K[None] - (Om**2)[:, None, None] * S.M[None] + 1j * Om[:, None, None] * (S.C + S.G)[None]
+    omega_k = 2 * math.pi * f
     rhs = np.broadcast_to(S.B[:, LOADS[load]].astype(complex), (f.size, S.B.shape[0]))
-    X = np.linalg.solve(Z, rhs[..., None])[..., 0]
-    H = X @ T * (1j * Om) ** QUANTITIES.index(quantity)
+    X = solve_harmonics(S.M, S.C + S.G, S.K, rhs, omega_k)
+    H = X @ T * (1j * omega_k) ** QUANTITIES.index(quantity)
     if not np.all(np.isfinite(H)):
         raise ValueError("non-finite frequency response (a frequency hits an undamped mode?)")
     return H
+
+
+# The time-domain reference has its own module; importable from here as before.
+from .timedomain import time_domain  # noqa: E402, F401

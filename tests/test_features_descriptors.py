@@ -22,9 +22,11 @@ def test_circle_area_is_pi_x2_w():
     x, v = X * np.sin(w * t), X * w * np.cos(w * t)
     d = trajectory_descriptors(x, v)
     assert d["area"] == pytest.approx(math.pi * X**2 * w, rel=1e-6)
-    # The plain polygon shoelace (simulate.limit) agrees to its O((2 pi / 4000)^2 / 6)
-    # = 4e-7 discretisation error, so 1e-6 covers it too.
-    assert loop_area(x, v) == pytest.approx(math.pi * X**2 * w, rel=1e-6)
+    # simulate.limit.loop_area is the same (spectral) definition: the one harmonic is
+    # resolved exactly, so only rounding remains (1e-12 relative; the polygon through the
+    # samples would fall short by (2 pi / 4000)^2 / 6 = 4e-7 and fail this).
+    assert loop_area(x, v) == pytest.approx(math.pi * X**2 * w, rel=1e-12)
+    assert loop_area(x, v) == d["area"]
     assert d["x_pp"] == pytest.approx(2 * X, rel=1e-6)
     assert d["v_pp"] == pytest.approx(2 * X * w, rel=1e-6)
     # A circle in normalised coordinates: compactness 1, hull = area, axes equal.
@@ -93,7 +95,7 @@ def test_rotated_ellipse_second_moments():
     assert d["compactness"] < 1
 
 
-def test_invariances():
+def test_shape_descriptors_ignore_start_point_sensor_sign_and_units():
     # Start point (a shift of the samples), sign of the sensor and units do not change
     # the shape descriptors; the area scales with the product of the units.
     rng = np.random.default_rng(7)
@@ -161,6 +163,6 @@ def test_loop_without_area():
         (np.arange(3.0), np.arange(3.0), "at least 4"),
     ],
 )
-def test_bad_loops(p, q, match):
+def test_constant_unequal_nonfinite_or_short_loops_raise_value_error(p, q, match):
     with pytest.raises(ValueError, match=match):
         trajectory_descriptors(p, q)

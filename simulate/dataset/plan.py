@@ -16,8 +16,10 @@ from typing import NamedTuple
 import numpy as np
 
 from ..limit import limit_factor as measure_limit
-from ..modal import modes
+from ..matrices import SystemMatrices
+from ..modal import lightly_damped_hz, modes, state_eigenvalues
 from ..parameters import PumpParameters, consistent_geometry, element_wear
+from ..sweep import piston_orders, resonance_margin, resonant_omega  # noqa: F401 - re-exported
 from .config import ConfigError, GenerateConfig, Grade
 
 GRADE_NAMES = ("healthy", "mild", "moderate", "limit")
@@ -122,30 +124,27 @@ def draw_unit(cfg: GenerateConfig, unit_id: int) -> PumpParameters:
     return params
 
 
-def light_modes(params: PumpParameters, damping: float) -> tuple[float, ...]:
-    """Frequencies [Hz] of the modes with damping ratio below ``damping``."""
-    m = modes(params)
-    if not m.is_stable:
+def light_modes(
+    params: PumpParameters, damping: float, *, system: SystemMatrices | None = None
+) -> tuple[float, ...]:
+    """Frequencies [Hz] of the modes with damping ratio below ``damping`` [1].
+
+    ``system``: the assembled matrices of ``params`` when the caller has them already (a
+    recording of a planned unit); without it, ``simulate.modes`` also checks that ``K`` is
+    positive definite.
+    """
+    lam = modes(params).eigenvalues if system is None else state_eigenvalues(system)
+    if not np.all(lam.real < 0):
         raise ConfigError("unstable parameter set: an eigenvalue has a non-negative real part")
-    return tuple(float(f) for f in m.lightly_damped(damping))
-
-
-def piston_orders(n: int, harmonics: int) -> np.ndarray:
-    """Shaft orders ``k`` excited by ``n`` identical pistons up to ``harmonics`` (k > 0)."""
-    return np.arange(n, harmonics + 1, n)
-
-
-def resonance_margin(omega: float, n: int, harmonics: int, modes_hz: tuple[float, ...]) -> float:
-    """Smallest ``|k omega / 2 pi - f_m| / f_m`` over piston orders ``k`` and modes ``f_m`` [1]."""
-    if not modes_hz:
-        return math.inf
-    f = piston_orders(n, harmonics) * omega / (2 * math.pi)
-    fm = np.asarray(modes_hz)
-    return float(np.min(np.abs(f[:, None] - fm[None, :]) / fm[None, :]))
+    return tuple(float(f) for f in lightly_damped_hz(lam, damping))
 
 
 def check_resonance(cfg: GenerateConfig, units: tuple[Unit, ...]) -> None:
-    """Error when the speed range brings a piston order within the margin of a light mode."""
+    """Error when the speed range brings a piston order within the margin of a light mode.
+
+    The rule of ``simulate.sweep`` (``detuning < operating_points.resonance_margin``) for
+    some speed of the configured range.
+    """
     op = cfg.operating_points
     if op["allow_resonance"]:
         return
@@ -154,8 +153,7 @@ def check_resonance(cfg: GenerateConfig, units: tuple[Unit, ...]) -> None:
     for unit in units:
         for k in piston_orders(unit.params.n, cfg.harmonics):
             for fm in unit.light_modes_hz:
-                a = 2 * math.pi * fm * (1 - margin) / k
-                b = 2 * math.pi * fm * (1 + margin) / k
+                a, b = resonant_omega(fm, int(k), margin)
                 if a < hi and b > lo:
                     raise ConfigError(
                         f"{cfg.source}: operating_points.omega = [{lo}, {hi}] rad/s crosses the "
@@ -203,7 +201,9 @@ def resolve_grades(cfg: GenerateConfig, limit: float | None) -> tuple[Grade, ...
 
 def make_plan(cfg: GenerateConfig) -> Plan:
     """Measure the limit, draw units and operating points, check resonance, cut shards."""
-    limit = measure_limit(cfg.pump, tol=float(cfg.wear["limit_tol"]), element=cfg.wear["element"])
+    limit = measure_limit(
+        cfg.pump, tol=float(cfg.wear["limit_tol"]), element=cfg.wear["element"]
+    ).to_dict()
     grades = resolve_grades(cfg, limit["limit_factor"])
     damping = float(cfg.operating_points["resonance_damping"])
     top = max(g.high for g in grades)

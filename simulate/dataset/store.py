@@ -18,64 +18,30 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import hashlib
-import io
 import json
 import math
-import multiprocessing
 import os
 from collections.abc import Callable, Iterator
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..parameters import UNITS as PARAM_UNITS
-from ..parameters import PumpParameters
-from ..schema import CHANNEL_UNIT, COLUMN_UNITS, DATASET_SCHEMA_VERSION
-from ..support import atomic_path, atomic_write_text, exit_with_parent
-from .config import ConfigError, GenerateConfig, Grade, build_config
-from .plan import Plan, Shard, light_modes, make_plan, resonance_margin
-from .synth import (
-    ChannelSynth,
-    clean_amplitudes,
-    draw_baseline,
-    draw_recording,
-    measure,
-    recording_params,
-    recording_rng,
+from ..schema import DATASET_SCHEMA_VERSION
+from ..support import atomic_write_text, jsonable, process_pool
+from .config import ConfigError, GenerateConfig
+from .plan import Plan, Shard, make_plan
+from .shard import (  # noqa: F401 - arrow_schema, DESCRIPTIONS: importable here as before
+    DESCRIPTIONS,
+    arrow_schema,
+    build_shard,
+    package_version,
+    write_part,
+    write_shards,
 )
 
 MANIFEST = "_manifest.json"
-
-DESCRIPTIONS = {
-    "recording_id": "unique id u<unit>-op<op>-g<grade_index>-r<k>, or u<unit>-op<op>-base-r<k>",
-    "role": "baseline (the unit as commissioned, wear factor exactly 1) or test",
-    "unit_id": "simulated pump unit (parameter realisation)",
-    "operating_point": "operating point index within the unit",
-    "grade": "wear grade name",
-    "grade_index": "wear grade index (0 = least worn)",
-    "beyond_limit": "wear_factor >= limit_factor (the limit trajectory)",
-    "wear_factor": "multiplier of the graded element's damping and stiffness",
-    "course": "pressure course: real (Fig. 4b) or theoretical (Fig. 4a)",
-    "start_angle": "shaft angle of piston 1 at the first sample",
-    "snr_db": "signal-to-noise ratio 20 log10(clean RMS / noise RMS); inf = noiseless",
-    "fs": "sampling rate",
-    "duration": "recording length",
-    "seed": "dataset seed (recording k: SeedSequence(seed, spawn_key=(unit, op, grade, k)))",
-    "resonance_margin": "min |piston order - lightly damped mode| / mode over orders and modes",
-}
-
-
-def package_version() -> str:
-    try:
-        from importlib.metadata import version
-
-        return version("pumpwear")
-    except Exception:  # noqa: BLE001 - running from a source tree without metadata
-        return "0+unknown"
 
 
 def config_hash(cfg: GenerateConfig) -> str:
@@ -111,156 +77,6 @@ def read_manifest(directory: str | Path) -> dict[str, Any]:
 
 def _json_constant(name: str) -> float:
     return {"Infinity": math.inf, "-Infinity": -math.inf, "NaN": math.nan}[name]
-
-
-def _jsonable(obj: Any) -> Any:
-    """Replace inf by the string "inf" so that the manifest is strict JSON."""
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return "inf" if obj > 0 else ("-inf" if obj < 0 else "nan")
-    return obj
-
-
-# ------------------------------------------------------------------ schema --
-def arrow_schema(cfg: GenerateConfig, sweep_elements: list[str], chash: str) -> pa.Schema:
-    """The Parquet schema, with units and descriptions as field and schema metadata."""
-
-    def fld(name: str, typ: pa.DataType, unit: str = "", desc: str = "") -> pa.Field:
-        meta = {"unit": unit} if unit else {}
-        if desc:
-            meta["description"] = desc
-        return pa.field(name, typ, metadata=meta or None)
-
-    fields = [
-        fld("recording_id", pa.string(), desc=DESCRIPTIONS["recording_id"]),
-        fld("unit_id", pa.int64(), desc=DESCRIPTIONS["unit_id"]),
-        fld("operating_point", pa.int64(), desc=DESCRIPTIONS["operating_point"]),
-        fld("role", pa.string(), desc=DESCRIPTIONS["role"]),
-        fld("grade", pa.string(), desc=DESCRIPTIONS["grade"]),
-        fld("grade_index", pa.int64(), desc=DESCRIPTIONS["grade_index"]),
-        fld("beyond_limit", pa.bool_(), desc=DESCRIPTIONS["beyond_limit"]),
-        fld("wear_factor", pa.float64(), "1", DESCRIPTIONS["wear_factor"]),
-        fld("course", pa.string(), desc=DESCRIPTIONS["course"]),
-        fld("start_angle", pa.float64(), "rad", DESCRIPTIONS["start_angle"]),
-        fld("snr_db", pa.float64(), "dB", DESCRIPTIONS["snr_db"]),
-        fld("fs", pa.float64(), "Hz", DESCRIPTIONS["fs"]),
-        fld("duration", pa.float64(), "s", DESCRIPTIONS["duration"]),
-        fld("seed", pa.int64(), desc=DESCRIPTIONS["seed"]),
-        fld("resonance_margin", pa.float64(), "1", DESCRIPTIONS["resonance_margin"]),
-    ]
-    for el in sweep_elements:
-        fields.append(fld(f"wear_{el}", pa.float64(), "1", f"wear factor of {el}"))
-    for name, unit in PARAM_UNITS.items():
-        typ = pa.int64() if name == "n" else pa.float64()
-        fields.append(fld(name, typ, unit, f"PumpParameters.{name} of this recording"))
-    for ch in cfg.channels:
-        fields.append(
-            fld(f"{ch}_clean_rms", pa.float64(), CHANNEL_UNIT, f"exact RMS of {ch} before noise")
-        )
-        fields.append(
-            fld(f"{ch}_noise_rms", pa.float64(), CHANNEL_UNIT, f"RMS of the noise added to {ch}")
-        )
-    for ch in cfg.channels:
-        fields.append(fld(ch, pa.list_(pa.float32()), CHANNEL_UNIT, f"acceleration at {ch}"))
-    units = {**COLUMN_UNITS, **PARAM_UNITS, **{ch: CHANNEL_UNIT for ch in cfg.channels}}
-    meta = {
-        "schema_version": DATASET_SCHEMA_VERSION,
-        "channels": list(cfg.channels),
-        "units": units,
-        "descriptions": DESCRIPTIONS,
-        "config_hash": chash,
-        "package_version": package_version(),
-    }
-    return pa.schema(fields, metadata={"pumpwear": json.dumps(meta, sort_keys=True)})
-
-
-# ------------------------------------------------------------------ shards --
-def build_shard(raw: dict[str, Any], plan_data: dict[str, Any], shard: Shard) -> bytes:
-    """Compute one shard and return it as Parquet bytes (runs in a worker process)."""
-    from threadpoolctl import threadpool_limits
-
-    cfg = build_config(raw, source="config")
-    with threadpool_limits(1):  # same BLAS path in every process: bit-identical output
-        table = _shard_table(cfg, plan_data, shard)
-    sink = io.BytesIO()
-    # Float signals (noise above all) do not compress: snappy saved 0.1 % and cost 40 %
-    # of the write time, so the pages are stored uncompressed.
-    pq.write_table(table, sink, compression="none", use_dictionary=False, write_statistics=False)
-    return sink.getvalue()
-
-
-def _shard_table(cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard) -> pa.Table:
-    grades = plan_data["grades"]
-    unit = PumpParameters.from_dict(plan_data["units"][shard.unit_id])
-    op = plan_data["operating_points"][f"{shard.unit_id}/{shard.op_id}"]
-    limit = plan_data["limit_factor"]
-    damping = float(cfg.operating_points["resonance_damping"])
-    N = int(round(cfg.fs * cfg.duration))
-    orders = np.arange(0, cfg.harmonics + 1, unit.n)
-    synth = ChannelSynth(op["omega"], cfg.fs, N, orders)
-    sweep_elements = [sw["element"] for sw in cfg.wear["sweep"]]
-    schema = arrow_schema(cfg, sweep_elements, plan_data["config_hash"])
-    cols: dict[str, list] = {f.name: [] for f in schema}
-    signals: dict[str, list[np.ndarray]] = {ch: [] for ch in cfg.channels}
-    pending = []
-    for grade_index, k, role in shard.items:
-        g = grades[grade_index]
-        grade = Grade(g["name"], g["low"], g["high"])
-        base = role == "baseline"
-        rng = recording_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
-        draw = draw_baseline(cfg, rng) if base else draw_recording(cfg, rng, grade)
-        params = recording_params(unit, op["omega"], op["p1"], op["dp"], cfg.wear["element"], draw)
-        A, clean_rms = clean_amplitudes(cfg, synth, params, draw)
-        pending.append((grade_index, k, role, grade, rng, draw, params, A, clean_rms))
-    # All clean signals of the shard in one matrix product (the sample-time basis is read
-    # once instead of once per recording), then noise from each recording's own generator.
-    C = len(cfg.channels)
-    clean_all = synth.evaluate(np.concatenate([p[7] for p in pending], axis=1))
-    clean_all = clean_all.astype(np.float32)  # what is stored; noise is added in float32
-    for i, (grade_index, k, role, grade, rng, draw, params, _, clean_rms) in enumerate(pending):
-        rec = measure(clean_all[:, i * C : (i + 1) * C], clean_rms, draw, cfg, rng)
-        margin = resonance_margin(
-            params.omega, params.n, cfg.harmonics, light_modes(params, damping)
-        )
-        tag = "base" if role == "baseline" else f"g{grade_index}"
-        row = {
-            "recording_id": f"u{shard.unit_id:03d}-op{shard.op_id:02d}-{tag}-r{k:03d}",
-            "unit_id": shard.unit_id,
-            "operating_point": shard.op_id,
-            "role": role,
-            "grade": grade.name,
-            "grade_index": grade_index,
-            "beyond_limit": bool(limit is not None and draw.wear_factor >= limit),
-            "wear_factor": draw.wear_factor,
-            "course": draw.course,
-            "start_angle": draw.start_angle,
-            "snr_db": draw.snr_db,
-            "fs": cfg.fs,
-            "duration": N / cfg.fs,
-            "seed": cfg.seed,
-            "resonance_margin": margin,
-        }
-        for el, f in draw.sweep:
-            row[f"wear_{el}"] = f
-        row.update(params.to_dict())
-        for j, ch in enumerate(cfg.channels):
-            row[f"{ch}_clean_rms"] = float(rec.clean_rms[j])
-            row[f"{ch}_noise_rms"] = float(rec.noise_rms[j])
-            signals[ch].append(rec.acceleration[:, j])
-        for key, value in row.items():
-            cols[key].append(value)
-    arrays = []
-    for f in schema:
-        if f.name in signals:
-            values = np.concatenate(signals[f.name]).astype(np.float32)
-            offsets = np.arange(0, values.size + 1, N, dtype=np.int32)
-            arrays.append(pa.ListArray.from_arrays(pa.array(offsets), pa.array(values)))
-        else:
-            arrays.append(pa.array(cols[f.name], type=f.type))
-    return pa.Table.from_arrays(arrays, schema=schema)
 
 
 def plan_data(cfg: GenerateConfig, plan: Plan, chash: str) -> dict[str, Any]:
@@ -344,48 +160,50 @@ def _prepare_out(
     return keep
 
 
-def _write_part(out: Path, name: str, data: bytes) -> str:
-    """Write one part file atomically; return the sha256 of its bytes."""
-    with atomic_path(out / name) as tmp:
-        tmp.write_bytes(data)
-    return hashlib.sha256(data).hexdigest()
+def _by_operating_point(shards: list[Shard]) -> list[list[Shard]]:
+    """The shards in groups of one (unit, operating point), in their order."""
+    groups: dict[tuple[int, int], list[Shard]] = {}
+    for s in shards:
+        groups.setdefault((s.unit_id, s.op_id), []).append(s)
+    return list(groups.values())
 
 
-def _iter_local(raw, pdata, shards, workers) -> Iterator[tuple[Shard, bytes]]:
+def _iter_local(raw, pdata, shards, workers, out: Path) -> Iterator[tuple[Shard, str]]:
+    """Compute and write the shards here or in worker processes; yield (shard, sha256)."""
     if workers <= 1:
         for s in shards:
-            yield s, build_shard(raw, pdata, s)
+            ((_, sha),) = write_shards(raw, pdata, [s], out)
+            yield s, sha
         return
     # fork: the workers inherit the imported generator (spawn would re-import numpy, scipy
     # and pyarrow in each, about 1 s, more than the whole default dataset takes to compute);
-    # spawn where fork does not exist. Each shard only reads its arguments.
-    methods = multiprocessing.get_all_start_methods()
-    ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+    # spawn where fork does not exist. Each task only reads its arguments and writes its
+    # own part files, so no signal travels back through a pipe; a task is the shards of
+    # one operating point (they share the sample-time basis), computed one at a time.
     import pandas  # noqa: F401 - pyarrow imports it on the first table (0.2 s): once, here
 
-    with cf.ProcessPoolExecutor(
-        max_workers=workers,
-        mp_context=ctx,  # workers end with us
-        initializer=exit_with_parent,
-        initargs=(os.getpid(),),
-    ) as ex:
-        pending: dict[cf.Future, Shard] = {}
-        it = iter(shards)
-        for s in it:  # keep at most 2 shards per worker in flight: bounded memory
-            pending[ex.submit(build_shard, raw, pdata, s)] = s
+    # threads=None: each shard limits its own BLAS threads (threadpool_limits in the
+    # shard code), which also covers the serial and Dask paths.
+    with process_pool(workers, threads=None) as ex:  # fork where it exists
+        pending: dict[cf.Future, list[Shard]] = {}
+        it = iter(_by_operating_point(shards))
+        for g in it:  # keep at most 2 tasks per worker in flight
+            pending[ex.submit(write_shards, raw, pdata, g, out)] = g
             if len(pending) >= 2 * workers:
                 break
         while pending:
             done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
             for fut in done:
-                s = pending.pop(fut)
-                yield s, fut.result()
+                g = pending.pop(fut)
+                for s, (_, sha) in zip(g, fut.result(), strict=True):
+                    yield s, sha
                 nxt = next(it, None)
                 if nxt is not None:
-                    pending[ex.submit(build_shard, raw, pdata, nxt)] = nxt
+                    pending[ex.submit(write_shards, raw, pdata, nxt, out)] = nxt
 
 
-def _iter_dask(raw, pdata, shards, address) -> Iterator[tuple[Shard, bytes]]:
+def _iter_dask(raw, pdata, shards, address, out: Path) -> Iterator[tuple[Shard, str]]:
+    """Compute the shards on a Dask cluster (bytes come back), write them here."""
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -394,7 +212,8 @@ def _iter_dask(raw, pdata, shards, address) -> Iterator[tuple[Shard, bytes]]:
     try:
         futures = {client.submit(build_shard, raw, pdata, s, pure=False): s for s in shards}
         for fut in as_completed(futures):
-            yield futures[fut], fut.result()
+            s = futures[fut]
+            yield s, write_part(out, s.name, fut.result())
     finally:
         if isinstance(address, str):
             client.close()
@@ -437,12 +256,12 @@ def generate(
         "status": "incomplete",
         "config_hash": chash,
         "config_toml": cfg.to_toml(),
-        "config": _jsonable(cfg.raw),
+        "config": jsonable(cfg.raw),
         "seed": cfg.seed,
         "channels": list(cfg.channels),
         "fs": cfg.fs,
         "duration": cfg.duration,
-        "limit": _jsonable(plan.limit),
+        "limit": jsonable(plan.limit),
         "limit_factor": plan.limit["limit_factor"],
         "grades": [asdict(g) for g in plan.grades],
         "units": [
@@ -462,13 +281,13 @@ def generate(
         if s.name in keep and on_shard is not None:
             on_shard(s, len(s.items))
     stream = (
-        _iter_dask(cfg.raw, pdata, todo, dask)
+        _iter_dask(cfg.raw, pdata, todo, dask, out)
         if dask is not None
-        else _iter_local(cfg.raw, pdata, todo, max(1, int(workers)))
+        else _iter_local(cfg.raw, pdata, todo, max(1, int(workers)), out)
     )
     digests = {}
-    for shard, data in stream:
-        digests[shard.name] = _write_part(out, shard.name, data)
+    for shard, sha in stream:
+        digests[shard.name] = sha
         if on_shard is not None:
             on_shard(shard, len(shard.items))
     files = []
