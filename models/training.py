@@ -25,7 +25,6 @@ import pandas as pd
 from sklearn.base import clone
 from sklearn.pipeline import Pipeline
 
-from .cnn import table_channels
 from .estimators import VARIANTS, extractor_params, make_model
 from .evaluation import (
     evaluate_model,
@@ -85,7 +84,9 @@ class TrainedModel:
 def _duration(table: pd.DataFrame) -> float:
     if "duration" in table.columns:
         return float(pd.to_numeric(table["duration"], errors="coerce").median())
-    chans = table_channels(table)
+    from features.tables import channel_columns
+
+    chans = channel_columns(table)
     n = np.median([len(v) for v in table[chans[0]]])
     return float(n / pd.to_numeric(table["fs"]).median())
 
@@ -171,6 +172,8 @@ def train_model(
         For a classifier target with one class only among the training or the held-out
         rows, and for everything ``make_model`` and the split refuse.
     """
+    from features.tables import channel_columns
+
     table = table.reset_index(drop=True)
     is_test = is_test_row(table)
     test_pos = np.flatnonzero(is_test)
@@ -253,7 +256,7 @@ def train_model(
         "seed": int(seed),
         "duration": _duration(table),
         "fs": float(pd.to_numeric(table["fs"]).median()),
-        "channels": table_channels(table),
+        "channels": channel_columns(table),
         "split": outer.to_dict(),
         "n_train": int(len(train)),
         "n_test": int(len(test)),
