@@ -8,56 +8,89 @@ splits and metrics, ``models.ood`` the out-of-distribution detector,
 a recording. Severity regressors predict ``log(wear_factor)``. ``models.twin`` calibrates
 the 13-DOF model to one pump and reads its wear factor by inverting the physics
 (``Twin``, ``WearEstimate``, ``load_twin`` here; ``models.twin.calibrate``).
+
+Every name is imported from its module on first use: ``import models`` loads neither
+scikit-learn nor torch.
 """
 
-from .cnn import CNNClassifier, CNNRegressor
-from .estimators import (
-    CLASSIFIER_KINDS,
-    DEFAULT_FEATURES,
-    REGRESSOR_KINDS,
-    VARIANTS,
-    make_classifier,
-    make_model,
-    make_regressor,
-)
-from .evaluation import (
-    TARGETS,
-    classification_metrics,
-    evaluate_model,
-    evaluate_predictions,
-    expected_calibration_error,
-    grade_order,
-    infer_limit_factor,
-    is_test_row,
-    metrics_by_snr,
-    predict_table,
-    regression_metrics,
-    reliability_curve,
-    roc_curve_data,
-    severity_interval,
-    severity_metrics,
-    severity_reading,
-    target_values,
-)
-from .limit import LimitResult, find_limit, phase_loops, sweep_limit
-from .linear import GroupedLogisticCV
-from .ood import OODDetector, fit_ood, model_features, row_scores
-from .persist import ModelBundle, jsonable, load, load_bundle, read_metadata, save
-from .scoring import score_recording, score_twin
-from .splits import Split, apply_split, group_split, leave_units_out, operating_range_split
-from .training import TrainedModel, train_model
+from __future__ import annotations
 
-_TWIN_NAMES = ("Twin", "WearEstimate", "load_twin")
+import importlib
+from typing import Any
+
+#: Where each public name lives: imported on first use (PEP 562), so that ``import models``
+#: is cheap (no scikit-learn, no torch) and a command line pays only for what it runs.
+_HOMES: dict[str, str] = {
+    "CNNClassifier": "cnn",
+    "CNNRegressor": "cnn",
+    "CLASSIFIER_KINDS": "kinds",
+    "DEFAULT_FEATURES": "estimators",
+    "REGRESSOR_KINDS": "kinds",
+    "VARIANTS": "kinds",
+    "make_classifier": "estimators",
+    "make_model": "estimators",
+    "make_regressor": "estimators",
+    "TARGETS": "kinds",
+    "classification_metrics": "evaluation",
+    "evaluate_model": "evaluation",
+    "evaluate_predictions": "evaluation",
+    "expected_calibration_error": "evaluation",
+    "grade_order": "evaluation",
+    "infer_limit_factor": "evaluation",
+    "is_test_row": "evaluation",
+    "metrics_by_snr": "evaluation",
+    "predict_table": "evaluation",
+    "regression_metrics": "evaluation",
+    "reliability_curve": "evaluation",
+    "roc_curve_data": "evaluation",
+    "severity_interval": "evaluation",
+    "severity_metrics": "evaluation",
+    "severity_reading": "evaluation",
+    "target_values": "evaluation",
+    "evaluation_rows": "evaluation",
+    "with_references": "evaluation",
+    "LimitResult": "limit",
+    "find_limit": "limit",
+    "phase_loops": "limit",
+    "sweep_limit": "limit",
+    "GroupedLogisticCV": "linear",
+    "OODDetector": "ood",
+    "fit_ood": "ood",
+    "model_features": "ood",
+    "row_scores": "ood",
+    "ModelBundle": "persist",
+    "jsonable": "persist",
+    "load": "persist",
+    "load_bundle": "persist",
+    "read_metadata": "persist",
+    "save": "persist",
+    "score_recording": "scoring",
+    "score_twin": "scoring",
+    "Split": "splits",
+    "apply_split": "splits",
+    "group_split": "splits",
+    "leave_units_out": "splits",
+    "operating_range_split": "splits",
+    "TrainedModel": "training",
+    "train_model": "training",
+    "Twin": "twin",
+    "WearEstimate": "twin",
+    "load_twin": "twin",
+}
 
 
-def __getattr__(name: str):
-    """``models.Twin``, ``models.WearEstimate``, ``models.load_twin`` from ``models.twin``
-    (imported on first use: it imports ``features``)."""
-    if name in _TWIN_NAMES:
-        from . import twin
+def __getattr__(name: str) -> Any:
+    """The public name ``name`` from its module, imported on first use."""
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module 'models' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{home}", __name__), name)
+    globals()[name] = value
+    return value
 
-        return getattr(twin, name)
-    raise AttributeError(f"module 'models' has no attribute {name!r}")
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_HOMES))
 
 
 __all__ = [
@@ -80,6 +113,7 @@ __all__ = [
     "classification_metrics",
     "evaluate_model",
     "evaluate_predictions",
+    "evaluation_rows",
     "expected_calibration_error",
     "find_limit",
     "fit_ood",
@@ -114,4 +148,5 @@ __all__ = [
     "sweep_limit",
     "target_values",
     "train_model",
+    "with_references",
 ]

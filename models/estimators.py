@@ -48,6 +48,7 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 
 from .cnn import CNNClassifier, CNNRegressor
+from .kinds import CLASSIFIER_KINDS, REGRESSOR_KINDS, VARIANTS
 from .linear import GroupedLogisticCV
 from .nuisance import PhysicsProjection
 
@@ -61,11 +62,6 @@ __all__ = [
     "make_regressor",
 ]
 
-#: Feature variants.
-VARIANTS: tuple[str, ...] = ("plain", "scale_free", "baseline")
-#: Estimator kinds of ``make_classifier`` and ``make_regressor``.
-CLASSIFIER_KINDS: tuple[str, ...] = ("logistic", "forest", "gbm", "cnn")
-REGRESSOR_KINDS: tuple[str, ...] = ("forest", "gbm", "cnn")
 #: ``features.FeatureExtractor`` hyperparameters of the feature models (overridable).
 DEFAULT_FEATURES: dict[str, Any] = {"groups": ("order",)}
 #: Share of the predicted nuisance variance that ``PhysicsProjection`` removes [1].

@@ -18,17 +18,15 @@ references for the ``baseline`` variant and are never counted as test rows.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 import pandas as pd
 from sklearn import metrics as skm
 
-from .splits import _plain
-
-#: The three targets of the models.
-TARGETS: tuple[str, ...] = ("grade", "beyond_limit", "severity")
+from .kinds import TARGETS
+from .splits import _plain, apply_split
 
 
 # ---------------------------------------------------------------- targets --
@@ -71,6 +69,69 @@ def is_test_row(table: pd.DataFrame) -> np.ndarray:
     if "role" not in table.columns:
         return np.ones(len(table), dtype=bool)
     return (table["role"].astype(str) != "baseline").to_numpy()
+
+
+def with_references(table: pd.DataFrame, rows: np.ndarray) -> np.ndarray:
+    """``rows`` plus the baseline rows of the units they belong to (sorted positions).
+
+    The baseline variant references every recording to one of its unit's baseline
+    recordings, so they go along with the rows they serve (never counted as test rows).
+    """
+    if "role" not in table.columns or "unit_id" not in table.columns:
+        return np.sort(rows)
+    units = set(table["unit_id"].iloc[rows])
+    base = np.flatnonzero(~is_test_row(table) & table["unit_id"].isin(units).to_numpy())
+    return np.union1d(rows, base)
+
+
+def evaluation_rows(
+    table: pd.DataFrame,
+    metadata: Mapping[str, Any],
+    identity: str | None,
+    *,
+    all_rows: bool = False,
+) -> tuple[np.ndarray, str]:
+    """The rows of ``table`` on which a saved model is evaluated, and what they are.
+
+    On the dataset the model was trained on (``identity`` equals the dataset identity in
+    the model's ``metadata``, which holds its ``split``) only the held-out part of the
+    split counts; on any other dataset every test row does; ``all_rows`` takes every
+    recording, training rows included. The baseline rows of the evaluated units go along
+    (``with_references``).
+
+    Parameters
+    ----------
+    table : DataFrame
+        The dataset's recordings table.
+    metadata : mapping
+        The model file's metadata (``dataset``, ``split``).
+    identity : str or None
+        The identity of the dataset of ``table`` (its manifest's ``identity``).
+    all_rows : bool
+        Evaluate every recording.
+
+    Returns
+    -------
+    rows : ndarray of int
+        Sorted positions in ``table``.
+    which : str
+        A one-line description of the rows, for reports.
+    """
+    trained_on = (metadata.get("dataset") or {}).get("identity")
+    is_test = is_test_row(table)
+    if all_rows:
+        rows, which = np.arange(len(table)), "all recordings (--all-rows; includes training rows)"
+    elif trained_on == identity and metadata.get("split"):
+        split = apply_split(table[is_test].reset_index(drop=True), metadata["split"])
+        rows = np.flatnonzero(is_test)[split.test]
+        which = f"held-out part of the training split: {split.description}"
+    else:
+        rows = np.arange(len(table))
+        which = "all recordings (a dataset the model was not trained on)"
+    rows = rows[is_test[rows]]
+    if len(rows):
+        rows = with_references(table, rows)
+    return rows, which
 
 
 def infer_limit_factor(table: pd.DataFrame) -> float | None:

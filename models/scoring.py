@@ -12,7 +12,9 @@ feature variants) and a recording as channel arrays [m/s^2] at ``fs`` [Hz]:
    lacks one for every variant of a model is an error (``ValueError`` naming the
    channels), not "out of distribution"; a baseline recording lacking one only rules
    out the ``baseline`` variant (a warning says so).
-3. **Shaft speed.** Given (``shaft_hz``), else estimated from all channels with
+3. **Shaft speed.** Given (``shaft_hz``), else read off a ``tachometer`` channel
+   (``features.readers.shaft_hz_from_tachometer``; an unusable one is a warning), else
+   estimated from all channels with
    ``features.estimate_shaft_hz`` (its comb score is ``speed_score``; below 0.5 a
    warning), over the middle ``SPEED_MAX_SAMPLES`` samples of a longer recording;
    ``shaft_source`` says which.
@@ -111,6 +113,24 @@ def estimate_shaft_hz(signals: np.ndarray, fs: float, *, n_pistons: int = 7) -> 
         x = np.ldexp(x, -int(np.frexp(peak)[1]))
     est = estimate(x, fs, n_pistons=n_pistons)
     return float(est.shaft_hz), float(est.score)
+
+
+def tachometer_speed(
+    tachometer: Any, fs: float, pulses_per_rev: int = 1
+) -> tuple[float | None, list[str]]:
+    """Shaft frequency [Hz] read off a tachometer channel, or None and why not.
+
+    ``features.readers.shaft_hz_from_tachometer``; a channel it cannot read (too few
+    pulses, no edges) gives None and a warning, and the speed is then estimated.
+    """
+    if tachometer is None:
+        return None, []
+    from features.readers import shaft_hz_from_tachometer
+
+    try:
+        return shaft_hz_from_tachometer(tachometer, fs, pulses_per_rev), []
+    except ValueError as exc:
+        return None, [f"tachometer channel unusable ({exc}); speed estimated"]
 
 
 def _excerpt(signals: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -264,6 +284,8 @@ def score_recording(
     baseline_fs: float | None = None,
     withhold_when_ood: bool = True,
     name: str = "recording",
+    tachometer: Any = None,
+    pulses_per_rev: int = 1,
 ) -> dict[str, Any]:
     """Wear grade, severity, ``beyond_limit`` and OOD flag of one recording.
 
@@ -286,6 +308,10 @@ def score_recording(
         Report no wear state for a recording flagged out of distribution.
     name : str
         Name of the recording in error messages.
+    tachometer : array_like (N,), optional
+        A tachometer channel at ``fs`` [Hz] (pulses), read when ``shaft_hz`` is None.
+    pulses_per_rev : int
+        Tachometer pulses per revolution [1].
 
     Returns
     -------
@@ -296,8 +322,8 @@ def score_recording(
         recording says ">= limit" and cannot tell how far beyond), ``severity_interval``
         ([lo, hi] [1] from the held-out residuals, hi = inf at the limit, or None),
         ``beyond_limit`` (bool), ``beyond_limit_probability``, ``ood_score`` (max over
-        models), ``ood`` (bool), ``shaft_hz`` [Hz], ``shaft_source`` ("given" or
-        "estimated"), ``speed_score`` (comb score of an estimate, else None),
+        models), ``ood`` (bool), ``shaft_hz`` [Hz], ``shaft_source`` ("given",
+        "tachometer" or "estimated"), ``speed_score`` (comb score of an estimate, else None),
         ``feature_variant``, ``windows``, ``warnings`` (list of str).
 
     Raises
@@ -319,6 +345,10 @@ def score_recording(
         else None
     )
     out = _empty()
+    source = "given"
+    if shaft_hz is None and tachometer is not None:
+        shaft_hz, out["warnings"] = tachometer_speed(tachometer, fs, pulses_per_rev)
+        source = "tachometer"
     if shaft_hz is None:
         shaft_hz, score = estimate_shaft_hz(_excerpt(sig), fs)
         out["shaft_source"], out["speed_score"] = "estimated", score
@@ -330,7 +360,7 @@ def score_recording(
     else:
         if not (math.isfinite(shaft_hz) and shaft_hz > 0):
             raise ValueError(f"{name}: shaft speed must be positive [Hz], got {shaft_hz!r}")
-        out["shaft_source"] = "given"
+        out["shaft_source"] = source
     out["shaft_hz"] = float(shaft_hz)
     ood_scores, variants = [], []
     for bundle in bundles:
@@ -347,8 +377,8 @@ def score_recording(
                 raise ValueError(
                     f"{name}: the {target} model needs channel(s) "
                     f"{', '.join(missing)}, which the recording lacks (it has "
-                    f"{', '.join(sig)}); map columns with --channel POINT_AXIS="
-                    "COLUMN"
+                    f"{', '.join(sig)}); name the signals after the channels (POINT_AXIS, "
+                    "e.g. P1_x)"
                 )
             raise ValueError(
                 f"{name}: the {target} model ({bundle.path}) has only a baseline "
@@ -398,7 +428,7 @@ def score_recording(
                 out["warnings"].append(
                     f"{target} model: features cannot be computed at the estimated shaft speed "
                     f"{shaft_hz:.4g} Hz (comb score {out['speed_score']:.2f}): {exc}; treated "
-                    "as out of distribution (give --rpm if the speed is known)"
+                    "as out of distribution (give shaft_hz= if the speed is known)"
                 )
                 break
             score = _ood_score(ood, feats[rows])
@@ -493,8 +523,13 @@ def score_twin(
     *,
     shaft_hz: float | None = None,
     name: str = "recording",
+    tachometer: Any = None,
+    pulses_per_rev: int = 1,
 ) -> dict[str, Any]:
     """The twin's reading of one recording (``models.twin.Twin.identify``) as result fields.
+
+    The shaft speed: ``shaft_hz`` [Hz], else a ``tachometer`` channel (as in
+    ``score_recording``), else the twin's estimate.
 
     Returns the ``TWIN_KEYS`` plus ``shaft_hz``, ``shaft_source``, ``speed_score`` and
     ``warnings``. ``twin_chi2`` is the total ``chi^2 / dof`` (per channel in
@@ -502,6 +537,11 @@ def score_twin(
     gets a warning and no wear verdict: its wear fields are None.
     """
     sig = _check_signals(signals, fs, name)
+    warnings: list[str] = []
+    tacho = shaft_hz is None and tachometer is not None
+    if tacho:
+        shaft_hz, warnings = tachometer_speed(tachometer, fs, pulses_per_rev)
+        tacho = shaft_hz is not None
     est = twin.identify({"channels": sig, "fs": fs, "shaft_hz": shaft_hz, "name": name})
     out: dict[str, Any] = {
         "wear_factor": est.factor,
@@ -514,9 +554,9 @@ def score_twin(
         "twin_chi2": est.chi2_total,
         "twin_chi2_channels": dict(est.chi2),
         "shaft_hz": est.shaft_hz,
-        "shaft_source": est.shaft_source,
+        "shaft_source": "tachometer" if tacho else est.shaft_source,
         "speed_score": est.speed_score,
-        "warnings": list(est.warnings),
+        "warnings": warnings + list(est.warnings),
     }
     if not est.consistent:
         for k in (

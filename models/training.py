@@ -34,6 +34,7 @@ from .evaluation import (
     is_test_row,
     severity_interval,
     target_values,
+    with_references,
 )
 from .guards import check_trainable
 from .nuisance import PhysicsProjection
@@ -97,15 +98,6 @@ def _summary(report: dict) -> dict:
     if "by_snr" in report:
         out["by_snr"] = report["by_snr"].to_dict(orient="records")
     return out
-
-
-def _with_references(table: pd.DataFrame, rows: np.ndarray) -> np.ndarray:
-    """``rows`` plus the baseline rows of the units they belong to (sorted positions)."""
-    if "role" not in table.columns or "unit_id" not in table.columns:
-        return np.sort(rows)
-    units = set(table["unit_id"].iloc[rows])
-    base = np.flatnonzero(~is_test_row(table) & table["unit_id"].isin(units).to_numpy())
-    return np.union1d(rows, base)
 
 
 def _fit_final(model: Any, Z: np.ndarray, y: np.ndarray, groups: np.ndarray | None) -> None:
@@ -198,7 +190,7 @@ def train_model(
     if kind == "logistic" and target == "grade" and "order" not in kw:
         kw = kw | {"order": grade_order(tests)}
     groups = table["unit_id"].to_numpy()[train] if "unit_id" in table.columns else None
-    part_tr, part_te = _with_references(table, train), _with_references(table, test)
+    part_tr, part_te = with_references(table, train), with_references(table, test)
     shared = None
     models, oods, validation, intervals, rules = {}, {}, {}, {}, {}
     for v in variants:

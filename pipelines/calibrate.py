@@ -10,8 +10,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from features.readers import FORMATS, read_recording, shaft_hz_from_tachometer
-from models.twin import calibrate
-from simulate.parameters import PumpParameters
 
 from .cli import UserError, parser, run
 from .score import _channel_map
@@ -194,6 +192,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise UserError(f"--max-order must be >= 1, got {args.max_order}")
     if args.out.parent and not args.out.parent.exists():
         raise UserError(f"{args.out.parent}: output folder does not exist")
+    from models.twin import calibrate  # after the checks: --help stays fast
+    from simulate.parameters import PumpParameters
+
     channel_map = _channel_map(args.channel)
     params = PumpParameters.from_toml(args.pump) if args.pump is not None else None
     grades = _grades(args.config)

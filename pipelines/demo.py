@@ -30,15 +30,14 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-
-import pandas as pd
-
-from features.readers import write_recording
-from simulate.dataset import load_config
+from typing import TYPE_CHECKING
 
 from . import calibrate, evaluate, generate, score, train
 from ._report import format_limit
 from .cli import parser, run
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 TARGETS = (("grade", "grade"), ("beyond_limit", "limit"), ("severity", "severity"))
 
@@ -88,6 +87,10 @@ def _call(module, args: list) -> str:
 
 def field_recordings(out: Path, seed: int, workers: int) -> pd.DataFrame:
     """Simulate an unseen pump unit (another seed) at every grade: the 'field' files."""
+    import pandas as pd
+
+    from simulate.dataset import load_config
+
     cfg = load_config().with_overrides(seed=seed + 1, recordings_per_grade=2, baseline_recordings=1)
     raw = dict(cfg.raw)
     raw["units"] = dict(raw["units"], count=1)
@@ -128,6 +131,8 @@ def twin_step(out: Path, commissioning: Path, files: list[Path], model_args: lis
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from features.readers import write_recording  # after parsing: --help stays fast
+
     out: Path = args.out
     (out / "models").mkdir(parents=True, exist_ok=True)
     t_all = time.perf_counter()

@@ -8,26 +8,13 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-import pandas as pd
-
-from models import (
-    apply_split,
-    evaluate_model,
-    is_test_row,
-    load_bundle,
-    model_features,
-    row_scores,
-)
-from models.persist import jsonable
-from simulate.support import atomic_write_text
-
-from . import _eval_plots as plots
-from ._data import load_dataset
-from ._figures import save
 from ._report import format_metrics, snr_label
 from .cli import UserError, parser, run
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 EPILOG = """\
 example:
@@ -60,50 +47,35 @@ def build_parser():
     return p
 
 
-def _rows(table: pd.DataFrame, manifest: dict, meta: dict, all_rows: bool) -> tuple:
-    """Positions of the test rows to evaluate (baseline rows never count) and what they are."""
-    trained_on = (meta.get("dataset") or {}).get("identity")
-    is_test = (
-        (table["role"] == "test").to_numpy()
-        if "role" in table.columns
-        else np.ones(len(table), dtype=bool)
-    )
-    if all_rows:
-        rows, which = np.arange(len(table)), "all recordings (--all-rows; includes training rows)"
-    elif trained_on == manifest["identity"] and meta.get("split"):
-        split = apply_split(table[is_test].reset_index(drop=True), meta["split"])
-        rows = np.flatnonzero(is_test)[split.test]
-        which = f"held-out part of the training split: {split.description}"
-    else:
-        rows = np.arange(len(table))
-        which = "all recordings (a dataset the model was not trained on)"
-    rows = rows[is_test[rows]]
-    # The baseline rows of the evaluated units go along: the baseline variant references
-    # every recording to one of them (they are never counted as test rows).
-    if "role" in table.columns and len(rows):
-        units = set(table["unit_id"].iloc[rows])
-        base = np.flatnonzero(~is_test & table["unit_id"].isin(units).to_numpy())
-        rows = np.union1d(rows, base)
-    return rows, which
-
-
 def _ood_rate(model, ood, table: pd.DataFrame) -> float | None:
     """Fraction of the test recordings the variant's detector flags (None without one)."""
     if ood is None:
         return None
+    import numpy as np
+
+    from models import is_test_row, model_features, row_scores
+
     scores = row_scores(ood, model_features(model, table))[is_test_row(table)]
     return float(np.mean(scores > 1.0))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    # After parsing: --help stays fast.
+    from models import evaluate_model, is_test_row, load_bundle
+    from models.evaluation import evaluation_rows
+    from models.persist import jsonable
+    from simulate.support import atomic_write_text
+
+    from ._data import load_dataset
+
     bundle = load_bundle(args.model)
     meta = bundle.metadata
     target = meta.get("target")
     if target not in ("grade", "beyond_limit", "severity"):
         raise UserError(f"{args.model}: metadata does not say which target the model predicts")
     table, manifest = load_dataset(args.data)
-    rows, which = _rows(table, manifest, meta, args.all_rows)
+    rows, which = evaluation_rows(table, meta, manifest["identity"], all_rows=args.all_rows)
     if not is_test_row(table.iloc[rows]).any():
         raise UserError(f"{args.data}: no recordings to evaluate ({which})")
     sub = table.iloc[rows].reset_index(drop=True)
@@ -160,6 +132,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
+    import numpy as np
+
+    from . import _eval_plots as plots
+    from ._figures import save
+
     names = []
 
     def put(fig, name):

@@ -8,8 +8,6 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from simulate.dataset import generate, load_config
-
 from ._report import format_limit
 from .cli import UserError, parser, run
 
@@ -91,6 +89,8 @@ def _apply_twin(cfg, path: Path):
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from simulate.dataset import generate, load_config  # after parsing: --help stays fast
+
     if args.recordings_per_grade is not None and args.recordings_per_grade < 1:
         raise UserError(f"--recordings-per-grade must be >= 1, got {args.recordings_per_grade}")
     if args.seed is not None and args.seed < 0:

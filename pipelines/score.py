@@ -12,20 +12,8 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from features.readers import (
-    FORMATS,
-    MAX_BYTES,
-    MAX_SAMPLES,
-    read_recording,
-    read_recordings,
-    shaft_hz_from_tachometer,
-)
-from models import load_bundle, score_recording
-from models.guards import check_bundles
-from models.persist import jsonable
-from models.scoring import score_twin
+from features.readers import FORMATS, MAX_BYTES, MAX_SAMPLES, read_recording, read_recordings
 from simulate.schema import is_channel_name
-from simulate.support import atomic_write_text
 
 from .cli import UserError, parser, run
 
@@ -197,21 +185,25 @@ def _read(path: Path, args, channel_map):
     )
 
 
-def _score_twin_into(res: dict[str, Any], twin, rec, shaft_hz, source, has_models: bool) -> None:
+def _score_twin_into(res: dict[str, Any], twin, rec, shaft_hz, args, has_models: bool) -> None:
     """Add the twin's fields to a result (and, without models, its grade and severity)."""
+    from models.scoring import score_twin
+
     tw = score_twin(
         twin,
         rec.channels,
         rec.fs,
         shaft_hz=shaft_hz,
         name=_label(rec.source, rec.metadata.get("recording_id")),
+        tachometer=None if has_models else rec.tachometer,
+        pulses_per_rev=args.pulses_per_rev,
     )
     for k in TWIN_KEYS:
         res[k] = tw[k]
     res["warnings"] = list(res.get("warnings") or []) + tw["warnings"]
     if not has_models:
         res["shaft_hz"], res["speed_score"] = tw["shaft_hz"], tw["speed_score"]
-        res["shaft_source"] = source or tw["shaft_source"]
+        res["shaft_source"] = tw["shaft_source"]
         res["feature_variant"] = "twin"
         if tw["twin_consistent"]:
             res["grade"], res["grade_probability"] = tw["twin_grade"], tw["twin_grade_probability"]
@@ -223,21 +215,24 @@ def _score_twin_into(res: dict[str, Any], twin, rec, shaft_hz, source, has_model
         res["ood"] = not tw["twin_consistent"]
 
 
+#: Library argument names in error messages, and the flags that set them here.
+_FLAGS = (
+    ("give shaft_hz= if", "give --rpm if"),
+    (
+        "name the signals after the channels (POINT_AXIS, e.g. P1_x)",
+        "map columns with --channel POINT_AXIS=COLUMN",
+    ),
+)
+
+
 def _score_one(rec, bundles, args, baseline, twin=None) -> dict[str, Any]:
+    from models import score_recording
+
     path = rec.source
-    shaft_hz, source = None, None
-    warnings: list[str] = list(rec.warnings)
-    if args.rpm is not None:
-        shaft_hz, source = args.rpm / 60.0, "given"
-    elif rec.tachometer is not None:
-        try:
-            shaft_hz = shaft_hz_from_tachometer(rec.tachometer, rec.fs, args.pulses_per_rev)
-            source = "tachometer"
-        except ValueError as exc:
-            warnings.append(f"tachometer channel unusable ({exc}); speed estimated")
+    shaft_hz = None if args.rpm is None else args.rpm / 60.0
     if not bundles:  # the twin alone
-        res: dict[str, Any] = {k: None for k in KEYS} | {"warnings": warnings}
-        _score_twin_into(res, twin, rec, shaft_hz, source, False)
+        res: dict[str, Any] = {k: None for k in KEYS} | {"warnings": list(rec.warnings)}
+        _score_twin_into(res, twin, rec, shaft_hz, args, False)
         return res
     res = score_recording(
         bundles,
@@ -247,13 +242,21 @@ def _score_one(rec, bundles, args, baseline, twin=None) -> dict[str, Any]:
         baseline=None if baseline is None else baseline.channels,
         baseline_fs=None if baseline is None else baseline.fs,
         name=_label(path, rec.metadata.get("recording_id")),
+        tachometer=rec.tachometer,
+        pulses_per_rev=args.pulses_per_rev,
     )
-    if source is not None:
-        res["shaft_source"] = source
-    res["warnings"] = warnings + list(res.get("warnings") or [])
-    if twin is not None:
-        _score_twin_into(res, twin, rec, shaft_hz, source, True)
+    res["warnings"] = list(rec.warnings) + [_flags(w) for w in res.get("warnings") or []]
+    if twin is not None:  # the speed the models used, unless they estimated it themselves
+        known = res["shaft_source"] in ("given", "tachometer")
+        _score_twin_into(res, twin, rec, res["shaft_hz"] if known else None, args, True)
     return res
+
+
+def _flags(text: str) -> str:
+    """A library message with its argument names replaced by this command's flags."""
+    for lib, flag in _FLAGS:
+        text = text.replace(lib, flag)
+    return text
 
 
 def _label(path: Any, recording_id: Any) -> str:
@@ -270,7 +273,8 @@ def _error(path: Path, recording_id: Any, exc: BaseException) -> dict[str, Any]:
             "recording, or lower --max-samples to refuse such files up front"
         )
     elif isinstance(exc, ValueError):  # RecordingError and bad-signal errors name the file
-        msg = str(exc) if str(path) in str(exc) else f"{where}: {exc}"
+        text = _flags(str(exc))
+        msg = text if str(path) in text else f"{where}: {text}"
     else:  # a bug of ours: still one line, and the other recordings are scored
         msg = f"{where}: unexpected {type(exc).__name__}: {exc} (please report this)"
     msg = " ".join(msg.split())
@@ -431,6 +435,8 @@ def _twin_table(results: list[dict]) -> str:
 
 
 def _csv(results: list[dict], twin: bool = False) -> str:
+    from models.persist import jsonable
+
     keys = KEYS + (TWIN_KEYS if twin else ())
     buf = io.StringIO()
     w = csv.writer(buf)
@@ -487,6 +493,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise UserError(f"{name} must be >= 1, got {value}")
     if not args.model and args.twin is None:
         raise UserError("give at least one --model or a --twin")
+    # After parsing and the checks: --help stays fast, and torch is not imported here.
+    from models import load_bundle
+    from models.guards import check_bundles
+    from models.persist import jsonable
+    from simulate.support import atomic_write_text
+
     channel_map = _channel_map(args.channel)
     bundles = [load_bundle(m) for m in args.model]
     if bundles:

@@ -7,9 +7,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from models import CLASSIFIER_KINDS, TARGETS, VARIANTS, operating_range_split, train_model
+from models.kinds import CLASSIFIER_KINDS, TARGETS, VARIANTS
 
-from ._data import load_dataset
 from ._report import format_metrics
 from .cli import UserError, parser, run
 
@@ -109,6 +108,10 @@ def build_parser():
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from models import operating_range_split, train_model  # after parsing: --help stays fast
+
+    from ._data import load_dataset
+
     if args.target == "severity" and args.model == "logistic":
         raise UserError("--model logistic is a classifier; use forest, gbm or cnn for severity")
     if not 0.0 < args.test_size < 1.0:

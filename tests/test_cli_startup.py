@@ -1,0 +1,64 @@
+"""A fast start: the models package and the command lines' --help do not import torch.
+
+Torch takes seconds to import; it is loaded only when a CNN is built, trained, loaded
+or run. Checked in a fresh interpreter (``sys.modules`` after the import), never by
+timing (``python -m benchmarks.startup`` times it).
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+COMMANDS = ("score", "evaluate", "train", "demo", "calibrate", "generate")
+
+
+def _loaded_after(code: str) -> dict:
+    """``{name: bool}`` for the heavy modules after running ``code`` in a fresh interpreter."""
+    probe = (
+        "import sys, json, contextlib, io\n"
+        f"{code}\n"
+        "print(json.dumps({m: m in sys.modules for m in ('torch', 'sklearn', 'matplotlib')}))"
+    )
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.run(
+        [sys.executable, "-c", probe], cwd=ROOT, env=env, capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_importing_models_loads_neither_torch_nor_scikit_learn():
+    loaded = _loaded_after("import models")
+    assert not loaded["torch"] and not loaded["sklearn"], loaded
+
+
+def test_a_model_name_is_imported_from_its_module_on_first_use():
+    loaded = _loaded_after("import models\nmodels.make_classifier")
+    assert loaded["sklearn"] and not loaded["torch"], loaded
+
+
+def test_building_a_cnn_imports_torch():  # the probe can see torch when it is there
+    loaded = _loaded_after("import models\nmodels.CNNClassifier(max_epochs=1).fit")
+    assert not loaded["torch"], loaded  # constructing it is not enough ...
+    code = (
+        "import numpy as np\nimport models\n"
+        "x = np.random.default_rng(0).normal(size=(8, 1, 16))\n"
+        "models.CNNClassifier(max_epochs=1, filters=(2,)).fit(x, [0, 1] * 4)"
+    )
+    assert _loaded_after(code)["torch"]  # ... fitting it is
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_of_each_command_imports_no_torch(command):
+    code = (
+        f"from pipelines import {command} as m\n"
+        "with contextlib.suppress(SystemExit), contextlib.redirect_stdout(io.StringIO()):\n"
+        "    m.main(['--help'])"
+    )
+    loaded = _loaded_after(code)
+    assert not loaded["torch"] and not loaded["matplotlib"], loaded
