@@ -333,9 +333,23 @@ def _resolve(name: str) -> Any:
 
 #: A dotted type name as skops writes it: identifiers joined by dots.
 _TYPE_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)+$")
-#: Our own packages, imported (their fixed top level, never a name from a file) before the
-#: check so that their classes are loaded; every other module must be loaded already.
-_FIRST_PARTY = ("features", "models")
+#: Our own modules, imported (fixed names, never a name from a file) before the check so
+#: that their classes are loaded; every other module must be loaded already. ``models``
+#: imports its names on first use, so its modules are named one by one: those that
+#: ``import models`` loaded when it imported everything.
+_FIRST_PARTY = (
+    "features",
+    "models.cnn",
+    "models.estimators",
+    "models.evaluation",
+    "models.limit",
+    "models.linear",
+    "models.nuisance",
+    "models.ood",
+    "models.scoring",
+    "models.splits",
+    "models.training",
+)
 
 
 def _allowed_type_name(name: Any) -> bool:

@@ -23,6 +23,7 @@ commands a user runs (``pipelines.generate``, ``train``, ``evaluate``, ``score``
 from __future__ import annotations
 
 import contextlib
+import importlib
 import io
 import json
 import math
@@ -32,7 +33,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from . import calibrate, evaluate, generate, score, train
 from ._report import format_limit
 from .cli import parser, run
 
@@ -73,8 +73,10 @@ def _step(title: str) -> float:
     return time.perf_counter()
 
 
-def _call(module, args: list) -> str:
-    """Run a command's main() in-process, show and return its stdout; stop on failure."""
+def _call(command: str, args: list) -> str:
+    """Run ``pipelines.<command>``'s main() in-process, show and return its stdout; stop on
+    failure (the command is imported here, so that ``--help`` imports none of them)."""
+    module = importlib.import_module(f"pipelines.{command}")
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         code = run(module.main, [str(a) for a in args], prog=module.__name__)
@@ -99,7 +101,7 @@ def field_recordings(out: Path, seed: int, workers: int) -> pd.DataFrame:
     toml = out / "field.toml"
     toml.write_text(type(cfg)(raw=raw, source=str(toml)).to_toml())
     _call(
-        generate,
+        "generate",
         [
             "--config",
             toml,
@@ -125,8 +127,8 @@ def twin_step(out: Path, commissioning: Path, files: list[Path], model_args: lis
         "(pipelines.calibrate) and score with it (pipelines.score --twin)"
     )
     twin = out / "models" / "twin.zip"
-    _call(calibrate, ["--baseline", commissioning, "--out", twin])
-    _call(score, model_args + ["--twin", twin, "--out", out / "scores_twin.txt", *files])
+    _call("calibrate", ["--baseline", commissioning, "--out", twin])
+    _call("score", model_args + ["--twin", twin, "--out", out / "scores_twin.txt", *files])
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -140,7 +142,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     t = _step("1/5 generate a small dataset (pipelines.generate)")
     data = out / "data"
     _call(
-        generate,
+        "generate",
         [
             "--out",
             data,
@@ -163,11 +165,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         kind = "forest" if target == "severity" and args.model == "logistic" else args.model
         t = _step(f"2/5 train {kind} for {target} (pipelines.train)")
         models[name] = out / "models" / f"{name}.zip"
-        _call(train, ["--data", data, "--model", kind, "--target", target, "--out", models[name]])
+        _call("train", ["--data", data, "--model", kind, "--target", target, "--out", models[name]])
 
     for target, name in TARGETS:
         _step(f"3/5 evaluate the {target} model on the held-out units (pipelines.evaluate)")
-        _call(evaluate, ["--model", models[name], "--data", data, "--out", out / "reports" / name])
+        _call(
+            "evaluate", ["--model", models[name], "--data", data, "--out", out / "reports" / name]
+        )
 
     _step("4/5 simulate an unseen pump unit and write its recordings as CSV and WAV")
     rec_dir = out / "recordings"
@@ -198,13 +202,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     model_args = [a for m in models.values() for a in ("--model", m)]
     _step("5/5 score them (pipelines.score), without a baseline: scale-free features")
-    _call(score, model_args + ["--out", out / "scores.txt", *files])
+    _call("score", model_args + ["--out", out / "scores.txt", *files])
     _step("5/5 score them with the commissioning recording of the same pump as baseline")
     _call(
-        score, model_args + ["--baseline", baseline, "--out", out / "scores_baseline.txt", *files]
+        "score", model_args + ["--baseline", baseline, "--out", out / "scores_baseline.txt", *files]
     )
     _call(
-        score,
+        "score",
         model_args
         + ["--baseline", baseline, "--json", "--out", out / "scores_baseline.json", *files[:1]],
     )

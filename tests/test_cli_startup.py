@@ -62,3 +62,14 @@ def test_help_of_each_command_imports_no_torch(command):
     )
     loaded = _loaded_after(code)
     assert not loaded["torch"] and not loaded["matplotlib"], loaded
+
+
+def test_loading_a_model_in_a_fresh_interpreter_knows_our_classes():
+    # models imports lazily; the safe loader must still see the classes a payload names
+    # (and only through modules it imports itself, by fixed names).
+    code = (
+        "from models.persist import _check_types\n"
+        "_check_types(['models.nuisance.PhysicsProjection', 'models.linear.GroupedLogisticCV',"
+        " 'models.ood.OODDetector', 'features.extractor.FeatureExtractor'], 'payload')"
+    )
+    assert not _loaded_after(code)["torch"]
