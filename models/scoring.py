@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -52,25 +53,77 @@ from .guards import check_bundles
 from .ood import model_features, row_scores
 from .persist import ModelBundle
 
-#: Keys of the dict ``score_recording`` returns.
-RESULT_KEYS: tuple[str, ...] = (
-    "grade",
-    "grade_probability",
-    "probabilities",
-    "severity",
-    "severity_at_limit",
-    "severity_interval",
-    "beyond_limit",
-    "beyond_limit_probability",
-    "ood_score",
-    "ood",
-    "shaft_hz",
-    "shaft_source",
-    "speed_score",
-    "feature_variant",
-    "windows",
-    "warnings",
-)
+
+@dataclass(frozen=True)
+class ScoreResult:
+    """The reading of one recording (``score_recording``); ``to_dict()`` for JSON.
+
+    Attributes
+    ----------
+    grade : str or None
+        The most probable wear grade (None: no grade model, or withheld).
+    grade_probability : float or None
+        Its probability [1].
+    probabilities : dict of str to float, or None
+        Every grade's probability [1].
+    severity : float or None
+        Wear factor [1]; None at the limit factor (``severity_at_limit``).
+    severity_at_limit : bool or None
+        The prediction is at the limit factor: the recording reads ``>= limit``.
+    severity_interval : tuple (lo, hi) or None
+        The 90 % interval of the factor [1] from the held-out residuals (hi = inf at
+        the limit).
+    beyond_limit : bool or None
+        Whether the wear is beyond the limit trajectory.
+    beyond_limit_probability : float or None
+        Its probability [1].
+    ood_score : float or None
+        The out-of-distribution score (max over models; > 1: out) [1].
+    ood : bool
+        Flagged out of distribution.
+    shaft_hz : float
+        Shaft frequency [Hz].
+    shaft_source : str
+        ``"given"``, ``"tachometer"`` or ``"estimated"``.
+    speed_score : float or None
+        Comb score of an estimated speed [1].
+    feature_variant : str or None
+        The feature variant(s) used.
+    windows : int or None
+        Windows the recording was cut into.
+    warnings : tuple of str
+        What the reader should know, each once.
+    """
+
+    grade: str | None = None
+    grade_probability: float | None = None
+    probabilities: dict[str, float] | None = None
+    severity: float | None = None
+    severity_at_limit: bool | None = None
+    severity_interval: tuple[float, float] | None = None
+    beyond_limit: bool | None = None
+    beyond_limit_probability: float | None = None
+    ood_score: float | None = None
+    ood: bool = False
+    shaft_hz: float | None = None
+    shaft_source: str | None = None
+    speed_score: float | None = None
+    feature_variant: str | None = None
+    windows: int | None = None
+    warnings: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        """The result as a dict of ``RESULT_KEYS`` (lists for the interval and warnings)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["probabilities"] = None if self.probabilities is None else dict(self.probabilities)
+        interval = self.severity_interval
+        out["severity_interval"] = None if interval is None else list(interval)
+        out["warnings"] = list(self.warnings)
+        return out
+
+
+#: Fields of ``ScoreResult`` (the keys of its ``to_dict()``), in order.
+RESULT_KEYS: tuple[str, ...] = tuple(f.name for f in fields(ScoreResult))
 #: Comb score of an estimated shaft speed below which a warning is given [1].
 SPEED_SCORE_WARNING = 0.5
 #: Samples per channel the shaft speed is estimated from at most: the middle of a longer
@@ -286,7 +339,7 @@ def score_recording(
     name: str = "recording",
     tachometer: Any = None,
     pulses_per_rev: int = 1,
-) -> dict[str, Any]:
+) -> ScoreResult:
     """Wear grade, severity, ``beyond_limit`` and OOD flag of one recording.
 
     Parameters
@@ -315,8 +368,9 @@ def score_recording(
 
     Returns
     -------
-    dict
-        Keys ``RESULT_KEYS``: ``grade`` (str or None), ``grade_probability``,
+    ScoreResult
+        Fields ``RESULT_KEYS`` (``to_dict()`` for JSON): ``grade`` (str or None),
+        ``grade_probability``,
         ``probabilities`` (label -> probability), ``severity`` (wear factor [1]; None
         when the prediction is at the limit factor: then ``severity_at_limit`` is True, the
         recording says ">= limit" and cannot tell how far beyond), ``severity_interval``
@@ -324,7 +378,7 @@ def score_recording(
         ``beyond_limit`` (bool), ``beyond_limit_probability``, ``ood_score`` (max over
         models), ``ood`` (bool), ``shaft_hz`` [Hz], ``shaft_source`` ("given",
         "tachometer" or "estimated"), ``speed_score`` (comb score of an estimate, else None),
-        ``feature_variant``, ``windows``, ``warnings`` (list of str).
+        ``feature_variant``, ``windows``, ``warnings`` (tuple of str).
 
     Raises
     ------
@@ -466,7 +520,14 @@ def score_recording(
     out["feature_variant"] = (
         variants[0] if len(set(variants)) == 1 else (",".join(dict.fromkeys(variants)) or None)
     )
-    return out
+    interval = out["severity_interval"]
+    return ScoreResult(
+        **out
+        | {
+            "warnings": tuple(out["warnings"]),
+            "severity_interval": None if interval is None else tuple(interval),
+        }
+    )
 
 
 def _predict_into(

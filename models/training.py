@@ -14,6 +14,7 @@ by the variants.
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -27,6 +28,7 @@ from sklearn.pipeline import Pipeline
 
 from .estimators import VARIANTS, extractor_params, make_model
 from .evaluation import (
+    Evaluation,
     evaluate_model,
     evaluate_predictions,
     grade_order,
@@ -92,12 +94,10 @@ def _duration(table: pd.DataFrame) -> float:
     return float(n / pd.to_numeric(table["fs"]).median())
 
 
-def _summary(report: dict) -> dict:
-    keep = ("target", "task", "n", "n_baseline", "overall", "labels", "ece")
-    out = {k: report[k] for k in keep if k in report}
-    if "by_snr" in report:
-        out["by_snr"] = report["by_snr"].to_dict(orient="records")
-    return out
+def _summary(report: Evaluation) -> dict:
+    data = report.to_dict()
+    keep = ("target", "task", "n", "n_baseline", "overall", "labels", "ece", "by_snr")
+    return {k: data[k] for k in keep if k in data}
 
 
 def _fit_final(model: Any, Z: np.ndarray, y: np.ndarray, groups: np.ndarray | None) -> None:
@@ -215,7 +215,7 @@ def train_model(
             _fit_final(est[-1], Z, y[train], groups)
             oods[v] = OODDetector(quantile=ood_quantile, random_state=seed).fit(Z, groups=groups)
             rep = _validate(est[-1], Z_test, table.iloc[test], target, limit)
-            rep["n_baseline"] = int(part_te.size - test.size)
+            rep = dataclasses.replace(rep, n_baseline=int(part_te.size - test.size))
         elif isinstance(est, Pipeline):
             F = est[0].fit(table.iloc[part_tr]).transform(table.iloc[part_tr])
             keep = is_test_row(table.iloc[part_tr])
@@ -232,12 +232,10 @@ def train_model(
         models[v] = est
         validation[v] = _summary(rep)
         if target == "severity":
-            below = rep["y_true"] < (np.log(limit) if limit is not None else np.inf)
+            below = rep.y_true < (np.log(limit) if limit is not None else np.inf)
             rows = below if below.any() else np.ones_like(below)
             intervals[v] = list(
-                severity_interval(
-                    rep["y_true"][rows], rep["y_pred"][rows], coverage=SEVERITY_COVERAGE
-                )
+                severity_interval(rep.y_true[rows], rep.y_pred[rows], coverage=SEVERITY_COVERAGE)
             )
     first = models[variants[0]]
     units = table["unit_id"] if "unit_id" in table.columns else None
@@ -355,7 +353,7 @@ def fit_feature_stage(
 
 def _validate(
     final: Any, Z: np.ndarray, rows: pd.DataFrame, target: str, limit: float | None
-) -> dict:
+) -> Evaluation:
     """Metrics of a fitted final estimator on held-out rows from their model inputs ``Z``."""
     if target == "severity":
         return evaluate_predictions(rows, target, final.predict(Z), limit_factor=limit)

@@ -108,12 +108,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "seconds": time.perf_counter() - t0,
         "figures": figures,
         "variants": {
-            v: {k: r.get(k) for k in ("n", "overall", "labels", "ece")}
-            | {
-                "by_snr": r["by_snr"].to_dict(orient="records") if "by_snr" in r else None,
-                "ood_rate": ood_rates[v],
-            }
-            for v, r in reports.items()
+            v: {k: d.get(k) for k in ("n", "overall", "labels", "ece", "by_snr")}
+            | {"ood_rate": ood_rates[v]}
+            for v, d in ((v, r.to_dict()) for v, r in reports.items())
         },
     }
     atomic_write_text(args.out / "metrics.json", json.dumps(jsonable(summary), indent=1))
@@ -126,7 +123,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for v, r in reports.items():
             rate = ood_rates[v]
             extra = "" if rate is None else f"  flagged OOD {rate:.1%}"
-            print(f"  [{v}] {format_metrics(target, r)}{extra}")
+            print(f"  [{v}] {format_metrics(target, r.to_dict())}{extra}")
         print(f"wrote {args.out / 'report.md'}, metrics.json and {len(figures)} figures")
     return 0
 
@@ -143,7 +140,7 @@ def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
         save(fig, out / name)
         names.append(name)
 
-    by_snr = {v: r.get("by_snr") for v, r in reports.items()}
+    by_snr = {v: r.by_snr for v, r in reports.items()}
     if target == "severity":
         put(
             plots.detectability(
@@ -157,15 +154,15 @@ def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
         lim = (meta.get("dataset") or {}).get("limit_factor")
         put(
             plots.severity_scatter(
-                {v: (r["y_true"], r["y_pred"]) for v, r in reports.items()},
+                {v: (r.y_true, r.y_pred) for v, r in reports.items()},
                 "Severity: predicted vs true wear factor",
                 lim,
             ),
             "severity.png",
         )
         return names
-    labels = next(iter(reports.values()))["labels"]
-    cms = {v: np.asarray(r["overall"]["confusion_matrix"]) for v, r in reports.items()}
+    labels = next(iter(reports.values())).labels
+    cms = {v: np.asarray(r.overall["confusion_matrix"]) for v, r in reports.items()}
     put(plots.confusion(cms, labels, f"Confusion matrix: {target}"), "confusion.png")
     if target == "beyond_limit":
         put(
@@ -180,7 +177,7 @@ def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
         )
     else:
         # "chance" is the accuracy of always answering the most frequent class
-        counts = next(iter(reports.values()))["overall"]["confusion_matrix"]
+        counts = next(iter(reports.values())).overall["confusion_matrix"]
         totals = [sum(row) for row in counts]
         chance = max(totals) / max(sum(totals), 1)
         put(
@@ -193,11 +190,11 @@ def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
             ),
             "detectability.png",
         )
-    curves = {v: r.get("reliability") for v, r in reports.items() if r.get("proba") is not None}
+    curves = {v: r.reliability for v, r in reports.items() if r.proba is not None}
     if curves:
         put(plots.reliability(curves, f"Reliability: {target}"), "reliability.png")
     if target == "beyond_limit":
-        rocs = {v: (r.get("roc"), r["overall"].get("roc_auc")) for v, r in reports.items()}
+        rocs = {v: (r.roc, r.overall.get("roc_auc")) for v, r in reports.items()}
         if any(df is not None for df, _ in rocs.values()):
             put(plots.roc(rocs, "Limit-trajectory detector (beyond_limit): ROC"), "roc.png")
     return names
@@ -255,7 +252,7 @@ def _markdown(summary: dict, reports: dict) -> str:
             "|---|---|---|---|---|---|---|---|",
         ]
         for v, r in reports.items():
-            o = r["overall"]
+            o = r.overall
             b = o.get("below_limit") or o
             rate = summary["variants"][v]["ood_rate"]
             lines.append(
@@ -271,17 +268,17 @@ def _markdown(summary: dict, reports: dict) -> str:
             "|---|---|---|---|---|---|---|",
         ]
         for v, r in reports.items():
-            o = r["overall"]
+            o = r.overall
             rate = summary["variants"][v]["ood_rate"]
             lines.append(
                 f"| {v} | {o['n']} | {_cell(o.get('accuracy'))} | "
                 f"{_cell(o.get('macro_f1'))} | {_cell(o.get('roc_auc'))} | "
-                f"{_cell(r.get('ece'))} | {_cell(rate, '.1%')} |"
+                f"{_cell(r.ece)} | {_cell(rate, '.1%')} |"
             )
     lines += ["", "## Against SNR (detectability)", ""]
     metric = "mae_log" if target == "severity" else "accuracy"
     for v, r in reports.items():
-        df = r.get("by_snr")
+        df = r.by_snr
         if df is None:
             continue
         cells = ", ".join(
@@ -292,14 +289,14 @@ def _markdown(summary: dict, reports: dict) -> str:
     if target != "severity":
         lines += ["", "## Confusion matrices (rows true, columns predicted)", ""]
         for v, r in reports.items():
-            labels = [str(x) for x in r["labels"]]
+            labels = [str(x) for x in r.labels]
             lines += [
                 f"**{v}**",
                 "",
                 "| true \\ predicted | " + " | ".join(labels) + " |",
                 "|---" * (len(labels) + 1) + "|",
             ]
-            for lab, row in zip(labels, r["overall"]["confusion_matrix"], strict=True):
+            for lab, row in zip(labels, r.overall["confusion_matrix"], strict=True):
                 lines.append(f"| {lab} | " + " | ".join(str(c) for c in row) + " |")
             lines.append("")
     lines += ["## Figures", ""] + [f"![{f}]({f})" for f in summary["figures"]]

@@ -244,7 +244,7 @@ def _score_one(rec, bundles, args, baseline, twin=None) -> dict[str, Any]:
         name=_label(path, rec.metadata.get("recording_id")),
         tachometer=rec.tachometer,
         pulses_per_rev=args.pulses_per_rev,
-    )
+    ).to_dict()
     res["warnings"] = list(rec.warnings) + [_flags(w) for w in res.get("warnings") or []]
     if twin is not None:  # the speed the models used, unless they estimated it themselves
         known = res["shaft_source"] in ("given", "tachometer")

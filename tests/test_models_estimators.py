@@ -107,10 +107,10 @@ def test_train_model_holds_out_units_and_validates_each_variant(table):
     for v, est in tm.models.items():
         # The stored validation is that of the held-out unit ...
         rep = evaluate_model(est, table.iloc[test], "grade")
-        assert tm.validation[v]["overall"] == rep["overall"]
+        assert tm.validation[v]["overall"] == rep.overall
         # ... and the wear grades of a new unit are recognised (16 recordings of 4 grades,
         # chance 0.25; the measured accuracy is 0.94 to 1 for every variant).
-        assert rep["overall"]["accuracy"] >= 0.8
+        assert rep.overall["accuracy"] >= 0.8
 
 
 def test_severity_regressors_predict_the_log_factor(table):

@@ -210,9 +210,9 @@ class _Oracle:
 def test_evaluate_model_collects_every_metric():
     t = _table(units=1, ops=1)
     rep = evaluate_model(_Oracle(), t, "beyond_limit")
-    assert rep["labels"] == [False, True]
-    assert rep["overall"]["accuracy"] == pytest.approx(7 / 8)
-    assert rep["overall"]["roc_auc"] == 1.0  # the scores still rank every positive first
-    assert rep["by_snr"]["n"].tolist() == [4, 4]
-    assert rep["roc"] is not None and rep["reliability"]["count"].sum() == 8
-    assert rep["ece"] == pytest.approx(expected_calibration_error(rep["reliability"]))
+    assert rep.labels == [False, True]
+    assert rep.overall["accuracy"] == pytest.approx(7 / 8)
+    assert rep.overall["roc_auc"] == 1.0  # the scores still rank every positive first
+    assert rep.by_snr["n"].tolist() == [4, 4]
+    assert rep.roc is not None and rep.reliability["count"].sum() == 8
+    assert rep.ece == pytest.approx(expected_calibration_error(rep.reliability))

@@ -74,13 +74,13 @@ def test_a_held_out_unit_is_graded_over_its_windows(bundles):
     b, unit = bundles
     for factor, grade in ((1.0, "healthy"), (64.0, "beyond")):
         r = score_recording(b["grade"], _recording(unit, factor, 0.6), FS, shaft_hz=HZ)
-        assert r["windows"] == 3  # 0.6 s in windows of the training duration 0.2 s
-        assert r["feature_variant"] == "scale_free" and not r["ood"]
-        assert "no baseline recording: scale-free features only" in r["warnings"]
-        assert r["grade"] == grade
-        assert r["grade_probability"] == max(r["probabilities"].values())
-        assert sum(r["probabilities"].values()) == pytest.approx(1.0, abs=1e-12)
-        assert 0 < r["ood_score"] <= 1 and r["shaft_source"] == "given"
+        assert r.windows == 3  # 0.6 s in windows of the training duration 0.2 s
+        assert r.feature_variant == "scale_free" and not r.ood
+        assert "no baseline recording: scale-free features only" in r.warnings
+        assert r.grade == grade
+        assert r.grade_probability == max(r.probabilities.values())
+        assert sum(r.probabilities.values()) == pytest.approx(1.0, abs=1e-12)
+        assert 0 < r.ood_score <= 1 and r.shaft_source == "given"
 
 
 def test_probabilities_are_averaged_over_the_windows(bundles):
@@ -101,7 +101,7 @@ def test_probabilities_are_averaged_over_the_windows(bundles):
         {"fs": FS, "omega": OMEGA, **{c: [win(healthy[c]), win(worn[c])] for c in CHANNELS}}
     )
     expected = model.predict_proba(rows).mean(axis=0)
-    got = [r["probabilities"][str(c)] for c in model.classes_]
+    got = [r.probabilities[str(c)] for c in model.classes_]
     np.testing.assert_allclose(got, expected, rtol=1e-12)
 
 
@@ -114,21 +114,21 @@ def test_a_baseline_recording_selects_the_baseline_variant(bundles):
         shaft_hz=HZ,
         baseline=_recording(unit, 1.0, 0.4),
     )
-    assert r["feature_variant"] == "baseline" and r["grade"] == "beyond" and not r["ood"]
-    assert not any("scale-free" in w for w in r["warnings"])
+    assert r.feature_variant == "baseline" and r.grade == "beyond" and not r.ood
+    assert not any("scale-free" in w for w in r.warnings)
 
 
 def test_several_models_fill_every_field(bundles):
     b, unit = bundles
     r = score_recording(list(b.values()), _recording(unit, 64.0, 0.6), FS, shaft_hz=HZ)
-    assert r["grade"] == "beyond"
+    assert r.grade == "beyond"
     # The detector is a CNN trained for 20 epochs on 32 recordings: only its form is tested.
-    p = r["beyond_limit_probability"]
-    assert 0 <= p <= 1 and r["beyond_limit"] is bool(p >= 0.5)
+    p = r.beyond_limit_probability
+    assert 0 <= p <= 1 and r.beyond_limit is bool(p >= 0.5)
     # Severity is the wear factor (exp of the predicted log); truth 64, tiny-data model.
-    assert 16 < r["severity"] < 256
+    assert 16 < r.severity < 256
     band = b["severity"].metadata["severity_interval_log"]["scale_free"]
-    np.testing.assert_allclose(r["severity_interval"], r["severity"] * np.exp(band))
+    np.testing.assert_allclose(r.severity_interval, r.severity * np.exp(band))
 
 
 def test_missing_channels_are_an_error_for_the_recording(bundles):
@@ -146,8 +146,8 @@ def test_a_baseline_without_a_channel_falls_back_to_scale_free(bundles):
     base = _recording(unit, 1.0, 0.4)
     del base["P7_z"]
     r = score_recording(b["grade"], _recording(unit, 64.0, 0.4), FS, shaft_hz=HZ, baseline=base)
-    assert r["feature_variant"] == "scale_free" and r["grade"] is not None
-    assert any("baseline recording lacks channel(s) P7_z" in w for w in r["warnings"])
+    assert r.feature_variant == "scale_free" and r.grade is not None
+    assert any("baseline recording lacks channel(s) P7_z" in w for w in r.warnings)
 
 
 def test_a_recording_of_another_machine_is_flagged_not_graded(bundles):
@@ -155,18 +155,49 @@ def test_a_recording_of_another_machine_is_flagged_not_graded(bundles):
     rng = np.random.default_rng(0)
     noise = {c: 0.5 * rng.standard_normal(3000) for c in CHANNELS}  # broadband, 30x louder
     r = score_recording(b["grade"], noise, FS, shaft_hz=HZ)
-    assert r["ood"] is True and r["grade"] is None and r["ood_score"] > 1
-    assert any("out of distribution" in w for w in r["warnings"])
+    assert r.ood is True and r.grade is None and r.ood_score > 1
+    assert any("out of distribution" in w for w in r.warnings)
     kept = score_recording(b["grade"], noise, FS, shaft_hz=HZ, withhold_when_ood=False)
-    assert kept["ood"] is True and kept["grade"] is not None
+    assert kept.ood is True and kept.grade is not None
 
 
 def test_an_estimated_shaft_speed_is_reported(bundles):
     b, unit = bundles
     r = score_recording(b["grade"], _recording(unit, 1.0, 0.6), FS)
-    assert r["shaft_source"] == "estimated" and r["speed_score"] is not None
+    assert r.shaft_source == "estimated" and r.speed_score is not None
     # 0.6 s resolve the piston comb to well under 1 %.
-    assert r["shaft_hz"] == pytest.approx(HZ, rel=1e-2)
+    assert r.shaft_hz == pytest.approx(HZ, rel=1e-2)
+
+
+def test_a_tachometer_channel_gives_the_speed_and_says_so(bundles):
+    b, unit = bundles
+    sig = _recording(unit, 1.0, 0.6)
+    t = np.arange(next(iter(sig.values())).size) / FS
+    pulses = (np.sin(2 * np.pi * HZ * t) > 0.99).astype(float)  # one pulse per revolution
+    r = score_recording(b["grade"], sig, FS, tachometer=pulses)
+    assert r.shaft_source == "tachometer" and r.speed_score is None
+    # each pulse time is off by at most one sample (0.2 ms of a 40 ms period, 5e-3); the
+    # slope over ~15 pulses divides that by more than 5
+    assert r.shaft_hz == pytest.approx(HZ, rel=1e-3)
+    flat = score_recording(b["grade"], sig, FS, tachometer=np.zeros_like(t))
+    assert flat.shaft_source == "estimated"
+    assert any(w.startswith("tachometer channel unusable") for w in flat.warnings)
+    given = score_recording(b["grade"], sig, FS, shaft_hz=HZ, tachometer=np.zeros_like(t))
+    assert given.shaft_source == "given" and not any("tachometer" in w for w in given.warnings)
+
+
+def test_the_result_is_frozen_and_its_dict_has_the_documented_keys(bundles):
+    import dataclasses
+
+    from models.scoring import RESULT_KEYS
+
+    b, unit = bundles
+    r = score_recording(b["severity"], _recording(unit, 4.0, 0.6), FS, shaft_hz=HZ)
+    d = r.to_dict()
+    assert tuple(d) == RESULT_KEYS
+    assert isinstance(d["warnings"], list) and isinstance(d["severity_interval"], list)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        r.grade = "healthy"
 
 
 @pytest.mark.parametrize(
@@ -209,8 +240,8 @@ def test_a_real_bearing_rig_recording_is_flagged_not_graded(table, tmp_path):
     with gzip.open(REAL / "1797_Normal.npz.gz") as fh:
         de = np.load(io.BytesIO(fh.read()))["DE"][:, 0] * 9.80665  # g -> m/s^2
     r = score_recording(bundle, {"P7_z": de[:24000]}, 12000.0, shaft_hz=1797 / 60)
-    assert r["windows"] == 10 and r["feature_variant"] == "scale_free"
-    assert r["ood"] is True and r["grade"] is None and r["ood_score"] > 1
+    assert r.windows == 10 and r.feature_variant == "scale_free"
+    assert r.ood is True and r.grade is None and r.ood_score > 1
 
 
 def test_two_models_for_one_target_are_refused(bundles):
@@ -271,17 +302,17 @@ def test_harmless_transformations_give_the_same_wear_result(bundles, tmp_path, c
         other = {c: other(v) for c, v in sig.items()}
     ref = score_recording(models, sig, FS, shaft_hz=HZ)
     got = score_recording(models, other, FS, shaft_hz=HZ)
-    assert not ref["ood"] and got["grade"] == ref["grade"] and got["ood"] == ref["ood"]
+    assert not ref.ood and got.grade == ref.grade and got.ood == ref.ood
     if change.startswith(("times", "int16")):  # exact powers of two: bit for bit
-        assert got["probabilities"] == ref["probabilities"]
-        assert got["severity"] == ref["severity"] and got["ood_score"] == ref["ood_score"]
+        assert got.probabilities == ref.probabilities
+        assert got.severity == ref.severity and got.ood_score == ref.ood_score
     else:
         # An offset stored in float64 rounds each sample to its ulp (1.1e-13 m/s^2 at 1e3,
         # 6e-12 of the 0.02 m/s^2 signal); the features amplify that at most ~1e5-fold
         # (an offset of 1e6 moved them by 2.5e-5 relative), so they move by < 1e-6: the
         # trees answer the same unless a feature lies that close to a split, and the OOD
         # distance and the severity move by less than 1e-6.
-        for k, p in ref["probabilities"].items():
-            assert got["probabilities"][k] == pytest.approx(p, abs=1e-9)
-        assert got["severity"] == pytest.approx(ref["severity"], rel=1e-6)
-        assert got["ood_score"] == pytest.approx(ref["ood_score"], rel=1e-6)
+        for k, p in ref.probabilities.items():
+            assert got.probabilities[k] == pytest.approx(p, abs=1e-9)
+        assert got.severity == pytest.approx(ref.severity, rel=1e-6)
+        assert got.ood_score == pytest.approx(ref.ood_score, rel=1e-6)

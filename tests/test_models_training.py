@@ -57,8 +57,8 @@ def test_baseline_rows_are_references_never_training_or_test_rows(table):
     # with their baseline rows as references.
     rows = table[table["unit_id"].isin(held)]
     rep = evaluate_model(tm.models["baseline"], rows, "grade")
-    assert rep["n"] == len(test) and rep["n_baseline"] == 2 * len(held)
-    assert rep["overall"] == tm.validation["baseline"]["overall"]
+    assert rep.n == len(test) and rep.n_baseline == 2 * len(held)
+    assert rep.overall == tm.validation["baseline"]["overall"]
 
 
 def test_the_baseline_variant_references_the_unit_as_commissioned(table):
@@ -182,10 +182,10 @@ def test_a_worn_recording_scored_at_the_limit_has_no_severity_number(table):
     )
     # Trained on log factors capped at log 8: a factor-64 recording is predicted at (or
     # near) the cap. Whatever the number, it is reported as the rule says.
-    if res["severity_at_limit"]:
-        assert res["severity"] is None and res["severity_interval"][1] == math.inf
+    if res.severity_at_limit:
+        assert res.severity is None and res.severity_interval[1] == math.inf
     else:
-        assert 1.0 < res["severity"] < 8.0
+        assert 1.0 < res.severity < 8.0
 
 
 def test_is_test_row_and_tables_without_roles():
