@@ -27,17 +27,14 @@ truncated or newer file raises ``ValueError`` naming the file.
 
 from __future__ import annotations
 
-import hashlib
 import importlib
 import importlib.metadata
 import json
 import math
-import platform
 import re
 import sys
 import types
 import zipfile
-import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,7 +47,8 @@ from sklearn.exceptions import NotFittedError
 from sklearn.utils.validation import check_is_fitted
 
 from simulate.schema import FEATURE_SEP, MODEL_SCHEMA_VERSION, is_channel_name
-from simulate.support import atomic_path
+
+from ._archive import open_archive, package_versions, read_verified, sha256s, write_archive
 
 #: Packages whose classes a skops payload may instantiate.
 ALLOWED_PACKAGES: tuple[str, ...] = ("sklearn", "numpy", "scipy", "features", "models")
@@ -151,16 +149,6 @@ def jsonable(obj: Any) -> Any:
     raise ValueError(
         f"metadata value {obj!r} of type {type(obj).__name__} cannot be stored as JSON"
     )
-
-
-def _versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
-    for pkg in _PACKAGES:
-        try:
-            out[pkg] = importlib.metadata.version(pkg)
-        except importlib.metadata.PackageNotFoundError:
-            out[pkg] = "not installed"
-    return out
 
 
 def _class_path(obj: Any) -> str:
@@ -303,15 +291,10 @@ def save(model: Any, path: str | Path, metadata: Mapping | None = None, *, ood: 
         "schema_version": MODEL_SCHEMA_VERSION,
         "layout": layout,
         "components": components,
-        "versions": _versions(),
-        "sha256": {name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())},
+        "versions": package_versions(_PACKAGES),
+        "sha256": sha256s(files),
     } | user
-    text = json.dumps(meta, indent=1, allow_nan=False, sort_keys=False)
-    with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        for name, data in sorted(files.items()):
-            zf.writestr(name, data)
-        zf.writestr("metadata.json", text)
-    return path
+    return write_archive(path, files, meta)
 
 
 # ------------------------------------------------------------------- load --
@@ -432,29 +415,6 @@ def _check_types(types_: list[str], where: str) -> list[str]:
     return types_
 
 
-def _read(zf: zipfile.ZipFile, name: str, path: Path, sha: Mapping[str, str]) -> bytes:
-    if name not in sha:
-        raise ValueError(f"{path}: {name} has no sha256 in metadata.json")
-    try:
-        data = zf.read(name)
-    except KeyError:
-        raise ValueError(f"{path}: {name} is missing from the archive") from None
-    except (
-        zipfile.BadZipFile,
-        zipfile.LargeZipFile,
-        zlib.error,
-        OSError,
-        EOFError,
-        ValueError,
-    ) as exc:
-        raise ValueError(f"{path}: {name} is corrupt ({exc})") from None
-    if hashlib.sha256(data).hexdigest() != sha[name]:
-        raise ValueError(
-            f"{path}: {name} fails its sha256 check (the file was modified or is corrupt)"
-        )
-    return data
-
-
 def _load_component(
     zf: zipfile.ZipFile, files: list[str], fmt: str, path: Path, sha: Mapping[str, str]
 ) -> Any:
@@ -463,7 +423,7 @@ def _load_component(
 
         arch_name = next(f for f in files if f.endswith("architecture.json"))
         w_name = next(f for f in files if f.endswith("weights.safetensors"))
-        state = json.loads(_read(zf, arch_name, path, sha))
+        state = json.loads(read_verified(zf, arch_name, path, sha))
         cls_path = state.get("class")
         if cls_path not in TORCH_CLASSES:
             raise ValueError(
@@ -471,7 +431,7 @@ def _load_component(
                 f"{', '.join(TORCH_CLASSES)}"
             )
         try:
-            tensors = st_load(_read(zf, w_name, path, sha))
+            tensors = st_load(read_verified(zf, w_name, path, sha))
         except Exception as exc:  # safetensors raises its own error type
             raise ValueError(f"{path}: {w_name} is not a valid safetensors file ({exc})") from None
         cls = _resolve(cls_path)
@@ -483,7 +443,7 @@ def _load_component(
         import skops.io as sio
 
         (name,) = files
-        data = _read(zf, name, path, sha)
+        data = read_verified(zf, name, path, sha)
         try:
             names = sio.get_untrusted_types(data=data)
         except Exception as exc:
@@ -497,40 +457,8 @@ def _load_component(
 
 
 def _open(path: str | Path) -> tuple[Path, zipfile.ZipFile, dict]:
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path}: no such model file")
-    try:
-        zf = zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, OSError, EOFError) as exc:
-        raise ValueError(
-            f"{path}: not a pumpwear model file (not a readable zip archive: "
-            f"truncated or corrupt? {exc})"
-        ) from None
-    try:
-        meta = json.loads(zf.read("metadata.json"))
-    except KeyError:
-        zf.close()
-        raise ValueError(f"{path}: not a pumpwear model file (no metadata.json)") from None
-    except (zipfile.BadZipFile, zlib.error, OSError, EOFError, ValueError) as exc:
-        zf.close()
-        raise ValueError(f"{path}: metadata.json is corrupt ({exc})") from None
-    if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
-        zf.close()
-        raise ValueError(
-            f"{path}: not a pumpwear model file (metadata.json format is not {_FORMAT!r})"
-        )
-    version = meta.get("schema_version")
-    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
-        zf.close()
-        raise ValueError(f"{path}: invalid model schema_version {version!r}")
-    if version > MODEL_SCHEMA_VERSION:
-        zf.close()
-        raise ValueError(
-            f"{path}: model schema version {version} is newer than this pumpwear "
-            f"reads ({MODEL_SCHEMA_VERSION}); upgrade pumpwear to load it"
-        )
-    if not isinstance(meta.get("sha256"), dict) or not isinstance(meta.get("components"), dict):
+    path, zf, meta = open_archive(path, "model", _FORMAT, MODEL_SCHEMA_VERSION)
+    if not isinstance(meta.get("components"), dict):
         zf.close()
         raise ValueError(f"{path}: metadata.json lacks sha256 or components")
     return path, zf, meta

@@ -14,21 +14,17 @@ naming the file.
 
 from __future__ import annotations
 
-import hashlib
-import importlib.metadata
 import io
 import json
 import math
-import platform
-import zipfile
-import zlib
 from pathlib import Path
 
 import numpy as np
 
 from simulate.dataset.config import Grade
 from simulate.parameters import PumpParameters
-from simulate.support import atomic_path
+
+from .._archive import open_archive, package_versions, read_verified, sha256s, write_archive
 
 #: Version of the twin file layout written by ``save_twin``.
 TWIN_SCHEMA_VERSION = 1
@@ -52,16 +48,6 @@ def _unjson(obj):
     if obj in ("inf", "-inf", "nan"):
         return float(obj)
     return obj
-
-
-def _versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
-    for pkg in _PACKAGES:
-        try:
-            out[pkg] = importlib.metadata.version(pkg)
-        except importlib.metadata.PackageNotFoundError:
-            out[pkg] = "not installed"
-    return out
 
 
 def save_twin(twin, path: str | Path) -> Path:
@@ -91,71 +77,27 @@ def save_twin(twin, path: str | Path) -> Path:
     meta = {
         "format": _FORMAT,
         "schema_version": TWIN_SCHEMA_VERSION,
-        "versions": _versions(),
-        "sha256": {n: hashlib.sha256(d).hexdigest() for n, d in sorted(files.items())},
+        "versions": package_versions(_PACKAGES),
+        "sha256": sha256s(files),
     }
-    with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        for name, data in sorted(files.items()):
-            zf.writestr(name, data)
-        zf.writestr("metadata.json", json.dumps(meta, indent=1))
-    return path
-
-
-def _read(zf: zipfile.ZipFile, name: str, path: Path, sha: dict) -> bytes:
-    if not isinstance(sha.get(name), str):
-        raise ValueError(f"{path}: {name} has no sha256 in metadata.json")
-    try:
-        data = zf.read(name)
-    except KeyError:
-        raise ValueError(f"{path}: {name} is missing from the archive") from None
-    except (zipfile.BadZipFile, zlib.error, OSError, EOFError, ValueError) as exc:
-        raise ValueError(f"{path}: {name} is corrupt ({exc})") from None
-    if hashlib.sha256(data).hexdigest() != sha[name]:
-        raise ValueError(
-            f"{path}: {name} fails its sha256 check (the file was modified or is "
-            "corrupt); refusing to load"
-        )
-    return data
+    return write_archive(path, files, meta)
 
 
 def load_twin(path: str | Path):
     """Load and verify a twin written by ``save_twin`` (``ValueError`` naming the file)."""
     from .twin import Twin
 
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path}: no such twin file")
-    try:
-        zf = zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, OSError, EOFError) as exc:
-        raise ValueError(
-            f"{path}: not a pumpwear twin file (not a readable zip archive: {exc})"
-        ) from None
+    path, zf, meta = open_archive(
+        path,
+        "twin",
+        _FORMAT,
+        TWIN_SCHEMA_VERSION,
+        "; a model file? load it with models.load_bundle",
+    )
     with zf:
-        try:
-            meta = json.loads(zf.read("metadata.json"))
-        except KeyError:
-            raise ValueError(f"{path}: not a pumpwear twin file (no metadata.json)") from None
-        except (zipfile.BadZipFile, zlib.error, OSError, EOFError, ValueError) as exc:
-            raise ValueError(f"{path}: metadata.json is corrupt ({exc})") from None
-        if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
-            raise ValueError(
-                f"{path}: not a pumpwear twin file (format is not {_FORMAT!r}; a "
-                "model file? load it with models.load_bundle)"
-            )
-        version = meta.get("schema_version")
-        if isinstance(version, bool) or not isinstance(version, int) or version < 1:
-            raise ValueError(f"{path}: invalid twin schema_version {version!r}")
-        if version > TWIN_SCHEMA_VERSION:
-            raise ValueError(
-                f"{path}: twin schema version {version} is newer than this "
-                f"pumpwear reads ({TWIN_SCHEMA_VERSION}); upgrade pumpwear"
-            )
-        sha = meta.get("sha256")
-        if not isinstance(sha, dict):
-            raise ValueError(f"{path}: metadata.json lacks sha256")
-        body = _unjson(json.loads(_read(zf, "twin.json", path, sha)))
-        raw = _read(zf, "arrays.npz", path, sha)
+        sha = meta["sha256"]
+        body = _unjson(json.loads(read_verified(zf, "twin.json", path, sha)))
+        raw = read_verified(zf, "arrays.npz", path, sha)
     try:
         with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
             arrays = {name: np.array(npz[name], dtype=float) for name in _ARRAYS}
