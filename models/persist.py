@@ -27,13 +27,9 @@ truncated or newer file raises ``ValueError`` naming the file.
 
 from __future__ import annotations
 
-import importlib
-import importlib.metadata
 import json
 import math
 import re
-import sys
-import types
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -48,10 +44,10 @@ from sklearn.utils.validation import check_is_fitted
 
 from simulate.schema import FEATURE_SEP, MODEL_SCHEMA_VERSION, is_channel_name
 
+from ._allowlist import ALLOWED_PACKAGES as ALLOWED_PACKAGES  # public here
+from ._allowlist import _check_types, _resolve
 from ._archive import open_archive, package_versions, read_verified, sha256s, write_archive
 
-#: Packages whose classes a skops payload may instantiate.
-ALLOWED_PACKAGES: tuple[str, ...] = ("sklearn", "numpy", "scipy", "features", "models")
 #: Torch estimator classes that ``load`` can rebuild from ``architecture.json``.
 TORCH_CLASSES: tuple[str, ...] = ("models.cnn.CNNClassifier", "models.cnn.CNNRegressor")
 #: Keys of ``metadata.json`` that ``save`` writes itself (your metadata may not use them).
@@ -298,123 +294,6 @@ def save(model: Any, path: str | Path, metadata: Mapping | None = None, *, ood: 
 
 
 # ------------------------------------------------------------------- load --
-def _resolve(name: str) -> Any:
-    """The object a dotted name refers to (importing only allowed packages), or None."""
-    parts = name.split(".")
-    for i in range(len(parts) - 1, 0, -1):
-        try:
-            obj = importlib.import_module(".".join(parts[:i]))
-        except ImportError:
-            continue
-        for attr in parts[i:]:
-            obj = getattr(obj, attr, None)
-            if obj is None:
-                return None
-        return obj
-    return None
-
-
-#: A dotted type name as skops writes it: identifiers joined by dots.
-_TYPE_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)+$")
-#: Our own modules, imported (fixed names, never a name from a file) before the check so
-#: that their classes are loaded; every other module must be loaded already. ``models``
-#: imports its names on first use, so its modules are named one by one: those that
-#: ``import models`` loaded when it imported everything.
-_FIRST_PARTY = (
-    "features",
-    "models.cnn",
-    "models.estimators",
-    "models.evaluation",
-    "models.limit",
-    "models.linear",
-    "models.nuisance",
-    "models.ood",
-    "models.scoring",
-    "models.splits",
-    "models.training",
-)
-
-
-def _allowed_type_name(name: Any) -> bool:
-    """Whether ``name`` may name an allowed class, judged from the string alone.
-
-    A dotted identifier with no dunder part (so never a ``__main__``, ``__init__`` or
-    ``__builtins__``); whether it lies in an allowed package is ``_resolve_loaded``'s.
-    """
-    if not isinstance(name, str) or not _TYPE_NAME_RE.match(name):
-        return False
-    return not any(p.startswith("__") for p in name.split("."))
-
-
-def _resolve_loaded(name: str) -> Any:
-    """The class or ufunc ``name`` refers to, from modules already imported; else None.
-
-    Nothing is imported and no module ``__getattr__`` hook runs: the longest prefix of
-    ``name`` must be a module in ``sys.modules``, and the rest is looked up in the
-    ``__dict__`` of that module and of the classes below it (never through another
-    module). A class counts only under its own name (``__module__.__qualname__``), so a
-    name cannot reach a class of another package through an allowed module's imports.
-    """
-    parts = name.split(".")
-    if parts[0] not in ALLOWED_PACKAGES:
-        return _resolve_extension_class(name)
-    for i in range(len(parts) - 1, 0, -1):
-        module = sys.modules.get(".".join(parts[:i]))
-        if not isinstance(module, types.ModuleType):
-            continue
-        obj: Any = module
-        for attr in parts[i:]:
-            obj = vars(obj).get(attr) if hasattr(obj, "__dict__") else None
-            if obj is None or isinstance(obj, types.ModuleType):
-                return None
-        if isinstance(obj, type):
-            own = f"{obj.__module__}.{obj.__qualname__}"
-            return obj if own == name and own.split(".")[0] in ALLOWED_PACKAGES else None
-        if isinstance(obj, np.ufunc) and parts[0] == "numpy":
-            return obj
-        return None
-    return None
-
-
-def _resolve_extension_class(name: str) -> Any:
-    """A class of a compiled module of an allowed package that names itself by its bare name.
-
-    Cython classes of some scikit-learn builds say ``__module__ = "_loss"`` (skops then
-    writes ``_loss.CyHalfMultinomialLoss``) although they live in ``sklearn._loss._loss``.
-    Such a name is accepted only when a module already loaded under an allowed package
-    ends with that module name and holds a class whose own ``__module__`` and
-    ``__qualname__`` are exactly the name; nothing is imported.
-    """
-    module_name, _, cls_name = name.rpartition(".")
-    for loaded, module in list(sys.modules.items()):
-        if loaded.split(".")[0] not in ALLOWED_PACKAGES or not loaded.endswith(f".{module_name}"):
-            continue
-        obj = vars(module).get(cls_name) if isinstance(module, types.ModuleType) else None
-        if isinstance(obj, type) and f"{obj.__module__}.{obj.__qualname__}" == name:
-            return obj
-    return None
-
-
-def _check_types(types_: list[str], where: str) -> list[str]:
-    """``types_`` if every name is an allowed, already loaded class; else ``ValueError``.
-
-    The names are checked as strings first (``_allowed_type_name``); only then are they
-    looked up, and only among modules already imported (``_resolve_loaded``): a name in
-    a file never makes a module run.
-    """
-    for pkg in _FIRST_PARTY:
-        importlib.import_module(pkg)
-    bad = [name for name in types_ if not _allowed_type_name(name) or _resolve_loaded(name) is None]
-    if bad:
-        shown = ", ".join(repr(b) if not isinstance(b, str) else b for b in bad)
-        raise ValueError(
-            f"{where} contains types outside the allow-list "
-            f"({', '.join(ALLOWED_PACKAGES)}; classes of modules already "
-            f"loaded): {shown}; refusing to load"
-        )
-    return types_
-
-
 def _load_component(
     zf: zipfile.ZipFile, files: list[str], fmt: str, path: Path, sha: Mapping[str, str]
 ) -> Any:
