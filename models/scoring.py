@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -52,145 +51,33 @@ from .evaluation import severity_reading
 from .guards import check_bundles
 from .ood import model_features, row_scores
 from .persist import ModelBundle
+from .recording import (
+    SPEED_MAX_SAMPLES,
+    SPEED_SCORE_WARNING,
+    estimate_shaft_hz,
+    scale_exponent,
+    tachometer_speed,
+)
+from .recording import check_signals as _check_signals
+from .recording import excerpt as _excerpt
+from .recording import window_table as _window_table
+from .results import RESULT_KEYS, TWIN_KEYS, ScoreResult
+
+__all__ = [
+    "RESULT_KEYS",
+    "SPEED_MAX_SAMPLES",
+    "SPEED_SCORE_WARNING",
+    "TWIN_KEYS",
+    "ScoreResult",
+    "estimate_shaft_hz",
+    "scale_exponent",
+    "score_recording",
+    "score_twin",
+    "tachometer_speed",
+]
 
 
-@dataclass(frozen=True)
-class ScoreResult:
-    """The reading of one recording (``score_recording``); ``to_dict()`` for JSON.
-
-    Attributes
-    ----------
-    grade : str or None
-        The most probable wear grade (None: no grade model, or withheld).
-    grade_probability : float or None
-        Its probability [1].
-    probabilities : dict of str to float, or None
-        Every grade's probability [1].
-    severity : float or None
-        Wear factor [1]; None at the limit factor (``severity_at_limit``).
-    severity_at_limit : bool or None
-        The prediction is at the limit factor: the recording reads ``>= limit``.
-    severity_interval : tuple (lo, hi) or None
-        The 90 % interval of the factor [1] from the held-out residuals (hi = inf at
-        the limit).
-    beyond_limit : bool or None
-        Whether the wear is beyond the limit trajectory.
-    beyond_limit_probability : float or None
-        Its probability [1].
-    ood_score : float or None
-        The out-of-distribution score (max over models; > 1: out) [1].
-    ood : bool
-        Flagged out of distribution.
-    shaft_hz : float
-        Shaft frequency [Hz].
-    shaft_source : str
-        ``"given"``, ``"tachometer"`` or ``"estimated"``.
-    speed_score : float or None
-        Comb score of an estimated speed [1].
-    feature_variant : str or None
-        The feature variant(s) used.
-    windows : int or None
-        Windows the recording was cut into.
-    warnings : tuple of str
-        What the reader should know, each once.
-    """
-
-    grade: str | None = None
-    grade_probability: float | None = None
-    probabilities: dict[str, float] | None = None
-    severity: float | None = None
-    severity_at_limit: bool | None = None
-    severity_interval: tuple[float, float] | None = None
-    beyond_limit: bool | None = None
-    beyond_limit_probability: float | None = None
-    ood_score: float | None = None
-    ood: bool = False
-    shaft_hz: float | None = None
-    shaft_source: str | None = None
-    speed_score: float | None = None
-    feature_variant: str | None = None
-    windows: int | None = None
-    warnings: tuple[str, ...] = ()
-
-    def to_dict(self) -> dict[str, Any]:
-        """The result as a dict of ``RESULT_KEYS`` (lists for the interval and warnings)."""
-        out = {f.name: getattr(self, f.name) for f in fields(self)}
-        out["probabilities"] = None if self.probabilities is None else dict(self.probabilities)
-        interval = self.severity_interval
-        out["severity_interval"] = None if interval is None else list(interval)
-        out["warnings"] = list(self.warnings)
-        return out
-
-
-#: Fields of ``ScoreResult`` (the keys of its ``to_dict()``), in order.
-RESULT_KEYS: tuple[str, ...] = tuple(f.name for f in fields(ScoreResult))
-#: Comb score of an estimated shaft speed below which a warning is given [1].
-SPEED_SCORE_WARNING = 0.5
-#: Samples per channel the shaft speed is estimated from at most: the middle of a longer
-#: recording (6.6 s at 20 kHz; the comb search costs memory and time in proportion to
-#: the length, and the speed of a steady pump needs no more).
-SPEED_MAX_SAMPLES = 1 << 17
 _VARIANT_ORDER = ("baseline", "scale_free", "plain")
-
-
-def _check_signals(signals: Mapping[str, Any], fs: float, what: str) -> dict[str, np.ndarray]:
-    if not (isinstance(fs, int | float) and math.isfinite(fs) and fs > 0):
-        raise ValueError(f"{what}: fs must be a positive sampling rate [Hz], got {fs!r}")
-    out = {}
-    for name, x in signals.items():
-        a = np.asarray(x, dtype=float).ravel()
-        if a.size == 0:
-            raise ValueError(f"{what}, channel {name}: no samples")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"{what}, channel {name}: NaN or infinite samples")
-        out[str(name)] = a
-    if not out:
-        raise ValueError(f"{what}: no channels")
-    n = {a.size for a in out.values()}
-    if len(n) > 1:
-        raise ValueError(f"{what}: channels have different lengths {sorted(n)}")
-    return out
-
-
-def estimate_shaft_hz(signals: np.ndarray, fs: float, *, n_pistons: int = 7) -> tuple[float, float]:
-    """Shaft frequency [Hz] from acceleration ``signals`` (C, N) at ``fs`` [Hz], and its score.
-
-    ``features.estimate_shaft_hz``: the comb of piston orders; the score is near 1
-    for a clear axial-piston comb and near 0 without one.
-    """
-    from features import estimate_shaft_hz as estimate
-
-    x = np.atleast_2d(np.asarray(signals, dtype=float))
-    peak = float(np.max(np.abs(x))) if x.size else 0.0
-    if peak > 0 and math.isfinite(peak):  # an exact power of two: the estimate is scale-free
-        x = np.ldexp(x, -int(np.frexp(peak)[1]))
-    est = estimate(x, fs, n_pistons=n_pistons)
-    return float(est.shaft_hz), float(est.score)
-
-
-def tachometer_speed(
-    tachometer: Any, fs: float, pulses_per_rev: int = 1
-) -> tuple[float | None, list[str]]:
-    """Shaft frequency [Hz] read off a tachometer channel, or None and why not.
-
-    ``features.readers.shaft_hz_from_tachometer``; a channel it cannot read (too few
-    pulses, no edges) gives None and a warning, and the speed is then estimated.
-    """
-    if tachometer is None:
-        return None, []
-    from features.readers import shaft_hz_from_tachometer
-
-    try:
-        return shaft_hz_from_tachometer(tachometer, fs, pulses_per_rev), []
-    except ValueError as exc:
-        return None, [f"tachometer channel unusable ({exc}); speed estimated"]
-
-
-def _excerpt(signals: Mapping[str, np.ndarray]) -> np.ndarray:
-    """The channels (C, n) over the middle ``SPEED_MAX_SAMPLES`` samples (all if fewer)."""
-    n = next(iter(signals.values())).size
-    a = max(0, (n - SPEED_MAX_SAMPLES) // 2)
-    return np.stack([v[a : a + SPEED_MAX_SAMPLES] for v in signals.values()])
 
 
 def _target_of(info: Mapping, metadata: Mapping) -> str:
@@ -248,66 +135,6 @@ def _candidates(
             warn = "plain features: absolute levels of the simulator need not match a real casing"
         usable.append((v, warn))
     return usable, general, ([] if usable else first_missing)
-
-
-def scale_exponent(signals: Mapping[str, np.ndarray]) -> int:
-    """``e`` with ``max |x| 2^-e`` in [0.5, 1): the exact power-of-two scale of a recording.
-
-    Multiplying by ``2^-e`` (``np.ldexp``) is exact in binary floating point, so
-    dimensionless features of the scaled windows are those of the recording itself, at
-    any magnitude float64 can hold (no overflow in squares or spectra).
-    """
-    peak = max((float(np.max(np.abs(a))) for a in signals.values()), default=0.0)
-    return int(np.frexp(peak)[1]) if peak > 0 and math.isfinite(peak) else 0
-
-
-def _window_table(
-    signals: Mapping[str, np.ndarray],
-    fs: float,
-    shaft_hz: float,
-    duration: float | None,
-    channels: Sequence[str],
-    what: str,
-    role: str,
-    exponent: int = 0,
-) -> pd.DataFrame:
-    """Consecutive windows of the training duration, one row each, in float64.
-
-    Each window is multiplied by ``2^-exponent`` (exact) and its own mean is removed, in
-    float64, before anything else sees it: a DC offset, a large magnitude or a storage in
-    other units loses nothing (a cast to float32 first would round a small signal on a
-    large offset away, and turn values beyond 3.4e38 into infinities).
-    """
-    n = next(iter(signals.values())).size
-    w = n if duration is None else int(round(duration * fs))
-    if w < 1 or n < w:
-        raise ValueError(
-            f"{what}: {n / fs:.4g} s is shorter than one window of the model's "
-            f"training duration ({w / fs:.4g} s)"
-        )
-    k = n // w
-
-    def window(x: np.ndarray) -> np.ndarray:
-        x = np.ldexp(x, -exponent) if exponent else np.array(x, dtype=np.float64)
-        x -= x.mean()
-        return x
-
-    rows = {c: [window(signals[c][i * w : (i + 1) * w]) for i in range(k)] for c in channels}
-    # One pump (unit 0) at one condition: the baseline windows (role "baseline", the pump
-    # as commissioned) are the references of the baseline variant's features.
-    return pd.DataFrame(
-        {
-            "recording_id": [f"{what} window {i}" for i in range(k)],
-            "unit_id": 0,
-            "operating_point": 0,
-            "grade_index": 0 if role == "baseline" else 1,
-            "role": role,
-            "fs": float(fs),
-            "omega": 2 * math.pi * shaft_hz,
-            **rows,
-            "duration": w / fs,
-        }
-    )
 
 
 def _split_model(model: Any, table: pd.DataFrame) -> tuple[Any, Any, np.ndarray]:
@@ -562,19 +389,6 @@ def _predict_into(
     out["grade"] = str(classes[j])
     out["grade_probability"] = float(proba[j])
     out["probabilities"] = {str(c): float(p) for c, p in zip(classes, proba, strict=True)}
-
-
-#: Keys that ``score_twin`` adds to a result.
-TWIN_KEYS: tuple[str, ...] = (
-    "wear_factor",
-    "wear_factor_interval",
-    "twin_grade",
-    "twin_grade_probability",
-    "twin_probabilities",
-    "twin_beyond_limit_probability",
-    "twin_consistent",
-    "twin_chi2",
-)
 
 
 def score_twin(
