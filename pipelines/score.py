@@ -13,42 +13,24 @@ from pathlib import Path
 from typing import Any
 
 from features.readers import FORMATS, MAX_BYTES, MAX_SAMPLES, read_recording, read_recordings
+from models.results import RESULT_KEYS
+from models.results import TWIN_KEYS as LIBRARY_TWIN_KEYS
 from simulate.schema import is_channel_name
 
 from .cli import UserError, parser, run
 
-#: Keys of each result (JSON object / CSV column), in order.
+#: Keys of each result (JSON object / CSV column), in order: the library's result fields
+#: (models.results.ScoreResult), the per-grade probabilities and warnings last.
 KEYS = (
     "file",
-    "grade",
-    "grade_probability",
-    "severity",
-    "severity_at_limit",
-    "severity_interval",
-    "beyond_limit",
-    "beyond_limit_probability",
-    "ood_score",
-    "ood",
-    "shaft_hz",
-    "shaft_source",
-    "speed_score",
-    "feature_variant",
-    "windows",
+    *(k for k in RESULT_KEYS if k not in ("probabilities", "warnings")),
     "probabilities",
     "warnings",
     "error",
     "recording_id",
 )
-#: Keys added with --twin (models.scoring.score_twin).
-TWIN_KEYS = (
-    "wear_factor",
-    "wear_factor_interval",
-    "twin_grade",
-    "twin_grade_probability",
-    "twin_beyond_limit_probability",
-    "twin_consistent",
-    "twin_chi2",
-)
+#: Keys added with --twin (models.scoring.score_twin; the per-grade probabilities not shown).
+TWIN_KEYS = tuple(k for k in LIBRARY_TWIN_KEYS if k != "twin_probabilities")
 
 EPILOG = """\
 examples:

@@ -1,7 +1,7 @@
 """pipelines.calibrate, pipelines.score --twin and pipelines.generate --twin, as a user runs them.
 
 Recordings are written as files (CSV, WAV) of one pump unit drawn at the population
-tolerance, 10 kHz for 0.5 s, shaft orders up to 196 (see tests/test_models_twin.py).
+tolerance, 10 kHz for 0.5 s, shaft orders up to 196 (see tests/helpers.py).
 """
 
 import csv
@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import CH3, OP_A, OP_B, recording, unit_params
 
 import simulate
 from features.readers import write_recording
@@ -18,7 +19,6 @@ from models.twin.forward import toleranced_fields
 from pipelines import calibrate, generate, score
 from pipelines.cli import run
 from simulate.dataset import read_dataset
-from tests.test_models_twin import CH3, OP_A, OP_B, recording, unit_params
 
 STANDARD_GRAVITY = 9.80665
 

@@ -8,8 +8,8 @@ from fractions import Fraction
 import numpy as np
 import pytest
 import torch
+from helpers import CHANNELS, tiny_table
 from sklearn.utils.estimator_checks import parametrize_with_checks
-from test_models_data import CHANNELS, tiny_table
 
 from models import CNNClassifier, CNNRegressor, OODDetector
 from models.cnn import resample_revolutions

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import tiny_table
 from sklearn.ensemble import (
     ExtraTreesClassifier,
     ExtraTreesRegressor,
@@ -11,7 +12,6 @@ from sklearn.ensemble import (
 )
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.estimator_checks import parametrize_with_checks
-from test_models_data import tiny_table
 
 from features import FeatureExtractor, LogAngleTransformer
 from models import (

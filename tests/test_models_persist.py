@@ -11,11 +11,11 @@ import zipfile
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import CHANNELS, tiny_table
 from sklearn.ensemble import HistGradientBoostingRegressor, RandomForestClassifier
 from sklearn.linear_model import LogisticRegression
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import FunctionTransformer, StandardScaler
-from test_models_data import CHANNELS, tiny_table
 
 import models
 from models import CNNClassifier, OODDetector, load, load_bundle, read_metadata, save

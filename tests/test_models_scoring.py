@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from test_models_data import CHANNELS, clean_signals, tiny_table
+from helpers import CHANNELS, clean_signals, tiny_table
 
 from models import load_bundle, score_recording, train_model
 

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from test_models_data import tiny_table
+from helpers import tiny_table
 
 from features import FeatureExtractor
 from models import (

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import CH3, CH7, FS, OP_A, OP_B, TOP, recording, unit_params
 
 import simulate
 from models.twin import Twin, calibrate, load_twin
@@ -25,41 +26,12 @@ from models.twin.forward import Forward, UnitMap, toleranced_fields
 from simulate.dataset import load_config
 from simulate.dataset.config import ConfigError, build_config
 from simulate.dataset.plan import draw_unit, make_plan, resolve_grades
-from simulate.dataset.synth import ChannelSynth, channel_rows
 from simulate.parameters import geometry_residual
 
 REALDATA = Path(
     os.environ.get("PUMPWEAR_REALDATA")
     or Path(__file__).resolve().parents[2] / "shared" / "realdata"
 )
-CH7 = simulate.DEFAULT_CHANNELS
-CH3 = ("P1_x", "P4_y", "P7_z")
-FS, DUR, TOP = 10000.0, 0.5, 196
-OP_A = (152.0, 6.2e6, 0.5e6)  # calibration: omega [rad/s], p1 [Pa], dp [Pa]
-OP_B = (157.3, 7.1e6, 0.7e6)  # held out
-
-
-def unit_params(seed: int, tolerance: float = 0.02) -> simulate.PumpParameters:
-    cfg = load_config().with_overrides(seed=seed)
-    raw = dict(cfg.raw)
-    raw["units"] = dict(raw["units"], tolerance=tolerance)
-    return draw_unit(build_config(raw), 0)
-
-
-def recording(params, op, f, phi, snr, *, course="real", channels=CH7, seed=0, fs=FS, duration=DUR):
-    """Acceleration [m/s^2] of ``params`` at ``op`` with wear ``f``, as the generator makes it."""
-    omega, p1, dp = op
-    p = simulate.swash_plate_wear(params.replace(omega=omega, p1=p1, dp=dp), f)
-    orders = np.arange(0, TOP + 1, p.n)
-    X = simulate.harmonic_amplitudes(p, orders, course=course)
-    synth = ChannelSynth(omega, fs, int(round(fs * duration)), orders)
-    A = synth.amplitudes(X, channel_rows(p, channels), phi)
-    x = synth.evaluate(A).astype(np.float32)
-    if math.isfinite(snr):
-        rms = np.sqrt(0.5 * np.sum(np.abs(A[1:]) ** 2, axis=0))
-        noise = np.random.default_rng(seed).standard_normal(x.shape)
-        x = x + (noise * rms * 10 ** (-snr / 20)).astype(np.float32)
-    return {"channels": {c: x[:, i] for i, c in enumerate(channels)}, "fs": fs, "name": f"f={f:g}"}
 
 
 @pytest.fixture(scope="module")

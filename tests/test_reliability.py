@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_models_data import tiny_table
+from helpers import tiny_table
 
 from models import Split, train_model
 from pipelines import generate, train
