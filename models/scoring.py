@@ -434,14 +434,8 @@ def score_twin(
         "warnings": warnings + list(est.warnings),
     }
     if not est.consistent:
-        for k in (
-            "wear_factor",
-            "wear_factor_interval",
-            "twin_grade",
-            "twin_grade_probability",
-            "twin_probabilities",
-            "twin_beyond_limit_probability",
-        ):
-            out[k] = None
+        for k in TWIN_KEYS:
+            if k not in ("twin_consistent", "twin_chi2"):  # the verdict's fields
+                out[k] = None
         out["warnings"].append("twin: no wear verdict for a recording it cannot explain")
     return out

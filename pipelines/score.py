@@ -155,16 +155,20 @@ def _channel_map(items: list[str]) -> dict[str, str] | None:
     return mapping
 
 
+def _reading(args, channel_map) -> dict[str, Any]:
+    """The options of ``features.readers.read_recording(s)`` that the flags give."""
+    return {
+        "format": args.format,
+        "fs": args.fs,
+        "units": args.units,
+        "channel_map": channel_map,
+        "max_bytes": args.max_bytes,
+        "max_samples": args.max_samples,
+    }
+
+
 def _read(path: Path, args, channel_map):
-    return read_recording(
-        path,
-        format=args.format,
-        fs=args.fs,
-        units=args.units,
-        channel_map=channel_map,
-        max_bytes=args.max_bytes,
-        max_samples=args.max_samples,
-    )
+    return read_recording(path, **_reading(args, channel_map))
 
 
 def _score_twin_into(res: dict[str, Any], twin, rec, shaft_hz, args, has_models: bool) -> None:
@@ -277,17 +281,7 @@ def _score_file(
     never of the recordings before or after it.
     """
     try:
-        recordings = iter(
-            read_recordings(
-                path,
-                format=args.format,
-                fs=args.fs,
-                units=args.units,
-                channel_map=channel_map,
-                max_bytes=args.max_bytes,
-                max_samples=args.max_samples,
-            )
-        )
+        recordings = iter(read_recordings(path, **_reading(args, channel_map)))
     except Exception as exc:  # noqa: BLE001 - reported as this file's error
         yield _error(path, None, exc)
         return
