@@ -36,6 +36,7 @@ smoke run of a few minutes.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import sys
@@ -309,16 +310,17 @@ def run(args) -> dict:
         tests = design.meta[design.meta["role"] == "test"].reset_index(drop=True)
         folds = leave_units_out(tests, n_splits=args.folds, seed=args.seed)
         out["models"][lab] = {}
+        cv = functools.partial(  # one row on this SNR's design and folds
+            cross_validate,
+            design=design,
+            folds=folds,
+            channels=channels,
+            seed=args.seed,
+            threads=args.threads,
+            epochs=args.epochs,
+        )
         for row in rows:
-            r = cross_validate(
-                row,
-                design,
-                folds,
-                channels,
-                seed=args.seed,
-                threads=args.threads,
-                epochs=args.epochs,
-            )
+            r = cv(row)
             out["models"][lab][row.name] = {k: v for k, v in r.items() if k != "correct"} | {
                 "row": asdict(row)
             }
@@ -330,15 +332,7 @@ def run(args) -> dict:
         if key_snr and args.groups:
             out["groups"][lab] = {}
             for row in GROUP_ROWS:
-                r = cross_validate(
-                    row,
-                    design,
-                    folds,
-                    channels,
-                    seed=args.seed,
-                    threads=args.threads,
-                    epochs=args.epochs,
-                )
+                r = cv(row)
                 out["groups"][lab][row.name] = {k: v for k, v in r.items() if k != "correct"}
                 say(f"  [groups] {row.name:<48} accuracy {r['accuracy']:.3f}")
         if key_snr and args.curve:
@@ -348,16 +342,7 @@ def run(args) -> dict:
                 if row is None:
                     continue
                 for n in [int(v) for v in args.curve.split(",")]:
-                    r = cross_validate(
-                        row,
-                        design,
-                        folds,
-                        channels,
-                        seed=args.seed,
-                        threads=args.threads,
-                        epochs=args.epochs,
-                        train_units=n,
-                    )
+                    r = cv(row, train_units=n)
                     out["curve"][lab].setdefault(name, {})[n] = r["accuracy"]
                     say(f"  [curve] {name} with {n} training units: {r['accuracy']:.3f}")
         if mr:
