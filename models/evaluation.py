@@ -53,6 +53,7 @@ __all__ = [
     "infer_limit_factor",
     "is_test_row",
     "metrics_by_snr",
+    "ood_rate",
     "predict_table",
     "regression_metrics",
     "reliability_curve",
@@ -399,6 +400,21 @@ def evaluate_model(
         n_bins=n_bins,
     )
     return dataclasses.replace(out, n_baseline=int((~keep).sum()))
+
+
+def ood_rate(model: Any, detector: Any, table: pd.DataFrame) -> float | None:
+    """Fraction [1] of ``table``'s test rows that ``detector`` flags out of distribution.
+
+    ``detector`` is the model's ``models.ood`` detector (a row is flagged when its score
+    exceeds 1); None without one. The baseline rows are scored with the others (the
+    baseline variant's features need them) but not counted.
+    """
+    if detector is None:
+        return None
+    from .ood import model_features, row_scores
+
+    scores = row_scores(detector, model_features(model, table))[is_test_row(table)]
+    return float(np.mean(scores > 1.0))
 
 
 def severity_interval(

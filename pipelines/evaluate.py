@@ -8,13 +8,9 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from ._report import format_metrics, snr_label
 from .cli import UserError, parser, run
-
-if TYPE_CHECKING:
-    import pandas as pd
 
 EPILOG = """\
 example:
@@ -47,23 +43,11 @@ def build_parser():
     return p
 
 
-def _ood_rate(model, ood, table: pd.DataFrame) -> float | None:
-    """Fraction of the test recordings the variant's detector flags (None without one)."""
-    if ood is None:
-        return None
-    import numpy as np
-
-    from models import is_test_row, model_features, row_scores
-
-    scores = row_scores(ood, model_features(model, table))[is_test_row(table)]
-    return float(np.mean(scores > 1.0))
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     # After parsing: --help stays fast.
     from models import evaluate_model, is_test_row, load_bundle
-    from models.evaluation import evaluation_rows
+    from models.evaluation import evaluation_rows, ood_rate
     from models.persist import jsonable
     from simulate.support import atomic_write_text
 
@@ -87,7 +71,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for v in variants:
         est, ood, _ = bundle.get(None if not bundle.variants else v)
         reports[v] = evaluate_model(est, sub, target, limit_factor=limit)
-        ood_rates[v] = _ood_rate(est, ood, sub)
+        ood_rates[v] = ood_rate(est, ood, sub)
     figures = _figures(args.out, target, reports, meta)
     summary = {
         "model": str(args.model),

@@ -216,3 +216,25 @@ def test_evaluate_model_collects_every_metric():
     assert rep.by_snr["n"].tolist() == [4, 4]
     assert rep.roc is not None and rep.reliability["count"].sum() == 8
     assert rep.ece == pytest.approx(expected_calibration_error(rep.reliability))
+
+
+def test_evaluation_rows_are_the_held_out_units_on_the_training_dataset():
+    from models import evaluation_rows
+
+    t = _table(units=4, ops=1, grades=2, reps=1)
+    t["role"] = "test"
+    base = t.groupby("unit_id", as_index=False).first().assign(role="baseline")
+    t = pd.concat([t, base], ignore_index=True)
+    tests = t[t["role"] == "test"].reset_index(drop=True)
+    split = group_split(tests, "unit_id", test_size=0.25, seed=0)
+    held = set(split.held_out["unit_id"])
+    meta = {"dataset": {"identity": "abc"}, "split": split.to_dict()}
+    rows, which = evaluation_rows(t, meta, "abc")
+    got = t.iloc[rows]
+    # the held-out unit's test rows, and its baseline row as a reference
+    assert set(got["unit_id"]) == held and "held-out part" in which
+    assert (got["role"] == "baseline").sum() == len(held)
+    assert (got["role"] == "test").sum() == (tests["unit_id"].isin(held)).sum()
+    # another dataset: every test row (and every unit's baseline row) is evaluated
+    rows, which = evaluation_rows(t, meta, "other")
+    assert len(rows) == len(t) and "not trained on" in which
