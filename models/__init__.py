@@ -2,8 +2,9 @@
 
 ``find_limit`` turns a wear sweep into the limit factor (``models.limit``);
 ``make_classifier`` / ``make_regressor`` build the feature pipelines and the CNN
-(``models.estimators``, ``models.cnn``); ``models.evaluation`` holds leak-free
-splits and metrics, ``models.ood`` the out-of-distribution detector,
+(``models.estimators``, ``models.cnn``); ``models.splits`` holds leak-free splits,
+``models.evaluation`` the test rows and every metric of a model (``models.metrics``),
+``models.ood`` the out-of-distribution detector,
 ``models.persist`` the verified model files and ``models.scoring`` the scoring of
 a recording. Severity regressors predict ``log(wear_factor)``. ``models.twin`` calibrates
 the 13-DOF model to one pump and reads its wear factor by inverting the physics

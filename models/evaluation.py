@@ -150,7 +150,10 @@ def evaluation_rows(
     trained_on = (metadata.get("dataset") or {}).get("identity")
     is_test = is_test_row(table)
     if all_rows:
-        rows, which = np.arange(len(table)), "all recordings (--all-rows; includes training rows)"
+        rows, which = (
+            np.arange(len(table)),
+            "all recordings (all_rows=True; includes training rows)",
+        )
     elif trained_on == identity and metadata.get("split"):
         split = apply_split(table[is_test].reset_index(drop=True), metadata["split"])
         rows = np.flatnonzero(is_test)[split.test]

@@ -60,6 +60,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise UserError(f"{args.model}: metadata does not say which target the model predicts")
     table, manifest = load_dataset(args.data)
     rows, which = evaluation_rows(table, meta, manifest["identity"], all_rows=args.all_rows)
+    which = which.replace("all_rows=True", "--all-rows")  # the flag that set it
     if not is_test_row(table.iloc[rows]).any():
         raise UserError(f"{args.data}: no recordings to evaluate ({which})")
     sub = table.iloc[rows].reset_index(drop=True)
