@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import json
-import math
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from features.readers import FORMATS, read_recording, shaft_hz_from_tachometer
+from features.readers import read_recording, shaft_hz_from_tachometer
 
 from .cli import UserError, parser, run
-from .score import _channel_map
+from .score import _channel_map, add_reading_options, check_reading_options
 
 EPILOG = """\
 examples:
@@ -84,33 +83,10 @@ def build_parser():
         type=Path,
         help="dataset config TOML or dataset directory whose grades the twin uses",
     )
-    p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate for files without one")
-    p.add_argument(
-        "--rpm",
-        type=float,
-        help="shaft speed [rev/min] of every baseline (default: "
-        "a tachometer channel, else estimated)",
+    add_reading_options(
+        p,
+        "shaft speed [rev/min] of every baseline (default: a tachometer channel, else estimated)",
     )
-    p.add_argument(
-        "--pulses-per-rev",
-        type=int,
-        default=1,
-        metavar="N",
-        help="tachometer pulses per revolution (default 1)",
-    )
-    p.add_argument(
-        "--units",
-        choices=("m/s2", "g", "mm/s2"),
-        help="unit of the samples (default: the file's label, else m/s2)",
-    )
-    p.add_argument(
-        "--channel",
-        action="append",
-        default=[],
-        metavar="POINT_AXIS=COLUMN",
-        help="map a file column to a measurement channel, e.g. P1_x='ch 0'",
-    )
-    p.add_argument("--format", choices=("auto",) + FORMATS, default="auto")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
 
@@ -182,10 +158,7 @@ def summary_text(twin) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.fs is not None and not (math.isfinite(args.fs) and args.fs > 0):
-        raise UserError(f"--fs must be a positive sampling rate [Hz], got {args.fs}")
-    if args.rpm is not None and not (math.isfinite(args.rpm) and args.rpm > 0):
-        raise UserError(f"--rpm must be positive [rev/min], got {args.rpm}")
+    check_reading_options(args)
     if not (0 < args.tolerance < 0.5):
         raise UserError(f"--tolerance must be in (0, 0.5), got {args.tolerance}")
     if args.max_order < 1:

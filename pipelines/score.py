@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import io
 import json
@@ -90,32 +91,9 @@ def build_parser():
         metavar="COMMISSIONING_RECORDING",
         help="a recording of this pump when it was new (as commissioned)",
     )
-    p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate for files without one")
-    p.add_argument(
-        "--rpm",
-        type=float,
-        help="shaft speed [rev/min] (default: from a tachometer channel, else estimated)",
+    add_reading_options(
+        p, "shaft speed [rev/min] (default: from a tachometer channel, else estimated)"
     )
-    p.add_argument(
-        "--pulses-per-rev",
-        type=int,
-        default=1,
-        metavar="N",
-        help="tachometer pulses per revolution (default 1)",
-    )
-    p.add_argument(
-        "--units",
-        choices=("m/s2", "g", "mm/s2"),
-        help="unit of the samples (default: the file's label, else m/s2)",
-    )
-    p.add_argument(
-        "--channel",
-        action="append",
-        default=[],
-        metavar="POINT_AXIS=COLUMN",
-        help="map a file column to a measurement channel, e.g. P1_x='ch 0'",
-    )
-    p.add_argument("--format", choices=("auto",) + FORMATS, default="auto")
     out = p.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="print a JSON array")
     out.add_argument("--csv", action="store_true", help="print CSV for spreadsheets")
@@ -136,6 +114,43 @@ def build_parser():
         help=f"refuse a file of more bytes once decompressed (default {MAX_BYTES:,})",
     )
     return p
+
+
+def add_reading_options(p: argparse.ArgumentParser, rpm_help: str) -> None:
+    """The options of how a recording is read: --fs, --rpm, --pulses-per-rev, --units,
+    --channel, --format (shared with pipelines.calibrate)."""
+    p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate for files without one")
+    p.add_argument("--rpm", type=float, help=rpm_help)
+    p.add_argument(
+        "--pulses-per-rev",
+        type=int,
+        default=1,
+        metavar="N",
+        help="tachometer pulses per revolution (default 1)",
+    )
+    p.add_argument(
+        "--units",
+        choices=("m/s2", "g", "mm/s2"),
+        help="unit of the samples (default: the file's label, else m/s2)",
+    )
+    p.add_argument(
+        "--channel",
+        action="append",
+        default=[],
+        metavar="POINT_AXIS=COLUMN",
+        help="map a file column to a measurement channel, e.g. P1_x='ch 0'",
+    )
+    p.add_argument("--format", choices=("auto",) + FORMATS, default="auto")
+
+
+def check_reading_options(args: argparse.Namespace) -> None:
+    """Refuse a --fs, --rpm or --pulses-per-rev that no recording can have."""
+    if args.fs is not None and not (math.isfinite(args.fs) and args.fs > 0):
+        raise UserError(f"--fs must be a positive sampling rate [Hz], got {args.fs}")
+    if args.rpm is not None and not (math.isfinite(args.rpm) and args.rpm > 0):
+        raise UserError(f"--rpm must be positive [rev/min], got {args.rpm}")
+    if args.pulses_per_rev < 1:
+        raise UserError(f"--pulses-per-rev must be >= 1, got {args.pulses_per_rev}")
 
 
 def _channel_map(items: list[str]) -> dict[str, str] | None:
@@ -458,12 +473,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 *([args.twin] if args.twin is not None else []),
             ],
         )
-    if args.fs is not None and not (math.isfinite(args.fs) and args.fs > 0):
-        raise UserError(f"--fs must be a positive sampling rate [Hz], got {args.fs}")
-    if args.rpm is not None and not (math.isfinite(args.rpm) and args.rpm > 0):
-        raise UserError(f"--rpm must be positive [rev/min], got {args.rpm}")
-    if args.pulses_per_rev < 1:
-        raise UserError(f"--pulses-per-rev must be >= 1, got {args.pulses_per_rev}")
+    check_reading_options(args)
     for name, value in (("--max-samples", args.max_samples), ("--max-bytes", args.max_bytes)):
         if value < 1:
             raise UserError(f"{name} must be >= 1, got {value}")
