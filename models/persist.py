@@ -27,17 +27,10 @@ truncated or newer file raises ``ValueError`` naming the file.
 
 from __future__ import annotations
 
-import hashlib
-import importlib
-import importlib.metadata
 import json
 import math
-import platform
 import re
-import sys
-import types
 import zipfile
-import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,10 +43,11 @@ from sklearn.exceptions import NotFittedError
 from sklearn.utils.validation import check_is_fitted
 
 from simulate.schema import FEATURE_SEP, MODEL_SCHEMA_VERSION, is_channel_name
-from simulate.support import atomic_path
 
-#: Packages whose classes a skops payload may instantiate.
-ALLOWED_PACKAGES: tuple[str, ...] = ("sklearn", "numpy", "scipy", "features", "models")
+from ._allowlist import ALLOWED_PACKAGES as ALLOWED_PACKAGES  # public here
+from ._allowlist import _check_types, _resolve
+from ._archive import open_archive, package_versions, read_verified, sha256s, write_archive
+
 #: Torch estimator classes that ``load`` can rebuild from ``architecture.json``.
 TORCH_CLASSES: tuple[str, ...] = ("models.cnn.CNNClassifier", "models.cnn.CNNRegressor")
 #: Keys of ``metadata.json`` that ``save`` writes itself (your metadata may not use them).
@@ -151,16 +145,6 @@ def jsonable(obj: Any) -> Any:
     raise ValueError(
         f"metadata value {obj!r} of type {type(obj).__name__} cannot be stored as JSON"
     )
-
-
-def _versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
-    for pkg in _PACKAGES:
-        try:
-            out[pkg] = importlib.metadata.version(pkg)
-        except importlib.metadata.PackageNotFoundError:
-            out[pkg] = "not installed"
-    return out
 
 
 def _class_path(obj: Any) -> str:
@@ -303,144 +287,13 @@ def save(model: Any, path: str | Path, metadata: Mapping | None = None, *, ood: 
         "schema_version": MODEL_SCHEMA_VERSION,
         "layout": layout,
         "components": components,
-        "versions": _versions(),
-        "sha256": {name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())},
+        "versions": package_versions(_PACKAGES),
+        "sha256": sha256s(files),
     } | user
-    text = json.dumps(meta, indent=1, allow_nan=False, sort_keys=False)
-    with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        for name, data in sorted(files.items()):
-            zf.writestr(name, data)
-        zf.writestr("metadata.json", text)
-    return path
+    return write_archive(path, files, meta)
 
 
 # ------------------------------------------------------------------- load --
-def _resolve(name: str) -> Any:
-    """The object a dotted name refers to (importing only allowed packages), or None."""
-    parts = name.split(".")
-    for i in range(len(parts) - 1, 0, -1):
-        try:
-            obj = importlib.import_module(".".join(parts[:i]))
-        except ImportError:
-            continue
-        for attr in parts[i:]:
-            obj = getattr(obj, attr, None)
-            if obj is None:
-                return None
-        return obj
-    return None
-
-
-#: A dotted type name as skops writes it: identifiers joined by dots.
-_TYPE_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)+$")
-#: Our own packages, imported (their fixed top level, never a name from a file) before the
-#: check so that their classes are loaded; every other module must be loaded already.
-_FIRST_PARTY = ("features", "models")
-
-
-def _allowed_type_name(name: Any) -> bool:
-    """Whether ``name`` may name an allowed class, judged from the string alone.
-
-    A dotted identifier with no dunder part (so never a ``__main__``, ``__init__`` or
-    ``__builtins__``); whether it lies in an allowed package is ``_resolve_loaded``'s.
-    """
-    if not isinstance(name, str) or not _TYPE_NAME_RE.match(name):
-        return False
-    return not any(p.startswith("__") for p in name.split("."))
-
-
-def _resolve_loaded(name: str) -> Any:
-    """The class or ufunc ``name`` refers to, from modules already imported; else None.
-
-    Nothing is imported and no module ``__getattr__`` hook runs: the longest prefix of
-    ``name`` must be a module in ``sys.modules``, and the rest is looked up in the
-    ``__dict__`` of that module and of the classes below it (never through another
-    module). A class counts only under its own name (``__module__.__qualname__``), so a
-    name cannot reach a class of another package through an allowed module's imports.
-    """
-    parts = name.split(".")
-    if parts[0] not in ALLOWED_PACKAGES:
-        return _resolve_extension_class(name)
-    for i in range(len(parts) - 1, 0, -1):
-        module = sys.modules.get(".".join(parts[:i]))
-        if not isinstance(module, types.ModuleType):
-            continue
-        obj: Any = module
-        for attr in parts[i:]:
-            obj = vars(obj).get(attr) if hasattr(obj, "__dict__") else None
-            if obj is None or isinstance(obj, types.ModuleType):
-                return None
-        if isinstance(obj, type):
-            own = f"{obj.__module__}.{obj.__qualname__}"
-            return obj if own == name and own.split(".")[0] in ALLOWED_PACKAGES else None
-        if isinstance(obj, np.ufunc) and parts[0] == "numpy":
-            return obj
-        return None
-    return None
-
-
-def _resolve_extension_class(name: str) -> Any:
-    """A class of a compiled module of an allowed package that names itself by its bare name.
-
-    Cython classes of some scikit-learn builds say ``__module__ = "_loss"`` (skops then
-    writes ``_loss.CyHalfMultinomialLoss``) although they live in ``sklearn._loss._loss``.
-    Such a name is accepted only when a module already loaded under an allowed package
-    ends with that module name and holds a class whose own ``__module__`` and
-    ``__qualname__`` are exactly the name; nothing is imported.
-    """
-    module_name, _, cls_name = name.rpartition(".")
-    for loaded, module in list(sys.modules.items()):
-        if loaded.split(".")[0] not in ALLOWED_PACKAGES or not loaded.endswith(f".{module_name}"):
-            continue
-        obj = vars(module).get(cls_name) if isinstance(module, types.ModuleType) else None
-        if isinstance(obj, type) and f"{obj.__module__}.{obj.__qualname__}" == name:
-            return obj
-    return None
-
-
-def _check_types(types_: list[str], where: str) -> list[str]:
-    """``types_`` if every name is an allowed, already loaded class; else ``ValueError``.
-
-    The names are checked as strings first (``_allowed_type_name``); only then are they
-    looked up, and only among modules already imported (``_resolve_loaded``): a name in
-    a file never makes a module run.
-    """
-    for pkg in _FIRST_PARTY:
-        importlib.import_module(pkg)
-    bad = [name for name in types_ if not _allowed_type_name(name) or _resolve_loaded(name) is None]
-    if bad:
-        shown = ", ".join(repr(b) if not isinstance(b, str) else b for b in bad)
-        raise ValueError(
-            f"{where} contains types outside the allow-list "
-            f"({', '.join(ALLOWED_PACKAGES)}; classes of modules already "
-            f"loaded): {shown}; refusing to load"
-        )
-    return types_
-
-
-def _read(zf: zipfile.ZipFile, name: str, path: Path, sha: Mapping[str, str]) -> bytes:
-    if name not in sha:
-        raise ValueError(f"{path}: {name} has no sha256 in metadata.json")
-    try:
-        data = zf.read(name)
-    except KeyError:
-        raise ValueError(f"{path}: {name} is missing from the archive") from None
-    except (
-        zipfile.BadZipFile,
-        zipfile.LargeZipFile,
-        zlib.error,
-        OSError,
-        EOFError,
-        ValueError,
-    ) as exc:
-        raise ValueError(f"{path}: {name} is corrupt ({exc})") from None
-    if hashlib.sha256(data).hexdigest() != sha[name]:
-        raise ValueError(
-            f"{path}: {name} fails its sha256 check (the file was modified or is corrupt)"
-        )
-    return data
-
-
 def _load_component(
     zf: zipfile.ZipFile, files: list[str], fmt: str, path: Path, sha: Mapping[str, str]
 ) -> Any:
@@ -449,7 +302,7 @@ def _load_component(
 
         arch_name = next(f for f in files if f.endswith("architecture.json"))
         w_name = next(f for f in files if f.endswith("weights.safetensors"))
-        state = json.loads(_read(zf, arch_name, path, sha))
+        state = json.loads(read_verified(zf, arch_name, path, sha))
         cls_path = state.get("class")
         if cls_path not in TORCH_CLASSES:
             raise ValueError(
@@ -457,7 +310,7 @@ def _load_component(
                 f"{', '.join(TORCH_CLASSES)}"
             )
         try:
-            tensors = st_load(_read(zf, w_name, path, sha))
+            tensors = st_load(read_verified(zf, w_name, path, sha))
         except Exception as exc:  # safetensors raises its own error type
             raise ValueError(f"{path}: {w_name} is not a valid safetensors file ({exc})") from None
         cls = _resolve(cls_path)
@@ -469,7 +322,7 @@ def _load_component(
         import skops.io as sio
 
         (name,) = files
-        data = _read(zf, name, path, sha)
+        data = read_verified(zf, name, path, sha)
         try:
             names = sio.get_untrusted_types(data=data)
         except Exception as exc:
@@ -483,40 +336,8 @@ def _load_component(
 
 
 def _open(path: str | Path) -> tuple[Path, zipfile.ZipFile, dict]:
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path}: no such model file")
-    try:
-        zf = zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, OSError, EOFError) as exc:
-        raise ValueError(
-            f"{path}: not a pumpwear model file (not a readable zip archive: "
-            f"truncated or corrupt? {exc})"
-        ) from None
-    try:
-        meta = json.loads(zf.read("metadata.json"))
-    except KeyError:
-        zf.close()
-        raise ValueError(f"{path}: not a pumpwear model file (no metadata.json)") from None
-    except (zipfile.BadZipFile, zlib.error, OSError, EOFError, ValueError) as exc:
-        zf.close()
-        raise ValueError(f"{path}: metadata.json is corrupt ({exc})") from None
-    if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
-        zf.close()
-        raise ValueError(
-            f"{path}: not a pumpwear model file (metadata.json format is not {_FORMAT!r})"
-        )
-    version = meta.get("schema_version")
-    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
-        zf.close()
-        raise ValueError(f"{path}: invalid model schema_version {version!r}")
-    if version > MODEL_SCHEMA_VERSION:
-        zf.close()
-        raise ValueError(
-            f"{path}: model schema version {version} is newer than this pumpwear "
-            f"reads ({MODEL_SCHEMA_VERSION}); upgrade pumpwear to load it"
-        )
-    if not isinstance(meta.get("sha256"), dict) or not isinstance(meta.get("components"), dict):
+    path, zf, meta = open_archive(path, "model", _FORMAT, MODEL_SCHEMA_VERSION)
+    if not isinstance(meta.get("components"), dict):
         zf.close()
         raise ValueError(f"{path}: metadata.json lacks sha256 or components")
     return path, zf, meta

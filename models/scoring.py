@@ -12,7 +12,9 @@ feature variants) and a recording as channel arrays [m/s^2] at ``fs`` [Hz]:
    lacks one for every variant of a model is an error (``ValueError`` naming the
    channels), not "out of distribution"; a baseline recording lacking one only rules
    out the ``baseline`` variant (a warning says so).
-3. **Shaft speed.** Given (``shaft_hz``), else estimated from all channels with
+3. **Shaft speed.** Given (``shaft_hz``), else read off a ``tachometer`` channel
+   (``features.readers.shaft_hz_from_tachometer``; an unusable one is a warning), else
+   estimated from all channels with
    ``features.estimate_shaft_hz`` (its comb score is ``speed_score``; below 0.5 a
    warning), over the middle ``SPEED_MAX_SAMPLES`` samples of a longer recording;
    ``shaft_source`` says which.
@@ -49,75 +51,33 @@ from .evaluation import severity_reading
 from .guards import check_bundles
 from .ood import model_features, row_scores
 from .persist import ModelBundle
-
-#: Keys of the dict ``score_recording`` returns.
-RESULT_KEYS: tuple[str, ...] = (
-    "grade",
-    "grade_probability",
-    "probabilities",
-    "severity",
-    "severity_at_limit",
-    "severity_interval",
-    "beyond_limit",
-    "beyond_limit_probability",
-    "ood_score",
-    "ood",
-    "shaft_hz",
-    "shaft_source",
-    "speed_score",
-    "feature_variant",
-    "windows",
-    "warnings",
+from .recording import (
+    SPEED_MAX_SAMPLES,
+    SPEED_SCORE_WARNING,
+    estimate_shaft_hz,
+    scale_exponent,
+    tachometer_speed,
 )
-#: Comb score of an estimated shaft speed below which a warning is given [1].
-SPEED_SCORE_WARNING = 0.5
-#: Samples per channel the shaft speed is estimated from at most: the middle of a longer
-#: recording (6.6 s at 20 kHz; the comb search costs memory and time in proportion to
-#: the length, and the speed of a steady pump needs no more).
-SPEED_MAX_SAMPLES = 1 << 17
+from .recording import check_signals as _check_signals
+from .recording import excerpt as _excerpt
+from .recording import window_table as _window_table
+from .results import RESULT_KEYS, TWIN_KEYS, ScoreResult
+
+__all__ = [
+    "RESULT_KEYS",
+    "SPEED_MAX_SAMPLES",
+    "SPEED_SCORE_WARNING",
+    "TWIN_KEYS",
+    "ScoreResult",
+    "estimate_shaft_hz",
+    "scale_exponent",
+    "score_recording",
+    "score_twin",
+    "tachometer_speed",
+]
+
+
 _VARIANT_ORDER = ("baseline", "scale_free", "plain")
-
-
-def _check_signals(signals: Mapping[str, Any], fs: float, what: str) -> dict[str, np.ndarray]:
-    if not (isinstance(fs, int | float) and math.isfinite(fs) and fs > 0):
-        raise ValueError(f"{what}: fs must be a positive sampling rate [Hz], got {fs!r}")
-    out = {}
-    for name, x in signals.items():
-        a = np.asarray(x, dtype=float).ravel()
-        if a.size == 0:
-            raise ValueError(f"{what}, channel {name}: no samples")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"{what}, channel {name}: NaN or infinite samples")
-        out[str(name)] = a
-    if not out:
-        raise ValueError(f"{what}: no channels")
-    n = {a.size for a in out.values()}
-    if len(n) > 1:
-        raise ValueError(f"{what}: channels have different lengths {sorted(n)}")
-    return out
-
-
-def estimate_shaft_hz(signals: np.ndarray, fs: float, *, n_pistons: int = 7) -> tuple[float, float]:
-    """Shaft frequency [Hz] from acceleration ``signals`` (C, N) at ``fs`` [Hz], and its score.
-
-    ``features.estimate_shaft_hz``: the comb of piston orders; the score is near 1
-    for a clear axial-piston comb and near 0 without one.
-    """
-    from features import estimate_shaft_hz as estimate
-
-    x = np.atleast_2d(np.asarray(signals, dtype=float))
-    peak = float(np.max(np.abs(x))) if x.size else 0.0
-    if peak > 0 and math.isfinite(peak):  # an exact power of two: the estimate is scale-free
-        x = np.ldexp(x, -int(np.frexp(peak)[1]))
-    est = estimate(x, fs, n_pistons=n_pistons)
-    return float(est.shaft_hz), float(est.score)
-
-
-def _excerpt(signals: Mapping[str, np.ndarray]) -> np.ndarray:
-    """The channels (C, n) over the middle ``SPEED_MAX_SAMPLES`` samples (all if fewer)."""
-    n = next(iter(signals.values())).size
-    a = max(0, (n - SPEED_MAX_SAMPLES) // 2)
-    return np.stack([v[a : a + SPEED_MAX_SAMPLES] for v in signals.values()])
 
 
 def _target_of(info: Mapping, metadata: Mapping) -> str:
@@ -177,66 +137,6 @@ def _candidates(
     return usable, general, ([] if usable else first_missing)
 
 
-def scale_exponent(signals: Mapping[str, np.ndarray]) -> int:
-    """``e`` with ``max |x| 2^-e`` in [0.5, 1): the exact power-of-two scale of a recording.
-
-    Multiplying by ``2^-e`` (``np.ldexp``) is exact in binary floating point, so
-    dimensionless features of the scaled windows are those of the recording itself, at
-    any magnitude float64 can hold (no overflow in squares or spectra).
-    """
-    peak = max((float(np.max(np.abs(a))) for a in signals.values()), default=0.0)
-    return int(np.frexp(peak)[1]) if peak > 0 and math.isfinite(peak) else 0
-
-
-def _window_table(
-    signals: Mapping[str, np.ndarray],
-    fs: float,
-    shaft_hz: float,
-    duration: float | None,
-    channels: Sequence[str],
-    what: str,
-    role: str,
-    exponent: int = 0,
-) -> pd.DataFrame:
-    """Consecutive windows of the training duration, one row each, in float64.
-
-    Each window is multiplied by ``2^-exponent`` (exact) and its own mean is removed, in
-    float64, before anything else sees it: a DC offset, a large magnitude or a storage in
-    other units loses nothing (a cast to float32 first would round a small signal on a
-    large offset away, and turn values beyond 3.4e38 into infinities).
-    """
-    n = next(iter(signals.values())).size
-    w = n if duration is None else int(round(duration * fs))
-    if w < 1 or n < w:
-        raise ValueError(
-            f"{what}: {n / fs:.4g} s is shorter than one window of the model's "
-            f"training duration ({w / fs:.4g} s)"
-        )
-    k = n // w
-
-    def window(x: np.ndarray) -> np.ndarray:
-        x = np.ldexp(x, -exponent) if exponent else np.array(x, dtype=np.float64)
-        x -= x.mean()
-        return x
-
-    rows = {c: [window(signals[c][i * w : (i + 1) * w]) for i in range(k)] for c in channels}
-    # One pump (unit 0) at one condition: the baseline windows (role "baseline", the pump
-    # as commissioned) are the references of the baseline variant's features.
-    return pd.DataFrame(
-        {
-            "recording_id": [f"{what} window {i}" for i in range(k)],
-            "unit_id": 0,
-            "operating_point": 0,
-            "grade_index": 0 if role == "baseline" else 1,
-            "role": role,
-            "fs": float(fs),
-            "omega": 2 * math.pi * shaft_hz,
-            **rows,
-            "duration": w / fs,
-        }
-    )
-
-
 def _split_model(model: Any, table: pd.DataFrame) -> tuple[Any, Any, np.ndarray]:
     """(final estimator, its input, OOD representation): features are computed once."""
     feats = model_features(model, table)
@@ -264,7 +164,9 @@ def score_recording(
     baseline_fs: float | None = None,
     withhold_when_ood: bool = True,
     name: str = "recording",
-) -> dict[str, Any]:
+    tachometer: Any = None,
+    pulses_per_rev: int = 1,
+) -> ScoreResult:
     """Wear grade, severity, ``beyond_limit`` and OOD flag of one recording.
 
     Parameters
@@ -286,19 +188,24 @@ def score_recording(
         Report no wear state for a recording flagged out of distribution.
     name : str
         Name of the recording in error messages.
+    tachometer : array_like (N,), optional
+        A tachometer channel at ``fs`` [Hz] (pulses), read when ``shaft_hz`` is None.
+    pulses_per_rev : int
+        Tachometer pulses per revolution [1].
 
     Returns
     -------
-    dict
-        Keys ``RESULT_KEYS``: ``grade`` (str or None), ``grade_probability``,
+    ScoreResult
+        Fields ``RESULT_KEYS`` (``to_dict()`` for JSON): ``grade`` (str or None),
+        ``grade_probability``,
         ``probabilities`` (label -> probability), ``severity`` (wear factor [1]; None
         when the prediction is at the limit factor: then ``severity_at_limit`` is True, the
         recording says ">= limit" and cannot tell how far beyond), ``severity_interval``
         ([lo, hi] [1] from the held-out residuals, hi = inf at the limit, or None),
         ``beyond_limit`` (bool), ``beyond_limit_probability``, ``ood_score`` (max over
-        models), ``ood`` (bool), ``shaft_hz`` [Hz], ``shaft_source`` ("given" or
-        "estimated"), ``speed_score`` (comb score of an estimate, else None),
-        ``feature_variant``, ``windows``, ``warnings`` (list of str).
+        models), ``ood`` (bool), ``shaft_hz`` [Hz], ``shaft_source`` ("given",
+        "tachometer" or "estimated"), ``speed_score`` (comb score of an estimate, else None),
+        ``feature_variant``, ``windows``, ``warnings`` (tuple of str).
 
     Raises
     ------
@@ -319,6 +226,10 @@ def score_recording(
         else None
     )
     out = _empty()
+    source = "given"
+    if shaft_hz is None and tachometer is not None:
+        shaft_hz, out["warnings"] = tachometer_speed(tachometer, fs, pulses_per_rev)
+        source = "tachometer"
     if shaft_hz is None:
         shaft_hz, score = estimate_shaft_hz(_excerpt(sig), fs)
         out["shaft_source"], out["speed_score"] = "estimated", score
@@ -330,7 +241,7 @@ def score_recording(
     else:
         if not (math.isfinite(shaft_hz) and shaft_hz > 0):
             raise ValueError(f"{name}: shaft speed must be positive [Hz], got {shaft_hz!r}")
-        out["shaft_source"] = "given"
+        out["shaft_source"] = source
     out["shaft_hz"] = float(shaft_hz)
     ood_scores, variants = [], []
     for bundle in bundles:
@@ -347,8 +258,8 @@ def score_recording(
                 raise ValueError(
                     f"{name}: the {target} model needs channel(s) "
                     f"{', '.join(missing)}, which the recording lacks (it has "
-                    f"{', '.join(sig)}); map columns with --channel POINT_AXIS="
-                    "COLUMN"
+                    f"{', '.join(sig)}); name the signals after the channels (POINT_AXIS, "
+                    "e.g. P1_x)"
                 )
             raise ValueError(
                 f"{name}: the {target} model ({bundle.path}) has only a baseline "
@@ -398,7 +309,7 @@ def score_recording(
                 out["warnings"].append(
                     f"{target} model: features cannot be computed at the estimated shaft speed "
                     f"{shaft_hz:.4g} Hz (comb score {out['speed_score']:.2f}): {exc}; treated "
-                    "as out of distribution (give --rpm if the speed is known)"
+                    "as out of distribution (give shaft_hz= if the speed is known)"
                 )
                 break
             score = _ood_score(ood, feats[rows])
@@ -436,7 +347,14 @@ def score_recording(
     out["feature_variant"] = (
         variants[0] if len(set(variants)) == 1 else (",".join(dict.fromkeys(variants)) or None)
     )
-    return out
+    interval = out["severity_interval"]
+    return ScoreResult(
+        **out
+        | {
+            "warnings": tuple(out["warnings"]),
+            "severity_interval": None if interval is None else tuple(interval),
+        }
+    )
 
 
 def _predict_into(
@@ -473,19 +391,6 @@ def _predict_into(
     out["probabilities"] = {str(c): float(p) for c, p in zip(classes, proba, strict=True)}
 
 
-#: Keys that ``score_twin`` adds to a result.
-TWIN_KEYS: tuple[str, ...] = (
-    "wear_factor",
-    "wear_factor_interval",
-    "twin_grade",
-    "twin_grade_probability",
-    "twin_probabilities",
-    "twin_beyond_limit_probability",
-    "twin_consistent",
-    "twin_chi2",
-)
-
-
 def score_twin(
     twin: Any,
     signals: Mapping[str, Any],
@@ -493,8 +398,13 @@ def score_twin(
     *,
     shaft_hz: float | None = None,
     name: str = "recording",
+    tachometer: Any = None,
+    pulses_per_rev: int = 1,
 ) -> dict[str, Any]:
     """The twin's reading of one recording (``models.twin.Twin.identify``) as result fields.
+
+    The shaft speed: ``shaft_hz`` [Hz], else a ``tachometer`` channel (as in
+    ``score_recording``), else the twin's estimate.
 
     Returns the ``TWIN_KEYS`` plus ``shaft_hz``, ``shaft_source``, ``speed_score`` and
     ``warnings``. ``twin_chi2`` is the total ``chi^2 / dof`` (per channel in
@@ -502,6 +412,11 @@ def score_twin(
     gets a warning and no wear verdict: its wear fields are None.
     """
     sig = _check_signals(signals, fs, name)
+    warnings: list[str] = []
+    tacho = shaft_hz is None and tachometer is not None
+    if tacho:
+        shaft_hz, warnings = tachometer_speed(tachometer, fs, pulses_per_rev)
+        tacho = shaft_hz is not None
     est = twin.identify({"channels": sig, "fs": fs, "shaft_hz": shaft_hz, "name": name})
     out: dict[str, Any] = {
         "wear_factor": est.factor,
@@ -514,19 +429,13 @@ def score_twin(
         "twin_chi2": est.chi2_total,
         "twin_chi2_channels": dict(est.chi2),
         "shaft_hz": est.shaft_hz,
-        "shaft_source": est.shaft_source,
+        "shaft_source": "tachometer" if tacho else est.shaft_source,
         "speed_score": est.speed_score,
-        "warnings": list(est.warnings),
+        "warnings": warnings + list(est.warnings),
     }
     if not est.consistent:
-        for k in (
-            "wear_factor",
-            "wear_factor_interval",
-            "twin_grade",
-            "twin_grade_probability",
-            "twin_probabilities",
-            "twin_beyond_limit_probability",
-        ):
-            out[k] = None
+        for k in TWIN_KEYS:
+            if k not in ("twin_consistent", "twin_chi2"):  # the verdict's fields
+                out[k] = None
         out["warnings"].append("twin: no wear verdict for a recording it cannot explain")
     return out

@@ -14,6 +14,7 @@ by the variants.
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -25,9 +26,9 @@ import pandas as pd
 from sklearn.base import clone
 from sklearn.pipeline import Pipeline
 
-from .cnn import table_channels
 from .estimators import VARIANTS, extractor_params, make_model
 from .evaluation import (
+    Evaluation,
     evaluate_model,
     evaluate_predictions,
     grade_order,
@@ -35,6 +36,7 @@ from .evaluation import (
     is_test_row,
     severity_interval,
     target_values,
+    with_references,
 )
 from .guards import check_trainable
 from .nuisance import PhysicsProjection
@@ -85,26 +87,17 @@ class TrainedModel:
 def _duration(table: pd.DataFrame) -> float:
     if "duration" in table.columns:
         return float(pd.to_numeric(table["duration"], errors="coerce").median())
-    chans = table_channels(table)
+    from features.tables import channel_columns
+
+    chans = channel_columns(table)
     n = np.median([len(v) for v in table[chans[0]]])
     return float(n / pd.to_numeric(table["fs"]).median())
 
 
-def _summary(report: dict) -> dict:
-    keep = ("target", "task", "n", "n_baseline", "overall", "labels", "ece")
-    out = {k: report[k] for k in keep if k in report}
-    if "by_snr" in report:
-        out["by_snr"] = report["by_snr"].to_dict(orient="records")
-    return out
-
-
-def _with_references(table: pd.DataFrame, rows: np.ndarray) -> np.ndarray:
-    """``rows`` plus the baseline rows of the units they belong to (sorted positions)."""
-    if "role" not in table.columns or "unit_id" not in table.columns:
-        return np.sort(rows)
-    units = set(table["unit_id"].iloc[rows])
-    base = np.flatnonzero(~is_test_row(table) & table["unit_id"].isin(units).to_numpy())
-    return np.union1d(rows, base)
+def _summary(report: Evaluation) -> dict:
+    data = report.to_dict()
+    keep = ("target", "task", "n", "n_baseline", "overall", "labels", "ece", "by_snr")
+    return {k: data[k] for k in keep if k in data}
 
 
 def _fit_final(model: Any, Z: np.ndarray, y: np.ndarray, groups: np.ndarray | None) -> None:
@@ -171,6 +164,8 @@ def train_model(
         For a classifier target with one class only among the training or the held-out
         rows, and for everything ``make_model`` and the split refuse.
     """
+    from features.tables import channel_columns
+
     table = table.reset_index(drop=True)
     is_test = is_test_row(table)
     test_pos = np.flatnonzero(is_test)
@@ -195,7 +190,7 @@ def train_model(
     if kind == "logistic" and target == "grade" and "order" not in kw:
         kw = kw | {"order": grade_order(tests)}
     groups = table["unit_id"].to_numpy()[train] if "unit_id" in table.columns else None
-    part_tr, part_te = _with_references(table, train), _with_references(table, test)
+    part_tr, part_te = with_references(table, train), with_references(table, test)
     shared = None
     models, oods, validation, intervals, rules = {}, {}, {}, {}, {}
     for v in variants:
@@ -220,7 +215,7 @@ def train_model(
             _fit_final(est[-1], Z, y[train], groups)
             oods[v] = OODDetector(quantile=ood_quantile, random_state=seed).fit(Z, groups=groups)
             rep = _validate(est[-1], Z_test, table.iloc[test], target, limit)
-            rep["n_baseline"] = int(part_te.size - test.size)
+            rep = dataclasses.replace(rep, n_baseline=int(part_te.size - test.size))
         elif isinstance(est, Pipeline):
             F = est[0].fit(table.iloc[part_tr]).transform(table.iloc[part_tr])
             keep = is_test_row(table.iloc[part_tr])
@@ -237,12 +232,10 @@ def train_model(
         models[v] = est
         validation[v] = _summary(rep)
         if target == "severity":
-            below = rep["y_true"] < (np.log(limit) if limit is not None else np.inf)
+            below = rep.y_true < (np.log(limit) if limit is not None else np.inf)
             rows = below if below.any() else np.ones_like(below)
             intervals[v] = list(
-                severity_interval(
-                    rep["y_true"][rows], rep["y_pred"][rows], coverage=SEVERITY_COVERAGE
-                )
+                severity_interval(rep.y_true[rows], rep.y_pred[rows], coverage=SEVERITY_COVERAGE)
             )
     first = models[variants[0]]
     units = table["unit_id"] if "unit_id" in table.columns else None
@@ -253,7 +246,7 @@ def train_model(
         "seed": int(seed),
         "duration": _duration(table),
         "fs": float(pd.to_numeric(table["fs"]).median()),
-        "channels": table_channels(table),
+        "channels": channel_columns(table),
         "split": outer.to_dict(),
         "n_train": int(len(train)),
         "n_test": int(len(test)),
@@ -360,7 +353,7 @@ def fit_feature_stage(
 
 def _validate(
     final: Any, Z: np.ndarray, rows: pd.DataFrame, target: str, limit: float | None
-) -> dict:
+) -> Evaluation:
     """Metrics of a fitted final estimator on held-out rows from their model inputs ``Z``."""
     if target == "severity":
         return evaluate_predictions(rows, target, final.predict(Z), limit_factor=limit)

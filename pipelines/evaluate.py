@@ -9,23 +9,6 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-import pandas as pd
-
-from models import (
-    apply_split,
-    evaluate_model,
-    is_test_row,
-    load_bundle,
-    model_features,
-    row_scores,
-)
-from models.persist import jsonable
-from simulate.support import atomic_write_text
-
-from . import _eval_plots as plots
-from ._data import load_dataset
-from ._figures import save
 from ._report import format_metrics, snr_label
 from .cli import UserError, parser, run
 
@@ -60,50 +43,24 @@ def build_parser():
     return p
 
 
-def _rows(table: pd.DataFrame, manifest: dict, meta: dict, all_rows: bool) -> tuple:
-    """Positions of the test rows to evaluate (baseline rows never count) and what they are."""
-    trained_on = (meta.get("dataset") or {}).get("identity")
-    is_test = (
-        (table["role"] == "test").to_numpy()
-        if "role" in table.columns
-        else np.ones(len(table), dtype=bool)
-    )
-    if all_rows:
-        rows, which = np.arange(len(table)), "all recordings (--all-rows; includes training rows)"
-    elif trained_on == manifest["identity"] and meta.get("split"):
-        split = apply_split(table[is_test].reset_index(drop=True), meta["split"])
-        rows = np.flatnonzero(is_test)[split.test]
-        which = f"held-out part of the training split: {split.description}"
-    else:
-        rows = np.arange(len(table))
-        which = "all recordings (a dataset the model was not trained on)"
-    rows = rows[is_test[rows]]
-    # The baseline rows of the evaluated units go along: the baseline variant references
-    # every recording to one of them (they are never counted as test rows).
-    if "role" in table.columns and len(rows):
-        units = set(table["unit_id"].iloc[rows])
-        base = np.flatnonzero(~is_test & table["unit_id"].isin(units).to_numpy())
-        rows = np.union1d(rows, base)
-    return rows, which
-
-
-def _ood_rate(model, ood, table: pd.DataFrame) -> float | None:
-    """Fraction of the test recordings the variant's detector flags (None without one)."""
-    if ood is None:
-        return None
-    scores = row_scores(ood, model_features(model, table))[is_test_row(table)]
-    return float(np.mean(scores > 1.0))
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    # After parsing: --help stays fast.
+    from models import evaluate_model, is_test_row, load_bundle
+    from models.evaluation import evaluation_rows, ood_rate
+    from models.persist import jsonable
+    from simulate.support import atomic_write_text
+
+    from ._data import load_dataset
+
     bundle = load_bundle(args.model)
     meta = bundle.metadata
     target = meta.get("target")
     if target not in ("grade", "beyond_limit", "severity"):
         raise UserError(f"{args.model}: metadata does not say which target the model predicts")
     table, manifest = load_dataset(args.data)
-    rows, which = _rows(table, manifest, meta, args.all_rows)
+    rows, which = evaluation_rows(table, meta, manifest["identity"], all_rows=args.all_rows)
+    which = which.replace("all_rows=True", "--all-rows")  # the flag that set it
     if not is_test_row(table.iloc[rows]).any():
         raise UserError(f"{args.data}: no recordings to evaluate ({which})")
     sub = table.iloc[rows].reset_index(drop=True)
@@ -115,7 +72,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for v in variants:
         est, ood, _ = bundle.get(None if not bundle.variants else v)
         reports[v] = evaluate_model(est, sub, target, limit_factor=limit)
-        ood_rates[v] = _ood_rate(est, ood, sub)
+        ood_rates[v] = ood_rate(est, ood, sub)
     figures = _figures(args.out, target, reports, meta)
     summary = {
         "model": str(args.model),
@@ -136,12 +93,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "seconds": time.perf_counter() - t0,
         "figures": figures,
         "variants": {
-            v: {k: r.get(k) for k in ("n", "overall", "labels", "ece")}
-            | {
-                "by_snr": r["by_snr"].to_dict(orient="records") if "by_snr" in r else None,
-                "ood_rate": ood_rates[v],
-            }
-            for v, r in reports.items()
+            v: {k: d.get(k) for k in ("n", "overall", "labels", "ece", "by_snr")}
+            | {"ood_rate": ood_rates[v]}
+            for v, d in ((v, r.to_dict()) for v, r in reports.items())
         },
     }
     atomic_write_text(args.out / "metrics.json", json.dumps(jsonable(summary), indent=1))
@@ -154,19 +108,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         for v, r in reports.items():
             rate = ood_rates[v]
             extra = "" if rate is None else f"  flagged OOD {rate:.1%}"
-            print(f"  [{v}] {format_metrics(target, r)}{extra}")
+            print(f"  [{v}] {format_metrics(target, r.to_dict())}{extra}")
         print(f"wrote {args.out / 'report.md'}, metrics.json and {len(figures)} figures")
     return 0
 
 
 def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
+    import numpy as np
+
+    from . import _eval_plots as plots
+    from ._figures import save
+
     names = []
 
     def put(fig, name):
         save(fig, out / name)
         names.append(name)
 
-    by_snr = {v: r.get("by_snr") for v, r in reports.items()}
+    by_snr = {v: r.by_snr for v, r in reports.items()}
     if target == "severity":
         put(
             plots.detectability(
@@ -180,15 +139,15 @@ def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
         lim = (meta.get("dataset") or {}).get("limit_factor")
         put(
             plots.severity_scatter(
-                {v: (r["y_true"], r["y_pred"]) for v, r in reports.items()},
+                {v: (r.y_true, r.y_pred) for v, r in reports.items()},
                 "Severity: predicted vs true wear factor",
                 lim,
             ),
             "severity.png",
         )
         return names
-    labels = next(iter(reports.values()))["labels"]
-    cms = {v: np.asarray(r["overall"]["confusion_matrix"]) for v, r in reports.items()}
+    labels = next(iter(reports.values())).labels
+    cms = {v: np.asarray(r.overall["confusion_matrix"]) for v, r in reports.items()}
     put(plots.confusion(cms, labels, f"Confusion matrix: {target}"), "confusion.png")
     if target == "beyond_limit":
         put(
@@ -203,7 +162,7 @@ def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
         )
     else:
         # "chance" is the accuracy of always answering the most frequent class
-        counts = next(iter(reports.values()))["overall"]["confusion_matrix"]
+        counts = next(iter(reports.values())).overall["confusion_matrix"]
         totals = [sum(row) for row in counts]
         chance = max(totals) / max(sum(totals), 1)
         put(
@@ -216,11 +175,11 @@ def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
             ),
             "detectability.png",
         )
-    curves = {v: r.get("reliability") for v, r in reports.items() if r.get("proba") is not None}
+    curves = {v: r.reliability for v, r in reports.items() if r.proba is not None}
     if curves:
         put(plots.reliability(curves, f"Reliability: {target}"), "reliability.png")
     if target == "beyond_limit":
-        rocs = {v: (r.get("roc"), r["overall"].get("roc_auc")) for v, r in reports.items()}
+        rocs = {v: (r.roc, r.overall.get("roc_auc")) for v, r in reports.items()}
         if any(df is not None for df, _ in rocs.values()):
             put(plots.roc(rocs, "Limit-trajectory detector (beyond_limit): ROC"), "roc.png")
     return names
@@ -278,7 +237,7 @@ def _markdown(summary: dict, reports: dict) -> str:
             "|---|---|---|---|---|---|---|---|",
         ]
         for v, r in reports.items():
-            o = r["overall"]
+            o = r.overall
             b = o.get("below_limit") or o
             rate = summary["variants"][v]["ood_rate"]
             lines.append(
@@ -294,17 +253,17 @@ def _markdown(summary: dict, reports: dict) -> str:
             "|---|---|---|---|---|---|---|",
         ]
         for v, r in reports.items():
-            o = r["overall"]
+            o = r.overall
             rate = summary["variants"][v]["ood_rate"]
             lines.append(
                 f"| {v} | {o['n']} | {_cell(o.get('accuracy'))} | "
                 f"{_cell(o.get('macro_f1'))} | {_cell(o.get('roc_auc'))} | "
-                f"{_cell(r.get('ece'))} | {_cell(rate, '.1%')} |"
+                f"{_cell(r.ece)} | {_cell(rate, '.1%')} |"
             )
     lines += ["", "## Against SNR (detectability)", ""]
     metric = "mae_log" if target == "severity" else "accuracy"
     for v, r in reports.items():
-        df = r.get("by_snr")
+        df = r.by_snr
         if df is None:
             continue
         cells = ", ".join(
@@ -315,14 +274,14 @@ def _markdown(summary: dict, reports: dict) -> str:
     if target != "severity":
         lines += ["", "## Confusion matrices (rows true, columns predicted)", ""]
         for v, r in reports.items():
-            labels = [str(x) for x in r["labels"]]
+            labels = [str(x) for x in r.labels]
             lines += [
                 f"**{v}**",
                 "",
                 "| true \\ predicted | " + " | ".join(labels) + " |",
                 "|---" * (len(labels) + 1) + "|",
             ]
-            for lab, row in zip(labels, r["overall"]["confusion_matrix"], strict=True):
+            for lab, row in zip(labels, r.overall["confusion_matrix"], strict=True):
                 lines.append(f"| {lab} | " + " | ".join(str(c) for c in row) + " |")
             lines.append("")
     lines += ["## Figures", ""] + [f"![{f}]({f})" for f in summary["figures"]]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import io
 import json
@@ -12,55 +13,25 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from features.readers import (
-    FORMATS,
-    MAX_BYTES,
-    MAX_SAMPLES,
-    read_recording,
-    read_recordings,
-    shaft_hz_from_tachometer,
-)
-from models import load_bundle, score_recording
-from models.guards import check_bundles
-from models.persist import jsonable
-from models.scoring import score_twin
+from features.readers import FORMATS, MAX_BYTES, MAX_SAMPLES, read_recording, read_recordings
+from models.results import RESULT_KEYS
+from models.results import TWIN_KEYS as LIBRARY_TWIN_KEYS
 from simulate.schema import is_channel_name
-from simulate.support import atomic_write_text
 
 from .cli import UserError, parser, run
 
-#: Keys of each result (JSON object / CSV column), in order.
+#: Keys of each result (JSON object / CSV column), in order: the library's result fields
+#: (models.results.ScoreResult), the per-grade probabilities and warnings last.
 KEYS = (
     "file",
-    "grade",
-    "grade_probability",
-    "severity",
-    "severity_at_limit",
-    "severity_interval",
-    "beyond_limit",
-    "beyond_limit_probability",
-    "ood_score",
-    "ood",
-    "shaft_hz",
-    "shaft_source",
-    "speed_score",
-    "feature_variant",
-    "windows",
+    *(k for k in RESULT_KEYS if k not in ("probabilities", "warnings")),
     "probabilities",
     "warnings",
     "error",
     "recording_id",
 )
-#: Keys added with --twin (models.scoring.score_twin).
-TWIN_KEYS = (
-    "wear_factor",
-    "wear_factor_interval",
-    "twin_grade",
-    "twin_grade_probability",
-    "twin_beyond_limit_probability",
-    "twin_consistent",
-    "twin_chi2",
-)
+#: Keys added with --twin (models.scoring.score_twin; the per-grade probabilities not shown).
+TWIN_KEYS = tuple(k for k in LIBRARY_TWIN_KEYS if k != "twin_probabilities")
 
 EPILOG = """\
 examples:
@@ -120,32 +91,9 @@ def build_parser():
         metavar="COMMISSIONING_RECORDING",
         help="a recording of this pump when it was new (as commissioned)",
     )
-    p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate for files without one")
-    p.add_argument(
-        "--rpm",
-        type=float,
-        help="shaft speed [rev/min] (default: from a tachometer channel, else estimated)",
+    add_reading_options(
+        p, "shaft speed [rev/min] (default: from a tachometer channel, else estimated)"
     )
-    p.add_argument(
-        "--pulses-per-rev",
-        type=int,
-        default=1,
-        metavar="N",
-        help="tachometer pulses per revolution (default 1)",
-    )
-    p.add_argument(
-        "--units",
-        choices=("m/s2", "g", "mm/s2"),
-        help="unit of the samples (default: the file's label, else m/s2)",
-    )
-    p.add_argument(
-        "--channel",
-        action="append",
-        default=[],
-        metavar="POINT_AXIS=COLUMN",
-        help="map a file column to a measurement channel, e.g. P1_x='ch 0'",
-    )
-    p.add_argument("--format", choices=("auto",) + FORMATS, default="auto")
     out = p.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="print a JSON array")
     out.add_argument("--csv", action="store_true", help="print CSV for spreadsheets")
@@ -168,6 +116,43 @@ def build_parser():
     return p
 
 
+def add_reading_options(p: argparse.ArgumentParser, rpm_help: str) -> None:
+    """The options of how a recording is read: --fs, --rpm, --pulses-per-rev, --units,
+    --channel, --format (shared with pipelines.calibrate)."""
+    p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate for files without one")
+    p.add_argument("--rpm", type=float, help=rpm_help)
+    p.add_argument(
+        "--pulses-per-rev",
+        type=int,
+        default=1,
+        metavar="N",
+        help="tachometer pulses per revolution (default 1)",
+    )
+    p.add_argument(
+        "--units",
+        choices=("m/s2", "g", "mm/s2"),
+        help="unit of the samples (default: the file's label, else m/s2)",
+    )
+    p.add_argument(
+        "--channel",
+        action="append",
+        default=[],
+        metavar="POINT_AXIS=COLUMN",
+        help="map a file column to a measurement channel, e.g. P1_x='ch 0'",
+    )
+    p.add_argument("--format", choices=("auto",) + FORMATS, default="auto")
+
+
+def check_reading_options(args: argparse.Namespace) -> None:
+    """Refuse a --fs, --rpm or --pulses-per-rev that no recording can have."""
+    if args.fs is not None and not (math.isfinite(args.fs) and args.fs > 0):
+        raise UserError(f"--fs must be a positive sampling rate [Hz], got {args.fs}")
+    if args.rpm is not None and not (math.isfinite(args.rpm) and args.rpm > 0):
+        raise UserError(f"--rpm must be positive [rev/min], got {args.rpm}")
+    if args.pulses_per_rev < 1:
+        raise UserError(f"--pulses-per-rev must be >= 1, got {args.pulses_per_rev}")
+
+
 def _channel_map(items: list[str]) -> dict[str, str] | None:
     if not items:
         return None
@@ -185,33 +170,41 @@ def _channel_map(items: list[str]) -> dict[str, str] | None:
     return mapping
 
 
+def _reading(args, channel_map) -> dict[str, Any]:
+    """The options of ``features.readers.read_recording(s)`` that the flags give."""
+    return {
+        "format": args.format,
+        "fs": args.fs,
+        "units": args.units,
+        "channel_map": channel_map,
+        "max_bytes": args.max_bytes,
+        "max_samples": args.max_samples,
+    }
+
+
 def _read(path: Path, args, channel_map):
-    return read_recording(
-        path,
-        format=args.format,
-        fs=args.fs,
-        units=args.units,
-        channel_map=channel_map,
-        max_bytes=args.max_bytes,
-        max_samples=args.max_samples,
-    )
+    return read_recording(path, **_reading(args, channel_map))
 
 
-def _score_twin_into(res: dict[str, Any], twin, rec, shaft_hz, source, has_models: bool) -> None:
+def _score_twin_into(res: dict[str, Any], twin, rec, shaft_hz, args, has_models: bool) -> None:
     """Add the twin's fields to a result (and, without models, its grade and severity)."""
+    from models.scoring import score_twin
+
     tw = score_twin(
         twin,
         rec.channels,
         rec.fs,
         shaft_hz=shaft_hz,
         name=_label(rec.source, rec.metadata.get("recording_id")),
+        tachometer=None if has_models else rec.tachometer,
+        pulses_per_rev=args.pulses_per_rev,
     )
     for k in TWIN_KEYS:
         res[k] = tw[k]
     res["warnings"] = list(res.get("warnings") or []) + tw["warnings"]
     if not has_models:
         res["shaft_hz"], res["speed_score"] = tw["shaft_hz"], tw["speed_score"]
-        res["shaft_source"] = source or tw["shaft_source"]
+        res["shaft_source"] = tw["shaft_source"]
         res["feature_variant"] = "twin"
         if tw["twin_consistent"]:
             res["grade"], res["grade_probability"] = tw["twin_grade"], tw["twin_grade_probability"]
@@ -223,21 +216,24 @@ def _score_twin_into(res: dict[str, Any], twin, rec, shaft_hz, source, has_model
         res["ood"] = not tw["twin_consistent"]
 
 
+#: Library argument names in error messages, and the flags that set them here.
+_FLAGS = (
+    ("give shaft_hz= if", "give --rpm if"),
+    (
+        "name the signals after the channels (POINT_AXIS, e.g. P1_x)",
+        "map columns with --channel POINT_AXIS=COLUMN",
+    ),
+)
+
+
 def _score_one(rec, bundles, args, baseline, twin=None) -> dict[str, Any]:
+    from models import score_recording
+
     path = rec.source
-    shaft_hz, source = None, None
-    warnings: list[str] = list(rec.warnings)
-    if args.rpm is not None:
-        shaft_hz, source = args.rpm / 60.0, "given"
-    elif rec.tachometer is not None:
-        try:
-            shaft_hz = shaft_hz_from_tachometer(rec.tachometer, rec.fs, args.pulses_per_rev)
-            source = "tachometer"
-        except ValueError as exc:
-            warnings.append(f"tachometer channel unusable ({exc}); speed estimated")
+    shaft_hz = None if args.rpm is None else args.rpm / 60.0
     if not bundles:  # the twin alone
-        res: dict[str, Any] = {k: None for k in KEYS} | {"warnings": warnings}
-        _score_twin_into(res, twin, rec, shaft_hz, source, False)
+        res: dict[str, Any] = {k: None for k in KEYS} | {"warnings": list(rec.warnings)}
+        _score_twin_into(res, twin, rec, shaft_hz, args, False)
         return res
     res = score_recording(
         bundles,
@@ -247,13 +243,21 @@ def _score_one(rec, bundles, args, baseline, twin=None) -> dict[str, Any]:
         baseline=None if baseline is None else baseline.channels,
         baseline_fs=None if baseline is None else baseline.fs,
         name=_label(path, rec.metadata.get("recording_id")),
-    )
-    if source is not None:
-        res["shaft_source"] = source
-    res["warnings"] = warnings + list(res.get("warnings") or [])
-    if twin is not None:
-        _score_twin_into(res, twin, rec, shaft_hz, source, True)
+        tachometer=rec.tachometer,
+        pulses_per_rev=args.pulses_per_rev,
+    ).to_dict()
+    res["warnings"] = list(rec.warnings) + [_flags(w) for w in res.get("warnings") or []]
+    if twin is not None:  # the speed the models used, unless they estimated it themselves
+        known = res["shaft_source"] in ("given", "tachometer")
+        _score_twin_into(res, twin, rec, res["shaft_hz"] if known else None, args, True)
     return res
+
+
+def _flags(text: str) -> str:
+    """A library message with its argument names replaced by this command's flags."""
+    for lib, flag in _FLAGS:
+        text = text.replace(lib, flag)
+    return text
 
 
 def _label(path: Any, recording_id: Any) -> str:
@@ -270,7 +274,8 @@ def _error(path: Path, recording_id: Any, exc: BaseException) -> dict[str, Any]:
             "recording, or lower --max-samples to refuse such files up front"
         )
     elif isinstance(exc, ValueError):  # RecordingError and bad-signal errors name the file
-        msg = str(exc) if str(path) in str(exc) else f"{where}: {exc}"
+        text = _flags(str(exc))
+        msg = text if str(path) in text else f"{where}: {text}"
     else:  # a bug of ours: still one line, and the other recordings are scored
         msg = f"{where}: unexpected {type(exc).__name__}: {exc} (please report this)"
     msg = " ".join(msg.split())
@@ -291,17 +296,7 @@ def _score_file(
     never of the recordings before or after it.
     """
     try:
-        recordings = iter(
-            read_recordings(
-                path,
-                format=args.format,
-                fs=args.fs,
-                units=args.units,
-                channel_map=channel_map,
-                max_bytes=args.max_bytes,
-                max_samples=args.max_samples,
-            )
-        )
+        recordings = iter(read_recordings(path, **_reading(args, channel_map)))
     except Exception as exc:  # noqa: BLE001 - reported as this file's error
         yield _error(path, None, exc)
         return
@@ -431,6 +426,8 @@ def _twin_table(results: list[dict]) -> str:
 
 
 def _csv(results: list[dict], twin: bool = False) -> str:
+    from models.persist import jsonable
+
     keys = KEYS + (TWIN_KEYS if twin else ())
     buf = io.StringIO()
     w = csv.writer(buf)
@@ -476,17 +473,18 @@ def main(argv: Sequence[str] | None = None) -> int:
                 *([args.twin] if args.twin is not None else []),
             ],
         )
-    if args.fs is not None and not (math.isfinite(args.fs) and args.fs > 0):
-        raise UserError(f"--fs must be a positive sampling rate [Hz], got {args.fs}")
-    if args.rpm is not None and not (math.isfinite(args.rpm) and args.rpm > 0):
-        raise UserError(f"--rpm must be positive [rev/min], got {args.rpm}")
-    if args.pulses_per_rev < 1:
-        raise UserError(f"--pulses-per-rev must be >= 1, got {args.pulses_per_rev}")
+    check_reading_options(args)
     for name, value in (("--max-samples", args.max_samples), ("--max-bytes", args.max_bytes)):
         if value < 1:
             raise UserError(f"{name} must be >= 1, got {value}")
     if not args.model and args.twin is None:
         raise UserError("give at least one --model or a --twin")
+    # After parsing and the checks: --help stays fast, and torch is not imported here.
+    from models import load_bundle
+    from models.guards import check_bundles
+    from models.persist import jsonable
+    from simulate.support import atomic_write_text
+
     channel_map = _channel_map(args.channel)
     bundles = [load_bundle(m) for m in args.model]
     if bundles:
