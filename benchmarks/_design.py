@@ -16,17 +16,17 @@ processes and reduced at once to what the benchmark needs, so that memory stays 
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import copy
 import io
 import math
-import multiprocessing
 import time
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
+
+from simulate.support import process_pool
 
 #: Samples per revolution of the CNN's synchronous averages.
 REV_SAMPLES = 256
@@ -140,10 +140,7 @@ def simulate_design(
     }
     tasks = [(cfg.raw, pdata, s, legacy, decimate) for s in plan.shards]
     if workers > 1:
-        ctx = multiprocessing.get_context(
-            "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-        )
-        with cf.ProcessPoolExecutor(workers, mp_context=ctx) as ex:
+        with process_pool(workers, threads=None) as ex:  # fork where it exists
             parts = list(ex.map(_shard, tasks))
     else:
         parts = [_shard(t) for t in tasks]

@@ -27,9 +27,11 @@ the limit), the fraction found consistent, seconds per calibration and per ident
 (wall clock, one BLAS thread; the machine is shared, so they are noisy).
 
 Beside the twin, the project's classifier: ``models.train_model(population, "grade", kind,
-baseline_match="other_op")`` with ``kind`` = ``--classifier`` (default ``logistic``, the
-default of ``train_model`` and ``pipelines.train``: the ordinal logistic regression with its
-C chosen on held-out units, on ``features.FeatureExtractor``; variants ``plain``,
+baseline_match="other_op")`` with ``kind`` = ``--classifier`` (default ``logistic``: the
+ordinal logistic regression with its C chosen on held-out units, on
+``features.FeatureExtractor``, the best kind without a baseline at 20 dB in
+``benchmarks.detectability``; ``pipelines.train``'s default is ``forest``, which
+``--classifier forest`` runs; variants ``plain``,
 ``scale_free`` and ``baseline``), trained on a population dataset (the shipped default
 config: 24 units x 3 operating points x 4 grades x 4 recordings plus the baselines, other
 seeds than the benchmark's) once for the seven channels and once for P1_x/P4_y/P7_z. On the
@@ -302,8 +304,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--classifier",
         default="logistic",
-        help="kind of the project's classifier beside the twin (default logistic, "
-        "models.train_model's default)",
+        help="kind of the project's classifier beside the twin (default logistic: the best "
+        "without a baseline at 20 dB in benchmarks.detectability)",
     )
     p.add_argument(
         "--population",

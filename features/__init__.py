@@ -5,43 +5,64 @@ synchronously averaged revolution), their area and shape descriptors, order
 spectra and time-domain statistics; ``FeatureExtractor`` maps recordings to a
 ``pandas.DataFrame`` of named features for scikit-learn; ``extract_dataset`` writes
 the feature table of a whole generated dataset. See ``docs/features.md``.
+
+Every name is imported from its module on first use (PEP 562): ``import features`` and
+``import features.readers`` load no scikit-learn, so command lines start fast.
 """
 
+from __future__ import annotations
+
+import importlib
 from typing import Any
 
-from .descriptors import (
-    DESCRIPTOR_KINDS,
-    descriptor_change,
-    descriptor_kind,
-    descriptor_names,
-    loop_descriptors,
-    trajectory_descriptors,
-)
-from .extractor import FeatureExtractor, extract
-from .integrate import (
-    SynchronousFit,
-    complete_revolutions,
-    integrate_orders,
-    synchronous_average,
-    synchronous_fit,
-    synchronous_orders,
-    synthesize_revolution,
-)
-from .naming import GROUPS, FeatureInfo, FeatureName, feature_info, parse_feature_name
-from .readers import (
-    Recording,
-    RecordingError,
-    read_recording,
-    shaft_hz_from_tachometer,
-    write_recording,
-)
-from .reference import MATCHES, baseline_rows, reference_to_baseline
-from .signals import check_signal
-from .spectral import band_edges, band_features, order_features, order_set, time_statistics
-from .speed import DEFAULT_SHAFT_HZ_RANGE, SpeedEstimate, estimate_shaft_hz, refine_shaft_hz
-from .tables import channel_columns, recording_table
-from .trajectory import Trajectory, phase_trajectory
-from .transform import LogAngleTransformer
+#: Where each public name lives (imported on first use).
+_HOMES: dict[str, str] = {
+    "band_edges": "spectral",
+    "band_features": "spectral",
+    "baseline_rows": "reference",
+    "channel_columns": "tables",
+    "check_signal": "signals",
+    "complete_revolutions": "integrate",
+    "DatasetFeatures": "dataset",
+    "DEFAULT_SHAFT_HZ_RANGE": "speed",
+    "descriptor_change": "descriptors",
+    "descriptor_kind": "descriptors",
+    "DESCRIPTOR_KINDS": "descriptors",
+    "descriptor_names": "descriptors",
+    "estimate_shaft_hz": "speed",
+    "extract": "extractor",
+    "extract_dataset": "dataset",
+    "feature_info": "naming",
+    "FeatureExtractor": "extractor",
+    "FeatureInfo": "naming",
+    "FeatureName": "naming",
+    "GROUPS": "naming",
+    "integrate_orders": "integrate",
+    "LogAngleTransformer": "transform",
+    "loop_descriptors": "descriptors",
+    "MATCHES": "reference",
+    "order_features": "spectral",
+    "order_set": "spectral",
+    "parse_feature_name": "naming",
+    "phase_trajectory": "trajectory",
+    "read_recording": "readers",
+    "Recording": "readers",
+    "recording_table": "tables",
+    "RecordingError": "readers",
+    "reference_to_baseline": "reference",
+    "refine_shaft_hz": "speed",
+    "shaft_hz_from_tachometer": "readers",
+    "SpeedEstimate": "speed",
+    "synchronous_average": "integrate",
+    "synchronous_fit": "integrate",
+    "synchronous_orders": "integrate",
+    "SynchronousFit": "integrate",
+    "synthesize_revolution": "integrate",
+    "time_statistics": "spectral",
+    "Trajectory": "trajectory",
+    "trajectory_descriptors": "descriptors",
+    "write_recording": "readers",
+}
 
 __all__ = [
     "DEFAULT_SHAFT_HZ_RANGE",
@@ -93,9 +114,14 @@ __all__ = [
 
 
 def __getattr__(name: str) -> Any:
-    """``extract_dataset`` and ``DatasetFeatures``, imported when first used (Parquet I/O)."""
-    if name in ("extract_dataset", "DatasetFeatures"):
-        from . import dataset
+    """The public name ``name``, imported from its module the first time it is used."""
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{home}", __name__), name)
+    globals()[name] = value
+    return value
 
-        return getattr(dataset, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

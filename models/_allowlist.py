@@ -39,11 +39,20 @@ def _resolve(name: str) -> Any:
 #: A dotted type name as skops writes it: identifiers joined by dots.
 _TYPE_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)+$")
 #: Our own modules, imported (fixed names, never a name from a file) before the check so
-#: that their classes are loaded; every other module must be loaded already. ``models``
-#: imports its names on first use, so its modules are named one by one: those that
+#: that their classes are loaded; every other module must be loaded already. ``models`` and
+#: ``features`` import their names on first use, so their modules are named one by one: those that
 #: ``import models`` loaded when it imported everything.
 _FIRST_PARTY = (
-    "features",
+    "features.descriptors",
+    "features.extractor",
+    "features.integrate",
+    "features.naming",
+    "features.reference",
+    "features.spectral",
+    "features.speed",
+    "features.tables",
+    "features.trajectory",
+    "features.transform",
     "models.cnn",
     "models.estimators",
     "models.evaluation",

@@ -28,8 +28,8 @@ truncated or newer file raises ``ValueError`` naming the file.
 from __future__ import annotations
 
 import json
-import math
 import re
+import sys
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -37,12 +37,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 from sklearn.base import is_classifier, is_regressor
 from sklearn.exceptions import NotFittedError
 from sklearn.utils.validation import check_is_fitted
 
 from simulate.schema import FEATURE_SEP, MODEL_SCHEMA_VERSION, is_channel_name
+from simulate.support import jsonable  # noqa: F401 - the one JSON cleaning, importable here as before
 
 from ._allowlist import ALLOWED_PACKAGES as ALLOWED_PACKAGES  # public here
 from ._allowlist import _check_types, _resolve
@@ -107,46 +107,11 @@ class ModelBundle:
             raise ValueError(
                 f"{self.path}: variant must be one of {', '.join(self.variants)}, got {variant!r}"
             )
-        ood = self.ood.get(variant) if isinstance(self.ood, dict) else None
+        ood = self.ood.get(variant) if isinstance(self.ood, Mapping) else None
         return self.model[variant], ood, comps[variant]
 
 
 # ---------------------------------------------------------------- helpers --
-def jsonable(obj: Any) -> Any:
-    """``obj`` as plain JSON data: NumPy and pandas objects to lists/dicts, Paths to str.
-
-    DataFrames become lists of row records, Series and mappings dicts, arrays and
-    tuples lists.
-
-    Non-finite floats become the strings ``"inf"``, ``"-inf"`` and ``"nan"`` so that
-    the output is standard JSON. Raises ``ValueError`` for anything else that
-    JSON cannot hold.
-    """
-    if isinstance(obj, Mapping):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, pd.DataFrame):
-        return [jsonable(r) for r in obj.to_dict(orient="records")]
-    if isinstance(obj, pd.Series):
-        return jsonable(obj.to_dict())
-    if isinstance(obj, list | tuple | set | frozenset):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return [jsonable(v) for v in obj.tolist()]
-    if isinstance(obj, np.generic):
-        return jsonable(obj.item())
-    if isinstance(obj, bool) or obj is None or isinstance(obj, str | int):
-        return obj
-    if isinstance(obj, float):
-        if math.isfinite(obj):
-            return obj
-        return "nan" if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
-    if isinstance(obj, Path):
-        return str(obj)
-    raise ValueError(
-        f"metadata value {obj!r} of type {type(obj).__name__} cannot be stored as JSON"
-    )
-
-
 def _class_path(obj: Any) -> str:
     return f"{type(obj).__module__}.{type(obj).__qualname__}"
 
@@ -293,6 +258,30 @@ def save(model: Any, path: str | Path, metadata: Mapping | None = None, *, ood: 
     return write_archive(path, files, meta)
 
 
+def _skops_io() -> Any:
+    """``skops.io``, imported without importing torch when torch is not loaded yet.
+
+    Importing ``skops.io`` lists every scikit-learn estimator (its trusted types), and
+    ``pkgutil.walk_packages`` imports each subpackage of scikit-learn on the way, among
+    them ``sklearn.externals.array_api_compat.torch``, which imports torch (about 2 s,
+    most of the start of a forest model's scoring). No estimator lives there, so
+    the list is the same without it: while ``skops.io`` is imported, ``import torch``
+    fails (``sys.modules["torch"] = None``, Python's documented way), ``walk_packages``
+    skips that subpackage, and torch can be imported normally afterwards (a CNN model).
+    """
+    if "skops.io" in sys.modules or "torch" in sys.modules:
+        import skops.io
+
+        return skops.io
+    sys.modules["torch"] = None  # type: ignore[assignment]
+    try:
+        import skops.io
+    finally:
+        if "torch" in sys.modules and sys.modules["torch"] is None:
+            del sys.modules["torch"]
+    return skops.io
+
+
 # ------------------------------------------------------------------- load --
 def _load_component(
     zf: zipfile.ZipFile, files: list[str], fmt: str, path: Path, sha: Mapping[str, str]
@@ -319,20 +308,62 @@ def _load_component(
         except (KeyError, RuntimeError, TypeError) as exc:
             raise ValueError(f"{path}: {arch_name} does not match its weights ({exc})") from None
     if fmt == "skops":
-        import skops.io as sio
-
-        (name,) = files
-        data = read_verified(zf, name, path, sha)
-        try:
-            names = sio.get_untrusted_types(data=data)
-        except Exception as exc:
-            raise ValueError(f"{path}: {name} is not a valid skops file ({exc})") from None
-        trusted = _check_types(names, f"{path}: {name}")
-        try:
-            return sio.loads(data, trusted=trusted)
-        except Exception as exc:
-            raise ValueError(f"{path}: {name} could not be loaded ({exc})") from None
+        return _audited_skops(zf, files, path, sha)
     raise ValueError(f"{path}: unknown payload format {fmt!r}")
+
+
+class _Audited:
+    """A skops payload whose sha256 and types were checked; built on first use.
+
+    Building the objects costs more than checking them (a forest of 300 trees per
+    variant), and scoring uses one variant of a model file: the checks run when the file
+    is loaded (a tampered or disallowed file is refused there), the construction when a
+    variant is first asked for.
+    """
+
+    def __init__(self, data: bytes, trusted: list[str], where: str) -> None:
+        self.data, self.trusted, self.where = data, trusted, where
+
+    def build(self) -> Any:
+        sio = _skops_io()
+        try:
+            return sio.loads(self.data, trusted=self.trusted)
+        except Exception as exc:
+            raise ValueError(f"{self.where} could not be loaded ({exc})") from None
+
+
+def _audited_skops(zf: zipfile.ZipFile, files: list[str], path: Path, sha: Mapping[str, str]):
+    sio = _skops_io()
+    (name,) = files
+    data = read_verified(zf, name, path, sha)
+    try:
+        names = sio.get_untrusted_types(data=data)
+    except Exception as exc:
+        raise ValueError(f"{path}: {name} is not a valid skops file ({exc})") from None
+    trusted = _check_types(names, f"{path}: {name}")
+    return _Audited(data, trusted, f"{path}: {name}")
+
+
+class _Components(Mapping):
+    """Variant name -> estimator, each built from its checked payload on first access."""
+
+    def __init__(self, items: Mapping[str, Any]) -> None:
+        self._items = dict(items)
+
+    def __getitem__(self, key: str) -> Any:
+        value = self._items[key]
+        if isinstance(value, _Audited):
+            value = self._items[key] = value.build()
+        return value
+
+    def __iter__(self):
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __repr__(self) -> str:
+        return f"<{len(self)} model components: {', '.join(self._items)}>"
 
 
 def _open(path: str | Path) -> tuple[Path, zipfile.ZipFile, dict]:
@@ -364,13 +395,17 @@ def load_bundle(path: str | Path) -> ModelBundle:
         except (KeyError, TypeError, StopIteration) as exc:
             raise ValueError(f"{path}: metadata.json components are malformed ({exc!r})") from None
     if meta.get("layout") == "variants":
-        return ModelBundle(models, oods or None, meta, path, tuple(models))
-    return ModelBundle(models["model"], oods.get("model"), meta, path)
+        return ModelBundle(
+            _Components(models), _Components(oods) if oods else None, meta, path, tuple(models)
+        )
+    single = _Components(models | {f"ood:{k}": v for k, v in oods.items()})
+    return ModelBundle(single["model"], single["ood:model"] if oods else None, meta, path)
 
 
 def load(path: str | Path) -> Any:
     """The fitted model in ``path`` (an estimator, or a dict of variants); see ``load_bundle``."""
-    return load_bundle(path).model
+    model = load_bundle(path).model
+    return {k: model[k] for k in model} if isinstance(model, Mapping) else model
 
 
 def read_metadata(path: str | Path) -> dict:

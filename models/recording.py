@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from features.signals import check_signal
+
 #: Comb score of an estimated shaft speed below which a warning is given [1].
 SPEED_SCORE_WARNING = 0.5
 #: Samples per channel the shaft speed is estimated from at most: the middle of a longer
@@ -28,11 +30,11 @@ def check_signals(signals: Mapping[str, Any], fs: float, what: str) -> dict[str,
         raise ValueError(f"{what}: fs must be a positive sampling rate [Hz], got {fs!r}")
     out = {}
     for name, x in signals.items():
-        a = np.asarray(x, dtype=float).ravel()
-        if a.size == 0:
-            raise ValueError(f"{what}, channel {name}: no samples")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"{what}, channel {name}: NaN or infinite samples")
+        # the one signal check (features.check_signal); constant channels are left to the
+        # feature stage, which refuses those it uses (a tachometer may be constant here)
+        a = check_signal(
+            np.asarray(x, dtype=float).ravel(), what=f"{what}, channel {name}", constant=False
+        )
         out[str(name)] = a
     if not out:
         raise ValueError(f"{what}: no channels")

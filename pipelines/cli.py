@@ -46,9 +46,23 @@ def run(
     return int(code or 0)
 
 
-def parser(prog: str, description: str, epilog: str | None = None) -> argparse.ArgumentParser:
-    """An ``ArgumentParser`` with the project's formatting (defaults shown, raw epilog)."""
-    return argparse.ArgumentParser(
+class OneLineErrors(argparse.ArgumentParser):
+    """Usage errors raise ``UserError``, so that ``run`` reports them in one line (exit 2)."""
+
+    def error(self, message: str):  # type: ignore[override]
+        raise UserError(f"{message} (see --help)")
+
+
+def parser(
+    prog: str, description: str, epilog: str | None = None, *, one_line: bool = False
+) -> argparse.ArgumentParser:
+    """An ``ArgumentParser`` with the project's formatting (defaults shown, raw epilog).
+
+    ``one_line``: usage errors become a one-line ``UserError`` (``OneLineErrors``)
+    instead of argparse's usage text; both exit with code 2.
+    """
+    cls = OneLineErrors if one_line else argparse.ArgumentParser
+    return cls(
         prog=prog,
         description=description,
         epilog=epilog,

@@ -20,7 +20,7 @@ import numpy as np
 import simulate
 from models.limit import LimitResult, phase_loops, sweep_limit
 from pipelines import _limit_plots as plots
-from pipelines.cli import UserError, run
+from pipelines.cli import UserError, parser, run
 from simulate.limit import DEFAULT_FACTORS, LIMIT_POINTS
 from simulate.support import atomic_write_text
 
@@ -54,13 +54,6 @@ examples:
   python -m pipelines.limit --points P1,P4,P7 --tol 0.005 --out out/limit
   python -m pipelines.limit --config pump.toml --course theoretical
 """
-
-
-class _OneLineErrors(argparse.ArgumentParser):
-    """Usage errors raise ``UserError``, so that ``run`` reports them in one line (exit 2)."""
-
-    def error(self, message: str):  # type: ignore[override]
-        raise UserError(f"{message} (see --help)")
 
 
 def _points(text: str) -> list[str]:
@@ -98,12 +91,7 @@ def _factors(text: str) -> list[float]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser; every bad option becomes a one-line ``UserError`` (exit 2)."""
-    ap = _OneLineErrors(
-        prog=PROG,
-        description=DESCRIPTION,
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    ap = parser(PROG, DESCRIPTION, EPILOG, one_line=True)
     ap.add_argument(
         "--config",
         type=Path,

@@ -18,7 +18,7 @@ import numpy as np
 
 import simulate
 from pipelines import _sim_plots as plots
-from pipelines.cli import UserError, run
+from pipelines.cli import UserError, parser, run
 from simulate.limit import one_revolution as loops_one_revolution
 from simulate.support import atomic_path, progress
 from simulate.sweep import (  # noqa: F401 - rms_acceleration: importable here as before
@@ -146,13 +146,6 @@ def _assignment(text: str) -> tuple[str, str]:
     return name.strip(), value.strip()
 
 
-class _OneLineErrors(argparse.ArgumentParser):
-    """Usage errors raise ``UserError``, so that ``run`` reports them in one line (exit 2)."""
-
-    def error(self, message: str):  # type: ignore[override]
-        raise UserError(f"{message} (see --help)")
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``python -m pipelines.simulate``.
 
@@ -160,12 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
     bad ``--points``, ``--wear``, ``--course``, ``--speed-sweep``) becomes a
     one-line ``UserError``.
     """
-    ap = _OneLineErrors(
-        prog=PROG,
-        description=DESCRIPTION,
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    ap = parser(PROG, DESCRIPTION, EPILOG, one_line=True)
     ap.add_argument(
         "--config",
         type=Path,

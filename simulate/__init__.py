@@ -4,6 +4,8 @@ parameters (Table 1) -> matrices (eqs. 1-14) -> harmonic solution (Fourier serie
 and superposition) -> motion at measurement points.
 """
 
+from typing import Any
+
 from .matrices import SystemMatrices, assemble, load_distribution
 from .modal import Modes, modes
 from .parameters import (
@@ -17,7 +19,7 @@ from .parameters import (
 from .points import POINTS, MeasurementPoint
 from .pressure import COURSES, load_sum_harmonics, load_sums, pressure_course, pressure_fourier
 from .schema import AXES, DEFAULT_CHANNELS, DOFS, channel_name, parse_channel
-from .solve import Response, frf, harmonic_amplitudes, harmonic_response, steady_state, time_domain
+from .solve import Response, frf, harmonic_amplitudes, harmonic_response, steady_state
 
 __all__ = [
     "AXES",
@@ -50,3 +52,12 @@ __all__ = [
     "swash_plate_wear",
     "time_domain",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """``time_domain``, imported when first used (it needs scipy.integrate)."""
+    if name == "time_domain":
+        from .timedomain import time_domain
+
+        return time_domain
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -369,4 +370,12 @@ def frf(
 
 
 # The time-domain reference has its own module; importable from here as before.
-from .timedomain import time_domain  # noqa: E402, F401
+
+
+def __getattr__(name: str) -> Any:
+    """``time_domain`` (``simulate.timedomain``), imported when first used (scipy.integrate)."""
+    if name == "time_domain":
+        from .timedomain import time_domain
+
+        return time_domain
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -73,3 +73,32 @@ def test_loading_a_model_in_a_fresh_interpreter_knows_our_classes():
         " 'models.ood.OODDetector', 'features.extractor.FeatureExtractor'], 'payload')"
     )
     assert not _loaded_after(code)["torch"]
+
+
+def test_loading_and_using_a_forest_model_imports_no_torch(tmp_path):
+    # skops lists scikit-learn's estimators when imported, and walking scikit-learn's
+    # packages used to import torch (sklearn.externals.array_api_compat.torch): ~2 s of
+    # every forest scoring. The loader keeps torch out, and torch still imports after.
+    import numpy as np
+    from sklearn.ensemble import RandomForestClassifier
+
+    from models import save
+
+    X = np.random.default_rng(0).standard_normal((20, 3))
+    y = [0, 1] * 10
+    path = save(
+        {"plain": RandomForestClassifier(n_estimators=3, random_state=0).fit(X, y)},
+        tmp_path / "m.zip",
+        {"target": "beyond_limit"},
+    )
+    code = (
+        "import numpy as np\nfrom models import load_bundle\n"
+        f"b = load_bundle({str(path)!r})\n"
+        "model, _, _ = b.get('plain')\n"
+        "assert list(model.predict(np.zeros((2, 3)))) in ([0, 0], [0, 1], [1, 0], [1, 1])\n"
+        "no_torch = 'torch' not in sys.modules\n"
+        "import torch  # the loader's guard is gone: torch imports normally\n"
+        "assert no_torch, 'loading the forest imported torch'"
+    )
+    loaded = _loaded_after(code)
+    assert loaded["torch"] and loaded["sklearn"], loaded

@@ -307,3 +307,19 @@ def test_a_cython_class_named_by_its_bare_module_is_found_among_loaded_modules(m
     for bad in ("_ext.Other", "_ext.Missing", "_ext.__class__"):
         with pytest.raises(ValueError, match="outside the allow-list"):
             _check_types([bad], "m.skops")
+
+
+def test_variants_are_checked_on_loading_and_built_on_first_use(tmp_path, data):
+    # Scoring uses one variant of a file: every payload's sha256 and types are checked
+    # by load_bundle, but an estimator is only built when it is first asked for.
+    from sklearn.linear_model import LogisticRegression
+
+    X, y = data
+    fitted = {v: LogisticRegression(C=c).fit(X, y) for v, c in (("plain", 1.0), ("baseline", 0.1))}
+    bundle = load_bundle(save(fitted, tmp_path / "v.zip", {"target": "grade"}))
+    first, _, _ = bundle.get("plain")
+    again, _, _ = bundle.get("plain")
+    assert first is again  # built once
+    for v, m in fitted.items():
+        np.testing.assert_array_equal(bundle.get(v)[0].predict(X), m.predict(X))
+    assert set(load(tmp_path / "v.zip")) == {"plain", "baseline"}

@@ -204,7 +204,10 @@ def test_the_result_is_frozen_and_its_dict_has_the_documented_keys(bundles):
     ("change", "match"),
     [
         (lambda s: {c: v[:500] for c, v in s.items()}, "shorter than one window"),
-        (lambda s: s | {"P1_x": np.full(3000, np.nan)}, "P1_x: NaN"),
+        (
+            lambda s: s | {"P1_x": np.full(3000, np.nan)},
+            r"P1_x: 3000 NaN or infinite sample\(s\), the first at index 0",
+        ),
         (lambda s: s | {"P1_x": s["P1_x"][:-1]}, "different lengths"),
         (lambda s: {}, "no channels"),
     ],
