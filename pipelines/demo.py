@@ -139,7 +139,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     (out / "models").mkdir(parents=True, exist_ok=True)
     t_all = time.perf_counter()
 
-    t = _step("1/5 generate a small dataset (pipelines.generate)")
+    t = _step("1/6 generate the default design, 2 recordings per grade (pipelines.generate)")
     data = out / "data"
     _call(
         "generate",
@@ -163,17 +163,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     models = {}
     for target, name in TARGETS:
         kind = "forest" if target == "severity" and args.model == "logistic" else args.model
-        t = _step(f"2/5 train {kind} for {target} (pipelines.train)")
+        t = _step(f"2/6 train {kind} for {target} (pipelines.train)")
         models[name] = out / "models" / f"{name}.zip"
         _call("train", ["--data", data, "--model", kind, "--target", target, "--out", models[name]])
 
     for target, name in TARGETS:
-        _step(f"3/5 evaluate the {target} model on the held-out units (pipelines.evaluate)")
+        _step(f"3/6 evaluate the {target} model on the held-out units (pipelines.evaluate)")
         _call(
             "evaluate", ["--model", models[name], "--data", data, "--out", out / "reports" / name]
         )
 
-    _step("4/5 simulate an unseen pump unit and write its recordings as CSV and WAV")
+    _step("4/6 simulate an unseen pump unit and write its recordings as CSV and WAV")
     rec_dir = out / "recordings"
     rec_dir.mkdir(exist_ok=True)
     field = field_recordings(out, manifest["seed"], args.workers)
@@ -201,9 +201,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     print("\n".join(truth))
 
     model_args = [a for m in models.values() for a in ("--model", m)]
-    _step("5/5 score them (pipelines.score), without a baseline: scale-free features")
+    _step("5/6 score them (pipelines.score), without a baseline: scale-free features")
     _call("score", model_args + ["--out", out / "scores.txt", *files])
-    _step("5/5 score them with the commissioning recording of the same pump as baseline")
+    _step("5/6 score them with the commissioning recording of the same pump as baseline")
     _call(
         "score", model_args + ["--baseline", baseline, "--out", out / "scores_baseline.txt", *files]
     )
