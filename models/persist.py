@@ -79,9 +79,10 @@ class ModelBundle:
 
     Attributes
     ----------
-    model : estimator or dict of str to estimator
-        The fitted model, or the feature variants of one model by name.
-    ood : OODDetector, dict, or None
+    model : estimator or mapping of str to estimator
+        The fitted model, or the feature variants of one model by name (a read-only
+        mapping; each variant is built from its checked payload when first used).
+    ood : OODDetector, mapping, or None
         Out-of-distribution detector(s), keyed like ``model``.
     metadata : dict
         ``metadata.json``: your metadata plus ``schema_version``, ``versions``,

@@ -24,30 +24,9 @@ from ..points import POINTS
 from ..pressure import COURSES
 from ..schema import AXES, parse_channel
 from ..support import read_toml
+from .limits import LIMITS, check_size  # noqa: F401 - LIMITS importable here as before
 
 _DEFAULT_FILE = "default.toml"
-
-#: What one dataset may ask for, checked (``check_size``) before anything is planned or
-#: written: recordings in all, samples per channel of one recording, stored signal bytes
-#: of the dataset [B] (float32), the highest shaft order, pump units, operating points
-#: per unit, and the memory one worker needs for a shard [B] (its signals and the cached
-#: sample-time bases). Raise them here for a machine that can take more.
-LIMITS: dict[str, float] = {
-    "recordings": 1_000_000,
-    "samples": 10_000_000,
-    "bytes": 1e12,
-    "harmonics": 100_000,
-    "units": 20_000,
-    "operating_points": 10_000,
-    "worker_bytes": 4 * 2**30,
-}
-#: Grades that ``wear.grades = "auto"`` gives (``simulate.dataset.plan.GRADE_NAMES``).
-_AUTO_GRADES = 4
-#: Bytes per sample and channel of a shard in a worker: the float64 clean signals, their
-#: float32 copy, the noise, the concatenated column, its Arrow array and the Parquet page.
-_SHARD_BYTES_PER_SAMPLE = 32
-#: Sample-time bases (N x 2 orders, float64) a worker caches (``synth._cos_sin``).
-_CACHED_BASES = 4
 
 
 class ConfigError(ValueError):
@@ -362,68 +341,6 @@ def validate(cfg: GenerateConfig) -> None:
         raise ConfigError(f"{src}: 'noise.adc_bits' must be <= 32, got {nz['adc_bits']}")
     _num(cfg, nz["adc_full_scale"], "noise.adc_full_scale", low=0)
     check_size(cfg)
-
-
-def _count(value: float) -> str:
-    return f"{value:,.0f}" if value < 1e15 else f"{value:.3g}"
-
-
-def check_size(cfg: GenerateConfig) -> None:
-    """``ConfigError`` when the dataset asks for more than ``LIMITS`` (run before planning).
-
-    Everything is computed from the configured counts (in Python integers and floats,
-    without allocating anything), so ``recordings_per_grade = 1e12`` or ``duration = 1e9``
-    is refused in a millisecond instead of filling the memory or the disk.
-    """
-    r, src = cfg.raw, cfg.source
-    grades = r["wear"]["grades"]
-    n_grades = _AUTO_GRADES if grades == "auto" else len(grades)
-    units, ops = int(r["units"]["count"]), int(r["operating_points"]["count"])
-    per_op = n_grades * int(r["recordings_per_grade"]) + int(r.get("baseline_recordings", 0))
-    recordings = units * ops * per_op
-    samples = round(float(r["fs"]) * float(r["duration"]))
-    channels = len(r["channels"])
-    orders = int(r["harmonics"]) // int(cfg.pump.n) + 1
-    shard = min(int(r["shard_size"]), per_op)
-    worker = (
-        shard * channels * samples * _SHARD_BYTES_PER_SAMPLE
-        + _CACHED_BASES * samples * 2 * orders * 8
-    )
-    checks = [
-        ("units", units, "'units.count'"),
-        ("operating_points", ops, "'operating_points.count'"),
-        ("harmonics", int(r["harmonics"]), "'harmonics'"),
-        (
-            "recordings",
-            recordings,
-            f"the dataset's recordings (units.count {units} x operating_points.count {ops} x "
-            f"({n_grades} grades x recordings_per_grade {r['recordings_per_grade']} + "
-            f"baseline_recordings {r.get('baseline_recordings', 0)}))",
-        ),
-        (
-            "samples",
-            samples,
-            f"the samples per recording (fs {r['fs']} Hz x duration {r['duration']} s)",
-        ),
-        (
-            "bytes",
-            recordings * channels * samples * 4,
-            f"the dataset's size in bytes ({channels} channels x float32 samples)",
-        ),
-        (
-            "worker_bytes",
-            worker,
-            f"the memory of one worker in bytes (shard_size {shard}, "
-            f"{samples} samples, {orders} shaft orders)",
-        ),
-    ]
-    for key, value, what in checks:
-        if value > LIMITS[key]:
-            raise ConfigError(
-                f"{src}: {what} = {_count(value)} exceeds the limit "
-                f"{_count(LIMITS[key])} (simulate.dataset.config.LIMITS"
-                f"[{key!r}]); ask for less"
-            )
 
 
 def _check_posterior(cfg: GenerateConfig, post: Any, known: set[str]) -> None:
