@@ -243,14 +243,18 @@ def cross_validate(
     }
 
 
-def minirocket(design: Design, folds, *, python: str, seed: int, threads: int) -> dict:
+def minirocket(
+    design: Design, folds, *, python: str, seed: int, threads: int, max_folds: int = 0
+) -> dict:
     from benchmarks._minirocket import run_minirocket
 
     meta = design.meta
     y = meta["grade"].astype(str).to_numpy()
     pred = np.full(len(meta), "", dtype=object)
     seconds, info = [], {}
-    for tr, te in _fold_rows(meta, folds, None, seed):
+    for f, (tr, te) in enumerate(_fold_rows(meta, folds, None, seed)):
+        if max_folds and f >= max_folds:
+            break  # its accuracy is then that of the folds run (``n`` says how many rows)
         info = run_minirocket(
             design.raw[tr], y[tr], design.raw[te], python=python, seed=seed, threads=threads
         )
@@ -346,7 +350,14 @@ def run(args) -> dict:
                     out["curve"][lab].setdefault(name, {})[n] = r["accuracy"]
                     say(f"  [curve] {name} with {n} training units: {r['accuracy']:.3f}")
         if mr:
-            r = minirocket(design, folds, python=py, seed=args.seed, threads=args.threads)
+            r = minirocket(
+                design,
+                folds,
+                python=py,
+                seed=args.seed,
+                threads=args.threads,
+                max_folds=args.minirocket_folds,
+            )
             out["minirocket"][lab] = {k: v for k, v in r.items() if k != "correct"}
             out["minirocket"][lab]["_correct"] = r["correct"]
             say(
@@ -514,6 +525,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="Q",
         help="hand MiniRocket the signals decimated by Q (default 1: the full 20 kHz, "
         "as benchmarks.classifiers did)",
+    )
+    p.add_argument(
+        "--minirocket-folds",
+        type=int,
+        default=0,
+        metavar="N",
+        help="run MiniRocket on the first N folds only (0: all; at the full 20 kHz one fold "
+        "takes about 5 minutes on one core)",
     )
     p.add_argument(
         "--quick",

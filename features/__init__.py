@@ -12,8 +12,7 @@ Every name is imported from its module on first use (PEP 562): ``import features
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from simulate.support import lazy_names
 
 #: Where each public name lives (imported on first use).
 _HOMES: dict[str, str] = {
@@ -113,15 +112,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    """The public name ``name``, imported from its module the first time it is used."""
-    home = _HOMES.get(name)
-    if home is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{home}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, _HOMES)

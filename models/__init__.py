@@ -16,8 +16,7 @@ scikit-learn nor torch.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from simulate.support import lazy_names
 
 #: Where each public name lives: imported on first use (PEP 562), so that ``import models``
 #: is cheap (no scikit-learn, no torch) and a command line pays only for what it runs.
@@ -83,18 +82,7 @@ _HOMES: dict[str, str] = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    """The public name ``name`` from its module, imported on first use."""
-    home = _HOMES.get(name)
-    if home is None:
-        raise AttributeError(f"module 'models' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{home}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_HOMES))
+__getattr__, __dir__ = lazy_names(__name__, _HOMES)
 
 
 __all__ = [

@@ -39,9 +39,9 @@ def _resolve(name: str) -> Any:
 #: A dotted type name as skops writes it: identifiers joined by dots.
 _TYPE_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)+$")
 #: Our own modules, imported (fixed names, never a name from a file) before the check so
-#: that their classes are loaded; every other module must be loaded already. ``models`` and
-#: ``features`` import their names on first use, so their modules are named one by one: those that
-#: ``import models`` loaded when it imported everything.
+#: that their classes are loaded; every other module must be loaded already. ``models``,
+#: ``features`` and ``simulate`` import their names on first use, so their modules are
+#: named one by one: those that ``import models`` loaded when it imported everything.
 _FIRST_PARTY = (
     "features.descriptors",
     "features.extractor",
@@ -63,6 +63,13 @@ _FIRST_PARTY = (
     "models.scoring",
     "models.splits",
     "models.training",
+    "simulate.matrices",
+    "simulate.modal",
+    "simulate.parameters",
+    "simulate.points",
+    "simulate.pressure",
+    "simulate.schema",
+    "simulate.solve",
 )
 
 

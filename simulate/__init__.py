@@ -2,24 +2,45 @@
 
 parameters (Table 1) -> matrices (eqs. 1-14) -> harmonic solution (Fourier series
 and superposition) -> motion at measurement points.
+
+Every name is imported from its module on first use (PEP 562): ``import simulate`` (and
+``simulate.support``, which every layer uses) costs no SciPy until the physics runs.
 """
 
-from typing import Any
+from .support import lazy_names
 
-from .matrices import SystemMatrices, assemble, load_distribution
-from .modal import Modes, modes
-from .parameters import (
-    WEAR_ELEMENTS,
-    PumpParameters,
-    consistent_geometry,
-    element_wear,
-    geometry_residual,
-    swash_plate_wear,
-)
-from .points import POINTS, MeasurementPoint
-from .pressure import COURSES, load_sum_harmonics, load_sums, pressure_course, pressure_fourier
-from .schema import AXES, DEFAULT_CHANNELS, DOFS, channel_name, parse_channel
-from .solve import Response, frf, harmonic_amplitudes, harmonic_response, steady_state
+#: Where each public name lives (imported on first use).
+_HOMES: dict[str, str] = {
+    "assemble": "matrices",
+    "AXES": "schema",
+    "channel_name": "schema",
+    "consistent_geometry": "parameters",
+    "COURSES": "pressure",
+    "DEFAULT_CHANNELS": "schema",
+    "DOFS": "schema",
+    "element_wear": "parameters",
+    "frf": "solve",
+    "geometry_residual": "parameters",
+    "harmonic_amplitudes": "solve",
+    "harmonic_response": "solve",
+    "load_distribution": "matrices",
+    "load_sum_harmonics": "pressure",
+    "load_sums": "pressure",
+    "MeasurementPoint": "points",
+    "Modes": "modal",
+    "modes": "modal",
+    "parse_channel": "schema",
+    "POINTS": "points",
+    "pressure_course": "pressure",
+    "pressure_fourier": "pressure",
+    "PumpParameters": "parameters",
+    "Response": "solve",
+    "steady_state": "solve",
+    "swash_plate_wear": "parameters",
+    "SystemMatrices": "matrices",
+    "time_domain": "timedomain",
+    "WEAR_ELEMENTS": "parameters",
+}
 
 __all__ = [
     "AXES",
@@ -53,11 +74,4 @@ __all__ = [
     "time_domain",
 ]
 
-
-def __getattr__(name: str) -> Any:
-    """``time_domain``, imported when first used (it needs scipy.integrate)."""
-    if name == "time_domain":
-        from .timedomain import time_domain
-
-        return time_domain
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__, __dir__ = lazy_names(__name__, _HOMES)

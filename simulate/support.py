@@ -222,3 +222,33 @@ def jsonable(obj: Any) -> Any:
     if isinstance(obj, Path):
         return str(obj)
     raise ValueError(f"value {obj!r} of type {type(obj).__name__} cannot be stored as JSON")
+
+
+def lazy_names(package: str, homes: dict[str, str]) -> tuple[Any, Any]:
+    """``(__getattr__, __dir__)`` for a package whose public names load on first use (PEP 562).
+
+    ``homes`` maps each public name to the submodule (relative to ``package``) that defines
+    it; the first ``package.name`` imports that submodule and caches the value in the
+    package. A submodule not imported yet is imported when first named, as an eager
+    package would have it. Used by ``simulate``, ``features`` and ``models``, so that
+    importing them costs nothing and a command line pays only for what it runs.
+    """
+    import importlib
+    import importlib.util
+
+    def module_getattr(name: str) -> Any:
+        home = homes.get(name)
+        if home is None:
+            # a submodule not imported yet (``simulate.limit`` after ``import simulate``)
+            if not name.startswith("__") and importlib.util.find_spec(f"{package}.{name}"):
+                return importlib.import_module(f".{name}", package)
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        pkg = sys.modules[package]
+        value = getattr(importlib.import_module(f".{home}", package), name)
+        setattr(pkg, name, value)
+        return value
+
+    def module_dir() -> list[str]:
+        return sorted(set(vars(sys.modules[package])) | set(homes))
+
+    return module_getattr, module_dir
