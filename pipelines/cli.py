@@ -26,6 +26,25 @@ USER_ERRORS: tuple[type[BaseException], ...] = (
 )
 
 
+#: Library argument names in messages -> the command lines' flags (the library names its
+#: arguments; the CLIs say what the user typed). Applied to every error ``run`` reports.
+FLAG_NAMES: tuple[tuple[str, str], ...] = (
+    ("(max_samples=)", "(--max-samples)"),
+    ("(max_bytes=)", "(--max-bytes)"),
+    ("no fs= given", "no --fs given"),
+    ("the given fs=", "--fs "),
+    ("pass format=", "pass --format "),
+    ("give shaft_hz= if", "give --rpm if"),
+)
+
+
+def flag_names(text: str, extra: Sequence[tuple[str, str]] = ()) -> str:
+    """``text`` with the library's argument names replaced by the command lines' flags."""
+    for lib, flag in (*FLAG_NAMES, *extra):
+        text = text.replace(lib, flag)
+    return text
+
+
 def run(
     main: Callable[[Sequence[str] | None], int | None],
     argv: Sequence[str] | None = None,
@@ -35,7 +54,7 @@ def run(
     try:
         code = main(argv)
     except USER_ERRORS as exc:
-        msg = str(exc) or exc.__class__.__name__
+        msg = flag_names(str(exc)) or exc.__class__.__name__
         if isinstance(exc, OSError) and exc.filename and str(exc.filename) not in msg:
             msg = f"{exc.filename}: {msg}"
         print(f"{prog}: error: {msg}", file=sys.stderr)

@@ -18,7 +18,7 @@ from models.results import RESULT_KEYS
 from models.results import TWIN_KEYS as LIBRARY_TWIN_KEYS
 from simulate.schema import is_channel_name
 
-from .cli import UserError, parser, run
+from .cli import UserError, flag_names, parser, run
 
 #: Keys of each result (JSON object / CSV column), in order: the library's result fields
 #: (models.results.ScoreResult), the per-grade probabilities and warnings last.
@@ -218,7 +218,6 @@ def _score_twin_into(res: dict[str, Any], twin, rec, shaft_hz, args, has_models:
 
 #: Library argument names in error messages, and the flags that set them here.
 _FLAGS = (
-    ("give shaft_hz= if", "give --rpm if"),
     (
         "name the signals after the channels (POINT_AXIS, e.g. P1_x)",
         "map columns with --channel POINT_AXIS=COLUMN",
@@ -255,9 +254,7 @@ def _score_one(rec, bundles, args, baseline, twin=None) -> dict[str, Any]:
 
 def _flags(text: str) -> str:
     """A library message with its argument names replaced by this command's flags."""
-    for lib, flag in _FLAGS:
-        text = text.replace(lib, flag)
-    return text
+    return flag_names(text, _FLAGS)
 
 
 def _label(path: Any, recording_id: Any) -> str:

@@ -303,3 +303,15 @@ def test_the_pool_helper_caps_each_worker_at_its_threads():
     own = {i["num_threads"] for i in threadpool_info()}
     with process_pool(1, threads=None) as ex:
         assert ex.submit(_worker_threads, 0).result()[1] == own
+
+
+def test_library_messages_name_arguments_and_the_commands_name_flags():
+    # One table (pipelines.cli.FLAG_NAMES) turns the readers' argument names into flags.
+    from pipelines.cli import flag_names
+
+    lib = "x.csv: no time base in the file and no fs= given"
+    assert flag_names(lib) == "x.csv: no time base in the file and no --fs given"
+    assert flag_names("the given fs=100 Hz disagrees") == "--fs 100 Hz disagrees"
+    assert flag_names("more than the limit 9 (max_samples=): refusing") == (
+        "more than the limit 9 (--max-samples): refusing"
+    )

@@ -483,4 +483,4 @@ def test_a_memory_error_or_a_cap_fails_that_file_and_the_others_are_scored(
     assert out.err.count("\n") == 1 and str(boom) in out.err and "Traceback" not in out.err
     assert cli(score, ["--model", models["grade"], "--json", "--max-samples", "1000", good]) == 2
     res = json.loads(capsys.readouterr().out)[0]
-    assert "more than the limit 1,000 (max_samples=, --max-samples)" in res["error"]
+    assert "more than the limit 1,000 (--max-samples)" in res["error"]

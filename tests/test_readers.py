@@ -198,7 +198,7 @@ def test_csv_names_in_the_last_comment_line_and_headerless(tmp_path):
     path.write_text(_table_text("\t", header=None, comments=comments))
     assert read_recording(path).names == ("acc1", "acc2")  # spaces removed from names
     path.write_text(_table_text(",", header=None, time=None))
-    with pytest.raises(RecordingError, match="no time base in the file and no --fs given"):
+    with pytest.raises(RecordingError, match="no time base in the file and no fs= given"):
         read_recording(path)
     rec = read_recording(path, fs=FS)
     assert rec.names == ("ch0", "ch1") and rec.fs == FS
@@ -471,7 +471,7 @@ def test_cwru_recordings_need_fs_and_match_the_table():
         fs, samples, names, printed = CWRU_TABLE[name]
         with pytest.raises(RecordingError) as err:
             read_recording(path)
-        assert str(err.value) == f"{path}: no time base in the file and no --fs given"
+        assert str(err.value) == f"{path}: no time base in the file and no fs= given"
         rec = read_recording(path, fs=fs, units="g")
         assert rec.names == names and rec.n_samples == samples and rec.fs == fs
         de_g = rec.channels["DE"] / STANDARD_GRAVITY
@@ -656,7 +656,7 @@ def test_caps_on_bytes_and_samples_are_one_line_errors(tmp_path):
         with pytest.raises(
             RecordingError,
             match=r"holds [\d,]+ samples, more than the limit "
-            r"3,999 \(max_samples=, --max-samples\)",
+            r"3,999 \(max_samples=\)",
         ):
             read_recording(path, max_samples=3999)
         assert read_recording(path, max_samples=4000).n_samples == N  # 2 x 2000: at the cap

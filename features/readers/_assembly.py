@@ -84,9 +84,11 @@ def _assemble(
         if not (np.isfinite(fs) and fs > 0):
             raise _Failed(f"fs must be > 0 Hz, got {fs}")
         if file_fs is not None and abs(fs - file_fs) > 1e-3 * file_fs:
-            raise _Failed(f"--fs {fs:g} Hz disagrees with the file's time base, {file_fs:.6g} Hz")
+            raise _Failed(
+                f"the given fs={fs:g} Hz disagrees with the file's time base, {file_fs:.6g} Hz"
+            )
     if file_fs is None and fs is None:
-        raise _Failed("no time base in the file and no --fs given")
+        raise _Failed("no time base in the file and no fs= given")
     rate = float(file_fs if file_fs is not None else fs)
 
     resolved = _resolve_map(cols, channel_map, time_name)

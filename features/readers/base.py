@@ -257,7 +257,7 @@ def _check_samples(n: int, what: str = "the recording") -> None:
     if n > limit:
         raise _Failed(
             f"{what} holds {n:,} samples, more than the limit {limit:,} "
-            "(max_samples=, --max-samples): refusing to read it"
+            "(max_samples=): refusing to read it"
         )
 
 

@@ -43,8 +43,7 @@ class _Capped(io.RawIOBase):
         if self._read > self._max:
             what = "decompresses to" if self._gz else "holds"
             raise _Failed(
-                f"{what} more than {self._max:,} bytes, the limit (max_bytes=, "
-                "--max-bytes): refusing to read it"
+                f"{what} more than {self._max:,} bytes, the limit (max_bytes=): refusing to read it"
             )
         if self._gz and self._read > max(_RATIO_FREE, MAX_GZIP_RATIO * self._size):
             raise _Failed(
@@ -118,7 +117,7 @@ def _open_source(path: Path, max_bytes: int) -> _Source:
         raise RecordingError(
             path,
             f"holds {size:,} bytes, more than the limit {max_bytes:,} "
-            "(max_bytes=, --max-bytes): refusing to read it",
+            "(max_bytes=): refusing to read it",
         )
     src = _Source(path, inner, gz, size, int(max_bytes))
     try:

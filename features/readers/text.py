@@ -54,7 +54,7 @@ def _text_lines(src: _Source) -> Iterator[str]:
         hint = _magic_format(head)
         raise _Failed(
             "binary data, not a text table"
-            + (f" (it looks like {hint}; pass --format {hint})" if hint and hint != "csv" else "")
+            + (f" (it looks like {hint}; pass format={hint})" if hint and hint != "csv" else "")
         )
     with (
         src.stream() as raw,
