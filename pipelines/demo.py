@@ -216,8 +216,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     print(
         f"\ndone in {time.perf_counter() - t_all:.0f} s. Under {out}: data/ (dataset), "
-        "models/ (grade, limit, severity), reports/<model>/report.md with figures, "
-        "recordings/ (CSV, WAV), scores*.txt"
+        "models/ (grade, limit, severity, twin), reports/<model>/report.md with figures, "
+        "field.toml and field_data/ (the unseen unit, simulated), recordings/ (its CSV and "
+        "WAV files), scores*.txt"
     )
     return 0
 
