@@ -333,6 +333,11 @@ class _Audited:
             raise ValueError(f"{self.where} could not be loaded ({exc})") from None
 
 
+def _built(component: Any) -> Any:
+    """The estimator of a loaded component (a skops payload is built here, once)."""
+    return component.build() if isinstance(component, _Audited) else component
+
+
 def _audited_skops(zf: zipfile.ZipFile, files: list[str], path: Path, sha: Mapping[str, str]):
     sio = _skops_io()
     (name,) = files
@@ -352,9 +357,7 @@ class _Components(Mapping):
         self._items = dict(items)
 
     def __getitem__(self, key: str) -> Any:
-        value = self._items[key]
-        if isinstance(value, _Audited):
-            value = self._items[key] = value.build()
+        value = self._items[key] = _built(self._items[key])
         return value
 
     def __iter__(self):
@@ -399,8 +402,8 @@ def load_bundle(path: str | Path) -> ModelBundle:
         return ModelBundle(
             _Components(models), _Components(oods) if oods else None, meta, path, tuple(models)
         )
-    single = _Components(models | {f"ood:{k}": v for k, v in oods.items()})
-    return ModelBundle(single["model"], single["ood:model"] if oods else None, meta, path)
+    ood = _built(oods["model"]) if "model" in oods else None
+    return ModelBundle(_built(models["model"]), ood, meta, path)
 
 
 def load(path: str | Path) -> Any:

@@ -5,6 +5,7 @@ hand the file to the module of its format.
 
 from __future__ import annotations
 
+import contextlib
 import gzip
 import os
 import re
@@ -124,20 +125,31 @@ def _read_source(src: _Source, fmt: str, *, row: int | None, **assemble: Any) ->
     Binary formats are read whole (within the caps) and their bytes are released as soon
     as the format's reader has parsed them; text tables are parsed as a stream.
     """
-    try:
+    with _parsing(fmt):
         if fmt == "csv":
             raw = _read_csv_stream(src)
         else:
             box = [src.read_all()]
             reader = _READERS[fmt]
             raw = reader(box.pop(), row=row) if fmt == "parquet" else reader(box.pop())
+    return _assemble(src.path, fmt, raw, **assemble)
+
+
+@contextlib.contextmanager
+def _parsing(fmt: str) -> Iterator[None]:
+    """A format library's own error on a damaged file becomes ``_Failed`` saying so.
+
+    ``_Failed`` (our own diagnosis) and ``MemoryError`` (reported as such by the callers)
+    pass through unchanged.
+    """
+    try:
+        yield
     except (_Failed, MemoryError):
         raise
-    except Exception as exc:  # a library's own error on a damaged file
+    except Exception as exc:
         raise _Failed(
             f"cannot read as {fmt}, the file is corrupt or truncated ({type(exc).__name__}: {exc})"
         ) from exc
-    return _assemble(src.path, fmt, raw, **assemble)
 
 
 def read_recordings(
@@ -185,16 +197,9 @@ def read_recordings(
         yield rec
         return
     try:
-        try:
+        with _parsing(fmt):
             box = [src.read_all()]
             table, meta, listy = _parquet_table(box.pop())
-        except _Failed:
-            raise
-        except Exception as exc:  # pyarrow's own error on a damaged file
-            raise _Failed(
-                f"cannot read as parquet, the file is corrupt or truncated "
-                f"({type(exc).__name__}: {exc})"
-            ) from exc
     except _Failed as exc:
         raise RecordingError(path, str(exc)) from None
     rows = table.num_rows if listy else 1
