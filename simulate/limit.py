@@ -13,8 +13,9 @@ the two can never disagree.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -369,6 +370,7 @@ def loop_areas(
     harmonics: int = 200,
     samples_per_rev: int = 4096,
     element: str = "swash_plate",
+    structure: Mapping[str, Any] | None = None,
 ) -> np.ndarray:
     """Phase-loop areas [m^2/s] over one revolution at each point, for each wear factor.
 
@@ -377,7 +379,8 @@ def loop_areas(
     ``element`` is worn by each factor (``simulate.element_wear``). Returns an array
     (len(factors), len(points)). ``samples_per_rev`` is not used any more (the area was
     the polygon through that many samples, short of the exact one by O((k / S)^2)); it
-    is kept so that calls naming it still work.
+    is kept so that calls naming it still work. ``structure``: keywords of
+    ``simulate.assemble`` (``gyroscopic_sign``, ``equations``: a model-structure variant).
     """
     pts = [resolve_point(p) for p in points]
     orders = np.arange(0, harmonics + 1, params.n)
@@ -385,7 +388,8 @@ def loop_areas(
     out = np.empty((len(factors), len(pts)))
     for i, f in enumerate(factors):
         worn = element_wear(params, element, f)
-        X = harmonic_amplitudes(worn, orders, course=course, system=assemble(worn))
+        S = assemble(worn, **(structure or {}))
+        X = harmonic_amplitudes(worn, orders, course=course, system=S)
         for j, pt in enumerate(pts):
             T = pt.kinematics(worn)[axis_index(pt.axis)]
             a = X @ T
@@ -427,17 +431,19 @@ def limit_factor(
     tol: float = 0.01,
     course: str = "real",
     element: str = "swash_plate",
+    structure: Mapping[str, Any] | None = None,
 ) -> LimitResult:
     """The wear factor of the limit trajectory on ``params`` (default: the nominal pump).
 
     For each point, the limit is the smallest factor ``f`` of the doubling sweep
     with ``|A(2f) - A(f)| / A(f) < tol`` for every later factor; the pump's
-    ``limit_factor`` is the largest over the points. Returns a ``LimitResult``
+    ``limit_factor`` is the largest over the points (``structure``: as in ``loop_areas``).
+    Returns a ``LimitResult``
     (``result["limit_factor"]``, ``["per_point"]``, ... still read its ``to_dict()``).
     """
     params = params if params is not None else PumpParameters()
     pts = [resolve_point(p) for p in points]
-    areas = loop_areas(params, factors, pts, course=course, element=element)
+    areas = loop_areas(params, factors, pts, course=course, element=element, structure=structure)
     names = [pt if isinstance(pt, str) else pt.name for pt in points]
     return find_limit(
         factors, areas, tol=tol, params=params, columns=names, element=element, course=course

@@ -323,15 +323,52 @@ class SystemMatrices:
         return DOFS
 
 
-def assemble(params: PumpParameters) -> SystemMatrices:
-    """Assemble the corrected, symmetric system matrices of eqs. (1)-(14) of [1]."""
+#: The variants of the stiffness and damping that ``assemble`` builds: ``"corrected"`` (the
+#: model, symmetric) and ``"printed"`` (eq. (10)'s piston/cylinder bracket as printed).
+EQUATIONS = ("corrected", "printed")
+
+
+def assemble(
+    params: PumpParameters, *, gyroscopic_sign: int = 1, equations: str = "corrected"
+) -> SystemMatrices:
+    """Assemble the corrected, symmetric system matrices of eqs. (1)-(14) of [1].
+
+    Parameters
+    ----------
+    params : PumpParameters
+    gyroscopic_sign : {1, -1}
+        ``-1`` flips the sign of ``G`` (the spin about -z that the right-hand sides imply,
+        instead of the printed +z; ``docs/model.md``, section 3). A model-structure
+        variant for testing estimators, not a correction.
+    equations : {"corrected", "printed"}
+        ``"printed"`` takes the four entries of ``K`` and ``C`` in the ``theta_C`` row
+        that eq. (10) prints differently (``simulate.printed.CORRECTED_ENTRIES``: the
+        piston/cylinder bracket on ``theta_C - theta_F`` instead of ``theta_C -
+        theta_P``) from ``simulate.printed.printed_matrices``; ``K`` and ``C`` are then
+        not symmetric. A variant for testing estimators, not a better model.
+    """
+    if gyroscopic_sign not in (1, -1) or isinstance(gyroscopic_sign, bool):
+        raise ValueError(f"gyroscopic_sign must be 1 or -1, got {gyroscopic_sign!r}")
+    if equations not in EQUATIONS:
+        raise ValueError(f"equations must be one of {EQUATIONS}, got {equations!r}")
     M = shell_mass(params) + rotor_mass(params) + separator_mass(params)
     C = np.zeros((NDOF, NDOF))
     K = np.zeros((NDOF, NDOF))
     for cpl in couplings(params):
         C += cpl.C()
         K += cpl.K()
+    if equations == "printed":
+        from .printed import CORRECTED_ENTRIES, printed_matrices
+
+        printed = printed_matrices(params)
+        for row, col in CORRECTED_ENTRIES:
+            i, j = DOF_INDEX[row], DOF_INDEX[col]
+            K[i, j] = printed["K"][i, j]
+            C[i, j] = printed["C"][i, j]
     for name, A in (("M", M), ("C", C), ("K", K)):
         if not np.all(np.isfinite(A)):
             raise ValueError(f"non-finite entries in {name}; check the parameters")
-    return SystemMatrices(M=M, C=C, G=gyroscopic(params), K=K, B=load_distribution(params))
+    G = gyroscopic(params)
+    if gyroscopic_sign == -1:
+        G = -G
+    return SystemMatrices(M=M, C=C, G=G, K=K, B=load_distribution(params))

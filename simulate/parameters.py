@@ -257,6 +257,7 @@ WEAR_ELEMENTS: dict[str, tuple[str, ...]] = {
     "bearing3": ("C_Sh3x", "C_Sh3y", "K_Sh3x", "K_Sh3y"),
     "valve_plate": ("C_V", "K_V"),
     "piston_cylinder": ("C_Hz", "K_Hz"),
+    "separator_spring": ("K_P",),
 }
 
 
@@ -270,10 +271,15 @@ def element_wear(params: PumpParameters, element: str, factor: float) -> PumpPar
     element : str
         One of ``"swash_plate"`` (``C_Sw``, ``K_Sw``), ``"bearing1"``,
         ``"bearing2"``, ``"bearing3"`` (``C_Shj*``, ``K_Shj*``), ``"valve_plate"``
-        (``C_V``, ``K_V``), ``"piston_cylinder"`` (``C_Hz``, ``K_Hz``).
+        (``C_V``, ``K_V``), ``"piston_cylinder"`` (``C_Hz``, ``K_Hz``),
+        ``"separator_spring"`` (``K_P``; the spring has no damping in [1]).
     factor : float
-        Multiplier [1], ``>= 1``. Sec. 4 of [1] models loss of the shoes'
-        hydrostatic propping as a rise of both coefficients.
+        Multiplier [1], finite and ``> 0``. Sec. 4 of [1] models loss of the shoes'
+        hydrostatic propping as a rise of both coefficients (``factor > 1``); a factor
+        below 1 is an element that lost stiffness and damping (a bearing or the valve
+        plate worn loose, a tired separator spring). The model is only checked to be
+        a valid parameter set; whether a softened pump is stable or far from resonance
+        is the caller's to check (``simulate.modes``).
 
     Returns
     -------
@@ -293,8 +299,8 @@ def wear_changes(
     if element not in WEAR_ELEMENTS:
         raise ValueError(f"element must be one of {sorted(WEAR_ELEMENTS)}, got {element!r}")
     factor = float(factor)
-    if not math.isfinite(factor) or factor < 1.0:
-        raise ValueError(f"wear factor must be finite and >= 1, got {factor!r}")
+    if not math.isfinite(factor) or factor <= 0.0:
+        raise ValueError(f"wear factor must be finite and > 0, got {factor!r}")
     out = {} if changes is None else changes
     for k in WEAR_ELEMENTS[element]:
         out[k] = (out[k] if k in out else getattr(params, k)) * factor
@@ -302,9 +308,10 @@ def wear_changes(
 
 
 def swash_plate_wear(params: PumpParameters, factor: float) -> PumpParameters:
-    """Swash-plate wear: ``C_Sw`` and ``K_Sw`` multiplied by ``factor >= 1``.
+    """Swash-plate wear: ``C_Sw`` and ``K_Sw`` multiplied by ``factor`` (finite, ``> 0``).
 
     Sec. 4 of [1]: when the hydrostatic propping of the shoes disappears, both
-    the damping and the stiffness of the shoe/plate interface rise.
+    the damping and the stiffness of the shoe/plate interface rise, so wear is
+    ``factor >= 1``; ``element_wear``'s rule (any ``factor > 0``) applies.
     """
     return element_wear(params, "swash_plate", factor)

@@ -15,6 +15,17 @@ each a field of ``PumpParameters``:
   cos(2 pi x/ring_period)``, ``x`` the shaft angle since the ramp ended; the
   falling ramp runs to ``p0 - a`` with ``a = min(dp, p0)`` (no negative
   absolute pressure); then ``p = p0 - a exp(-x/ring_decay) cos(2 pi x/ring_period)``.
+* ``"ported"`` (not in the paper; a world for testing estimators, ``ALL_COURSES``):
+  the transitions are raised-cosine ramps ``ramp_width`` wide (the S-shaped
+  pre-compression of a silencing groove, smooth at both ends) and the delivery
+  plateau carries the port-plate ripple at the pump's own piston-passing order,
+  ``p = p1 + dp cos(n x)``, ``x`` the piston angle since the rising ramp ended (the
+  delivery port's pressure pulsates n times per revolution, the same for every
+  piston on delivery); the rising ramp runs from ``p0`` to ``p1 + dp``, the falling
+  one from the value the plateau ended on to ``p0``; suction is flat at ``p0``. It
+  reads ``p0``, ``p1``, ``dp``, ``n``, ``ramp_width``, ``delivery_start`` (not the
+  ringing fields). The twin's model does not contain it: ``COURSES`` stays the two
+  courses of Fig. 4.
 
 Every segment is a sum of terms ``(c0 + c1 x) exp(s x)``, so the Fourier
 coefficients are evaluated in closed form (no sampling error).
@@ -30,7 +41,12 @@ import numpy as np
 
 from .parameters import PumpParameters
 
+#: The pressure courses of Fig. 4 of [1] (the set the twin knows).
 COURSES = ("theoretical", "real")
+#: Every course this module computes: Fig. 4's and the ``"ported"`` world (the generator's).
+ALL_COURSES = (*COURSES, "ported")
+#: ``PumpParameters`` fields that shape a course (besides the pressures and ``n``) [rad].
+SHAPE_FIELDS = ("ramp_width", "delivery_start", "ring_decay", "ring_period")
 
 
 @dataclass(frozen=True)
@@ -45,8 +61,8 @@ class _Term:
 
 
 def _check_course(course: str) -> None:
-    if course not in COURSES:
-        raise ValueError(f"course must be one of {COURSES}, got {course!r}")
+    if course not in ALL_COURSES:
+        raise ValueError(f"course must be one of {ALL_COURSES}, got {course!r}")
 
 
 def _segments(params: PumpParameters, course: str) -> list[_Term]:
@@ -62,6 +78,8 @@ def _segments(params: PumpParameters, course: str) -> list[_Term]:
             _Term(math.pi, w, p1, (p0 - p1) / w, 0.0),
             _Term(math.pi + w, L_del, p0, 0.0, 0.0),
         ]
+    if course == "ported":
+        return _ported(params, w, L_del)
     a = min(dp, p0)
     tau, per = params.ring_decay, params.ring_period
     s_plus = complex(-1.0 / tau, 2.0 * math.pi / per)
@@ -84,6 +102,32 @@ def _segments(params: PumpParameters, course: str) -> list[_Term]:
     ]
 
 
+def _raised_cosine(u0: float, w: float, start: float, end: float) -> list[_Term]:
+    """``start + (end - start) (1 - cos(pi x / w)) / 2`` on ``[0, w)`` as three terms."""
+    s = complex(0.0, math.pi / w)
+    quarter = (end - start) / 4
+    return [
+        _Term(u0, w, (start + end) / 2, 0.0, 0.0),
+        _Term(u0, w, -quarter, 0.0, s),
+        _Term(u0, w, -quarter, 0.0, s.conjugate()),
+    ]
+
+
+def _ported(params: PumpParameters, w: float, L_del: float) -> list[_Term]:
+    """The ``"ported"`` course: raised-cosine ramps, port ripple ``dp cos(n x)`` on delivery."""
+    p0, p1, dp = params.p0, params.p1, params.dp
+    s_n = complex(0.0, float(params.n))
+    delivery_end = p1 + dp * math.cos(params.n * L_del)
+    return [
+        *_raised_cosine(0.0, w, p0, p1 + dp),
+        _Term(w, L_del, p1, 0.0, 0.0),
+        _Term(w, L_del, dp / 2, 0.0, s_n),
+        _Term(w, L_del, dp / 2, 0.0, s_n.conjugate()),
+        *_raised_cosine(math.pi, w, delivery_end, p0),
+        _Term(math.pi + w, L_del, p0, 0.0, 0.0),
+    ]
+
+
 def _phase0(params: PumpParameters) -> float:
     """Piston angle at which the rising ramp starts (phase ``u = 0``)."""
     return params.delivery_start - params.ramp_width / 2
@@ -99,8 +143,9 @@ def pressure_course(alpha: np.ndarray, params: PumpParameters, course: str = "re
     params : PumpParameters
         Supplies ``p0``, ``p1``, ``dp`` [Pa] and the shape fields
         ``ramp_width``, ``delivery_start``, ``ring_decay``, ``ring_period`` [rad].
-    course : {"real", "theoretical"}
-        Fig. 4b (approximation of the real course) or Fig. 4a.
+    course : {"real", "theoretical", "ported"}
+        Fig. 4b (approximation of the real course), Fig. 4a, or the ``"ported"``
+        world (see the module docstring).
 
     Returns
     -------
@@ -150,7 +195,7 @@ def pressure_fourier(
     params : PumpParameters
     orders : array_like of int
         The orders ``m`` (any sign).
-    course : {"real", "theoretical"}
+    course : {"real", "theoretical", "ported"}
 
     Returns
     -------

@@ -277,8 +277,8 @@ def steady_state(
         Sampling rate [Hz].
     duration : float
         Length [s]; ``N = round(fs * duration)`` samples.
-    course : {"real", "theoretical"}
-        Pressure course (Fig. 4b or 4a).
+    course : {"real", "theoretical", "ported"}
+        Pressure course (Fig. 4b, 4a, or the ``"ported"`` world of ``simulate.pressure``).
     harmonics : int
         Highest shaft order ``k`` kept (frequency ``k omega / 2 pi``). With
         identical pistons only multiples of ``n`` are non-zero, so 200 keeps

@@ -6,6 +6,8 @@ evaluated directly from its course at each time.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import scipy.linalg
 from scipy.integrate import solve_ivp
@@ -43,6 +45,8 @@ def time_domain(
     method: str = "Radau",
     rtol: float = 1e-8,
     atol: float | np.ndarray | None = None,
+    shaft_angle: Callable[[np.ndarray], np.ndarray] | None = None,
+    system: SystemMatrices | None = None,
 ) -> Response:
     """Integrate the ODE in time with ``scipy.integrate.solve_ivp`` (independent reference).
 
@@ -63,14 +67,25 @@ def time_domain(
         the periodic orbit (``steady_state``'s state at ``t0``) to compare.
     method, rtol, atol
         Passed to ``solve_ivp``.
+    shaft_angle : callable, optional
+        ``theta(t)`` [rad] of piston 1 at times ``t`` [s] (array in, array out): a shaft
+        whose speed varies (``simulate.ripple.shaft_angle``). The pistons are then at
+        ``theta(t) + (i - 1) 2 pi / n``; the matrices (the gyroscopic ``G`` included) stay
+        those of ``params.omega``. Default ``omega t``.
+    system : SystemMatrices, optional
+        The matrices to integrate (a variant of ``simulate.assemble``); default
+        ``assemble(params)``.
     """
     t = _sample_times(fs, duration, t0)
-    S = assemble(params)
+    S = assemble(params) if system is None else system
     A, MiB = _first_order_system(S)
     n = len(DOFS)
 
     def load(tt: np.ndarray) -> np.ndarray:
-        return load_sums(np.atleast_1d(tt), params, course)  # (N, 3)
+        tt = np.atleast_1d(tt)
+        if shaft_angle is not None:  # load_sums puts piston 1 at omega t
+            tt = np.asarray(shaft_angle(tt), dtype=float) / params.omega
+        return load_sums(tt, params, course)  # (N, 3)
 
     Q0 = S.B @ load(np.array([t0]))[0]
     q_static_mean = np.linalg.solve(S.K, S.B @ load_sum_harmonics(params, [0], course)[0].real)

@@ -150,8 +150,29 @@ def test_swash_plate_wear_scales_both_coefficients():
     w = swash_plate_wear(PumpParameters(), 10.0)
     assert w.C_Sw == pytest.approx(1.86e7) and w.K_Sw == pytest.approx(4.3e8)
     assert w.K_V == TABLE_1["K_V"]
-    with pytest.raises(ValueError, match=">= 1"):
-        swash_plate_wear(PumpParameters(), 0.5)
+    for bad in (0.0, -2.0, math.inf, math.nan):
+        with pytest.raises(ValueError, match="finite and > 0"):
+            swash_plate_wear(PumpParameters(), bad)
+
+
+@pytest.mark.parametrize("factor", [0.7, 1.3])
+def test_element_wear_takes_any_positive_factor_softening_included(factor):
+    """A bearing or the valve plate may lose stiffness (factor < 1) as well as gain it."""
+    base = PumpParameters()
+    for element in ("bearing2", "valve_plate"):
+        worn = element_wear(base, element, factor)
+        for name in WEAR_ELEMENTS[element]:
+            assert getattr(worn, name) == pytest.approx(getattr(base, name) * factor)
+    with pytest.raises(ValueError, match="finite and > 0"):
+        element_wear(base, "bearing2", 0.0)
+
+
+def test_separator_spring_is_a_wear_element_of_K_P_only():
+    base = PumpParameters()
+    assert WEAR_ELEMENTS["separator_spring"] == ("K_P",)
+    worn = element_wear(base, "separator_spring", 0.5)
+    assert worn.K_P == base.K_P * 0.5
+    assert {k for k, v in worn.to_dict().items() if v != base.to_dict()[k]} == {"K_P"}
 
 
 @pytest.mark.parametrize("element", sorted(WEAR_ELEMENTS))

@@ -6,22 +6,25 @@ import numpy as np
 import pytest
 
 from simulate import (
+    COURSES,
     PumpParameters,
     load_sum_harmonics,
     load_sums,
     pressure_course,
     pressure_fourier,
 )
+from simulate.pressure import ALL_COURSES
 
 P = PumpParameters()
 DEG = math.pi / 180
 
 
-@pytest.mark.parametrize("course", ["theoretical", "real"])
+@pytest.mark.parametrize("course", ALL_COURSES)
 def test_course_is_continuous_and_periodic(course):
     a = np.linspace(-3 * math.pi, 3 * math.pi, 400001)
     p = pressure_course(a, P, course)
-    # Largest slope is a ramp: (p1 + dp - p0)/ramp_width; one step of the grid moves by at most
+    # Largest slope is a ramp: (p1 + dp - p0)/ramp_width (pi/2 times that at the middle of a
+    # raised-cosine ramp, "ported", still below 2x); one step of the grid moves by at most
     # slope * step (plus ringing), so a jump larger than 2x that would be a discontinuity.
     step = a[1] - a[0]
     slope = (P.p1 + P.dp) / P.ramp_width
@@ -38,6 +41,26 @@ def test_theoretical_course_levels_and_ramps_of_fig_4a():
     assert pc(-95.0) == pytest.approx(P.p0) and pc(-85.0) == pytest.approx(P.p1)
 
 
+def test_ported_course_has_smooth_ramps_and_the_port_ripple_on_delivery():
+    pc = lambda deg: float(pressure_course(np.array([deg * DEG]), P, "ported")[0])  # noqa: E731
+    assert pc(-95.0) == pytest.approx(P.p0)  # suction flat
+    assert pc(-90.0) == pytest.approx((P.p0 + P.p1 + P.dp) / 2)  # raised cosine: half way
+    assert pc(-85.0) == pytest.approx(P.p1 + P.dp)  # the ramp ends on the ripple's crest
+    for x in (3.0, 17.0, 40.0, 120.0):  # delivery: p1 + dp cos(n x), x since the ramp ended
+        assert pc(-85.0 + x) == pytest.approx(P.p1 + P.dp * math.cos(P.n * x * DEG))
+    # Raised-cosine ramps have zero slope where they start (a finite difference of 1e-4 deg
+    # sees a slope of (p1 + dp) pi^2 / (2 w^2) * 1e-4 deg, far below a linear ramp's).
+    h = 1e-4 * DEG
+    linear_slope = (P.p1 + P.dp - P.p0) / P.ramp_width
+    assert abs(pc(-95.0 + 1e-4) - pc(-95.0)) / h < 1e-2 * linear_slope
+
+
+def test_the_twin_known_courses_stay_those_of_fig_4():
+    assert COURSES == ("theoretical", "real") and ALL_COURSES == (*COURSES, "ported")
+    with pytest.raises(ValueError, match="course must be one of"):
+        pressure_course(np.zeros(1), P, "ideal")
+
+
 def test_real_course_overshoot_and_ringing_of_fig_4b():
     pc = lambda deg: float(pressure_course(np.array([deg * DEG]), P, "real")[0])  # noqa: E731
     assert pc(-85.0) == pytest.approx(P.p1 + P.dp)  # rising ramp ends on p1 + dp
@@ -49,7 +72,7 @@ def test_real_course_overshoot_and_ringing_of_fig_4b():
     assert pressure_course(a, P, "real").min() >= -1e-9  # never a negative absolute pressure
 
 
-@pytest.mark.parametrize("course", ["theoretical", "real"])
+@pytest.mark.parametrize("course", ALL_COURSES)
 def test_exact_fourier_coefficients_match_a_dense_fft(course):
     # Independent check: the rectangle rule on 2^18 samples of a continuous, piecewise smooth
     # periodic function has aliasing error ~ c_{m+N}, below 1e-6 of p1 for m <= 400.
@@ -62,7 +85,7 @@ def test_exact_fourier_coefficients_match_a_dense_fft(course):
     np.testing.assert_allclose(pressure_fourier(P, -m, course), np.conj(c_fft[m]), atol=1e-6 * P.p1)
 
 
-@pytest.mark.parametrize("course", ["theoretical", "real"])
+@pytest.mark.parametrize("course", ALL_COURSES)
 def test_series_reconstructs_the_course(course):
     a = np.linspace(0, 2 * math.pi, 5001)
     exact = pressure_course(a, P, course)

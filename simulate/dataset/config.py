@@ -21,10 +21,11 @@ import tomli_w
 
 from ..parameters import WEAR_ELEMENTS, PumpParameters
 from ..points import POINTS
-from ..pressure import COURSES
+from ..pressure import ALL_COURSES
 from ..schema import AXES, parse_channel
 from ..support import read_toml
 from .limits import LIMITS, check_size  # noqa: F401 - LIMITS importable here as before
+from .worlds import check_worlds
 
 _DEFAULT_FILE = "default.toml"
 
@@ -153,7 +154,13 @@ def _merge(base: dict[str, Any], user: dict[str, Any], path: str, source: str) -
                 out[key] = value  # validated by PumpParameters (names the field)
                 continue
             raise ConfigError(f"{source}: unknown config key '{where}'")
-        if isinstance(base[key], dict) and key != "pump":
+        if isinstance(base[key], dict) and not base[key] and key != "pump":
+            # An empty table in the default is a mapping whose keys the user names
+            # (sensors.gain = {P1_x = 1.1}): replaced whole, checked by the validation.
+            if not isinstance(value, dict):
+                raise ConfigError(f"{source}: '{where}' must be a table")
+            out[key] = copy.deepcopy(value)
+        elif isinstance(base[key], dict) and key != "pump":
             if not isinstance(value, dict):
                 raise ConfigError(f"{source}: '{where}' must be a table")
             out[key] = _merge(base[key], value, where + ".", source)
@@ -248,10 +255,10 @@ def validate(cfg: GenerateConfig) -> None:
     if len(set(r["channels"])) != len(r["channels"]):
         raise ConfigError(f"{src}: 'channels' lists a channel twice")
     if not isinstance(r["courses"], list) or not r["courses"]:
-        raise ConfigError(f"{src}: 'courses' must be a non-empty list of {COURSES}")
+        raise ConfigError(f"{src}: 'courses' must be a non-empty list of {ALL_COURSES}")
     for c in r["courses"]:
-        if c not in COURSES:
-            raise ConfigError(f"{src}: courses: {c!r} is not one of {COURSES}")
+        if c not in ALL_COURSES:
+            raise ConfigError(f"{src}: courses: {c!r} is not one of {ALL_COURSES}")
     try:
         cfg.pump  # noqa: B018 - validates the [pump] table
     except ValueError as exc:
@@ -324,7 +331,8 @@ def validate(cfg: GenerateConfig) -> None:
             raise ConfigError(f"{src}: '{key}' must have exactly the keys element, range")
         if sw["element"] not in WEAR_ELEMENTS or sw["element"] == w["element"]:
             raise ConfigError(f"{src}: '{key}.element' must be another of {sorted(WEAR_ELEMENTS)}")
-        _range(cfg, sw["range"], f"{key}.range", low=1.0)
+        if _range(cfg, sw["range"], f"{key}.range")[0] <= 0:
+            raise ConfigError(f"{src}: '{key}.range' must be > 0 (a factor [1]), got {sw['range']}")
 
     nz = r["noise"]
     if not isinstance(nz["snr_db"], list) or not nz["snr_db"]:
@@ -340,6 +348,7 @@ def validate(cfg: GenerateConfig) -> None:
     if nz["adc_bits"] > 32:
         raise ConfigError(f"{src}: 'noise.adc_bits' must be <= 32, got {nz['adc_bits']}")
     _num(cfg, nz["adc_full_scale"], "noise.adc_full_scale", low=0)
+    check_worlds(cfg)
     check_size(cfg)
 
 

@@ -1,10 +1,14 @@
 """What a dataset holds: pump units, operating points, wear grades, shards.
 
 Everything here is deterministic in the config and its seed. Random draws use
-``numpy.random.SeedSequence(seed, spawn_key=...)`` with distinct key lengths:
+``numpy.random.SeedSequence(seed, spawn_key=...)`` with distinct keys:
 ``(unit,)`` for a unit's parameter realisation, ``(unit, op, 0)`` for an
 operating point, ``(unit, op, grade_index, k)`` for a recording and ``(unit, op, 0, k,
-1)`` for the ``k``-th as-commissioned baseline recording of an operating point.
+1)`` for the ``k``-th as-commissioned baseline recording of an operating point. The
+worlds' draws have their own streams, the key of what they belong to with a last
+element 2, so that they change no other draw: ``(unit, 2)`` a unit's course,
+``(unit, op, 2)`` an operating point's course, a recording's key ``+ (2,)`` its speed
+ripple phase and sensor gain drift (``synth.world_rng``).
 """
 
 from __future__ import annotations
@@ -19,8 +23,11 @@ from ..limit import limit_factor as measure_limit
 from ..matrices import SystemMatrices
 from ..modal import lightly_damped_hz, modes, state_eigenvalues
 from ..parameters import PumpParameters, consistent_geometry, element_wear
+from ..pressure import SHAPE_FIELDS
 from ..sweep import piston_orders, resonance_margin, resonant_omega  # noqa: F401 - re-exported
 from .config import ConfigError, GenerateConfig, Grade
+from .synth import model_structure, model_system
+from .worlds import model_variant, setting
 
 GRADE_NAMES = ("healthy", "mild", "moderate", "limit")
 
@@ -93,6 +100,9 @@ def _rng(seed: int, *key: int) -> np.random.Generator:
 def draw_unit(cfg: GenerateConfig, unit_id: int) -> PumpParameters:
     """The parameter realisation of one unit: each non-fixed field x (1 + tol U(-1, 1)).
 
+    ``tol`` is ``units.tolerance``, or ``units.shape_tolerance`` for the course-shape
+    fields (``simulate.pressure.SHAPE_FIELDS``) when it is a number (the same ``U``).
+
     Fields named in ``units.posterior`` are drawn instead as ``log|x| ~ N(mean, covariance)``
     (a calibrated pump, ``pipelines.generate --twin``), the sign of ``[pump]``'s value kept.
 
@@ -101,6 +111,8 @@ def draw_unit(cfg: GenerateConfig, unit_id: int) -> PumpParameters:
     """
     base = cfg.pump
     tol = float(cfg.units["tolerance"])
+    shape = setting(cfg, "units.shape_tolerance")
+    shape_tol = tol if shape == "tolerance" else float(shape)
     fixed = set(cfg.units["fixed"])
     rng = _rng(cfg.seed, unit_id)
     values = base.to_dict()
@@ -109,7 +121,7 @@ def draw_unit(cfg: GenerateConfig, unit_id: int) -> PumpParameters:
     for name, ui in zip(names, u, strict=True):
         if name in fixed or name == "n":
             continue
-        values[name] = values[name] * (1.0 + tol * ui)
+        values[name] = values[name] * (1.0 + (shape_tol if name in SHAPE_FIELDS else tol) * ui)
     post = cfg.units.get("posterior") or {}
     if post.get("names"):  # a calibrated pump: log|x| ~ N(mean, covariance), after the draws above
         w, V = np.linalg.eigh(np.asarray(post["covariance"], dtype=float))
@@ -120,8 +132,25 @@ def draw_unit(cfg: GenerateConfig, unit_id: int) -> PumpParameters:
     try:
         params = consistent_geometry(PumpParameters.from_dict(values, source=f"unit {unit_id}"))
     except ValueError as exc:
-        raise ConfigError(f"{cfg.source}: units.tolerance gives an invalid unit: {exc}") from None
+        raise ConfigError(
+            f"{cfg.source}: units.tolerance / shape_tolerance give an invalid unit: {exc}"
+        ) from None
     return params
+
+
+def fixed_course(cfg: GenerateConfig, unit_id: int, op_id: int) -> str | None:
+    """The course of every recording of (unit, operating point), or ``None`` (per recording).
+
+    ``course_draw = "unit"``: one draw from ``SeedSequence(seed, spawn_key=(unit, 2))``;
+    ``"operating_point"``: from ``(unit, op, 2)``; ``"recording"``: ``None`` (each
+    recording's own stream draws it). A recording's stream draws its course in every
+    case (and ignores it here), so that its other draws do not depend on this key.
+    """
+    mode = setting(cfg, "course_draw")
+    if mode == "recording":
+        return None
+    rng = _rng(cfg.seed, unit_id, 2) if mode == "unit" else _rng(cfg.seed, unit_id, op_id, 2)
+    return cfg.courses[int(rng.integers(len(cfg.courses)))]
 
 
 def light_modes(
@@ -130,8 +159,8 @@ def light_modes(
     """Frequencies [Hz] of the modes with damping ratio below ``damping`` [1].
 
     ``system``: the assembled matrices of ``params`` when the caller has them already (a
-    recording of a planned unit); without it, ``simulate.modes`` also checks that ``K`` is
-    positive definite.
+    recording of a planned unit, or a ``[model]`` variant); without it, ``simulate.modes``
+    also checks that ``K`` is positive definite.
     """
     lam = modes(params).eigenvalues if system is None else state_eigenvalues(system)
     if not np.all(lam.real < 0):
@@ -202,7 +231,10 @@ def resolve_grades(cfg: GenerateConfig, limit: float | None) -> tuple[Grade, ...
 def make_plan(cfg: GenerateConfig) -> Plan:
     """Measure the limit, draw units and operating points, check resonance, cut shards."""
     limit = measure_limit(
-        cfg.pump, tol=float(cfg.wear["limit_tol"]), element=cfg.wear["element"]
+        cfg.pump,
+        tol=float(cfg.wear["limit_tol"]),
+        element=cfg.wear["element"],
+        structure=model_structure(cfg),
     ).to_dict()
     grades = resolve_grades(cfg, limit["limit_factor"])
     damping = float(cfg.operating_points["resonance_damping"])
@@ -211,8 +243,13 @@ def make_plan(cfg: GenerateConfig) -> Plan:
     for u in range(int(cfg.units["count"])):
         params = draw_unit(cfg, u)
         mid = params.replace(omega=float(np.mean(cfg.operating_points["omega"])))
-        modes_hz = light_modes(mid, damping)
-        light_modes(element_wear(mid, cfg.wear["element"], top), damping)  # stable when worn
+        worn = element_wear(mid, cfg.wear["element"], top)
+        if model_variant(cfg):  # the world's structure: its own modes and stability
+            modes_hz = light_modes(mid, damping, system=model_system(cfg, mid))
+            light_modes(worn, damping, system=model_system(cfg, worn))
+        else:
+            modes_hz = light_modes(mid, damping)
+            light_modes(worn, damping)  # stable when worn
         units.append(Unit(u, params, modes_hz))
     units_t = tuple(units)
     check_resonance(cfg, units_t)

@@ -12,7 +12,7 @@ import functools
 import hashlib
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pyarrow as pa
@@ -25,16 +25,25 @@ from ..schema import CHANNEL_UNIT, COLUMN_UNITS, DATASET_SCHEMA_VERSION
 from ..support import atomic_path
 from ..sweep import resonance_margin
 from .config import GenerateConfig, Grade, build_config
-from .plan import Shard, light_modes
+from .plan import Shard, fixed_course, light_modes
 from .synth import (
     ChannelSynth,
+    Draw,
+    WorldDraw,
     clean_amplitudes,
     draw_baseline,
     draw_recording,
+    draw_world,
     measure_into,
+    model_system,
     recording_params,
     recording_rng,
+    ripple_angle,
+    rippled_amplitudes,
+    sensor_chain,
+    world_rng,
 )
+from .worlds import model_variant, sensors_active, setting
 
 DESCRIPTIONS = {
     "recording_id": "unique id u<unit>-op<op>-g<grade_index>-r<k>, or u<unit>-op<op>-base-r<k>",
@@ -45,13 +54,16 @@ DESCRIPTIONS = {
     "grade_index": "wear grade index (0 = least worn)",
     "beyond_limit": "wear_factor >= limit_factor (the limit trajectory)",
     "wear_factor": "multiplier of the graded element's damping and stiffness",
-    "course": "pressure course: real (Fig. 4b) or theoretical (Fig. 4a)",
+    "course": "pressure course: real (Fig. 4b), theoretical (Fig. 4a) or ported (a world)",
     "start_angle": "shaft angle of piston 1 at the first sample",
     "snr_db": "signal-to-noise ratio 20 log10(clean RMS / noise RMS); inf = noiseless",
     "fs": "sampling rate",
     "duration": "recording length",
     "seed": "dataset seed (recording k: SeedSequence(seed, spawn_key=(unit, op, grade, k)))",
     "resonance_margin": "min |piston order - lightly damped mode| / mode over orders and modes",
+    "speed_ripple": "relative amplitude eps of the speed omega (1 + eps cos(k omega t + phase))",
+    "speed_ripple_order": "ripple cycles per revolution k",
+    "speed_ripple_phase": "ripple phase at the first sample",
 }
 
 
@@ -94,6 +106,19 @@ def arrow_schema(cfg: GenerateConfig, sweep_elements: list[str], chash: str) -> 
     ]
     for el in sweep_elements:
         fields.append(fld(f"wear_{el}", pa.float64(), "1", f"wear factor of {el}"))
+    if setting(cfg, "operating_points.speed_ripple") > 0:
+        fields.append(fld("speed_ripple", pa.float64(), "1", DESCRIPTIONS["speed_ripple"]))
+        fields.append(
+            fld("speed_ripple_order", pa.float64(), "1", DESCRIPTIONS["speed_ripple_order"])
+        )
+        fields.append(
+            fld("speed_ripple_phase", pa.float64(), "rad", DESCRIPTIONS["speed_ripple_phase"])
+        )
+    if sensors_active(cfg):
+        for ch in cfg.channels:
+            fields.append(
+                fld(f"{ch}_gain", pa.float64(), "1", f"gain (sign included) applied to {ch}")
+            )
     for name, unit in PARAM_UNITS.items():
         typ = pa.int64() if name == "n" else pa.float64()
         fields.append(fld(name, typ, unit, f"PumpParameters.{name} of this recording"))
@@ -164,6 +189,24 @@ def _shard_parquet(
     return sink.getvalue()
 
 
+class _Recording(NamedTuple):
+    """One recording of a shard between its amplitudes and its row."""
+
+    grade_index: int
+    k: int
+    role: str
+    grade: Grade
+    rng: np.random.Generator
+    draw: Draw
+    params: PumpParameters
+    A: np.ndarray  # (H, C) or, rippled exactly, (F, C) one-sided [m/s^2]
+    freq: np.ndarray | None  # (F,) the frequencies of A as multiples of omega, or None
+    clean_rms: np.ndarray
+    margin: float
+    world: WorldDraw
+    gains: np.ndarray | None
+
+
 def _shard_table(
     cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard, schema: pa.Schema
 ) -> pa.Table:
@@ -176,31 +219,64 @@ def _shard_table(
     orders = np.arange(0, cfg.harmonics + 1, pump.n)
     synth = ChannelSynth(op["omega"], cfg.fs, N, orders)
     cols: dict[str, list] = {f.name: [] for f in schema}
+    course = fixed_course(cfg, shard.unit_id, shard.op_id)
+    ripple = float(setting(cfg, "operating_points.speed_ripple"))
+    exact_ripple = ripple > 0 and setting(cfg, "operating_points.speed_ripple_model") == "exact"
+    variant, sensors = model_variant(cfg), sensors_active(cfg)
     pending = []
     for grade_index, k, role in shard.items:
         g = grades[grade_index]
         grade = Grade(g["name"], g["low"], g["high"])
         base = role == "baseline"
         rng = recording_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
-        draw = draw_baseline(cfg, rng) if base else draw_recording(cfg, rng, grade)
+        if base:
+            draw = draw_baseline(cfg, rng, course=course)
+        else:
+            draw = draw_recording(cfg, rng, grade, course=course)
+        world = draw_world(
+            cfg, world_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
+        )
         params = recording_params(pump, op["omega"], op["p1"], op["dp"], cfg.wear["element"], draw)
-        system = assemble(params)  # once per recording: the response and the light modes
-        A, clean_rms = clean_amplitudes(cfg, synth, params, draw, system=system)
+        # once per recording: the response and the light modes
+        system = model_system(cfg, params) if variant else assemble(params)
+        rows, gains = sensor_chain(cfg, params, role, world) if sensors else (None, None)
+        freq = None  # the frequencies of an exactly rippled recording (else the orders)
+        if exact_ripple:
+            freq, A, clean_rms = rippled_amplitudes(
+                cfg, synth, params, draw, world.ripple_phase, system=system, rows=rows, gains=gains
+            )
+        else:
+            A, clean_rms = clean_amplitudes(
+                cfg, synth, params, draw, system=system, rows=rows, gains=gains
+            )
         modes_hz = light_modes(params, damping, system=system)
         margin = resonance_margin(params.omega, params.n, cfg.harmonics, modes_hz)
-        pending.append((grade_index, k, role, grade, rng, draw, params, A, clean_rms, margin))
+        pending.append(
+            _Recording(
+                grade_index, k, role, grade, rng, draw, params, A, freq, clean_rms, margin, world,
+                gains,
+            )
+        )  # fmt: skip
     # All clean signals of the shard in one matrix product (the sample-time basis is read
     # once instead of once per recording), cast to float32 (what is stored; noise is added
     # in float32) straight into the layout of the list columns: channel, recording, sample.
+    # A rippled speed has its own sample phases (or frequencies): one recording at a time.
     C, R = len(cfg.channels), len(pending)
     signals = np.empty((C, R, N), dtype=np.float32)
-    clean = synth.evaluate_rows(np.concatenate([p[7] for p in pending], axis=1))  # (R C, N)
-    signals.transpose(1, 0, 2)[...] = clean.reshape(R, C, N)
-    del clean
-    for i, (grade_index, k, role, grade, rng, draw, params, _, clean_rms, margin) in enumerate(
-        pending
-    ):
-        noise_rms = measure_into(signals[:, i, :].T, clean_rms, draw, cfg, rng)
+    if ripple > 0:
+        for i, p in enumerate(pending):
+            if exact_ripple:
+                signals[:, i, :] = synth.evaluate_frequencies(p.A, p.freq)
+            else:
+                phi = ripple_angle(cfg, synth, p.world.ripple_phase)
+                signals[:, i, :] = synth.evaluate_at_angle(p.A, phi)
+    else:
+        clean = synth.evaluate_rows(np.concatenate([p.A for p in pending], axis=1))  # (R C, N)
+        signals.transpose(1, 0, 2)[...] = clean.reshape(R, C, N)
+        del clean
+    for i, p in enumerate(pending):
+        grade_index, k, role, grade, draw, clean_rms = p[:4] + (p.draw, p.clean_rms)
+        noise_rms = measure_into(signals[:, i, :].T, clean_rms, draw, cfg, p.rng)
         tag = "base" if role == "baseline" else f"g{grade_index}"
         row = {
             "recording_id": f"u{shard.unit_id:03d}-op{shard.op_id:02d}-{tag}-r{k:03d}",
@@ -217,11 +293,18 @@ def _shard_table(
             "fs": cfg.fs,
             "duration": N / cfg.fs,
             "seed": cfg.seed,
-            "resonance_margin": margin,
+            "resonance_margin": p.margin,
         }
         for el, f in draw.sweep:
             row[f"wear_{el}"] = f
-        row.update(params.to_dict())
+        if ripple > 0:
+            row["speed_ripple"] = ripple
+            row["speed_ripple_order"] = float(setting(cfg, "operating_points.speed_ripple_order"))
+            row["speed_ripple_phase"] = p.world.ripple_phase
+        if sensors:
+            for j, ch in enumerate(cfg.channels):
+                row[f"{ch}_gain"] = float(p.gains[j])
+        row.update(p.params.to_dict())
         for j, ch in enumerate(cfg.channels):
             row[f"{ch}_clean_rms"] = float(clean_rms[j])
             row[f"{ch}_noise_rms"] = float(noise_rms[j])

@@ -31,7 +31,7 @@ import pyarrow.parquet as pq
 from ..schema import DATASET_SCHEMA_VERSION
 from ..support import atomic_write_text, jsonable, process_pool
 from .config import ConfigError, GenerateConfig
-from .plan import Plan, Shard, make_plan
+from .plan import Plan, Shard, fixed_course, make_plan
 from .shard import (  # noqa: F401 - arrow_schema, DESCRIPTIONS: importable here as before
     DESCRIPTIONS,
     arrow_schema,
@@ -219,6 +219,12 @@ def _iter_dask(raw, pdata, shards, address, out: Path) -> Iterator[tuple[Shard, 
             client.close()
 
 
+def _with_course(cfg: GenerateConfig, op: dict[str, Any]) -> dict[str, Any]:
+    """An operating point's manifest entry, with its course where it is not per recording."""
+    course = fixed_course(cfg, op["unit_id"], op["op_id"])
+    return op if course is None else {**op, "course": course}
+
+
 def generate(
     cfg: GenerateConfig,
     out: str | Path,
@@ -272,7 +278,7 @@ def generate(
             }
             for u in plan.units
         ],
-        "operating_points": [asdict(o) for o in plan.operating_points],
+        "operating_points": [_with_course(cfg, asdict(o)) for o in plan.operating_points],
         "planned_files": [s.name for s in plan.shards],
     }
     atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True))

@@ -10,6 +10,12 @@ model (``simulate.harmonic_amplitudes``) evaluated at the sample times
 * additive white Gaussian noise, flat up to fs/2, at a per-recording SNR,
   ``20 log10(clean RMS / noise RMS)`` per channel;
 * ADC quantisation to ``adc_bits`` over ``+- adc_full_scale`` (clipped).
+
+Worlds (``simulate.dataset.worlds``): the ``[model]`` structure (``model_system``), a
+speed ripple (``rippled_amplitudes``, evaluated per recording by
+``ChannelSynth.evaluate_frequencies`` or ``evaluate_at_angle``) and the sensors' gain,
+sign and axis (``sensor_chain``), which act on the clean signal before the noise: the
+SNR is that of the signal as recorded.
 """
 
 from __future__ import annotations
@@ -17,16 +23,19 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ..matrices import SystemMatrices, assemble
 from ..parameters import PumpParameters, wear_changes
 from ..points import axis_index, resolve_point
-from ..pressure import COURSES
+from ..pressure import ALL_COURSES
+from ..ripple import shaft_angle, sideband_response
 from ..schema import parse_channel
 from ..solve import harmonic_amplitudes, harmonic_basis, harmonic_rms
 from .config import GenerateConfig, Grade
+from .worlds import sensor_axes, setting
 
 
 @dataclass(frozen=True)
@@ -52,10 +61,17 @@ def recording_rng(
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
 
 
-def draw_recording(cfg: GenerateConfig, rng: np.random.Generator, grade: Grade) -> Draw:
-    """Wear factor (log-uniform in the grade), course, start angle, SNR, other wear."""
+def draw_recording(
+    cfg: GenerateConfig, rng: np.random.Generator, grade: Grade, *, course: str | None = None
+) -> Draw:
+    """Wear factor (log-uniform in the grade), course, start angle, SNR, other wear.
+
+    ``course``: the unit's or operating point's course (``plan.fixed_course``); the
+    course is drawn all the same (and then ignored), so the other draws do not change.
+    """
     factor = math.exp(rng.uniform(math.log(grade.low), math.log(grade.high)))
-    course = cfg.courses[int(rng.integers(len(cfg.courses)))]
+    drawn = cfg.courses[int(rng.integers(len(cfg.courses)))]
+    course = drawn if course is None else course
     start = float(rng.uniform(0.0, 2 * math.pi))
     snrs = cfg.noise["snr_db"]
     snr = float(snrs[int(rng.integers(len(snrs)))])
@@ -67,17 +83,92 @@ def draw_recording(cfg: GenerateConfig, rng: np.random.Generator, grade: Grade) 
     return Draw(float(factor), course, start, snr, tuple(sweep))
 
 
-def draw_baseline(cfg: GenerateConfig, rng: np.random.Generator) -> Draw:
+def draw_baseline(
+    cfg: GenerateConfig, rng: np.random.Generator, *, course: str | None = None
+) -> Draw:
     """An as-commissioned recording: wear factor exactly 1 (every swept element too).
 
-    The course, start angle and SNR are drawn as for any recording.
+    The course, start angle and SNR are drawn as for any recording (``course`` as in
+    ``draw_recording``).
     """
-    course = cfg.courses[int(rng.integers(len(cfg.courses)))]
+    drawn = cfg.courses[int(rng.integers(len(cfg.courses)))]
+    course = drawn if course is None else course
     start = float(rng.uniform(0.0, 2 * math.pi))
     snrs = cfg.noise["snr_db"]
     snr = float(snrs[int(rng.integers(len(snrs)))])
     sweep = tuple((sw["element"], 1.0) for sw in cfg.wear["sweep"])
     return Draw(1.0, course, start, snr, sweep)
+
+
+@dataclass(frozen=True)
+class WorldDraw:
+    """A recording's draws from its world stream (``world_rng``), made whatever the config.
+
+    ``ripple_phase`` [rad] is ``psi`` of the speed ripple; ``drift`` (C,) [1] the gain
+    drift of each channel, ``exp(drift_common_sd z0 + drift_channel_sd z_c)``.
+    """
+
+    ripple_phase: float
+    drift: np.ndarray
+
+
+def world_rng(
+    seed: int, unit_id: int, op_id: int, grade_index: int, k: int, *, baseline: bool = False
+) -> np.random.Generator:
+    """The world stream of one recording: its ``recording_rng`` key with a last element 2."""
+    key = (unit_id, op_id, 0, k, 1, 2) if baseline else (unit_id, op_id, grade_index, k, 2)
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
+
+
+def draw_world(cfg: GenerateConfig, rng: np.random.Generator) -> WorldDraw:
+    """Ripple phase ``U(0, 2 pi)``, then ``z0`` and one ``z_c`` per channel, ``N(0, 1)``."""
+    phase = float(rng.uniform(0.0, 2 * math.pi))
+    z0 = rng.standard_normal()
+    z = rng.standard_normal(len(cfg.channels))
+    sd0 = float(setting(cfg, "sensors.drift_common_sd"))
+    sd = float(setting(cfg, "sensors.drift_channel_sd"))
+    return WorldDraw(phase, np.exp(sd0 * z0 + sd * z))
+
+
+def model_structure(cfg: GenerateConfig) -> dict[str, Any]:
+    """``[model]`` as the keywords of ``simulate.assemble``."""
+    return {
+        "gyroscopic_sign": int(setting(cfg, "model.gyroscopic_sign")),
+        "equations": str(setting(cfg, "model.equations")),
+    }
+
+
+def model_system(cfg: GenerateConfig, params: PumpParameters) -> SystemMatrices:
+    """The matrices of ``params`` in the structure ``[model]`` asks for."""
+    return assemble(params, **model_structure(cfg))
+
+
+def sensor_chain(
+    cfg: GenerateConfig, params: PumpParameters, role: str, world: WorldDraw
+) -> tuple[np.ndarray, np.ndarray]:
+    """The sensing rows (C, 13) and the gain (C,) [1] of each channel of one recording.
+
+    Gain: the drift of the recording times, where the changes apply (``role == "test"``,
+    or every role with ``sensors.changes_apply_to = "all"``), ``gain_common``, the
+    channel's ``gain`` and its ``sign``. Rows: the channel's own axis, or where the
+    changes apply and ``sensors.axis`` names the channel, ``cos a u_own + sin a
+    u_toward`` at its point (``worlds.sensor_axes``).
+    """
+    changed = role == "test" or setting(cfg, "sensors.changes_apply_to") == "all"
+    rows = channel_rows(params, cfg.channels)
+    gains = np.array(world.drift, dtype=float)
+    if not changed:
+        return rows, gains
+    gains = gains * float(setting(cfg, "sensors.gain_common"))
+    fixed, sign = setting(cfg, "sensors.gain"), setting(cfg, "sensors.sign")
+    axes = sensor_axes(cfg)
+    for i, ch in enumerate(cfg.channels):
+        gains[i] *= float(fixed.get(ch, 1.0)) * float(sign.get(ch, 1))
+        if ch in axes:
+            toward, c, s = axes[ch]
+            point = resolve_point(parse_channel(ch)[0]).kinematics(params)
+            rows[i] = c * rows[i] + s * point[axis_index(toward)]
+    return rows, gains
 
 
 @functools.lru_cache(maxsize=4)
@@ -94,6 +185,8 @@ class ChannelSynth:
 
     def __init__(self, omega: float, fs: float, n_samples: int, orders: np.ndarray):
         self.omega = float(omega)
+        self.fs = float(fs)
+        self.n_samples = int(n_samples)
         self.orders = np.asarray(orders)
         # Re(sum_k A_k exp(i k omega t)) = [cos | sin] @ [Re A; -Im A] is one real product.
         self._CS = _cos_sin(
@@ -122,6 +215,30 @@ class ChannelSynth:
     def evaluate_rows(self, A: np.ndarray) -> np.ndarray:
         """``evaluate(A).T`` (C, N), computed in that layout (one row per signal)."""
         return np.concatenate([A.real, -A.imag], axis=0).T @ self._CS.T
+
+    def evaluate_at_angle(self, A: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        """``sum_k Re(A_k exp(i k phi))`` (C, N) at the shaft angles ``phi`` (N,) [rad].
+
+        The angle-domain model of a speed ripple: ``phi = theta(t) - theta_0`` at the
+        sample times (``A`` holds ``theta_0``, as ``amplitudes`` puts it).
+        """
+        E = harmonic_basis(phi, self.orders, 1.0)
+        return (E @ A).real.T
+
+    def evaluate_frequencies(
+        self, A: np.ndarray, frequency_orders: np.ndarray, block: int = 4096
+    ) -> np.ndarray:
+        """``sum_f Re(A_f exp(i o_f omega t))`` (C, N) at the sample times; ``A`` (F, C).
+
+        ``o_f`` are any multiples of ``omega`` (the sidebands of a speed ripple); the
+        basis is built ``block`` samples at a time (memory ``block x F``).
+        """
+        t = np.arange(self.n_samples) / self.fs
+        out = np.empty((A.shape[1], t.size))
+        for s in range(0, t.size, block):
+            E = harmonic_basis(t[s : s + block], frequency_orders, self.omega)
+            out[:, s : s + block] = (E @ A).real.T
+        return out
 
 
 def butterworth2(f: np.ndarray, fc: float) -> np.ndarray:
@@ -212,19 +329,75 @@ def clean_amplitudes(
     draw: Draw,
     *,
     system: SystemMatrices | None = None,
+    rows: np.ndarray | None = None,
+    gains: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Acceleration amplitudes (H, C) at the channels (sensor applied) and their exact RMS (C,).
 
-    ``system``: the assembled matrices of ``params``, when the caller has them already.
+    ``system``: the assembled matrices of ``params``, when the caller has them already;
+    ``rows`` (C, 13) the channels' sensing rows (default ``channel_rows``) and ``gains``
+    (C,) their gains [1] (``sensor_chain``; default none).
     """
-    if draw.course not in COURSES:
+    if draw.course not in ALL_COURSES:
         raise ValueError(f"unknown course {draw.course!r}")
     S = system if system is not None else assemble(params)
     X = harmonic_amplitudes(params, synth.orders, course=draw.course, system=S)
-    T = channel_rows(params, cfg.channels)
-    fc = float(cfg.noise["band_limit_hz"])
-    sensor = None
-    if fc > 0:
-        sensor = butterworth2(synth.orders * params.omega / (2 * math.pi), fc)
-    A = synth.amplitudes(X, T, draw.start_angle, sensor)
+    T = channel_rows(params, cfg.channels) if rows is None else rows
+    A = synth.amplitudes(X, T, draw.start_angle, _band_limit(cfg, synth.orders, params.omega))
+    if gains is not None:
+        A = A * gains[None, :]
     return A, harmonic_rms(A, synth.orders)
+
+
+def _band_limit(cfg: GenerateConfig, orders: np.ndarray, omega: float) -> np.ndarray | None:
+    fc = float(cfg.noise["band_limit_hz"])
+    return butterworth2(orders * omega / (2 * math.pi), fc) if fc > 0 else None
+
+
+def rippled_amplitudes(
+    cfg: GenerateConfig,
+    synth: ChannelSynth,
+    params: PumpParameters,
+    draw: Draw,
+    phase: float,
+    *,
+    system: SystemMatrices,
+    rows: np.ndarray | None = None,
+    gains: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A rippled recording (``speed_ripple_model = "exact"``): frequencies, amplitudes, RMS.
+
+    ``simulate.ripple.sideband_response`` read at the channels as acceleration (the band
+    limit at each frequency, then ``gains``). Returns the frequencies as multiples of
+    ``omega`` (F,), the one-sided amplitudes (F, C) [m/s^2] and the RMS (C,) over all
+    frequencies (exact over a revolution for an integer ripple order, the long-time
+    RMS otherwise).
+    """
+    op = cfg.operating_points
+    freq, X = sideband_response(
+        params,
+        synth.orders,
+        float(op["speed_ripple"]),
+        float(op["speed_ripple_order"]),
+        phase,
+        start_angle=draw.start_angle,
+        course=draw.course,
+        system=system,
+    )
+    T = channel_rows(params, cfg.channels) if rows is None else rows
+    A = (X @ T.T) * (-((freq * params.omega) ** 2))[:, None]
+    sensor = _band_limit(cfg, freq, params.omega)
+    if sensor is not None:
+        A = A * sensor[:, None]
+    if gains is not None:
+        A = A * gains[None, :]
+    return freq, A, harmonic_rms(A, freq)
+
+
+def ripple_angle(cfg: GenerateConfig, synth: ChannelSynth, phase: float) -> np.ndarray:
+    """``theta(t) - theta_0`` [rad] at the sample times (``speed_ripple_model = "angle"``)."""
+    op = cfg.operating_points
+    t = np.arange(synth.n_samples) / synth.fs
+    return shaft_angle(
+        t, synth.omega, float(op["speed_ripple"]), float(op["speed_ripple_order"]), phase
+    )
