@@ -1,17 +1,20 @@
 """Labelled vibration datasets across graded wear (the engine of ``pipelines.generate``).
 
 ``load_config`` -> ``make_plan`` (limit, grades, units, operating points, shards)
--> ``generate`` (Parquet shards + ``_manifest.json``). See ``docs/dataset.md``.
+-> ``generate`` (Parquet shards + ``_manifest.json``); ``world_config`` builds the
+configuration of a pump that is not exactly the model (``WORLDS``). See ``docs/dataset.md``.
 """
 
 from .config import ConfigError, GenerateConfig, Grade, build_config, default_raw, load_config
 from .plan import ROLES, Item, Plan, Shard, make_plan, resonance_margin
 from .reader import check_dataset, dataset_files, read_dataset, split_roles
 from .store import MANIFEST, config_hash, dataset_identity, generate, read_manifest
+from .worlds import WORLDS, world_config
 
 __all__ = [
     "MANIFEST",
     "ROLES",
+    "WORLDS",
     "Item",
     "ConfigError",
     "GenerateConfig",
@@ -31,4 +34,5 @@ __all__ = [
     "read_manifest",
     "split_roles",
     "resonance_margin",
+    "world_config",
 ]
