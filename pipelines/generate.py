@@ -26,6 +26,10 @@ _manifest.json; read with pandas.read_parquet(DIR) or pyarrow.dataset.dataset(DI
 The same config and seed give bit-identical files whatever --workers; a killed run
 resumes when rerun with the same arguments.
 
+Worlds (docs/dataset.md): config keys that make pumps that are not exactly the model (the
+course per unit, a speed ripple, sensor gain/sign/axis changes, another element's wear,
+[model] structure variants); the docs list the TOML of each.
+
 With --twin (a twin from pipelines.calibrate) the dataset is around that one pump: every
 unit is a draw from the twin's posterior (units.posterior) instead of the population
 tolerance, with the twin's parameters, channels and grades; the rest is the config's.

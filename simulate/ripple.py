@@ -28,13 +28,16 @@ of a sideband is ``J_j(m beta) |Q_m| |H((m + j k_r) omega) - H(m omega)|``; to f
 i.e. ``eps`` times the relative change of the response across the sideband's relative
 frequency shift ``k_r / m``, divided by that shift; relative to the ripple's own effect
 (sidebands of relative size ``m eps / (2 k_r)``) it is ``(k_r / m) |d ln H / d ln omega|``.
-Away from resonance (log-slopes of order 1) the model is good to ``eps``; a piston order
-within 2 % of a lightly damped mode has log-slopes up to ~25 and an error up to ~12 eps.
-The gyroscopic terms are kept at the mean speed (their modulation is a further
-``O(eps)`` parametric effect on the ``G`` part of the response). The test
-``tests/test_worlds.py::test_speed_ripple_angle_domain_model_against_the_exact_response``
-compares it with the exact periodic response of an integer ``k_r`` (all sidebands solved),
-which ``simulate.time_domain`` with ``shaft_angle`` reproduces.
+Away from resonance (log-slopes of order 1) the error is of order ``eps``; this pump's
+bolt modes are almost undamped, and a sideband ``m +- k_r`` of a piston order can sit
+closer to one than the piston orders may (the sideband 43 of order 42 is 3.7 % below the
+1115 Hz mode at 157 rad/s and carries most of the error): at 157 rad/s, ``eps = 0.003``,
+``k_r = 1``, the angle model misses 21-28 % of the ripple's effect at P1_x, P4_y, P7_z
+(measured; 11-16 % at 150 rad/s, 47-85 % at 160; ``docs/dataset.md``, "Worlds").
+``sideband_response`` is exact instead (the matrices, ``G`` included, at the mean speed;
+the modulation of the gyroscopic terms with the speed, a further first-order effect on
+their share of the response, is left out); ``tests/test_worlds.py`` checks it against
+``simulate.time_domain`` with ``shaft_angle`` and the angle model against it.
 """
 
 from __future__ import annotations

@@ -196,12 +196,24 @@ def test_angle_domain_model_error_is_first_order_and_the_sidebands_resonance():
     # sidebands j = +-2, relative size ~ m eps / 4 at the top orders: measured 1.3 % at most).
     np.testing.assert_allclose(err[0.003] / err[0.0015], 2.0, rtol=0.025)
     np.testing.assert_allclose(effect[0.003] / effect[0.0015], 2.0, rtol=0.025)
-    # At 157 rad/s the sidebands 43 and 45 of order 44 lie within 1 % of the lightly damped
-    # 1115/1120 Hz pair: the angle model misses 15-30 % of the ripple's effect (measured
-    # 0.27, 0.21, 0.28 at P1_x, P4_y, P7_z), while it is a few percent of the signal.
+    # At 157 rad/s the sideband 43 of piston order 42 lies 3.7 % below the lightly damped
+    # 1115 Hz mode (the order itself 6 %): the angle model misses 10-40 % of the ripple's
+    # effect (measured 0.27, 0.21, 0.28 at P1_x, P4_y, P7_z), a few percent of the signal.
     ratio = err[0.003] / effect[0.003]
     assert np.all((ratio > 0.1) & (ratio < 0.4)), ratio
     assert np.all(err[0.003] / rms(steady) < 0.05)
+
+
+def test_sideband_signals_are_evaluated_at_integer_and_other_frequencies():
+    """The dense cumulative-product path (integer orders) and the direct one agree with the sum."""
+    synth = ChannelSynth(P.omega, 5000.0, 1000, ORDERS)
+    t = np.arange(1000) / 5000.0
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((3, 2)) + 1j * rng.standard_normal((3, 2))
+    for o in (np.array([0.0, 7.0, 9.0]), np.array([0.0, 1.5, 9.25])):
+        direct = sum(np.outer(A[f], np.exp(1j * o[f] * P.omega * t)).real for f in range(3))
+        # cumulative product over 10 orders: round-off ~1e-14 of the amplitudes
+        np.testing.assert_allclose(synth.evaluate_frequencies(A, o), direct, atol=1e-12)
 
 
 def test_rippled_dataset_rows_carry_the_ripple_and_are_reproducible(tiny, tmp_path):

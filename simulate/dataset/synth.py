@@ -230,13 +230,20 @@ class ChannelSynth:
     ) -> np.ndarray:
         """``sum_f Re(A_f exp(i o_f omega t))`` (C, N) at the sample times; ``A`` (F, C).
 
-        ``o_f`` are any multiples of ``omega`` (the sidebands of a speed ripple); the
-        basis is built ``block`` samples at a time (memory ``block x F``).
+        ``o_f`` are any multiples of ``omega`` (the sidebands of a speed ripple). Integer
+        ``o_f`` (an integer ripple order) are placed on the orders ``0, 1, ..., max``, whose
+        basis is a cumulative product (``simulate.solve.harmonic_basis``); the basis is
+        built ``block`` samples at a time (memory ``block x F``).
         """
+        o = np.asarray(frequency_orders, dtype=float)
+        if o.size and np.all(o == np.round(o)) and o.min() >= 0:
+            dense = np.zeros((int(o.max()) + 1, A.shape[1]), dtype=complex)
+            dense[o.astype(int)] = A
+            A, o = dense, np.arange(dense.shape[0])
         t = np.arange(self.n_samples) / self.fs
         out = np.empty((A.shape[1], t.size))
         for s in range(0, t.size, block):
-            E = harmonic_basis(t[s : s + block], frequency_orders, self.omega)
+            E = harmonic_basis(t[s : s + block], o, self.omega)
             out[:, s : s + block] = (E @ A).real.T
         return out
 
