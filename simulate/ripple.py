@@ -33,7 +33,7 @@ bolt modes are almost undamped, and a sideband ``m +- k_r`` of a piston order ca
 closer to one than the piston orders may (the sideband 43 of order 42 is 3.7 % below the
 1115 Hz mode at 157 rad/s and carries most of the error): at 157 rad/s, ``eps = 0.003``,
 ``k_r = 1``, the angle model misses 21-28 % of the ripple's effect at P1_x, P4_y, P7_z
-(measured; 11-16 % at 150 rad/s, 47-85 % at 160; ``docs/dataset.md``, "Worlds").
+(measured; 11-13 % at 150 rad/s, 47-85 % at 160; ``docs/dataset.md``, "Worlds").
 ``sideband_response`` is exact instead (the matrices, ``G`` included, at the mean speed;
 the modulation of the gyroscopic terms with the speed, a further first-order effect on
 their share of the response, is left out); ``tests/test_worlds.py`` checks it against
