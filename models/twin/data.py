@@ -29,6 +29,8 @@ import numpy as np
 
 from features import estimate_shaft_hz, synchronous_fit
 from features.integrate import fit_order
+from features.noise import order_band_noise
+from features.tracking import resample_to_angle, track_shaft
 from simulate.points import POINTS
 from simulate.schema import AXES, is_channel_name, parse_channel
 
@@ -154,8 +156,9 @@ class OrderData:
         Piston orders ``k`` used.
     y : ndarray complex (C, H)
         One-sided coefficients [m/s^2].
-    sd : ndarray (C,)
-        Noise SD of each complex coefficient [m/s^2] (``2 sigma / sqrt(n)``).
+    sd : ndarray (C, H)
+        Noise SD of each complex coefficient [m/s^2] (``2 sigma_ck / sqrt(n)``, ``sigma_ck``
+        the noise under order ``k`` of channel ``c``: ``features.noise.order_band_noise``).
     scale : ndarray (C,)
         RMS of ``|y_ck|`` over the orders [m/s^2].
     shaft_hz : float
@@ -165,6 +168,11 @@ class OrderData:
     noise_rms : ndarray (C,)
         Non-synchronous residual RMS per channel [m/s^2].
     revolutions : int
+    speed_rms : float
+        RMS relative fluctuation of the shaft speed within the recording [1]
+        (``features.tracking.track_shaft``; noise-level when ``tracked`` is False).
+    tracked : bool
+        The speed fluctuated significantly and the samples were resampled to the shaft angle.
     """
 
     name: str
@@ -178,6 +186,8 @@ class OrderData:
     speed_score: float | None
     noise_rms: np.ndarray
     revolutions: int
+    speed_rms: float = 0.0
+    tracked: bool = False
 
     @property
     def omega(self) -> float:
@@ -186,14 +196,12 @@ class OrderData:
 
     def sigma(self, model_error: float) -> np.ndarray:
         """Whitening SD per channel [m/s^2]: the noise floored by ``model_error * scale``."""
-        return np.sqrt(self.sd**2 + (model_error * self.scale) ** 2)
+        return np.sqrt(self.sd**2 + (model_error * self.scale[:, None]) ** 2)
 
     def synchronous_power(self) -> np.ndarray:
         """``sum_k |y_ck|^2 / (H sd_c^2)`` per channel: about 1 for pure noise [1]."""
         tiny = np.finfo(float).tiny
-        return np.sum(np.abs(self.y) ** 2, axis=1) / (
-            self.orders.size * np.maximum(self.sd**2, tiny)
-        )
+        return np.sum(np.abs(self.y) ** 2 / np.maximum(self.sd**2, tiny), axis=1) / self.orders.size
 
 
 def order_data(
@@ -204,6 +212,7 @@ def order_data(
     *,
     shaft_hz: float | None = None,
     check_content: bool = True,
+    track: bool = True,
 ) -> OrderData:
     """The piston-order coefficients of ``sig`` at ``channels`` (``ValueError`` when unusable).
 
@@ -222,6 +231,9 @@ def order_data(
         Raise when no channel carries piston orders above the noise; ``"lenient"``: only when
         moreover an estimated speed found no comb of lines at all (a recording of another
         machine is then returned, for the caller to find it inconsistent).
+    track : bool
+        Computed order tracking (``features.tracking``): where the shaft speed fluctuates
+        significantly within the recording, resample it to the shaft angle first.
     """
     missing = [c for c in channels if c not in sig.channels]
     if missing:
@@ -244,6 +256,13 @@ def order_data(
         if not (math.isfinite(given) and given > 0):
             raise ValueError(f"{sig.name}: shaft speed must be positive [Hz], got {given!r}")
         source = "given"
+    speed_rms, tracked = 0.0, False
+    if track and x.shape[1] * given / sig.fs >= 8:
+        tr = track_shaft(x, sig.fs, given, n_pistons=n_pistons, max_order=max_order)
+        speed_rms = tr.speed_rms
+        if tr.significant:
+            x = resample_to_angle(x, sig.fs, tr)
+            given, tracked = tr.shaft_hz, True
     duration = x.shape[1] / sig.fs
     top = min(int(max_order), fit_order(sig.fs, given, duration))
     orders = np.arange(n_pistons, top + 1, n_pistons)
@@ -258,18 +277,24 @@ def order_data(
         raise ValueError(f"{sig.name}: {exc}") from None
     y = fit.coefficients[:, orders]
     scale = np.sqrt(np.mean(np.abs(y) ** 2, axis=1))
+    sigma = order_band_noise(
+        x[:, : fit.samples], sig.fs, given, orders, fallback=np.asarray(fit.noise_rms)
+    )
+    sigma = _smooth_bands(sigma)
     data = OrderData(
         sig.name,
         tuple(channels),
         orders,
         y,
-        np.asarray(fit.coefficient_sd),
+        2.0 * sigma / math.sqrt(fit.samples),
         scale,
         float(given),
         source,
         score,
         np.asarray(fit.noise_rms),
         fit.revolutions,
+        float(speed_rms),
+        bool(tracked),
     )
     empty = float(np.max(data.synchronous_power())) < MIN_SYNCHRONOUS_POWER
     if check_content == "lenient":
@@ -282,3 +307,15 @@ def order_data(
             "the pump at that speed?"
         )
     return data
+
+
+def _smooth_bands(sigma: np.ndarray, half: int = 2) -> np.ndarray:
+    """Geometric mean over ``2 half + 1`` neighbouring bands: each band's median rests on a
+    few tens of bins (~13 % scatter at 1 s); the noise floor varies slowly with order."""
+    logs = np.log(np.maximum(sigma, 1e-300))
+    out = np.empty_like(logs)
+    H = logs.shape[1]
+    for h in range(H):
+        a, b = max(0, h - half), min(H, h + half + 1)
+        out[:, h] = logs[:, a:b].mean(axis=1)
+    return np.exp(out)

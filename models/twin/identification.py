@@ -140,8 +140,8 @@ class _Course:
         self.course = course
         self.fwd = twin.forward(data.orders)
         w = math.sqrt(2.0) / data.sigma(twin.model_error)
-        self.wg = w * np.exp(twin.log_gains)  # (C,)
-        self.Y = data.y * w[:, None]
+        self.wg = (w * np.exp(twin.log_gains)[:, None]).T  # (H, C)
+        self.Y = data.y * w
         self.k = data.orders
         self.L = L
         self.lower = np.array([0.0, 0.0, twin.params.p0])
@@ -150,7 +150,7 @@ class _Course:
 
     def _bases(self, f: float) -> tuple[np.ndarray, tuple]:
         solved = self.fwd.basis(self.data.omega, f, self.course, self.k)
-        return solved[0] * self.wg[None, :, None], solved
+        return solved[0] * self.wg[:, :, None], solved
 
     def _anchor(self, i: int) -> np.ndarray:
         """``J L`` (H, C, Z) whitened, unrotated, at ``log f = i ANCHOR_STEP``."""
@@ -159,7 +159,7 @@ class _Course:
             P, solved = self._bases(f)
             pl = phase_and_load(P, self.Y, self.k, self.twin.params.n, self.lower)
             Ju = self.fwd.jacobian(self.data.omega, f, self.course, pl.beta, self.k, solved)
-            Ju = Ju * self.wg[None, :, None]
+            Ju = Ju * self.wg[:, :, None]
             parts = [Ju]
             if self.twin.fit_gains:
                 m = P @ pl.beta  # (H, C)

@@ -74,7 +74,7 @@ class Problem:
         self.courses = courses
         self.orders = np.unique(np.concatenate([d.orders for d in data]))
         self.w = [math.sqrt(2.0) / d.sigma(model_error) for d in data]
-        self.Y = [d.y * w[:, None] for d, w in zip(data, self.w, strict=True)]
+        self.Y = [d.y * w for d, w in zip(data, self.w, strict=True)]
         self.p0 = unit.base.p0
         self.n = unit.base.n
         self.states: list[RecordingState] = []
@@ -138,7 +138,7 @@ class Problem:
     def phase_load(self, fwd: Forward, r: int, course: str, log_g: np.ndarray) -> PhaseLoad:
         d = self.data[r]
         A, _, _ = fwd.basis(d.omega, 1.0, course, d.orders)
-        P = A * (self.w[r] * np.exp(log_g))[None, :, None]
+        P = A * (self.w[r].T * np.exp(log_g)[None, :])[:, :, None]
         return phase_and_load(P, self.Y[r], d.orders, self.n, np.array([0.0, 0.0, self.p0]))
 
     def init_states(self, x_unit: np.ndarray, assignment: tuple[str, ...] | None = None) -> None:
@@ -183,7 +183,7 @@ class Problem:
         solved = fwd.basis(d.omega, 1.0, s.course, d.orders)
         A = solved[0]
         rot = np.exp(1j * d.orders * s.phi)[:, None]  # (H, 1)
-        gw = (self.w[r] * np.exp(log_g))[None, :]  # (1, C)
+        gw = self.w[r].T * np.exp(log_g)[None, :]  # (1, C)
         m = rot * gw * (A @ s.beta)  # whitened model (H, C)
         if not with_jac:
             return m, None, None
