@@ -313,6 +313,19 @@ def build_parser() -> argparse.ArgumentParser:
         default=Path("data/benchmark_population"),
         help="population dataset for the classifier (generated when absent)",
     )
+    p.add_argument(
+        "--worlds",
+        metavar="NAMES",
+        help="instead of the tolerance sweep, one row per world of simulate.dataset.WORLDS "
+        "(comma-separated, or 'default' for the rows of issue 16's table); "
+        "--units per world (default 4), at the first --snr",
+    )
+    p.add_argument(
+        "--per-grade",
+        type=int,
+        default=2,
+        help="test recordings per grade and operating point in --worlds (default 2)",
+    )
     p.add_argument("--out", type=Path, help="write the results (JSON) here")
     p.add_argument(
         "--table",
@@ -344,6 +357,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         sets[name] = CHANNEL_SETS[name]
     if args.units < 1:
         raise UserError(f"--units must be >= 1, got {args.units}")
+    if args.worlds is not None:
+        return _main_worlds(args, snrs[0])
     load0 = os.getloadavg()
     t_all = time.perf_counter()
     trained = (
@@ -379,6 +394,51 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"\n{PROG}: {time.perf_counter() - t_all:.0f} s on {os.cpu_count()} cores, load "
         f"average {load0[0]:.1f} at the start and {load1[0]:.1f} at the end (the machine "
         "is shared: timings are as measured)"
+    )
+    if args.out is not None:
+        from models.persist import jsonable
+        from simulate.support import atomic_write_text
+
+        atomic_write_text(args.out, json.dumps(jsonable(results), indent=1))
+    return 0
+
+
+def _main_worlds(args, snr: float) -> int:
+    """``--worlds``: one row per world (``benchmarks._worlds``)."""
+    from benchmarks import _worlds as w_
+    from simulate.dataset.worlds import WORLDS
+
+    names = w_.DEFAULT_WORLDS if args.worlds == "default" else tuple(args.worlds.split(","))
+    bad = [n for n in names if n not in WORLDS]
+    if bad:
+        raise UserError(f"--worlds: unknown {', '.join(bad)}; known: {', '.join(WORLDS)}")
+    units = args.units if "--units" in sys.argv else 4
+    load0 = os.getloadavg()
+    t_all = time.perf_counter()
+    trained = (
+        None
+        if args.no_classifier
+        else population_models(args.population, {"7 ch": None}, args.quiet, args.classifier)
+    )
+    results = []
+    with tempfile.TemporaryDirectory() as tmp, threadpool_limits(1):
+        for name in names:
+            table, seeds = w_.world_units(name, units, args.seed, Path(tmp), args.per_grade)
+            rows = w_.run_world(name, table, snr, noisy)
+            res = {"world": name, "snr": snr, "twin": w_.world_metrics(name, rows)}
+            res |= {"unit_seeds": seeds, "rows": rows}
+            if trained is not None:
+                model, keep = trained["7 ch"]
+                res["classifier"] = run_classifier(model, keep, table, snr)
+            results.append(res)
+            if not args.quiet:
+                print(w_.worlds_report([res]).splitlines()[-1], file=sys.stderr, flush=True)
+    sys.stdout.write(w_.worlds_report(results))
+    load1 = os.getloadavg()
+    print(
+        f"\n{PROG} --worlds: {time.perf_counter() - t_all:.0f} s on {os.cpu_count()} cores, "
+        f"SNR {snr:g} dB, load average {load0[0]:.1f} at the start and {load1[0]:.1f} at the "
+        "end (the machine is shared: timings are as measured)"
     )
     if args.out is not None:
         from models.persist import jsonable

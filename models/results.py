@@ -87,4 +87,8 @@ TWIN_KEYS: tuple[str, ...] = (
     "twin_beyond_limit_probability",
     "twin_consistent",
     "twin_chi2",
+    "twin_element",
+    "twin_element_probability",
+    "twin_element_factor",
+    "twin_element_interval",
 )

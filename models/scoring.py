@@ -408,8 +408,10 @@ def score_twin(
 
     Returns the ``TWIN_KEYS`` plus ``shaft_hz``, ``shaft_source``, ``speed_score`` and
     ``warnings``. ``twin_chi2`` is the total ``chi^2 / dof`` (per channel in
-    ``twin_chi2_channels``). A recording the twin cannot explain (``twin_consistent`` False)
-    gets a warning and no wear verdict: its wear fields are None.
+    ``twin_chi2_channels``); ``twin_element`` is the most probable change since commissioning
+    (``WearEstimate.element``; every hypothesis' probability in
+    ``twin_element_probabilities``). A recording the twin cannot explain (``twin_consistent``
+    False) gets a warning and no wear verdict: its wear and element fields are None.
     """
     sig = _check_signals(signals, fs, name)
     warnings: list[str] = []
@@ -427,6 +429,13 @@ def score_twin(
         "twin_beyond_limit_probability": est.beyond_limit_probability,
         "twin_consistent": est.consistent,
         "twin_chi2": est.chi2_total,
+        "twin_element": est.element,
+        "twin_element_probability": est.element_probability,
+        "twin_element_factor": est.element_factor,
+        "twin_element_interval": (
+            None if est.element_interval is None else list(est.element_interval)
+        ),
+        "twin_element_probabilities": dict(est.element_probabilities),
         "twin_chi2_channels": dict(est.chi2),
         "shaft_hz": est.shaft_hz,
         "shaft_source": "tachometer" if tacho else est.shaft_source,

@@ -206,7 +206,7 @@ def _score_twin_into(res: dict[str, Any], twin, rec, shaft_hz, args, has_models:
         res["shaft_hz"], res["speed_score"] = tw["shaft_hz"], tw["speed_score"]
         res["shaft_source"] = tw["shaft_source"]
         res["feature_variant"] = "twin"
-        if tw["twin_consistent"]:
+        if tw["twin_consistent"] and tw["twin_grade"] is not None:  # the swash plate's answer
             res["grade"], res["grade_probability"] = tw["twin_grade"], tw["twin_grade_probability"]
             res["probabilities"] = tw["twin_probabilities"]
             res["severity"] = tw["wear_factor"]
@@ -383,6 +383,18 @@ def _table(results: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _element_label(r: dict) -> str:
+    """``bearing2 0.93 x1.31``: the twin's answer, its probability and factor."""
+    el = r.get("twin_element")
+    if not el:
+        return "-"
+    out = f"{el} {_fmt(r.get('twin_element_probability'), '.2f')}"
+    fac = r.get("twin_element_factor")
+    if fac is not None and el not in ("none", "swash_plate", "speed_fluctuation"):
+        out += f" x{fac:.3g}"
+    return out
+
+
 def _twin_table(results: list[dict]) -> str:
     """The twin's columns: wear factor with its 90 % interval, grade, limit, consistency."""
     head = [
@@ -393,6 +405,7 @@ def _twin_table(results: list[dict]) -> str:
         "beyond_limit p",
         "consistent",
         "chi2/dof",
+        "element",
     ]
     rows = []
     for r in results:
@@ -411,6 +424,7 @@ def _twin_table(results: list[dict]) -> str:
                 _fmt(r["twin_beyond_limit_probability"], ".2f"),
                 "-" if r["twin_consistent"] is None else str(r["twin_consistent"]).lower(),
                 _fmt(r["twin_chi2"], ".3g"),
+                _element_label(r),
             ]
         )
     if not rows:

@@ -199,14 +199,16 @@ def test_default_grades_and_limit_are_the_generators(twin7):
 def test_noiseless_identification_at_another_operating_point(truth, twin7):
     import dataclasses
 
-    # The inversion itself: the twin given the unit's true parameters reads f within 2 %.
+    # The inversion itself: the twin given the unit's true parameters reads f within 2 %
+    # (the model alone: the commissioning reference was fitted with the calibrated ones).
     exact = dataclasses.replace(
         twin7,
         mean=np.log(np.abs([getattr(truth, n) for n in twin7.free])),
         log_gains=np.zeros(len(twin7.channels)),
     )
     for f in (1.0, 1.5, 3.0, 6.0):
-        est = exact.identify(recording(truth, OP_B, f, 2.9, math.inf, course="theoretical"))
+        rec = recording(truth, OP_B, f, 2.9, math.inf, course="theoretical")
+        est = exact.identify(rec, relative=False)
         assert abs(math.log(est.factor / f)) < 0.02, f
     # End to end, calibrated on one healthy recording at another operating point:
     for f in (1.0, 1.5, 3.0, 6.0):

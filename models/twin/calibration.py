@@ -6,7 +6,6 @@ The estimation problem (unknowns, priors, solver, Laplace posterior, identifiabi
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Sequence
@@ -17,9 +16,12 @@ from threadpoolctl import threadpool_limits
 
 from simulate.parameters import PumpParameters
 
+from .checks import CalibrationError, check_calibration, duplicate_pairs
 from .data import as_signal_list, measurement_channels, order_data
 from .forward import UnitMap, toleranced_fields
-from .problem import GAIN_SD, Problem, sensitivity, solve
+from .problem import GAIN_SD, Problem, sensitivity
+from .reference import Reference
+from .search import WORN_LR, choose_handedness, commissioning_wear, raise_floor
 from .twin import COURSES, Twin, resolve_twin_grades
 
 #: Highest shaft order the twin uses by default: the generator's default band (``harmonics``).
@@ -59,6 +61,8 @@ def calibrate(
     max_order: int = DEFAULT_MAX_ORDER,
     courses: Sequence[str] = COURSES,
     shape_tolerance: float | None = DEFAULT_SHAPE_TOLERANCE,
+    handedness: bool = True,
+    refuse: bool = True,
 ) -> Twin:
     """Calibrate the 13-DOF model to one pump from its as-commissioned recordings.
 
@@ -98,6 +102,12 @@ def calibrate(
         paper does not print the course (Fig. 4), so its shape is a documented choice, not a
         build tolerance; the data determine both far better than either prior (posterior
         SD 0.3-1 % of a 2 % prior's). The ringing keeps ``tolerance`` (see ``_SHAPE``).
+    handedness : bool
+        Fit both rotation handednesses (the sign of the gyroscopic terms, which the paper
+        leaves open) and keep the better (``models.twin.search``).
+    refuse : bool
+        Raise ``CalibrationError`` when the checks of ``models.twin.checks`` refuse the
+        calibration (default); False: keep their findings in ``info["checks"]``.
 
     Returns
     -------
@@ -107,6 +117,8 @@ def calibrate(
     ------
     ValueError
         For no usable recordings, missing channels, no synchronous content, bad options.
+    CalibrationError
+        (a ``ValueError``) When the calibration is refused (``models.twin.checks``).
     """
     t0 = time.perf_counter()
     tolerance = _check_tolerance(tolerance, "tolerance")
@@ -140,27 +152,24 @@ def calibrate(
     grades_t = resolve_twin_grades(grades)
     with threadpool_limits(1):
         data = [order_data(s, channels, nominal.n, max_order) for s in sigs]
+        dups = duplicate_pairs([d.y for d in data])
         candidates = toleranced_fields(nominal) if free is None else tuple(free)
         unit = UnitMap(nominal, candidates)
-        sd = np.array(
+        sd_all = np.array(
             [(shape_tol if n in _SHAPE else tolerance) / math.sqrt(3) for n in candidates]
         )
-        problem = Problem(unit, data, sd, gains, float(model_error), courses)
-        # The sensitivity under every course the twin allows: a later recording may follow
-        # another course than the commissioning ones (the ringing enters the real one only).
-        sens = np.zeros(len(candidates))
-        for c in courses:
-            problem.init_states(np.zeros(len(candidates) + problem.Cg), (c,) * len(data))
-            x0 = problem.pack(np.zeros(len(candidates)), np.zeros(problem.Cg))
-            sens = np.maximum(sens, sensitivity(problem, x0))
-        if free is None:
-            keep = [i for i, s in enumerate(sens) if s >= MIN_SENSITIVITY]
-            unit = UnitMap(nominal, tuple(candidates[i] for i in keep))
-            sd = sd[keep]
-            problem = Problem(unit, data, sd, gains, float(model_error), courses)
-        sol = _solve_continued(
-            problem, unit, data, sd, tolerance, gains, float(model_error), courses
+        sens = _sensitivities(unit, data, sd_all, gains, float(model_error), courses)
+        keep = (
+            range(len(candidates))
+            if free is not None
+            else [i for i, s in enumerate(sens) if s >= MIN_SENSITIVITY]
         )
+        unit = UnitMap(nominal, tuple(candidates[i] for i in keep))
+        sd = sd_all[list(keep)]
+        problem, sol, sign, make = choose_handedness(
+            unit, data, sd, gains, float(model_error), courses, handedness
+        )
+        problem, sol, floors = raise_floor(problem, sol, make)
         J = len(unit.names)
         u = unit.u0 + sd * sol.x[:J]
         scale = np.concatenate([sd, np.full(problem.Cg, GAIN_SD)])
@@ -168,20 +177,60 @@ def calibrate(
         log_g = problem.log_gains(sol.x)
         calibrated = unit.params(u)
         first = sol.states[0]
+        # the LM moves p1 and dp freely; a negative one is refused by the checks below
         calibrated = calibrated.replace(
             omega=data[0].omega,
-            p1=float(first.beta[1]),
-            dp=float(first.beta[2]) if first.course == "real" else calibrated.dp,
+            p1=max(float(first.beta[1]), 0.0),
+            dp=max(float(first.beta[2]), 0.0) if first.course == "real" else calibrated.dp,
         )
-        from models.limit import sweep_limit
+        from simulate.limit import limit_factor
 
-        limit = sweep_limit(calibrated.replace(omega=data[0].omega)).factor
+        limit = limit_factor(
+            calibrated.replace(omega=data[0].omega),
+            structure={"gyroscopic_sign": sign} if sign != 1 else None,
+        ).factor
+        own = commissioning_wear(problem, sol, math.log(grades_t[-1].high))
+        r2 = _explained(problem, sol)
+    n_identified = int(np.sum(sol.singular_values > 1.0))
+    checks = check_calibration(
+        names=unit.names,
+        xi=sol.x[:J],
+        prior_sd=sd,
+        log_gains=log_g if gains else np.zeros(0),
+        gain_sd=GAIN_SD,
+        channels=channels,
+        p1=[float(s.beta[1]) for s in sol.states],
+        p1_design=nominal.p1,
+        r2=r2,
+        identified=n_identified,
+        recordings=[d.name for d in data],
+        duplicates=dups,
+        tolerance=tolerance,
+    )
+    if refuse and checks.problems:
+        raise CalibrationError(f"calibrate: {checks.problems[0]}")
     warnings = [
         f"channel {c}: chi2/dof {x / d:.3g} at the calibration; the model does not "
-        "reproduce this channel within its noise and model-error floor"
-        for c, x, d in zip(channels, sol.chi2, sol.dof, strict=True)
+        "reproduce this channel within its noise (its model-error floor was raised to "
+        f"{e:.3g}; later recordings are read against the commissioning recording)"
+        for c, x, d, e in zip(channels, sol.chi2, sol.dof, floors, strict=True)
         if x / d > CALIBRATION_CHI2_WARNING
     ]
+    warnings += list(checks.warnings) + list(checks.problems)
+    healthy_top = grades_t[0].high
+    for d, (f_own, lr) in zip(data, own, strict=True):
+        if f_own >= healthy_top and lr > WORN_LR:
+            warnings.append(
+                f"{d.name}: looks worn already (its own swash-plate factor reads {f_own:.3g}, "
+                f"above the healthy grade's {healthy_top:g}; likelihood ratio e^{lr / 2:.3g}): "
+                "commission with a recording of the pump when new, or later readings are "
+                "relative to a worn pump"
+            )
+    if sign != 1:
+        warnings.append(
+            "the recordings fit the opposite rotation handedness (gyroscopic sign -1) "
+            "better: the twin uses it"
+        )
     ops = []
     for d, s, chi in zip(data, sol.states, sol.chi2_recording, strict=True):
         ops.append(
@@ -198,7 +247,23 @@ def calibrate(
                 "orders": int(d.orders[-1]),
             }
         )
+    references = tuple(
+        Reference(
+            name=d.name,
+            shaft_hz=float(d.shaft_hz),
+            course=s.course,
+            start_angle=float(s.phi),
+            p1=float(s.beta[1]),
+            dp=float(s.beta[2]) if s.course == "real" else 0.0,
+            orders=np.asarray(d.orders),
+            y=np.asarray(d.y),
+            sd=np.asarray(d.sd),
+        )
+        for d, s in zip(data, sol.states, strict=True)
+    )
     return Twin(
+        references=references,
+        gyroscopic_sign=int(sign),
         params=calibrated,
         nominal=nominal,
         free=unit.names,
@@ -226,7 +291,40 @@ def calibrate(
             "recordings": len(data),
             "shape_tolerance": shape_tol,
             "warnings": warnings,
+            "checks": checks.to_dict(),
+            "model_error_channels": [float(e) for e in floors],
+            "commissioning_wear": [
+                {"name": d.name, "factor": f_own, "likelihood_ratio": lr}
+                for d, (f_own, lr) in zip(data, own, strict=True)
+            ],
         },
+    )
+
+
+def _sensitivities(unit, data, sd, gains, model_error, courses) -> np.ndarray:
+    """Each candidate's ``sensitivity`` under every allowed course (a later recording may
+    follow another course than the commissioning ones: the ringing enters the real one only)."""
+    problem = Problem(unit, data, sd, gains, model_error, courses)
+    sens = np.zeros(len(unit.names))
+    for c in courses:
+        problem.init_states(np.zeros(len(unit.names) + problem.Cg), (c,) * len(data))
+        x0 = problem.pack(np.zeros(len(unit.names)), np.zeros(problem.Cg))
+        sens = np.maximum(sens, sensitivity(problem, x0))
+    return sens
+
+
+def _explained(problem: Problem, sol) -> np.ndarray:
+    """``R^2`` per channel of the whitened piston-order coefficients at the solution."""
+    r = problem.residual(sol.x)
+    rows = problem.data_rows()
+    data2 = np.zeros(len(problem.channels))
+    for Y in problem.Y:
+        data2 += np.sum(np.abs(Y) ** 2, axis=1)
+    return np.array(
+        [
+            1.0 - float(np.sum(r[i] ** 2)) / max(float(d2), 1e-300)
+            for i, d2 in zip(rows, data2, strict=True)
+        ]
     )
 
 
@@ -238,36 +336,6 @@ def calibrate(
 #: phases by radians: measured, every real-course recording of a twin calibrated on a
 #: theoretical-course one then came out inconsistent).
 _SHAPE = ("ramp_width", "delivery_start")
-
-
-def _solve_continued(
-    problem: Problem,
-    unit: UnitMap,
-    data,
-    sd: np.ndarray,
-    tolerance: float,
-    gains: bool,
-    model_error: float,
-    courses: tuple[str, ...],
-):
-    """``solve``, by continuation when some priors are wider than the build tolerance.
-
-    The pressure-course shape moves the high piston orders' phases by many radians over a
-    wide prior, so a fit started there can settle in a wrong basin; the shape is, on the
-    other hand, the best determined part of the model (its posterior SD is 0.3-5 % of the
-    tolerance's). So the fit is first made with every prior SD at most the tolerance's,
-    which follows the shape out of the prior as far as the data pull it, and then with
-    the given priors from that point.
-    """
-    tight = np.minimum(sd, tolerance / math.sqrt(3))
-    if np.allclose(tight, sd):
-        return solve(problem)
-    first = Problem(unit, data, tight, gains, model_error, courses)
-    sol0 = solve(first)
-    x_unit = sol0.x[: first.J + first.Cg].copy()
-    x_unit[: first.J] *= tight / sd
-    sol = solve(problem, start=(x_unit, sol0.states))
-    return dataclasses.replace(sol, iterations=sol0.iterations + sol.iterations)
 
 
 def _baseline_rows(recordings: Any) -> Any:

@@ -194,9 +194,11 @@ class OrderData:
         """Shaft speed [rad/s]."""
         return 2 * math.pi * self.shaft_hz
 
-    def sigma(self, model_error: float) -> np.ndarray:
-        """Whitening SD per channel [m/s^2]: the noise floored by ``model_error * scale``."""
-        return np.sqrt(self.sd**2 + (model_error * self.scale[:, None]) ** 2)
+    def sigma(self, model_error: float | np.ndarray) -> np.ndarray:
+        """Whitening SD (C, H) [m/s^2]: the noise floored by ``model_error * scale`` (a
+        relative floor, one for all channels or one per channel)."""
+        eps = np.reshape(np.asarray(model_error, dtype=float), (-1, 1))
+        return np.sqrt(self.sd**2 + (eps * self.scale[:, None]) ** 2)
 
     def synchronous_power(self) -> np.ndarray:
         """``sum_k |y_ck|^2 / (H sd_c^2)`` per channel: about 1 for pure noise [1]."""

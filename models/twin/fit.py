@@ -22,6 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import solve_triangular
 
 #: Scale of ``p1``, ``dp`` in the solver's coordinates [Pa].
 PRESSURE_SCALE = 1.0e6
@@ -40,54 +41,71 @@ class PhaseLoad:
     logdet: float = 0.0
 
 
-class _BetaSolver:
-    """``min_x x^T G_ff x - 2 x^T (b_f - G_f0)`` with ``x >= lower`` for many ``b`` at once.
+def _beta_solve(
+    G: np.ndarray, b: np.ndarray, lower: np.ndarray, idx: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``min beta^T G beta - 2 beta^T b`` over ``beta = (1, x)``, ``x >= lower[idx]``, batched.
 
-    ``active`` marks the fitted load terms (index 0, the fixed term, never is). ``__call__(b)``
-    with ``b`` (3, M) returns ``beta`` (M, 3) with ``beta[:, 0] = 1`` and the cost (M,)
-    ``beta^T G beta - 2 beta^T b``. Candidates: the unconstrained solution, then, where it
-    violates a bound, every subset of bounds held (at most 2 load terms: 3 more).
+    ``G`` (B, 3, 3), ``b`` (B, 3, M); ``idx`` the fitted load terms (index 0, the fixed
+    term, never is). Returns ``beta`` (B, M, 3) and the cost (B, M). The problem is a convex
+    quadratic with lower bounds on at most two variables: its minimum is the best feasible
+    one of the solutions with each subset of the bounds held (the unconstrained one among
+    them), all computed at once.
     """
+    B, _, M = b.shape
+    q = idx.size
+    if q > 2:
+        raise ValueError("at most two load terms are fitted")
+    lo = lower[idx].astype(float)
+    Gff = G[:, idx][:, :, idx]  # (B, q, q)
+    rhs = b[:, idx, :] - G[:, idx, 0][:, :, None]  # (B, q, M)
+    tol = 1e-12 * np.maximum(1.0, np.abs(lo))
+    best_x = np.zeros((B, q, M))
+    best_cost = np.full((B, M), np.inf)
+    for mask in range(1 << q):
+        held = np.array([(mask >> i) & 1 for i in range(q)], dtype=bool)
+        free = np.flatnonzero(~held)
+        x = np.broadcast_to(lo[None, :, None], (B, q, M)).copy()
+        if free.size:
+            Gh = Gff[:, :, held] @ lo[held] if held.any() else np.zeros((B, q))
+            r = rhs[:, free, :] - Gh[:, free, None]
+            if free.size == 1:  # closed-form 1 x 1 and 2 x 2 solves (q <= 2)
+                a = free[0]
+                x[:, a, :] = r[:, 0, :] / Gff[:, a, a][:, None]
+            else:
+                a, c = free
+                g11, g12, g22 = Gff[:, a, a], Gff[:, a, c], Gff[:, c, c]
+                det = (g11 * g22 - g12 * g12)[:, None]
+                x[:, a, :] = (g22[:, None] * r[:, 0, :] - g12[:, None] * r[:, 1, :]) / det
+                x[:, c, :] = (g11[:, None] * r[:, 1, :] - g12[:, None] * r[:, 0, :]) / det
+        ok = np.all(x >= (lo - tol)[None, :, None], axis=1)
+        cost = np.sum(x * (np.matmul(Gff, x) - 2 * rhs), axis=1)
+        better = ok & (cost < best_cost)
+        best_cost = np.where(better, cost, best_cost)
+        best_x = np.where(better[:, None, :], x, best_x)
+    beta = np.zeros((B, M, 3))
+    beta[:, :, 0] = 1.0
+    beta[:, :, idx] = np.swapaxes(best_x, 1, 2)
+    bt = np.swapaxes(beta, 1, 2)  # (B, 3, M)
+    total = np.sum(bt * (np.matmul(G, bt) - 2 * b), axis=1)
+    return beta, total
 
-    def __init__(self, G: np.ndarray, lower: np.ndarray, active: np.ndarray) -> None:
-        self.G = G
-        self.idx = np.flatnonzero(active)
-        self.lo = lower[self.idx].astype(float)
-        self.Gff = G[np.ix_(self.idx, self.idx)]
-        self.Ginv = np.linalg.inv(self.Gff)
-        q = self.idx.size
-        self.subsets = []
-        for mask in range(1, 1 << q):
-            fixed = np.array([(mask >> i) & 1 for i in range(q)], dtype=bool)
-            free = ~fixed
-            inv = np.linalg.inv(self.Gff[np.ix_(free, free)]) if free.any() else None
-            cross = self.Gff[np.ix_(free, fixed)] @ self.lo[fixed] if free.any() else None
-            self.subsets.append((free, inv, cross))
 
-    def __call__(self, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        idx, lo, Gff = self.idx, self.lo, self.Gff
-        rhs = (b[idx] - self.G[idx, 0][:, None]).T  # (M, q)
-        x = rhs @ self.Ginv  # Ginv symmetric
-        ok = np.all(x >= lo, axis=1)
-        if not ok.all():
-            best = np.where(ok[:, None], x, np.nan)
-            best_cost = np.where(
-                ok, np.einsum("mi,ij,mj->m", x, Gff, x) - 2 * np.sum(x * rhs, axis=1), np.inf
-            )
-            for free, inv, cross in self.subsets:
-                xc = np.broadcast_to(lo, x.shape).copy()
-                if inv is not None:
-                    xc[:, free] = (rhs[:, free] - cross[None, :]) @ inv
-                okc = np.all(xc >= lo - 1e-12 * np.maximum(1.0, np.abs(lo)), axis=1)
-                cost = np.einsum("mi,ij,mj->m", xc, Gff, xc) - 2 * np.sum(xc * rhs, axis=1)
-                better = okc & (cost < best_cost)
-                best[better], best_cost[better] = xc[better], cost[better]
-            x = np.nan_to_num(best)
-        beta = np.zeros((x.shape[0], 3))
-        beta[:, 0] = 1.0
-        beta[:, idx] = x
-        total = np.einsum("ma,ab,mb->m", beta, self.G, beta) - 2 * np.einsum("ma,am->m", beta, b)
-        return beta, total
+@dataclass
+class PhaseLoads:
+    """:func:`phase_and_load_batch` for ``B`` bases: arrays ``phi`` (B,), ``beta`` (B, 3),
+    ``cost`` (B,), ``zeta`` (B, Z) and the shared ``logdet``."""
+
+    phi: np.ndarray
+    beta: np.ndarray
+    cost: np.ndarray
+    zeta: np.ndarray
+    logdet: float = 0.0
+
+    def __getitem__(self, i: int) -> PhaseLoad:
+        return PhaseLoad(
+            float(self.phi[i]), self.beta[i], float(self.cost[i]), self.zeta[i], self.logdet
+        )
 
 
 def phase_and_load(
@@ -125,68 +143,108 @@ def phase_and_load(
     refine : bool
         Refine the best grid point by a bounded 1-D minimisation.
     """
+    return phase_and_load_batch(P[None], Y, orders, n, lower, J, grid, refine)[0]
+
+
+def phase_and_load_batch(
+    P: np.ndarray,
+    Y: np.ndarray,
+    orders: np.ndarray,
+    n: int,
+    lower: np.ndarray,
+    J: np.ndarray | None = None,
+    grid: int = 8,
+    refine: bool = True,
+    phi0: float | None = None,
+) -> PhaseLoads:
+    """:func:`phase_and_load` for ``B`` sets of bases ``P`` (B, H, C, 3) against the same data
+    ``Y`` and the same marginalised columns ``J``, computed together.
+
+    ``phi0``: a start angle known to lie in the basin of the minimum (that of a neighbouring
+    hypothesis of the same recording): the grid search is skipped and the parabolic
+    refinement starts there."""
+    P = np.asarray(P)
+    B, H, C, _ = P.shape
     j = np.asarray(orders) // n
-    H, C = Y.shape[1], Y.shape[0]
-    Pf = P.reshape(H * C, 3)
-    Pr = np.concatenate([Pf.real, Pf.imag])
-    S = (np.conj(P) * Y.T[:, :, None]).sum(axis=1).T  # (3, H): sum_c conj(P_hca) Y_ch
-    G = Pr.T @ Pr
-    active = np.concatenate([[False], np.abs(np.diag(G))[1:] > 0])
+    Pr = np.concatenate([P.real, P.imag], axis=2).reshape(B, 2 * H * C, 3)
+    S = np.swapaxes((np.conj(P) * Y.T[None, :, :, None]).sum(axis=2), 1, 2)  # (B, 3, H)
+    G = np.matmul(np.swapaxes(Pr, 1, 2), Pr)
+    idx = np.flatnonzero(np.abs(np.diagonal(G[0]))[1:] > 0) + 1
     energy = float(np.sum(np.abs(Y) ** 2))
     logdet = 0.0
     if J is not None and J.shape[-1]:
         Z = J.shape[-1]
-        Jf = J.reshape(H * C, Z)
-        Jr = np.concatenate([Jf.real, Jf.imag])
+        Jr = np.concatenate([J.real, J.imag], axis=1).reshape(2 * H * C, Z)
         Lc = np.linalg.cholesky(np.eye(Z) + Jr.T @ Jr)
         logdet = 2.0 * float(np.sum(np.log(np.diag(Lc))))
-        Sq = np.linalg.solve(Lc, (np.conj(J) * Y.T[:, :, None]).sum(axis=1).T)  # (Z, H)
-        Rh = np.linalg.solve(Lc, Jr.T @ Pr)  # (Z, 3)
-        G = G - Rh.T @ Rh
+        Sq = solve_triangular(Lc, np.einsum("hcz,ch->zh", np.conj(J), Y), lower=True)  # (Z, H)
+        JP = np.matmul(Jr.T[None], Pr)  # (B, Z, 3)
+        Rh = solve_triangular(Lc, np.moveaxis(JP, 0, 1).reshape(Z, -1), lower=True)
+        Rh = np.moveaxis(Rh.reshape(Z, B, 3), 1, 0)  # (B, Z, 3)
+        G = G - np.matmul(np.swapaxes(Rh, 1, 2), Rh)
     else:
-        Sq, Rh = np.zeros((0, H), dtype=complex), np.zeros((0, 3))
+        Lc = None
+        Sq, Rh = np.zeros((0, H), dtype=complex), np.zeros((B, 0, 3))
     M = 1 << max(6, int(math.ceil(math.log2(grid * (int(j.max()) + 1)))))
-    both = np.concatenate([S, Sq])
-    seq = np.zeros((both.shape[0], M), dtype=complex)
-    np.add.at(seq, (slice(None), j), both)
-    F = np.fft.fft(seq, axis=1).real  # <., Y e^{-ik phi}> at psi_m = 2 pi m / M
+    RhT = np.swapaxes(Rh, 1, 2)  # (B, 3, Z)
 
-    solver = _BetaSolver(G, lower, active)
+    def cost_of(Fs: np.ndarray, Fq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # Fs (B, 3, K); Fq (Z, K) shared by every b, or (B, Z, K)
+        b = Fs - np.matmul(RhT, Fq)
+        beta, c = _beta_solve(G, b, lower, idx)
+        return beta, energy - np.sum(Fq * Fq, axis=-2) + c
 
-    def cost_of(Fm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        b, q = Fm[:3], Fm[3:]
-        beta, c = solver(b - Rh.T @ q)
-        return beta, energy - np.sum(q * q, axis=0) + c
+    def F_at(psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        E = np.exp(-1j * j[None, :, None] * psi[:, None, :])  # (B, H, K)
+        return np.matmul(S, E).real, np.matmul(Sq[None], E).real
 
-    def F_at(psi: np.ndarray) -> np.ndarray:
-        return (both @ np.exp(-1j * np.outer(j, psi))).real
-
-    _, costs = cost_of(F)
-    m0 = int(np.argmin(costs))
     step = 2 * math.pi / M
-    psi = m0 * step
+    if phi0 is None:
+        seqS = np.zeros((B, 3, M), dtype=complex)
+        np.add.at(seqS, (slice(None), slice(None), j), S)
+        FS = np.fft.fft(seqS, axis=2).real  # <., Y e^{-ik phi}> at psi_m = 2 pi m / M
+        seqQ = np.zeros((Sq.shape[0], M), dtype=complex)
+        np.add.at(seqQ, (slice(None), j), Sq)
+        FQ = np.fft.fft(seqQ, axis=1).real  # (Z, M), shared by every b
+        _, costs = cost_of(FS, FQ)
+        m0 = np.argmin(costs, axis=1)
+        rows = np.arange(B)
+        start = m0 * step
+        y = np.stack(
+            [costs[rows, (m0 - 1) % M], costs[rows, m0], costs[rows, (m0 + 1) % M]], axis=1
+        )
+    else:
+        start = np.full(B, (float(phi0) * n) % (2 * math.pi))
+        y = cost_of(*F_at(start[:, None] + np.array([-step, 0.0, step])[None, :]))[1]
+    psi = start.copy()
     if refine:
         # Parabolic steps: through the grid neighbours, then at 1/8 and 1/64 of the spacing
         # (the cost is a smooth trigonometric polynomial, locally quadratic at its minimum).
-        best_cost, h = float(costs[m0]), step
-        y = costs[[(m0 - 1) % M, m0, (m0 + 1) % M]]
+        best_cost = y[:, 1].copy()
+        h = step
+        going = np.ones(B, dtype=bool)
         for _ in range(3):
-            den = y[0] - 2 * y[1] + y[2]
-            if not den > 0:
+            den = y[:, 0] - 2 * y[:, 1] + y[:, 2]
+            going &= den > 0
+            if not going.any():
                 break
-            psi = psi + float(np.clip(0.5 * h * (y[0] - y[2]) / den, -h, h))
+            move = np.clip(0.5 * h * (y[:, 0] - y[:, 2]) / np.where(going, den, 1.0), -h, h)
+            psi = np.where(going, psi + move, psi)
             h = h / 8
-            y = cost_of(F_at(np.array([psi - h, psi, psi + h])))[1]
-        if not y[1] <= best_cost:
-            psi = m0 * step
-    Fm = F_at(np.array([psi]))
-    beta, cost = cost_of(Fm)
-    beta = beta[0]
-    zeta = np.zeros(0)
-    if Sq.shape[0]:
+            pts = psi[:, None] + np.array([-h, 0.0, h])[None, :]
+            y_new = cost_of(*F_at(pts))[1]
+            y = np.where(going[:, None], y_new, y)
+        psi = np.where(y[:, 1] <= best_cost, psi, start)
+    Fs, Fq = F_at(psi[:, None])
+    beta, cost = cost_of(Fs, Fq)
+    beta, cost = beta[:, 0], cost[:, 0]
+    if Lc is not None:
         # zeta = S^-1 (<J, Y e^{-ik phi}> - <J, P> beta) = L^-T (q - R beta)
-        zeta = np.linalg.solve(Lc.T, Fm[3:, 0] - Rh @ beta)
-    return PhaseLoad(float(np.mod(psi, 2 * math.pi) / n), beta, float(cost[0]), zeta, logdet)
+        rhs = (Fq[:, :, 0] - (Rh @ beta[:, :, None])[..., 0]).T  # (Z, B)
+        zeta = solve_triangular(Lc, rhs, lower=True, trans="T").T
+    else:
+        zeta = np.zeros((B, 0))
+    return PhaseLoads(np.mod(psi, 2 * math.pi) / n, beta, cost, zeta, logdet)
 
 
 def lm(

@@ -37,9 +37,10 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from simulate.dataset.synth import channel_rows
-from simulate.matrices import assemble
-from simulate.parameters import PumpParameters, swash_plate_wear
+from simulate.matrices import assemble, swash_plate
+from simulate.parameters import PumpParameters, element_wear
 from simulate.pressure import COURSES, load_sum_harmonics
+from simulate.solve import dynamic_stiffness
 
 #: Fields that are per recording (operating point) or per wear state, never unit parameters.
 OPERATING: tuple[str, ...] = ("n", "omega", "p1", "dp")
@@ -127,7 +128,9 @@ class Structure:
     """The speed- and wear-independent matrices of one parameter set (``K, C`` split by wear).
 
     ``K(f) = K_rest + f K_sw``, ``C(f) = C_rest + f C_sw``, ``G(omega) = omega G1``; ``T`` (C, 13)
-    are the channels' kinematic rows; ``B`` (13, 3) the load distribution.
+    are the channels' kinematic rows; ``B`` (13, 3) the load distribution. ``gyroscopic_sign``
+    is the handedness of the rotation (``simulate.assemble``): the paper leaves it open
+    (``docs/model.md``), the calibration chooses it.
     """
 
     M: np.ndarray
@@ -140,11 +143,15 @@ class Structure:
     T: np.ndarray
 
     @classmethod
-    def of(cls, params: PumpParameters, channels: tuple[str, ...]) -> Structure:
+    def of(
+        cls, params: PumpParameters, channels: tuple[str, ...], gyroscopic_sign: int = 1
+    ) -> Structure:
         p = params.replace(omega=1.0)
-        S1 = assemble(p)
-        S2 = assemble(swash_plate_wear(p, 2.0))
-        K_sw, C_sw = S2.K - S1.K, S2.C - S1.C
+        S1 = assemble(p, gyroscopic_sign=gyroscopic_sign)
+        # the swash plate's own couplings (``K`` and ``C`` are linear in ``K_Sw``, ``C_Sw``)
+        parts = swash_plate(p)
+        K_sw = sum(cpl.K() for cpl in parts)
+        C_sw = sum(cpl.C() for cpl in parts)
         return cls(
             S1.M, S1.K - K_sw, K_sw, S1.C - C_sw, C_sw, S1.G, S1.B, channel_rows(params, channels)
         )
@@ -152,11 +159,22 @@ class Structure:
     def arrays(self) -> list[np.ndarray]:
         return [self.M, self.K_rest, self.K_sw, self.C_rest, self.C_sw, self.G1, self.B, self.T]
 
-    def Z(self, Om: np.ndarray, omega: float, f: float) -> np.ndarray:
-        """Dynamic stiffness ``Z(Om)`` (H, 13, 13) at frequencies ``Om = k omega`` [rad/s]."""
+    def Z(
+        self,
+        Om: np.ndarray,
+        omega: float,
+        f: float,
+        change: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> np.ndarray:
+        """Dynamic stiffness ``Z(Om)`` (H, 13, 13) at frequencies ``Om = k omega`` [rad/s].
+
+        ``change``: ``(dK, dC)`` added to ``K`` and ``C`` (another element's change).
+        """
         K = self.K_rest + f * self.K_sw
         C = self.C_rest + f * self.C_sw + omega * self.G1
-        return K[None] - (Om**2)[:, None, None] * self.M[None] + 1j * Om[:, None, None] * C[None]
+        if change is not None:
+            K, C = K + change[0], C + change[1]
+        return dynamic_stiffness(self.M, C, K, Om)
 
 
 def load_basis(params: PumpParameters, orders: np.ndarray, course: str) -> np.ndarray:
@@ -213,6 +231,7 @@ class Forward:
         channels: tuple[str, ...],
         orders: np.ndarray,
         courses: tuple[str, ...],
+        gyroscopic_sign: int = 1,
     ) -> None:
         self.unit = unit
         self.u = np.asarray(u, dtype=float)
@@ -220,7 +239,9 @@ class Forward:
         self.channels = tuple(channels)
         self.orders = np.asarray(orders, dtype=int)
         self.courses = tuple(courses)
-        self.structure = Structure.of(self.params, self.channels)
+        self.gyroscopic_sign = int(gyroscopic_sign)
+        self.structure = Structure.of(self.params, self.channels, self.gyroscopic_sign)
+        self._parts: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.loads = {c: load_basis(self.params, self.orders, c) for c in self.courses}
         self._derivatives: Derivatives | None = None
         #: True when the derivatives are another point's (``reuse_derivatives``).
@@ -234,6 +255,7 @@ class Forward:
             and other.unit.names == self.unit.names
             and np.array_equal(other.orders, self.orders)
             and other.courses == self.courses
+            and other.gyroscopic_sign == self.gyroscopic_sign
         ):
             self._derivatives = other._derivatives
             self.reused = True
@@ -247,27 +269,66 @@ class Forward:
             raise ValueError("orders outside the forward model's order set")
         return idx
 
+    def element_part(self, element: str) -> tuple[np.ndarray, np.ndarray]:
+        """``(K_e, C_e)``: the stiffness and damping that ``element`` (``simulate.element_wear``)
+        contributes at this unit's values; a factor ``x`` adds ``(x - 1) (K_e, C_e)``."""
+        if element not in self._parts:
+            p = self.params.replace(omega=1.0)
+            S1 = assemble(p, gyroscopic_sign=self.gyroscopic_sign)
+            S2 = assemble(element_wear(p, element, 2.0), gyroscopic_sign=self.gyroscopic_sign)
+            self._parts[element] = (S2.K - S1.K, S2.C - S1.C)
+        return self._parts[element]
+
+    def change(self, changes: dict[str, float] | None) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(dK, dC)`` of other elements' factors ``{element: x}`` (None: no change)."""
+        if not changes:
+            return None
+        dK, dC = np.zeros((13, 13)), np.zeros((13, 13))
+        for element, x in changes.items():
+            K_e, C_e = self.element_part(element)
+            dK, dC = dK + (x - 1.0) * K_e, dC + (x - 1.0) * C_e
+        return dK, dC
+
     def basis(
         self,
         omega: float,
         f: float,
         course: str,
         orders: np.ndarray | None = None,
+        changes: dict[str, float] | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Acceleration bases ``A`` (H, C, 3) [m/s^2 per N, per Pa, per Pa], and the solve.
 
         ``m = sum_a beta_a A[..., a]`` with ``beta = (1, p1, dp)``, before gain and phase.
         Also returns ``X`` (H, 13, 3), the displacement per basis, and ``Z`` (H, 13, 13).
+        ``changes``: other elements' factors ``{element: x}`` (``element_part``).
         """
         k = self.orders if orders is None else np.asarray(orders)
         rows = slice(None) if orders is None else self._rows(k)
         S = self.structure
         Om = k * float(omega)
-        Z = S.Z(Om, omega, f)
+        Z = S.Z(Om, omega, f, self.change(changes))
         F = 2.0 * np.einsum("ij,ahj->hia", S.B, self.loads[course][:, rows])  # (H, 13, 3)
         X = np.linalg.solve(Z, F)
         A = -(Om**2)[:, None, None] * np.einsum("ci,hia->hca", S.T, X)
         return A, X, Z
+
+    def bases(
+        self,
+        omega: float,
+        course: str,
+        settings: list[tuple[float, dict[str, float] | None]],
+        orders: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """``basis``' ``A`` for many ``(f, changes)`` at once: (B, H, C, 3), one batched solve."""
+        k = self.orders if orders is None else np.asarray(orders)
+        rows = slice(None) if orders is None else self._rows(k)
+        S = self.structure
+        Om = k * float(omega)
+        Z = np.stack([S.Z(Om, omega, f, self.change(ch)) for f, ch in settings])  # (B, H, 13, 13)
+        F = 2.0 * np.einsum("ij,ahj->hia", S.B, self.loads[course][:, rows])  # (H, 13, 3)
+        X = np.linalg.solve(Z, np.broadcast_to(F, Z.shape[:2] + F.shape[1:]))
+        return -(Om**2)[None, :, None, None] * np.einsum("ci,bhia->bhca", S.T, X)
 
     def derivatives(self) -> Derivatives:
         """Central differences of the structure and loads in each ``u_j`` (computed once)."""
@@ -282,8 +343,8 @@ class Forward:
                 e = np.zeros(J)
                 e[j] = DIFF_STEP
                 p_hi, p_lo = self.unit.params(self.u + e), self.unit.params(self.u - e)
-                hi = Structure.of(p_hi, self.channels).arrays()
-                lo = Structure.of(p_lo, self.channels).arrays()
+                hi = Structure.of(p_hi, self.channels, self.gyroscopic_sign).arrays()
+                lo = Structure.of(p_lo, self.channels, self.gyroscopic_sign).arrays()
                 for dj, a, b in zip(d, hi, lo, strict=True):
                     dj[j] = (a - b) / (2 * DIFF_STEP)
                 if j in q_idx:

@@ -25,9 +25,10 @@ from simulate.dataset.config import Grade
 from simulate.parameters import PumpParameters
 
 from .._archive import open_archive, package_versions, read_verified, sha256s, write_archive
+from .reference import Reference
 
 #: Version of the twin file layout written by ``save_twin``.
-TWIN_SCHEMA_VERSION = 1
+TWIN_SCHEMA_VERSION = 2
 _FORMAT = "pumpwear-twin"
 _ARRAYS = ("mean", "prior_sd", "log_gains", "covariance", "singular_values", "directions")
 _PACKAGES = ("pumpwear", "numpy", "scipy")
@@ -69,10 +70,18 @@ def save_twin(twin, path: str | Path) -> Path:
         "operating_points": list(twin.operating_points),
         "sensitivity": twin.sensitivity,
         "info": twin.info,
+        "gyroscopic_sign": twin.gyroscopic_sign,
+        "references": [r.to_dict() for r in twin.references],
     }
     text = json.dumps(_jsonable(body), indent=1, allow_nan=False).encode()
     buf = io.BytesIO()
-    np.savez(buf, **{name: np.asarray(getattr(twin, name), dtype=float) for name in _ARRAYS})
+    arrays = {name: np.asarray(getattr(twin, name), dtype=float) for name in _ARRAYS}
+    for i, r in enumerate(twin.references):
+        arrays[f"ref{i}_orders"] = np.asarray(r.orders, dtype=float)
+        arrays[f"ref{i}_y_re"] = np.asarray(r.y.real, dtype=float)
+        arrays[f"ref{i}_y_im"] = np.asarray(r.y.imag, dtype=float)
+        arrays[f"ref{i}_sd"] = np.asarray(r.sd, dtype=float)
+    np.savez(buf, **arrays)
     files = {"twin.json": text, "arrays.npz": buf.getvalue()}
     meta = {
         "format": _FORMAT,
@@ -81,6 +90,30 @@ def save_twin(twin, path: str | Path) -> Path:
         "sha256": sha256s(files),
     }
     return write_archive(path, files, meta)
+
+
+def _reference(r: dict, i: int, npz, path) -> Reference:
+    """Reference ``i`` from its scalars and arrays (shapes checked)."""
+    orders = np.array(npz[f"ref{i}_orders"], dtype=float)
+    y = np.array(npz[f"ref{i}_y_re"], dtype=float) + 1j * np.array(npz[f"ref{i}_y_im"], dtype=float)
+    sd = np.array(npz[f"ref{i}_sd"], dtype=float)
+    if y.ndim != 2 or sd.shape != y.shape or orders.shape != (y.shape[1],):
+        raise ValueError(f"{path}: reference {i} arrays have inconsistent shapes")
+    if not (np.all(np.isfinite(y)) and np.all(np.isfinite(sd)) and np.all(sd >= 0)):
+        raise ValueError(f"{path}: reference {i} holds non-finite or negative values")
+    if not np.all(orders == np.round(orders)) or np.any(orders <= 0):
+        raise ValueError(f"{path}: reference {i} orders must be positive integers")
+    return Reference(
+        name=str(r["name"]),
+        shaft_hz=float(r["shaft_hz"]),
+        course=str(r["course"]),
+        start_angle=float(r["start_angle"]),
+        p1=float(r["p1"]),
+        dp=float(r["dp"]),
+        orders=orders.astype(int),
+        y=y,
+        sd=sd,
+    )
 
 
 def load_twin(path: str | Path):
@@ -101,6 +134,9 @@ def load_twin(path: str | Path):
     try:
         with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
             arrays = {name: np.array(npz[name], dtype=float) for name in _ARRAYS}
+            references = tuple(
+                _reference(r, i, npz, path) for i, r in enumerate(body["references"])
+            )
         twin = Twin(
             params=PumpParameters.from_dict(body["params"], source=f"{path}: params"),
             nominal=PumpParameters.from_dict(body["nominal"], source=f"{path}: nominal"),
@@ -119,6 +155,8 @@ def load_twin(path: str | Path):
             operating_points=tuple(body["operating_points"]),
             sensitivity={str(k): float(v) for k, v in body["sensitivity"].items()},
             info=dict(body["info"]),
+            references=references,
+            gyroscopic_sign=int(body["gyroscopic_sign"]),
             **arrays,
         )
     except (KeyError, TypeError, ValueError) as exc:

@@ -35,7 +35,7 @@ GAIN_SD = 0.05
 #: Relative cost improvement for which a recording switches its pressure course [1].
 COURSE_SWITCH = 1e-6
 #: While iterating, derivative matrices are reused within this many prior SDs [1].
-REUSE_SD = 0.5
+REUSE_SD = 1.0
 #: Levenberg-Marquardt steps from each start before the best start is iterated to the end.
 PROBE_ITERATIONS = 8
 
@@ -62,11 +62,14 @@ class Problem:
         data: list[OrderData],
         prior_sd: np.ndarray,
         fit_gains: bool,
-        model_error: float,
+        model_error: float | np.ndarray,
         courses: tuple[str, ...],
+        gyroscopic_sign: int = 1,
     ) -> None:
         self.unit = unit
         self.data = data
+        self.gyroscopic_sign = int(gyroscopic_sign)
+        self.model_error = model_error
         self.prior_sd = np.asarray(prior_sd, dtype=float)
         self.J = len(unit.names)
         self.channels = data[0].channels
@@ -119,7 +122,9 @@ class Problem:
         step direction is approximate; the final covariance is computed with exact ones."""
         key = np.asarray(u).tobytes()
         if self._fwd is None or self._fwd[0] != key:
-            fwd = Forward(self.unit, u, self.channels, self.orders, self.courses)
+            fwd = Forward(
+                self.unit, u, self.channels, self.orders, self.courses, self.gyroscopic_sign
+            )
             if (
                 not self.exact
                 and self._deriv is not None

@@ -17,6 +17,7 @@ from simulate.dataset.config import GenerateConfig, Grade
 from simulate.parameters import PumpParameters
 
 from .forward import Forward, UnitMap
+from .reference import Reference, ReferenceModel, reference_model
 
 #: Singular value of the prior-scaled whitened Jacobian above which a direction counts as
 #: determined by the data [1] (posterior SD below ~ 1 / s prior SDs).
@@ -109,6 +110,11 @@ class Twin:
         Per candidate parameter, the data's response to one prior SD (in noise SDs).
     info : dict
         Seconds taken, iterations, cost.
+    references : tuple of Reference
+        The commissioning recordings' coefficients and fitted states: what later recordings
+        are read against (``models.twin.reference``).
+    gyroscopic_sign : int
+        The rotation's handedness the calibration found (``simulate.assemble``).
     """
 
     params: PumpParameters
@@ -132,6 +138,8 @@ class Twin:
     directions: np.ndarray
     sensitivity: dict[str, float]
     info: dict = field(default_factory=dict)
+    references: tuple[Reference, ...] = ()
+    gyroscopic_sign: int = 1
 
     @property
     def max_factor(self) -> float:
@@ -153,8 +161,29 @@ class Twin:
         if key not in cache:
             if len(cache) >= 4:
                 cache.pop(next(iter(cache)))
-            cache[key] = Forward(self.unit, self.mean, self.channels, np.asarray(key), self.courses)
+            cache[key] = Forward(
+                self.unit,
+                self.mean,
+                self.channels,
+                np.asarray(key),
+                self.courses,
+                self.gyroscopic_sign,
+            )
         return cache[key]
+
+    @functools.cached_property
+    def _reference_models(self) -> dict:
+        return {}
+
+    def reference_for(self, shaft_hz: float) -> ReferenceModel:
+        """The commissioning reference nearest in speed to ``shaft_hz`` [Hz], with its model."""
+        if not self.references:
+            raise ValueError("this twin holds no commissioning reference (calibrate it again)")
+        i = int(np.argmin([abs(math.log(shaft_hz / r.shaft_hz)) for r in self.references]))
+        cache = self._reference_models
+        if i not in cache:
+            cache[i] = reference_model(self, self.references[i])
+        return cache[i]
 
     def scale_tril(self) -> np.ndarray:
         """Cholesky factor of ``covariance`` (eigenvalue-floored for a PSD round-off)."""
@@ -174,14 +203,19 @@ class Twin:
             )
         return out
 
-    def identify(self, recording: Any, *, shaft_hz: float | None = None):
-        """Wear factor of a later recording of this pump (see ``models.twin.identification``).
-
-        Returns a ``WearEstimate``.
-        """
+    def identify(
+        self,
+        recording: Any,
+        *,
+        shaft_hz: float | None = None,
+        elements: bool = True,
+        relative: bool = True,
+    ):
+        """What changed since commissioning, and the swash plate's wear factor, of a later
+        recording of this pump (``models.twin.identification``). Returns a ``WearEstimate``."""
         from .identification import identify
 
-        return identify(self, recording, shaft_hz=shaft_hz)
+        return identify(self, recording, shaft_hz=shaft_hz, elements=elements, relative=relative)
 
     def save(self, path) -> Any:
         """Write the twin to one verified zip file (``models.twin.persist``)."""

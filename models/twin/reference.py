@@ -1,0 +1,188 @@
+"""The pump as commissioned, kept by the twin: the reference every later recording is read against.
+
+A real pump is never exactly the lumped model: its pressure course has another shape, its
+structure couplings the model leaves out, its elements values the tolerance does not cover.
+What such a difference does to the vibration is already there in the commissioning
+recording, so the twin reads the *change since commissioning*, not the absolute response.
+
+**Discrepancy.** For commissioning recording ``0`` (coefficients ``y0_ck``, noise SD ``s0_ck``)
+and the calibrated model at its fitted state, ``m0_ck = g_c e^{i k phi0} (A0 beta0)_ck``, the
+discrepancy of channel ``c`` at piston order ``k`` is the complex factor
+
+    D_ck = 1 + w_ck (y0_ck / m0_ck - 1),   w_ck = max(0, 1 - SHRINK s0_ck^2 / |y0_ck - m0_ck|^2).
+
+``w`` is an empirical-Bayes shrinkage per coefficient (the method-of-moments estimate of the
+discrepancy's variance, ``|y0 - m0|^2 - s0^2``, divided by the total, thresholded at ``SHRINK``
+noise variances): where the model explains the coefficient within its noise, ``D = 1`` and the
+model's own smooth prediction is used; where it does not, ``D`` carries the pump's measured
+difference from the model (``w -> 1``). Its posterior variance is ``w s0^2 / |m0|^2``.
+
+**Prediction of a later recording** (another wear state ``h``, another operating point):
+
+    y_ck = G_c e^{i k phi} D_ck (A(h) beta)_ck + noise,
+
+so where the later recording is at the commissioning operating point and nothing changed the
+prediction is the commissioning recording itself (an exact reference); the model contributes
+only the *relative* change ``A(h) beta / (A0 beta0)``. Its uncertainty from the calibrated
+unit's remaining uncertainty follows in the same relative form: the derivative in the unit
+parameters ``u`` is ``y_pred (d log m / du - w d log m0 / du)``, which vanishes at the
+commissioning operating point and state.
+
+**Moving the discrepancy to another operating point.** ``D`` was measured at the commissioning
+speed and load. Where the model itself changes much between the two operating points (a
+line that moves along a resonance, a load share that changes), a structural difference of the
+pump changes there too; the prediction's variance gets ``(TRANSFER |D_ck - 1| |Delta_ck|)^2``
+relative, with ``Delta_ck`` the model's change of ``log m`` between the operating points (its
+common level removed): zero at the same operating point, zero where the model fits
+(``D = 1``), large where both the discrepancy and the model's change are.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Shrinkage threshold of the discrepancy, in noise variances of the coefficient [1]: a
+#: difference ``|y0 - m0|^2`` below ``SHRINK s0^2`` is taken for noise (``w = 0``). With
+#: ``|y0 - m0|^2 / s0^2`` exponentially distributed for a model that fits, ``P(w > 0) = e^-5``
+#: = 0.7 % of the coefficients carry a little of their noise into the reference.
+SHRINK = 5.0
+#: Scale of the discrepancy's change with the operating point (module docstring) [1].
+TRANSFER = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class Reference:
+    """One commissioning recording as the twin keeps it.
+
+    Attributes
+    ----------
+    name : str
+    shaft_hz : float
+        Shaft speed [Hz].
+    course : str
+        The pressure course it follows.
+    start_angle : float
+        Piston 1's shaft angle at the first sample [rad] (modulo ``2 pi / n``).
+    p1, dp : float
+        Fitted delivery pressure and fluctuation [Pa] (``dp`` 0 for the theoretical course).
+    orders : ndarray (H,)
+        Piston orders.
+    y : ndarray complex (C, H)
+        Coefficients [m/s^2].
+    sd : ndarray (C, H)
+        Noise SD of each coefficient [m/s^2].
+    """
+
+    name: str
+    shaft_hz: float
+    course: str
+    start_angle: float
+    p1: float
+    dp: float
+    orders: np.ndarray
+    y: np.ndarray
+    sd: np.ndarray
+
+    @property
+    def omega(self) -> float:
+        """Shaft speed [rad/s]."""
+        return 2 * math.pi * self.shaft_hz
+
+    @property
+    def beta(self) -> np.ndarray:
+        """``(1, p1, dp)`` [1, Pa, Pa]."""
+        return np.array([1.0, self.p1, self.dp])
+
+    def to_dict(self) -> dict:
+        """The scalars (the arrays are saved apart)."""
+        return {
+            "name": self.name,
+            "shaft_hz": self.shaft_hz,
+            "course": self.course,
+            "start_angle": self.start_angle,
+            "p1": self.p1,
+            "dp": self.dp,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class ReferenceModel:
+    """What the twin's model says of one ``Reference`` (module docstring); shapes (H, C).
+
+    ``A0b``: the unrotated model ``A0 beta0`` before gain; ``m0`` the model of the recording
+    (gain and start angle applied); ``D``, ``w``: the discrepancy and its weight; ``var_D``:
+    its posterior variance (relative); ``dlog0`` (H, C, Z): ``d log m0`` in the twin's unit
+    parameters and gains (the columns of ``Twin.scale_tril``).
+    """
+
+    reference: Reference
+    A0b: np.ndarray
+    m0: np.ndarray
+    D: np.ndarray
+    w: np.ndarray
+    var_D: np.ndarray
+    dlog0: np.ndarray
+
+
+def reference_model(twin, ref: Reference) -> ReferenceModel:
+    """The discrepancy of ``ref`` against ``twin``'s calibrated model (module docstring)."""
+    fwd = twin.forward(ref.orders)
+    A0, X0, Z0 = fwd.basis(ref.omega, 1.0, ref.course, ref.orders)
+    beta0 = ref.beta
+    g = np.exp(twin.log_gains)
+    rot = np.exp(1j * ref.orders * ref.start_angle)[:, None]
+    A0b = A0 @ beta0
+    m0 = rot * g[None, :] * A0b
+    y0 = ref.y.T
+    s0 = ref.sd.T
+    tiny = np.finfo(float).tiny
+    diff2 = np.abs(y0 - m0) ** 2
+    w = np.maximum(0.0, 1.0 - SHRINK * s0**2 / np.maximum(diff2, tiny))
+    safe = np.where(np.abs(m0) > tiny, m0, tiny)
+    D = 1.0 + w * (y0 / safe - 1.0)
+    var_D = w * s0**2 / np.maximum(np.abs(safe) ** 2, tiny)
+    J0 = fwd.jacobian(ref.omega, 1.0, ref.course, beta0, ref.orders, (A0, X0, Z0))
+    dlog0 = J0 / np.where(np.abs(A0b) > tiny, A0b, tiny)[:, :, None]
+    if twin.fit_gains:
+        C = len(twin.channels)
+        Jg = np.zeros(A0b.shape + (C,), dtype=complex)
+        Jg[:, np.arange(C), np.arange(C)] = 1.0
+        dlog0 = np.concatenate([dlog0, Jg], axis=2)
+    return ReferenceModel(ref, A0b, m0, D, w, var_D, dlog0)
+
+
+def restrict(rm: ReferenceModel, orders: np.ndarray) -> ReferenceModel:
+    """``rm`` at a subset of its piston orders (a later recording with fewer below Nyquist)."""
+    ref = rm.reference
+    rows = np.searchsorted(ref.orders, orders)
+    if np.any(rows >= ref.orders.size) or np.any(
+        ref.orders[np.minimum(rows, ref.orders.size - 1)] != orders
+    ):
+        raise ValueError("orders outside the reference's")
+    sub = dataclasses.replace(ref, orders=ref.orders[rows], y=ref.y[:, rows], sd=ref.sd[:, rows])
+    return ReferenceModel(
+        sub, rm.A0b[rows], rm.m0[rows], rm.D[rows], rm.w[rows], rm.var_D[rows], rm.dlog0[rows]
+    )
+
+
+def absolute(rm: ReferenceModel) -> ReferenceModel:
+    """``rm`` without its discrepancy (``D = 1``, ``w = 0``): the calibrated model alone."""
+    zero = np.zeros_like(rm.w)
+    return ReferenceModel(rm.reference, rm.A0b, rm.m0, np.ones_like(rm.D), zero, zero, rm.dlog0)
+
+
+def transfer_variance(rm: ReferenceModel, A1b: np.ndarray) -> np.ndarray:
+    """Relative variance (H, C) of moving the discrepancy to the operating point whose
+    unrotated model is ``A1b`` (module docstring)."""
+    tiny = np.finfo(float).tiny
+    lr = np.log(
+        np.where(np.abs(A1b) > tiny, A1b, tiny) / np.where(np.abs(rm.A0b) > tiny, rm.A0b, tiny)
+    )
+    wt = np.abs(rm.A0b) ** 2
+    common = np.sum(lr * wt) / max(float(np.sum(wt)), tiny)
+    delta = np.abs(lr - common)
+    return (TRANSFER * np.abs(rm.D - 1.0) * delta) ** 2
