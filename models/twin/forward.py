@@ -31,6 +31,7 @@ checks the Jacobian against differences of the whole model.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, fields
 
@@ -259,6 +260,18 @@ class Forward:
         ):
             self._derivatives = other._derivatives
             self.reused = True
+
+    def with_load_correction(self, course: str, dQ1: np.ndarray) -> Forward:
+        """A copy whose ``course`` has ``dQ1`` (H, 3) added to its ``p1`` basis (the
+        commissioning reference's course correction, ``models.twin.reference``); the
+        structure and the derivatives are shared."""
+        self.derivatives()
+        new = copy.copy(self)
+        new.loads = dict(self.loads)
+        base = self.loads[course].copy()
+        base[1] = base[1] + dQ1
+        new.loads[course] = base
+        return new
 
     # ----------------------------------------------------------------- model --
     def _rows(self, orders: np.ndarray) -> np.ndarray:

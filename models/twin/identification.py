@@ -88,6 +88,8 @@ LR_90 = 2.705543454095404
 CONSISTENCY_ALPHA = 1e-3
 #: Allowance on the ``chi^2`` quantiles for the noise estimate's uncertainty [1].
 CONSISTENCY_ALLOWANCE = 0.15
+#: Least relative uncertainty of the course correction at another load [1].
+LOAD_SPLIT_FLOOR = 0.05
 #: Order bands of the per-band consistency test.
 N_BANDS = 4
 #: Amplitude ratio between operating points kept within ``[1/R, R]`` in the whitening [1].
@@ -222,7 +224,7 @@ class _Context:
         self.k = data.orders
         self.n = twin.params.n
         self.course = ref.course if course is None else course
-        self.fwd = twin.forward(self.k)
+        self.fwd = rm.forward if rm.forward is not None else twin.forward(self.k)
         self.omega = data.omega
         self.lower = np.array([0.0, 0.0, twin.params.p0])
         self.L = twin.scale_tril()
@@ -237,6 +239,13 @@ class _Context:
             A1 * (rm.D * g[None, :] * W)[:, :, None], data.y * W.T, self.k, self.n, self.lower
         )
         A1b = A1 @ pl.beta
+        # the course's correction was measured at the commissioning load; how it divides
+        # between p1 and dp is not known from one recording (``models.twin.reference``)
+        self.load_sd = 0.0
+        if rm.load is not None and np.any(rm.load) and self.course == ref.course:
+            r_p = pl.beta[1] / ref.p1 if ref.p1 > 0 else 1.0
+            r_d = pl.beta[2] / ref.dp if (ref.dp > 0 and self.course == "real") else r_p
+            self.load_sd = abs(r_d - r_p) + LOAD_SPLIT_FLOOR
         self.phi0: float | None = None
         tiny = np.finfo(float).tiny
         r2 = np.clip(
@@ -279,7 +288,16 @@ class _Context:
             C = m.shape[1]
             drift = np.zeros(m.shape + (C,), dtype=complex)
             drift[:, np.arange(C), np.arange(C)] = m * DRIFT_SD
-            cols = np.concatenate([rel @ self.L, drift, (m * COMMON_SD)[:, :, None]], axis=2)
+            parts = [rel @ self.L, drift, (m * COMMON_SD)[:, :, None]]
+            if self.load_sd:
+                # the response to the course's correction dQ, scaled to its uncertainty
+                S = self.fwd.structure
+                Om = self.k * self.omega
+                rhs = 2.0 * np.einsum("ij,hj->hi", S.B, self.rm.load)[:, :, None]
+                Xq = np.linalg.solve(Z, rhs)[:, :, 0]
+                Aq = -(Om**2)[:, None] * np.einsum("ci,hi->hc", S.T, Xq)
+                parts.append((Aq * self.scale * self.load_sd)[:, :, None])
+            cols = np.concatenate(parts, axis=2)
             self._anchors[i] = (cols, m)
         return self._anchors[i]
 
@@ -648,11 +666,10 @@ def _identify(twin, ctx: _Context, data: OrderData, elements: bool) -> WearEstim
             profiles[f"swash_plate+{e}"] = _joint(ctx, e, swash, top, sw_density, el_density)
         _measurement(ctx, profiles)
     log_ev = {name: p.log_evidence for name, p in profiles.items()}
-    priors = {h: PRIORS[h] for h in log_ev} if elements else {"none": 0.5, "swash_plate": 0.5}
+    priors = dict(PRIORS) if elements else {"none": 0.5, "swash_plate": 0.5}
     if elements and data.tracked:
-        priors["speed_fluctuation"] = PRIORS["speed_fluctuation"]
         log_ev["speed_fluctuation"] = log_ev["none"]
-    post = posterior(log_ev, priors | {h: 0.0 for h in priors if h not in log_ev})
+    post = posterior(log_ev, priors)
     if data.tracked and "speed_fluctuation" in post:
         post["speed_fluctuation"] += post["none"]
         post["none"] = 0.0

@@ -17,6 +17,15 @@ noise variances): where the model explains the coefficient within its noise, ``D
 model's own smooth prediction is used; where it does not, ``D`` carries the pump's measured
 difference from the model (``w -> 1``). Its posterior variance is ``w s0^2 / |m0|^2``.
 
+**The pressure course first.** A course of another shape than the model's (another family,
+port ripple) is a difference of the *load*, not of the structure: its effect on the
+vibration changes with the structure (wear moves it), so a factor per channel measured at
+commissioning would not carry over to a worn pump. Per piston order the three load sums
+``dQ_k`` (3 complex numbers, against 7 channels) that explain the commissioning recording are
+fitted first (``load_correction``), kept where they lower the order's ``chi^2`` by more than
+``LOAD_CHI2``, and added to the model's course in proportion to ``p1`` (``Q1 + dQ / p1_0``); the
+factor ``D`` is then measured against the corrected model and carries what the load cannot.
+
 **Prediction of a later recording** (another wear state ``h``, another operating point):
 
     y_ck = G_c e^{i k phi} D_ck (A(h) beta)_ck + noise,
@@ -52,6 +61,9 @@ import numpy as np
 SHRINK = 5.0
 #: Scale of the discrepancy's change with the operating point (module docstring) [1].
 TRANSFER = 1.0
+#: ``chi^2`` reduction of an order above which its load correction is kept [1]: the 0.999
+#: quantile of ``chi^2`` with 6 degrees of freedom (3 complex load sums).
+LOAD_CHI2 = 22.46
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,7 +128,8 @@ class ReferenceModel:
     ``A0b``: the unrotated model ``A0 beta0`` before gain; ``m0`` the model of the recording
     (gain and start angle applied); ``D``, ``w``: the discrepancy and its weight; ``var_D``:
     its posterior variance (relative); ``dlog0`` (H, C, Z): ``d log m0`` in the twin's unit
-    parameters and gains (the columns of ``Twin.scale_tril``).
+    parameters and gains (the columns of ``Twin.scale_tril``); ``forward``: the model with the
+    course's load correction ``load`` (``load_correction``), which later recordings use.
     """
 
     reference: Reference
@@ -126,11 +139,47 @@ class ReferenceModel:
     w: np.ndarray
     var_D: np.ndarray
     dlog0: np.ndarray
+    forward: object = None  # the twin's Forward with the load correction (None: the twin's own)
+    load: np.ndarray | None = None  # the load correction dQ (H, 3) [N]
+
+
+def load_correction(fwd, ref: Reference, log_gains: np.ndarray) -> np.ndarray:
+    """The pressure course's discrepancy (H, 3): the load-sum harmonics ``dQ_k`` that, added to
+    the model's at the commissioning state, explain the recording (module docstring).
+
+    Per piston order, ``y0_k = e^{ik phi} g (W_k (Q_k + dQ_k))``, ``W_k`` (C, 3) the model's
+    acceleration per unit load sum: weighted least squares (the coefficients' noise), kept
+    where it lowers the order's chi^2 by more than ``LOAD_CHI2`` (zero elsewhere).
+    """
+    k = ref.orders
+    S = fwd.structure
+    Om = k * ref.omega
+    Z = S.Z(Om, ref.omega, 1.0)
+    W = -(Om**2)[:, None, None] * (
+        S.T[None] @ np.linalg.solve(Z, np.broadcast_to(2.0 * S.B, (k.size, 13, 3)))
+    )
+    Q = np.einsum("a,ahj->hj", ref.beta, fwd.loads[ref.course])  # (H, 3)
+    g = np.exp(log_gains)
+    rot = np.exp(1j * k * ref.start_angle)
+    y = ref.y.T / (rot[:, None] * g[None, :])  # (H, C), unrotated, gains removed
+    s = ref.sd.T / g[None, :]
+    out = np.zeros((k.size, 3), dtype=complex)
+    for h in range(k.size):
+        Wh = W[h] / s[h][:, None]
+        r = (y[h] - W[h] @ Q[h]) / s[h]
+        dq, *_ = np.linalg.lstsq(Wh, r, rcond=None)
+        gain = float(np.sum(np.abs(r) ** 2) - np.sum(np.abs(r - Wh @ dq) ** 2))
+        if 2.0 * gain > LOAD_CHI2:  # whitened: each complex residual has variance s^2 / 2
+            out[h] = dq
+    return out
 
 
 def reference_model(twin, ref: Reference) -> ReferenceModel:
     """The discrepancy of ``ref`` against ``twin``'s calibrated model (module docstring)."""
     fwd = twin.forward(ref.orders)
+    dQ = load_correction(fwd, ref, twin.log_gains)
+    if np.any(dQ) and ref.p1 > 0:
+        fwd = fwd.with_load_correction(ref.course, dQ / ref.p1)
     A0, X0, Z0 = fwd.basis(ref.omega, 1.0, ref.course, ref.orders)
     beta0 = ref.beta
     g = np.exp(twin.log_gains)
@@ -152,7 +201,7 @@ def reference_model(twin, ref: Reference) -> ReferenceModel:
         Jg = np.zeros(A0b.shape + (C,), dtype=complex)
         Jg[:, np.arange(C), np.arange(C)] = 1.0
         dlog0 = np.concatenate([dlog0, Jg], axis=2)
-    return ReferenceModel(ref, A0b, m0, D, w, var_D, dlog0)
+    return ReferenceModel(ref, A0b, m0, D, w, var_D, dlog0, fwd, dQ)
 
 
 def restrict(rm: ReferenceModel, orders: np.ndarray) -> ReferenceModel:
@@ -165,14 +214,24 @@ def restrict(rm: ReferenceModel, orders: np.ndarray) -> ReferenceModel:
         raise ValueError("orders outside the reference's")
     sub = dataclasses.replace(ref, orders=ref.orders[rows], y=ref.y[:, rows], sd=ref.sd[:, rows])
     return ReferenceModel(
-        sub, rm.A0b[rows], rm.m0[rows], rm.D[rows], rm.w[rows], rm.var_D[rows], rm.dlog0[rows]
+        sub,
+        rm.A0b[rows],
+        rm.m0[rows],
+        rm.D[rows],
+        rm.w[rows],
+        rm.var_D[rows],
+        rm.dlog0[rows],
+        rm.forward,
+        rm.load[rows],
     )
 
 
 def absolute(rm: ReferenceModel) -> ReferenceModel:
     """``rm`` without its discrepancy (``D = 1``, ``w = 0``): the calibrated model alone."""
     zero = np.zeros_like(rm.w)
-    return ReferenceModel(rm.reference, rm.A0b, rm.m0, np.ones_like(rm.D), zero, zero, rm.dlog0)
+    return ReferenceModel(
+        rm.reference, rm.A0b, rm.m0, np.ones_like(rm.D), zero, zero, rm.dlog0, None, None
+    )
 
 
 def transfer_variance(rm: ReferenceModel, A1b: np.ndarray) -> np.ndarray:
