@@ -201,23 +201,14 @@ def synchronous_fit(
     length = R * fs / shaft_hz  # samples in R revolutions (not an integer in general)
     n = min(int(math.ceil(length - 1e-9)), N)
     L = max(max_order, min(fit_order(fs, shaft_hz, n / fs), (n - 1) // 2))
-    seg = x[..., :n]
-    mean = seg.mean(axis=-1, keepdims=True)  # conditioning only; added back below
+    flat = x[..., :n].reshape(-1, n)  # a view of a 1-D or 2-D signal: no copy
+    mean = flat.mean(axis=-1, keepdims=True)  # conditioning only; added back below
     plan = _plan(n, L, 2 * math.pi * shaft_hz / fs)
-    flat = (seg - mean).reshape(-1, n)
-    rows = flat.shape[0]
-    # Two real channels per complex transform: with u = y1 + i y2 and B its sums at
-    # orders -L..L, B1(m) = (B(m) + conj B(-m)) / 2 and B2(m) = (B(m) - conj B(-m)) / 2i.
-    if rows % 2:
-        flat = np.vstack([flat, np.zeros((1, n))])
-    U = plan(flat[0::2] + 1j * flat[1::2])
-    b = np.empty((flat.shape[0], 2 * L + 1), dtype=complex)
-    b[0::2] = 0.5 * (U + np.conj(U[:, ::-1]))
-    b[1::2] = -0.5j * (U - np.conj(U[:, ::-1]))
-    b = b[:rows]
+    # Two real channels per complex transform (the plan's ``sums``); a long recording
+    # block by block, so that memory does not grow with its length.
+    b, energy = plan.sums(flat, mean)
     z = plan.gram.solve(b)
     # ||y - A z||^2 = ||y||^2 - Re(b^H z) for the least-squares z.
-    energy = np.sum(flat[:rows] ** 2, axis=-1)
     fitted = np.sum(np.conj(b) * z, axis=-1).real
     dof = max(n - (2 * L + 1), 1)
     noise = np.sqrt(np.maximum(energy - fitted, 0.0) / dof)

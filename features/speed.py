@@ -35,6 +35,13 @@ the shaft frequency). The estimate has three stages:
    neighbours by ``~ k df T`` of its amplitude, and the integration amplifies what
    reaches the low orders by ``1 / k^2``: the loops need this precision.
 
+A recording longer than :data:`COMB_MAX_SAMPLES` samples per channel is searched
+(stages 1-3) over its middle ``COMB_MAX_SAMPLES`` samples, and the phase slope (stage 3)
+is then taken once more over the whole recording: the comb's grid and spectra grow with
+the length (a ten-minute recording needed 7 GB), the phase slope's exact averages do
+not (:func:`features.synchronous_fit` works in blocks), and the whole length still
+sets the precision.
+
 On a recording of another machine the estimate is still returned (it never
 raises for lack of lines); its ``score`` then is low and the caller can flag it.
 """
@@ -50,10 +57,20 @@ import scipy.fft
 
 from .integrate import complete_revolutions, fit_order, synchronous_fit
 
-__all__ = ["DEFAULT_SHAFT_HZ_RANGE", "SpeedEstimate", "estimate_shaft_hz", "refine_shaft_hz"]
+__all__ = [
+    "COMB_MAX_SAMPLES",
+    "DEFAULT_SHAFT_HZ_RANGE",
+    "SpeedEstimate",
+    "estimate_shaft_hz",
+    "refine_shaft_hz",
+]
 
 #: Shaft frequencies [Hz] searched when the speed is not given: 300 to 6000 rpm.
 DEFAULT_SHAFT_HZ_RANGE: tuple[float, float] = (5.0, 100.0)
+
+#: Samples per channel the comb search uses at most (13 s at 20 kHz): the middle of a
+#: longer recording, whose whole length then refines the estimate (the module docstring).
+COMB_MAX_SAMPLES = 1 << 18
 
 _BLOCK = 64  # bins per block of the noise-floor median
 _LO_DB, _HI_DB = 10.0, 40.0  # presence 0 below _LO_DB above the floor, 1 above _HI_DB
@@ -178,6 +195,22 @@ def estimate_shaft_hz(
     if not np.all(np.isfinite(x)):
         raise ValueError("acceleration holds NaN or infinite samples")
     N = x.shape[-1]
+    if N > COMB_MAX_SAMPLES:  # the comb on the middle, the phase slope on everything
+        a = (N - COMB_MAX_SAMPLES) // 2
+        est = estimate_shaft_hz(
+            x[:, a : a + COMB_MAX_SAMPLES],
+            fs,
+            n_pistons=n,
+            shaft_hz_range=(lo, hi),
+            max_harmonics=max_harmonics,
+            refine=refine,
+        )
+        f_hat = est.shaft_hz
+        if refine and est.n_harmonics:
+            f_ref = refine_shaft_hz(x, fs, f_hat)
+            if abs(f_ref / f_hat - 1) < 1e-3:  # a phase slope only corrects, never jumps
+                f_hat = f_ref
+        return SpeedEstimate(shaft_hz=f_hat, score=est.score, n_harmonics=est.n_harmonics)
     x = x - x.mean(axis=-1, keepdims=True)
     if not np.any(np.abs(x) > 0):
         raise ValueError("acceleration is constant: no shaft speed can be estimated")

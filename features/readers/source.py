@@ -20,13 +20,20 @@ class _Capped(io.RawIOBase):
     """A read-only stream of a file's (decompressed) bytes that stops past the limits.
 
     More than ``max_bytes`` decompressed bytes, or (for gzip) an expansion beyond
-    :data:`MAX_GZIP_RATIO` once past :data:`_RATIO_FREE` bytes, raise ``_Failed``.
+    :data:`MAX_GZIP_RATIO` of the compressed bytes consumed so far once past ``ratio_free``
+    bytes (default :data:`_RATIO_FREE`), raise ``_Failed``.
     """
 
-    def __init__(self, path: Path, gz: bool, size: int, max_bytes: int) -> None:
+    def __init__(
+        self, path: Path, gz: bool, size: int, max_bytes: int, ratio_free: int | None = None
+    ) -> None:
         super().__init__()
         self._raw = path.open("rb")
-        self._stream: Any = gzip.GzipFile(fileobj=self._raw, mode="rb") if gz else self._raw
+        self._free = _RATIO_FREE if ratio_free is None else int(ratio_free)
+        # gzip reads 128 kB of compressed data at a time; a strict ratio check feeds it
+        # in small pieces, so that the bytes consumed so far are known closely
+        feed = _Trickle(self._raw) if self._free < _RATIO_FREE else self._raw
+        self._stream: Any = gzip.GzipFile(fileobj=feed, mode="rb") if gz else self._raw
         self._gz, self._size, self._max, self._read = gz, size, int(max_bytes), 0
 
     def readable(self) -> bool:
@@ -45,7 +52,9 @@ class _Capped(io.RawIOBase):
             raise _Failed(
                 f"{what} more than {self._max:,} bytes, the limit (max_bytes=): refusing to read it"
             )
-        if self._gz and self._read > max(_RATIO_FREE, MAX_GZIP_RATIO * self._size):
+        # the expansion so far against the compressed bytes consumed so far (at most the
+        # file): a bomb is stopped once past _RATIO_FREE, not at MAX_GZIP_RATIO x its size
+        if self._gz and self._read > max(self._free, MAX_GZIP_RATIO * self._raw.tell()):
             raise _Failed(
                 f"gzip data expands more than {MAX_GZIP_RATIO:g} times (a gzip bomb?): "
                 "refusing to read it"
@@ -59,6 +68,22 @@ class _Capped(io.RawIOBase):
         super().close()
 
 
+class _Trickle:
+    """A binary file read at most :data:`_TRICKLE` bytes at a time."""
+
+    def __init__(self, raw: Any) -> None:
+        self._raw = raw
+
+    def read(self, n: int = -1) -> bytes:
+        return self._raw.read(_TRICKLE if n is None or n < 0 else min(n, _TRICKLE))
+
+    def __getattr__(self, name: str) -> Any:  # seek, tell, close: the file's own
+        return getattr(self._raw, name)
+
+
+_TRICKLE = 4096
+
+
 @dataclasses.dataclass
 class _Source:
     """A recording file: its name without ``.gz``, its first bytes and capped streams."""
@@ -69,11 +94,13 @@ class _Source:
     size: int
     max_bytes: int
     head: bytes = b""
+    ratio_free: int | None = None
 
     def stream(self) -> io.BufferedReader:
         """The (decompressed) content from its start, capped (``_Failed`` past the limits)."""
         return io.BufferedReader(
-            _Capped(self.path, self.gz, self.size, self.max_bytes), buffer_size=1 << 20
+            _Capped(self.path, self.gz, self.size, self.max_bytes, self.ratio_free),
+            buffer_size=1 << 20,
         )
 
     def read_all(self) -> bytes:
@@ -119,7 +146,9 @@ def _open_source(path: Path, max_bytes: int) -> _Source:
             f"holds {size:,} bytes, more than the limit {max_bytes:,} "
             "(max_bytes=): refusing to read it",
         )
-    src = _Source(path, inner, gz, size, int(max_bytes))
+    # a trailer declaring a bomb: the ratio is checked from the first bytes on
+    free = _HEAD_BYTES // 4 if gz and _declares_a_bomb(path, size) else _RATIO_FREE
+    src = _Source(path, inner, gz, size, int(max_bytes), ratio_free=free)
     try:
         with src.stream() as fh:
             src.head = fh.read(_HEAD_BYTES)
@@ -128,6 +157,22 @@ def _open_source(path: Path, max_bytes: int) -> _Source:
     if not src.head:
         raise RecordingError(path, "empty file (after gzip decompression)")
     return src
+
+
+def _declares_a_bomb(path: Path, size: int) -> bool:
+    """Whether a gzip file's trailer declares an expansion beyond :data:`MAX_GZIP_RATIO`.
+
+    The last 4 bytes of a gzip stream hold its decompressed size modulo 2^32 (ISIZE, RFC
+    1952). In a truncated file they are whatever the cut left, so they are only a hint:
+    such a file is read with the ratio checked from its first bytes on (``_Capped``), and
+    a bomb is refused while its head is read, a cut recording read as far as it goes.
+    """
+    if size < 18:  # shorter than a gzip header and trailer: the stream reports it
+        return False
+    with path.open("rb") as fh:
+        fh.seek(size - 4)
+        declared = int.from_bytes(fh.read(4), "little")
+    return declared > max(_RATIO_FREE, MAX_GZIP_RATIO * size)
 
 
 def _magic_format(data: bytes) -> str | None:
