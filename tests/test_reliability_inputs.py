@@ -89,3 +89,30 @@ def test_a_blocked_synchronous_fit_recovers_the_orders_as_one_plan_does(monkeypa
     # the residual energy (2e3) is a difference of two sums of ~5e5, and the one plan's
     # sums are good to ~1e-10 (above): its RMS agrees to ~1e-8, 1e-7 is the bound
     np.testing.assert_allclose(rms, synchronous_fit(noisy, fs, f, 196).noise_rms, rtol=1e-7)
+
+
+def test_a_gzip_bomb_is_refused_while_its_head_is_read(tmp_path, monkeypatch):
+    # A 1 MB text bomb (1 GB of "0.0,0.0") was refused only after 53 s and 1.5 GB: the
+    # ratio was checked against the whole file past 64 MiB, the text parsed up to there.
+    # This one: 100 MB of text in 0.1 MB of gzip, whose trailer declares the 100 MB.
+    import features.readers.source as source
+    from features.readers import RecordingError, read_recording
+
+    bomb = tmp_path / "bomb.csv.gz"
+    with gzip.open(bomb, "wb", compresslevel=6) as fh:
+        fh.write(b"time,P1_x\n")
+        block = b"0.0,0.0\n" * (1 << 17)
+        for _ in range(100):
+            fh.write(block)
+    inflated = []
+    readinto = source._Capped.readinto
+
+    def counted(self, buffer):
+        n = readinto(self, buffer)
+        inflated.append(n)
+        return n
+
+    monkeypatch.setattr(source._Capped, "readinto", counted)
+    with pytest.raises(RecordingError, match="expands more than 200 times"):
+        read_recording(bomb)
+    assert sum(inflated) <= 1 << 20  # no more than the head (1 MiB) was ever inflated
