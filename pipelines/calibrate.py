@@ -10,7 +10,7 @@ from pathlib import Path
 
 from features.readers import read_recording, shaft_hz_from_tachometer
 
-from .cli import UserError, parser, run
+from .cli import UserError, check_output, dataset_inputs, parser, run
 from .score import _channel_map, add_reading_options, check_reading_options
 
 EPILOG = """\
@@ -163,8 +163,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise UserError(f"--tolerance must be in (0, 0.5), got {args.tolerance}")
     if args.max_order < 1:
         raise UserError(f"--max-order must be >= 1, got {args.max_order}")
-    if args.out.parent and not args.out.parent.exists():
-        raise UserError(f"{args.out.parent}: output folder does not exist")
+    config_files = [] if args.config is None else [args.config]
+    if args.config is not None and args.config.is_dir():
+        config_files = dataset_inputs(args.config)
+    pump = [] if args.pump is None else [args.pump]
+    check_output(args.out, [*args.baseline, *pump, *config_files])  # before the work
     from models.twin import calibrate  # after the checks: --help stays fast
     from simulate.parameters import PumpParameters
 

@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ._report import format_limit
-from .cli import parser, run
+from .cli import check_output, parser, run
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -136,6 +136,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from features.readers import write_recording  # after parsing: --help stays fast
 
     out: Path = args.out
+    check_output(out, folder=True)  # before anything is generated
     (out / "models").mkdir(parents=True, exist_ok=True)
     t_all = time.perf_counter()
 

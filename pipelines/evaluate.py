@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ._report import format_metrics, snr_label
-from .cli import UserError, parser, run
+from .cli import UserError, check_output, dataset_inputs, parser, run
 
 EPILOG = """\
 example:
@@ -45,6 +45,7 @@ def build_parser():
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    check_output(args.out, [args.model, *dataset_inputs(args.data)], folder=True)
     # After parsing: --help stays fast.
     from models import evaluate_model, is_test_row, load_bundle
     from models.evaluation import evaluation_rows, ood_rate

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from features.dataset import extract_dataset
 
-from .cli import UserError, parser, run
+from .cli import UserError, check_output, dataset_inputs, parser, run
 
 EPILOG = """\
 examples:
@@ -66,6 +66,7 @@ _FLAGS = {"workers must": "--workers must", "baseline=True needs": "--baseline n
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    check_output(args.out, dataset_inputs(args.data))  # before the work
     channels = (
         None
         if args.channels is None

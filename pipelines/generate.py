@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ._report import format_limit
-from .cli import UserError, parser, run
+from .cli import UserError, check_output, parser, run
 
 EPILOG = """\
 examples:
@@ -105,6 +105,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.print_config:
         sys.stdout.write(cfg.to_toml())
         return 0
+    check_output(args.out, folder=True)  # before the plan: a folder that can be written
     workers = args.workers or (os.cpu_count() or 1)
     bar = None
     if not args.quiet and sys.stderr.isatty():

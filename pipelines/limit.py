@@ -20,7 +20,7 @@ import numpy as np
 import simulate
 from models.limit import LimitResult, phase_loops, sweep_limit
 from pipelines import _limit_plots as plots
-from pipelines.cli import UserError, parser, run
+from pipelines.cli import UserError, check_output, parser, run
 from simulate.limit import DEFAULT_FACTORS, LIMIT_POINTS
 from simulate.support import atomic_write_text
 
@@ -181,8 +181,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         else simulate.PumpParameters()
     )
     out: Path = args.out
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out}: exists and is not a directory")
+    check_output(out, [p for p in (args.config,) if p is not None], folder=True)
     result = sweep_limit(params, DEFAULT_FACTORS, points, tol=tol, course=args.course)
     _print_table(result, params, args.course)
     out.mkdir(parents=True, exist_ok=True)

@@ -7,7 +7,6 @@ import csv
 import io
 import json
 import math
-import os
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -18,7 +17,7 @@ from models.results import RESULT_KEYS
 from models.results import TWIN_KEYS as LIBRARY_TWIN_KEYS
 from simulate.schema import is_channel_name
 
-from .cli import UserError, flag_names, parser, run
+from .cli import UserError, check_output, flag_names, parser, run
 
 #: Keys of each result (JSON object / CSV column), in order: the library's result fields
 #: (models.results.ScoreResult), the per-grade probabilities and warnings last.
@@ -440,28 +439,10 @@ def _csv(results: list[dict], twin: bool = False) -> str:
     return buf.getvalue()
 
 
-def _check_out(out: Path, inputs: list[Path]) -> None:
-    """Refuse an ``--out`` that cannot be written, or that is one of the inputs."""
-    if out.is_dir():
-        raise UserError(f"--out {out}: is a directory; give a file name")
-    if not out.parent.is_dir():
-        raise UserError(f"--out {out}: the folder {out.parent} does not exist")
-    target = out.resolve()
-    for p in inputs:
-        same = p.resolve() == target
-        if not same and out.exists() and p.exists():
-            same = os.path.samefile(out, p)  # hard links, bind mounts
-        if same:
-            raise UserError(
-                f"--out {out}: is one of the inputs ({p}); it would be "
-                "overwritten: choose another file"
-            )
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.out is not None:  # before anything is read: nothing is scored in vain
-        _check_out(
+        check_output(
             args.out,
             [
                 *args.recordings,

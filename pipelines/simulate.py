@@ -18,7 +18,7 @@ import numpy as np
 
 import simulate
 from pipelines import _sim_plots as plots
-from pipelines.cli import UserError, parser, run
+from pipelines.cli import UserError, check_output, parser, run
 from simulate.limit import one_revolution as loops_one_revolution
 from simulate.support import atomic_path, progress
 from simulate.sweep import (  # noqa: F401 - rms_acceleration: importable here as before
@@ -500,6 +500,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     say = (lambda *a, **k: None) if args.quiet else print
     params = load_parameters(args.config, args.sets)
     check_signal_size(params, args)  # before --out is created: a bad value writes nothing
+    check_output(args.out, [p for p in (args.config,) if p is not None], folder=True)
     out: Path = args.out
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)

@@ -10,7 +10,7 @@ from pathlib import Path
 from models.kinds import CLASSIFIER_KINDS, TARGETS, VARIANTS
 
 from ._report import format_metrics
-from .cli import UserError, parser, run
+from .cli import UserError, check_output, dataset_inputs, parser, run
 
 EPILOG = """\
 examples:
@@ -116,8 +116,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise UserError("--model logistic is a classifier; use forest, gbm or cnn for severity")
     if not 0.0 < args.test_size < 1.0:
         raise UserError(f"--test-size must lie in (0, 1), got {args.test_size}")
-    if not args.out.parent.exists():
-        raise UserError(f"{args.out.parent}: output folder does not exist")
+    check_output(args.out, dataset_inputs(args.data))  # before the work
     variants = None
     if args.variants:
         variants = [v.strip() for v in args.variants.split(",") if v.strip()]

@@ -29,7 +29,10 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     and ``path`` keeps its previous content (or stays absent).
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    except OSError as exc:  # a read-only or full disk: name the file, not the temporary
+        raise _about(exc, path) from None
     os.close(fd)
     tmp_path = Path(tmp)
     # mkstemp creates mode 0600; give the file the mode a plain open() would (0666 - umask).
@@ -39,10 +42,17 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     try:
         yield tmp_path
         os.replace(tmp_path, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
+        if isinstance(exc, OSError) and exc.filename in (None, tmp, str(path)):
+            raise _about(exc, path) from None  # ENOSPC while writing, EISDIR on the rename
         raise
+
+
+def _about(exc: OSError, path: Path) -> OSError:
+    """``exc`` (its errno and text) as an error of ``path``, not of a temporary name."""
+    return OSError(exc.errno, exc.strerror or str(exc), str(path))
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
