@@ -13,7 +13,6 @@ import textwrap
 import zipfile
 from pathlib import Path
 
-import numpy as np
 import pytest
 from helpers import OP_A, recording, unit_params
 
@@ -118,9 +117,7 @@ def test_a_read_only_output_folder_is_refused_before_the_work_in_every_command(
     assert list(ro.iterdir()) == []
 
 
-def test_a_full_disk_gives_one_line_and_exit_2_and_no_temporary_file(
-    healthy, monkeypatch, capsys
-):
+def test_a_full_disk_gives_one_line_and_exit_2_and_no_temporary_file(healthy, monkeypatch, capsys):
     # A full disk (ENOSPC) gave a traceback; score printed its results, then the traceback.
     root = healthy["root"] / "full"
     root.mkdir()

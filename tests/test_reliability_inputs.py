@@ -7,7 +7,6 @@ are short (0.2-1 s) and datasets tiny, so that the module runs in seconds.
 from __future__ import annotations
 
 import gzip
-import math
 import tracemalloc
 
 import numpy as np
