@@ -199,5 +199,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+
+def console() -> int:
+    """The console script ``pumpwear-calibrate`` (``[project.scripts]``): ``main`` through ``run``."""
+    return run(main, prog="pipelines.calibrate")
+
+
 if __name__ == "__main__":
-    sys.exit(run(main, prog="pipelines.calibrate"))
+    sys.exit(console())

@@ -224,5 +224,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+
+def console() -> int:
+    """The console script ``pumpwear-demo`` (``[project.scripts]``): ``main`` through ``run``."""
+    return run(main, prog="pipelines.demo")
+
+
 if __name__ == "__main__":
-    sys.exit(run(main, prog="pipelines.demo"))
+    sys.exit(console())

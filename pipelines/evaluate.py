@@ -289,5 +289,11 @@ def _markdown(summary: dict, reports: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+
+def console() -> int:
+    """The console script ``pumpwear-evaluate`` (``[project.scripts]``): ``main`` through ``run``."""
+    return run(main, prog="pipelines.evaluate")
+
+
 if __name__ == "__main__":
-    sys.exit(run(main, prog="pipelines.evaluate"))
+    sys.exit(console())

@@ -96,5 +96,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+
+def console() -> int:
+    """The console script ``pumpwear-features`` (``[project.scripts]``): ``main`` through ``run``."""
+    return run(main, prog="pipelines.features")
+
+
 if __name__ == "__main__":
-    raise SystemExit(run(main, prog="pipelines.features"))
+    raise SystemExit(console())

@@ -145,5 +145,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+
+def console() -> int:
+    """The console script ``pumpwear-generate`` (``[project.scripts]``): ``main`` through ``run``."""
+    return run(main, prog="pipelines.generate")
+
+
 if __name__ == "__main__":
-    raise SystemExit(run(main, prog="pipelines.generate"))
+    raise SystemExit(console())

@@ -229,5 +229,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+
+def console() -> int:
+    """The console script ``pumpwear-limit`` (``[project.scripts]``): ``main`` through ``run``."""
+    return run(main, prog=PROG)
+
+
 if __name__ == "__main__":
-    raise SystemExit(run(main, prog=PROG))
+    raise SystemExit(console())

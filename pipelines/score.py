@@ -490,5 +490,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 2 if failed else 0
 
 
+
+def console() -> int:
+    """The console script ``pumpwear-score`` (``[project.scripts]``): ``main`` through ``run``."""
+    return run(main, prog="pipelines.score")
+
+
 if __name__ == "__main__":
-    sys.exit(run(main, prog="pipelines.score"))
+    sys.exit(console())

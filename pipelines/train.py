@@ -227,5 +227,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+
+def console() -> int:
+    """The console script ``pumpwear-train`` (``[project.scripts]``): ``main`` through ``run``."""
+    return run(main, prog="pipelines.train")
+
+
 if __name__ == "__main__":
-    sys.exit(run(main, prog="pipelines.train"))
+    sys.exit(console())

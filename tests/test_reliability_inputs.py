@@ -115,3 +115,74 @@ def test_a_gzip_bomb_is_refused_while_its_head_is_read(tmp_path, monkeypatch):
     with pytest.raises(RecordingError, match="expands more than 200 times"):
         read_recording(bomb)
     assert sum(inflated) <= 1 << 20  # no more than the head (1 MiB) was ever inflated
+
+
+# ------------------------------------------------------- 9. inputs that should work --
+def _table_text(header: str, rows: np.ndarray, extra: str = "") -> str:
+    return header + "\n" + extra + "\n".join(",".join(f"{v:.9g}" for v in r) for r in rows) + "\n"
+
+
+def test_a_csv_with_a_units_row_and_channel_names_in_any_case_with_units_reads_right(tmp_path):
+    # A units row under the header was read as the header (columns "s", "m/s^2", ...);
+    # columns p1_X, P1_X or "P1_x [m/s^2]" were not the channel P1_x (a model said the
+    # recording lacks it), and "[g]" in a name was not applied.
+    from features.readers import read_recording
+
+    fs, n = 10000.0, 2000
+    t = np.arange(n) / fs
+    a = np.sin(2 * np.pi * 175 * t)
+    rows = np.column_stack([t * 1e3, a, a / 9.80665, a])
+    (tmp_path / "units.csv").write_text(
+        _table_text("time,P1_x,P4_y,P7_z", rows, "ms,m/s^2,g,m/s^2\n")
+    )
+    (tmp_path / "names.csv").write_text(_table_text("time [ms],p1_X,P4_Y [g],P7_z(m/s^2)", rows))
+    for name in ("units.csv", "names.csv"):
+        rec = read_recording(tmp_path / name)
+        assert rec.names == ("P1_x", "P4_y", "P7_z") and rec.fs == fs, (name, rec.names)
+        for c in rec.names:  # 9 significant digits printed: 1e-8 relative
+            np.testing.assert_allclose(rec.channels[c], a, atol=1e-8, err_msg=name)
+        assert rec.units == "g,m/s2" and rec.warnings == ()
+    # --channel may still name the column as the file does
+    rec = read_recording(tmp_path / "names.csv", channel_map={"P2_x": "P4_Y [g]"})
+    assert rec.names == ("P1_x", "P2_x", "P7_z")
+
+
+def test_an_empty_cell_is_reported_as_a_gap_not_as_a_short_line(tmp_path):
+    # A NaN written as empty cells ("0.1,,") read "line 1501 has 1 fields, expected 3".
+    from features.readers import RecordingError, read_recording
+
+    t = np.arange(2000) / 10000.0
+    rows = np.column_stack([t, np.sin(t), np.cos(t)])
+    lines = _table_text("time,P1_x,P4_y", rows).splitlines()
+    for trailing in ("", ","):  # also in exports that end every line with a delimiter
+        bad = [ln + trailing for ln in lines]
+        bad[1500] = f"{t[1499]:.9g},,{trailing}"
+        (tmp_path / "gap.csv").write_text("\n".join(bad) + "\n")
+        with pytest.raises(
+            RecordingError,
+            match=r"line 1501 has no value in column\(s\) "
+            r"'P1_x', 'P4_y': a gap in the recording",
+        ):
+            read_recording(tmp_path / "gap.csv")
+
+
+@pytest.mark.parametrize("shadow", ["features.py", "models.py", "features/__init__.py"])
+def test_a_module_named_like_a_package_in_the_working_directory_is_not_imported(tmp_path, shadow):
+    # python -m puts the working directory first on sys.path: a features.py there broke
+    # every command, or ran (here it would exit with code 3).
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    (tmp_path / shadow).parent.mkdir(exist_ok=True)
+    (tmp_path / shadow).write_text("raise SystemExit(3)\n")
+    scripts = Path(sys.executable).parent
+    for command in (
+        [sys.executable, "-m", "pipelines.score"],
+        [str(scripts / "pumpwear-score")],  # the console script ([project.scripts])
+    ):
+        proc = subprocess.run(
+            [*command, "--model", "m.zip", "r.csv"], cwd=tmp_path, capture_output=True, text=True
+        )
+        assert proc.returncode == 2, (command, proc.stderr)
+        assert proc.stderr == "pipelines.score: error: m.zip: no such model file\n"

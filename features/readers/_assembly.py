@@ -4,12 +4,13 @@ units, channel mapping and selection, clipping warnings (package-internal).
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 import numpy as np
 
-from simulate.schema import is_channel_name
+from simulate.schema import is_channel_name, parse_channel
 
 from .base import (
     _NO_UNIT,
@@ -24,6 +25,7 @@ from .base import (
     _clean,
     _Failed,
     _fs_from_time,
+    _is_unit,
     _Raw,
     _unit_key,
 )
@@ -61,6 +63,7 @@ def _assemble(
                 f"({bad.size} bad samples in all)"
             )
 
+    cols, column_units, aliases = _channel_names(cols, raw.column_units)
     file_fs, offset = raw.fs, raw.time_offset
     if file_fs is not None and not (np.isfinite(file_fs) and file_fs > 0):
         raise _Failed(f"the file's sampling rate is {file_fs} Hz")
@@ -91,7 +94,7 @@ def _assemble(
         raise _Failed("no time base in the file and no fs= given")
     rate = float(file_fs if file_fs is not None else fs)
 
-    resolved = _resolve_map(cols, channel_map, time_name)
+    resolved = _resolve_map(cols, channel_map, time_name, aliases)
     mapped_sources = set(resolved.values())
     tachos = [k for k in cols if _TACHO_RE.match(k) and k not in mapped_sources]
     tachometer = cols.pop(tachos[0]) if tachos else None
@@ -104,7 +107,7 @@ def _assemble(
         raise _Failed(f"unknown unit {units!r}; use one of {', '.join(ACCELERATION_UNITS)}")
     used_units = set()
     for name in list(cols):
-        label = raw.column_units.get(name, raw.units)
+        label = column_units.get(name, raw.units)
         declared = _canonical_unit(label) if label is not None else None
         if explicit is not None:
             if label is not None and label.strip().lower() not in _NO_UNIT and declared != explicit:
@@ -207,15 +210,65 @@ def _clipping_warnings(cols: Mapping[str, np.ndarray]) -> list[str]:
     return out
 
 
+#: A column name ending in a unit: ``P1_x[m/s^2]``, ``Pressure(bar)`` (spaces removed).
+_UNIT_SUFFIX_RE = re.compile(r"^(?P<base>.*?[^\[(])[\[(](?P<unit>[^\[\]()]+)[\])]$")
+#: A measurement point of the model, in any case: ``P1``, ``p7``.
+_POINT_RE = re.compile(r"^[Pp](?P<k>[0-9]+)$")
+
+
+def _channel_names(
+    cols: dict[str, np.ndarray], column_units: Mapping[str, str]
+) -> tuple[dict[str, np.ndarray], dict[str, str], dict[str, str]]:
+    """Columns under their channel names: a unit suffix taken off and used, the case fixed.
+
+    ``P1_x [m/s^2]`` is channel ``P1_x`` in m/s^2, ``p1_X`` and ``P1_X`` are ``P1_x``
+    (the model's points in upper case, axes in lower case); a unit the file gives for a
+    column otherwise (a units row, metadata) wins over its suffix. Time columns keep
+    their names (their unit is read off them). Returns the columns, their units and the
+    renames (old cleaned name -> new), so that ``--channel`` may still name a column as
+    the file does.
+    """
+    out: dict[str, np.ndarray] = {}
+    units = dict(column_units)
+    aliases: dict[str, str] = {}
+    for name, values in cols.items():
+        new, suffix = name, None
+        m = None if _TIME_RE.match(name) else _UNIT_SUFFIX_RE.match(name)
+        if m and _is_unit(m.group("unit")):
+            new, suffix = m.group("base"), m.group("unit")
+        if is_channel_name(new):
+            point, axis = parse_channel(new)
+            if p := _POINT_RE.match(point):
+                point = f"P{int(p.group('k'))}"
+            new = f"{point}_{axis}"
+        if new in out:
+            first = next((k for k, v in aliases.items() if v == new), new)
+            raise _Failed(f"columns {first!r} and {name!r} both name channel {new!r}")
+        if new != name:
+            aliases[name] = new
+            label = units.pop(name, None) or suffix
+            if label is not None:
+                units[new] = label
+        out[new] = values
+    return out, units, aliases
+
+
 def _resolve_map(
-    cols: Mapping[str, np.ndarray], channel_map: Mapping[str, str] | None, time_name: str | None
+    cols: Mapping[str, np.ndarray],
+    channel_map: Mapping[str, str] | None,
+    time_name: str | None,
+    aliases: Mapping[str, str] | None = None,
 ) -> dict[str, str]:
-    """Measurement channel -> column name in ``cols`` (cleaned), validated."""
+    """Measurement channel -> column name in ``cols`` (cleaned), validated.
+
+    A column may be named as the file does or as ``_channel_names`` renamed it.
+    """
     resolved: dict[str, str] = {}
     for target, source in (channel_map or {}).items():
         if not is_channel_name(target):
             raise _Failed(f"channel map target {target!r} is not a channel name like 'P1_x'")
         want = _clean(source)
+        want = (aliases or {}).get(want, want)
         hit = want if want in cols else None
         if hit is None:
             folded = [k for k in cols if k.lower() == want.lower()]

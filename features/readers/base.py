@@ -304,6 +304,12 @@ def _canonical_unit(label: str | None) -> str | None:
     return None if label is None else _UNIT_ALIASES.get(_unit_key(label))
 
 
+def _is_unit(label: str) -> bool:
+    """Whether ``label`` reads as a unit the readers know (of acceleration or not)."""
+    key = _unit_key(label)
+    return _canonical_unit(label) is not None or key in _NOT_ACCELERATION or key in _NO_UNIT
+
+
 def _clean(name: Any) -> str:
     return "".join(str(name).split())
 

@@ -15,7 +15,17 @@ from collections.abc import Iterable, Iterator
 
 import numpy as np
 
-from .base import _TIME_RE, _check_samples, _clean, _Failed, _named, _Raw, _time
+from .base import (
+    _TIME_RE,
+    _TIME_SCALE,
+    _check_samples,
+    _clean,
+    _Failed,
+    _is_unit,
+    _named,
+    _Raw,
+    _time,
+)
 from .source import _is_text, _magic_format, _Source
 
 # comment lines such as "# pumpwear recording, units m/s^2" or "% fs = 6400"
@@ -118,10 +128,17 @@ def _read_csv_stream(src: _Source) -> _Raw:
     before = sorted(content[:first] + [c for c in comments if c[0] < start_line])
     names: list[str] = [f"ch{j}" for j in range(ncols)]
     warn = []
+    units_row: list[str] | None = None
+    if len(before) > 1 and _is_units_row(_split(before[-1][1], delim), ncols):
+        # a units row under the header (``time,P1_x`` then ``s,m/s^2``): the header is above
+        units_row = _split(before[-1][1], delim)
+        before = before[:-1]
     if before:
         fields = _split(before[-1][1], delim)
         if len(fields) == ncols:
             names = fields
+            if units_row is not None:
+                names = _with_units(names, units_row)
         elif first > 0 and before[-1] == content[first - 1]:
             warn.append(
                 f"line {before[-1][0]} has {len(fields)} names for {ncols} columns; "
@@ -130,10 +147,10 @@ def _read_csv_stream(src: _Source) -> _Raw:
     trailing = delim is not None and content[first][1].rstrip().endswith(delim)
 
     def clean(line: str) -> str:
-        if trailing:  # a trailing delimiter, as in the TDMS-to-ASCII exports
-            line = line.rstrip()
-            while line.endswith(delim):
-                line = line[:-1]
+        if trailing:  # a trailing delimiter, as in the TDMS-to-ASCII exports (one: the
+            line = line.rstrip()  # empty cells of a gap before it stay cells)
+            if line.endswith(delim):
+                line = line[: -len(delim)]
         return line.replace(",", ".") if decimal_comma else line
 
     pieces: list[list[np.ndarray]] = [[] for _ in range(ncols)]
@@ -159,6 +176,15 @@ def _read_csv_stream(src: _Source) -> _Raw:
     def _diagnose(chunk: list[str], numbers: list[int], final: bool) -> None:
         for k, (line, n) in enumerate(zip(chunk, numbers, strict=True)):
             fields = _split(line, delim)
+            cells = fields if delim is None else [f.strip() for f in line.split(delim)]
+            if len(cells) == ncols and not all(cells):  # ",," : a gap, not a short row
+                empty = [names[j] for j, c in enumerate(cells) if not c]
+                more = f" and {len(empty) - 3} more" if len(empty) > 3 else ""
+                raise _Failed(
+                    f"line {n} has no value in column(s) "
+                    f"{', '.join(map(repr, empty[:3]))}{more}: a gap in the recording "
+                    "(missing samples, as a NaN is written by some tools); fill or cut it"
+                )
             if len(fields) != ncols:
                 cut = final and k == len(chunk) - 1
                 raise _Failed(
@@ -196,6 +222,12 @@ def _read_csv_stream(src: _Source) -> _Raw:
         columns.append(parts[0] if len(parts) == 1 else np.concatenate(parts))
         del parts
     raw = _Raw(columns=_named(names, columns), warnings=warn)
+    if units_row is not None:
+        raw.column_units = {
+            _clean(n): u
+            for n, u in zip(names, units_row, strict=False)
+            if u and not _TIME_RE.match(_clean(n))
+        }
     if not last.endswith(("\n", "\r")):  # a cut between rows is otherwise invisible
         raw.warnings.append("the last line has no line end: the file may be truncated")
     for _, txt in comments:
@@ -205,6 +237,31 @@ def _read_csv_stream(src: _Source) -> _Raw:
             with contextlib.suppress(ValueError):
                 raw.fs = float(m.group(1))
     return raw
+
+
+def _is_units_row(fields: list[str], ncols: int) -> bool:
+    """Whether a line under the header is a row of units (``s``, ``m/s^2``, ``g``, ``V``)."""
+    if len(fields) != ncols or not any(fields):
+        return False
+    for f in fields:
+        label = f.strip().strip("[]()")
+        if label and not (_is_unit(label) or label.lower() in _TIME_SCALE):
+            return False
+    return True
+
+
+def _with_units(names: list[str], units: list[str]) -> list[str]:
+    """Header names with a time column's unit from the units row (``time`` + ``ms``)."""
+    out = []
+    for name, unit in zip(names, units, strict=True):
+        label = unit.strip().strip("[]()")
+        key = _clean(name)
+        if _TIME_RE.match(key) and _TIME_RE.match(key).group("unit") is None and label:
+            if label.lower() not in _TIME_SCALE:
+                raise _Failed(f"time column {name!r} is in {unit!r}, not a unit of time")
+            name = f"{key}[{label.lower()}]"
+        out.append(name)
+    return out
 
 
 def _sniff(lines: Iterable[str]) -> tuple[str | None, int]:
