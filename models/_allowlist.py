@@ -18,6 +18,16 @@ import numpy as np
 
 #: Packages whose classes a skops payload may instantiate.
 ALLOWED_PACKAGES: tuple[str, ...] = ("sklearn", "numpy", "scipy", "features", "models")
+#: Classes of allowed packages that a model file is refused for, wherever they appear in
+#: it (skops trusts them, so they are judged by name): each calls a function the file
+#: names (``FunctionTransformer(func=numpy.memmap)`` maps the file its input names), and
+#: no pumpwear model holds one.
+REFUSED_TYPES: tuple[str, ...] = (
+    "sklearn.preprocessing._function_transformer.FunctionTransformer",
+    "sklearn.compose._target.TransformedTargetRegressor",
+)
+#: Built-in types a payload may hold as values (skops stores the key types of a dict so).
+_VALUE_TYPES = ("str", "int", "float", "bool", "complex", "bytes", "list", "tuple", "dict")
 
 
 def _resolve(name: str) -> Any:
@@ -151,3 +161,59 @@ def _check_types(types_: list[str], where: str) -> list[str]:
             f"loaded): {shown}; refusing to load"
         )
     return types_
+
+
+def _numpy_data_type(obj: Any) -> bool:
+    """Whether ``obj`` is a NumPy class of data (arrays, scalars, dtypes, random generators).
+
+    ``ndarray`` itself, never a subclass of it (``numpy.memmap`` maps a file).
+    """
+    if not isinstance(obj, type):
+        return isinstance(obj, np.ufunc)
+    if obj is np.ndarray or issubclass(obj, np.generic | np.dtype):
+        return True
+    return obj.__module__.startswith("numpy.random")
+
+
+def schema_types(schema: Any) -> list[tuple[str, str]]:
+    """Every ``(dotted name, loader)`` a skops ``schema.json`` names, in document order."""
+    out: list[tuple[str, str]] = []
+    todo = [schema]
+    while todo:  # iterative: the depth of the document is bounded when it is parsed
+        node = todo.pop()
+        if isinstance(node, dict):
+            mod, cls = node.get("__module__"), node.get("__class__")
+            if isinstance(mod, str) and isinstance(cls, str):
+                out.append((f"{mod}.{cls}", str(node.get("__loader__"))))
+            todo.extend(reversed(list(node.values())))
+        elif isinstance(node, list):
+            todo.extend(reversed(node))
+    return out
+
+
+def check_schema_types(schema: Any, where: str) -> None:
+    """``ValueError`` when a skops payload names a class a model file never holds.
+
+    Judged over every object of the payload, the ones skops trusts included (the
+    allow-list of ``_check_types`` sees only those it does not): a class of
+    ``REFUSED_TYPES``; a class used as a value (a function to call, skops'
+    ``TypeNode``) other than a built-in or NumPy data type; and a NumPy class that is
+    not one of data (``_numpy_data_type``), such as ``numpy.memmap``.
+    """
+    for name, loader in schema_types(schema):
+        module, _, cls = name.rpartition(".")
+        bad = name in REFUSED_TYPES
+        if not bad and loader == "TypeNode":
+            bad = not (module == "builtins" and cls in _VALUE_TYPES) and not (
+                module.split(".")[0] == "numpy"
+                and _allowed_type_name(name)
+                and _numpy_data_type(_resolve_loaded(name))
+            )
+        elif not bad and module.split(".")[0] == "numpy" and loader != "NdArrayNode":
+            obj = _resolve_loaded(name) if _allowed_type_name(name) else None
+            bad = obj is not None and not _numpy_data_type(obj)
+        if bad:
+            raise ValueError(
+                f"{where} holds a {name} ({loader}), which no pumpwear model holds and which "
+                "would run what the file names; refusing to load"
+            )

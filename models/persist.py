@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import json
 import re
-import sys
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -45,11 +44,11 @@ from simulate.schema import FEATURE_SEP, MODEL_SCHEMA_VERSION, is_channel_name
 from simulate.support import jsonable  # noqa: F401 - the one JSON cleaning, importable here as before
 
 from ._allowlist import ALLOWED_PACKAGES as ALLOWED_PACKAGES  # public here
-from ._allowlist import _check_types, _resolve
-from ._archive import open_archive, package_versions, read_verified, sha256s, write_archive
+from ._allowlist import _check_types  # noqa: F401 - importable here as before
+from ._archive import open_archive, package_versions, sha256s, write_archive
+from ._payload import TORCH_CLASSES as TORCH_CLASSES  # public here
+from ._payload import _built, check_components, class_path, load_component
 
-#: Torch estimator classes that ``load`` can rebuild from ``architecture.json``.
-TORCH_CLASSES: tuple[str, ...] = ("models.cnn.CNNClassifier", "models.cnn.CNNRegressor")
 #: Keys of ``metadata.json`` that ``save`` writes itself (your metadata may not use them).
 RESERVED_KEYS: tuple[str, ...] = (
     "format",
@@ -113,17 +112,13 @@ class ModelBundle:
 
 
 # ---------------------------------------------------------------- helpers --
-def _class_path(obj: Any) -> str:
-    return f"{type(obj).__module__}.{type(obj).__qualname__}"
-
-
 def _is_torch_model(model: Any) -> bool:
-    return _class_path(model) in TORCH_CLASSES
+    return class_path(model) in TORCH_CLASSES
 
 
 def _describe(model: Any) -> dict:
     """Class, kind, feature names, labels and channels of a fitted estimator (where it has them)."""
-    info: dict[str, Any] = {"class": _class_path(model)}
+    info: dict[str, Any] = {"class": class_path(model)}
     info["kind"] = (
         "classifier" if is_classifier(model) else "regressor" if is_regressor(model) else "other"
     )
@@ -173,7 +168,7 @@ def _payload(
         from safetensors.torch import save as st_save
 
         state, tensors = model._get_state()
-        state["class"] = _class_path(model)
+        state["class"] = class_path(model)
         arch = json.dumps(jsonable(state), indent=1, allow_nan=False).encode()
         return {
             f"{prefix}weights.safetensors": st_save(tensors),
@@ -245,7 +240,7 @@ def save(model: Any, path: str | Path, metadata: Mapping | None = None, *, ood: 
             ood_files, _ = _payload(det, prefix, f"ood detector {name!r}", "ood")
             payload |= ood_files
             info["ood_files"] = sorted(ood_files)
-            info["ood_class"] = _class_path(det)
+            info["ood_class"] = class_path(det)
         files |= payload
         components[name] = info
     meta = {
@@ -257,97 +252,6 @@ def save(model: Any, path: str | Path, metadata: Mapping | None = None, *, ood: 
         "sha256": sha256s(files),
     } | user
     return write_archive(path, files, meta)
-
-
-def _skops_io() -> Any:
-    """``skops.io``, imported without importing torch when torch is not loaded yet.
-
-    Importing ``skops.io`` lists every scikit-learn estimator (its trusted types), and
-    ``pkgutil.walk_packages`` imports each subpackage of scikit-learn on the way, among
-    them ``sklearn.externals.array_api_compat.torch``, which imports torch (about 2 s,
-    most of the start of a forest model's scoring). No estimator lives there, so
-    the list is the same without it: while ``skops.io`` is imported, ``import torch``
-    fails (``sys.modules["torch"] = None``, Python's documented way), ``walk_packages``
-    skips that subpackage, and torch can be imported normally afterwards (a CNN model).
-    """
-    if "skops.io" in sys.modules or "torch" in sys.modules:
-        import skops.io
-
-        return skops.io
-    sys.modules["torch"] = None  # type: ignore[assignment]
-    try:
-        import skops.io
-    finally:
-        if "torch" in sys.modules and sys.modules["torch"] is None:
-            del sys.modules["torch"]
-    return skops.io
-
-
-# ------------------------------------------------------------------- load --
-def _load_component(
-    zf: zipfile.ZipFile, files: list[str], fmt: str, path: Path, sha: Mapping[str, str]
-) -> Any:
-    if fmt == "torch":
-        from safetensors.torch import load as st_load
-
-        arch_name = next(f for f in files if f.endswith("architecture.json"))
-        w_name = next(f for f in files if f.endswith("weights.safetensors"))
-        state = json.loads(read_verified(zf, arch_name, path, sha))
-        cls_path = state.get("class")
-        if cls_path not in TORCH_CLASSES:
-            raise ValueError(
-                f"{path}: {arch_name} names class {cls_path!r}, not one of "
-                f"{', '.join(TORCH_CLASSES)}"
-            )
-        try:
-            tensors = st_load(read_verified(zf, w_name, path, sha))
-        except Exception as exc:  # safetensors raises its own error type
-            raise ValueError(f"{path}: {w_name} is not a valid safetensors file ({exc})") from None
-        cls = _resolve(cls_path)
-        try:
-            return cls._from_state(state, tensors)
-        except (KeyError, RuntimeError, TypeError) as exc:
-            raise ValueError(f"{path}: {arch_name} does not match its weights ({exc})") from None
-    if fmt == "skops":
-        return _audited_skops(zf, files, path, sha)
-    raise ValueError(f"{path}: unknown payload format {fmt!r}")
-
-
-class _Audited:
-    """A skops payload whose sha256 and types were checked; built on first use.
-
-    Building the objects costs more than checking them (a forest of 300 trees per
-    variant), and scoring uses one variant of a model file: the checks run when the file
-    is loaded (a tampered or disallowed file is refused there), the construction when a
-    variant is first asked for.
-    """
-
-    def __init__(self, data: bytes, trusted: list[str], where: str) -> None:
-        self.data, self.trusted, self.where = data, trusted, where
-
-    def build(self) -> Any:
-        sio = _skops_io()
-        try:
-            return sio.loads(self.data, trusted=self.trusted)
-        except Exception as exc:
-            raise ValueError(f"{self.where} could not be loaded ({exc})") from None
-
-
-def _built(component: Any) -> Any:
-    """The estimator of a loaded component (a skops payload is built here, once)."""
-    return component.build() if isinstance(component, _Audited) else component
-
-
-def _audited_skops(zf: zipfile.ZipFile, files: list[str], path: Path, sha: Mapping[str, str]):
-    sio = _skops_io()
-    (name,) = files
-    data = read_verified(zf, name, path, sha)
-    try:
-        names = sio.get_untrusted_types(data=data)
-    except Exception as exc:
-        raise ValueError(f"{path}: {name} is not a valid skops file ({exc})") from None
-    trusted = _check_types(names, f"{path}: {name}")
-    return _Audited(data, trusted, f"{path}: {name}")
 
 
 class _Components(Mapping):
@@ -372,9 +276,11 @@ class _Components(Mapping):
 
 def _open(path: str | Path) -> tuple[Path, zipfile.ZipFile, dict]:
     path, zf, meta = open_archive(path, "model", _FORMAT, MODEL_SCHEMA_VERSION)
-    if not isinstance(meta.get("components"), dict):
+    try:
+        check_components(meta, path)
+    except ValueError:
         zf.close()
-        raise ValueError(f"{path}: metadata.json lacks sha256 or components")
+        raise
     return path, zf, meta
 
 
@@ -393,9 +299,12 @@ def load_bundle(path: str | Path) -> ModelBundle:
         models, oods = {}, {}
         try:
             for name, info in meta["components"].items():
-                models[name] = _load_component(zf, info["files"], info["format"], path, sha)
+                expect = (info["class"], info["kind"])
+                models[name] = load_component(zf, info["files"], info["format"], path, sha, expect)
                 if info.get("ood_files"):
-                    oods[name] = _load_component(zf, info["ood_files"], "skops", path, sha)
+                    oods[name] = load_component(
+                        zf, info["ood_files"], "skops", path, sha, (info["ood_class"], None)
+                    )
         except (KeyError, TypeError, StopIteration) as exc:
             raise ValueError(f"{path}: metadata.json components are malformed ({exc!r})") from None
     if meta.get("layout") == "variants":

@@ -289,9 +289,8 @@ def _markdown(summary: dict, reports: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-
 def console() -> int:
-    """The console script ``pumpwear-evaluate`` (``[project.scripts]``): ``main`` through ``run``."""
+    """The console script ``pumpwear-evaluate`` ([project.scripts]): main through run."""
     return run(main, prog="pipelines.evaluate")
 
 

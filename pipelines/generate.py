@@ -145,9 +145,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-
 def console() -> int:
-    """The console script ``pumpwear-generate`` (``[project.scripts]``): ``main`` through ``run``."""
+    """The console script ``pumpwear-generate`` ([project.scripts]): main through run."""
     return run(main, prog="pipelines.generate")
 
 

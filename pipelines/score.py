@@ -490,9 +490,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 2 if failed else 0
 
 
-
 def console() -> int:
-    """The console script ``pumpwear-score`` (``[project.scripts]``): ``main`` through ``run``."""
+    """The console script ``pumpwear-score`` ([project.scripts]): main through run."""
     return run(main, prog="pipelines.score")
 
 

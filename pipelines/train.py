@@ -227,9 +227,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-
 def console() -> int:
-    """The console script ``pumpwear-train`` (``[project.scripts]``): ``main`` through ``run``."""
+    """The console script ``pumpwear-train`` ([project.scripts]): main through run."""
     return run(main, prog="pipelines.train")
 
 

@@ -234,6 +234,68 @@ def jsonable(obj: Any) -> Any:
     raise ValueError(f"value {obj!r} of type {type(obj).__name__} cannot be stored as JSON")
 
 
+#: Largest JSON document read from a file [B] (``load_json``): a manifest, a model's or a
+#: twin's metadata are kilobytes to a few megabytes.
+MAX_JSON_BYTES = 64 << 20
+#: Deepest nesting of arrays and objects in a JSON document read from a file (ours nest
+#: below 10; Python's parser recurses once per level).
+MAX_JSON_DEPTH = 64
+_JSON_STRING = None
+
+
+def _json_depth(data: bytes) -> int:
+    """The deepest nesting of ``[`` and ``{`` in a JSON text (its strings left out)."""
+    import re
+
+    import numpy as np
+
+    global _JSON_STRING
+    if _JSON_STRING is None:
+        _JSON_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"', re.S)
+    brackets = _JSON_STRING.sub(b'""', data).translate(None, _NOT_BRACKETS)
+    step = np.frombuffer(brackets, dtype=np.uint8)
+    level = np.cumsum(np.where((step == 91) | (step == 123), 1, -1))  # [ { up, ] } down
+    return int(level.max()) if level.size else 0
+
+
+_NOT_BRACKETS = bytes(b for b in range(256) if b not in b"[]{}")
+
+
+def load_json(
+    data: bytes | str,
+    where: str,
+    *,
+    max_bytes: int = MAX_JSON_BYTES,
+    max_depth: int = MAX_JSON_DEPTH,
+    **kwargs: Any,
+) -> Any:
+    """Parse JSON read from a file, within size and depth limits; ``ValueError`` naming ``where``.
+
+    A document of more than ``max_bytes`` bytes or nested deeper than ``max_depth`` is
+    refused before it is parsed (the parser recurses per level: 100,000 levels were a
+    ``RecursionError``); invalid JSON is a ``ValueError`` too. ``kwargs`` go to
+    ``json.loads`` (``parse_constant``, ...).
+    """
+    import json
+
+    raw = data.encode("utf-8") if isinstance(data, str) else bytes(data)
+    if len(raw) > max_bytes:
+        raise ValueError(
+            f"{where}: {len(raw):,} bytes of JSON, more than the limit {max_bytes:,}; "
+            "refusing to parse it"
+        )
+    depth = _json_depth(raw)
+    if depth > max_depth:
+        raise ValueError(
+            f"{where}: JSON nested {depth} levels deep, more than the limit {max_depth}; "
+            "refusing to parse it"
+        )
+    try:
+        return json.loads(raw, **kwargs)
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError, UnicodeDecodeError
+        raise ValueError(f"{where}: not valid JSON ({exc})") from None
+
+
 def lazy_names(package: str, homes: dict[str, str]) -> tuple[Any, Any]:
     """``(__getattr__, __dir__)`` for a package whose public names load on first use (PEP 562).
 

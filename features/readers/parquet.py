@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from simulate.support import load_json
+
 from ..tables import channel_columns
 from .base import _TIME_RE, _as_float, _check_samples, _clean, _Failed, _named, _Raw, _time
 
@@ -21,8 +23,8 @@ def _parquet_table(data: bytes) -> tuple[Any, dict[str, Any], list[str]]:
     if data[:4] != b"PAR1" or data[-4:] != b"PAR1":
         raise _Failed("not a Parquet file, or a truncated one (no PAR1 marker at both ends)")
     table = pq.read_table(io.BytesIO(data))
-    try:
-        meta = json.loads((table.schema.metadata or {}).get(b"pumpwear", b"{}"))
+    try:  # within the size and depth limits of any JSON read from a file
+        meta = load_json((table.schema.metadata or {}).get(b"pumpwear", b"{}"), "metadata")
     except ValueError:
         meta = {}
     listy = channel_columns(table.schema)  # one recording per row: list columns

@@ -23,6 +23,10 @@ if TYPE_CHECKING:
     import torch
 
 
+#: Most torch threads an estimator may ask for (``num_threads``) [1].
+MAX_NUM_THREADS = 256
+
+
 class _CNNBase(AngleInput, BaseEstimator):
     """Shared parameters, fitting, inference and state of the CNN estimators."""
 
@@ -117,6 +121,12 @@ class _CNNBase(AngleInput, BaseEstimator):
                 raise ValueError(f"{name} must be a positive number, got {getattr(self, name)!r}")
         if self.device not in ("auto", "cpu", "cuda") and not str(self.device).startswith("cuda:"):
             raise ValueError(f"device must be 'auto', 'cpu' or 'cuda[:k]', got {self.device!r}")
+        if self.num_threads is not None:
+            positive_int("num_threads")
+            if self.num_threads > MAX_NUM_THREADS:  # libgomp aborts the process at 100000
+                raise ValueError(
+                    f"num_threads must be at most {MAX_NUM_THREADS}, got {self.num_threads!r}"
+                )
 
     def _torch_device(self) -> torch.device:
         from .network import device

@@ -57,14 +57,82 @@ def get_state(est: Any) -> tuple[dict, dict[str, torch.Tensor]]:
     }, tensors
 
 
-def from_state(cls: type, state: dict, tensors: dict[str, torch.Tensor]) -> Any:
-    """Rebuild an estimator of class ``cls`` from ``get_state`` output."""
+#: Attributes ``get_state`` writes (besides the target's, ``_target_state``).
+_ATTRIBUTES = (
+    "input_kind_",
+    "channels_",
+    "window_shape_",
+    "device_",
+    "n_epochs_",
+    "best_epoch_",
+    "history_",
+    "n_features_in_",
+    "feature_names_in_",
+)
+_TARGET_ATTRIBUTES = ("classes_", "classes_dtype", "y_mean_", "y_scale_")
+#: Bounds of a network ``get_state`` can describe: channels, outputs, filter widths [1].
+_MAX_WIDTH, _MAX_LAYERS = 4096, 32
 
+
+def _check_state(cls: type, state: Any) -> None:
+    """``ValueError`` unless ``state`` is what ``get_state`` writes for ``cls``.
+
+    The hyperparameters pass the estimator's own checks (``_check_params``: those of
+    ``fit``), the architecture is that of the hyperparameters within bounds that keep
+    the network buildable, and the attributes are the ones ``get_state`` writes.
+    """
+    parts = ("params", "architecture", "attributes")
+    if not isinstance(state, dict) or not all(isinstance(state.get(k), dict) for k in parts):
+        raise ValueError("the state must be an object with params, architecture, attributes")
+    known = set(cls().get_params())
+    unknown = sorted(set(state["params"]) - known)
+    if unknown:
+        raise ValueError(f"unknown hyperparameter(s) {', '.join(map(repr, unknown))}")
+    a = state["architecture"]
+
+    def count(name: str, top: int) -> int:
+        v = a.get(name)
+        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= top:
+            raise ValueError(f"architecture {name} must be an integer in [1, {top}], got {v!r}")
+        return v
+
+    count("n_channels", _MAX_WIDTH)
+    count("n_outputs", _MAX_WIDTH)
+    count("kernel_size", _MAX_WIDTH)
+    filters = a.get("filters")
+    if (
+        not isinstance(filters, list)
+        or not 1 <= len(filters) <= _MAX_LAYERS
+        or not all(
+            isinstance(f, int) and not isinstance(f, bool) and 1 <= f <= _MAX_WIDTH for f in filters
+        )
+    ):
+        raise ValueError(f"architecture filters {filters!r} are not 1-{_MAX_LAYERS} widths")
+    for name in ("filters", "kernel_size", "dropout"):
+        if name in state["params"] and state["params"][name] != a.get(name):
+            raise ValueError(f"architecture {name} differs from the hyperparameter {name}")
+    extra = sorted(set(state["attributes"]) - set(_ATTRIBUTES) - set(_TARGET_ATTRIBUTES))
+    if extra:
+        raise ValueError(f"unknown attribute(s) {', '.join(map(repr, extra))}")
+    dtype = state["attributes"].get("classes_dtype")
+    if dtype is not None:
+        try:
+            ok = np.dtype(dtype).kind in "biufUO" and np.dtype(dtype).itemsize <= 1024
+        except TypeError:
+            ok = False
+        if not ok:
+            raise ValueError(f"classes_dtype {dtype!r} is not a dtype of labels")
+
+
+def from_state(cls: type, state: dict, tensors: dict[str, torch.Tensor]) -> Any:
+    """Rebuild an estimator of class ``cls`` from ``get_state`` output (checked first)."""
+    _check_state(cls, state)
     params = dict(state["params"])
     params["filters"] = tuple(params["filters"])
     if params.get("channels") is not None:
         params["channels"] = tuple(params["channels"])
     est = cls(**params)
+    est._check_params()  # the hyperparameters' rules at fit (num_threads bounded, ...)
     attrs = dict(state["attributes"])
     est.input_kind_ = attrs.pop("input_kind_")
     est.channels_ = tuple(attrs.pop("channels_"))

@@ -7,9 +7,12 @@ Layout (``models.persist`` conventions)::
     arrays.npz      mean, prior_sd, log_gains, covariance, singular_values, directions (float64)
 
 ``load_twin`` verifies the format, the schema version (a newer file is refused), every
-payload's sha256 (a modified or truncated file is refused), reads the arrays with
-``allow_pickle=False`` and checks their shapes against the JSON, raising ``ValueError``
-naming the file.
+payload's sha256 (a modified or truncated file is refused), parses ``twin.json`` within
+size and depth limits, reads the arrays with ``allow_pickle=False`` (the ``.npz``'s
+members capped), and validates every field (``check_twin``), raising ``ValueError``
+naming the file. A sha256 table is easy to recompute: the content itself must be what
+``calibrate`` can write, and ``save_twin`` applies the same ``check_twin`` before
+writing.
 """
 
 from __future__ import annotations
@@ -18,13 +21,23 @@ import io
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from simulate.dataset.config import Grade
 from simulate.parameters import PumpParameters
+from simulate.support import load_json
 
-from .._archive import open_archive, package_versions, read_verified, sha256s, write_archive
+from .._archive import (
+    check_zip_bytes,
+    open_archive,
+    package_versions,
+    read_verified,
+    sha256s,
+    write_archive,
+)
+from .data import measurement_channels
 
 #: Version of the twin file layout written by ``save_twin``.
 TWIN_SCHEMA_VERSION = 1
@@ -50,9 +63,161 @@ def _unjson(obj):
     return obj
 
 
+#: Round-off allowed in the covariance's symmetry and positive semi-definiteness, in
+#: prior variances (``check_twin``; calibrations give 1e-16 and eigenvalues >= 2e-9) [1].
+_COVARIANCE_RTOL = 1e-8
+#: ... and above the prior: the pseudo-inverse of the Laplace Hessian exceeds it by up to
+#: 6e-5 prior variances in the directions the data barely determine (measured) [1].
+_PRIOR_EXCESS = 1e-3
+#: Largest ``max_order`` of a twin (the generator simulates up to 196) [1].
+_MAX_ORDER = 100_000
+
+
+def check_twin(twin, where: str) -> None:
+    """``ValueError`` naming ``where`` and the field unless ``twin`` is one ``calibrate`` writes.
+
+    The one validator of a twin's content, applied by ``save_twin`` before writing and by
+    ``load_twin`` after reading: the rules of the code that makes each field.
+
+    * ``free``: distinct fields of ``PumpParameters``; ``params`` has at each the value
+      ``exp(mean)`` (with the sign of ``nominal``'s) and the piston count of ``nominal``.
+    * ``mean``, ``prior_sd``, ``log_gains``: finite, of shapes (J,), (J,), (C,);
+      ``0 < prior_sd <= 0.5 / sqrt(3)`` (``tolerance < 0.5``); no gains fitted: zeros.
+    * ``covariance`` (J + G): finite, symmetric, positive semi-definite and at most the
+      prior (the Laplace posterior of a Gaussian prior and data: ``D^-1 C D^-1 <= I``
+      with ``D`` the prior SDs, gains ``GAIN_SD``), to ``_COVARIANCE_RTOL`` and
+      ``_PRIOR_EXCESS``.
+    * ``singular_values`` non-negative, finite, descending; ``directions`` finite,
+      (J + G, q).
+    * ``channels``: distinct measurement channels; ``chi2``: finite >= 0 for exactly
+      them; ``courses``: distinct, some of ``COURSES``; ``max_order`` an integer in
+      [1, 100000]; ``model_error`` in [0, 1); ``tolerance`` in (0, 0.5).
+    * ``grades``: ``resolve_twin_grades``' rules (non-empty, distinct names, contiguous,
+      increasing from >= 1); ``limit_factor``: None or finite > 1.
+    * ``operating_points``: at least one, each with a name, a finite positive shaft
+      speed and ``omega``, a finite ``p1``, ``dp`` finite or None, a course of
+      ``courses``, a finite start angle and ``chi2 >= 0``; ``sensitivity``: finite >= 0.
+    """
+    from .problem import GAIN_SD
+    from .twin import COURSES, resolve_twin_grades
+
+    def bad(field: str, why: str) -> ValueError:
+        return ValueError(f"{where}: {field} {why}")
+
+    def finite(x: Any) -> bool:
+        return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+    names = set(PumpParameters().to_dict())
+    free = list(twin.free)
+    if len(set(free)) != len(free) or not all(isinstance(n, str) and n in names for n in free):
+        raise bad("free", f"{free!r} are not distinct PumpParameters fields")
+    channels = list(twin.channels)
+    if (
+        not channels
+        or len(set(channels)) != len(channels)
+        or measurement_channels(channels) != channels
+    ):
+        raise bad("channels", f"{channels!r} are not distinct measurement channels like P1_x")
+    if not isinstance(twin.fit_gains, bool):
+        raise bad("fit_gains", f"must be true or false, got {twin.fit_gains!r}")
+    J, C = len(free), len(channels)
+    G = C if twin.fit_gains else 0
+    shapes = {
+        "mean": (J,),
+        "prior_sd": (J,),
+        "log_gains": (C,),
+        "covariance": (J + G, J + G),
+    }
+    for name, shape in shapes.items():
+        value = getattr(twin, name)
+        if value.shape != shape:
+            raise bad(
+                name,
+                f"has shape {value.shape}, expected {shape} for {J} free "
+                f"parameters and {C} channels",
+            )
+        if not np.all(np.isfinite(value)):
+            raise bad(name, "holds non-finite values")
+    sd = twin.prior_sd
+    if not np.all((sd > 0) & (sd <= 0.5 / math.sqrt(3))):
+        raise bad("prior_sd", "must lie in (0, 0.5 / sqrt(3)] (a tolerance below 0.5)")
+    if not twin.fit_gains and np.any(twin.log_gains != 0):
+        raise bad("log_gains", "must be zeros when no gains were fitted")
+    scale = np.concatenate([sd, np.full(G, GAIN_SD)])
+    R = twin.covariance / np.outer(scale, scale)  # the posterior in prior SDs
+    if np.max(np.abs(R - R.T)) > _COVARIANCE_RTOL:
+        raise bad("covariance", "is not symmetric")
+    w = np.linalg.eigvalsh(0.5 * (R + R.T)) if R.size else np.zeros(0)
+    if w.size and w[0] < -_COVARIANCE_RTOL:
+        raise bad("covariance", f"is not positive semi-definite (eigenvalue {w[0]:.3g})")
+    if w.size and w[-1] > 1 + _PRIOR_EXCESS:
+        raise bad(
+            "covariance",
+            f"is wider than the prior (eigenvalue {w[-1]:.3g} prior variances; a posterior "
+            "of the calibration is at most 1)",
+        )
+    s = twin.singular_values
+    if s.ndim != 1 or not np.all(np.isfinite(s)) or np.any(s < 0) or np.any(np.diff(s) > 0):
+        raise bad("singular_values", "must be finite, non-negative and descending")
+    if twin.directions.shape != (J + G, s.size) or not np.all(np.isfinite(twin.directions)):
+        raise bad("directions", f"must be finite of shape {(J + G, s.size)}")
+    nominal, params = twin.nominal.to_dict(), twin.params.to_dict()
+    if params["n"] != nominal["n"]:
+        raise bad("params", f"have {params['n']} pistons, the nominal pump {nominal['n']}")
+    for name, m in zip(free, twin.mean, strict=True):
+        v, base = params[name], nominal[name] or 1.0
+        if v == 0 or (v > 0) != (base > 0) or abs(math.log(abs(v)) - m) > 1e-9:
+            raise bad("params", f"{name} = {v!r} is not exp(mean) = {math.exp(m)!r}")
+    courses = list(twin.courses)
+    if not courses or len(set(courses)) != len(courses) or not set(courses) <= set(COURSES):
+        raise bad("courses", f"{courses!r} must be distinct, some of {COURSES}")
+    mo = twin.max_order
+    if isinstance(mo, bool) or not isinstance(mo, int) or not 1 <= mo <= _MAX_ORDER:
+        raise bad("max_order", f"must be an integer in [1, {_MAX_ORDER}], got {mo!r}")
+    if not (finite(twin.model_error) and 0 <= twin.model_error < 1):
+        raise bad("model_error", f"must be in [0, 1), got {twin.model_error!r}")
+    if not (finite(twin.tolerance) and 0 < twin.tolerance < 0.5):
+        raise bad("tolerance", f"must be in (0, 0.5), got {twin.tolerance!r}")
+    try:
+        resolve_twin_grades(twin.grades)
+    except (ValueError, TypeError) as exc:
+        raise bad("grades", f"are invalid: {exc}") from None
+    lim = twin.limit_factor
+    if lim is not None and not (finite(lim) and lim > 1):
+        raise bad("limit_factor", f"must be a finite factor above 1 or null, got {lim!r}")
+    chi2 = twin.chi2
+    if set(chi2) != set(channels) or not all(finite(v) and v >= 0 for v in chi2.values()):
+        raise bad("chi2", "must give a finite chi2/dof >= 0 for each channel")
+    if not all(finite(v) and v >= 0 for v in twin.sensitivity.values()):
+        raise bad("sensitivity", "must be finite and >= 0")
+    ops = twin.operating_points
+    if not ops:
+        raise bad("operating_points", "are empty (a twin is calibrated on a recording)")
+    for i, op in enumerate(ops):
+        ok = (
+            isinstance(op, dict)
+            and isinstance(op.get("name"), str)
+            and all(finite(op.get(k)) for k in ("shaft_hz", "omega", "p1", "start_angle"))
+            and op["shaft_hz"] > 0
+            and op["omega"] > 0
+            and (op.get("dp") is None or finite(op["dp"]))
+            and op.get("course") in courses
+            and finite(op.get("chi2"))
+            and op["chi2"] >= 0
+        )
+        if not ok:
+            raise bad(f"operating_points[{i}]", "is not a calibration recording's summary")
+    if not isinstance(twin.info, dict):
+        raise bad("info", "must be a mapping")
+
+
 def save_twin(twin, path: str | Path) -> Path:
-    """Write ``twin`` to ``path`` (one zip, written under a temporary name and renamed)."""
+    """Write ``twin`` to ``path`` (one zip, written under a temporary name and renamed).
+
+    ``check_twin`` first: a twin that loading would refuse is never written.
+    """
     path = Path(path)
+    check_twin(twin, f"{path} (twin to write)")
     body = {
         "params": twin.params.to_dict(),
         "nominal": twin.nominal.to_dict(),
@@ -96,8 +261,11 @@ def load_twin(path: str | Path):
     )
     with zf:
         sha = meta["sha256"]
-        body = _unjson(json.loads(read_verified(zf, "twin.json", path, sha)))
+        body = _unjson(load_json(read_verified(zf, "twin.json", path, sha), f"{path}: twin.json"))
         raw = read_verified(zf, "arrays.npz", path, sha)
+    if not isinstance(body, dict):
+        raise ValueError(f"{path}: twin.json is not a JSON object")
+    check_zip_bytes(raw, f"{path}: arrays.npz")  # an .npz is a zip: its members capped
     try:
         with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
             arrays = {name: np.array(npz[name], dtype=float) for name in _ARRAYS}
@@ -121,17 +289,7 @@ def load_twin(path: str | Path):
             info=dict(body["info"]),
             **arrays,
         )
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
         raise ValueError(f"{path}: twin.json or arrays.npz is malformed ({exc})") from None
-    J, C = len(twin.free), len(twin.channels)
-    G = C if twin.fit_gains else 0
-    shapes = {"mean": (J,), "prior_sd": (J,), "log_gains": (C,), "covariance": (J + G, J + G)}
-    for name, shape in shapes.items():
-        if getattr(twin, name).shape != shape:
-            raise ValueError(
-                f"{path}: {name} has shape {getattr(twin, name).shape}, expected "
-                f"{shape} for {J} free parameters and {C} channels"
-            )
-    if not all(math.isfinite(float(v)) for v in twin.mean):
-        raise ValueError(f"{path}: non-finite calibrated parameters")
+    check_twin(twin, str(path))
     return twin

@@ -29,7 +29,7 @@ from typing import Any
 import pyarrow.parquet as pq
 
 from ..schema import DATASET_SCHEMA_VERSION
-from ..support import atomic_write_text, jsonable, process_pool
+from ..support import atomic_write_text, jsonable, load_json, process_pool
 from .config import ConfigError, GenerateConfig
 from .plan import Plan, Shard, make_plan
 from .shard import (  # noqa: F401 - arrow_schema, DESCRIPTIONS: importable here as before
@@ -68,11 +68,15 @@ def read_manifest(directory: str | Path) -> dict[str, Any]:
     """The manifest of a dataset directory (``ValueError`` naming the path if absent/bad)."""
     path = Path(directory) / MANIFEST
     try:
-        return json.loads(path.read_text(encoding="utf-8"), parse_constant=_json_constant)
+        data = path.read_bytes()
     except FileNotFoundError:
         raise ValueError(f"{directory}: not a pumpwear dataset (no {MANIFEST})") from None
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: corrupt manifest ({exc})") from None
+    except IsADirectoryError:
+        raise ValueError(f"{path}: is a directory, not a dataset manifest") from None
+    try:
+        return load_json(data, str(path), parse_constant=_json_constant)
+    except ValueError as exc:
+        raise ValueError(f"{exc} (a corrupt manifest)") from None
 
 
 def _json_constant(name: str) -> float:
@@ -121,8 +125,8 @@ def _prepare_out(
     old: Any = None
     if manifest_path.exists():
         try:
-            old = json.loads(manifest_path.read_text(encoding="utf-8"))
-        except (json.JSONDecodeError, UnicodeDecodeError):
+            old = load_json(manifest_path.read_bytes(), str(manifest_path))
+        except ValueError:
             old = None
     ours = _manifest_names(old)
     same = isinstance(old, dict) and old.get("config_hash") == chash
