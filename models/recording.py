@@ -23,6 +23,10 @@ SPEED_SCORE_WARNING = 0.5
 #: recording (6.6 s at 20 kHz; the comb search costs memory and time in proportion to
 #: the length, and the speed of a steady pump needs no more).
 SPEED_MAX_SAMPLES = 1 << 17
+#: Largest relative difference between a tachometer's speed and a clear piston-order
+#: comb's [1] (``tachometer_speed``): both measure the mean speed to far better than
+#: this; a wrong pulse count per revolution or a glitching channel is a factor off.
+TACHOMETER_TOLERANCE = 0.01
 
 
 def check_signals(signals: Mapping[str, Any], fs: float, what: str) -> dict[str, np.ndarray]:
@@ -61,21 +65,40 @@ def estimate_shaft_hz(signals: np.ndarray, fs: float, *, n_pistons: int = 7) -> 
 
 
 def tachometer_speed(
-    tachometer: Any, fs: float, pulses_per_rev: int = 1
+    tachometer: Any,
+    fs: float,
+    pulses_per_rev: int = 1,
+    *,
+    signals: Mapping[str, np.ndarray] | None = None,
 ) -> tuple[float | None, list[str]]:
     """Shaft frequency [Hz] read off a tachometer channel, or None and why not.
 
-    ``features.readers.shaft_hz_from_tachometer``; a channel it cannot read (too few
-    pulses, no edges) gives None and a warning, and the speed is then estimated.
+    ``features.readers.shaft_hz_from_tachometer``; a channel it cannot read (flat, too
+    few pulses, irregular pulses) gives None and a warning, and the speed is then
+    estimated. With the recording's ``signals`` [m/s^2], the tachometer's speed is
+    checked against the piston-order comb (``estimate_shaft_hz`` over the middle
+    ``SPEED_MAX_SAMPLES``): when the comb is clear (score >= ``SPEED_SCORE_WARNING``)
+    and the two differ by more than ``TACHOMETER_TOLERANCE``, the tachometer is not
+    used (a warning says both). The one rule of every command (``pipelines.score``,
+    ``pipelines.calibrate``).
     """
     if tachometer is None:
         return None, []
     from features.readers import shaft_hz_from_tachometer
 
     try:
-        return shaft_hz_from_tachometer(tachometer, fs, pulses_per_rev), []
+        tacho = shaft_hz_from_tachometer(tachometer, fs, pulses_per_rev)
     except ValueError as exc:
         return None, [f"tachometer channel unusable ({exc}); speed estimated"]
+    if signals:
+        comb, score = estimate_shaft_hz(excerpt(signals), fs)
+        if score >= SPEED_SCORE_WARNING and abs(tacho / comb - 1) > TACHOMETER_TOLERANCE:
+            return None, [
+                f"tachometer reads {tacho * 60:.1f} rpm but the piston-order comb "
+                f"{comb * 60:.1f} rpm (score {score:.2f}): tachometer not used, speed "
+                f"estimated (check --pulses-per-rev, or a glitching tachometer)"
+            ]
+    return tacho, []
 
 
 def excerpt(signals: Mapping[str, np.ndarray]) -> np.ndarray:

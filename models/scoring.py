@@ -228,7 +228,7 @@ def score_recording(
     out = _empty()
     source = "given"
     if shaft_hz is None and tachometer is not None:
-        shaft_hz, out["warnings"] = tachometer_speed(tachometer, fs, pulses_per_rev)
+        shaft_hz, out["warnings"] = tachometer_speed(tachometer, fs, pulses_per_rev, signals=sig)
         source = "tachometer"
     if shaft_hz is None:
         shaft_hz, score = estimate_shaft_hz(_excerpt(sig), fs)
@@ -415,7 +415,7 @@ def score_twin(
     warnings: list[str] = []
     tacho = shaft_hz is None and tachometer is not None
     if tacho:
-        shaft_hz, warnings = tachometer_speed(tachometer, fs, pulses_per_rev)
+        shaft_hz, warnings = tachometer_speed(tachometer, fs, pulses_per_rev, signals=sig)
         tacho = shaft_hz is not None
     est = twin.identify({"channels": sig, "fs": fs, "shaft_hz": shaft_hz, "name": name})
     out: dict[str, Any] = {

@@ -8,7 +8,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from features.readers import read_recording, shaft_hz_from_tachometer
+from features.readers import read_recording
 
 from .cli import UserError, check_output, dataset_inputs, parser, run
 from .score import _channel_map, add_reading_options, check_reading_options
@@ -105,14 +105,24 @@ def _grades(path: Path | None):
 
 
 def _recording(path: Path, args, channel_map) -> dict:
+    """One baseline recording for ``calibrate``; what the reader and the tachometer check
+    noticed is printed as warnings naming the file, as ``pipelines.score`` reports them."""
+    from models.recording import tachometer_speed
+
     rec = read_recording(
         path, format=args.format, fs=args.fs, units=args.units, channel_map=channel_map
     )
+    warnings = list(rec.warnings)
     shaft = None
     if args.rpm is not None:
         shaft = args.rpm / 60.0
-    elif rec.tachometer is not None:
-        shaft = shaft_hz_from_tachometer(rec.tachometer, rec.fs, args.pulses_per_rev)
+    elif rec.tachometer is not None:  # the rule of pipelines.score (models.recording)
+        shaft, more = tachometer_speed(
+            rec.tachometer, rec.fs, args.pulses_per_rev, signals=rec.channels
+        )
+        warnings += more
+    for w in warnings:
+        print(f"pipelines.calibrate: warning: {path}: {w}", file=sys.stderr)
     return {"channels": dict(rec.channels), "fs": rec.fs, "shaft_hz": shaft, "name": str(path)}
 
 

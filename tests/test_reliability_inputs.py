@@ -7,6 +7,7 @@ are short (0.2-1 s) and datasets tiny, so that the module runs in seconds.
 from __future__ import annotations
 
 import gzip
+import math
 import tracemalloc
 
 import numpy as np
@@ -186,3 +187,90 @@ def test_a_module_named_like_a_package_in_the_working_directory_is_not_imported(
         )
         assert proc.returncode == 2, (command, proc.stderr)
         assert proc.stderr == "pipelines.score: error: m.zip: no such model file\n"
+
+
+# ------------------------------------- 12. the tachometer, the same in every command --
+def _pulses(n: int, fs: float, hz: float, *, jitter: float = 0.0, split_every: int = 0):
+    """A once-per-revolution pulse train (5-sample pulses of 5 V) at ``hz`` [Hz]."""
+    rng = np.random.default_rng(3)
+    times = np.arange(0.0, n / fs, 1.0 / hz)
+    times = times + jitter / hz * rng.standard_normal(times.size)
+    if split_every:  # a pulse seen twice, 30 % of a period later
+        times = np.sort(np.concatenate([times, times[::split_every] + 0.3 / hz]))
+    x = np.zeros(n)
+    for i in (times * fs).astype(int):
+        if 0 <= i < n - 5:
+            x[i : i + 5] = 5.0
+    return x
+
+
+@pytest.fixture(scope="module")
+def pump(tmp_path_factory) -> dict:
+    """A commissioning recording of one unit (CSV, no tachometer) and its twin."""
+    from helpers import OP_A, recording, unit_params
+
+    from features.readers import write_recording
+    from pipelines import calibrate
+    from pipelines.cli import run
+
+    root = tmp_path_factory.mktemp("tacho")
+    rec = recording(unit_params(11), OP_A, 1.0, 0.4, 40.0, seed=1)
+    csv = write_recording(root / "healthy.csv", rec["channels"], fs=rec["fs"])
+    twin = root / "twin.zip"
+    assert run(calibrate.main, ["--baseline", str(csv), "--out", str(twin)]) == 0
+    return {"root": root, "rec": rec, "csv": csv, "twin": twin, "hz": OP_A[0] / (2 * math.pi)}
+
+
+def test_a_glitching_or_disagreeing_tachometer_is_not_used_and_says_so(pump, capsys):
+    # A tachometer with 0.5 % jitter and split pulses read 2006.8 rpm for 1506.4, with no
+    # warning; a flat one was an error in calibrate (without the file name) but a
+    # warning and an estimate in score.
+    import json
+
+    from features.readers import shaft_hz_from_tachometer, write_recording
+    from pipelines import calibrate, score
+    from pipelines.cli import run
+
+    rec, fs, hz, root = pump["rec"], pump["rec"]["fs"], pump["hz"], pump["root"]
+    n = next(iter(rec["channels"].values())).size
+    glitchy = _pulses(n, fs, hz, jitter=0.005, split_every=3)
+    with pytest.raises(ValueError, match="irregular tachometer pulses"):
+        shaft_hz_from_tachometer(glitchy, fs)
+    cases = {
+        "good": (_pulses(n, fs, hz, jitter=0.005), "tachometer", None),
+        "glitchy": (glitchy, "estimated", "irregular tachometer pulses"),
+        "fast": (_pulses(n, fs, hz * 4 / 3), "estimated", "but the piston-order comb"),
+        "flat": (np.zeros(n), "estimated", "tachometer signal is constant"),
+    }
+    for name, (tacho, source, warning) in cases.items():
+        path = write_recording(root / f"{name}.csv", rec["channels"] | {"tacho": tacho}, fs)
+        assert run(score.main, ["--twin", str(pump["twin"]), "--json", str(path)]) == 0
+        (res,) = json.loads(capsys.readouterr().out)
+        assert res["shaft_source"] == source, (name, res["warnings"])
+        # the tachometer (0.3 % pulse quantisation at 10 kHz) or the comb: within 0.5 %
+        assert abs(res["shaft_hz"] / hz - 1) < 5e-3, (name, res["shaft_hz"])
+        found = [w for w in res["warnings"] if "tachometer" in w]
+        assert (warning is None and not found) or (found and warning in found[0]), found
+        if name in ("flat", "fast"):  # calibrate: the same rule, the file named
+            out = root / f"{name}.zip"
+            assert run(calibrate.main, ["--baseline", str(path), "--out", str(out)]) == 0
+            err = capsys.readouterr().err
+            assert f"pipelines.calibrate: warning: {path}: " in err and warning in err, err
+            assert out.is_file()
+
+
+def test_calibrate_prints_what_the_reader_noticed_naming_the_file(pump, capsys):
+    # calibrate printed none of the readers' warnings (unit labels, PCM scaling) that
+    # score prints: --units g on data labelled m/s^2 passed without a word.
+    from pipelines import calibrate
+    from pipelines.cli import run
+
+    out = pump["root"] / "g.zip"
+    args = ["--baseline", str(pump["csv"]), "--units", "g", "--out", str(out), "--json"]
+    assert run(calibrate.main, args) == 0
+    captured = capsys.readouterr()
+    assert (
+        f"pipelines.calibrate: warning: {pump['csv']}: column 'P1_x' is labelled 'm/s^2' in "
+        "the file; read as g as requested"
+    ) in captured.err
+    assert captured.out.startswith("{")  # --json: the warnings go to stderr

@@ -6,6 +6,11 @@ from typing import Any
 
 import numpy as np
 
+#: Largest relative deviation of one pulse interval from the median one [1]: a split or
+#: extra pulse makes an interval a fraction of the period, a missing one doubles it; the
+#: timing jitter of a tachometer and the speed wander of a steady pump are far below.
+MAX_PULSE_DEVIATION = 0.25
+
 
 def shaft_hz_from_tachometer(signal: Any, fs: float, pulses_per_rev: int = 1) -> float:
     """Shaft frequency [Hz] from a tachometer (pulse or once-per-revolution) signal.
@@ -13,7 +18,9 @@ def shaft_hz_from_tachometer(signal: Any, fs: float, pulses_per_rev: int = 1) ->
     Rising crossings of the 70 % level (between min and max) that follow a dip below
     the 30 % level are the pulses (the hysteresis ignores noise); their times are
     interpolated between samples, and the mean period is the least-squares slope of the
-    pulse times against the pulse count.
+    pulse times against the pulse count. A pulse train with an interval more than
+    ``MAX_PULSE_DEVIATION`` off the median (a split, extra or missing pulse) is refused:
+    its count no longer says how many revolutions passed.
 
     Parameters
     ----------
@@ -32,7 +39,8 @@ def shaft_hz_from_tachometer(signal: Any, fs: float, pulses_per_rev: int = 1) ->
     Raises
     ------
     ValueError
-        Fewer than 3 pulses, a constant or non-finite signal, or bad ``fs``.
+        Fewer than 3 pulses, irregular pulses, a constant or non-finite signal, or bad
+        ``fs``.
     """
     x = np.asarray(signal, dtype=np.float64).ravel()
     if not (np.isfinite(fs) and fs > 0):
@@ -53,6 +61,15 @@ def shaft_hz_from_tachometer(signal: Any, fs: float, pulses_per_rev: int = 1) ->
     times = rise - 1 + (upper - x[rise - 1]) / (x[rise] - x[rise - 1])
     if times.size < 3:
         raise ValueError(f"only {times.size} tachometer pulse(s) found; at least 3 are needed")
+    gaps = np.diff(times)
+    typical = float(np.median(gaps))
+    odd = int(np.count_nonzero(np.abs(gaps / typical - 1) > MAX_PULSE_DEVIATION))
+    if odd:
+        raise ValueError(
+            f"irregular tachometer pulses: {odd} of {gaps.size} intervals differ from the "
+            f"median period by more than {MAX_PULSE_DEVIATION:.0%} (split, extra or "
+            "missing pulses?)"
+        )
     # least-squares slope of pulse time against pulse number: the mean period [s], less
     # sensitive to the jitter of single crossings than the first-to-last span
     period = np.polyfit(np.arange(times.size), times, 1)[0] / fs

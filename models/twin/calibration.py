@@ -17,6 +17,7 @@ from threadpoolctl import threadpool_limits
 
 from simulate.parameters import PumpParameters
 
+from ..recording import SPEED_SCORE_WARNING
 from .data import as_signal_list, measurement_channels, order_data
 from .forward import UnitMap, toleranced_fields
 from .problem import GAIN_SD, Problem, sensitivity, solve
@@ -181,6 +182,12 @@ def calibrate(
         "reproduce this channel within its noise and model-error floor"
         for c, x, d in zip(channels, sol.chi2, sol.dof, strict=True)
         if x / d > CALIBRATION_CHI2_WARNING
+    ]
+    warnings += [  # as models.scoring says it of a scored recording
+        f"{d.name}: shaft speed estimate {d.shaft_hz:.4g} Hz is uncertain (comb score "
+        f"{d.speed_score:.2f}: no clear comb of piston orders)"
+        for d in data
+        if d.shaft_source == "estimated" and (d.speed_score or 0.0) < SPEED_SCORE_WARNING
     ]
     ops = []
     for d, s, chi in zip(data, sol.states, sol.chi2_recording, strict=True):
