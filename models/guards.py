@@ -3,7 +3,10 @@
 ``check_trainable`` refuses a split whose training or held-out rows hold a single class
 (a classifier of one class answers that class with probability 1 whatever it is shown);
 ``check_bundles`` refuses a set of loaded model files that scoring could misread: two
-files for one target, or a classifier whose labels are not what its target needs.
+files for one target, or a classifier whose labels are not what its target needs;
+``check_baseline`` reads the commissioning recording itself by the plain features and
+says when it does not look like the pump as new (every wear read against it would be
+relative to a worn state).
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-__all__ = ["check_bundles", "check_trainable"]
+__all__ = ["check_baseline", "check_bundles", "check_trainable"]
 
 
 def _shown(values: Sequence[Any]) -> str:
@@ -98,3 +101,70 @@ def check_bundles(bundles: Sequence[Any]) -> list[str]:
                     f"{_shown(labels)}, not False and True"
                 )
     return list(targets)
+
+
+def check_baseline(
+    bundles: Sequence[Any],
+    signals: Any,
+    fs: float,
+    *,
+    name: str = "baseline",
+    shaft_hz: float | None = None,
+    tachometer: Any = None,
+    pulses_per_rev: int = 1,
+) -> list[str]:
+    """Warnings when a baseline recording does not read as the pump when it was new.
+
+    The recording is scored on its own by the ``plain`` variant of each model that has
+    one (``models.scoring.score_recording``, no baseline): a grade model reading another
+    grade than its first (``grade_order``, the least worn), or a ``beyond_limit`` model
+    reading true, gives a warning; a baseline out of distribution, or no plain variant,
+    gives none (nothing to judge by).
+
+    Parameters
+    ----------
+    bundles : sequence of ModelBundle
+    signals : mapping of str to array_like (N,)
+        The baseline's channels [m/s^2].
+    fs : float
+        Its sampling rate [Hz].
+    name : str
+        How the warnings name it (its file).
+    shaft_hz, tachometer, pulses_per_rev
+        Its speed, as for ``score_recording``.
+    """
+    from .scoring import _target_of, score_recording
+
+    out = []
+    for bundle in bundles:
+        if "plain" not in (bundle.variants or ()):
+            continue
+        target = _target_of(bundle.metadata["components"]["plain"], bundle.metadata)
+        if target == "severity":
+            continue
+        res = score_recording(
+            [bundle],
+            signals,
+            fs,
+            shaft_hz=shaft_hz,
+            name=name,
+            tachometer=tachometer,
+            pulses_per_rev=pulses_per_rev,
+            use_variants=["plain"],
+        )
+        if res.ood:
+            continue
+        order = bundle.metadata.get("grade_order") or []
+        if target == "grade" and order and res.grade not in (None, order[0]):
+            out.append(
+                f"the baseline {name} reads as {res.grade} (p {res.grade_probability:.2f}, "
+                f"plain features), not {order[0]}: is it the pump as commissioned? Wear "
+                "read against it is relative to its state"
+            )
+        if target == "beyond_limit" and res.beyond_limit:
+            out.append(
+                f"the baseline {name} reads as beyond the limit (p "
+                f"{res.beyond_limit_probability:.2f}, plain features): is it the pump as "
+                "commissioned? Wear read against it is relative to its state"
+            )
+    return out

@@ -128,8 +128,13 @@ def window_table(
     what: str,
     role: str,
     exponent: int = 0,
+    operating_point: int = 0,
 ) -> pd.DataFrame:
     """Consecutive windows of the training duration, one row each, in float64.
+
+    ``operating_point``: the value of that column (a model referencing each recording to
+    its unit as commissioned at another operating point, ``baseline_match="other_op"``,
+    needs the baseline's windows at another one than the recording's).
 
     Each window is multiplied by ``2^-exponent`` (exact) and its own mean is removed, in
     float64, before anything else sees it: a DC offset, a large magnitude or a storage in
@@ -157,7 +162,7 @@ def window_table(
         {
             "recording_id": [f"{what} window {i}" for i in range(k)],
             "unit_id": 0,
-            "operating_point": 0,
+            "operating_point": operating_point,
             "grade_index": 0 if role == "baseline" else 1,
             "role": role,
             "fs": float(fs),

@@ -5,7 +5,9 @@ loaded model files (``models.load_bundle``: one target each, possibly several
 feature variants) and a recording as channel arrays [m/s^2] at ``fs`` [Hz]:
 
 1. **Variant.** With a healthy ``baseline`` recording of the same pump and a
-   ``baseline`` variant in the file, that variant is used; otherwise the
+   ``baseline`` variant in the file, that variant is used (a model trained with
+   ``baseline_match="other_op"`` takes the baseline to be at another operating point
+   than the recording, its speed estimated from its own signal); otherwise the
    ``scale_free`` variant (the simulator's absolute levels need not match a real
    casing; a warning says so), and only failing that ``plain`` (with a warning).
 2. **Channels.** A variant needs every channel it was trained on. A recording that
@@ -90,7 +92,10 @@ def _target_of(info: Mapping, metadata: Mapping) -> str:
 
 
 def _candidates(
-    bundle: ModelBundle, available: set[str], base_available: set[str] | None
+    bundle: ModelBundle,
+    available: set[str],
+    base_available: set[str] | None,
+    only: Sequence[str] | None = None,
 ) -> tuple[list[tuple[str, str | None]], list[str], list[str]]:
     """Usable variants in order of preference, each with the warning its use implies.
 
@@ -107,6 +112,8 @@ def _candidates(
     ]
     if not has_baseline:
         order = [v for v in order if v != "baseline"] or order
+    if only is not None:
+        order = [v for v in order if v in only]
     general: list[str] = []
     if has_baseline and "baseline" not in names:
         general.append("baseline recording not used: this model has no baseline variant")
@@ -150,6 +157,13 @@ def _ood_score(ood: Any, feats: np.ndarray) -> float | None:
     return None if ood is None else float(np.median(row_scores(ood, feats)))
 
 
+def _baseline_match(model: Any, bundle: ModelBundle) -> str:
+    """How the baseline variant ``model`` pairs a recording with its baseline."""
+    first = model[0] if hasattr(model, "steps") else model
+    match = getattr(first, "baseline_match", None)
+    return str(match or bundle.metadata.get("baseline_match") or "same_op")
+
+
 def _empty() -> dict[str, Any]:
     return {k: None for k in RESULT_KEYS} | {"warnings": [], "ood": False}
 
@@ -166,6 +180,7 @@ def score_recording(
     name: str = "recording",
     tachometer: Any = None,
     pulses_per_rev: int = 1,
+    use_variants: Sequence[str] | None = None,
 ) -> ScoreResult:
     """Wear grade, severity, ``beyond_limit`` and OOD flag of one recording.
 
@@ -192,6 +207,9 @@ def score_recording(
         A tachometer channel at ``fs`` [Hz] (pulses), read when ``shaft_hz`` is None.
     pulses_per_rev : int
         Tachometer pulses per revolution [1].
+    use_variants : sequence of str, optional
+        Use only these feature variants (``["plain"]``: as ``check_baseline`` scores a
+        baseline); a model with none of them is an error.
 
     Returns
     -------
@@ -246,7 +264,7 @@ def score_recording(
     ood_scores, variants = [], []
     for bundle in bundles:
         usable, general, missing = _candidates(
-            bundle, set(sig), None if base is None else set(base)
+            bundle, set(sig), None if base is None else set(base), use_variants
         )
         first = (bundle.variants or ("model",))[0]
         target = _target_of(
@@ -260,6 +278,11 @@ def score_recording(
                     f"{', '.join(missing)}, which the recording lacks (it has "
                     f"{', '.join(sig)}); name the signals after the channels (POINT_AXIS, "
                     "e.g. P1_x)"
+                )
+            if use_variants is not None:
+                raise ValueError(
+                    f"{name}: the {target} model ({bundle.path}) has none of the "
+                    f"variants {', '.join(use_variants)}"
                 )
             raise ValueError(
                 f"{name}: the {target} model ({bundle.path}) has only a baseline "
@@ -277,12 +300,17 @@ def score_recording(
             duration = bundle.metadata.get("duration")
             # Dimensionless features: the recording at an exact power-of-two scale.
             exponent = scale_exponent({c: sig[c] for c in chans}) if variant == "scale_free" else 0
-            table = _window_table(sig, fs, shaft_hz, duration, chans, name, "test", exponent)
+            # One baseline recording references this one, whatever the training's rule:
+            # with "other_op" the recording's windows lie at another operating point.
+            other = variant == "baseline" and _baseline_match(model, bundle) == "other_op"
+            table = _window_table(
+                sig, fs, shaft_hz, duration, chans, name, "test", exponent, int(other)
+            )
             n_win = len(table)
             if variant == "baseline":
-                b_hz = (
+                b_hz = (  # a baseline at another operating point has its own speed
                     shaft_hz
-                    if out["shaft_source"] == "given"
+                    if out["shaft_source"] == "given" and not other
                     else estimate_shaft_hz(_excerpt(base), baseline_fs or fs)[0]
                 )
                 btab = _window_table(

@@ -7,6 +7,7 @@ import csv
 import io
 import json
 import math
+import os
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -313,6 +314,33 @@ def _score_file(
         yield res | {"file": str(path), "recording_id": rid}
 
 
+def _check_baseline(bundles, baseline, args) -> list[str]:
+    """``models.guards.check_baseline`` of the --baseline recording (no models: none)."""
+    from models.guards import check_baseline
+
+    if not bundles:
+        return []
+    try:
+        return check_baseline(
+            bundles,
+            baseline.channels,
+            baseline.fs,
+            name=str(args.baseline),
+            shaft_hz=None if args.rpm is None else args.rpm / 60.0,
+            tachometer=baseline.tachometer,
+            pulses_per_rev=args.pulses_per_rev,
+        )
+    except ValueError:  # a baseline the models cannot read: each result says why
+        return []
+
+
+def _same(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve() or os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
 def _plain(res: dict, twin: bool = False) -> dict:
     out = {k: res.get(k) for k in KEYS + (TWIN_KEYS if twin else ())}
     out["warnings"] = list(out["warnings"] or [])
@@ -473,10 +501,21 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         twin = load_twin(args.twin)
     baseline = None if args.baseline is None else _read(args.baseline, args, channel_map)
+    about_baseline = _check_baseline(bundles, baseline, args) if baseline is not None else []
     results, failed = [], 0
     for path in args.recordings:
         for res in _score_file(path, bundles, args, channel_map, baseline, twin):
             failed += res["error"] is not None
+            if res["error"] is None and baseline is not None:
+                itself = (
+                    []
+                    if not _same(path, args.baseline)
+                    else [
+                        f"{path} is also the --baseline: a recording referenced to itself "
+                        "reads as the pump as commissioned"
+                    ]
+                )
+                res["warnings"] = list(res.get("warnings") or []) + about_baseline + itself
             results.append(_plain(res, twin is not None))
     if args.json:
         text = json.dumps(jsonable(results), indent=1) + "\n"

@@ -9,6 +9,7 @@ from __future__ import annotations
 import gzip
 import math
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -274,3 +275,75 @@ def test_calibrate_prints_what_the_reader_noticed_naming_the_file(pump, capsys):
         "the file; read as g as requested"
     ) in captured.err
     assert captured.out.startswith("{")  # --json: the warnings go to stderr
+
+
+# ------------------------------------------------------- 2, 11. the baseline itself --
+@pytest.fixture(scope="module")
+def tiny_models(tmp_path_factory) -> dict:
+    """Grade models (forest, 20 trees) of the tiny table, by baseline_match, and files."""
+    from helpers import CHANNELS, tiny_table
+
+    from features.readers import write_recording
+    from models import train_model
+
+    root = tmp_path_factory.mktemp("baseline")
+    table = tiny_table(units=3, omegas=(150.0, 157.0), baseline=True)
+    out = {"root": root, "table": table}
+    for match in ("same_op", "other_op"):
+        trained = train_model(
+            table,
+            "grade",
+            "forest",
+            feature_params={"max_order": 98},
+            baseline_match=match,
+            n_estimators=20,
+        )
+        out[match] = trained.save(root / f"grade_{match}.zip", {})
+
+    def write(rid: str) -> Path:
+        row = table[table["recording_id"] == rid].iloc[0]
+        return write_recording(root / f"{rid}.csv", {c: row[c] for c in CHANNELS}, row["fs"])
+
+    # unit 0, a training unit: the OOD detectors of 2 training units flag the held-out one
+    out["base"] = write("u0-op0-base")  # as commissioned
+    out["worn"] = write("u0-op0-g3-sinf")  # factor 64: the "beyond" grade
+    out["mild"] = write("u0-op1-g1-sinf")
+    return out
+
+
+def test_a_model_of_baseline_match_other_op_scores_with_a_baseline(tiny_models):
+    # Every recording came out out of distribution: "no baseline recording at an
+    # operating point other than 0" (both windows were labelled operating point 0).
+    from features.readers import read_recording
+    from models import load_bundle, score_recording
+
+    bundle = load_bundle(tiny_models["other_op"])
+    rec, base = read_recording(tiny_models["mild"]), read_recording(tiny_models["base"])
+    res = score_recording(
+        bundle, rec.channels, rec.fs, baseline=base.channels, shaft_hz=157.0 / (2 * math.pi)
+    )
+    assert res.feature_variant == "baseline" and res.grade is not None, res.warnings
+
+
+def test_score_says_when_the_baseline_is_worn_or_is_one_of_the_scored_files(tiny_models, capsys):
+    # A worn baseline (which was also the scored file) read a limit pump as healthy,
+    # with no word about the baseline.
+    import json
+
+    from pipelines import score
+    from pipelines.cli import run
+
+    model, worn, mild, base = (tiny_models[k] for k in ("same_op", "worn", "mild", "base"))
+    args = ["--model", str(model), "--json", "--baseline"]
+    assert run(score.main, [*args, str(worn), str(mild), str(worn)]) == 0
+    results = json.loads(capsys.readouterr().out)
+    for res in results:
+        assert any(
+            f"the baseline {worn} reads as beyond" in w and "is it the pump as commissioned" in w
+            for w in res["warnings"]
+        ), res["warnings"]
+    itself = [any("is also the --baseline" in w for w in r["warnings"]) for r in results]
+    assert itself == [False, True]
+    assert run(score.main, [*args, str(base), str(mild)]) == 0  # a healthy one: no word
+    (res,) = json.loads(capsys.readouterr().out)
+    assert not any("the baseline" in w or "--baseline" in w for w in res["warnings"]), res
