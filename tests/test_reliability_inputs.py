@@ -347,3 +347,108 @@ def test_score_says_when_the_baseline_is_worn_or_is_one_of_the_scored_files(tiny
     assert run(score.main, [*args, str(base), str(mild)]) == 0  # a healthy one: no word
     (res,) = json.loads(capsys.readouterr().out)
     assert not any("the baseline" in w or "--baseline" in w for w in res["warnings"]), res
+
+
+# -------------------------------------------- 8. datasets with contradictory labels --
+TINY = """
+recordings_per_grade = 1
+baseline_recordings = 1
+fs = 5000.0
+duration = 0.2
+harmonics = 98
+channels = ["P1_x", "P7_z"]
+[units]
+count = 2
+[operating_points]
+count = 1
+"""
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    from pipelines import generate
+    from pipelines.cli import run
+
+    root = tmp_path_factory.mktemp("labels")
+    (root / "tiny.toml").write_text(TINY)
+    args = ["--config", str(root / "tiny.toml"), "--out", str(root / "data"), "--quiet"]
+    assert run(generate.main, [*args, "--workers", "1"]) == 0
+    return root / "data"
+
+
+def _edit(data: Path, out: Path, change) -> Path:
+    """A copy of the dataset with ``change(table)`` applied to its first part file."""
+    import shutil
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    shutil.copytree(data, out)
+    part = sorted(out.glob("part-*.parquet"))[0]
+    table = pq.read_table(part)
+    new = change(table.to_pandas())
+    if isinstance(new, pa.Table):
+        pq.write_table(new, part)
+    else:
+        pq.write_table(pa.Table.from_pandas(new, schema=table.schema, preserve_index=False), part)
+    return out
+
+
+def _limit_row(t):
+    return int(np.flatnonzero(t["grade"].to_numpy() == "limit")[0])
+
+
+LABEL_TAMPERS = {
+    "unknown grade": (
+        lambda t: t.assign(grade=t["grade"].replace({"mild": "catastrophic"})),
+        "grade 'catastrophic' is none of the manifest's grades (healthy, mild, moderate, limit)",
+    ),
+    "grade against wear_factor": (
+        lambda t: t.assign(
+            grade=np.where(np.arange(len(t)) == _limit_row(t), "healthy", t["grade"]),
+            grade_index=np.where(np.arange(len(t)) == _limit_row(t), 0, t["grade_index"]),
+        ),
+        "with grade 'healthy', but its grade 'healthy' holds [1, ",
+    ),
+    "beyond_limit against limit_factor": (
+        lambda t: t.assign(beyond_limit=~t["beyond_limit"]),
+        "beyond_limit ",
+    ),
+    "duplicated recording_id": (
+        lambda t: t.assign(recording_id=t["recording_id"].iloc[0]),
+        "occurs more than once",
+    ),
+    "another schema": (
+        lambda t: __import__("pyarrow").Table.from_pandas(t.drop(columns=["snr_db"])),
+        "its columns differ from those of part-u000-op00-c000.parquet",
+    ),
+}
+
+
+@pytest.mark.parametrize("tamper", list(LABEL_TAMPERS))
+def test_a_dataset_whose_labels_contradict_its_manifest_is_refused(
+    dataset, tmp_path, capsys, tamper
+):
+    # An unknown grade name became a 5th ordinal class; a grade contradicting its
+    # wear_factor, beyond_limit contradicting limit_factor, a duplicated recording_id:
+    # all trained silently (exit 0). A part file of another schema: a 194-line message.
+    from pipelines import train
+    from pipelines.cli import run
+
+    change, message = LABEL_TAMPERS[tamper]
+    if tamper == "another schema":  # the second part file is the odd one
+        import shutil
+
+        import pyarrow.parquet as pq
+
+        bad = tmp_path / "data"
+        shutil.copytree(dataset, bad)
+        part = sorted(bad.glob("part-*.parquet"))[1]
+        pq.write_table(change(pq.read_table(part).to_pandas()), part)
+    else:
+        bad = _edit(dataset, tmp_path / "data", change)
+    args = ["--data", str(bad), "--out", str(tmp_path / "m.zip"), "--quiet"]
+    assert run(train.main, args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
+    assert not (tmp_path / "m.zip").exists()
