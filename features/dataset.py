@@ -28,7 +28,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from simulate.dataset import dataset_files
+from simulate.dataset import dataset_files, read_dataset
 from simulate.support import atomic_path, process_pool, progress
 
 from .extractor import FeatureExtractor
@@ -127,6 +127,9 @@ def extract_dataset(
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     files = dataset_files(data)  # a ValueError names what is missing or cut short
+    labels = ("grade", "grade_index", "wear_factor", "beyond_limit", "role")
+    present = set(pq.read_schema(files[0]).names)
+    read_dataset(data, columns=[c for c in labels if c in present])  # labels checked
     used, scalars = _schema_columns(files, None if channels is None else list(channels))
     ext = FeatureExtractor(channels=used, scale_free=scale_free, max_order=max_order)
     n_features = len(ext.fit(_probe(used)).feature_names_out_)  # bad options fail here

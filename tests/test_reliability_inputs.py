@@ -432,7 +432,7 @@ def test_a_dataset_whose_labels_contradict_its_manifest_is_refused(
     # An unknown grade name became a 5th ordinal class; a grade contradicting its
     # wear_factor, beyond_limit contradicting limit_factor, a duplicated recording_id:
     # all trained silently (exit 0). A part file of another schema: a 194-line message.
-    from pipelines import train
+    from pipelines import features, train
     from pipelines.cli import run
 
     change, message = LABEL_TAMPERS[tamper]
@@ -447,8 +447,8 @@ def test_a_dataset_whose_labels_contradict_its_manifest_is_refused(
         pq.write_table(change(pq.read_table(part).to_pandas()), part)
     else:
         bad = _edit(dataset, tmp_path / "data", change)
-    args = ["--data", str(bad), "--out", str(tmp_path / "m.zip"), "--quiet"]
-    assert run(train.main, args) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and message in err, err
-    assert not (tmp_path / "m.zip").exists()
+    for module, out in ((train, tmp_path / "m.zip"), (features, tmp_path / "f.parquet")):
+        assert run(module.main, ["--data", str(bad), "--out", str(out), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err, err
+        assert not out.exists()

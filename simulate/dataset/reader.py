@@ -126,7 +126,8 @@ def check_labels(table: pd.DataFrame, manifest: dict[str, Any], where: str | Pat
     grades and ``grade_index`` its position; a test recording's ``wear_factor`` within
     its grade's ``[low, high)``, a baseline recording's exactly 1 in the first grade;
     ``beyond_limit`` true exactly when ``wear_factor >= limit_factor`` (never without a
-    limit factor). Only the columns the table holds are checked.
+    limit factor). Only the columns the table holds, and what the manifest gives, are
+    checked.
     """
     cols = set(table.columns)
     ids = table["recording_id"].astype(str)
@@ -178,8 +179,8 @@ def check_labels(table: pd.DataFrame, manifest: dict[str, Any], where: str | Pat
                     else f"its grade {g['name']!r} holds [{g['low']:g}, {g['high']:g})"
                 )
                 refuse(i, f"wear_factor {f[i]:g} with grade {grade[i]!r}, but {rule}")
-    if "beyond_limit" in cols and "wear_factor" in cols:
-        lim = manifest.get("limit_factor")
+    if "beyond_limit" in cols and "wear_factor" in cols and "limit_factor" in manifest:
+        lim = manifest["limit_factor"]
         f = table["wear_factor"].to_numpy(dtype=float)
         want = np.zeros(len(f), dtype=bool) if lim is None else f >= float(lim)
         bad = np.flatnonzero(table["beyond_limit"].to_numpy(dtype=bool) != want)
