@@ -452,3 +452,47 @@ def test_a_dataset_whose_labels_contradict_its_manifest_is_refused(
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and message in err, err
         assert not out.exists()
+
+
+# ----------------------------- 10. the default design plans every seed, off resonance --
+@pytest.mark.parametrize("seed", [2, 5])
+def test_the_default_design_draws_operating_points_around_the_resonance_bands(seed):
+    # pipelines.generate --seed 5 (31 of seeds 1-60) failed: "operating_points.omega =
+    # [150.0, 160.0] rad/s crosses the lightly damped mode at 1090.9 Hz of unit 10".
+    from simulate.dataset import load_config
+    from simulate.dataset.plan import make_plan, piston_orders, resonance_free_speeds
+
+    cfg = load_config().with_overrides(seed=seed)
+    plan = make_plan(cfg)
+    margin = cfg.operating_points["resonance_margin"]
+    crossed = [u for u in plan.units if resonance_free_speeds(cfg, u) != [(150.0, 160.0)]]
+    assert crossed, "this seed's units cross no mode: pick another seed"
+    for o in plan.operating_points:
+        unit = plan.units[o.unit_id]
+        assert any(a <= o.omega <= b for a, b in resonance_free_speeds(cfg, unit))
+        for k in piston_orders(unit.params.n, cfg.harmonics):  # the rule itself
+            for fm in unit.light_modes_hz:
+                assert abs(k * o.omega / (2 * math.pi) - fm) / fm >= margin * (1 - 1e-12)
+
+
+def test_an_explicit_speed_range_with_no_room_off_resonance_is_refused_in_one_line(
+    tmp_path, capsys
+):
+    from pipelines import generate
+    from pipelines.cli import run
+    from simulate.dataset import load_config
+    from simulate.dataset.plan import draw_unit, light_modes, piston_orders, resonant_omega
+
+    cfg = load_config().with_overrides(seed=5)
+    params = draw_unit(cfg, 10)  # its mode at 1090.9 Hz: piston order 42 near 160 rad/s
+    modes = light_modes(params.replace(omega=155.0), 0.01)
+    bands = [resonant_omega(fm, int(k), 0.02) for k in piston_orders(params.n, 200) for fm in modes]
+    a, b = next((a, b) for a, b in bands if a < 161.0 and b > 159.0)
+    (tmp_path / "c.toml").write_text(
+        f"seed = 5\n[operating_points]\nomega = [{a + 0.01}, {b - 0.01}]\n"
+    )
+    out = tmp_path / "data"
+    assert run(generate.main, ["--config", str(tmp_path / "c.toml"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "leaves unit 10 no speed at which every piston" in err, err
+    assert not out.exists()

@@ -139,11 +139,40 @@ def light_modes(
     return tuple(float(f) for f in lightly_damped_hz(lam, damping))
 
 
-def check_resonance(cfg: GenerateConfig, units: tuple[Unit, ...]) -> None:
-    """Error when the speed range brings a piston order within the margin of a light mode.
+def resonance_free_speeds(cfg: GenerateConfig, unit: Unit) -> list[tuple[float, float]]:
+    """The parts ``[a, b]`` [rad/s] of ``operating_points.omega`` that keep ``unit`` off resonance.
 
-    The rule of ``simulate.sweep`` (``detuning < operating_points.resonance_margin``) for
-    some speed of the configured range.
+    Every speed of them keeps each piston order up to ``harmonics`` at least
+    ``operating_points.resonance_margin`` away from each of the unit's lightly damped
+    modes (the rule of ``simulate.sweep``: the bands ``resonant_omega`` are taken out of
+    the range). With ``allow_resonance`` the whole range.
+    """
+    op = cfg.operating_points
+    lo, hi = (float(v) for v in op["omega"])
+    if op["allow_resonance"]:
+        return [(lo, hi)]
+    margin = float(op["resonance_margin"])
+    bands = sorted(
+        band
+        for k in piston_orders(unit.params.n, cfg.harmonics)
+        for fm in unit.light_modes_hz
+        if (band := resonant_omega(fm, int(k), margin))[0] < hi and band[1] > lo
+    )
+    free, start = [], lo
+    for a, b in bands:
+        if a > start:
+            free.append((start, a))
+        start = max(start, b)
+    if start < hi:
+        free.append((start, hi))
+    return free
+
+
+def check_resonance(cfg: GenerateConfig, units: tuple[Unit, ...]) -> None:
+    """Error when the speed range leaves a unit no speed off its lightly damped modes.
+
+    A range that merely crosses a mode is no error: that unit's operating points are
+    drawn from the rest of it (``resonance_free_speeds``, ``draw_operating_point``).
     """
     op = cfg.operating_points
     if op["allow_resonance"]:
@@ -151,22 +180,40 @@ def check_resonance(cfg: GenerateConfig, units: tuple[Unit, ...]) -> None:
     lo, hi = (float(v) for v in op["omega"])
     margin = float(op["resonance_margin"])
     for unit in units:
-        for k in piston_orders(unit.params.n, cfg.harmonics):
-            for fm in unit.light_modes_hz:
-                a, b = resonant_omega(fm, int(k), margin)
-                if a < hi and b > lo:
-                    raise ConfigError(
-                        f"{cfg.source}: operating_points.omega = [{lo}, {hi}] rad/s crosses the "
-                        f"lightly damped mode at {fm:.1f} Hz of unit {unit.unit_id}: shaft order "
-                        f"{k} is within {margin:.0%} of it for omega in [{a:.2f}, {b:.2f}] rad/s; "
-                        "narrow the range or set operating_points.allow_resonance = true"
-                    )
+        if not resonance_free_speeds(cfg, unit):
+            modes = ", ".join(f"{f:.1f}" for f in unit.light_modes_hz)
+            raise ConfigError(
+                f"{cfg.source}: operating_points.omega = [{lo}, {hi}] rad/s leaves unit "
+                f"{unit.unit_id} no speed at which every piston order is {margin:.0%} away "
+                f"from its lightly damped modes ({modes} Hz); widen or move the range, or "
+                "set operating_points.allow_resonance = true"
+            )
 
 
-def draw_operating_point(cfg: GenerateConfig, unit_id: int, op_id: int) -> OperatingPoint:
+def draw_operating_point(
+    cfg: GenerateConfig,
+    unit_id: int,
+    op_id: int,
+    speeds: list[tuple[float, float]] | None = None,
+) -> OperatingPoint:
+    """One operating point of a unit: ``omega`` uniform over ``speeds`` (default the range).
+
+    ``speeds``: the unit's ``resonance_free_speeds``. A range with no band taken out is
+    drawn as it always was (``uniform`` over it: the same numbers as before, for the same
+    seed); one with bands taken out maps the same single draw onto the parts that remain.
+    """
     op = cfg.operating_points
     rng = _rng(cfg.seed, unit_id, op_id, 0)
-    omega = rng.uniform(*op["omega"])
+    whole = [tuple(float(v) for v in op["omega"])]
+    if speeds is None or [tuple(s) for s in speeds] == whole:
+        omega = rng.uniform(*op["omega"])
+    else:
+        x = rng.uniform(0.0, sum(b - a for a, b in speeds))
+        for a, b in speeds:
+            omega = min(a + x, b)
+            if x <= b - a:
+                break
+            x -= b - a
     p1 = rng.uniform(*op["p1"])
     dp = rng.uniform(*op["dp"])
     return OperatingPoint(unit_id, op_id, float(omega), float(p1), float(dp))
@@ -200,7 +247,7 @@ def resolve_grades(cfg: GenerateConfig, limit: float | None) -> tuple[Grade, ...
 
 
 def make_plan(cfg: GenerateConfig) -> Plan:
-    """Measure the limit, draw units and operating points, check resonance, cut shards."""
+    """Measure the limit, draw units, check resonance, draw operating points, cut shards."""
     limit = measure_limit(
         cfg.pump, tol=float(cfg.wear["limit_tol"]), element=cfg.wear["element"]
     ).to_dict()
@@ -217,7 +264,7 @@ def make_plan(cfg: GenerateConfig) -> Plan:
     units_t = tuple(units)
     check_resonance(cfg, units_t)
     ops = tuple(
-        draw_operating_point(cfg, u.unit_id, o)
+        draw_operating_point(cfg, u.unit_id, o, resonance_free_speeds(cfg, u))
         for u in units_t
         for o in range(int(cfg.operating_points["count"]))
     )
