@@ -286,7 +286,9 @@ BAD = [
     ("[[wear.grades]]\nname='a'\nlow=5.0\nhigh=2.0\n", "inverted"),
     ("[pump]\nK_V = -1.0\n", "K_V"),
     ("[pump]\nC_Hz_typo = 1.0\n", "C_Hz_typo"),
-    ("[operating_points]\nomega = [150.0, 180.0]\n", "lightly damped mode"),
+    # inside the band of the 790 Hz mode at piston order 28 (a range that merely crosses
+    # a band is drawn around it, issue #18)
+    ("[operating_points]\nomega = [176.5, 178.0]\n", "lightly damped mode"),
     ("[noise]\nsnr_db = ['loud']\n", "noise.snr_db"),
     ("channels = ['P9_x']\n", "unknown point"),
 ]
