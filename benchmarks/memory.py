@@ -11,6 +11,11 @@ file with ``python -m pipelines.score`` in a fresh subprocess and reads its peak
 Target (issue #11, item 3): peak RSS <= 3 x the recording's float64 size + 500 MB. The
 table prints, per file: the float64 size of its channels, the peak RSS, the budget and
 their ratio (<= 1 meets the target), the wall time and the exit code.
+
+The twin's path (issue #18, item 7) is held to the same budget: ``pipelines.calibrate``
+on the long ``.npz`` recording, and ``pipelines.score --twin`` of it with a twin
+calibrated on its first second (``--twin-rows``; on by default, ``--no-twin`` skips them:
+the calibration takes a minute or two on the long recording).
 """
 
 from __future__ import annotations
@@ -140,6 +145,42 @@ def peak_rss_mb(module: str, args: list[str]) -> tuple[float, float, int, str]:
     return rss, wall, proc.returncode, (err[-1] if err else "")
 
 
+def twin_rows(root: Path, signals: dict, f64_mb: float) -> list[tuple]:
+    """Rows of ``calibrate`` on the long recording and ``score --twin`` of it (``.npz``)."""
+    from features.readers import write_recording
+
+    path = root / "long.npz"
+    if not path.exists():
+        write_recording(path, signals, FS)
+    short = write_recording(
+        root / "first_second.npz", {c: v[: int(FS)] for c, v in signals.items()}, FS
+    )
+    twin = root / "twin.zip"
+    out = []
+    for label, args in (
+        ("calibrate", ["--baseline", str(path), "--out", str(root / "twin_long.zip")]),
+        ("score twin", ["--twin", str(twin), str(path)]),
+    ):
+        if label == "score twin":  # the twin of the first second, calibrated here
+            code = subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "pipelines.calibrate",
+                    "--baseline",
+                    str(short),
+                    "--out",
+                    str(twin),
+                ],
+                stdout=subprocess.DEVNULL,
+            ).returncode
+            assert code == 0, "calibrating the twin of the first second failed"
+        module = "pipelines.calibrate" if label == "calibrate" else "pipelines.score"
+        rss, wall, code, err = peak_rss_mb(module, args)
+        out.append((label, path.stat().st_size / 1e6, f64_mb, rss, wall, code, err, 0.0))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m benchmarks.memory",
@@ -153,6 +194,9 @@ def main(argv: list[str] | None = None) -> int:
         help="comma list of file suffixes to write and score",
     )
     ap.add_argument("--keep", type=Path, help="write the files here and keep them")
+    ap.add_argument(
+        "--no-twin", action="store_true", help="skip calibrate and score --twin (the twin's path)"
+    )
     args = ap.parse_args(argv)
     root = args.keep or Path(tempfile.mkdtemp(prefix="pumpwear-memory-"))
     root.mkdir(parents=True, exist_ok=True)
@@ -172,6 +216,8 @@ def main(argv: list[str] | None = None) -> int:
                 "pipelines.score", ["--model", str(model), str(path)]
             )
             rows.append((suffix, path.stat().st_size / 1e6, f64_mb, rss, wall, code, err, written))
+        if not args.no_twin:
+            rows += twin_rows(root, signals, f64_mb)
         del signals
         bomb = root / "bomb.csv.gz"
         with gzip.open(bomb, "wb", compresslevel=9) as fh:
