@@ -145,7 +145,7 @@ def check_twin(twin, where: str) -> None:
         raise bad("log_gains", "must be zeros when no gains were fitted")
     scale = np.concatenate([sd, np.full(G, GAIN_SD)])
     R = twin.covariance / np.outer(scale, scale)  # the posterior in prior SDs
-    if np.max(np.abs(R - R.T)) > _COVARIANCE_RTOL:
+    if R.size and np.max(np.abs(R - R.T)) > _COVARIANCE_RTOL * max(1.0, np.max(np.abs(R))):
         raise bad("covariance", "is not symmetric")
     w = np.linalg.eigvalsh(0.5 * (R + R.T)) if R.size else np.zeros(0)
     if w.size and w[0] < -_COVARIANCE_RTOL:
