@@ -273,6 +273,8 @@ def _error(path: Path, recording_id: Any, exc: BaseException) -> dict[str, Any]:
     elif isinstance(exc, ValueError):  # RecordingError and bad-signal errors name the file
         text = _flags(str(exc))
         msg = text if str(path) in text else f"{where}: {text}"
+    elif isinstance(exc, OSError):  # the disk while reading it (EIO): no bug of ours
+        msg = f"{where}: cannot read it ({exc.strerror or exc})"
     else:  # a bug of ours: still one line, and the other recordings are scored
         msg = f"{where}: unexpected {type(exc).__name__}: {exc} (please report this)"
     msg = " ".join(msg.split())
