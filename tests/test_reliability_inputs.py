@@ -496,3 +496,24 @@ def test_an_explicit_speed_range_with_no_room_off_resonance_is_refused_in_one_li
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "leaves unit 10 no speed at which every piston" in err, err
     assert not out.exists()
+
+
+def test_calibrate_warns_of_an_uncertain_speed_estimate(pump, monkeypatch, capsys):
+    # score warned of an estimate whose comb score is low; calibrate said nothing.
+    # The comb score is lowered here (the estimate itself kept): a clear recording.
+    import dataclasses
+
+    import models.twin.data as twin_data
+    from pipelines import calibrate
+    from pipelines.cli import run
+
+    real = twin_data.estimate_shaft_hz
+    monkeypatch.setattr(
+        twin_data,
+        "estimate_shaft_hz",
+        lambda *a, **k: dataclasses.replace(real(*a, **k), score=0.3),
+    )
+    out = pump["root"] / "uncertain.zip"
+    assert run(calibrate.main, ["--baseline", str(pump["csv"]), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert f"warning: {pump['csv']}: shaft speed estimate 24.19 Hz is uncertain" in text, text
