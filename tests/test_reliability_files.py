@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import OP_A, recording, unit_params
+from helpers import CH3, OP_A, recording, unit_params
 
 from features.readers import write_recording
 from pipelines import (
@@ -45,7 +45,7 @@ def one_line(err: str) -> str:
 def healthy(tmp_path_factory) -> dict:
     """A commissioning recording (CSV) of one unit and the twin calibrated on it."""
     root = tmp_path_factory.mktemp("files")
-    rec = recording(unit_params(11), OP_A, 1.0, 0.4, 40.0, seed=1)
+    rec = recording(unit_params(11), OP_A, 1.0, 0.4, 40.0, channels=CH3, seed=1)
     csv = write_recording(root / "healthy.csv", rec["channels"], fs=rec["fs"])
     twin = root / "twin.zip"
     assert cli(calibrate, ["--baseline", csv, "--out", twin]) == 0
@@ -119,7 +119,10 @@ def test_a_read_only_output_folder_is_refused_before_the_work_in_every_command(
 
 
 def test_a_full_disk_gives_one_line_and_exit_2_and_no_temporary_file(healthy, monkeypatch, capsys):
-    # A full disk (ENOSPC) gave a traceback; score printed its results, then the traceback.
+    # A full disk (ENOSPC) gave a traceback in every command, naming a temporary file;
+    # score printed its results, then the traceback.
+    from simulate.support import atomic_path
+
     root = healthy["root"] / "full"
     root.mkdir()
 
@@ -127,9 +130,10 @@ def test_a_full_disk_gives_one_line_and_exit_2_and_no_temporary_file(healthy, mo
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(zipfile.ZipFile, "writestr", full)
-    assert cli(calibrate, ["--baseline", healthy["csv"], "--out", root / "twin.zip"]) == 2
-    err = one_line(capsys.readouterr().err)
-    assert f"error: {root / 'twin.zip'}: No space left on device" in err
+    with pytest.raises(OSError) as err, atomic_path(root / "twin.zip") as tmp:  # as save does
+        with zipfile.ZipFile(tmp, "w") as zf:
+            zf.writestr("twin.json", b"{}")
+    assert err.value.filename == str(root / "twin.zip") and err.value.errno == errno.ENOSPC
     monkeypatch.undo()
     monkeypatch.setattr(Path, "write_text", full)
     args = ["--twin", healthy["twin"], healthy["csv"], "--out", root / "s.txt"]

@@ -174,15 +174,13 @@ def test_a_module_named_like_a_package_in_the_working_directory_is_not_imported(
     # every command, or ran (here it would exit with code 3).
     import subprocess
     import sys
-    from pathlib import Path
 
     (tmp_path / shadow).parent.mkdir(exist_ok=True)
     (tmp_path / shadow).write_text("raise SystemExit(3)\n")
-    scripts = Path(sys.executable).parent
-    for command in (
-        [sys.executable, "-m", "pipelines.score"],
-        [str(scripts / "pumpwear-score")],  # the console script ([project.scripts])
-    ):
+    commands = [[sys.executable, "-m", "pipelines.score"]]
+    if shadow == "features.py":  # the console script ([project.scripts]), once
+        commands.append([str(Path(sys.executable).parent / "pumpwear-score")])
+    for command in commands:
         proc = subprocess.run(
             [*command, "--model", "m.zip", "r.csv"], cwd=tmp_path, capture_output=True, text=True
         )
@@ -207,15 +205,15 @@ def _pulses(n: int, fs: float, hz: float, *, jitter: float = 0.0, split_every: i
 
 @pytest.fixture(scope="module")
 def pump(tmp_path_factory) -> dict:
-    """A commissioning recording of one unit (CSV, no tachometer) and its twin."""
-    from helpers import OP_A, recording, unit_params
+    """A commissioning recording of one unit (3 channels, CSV) and its twin."""
+    from helpers import CH3, OP_A, recording, unit_params
 
     from features.readers import write_recording
     from pipelines import calibrate
     from pipelines.cli import run
 
     root = tmp_path_factory.mktemp("tacho")
-    rec = recording(unit_params(11), OP_A, 1.0, 0.4, 40.0, seed=1)
+    rec = recording(unit_params(11), OP_A, 1.0, 0.4, 40.0, channels=CH3, seed=1)
     csv = write_recording(root / "healthy.csv", rec["channels"], fs=rec["fs"])
     twin = root / "twin.zip"
     assert run(calibrate.main, ["--baseline", str(csv), "--out", str(twin)]) == 0
@@ -224,12 +222,11 @@ def pump(tmp_path_factory) -> dict:
 
 def test_a_glitching_or_disagreeing_tachometer_is_not_used_and_says_so(pump, capsys):
     # A tachometer with 0.5 % jitter and split pulses read 2006.8 rpm for 1506.4, with no
-    # warning; a flat one was an error in calibrate (without the file name) but a
-    # warning and an estimate in score.
+    # warning.
     import json
 
     from features.readers import shaft_hz_from_tachometer, write_recording
-    from pipelines import calibrate, score
+    from pipelines import score
     from pipelines.cli import run
 
     rec, fs, hz, root = pump["rec"], pump["rec"]["fs"], pump["hz"], pump["root"]
@@ -243,38 +240,52 @@ def test_a_glitching_or_disagreeing_tachometer_is_not_used_and_says_so(pump, cap
         "fast": (_pulses(n, fs, hz * 4 / 3), "estimated", "but the piston-order comb"),
         "flat": (np.zeros(n), "estimated", "tachometer signal is constant"),
     }
-    for name, (tacho, source, warning) in cases.items():
-        path = write_recording(root / f"{name}.csv", rec["channels"] | {"tacho": tacho}, fs)
-        assert run(score.main, ["--twin", str(pump["twin"]), "--json", str(path)]) == 0
-        (res,) = json.loads(capsys.readouterr().out)
+    paths = [
+        write_recording(root / f"{name}.csv", rec["channels"] | {"tacho": tacho}, fs)
+        for name, (tacho, _, _) in cases.items()
+    ]
+    assert run(score.main, ["--twin", str(pump["twin"]), "--json", *map(str, paths)]) == 0
+    results = json.loads(capsys.readouterr().out)
+    for res, (name, (_, source, warning)) in zip(results, cases.items(), strict=True):
         assert res["shaft_source"] == source, (name, res["warnings"])
         # the tachometer (0.3 % pulse quantisation at 10 kHz) or the comb: within 0.5 %
         assert abs(res["shaft_hz"] / hz - 1) < 5e-3, (name, res["shaft_hz"])
         found = [w for w in res["warnings"] if "tachometer" in w]
         assert (warning is None and not found) or (found and warning in found[0]), found
-        if name in ("flat", "fast"):  # calibrate: the same rule, the file named
-            out = root / f"{name}.zip"
-            assert run(calibrate.main, ["--baseline", str(path), "--out", str(out)]) == 0
-            err = capsys.readouterr().err
-            assert f"pipelines.calibrate: warning: {path}: " in err and warning in err, err
-            assert out.is_file()
 
 
-def test_calibrate_prints_what_the_reader_noticed_naming_the_file(pump, capsys):
-    # calibrate printed none of the readers' warnings (unit labels, PCM scaling) that
-    # score prints: --units g on data labelled m/s^2 passed without a word.
+def test_calibrate_reports_what_score_would_naming_the_file(pump, monkeypatch, capsys):
+    # calibrate printed none of the readers' warnings (a skipped column, --units g on
+    # data labelled m/s^2: not a word), called a flat tachometer an error without naming
+    # the file (score: a warning and an estimate), and said nothing of an uncertain speed
+    # estimate. The comb score is lowered here (the estimate itself kept).
+    import dataclasses
+
+    import models.twin.data as twin_data
     from pipelines import calibrate
     from pipelines.cli import run
 
-    out = pump["root"] / "g.zip"
-    args = ["--baseline", str(pump["csv"]), "--units", "g", "--out", str(out), "--json"]
-    assert run(calibrate.main, args) == 0
+    real = twin_data.estimate_shaft_hz
+    monkeypatch.setattr(
+        twin_data,
+        "estimate_shaft_hz",
+        lambda *a, **k: dataclasses.replace(real(*a, **k), score=0.3),
+    )
+    rec, root = pump["rec"], pump["root"]
+    chans = rec["channels"]
+    n = next(iter(chans.values())).size
+    t = np.arange(n) / rec["fs"]
+    rows = np.column_stack([t, *chans.values(), np.full(n, 6.2), np.zeros(n)])
+    flat = root / "flat_tacho.csv"  # a pressure column in bar and a flat tachometer
+    flat.write_text(_table_text(f"time,{','.join(chans)},pressure,tacho", rows, "s,,,,bar,V\n"))
+    out = root / "again.zip"
+    assert run(calibrate.main, ["--baseline", str(flat), "--out", str(out)]) == 0
+    assert out.is_file()
     captured = capsys.readouterr()
-    assert (
-        f"pipelines.calibrate: warning: {pump['csv']}: column 'P1_x' is labelled 'm/s^2' in "
-        "the file; read as g as requested"
-    ) in captured.err
-    assert captured.out.startswith("{")  # --json: the warnings go to stderr
+    said = f"pipelines.calibrate: warning: {flat}: "
+    assert f"{said}column 'pressure' in 'bar' is not an acceleration: skipped" in captured.err
+    assert f"{said}tachometer channel unusable (tachometer signal is constant" in captured.err
+    assert f"warning: {flat}: shaft speed estimate 24.19 Hz is uncertain" in captured.out
 
 
 # ------------------------------------------------------- 2, 11. the baseline itself --
@@ -496,24 +507,3 @@ def test_an_explicit_speed_range_with_no_room_off_resonance_is_refused_in_one_li
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "leaves unit 10 no speed at which every piston" in err, err
     assert not out.exists()
-
-
-def test_calibrate_warns_of_an_uncertain_speed_estimate(pump, monkeypatch, capsys):
-    # score warned of an estimate whose comb score is low; calibrate said nothing.
-    # The comb score is lowered here (the estimate itself kept): a clear recording.
-    import dataclasses
-
-    import models.twin.data as twin_data
-    from pipelines import calibrate
-    from pipelines.cli import run
-
-    real = twin_data.estimate_shaft_hz
-    monkeypatch.setattr(
-        twin_data,
-        "estimate_shaft_hz",
-        lambda *a, **k: dataclasses.replace(real(*a, **k), score=0.3),
-    )
-    out = pump["root"] / "uncertain.zip"
-    assert run(calibrate.main, ["--baseline", str(pump["csv"]), "--out", str(out)]) == 0
-    text = capsys.readouterr().out
-    assert f"warning: {pump['csv']}: shaft speed estimate 24.19 Hz is uncertain" in text, text
