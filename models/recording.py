@@ -91,7 +91,10 @@ def tachometer_speed(
     except ValueError as exc:
         return None, [f"tachometer channel unusable ({exc}); speed estimated"]
     if signals:
-        comb, score = estimate_shaft_hz(excerpt(signals), fs)
+        try:
+            comb, score = estimate_shaft_hz(excerpt(signals), fs)
+        except ValueError:  # no comb to check against (constant channels): the tachometer
+            return tacho, []
         if score >= SPEED_SCORE_WARNING and abs(tacho / comb - 1) > TACHOMETER_TOLERANCE:
             return None, [
                 f"tachometer reads {tacho * 60:.1f} rpm but the piston-order comb "
