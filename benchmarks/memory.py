@@ -14,8 +14,10 @@ their ratio (<= 1 meets the target), the wall time and the exit code.
 
 The twin's path (issue #18, item 7) is held to the same budget: ``pipelines.calibrate``
 on the long ``.npz`` recording, and ``pipelines.score --twin`` of it with a twin
-calibrated on its first second (``--twin-rows``; on by default, ``--no-twin`` skips them:
-the calibration takes a minute or two on the long recording).
+calibrated on its first second (``--no-twin`` skips them). Measured on 2 shared cores,
+600 s x 3 channels (288 MB as float64), budget 1364 MB: the classifier path (npz) peaks
+at 1079 MB; calibrate at 912 MB and score --twin at 987 MB, where they took 5752 and
+5813 MB before the synchronous fit worked in blocks and the comb search on an excerpt.
 """
 
 from __future__ import annotations
