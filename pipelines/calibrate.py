@@ -8,9 +8,9 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from features.readers import read_recording, shaft_hz_from_tachometer
+from features.readers import read_recording
 
-from .cli import UserError, parser, run
+from .cli import UserError, check_output, dataset_inputs, parser, run
 from .score import _channel_map, add_reading_options, check_reading_options
 
 EPILOG = """\
@@ -105,14 +105,24 @@ def _grades(path: Path | None):
 
 
 def _recording(path: Path, args, channel_map) -> dict:
+    """One baseline recording for ``calibrate``; what the reader and the tachometer check
+    noticed is printed as warnings naming the file, as ``pipelines.score`` reports them."""
+    from models.recording import tachometer_speed
+
     rec = read_recording(
         path, format=args.format, fs=args.fs, units=args.units, channel_map=channel_map
     )
+    warnings = list(rec.warnings)
     shaft = None
     if args.rpm is not None:
         shaft = args.rpm / 60.0
-    elif rec.tachometer is not None:
-        shaft = shaft_hz_from_tachometer(rec.tachometer, rec.fs, args.pulses_per_rev)
+    elif rec.tachometer is not None:  # the rule of pipelines.score (models.recording)
+        shaft, more = tachometer_speed(
+            rec.tachometer, rec.fs, args.pulses_per_rev, signals=rec.channels
+        )
+        warnings += more
+    for w in warnings:
+        print(f"pipelines.calibrate: warning: {path}: {w}", file=sys.stderr)
     return {"channels": dict(rec.channels), "fs": rec.fs, "shaft_hz": shaft, "name": str(path)}
 
 
@@ -163,8 +173,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise UserError(f"--tolerance must be in (0, 0.5), got {args.tolerance}")
     if args.max_order < 1:
         raise UserError(f"--max-order must be >= 1, got {args.max_order}")
-    if args.out.parent and not args.out.parent.exists():
-        raise UserError(f"{args.out.parent}: output folder does not exist")
+    config_files = [] if args.config is None else [args.config]
+    if args.config is not None and args.config.is_dir():
+        config_files = dataset_inputs(args.config)
+    pump = [] if args.pump is None else [args.pump]
+    check_output(args.out, [*args.baseline, *pump, *config_files])  # before the work
     from models.twin import calibrate  # after the checks: --help stays fast
     from simulate.parameters import PumpParameters
 
@@ -196,5 +209,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+def console() -> int:
+    """The console script ``pumpwear-calibrate`` ([project.scripts]): main through run."""
+    return run(main, prog="pipelines.calibrate")
+
+
 if __name__ == "__main__":
-    sys.exit(run(main, prog="pipelines.calibrate"))
+    sys.exit(console())

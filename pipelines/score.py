@@ -18,7 +18,7 @@ from models.results import RESULT_KEYS
 from models.results import TWIN_KEYS as LIBRARY_TWIN_KEYS
 from simulate.schema import is_channel_name
 
-from .cli import UserError, flag_names, parser, run
+from .cli import UserError, check_output, flag_names, parser, run
 
 #: Keys of each result (JSON object / CSV column), in order: the library's result fields
 #: (models.results.ScoreResult), the per-grade probabilities and warnings last.
@@ -273,6 +273,8 @@ def _error(path: Path, recording_id: Any, exc: BaseException) -> dict[str, Any]:
     elif isinstance(exc, ValueError):  # RecordingError and bad-signal errors name the file
         text = _flags(str(exc))
         msg = text if str(path) in text else f"{where}: {text}"
+    elif isinstance(exc, OSError):  # the disk while reading it (EIO): no bug of ours
+        msg = f"{where}: cannot read it ({exc.strerror or exc})"
     else:  # a bug of ours: still one line, and the other recordings are scored
         msg = f"{where}: unexpected {type(exc).__name__}: {exc} (please report this)"
     msg = " ".join(msg.split())
@@ -312,6 +314,33 @@ def _score_file(
         except Exception as exc:  # noqa: BLE001 - reported as this recording's error
             res = _error(path, rid, exc)
         yield res | {"file": str(path), "recording_id": rid}
+
+
+def _check_baseline(bundles, baseline, args) -> list[str]:
+    """``models.guards.check_baseline`` of the --baseline recording (no models: none)."""
+    from models.guards import check_baseline
+
+    if not bundles:
+        return []
+    try:
+        return check_baseline(
+            bundles,
+            baseline.channels,
+            baseline.fs,
+            name=str(args.baseline),
+            shaft_hz=None if args.rpm is None else args.rpm / 60.0,
+            tachometer=baseline.tachometer,
+            pulses_per_rev=args.pulses_per_rev,
+        )
+    except ValueError:  # a baseline the models cannot read: each result says why
+        return []
+
+
+def _same(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve() or os.path.samefile(a, b)
+    except OSError:
+        return False
 
 
 def _plain(res: dict, twin: bool = False) -> dict:
@@ -454,28 +483,10 @@ def _csv(results: list[dict], twin: bool = False) -> str:
     return buf.getvalue()
 
 
-def _check_out(out: Path, inputs: list[Path]) -> None:
-    """Refuse an ``--out`` that cannot be written, or that is one of the inputs."""
-    if out.is_dir():
-        raise UserError(f"--out {out}: is a directory; give a file name")
-    if not out.parent.is_dir():
-        raise UserError(f"--out {out}: the folder {out.parent} does not exist")
-    target = out.resolve()
-    for p in inputs:
-        same = p.resolve() == target
-        if not same and out.exists() and p.exists():
-            same = os.path.samefile(out, p)  # hard links, bind mounts
-        if same:
-            raise UserError(
-                f"--out {out}: is one of the inputs ({p}); it would be "
-                "overwritten: choose another file"
-            )
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.out is not None:  # before anything is read: nothing is scored in vain
-        _check_out(
+        check_output(
             args.out,
             [
                 *args.recordings,
@@ -506,10 +517,21 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         twin = load_twin(args.twin)
     baseline = None if args.baseline is None else _read(args.baseline, args, channel_map)
+    about_baseline = _check_baseline(bundles, baseline, args) if baseline is not None else []
     results, failed = [], 0
     for path in args.recordings:
         for res in _score_file(path, bundles, args, channel_map, baseline, twin):
             failed += res["error"] is not None
+            if res["error"] is None and baseline is not None:
+                itself = (
+                    []
+                    if not _same(path, args.baseline)
+                    else [
+                        f"{path} is also the --baseline: a recording referenced to itself "
+                        "reads as the pump as commissioned"
+                    ]
+                )
+                res["warnings"] = list(res.get("warnings") or []) + about_baseline + itself
             results.append(_plain(res, twin is not None))
     if args.json:
         text = json.dumps(jsonable(results), indent=1) + "\n"
@@ -523,5 +545,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 2 if failed else 0
 
 
+def console() -> int:
+    """The console script ``pumpwear-score`` ([project.scripts]): main through run."""
+    return run(main, prog="pipelines.score")
+
+
 if __name__ == "__main__":
-    sys.exit(run(main, prog="pipelines.score"))
+    sys.exit(console())

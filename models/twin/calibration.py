@@ -16,6 +16,7 @@ from threadpoolctl import threadpool_limits
 
 from simulate.parameters import PumpParameters
 
+from ..recording import SPEED_SCORE_WARNING
 from .checks import CalibrationError, check_calibration, duplicate_pairs
 from .data import as_signal_list, measurement_channels, order_data
 from .forward import UnitMap, toleranced_fields
@@ -231,6 +232,12 @@ def calibrate(
             "the recordings fit the opposite rotation handedness (gyroscopic sign -1) "
             "better: the twin uses it"
         )
+    warnings += [  # as models.scoring says it of a scored recording
+        f"{d.name}: shaft speed estimate {d.shaft_hz:.4g} Hz is uncertain (comb score "
+        f"{d.speed_score:.2f}: no clear comb of piston orders)"
+        for d in data
+        if d.shaft_source == "estimated" and (d.speed_score or 0.0) < SPEED_SCORE_WARNING
+    ]
     ops = []
     for d, s, chi in zip(data, sol.states, sol.chi2_recording, strict=True):
         ops.append(
