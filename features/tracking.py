@@ -18,7 +18,9 @@ deviation, with noise variance ``~ (sigma_k / (k |a_k|))^2`` per sample (``a_k``
 amplitude, ``sigma_k`` the noise in the band). The bands of every channel are combined with
 inverse-variance weights; the combined deviation's linear trend (a mean-speed error) goes
 into ``f``. The deviation counts as *significant* when its variance exceeds
-``SIGNIFICANCE`` times what the noise alone gives (computed from the same weights).
+``SIGNIFICANCE`` times what the noise alone gives (computed from the same weights); it is then
+represented as a slow drift and ripples at shaft orders 1 to ``RIPPLE_ORDERS`` (fitted by least
+squares), which keeps the estimate's noise out of the resampling.
 
 :func:`resample_to_angle`: the signal at the times ``t(theta_m)`` of equally spaced angles
 ``theta_m`` (the same number per revolution as the original samples at speed ``f``), by
@@ -45,6 +47,10 @@ _KAISER_BETA = 8.0
 MAX_BANDS = 24
 #: Largest relative speed fluctuation taken for a shaft's (larger: not one shaft's lines) [1].
 MAX_FLUCTUATION = 0.1
+#: Highest shaft order of a speed ripple followed by the tracked angle.
+RIPPLE_ORDERS = 3
+#: Fraction of the recording at each end left out of the deviation's fit [1].
+EDGE = 0.02
 
 
 @dataclass(frozen=True)
@@ -165,6 +171,7 @@ def track_shaft(
     d = d - (slope * t + icept)
     f = float(shaft_hz + slope / (2 * math.pi))
     ratio = float(np.var(d) / noise_var)
+    d = _smooth_deviation(d, t, f)
     speed = np.gradient(d, t) / (2 * math.pi * f)
     # A deviation that would turn the shaft backwards or change its speed by more than
     # MAX_FLUCTUATION is not a fluctuating shaft but bands without a common line (another
@@ -180,13 +187,33 @@ def track_shaft(
     )
 
 
+def _smooth_deviation(d: np.ndarray, t: np.ndarray, f: float) -> np.ndarray:
+    """The deviation as a slow drift (a cubic in time) and ripples at shaft orders 1 to
+    ``RIPPLE_ORDERS`` (least squares, the first and last ``EDGE`` of the recording left out,
+    where the bands' circular analytic signals are least accurate): the estimate's noise,
+    which would jitter the resampling and take ``~ k^2 var(d) / 2`` off order ``k``, is left
+    out; a fluctuation of another form is kept only as far as these functions follow it."""
+    tau = 2.0 * (t - t[0]) / max(t[-1] - t[0], 1e-300) - 1.0
+    cols = [tau**2, tau**3]
+    for m in range(1, RIPPLE_ORDERS + 1):
+        th = 2 * math.pi * m * f * t
+        cols += [np.cos(th), np.sin(th)]
+    X = np.stack([np.ones_like(tau), tau] + cols, axis=1)
+    n = t.size
+    keep = slice(int(EDGE * n), n - int(EDGE * n))
+    beta, *_ = np.linalg.lstsq(X[keep], d[keep], rcond=None)
+    fit = X[:, 2:] @ beta[2:]
+    return fit - fit.mean()
+
+
 def _kernel(frac: np.ndarray, taps: int) -> np.ndarray:
     """Windowed-sinc weights (M, taps) for fractional delays ``frac`` in [0, 1)."""
     j = np.arange(-(taps // 2) + 1, taps // 2 + 1)  # tap offsets
-    u = j[None, :] - frac[:, None]
-    w = np.kaiser(2 * taps + 1, _KAISER_BETA)
-    # the window evaluated at u (continuous): interpolate the sampled Kaiser window
-    win = np.interp(u, np.linspace(-taps, taps, 2 * taps + 1), w)
+    u = j[None, :] - frac[:, None]  # in (-taps/2, taps/2]
+    half = taps / 2.0
+    # the Kaiser window over the kernel's support, evaluated at u (continuous)
+    arg = np.clip(1.0 - (u / half) ** 2, 0.0, None)
+    win = np.i0(_KAISER_BETA * np.sqrt(arg)) / np.i0(_KAISER_BETA)
     return np.sinc(u) * win
 
 
@@ -204,9 +231,10 @@ def resample_to_angle(signal: np.ndarray, fs: float, track: ShaftTrack) -> np.nd
     Returns
     -------
     ndarray, shape (C, M) or (M,)
-        ``M <= N`` samples at the angles ``theta_0 + 2 pi track.shaft_hz m / fs``: sampled as if
-        the shaft turned at exactly ``track.shaft_hz``. Without a significant deviation the
-        signal itself (a copy).
+        ``M < N`` samples at equally spaced angles ``2 pi track.shaft_hz / fs`` apart (those
+        whose kernel lies inside the recording: ``SINC_TAPS / 2`` samples from each end are
+        lost): sampled as if the shaft turned at exactly ``track.shaft_hz``. Without a
+        significant deviation the signal itself (a copy).
     """
     x = np.asarray(signal, dtype=float)
     one = x.ndim == 1
@@ -221,13 +249,16 @@ def resample_to_angle(signal: np.ndarray, fs: float, track: ShaftTrack) -> np.nd
     target = theta[0] + w * np.arange(N)
     target = target[target <= theta[-1]]
     tau = np.interp(target, theta, np.arange(N, dtype=float))  # sample index of each angle
+    taps = SINC_TAPS
+    # only where the kernel lies inside the recording (no made-up samples at the ends)
+    inside = (tau >= taps // 2) & (tau <= N - 1 - taps // 2)
+    tau = tau[inside]
     i0 = np.floor(tau).astype(int)
     frac = tau - i0
-    taps = SINC_TAPS
     K = _kernel(frac, taps)  # (M, taps)
     offs = np.arange(-(taps // 2) + 1, taps // 2 + 1)
     idx = np.clip(i0[:, None] + offs[None, :], 0, N - 1)
-    out = np.empty((x2.shape[0], target.size))
+    out = np.empty((x2.shape[0], tau.size))
     for c in range(x2.shape[0]):
         out[c] = np.sum(x2[c][idx] * K, axis=1)
     return out[0] if one else out

@@ -6,6 +6,7 @@ The estimation problem (unknowns, priors, solver, Laplace posterior, identifiabi
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Sequence
@@ -22,7 +23,13 @@ from .data import as_signal_list, measurement_channels, order_data
 from .forward import UnitMap, toleranced_fields
 from .problem import GAIN_SD, Problem, sensitivity
 from .reference import Reference
-from .search import WORN_LR, choose_handedness, commissioning_wear, raise_floor
+from .search import (
+    WORN_LR,
+    bounded_states,
+    choose_handedness,
+    commissioning_wear,
+    raise_floor,
+)
 from .twin import COURSES, Twin, resolve_twin_grades
 
 #: Highest shaft order the twin uses by default: the generator's default band (``harmonics``).
@@ -171,6 +178,7 @@ def calibrate(
             unit, data, sd, gains, float(model_error), courses, handedness
         )
         problem, sol, floors = raise_floor(problem, sol, make)
+        sol = dataclasses.replace(sol, states=bounded_states(problem, sol))
         J = len(unit.names)
         u = unit.u0 + sd * sol.x[:J]
         scale = np.concatenate([sd, np.full(problem.Cg, GAIN_SD)])
@@ -190,7 +198,7 @@ def calibrate(
             calibrated.replace(omega=data[0].omega),
             structure={"gyroscopic_sign": sign} if sign != 1 else None,
         ).factor
-        own = commissioning_wear(problem, sol, math.log(grades_t[-1].high))
+        own = commissioning_wear(problem, sol, make, grades_t[0].high)
         r2 = _explained(problem, sol)
     n_identified = int(np.sum(sol.singular_values > 1.0))
     checks = check_calibration(
@@ -219,14 +227,15 @@ def calibrate(
     ]
     warnings += list(checks.warnings) + list(checks.problems)
     healthy_top = grades_t[0].high
-    for d, (f_own, lr) in zip(data, own, strict=True):
-        if f_own >= healthy_top and lr > WORN_LR:
-            warnings.append(
-                f"{d.name}: looks worn already (its own swash-plate factor reads {f_own:.3g}, "
-                f"above the healthy grade's {healthy_top:g}; likelihood ratio e^{lr / 2:.3g}): "
-                "commission with a recording of the pump when new, or later readings are "
-                "relative to a worn pump"
-            )
+    f_own, lr_own = own
+    if f_own >= healthy_top and lr_own > WORN_LR:
+        names = ", ".join(d.name for d in data)
+        warnings.append(
+            f"{names}: looks worn already (fits a swash-plate factor of {f_own:.3g}, above "
+            f"the healthy grade's {healthy_top:g}, better by a likelihood ratio of "
+            f"e^{lr_own / 2:.3g}): commission with a recording of the pump when new, or later "
+            "readings are relative to a worn pump"
+        )
     if sign != 1:
         warnings.append(
             "the recordings fit the opposite rotation handedness (gyroscopic sign -1) "
@@ -300,10 +309,7 @@ def calibrate(
             "warnings": warnings,
             "checks": checks.to_dict(),
             "model_error_channels": [float(e) for e in floors],
-            "commissioning_wear": [
-                {"name": d.name, "factor": f_own, "likelihood_ratio": lr}
-                for d, (f_own, lr) in zip(data, own, strict=True)
-            ],
+            "commissioning_wear": {"factor": f_own, "likelihood_ratio": lr_own},
         },
     )
 

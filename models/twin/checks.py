@@ -174,11 +174,12 @@ def check_calibration(
             )
     r2d = {c: float(v) for c, v in zip(channels, r2, strict=True)}
     worst = min(r2d, key=r2d.get)
-    if r2d[worst] < MIN_R2:
-        problems.append(
+    if r2d[worst] < MIN_R2:  # the most specific finding: first
+        problems.insert(
+            0,
             f"channel {worst}: the model explains {max(r2d[worst], -99.9):.3g} of its "
             "piston-order energy (R^2 < 0: it is further from the recording than zero): a "
-            "wrong speed, a swapped or moved sensor, or another machine?"
+            "wrong speed, a swapped or moved sensor, or another machine?",
         )
     else:
         for c, v in r2d.items():

@@ -38,6 +38,10 @@ from simulate.schema import AXES, is_channel_name, parse_channel
 #: below which a recording is said to hold no synchronous content [1]. Pure noise gives 1
 #: on average; the generator's recordings give ~3e3 at 10 dB SNR and ~3e5 at 30 dB.
 MIN_SYNCHRONOUS_POWER = 10.0
+#: Highest frequency used after order tracking, as a fraction of the sampling rate [1]: the
+#: windowed-sinc resampling (``features.tracking``) is accurate to ~1e-5 below 0.3 fs and
+#: loses accuracy towards Nyquist (measured: 5e-3 of a line at 0.49 fs).
+TRACKED_BAND = 0.4
 #: Comb score of an estimated speed (``features.estimate_shaft_hz``) below which the recording
 #: has no comb of lines at all [1]: white noise scores 0.000, recordings of other machines in
 #: ``../shared/realdata`` 0.13-0.55, the model's recordings ~1.
@@ -267,6 +271,8 @@ def order_data(
             given, tracked = tr.shaft_hz, True
     duration = x.shape[1] / sig.fs
     top = min(int(max_order), fit_order(sig.fs, given, duration))
+    if tracked:  # the resampling is accurate only well below Nyquist (features.tracking)
+        top = min(top, int(TRACKED_BAND * sig.fs / given))
     orders = np.arange(n_pistons, top + 1, n_pistons)
     if orders.size < 2:
         raise ValueError(

@@ -261,15 +261,15 @@ class Forward:
             self._derivatives = other._derivatives
             self.reused = True
 
-    def with_load_correction(self, course: str, dQ1: np.ndarray) -> Forward:
-        """A copy whose ``course`` has ``dQ1`` (H, 3) added to its ``p1`` basis (the
-        commissioning reference's course correction, ``models.twin.reference``); the
-        structure and the derivatives are shared."""
+    def with_load_correction(self, course: str, dQ: np.ndarray, basis: int = 1) -> Forward:
+        """A copy whose ``course`` has ``dQ`` (H, 3) added to its load basis ``basis`` (0:
+        the fixed term, 1: per ``p1``; the commissioning reference's course correction,
+        ``models.twin.reference``); the structure and the derivatives are shared."""
         self.derivatives()
         new = copy.copy(self)
         new.loads = dict(self.loads)
         base = self.loads[course].copy()
-        base[1] = base[1] + dQ1
+        base[basis] = base[basis] + dQ
         new.loads[course] = base
         return new
 

@@ -88,8 +88,11 @@ LR_90 = 2.705543454095404
 CONSISTENCY_ALPHA = 1e-3
 #: Allowance on the ``chi^2`` quantiles for the noise estimate's uncertainty [1].
 CONSISTENCY_ALLOWANCE = 0.15
+#: Swash-plate factors at which the discrepancy's move is also measured [1]: the limit's
+#: order (Table 1: 8) and far beyond it.
+TRANSFER_FACTORS = (8.0, 1e4)
 #: Least relative uncertainty of the course correction at another load [1].
-LOAD_SPLIT_FLOOR = 0.05
+LOAD_SPLIT_FLOOR = 0.01
 #: Order bands of the per-band consistency test.
 N_BANDS = 4
 #: Amplitude ratio between operating points kept within ``[1/R, R]`` in the whitening [1].
@@ -239,13 +242,24 @@ class _Context:
             A1 * (rm.D * g[None, :] * W)[:, :, None], data.y * W.T, self.k, self.n, self.lower
         )
         A1b = A1 @ pl.beta
-        # the course's correction was measured at the commissioning load; how it divides
-        # between p1 and dp is not known from one recording (``models.twin.reference``)
+        # The course's correction was measured at the commissioning load; how it divides
+        # between the suction pressure, p1 and dp is not known from one recording: at this
+        # load it is c dQ with c between 1, p1 / p1_0 and dp / dp_0 (``models.twin.
+        # reference``). The prediction takes the middle (a fixed load term), the columns
+        # the rest (``LOAD_SPLIT_FLOOR`` at least).
         self.load_sd = 0.0
         if rm.load is not None and np.any(rm.load) and self.course == ref.course:
             r_p = pl.beta[1] / ref.p1 if ref.p1 > 0 else 1.0
             r_d = pl.beta[2] / ref.dp if (ref.dp > 0 and self.course == "real") else r_p
-            self.load_sd = abs(r_d - r_p) + LOAD_SPLIT_FLOOR
+            lo, hi = min(1.0, r_p, r_d), max(1.0, r_p, r_d)
+            self.load_sd = 0.5 * (hi - lo) + LOAD_SPLIT_FLOOR
+            plain = twin.forward(ref.orders)
+            self.fwd = plain.with_load_correction(self.course, 0.5 * (lo + hi) * rm.load, basis=0)
+            A1 = self.fwd.basis(self.omega, 1.0, self.course, self.k)[0]
+            pl = phase_and_load(
+                A1 * (rm.D * g[None, :] * W)[:, :, None], data.y * W.T, self.k, self.n, self.lower
+            )
+            A1b = A1 @ pl.beta
         self.phi0: float | None = None
         tiny = np.finfo(float).tiny
         r2 = np.clip(
@@ -253,7 +267,22 @@ class _Context:
             _RATIO_CLIP**-2,
             _RATIO_CLIP**2,
         )
-        var = s1**2 + rm.w * s0**2 * r2 + ym2 * r2 * transfer_variance(rm, A1b) + floor2
+        # the discrepancy's move: to this operating point, and on to a worn pump (the
+        # largest over the swash plate's range, so that every hypothesis has the same noise)
+        trans = transfer_variance(rm, A1b)
+        for f in TRANSFER_FACTORS:
+            Af = self.fwd.basis(self.omega, f, self.course, self.k)[0]
+            trans = np.maximum(trans, transfer_variance(rm, Af @ pl.beta))
+        var = s1**2 + rm.w * s0**2 * r2 + ym2 * r2 * trans + floor2
+        if self.load_sd:
+            # the course correction's response here, its split unknown in direction too:
+            # a variance per coefficient (any direction), not only a column along dQ
+            S = self.fwd.structure
+            Om = self.k * self.omega
+            Z1 = S.Z(Om, self.omega, 1.0)
+            rhs = 2.0 * np.einsum("ij,hj->hi", S.B, rm.load)[:, :, None]
+            Aq = -(Om**2)[:, None] * np.einsum("ci,hi->hc", S.T, np.linalg.solve(Z1, rhs)[..., 0])
+            var = var + np.abs(Aq * g[None, :] * rm.D) ** 2 * self.load_sd**2
         self.var = var
         self.W = math.sqrt(2.0) / np.sqrt(var)
         self.Y = data.y * self.W.T  # (C, H)

@@ -65,10 +65,13 @@ class Problem:
         model_error: float | np.ndarray,
         courses: tuple[str, ...],
         gyroscopic_sign: int = 1,
+        wear: float = 1.0,
     ) -> None:
         self.unit = unit
         self.data = data
         self.gyroscopic_sign = int(gyroscopic_sign)
+        #: The swash plate's factor of the recordings (1: as commissioned).
+        self.wear = float(wear)
         self.model_error = model_error
         self.prior_sd = np.asarray(prior_sd, dtype=float)
         self.J = len(unit.names)
@@ -142,7 +145,7 @@ class Problem:
     # -------------------------------------------------------------- nuisance --
     def phase_load(self, fwd: Forward, r: int, course: str, log_g: np.ndarray) -> PhaseLoad:
         d = self.data[r]
-        A, _, _ = fwd.basis(d.omega, 1.0, course, d.orders)
+        A, _, _ = fwd.basis(d.omega, self.wear, course, d.orders)
         P = A * (self.w[r].T * np.exp(log_g)[None, :])[:, :, None]
         return phase_and_load(P, self.Y[r], d.orders, self.n, np.array([0.0, 0.0, self.p0]))
 
@@ -185,14 +188,14 @@ class Problem:
         self, fwd: Forward, r: int, s: RecordingState, log_g: np.ndarray, with_jac: bool
     ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         d = self.data[r]
-        solved = fwd.basis(d.omega, 1.0, s.course, d.orders)
+        solved = fwd.basis(d.omega, self.wear, s.course, d.orders)
         A = solved[0]
         rot = np.exp(1j * d.orders * s.phi)[:, None]  # (H, 1)
         gw = self.w[r].T * np.exp(log_g)[None, :]  # (1, C)
         m = rot * gw * (A @ s.beta)  # whitened model (H, C)
         if not with_jac:
             return m, None, None
-        Ju = fwd.jacobian(d.omega, 1.0, s.course, s.beta, d.orders, solved)
+        Ju = fwd.jacobian(d.omega, self.wear, s.course, s.beta, d.orders, solved)
         Ju = (rot * gw)[:, :, None] * Ju * self.prior_sd[None, None, :]
         nuis = [1j * d.orders[:, None] * m]  # d/dphi
         for a in s.active():

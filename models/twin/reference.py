@@ -40,10 +40,10 @@ commissioning operating point and state.
 **Moving the discrepancy to another operating point.** ``D`` was measured at the commissioning
 speed and load. Where the model itself changes much between the two operating points (a
 line that moves along a resonance, a load share that changes), a structural difference of the
-pump changes there too; the prediction's variance gets ``(TRANSFER |D_ck - 1| |Delta_ck|)^2``
-relative, with ``Delta_ck`` the model's change of ``log m`` between the operating points (its
-common level removed): zero at the same operating point, zero where the model fits
-(``D = 1``), large where both the discrepancy and the model's change are.
+pump changes there too; the prediction's variance gets ``(TRANSFER |D_ck - 1| (|Delta_ck| +
+TRANSFER_MIN))^2`` relative, with ``Delta_ck`` the model's change of ``log m`` between the
+operating points (its common level removed): zero where the model fits (``D = 1``), large where
+both the discrepancy and the model's change are.
 """
 
 from __future__ import annotations
@@ -61,6 +61,9 @@ import numpy as np
 SHRINK = 5.0
 #: Scale of the discrepancy's change with the operating point (module docstring) [1].
 TRANSFER = 1.0
+#: Least relative change of the discrepancy away from the commissioning recording [1]: a
+#: discrepancy is the model's error, which need not follow the model's own change.
+TRANSFER_MIN = 0.1
 #: ``chi^2`` reduction of an order above which its load correction is kept [1]: the 0.999
 #: quantile of ``chi^2`` with 6 degrees of freedom (3 complex load sums).
 LOAD_CHI2 = 22.46
@@ -243,5 +246,5 @@ def transfer_variance(rm: ReferenceModel, A1b: np.ndarray) -> np.ndarray:
     )
     wt = np.abs(rm.A0b) ** 2
     common = np.sum(lr * wt) / max(float(np.sum(wt)), tiny)
-    delta = np.abs(lr - common)
+    delta = np.abs(lr - common) + TRANSFER_MIN
     return (TRANSFER * np.abs(rm.D - 1.0) * delta) ** 2

@@ -23,10 +23,12 @@ passes) and the fit repeated from where it was: the calibrated parameters then f
 model can explain, and the posterior widens honestly. The twin reads later recordings
 against the commissioning reference (``models.twin.reference``), which carries the rest.
 
-**Own wear.** ``commissioning_wear`` profiles each commissioning recording's own swash-plate
-factor at the calibrated unit (start angle and load refitted): a recording whose likelihood
-prefers a factor above the healthy grade by more than ``WORN_LR`` (``-2 log`` likelihood
-ratio, p ~ 1e-3) was not made on a new pump.
+**Own wear.** A commissioning recording of a worn pump is calibrated all the same, the unit
+parameters moved to absorb what the wear did (measured: f = 3 at commissioning moves three
+parameter groups by ~3.8 prior SDs each). ``commissioning_wear`` repeats the calibration
+from its solution with the recordings' swash plate at factors above the healthy grade: a
+recording that fits better worn, by more than ``WORN_LR`` (``-2 log`` likelihood ratio, data
+and prior; p ~ 1e-3), was not made on a new pump.
 """
 
 from __future__ import annotations
@@ -35,7 +37,6 @@ import math
 
 import numpy as np
 
-from .fit import phase_and_load
 from .problem import Problem, Solution, solve
 
 #: Grid points per shape field of ``shape_starts``.
@@ -48,8 +49,11 @@ SIGN_MARGIN = 10.0
 FLOOR_CHI2 = 2.0
 #: Passes of the floor's estimate.
 FLOOR_PASSES = 2
-#: ``-2 log`` likelihood ratio of the best factor against 1 for a worn commissioning recording.
+#: ``-2 log`` likelihood ratio of the best factor against 1 for a worn commissioning recording
+#: (the 0.999 quantile of chi^2 with one degree of freedom).
 WORN_LR = 10.83
+#: Factors tried for the commissioning recordings, times the healthy grade's top [1].
+WORN_FACTORS = (1.5, 3.0)
 _SHAPE = ("ramp_width", "delivery_start")
 
 
@@ -101,8 +105,8 @@ def choose_handedness(unit, data, sd, gains, model_error, courses, both: bool):
     than ``SIGN_MARGIN``. Returns the problem, its solution, the sign and the problem maker."""
 
     def maker(sign):
-        def make(eps):
-            return Problem(unit, data, sd, gains, eps, courses, gyroscopic_sign=sign)
+        def make(eps, wear=1.0):
+            return Problem(unit, data, sd, gains, eps, courses, gyroscopic_sign=sign, wear=wear)
 
         return make
 
@@ -145,23 +149,42 @@ def raise_floor(problem: Problem, sol: Solution, make) -> tuple[Problem, Solutio
     return problem, sol, eps
 
 
-def commissioning_wear(problem: Problem, sol: Solution, top: float) -> list[tuple[float, float]]:
-    """Per commissioning recording: its own best swash-plate factor and the ``-2 log``
-    likelihood ratio of that factor against 1, at the calibrated unit (module docstring)."""
+def bounded_states(problem: Problem, sol: Solution) -> list:
+    """Each recording's start angle and load refitted at the solution by projection, within
+    the bounds (``p1 >= 0``, ``dp >= p0``) that the Levenberg-Marquardt steps do not keep and
+    that the identification keeps (the real course is affine in ``dp`` only above ``p0``)."""
+    from .problem import RecordingState
+
     fwd = problem.forward(problem.u(sol.x))
     log_g = problem.log_gains(sol.x)
-    grid = np.linspace(0.0, top, int(math.ceil(top / 0.2)) + 1)
     out = []
-    for r, (d, s) in enumerate(zip(problem.data, sol.states, strict=True)):
-        W = (problem.w[r].T * np.exp(log_g)[None, :])[:, :, None]
-        costs = []
-        for x in grid:
-            A, _, _ = fwd.basis(d.omega, math.exp(x), s.course, d.orders)
-            pl = phase_and_load(
-                A * W, problem.Y[r], d.orders, problem.n, np.array([0.0, 0.0, problem.p0])
-            )
-            costs.append(pl.cost)
-        costs = np.array(costs)
-        i = int(np.argmin(costs))
-        out.append((float(math.exp(grid[i])), float(costs[0] - costs[i])))
+    for r, s in enumerate(sol.states):
+        if s.beta[1] >= 0 and (s.course != "real" or s.beta[2] >= problem.p0):
+            out.append(s)
+            continue
+        pl = problem.phase_load(fwd, r, s.course, log_g)
+        out.append(RecordingState(s.course, pl.phi, pl.beta))
     return out
+
+
+def commissioning_wear(
+    problem: Problem, sol: Solution, make, healthy_top: float
+) -> tuple[float, float]:
+    """The commissioning recordings' own swash-plate factor (module docstring).
+
+    The calibration is repeated from its solution with the recordings worn by each of
+    ``WORN_FACTORS`` above the healthy grade (``make(model_error, wear)`` builds the problem):
+    the unit parameters follow, so a wear that the calibration at ``f = 1`` absorbed into
+    them shows as a lower cost (data and prior) at the worn factor. Returns the best factor
+    and the ``-2 log`` likelihood ratio of it against 1 (0 when 1 is best).
+    """
+    best_f, best_cost = 1.0, sol.cost
+    x_unit = sol.x[: problem.J + problem.Cg]
+    for f in (healthy_top * w for w in WORN_FACTORS):
+        try:
+            other = solve(make(problem.model_error, f), start=(x_unit, sol.states), max_iter=20)
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        if other.cost < best_cost:
+            best_f, best_cost = f, other.cost
+    return best_f, float(sol.cost - best_cost)
