@@ -24,9 +24,14 @@ Record the pump healthy when it is commissioned, at one or (better) a few operat
 points, with the sensors where they will stay. The 13-DOF model (Table 1, or your pump's
 values in --pump, a TOML file of PumpParameters fields) is fitted to those recordings:
 the unit's parameters within --tolerance of the design, a gain per channel, and per
-recording the start angle, p1, dp and the pressure course. The twin file (one zip: JSON
-and arrays, sha256-verified, no pickle) keeps the calibrated parameters and their
-posterior covariance. Formats, --channel, --units and --fs are those of pipelines.score.
+recording the start angle, p1, dp and the pressure course (its shape searched on a grid,
+both rotation handednesses tried). The twin file (one zip: JSON and arrays,
+sha256-verified, no pickle) keeps the calibrated parameters, their posterior covariance and
+the commissioning recordings themselves, against which later recordings are read (what
+changed since commissioning, and in which element). A calibration that is not of a pump
+as stated (a level that needs an absurd pressure, a channel the model cannot explain at
+all, parameters moved far outside the tolerance, the same recording twice) is refused
+with one line and exit 2; a commissioning recording that looks worn is warned about. Formats, --channel, --units and --fs are those of pipelines.score.
 The grades (names and wear-factor ranges) are the generator's default, or those of a
 dataset config (--config dataset.toml) or of a generated dataset (--config DIR).
 """
@@ -155,6 +160,18 @@ def summary_text(twin) -> str:
         lines.append(f"  {i + 1}. s = {d['singular_value']:.3g}: {load}")
     if len(ident) > 5:
         lines.append(f"  ... {len(ident) - 5} more")
+    checks = twin.info.get("checks") or {}
+    if checks:
+        shifts = ", ".join(f"{g} {v:.2g}" for g, v in checks.get("shifts", {}).items())
+        lines.append(f"shift from the design, RMS prior SDs per group: {shifts}")
+    if twin.gyroscopic_sign != 1:
+        lines.append("rotation handedness: gyroscopic sign -1 (fits better than +1)")
+    own = twin.info.get("commissioning_wear") or {}
+    if own:
+        lines.append(
+            f"the commissioning recordings' own swash-plate factor: best {own['factor']:.3g} "
+            f"(likelihood ratio against 1: e^{own['likelihood_ratio'] / 2:.3g})"
+        )
     lim = twin.limit_factor
     lines.append(
         "grades: "

@@ -29,6 +29,7 @@ from .search import (
     choose_handedness,
     commissioning_wear,
     raise_floor,
+    with_course_corrections,
 )
 from .twin import COURSES, Twin, resolve_twin_grades
 
@@ -178,6 +179,7 @@ def calibrate(
             unit, data, sd, gains, float(model_error), courses, handedness
         )
         problem, sol, floors = raise_floor(problem, sol, make)
+        problem, sol = with_course_corrections(problem, sol, make, floors)
         sol = dataclasses.replace(sol, states=bounded_states(problem, sol))
         J = len(unit.names)
         u = unit.u0 + sd * sol.x[:J]

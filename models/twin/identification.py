@@ -93,6 +93,14 @@ CONSISTENCY_ALLOWANCE = 0.15
 TRANSFER_FACTORS = (8.0, 1e4)
 #: Least relative uncertainty of the course correction at another load [1].
 LOAD_SPLIT_FLOOR = 0.01
+#: ... where the commissioning course has no ``dp`` (the theoretical one) and the operating
+#: point differs [1]: how much a part of the correction that follows the pressure
+#: fluctuation may change, unseen (the generator's default ``dp`` range is 0.4-0.8 MPa).
+LOAD_UNSEEN_DP = 0.3
+#: The same operating point as the commissioning recording: speeds within this (relative)
+#: and ``p1`` within ``SAME_LOAD`` [1].
+SAME_SPEED = 0.005
+SAME_LOAD = 0.02
 #: Order bands of the per-band consistency test.
 N_BANDS = 4
 #: Amplitude ratio between operating points kept within ``[1/R, R]`` in the whitening [1].
@@ -245,21 +253,20 @@ class _Context:
         # The course's correction was measured at the commissioning load; how it divides
         # between the suction pressure, p1 and dp is not known from one recording: at this
         # load it is c dQ with c between 1, p1 / p1_0 and dp / dp_0 (``models.twin.
-        # reference``). The prediction takes the middle (a fixed load term), the columns
-        # the rest (``LOAD_SPLIT_FLOOR`` at least).
+        # reference``). The prediction takes c = p1 / p1_0 (the correction grows with the
+        # fitted p1, as the course does), the variance the distance to the others
+        # (``LOAD_SPLIT_FLOOR`` at least).
         self.load_sd = 0.0
         if rm.load is not None and np.any(rm.load) and self.course == ref.course:
             r_p = pl.beta[1] / ref.p1 if ref.p1 > 0 else 1.0
             r_d = pl.beta[2] / ref.dp if (ref.dp > 0 and self.course == "real") else r_p
-            lo, hi = min(1.0, r_p, r_d), max(1.0, r_p, r_d)
-            self.load_sd = 0.5 * (hi - lo) + LOAD_SPLIT_FLOOR
-            plain = twin.forward(ref.orders)
-            self.fwd = plain.with_load_correction(self.course, 0.5 * (lo + hi) * rm.load, basis=0)
-            A1 = self.fwd.basis(self.omega, 1.0, self.course, self.k)[0]
-            pl = phase_and_load(
-                A1 * (rm.D * g[None, :] * W)[:, :, None], data.y * W.T, self.k, self.n, self.lower
-            )
-            A1b = A1 @ pl.beta
+            same = abs(math.log(data.omega / ref.omega)) < SAME_SPEED and abs(r_p - 1) < SAME_LOAD
+            floor = LOAD_SPLIT_FLOOR
+            if not same and self.course != "real":
+                # the theoretical course has no dp: a part of the correction that follows the
+                # fluctuation (ringing, port ripple) moves unseen between operating points
+                floor = LOAD_UNSEEN_DP
+            self.load_sd = max(abs(1.0 - r_p), abs(r_d - r_p)) + floor
         self.phi0: float | None = None
         tiny = np.finfo(float).tiny
         r2 = np.clip(

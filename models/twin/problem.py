@@ -66,12 +66,16 @@ class Problem:
         courses: tuple[str, ...],
         gyroscopic_sign: int = 1,
         wear: float = 1.0,
+        load_correction: dict[str, np.ndarray] | None = None,
     ) -> None:
         self.unit = unit
         self.data = data
         self.gyroscopic_sign = int(gyroscopic_sign)
         #: The swash plate's factor of the recordings (1: as commissioned).
         self.wear = float(wear)
+        #: Per course, a load correction per unit ``p1`` (H, 3) added to the model's course
+        #: (``models.twin.reference.load_correction``; held fixed in the fit).
+        self.load_correction = dict(load_correction or {})
         self.model_error = model_error
         self.prior_sd = np.asarray(prior_sd, dtype=float)
         self.J = len(unit.names)
@@ -128,6 +132,8 @@ class Problem:
             fwd = Forward(
                 self.unit, u, self.channels, self.orders, self.courses, self.gyroscopic_sign
             )
+            for course, dQ1 in self.load_correction.items():
+                fwd = fwd.with_load_correction(course, dQ1)
             if (
                 not self.exact
                 and self._deriv is not None

@@ -146,32 +146,44 @@ class ReferenceModel:
     load: np.ndarray | None = None  # the load correction dQ (H, 3) [N]
 
 
-def load_correction(fwd, ref: Reference, log_gains: np.ndarray) -> np.ndarray:
-    """The pressure course's discrepancy (H, 3): the load-sum harmonics ``dQ_k`` that, added to
-    the model's at the commissioning state, explain the recording (module docstring).
+def load_correction(
+    fwd, refs, log_gains: np.ndarray, p1_ref: float | None = None, wear: float = 1.0
+) -> np.ndarray:
+    """The pressure course's discrepancy (H, 3): the load-sum harmonics ``dQ_k`` at ``p1_ref``
+    that, added to the model's (in proportion to each recording's ``p1``), explain the
+    commissioning recordings of one course (module docstring).
 
-    Per piston order, ``y0_k = e^{ik phi} g (W_k (Q_k + dQ_k))``, ``W_k`` (C, 3) the model's
-    acceleration per unit load sum: weighted least squares (the coefficients' noise), kept
-    where it lowers the order's chi^2 by more than ``LOAD_CHI2`` (zero elsewhere).
+    Per piston order, ``y_rk = e^{ik phi_r} g (W_rk (Q_rk + (p1_r / p1_ref) dQ_k))``, ``W_rk``
+    (C, 3) the model's acceleration per unit load sum at recording ``r``'s speed: weighted
+    least squares over the recordings (the coefficients' noise), kept where it lowers the
+    order's chi^2 by more than ``LOAD_CHI2`` (zero elsewhere). ``refs``: one ``Reference`` or
+    several at the same orders; ``p1_ref`` default the first's ``p1``.
     """
-    k = ref.orders
+    refs = [refs] if isinstance(refs, Reference) else list(refs)
+    p1_ref = refs[0].p1 if p1_ref is None else p1_ref
+    k = refs[0].orders
     S = fwd.structure
-    Om = k * ref.omega
-    Z = S.Z(Om, ref.omega, 1.0)
-    W = -(Om**2)[:, None, None] * (
-        S.T[None] @ np.linalg.solve(Z, np.broadcast_to(2.0 * S.B, (k.size, 13, 3)))
-    )
-    Q = np.einsum("a,ahj->hj", ref.beta, fwd.loads[ref.course])  # (H, 3)
     g = np.exp(log_gains)
-    rot = np.exp(1j * k * ref.start_angle)
-    y = ref.y.T / (rot[:, None] * g[None, :])  # (H, C), unrotated, gains removed
-    s = ref.sd.T / g[None, :]
+    Ws, rs = [], []
+    for ref in refs:
+        Om = k * ref.omega
+        Z = S.Z(Om, ref.omega, wear)
+        W = -(Om**2)[:, None, None] * (
+            S.T[None] @ np.linalg.solve(Z, np.broadcast_to(2.0 * S.B, (k.size, 13, 3)))
+        )
+        Q = np.einsum("a,ahj->hj", ref.beta, fwd.loads[ref.course])  # (H, 3)
+        rot = np.exp(1j * k * ref.start_angle)
+        y = ref.y.T / (rot[:, None] * g[None, :])  # (H, C), unrotated, gains removed
+        s = ref.sd.T / g[None, :]
+        scale = ref.p1 / p1_ref if p1_ref > 0 else 1.0
+        Ws.append(W * scale / s[:, :, None])
+        rs.append((y - np.einsum("hcj,hj->hc", W, Q)) / s)
+    W_all = np.concatenate(Ws, axis=1)  # (H, R C, 3)
+    r_all = np.concatenate(rs, axis=1)  # (H, R C)
     out = np.zeros((k.size, 3), dtype=complex)
     for h in range(k.size):
-        Wh = W[h] / s[h][:, None]
-        r = (y[h] - W[h] @ Q[h]) / s[h]
-        dq, *_ = np.linalg.lstsq(Wh, r, rcond=None)
-        gain = float(np.sum(np.abs(r) ** 2) - np.sum(np.abs(r - Wh @ dq) ** 2))
+        dq, *_ = np.linalg.lstsq(W_all[h], r_all[h], rcond=None)
+        gain = float(np.sum(np.abs(r_all[h]) ** 2) - np.sum(np.abs(r_all[h] - W_all[h] @ dq) ** 2))
         if 2.0 * gain > LOAD_CHI2:  # whitened: each complex residual has variance s^2 / 2
             out[h] = dq
     return out

@@ -52,6 +52,8 @@ FLOOR_PASSES = 2
 #: ``-2 log`` likelihood ratio of the best factor against 1 for a worn commissioning recording
 #: (the 0.999 quantile of chi^2 with one degree of freedom).
 WORN_LR = 10.83
+#: Passes of the course's load correction alternated with the unit's fit.
+LOAD_PASSES = 2
 #: Factors tried for the commissioning recordings, times the healthy grade's top [1].
 WORN_FACTORS = (1.5, 3.0)
 _SHAPE = ("ramp_width", "delivery_start")
@@ -105,8 +107,18 @@ def choose_handedness(unit, data, sd, gains, model_error, courses, both: bool):
     than ``SIGN_MARGIN``. Returns the problem, its solution, the sign and the problem maker."""
 
     def maker(sign):
-        def make(eps, wear=1.0):
-            return Problem(unit, data, sd, gains, eps, courses, gyroscopic_sign=sign, wear=wear)
+        def make(eps, wear=1.0, load_correction=None):
+            return Problem(
+                unit,
+                data,
+                sd,
+                gains,
+                eps,
+                courses,
+                gyroscopic_sign=sign,
+                wear=wear,
+                load_correction=load_correction,
+            )
 
         return make
 
@@ -167,6 +179,61 @@ def bounded_states(problem: Problem, sol: Solution) -> list:
     return out
 
 
+def course_corrections(problem: Problem, sol: Solution) -> dict[str, np.ndarray]:
+    """Per course of the recordings, the load correction per unit ``p1`` at the solution
+    (``models.twin.reference.load_correction``, all recordings of the course together)."""
+    from .reference import Reference, load_correction
+
+    fwd = problem.forward(problem.u(sol.x))
+    log_g = problem.log_gains(sol.x)
+    out = {}
+    for course in dict.fromkeys(s.course for s in sol.states):
+        refs = [
+            Reference(
+                d.name,
+                d.shaft_hz,
+                s.course,
+                s.phi,
+                float(s.beta[1]),
+                float(s.beta[2]) if s.course == "real" else 0.0,
+                d.orders,
+                d.y,
+                d.sd,
+            )
+            for d, s in zip(problem.data, sol.states, strict=True)
+            if s.course == course
+        ]
+        if len({r.orders.size for r in refs}) != 1:
+            continue  # recordings of different bands: no common correction
+        p1_ref = float(np.mean([r.p1 for r in refs]))
+        if p1_ref <= 0:
+            continue
+        dQ = load_correction(fwd, refs, log_g, p1_ref, wear=problem.wear)
+        if np.any(dQ):
+            out[course] = dQ / p1_ref
+    return out
+
+
+def with_course_corrections(problem: Problem, sol: Solution, make, eps) -> tuple:
+    """The calibration with the course's load correction fitted alternately with the unit
+    (``LOAD_PASSES`` passes): a course of another family is then carried by the load, not by
+    the unit's parameters (which would be pulled to mimic it at the commissioning operating
+    point only). Returns the problem and its solution."""
+    corr: dict[str, np.ndarray] = {}
+    for _ in range(LOAD_PASSES):
+        new = course_corrections(problem, sol)
+        if not new:
+            break
+        corr = {c: corr.get(c, 0.0) + v for c, v in new.items()}
+        other = make(eps, load_correction=corr)
+        try:
+            sol = solve(other, start=(sol.x[: problem.J + problem.Cg], sol.states))
+        except (ValueError, np.linalg.LinAlgError):
+            break
+        problem = other
+    return problem, sol
+
+
 def commissioning_wear(
     problem: Problem, sol: Solution, make, healthy_top: float
 ) -> tuple[float, float]:
@@ -182,7 +249,8 @@ def commissioning_wear(
     x_unit = sol.x[: problem.J + problem.Cg]
     for f in (healthy_top * w for w in WORN_FACTORS):
         try:
-            other = solve(make(problem.model_error, f), start=(x_unit, sol.states), max_iter=20)
+            worn = make(problem.model_error, f, problem.load_correction)
+            other = solve(worn, start=(x_unit, sol.states), max_iter=20)
         except (ValueError, np.linalg.LinAlgError):
             continue
         if other.cost < best_cost:
