@@ -50,7 +50,13 @@ import scipy.fft
 
 from .integrate import complete_revolutions, fit_order, synchronous_fit
 
-__all__ = ["DEFAULT_SHAFT_HZ_RANGE", "SpeedEstimate", "estimate_shaft_hz", "refine_shaft_hz"]
+__all__ = [
+    "DEFAULT_SHAFT_HZ_RANGE",
+    "SpeedEstimate",
+    "estimate_shaft_hz",
+    "locate_shaft_hz",
+    "refine_shaft_hz",
+]
 
 #: Shaft frequencies [Hz] searched when the speed is not given: 300 to 6000 rpm.
 DEFAULT_SHAFT_HZ_RANGE: tuple[float, float] = (5.0, 100.0)
@@ -324,3 +330,106 @@ def refine_shaft_hz(
         c2 = synchronous_fit(x[:, h : 2 * h], fs, f, max_order).coefficients
         f = f + _phase_slope(c1, c2, h / fs, f)
     return f
+
+
+#: The window's strongest bin is the shaft's once-per-revolution line when it holds this many
+#: times the median power of ``[f/2, 3f/2]`` [1] (7.8 dB). White noise alone (3 channels,
+#: 1 s at 20 kHz, 5 % window at 25 Hz) gives a median of 1.7, a 99th percentile of 4.3 and
+#: a largest value of 4.9 in 200 draws; the once-per-revolution lines of the recordings in
+#: ``../shared/realdata`` stand 9 to 800 times above that floor.
+_ONE_X_PROMINENCE = 6.0
+
+
+def locate_shaft_hz(
+    signal: np.ndarray,
+    fs: float,
+    nominal_hz: float,
+    *,
+    tolerance: float = 0.05,
+    comb_orders: int = 40,
+) -> float:
+    """The shaft frequency [Hz] of any rotating machine, from a nominal value within ``tolerance``.
+
+    A set point (a speed on a name plate or in a file name) is a starting value: an
+    induction motor runs a few percent below its synchronous speed, by a slip that
+    changes with the load. The shaft's lines are searched within ``nominal_hz (1 +-
+    tolerance)``:
+
+    1. the **once-per-revolution line** (unbalance; nearly every rotating machine has
+       one): the strongest bin of the zero-padded Hann spectrum (all channels, each
+       normalised by its power) in the window, when it stands at least 6 times (7.8 dB)
+       above the median of ``[f/2, 3f/2]``;
+    2. else the **comb**: the frequency ``g`` in the window that maximises ``sum_k log(1 +
+       P(k g) / m_k)``, ``k = 1 ... comb_orders``, ``m_k`` the median power of order ``k``'s
+       own window (a machine with no line at order 1, such as a piston pump whose lines are
+       at the piston orders; the logarithm counts how many orders hold a line, so one
+       strong line that some order of a wrong ``g`` happens to meet does not win);
+    3. the phase slope between the two halves (:func:`refine_shaft_hz`), kept when it
+       stays within the window.
+
+    Supply-frequency lines (the electrical family of a motor's synchronous speed, a few
+    percent above the shaft) have no line at the shaft's order 1, so step 1 does not take
+    them; keep ``tolerance`` below the slip plus the set point's error when it can be
+    told, and give a measured speed (a tachometer) where there is one.
+
+    Parameters
+    ----------
+    signal : array_like, shape (N,) or (C, N)
+        Channels recorded together [any unit].
+    fs : float
+        Sampling rate [Hz].
+    nominal_hz : float
+        The nominal shaft frequency [Hz].
+    tolerance : float
+        Relative half-width of the search window [1]; 0 returns ``nominal_hz``.
+    comb_orders : int
+        Orders of the comb of step 2.
+
+    Returns
+    -------
+    float
+        The shaft frequency [Hz].
+    """
+    f0 = float(nominal_hz)
+    if not (math.isfinite(f0) and f0 > 0):
+        raise ValueError(f"nominal_hz must be a positive frequency [Hz], got {nominal_hz!r}")
+    if not (math.isfinite(tolerance) and 0 <= tolerance < 0.5):
+        raise ValueError(f"tolerance must be in [0, 0.5), got {tolerance!r}")
+    if tolerance == 0:
+        return f0
+    x = np.atleast_2d(np.asarray(signal, dtype=float))
+    x = x - x.mean(axis=-1, keepdims=True)
+    N = x.shape[-1]
+    lo, hi = f0 * (1 - tolerance), f0 * (1 + tolerance)
+    if hi >= fs / 2:
+        raise ValueError(f"nominal shaft frequency {f0:.4g} Hz is not below fs/2 = {fs / 2:g} Hz")
+    nfft = scipy.fft.next_fast_len(8 * N, real=True)
+    win = np.hanning(N + 2)[1:-1]
+    P = np.abs(scipy.fft.rfft(x * win, n=nfft, axis=-1)) ** 2
+    total = P.sum(axis=-1, keepdims=True)
+    P = (P / np.where(total > 0, total, 1.0)).sum(axis=0)
+    df = fs / nfft
+    f = np.arange(P.size) * df
+    inw = (f >= lo) & (f <= hi)
+    if inw.sum() < 3:
+        return f0
+    Pw = P[inw]
+    med = float(np.median(P[(f >= 0.5 * f0) & (f <= 1.5 * f0)]))
+    i = int(np.argmax(Pw))
+    if med > 0 and Pw[i] >= _ONE_X_PROMINENCE * med:
+        g = float(f[inw][i])
+    else:
+        K = max(1, min(int(comb_orders), int((0.95 * fs / 2) // hi)))
+        step = df / K
+        grid = np.arange(lo, hi + step, step)
+        score = np.zeros(grid.size)
+        for k in range(1, K + 1):
+            idx = np.minimum(np.rint(k * grid / df).astype(np.int64), P.size - 1)
+            band = P[(f >= k * lo) & (f <= k * hi)]
+            m = float(np.median(band)) if band.size else 0.0
+            if m > 0:  # log: the number of orders with a line counts, not the strongest one
+                score += np.log1p(P[idx] / m)
+        g = float(grid[int(np.argmax(score))])
+    r = refine_shaft_hz(x, fs, g)
+    r = refine_shaft_hz(x, fs, r) if lo <= r <= hi else r
+    return float(r) if lo <= r <= hi else g

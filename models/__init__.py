@@ -6,7 +6,10 @@
 ``models.evaluation`` the test rows and every metric of a model (``models.metrics``),
 ``models.ood`` the out-of-distribution detector,
 ``models.persist`` the verified model files and ``models.scoring`` the scoring of
-a recording. Severity regressors predict ``log(wear_factor)``. ``models.twin`` calibrates
+a recording. ``models.change`` tells, without any pump model, whether a machine has
+changed since its commissioning recordings (``ChangeDetector``); ``models.monitor``
+follows one pump over its life. Severity regressors predict ``log(wear_factor)``.
+``models.twin`` calibrates
 the 13-DOF model to one pump and reads its wear factor by inverting the physics
 (``Twin``, ``WearEstimate``, ``load_twin`` here; ``models.twin.calibrate``).
 
@@ -23,6 +26,9 @@ from simulate.support import lazy_names
 _HOMES: dict[str, str] = {
     "CNNClassifier": "cnn",
     "CNNRegressor": "cnn",
+    "ChangeDetector": "change",
+    "ChangedFeature": "change",
+    "ChangeResult": "change",
     "CLASSIFIER_KINDS": "kinds",
     "DEFAULT_FEATURES": "estimators",
     "REGRESSOR_KINDS": "kinds",
@@ -87,6 +93,9 @@ __getattr__, __dir__ = lazy_names(__name__, _HOMES)
 
 __all__ = [
     "CLASSIFIER_KINDS",
+    "ChangeDetector",
+    "ChangeResult",
+    "ChangedFeature",
     "CNNClassifier",
     "CNNRegressor",
     "DEFAULT_FEATURES",

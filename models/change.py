@@ -1,0 +1,542 @@
+"""Change since commissioning, model-free: has this machine changed since its healthy recordings?
+
+``ChangeDetector(false_alarm=0.01).fit(baselines).score(recording) -> ChangeResult``. No pump
+model is involved: it works on any rotating machine whose speed is known or can be estimated.
+
+**What is compared.** Each recording is cut into segments of ``segment_revolutions`` whole
+revolutions at its own shaft speed. In each segment:
+
+* the **order amplitudes** ``ln|c_k|`` of the exact synchronous average
+  (``features.synchronous_fit``), at the orders ``k <= max_order`` that stand out of the
+  commissioning recordings' noise (the median over their segments of ``|c_k| / sd_k`` at
+  least ``order_snr``, ``sd_k`` the coefficient noise SD the fit measures);
+* the **band levels** ``ln sqrt(PSD)`` (``features.band_levels``), third-octave bands from
+  half the shaft frequency to ``band_top`` times the lowest Nyquist frequency, of what those
+  orders do not explain (the segment minus its fitted orders): broadband flow noise,
+  cavitation, the resonances a bearing defect rings, and any line that was not there at
+  commissioning.
+
+Levels are natural logarithms of amplitudes, so a gain, a unit or a sensor sensitivity
+common to both recordings cancels, and a difference ``d`` reads ``20 d / ln 10`` dB.
+
+**The null, estimated from the commissioning recordings.** Feature ``j`` of segment ``s`` of
+recording ``r`` is ``y_rsj = mu_j + b_rj + e_rsj``: segments of one recording scatter around
+its mean with the within-recording variance ``v_j`` (estimated from the segments: the noise
+the recording itself shows, speed wander and flow unsteadiness included), and recordings
+of the unchanged machine differ by ``b_rj`` of variance ``tau_j^2``, estimated (method of
+moments) when several commissioning recordings are given and 0 with one. A later recording
+with segment mean ``m_j`` differs from the commissioning mean ``mbar_j`` by ``d_j``, of
+variance ``se_j^2 = v_new/S_new + tau^2 (1 + 1/R) + v_w mean(1/S_r) / R`` (Welch's
+two-sample form for one commissioning recording), with Satterthwaite's degrees of freedom.
+
+**The operating point.** A speed that differs from the commissioning speed moves every level
+(forces and pressures of rotating machinery grow about as the speed squared: the affinity
+laws): the null allows a bias ``|Delta_j| <= a = speed_exponent |ln(f / f_0)|`` in every
+feature, and the p-value of feature ``j`` is the largest over that interval, ``P(|T| >=
+(|d| - a) / se) `` at ``Delta = +-a`` with ``T`` Student's t.
+
+**The decision.** ``change_p_value`` is Bonferroni's ``min(1, J min_j p_j)`` over the ``J``
+features: the probability, under the null, that some feature of an unchanged machine
+moves as far as the furthest one did, whatever the dependence between features; the
+recording is ``changed`` when it is at most ``false_alarm``. ``change_score`` is the
+largest standardised change ``(|d_j| - a_j) / se_j``, ``changed_most`` the features with the
+smallest p-values. What the null assumes (segments independent and about normal; a later
+healthy recording no further from the commissioning recordings than they are from each
+other, apart from the speed) is discussed in ``docs/monitor.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from features import (
+    band_levels,
+    estimate_shaft_hz,
+    frequency_bands,
+    locate_shaft_hz,
+    synchronous_fit,
+)
+
+from .recording import check_signals
+
+__all__ = ["ChangeDetector", "ChangeResult", "ChangedFeature", "Signature"]
+
+#: Smallest standard error of a feature [ln units]: only keeps a noiseless (float-exact)
+#: recording from dividing by zero; any recorded noise is far above it.
+_SE_FLOOR = 1e-12
+
+
+@dataclass(frozen=True)
+class ChangedFeature:
+    """One feature of a ``ChangeResult``: where, how much, how sure.
+
+    Attributes
+    ----------
+    channel : str
+    kind : {"order", "band"}
+    label : str
+        ``"order 6"`` or ``"1122-1413 Hz"``.
+    change_db : float
+        Level of the later recording over the commissioning level [dB] (amplitude).
+    z : float
+        The allowance-corrected standardised change ``(|d| - a) / se`` [1].
+    p_value : float
+        This feature's p-value alone (before Bonferroni) [1].
+    """
+
+    channel: str
+    kind: str
+    label: str
+    change_db: float
+    z: float
+    p_value: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f: getattr(self, f) for f in self.__dataclass_fields__}
+
+
+@dataclass(frozen=True)
+class ChangeResult:
+    """The verdict of ``ChangeDetector.score`` on one recording; ``to_dict()`` for JSON.
+
+    Attributes
+    ----------
+    changed : bool
+        ``change_p_value <= false_alarm``.
+    change_score : float
+        The largest allowance-corrected standardised change over the features [1].
+    change_p_value : float
+        Family-wise (Bonferroni) p-value of "nothing changed" [1].
+    changed_most : tuple of ChangedFeature
+        The features with the smallest p-values, smallest first.
+    false_alarm : float
+        The stated false-alarm rate [1].
+    n_features : int
+        Features compared.
+    shaft_hz, baseline_shaft_hz : float
+        The recording's and the commissioning recordings' (geometric mean) shaft speeds [Hz].
+    allowance_db : float
+        The operating-point allowance ``a`` [dB].
+    segments : int
+        Segments of the recording.
+    warnings : tuple of str
+    """
+
+    changed: bool
+    change_score: float
+    change_p_value: float
+    changed_most: tuple[ChangedFeature, ...]
+    false_alarm: float
+    n_features: int
+    shaft_hz: float
+    baseline_shaft_hz: float
+    allowance_db: float
+    segments: int
+    warnings: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {f: getattr(self, f) for f in self.__dataclass_fields__}
+        out["changed_most"] = [c.to_dict() for c in self.changed_most]
+        out["warnings"] = list(self.warnings)
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class Signature:
+    """Segment features of one recording: ``values`` (S, J) [ln units] named by ``keys``."""
+
+    name: str
+    values: np.ndarray
+    keys: tuple[tuple[str, str, int], ...]  # (channel, "order" | "band", order or band index)
+    shaft_hz: float
+    fs: float
+
+    @property
+    def segments(self) -> int:
+        return int(self.values.shape[0])
+
+    def dispersion(self, blocks: int = 4) -> float:
+        """Variance inflation of the segment mean by slow variation (batch means), >= 1 [1].
+
+        The segments are cut into ``blocks`` contiguous blocks of ``b`` segments; for
+        independent segments ``b var(block means) / var(segments)`` is about 1 in every
+        feature, and more where the recording drifts slowly (a flow that wanders). The
+        mean of that ratio over the features (pooled: one block ratio has only ``blocks -
+        1`` degrees of freedom), floored at 1, multiplies ``var(segments) / S``.
+        """
+        S = self.segments
+        nb = min(int(blocks), S // 2)
+        if nb < 2:
+            return 1.0
+        b = S // nb
+        V = self.values[: nb * b]
+        finite = np.all(np.isfinite(V), axis=0)
+        V = V[:, finite]
+        v = V.var(axis=0, ddof=1)
+        m = V.reshape(nb, b, -1).mean(axis=1)
+        good = v > 0
+        if not good.any():
+            return 1.0
+        ratio = b * m.var(axis=0, ddof=1)[good] / v[good]
+        return float(max(1.0, np.mean(ratio)))
+
+
+def _as_recording(rec: Any, name: str) -> tuple[dict[str, np.ndarray], float, float | None, str]:
+    """``(channels, fs, shaft_hz or None, name)`` of a ``features.Recording``, a mapping
+    ``{"channels", "fs", "shaft_hz"?, "name"?}`` or a generator table row."""
+    shaft = None
+    if hasattr(rec, "index") and hasattr(rec, "get") and "fs" in getattr(rec, "index", ()):
+        chans = {
+            str(c): rec[c]
+            for c in rec.index
+            if isinstance(rec[c], np.ndarray | list) and np.ndim(rec[c]) == 1 and len(rec[c]) > 1
+        }
+        fs, omega = float(rec["fs"]), rec.get("omega")
+        shaft = None if omega is None else float(omega) / (2 * math.pi)
+        name = str(rec.get("recording_id", name))
+    elif isinstance(rec, Mapping):
+        if "channels" not in rec or "fs" not in rec:
+            raise ValueError(f"{name}: a recording mapping needs 'channels' and 'fs' keys")
+        chans, fs = dict(rec["channels"]), float(rec["fs"])
+        shaft = rec.get("shaft_hz")
+        name = str(rec.get("name", name))
+    elif hasattr(rec, "channels") and hasattr(rec, "fs"):
+        chans, fs = dict(rec.channels), float(rec.fs)
+        name = str(getattr(rec, "source", name))
+    else:
+        raise ValueError(
+            f"{name}: expected a features.Recording, a mapping with 'channels' and 'fs', "
+            f"or a table row; got {type(rec).__name__}"
+        )
+    return check_signals(chans, fs, name), fs, None if shaft is None else float(shaft), name
+
+
+class ChangeDetector:
+    """Has a machine changed since its commissioning recordings? (module docstring)
+
+    Parameters
+    ----------
+    false_alarm : float
+        Family-wise false-alarm rate of ``changed`` on an unchanged machine [1].
+    segment_revolutions : int
+        Whole revolutions per segment.
+    max_order : int
+        Highest shaft order compared.
+    order_snr : float
+        An order is compared when its median ``|c_k| / sd_k`` over the commissioning
+        segments is at least this [1] (its log amplitude is then about normal).
+    bands_per_octave : int
+        Bands per octave of the non-synchronous levels.
+    min_band_bins : int
+        Periodogram bins of a segment per band at least (narrow low bands are merged).
+    band_top : float
+        Top of the bands and orders, as a fraction of the lowest Nyquist frequency [1]
+        (above it an anti-aliasing filter may shape the spectrum).
+    speed_exponent : float
+        Operating-point allowance: levels may change as ``speed^speed_exponent`` [1].
+    speed_tolerance : float
+        A given speed is a starting value: the shaft speed is searched within this
+        relative distance of it (``features.locate_shaft_hz``); 0 takes it as exact.
+    comb_order : int
+        Spacing of the comb of lines searched when no speed is given at all (1: every
+        shaft order; a piston pump: its piston count).
+    n_most : int
+        Features reported in ``changed_most``.
+
+    Attributes
+    ----------
+    baselines_ : tuple of Signature
+    keys_ : tuple
+        The features compared: ``(channel, kind, index)``.
+    bands_ : list of (lo, hi)
+        Band edges [Hz].
+    shaft_hz_ : float
+        Geometric mean of the commissioning speeds [Hz].
+    mean_, within_var_, between_var_ : ndarray (J,)
+        Commissioning mean, pooled within-recording variance, between-recording variance.
+    """
+
+    def __init__(
+        self,
+        false_alarm: float = 0.01,
+        *,
+        segment_revolutions: int = 4,
+        max_order: int = 40,
+        order_snr: float = 3.0,
+        bands_per_octave: int = 3,
+        min_band_bins: int = 8,
+        band_top: float = 0.8,
+        speed_exponent: float = 2.0,
+        speed_tolerance: float = 0.05,
+        comb_order: int = 1,
+        n_most: int = 5,
+    ) -> None:
+        self.false_alarm = false_alarm
+        self.segment_revolutions = segment_revolutions
+        self.max_order = max_order
+        self.order_snr = order_snr
+        self.bands_per_octave = bands_per_octave
+        self.min_band_bins = min_band_bins
+        self.band_top = band_top
+        self.speed_exponent = speed_exponent
+        self.speed_tolerance = speed_tolerance
+        self.comb_order = comb_order
+        self.n_most = n_most
+
+    # ---------------------------------------------------------------- helpers --
+    def _check_params(self) -> None:
+        if not (0 < float(self.false_alarm) < 1):
+            raise ValueError(f"false_alarm must be in (0, 1), got {self.false_alarm!r}")
+        for name, least in (
+            ("segment_revolutions", 2),
+            ("max_order", 1),
+            ("min_band_bins", 1),
+            ("comb_order", 1),
+            ("n_most", 0),
+        ):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < least:
+                raise ValueError(f"{name} must be an integer >= {least}, got {v!r}")
+        if not (0 < float(self.band_top) <= 1):
+            raise ValueError(f"band_top must be in (0, 1], got {self.band_top!r}")
+        if not (math.isfinite(self.speed_exponent) and self.speed_exponent >= 0):
+            raise ValueError(f"speed_exponent must be >= 0, got {self.speed_exponent!r}")
+
+    def _speed(self, x: np.ndarray, fs: float, start: float | None, name: str) -> float:
+        if start is None:
+            start = estimate_shaft_hz(x, fs, n_pistons=int(self.comb_order)).shaft_hz
+        if not (math.isfinite(start) and start > 0):
+            raise ValueError(f"{name}: shaft speed must be positive [Hz], got {start!r}")
+        return locate_shaft_hz(x, fs, start, tolerance=float(self.speed_tolerance))
+
+    def _segments(self, x: np.ndarray, fs: float, f: float, name: str) -> np.ndarray:
+        """The recording cut into (S, C, n) segments of ``segment_revolutions`` revolutions."""
+        n_seg = int(math.ceil(self.segment_revolutions * fs / f))
+        S = x.shape[1] // n_seg
+        if S < 3:
+            raise ValueError(
+                f"{name}: {x.shape[1] / fs:.3g} s at {f:.4g} Hz holds {S} segment(s) of "
+                f"{self.segment_revolutions} revolutions; at least 3 are needed"
+            )
+        return x[:, : S * n_seg].reshape(x.shape[0], S, n_seg).transpose(1, 0, 2)
+
+    def _coefficients(self, segs: np.ndarray, fs: float, f: float, K: int):
+        """Orders 1..K of every segment (S, C, K) and their noise SD (S, C): one fit."""
+        S, C, n = segs.shape
+        fit = synchronous_fit(segs.reshape(S * C, n), fs, f, K)
+        coef = fit.coefficients[:, 1:].reshape(S, C, K)
+        return coef, np.asarray(fit.coefficient_sd).reshape(S, C)
+
+    def _orders_top(self, fs: float, f: float) -> int:
+        return int(min(self.max_order, math.floor(self.band_top * fs / 2 / f)))
+
+    def signature(
+        self,
+        recording: Any,
+        *,
+        shaft_hz: float | None = None,
+        name: str = "recording",
+    ) -> Signature:
+        """The segment features of one recording at the fitted feature set (``keys_``)."""
+        chans, fs, own, name = _as_recording(recording, name)
+        use = [c for c in self.channels_ if c in chans]
+        if not use:
+            raise ValueError(
+                f"{name}: none of the commissioning channels ({', '.join(self.channels_)}) "
+                f"is in the recording (it has {', '.join(chans)})"
+            )
+        x = np.stack([chans[c] for c in use])
+        start = shaft_hz if shaft_hz is not None else (own if own is not None else self.shaft_hz_)
+        f = self._speed(x, fs, start, name)
+        return self._signature(x, use, fs, f, name, self.keys_)
+
+    def _signature(self, x, channels, fs, f, name, keys) -> Signature:
+        segs = self._segments(x, fs, f, name)  # (S, C, n)
+        S, C, n = segs.shape
+        K = max(1, self._orders_top(fs, f))
+        ci = {c: i for i, c in enumerate(channels)}
+        bands = [b for b in self.bands_ if b[1] <= fs / 2]
+        present = np.zeros((C, K), dtype=bool)
+        for c, kind, j in keys:
+            if kind == "order" and c in ci and j <= K:
+                present[ci[c], j - 1] = True
+        coef, _ = self._coefficients(segs, fs, f, K)
+        # What the compared orders do not explain: the segments minus those orders.
+        E = np.exp(1j * (2 * math.pi * f / fs) * np.outer(np.arange(1, K + 1), np.arange(n)))
+        fitted = np.ascontiguousarray(np.where(present[None], coef, 0)).reshape(S * C, K) @ E
+        resid = segs - fitted.real.reshape(S, C, n)
+        lev = 0.5 * np.log(np.maximum(band_levels(resid, fs, bands), 1e-300))  # (S, C, B)
+        amp = np.log(np.maximum(np.abs(coef), 1e-300))  # (S, C, K)
+        out = np.full((S, len(keys)), np.nan)  # NaN: a channel, order or band not here
+        for col, (c, kind, j) in enumerate(keys):
+            i = ci.get(c)
+            if i is not None and kind == "order" and j <= K:
+                out[:, col] = amp[:, i, j - 1]
+            elif i is not None and kind == "band" and j < len(bands):
+                out[:, col] = lev[:, i, j]
+        return Signature(name, out, tuple(keys), float(f), float(fs))
+
+    # -------------------------------------------------------------------- fit --
+    def fit(self, baselines: Any, *, shaft_hz: float | Sequence[float] | None = None):
+        """Learn the commissioning state from one or several healthy recordings.
+
+        Parameters
+        ----------
+        baselines : recording or sequence of recordings
+            ``features.Recording``, mappings ``{"channels": {name: samples}, "fs": Hz,
+            "shaft_hz"?: Hz, "name"?: str}`` or generator rows, of the same machine.
+        shaft_hz : float or sequence of float, optional
+            Starting value of each one's shaft speed [Hz] (refined, ``speed_tolerance``);
+            default a row's or mapping's own, else estimated (``comb_order``).
+        """
+        self._check_params()
+        recs = baselines if isinstance(baselines, list | tuple) else [baselines]
+        if not recs:
+            raise ValueError("fit: no commissioning recording given")
+        starts = list(shaft_hz) if isinstance(shaft_hz, list | tuple) else [shaft_hz] * len(recs)
+        if len(starts) != len(recs):
+            raise ValueError(f"fit: {len(starts)} speeds for {len(recs)} recordings")
+        parsed = [_as_recording(r, f"baseline {i}") for i, r in enumerate(recs)]
+        common = [c for c in parsed[0][0] if all(c in p[0] for p in parsed)]
+        if not common:
+            raise ValueError("fit: the commissioning recordings share no channel name")
+        self.channels_ = tuple(common)
+        speeds, xs = [], []
+        for (chans, fs, own, name), start in zip(parsed, starts, strict=True):
+            x = np.stack([chans[c] for c in common])
+            speeds.append(self._speed(x, fs, start if start is not None else own, name))
+            xs.append(x)
+        fs_min = min(p[1] for p in parsed)
+        self.shaft_hz_ = float(np.exp(np.mean(np.log(speeds))))
+        df = max(speeds) / self.segment_revolutions  # coarsest periodogram resolution [Hz]
+        top = self.band_top * fs_min / 2
+        low = 0.5 * min(speeds)
+        if top <= low + self.min_band_bins * df:
+            raise ValueError(
+                f"fit: fs = {fs_min:g} Hz leaves no band between {low:.4g} and {top:.4g} Hz"
+            )
+        self.bands_ = frequency_bands(
+            low, top, per_octave=int(self.bands_per_octave), min_width=self.min_band_bins * df
+        )
+        # Orders that stand out of the noise in the commissioning segments.
+        K = max(1, min(self._orders_top(p[1], f) for p, f in zip(parsed, speeds, strict=True)))
+        snr = []
+        for (_, fs, _, name), x, f in zip(parsed, xs, speeds, strict=True):
+            coef, sd = self._coefficients(self._segments(x, fs, f, name), fs, f, K)
+            snr.append(np.abs(coef) / np.maximum(sd[..., None], 1e-300))
+        present = np.median(np.concatenate(snr), axis=0) >= self.order_snr  # (C, K)
+        keys = [
+            (c, "order", k + 1) for i, c in enumerate(common) for k in np.flatnonzero(present[i])
+        ]
+        keys += [(c, "band", b) for c in common for b in range(len(self.bands_))]
+        self.keys_ = tuple((c, kind, int(j)) for c, kind, j in keys)
+        self.baselines_ = tuple(
+            self._signature(x, common, p[1], f, p[3], self.keys_)
+            for p, x, f in zip(parsed, xs, speeds, strict=True)
+        )
+        means = np.stack([b.values.mean(axis=0) for b in self.baselines_])
+        S = np.array([b.segments for b in self.baselines_], dtype=float)
+        var = np.stack([b.values.var(axis=0, ddof=1) for b in self.baselines_])
+        self.dispersion_ = np.array([b.dispersion() for b in self.baselines_])
+        self.within_dof_ = float(np.sum(S - 1))
+        self.within_var_ = np.sum((S - 1)[:, None] * var, axis=0) / self.within_dof_
+        # Var(mean of recording r) = kappa_r v / S_r: mean over the recordings of kappa / S.
+        self.inv_segments_ = float(np.mean(self.dispersion_ / S))
+        self.mean_ = means.mean(axis=0)
+        R = len(self.baselines_)
+        if R > 1:
+            B = means.var(axis=0, ddof=1)
+            self.between_var_ = np.maximum(B - self.within_var_ * self.inv_segments_, 0.0)
+        else:
+            self.between_var_ = np.zeros_like(self.mean_)
+        return self
+
+    # ------------------------------------------------------------------ score --
+    def score(
+        self, recording: Any, *, shaft_hz: float | None = None, name: str = "recording"
+    ) -> ChangeResult:
+        """Has the machine changed since commissioning? (module docstring)
+
+        ``shaft_hz``: starting value of the recording's shaft speed [Hz] (refined within
+        ``speed_tolerance``); default a row's or mapping's own, else the commissioning speed.
+        """
+        if not hasattr(self, "keys_"):
+            raise ValueError("ChangeDetector: call fit(baselines) before score()")
+        warnings: list[str] = []
+        sig = self.signature(recording, shaft_hz=shaft_hz, name=name)
+        ok = np.all(np.isfinite(sig.values), axis=0)
+        here = {k[0] for k, good in zip(self.keys_, ok, strict=True) if good}
+        lost = [c for c in self.channels_ if c not in here]
+        if lost:
+            warnings.append(f"channel(s) {', '.join(lost)} of the commissioning recordings missing")
+        lost_bands = sum(
+            1 for k, good in zip(self.keys_, ok, strict=True) if k[0] in here and not good
+        )
+        if lost_bands:
+            warnings.append(
+                f"{lost_bands} feature(s) above this recording's Nyquist frequency (fs "
+                f"{sig.fs:g} Hz) not compared"
+            )
+        y = sig.values[:, ok]
+        S_n, R = sig.segments, len(self.baselines_)
+        d = y.mean(axis=0) - self.mean_[ok]
+        kappa = sig.dispersion()
+        a_new = kappa * y.var(axis=0, ddof=1) / S_n
+        b_ref = self.within_var_[ok] * self.inv_segments_ / R
+        c_tau = self.between_var_[ok] * (1 + 1 / R)
+        se2 = a_new + b_ref + c_tau
+        den = a_new**2 / max(S_n - 1, 1) + b_ref**2 / self.within_dof_
+        if R > 1:
+            den = den + c_tau**2 / (R - 1)
+        nu = np.where(den > 0, se2**2 / np.where(den > 0, den, 1.0), 1e6)
+        se = np.maximum(np.sqrt(se2), _SE_FLOOR)
+        ratio = sig.shaft_hz / self.shaft_hz_
+        allow = float(self.speed_exponent) * abs(math.log(ratio))
+        if abs(ratio - 1) > self.speed_tolerance:
+            warnings.append(
+                f"shaft speed {sig.shaft_hz:.4g} Hz is {100 * (ratio - 1):+.1f} % from the "
+                f"commissioning {self.shaft_hz_:.4g} Hz: the allowance covers the speed only"
+            )
+        z = np.maximum(np.abs(d) - allow, 0.0) / se
+        p = np.minimum(stats.t.sf(z, nu) + stats.t.sf((np.abs(d) + allow) / se, nu), 1.0)
+        J = int(ok.sum())
+        p_family = float(min(1.0, J * float(p.min())))
+        keys = [k for k, good in zip(self.keys_, ok, strict=True) if good]
+        order = np.lexsort((-z, p))[: int(self.n_most)]
+        most = tuple(
+            ChangedFeature(
+                channel=keys[i][0],
+                kind=keys[i][1],
+                label=self._label(keys[i]),
+                change_db=float(20 / math.log(10) * d[i]),
+                z=float(z[i]),
+                p_value=float(p[i]),
+            )
+            for i in order
+        )
+        return ChangeResult(
+            changed=bool(p_family <= self.false_alarm),
+            change_score=float(z.max()),
+            change_p_value=p_family,
+            changed_most=most,
+            false_alarm=float(self.false_alarm),
+            n_features=J,
+            shaft_hz=sig.shaft_hz,
+            baseline_shaft_hz=self.shaft_hz_,
+            allowance_db=float(20 / math.log(10) * allow),
+            segments=S_n,
+            warnings=tuple(warnings),
+        )
+
+    def _label(self, key: tuple[str, str, int]) -> str:
+        _, kind, j = key
+        if kind == "order":
+            return f"order {j}"
+        lo, hi = self.bands_[j]
+        return f"{lo:.4g}-{hi:.4g} Hz"
