@@ -53,7 +53,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from features import (
     band_levels,
@@ -65,7 +64,11 @@ from features import (
 
 from .recording import check_signals
 
-__all__ = ["ChangeDetector", "ChangeResult", "ChangedFeature", "Signature"]
+__all__ = ["CHANGE_KEYS", "ChangeDetector", "ChangeResult", "ChangedFeature", "Signature"]
+
+#: The fields of a ``ChangeResult`` that a scoring result carries (``pipelines.score
+#: --baseline``, ``pipelines.monitor``).
+CHANGE_KEYS: tuple[str, ...] = ("changed", "change_score", "change_p_value")
 
 #: Smallest standard error of a feature [ln units]: only keeps a noiseless (float-exact)
 #: recording from dividing by zero; any recorded noise is far above it.
@@ -468,6 +471,8 @@ class ChangeDetector:
         """
         if not hasattr(self, "keys_"):
             raise ValueError("ChangeDetector: call fit(baselines) before score()")
+        from scipy import stats  # here: importing this module stays cheap
+
         warnings: list[str] = []
         sig = self.signature(recording, shaft_hz=shaft_hz, name=name)
         ok = np.all(np.isfinite(sig.values), axis=0)

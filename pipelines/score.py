@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from features.readers import FORMATS, MAX_BYTES, MAX_SAMPLES, read_recording, read_recordings
+from models.change import CHANGE_KEYS
 from models.results import RESULT_KEYS
 from models.results import TWIN_KEYS as LIBRARY_TWIN_KEYS
 from simulate.schema import is_channel_name
@@ -64,6 +65,14 @@ and its probability, twin_beyond_limit_probability, twin_consistent and twin_chi
 --twin and no --model, grade, beyond_limit and severity come from the twin. A recording
 the twin cannot explain (another pump or fault, a moved sensor) gets twin_consistent
 false, a warning and no wear verdict.
+
+With --baseline every result also says whether the machine has changed since that
+commissioning recording, without any pump model (models.change.ChangeDetector, any
+rotating machine; --rpm is a starting value refined to the shaft's own line): changed
+(at a 1 % false-alarm rate), change_score (the largest standardised change) and
+change_p_value; the table lists the features that changed most. This is the verdict
+there is when the models are out of distribution or the twin cannot explain the
+recording (another machine, another fault); --baseline alone gives only it.
 
 Exit status: 0 when every recording was scored, 2 when any failed (each failure is
 reported with the file and the problem; the others are still scored).
@@ -225,14 +234,46 @@ _FLAGS = (
 )
 
 
-def _score_one(rec, bundles, args, baseline, twin=None) -> dict[str, Any]:
+def _change_into(res: dict[str, Any], detector, rec, args) -> None:
+    """Add the change since commissioning (``CHANGE_KEYS``) and say it where it is all there is."""
+    name = _label(rec.source, rec.metadata.get("recording_id"))
+    try:
+        ch = detector.score(rec, shaft_hz=None if args.rpm is None else args.rpm / 60.0, name=name)
+    except ValueError as exc:
+        res.update(dict.fromkeys(CHANGE_KEYS))
+        res["warnings"] = list(res.get("warnings") or []) + [f"change detector: {exc}"]
+        return
+    res.update({k: getattr(ch, k) for k in CHANGE_KEYS})
+    res["changed_most"] = [
+        f"{c.channel} {c.label} {c.change_db:+.1f} dB" for c in ch.changed_most[:3]
+    ]
+    res["warnings"] = list(res.get("warnings") or []) + [
+        f"change detector: {w}" for w in ch.warnings
+    ]
+    if res.get("ood") or res.get("twin_consistent") is False:
+        res["warnings"].append(
+            "no wear verdict; since commissioning (model-free): "
+            + ("changed" if ch.changed else "no change")
+            + f" (p = {ch.change_p_value:.2g})"
+        )
+
+
+def _score_one(rec, bundles, args, baseline, twin=None, detector=None) -> dict[str, Any]:
+    res = _score_models(rec, bundles, args, baseline, twin)
+    if detector is not None:
+        _change_into(res, detector, rec, args)
+    return res
+
+
+def _score_models(rec, bundles, args, baseline, twin=None) -> dict[str, Any]:
     from models import score_recording
 
     path = rec.source
     shaft_hz = None if args.rpm is None else args.rpm / 60.0
-    if not bundles:  # the twin alone
+    if not bundles:  # the twin alone, or only the change detector
         res: dict[str, Any] = {k: None for k in KEYS} | {"warnings": list(rec.warnings)}
-        _score_twin_into(res, twin, rec, shaft_hz, args, False)
+        if twin is not None:
+            _score_twin_into(res, twin, rec, shaft_hz, args, False)
         return res
     res = score_recording(
         bundles,
@@ -285,7 +326,7 @@ def _error(path: Path, recording_id: Any, exc: BaseException) -> dict[str, Any]:
 
 
 def _score_file(
-    path: Path, bundles, args, channel_map, baseline, twin=None
+    path: Path, bundles, args, channel_map, baseline, twin=None, detector=None
 ) -> Iterator[dict[str, Any]]:
     """The result of every recording of ``path`` (one, or one per row of a dataset shard).
 
@@ -308,20 +349,52 @@ def _score_file(
         rid = rec.metadata.get("recording_id")
         rid = rid if isinstance(rid, str) else None
         try:
-            res = _score_one(rec, bundles, args, baseline, twin) | {"error": None}
+            res = _score_one(rec, bundles, args, baseline, twin, detector) | {"error": None}
         except Exception as exc:  # noqa: BLE001 - reported as this recording's error
             res = _error(path, rid, exc)
         yield res | {"file": str(path), "recording_id": rid}
 
 
-def _plain(res: dict, twin: bool = False) -> dict:
-    out = {k: res.get(k) for k in KEYS + (TWIN_KEYS if twin else ())}
+def _plain(res: dict, twin: bool = False, change: bool = False) -> dict:
+    out = {k: res.get(k) for k in KEYS + (TWIN_KEYS if twin else ()) + _change_keys(change)}
     out["warnings"] = list(out["warnings"] or [])
     score = out["ood_score"]
     if isinstance(score, float) and not math.isfinite(score):
         out["ood_score"] = None  # features unusable: no finite distance (JSON has no inf)
         out["ood"] = True
     return out
+
+
+def _change_keys(change: bool) -> tuple[str, ...]:
+    return CHANGE_KEYS if change else ()
+
+
+def _change_table(results: list[dict], alone: bool = False) -> str:
+    """The change since commissioning: verdict, score, p-value, what changed most."""
+    rows = [
+        [
+            _label(r["file"], r.get("recording_id")),
+            "ERROR"
+            if r["error"]
+            else (
+                "-" if r.get("changed") is None else ("changed" if r["changed"] else "no change")
+            ),
+            _fmt(r.get("change_score"), ".3g"),
+            _fmt(r.get("change_p_value"), ".2g"),
+            "; ".join(r.get("changed_most") or []) or "-",
+        ]
+        for r in results
+        if alone or not r["error"]
+    ]
+    if not rows:
+        return ""
+    head = ["file", "since commissioning", "score", "p", "changed most"]
+    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
+    lines = [] if alone else [""]
+    lines.append("change since commissioning (--baseline, model-free, 1 % false alarms):")
+    for row in [head, *rows]:
+        lines.append("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
+    return "\n".join(lines) + "\n"
 
 
 def _fmt(x: Any, spec: str) -> str:
@@ -422,10 +495,10 @@ def _twin_table(results: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _csv(results: list[dict], twin: bool = False) -> str:
+def _csv(results: list[dict], twin: bool = False, change: bool = False) -> str:
     from models.persist import jsonable
 
-    keys = KEYS + (TWIN_KEYS if twin else ())
+    keys = KEYS + (TWIN_KEYS if twin else ()) + _change_keys(change)
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(keys)
@@ -474,8 +547,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name, value in (("--max-samples", args.max_samples), ("--max-bytes", args.max_bytes)):
         if value < 1:
             raise UserError(f"{name} must be >= 1, got {value}")
-    if not args.model and args.twin is None:
-        raise UserError("give at least one --model or a --twin")
+    if not args.model and args.twin is None and args.baseline is None:
+        raise UserError("give at least one --model, a --twin or a --baseline")
     # After parsing and the checks: --help stays fast, and torch is not imported here.
     from models import load_bundle
     from models.guards import check_bundles
@@ -492,17 +565,30 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         twin = load_twin(args.twin)
     baseline = None if args.baseline is None else _read(args.baseline, args, channel_map)
-    results, failed = [], 0
+    detector = None
+    if baseline is not None:
+        from models.change import ChangeDetector
+
+        # Without --rpm the pump's piston comb gives the commissioning speed, as for the models.
+        detector = ChangeDetector(comb_order=7).fit(
+            baseline, shaft_hz=None if args.rpm is None else args.rpm / 60.0
+        )
+    results, failed, change = [], 0, detector is not None
     for path in args.recordings:
-        for res in _score_file(path, bundles, args, channel_map, baseline, twin):
+        for res in _score_file(path, bundles, args, channel_map, baseline, twin, detector):
             failed += res["error"] is not None
-            results.append(_plain(res, twin is not None))
+            plain = _plain(res, twin is not None, change)
+            if change:
+                plain["changed_most"] = res.get("changed_most")
+            results.append(plain)
     if args.json:
         text = json.dumps(jsonable(results), indent=1) + "\n"
     elif args.csv:
-        text = _csv(results, twin is not None)
+        text = _csv(results, twin is not None, change)
     else:
-        text = _table(results) + (_twin_table(results) if twin is not None else "")
+        text = _table(results) if bundles or twin is not None else ""
+        text += _twin_table(results) if twin is not None else ""
+        text += _change_table(results, alone=not text) if change else ""
     sys.stdout.write(text)
     if args.out is not None:
         atomic_write_text(args.out, text)

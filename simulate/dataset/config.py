@@ -24,6 +24,7 @@ from ..points import POINTS
 from ..pressure import COURSES
 from ..schema import AXES, parse_channel
 from ..support import read_toml
+from . import history
 from .limits import LIMITS, check_size  # noqa: F401 - LIMITS importable here as before
 
 _DEFAULT_FILE = "default.toml"
@@ -121,13 +122,18 @@ class GenerateConfig:
                 raw[key] = value
         return build_config(raw, source=self.source)
 
-    def to_toml(self) -> str:
-        """The effective configuration as TOML text (feeding it back reproduces the dataset)."""
+    def to_toml(self, *, identity: bool = False) -> str:
+        """The effective configuration as TOML text (feeding it back reproduces the dataset).
+
+        ``identity``: only what the data depend on (a disabled ``[history]`` left out), for
+        the config hash, so that a dataset without histories keeps its files and identity.
+        """
         head = (
             "# pumpwear dataset configuration (effective). SI units: fs [Hz], duration [s],\n"
             "# omega [rad/s], p1/dp [Pa], band_limit_hz [Hz], adc_full_scale [m/s^2].\n"
         )
-        return head + tomli_w.dumps(_toml_ready(self.raw))
+        raw = history.identity_raw(self.raw) if identity else self.raw
+        return head + tomli_w.dumps(_toml_ready(raw))
 
 
 def _toml_ready(obj: Any) -> Any:
@@ -340,6 +346,7 @@ def validate(cfg: GenerateConfig) -> None:
     if nz["adc_bits"] > 32:
         raise ConfigError(f"{src}: 'noise.adc_bits' must be <= 32, got {nz['adc_bits']}")
     _num(cfg, nz["adc_full_scale"], "noise.adc_full_scale", low=0)
+    history.check(cfg)
     check_size(cfg)
 
 

@@ -47,13 +47,16 @@ def check_size(cfg: GenerateConfig) -> None:
     is refused in a millisecond instead of filling the memory or the disk.
     """
     from .config import ConfigError  # the config module imports this one
+    from .history import recordings as history_recordings
 
     r, src = cfg.raw, cfg.source
     grades = r["wear"]["grades"]
     n_grades = _AUTO_GRADES if grades == "auto" else len(grades)
     units, ops = int(r["units"]["count"]), int(r["operating_points"]["count"])
     per_op = n_grades * int(r["recordings_per_grade"]) + int(r.get("baseline_recordings", 0))
-    recordings = units * ops * per_op
+    life = history_recordings(r)  # a unit's life instead of the graded design
+    recordings = units * life if life else units * ops * per_op
+    per_op = life or per_op
     samples = round(float(r["fs"]) * float(r["duration"]))
     channels = len(r["channels"])
     orders = int(r["harmonics"]) // int(cfg.pump.n) + 1
@@ -69,8 +72,10 @@ def check_size(cfg: GenerateConfig) -> None:
         (
             "recordings",
             recordings,
-            f"the dataset's recordings (units.count {units} x operating_points.count {ops} x "
-            f"({n_grades} grades x recordings_per_grade {r['recordings_per_grade']} + "
+            f"the dataset's recordings (units.count {units} x history recordings {life})"
+            if life
+            else f"the dataset's recordings (units.count {units} x operating_points.count {ops} "
+            f"x ({n_grades} grades x recordings_per_grade {r['recordings_per_grade']} + "
             f"baseline_recordings {r.get('baseline_recordings', 0)}))",
         ),
         (

@@ -20,6 +20,7 @@ from ..matrices import SystemMatrices
 from ..modal import lightly_damped_hz, modes, state_eigenvalues
 from ..parameters import PumpParameters, consistent_geometry, element_wear
 from ..sweep import piston_orders, resonance_margin, resonant_omega  # noqa: F401 - re-exported
+from . import history
 from .config import ConfigError, GenerateConfig, Grade
 
 GRADE_NAMES = ("healthy", "mild", "moderate", "limit")
@@ -221,6 +222,14 @@ def make_plan(cfg: GenerateConfig) -> Plan:
         for u in units_t
         for o in range(int(cfg.operating_points["count"]))
     )
+    if history.enabled(cfg):  # each unit's life instead of the graded design
+        return Plan(
+            limit,
+            grades,
+            units_t,
+            ops,
+            history.life_shards(cfg, ops, limit["limit_factor"], grades),
+        )
     items = tuple(Item(0, k, "baseline") for k in range(cfg.baseline_recordings)) + tuple(
         Item(g, k) for g in range(len(grades)) for k in range(cfg.recordings_per_grade)
     )

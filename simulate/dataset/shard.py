@@ -24,6 +24,7 @@ from ..parameters import PumpParameters
 from ..schema import CHANNEL_UNIT, COLUMN_UNITS, DATASET_SCHEMA_VERSION
 from ..support import atomic_path
 from ..sweep import resonance_margin
+from . import history
 from .config import GenerateConfig, Grade, build_config
 from .plan import Shard, light_modes
 from .synth import (
@@ -92,6 +93,8 @@ def arrow_schema(cfg: GenerateConfig, sweep_elements: list[str], chash: str) -> 
         fld("seed", pa.int64(), desc=DESCRIPTIONS["seed"]),
         fld("resonance_margin", pa.float64(), "1", DESCRIPTIONS["resonance_margin"]),
     ]
+    if history.enabled(cfg):
+        fields += [fld(n, pa.float64(), u, d) for n, (u, d) in history.COLUMNS.items()]
     for el in sweep_elements:
         fields.append(fld(f"wear_{el}", pa.float64(), "1", f"wear factor of {el}"))
     for name, unit in PARAM_UNITS.items():
@@ -177,31 +180,35 @@ def _shard_table(
     synth = ChannelSynth(op["omega"], cfg.fs, N, orders)
     cols: dict[str, list] = {f.name: [] for f in schema}
     pending = []
-    for grade_index, k, role in shard.items:
+    for item in shard.items:
+        grade_index, k, role = item[:3]
         g = grades[grade_index]
         grade = Grade(g["name"], g["low"], g["high"])
         base = role == "baseline"
-        rng = recording_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
-        draw = draw_baseline(cfg, rng) if base else draw_recording(cfg, rng, grade)
+        if isinstance(item, history.LifeItem):  # a unit's life: its wear factor is planned
+            rng, draw = history.life_draw(cfg, shard.unit_id, item)
+        else:
+            rng = recording_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
+            draw = draw_baseline(cfg, rng) if base else draw_recording(cfg, rng, grade)
         params = recording_params(pump, op["omega"], op["p1"], op["dp"], cfg.wear["element"], draw)
         system = assemble(params)  # once per recording: the response and the light modes
         A, clean_rms = clean_amplitudes(cfg, synth, params, draw, system=system)
         modes_hz = light_modes(params, damping, system=system)
         margin = resonance_margin(params.omega, params.n, cfg.harmonics, modes_hz)
-        pending.append((grade_index, k, role, grade, rng, draw, params, A, clean_rms, margin))
+        pending.append((item, grade, rng, draw, params, A, clean_rms, margin))
     # All clean signals of the shard in one matrix product (the sample-time basis is read
     # once instead of once per recording), cast to float32 (what is stored; noise is added
     # in float32) straight into the layout of the list columns: channel, recording, sample.
     C, R = len(cfg.channels), len(pending)
     signals = np.empty((C, R, N), dtype=np.float32)
-    clean = synth.evaluate_rows(np.concatenate([p[7] for p in pending], axis=1))  # (R C, N)
+    clean = synth.evaluate_rows(np.concatenate([p[5] for p in pending], axis=1))  # (R C, N)
     signals.transpose(1, 0, 2)[...] = clean.reshape(R, C, N)
     del clean
-    for i, (grade_index, k, role, grade, rng, draw, params, _, clean_rms, margin) in enumerate(
-        pending
-    ):
+    for i, (item, grade, rng, draw, params, _, clean_rms, margin) in enumerate(pending):
+        grade_index, k, role = item[:3]
         noise_rms = measure_into(signals[:, i, :].T, clean_rms, draw, cfg, rng)
         tag = "base" if role == "baseline" else f"g{grade_index}"
+        tag = "h" if isinstance(item, history.LifeItem) else tag
         row = {
             "recording_id": f"u{shard.unit_id:03d}-op{shard.op_id:02d}-{tag}-r{k:03d}",
             "unit_id": shard.unit_id,
@@ -218,6 +225,7 @@ def _shard_table(
             "duration": N / cfg.fs,
             "seed": cfg.seed,
             "resonance_margin": margin,
+            **history.columns(item),
         }
         for el, f in draw.sweep:
             row[f"wear_{el}"] = f

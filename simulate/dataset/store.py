@@ -46,7 +46,8 @@ MANIFEST = "_manifest.json"
 
 def config_hash(cfg: GenerateConfig) -> str:
     """Identity of what a configuration produces: sha256 of its TOML, schema and version."""
-    text = cfg.to_toml() + f"\nschema={DATASET_SCHEMA_VERSION}\nversion={package_version()}\n"
+    text = cfg.to_toml(identity=True)
+    text += f"\nschema={DATASET_SCHEMA_VERSION}\nversion={package_version()}\n"
     return hashlib.sha256(text.encode()).hexdigest()
 
 
