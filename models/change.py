@@ -345,8 +345,13 @@ class ChangeDetector:
         *,
         shaft_hz: float | None = None,
         name: str = "recording",
+        exact: bool = False,
     ) -> Signature:
-        """The segment features of one recording at the fitted feature set (``keys_``)."""
+        """The segment features of one recording at the fitted feature set (``keys_``).
+
+        ``exact``: ``shaft_hz`` is the speed itself (measured, or already refined), not a
+        starting value.
+        """
         chans, fs, own, name = _as_recording(recording, name)
         use = [c for c in self.channels_ if c in chans]
         if not use:
@@ -356,7 +361,7 @@ class ChangeDetector:
             )
         x = np.stack([chans[c] for c in use])
         start = shaft_hz if shaft_hz is not None else (own if own is not None else self.shaft_hz_)
-        f = self._speed(x, fs, start, name)
+        f = float(start) if exact and shaft_hz is not None else self._speed(x, fs, start, name)
         return self._signature(x, use, fs, f, name, self.keys_)
 
     def _signature(self, x, channels, fs, f, name, keys) -> Signature:
@@ -462,19 +467,25 @@ class ChangeDetector:
 
     # ------------------------------------------------------------------ score --
     def score(
-        self, recording: Any, *, shaft_hz: float | None = None, name: str = "recording"
+        self,
+        recording: Any,
+        *,
+        shaft_hz: float | None = None,
+        name: str = "recording",
+        exact: bool = False,
     ) -> ChangeResult:
         """Has the machine changed since commissioning? (module docstring)
 
         ``shaft_hz``: starting value of the recording's shaft speed [Hz] (refined within
         ``speed_tolerance``); default a row's or mapping's own, else the commissioning speed.
+        ``exact``: ``shaft_hz`` is the speed itself (e.g. the twin's estimate, ~1e-9).
         """
         if not hasattr(self, "keys_"):
             raise ValueError("ChangeDetector: call fit(baselines) before score()")
-        from scipy import stats  # here: importing this module stays cheap
+        from scipy.special import stdtr  # Student's t CDF (scipy.stats costs seconds to import)
 
         warnings: list[str] = []
-        sig = self.signature(recording, shaft_hz=shaft_hz, name=name)
+        sig = self.signature(recording, shaft_hz=shaft_hz, name=name, exact=exact)
         ok = np.all(np.isfinite(sig.values), axis=0)
         here = {k[0] for k, good in zip(self.keys_, ok, strict=True) if good}
         lost = [c for c in self.channels_ if c not in here]
@@ -509,7 +520,7 @@ class ChangeDetector:
                 f"commissioning {self.shaft_hz_:.4g} Hz: the allowance covers the speed only"
             )
         z = np.maximum(np.abs(d) - allow, 0.0) / se
-        p = np.minimum(stats.t.sf(z, nu) + stats.t.sf((np.abs(d) + allow) / se, nu), 1.0)
+        p = np.minimum(stdtr(nu, -z) + stdtr(nu, -(np.abs(d) + allow) / se), 1.0)
         J = int(ok.sum())
         p_family = float(min(1.0, J * float(p.min())))
         keys = [k for k, good in zip(self.keys_, ok, strict=True) if good]

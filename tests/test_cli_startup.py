@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-COMMANDS = ("score", "evaluate", "train", "demo", "calibrate", "generate")
+COMMANDS = ("score", "evaluate", "train", "demo", "calibrate", "generate", "monitor")
 
 
 def _loaded_after(code: str) -> dict:
