@@ -27,6 +27,12 @@ the fraction of 90 % intervals that hold the truth; forecasts the readings canno
 Timing: ``python -m pipelines.monitor --twin`` on the first unit's 30 recordings (its part
 files, hours from the column) with ``--workers 2``, wall clock, beside ``python -m
 pipelines.score --twin`` on the same files (one process; what scoring them alone costs).
+
+Fleet (``--fleet-pumps 10,100``): folders of that many pumps, pump ``i`` being unit ``i mod
+10`` with its twin and five of its recordings (hours 0 to about half its life, a
+``hours.csv``; files linked, not copied), run as ``python -m pipelines.monitor --fleet DIR
+--workers 2``: wall clock and the peak resident memory of the largest process (the
+command or one of its workers): flat when it does not grow with the fleet.
 """
 
 from __future__ import annotations
@@ -84,8 +90,7 @@ def run_unit(data: str, unit: int, twin_out: str | None = None) -> dict:
     t0 = time.perf_counter()
     twin = calibrate([first])
     t_cal = time.perf_counter() - t0
-    if twin_out is not None:
-        twin.save(twin_out)
+    twin.save(twin_out or Path(data) / "_twins" / f"u{unit:03d}.zip")
     t0 = time.perf_counter()
     res = monitor(files, read_recordings, twin=twin, name=f"unit {unit}")
     t_mon = time.perf_counter() - t0
@@ -177,19 +182,84 @@ def time_cli(data: Path, twin: Path, workers: int) -> dict:
     """Wall seconds of pipelines.monitor --twin and of pipelines.score --twin on one unit."""
     files = [str(f) for f in unit_files(data, 0)]
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    import resource
+
     out = {}
     for name, cmd in (
         ("monitor", ["pipelines.monitor", "--twin", str(twin), "--workers", str(workers)]),
         ("score", ["pipelines.score", "--twin", str(twin)]),
     ):
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         proc = subprocess.run(
             [sys.executable, "-m", *cmd, *files, "--json"], capture_output=True, text=True, env=env
         )
         out[name] = time.perf_counter() - t0
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)  # the command and its workers
+        out[f"{name}_cpu"] = r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime
         if proc.returncode != 0:
             raise UserError(f"{name}: exit {proc.returncode}: {proc.stderr.strip()[-300:]}")
     out["recordings"] = len(json.loads(proc.stdout))
+    return out
+
+
+def _fleet_member(data: Path, unit: int, work: Path) -> tuple[Path, list[tuple[Path, float]]]:
+    """A unit's twin and five of its recordings (single files), made once."""
+    from features.readers import read_recordings, write_recording
+    from models.twin import calibrate
+
+    twin = data / "_twins" / f"u{unit:03d}.zip"
+    recs = sorted(
+        (r for f in unit_files(data, unit) for r in read_recordings(f)),
+        key=lambda r: r.metadata["hours"],
+    )
+    if not twin.is_file():
+        twin.parent.mkdir(exist_ok=True)
+        calibrate([recs[0]]).save(twin)
+    out = []
+    for k in sorted({int(v) for v in np.linspace(0, (len(recs) - 1) // 2, 5)}):
+        path = work / f"u{unit:03d}-r{k:02d}.parquet"
+        if not path.is_file():
+            write_recording(path, recs[k])
+        out.append((path, float(recs[k].metadata["hours"])))
+    return twin, out
+
+
+def fleet_benchmark(data: Path, sizes: Sequence[int], workers: int, units: int) -> list[dict]:
+    """Wall clock and peak memory of ``pipelines.monitor --fleet`` at each fleet size."""
+    work = data / "_fleet_files"
+    work.mkdir(exist_ok=True)
+    members = [_fleet_member(data, u, work) for u in range(min(10, units))]
+    out = []
+    for n in sizes:
+        root = data / f"_fleet_{n}"
+        for i in range(n):
+            d = root / f"pump{i:03d}"
+            d.mkdir(parents=True, exist_ok=True)
+            twin, recs = members[i % len(members)]
+            if not (d / "twin.zip").exists():
+                (d / "twin.zip").symlink_to(twin.resolve())
+            lines = ["file,hours"]
+            for path, hours in recs:
+                if not (d / path.name).exists():
+                    (d / path.name).symlink_to(path.resolve())
+                lines.append(f"{path.name},{hours}")
+            (d / "hours.csv").write_text("\n".join(lines) + "\n")
+        probe = (
+            "import resource, subprocess, sys, time\n"
+            "t = time.perf_counter()\n"
+            "p = subprocess.run(sys.argv[1:], capture_output=True, text=True)\n"
+            "print(p.returncode, time.perf_counter() - t,"
+            " resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n"
+            "sys.stderr.write(p.stderr[-500:])\n"
+        )
+        cmd = [sys.executable, "-m", "pipelines.monitor", "--fleet", str(root), "--json"]
+        cmd += ["--workers", str(workers)]
+        proc = subprocess.run([sys.executable, "-c", probe, *cmd], capture_output=True, text=True)
+        code, wall, rss = proc.stdout.split()
+        if int(code) != 0:
+            raise UserError(f"pipelines.monitor --fleet exit {code}: {proc.stderr.strip()}")
+        out.append({"pumps": n, "seconds": float(wall), "peak_rss_mb": int(rss) / 1024})
     return out
 
 
@@ -205,11 +275,18 @@ def report(evals: list[dict], timing: dict | None) -> str:
             f"| {e['coverage']:.2f} | {e['no_forecast']} | {e['naive_median_error']:.3f} | "
             f"{e['naive_no_growth']} |"
         )
-    if timing:
+    for f in (timing or {}).get("fleet", []):
+        lines.append(
+            f"\npipelines.monitor --fleet, {f['pumps']} pumps x 5 recordings, --workers "
+            f"{timing['workers']}: {f['seconds']:.0f} s, peak memory of the largest process "
+            f"{f['peak_rss_mb']:.0f} MB"
+        )
+    if timing and "monitor" in timing:
         lines.append(
             f"\npipelines.monitor --twin, {timing['recordings']} recordings, --workers "
-            f"{timing['workers']}: {timing['monitor']:.1f} s (target 15 s); pipelines.score "
-            f"--twin on the same files, one process: {timing['score']:.1f} s (ratio "
+            f"{timing['workers']}: {timing['monitor']:.1f} s wall, {timing['monitor_cpu']:.1f} s "
+            f"CPU (target 15 s wall); pipelines.score --twin on the same files, one process: "
+            f"{timing['score']:.1f} s wall, {timing['score_cpu']:.1f} s CPU (wall ratio "
             f"{timing['monitor'] / timing['score']:.2f})"
         )
     return "\n".join(lines) + "\n"
@@ -230,7 +307,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--data", type=Path, default=Path("data/benchmark_lives"), help="the history dataset"
     )
     p.add_argument("--no-timing", action="store_true", help="skip the command-line timing")
+    p.add_argument(
+        "--fleet-pumps", default="10,100", help="fleet sizes to time (0: none; default 10,100)"
+    )
     p.add_argument("--out", type=Path, help="write the results (JSON) here")
+    p.add_argument(
+        "--results",
+        type=Path,
+        metavar="JSON",
+        help="the units of a run saved with --out (no calibration or monitoring again)",
+    )
     p.add_argument("--quiet", action="store_true")
     return p
 
@@ -250,10 +336,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     t_gen = time.perf_counter() - t0
     twin0 = args.data / "_benchmark_twin_u000.zip"
     units = []
+    if args.results is not None:
+        try:
+            units = json.loads(args.results.read_text())["units"]
+        except (OSError, ValueError, KeyError) as exc:
+            raise UserError(f"--results {args.results}: not a run of {PROG} ({exc})") from None
     with process_pool(args.workers) as ex:
         futs = [
             ex.submit(run_unit, str(args.data), u, str(twin0) if u == 0 else None)
             for u in range(args.units)
+            if not units
         ]
         for fut in futs:
             units.append(fut.result())
@@ -269,6 +361,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     timing = None
     if not args.no_timing:
         timing = time_cli(args.data, twin0, args.workers) | {"workers": args.workers}
+        sizes = [int(v) for v in args.fleet_pumps.split(",") if int(v) > 0]
+        timing["fleet"] = fleet_benchmark(args.data, sizes, args.workers, args.units)
     load1 = os.getloadavg()
     sys.stdout.write(report(evals, timing))
     print(

@@ -20,14 +20,15 @@ Levels are natural logarithms of amplitudes, so a gain, a unit or a sensor sensi
 common to both recordings cancels, and a difference ``d`` reads ``20 d / ln 10`` dB.
 
 **The null, estimated from the commissioning recordings.** Feature ``j`` of segment ``s`` of
-recording ``r`` is ``y_rsj = mu_j + b_rj + e_rsj``: segments of one recording scatter around
-its mean with the within-recording variance ``v_j`` (estimated from the segments: the noise
-the recording itself shows, speed wander and flow unsteadiness included), and recordings
-of the unchanged machine differ by ``b_rj`` of variance ``tau_j^2``, estimated (method of
-moments) when several commissioning recordings are given and 0 with one. A later recording
-with segment mean ``m_j`` differs from the commissioning mean ``mbar_j`` by ``d_j``, of
-variance ``se_j^2 = v_new/S_new + tau^2 (1 + 1/R) + v_w mean(1/S_r) / R`` (Welch's
-two-sample form for one commissioning recording), with Satterthwaite's degrees of freedom.
+recording ``r`` is ``y_rsj = mu_j + b_rj + e_rsj``: segments scatter around their recording's
+mean with the variance ``v_j`` they show (noise, speed wander, flow unsteadiness), the
+variance of a segment mean inflated by the batch-means factor ``kappa >= 1`` of slow drift
+(``features.batch_dispersion``); recordings of the unchanged machine differ by ``b_rj`` of
+variance ``tau_j^2``, estimated (method of moments) from several commissioning recordings
+and 0 with one. A later recording's mean differs from the commissioning mean by ``d_j`` of
+variance ``se_j^2 = kappa v_new/S_new + tau^2 (1 + 1/R) + v_w mean(kappa_r/S_r) / R``
+(Welch's two-sample form for one commissioning recording), with Satterthwaite's degrees of
+freedom.
 
 **The operating point.** A speed that differs from the commissioning speed moves every level
 (forces and pressures of rotating machinery grow about as the speed squared: the affinity
@@ -36,9 +37,9 @@ feature, and the p-value of feature ``j`` is the largest over that interval, ``P
 (|d| - a) / se) `` at ``Delta = +-a`` with ``T`` Student's t.
 
 **The decision.** ``change_p_value`` is Bonferroni's ``min(1, J min_j p_j)`` over the ``J``
-features: the probability, under the null, that some feature of an unchanged machine
-moves as far as the furthest one did, whatever the dependence between features; the
-recording is ``changed`` when it is at most ``false_alarm``. ``change_score`` is the
+features: a bound, whatever the dependence between features, on the probability that some
+feature of an unchanged machine moves as far as the furthest one did; the recording is
+``changed`` when it is at most ``false_alarm``. ``change_score`` is the
 largest standardised change ``(|d_j| - a_j) / se_j``, ``changed_most`` the features with the
 smallest p-values. What the null assumes (segments independent and about normal; a later
 healthy recording no further from the commissioning recordings than they are from each
@@ -54,12 +55,12 @@ from typing import Any
 
 import numpy as np
 
-from features import (
-    band_levels,
-    estimate_shaft_hz,
-    frequency_bands,
-    locate_shaft_hz,
-    synchronous_fit,
+from features import estimate_shaft_hz, frequency_bands, locate_shaft_hz
+from features.segments import (
+    batch_dispersion,
+    revolution_segments,
+    segment_levels,
+    segment_orders,
 )
 
 from .recording import check_signals
@@ -165,29 +166,9 @@ class Signature:
         return int(self.values.shape[0])
 
     def dispersion(self, blocks: int = 4) -> float:
-        """Variance inflation of the segment mean by slow variation (batch means), >= 1 [1].
-
-        The segments are cut into ``blocks`` contiguous blocks of ``b`` segments; for
-        independent segments ``b var(block means) / var(segments)`` is about 1 in every
-        feature, and more where the recording drifts slowly (a flow that wanders). The
-        mean of that ratio over the features (pooled: one block ratio has only ``blocks -
-        1`` degrees of freedom), floored at 1, multiplies ``var(segments) / S``.
-        """
-        S = self.segments
-        nb = min(int(blocks), S // 2)
-        if nb < 2:
-            return 1.0
-        b = S // nb
-        V = self.values[: nb * b]
-        finite = np.all(np.isfinite(V), axis=0)
-        V = V[:, finite]
-        v = V.var(axis=0, ddof=1)
-        m = V.reshape(nb, b, -1).mean(axis=1)
-        good = v > 0
-        if not good.any():
-            return 1.0
-        ratio = b * m.var(axis=0, ddof=1)[good] / v[good]
-        return float(max(1.0, np.mean(ratio)))
+        """Batch-means inflation of the variance of the segment mean, >= 1 [1]
+        (``features.segments.batch_dispersion``)."""
+        return batch_dispersion(self.values, blocks)
 
 
 def _as_recording(rec: Any, name: str) -> tuple[dict[str, np.ndarray], float, float | None, str]:
@@ -319,22 +300,7 @@ class ChangeDetector:
         return locate_shaft_hz(x, fs, start, tolerance=float(self.speed_tolerance))
 
     def _segments(self, x: np.ndarray, fs: float, f: float, name: str) -> np.ndarray:
-        """The recording cut into (S, C, n) segments of ``segment_revolutions`` revolutions."""
-        n_seg = int(math.ceil(self.segment_revolutions * fs / f))
-        S = x.shape[1] // n_seg
-        if S < 3:
-            raise ValueError(
-                f"{name}: {x.shape[1] / fs:.3g} s at {f:.4g} Hz holds {S} segment(s) of "
-                f"{self.segment_revolutions} revolutions; at least 3 are needed"
-            )
-        return x[:, : S * n_seg].reshape(x.shape[0], S, n_seg).transpose(1, 0, 2)
-
-    def _coefficients(self, segs: np.ndarray, fs: float, f: float, K: int):
-        """Orders 1..K of every segment (S, C, K) and their noise SD (S, C): one fit."""
-        S, C, n = segs.shape
-        fit = synchronous_fit(segs.reshape(S * C, n), fs, f, K)
-        coef = fit.coefficients[:, 1:].reshape(S, C, K)
-        return coef, np.asarray(fit.coefficient_sd).reshape(S, C)
+        return revolution_segments(x, fs, f, int(self.segment_revolutions), name=name)
 
     def _orders_top(self, fs: float, f: float) -> int:
         return int(min(self.max_order, math.floor(self.band_top * fs / 2 / f)))
@@ -374,13 +340,9 @@ class ChangeDetector:
         for c, kind, j in keys:
             if kind == "order" and c in ci and j <= K:
                 present[ci[c], j - 1] = True
-        coef, _ = self._coefficients(segs, fs, f, K)
-        # What the compared orders do not explain: the segments minus those orders.
-        E = np.exp(1j * (2 * math.pi * f / fs) * np.outer(np.arange(1, K + 1), np.arange(n)))
-        fitted = np.ascontiguousarray(np.where(present[None], coef, 0)).reshape(S * C, K) @ E
-        resid = segs - fitted.real.reshape(S, C, n)
-        lev = 0.5 * np.log(np.maximum(band_levels(resid, fs, bands), 1e-300))  # (S, C, B)
-        amp = np.log(np.maximum(np.abs(coef), 1e-300))  # (S, C, K)
+        coef, _ = segment_orders(segs, fs, f, K)
+        # The bands: what the compared orders do not explain.
+        amp, lev = segment_levels(segs, fs, f, coef, present, bands)  # (S, C, K), (S, C, B)
         out = np.full((S, len(keys)), np.nan)  # NaN: a channel, order or band not here
         for col, (c, kind, j) in enumerate(keys):
             i = ci.get(c)
@@ -436,7 +398,7 @@ class ChangeDetector:
         K = max(1, min(self._orders_top(p[1], f) for p, f in zip(parsed, speeds, strict=True)))
         snr = []
         for (_, fs, _, name), x, f in zip(parsed, xs, speeds, strict=True):
-            coef, sd = self._coefficients(self._segments(x, fs, f, name), fs, f, K)
+            coef, sd = segment_orders(self._segments(x, fs, f, name), fs, f, K)
             snr.append(np.abs(coef) / np.maximum(sd[..., None], 1e-300))
         present = np.median(np.concatenate(snr), axis=0) >= self.order_snr  # (C, K)
         keys = [

@@ -27,7 +27,7 @@ from typing import Any
 
 from simulate.support import process_pool
 
-__all__ = ["PumpFolder", "discover_fleet", "monitor_fleet"]
+__all__ = ["PumpFolder", "discover_fleet", "is_recording_file", "monitor_fleet"]
 
 #: Suffixes of recording files (before an optional ``.gz``).
 RECORDING_SUFFIXES = (
@@ -47,7 +47,8 @@ class PumpFolder:
     hours: Path | None = None
 
 
-def _is_recording(p: Path) -> bool:
+def is_recording_file(p: Path) -> bool:
+    """A file whose suffix (before an optional ``.gz``) is a recording format's."""
     name = p.name.lower().removesuffix(".gz")
     return p.is_file() and any(name.endswith(s) for s in RECORDING_SUFFIXES)
 
@@ -67,9 +68,11 @@ def discover_fleet(root: str | os.PathLike) -> list[PumpFolder]:
         twins = [p for p in files if p.suffix == ".zip" and "twin" in p.name.lower()]
         hours = d / "hours.csv"
         base = [
-            p for p in files if _is_recording(p) and p.name.lower().startswith(_BASELINE_PREFIXES)
+            p
+            for p in files
+            if is_recording_file(p) and p.name.lower().startswith(_BASELINE_PREFIXES)
         ]
-        recs = [p for p in files if _is_recording(p) and p not in base and p != hours]
+        recs = [p for p in files if is_recording_file(p) and p not in base and p != hours]
         if not recs:
             raise ValueError(f"{d}: a pump folder of the fleet holds no recording")
         if len(twins) > 1:

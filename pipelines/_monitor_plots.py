@@ -78,7 +78,7 @@ def trend_figure(data: dict[str, Any], curve: dict[str, list[float]] | None = No
         title += f"limit in {fc['hours_to_limit']:.4g} h (90 %: {lo_h:.4g} to {hi_h:.4g} h)"
     top.set_title(title if len(title) < 110 else title[:107] + "...", fontsize=9)
     if top.get_legend_handles_labels()[0]:
-        top.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, 0.93))
+        top.legend(fontsize=7, loc="lower right")
     ch_recs = [r for r in recs if r.get("change_p_value") is not None]
     if ch_recs:
         h = np.array([r["hours"] for r in ch_recs])
@@ -87,7 +87,7 @@ def trend_figure(data: dict[str, Any], curve: dict[str, list[float]] | None = No
         bottom.scatter(h[changed], lp[changed], color="tab:red", s=14, label="changed")
         bottom.scatter(h[~changed], lp[~changed], color="tab:green", s=14, label="no change")
         bottom.axhline(2.0, color="0.4", lw=0.8, ls="--", label="1 % false alarms")
-        bottom.legend(fontsize=7, loc="upper left")
+        bottom.legend(fontsize=7, loc="best")
     bottom.set_ylabel("-log10 p\n(since commissioning)", fontsize=8)
     bottom.set_xlabel("operating hours [h]")
     return fig

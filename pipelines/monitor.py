@@ -95,12 +95,12 @@ def build_parser():
 
 def _expand(paths: Sequence[Path]) -> list[Path]:
     """Files as given; a folder gives its recording files (sorted)."""
-    from models.fleet import _is_recording
+    from models.fleet import is_recording_file
 
     out = []
     for p in paths:
         if p.is_dir():
-            found = sorted(q for q in p.iterdir() if _is_recording(q) and q.name != "hours.csv")
+            found = sorted(q for q in p.iterdir() if is_recording_file(q) and q.name != "hours.csv")
             if not found:
                 raise UserError(f"{p}: the folder holds no recording file")
             out += found

@@ -548,7 +548,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if value < 1:
             raise UserError(f"{name} must be >= 1, got {value}")
     if not args.model and args.twin is None and args.baseline is None:
-        raise UserError("give at least one --model, a --twin or a --baseline")
+        raise UserError(
+            "give at least one --model or a --twin (or a --baseline: the change since "
+            "commissioning alone)"
+        )
     # After parsing and the checks: --help stays fast, and torch is not imported here.
     from models import load_bundle
     from models.guards import check_bundles

@@ -39,8 +39,9 @@ def test_the_evaluation_scores_the_forecast_and_the_naive_peer_against_the_truth
     # Readings as the twin gives them at 20 dB (3 % in ln f): the power law recovers the
     # hours left to ~10 % (tests/test_monitor.py), the two-point line to ~30 %.
     assert e["median_error"] < 0.2 and e["naive_median_error"] > e["median_error"]
-    text = monitor.report([e], {"recordings": 30, "workers": 2, "monitor": 9.0, "score": 10.0})
-    assert "| 0.5 | 6 |" in text and "ratio 0.90" in text
+    timing = {"recordings": 30, "workers": 2, "monitor": 9.0, "score": 10.0}
+    text = monitor.report([e], timing | {"monitor_cpu": 17.0, "score_cpu": 10.0})
+    assert "| 0.5 | 6 |" in text and "ratio 0.90" in text and "17.0 s CPU" in text
 
 
 def test_the_twin_life_is_where_the_true_factor_reaches_the_twins_limit():

@@ -137,7 +137,8 @@ def test_wear_factor_law():
     assert wear_factor(0.0, 1000.0, 1.5, 8.0, 1e4) == 1.0
     assert wear_factor(1000.0, 1000.0, 1.5, 8.0, 1e4) == pytest.approx(8.0, rel=1e-12)
     assert wear_factor(500.0, 1000.0, 1.0, 8.0, 1e4) == pytest.approx(math.sqrt(8.0))
-    assert wear_factor(1e9, 1000.0, 1.0, 8.0, 1e4) == 1e4  # capped at the top grade
+    capped = wear_factor(1e9, 1000.0, 1.0, 8.0, 1e4)  # capped inside the top grade [8, 1e4)
+    assert capped < 1e4 and capped == pytest.approx(1e4, rel=1e-15)
 
 
 @pytest.mark.parametrize(

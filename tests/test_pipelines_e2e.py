@@ -484,3 +484,22 @@ def test_a_memory_error_or_a_cap_fails_that_file_and_the_others_are_scored(
     assert cli(score, ["--model", models["grade"], "--json", "--max-samples", "1000", good]) == 2
     res = json.loads(capsys.readouterr().out)[0]
     assert "more than the limit 1,000 (--max-samples)" in res["error"]
+
+
+@pytest.mark.realdata
+def test_on_another_machine_score_reports_the_change_since_commissioning(
+    three_channel_model, capsys
+):
+    # The models are out of distribution on a centrifugal pump; with its healthy run as
+    # --baseline the model-free change detector gives the verdict there is.
+    pump = REALDATA / "centrifugal_pump_cavitation"
+    chans = ["--channel", "P1_x=ch0", "--channel", "P4_y=ch1", "--channel", "P7_z=ch2"]
+    files = [pump / "06_2_s1000_healthy.dat.gz", pump / "07_1_s1000_cavitation25.dat.gz"]
+    base = ["--baseline", pump / "06_1_s1000_healthy.dat.gz", "--rpm", "1000"]
+    capsys.readouterr()
+    assert cli(score, ["--model", three_channel_model, *base, *chans, "--json", *files]) == 0
+    healthy, cavitating = json.loads(capsys.readouterr().out)
+    assert healthy["ood"] and cavitating["ood"] and cavitating["grade"] is None
+    assert healthy["changed"] is False and cavitating["changed"] is True
+    assert cavitating["change_p_value"] < 1e-10
+    assert any("since commissioning (model-free): changed" in w for w in cavitating["warnings"])

@@ -11,7 +11,7 @@ factor its life has reached,
 with the unit's life ``L`` [h] (hours from commissioning to the limit trajectory) drawn as
 ``ln L ~ N(ln life_hours, life_spread^2)`` and its shape ``p ~ U(shape)``: ``p = 1`` is ``ln
 f`` linear in hours (a constant relative wear rate), ``p > 1`` accelerating wear. ``f`` is
-capped at the top of the last grade. The hours are ``hours`` when given (the same for every
+capped just below the top of the last grade. The hours are ``hours`` when given (the same for every
 unit), else ``recordings`` hours spread over ``[0, span L]`` (``spacing = "even"``, or
 ``"random"``: uniform and sorted); each recording is at operating point 0 (``operating_point =
 "first"``) or at one of the unit's operating points drawn per recording (``"draw"``; hour 0
@@ -111,11 +111,16 @@ def _rng(seed: int, *key: int) -> np.random.Generator:
 
 
 def wear_factor(hours: float, life: float, shape: float, limit: float, top: float) -> float:
-    """``f(h) = exp(ln f_lim (h / L)^p)`` [1], at most ``top``; exactly 1 at ``h = 0``."""
+    """``f(h) = exp(ln f_lim (h / L)^p)`` [1], below ``top``; exactly 1 at ``h = 0``.
+
+    The cap is the largest float below ``top``: a grade is ``[low, high)``, so the factor
+    stays inside the last one.
+    """
     if hours <= 0:
         return 1.0
+    cap = float(np.nextafter(top, 0.0))
     log_f = math.log(limit) * (hours / life) ** shape
-    return float(top) if log_f >= math.log(top) else float(min(math.exp(log_f), top))
+    return cap if log_f >= math.log(top) else float(min(math.exp(log_f), cap))
 
 
 def life_of(cfg: GenerateConfig, unit_id: int, n_ops: int) -> tuple[float, float, list, list]:
