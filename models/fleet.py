@@ -102,6 +102,7 @@ class _Fleet:
     bundles: Sequence[Any]
     shaft_hz: float | None
     write: Callable[[Any, str], None] | None
+    pulses_per_rev: int = 1
 
 
 _FLEET: _Fleet | None = None
@@ -131,6 +132,7 @@ def _pump_task(pump: PumpFolder) -> dict[str, Any]:
             shaft_hz=ctx.shaft_hz,
             workers=1,
             name=pump.name,
+            pulses_per_rev=ctx.pulses_per_rev,
         )
         if ctx.write is not None:
             ctx.write(result, pump.name)
@@ -154,6 +156,7 @@ def monitor_fleet(
     workers: int = 1,
     write: Callable[[Any, str], None] | None = None,
     on_pump: Callable[[dict[str, Any]], None] | None = None,
+    pulses_per_rev: int = 1,
 ) -> list[dict[str, Any]]:
     """Follow every pump (``models.monitor.monitor``) and return one line each, sorted by
     the hours left to the limit.
@@ -174,9 +177,11 @@ def monitor_fleet(
         ``write(result, pump_name)`` in the worker, e.g. the pump's report.
     on_pump : callable, optional
         Called with each line as it arrives (a progress bar).
+    pulses_per_rev : int
+        Of a tachometer channel in the recordings [1].
     """
     global _FLEET
-    _FLEET = _Fleet(read, tuple(bundles), shaft_hz, write)
+    _FLEET = _Fleet(read, tuple(bundles), shaft_hz, write, int(pulses_per_rev))
     lines: list[dict[str, Any]] = []
 
     def done(line: dict[str, Any]) -> None:

@@ -173,6 +173,7 @@ class _Context:
     sidecar: Mapping[str, float] | None = None
     t0: float | None = None
     speeds: dict[tuple[str, str | None], float] = field(default_factory=dict)
+    pulses_per_rev: int = 1
 
 
 _CTX: _Context | None = None
@@ -207,11 +208,20 @@ def _scores(rec: Any, ctx: _Context, name: str) -> tuple[dict[str, Any], list[st
             baseline_fs=None if base is None else base.fs,
             name=name,
             tachometer=getattr(rec, "tachometer", None),
+            pulses_per_rev=ctx.pulses_per_rev,
         ).to_dict()
         warnings += res.pop("warnings")
         out |= res
     if ctx.twin is not None:
-        tw = score_twin(ctx.twin, rec.channels, rec.fs, shaft_hz=ctx.shaft_hz, name=name)
+        tw = score_twin(
+            ctx.twin,
+            rec.channels,
+            rec.fs,
+            shaft_hz=ctx.shaft_hz,
+            name=name,
+            tachometer=getattr(rec, "tachometer", None),
+            pulses_per_rev=ctx.pulses_per_rev,
+        )
         out |= {k: tw[k] for k in TWIN_KEYS}
         if not ctx.bundles:
             out |= {k: tw[k] for k in ("shaft_hz", "shaft_source", "speed_score")}
@@ -304,6 +314,7 @@ def monitor(
     workers: int = 1,
     name: str = "pump",
     false_alarm: float = 0.01,
+    pulses_per_rev: int = 1,
 ) -> MonitorResult:
     """Follow one pump: every recording's verdicts in time order, the trend, the forecast.
 
@@ -332,6 +343,8 @@ def monitor(
         The pump, in the result.
     false_alarm : float
         Of the change detector [1].
+    pulses_per_rev : int
+        Of a tachometer channel in the recordings [1] (read when ``shaft_hz`` is None).
     """
     if twin is None and not baselines and not bundles:
         raise ValueError("monitor: give the pump's twin, its commissioning recording(s) or models")
@@ -358,6 +371,7 @@ def monitor(
         shaft_hz,
         hours,
         min(stamps) if stamps else None,
+        pulses_per_rev=int(pulses_per_rev),
     )
     phase = "all" if detector is not None else "scores"
     readings = [r for group in _run(ctx, phase, workers) for r in group]

@@ -314,6 +314,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         shaft_hz=shaft_hz,
         workers=args.workers,
         name=files[0].parent.name or str(files[0]),
+        pulses_per_rev=args.pulses_per_rev,
     )
     data = jsonable(result.to_dict())
     for r in data["recordings"]:
@@ -346,6 +347,7 @@ def _main_fleet(args, read, bundles, shaft_hz, jsonable) -> int:
         workers=args.workers,
         write=write,
         on_pump=None if update is None else (lambda _line: update(1)),
+        pulses_per_rev=args.pulses_per_rev,
     )
     if hasattr(bar, "close"):
         bar.close()
