@@ -35,7 +35,7 @@ GAIN_SD = 0.05
 #: Relative cost improvement for which a recording switches its pressure course [1].
 COURSE_SWITCH = 1e-6
 #: While iterating, derivative matrices are reused within this many prior SDs [1].
-REUSE_SD = 0.5
+REUSE_SD = 1.0
 #: Levenberg-Marquardt steps from each start before the best start is iterated to the end.
 PROBE_ITERATIONS = 8
 
@@ -62,11 +62,14 @@ class Problem:
         data: list[OrderData],
         prior_sd: np.ndarray,
         fit_gains: bool,
-        model_error: float,
+        model_error: float | np.ndarray,
         courses: tuple[str, ...],
+        gyroscopic_sign: int = 1,
     ) -> None:
         self.unit = unit
         self.data = data
+        self.gyroscopic_sign = int(gyroscopic_sign)
+        self.model_error = model_error
         self.prior_sd = np.asarray(prior_sd, dtype=float)
         self.J = len(unit.names)
         self.channels = data[0].channels
@@ -74,7 +77,7 @@ class Problem:
         self.courses = courses
         self.orders = np.unique(np.concatenate([d.orders for d in data]))
         self.w = [math.sqrt(2.0) / d.sigma(model_error) for d in data]
-        self.Y = [d.y * w[:, None] for d, w in zip(data, self.w, strict=True)]
+        self.Y = [d.y * w for d, w in zip(data, self.w, strict=True)]
         self.p0 = unit.base.p0
         self.n = unit.base.n
         self.states: list[RecordingState] = []
@@ -119,7 +122,9 @@ class Problem:
         step direction is approximate; the final covariance is computed with exact ones."""
         key = np.asarray(u).tobytes()
         if self._fwd is None or self._fwd[0] != key:
-            fwd = Forward(self.unit, u, self.channels, self.orders, self.courses)
+            fwd = Forward(
+                self.unit, u, self.channels, self.orders, self.courses, self.gyroscopic_sign
+            )
             if (
                 not self.exact
                 and self._deriv is not None
@@ -138,7 +143,7 @@ class Problem:
     def phase_load(self, fwd: Forward, r: int, course: str, log_g: np.ndarray) -> PhaseLoad:
         d = self.data[r]
         A, _, _ = fwd.basis(d.omega, 1.0, course, d.orders)
-        P = A * (self.w[r] * np.exp(log_g))[None, :, None]
+        P = A * (self.w[r].T * np.exp(log_g)[None, :])[:, :, None]
         return phase_and_load(P, self.Y[r], d.orders, self.n, np.array([0.0, 0.0, self.p0]))
 
     def init_states(self, x_unit: np.ndarray, assignment: tuple[str, ...] | None = None) -> None:
@@ -183,7 +188,7 @@ class Problem:
         solved = fwd.basis(d.omega, 1.0, s.course, d.orders)
         A = solved[0]
         rot = np.exp(1j * d.orders * s.phi)[:, None]  # (H, 1)
-        gw = (self.w[r] * np.exp(log_g))[None, :]  # (1, C)
+        gw = self.w[r].T * np.exp(log_g)[None, :]  # (1, C)
         m = rot * gw * (A @ s.beta)  # whitened model (H, C)
         if not with_jac:
             return m, None, None

@@ -18,11 +18,13 @@ unit), else ``recordings`` hours spread over ``[0, span L]`` (``spacing = "even"
 stays at point 0). Course, start angle and SNR are drawn per recording as for any
 recording. Two columns are added: ``hours`` [h] and ``life_hours`` [h] (the unit's ``L``).
 
-Random draws (``SeedSequence(seed, spawn_key=...)``): a unit's life, shape, random hours
-and operating points from ``(unit, 0, 2)``; recording ``k`` of a life from ``(unit, 0, 0, k,
-2)``. Keys of other lengths or ends than those of ``simulate.dataset.plan``, so the
-graded design's draws are untouched, and the files are the same serial, parallel or
-resumed.
+Random draws (``SeedSequence(seed, spawn_key=...)``), every key ending in 3, a mark no key
+of ``simulate.dataset.plan`` or ``synth`` has at that place (they end in 0, 1 or 2): a unit's
+life, shape, random hours and operating points from ``(unit, 0, 3)``; recording ``k`` of a
+life from ``(unit, 0, 0, k, 3)``, its world (ripple phase, sensor drift) from ``(unit, 0, 0,
+k, 3, 2)``. The course is the unit's or operating point's (``course_draw``) as for any
+recording. The graded design's draws are untouched, and the files are the same serial,
+parallel or resumed.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ import numpy as np
 if TYPE_CHECKING:
     from .config import GenerateConfig, Grade
     from .plan import OperatingPoint, Shard
-    from .synth import Draw
+    from .synth import Draw, WorldDraw
 
 SPACINGS = ("even", "random")
 OPERATING_POINTS = ("first", "draw")
@@ -126,7 +128,7 @@ def wear_factor(hours: float, life: float, shape: float, limit: float, top: floa
 def life_of(cfg: GenerateConfig, unit_id: int, n_ops: int) -> tuple[float, float, list, list]:
     """A unit's life ``L`` [h], shape ``p``, hours [h] and operating point of each recording."""
     h = _section(cfg.raw)
-    rng = _rng(cfg.seed, unit_id, 0, 2)
+    rng = _rng(cfg.seed, unit_id, 0, 3)
     life = float(h["life_hours"]) * math.exp(float(h["life_spread"]) * rng.standard_normal())
     shape = float(rng.uniform(*h["shape"]))
     n = recordings(cfg.raw)
@@ -180,14 +182,16 @@ def life_shards(
 
 
 def life_draw(
-    cfg: GenerateConfig, unit_id: int, item: LifeItem
-) -> tuple[np.random.Generator, Draw]:
-    """The generator and draws of one recording of a life (its wear factor is the life's)."""
-    from .synth import draw_baseline
+    cfg: GenerateConfig, unit_id: int, item: LifeItem, *, course: str | None = None
+) -> tuple[np.random.Generator, Draw, WorldDraw]:
+    """The generator, draws and world draws of one recording of a life (its wear factor is
+    the life's; ``course`` the unit's or operating point's, None: drawn per recording)."""
+    from .synth import draw_baseline, draw_world
 
-    rng = _rng(cfg.seed, unit_id, 0, 0, item.k, 2)
-    draw = draw_baseline(cfg, rng)  # course, start angle, SNR; every swept element new
-    return rng, dataclasses.replace(draw, wear_factor=item.wear_factor)
+    rng = _rng(cfg.seed, unit_id, 0, 0, item.k, 3)
+    draw = draw_baseline(cfg, rng, course=course)  # start angle, SNR; swept elements new
+    world = draw_world(cfg, _rng(cfg.seed, unit_id, 0, 0, item.k, 3, 2))
+    return rng, dataclasses.replace(draw, wear_factor=item.wear_factor), world
 
 
 #: Columns a history adds: name -> (unit, description).
