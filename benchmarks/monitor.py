@@ -90,6 +90,7 @@ def run_unit(data: str, unit: int, twin_out: str | None = None) -> dict:
     t0 = time.perf_counter()
     twin = calibrate([first])
     t_cal = time.perf_counter() - t0
+    (Path(data) / "_twins").mkdir(exist_ok=True)
     twin.save(twin_out or Path(data) / "_twins" / f"u{unit:03d}.zip")
     t0 = time.perf_counter()
     res = monitor(files, read_recordings, twin=twin, name=f"unit {unit}")
