@@ -24,6 +24,7 @@ from ..parameters import PumpParameters
 from ..schema import CHANNEL_UNIT, COLUMN_UNITS, DATASET_SCHEMA_VERSION
 from ..support import atomic_path
 from ..sweep import resonance_margin
+from . import history
 from .config import GenerateConfig, Grade, build_config
 from .plan import Shard, fixed_course, light_modes
 from .synth import (
@@ -104,6 +105,8 @@ def arrow_schema(cfg: GenerateConfig, sweep_elements: list[str], chash: str) -> 
         fld("seed", pa.int64(), desc=DESCRIPTIONS["seed"]),
         fld("resonance_margin", pa.float64(), "1", DESCRIPTIONS["resonance_margin"]),
     ]
+    if history.enabled(cfg):
+        fields += [fld(n, pa.float64(), u, d) for n, (u, d) in history.COLUMNS.items()]
     for el in sweep_elements:
         fields.append(fld(f"wear_{el}", pa.float64(), "1", f"wear factor of {el}"))
     if setting(cfg, "operating_points.speed_ripple") > 0:
@@ -224,18 +227,22 @@ def _shard_table(
     exact_ripple = ripple > 0 and setting(cfg, "operating_points.speed_ripple_model") == "exact"
     variant, sensors = model_variant(cfg), sensors_active(cfg)
     pending = []
-    for grade_index, k, role in shard.items:
+    for item in shard.items:
+        grade_index, k, role = item[:3]
         g = grades[grade_index]
         grade = Grade(g["name"], g["low"], g["high"])
         base = role == "baseline"
-        rng = recording_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
-        if base:
-            draw = draw_baseline(cfg, rng, course=course)
+        if isinstance(item, history.LifeItem):  # a unit's life: its wear factor is planned
+            rng, draw, world = history.life_draw(cfg, shard.unit_id, item, course=course)
         else:
-            draw = draw_recording(cfg, rng, grade, course=course)
-        world = draw_world(
-            cfg, world_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
-        )
+            rng = recording_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
+            if base:
+                draw = draw_baseline(cfg, rng, course=course)
+            else:
+                draw = draw_recording(cfg, rng, grade, course=course)
+            world = draw_world(
+                cfg, world_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
+            )
         params = recording_params(pump, op["omega"], op["p1"], op["dp"], cfg.wear["element"], draw)
         # once per recording: the response and the light modes
         system = model_system(cfg, params) if variant else assemble(params)
@@ -277,7 +284,9 @@ def _shard_table(
     for i, p in enumerate(pending):
         grade_index, k, role, grade, draw, clean_rms = p[:4] + (p.draw, p.clean_rms)
         noise_rms = measure_into(signals[:, i, :].T, clean_rms, draw, cfg, p.rng)
+        item = shard.items[i]  # pending follows the shard's items
         tag = "base" if role == "baseline" else f"g{grade_index}"
+        tag = "h" if isinstance(item, history.LifeItem) else tag
         row = {
             "recording_id": f"u{shard.unit_id:03d}-op{shard.op_id:02d}-{tag}-r{k:03d}",
             "unit_id": shard.unit_id,
@@ -294,6 +303,7 @@ def _shard_table(
             "duration": N / cfg.fs,
             "seed": cfg.seed,
             "resonance_margin": p.margin,
+            **history.columns(item),
         }
         for el, f in draw.sweep:
             row[f"wear_{el}"] = f
