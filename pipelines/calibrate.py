@@ -31,7 +31,8 @@ the commissioning recordings themselves, against which later recordings are read
 changed since commissioning, and in which element). A calibration that is not of a pump
 as stated (a level that needs an absurd pressure, a channel the model cannot explain at
 all, parameters moved far outside the tolerance, the same recording twice) is refused
-with one line and exit 2; a commissioning recording that looks worn is warned about. Formats, --channel, --units and --fs are those of pipelines.score.
+with one line and exit 2; a commissioning recording that looks worn is warned about.
+Formats, --channel, --units and --fs are those of pipelines.score.
 The grades (names and wear-factor ranges) are the generator's default, or those of a
 dataset config (--config dataset.toml) or of a generated dataset (--config DIR).
 """
