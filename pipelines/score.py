@@ -599,9 +599,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         from models.change import ChangeDetector
 
         # Without --rpm the pump's piston comb gives the commissioning speed, as for the models.
-        detector = ChangeDetector(comb_order=7).fit(
-            baseline, shaft_hz=None if args.rpm is None else args.rpm / 60.0
-        )
+        try:
+            detector = ChangeDetector(comb_order=7).fit(
+                baseline, shaft_hz=None if args.rpm is None else args.rpm / 60.0
+            )
+        except ValueError as exc:  # too short for a null of its own: the models still score
+            if not bundles and twin is None:
+                raise
+            about_baseline = about_baseline + [f"no model-free change since commissioning: {exc}"]
     results, failed, change = [], 0, detector is not None
     for path in args.recordings:
         for res in _score_file(path, bundles, args, channel_map, baseline, twin, detector):

@@ -147,7 +147,12 @@ class ReferenceModel:
 
 
 def load_correction(
-    fwd, refs, log_gains: np.ndarray, p1_ref: float | None = None, wear: float = 1.0
+    fwd,
+    refs,
+    log_gains: np.ndarray,
+    p1_ref: float | None = None,
+    wear: float = 1.0,
+    model_error: float | np.ndarray = 1e-3,
 ) -> np.ndarray:
     """The pressure course's discrepancy (H, 3): the load-sum harmonics ``dQ_k`` at ``p1_ref``
     that, added to the model's (in proportion to each recording's ``p1``), explain the
@@ -157,7 +162,8 @@ def load_correction(
     (C, 3) the model's acceleration per unit load sum at recording ``r``'s speed: weighted
     least squares over the recordings (the coefficients' noise), kept where it lowers the
     order's chi^2 by more than ``LOAD_CHI2`` (zero elsewhere). ``refs``: one ``Reference`` or
-    several at the same orders; ``p1_ref`` default the first's ``p1``.
+    several at the same orders; ``p1_ref`` default the first's ``p1``; the noise is floored by
+    ``model_error`` times each channel's RMS coefficient, as in the calibration's whitening.
     """
     refs = [refs] if isinstance(refs, Reference) else list(refs)
     p1_ref = refs[0].p1 if p1_ref is None else p1_ref
@@ -174,7 +180,9 @@ def load_correction(
         Q = np.einsum("a,ahj->hj", ref.beta, fwd.loads[ref.course])  # (H, 3)
         rot = np.exp(1j * k * ref.start_angle)
         y = ref.y.T / (rot[:, None] * g[None, :])  # (H, C), unrotated, gains removed
-        s = ref.sd.T / g[None, :]
+        eps = np.reshape(np.asarray(model_error, dtype=float), (1, -1))
+        rms = np.sqrt(np.mean(np.abs(ref.y) ** 2, axis=1))[None, :]
+        s = np.sqrt(ref.sd.T**2 + (eps * rms) ** 2) / g[None, :]
         scale = ref.p1 / p1_ref if p1_ref > 0 else 1.0
         Ws.append(W * scale / s[:, :, None])
         rs.append((y - np.einsum("hcj,hj->hc", W, Q)) / s)
@@ -192,7 +200,7 @@ def load_correction(
 def reference_model(twin, ref: Reference) -> ReferenceModel:
     """The discrepancy of ``ref`` against ``twin``'s calibrated model (module docstring)."""
     fwd = twin.forward(ref.orders)
-    dQ = load_correction(fwd, ref, twin.log_gains)
+    dQ = load_correction(fwd, ref, twin.log_gains, model_error=twin.model_error)
     if np.any(dQ) and ref.p1 > 0:
         fwd = fwd.with_load_correction(ref.course, dQ / ref.p1)
     A0, X0, Z0 = fwd.basis(ref.omega, 1.0, ref.course, ref.orders)

@@ -208,7 +208,9 @@ def course_corrections(problem: Problem, sol: Solution) -> dict[str, np.ndarray]
         p1_ref = float(np.mean([r.p1 for r in refs]))
         if p1_ref <= 0:
             continue
-        dQ = load_correction(fwd, refs, log_g, p1_ref, wear=problem.wear)
+        dQ = load_correction(
+            fwd, refs, log_g, p1_ref, wear=problem.wear, model_error=problem.model_error
+        )
         if np.any(dQ):
             out[course] = dQ / p1_ref
     return out
