@@ -97,18 +97,21 @@ def test_at_the_commissioning_operating_point_the_reference_is_exact(truth, twin
     assert sum(est.element_probabilities.values()) == pytest.approx(1.0)
 
 
-def test_a_course_of_another_family_cancels_against_commissioning(truth, ported):
-    """The twin's model does not contain the ``ported`` course; read against the
-    commissioning recording, a later recording of the pump unchanged at another operating
-    point is explained and its interval holds 1, and a worn one is either read within its
-    interval or said to be unexplained: never a confident wrong reading. The calibrated
-    model alone cannot explain either."""
-    rec = synth(truth, OP_B, 1.0, 1.3, 30.0, seed=31, course="ported")
-    est = ported.identify(rec)
-    assert est.consistent and est.interval[0] <= 1.0 <= est.interval[1], est.warnings
-    assert not ported.identify(rec, relative=False, elements=False).consistent
-    worn = ported.identify(synth(truth, OP_B, 3.0, 1.3, 30.0, seed=32, course="ported"))
-    assert (not worn.consistent) or worn.interval[0] <= 3.0 <= worn.interval[1]
+def test_a_course_of_another_family_cancels_at_the_commissioning_operating_point(truth, ported):
+    """The twin's model does not contain the ``ported`` course. At the commissioning
+    operating point the commissioning recording is the reference and the course's
+    difference cancels: a worn pump there is read within its interval, which the calibrated
+    model alone cannot do. At another operating point the difference (a tenth of the
+    recording's energy) cannot be carried over reliably, and the twin says so instead of
+    answering."""
+    worn = synth(truth, OP_A, 3.0, 1.3, 30.0, seed=32, course="ported")
+    est = ported.identify(worn)
+    assert est.consistent and est.interval[0] <= 3.0 <= est.interval[1], est.warnings
+    assert est.grade == "mild"
+    assert not ported.identify(worn, relative=False, elements=False).consistent
+    elsewhere = ported.identify(synth(truth, OP_B, 3.0, 1.3, 30.0, seed=33, course="ported"))
+    assert not elsewhere.consistent
+    assert any("cannot be read here" in w for w in elsewhere.warnings)
 
 
 # ------------------------------------------------------------- hypotheses --

@@ -97,10 +97,15 @@ LOAD_SPLIT_FLOOR = 0.01
 #: point differs [1]: how much a part of the correction that follows the pressure
 #: fluctuation may change, unseen (the generator's default ``dp`` range is 0.4-0.8 MPa).
 LOAD_UNSEEN_DP = 0.3
-#: The same operating point as the commissioning recording: speeds within this (relative)
-#: and ``p1`` within ``SAME_LOAD`` [1].
+#: The same operating point as the commissioning recording: speeds within this [1].
 SAME_SPEED = 0.005
-SAME_LOAD = 0.02
+#: Share of the commissioning recording's energy (beyond its noise) that the calibrated
+#: model may leave unexplained for its discrepancy to be carried to another operating
+#: point [1]. Measured: 0 after calibration on every world the model family contains (the
+#: course's shape, the handedness, elements moved at commissioning); 0.10 for a course of
+#: another family (``ported``), whose later readings at other operating points were then
+#: wrong with a tight interval 5 times in 48 (``benchmarks.twin --worlds``).
+DISCREPANCY_LIMIT = 0.02
 #: Order bands of the per-band consistency test.
 N_BANDS = 4
 #: Amplitude ratio between operating points kept within ``[1/R, R]`` in the whitening [1].
@@ -260,7 +265,7 @@ class _Context:
         if rm.load is not None and np.any(rm.load) and self.course == ref.course:
             r_p = pl.beta[1] / ref.p1 if ref.p1 > 0 else 1.0
             r_d = pl.beta[2] / ref.dp if (ref.dp > 0 and self.course == "real") else r_p
-            same = abs(math.log(data.omega / ref.omega)) < SAME_SPEED and abs(r_p - 1) < SAME_LOAD
+            same = same_operating_point(data.omega, ref.omega)
             floor = LOAD_SPLIT_FLOOR
             if not same and self.course != "real":
                 # the theoretical course has no dp: a part of the correction that follows the
@@ -301,6 +306,11 @@ class _Context:
         self.phi0 = first.phi
         #: ``D`` at ``f = 1`` without the unit's uncertainty: how well this course fits.
         self.first_cost = float(first.cost)
+        #: This recording is at another operating point than its reference, whose vibration
+        #: the model does not explain to ``DISCREPANCY_LIMIT``: the discrepancy cannot be
+        #: carried here reliably (``WearEstimate.consistent`` is then False, with the reason).
+        self.same_op = bool(same_operating_point(data.omega, ref.omega))
+        self.unreadable = rm.share > DISCREPANCY_LIMIT and not self.same_op
 
     # -------------------------------------------------------------- columns --
     def anchor(self, i: int) -> tuple[np.ndarray, np.ndarray]:
@@ -422,6 +432,13 @@ class _Context:
         n_load = 2 if self.course == "real" else 1
         p_eff = n_load + 1 + float(np.trace(np.linalg.solve(np.eye(G.shape[0]) + G, G)))
         return r, p_eff, pl
+
+
+def same_operating_point(omega: float, omega0: float) -> bool:
+    """Speeds within ``SAME_SPEED`` (relative): the load a recording was made at is read
+    from it only under some hypothesis (a worn pump's fitted ``p1`` at ``f = 1`` moves), so
+    the speed is what says that two recordings share an operating point."""
+    return abs(math.log(omega / omega0)) < SAME_SPEED
 
 
 # ----------------------------------------------------------------- grids --
@@ -799,6 +816,14 @@ def _estimate(twin, ctx, data, profiles, post, answer, sw_density, edges) -> Wea
         answer, profiles, post, data, sw, logf, lo, hi
     )
     warnings = []
+    if ctx.unreadable:
+        consistent, why = False, ""
+        warnings.append(
+            f"the calibrated model leaves {ctx.rm.share:.0%} of the commissioning recording "
+            f"{ctx.rm.reference.name} unexplained (the pump differs from it in its structure or "
+            "course), and this recording is at another operating point: the change cannot be "
+            "read here; commission at this operating point too"
+        )
     if content < MIN_SYNCHRONOUS_POWER:
         warnings.append(
             f"the piston orders of {data.shaft_hz:.4g} Hz carry no more than the "

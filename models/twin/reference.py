@@ -144,6 +144,7 @@ class ReferenceModel:
     dlog0: np.ndarray
     forward: object = None  # the twin's Forward with the load correction (None: the twin's own)
     load: np.ndarray | None = None  # the load correction dQ (H, 3) [N]
+    share: float = 0.0  # of the recording's energy that the calibrated model does not explain
 
 
 def load_correction(
@@ -200,17 +201,21 @@ def load_correction(
 def reference_model(twin, ref: Reference) -> ReferenceModel:
     """The discrepancy of ``ref`` against ``twin``'s calibrated model (module docstring)."""
     fwd = twin.forward(ref.orders)
+    beta0 = ref.beta
+    g = np.exp(twin.log_gains)
+    rot = np.exp(1j * ref.orders * ref.start_angle)[:, None]
+    y0 = ref.y.T
+    s0 = ref.sd.T
+    # the share of the recording that the calibrated model alone does not explain
+    plain = rot * g[None, :] * (fwd.basis(ref.omega, 1.0, ref.course, ref.orders)[0] @ beta0)
+    excess = float(np.sum(np.abs(y0 - plain) ** 2 - s0**2))
+    share = max(excess, 0.0) / max(float(np.sum(np.abs(y0) ** 2)), np.finfo(float).tiny)
     dQ = load_correction(fwd, ref, twin.log_gains, model_error=twin.model_error)
     if np.any(dQ) and ref.p1 > 0:
         fwd = fwd.with_load_correction(ref.course, dQ / ref.p1)
     A0, X0, Z0 = fwd.basis(ref.omega, 1.0, ref.course, ref.orders)
-    beta0 = ref.beta
-    g = np.exp(twin.log_gains)
-    rot = np.exp(1j * ref.orders * ref.start_angle)[:, None]
     A0b = A0 @ beta0
     m0 = rot * g[None, :] * A0b
-    y0 = ref.y.T
-    s0 = ref.sd.T
     tiny = np.finfo(float).tiny
     diff2 = np.abs(y0 - m0) ** 2
     w = np.maximum(0.0, 1.0 - SHRINK * s0**2 / np.maximum(diff2, tiny))
@@ -224,7 +229,7 @@ def reference_model(twin, ref: Reference) -> ReferenceModel:
         Jg = np.zeros(A0b.shape + (C,), dtype=complex)
         Jg[:, np.arange(C), np.arange(C)] = 1.0
         dlog0 = np.concatenate([dlog0, Jg], axis=2)
-    return ReferenceModel(ref, A0b, m0, D, w, var_D, dlog0, fwd, dQ)
+    return ReferenceModel(ref, A0b, m0, D, w, var_D, dlog0, fwd, dQ, share)
 
 
 def restrict(rm: ReferenceModel, orders: np.ndarray) -> ReferenceModel:
@@ -246,6 +251,7 @@ def restrict(rm: ReferenceModel, orders: np.ndarray) -> ReferenceModel:
         rm.dlog0[rows],
         rm.forward,
         rm.load[rows],
+        rm.share,
     )
 
 
@@ -253,7 +259,7 @@ def absolute(rm: ReferenceModel) -> ReferenceModel:
     """``rm`` without its discrepancy (``D = 1``, ``w = 0``): the calibrated model alone."""
     zero = np.zeros_like(rm.w)
     return ReferenceModel(
-        rm.reference, rm.A0b, rm.m0, np.ones_like(rm.D), zero, zero, rm.dlog0, None, None
+        rm.reference, rm.A0b, rm.m0, np.ones_like(rm.D), zero, zero, rm.dlog0, None, None, 0.0
     )
 
 
