@@ -79,6 +79,10 @@ ANCHORS = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.25, 4.25, 5.5, 7.0, 9.25)
 REFINE = 30.0
 #: Grid step of another element's ``log x`` [1].
 ELEMENT_STEP = 0.28
+#: Another element changed by more than this (in ``log x``) gets anchors of its own, its
+#: change included, for the joint hypothesis' grid [1] (the unit's columns otherwise come from
+#: the element as commissioned).
+ANCHOR_CHANGE = 0.1
 #: A change of another element enters the joint hypothesis' full grid only where it lowers
 #: ``D`` at the swash plate's optimum by more than this (else the likelihood separates) [1].
 IMPROVE = 2.0
@@ -299,7 +303,7 @@ class _Context:
         self.W = math.sqrt(2.0) / np.sqrt(var)
         self.Y = data.y * self.W.T  # (C, H)
         self.scale = rm.D * g[None, :] * self.W  # (H, C): discrepancy, gain, whitening
-        self._anchors: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._anchors: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
         # the start angle at f = 1 with the final whitening: every later fit starts there
         A1w = A1 * self.scale[:, :, None]
         first = phase_and_load(A1w, self.Y, self.k, self.n, self.lower)
@@ -313,11 +317,16 @@ class _Context:
         self.unreadable = rm.share > DISCREPANCY_LIMIT and not self.same_op
 
     # -------------------------------------------------------------- columns --
-    def anchor(self, i: int) -> tuple[np.ndarray, np.ndarray]:
-        """Whitened columns ``J`` (H, C, Z) at ``log f = ANCHORS[i]``, and the prediction."""
-        if i not in self._anchors:
+    def anchor(
+        self, i: int, change: tuple[str, float] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Whitened columns ``J`` (H, C, Z) at ``log f = ANCHORS[i]`` (with another element's
+        ``change = (element, factor)``), and the prediction there."""
+        key = (i, change)
+        if key not in self._anchors:
             f = math.exp(ANCHORS[i])
-            A, X, Z = self.fwd.basis(self.omega, f, self.course, self.k)
+            changes = None if change is None else {change[0]: change[1]}
+            A, X, Z = self.fwd.basis(self.omega, f, self.course, self.k, changes)
             P = A * self.scale[:, :, None]
             pl = phase_and_load(P, self.Y, self.k, self.n, self.lower)
             m = P @ pl.beta  # whitened, unrotated prediction (H, C)
@@ -344,8 +353,8 @@ class _Context:
                 Aq = -(Om**2)[:, None] * np.einsum("ci,hi->hc", S.T, Xq)
                 parts.append((Aq * self.scale * self.load_sd)[:, :, None])
             cols = np.concatenate(parts, axis=2)
-            self._anchors[i] = (cols, m)
-        return self._anchors[i]
+            self._anchors[key] = (cols, m)
+        return self._anchors[key]
 
     @staticmethod
     def cell(logf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -355,12 +364,12 @@ class _Context:
         i = np.clip(np.searchsorted(a, x, side="right") - 1, 0, a.size - 2)
         return i, (x - a[i]) / (a[i + 1] - a[i])
 
-    def columns(self, logf: float) -> np.ndarray:
+    def columns(self, logf: float, change: tuple[str, float] | None = None) -> np.ndarray:
         i, t = self.cell(np.array([logf]))
         i, t = int(i[0]), float(t[0])
         if t < 1e-9:
-            return self.anchor(i)[0]
-        return (1 - t) * self.anchor(i)[0] + t * self.anchor(i + 1)[0]
+            return self.anchor(i, change)[0]
+        return (1 - t) * self.anchor(i, change)[0] + t * self.anchor(i + 1, change)[0]
 
     # ------------------------------------------------------------ deviances --
     def batch(
@@ -380,10 +389,12 @@ class _Context:
         changes: list[dict[str, float] | None] | None = None,
         interpolate: bool = True,
         at: float | None = None,
+        anchor_change: tuple[str, float] | None = None,
     ) -> np.ndarray:
         """``D`` at swash-plate ``log f`` values (and other elements' changes): the anchors'
         ``D`` interpolated, ``(1 - t) D_i + t D_(i+1)`` (``interpolate``), each point's
-        nearest anchor's, or the anchor nearest ``log f = at`` for every point."""
+        nearest anchor's, or the anchor nearest ``log f = at`` for every point; the anchors'
+        columns with another element's ``anchor_change`` (where that element changed much)."""
         logf = np.asarray(logf, dtype=float)
         changes = changes if changes is not None else [None] * logf.size
         cell, t = self.cell(logf if at is None else np.full(logf.size, float(at)))
@@ -394,11 +405,11 @@ class _Context:
         for i in np.unique(cell):
             sel = np.flatnonzero(cell == i)
             settings = [(math.exp(logf[s]), changes[s]) for s in sel]
-            lo = self.batch(settings, self.anchor(int(i))[0])
+            lo = self.batch(settings, self.anchor(int(i), anchor_change)[0])
             d = lo.cost + lo.logdet
             tt = t[sel]
             if np.any(tt > 1e-9):
-                hi = self.batch(settings, self.anchor(int(i) + 1)[0])
+                hi = self.batch(settings, self.anchor(int(i) + 1, anchor_change)[0])
                 d = (1 - tt) * d + tt * (hi.cost + hi.logdet)
             out[sel] = d
         return out
@@ -409,9 +420,10 @@ class _Context:
         changes: dict[str, float] | None,
         J_extra: np.ndarray | None = None,
         Y: np.ndarray | None = None,
+        anchor_change: tuple[str, float] | None = None,
     ) -> tuple[PhaseLoads, np.ndarray, np.ndarray]:
         """The fit at one point (interpolated columns): the phase-load result, ``P`` and ``J``."""
-        J = self.columns(logf)
+        J = self.columns(logf, anchor_change)
         if J_extra is not None:
             J = np.concatenate([J, J_extra], axis=2)
         A = self.fwd.bases(self.omega, self.course, [(math.exp(logf), changes)], self.k)
@@ -420,10 +432,15 @@ class _Context:
         return phase_and_load_batch(P[None], Yx, self.k, self.n, self.lower, J), P, J
 
     def residual(
-        self, logf: float, changes: dict[str, float] | None, J_extra=None, Y=None
+        self,
+        logf: float,
+        changes: dict[str, float] | None,
+        J_extra=None,
+        Y=None,
+        anchor_change: tuple[str, float] | None = None,
     ) -> tuple[np.ndarray, float, PhaseLoads]:
         """Whitened residual (H, C) at the best fit of one point, the effective parameters."""
-        pl, P, J = self.fit_at(logf, changes, J_extra, Y)
+        pl, P, J = self.fit_at(logf, changes, J_extra, Y, anchor_change)
         Yx = self.Y if Y is None else Y
         rot = np.exp(1j * self.k * pl.phi[0])[:, None]
         r = Yx.T - rot * (P @ pl.beta[0] + J @ pl.zeta[0])
@@ -526,6 +543,7 @@ class _Profile:
     J_extra: np.ndarray | None = None
     Y: np.ndarray | None = None
     channel: str | None = None
+    anchor_change: tuple[str, float] | None = None
 
 
 def _swash(ctx: _Context, top: float, density, element=None, logx=0.0) -> _Profile:
@@ -602,7 +620,9 @@ def _joint(
         max(0.0, sw_in.min() - 3 * COARSE_STEP), min(top, sw_in.max() + 3 * COARSE_STEP), 9
     )
     ge2 = np.linspace(max(-R, el_in.min() - ELEMENT_STEP), min(R, el_in.max() + ELEMENT_STEP), 7)
-    gs, ge2, D2 = _grid2(ctx, element, gs, ge2)
+    g_el_best = float(g_el[np.argmin(D_el)])
+    change = (element, round(math.exp(g_el_best), 6)) if abs(g_el_best) > ANCHOR_CHANGE else None
+    gs, ge2, D2 = _grid2(ctx, element, gs, ge2, top, change)
     m = float(D2.min())
     f2 = np.exp(-(D2 - m) / 2.0) * sw_density(gs)[:, None] * el_density(ge2)[None, :]
     inner = np.trapezoid(f2, ge2, axis=1)
@@ -613,25 +633,38 @@ def _joint(
     p = _Profile(name, log_ev, gs, marg, float(gs[i]))
     p.element, p.best_logx = element, float(ge2[j])
     p.element_grid, p.element_D = ge2, D2.min(axis=0)
+    p.anchor_change = change
     return p
 
 
-def _grid2(ctx, element, gs, ge):
-    """``D`` on the grid ``gs x ge`` (swash plate's, element's ``log``), refined once: the
-    points within ``REFINE`` of the minimum get a grid of their own, twice as fine."""
+def _grid2(ctx, element, gs, ge, top: float, anchor_change=None):
+    """``D`` on the grid ``gs x ge`` (the swash plate's and the element's ``log`` factor),
+    zoomed up to twice onto the points within ``REFINE`` of the minimum (one step of margin;
+    two where they reach the box's edge, within the factors' ranges), 11 x 9 points each."""
+    R = math.log(ELEMENT_RANGE)
 
     def evaluate(a, b):
         XS, XE = np.meshgrid(a, b, indexing="ij")
         ch = [{element: math.exp(v)} for v in XE.ravel()]
-        return ctx.deviance(XS.ravel(), ch).reshape(XS.shape)
+        return ctx.deviance(XS.ravel(), ch, anchor_change=anchor_change).reshape(XS.shape)
+
+    def span(g, i0, i1, lo_lim, hi_lim):
+        step = g[1] - g[0] if g.size > 1 else 0.0
+        lo = g[i0] - (2 if i0 == 0 else 1) * step
+        hi = g[i1] + (2 if i1 == g.size - 1 else 1) * step
+        return max(lo, lo_lim), min(hi, hi_lim)
 
     D = evaluate(gs, ge)
-    inside = np.argwhere(D - D.min() <= REFINE)
-    (i0, j0), (i1, j1) = inside.min(axis=0), inside.max(axis=0)
-    lo_s, hi_s = gs[max(i0 - 1, 0)], gs[min(i1 + 1, gs.size - 1)]
-    lo_e, hi_e = ge[max(j0 - 1, 0)], ge[min(j1 + 1, ge.size - 1)]
-    if (i1 - i0 < 4 or j1 - j0 < 3) and hi_s > lo_s and hi_e > lo_e:
-        gs, ge = np.linspace(lo_s, hi_s, 9), np.linspace(lo_e, hi_e, 7)
+    for _ in range(2):
+        inside = np.argwhere(D - D.min() <= REFINE)
+        (i0, j0), (i1, j1) = inside.min(axis=0), inside.max(axis=0)
+        if i1 - i0 >= 6 and j1 - j0 >= 5:
+            break
+        lo_s, hi_s = span(gs, i0, i1, 0.0, top)
+        lo_e, hi_e = span(ge, j0, j1, -R, R)
+        if not (hi_s > lo_s and hi_e > lo_e):
+            break
+        gs, ge = np.linspace(lo_s, hi_s, 11), np.linspace(lo_e, hi_e, 9)
         D = evaluate(gs, ge)
     return gs, ge, D
 
@@ -807,7 +840,7 @@ def _estimate(twin, ctx, data, profiles, post, answer, sw_density, edges) -> Wea
     )
     fit_logf = prof.best_logf if answer.startswith("swash_plate") else 0.0
     changes = {prof.element: math.exp(prof.best_logx)} if prof.element else None
-    r, p_eff, pl = ctx.residual(fit_logf, changes, prof.J_extra, prof.Y)
+    r, p_eff, pl = ctx.residual(fit_logf, changes, prof.J_extra, prof.Y, prof.anchor_change)
     chi2_total, chi2_ch, consistent, why = _consistency(r, p_eff, data)
     pl0 = pl[0]
     content = float(np.max(data.synchronous_power()))
