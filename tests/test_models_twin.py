@@ -331,6 +331,15 @@ def test_save_load_round_trip_and_tampered_files(truth, twin3, tmp_path):
             zf.writestr(n, d)
     with pytest.raises(ValueError, match="newer"):
         load_twin(newer)
+    # an older schema (no commissioning references) is refused with the remedy
+    meta["schema_version"] = 1
+    files["metadata.json"] = json.dumps(meta).encode()
+    older = tmp_path / "older.zip"
+    with zipfile.ZipFile(older, "w") as zf:
+        for n, d in files.items():
+            zf.writestr(n, d)
+    with pytest.raises(ValueError, match="older.zip: a twin of schema 1 .* calibrate it again"):
+        load_twin(older)
     (tmp_path / "junk.zip").write_bytes(b"not a zip")
     with pytest.raises(ValueError, match="junk.zip: not a pumpwear twin file"):
         load_twin(tmp_path / "junk.zip")

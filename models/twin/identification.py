@@ -83,6 +83,13 @@ ELEMENT_STEP = 0.28
 #: change included, for the joint hypothesis' grid [1] (the unit's columns otherwise come from
 #: the element as commissioned).
 ANCHOR_CHANGE = 0.1
+#: The element's anchors are moved to its optimum until it moves by less than this in
+#: ``log x`` [1], at most ``ANCHOR_PASSES`` times: the unit's columns ``J`` depend strongly on
+#: another element's change where it moves a resonance (measured: bearing 1 x 0.7 with the
+#: columns of the element as commissioned puts its optimum at x 0.757 and ``D`` 20 times its
+#: value with the columns at x 0.7), so the columns are taken at the optimum they give.
+ANCHOR_TOL = 0.01
+ANCHOR_PASSES = 3
 #: A change of another element enters the joint hypothesis' full grid only where it lowers
 #: ``D`` at the swash plate's optimum by more than this (else the likelihood separates) [1].
 IMPROVE = 2.0
@@ -559,16 +566,46 @@ def _swash(ctx: _Context, top: float, density, element=None, logx=0.0) -> _Profi
     return p
 
 
-def _element(ctx: _Context, element: str, logf: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def _element(
+    ctx: _Context, element: str, logf: float = 0.0, anchor_change=None
+) -> tuple[np.ndarray, np.ndarray]:
     R = math.log(ELEMENT_RANGE)
     grid = _grid(-R, R, ELEMENT_STEP)
 
     def evaluate(g):
         return ctx.deviance(
-            np.full(len(g), logf), [{element: math.exp(x)} for x in g], interpolate=False
+            np.full(len(g), logf),
+            [{element: math.exp(x)} for x in g],
+            interpolate=False,
+            anchor_change=anchor_change,
         )
 
     return _refined(evaluate, grid)
+
+
+def _change_at(element: str, logx: float) -> tuple[str, float] | None:
+    """The anchors' change for an element at ``log x`` (None: as commissioned)."""
+    return (element, round(math.exp(logx), 4)) if abs(logx) > ANCHOR_CHANGE else None
+
+
+def _same_change(a, b) -> bool:
+    if a is None or b is None:
+        return a is b
+    return abs(math.log(a[1] / b[1])) < ANCHOR_TOL
+
+
+def _element_scan(ctx: _Context, element: str, logf: float = 0.0):
+    """``_element`` with the anchors at the element's own optimum (``ANCHOR_TOL``):
+    ``(grid, D, anchor_change)``."""
+    change = None
+    g, D = _element(ctx, element, logf)
+    for _ in range(ANCHOR_PASSES):
+        new = _change_at(element, _minimum(g, D))
+        if _same_change(new, change):
+            break
+        change = new
+        g, D = _element(ctx, element, logf, change)
+    return g, D, change
 
 
 def _joint(
@@ -613,16 +650,20 @@ def _joint(
     g_sw = _grid(0.0, top, 3 * COARSE_STEP)
     D_sw = ctx.deviance(g_sw, [{element: math.exp(logx)}] * g_sw.size)
     xs = float(g_sw[np.argmin(D_sw)])
-    g_el, D_el = _element(ctx, element, xs)
+    g_el, D_el, change = _element_scan(ctx, element, xs)
     sw_in = g_sw[D_sw - D_sw.min() <= REFINE]
     el_in = g_el[D_el - D_el.min() <= REFINE]
     gs = np.linspace(
         max(0.0, sw_in.min() - 3 * COARSE_STEP), min(top, sw_in.max() + 3 * COARSE_STEP), 9
     )
     ge2 = np.linspace(max(-R, el_in.min() - ELEMENT_STEP), min(R, el_in.max() + ELEMENT_STEP), 7)
-    g_el_best = float(g_el[np.argmin(D_el)])
-    change = (element, round(math.exp(g_el_best), 6)) if abs(g_el_best) > ANCHOR_CHANGE else None
     gs, ge2, D2 = _grid2(ctx, element, gs, ge2, top, change)
+    for _ in range(ANCHOR_PASSES - 1):  # the joint optimum's element change, for the anchors
+        new = _change_at(element, float(ge2[np.unravel_index(np.argmin(D2), D2.shape)[1]]))
+        if _same_change(new, change):
+            break
+        change = new
+        gs, ge2, D2 = _grid2(ctx, element, gs, ge2, top, change)
     m = float(D2.min())
     f2 = np.exp(-(D2 - m) / 2.0) * sw_density(gs)[:, None] * el_density(ge2)[None, :]
     inner = np.trapezoid(f2, ge2, axis=1)
@@ -743,10 +784,11 @@ def _identify(twin, ctx: _Context, data: OrderData, elements: bool) -> WearEstim
     profiles["none"] = _Profile("none", -float(swash.D[i0]) / 2.0, swash.grid[:1], swash.D[:1], 0.0)
     if elements:
         for e in ELEMENTS:
-            g, D = _element(ctx, e)
+            g, D, change = _element_scan(ctx, e)
             p = _Profile(e, log_evidence_1d(g, D, el_density), g, D, 0.0)
             p.element, p.best_logx = e, _minimum(g, D)
             p.element_grid, p.element_D = g, D
+            p.anchor_change = change
             profiles[e] = p
         for e in ELEMENTS:
             profiles[f"swash_plate+{e}"] = _joint(ctx, e, swash, top, sw_density, el_density)

@@ -323,6 +323,12 @@ def load_twin(path: str | Path):
         "; a model file? load it with models.load_bundle",
     )
     with zf:
+        if meta["schema_version"] < TWIN_SCHEMA_VERSION:
+            raise ValueError(
+                f"{path}: a twin of schema {meta['schema_version']} has no commissioning "
+                f"references to read the change since commissioning against (schema "
+                f"{TWIN_SCHEMA_VERSION}): calibrate it again with pipelines.calibrate"
+            )
         sha = meta["sha256"]
         body = _unjson(load_json(read_verified(zf, "twin.json", path, sha), f"{path}: twin.json"))
         raw = read_verified(zf, "arrays.npz", path, sha)
