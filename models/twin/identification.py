@@ -264,8 +264,13 @@ def _identify(twin, ctx: Context, data: OrderData, elements: bool) -> WearEstima
             p.element_grid, p.element_D = g, D
             p.anchor_change = change
             profiles[e] = p
-        for e in ELEMENTS:
-            profiles[f"swash_plate+{e}"] = joint_profile(ctx, e, swash, top, sw_density, el_density)
+        # the joints in the order of their element's own fit, so that the bound on the
+        # others (profiles.SKIP) is the best one's as early as possible
+        joints: dict[str, Profile] = {}
+        for e in sorted(ELEMENTS, key=lambda e: float(np.min(profiles[e].D))):
+            bound = min(float(np.min(p.D)) for p in (*profiles.values(), *joints.values()))
+            joints[e] = joint_profile(ctx, e, swash, top, sw_density, el_density, bound)
+        profiles.update({f"swash_plate+{e}": joints[e] for e in ELEMENTS})
         measurement_profiles(ctx, profiles)
     log_ev = {name: p.log_evidence for name, p in profiles.items()}
     priors = dict(PRIORS) if elements else {"none": 0.5, "swash_plate": 0.5}

@@ -37,6 +37,10 @@ ANCHOR_PASSES = 3
 #: A change of another element enters the joint hypothesis' full grid only where it lowers
 #: ``D`` at the swash plate's optimum by more than this (else the likelihood separates) [1].
 IMPROVE = 2.0
+#: A joint hypothesis whose alternating scans stay this far above the best ``D`` found so far
+#: (posterior below e^-30 of the best's) is integrated as if separable, without its full grid
+#: [1]: it cannot be the answer, and its grid is most of the time of a recording.
+SKIP = 60.0
 
 
 def steps(lo: float, hi: float, step: float) -> np.ndarray:
@@ -188,6 +192,7 @@ def joint_profile(
     top: float,
     sw_density,
     el_density,
+    bound: float = math.inf,
 ) -> Profile:
     """The swash plate with ``element``: its marginal likelihood and profiles.
 
@@ -197,7 +202,9 @@ def joint_profile(
     ``p(y | swash, element) = p(y | swash) int p(x_e) exp(-Delta / 2) dx_e``. Otherwise the
     optimum may move: ``D`` is computed on a grid over both factors (anchors interpolated, as
     the swash plate's profile), around the joint optimum found by alternating scans, once
-    refined where it is within ``REFINE`` of its minimum, and integrated on it.
+    refined where it is within ``REFINE`` of its minimum, and integrated on it, unless the
+    scans stay more than ``SKIP`` above ``bound`` (the best ``D`` of the hypotheses computed
+    so far): then the product of the two scans' integrals stands for it.
     """
     R = math.log(ELEMENT_RANGE)
     ge = np.unique(np.concatenate([steps(-R, R, ELEMENT_STEP), [0.0]]))
@@ -224,6 +231,16 @@ def joint_profile(
     D_sw = ctx.deviance(g_sw, [{element: math.exp(logx)}] * g_sw.size)
     xs = float(g_sw[np.argmin(D_sw)])
     g_el, D_el, change = element_scan(ctx, element, xs)
+    if min(float(D_sw.min()), float(D_el.min())) > bound + SKIP:
+        m = float(D_el.min())
+        log_ev = log_evidence_1d(g_sw, m + D_sw - D_sw.min(), sw_density) + log_evidence_1d(
+            g_el, D_el - m, el_density
+        )
+        p = Profile(name, log_ev, g_sw, m + D_sw - D_sw.min(), xs)
+        p.element, p.best_logx = element, minimum(g_el, D_el)
+        p.element_grid, p.element_D = g_el, D_el
+        p.anchor_change = change
+        return p
     sw_in = g_sw[D_sw - D_sw.min() <= REFINE]
     el_in = g_el[D_el - D_el.min() <= REFINE]
     gs = np.linspace(
