@@ -197,7 +197,9 @@ def worlds_report(results: list[dict]) -> str:
     )
     lines = [head, "|" + "---|" * 11]
     for r in results:
-        m, c = r["twin"], r.get("classifier") or {}
+        # a saved file writes non-finite numbers as strings ("nan")
+        m = {k: float(v) if isinstance(v, str) else v for k, v in r["twin"].items()}
+        c = r.get("classifier") or {}
 
         def cl(v: str, c=c) -> str:
             return f"{c[v]['accuracy']:.2f}" if v in c else "-"

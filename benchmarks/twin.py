@@ -341,7 +341,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.table is not None:
         try:
-            sys.stdout.write(report(json.loads(args.table.read_text())))
+            saved = json.loads(args.table.read_text())
+            if saved and isinstance(saved, list) and "world" in saved[0]:
+                from benchmarks import _worlds as w_
+
+                sys.stdout.write(w_.worlds_report(saved))
+            else:
+                sys.stdout.write(report(saved))
         except (OSError, ValueError, KeyError) as exc:
             raise UserError(f"{args.table}: not a results file of {PROG} ({exc})") from None
         return 0

@@ -321,25 +321,22 @@ def test_save_load_round_trip_and_tampered_files(truth, twin3, tmp_path):
             zf.writestr(n, d)
     with pytest.raises(ValueError, match="tampered.zip: twin.json fails its sha256 check"):
         load_twin(bad)
-    # a newer schema, garbage and a missing file are refused too
-    meta = json.loads(files["metadata.json"])
-    meta["schema_version"] = 99
-    files["metadata.json"] = json.dumps(meta).encode()
-    newer = tmp_path / "newer.zip"
-    with zipfile.ZipFile(newer, "w") as zf:
-        for n, d in files.items():
-            zf.writestr(n, d)
+
+    # a newer schema, an older one (no commissioning references: refused with the remedy),
+    # garbage and a missing file are refused too
+    def with_schema(version: int, name: str) -> Path:
+        meta = json.loads(files["metadata.json"])
+        meta["schema_version"] = version
+        out = tmp_path / name
+        with zipfile.ZipFile(out, "w") as zf:
+            for n, d in (files | {"metadata.json": json.dumps(meta).encode()}).items():
+                zf.writestr(n, d)
+        return out
+
     with pytest.raises(ValueError, match="newer"):
-        load_twin(newer)
-    # an older schema (no commissioning references) is refused with the remedy
-    meta["schema_version"] = 1
-    files["metadata.json"] = json.dumps(meta).encode()
-    older = tmp_path / "older.zip"
-    with zipfile.ZipFile(older, "w") as zf:
-        for n, d in files.items():
-            zf.writestr(n, d)
+        load_twin(with_schema(99, "newer.zip"))
     with pytest.raises(ValueError, match="older.zip: a twin of schema 1 .* calibrate it again"):
-        load_twin(older)
+        load_twin(with_schema(1, "older.zip"))
     (tmp_path / "junk.zip").write_bytes(b"not a zip")
     with pytest.raises(ValueError, match="junk.zip: not a pumpwear twin file"):
         load_twin(tmp_path / "junk.zip")
