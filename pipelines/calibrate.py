@@ -165,6 +165,24 @@ def summary_text(twin) -> str:
     if checks:
         shifts = ", ".join(f"{g} {v:.2g}" for g, v in checks.get("shifts", {}).items())
         lines.append(f"shift from the design, RMS prior SDs per group: {shifts}")
+        if checks.get("r2"):
+            r2 = ", ".join(f"{c} {v:.4f}" for c, v in checks["r2"].items())
+            lines.append(f"share of the piston-order energy the model explains (R^2): {r2}")
+    from models.twin.context import DISCREPANCY_LIMIT
+    from models.twin.reference import reference_model
+
+    for ref in twin.references:
+        share = reference_model(twin, ref).share
+        lines.append(
+            f"discrepancy: the calibrated model leaves {share:.1%} of {ref.name} unexplained "
+            "beyond its noise"
+            + (
+                " (above 2 %: later recordings at other operating points are unreadable; "
+                "commission there too)"
+                if share > DISCREPANCY_LIMIT
+                else "; later recordings are read against it"
+            )
+        )
     if twin.gyroscopic_sign != 1:
         lines.append("rotation handedness: gyroscopic sign -1 (fits better than +1)")
     own = twin.info.get("commissioning_wear") or {}

@@ -67,6 +67,9 @@ def test_calibrate_prints_what_it_fitted(files, capsys):
     assert "identifiable directions:" in text and "determined by the data" in text
     assert "healthy.csv: 1451.5 rpm (given)" in text
     assert "p1 6." in text and "grades: healthy [1, 2)" in text
+    # the model's pump: R^2 near 1 and no discrepancy to carry (the twin reads the change)
+    assert "(R^2): P1_x 0.99" in text or "(R^2): P1_x 1.0000" in text
+    assert "discrepancy: the calibrated model leaves 0.0% of" in text
     assert twin.is_file()
     assert (
         cli(calibrate, ["--baseline", files["base"], "--out", files["root"] / "j.zip", "--json"])
