@@ -218,3 +218,27 @@ def test_generate_around_the_twin(files, capsys, tmp_path):
     assert len(table) == 2 * (1 + 4)
     assert cli(generate, ["--twin", files["mild"], "--out", tmp_path / "x", "--quiet"]) == 2
     assert "not a pumpwear twin file" in capsys.readouterr().err
+
+
+@pytest.mark.realdata
+def test_calibrating_on_a_real_recording_of_another_machine_is_refused_in_one_line(
+    tmp_path, capsys
+):
+    """A centrifugal pump (healthy run, 1000 rpm set point) and the CWRU bearing rig's normal
+    recording (1797 rpm given) are not axial piston pumps: nothing at seven times the shaft
+    speed explains them, so no twin is written (exit 2, one line naming the file)."""
+    from conftest import REALDATA
+
+    pump = REALDATA / "centrifugal_pump_cavitation" / "06_1_s1000_healthy.dat.gz"
+    rig = REALDATA / "cwru_bearing_npz" / "1797_Normal.npz.gz"
+    cases = [
+        [pump, "--channel", "P1_x=ch0", "--channel", "P4_y=ch1", "--channel", "P7_z=ch2"],
+        [rig, "--channel", "P1_x=DE", "--channel", "P4_y=FE", "--units", "g", "--fs", 48000,
+         "--rpm", 1797],
+    ]  # fmt: skip
+    for i, (path, *options) in enumerate(cases):
+        out = tmp_path / f"twin{i}.zip"
+        assert cli(calibrate, ["--baseline", path, *options, "--out", out]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and path.name in err[0] and "no shaft-synchronous content" in err[0]
+        assert not out.exists()
