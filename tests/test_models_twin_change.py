@@ -114,6 +114,24 @@ def test_a_course_of_another_family_cancels_at_the_commissioning_operating_point
     assert any("cannot be read here" in w for w in elsewhere.warnings)
 
 
+def test_commissioned_at_two_operating_points_each_is_the_exact_reference_at_its_own(truth):
+    """The ``ported`` pump commissioned at both operating points: a worn recording at the
+    second is read against the second commissioning recording (nearest in speed), exactly,
+    where the twin commissioned at the first alone says it cannot read it."""
+    both = calibrate(
+        [
+            synth(truth, OP_A, 1.0, 0.4, 30.0, seed=12, course="ported") | {"name": "at A"},
+            synth(truth, OP_B, 1.0, 2.0, 30.0, seed=13, course="ported") | {"name": "at B"},
+        ],
+        courses=("real",),
+    )
+    assert [r.name for r in both.references] == ["at A", "at B"]
+    est = both.identify(synth(truth, OP_B, 3.0, 1.3, 30.0, seed=33, course="ported"))
+    assert est.reference == "at B"
+    assert est.consistent and est.interval[0] <= 3.0 <= est.interval[1], est.warnings
+    assert est.grade == "mild"
+
+
 # ------------------------------------------------------------- hypotheses --
 def test_another_elements_change_is_named_and_not_read_as_swash_plate_wear(truth, twin):
     """Bearing 2 stiffer and more damped by 1.5 after commissioning, the swash plate new."""
