@@ -137,3 +137,11 @@ def recording(params, op, f, phi, snr, *, course="real", channels=CH7, seed=0, f
         noise = np.random.default_rng(seed).standard_normal(x.shape)
         x = x + (noise * rms * 10 ** (-snr / 20)).astype(np.float32)
     return {"channels": {c: x[:, i] for i, c in enumerate(channels)}, "fs": fs, "name": f"f={f:g}"}
+
+
+def cli(module, args) -> int:
+    """Run a ``pipelines`` command as the console does (``pipelines.cli.run``): its exit code,
+    user errors as one line on stderr; arguments may be paths or numbers."""
+    from pipelines.cli import run
+
+    return run(module.main, [str(a) for a in args], prog=module.__name__)

@@ -11,20 +11,15 @@ import math
 
 import numpy as np
 import pytest
-from helpers import CH3, OP_A, OP_B, recording, unit_params
+from helpers import CH3, OP_A, OP_B, cli, recording, unit_params
 
 import simulate
 from features.readers import write_recording
 from models.twin.forward import toleranced_fields
 from pipelines import calibrate, generate, score
-from pipelines.cli import run
 from simulate.dataset import read_dataset
 
 STANDARD_GRAVITY = 9.80665
-
-
-def cli(module, args):
-    return run(module.main, [str(a) for a in args], prog=module.__name__)
 
 
 @pytest.fixture(scope="module")

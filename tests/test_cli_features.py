@@ -10,10 +10,11 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from helpers import cli
 
 import simulate as s
 from features import DatasetFeatures, FeatureExtractor, extract_dataset
-from pipelines.cli import run
+from pipelines import features as features_cli
 from pipelines.features import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -158,7 +159,7 @@ def test_baseline_puts_healthy_loop_areas_at_one_and_worn_ones_above(dataset, tm
 
 
 def run_cli(argv, capsys):
-    code = run(main, argv, prog="pipelines.features")
+    code = cli(features_cli, argv)
     return code, capsys.readouterr().err
 
 

@@ -14,6 +14,7 @@ import pandas as pd
 import pyarrow.dataset as pads
 import pyarrow.parquet as pq
 import pytest
+from helpers import cli as command
 
 from pipelines import generate as cli
 from simulate import PumpParameters, steady_state
@@ -269,9 +270,7 @@ def test_existing_different_dataset_is_not_overwritten(tiny_config, tmp_path, ca
 
 
 def cli_run(args):
-    from pipelines.cli import run
-
-    return run(cli.main, args, prog="pipelines.generate")
+    return command(cli, args)
 
 
 BAD = [

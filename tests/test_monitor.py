@@ -15,7 +15,7 @@ import os
 
 import numpy as np
 import pytest
-from helpers import CH3, OP_A, recording, unit_params
+from helpers import CH3, OP_A, cli, recording, unit_params
 
 from features.readers import read_recordings, write_recording
 from models.fleet import discover_fleet, monitor_fleet
@@ -24,7 +24,6 @@ from models.monitor import monitor, read_hours
 from models.twin import calibrate
 from pipelines import monitor as cli_monitor
 from pipelines import score as cli_score
-from pipelines.cli import run
 
 LIFE, SHAPE, LIMIT = 8000.0, 1.3, 8.0
 HOURS = (0.0, 1000.0, 2000.0, 3000.0, 4000.0, 5000.0)
@@ -32,10 +31,6 @@ HOURS = (0.0, 1000.0, 2000.0, 3000.0, 4000.0, 5000.0)
 
 def life_factor(h: float) -> float:
     return math.exp(math.log(LIMIT) * (h / LIFE) ** SHAPE)
-
-
-def cli(module, args):
-    return run(module.main, [str(a) for a in args], prog=module.__name__)
 
 
 @pytest.fixture(scope="module")

@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import cli
 
 from features.readers import FORMATS, write_recording
 from pipelines import evaluate, generate, score, train
-from pipelines.cli import run
 
 REALDATA = Path(__file__).resolve().parents[2] / "shared" / "realdata"
 CHANNELS = ["P1_x", "P2_x", "P3_x", "P4_y", "P5_y", "P6_y", "P7_z"]
@@ -38,10 +38,6 @@ count = 1
 [noise]
 snr_db = [inf, 30.0]
 """
-
-
-def cli(module, args):
-    return run(module.main, [str(a) for a in args], prog=module.__name__)
 
 
 @pytest.fixture(scope="module")

@@ -12,12 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import tiny_table
+from helpers import cli, tiny_table
 
 from models import Split, train_model
 from pipelines import generate, train
 from pipelines import simulate as simulate_cli
-from pipelines.cli import run
 
 ONE_GRADE = """
 recordings_per_grade = 2
@@ -34,10 +33,6 @@ name = "healthy"
 low = 1.0
 high = 2.0
 """
-
-
-def cli(module, args) -> int:
-    return run(module.main, [str(a) for a in args], prog=module.__name__)
 
 
 # ------------------------------------------------- 1. one class trains a model that lies --

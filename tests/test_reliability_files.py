@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import CH3, OP_A, recording, unit_params
+from helpers import CH3, OP_A, cli, recording, unit_params
 
 from features.readers import write_recording
 from pipelines import (
@@ -30,10 +30,6 @@ from pipelines import (
 )
 from pipelines import simulate as simulate_cli
 from pipelines.cli import run
-
-
-def cli(module, args) -> int:
-    return run(module.main, [str(a) for a in args], prog=module.__name__)
 
 
 def one_line(err: str) -> str:
