@@ -20,6 +20,7 @@ import simulate
 from models.twin import calibrate, load_twin
 from models.twin.checks import CalibrationError
 from models.twin.hypotheses import PRIORS
+from models.twin.reference import absolute, restrict
 from simulate.dataset.synth import ChannelSynth, channel_rows
 
 TOP = 196
@@ -130,6 +131,19 @@ def test_commissioned_at_two_operating_points_each_is_the_exact_reference_at_its
     assert est.reference == "at B"
     assert est.consistent and est.interval[0] <= 3.0 <= est.interval[1], est.warnings
     assert est.grade == "mild"
+
+
+def test_the_model_alone_restricted_to_fewer_orders_is_the_same_as_restricted_first(twin):
+    """A later recording with fewer piston orders below its Nyquist frequency is read at the
+    orders both share (``restrict``); the calibrated model alone (``absolute``, no course
+    correction) must restrict as the reference does, in either order."""
+    rm = twin.reference_for(twin.references[0].shaft_hz)
+    sub = rm.reference.orders[:-3]
+    a, b = restrict(absolute(rm), sub), absolute(restrict(rm, sub))
+    assert a.load is None and b.load is None
+    for name in ("A0b", "m0", "D", "w", "var_D", "dlog0"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    np.testing.assert_array_equal(a.reference.orders, sub)
 
 
 # ------------------------------------------------------------- hypotheses --

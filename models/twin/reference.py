@@ -250,7 +250,7 @@ def restrict(rm: ReferenceModel, orders: np.ndarray) -> ReferenceModel:
         rm.var_D[rows],
         rm.dlog0[rows],
         rm.forward,
-        rm.load[rows],
+        None if rm.load is None else rm.load[rows],
         rm.share,
     )
 
