@@ -25,7 +25,13 @@ import numpy as np
 from .data import OrderData
 from .fit import PhaseLoads, phase_and_load, phase_and_load_batch
 from .hypotheses import COMMON_SD, DRIFT_SD
-from .reference import ReferenceModel, restrict, transfer_variance
+from .reference import (
+    ReferenceModel,
+    nonzero,
+    restrict,
+    transfer_variance,
+    with_gain_columns,
+)
 
 #: The Jacobian anchors in ``log f`` [1]: 0.5 apart where the response changes with the
 #: swash plate's wear (below the limit, ~2.1 for Table 1), sparser above, where it does not.
@@ -84,6 +90,7 @@ class Context:
         self.fwd = rm.forward if rm.forward is not None else twin.forward(self.k)
         self.omega = data.omega
         self.lower = np.array([0.0, 0.0, twin.params.p0])
+        self.same_op = bool(same_operating_point(data.omega, ref.omega))
         self.L = twin.scale_tril()
         g = np.exp(twin.log_gains)
         s1, s0 = data.sd.T, ref.sd.T  # (H, C)
@@ -106,17 +113,15 @@ class Context:
         if rm.load is not None and np.any(rm.load) and self.course == ref.course:
             r_p = pl.beta[1] / ref.p1 if ref.p1 > 0 else 1.0
             r_d = pl.beta[2] / ref.dp if (ref.dp > 0 and self.course == "real") else r_p
-            same = same_operating_point(data.omega, ref.omega)
             floor = LOAD_SPLIT_FLOOR
-            if not same and self.course != "real":
+            if not self.same_op and self.course != "real":
                 # the theoretical course has no dp: a part of the correction that follows the
                 # fluctuation (ringing, port ripple) moves unseen between operating points
                 floor = LOAD_UNSEEN_DP
             self.load_sd = max(abs(1.0 - r_p), abs(r_d - r_p)) + floor
         self.phi0: float | None = None
-        tiny = np.finfo(float).tiny
         r2 = np.clip(
-            np.abs(A1b / np.where(np.abs(rm.A0b) > tiny, rm.A0b, tiny)) ** 2,
+            np.abs(A1b / nonzero(rm.A0b)) ** 2,
             _RATIO_CLIP**-2,
             _RATIO_CLIP**2,
         )
@@ -132,9 +137,7 @@ class Context:
             # a variance per coefficient (any direction), not only a column along dQ
             S = self.fwd.structure
             Om = self.k * self.omega
-            Z1 = S.Z(Om, self.omega, 1.0)
-            rhs = 2.0 * np.einsum("ij,hj->hi", S.B, rm.load)[:, :, None]
-            Aq = -(Om**2)[:, None] * np.einsum("ci,hi->hc", S.T, np.linalg.solve(Z1, rhs)[..., 0])
+            Aq = S.load_response(Om, S.Z(Om, self.omega, 1.0), rm.load)
             var = var + np.abs(Aq * g[None, :] * rm.D) ** 2 * self.load_sd**2
         self.var = var
         self.W = math.sqrt(2.0) / np.sqrt(var)
@@ -150,7 +153,6 @@ class Context:
         #: This recording is at another operating point than its reference, whose vibration
         #: the model does not explain to ``DISCREPANCY_LIMIT``: the discrepancy cannot be
         #: carried here reliably (``WearEstimate.consistent`` is then False, with the reason).
-        self.same_op = bool(same_operating_point(data.omega, ref.omega))
         self.unreadable = rm.share > DISCREPANCY_LIMIT and not self.same_op
 
     # -------------------------------------------------------------- columns --
@@ -169,13 +171,7 @@ class Context:
             m = P @ pl.beta  # whitened, unrotated prediction (H, C)
             J1 = self.fwd.jacobian(self.omega, f, self.course, pl.beta, self.k, (A, X, Z))
             Ab = A @ pl.beta
-            tiny = np.finfo(float).tiny
-            dlog = J1 / np.where(np.abs(Ab) > tiny, Ab, tiny)[:, :, None]
-            if self.twin.fit_gains:
-                C = m.shape[1]
-                Jg = np.zeros(m.shape + (C,), dtype=complex)
-                Jg[:, np.arange(C), np.arange(C)] = 1.0
-                dlog = np.concatenate([dlog, Jg], axis=2)
+            dlog = with_gain_columns(J1 / nonzero(Ab)[:, :, None], self.twin.fit_gains)
             rel = m[:, :, None] * (dlog - self.rm.w[:, :, None] * self.rm.dlog0)
             C = m.shape[1]
             drift = np.zeros(m.shape + (C,), dtype=complex)
@@ -183,11 +179,7 @@ class Context:
             parts = [rel @ self.L, drift, (m * COMMON_SD)[:, :, None]]
             if self.load_sd:
                 # the response to the course's correction dQ, scaled to its uncertainty
-                S = self.fwd.structure
-                Om = self.k * self.omega
-                rhs = 2.0 * np.einsum("ij,hj->hi", S.B, self.rm.load)[:, :, None]
-                Xq = np.linalg.solve(Z, rhs)[:, :, 0]
-                Aq = -(Om**2)[:, None] * np.einsum("ci,hi->hc", S.T, Xq)
+                Aq = self.fwd.structure.load_response(self.k * self.omega, Z, self.rm.load)
                 parts.append((Aq * self.scale * self.load_sd)[:, :, None])
             cols = np.concatenate(parts, axis=2)
             self._anchors[key] = (cols, m)

@@ -177,6 +177,12 @@ class Structure:
             K, C = K + change[0], C + change[1]
         return dynamic_stiffness(self.M, C, K, Om)
 
+    def load_response(self, Om: np.ndarray, Z: np.ndarray, Q: np.ndarray) -> np.ndarray:
+        """Acceleration (H, C) [m/s^2] at the channels of the load sums ``Q`` (H, 3) [N]
+        through the dynamic stiffness ``Z`` (H, 13, 13): ``-Om^2 T Z^-1 2 B Q``."""
+        X = np.linalg.solve(Z, 2.0 * np.einsum("ij,hj->hi", self.B, Q)[:, :, None])[..., 0]
+        return -(Om**2)[:, None] * np.einsum("ci,hi->hc", self.T, X)
+
 
 def load_basis(params: PumpParameters, orders: np.ndarray, course: str) -> np.ndarray:
     """Harmonics of the load sums as ``Q = Q0 + p1 Q1 + dp Q2``: array (3, H, 3) [N, N/Pa, N/Pa].

@@ -69,6 +69,24 @@ TRANSFER_MIN = 0.1
 LOAD_CHI2 = 22.46
 
 
+def nonzero(x: np.ndarray) -> np.ndarray:
+    """``x`` with entries of magnitude below the smallest normal float replaced by it: a
+    denominator that never divides by zero."""
+    tiny = np.finfo(float).tiny
+    return np.where(np.abs(x) > tiny, x, tiny)
+
+
+def with_gain_columns(dlog: np.ndarray, fit_gains: bool) -> np.ndarray:
+    """``d log m`` (H, C, Z) with, where the twin fits channel gains, one column per channel's
+    log gain (1 on its own channel, 0 elsewhere)."""
+    if not fit_gains:
+        return dlog
+    H, C = dlog.shape[:2]
+    Jg = np.zeros((H, C, C), dtype=complex)
+    Jg[:, np.arange(C), np.arange(C)] = 1.0
+    return np.concatenate([dlog, Jg], axis=2)
+
+
 @dataclass(frozen=True, eq=False)
 class Reference:
     """One commissioning recording as the twin keeps it.
@@ -219,16 +237,11 @@ def reference_model(twin, ref: Reference) -> ReferenceModel:
     tiny = np.finfo(float).tiny
     diff2 = np.abs(y0 - m0) ** 2
     w = np.maximum(0.0, 1.0 - SHRINK * s0**2 / np.maximum(diff2, tiny))
-    safe = np.where(np.abs(m0) > tiny, m0, tiny)
+    safe = nonzero(m0)
     D = 1.0 + w * (y0 / safe - 1.0)
     var_D = w * s0**2 / np.maximum(np.abs(safe) ** 2, tiny)
     J0 = fwd.jacobian(ref.omega, 1.0, ref.course, beta0, ref.orders, (A0, X0, Z0))
-    dlog0 = J0 / np.where(np.abs(A0b) > tiny, A0b, tiny)[:, :, None]
-    if twin.fit_gains:
-        C = len(twin.channels)
-        Jg = np.zeros(A0b.shape + (C,), dtype=complex)
-        Jg[:, np.arange(C), np.arange(C)] = 1.0
-        dlog0 = np.concatenate([dlog0, Jg], axis=2)
+    dlog0 = with_gain_columns(J0 / nonzero(A0b)[:, :, None], twin.fit_gains)
     return ReferenceModel(ref, A0b, m0, D, w, var_D, dlog0, fwd, dQ, share)
 
 
@@ -267,9 +280,7 @@ def transfer_variance(rm: ReferenceModel, A1b: np.ndarray) -> np.ndarray:
     """Relative variance (H, C) of moving the discrepancy to the operating point whose
     unrotated model is ``A1b`` (module docstring)."""
     tiny = np.finfo(float).tiny
-    lr = np.log(
-        np.where(np.abs(A1b) > tiny, A1b, tiny) / np.where(np.abs(rm.A0b) > tiny, rm.A0b, tiny)
-    )
+    lr = np.log(nonzero(A1b) / nonzero(rm.A0b))
     wt = np.abs(rm.A0b) ** 2
     common = np.sum(lr * wt) / max(float(np.sum(wt)), tiny)
     delta = np.abs(lr - common) + TRANSFER_MIN
