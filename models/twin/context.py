@@ -217,17 +217,16 @@ class Context:
         logf: np.ndarray,
         changes: list[dict[str, float] | None] | None = None,
         interpolate: bool = True,
-        at: float | None = None,
         anchor_change: tuple[str, float] | None = None,
     ) -> np.ndarray:
         """``D`` at swash-plate ``log f`` values (and other elements' changes): the anchors'
-        ``D`` interpolated, ``(1 - t) D_i + t D_(i+1)`` (``interpolate``), each point's
-        nearest anchor's, or the anchor nearest ``log f = at`` for every point; the anchors'
-        columns with another element's ``anchor_change`` (where that element changed much)."""
+        ``D`` interpolated, ``(1 - t) D_i + t D_(i+1)`` (``interpolate``), or each point's
+        nearest anchor's; the anchors' columns with another element's ``anchor_change``
+        (where that element changed much)."""
         logf = np.asarray(logf, dtype=float)
         changes = changes if changes is not None else [None] * logf.size
-        cell, t = self.cell(logf if at is None else np.full(logf.size, float(at)))
-        if not interpolate or at is not None:
+        cell, t = self.cell(logf)
+        if not interpolate:
             cell = np.where(t > 0.5, cell + 1, cell)
             t = np.zeros_like(t)
         out = np.zeros(logf.size)

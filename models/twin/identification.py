@@ -327,9 +327,7 @@ def _estimate(twin, ctx, data, profiles, post, answer, sw_density, edges) -> Wea
     pl0 = pl[0]
     content = float(np.max(data.synchronous_power()))
     consistent = consistent and content >= MIN_SYNCHRONOUS_POWER and pl0.beta[1] > 0.0
-    el_factor, el_interval, el_channel = _element_reading(
-        answer, profiles, post, data, sw, logf, lo, hi
-    )
+    el_factor, el_interval, el_channel = _element_reading(answer, profiles, data, logf, lo, hi)
     warnings = []
     if ctx.unreadable:
         consistent, why = False, ""
@@ -399,7 +397,7 @@ def _estimate(twin, ctx, data, profiles, post, answer, sw_density, edges) -> Wea
     )
 
 
-def _element_reading(answer, profiles, post, data, sw, logf, lo, hi):
+def _element_reading(answer, profiles, data, logf, lo, hi):
     """The answer's factor, interval and channel (``WearEstimate.element_factor``)."""
     if answer == "none":
         return 1.0, (1.0, 1.0), None

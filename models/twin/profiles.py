@@ -130,17 +130,10 @@ class Profile:
     anchor_change: tuple[str, float] | None = None
 
 
-def swash_profile(ctx: Context, top: float, density, element=None, logx=0.0) -> Profile:
-    changes = None if element is None else {element: math.exp(logx)}
-
-    def evaluate(g):
-        return ctx.deviance(g, [changes] * len(g))
-
-    grid, D = refined(evaluate, steps(0.0, top, COARSE_STEP))
-    name = "swash_plate" if element is None else f"swash_plate+{element}"
-    p = Profile(name, log_evidence_1d(grid, D, density), grid, D, minimum(grid, D))
-    p.element, p.best_logx = element, logx
-    return p
+def swash_profile(ctx: Context, top: float, density) -> Profile:
+    """The swash plate alone: ``D`` over ``log f`` on ``[0, top]``, refined."""
+    grid, D = refined(ctx.deviance, steps(0.0, top, COARSE_STEP))
+    return Profile("swash_plate", log_evidence_1d(grid, D, density), grid, D, minimum(grid, D))
 
 
 def element_profile(
