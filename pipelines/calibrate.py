@@ -169,10 +169,10 @@ def summary_text(twin) -> str:
             r2 = ", ".join(f"{c} {v:.4f}" for c, v in checks["r2"].items())
             lines.append(f"share of the piston-order energy the model explains (R^2): {r2}")
     from models.twin.context import DISCREPANCY_LIMIT
-    from models.twin.reference import reference_model
+    from models.twin.reference import discrepancy_share
 
     for ref in twin.references:
-        share = reference_model(twin, ref).share
+        share = discrepancy_share(twin, ref)
         lines.append(
             f"discrepancy: the calibrated model leaves {share:.1%} of {ref.name} unexplained "
             "beyond its noise"

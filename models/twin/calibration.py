@@ -265,20 +265,7 @@ def calibrate(
                 "orders": int(d.orders[-1]),
             }
         )
-    references = tuple(
-        Reference(
-            name=d.name,
-            shaft_hz=float(d.shaft_hz),
-            course=s.course,
-            start_angle=float(s.phi),
-            p1=float(s.beta[1]),
-            dp=float(s.beta[2]) if s.course == "real" else 0.0,
-            orders=np.asarray(d.orders),
-            y=np.asarray(d.y),
-            sd=np.asarray(d.sd),
-        )
-        for d, s in zip(data, sol.states, strict=True)
-    )
+    references = tuple(Reference.of(d, s) for d, s in zip(data, sol.states, strict=True))
     return Twin(
         references=references,
         gyroscopic_sign=int(sign),

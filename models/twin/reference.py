@@ -130,6 +130,22 @@ class Reference:
         """``(1, p1, dp)`` [1, Pa, Pa]."""
         return np.array([1.0, self.p1, self.dp])
 
+    @classmethod
+    def of(cls, data, state) -> Reference:
+        """The reference of a commissioning recording: its order data (``OrderData``) and
+        the state the calibration fitted to it (``RecordingState``)."""
+        return cls(
+            name=data.name,
+            shaft_hz=float(data.shaft_hz),
+            course=state.course,
+            start_angle=float(state.phi),
+            p1=float(state.beta[1]),
+            dp=float(state.beta[2]) if state.course == "real" else 0.0,
+            orders=np.asarray(data.orders),
+            y=np.asarray(data.y),
+            sd=np.asarray(data.sd),
+        )
+
     def to_dict(self) -> dict:
         """The scalars (the arrays are saved apart)."""
         return {
@@ -216,6 +232,18 @@ def load_correction(
     return out
 
 
+def discrepancy_share(twin, ref: Reference, fwd=None) -> float:
+    """The share of ``ref``'s energy, beyond its noise, that ``twin``'s calibrated model alone
+    (without the course correction) does not explain [1] (``ReferenceModel.share``)."""
+    fwd = twin.forward(ref.orders) if fwd is None else fwd
+    g = np.exp(twin.log_gains)
+    rot = np.exp(1j * ref.orders * ref.start_angle)[:, None]
+    y0 = ref.y.T
+    plain = rot * g[None, :] * (fwd.basis(ref.omega, 1.0, ref.course, ref.orders)[0] @ ref.beta)
+    excess = float(np.sum(np.abs(y0 - plain) ** 2 - ref.sd.T**2))
+    return max(excess, 0.0) / max(float(np.sum(np.abs(y0) ** 2)), np.finfo(float).tiny)
+
+
 def reference_model(twin, ref: Reference) -> ReferenceModel:
     """The discrepancy of ``ref`` against ``twin``'s calibrated model (module docstring)."""
     fwd = twin.forward(ref.orders)
@@ -224,10 +252,7 @@ def reference_model(twin, ref: Reference) -> ReferenceModel:
     rot = np.exp(1j * ref.orders * ref.start_angle)[:, None]
     y0 = ref.y.T
     s0 = ref.sd.T
-    # the share of the recording that the calibrated model alone does not explain
-    plain = rot * g[None, :] * (fwd.basis(ref.omega, 1.0, ref.course, ref.orders)[0] @ beta0)
-    excess = float(np.sum(np.abs(y0 - plain) ** 2 - s0**2))
-    share = max(excess, 0.0) / max(float(np.sum(np.abs(y0) ** 2)), np.finfo(float).tiny)
+    share = discrepancy_share(twin, ref, fwd)
     dQ = load_correction(fwd, ref, twin.log_gains, model_error=twin.model_error)
     if np.any(dQ) and ref.p1 > 0:
         fwd = fwd.with_load_correction(ref.course, dQ / ref.p1)

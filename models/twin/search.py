@@ -189,17 +189,7 @@ def course_corrections(problem: Problem, sol: Solution) -> dict[str, np.ndarray]
     out = {}
     for course in dict.fromkeys(s.course for s in sol.states):
         refs = [
-            Reference(
-                d.name,
-                d.shaft_hz,
-                s.course,
-                s.phi,
-                float(s.beta[1]),
-                float(s.beta[2]) if s.course == "real" else 0.0,
-                d.orders,
-                d.y,
-                d.sd,
-            )
+            Reference.of(d, s)
             for d, s in zip(problem.data, sol.states, strict=True)
             if s.course == course
         ]
