@@ -12,118 +12,75 @@ Every name is imported from its module on first use (PEP 562): ``import features
 
 from __future__ import annotations
 
-from simulate.support import lazy_names
+from typing import TYPE_CHECKING
 
-#: Where each public name lives (imported on first use).
-_HOMES: dict[str, str] = {
-    "band_edges": "spectral",
-    "band_levels": "bands",
-    "batch_dispersion": "segments",
-    "band_features": "spectral",
-    "baseline_rows": "reference",
-    "channel_columns": "tables",
-    "check_signal": "signals",
-    "complete_revolutions": "integrate",
-    "DatasetFeatures": "dataset",
-    "DEFAULT_SHAFT_HZ_RANGE": "speed",
-    "descriptor_change": "descriptors",
-    "descriptor_kind": "descriptors",
-    "DESCRIPTOR_KINDS": "descriptors",
-    "descriptor_names": "descriptors",
-    "estimate_shaft_hz": "speed",
-    "extract": "extractor",
-    "extract_dataset": "dataset",
-    "feature_info": "naming",
-    "FeatureExtractor": "extractor",
-    "FeatureInfo": "naming",
-    "FeatureName": "naming",
-    "frequency_bands": "bands",
-    "GROUPS": "naming",
-    "integrate_orders": "integrate",
-    "locate_shaft_hz": "speed",
-    "LogAngleTransformer": "transform",
-    "loop_descriptors": "descriptors",
-    "MATCHES": "reference",
-    "order_features": "spectral",
-    "order_set": "spectral",
-    "parse_feature_name": "naming",
-    "phase_trajectory": "trajectory",
-    "read_recording": "readers",
-    "Recording": "readers",
-    "recording_table": "tables",
-    "RecordingError": "readers",
-    "reference_to_baseline": "reference",
-    "refine_shaft_hz": "speed",
-    "revolution_segments": "segments",
-    "segment_levels": "segments",
-    "segment_orders": "segments",
-    "shaft_hz_from_tachometer": "readers",
-    "SpeedEstimate": "speed",
-    "synchronous_average": "integrate",
-    "synchronous_fit": "integrate",
-    "synchronous_orders": "integrate",
-    "SynchronousFit": "integrate",
-    "synthesize_revolution": "integrate",
-    "time_statistics": "spectral",
-    "Trajectory": "trajectory",
-    "trajectory_descriptors": "descriptors",
-    "write_recording": "readers",
-}
+from simulate.support import lazy_package
 
-__all__ = [
-    "DEFAULT_SHAFT_HZ_RANGE",
-    "DESCRIPTOR_KINDS",
-    "DatasetFeatures",
-    "FeatureExtractor",
-    "FeatureInfo",
-    "FeatureName",
-    "GROUPS",
-    "LogAngleTransformer",
-    "MATCHES",
-    "Recording",
-    "RecordingError",
-    "SpeedEstimate",
-    "SynchronousFit",
-    "Trajectory",
-    "band_edges",
-    "band_levels",
-    "batch_dispersion",
-    "baseline_rows",
-    "band_features",
-    "channel_columns",
-    "check_signal",
-    "complete_revolutions",
-    "descriptor_change",
-    "descriptor_kind",
-    "descriptor_names",
-    "estimate_shaft_hz",
-    "extract",
-    "extract_dataset",
-    "feature_info",
-    "frequency_bands",
-    "integrate_orders",
-    "locate_shaft_hz",
-    "loop_descriptors",
-    "order_features",
-    "order_set",
-    "parse_feature_name",
-    "phase_trajectory",
-    "read_recording",
-    "refine_shaft_hz",
-    "revolution_segments",
-    "segment_levels",
-    "segment_orders",
-    "recording_table",
-    "reference_to_baseline",
-    "shaft_hz_from_tachometer",
-    "synchronous_average",
-    "synchronous_fit",
-    "synchronous_orders",
-    "synthesize_revolution",
-    "time_statistics",
-    "trajectory_descriptors",
-    "write_recording",
-]
+# The public names: each imported from its module on first use (PEP 562), so that importing
+# the package is cheap; type checkers and IDEs read this block as plain imports.
+if TYPE_CHECKING:
+    from .bands import band_levels as band_levels, frequency_bands as frequency_bands
+    from .dataset import DatasetFeatures as DatasetFeatures, extract_dataset as extract_dataset
+    from .descriptors import (
+        DESCRIPTOR_KINDS as DESCRIPTOR_KINDS,
+        descriptor_change as descriptor_change,
+        descriptor_kind as descriptor_kind,
+        descriptor_names as descriptor_names,
+        loop_descriptors as loop_descriptors,
+        trajectory_descriptors as trajectory_descriptors,
+    )
+    from .extractor import FeatureExtractor as FeatureExtractor, extract as extract
+    from .integrate import (
+        SynchronousFit as SynchronousFit,
+        complete_revolutions as complete_revolutions,
+        integrate_orders as integrate_orders,
+        synchronous_average as synchronous_average,
+        synchronous_fit as synchronous_fit,
+        synchronous_orders as synchronous_orders,
+        synthesize_revolution as synthesize_revolution,
+    )
+    from .naming import (
+        GROUPS as GROUPS,
+        FeatureInfo as FeatureInfo,
+        FeatureName as FeatureName,
+        feature_info as feature_info,
+        parse_feature_name as parse_feature_name,
+    )
+    from .readers import (
+        Recording as Recording,
+        RecordingError as RecordingError,
+        read_recording as read_recording,
+        shaft_hz_from_tachometer as shaft_hz_from_tachometer,
+        write_recording as write_recording,
+    )
+    from .reference import (
+        MATCHES as MATCHES,
+        baseline_rows as baseline_rows,
+        reference_to_baseline as reference_to_baseline,
+    )
+    from .segments import (
+        batch_dispersion as batch_dispersion,
+        revolution_segments as revolution_segments,
+        segment_levels as segment_levels,
+        segment_orders as segment_orders,
+    )
+    from .signals import check_signal as check_signal
+    from .spectral import (
+        band_edges as band_edges,
+        band_features as band_features,
+        order_features as order_features,
+        order_set as order_set,
+        time_statistics as time_statistics,
+    )
+    from .speed import (
+        DEFAULT_SHAFT_HZ_RANGE as DEFAULT_SHAFT_HZ_RANGE,
+        SpeedEstimate as SpeedEstimate,
+        estimate_shaft_hz as estimate_shaft_hz,
+        locate_shaft_hz as locate_shaft_hz,
+        refine_shaft_hz as refine_shaft_hz,
+    )
+    from .tables import channel_columns as channel_columns, recording_table as recording_table
+    from .trajectory import Trajectory as Trajectory, phase_trajectory as phase_trajectory
+    from .transform import LogAngleTransformer as LogAngleTransformer
 
-
-__getattr__, __dir__ = lazy_names(__name__, _HOMES)
+__getattr__, __dir__, __all__ = lazy_package(__name__, __file__)

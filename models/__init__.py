@@ -19,146 +19,90 @@ scikit-learn nor torch.
 
 from __future__ import annotations
 
-from simulate.support import lazy_names
+from typing import TYPE_CHECKING
 
-#: Where each public name lives: imported on first use (PEP 562), so that ``import models``
-#: is cheap (no scikit-learn, no torch) and a command line pays only for what it runs.
-_HOMES: dict[str, str] = {
-    "CNNClassifier": "cnn",
-    "CNNRegressor": "cnn",
-    "ChangeDetector": "change",
-    "ChangedFeature": "change",
-    "ChangeResult": "change",
-    "CLASSIFIER_KINDS": "kinds",
-    "DEFAULT_FEATURES": "estimators",
-    "REGRESSOR_KINDS": "kinds",
-    "VARIANTS": "kinds",
-    "make_classifier": "estimators",
-    "make_model": "estimators",
-    "make_regressor": "estimators",
-    "TARGETS": "kinds",
-    "classification_metrics": "evaluation",
-    "Evaluation": "evaluation",
-    "evaluate_model": "evaluation",
-    "evaluate_predictions": "evaluation",
-    "expected_calibration_error": "evaluation",
-    "grade_order": "evaluation",
-    "infer_limit_factor": "evaluation",
-    "is_test_row": "evaluation",
-    "metrics_by_snr": "evaluation",
-    "predict_table": "evaluation",
-    "regression_metrics": "evaluation",
-    "reliability_curve": "evaluation",
-    "roc_curve_data": "evaluation",
-    "severity_interval": "evaluation",
-    "severity_metrics": "evaluation",
-    "severity_reading": "evaluation",
-    "target_values": "evaluation",
-    "evaluation_rows": "evaluation",
-    "ood_rate": "evaluation",
-    "with_references": "evaluation",
-    "LimitResult": "limit",
-    "find_limit": "limit",
-    "Forecast": "forecast",
-    "forecast_limit": "forecast",
-    "MonitorResult": "monitor",
-    "monitor_fleet": "fleet",
-    "phase_loops": "limit",
-    "sweep_limit": "limit",
-    "GroupedLogisticCV": "linear",
-    "OODDetector": "ood",
-    "fit_ood": "ood",
-    "model_features": "ood",
-    "row_scores": "ood",
-    "ModelBundle": "persist",
-    "jsonable": "persist",
-    "load": "persist",
-    "load_bundle": "persist",
-    "read_metadata": "persist",
-    "save": "persist",
-    "ScoreResult": "scoring",
-    "score_recording": "scoring",
-    "score_twin": "scoring",
-    "Split": "splits",
-    "apply_split": "splits",
-    "group_split": "splits",
-    "leave_units_out": "splits",
-    "operating_range_split": "splits",
-    "TrainedModel": "training",
-    "train_model": "training",
-    "Twin": "twin",
-    "WearEstimate": "twin",
-    "load_twin": "twin",
-}
+from simulate.support import lazy_package
 
+# The public names: each imported from its module on first use (PEP 562), so that importing
+# the package is cheap; type checkers and IDEs read this block as plain imports.
+if TYPE_CHECKING:
+    from .change import (
+        ChangeDetector as ChangeDetector,
+        ChangedFeature as ChangedFeature,
+        ChangeResult as ChangeResult,
+    )
+    from .cnn import CNNClassifier as CNNClassifier, CNNRegressor as CNNRegressor
+    from .estimators import (
+        DEFAULT_FEATURES as DEFAULT_FEATURES,
+        make_classifier as make_classifier,
+        make_model as make_model,
+        make_regressor as make_regressor,
+    )
+    from .evaluation import (
+        Evaluation as Evaluation,
+        classification_metrics as classification_metrics,
+        evaluate_model as evaluate_model,
+        evaluate_predictions as evaluate_predictions,
+        evaluation_rows as evaluation_rows,
+        expected_calibration_error as expected_calibration_error,
+        grade_order as grade_order,
+        infer_limit_factor as infer_limit_factor,
+        is_test_row as is_test_row,
+        metrics_by_snr as metrics_by_snr,
+        ood_rate as ood_rate,
+        predict_table as predict_table,
+        regression_metrics as regression_metrics,
+        reliability_curve as reliability_curve,
+        roc_curve_data as roc_curve_data,
+        severity_interval as severity_interval,
+        severity_metrics as severity_metrics,
+        severity_reading as severity_reading,
+        target_values as target_values,
+        with_references as with_references,
+    )
+    from .fleet import monitor_fleet as monitor_fleet
+    from .forecast import Forecast as Forecast, forecast_limit as forecast_limit
+    from .kinds import (
+        CLASSIFIER_KINDS as CLASSIFIER_KINDS,
+        REGRESSOR_KINDS as REGRESSOR_KINDS,
+        TARGETS as TARGETS,
+        VARIANTS as VARIANTS,
+    )
+    from .limit import (
+        LimitResult as LimitResult,
+        find_limit as find_limit,
+        phase_loops as phase_loops,
+        sweep_limit as sweep_limit,
+    )
+    from .linear import GroupedLogisticCV as GroupedLogisticCV
+    from .monitor import MonitorResult as MonitorResult
+    from .ood import (
+        OODDetector as OODDetector,
+        fit_ood as fit_ood,
+        model_features as model_features,
+        row_scores as row_scores,
+    )
+    from .persist import (
+        ModelBundle as ModelBundle,
+        jsonable as jsonable,
+        load as load,
+        load_bundle as load_bundle,
+        read_metadata as read_metadata,
+        save as save,
+    )
+    from .scoring import (
+        ScoreResult as ScoreResult,
+        score_recording as score_recording,
+        score_twin as score_twin,
+    )
+    from .splits import (
+        Split as Split,
+        apply_split as apply_split,
+        group_split as group_split,
+        leave_units_out as leave_units_out,
+        operating_range_split as operating_range_split,
+    )
+    from .training import TrainedModel as TrainedModel, train_model as train_model
+    from .twin import Twin as Twin, WearEstimate as WearEstimate, load_twin as load_twin
 
-__getattr__, __dir__ = lazy_names(__name__, _HOMES)
-
-
-__all__ = [
-    "CLASSIFIER_KINDS",
-    "ChangeDetector",
-    "ChangeResult",
-    "ChangedFeature",
-    "CNNClassifier",
-    "CNNRegressor",
-    "DEFAULT_FEATURES",
-    "Evaluation",
-    "GroupedLogisticCV",
-    "LimitResult",
-    "ModelBundle",
-    "OODDetector",
-    "REGRESSOR_KINDS",
-    "ScoreResult",
-    "Split",
-    "TARGETS",
-    "TrainedModel",
-    "Twin",
-    "VARIANTS",
-    "WearEstimate",
-    "apply_split",
-    "classification_metrics",
-    "evaluate_model",
-    "evaluate_predictions",
-    "evaluation_rows",
-    "expected_calibration_error",
-    "find_limit",
-    "Forecast",
-    "forecast_limit",
-    "MonitorResult",
-    "monitor_fleet",
-    "fit_ood",
-    "grade_order",
-    "infer_limit_factor",
-    "is_test_row",
-    "jsonable",
-    "group_split",
-    "leave_units_out",
-    "load",
-    "load_bundle",
-    "load_twin",
-    "make_classifier",
-    "make_model",
-    "make_regressor",
-    "metrics_by_snr",
-    "model_features",
-    "ood_rate",
-    "operating_range_split",
-    "phase_loops",
-    "predict_table",
-    "read_metadata",
-    "regression_metrics",
-    "reliability_curve",
-    "roc_curve_data",
-    "row_scores",
-    "save",
-    "score_recording",
-    "score_twin",
-    "severity_interval",
-    "severity_metrics",
-    "severity_reading",
-    "sweep_limit",
-    "target_values",
-    "train_model",
-    "with_references",
-]
+__getattr__, __dir__, __all__ = lazy_package(__name__, __file__)

@@ -7,71 +7,51 @@ Every name is imported from its module on first use (PEP 562): ``import simulate
 ``simulate.support``, which every layer uses) costs no SciPy until the physics runs.
 """
 
-from .support import lazy_names
+from __future__ import annotations
 
-#: Where each public name lives (imported on first use).
-_HOMES: dict[str, str] = {
-    "assemble": "matrices",
-    "AXES": "schema",
-    "channel_name": "schema",
-    "consistent_geometry": "parameters",
-    "COURSES": "pressure",
-    "DEFAULT_CHANNELS": "schema",
-    "DOFS": "schema",
-    "element_wear": "parameters",
-    "frf": "solve",
-    "geometry_residual": "parameters",
-    "harmonic_amplitudes": "solve",
-    "harmonic_response": "solve",
-    "load_distribution": "matrices",
-    "load_sum_harmonics": "pressure",
-    "load_sums": "pressure",
-    "MeasurementPoint": "points",
-    "Modes": "modal",
-    "modes": "modal",
-    "parse_channel": "schema",
-    "POINTS": "points",
-    "pressure_course": "pressure",
-    "pressure_fourier": "pressure",
-    "PumpParameters": "parameters",
-    "Response": "solve",
-    "steady_state": "solve",
-    "swash_plate_wear": "parameters",
-    "SystemMatrices": "matrices",
-    "time_domain": "timedomain",
-    "WEAR_ELEMENTS": "parameters",
-}
+from typing import TYPE_CHECKING
 
-__all__ = [
-    "AXES",
-    "COURSES",
-    "DEFAULT_CHANNELS",
-    "DOFS",
-    "POINTS",
-    "WEAR_ELEMENTS",
-    "MeasurementPoint",
-    "Modes",
-    "PumpParameters",
-    "Response",
-    "SystemMatrices",
-    "assemble",
-    "channel_name",
-    "consistent_geometry",
-    "element_wear",
-    "frf",
-    "geometry_residual",
-    "harmonic_amplitudes",
-    "harmonic_response",
-    "load_distribution",
-    "load_sum_harmonics",
-    "load_sums",
-    "modes",
-    "parse_channel",
-    "pressure_course",
-    "pressure_fourier",
-    "steady_state",
-    "swash_plate_wear",
-    "time_domain",
-]
+from .support import lazy_package
 
-__getattr__, __dir__ = lazy_names(__name__, _HOMES)
+# The public names: each imported from its module on first use (PEP 562), so that importing
+# the package is cheap; type checkers and IDEs read this block as plain imports.
+if TYPE_CHECKING:
+    from .matrices import (
+        SystemMatrices as SystemMatrices,
+        assemble as assemble,
+        load_distribution as load_distribution,
+    )
+    from .modal import Modes as Modes, modes as modes
+    from .parameters import (
+        WEAR_ELEMENTS as WEAR_ELEMENTS,
+        PumpParameters as PumpParameters,
+        consistent_geometry as consistent_geometry,
+        element_wear as element_wear,
+        geometry_residual as geometry_residual,
+        swash_plate_wear as swash_plate_wear,
+    )
+    from .points import POINTS as POINTS, MeasurementPoint as MeasurementPoint
+    from .pressure import (
+        COURSES as COURSES,
+        load_sum_harmonics as load_sum_harmonics,
+        load_sums as load_sums,
+        pressure_course as pressure_course,
+        pressure_fourier as pressure_fourier,
+    )
+    from .schema import (
+        AXES as AXES,
+        DEFAULT_CHANNELS as DEFAULT_CHANNELS,
+        DOFS as DOFS,
+        channel_name as channel_name,
+        parse_channel as parse_channel,
+    )
+    from .solve import (
+        Response as Response,
+        frf as frf,
+        harmonic_amplitudes as harmonic_amplitudes,
+        harmonic_response as harmonic_response,
+        steady_state as steady_state,
+    )
+    from .timedomain import time_domain as time_domain
+
+__getattr__, __dir__, __all__ = lazy_package(__name__, __file__)

@@ -296,17 +296,35 @@ def load_json(
         raise ValueError(f"{where}: not valid JSON ({exc})") from None
 
 
-def lazy_names(package: str, homes: dict[str, str]) -> tuple[Any, Any]:
-    """``(__getattr__, __dir__)`` for a package whose public names load on first use (PEP 562).
+def lazy_package(package: str, init_file: str) -> tuple[Any, Any, list[str]]:
+    """``(__getattr__, __dir__, __all__)`` of a package whose public names load on first use.
 
-    ``homes`` maps each public name to the submodule (relative to ``package``) that defines
-    it; the first ``package.name`` imports that submodule and caches the value in the
-    package. A submodule not imported yet is imported when first named, as an eager
-    package would have it. Used by ``simulate``, ``features`` and ``models``, so that
-    importing them costs nothing and a command line pays only for what it runs.
+    The public names are the imports of the package's own ``if TYPE_CHECKING:`` block
+    (``from .module import name``): the one list, read by type checkers and IDEs as plain
+    imports and here, from the source, as the map of each name to its module (SPEC 1's
+    idea, with the block in ``__init__.py`` instead of a stub file). The first
+    ``package.name`` imports that module and caches the value in the package (PEP 562);
+    a submodule not imported yet is imported when first named, as an eager package would
+    have it. Used by ``simulate``, ``features`` and ``models``, so that importing them costs
+    nothing and a command line pays only for what it runs.
     """
+    import ast
     import importlib
     import importlib.util
+
+    homes: dict[str, str] = {}
+    tree = ast.parse(Path(init_file).read_text(encoding="utf-8"))
+    for node in tree.body:
+        test = node.test if isinstance(node, ast.If) else None
+        if not (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING"):
+            continue
+        for imp in node.body:
+            if not (isinstance(imp, ast.ImportFrom) and imp.level == 1 and imp.module):
+                raise ImportError(
+                    f"{init_file}: the TYPE_CHECKING block holds only 'from .module import name'"
+                )
+            for alias in imp.names:
+                homes[alias.asname or alias.name] = imp.module
 
     def module_getattr(name: str) -> Any:
         home = homes.get(name)
@@ -315,12 +333,11 @@ def lazy_names(package: str, homes: dict[str, str]) -> tuple[Any, Any]:
             if not name.startswith("__") and importlib.util.find_spec(f"{package}.{name}"):
                 return importlib.import_module(f".{name}", package)
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
-        pkg = sys.modules[package]
         value = getattr(importlib.import_module(f".{home}", package), name)
-        setattr(pkg, name, value)
+        setattr(sys.modules[package], name, value)
         return value
 
     def module_dir() -> list[str]:
         return sorted(set(vars(sys.modules[package])) | set(homes))
 
-    return module_getattr, module_dir
+    return module_getattr, module_dir, sorted(homes)
