@@ -35,7 +35,7 @@ def _resolve(name: str) -> Any:
     parts = name.split(".")
     for i in range(len(parts) - 1, 0, -1):
         try:
-            obj = importlib.import_module(".".join(parts[:i]))
+            obj: Any = importlib.import_module(".".join(parts[:i]))
         except ImportError:
             continue
         for attr in parts[i:]:

@@ -51,7 +51,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -369,7 +369,11 @@ class ChangeDetector:
         recs = baselines if isinstance(baselines, list | tuple) else [baselines]
         if not recs:
             raise ValueError("fit: no commissioning recording given")
-        starts = list(shaft_hz) if isinstance(shaft_hz, list | tuple) else [shaft_hz] * len(recs)
+        starts: list[float | None] = (
+            list(shaft_hz)
+            if isinstance(shaft_hz, list | tuple)
+            else [cast(float | None, shaft_hz)] * len(recs)
+        )
         if len(starts) != len(recs):
             raise ValueError(f"fit: {len(starts)} speeds for {len(recs)} recordings")
         parsed = [_as_recording(r, f"baseline {i}") for i, r in enumerate(recs)]
@@ -401,8 +405,10 @@ class ChangeDetector:
             coef, sd = segment_orders(self._segments(x, fs, f, name), fs, f, K)
             snr.append(np.abs(coef) / np.maximum(sd[..., None], 1e-300))
         present = np.median(np.concatenate(snr), axis=0) >= self.order_snr  # (C, K)
-        keys = [
-            (c, "order", k + 1) for i, c in enumerate(common) for k in np.flatnonzero(present[i])
+        keys: list[tuple[str, str, int]] = [
+            (c, "order", int(k) + 1)
+            for i, c in enumerate(common)
+            for k in np.flatnonzero(present[i])
         ]
         keys += [(c, "band", b) for c in common for b in range(len(self.bands_))]
         self.keys_ = tuple((c, kind, int(j)) for c, kind, j in keys)

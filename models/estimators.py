@@ -163,7 +163,9 @@ def make_classifier(
     """
     _check(kind, variant, CLASSIFIER_KINDS, "classifier")
     if kind == "cnn":
-        params = {"normalization": "window" if variant == "scale_free" else "channel"} | kw
+        params: dict[str, Any] = {
+            "normalization": "window" if variant == "scale_free" else "channel"
+        } | kw
         return CNNClassifier(random_state=random_state, **params)
     if kind == "forest":
         model = ExtraTreesClassifier(
@@ -213,7 +215,9 @@ def make_regressor(
     """
     _check(kind, variant, REGRESSOR_KINDS, "regressor")
     if kind == "cnn":
-        params = {"normalization": "window" if variant == "scale_free" else "channel"} | kw
+        params: dict[str, Any] = {
+            "normalization": "window" if variant == "scale_free" else "channel"
+        } | kw
         return CNNRegressor(random_state=random_state, **params)
     if kind == "forest":
         model = ExtraTreesRegressor(

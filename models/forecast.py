@@ -89,7 +89,7 @@ class Forecast:
     def to_dict(self, *, curve: bool = False) -> dict[str, Any]:
         """``hours_to_limit``, ``interval``, ``at_hours``, ``method``, ``reason`` and the rest
         (the fitted ``curve`` only when asked)."""
-        out = {
+        out: dict[str, Any] = {
             "hours_to_limit": self.hours_to_limit,
             "interval": None if self.interval is None else list(self.interval),
             "at_hours": self.at_hours,

@@ -129,7 +129,7 @@ class GroupedLogisticCV(ClassifierMixin, BaseEstimator):
         self.ordinal_ = self.order is not None and self.classes_.size > 2
         if not self.ordinal_:
             return None
-        order = list(self.order)
+        order = list(self.order or ())
         missing = [c for c in self.classes_.tolist() if c not in order]
         if missing:
             raise ValueError(f"class(es) {missing!r} are not in order={order!r}")

@@ -380,7 +380,7 @@ def monitor(
     if detector is None:  # the earliest recording(s) are the commissioning ones
         ok = [r for r in readings if r.error is None and r.hours is not None]
         if ok:
-            first = min(r.hours for r in ok)
+            first = min(float(r.hours) for r in ok if r.hours is not None)
             refs = [r for r in ok if r.hours == first]
             recs = _recordings_of(refs, read)
             try:
@@ -420,11 +420,11 @@ def monitor(
         key=lambda r: (math.inf if r.hours is None else r.hours, r.file, r.recording_id or "")
     )
     limit, top, source = _limits(twin, bundles)
-    wear = [
-        (r.hours, *r.wear())
-        for r in readings
-        if r.error is None and r.wear() is not None and r.hours is not None
-    ]
+    wear: list[tuple[float, float, tuple[float, float]]] = []
+    for r in readings:
+        w = r.wear()
+        if r.error is None and w is not None and r.hours is not None:
+            wear.append((r.hours, *w))
     if limit is None:
         fc = Forecast(
             None,

@@ -315,8 +315,11 @@ def lazy_package(package: str, init_file: str) -> tuple[Any, Any, list[str]]:
     homes: dict[str, str] = {}
     tree = ast.parse(Path(init_file).read_text(encoding="utf-8"))
     for node in tree.body:
-        test = node.test if isinstance(node, ast.If) else None
-        if not (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING"):
+        if not (
+            isinstance(node, ast.If)
+            and isinstance(node.test, ast.Name)
+            and node.test.id == "TYPE_CHECKING"
+        ):
             continue
         for imp in node.body:
             if not (isinstance(imp, ast.ImportFrom) and imp.level == 1 and imp.module):

@@ -245,6 +245,6 @@ def speed_sweep(
         light_hz=light_hz,
         order_hz=order_hz,
         k_orders=k_orders,
-        near=close.any(axis=(0, 2)),
+        near=np.asarray(close.any(axis=(0, 2))),
         hits=tuple(hits),
     )

@@ -147,7 +147,7 @@ def train(
             opt.step()
             total += float(loss.detach()) * len(idx)
         record = {"epoch": epoch, "train_loss": total / len(Xt)}
-        if has_val:
+        if Xv is not None and yv is not None:
             net.eval()
             with torch.no_grad():
                 val = float(

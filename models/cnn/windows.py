@@ -85,6 +85,16 @@ class AngleInput:
     the parameters are the estimator's)."""
 
     _task = ""  # "classification" | "regression"
+    # The estimator's hyperparameters this mixin reads (set by its __init__).
+    channels: tuple[str, ...] | None
+    revolutions: int
+    samples_per_rev: int
+    input: str
+    averages: int
+    normalization: str
+    validation_fraction: float
+    max_windows: int | None
+    window_shape_: tuple[int, ...]
 
     @property
     def _window_length(self) -> int:
