@@ -139,6 +139,38 @@ def recording(params, op, f, phi, snr, *, course="real", channels=CH7, seed=0, f
     return {"channels": {c: x[:, i] for i, c in enumerate(channels)}, "fs": fs, "name": f"f={f:g}"}
 
 
+#: The tiny generator design of the tests: 2 units x 1 operating point x 1 recording per grade,
+#: 0.2 s at 5 kHz with shaft orders up to 98 (the top below fs/2 at every drawn speed), which
+#: generates in about a second on one core. ``tiny_config`` changes what a test needs.
+TINY_CONFIG: dict = {
+    "recordings_per_grade": 1,
+    "fs": 5000.0,
+    "duration": 0.2,
+    "harmonics": 98,
+    "units": {"count": 2},
+    "operating_points": {"count": 1},
+}
+
+
+def tiny_config(path=None, **changes) -> str:
+    """The TOML of ``TINY_CONFIG`` with ``changes`` (a table's keys merged into it, ``None``
+    removes a key); written to ``path`` too if given."""
+    import tomli_w
+
+    raw = {k: dict(v) if isinstance(v, dict) else v for k, v in TINY_CONFIG.items()}
+    for key, value in changes.items():
+        if isinstance(value, dict) and isinstance(raw.get(key), dict):
+            raw[key] |= value
+        elif value is None:
+            raw.pop(key, None)
+        else:
+            raw[key] = value
+    text = tomli_w.dumps(raw)
+    if path is not None:
+        path.write_text(text)
+    return text
+
+
 def cli(module, args) -> int:
     """Run a ``pipelines`` command as the console does (``pipelines.cli.run``): its exit code,
     user errors as one line on stderr; arguments may be paths or numbers."""

@@ -12,34 +12,25 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import cli, tiny_table
+from helpers import cli, tiny_config, tiny_table
 
 from models import Split, train_model
-from pipelines import generate, train
-from pipelines import simulate as simulate_cli
+from pipelines import generate, simulate as simulate_cli, train
 
-ONE_GRADE = """
-recordings_per_grade = 2
-fs = 5000.0
-duration = 0.2
-harmonics = 98
-channels = ["P1_x", "P7_z"]
-[units]
-count = 4
-[operating_points]
-count = 1
-[[wear.grades]]
-name = "healthy"
-low = 1.0
-high = 2.0
-"""
+#: One wear grade only (tests/helpers.py's tiny design otherwise).
+ONE_GRADE = {
+    "recordings_per_grade": 2,
+    "channels": ["P1_x", "P7_z"],
+    "units": {"count": 4},
+    "wear": {"grades": [{"name": "healthy", "low": 1.0, "high": 2.0}]},
+}
 
 
 # ------------------------------------------------- 1. one class trains a model that lies --
 @pytest.fixture(scope="module")
 def one_grade(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("one")
-    (root / "one.toml").write_text(ONE_GRADE)
+    tiny_config(root / "one.toml", **ONE_GRADE)
     assert (
         cli(
             generate,
@@ -188,10 +179,8 @@ def test_a_limit_that_never_converges_is_reported_not_a_traceback(tmp_path, caps
     # pipelines.demo) then crashed formatting None with ':g'.
     from pipelines._report import format_limit
 
-    (tmp_path / "c.toml").write_text(
-        ONE_GRADE.replace("[units]\ncount = 4", "[units]\ncount = 1")
-        + "[wear]\nlimit_tol = 1e-12\n"
-    )
+    wear = ONE_GRADE["wear"] | {"limit_tol": 1e-12}
+    tiny_config(tmp_path / "c.toml", **(ONE_GRADE | {"units": {"count": 1}, "wear": wear}))
     assert (
         cli(generate, ["--config", tmp_path / "c.toml", "--out", tmp_path / "d", "--workers", "1"])
         == 0

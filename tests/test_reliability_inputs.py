@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import tiny_config
 
 import simulate
 from features import estimate_shaft_hz, synchronous_fit
@@ -361,18 +362,6 @@ def test_score_says_when_the_baseline_is_worn_or_is_one_of_the_scored_files(tiny
 
 
 # -------------------------------------------- 8. datasets with contradictory labels --
-TINY = """
-recordings_per_grade = 1
-baseline_recordings = 1
-fs = 5000.0
-duration = 0.2
-harmonics = 98
-channels = ["P1_x", "P7_z"]
-[units]
-count = 2
-[operating_points]
-count = 1
-"""
 
 
 @pytest.fixture(scope="module")
@@ -381,7 +370,7 @@ def dataset(tmp_path_factory) -> Path:
     from pipelines.cli import run
 
     root = tmp_path_factory.mktemp("labels")
-    (root / "tiny.toml").write_text(TINY)
+    tiny_config(root / "tiny.toml", baseline_recordings=1, channels=["P1_x", "P7_z"])
     args = ["--config", str(root / "tiny.toml"), "--out", str(root / "data"), "--quiet"]
     assert run(generate.main, [*args, "--workers", "1"]) == 0
     return root / "data"
