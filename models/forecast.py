@@ -116,6 +116,43 @@ def _quantile(grid: np.ndarray, weights: np.ndarray, q: float) -> float:
     return float(np.interp(q, c, grid))
 
 
+def _observations(
+    f: np.ndarray, iv: np.ndarray, top: float, model_error: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(y, s, censored)``: each reading's ``ln f`` [1], its SD [1] and whether its interval
+    reaches the top of the range ``top`` (then ``y`` is the interval's lower end)."""
+    censored = iv[:, 1] >= 0.999 * top
+    y = np.where(censored, np.log(iv[:, 0]), np.log(f))
+    s = np.maximum((np.log(iv[:, 1]) - np.log(iv[:, 0])) / (2 * _Z90), model_error)
+    # A censored reading's interval spans the flat top: its lower end is the information,
+    # held to within the model error.
+    s = np.where(censored, model_error, s)
+    return y, s, censored
+
+
+def _posterior(
+    h: np.ndarray,
+    y: np.ndarray,
+    s: np.ndarray,
+    censored: np.ndarray,
+    ln_lim: float,
+    p_range: tuple[float, float],
+    grid: tuple[int, int],
+    span: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(p, ln L, w)``: the grid of shape and life and the posterior weights on it (P, L),
+    the prior of ``L`` reaching ``span`` times the last reading's hours."""
+    from scipy.special import log_ndtr
+
+    p = np.linspace(*p_range, grid[0])
+    lnL = np.linspace(math.log(h.min() / 10), math.log(span * float(h.max())), grid[1])
+    mu = ln_lim * (h[None, None, :] / np.exp(lnL)[None, :, None]) ** p[:, None, None]
+    z = (y - mu) / s
+    ll = np.where(censored, log_ndtr(-z), -0.5 * z * z).sum(axis=-1)  # (P, L)
+    w = np.exp(ll - ll.max())
+    return p, lnL, w / w.sum()
+
+
 def forecast_limit(
     hours: Sequence[float],
     factors: Sequence[float],
@@ -175,28 +212,11 @@ def forecast_limit(
         )
     h, f, iv = h[good], f[good], iv[good]
     top = math.inf if max_factor is None else float(max_factor)
-    censored = iv[:, 1] >= 0.999 * top
-    y = np.where(censored, np.log(iv[:, 0]), np.log(f))
-    s = np.maximum((np.log(iv[:, 1]) - np.log(iv[:, 0])) / (2 * _Z90), float(model_error))
-    # A censored reading's interval spans the flat top: its lower end is the information,
-    # held to within the model error.
-    s = np.where(censored, float(model_error), s)
+    y, s, censored = _observations(f, iv, top, float(model_error))
     h_now = float(h.max())
     ln_lim = math.log(limit_factor)
-
-    def posterior(span: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        p = np.linspace(*p_range, grid[0])
-        lnL = np.linspace(math.log(h.min() / 10), math.log(span * h_now), grid[1])
-        mu = ln_lim * (h[None, None, :] / np.exp(lnL)[None, :, None]) ** p[:, None, None]
-        z = (y - mu) / s
-        from scipy.special import log_ndtr
-
-        ll = np.where(censored, log_ndtr(-z), -0.5 * z * z).sum(axis=-1)  # (P, L)
-        w = np.exp(ll - ll.max())
-        return p, lnL, w / w.sum()
-
-    p, lnL, w = posterior(span_max)
-    _, lnL_wide, w_wide = posterior(10 * span_max)
+    p, lnL, w = _posterior(h, y, s, censored, ln_lim, p_range, grid, span_max)
+    _, lnL_wide, w_wide = _posterior(h, y, s, censored, ln_lim, p_range, grid, 10 * span_max)
     q_hi = (1 + level) / 2
     L_hi = math.exp(_quantile(lnL, w.sum(axis=0), q_hi))
     L_hi_wide = math.exp(_quantile(lnL_wide, w_wide.sum(axis=0), q_hi))

@@ -378,67 +378,13 @@ def monitor(
     commissioning: list[str] = [str(b.source) for b in baselines]
     notes: list[str] = []
     if detector is None:  # the earliest recording(s) are the commissioning ones
-        ok = [r for r in readings if r.error is None and r.hours is not None]
-        if ok:
-            first = min(float(r.hours) for r in ok if r.hours is not None)
-            refs = [r for r in ok if r.hours == first]
-            recs = _recordings_of(refs, read)
-            try:
-                ctx.detector = ChangeDetector(false_alarm, comb_order=comb).fit(
-                    recs, shaft_hz=shaft_hz
-                )
-            except ValueError as exc:
-                notes.append(f"no change since commissioning: {_one_line(exc)}")
-            changes = {}
-            ctx.speeds = {
-                (r.file, r.recording_id): r.scores["shaft_hz"]
-                for r in readings
-                if r.scores.get("shaft_hz")
-                and r.scores.get("shaft_source") in ("estimated", "tachometer")
-            }
-            if ctx.detector is not None:
-                changes = {
-                    (r.file, r.recording_id): r.change
-                    for g in _run(ctx, "change", workers)
-                    for r in g
-                }
-            keys = {(r.file, r.recording_id) for r in refs}
-            readings = [
-                _with(
-                    r,
-                    "commissioning" if (r.file, r.recording_id) in keys else "later",
-                    None
-                    if (r.file, r.recording_id) in keys
-                    else changes.get((r.file, r.recording_id)),
-                )
-                for r in readings
-            ]
-            commissioning = [
-                r.file if r.recording_id is None else f"{r.file} [{r.recording_id}]" for r in refs
-            ]
+        readings, commissioning, notes = _commission_from_earliest(
+            readings, ctx, ChangeDetector(false_alarm, comb_order=comb), workers
+        )
     readings.sort(
         key=lambda r: (math.inf if r.hours is None else r.hours, r.file, r.recording_id or "")
     )
     limit, top, source = _limits(twin, bundles)
-    wear: list[tuple[float, float, tuple[float, float]]] = []
-    for r in readings:
-        w = r.wear()
-        if r.error is None and w is not None and r.hours is not None:
-            wear.append((r.hours, *w))
-    if limit is None:
-        fc = Forecast(
-            None,
-            None,
-            None,
-            "none",
-            reason=(
-                "no wear factor to forecast from: give the pump's twin (--twin) or a severity model"
-            ),
-        )
-    else:
-        fc = forecast_limit(
-            [w[0] for w in wear], [w[1] for w in wear], [w[2] for w in wear], limit, max_factor=top
-        )
     pump = {
         "name": name,
         "recordings": len(readings),
@@ -452,7 +398,70 @@ def monitor(
         "hours_sources": sorted({r.hours_source for r in readings if r.hours_source}),
         "warnings": notes,
     }
-    return MonitorResult(pump, tuple(readings), fc)
+    return MonitorResult(pump, tuple(readings), _forecast(readings, limit, top))
+
+
+def _commission_from_earliest(
+    readings: list[Reading], ctx: _Context, detector: ChangeDetector, workers: int
+) -> tuple[list[Reading], list[str], list[str]]:
+    """With no commissioning recording given, the earliest readable one(s) are: ``detector``
+    fitted on them, every later reading's change against it. Returns the readings with
+    their role and change, the commissioning files and the notes."""
+    ok = [r for r in readings if r.error is None and r.hours is not None]
+    if not ok:
+        return readings, [], []
+    notes: list[str] = []
+    first = min(float(r.hours) for r in ok if r.hours is not None)
+    refs = [r for r in ok if r.hours == first]
+    try:
+        ctx.detector = detector.fit(_recordings_of(refs, ctx.read), shaft_hz=ctx.shaft_hz)
+    except ValueError as exc:
+        notes.append(f"no change since commissioning: {_one_line(exc)}")
+    changes = {}
+    ctx.speeds = {
+        (r.file, r.recording_id): r.scores["shaft_hz"]
+        for r in readings
+        if r.scores.get("shaft_hz") and r.scores.get("shaft_source") in ("estimated", "tachometer")
+    }
+    if ctx.detector is not None:
+        changes = {
+            (r.file, r.recording_id): r.change for g in _run(ctx, "change", workers) for r in g
+        }
+    keys = {(r.file, r.recording_id) for r in refs}
+    out = [
+        _with(
+            r,
+            "commissioning" if (r.file, r.recording_id) in keys else "later",
+            None if (r.file, r.recording_id) in keys else changes.get((r.file, r.recording_id)),
+        )
+        for r in readings
+    ]
+    commissioning = [
+        r.file if r.recording_id is None else f"{r.file} [{r.recording_id}]" for r in refs
+    ]
+    return out, commissioning, notes
+
+
+def _forecast(readings: Sequence[Reading], limit: float | None, top: float | None) -> Forecast:
+    """The forecast of the hours to ``limit`` from the readings' wear, or none with the reason."""
+    if limit is None:
+        return Forecast(
+            None,
+            None,
+            None,
+            "none",
+            reason=(
+                "no wear factor to forecast from: give the pump's twin (--twin) or a severity model"
+            ),
+        )
+    wear: list[tuple[float, float, tuple[float, float]]] = []
+    for r in readings:
+        w = r.wear()
+        if r.error is None and w is not None and r.hours is not None:
+            wear.append((r.hours, *w))
+    return forecast_limit(
+        [w[0] for w in wear], [w[1] for w in wear], [w[2] for w in wear], limit, max_factor=top
+    )
 
 
 def _with(r: Reading, role: str, change: ChangeResult | None) -> Reading:
