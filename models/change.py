@@ -452,34 +452,11 @@ class ChangeDetector:
             raise ValueError("ChangeDetector: call fit(baselines) before score()")
         from scipy.special import stdtr  # Student's t CDF (scipy.stats costs seconds to import)
 
-        warnings: list[str] = []
         sig = self.signature(recording, shaft_hz=shaft_hz, name=name, exact=exact)
         ok = np.all(np.isfinite(sig.values), axis=0)
-        here = {k[0] for k, good in zip(self.keys_, ok, strict=True) if good}
-        lost = [c for c in self.channels_ if c not in here]
-        if lost:
-            warnings.append(f"channel(s) {', '.join(lost)} of the commissioning recordings missing")
-        lost_bands = sum(
-            1 for k, good in zip(self.keys_, ok, strict=True) if k[0] in here and not good
-        )
-        if lost_bands:
-            warnings.append(
-                f"{lost_bands} feature(s) above this recording's Nyquist frequency (fs "
-                f"{sig.fs:g} Hz) not compared"
-            )
-        y = sig.values[:, ok]
-        S_n, R = sig.segments, len(self.baselines_)
-        d = y.mean(axis=0) - self.mean_[ok]
-        kappa = sig.dispersion()
-        a_new = kappa * y.var(axis=0, ddof=1) / S_n
-        b_ref = self.within_var_[ok] * self.inv_segments_ / R
-        c_tau = self.between_var_[ok] * (1 + 1 / R)
-        se2 = a_new + b_ref + c_tau
-        den = a_new**2 / max(S_n - 1, 1) + b_ref**2 / self.within_dof_
-        if R > 1:
-            den = den + c_tau**2 / (R - 1)
-        nu = np.where(den > 0, se2**2 / np.where(den > 0, den, 1.0), 1e6)
-        se = np.maximum(np.sqrt(se2), _SE_FLOOR)
+        warnings = self._coverage(sig, ok)
+        d, se, nu = self._difference(sig, ok)
+        S_n = sig.segments
         ratio = sig.shaft_hz / self.shaft_hz_
         allow = float(self.speed_exponent) * abs(math.log(ratio))
         if abs(ratio - 1) > self.speed_tolerance:
@@ -517,6 +494,46 @@ class ChangeDetector:
             segments=S_n,
             warnings=tuple(warnings),
         )
+
+    def _coverage(self, sig: Signature, ok: np.ndarray) -> list[str]:
+        """Warnings of what the recording lacks: channels of the commissioning recordings,
+        features above its Nyquist frequency (``ok``: the features it has)."""
+        warnings: list[str] = []
+        here = {k[0] for k, good in zip(self.keys_, ok, strict=True) if good}
+        lost = [c for c in self.channels_ if c not in here]
+        if lost:
+            warnings.append(f"channel(s) {', '.join(lost)} of the commissioning recordings missing")
+        lost_bands = sum(
+            1 for k, good in zip(self.keys_, ok, strict=True) if k[0] in here and not good
+        )
+        if lost_bands:
+            warnings.append(
+                f"{lost_bands} feature(s) above this recording's Nyquist frequency (fs "
+                f"{sig.fs:g} Hz) not compared"
+            )
+        return warnings
+
+    def _difference(
+        self, sig: Signature, ok: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(d, se, nu)`` of each feature ``ok``: the difference of the recording's mean
+        level from the commissioning one [Np], its standard error (the recording's segments,
+        the commissioning recordings' own and their spread) and Welch-Satterthwaite degrees
+        of freedom [1]."""
+        y = sig.values[:, ok]
+        S_n, R = sig.segments, len(self.baselines_)
+        d = y.mean(axis=0) - self.mean_[ok]
+        kappa = sig.dispersion()
+        a_new = kappa * y.var(axis=0, ddof=1) / S_n
+        b_ref = self.within_var_[ok] * self.inv_segments_ / R
+        c_tau = self.between_var_[ok] * (1 + 1 / R)
+        se2 = a_new + b_ref + c_tau
+        den = a_new**2 / max(S_n - 1, 1) + b_ref**2 / self.within_dof_
+        if R > 1:
+            den = den + c_tau**2 / (R - 1)
+        nu = np.where(den > 0, se2**2 / np.where(den > 0, den, 1.0), 1e6)
+        se = np.maximum(np.sqrt(se2), _SE_FLOOR)
+        return d, se, nu
 
     def _label(self, key: tuple[str, str, int]) -> str:
         _, kind, j = key
