@@ -8,10 +8,16 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from features.readers import read_recording
-
+from ._library import library_value
+from ._reading import add_reading_options, channel_map, check_reading_options
 from .cli import UserError, check_output, dataset_inputs, parser, run
-from .score import _channel_map, add_reading_options, check_reading_options
+
+#: ``models.twin.calibrate``'s defaults, read without importing it (--help stays fast).
+_CALIBRATE = "models.twin.calibration"
+TOLERANCE: float = library_value(_CALIBRATE, "calibrate.tolerance")
+SHAPE_TOLERANCE: float = library_value(_CALIBRATE, "DEFAULT_SHAPE_TOLERANCE")
+MODEL_ERROR: float = library_value(_CALIBRATE, "DEFAULT_MODEL_ERROR")
+MAX_ORDER: int = library_value(_CALIBRATE, "DEFAULT_MAX_ORDER")
 
 EPILOG = """\
 examples:
@@ -58,30 +64,30 @@ def build_parser():
     p.add_argument(
         "--tolerance",
         type=float,
-        default=0.02,
-        help="build tolerance of the parameters, relative (default 0.02)",
+        default=TOLERANCE,
+        help=f"build tolerance of the parameters, relative (default {TOLERANCE:g})",
     )
     p.add_argument(
         "--shape-tolerance",
         type=float,
-        default=0.25,
+        default=SHAPE_TOLERANCE,
         metavar="TOL",
         help="prior tolerance of the pressure course's ramp width and delivery "
-        "start (default 0.25; the paper does not print the course)",
+        f"start (default {SHAPE_TOLERANCE:g}; the paper does not print the course)",
     )
     p.add_argument(
         "--model-error",
         type=float,
-        default=1e-3,
+        default=MODEL_ERROR,
         metavar="EPS",
-        help="relative model-error floor of the whitening (default 1e-3)",
+        help=f"relative model-error floor of the whitening (default {MODEL_ERROR:g})",
     )
     p.add_argument(
         "--max-order",
         type=int,
-        default=196,
+        default=MAX_ORDER,
         metavar="K",
-        help="highest shaft order used (default 196)",
+        help=f"highest shaft order used (default {MAX_ORDER})",
     )
     p.add_argument("--no-gains", action="store_true", help="do not fit a gain per channel")
     p.add_argument(
@@ -110,13 +116,14 @@ def _grades(path: Path | None):
     return load_config(path)
 
 
-def _recording(path: Path, args, channel_map) -> dict:
+def _recording(path: Path, args, mapping) -> dict:
     """One baseline recording for ``calibrate``; what the reader and the tachometer check
     noticed is printed as warnings naming the file, as ``pipelines.score`` reports them."""
+    from features.readers import read_recording
     from models.recording import tachometer_speed
 
     rec = read_recording(
-        path, format=args.format, fs=args.fs, units=args.units, channel_map=channel_map
+        path, format=args.format, fs=args.fs, units=args.units, channel_map=mapping
     )
     warnings = list(rec.warnings)
     shaft = None
@@ -217,10 +224,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     from models.twin import calibrate  # after the checks: --help stays fast
     from simulate.parameters import PumpParameters
 
-    channel_map = _channel_map(args.channel)
+    mapping = channel_map(args.channel)
     params = PumpParameters.from_toml(args.pump) if args.pump is not None else None
     grades = _grades(args.config)
-    recs = [_recording(p, args, channel_map) for p in args.baseline]
+    recs = [_recording(p, args, mapping) for p in args.baseline]
     t0 = time.perf_counter()
     twin = calibrate(
         recs,

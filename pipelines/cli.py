@@ -48,6 +48,10 @@ FLAG_NAMES: tuple[tuple[str, str], ...] = (
     ("the given fs=", "--fs "),
     ("pass format=", "pass --format "),
     ("give shaft_hz= if", "give --rpm if"),
+    (
+        "name the signals after the channels (POINT_AXIS, e.g. P1_x)",
+        "map columns with --channel POINT_AXIS=COLUMN",
+    ),
 )
 
 

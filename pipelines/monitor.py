@@ -12,10 +12,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from features.readers import MAX_BYTES, MAX_SAMPLES, read_recording, read_recordings
-
+from ._reading import add_reading_options, add_size_limits, channel_map, check_reading_options
+from ._reading import reading as reading_options
 from .cli import UserError, parser, run
-from .score import _channel_map, _reading, add_reading_options, check_reading_options
 
 #: The files ``--out`` writes (in each pump's folder with ``--fleet``).
 OUTPUTS = ("report.html", "trend.png", "monitor.json", "monitor.csv")
@@ -74,20 +73,7 @@ def build_parser():
     add_reading_options(p, "shaft speed [rev/min], a starting value refined per recording")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", type=Path, metavar="DIR", help="write the report files here")
-    p.add_argument(
-        "--max-samples",
-        type=int,
-        default=MAX_SAMPLES,
-        metavar="N",
-        help="refuse a recording of more samples, all channels together",
-    )
-    p.add_argument(
-        "--max-bytes",
-        type=int,
-        default=MAX_BYTES,
-        metavar="B",
-        help="refuse a file of more bytes once decompressed",
-    )
+    add_size_limits(p, explain=False)
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
@@ -278,12 +264,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                         "--twin, --baseline or --hours with it")  # fmt: skip
     if args.fleet is None and args.twin is None and not args.baseline and not args.model:
         raise UserError("give the pump's --twin, its --baseline recording(s), or a --model")
-    channel_map = _channel_map(args.channel)
+    mapping = channel_map(args.channel)
     files = [] if args.fleet is not None else _expand(args.recordings)
     inputs = [*files, *args.baseline, *args.model, *[p for p in (args.twin, args.hours) if p]]
     if args.out is not None:
         _check_out(args.out, inputs)
-    opts = _reading(args, channel_map)
+    from features.readers import read_recording, read_recordings
+
+    opts = reading_options(args, mapping)
     read = functools.partial(read_recordings, **opts)
     from models import load_bundle
     from models.guards import check_bundles
@@ -362,5 +350,10 @@ def _main_fleet(args, read, bundles, shaft_hz, jsonable) -> int:
     return 2 if any(s.get("error") or s.get("failed") for s in data) else 0
 
 
+def console() -> int:
+    """The console script ``pumpwear-monitor`` ([project.scripts]): main through run."""
+    return run(main, prog="pipelines.monitor")
+
+
 if __name__ == "__main__":
-    sys.exit(run(main, prog="pipelines.monitor"))
+    sys.exit(console())

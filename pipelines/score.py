@@ -1,38 +1,20 @@
-"""python -m pipelines.score: wear grade, severity and limit detection for real recordings."""
+"""python -m pipelines.score: wear grade, severity and limit detection for real recordings.
+
+Parses, calls ``models.verdict.assess`` per recording, prints (``pipelines._render``).
+"""
 
 from __future__ import annotations
 
-import argparse
-import csv
-import io
 import json
-import math
 import os
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from features.readers import FORMATS, MAX_BYTES, MAX_SAMPLES, read_recording, read_recordings
-from models.change import CHANGE_KEYS
-from models.results import RESULT_KEYS
-from models.results import TWIN_KEYS as LIBRARY_TWIN_KEYS
-from simulate.schema import is_channel_name
-
+from . import _reading
+from ._reading import add_reading_options, add_size_limits, check_reading_options
 from .cli import UserError, check_output, flag_names, parser, run
-
-#: Keys of each result (JSON object / CSV column), in order: the library's result fields
-#: (models.results.ScoreResult), the per-grade probabilities and warnings last.
-KEYS = (
-    "file",
-    *(k for k in RESULT_KEYS if k not in ("probabilities", "warnings")),
-    "probabilities",
-    "warnings",
-    "error",
-    "recording_id",
-)
-#: Keys added with --twin (models.scoring.score_twin; the per-grade probabilities not shown).
-TWIN_KEYS = tuple(k for k in LIBRARY_TWIN_KEYS if k != "twin_probabilities")
 
 EPILOG = """\
 examples:
@@ -107,218 +89,16 @@ def build_parser():
     out.add_argument("--json", action="store_true", help="print a JSON array")
     out.add_argument("--csv", action="store_true", help="print CSV for spreadsheets")
     p.add_argument("--out", type=Path, help="also write the output to this file (atomically)")
-    p.add_argument(
-        "--max-samples",
-        type=int,
-        default=MAX_SAMPLES,
-        metavar="N",
-        help="refuse a recording of more samples, all channels together "
-        f"(default {MAX_SAMPLES:,}: {MAX_SAMPLES * 8 / 1e6:.0f} MB as float64)",
-    )
-    p.add_argument(
-        "--max-bytes",
-        type=int,
-        default=MAX_BYTES,
-        metavar="B",
-        help=f"refuse a file of more bytes once decompressed (default {MAX_BYTES:,})",
-    )
+    add_size_limits(p)
     return p
-
-
-def add_reading_options(p: argparse.ArgumentParser, rpm_help: str) -> None:
-    """The options of how a recording is read: --fs, --rpm, --pulses-per-rev, --units,
-    --channel, --format (shared with pipelines.calibrate)."""
-    p.add_argument("--fs", type=float, metavar="HZ", help="sampling rate for files without one")
-    p.add_argument("--rpm", type=float, help=rpm_help)
-    p.add_argument(
-        "--pulses-per-rev",
-        type=int,
-        default=1,
-        metavar="N",
-        help="tachometer pulses per revolution (default 1)",
-    )
-    p.add_argument(
-        "--units",
-        choices=("m/s2", "g", "mm/s2"),
-        help="unit of the samples (default: the file's label, else m/s2)",
-    )
-    p.add_argument(
-        "--channel",
-        action="append",
-        default=[],
-        metavar="POINT_AXIS=COLUMN",
-        help="map a file column to a measurement channel, e.g. P1_x='ch 0'",
-    )
-    p.add_argument("--format", choices=("auto",) + FORMATS, default="auto")
-
-
-def check_reading_options(args: argparse.Namespace) -> None:
-    """Refuse a --fs, --rpm or --pulses-per-rev that no recording can have."""
-    if args.fs is not None and not (math.isfinite(args.fs) and args.fs > 0):
-        raise UserError(f"--fs must be a positive sampling rate [Hz], got {args.fs}")
-    if args.rpm is not None and not (math.isfinite(args.rpm) and args.rpm > 0):
-        raise UserError(f"--rpm must be positive [rev/min], got {args.rpm}")
-    if args.pulses_per_rev < 1:
-        raise UserError(f"--pulses-per-rev must be >= 1, got {args.pulses_per_rev}")
-
-
-def _channel_map(items: list[str]) -> dict[str, str] | None:
-    if not items:
-        return None
-    mapping = {}
-    for item in items:
-        name, sep, column = item.partition("=")
-        name, column = name.strip(), column.strip()
-        if not sep or not name or not column:
-            raise UserError(f"--channel {item!r}: expected POINT_AXIS=COLUMN, e.g. P1_x=ch0")
-        if not is_channel_name(name):
-            raise UserError(f"--channel {item!r}: {name!r} is not a channel name like P1_x")
-        if name in mapping:
-            raise UserError(f"--channel: {name} is mapped twice")
-        mapping[name] = column
-    return mapping
-
-
-def _reading(args, channel_map) -> dict[str, Any]:
-    """The options of ``features.readers.read_recording(s)`` that the flags give."""
-    return {
-        "format": args.format,
-        "fs": args.fs,
-        "units": args.units,
-        "channel_map": channel_map,
-        "max_bytes": args.max_bytes,
-        "max_samples": args.max_samples,
-    }
-
-
-def _read(path: Path, args, channel_map):
-    return read_recording(path, **_reading(args, channel_map))
-
-
-def _score_twin_into(res: dict[str, Any], twin, rec, shaft_hz, args, has_models: bool) -> None:
-    """Add the twin's fields to a result (and, without models, its grade and severity)."""
-    from models.scoring import score_twin
-
-    tw = score_twin(
-        twin,
-        rec.channels,
-        rec.fs,
-        shaft_hz=shaft_hz,
-        name=_label(rec.source, rec.metadata.get("recording_id")),
-        tachometer=None if has_models else rec.tachometer,
-        pulses_per_rev=args.pulses_per_rev,
-    )
-    for k in TWIN_KEYS:
-        res[k] = tw[k]
-    res["warnings"] = list(res.get("warnings") or []) + tw["warnings"]
-    if not has_models:
-        res["shaft_hz"], res["speed_score"] = tw["shaft_hz"], tw["speed_score"]
-        res["shaft_source"] = tw["shaft_source"]
-        res["feature_variant"] = "twin"
-        if tw["twin_consistent"] and tw["twin_grade"] is not None:  # the swash plate's answer
-            res["grade"], res["grade_probability"] = tw["twin_grade"], tw["twin_grade_probability"]
-            res["probabilities"] = tw["twin_probabilities"]
-            res["severity"] = tw["wear_factor"]
-            res["severity_interval"] = tw["wear_factor_interval"]
-            p = tw["twin_beyond_limit_probability"]
-            res["beyond_limit_probability"], res["beyond_limit"] = p, p >= 0.5
-        res["ood"] = not tw["twin_consistent"]
-
-
-#: Library argument names in error messages, and the flags that set them here.
-_FLAGS = (
-    (
-        "name the signals after the channels (POINT_AXIS, e.g. P1_x)",
-        "map columns with --channel POINT_AXIS=COLUMN",
-    ),
-)
-
-
-def _change_into(res: dict[str, Any], detector, rec, args) -> None:
-    """Add the change since commissioning (``CHANGE_KEYS``) and say it where it is all there is."""
-    name = _label(rec.source, rec.metadata.get("recording_id"))
-    try:
-        ch = detector.score(rec, shaft_hz=None if args.rpm is None else args.rpm / 60.0, name=name)
-    except ValueError as exc:
-        res.update(dict.fromkeys(CHANGE_KEYS))
-        res["warnings"] = list(res.get("warnings") or []) + [f"change detector: {exc}"]
-        return
-    res.update({k: getattr(ch, k) for k in CHANGE_KEYS})
-    res["changed_most"] = [
-        f"{c.channel} {c.label} {c.change_db:+.1f} dB" for c in ch.changed_most[:3]
-    ]
-    res["warnings"] = list(res.get("warnings") or []) + [
-        f"change detector: {w}" for w in ch.warnings
-    ]
-    if res.get("ood") or res.get("twin_consistent") is False:
-        res["warnings"].append(
-            "no wear verdict; since commissioning (model-free): "
-            + ("changed" if ch.changed else "no change")
-            + f" (p = {ch.change_p_value:.2g})"
-        )
-
-
-def _score_one(rec, bundles, args, baseline, twin=None, detector=None) -> dict[str, Any]:
-    res = _score_models(rec, bundles, args, baseline, twin)
-    if detector is not None:
-        _change_into(res, detector, rec, args)
-    return res
-
-
-def _score_models(rec, bundles, args, baseline, twin=None) -> dict[str, Any]:
-    from models import score_recording
-
-    path = rec.source
-    shaft_hz = None if args.rpm is None else args.rpm / 60.0
-    if not bundles:  # the twin alone, or only the change detector
-        res: dict[str, Any] = {k: None for k in KEYS} | {"warnings": list(rec.warnings)}
-        if twin is not None:
-            _score_twin_into(res, twin, rec, shaft_hz, args, False)
-        return res
-    res = score_recording(
-        bundles,
-        rec.channels,
-        rec.fs,
-        shaft_hz=shaft_hz,
-        baseline=None if baseline is None else baseline.channels,
-        baseline_fs=None if baseline is None else baseline.fs,
-        name=_label(path, rec.metadata.get("recording_id")),
-        tachometer=rec.tachometer,
-        pulses_per_rev=args.pulses_per_rev,
-    ).to_dict()
-    res["warnings"] = list(rec.warnings) + [_flags(w) for w in res.get("warnings") or []]
-    if twin is not None:  # the speed the models used, unless they estimated it themselves
-        known = res["shaft_source"] in ("given", "tachometer")
-        _score_twin_into(res, twin, rec, res["shaft_hz"] if known else None, args, True)
-    return res
-
-
-def _flags(text: str) -> str:
-    """A library message with its argument names replaced by this command's flags."""
-    return flag_names(text, _FLAGS)
-
-
-def _label(path: Any, recording_id: Any) -> str:
-    """How a recording is named: its file, and its ``recording_id`` in a dataset shard."""
-    return str(path) if recording_id is None else f"{path} [{recording_id}]"
 
 
 def _error(path: Path, recording_id: Any, exc: BaseException) -> dict[str, Any]:
     """The result of a recording that failed, its one-line message printed on stderr."""
-    where = _label(path, recording_id)
-    if isinstance(exc, MemoryError):
-        msg = (
-            f"{where}: not enough memory to read or score it (MemoryError); split the "
-            "recording, or lower --max-samples to refuse such files up front"
-        )
-    elif isinstance(exc, ValueError):  # RecordingError and bad-signal errors name the file
-        text = _flags(str(exc))
-        msg = text if str(path) in text else f"{where}: {text}"
-    elif isinstance(exc, OSError):  # the disk while reading it (EIO): no bug of ours
-        msg = f"{where}: cannot read it ({exc.strerror or exc})"
-    else:  # a bug of ours: still one line, and the other recordings are scored
-        msg = f"{where}: unexpected {type(exc).__name__}: {exc} (please report this)"
-    msg = " ".join(msg.split())
+    from ._render import error_text, label
+
+    where = label(path, recording_id)
+    msg = error_text(where, path, exc, flag_names)
     print(f"pipelines.score: error: {msg}", file=sys.stderr)
     return {
         "file": str(path),
@@ -327,16 +107,16 @@ def _error(path: Path, recording_id: Any, exc: BaseException) -> dict[str, Any]:
     }
 
 
-def _score_file(
-    path: Path, bundles, args, channel_map, baseline, twin=None, detector=None
-) -> Iterator[dict[str, Any]]:
+def _score_file(path: Path, args, reading: dict, assess) -> Iterator[dict[str, Any]]:
     """The result of every recording of ``path`` (one, or one per row of a dataset shard).
 
     A failure is the result of that recording (or of the file, when it cannot be read),
     never of the recordings before or after it.
     """
+    from features.readers import read_recordings
+
     try:
-        recordings = iter(read_recordings(path, **_reading(args, channel_map)))
+        recordings = iter(read_recordings(path, **reading))
     except Exception as exc:  # noqa: BLE001 - reported as this file's error
         yield _error(path, None, exc)
         return
@@ -351,30 +131,11 @@ def _score_file(
         rid = rec.metadata.get("recording_id")
         rid = rid if isinstance(rid, str) else None
         try:
-            res = _score_one(rec, bundles, args, baseline, twin, detector) | {"error": None}
+            res = assess(rec).to_dict() | {"error": None}
+            res["warnings"] = [flag_names(w) for w in res["warnings"]]
         except Exception as exc:  # noqa: BLE001 - reported as this recording's error
             res = _error(path, rid, exc)
         yield res | {"file": str(path), "recording_id": rid}
-
-
-def _check_baseline(bundles, baseline, args) -> list[str]:
-    """``models.guards.check_baseline`` of the --baseline recording (no models: none)."""
-    from models.guards import check_baseline
-
-    if not bundles:
-        return []
-    try:
-        return check_baseline(
-            bundles,
-            baseline.channels,
-            baseline.fs,
-            name=str(args.baseline),
-            shaft_hz=None if args.rpm is None else args.rpm / 60.0,
-            tachometer=baseline.tachometer,
-            pulses_per_rev=args.pulses_per_rev,
-        )
-    except ValueError:  # a baseline the models cannot read: each result says why
-        return []
 
 
 def _same(a: Path, b: Path) -> bool:
@@ -384,190 +145,11 @@ def _same(a: Path, b: Path) -> bool:
         return False
 
 
-def _plain(res: dict, twin: bool = False, change: bool = False) -> dict:
-    out = {k: res.get(k) for k in KEYS + (TWIN_KEYS if twin else ()) + _change_keys(change)}
-    out["warnings"] = list(out["warnings"] or [])
-    score = out["ood_score"]
-    if isinstance(score, float) and not math.isfinite(score):
-        out["ood_score"] = None  # features unusable: no finite distance (JSON has no inf)
-        out["ood"] = True
-    return out
-
-
-def _change_keys(change: bool) -> tuple[str, ...]:
-    return CHANGE_KEYS if change else ()
-
-
-def _change_table(results: list[dict], alone: bool = False) -> str:
-    """The change since commissioning: verdict, score, p-value, what changed most."""
-    rows = [
-        [
-            _label(r["file"], r.get("recording_id")),
-            "ERROR"
-            if r["error"]
-            else (
-                "-" if r.get("changed") is None else ("changed" if r["changed"] else "no change")
-            ),
-            _fmt(r.get("change_score"), ".3g"),
-            _fmt(r.get("change_p_value"), ".2g"),
-            "; ".join(r.get("changed_most") or []) or "-",
-        ]
-        for r in results
-        if alone or not r["error"]
-    ]
-    if not rows:
-        return ""
-    head = ["file", "since commissioning", "score", "p", "changed most"]
-    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
-    lines = [] if alone else [""]
-    lines.append("change since commissioning (--baseline, model-free, 1 % false alarms):")
-    for row in [head, *rows]:
-        lines.append("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
-    return "\n".join(lines) + "\n"
-
-
-def _fmt(x: Any, spec: str) -> str:
-    if x is None:
-        return "-"
-    if isinstance(x, float) and not math.isfinite(x):
-        return "inf"
-    return format(x, spec)
-
-
-def _table(results: list[dict]) -> str:
-    head = [
-        "file",
-        "grade",
-        "p",
-        "severity [90% interval]",
-        "beyond_limit",
-        "p",
-        "ood",
-        "score",
-        "shaft Hz",
-        "variant",
-    ]
-    rows = []
-    for r in results:
-        name = _label(r["file"], r["recording_id"])
-        if r["error"]:
-            rows.append([name, "ERROR"] + [""] * (len(head) - 2))
-            continue
-        sev = "-" if r["severity"] is None else _fmt(r["severity"], ".3g")
-        if r.get("severity_at_limit"):
-            sev = ">= limit"
-        if r["severity_interval"]:
-            lo, hi = r["severity_interval"]
-            sev += f" [{lo:.3g}, {_fmt(hi, '.3g')}]"
-        shaft = "-" if r["shaft_hz"] is None else f"{r['shaft_hz']:.3f} ({r['shaft_source']})"
-        rows.append(
-            [
-                name,
-                r["grade"] or "-",
-                _fmt(r["grade_probability"], ".2f"),
-                sev,
-                "-" if r["beyond_limit"] is None else str(r["beyond_limit"]).lower(),
-                _fmt(r["beyond_limit_probability"], ".2f"),
-                "yes" if r["ood"] else "no",
-                _fmt(r["ood_score"], ".3g"),
-                shaft,
-                r["feature_variant"] or "-",
-            ]
-        )
-    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
-    lines = ["  ".join(str(x).ljust(w) for x, w in zip(head, widths, strict=True)).rstrip()]
-    for row, r in zip(rows, results, strict=True):
-        lines.append("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
-        if r["error"]:
-            lines.append(f"    error: {r['error']}")
-        for w in r["warnings"]:
-            lines.append(f"    warning: {w}")
-    return "\n".join(lines) + "\n"
-
-
-def _element_label(r: dict) -> str:
-    """``bearing2 0.93 x1.31``: the twin's answer, its probability and factor."""
-    el = r.get("twin_element")
-    if not el:
-        return "-"
-    out = f"{el} {_fmt(r.get('twin_element_probability'), '.2f')}"
-    fac = r.get("twin_element_factor")
-    if fac is not None and el not in ("none", "swash_plate", "speed_fluctuation"):
-        out += f" x{fac:.3g}"
-    return out
-
-
-def _twin_table(results: list[dict]) -> str:
-    """The twin's columns: wear factor with its 90 % interval, grade, limit, consistency."""
-    head = [
-        "file",
-        "wear factor [90% interval]",
-        "twin grade",
-        "p",
-        "beyond_limit p",
-        "consistent",
-        "chi2/dof",
-        "element",
-    ]
-    rows = []
-    for r in results:
-        if r["error"]:
-            continue
-        wf = "-" if r["wear_factor"] is None else _fmt(r["wear_factor"], ".3g")
-        if r["wear_factor_interval"]:
-            lo, hi = r["wear_factor_interval"]
-            wf += f" [{lo:.3g}, {hi:.3g}]"
-        rows.append(
-            [
-                _label(r["file"], r.get("recording_id")),
-                wf,
-                r["twin_grade"] or "-",
-                _fmt(r["twin_grade_probability"], ".2f"),
-                _fmt(r["twin_beyond_limit_probability"], ".2f"),
-                "-" if r["twin_consistent"] is None else str(r["twin_consistent"]).lower(),
-                _fmt(r["twin_chi2"], ".3g"),
-                _element_label(r),
-            ]
-        )
-    if not rows:
-        return ""
-    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
-    lines = ["", "twin (pipelines.calibrate):"]
-    for row in [head, *rows]:
-        lines.append("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
-    return "\n".join(lines) + "\n"
-
-
-def _csv(results: list[dict], twin: bool = False, change: bool = False) -> str:
-    from models.persist import jsonable
-
-    keys = KEYS + (TWIN_KEYS if twin else ()) + _change_keys(change)
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow(keys)
-    for r in results:
-        row = []
-        for k in keys:
-            v = r[k]
-            if isinstance(v, list | dict):
-                v = "; ".join(v) if k == "warnings" else json.dumps(jsonable(v))
-            row.append("" if v is None else v)
-        w.writerow(row)
-    return buf.getvalue()
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    if args.out is not None:  # before anything is read: nothing is scored in vain
-        check_output(
-            args.out,
-            [
-                *args.recordings,
-                *args.model,
-                *([args.baseline] if args.baseline is not None else []),
-                *([args.twin] if args.twin is not None else []),
-            ],
-        )
+def _check(args) -> None:
+    """The checks of the options, before anything is read: nothing is scored in vain."""
+    if args.out is not None:
+        given = [args.baseline, args.twin]
+        check_output(args.out, [*args.recordings, *args.model, *(p for p in given if p)])
     check_reading_options(args)
     for name, value in (("--max-samples", args.max_samples), ("--max-bytes", args.max_bytes)):
         if value < 1:
@@ -577,13 +159,23 @@ def main(argv: Sequence[str] | None = None) -> int:
             "give at least one --model or a --twin (or a --baseline: the change since "
             "commissioning alone)"
         )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    _check(args)
     # After parsing and the checks: --help stays fast, and torch is not imported here.
-    from models import load_bundle
+    import functools
+
+    from features.readers import read_recording
     from models.guards import check_bundles
-    from models.persist import jsonable
+    from models.persist import jsonable, load_bundle
+    from models.verdict import assess, commissioning
     from simulate.support import atomic_write_text
 
-    channel_map = _channel_map(args.channel)
+    from . import _render
+
+    reading = _reading.reading(args, _reading.channel_map(args.channel))
     bundles = [load_bundle(m) for m in args.model]
     if bundles:
         check_bundles(bundles)  # one model per target; classifiers of two classes or more
@@ -592,47 +184,51 @@ def main(argv: Sequence[str] | None = None) -> int:
         from models.twin import load_twin
 
         twin = load_twin(args.twin)
-    baseline = None if args.baseline is None else _read(args.baseline, args, channel_map)
-    about_baseline = _check_baseline(bundles, baseline, args) if baseline is not None else []
-    detector = None
+    baseline = None if args.baseline is None else read_recording(args.baseline, **reading)
+    detector, about = None, []
     if baseline is not None:
-        from models.change import ChangeDetector
-
-        # Without --rpm the pump's piston comb gives the commissioning speed, as for the models.
-        try:
-            detector = ChangeDetector(comb_order=7).fit(
-                baseline, shaft_hz=None if args.rpm is None else args.rpm / 60.0
-            )
-        except ValueError as exc:  # too short for a null of its own: the models still score
-            if not bundles and twin is None:
-                raise
-            about_baseline = about_baseline + [f"no model-free change since commissioning: {exc}"]
-    results, failed, change = [], 0, detector is not None
+        detector, about = commissioning(
+            baseline,
+            bundles,
+            twin=twin,
+            shaft_hz=_reading.shaft_hz(args),
+            pulses_per_rev=args.pulses_per_rev,
+            name=str(args.baseline),
+        )
+    one = functools.partial(
+        assess,
+        bundles=bundles,
+        twin=twin,
+        detector=detector,
+        baseline=baseline,
+        shaft_hz=_reading.shaft_hz(args),
+        pulses_per_rev=args.pulses_per_rev,
+    )
+    keys = _render.result_keys(twin is not None, detector is not None)
+    results, failed = [], 0
     for path in args.recordings:
-        for res in _score_file(path, bundles, args, channel_map, baseline, twin, detector):
+        for res in _score_file(path, args, reading, one):
             failed += res["error"] is not None
             if res["error"] is None and baseline is not None:
                 itself = (
-                    []
-                    if not _same(path, args.baseline)
-                    else [
-                        f"{path} is also the --baseline: a recording referenced to itself "
-                        "reads as the pump as commissioned"
-                    ]
-                )
-                res["warnings"] = list(res.get("warnings") or []) + about_baseline + itself
-            plain = _plain(res, twin is not None, change)
-            if change:
+                    [f"{path} is also the --baseline: a recording referenced to itself "
+                     "reads as the pump as commissioned"]
+                    if _same(path, args.baseline) else []
+                )  # fmt: skip
+                res["warnings"] = list(res.get("warnings") or []) + about + itself
+            plain = {k: res.get(k) for k in keys}
+            plain["warnings"] = list(plain["warnings"] or [])
+            if detector is not None:
                 plain["changed_most"] = res.get("changed_most")
             results.append(plain)
     if args.json:
         text = json.dumps(jsonable(results), indent=1) + "\n"
     elif args.csv:
-        text = _csv(results, twin is not None, change)
+        text = _render.csv_text(results, twin is not None, detector is not None)
     else:
-        text = _table(results) if bundles or twin is not None else ""
-        text += _twin_table(results) if twin is not None else ""
-        text += _change_table(results, alone=not text) if change else ""
+        text = _render.table(results) if bundles or twin is not None else ""
+        text += _render.twin_table(results) if twin is not None else ""
+        text += _render.change_table(results, alone=not text) if detector is not None else ""
     sys.stdout.write(text)
     if args.out is not None:
         atomic_write_text(args.out, text)

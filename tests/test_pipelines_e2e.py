@@ -463,14 +463,16 @@ def test_a_memory_error_or_a_cap_fails_that_file_and_the_others_are_scored(
     good = _write_all_formats(_held_out_rows(root, models["grade"]).iloc[0], tmp_path)[0]
     boom = tmp_path / "boom.csv"
     boom.write_bytes(good.read_bytes())
-    real = score.read_recordings
+    import features.readers as readers  # what pipelines.score reads with
+
+    real = readers.read_recordings
 
     def read(path, **kw):
         if Path(path).name == "boom.csv":
             raise MemoryError
         return real(path, **kw)
 
-    monkeypatch.setattr(score, "read_recordings", read)
+    monkeypatch.setattr(readers, "read_recordings", read)
     capsys.readouterr()
     assert cli(score, ["--model", models["grade"], "--json", boom, good]) == 2
     out = capsys.readouterr()

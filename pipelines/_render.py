@@ -1,0 +1,219 @@
+"""The outputs of ``pipelines.score``: the result table, the twin's and the change's, CSV.
+
+Each renderer takes the command's results (dicts of ``result_keys()``: with ``--twin`` the
+twin's fields, with ``--baseline`` the change's and ``changed_most``) and returns text.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from typing import Any
+
+
+def result_keys(twin: bool = False, change: bool = False) -> tuple[str, ...]:
+    """The keys of each result, in order: ``file``, the library's result fields
+    (``models.results.RESULT_KEYS``) with the per-grade probabilities and warnings last,
+    ``error``, ``recording_id``; then the twin's (``--twin``) and the change detector's
+    (``--baseline``)."""
+    from models.change import CHANGE_KEYS
+    from models.results import RESULT_KEYS
+    from models.verdict import SHOWN_TWIN_KEYS
+
+    keys = (
+        "file",
+        *(k for k in RESULT_KEYS if k not in ("probabilities", "warnings")),
+        "probabilities",
+        "warnings",
+        "error",
+        "recording_id",
+    )
+    return keys + (SHOWN_TWIN_KEYS if twin else ()) + (CHANGE_KEYS if change else ())
+
+
+def label(path: Any, recording_id: Any) -> str:
+    """How a recording is named (``models.verdict.recording_label``)."""
+    from models.verdict import recording_label
+
+    return recording_label(path, recording_id)
+
+
+def error_text(where: str, path: Any, exc: BaseException, flags: Any = str) -> str:
+    """The one-line message of a recording ``where`` (of file ``path``) that failed.
+
+    ``flags`` turns a library message into the command's words (its flags).
+    """
+    if isinstance(exc, MemoryError):
+        msg = (
+            f"{where}: not enough memory to read or score it (MemoryError); split the "
+            "recording, or lower --max-samples to refuse such files up front"
+        )
+    elif isinstance(exc, ValueError):  # RecordingError and bad-signal errors name the file
+        text = flags(str(exc))
+        msg = text if str(path) in text else f"{where}: {text}"
+    elif isinstance(exc, OSError):  # the disk while reading it (EIO): no bug of ours
+        msg = f"{where}: cannot read it ({exc.strerror or exc})"
+    else:  # a bug of ours: still one line, and the other recordings are scored
+        msg = f"{where}: unexpected {type(exc).__name__}: {exc} (please report this)"
+    return " ".join(msg.split())
+
+
+def change_table(results: list[dict], alone: bool = False) -> str:
+    """The change since commissioning: verdict, score, p-value, what changed most."""
+    rows = [
+        [
+            label(r["file"], r.get("recording_id")),
+            "ERROR"
+            if r["error"]
+            else (
+                "-" if r.get("changed") is None else ("changed" if r["changed"] else "no change")
+            ),
+            _fmt(r.get("change_score"), ".3g"),
+            _fmt(r.get("change_p_value"), ".2g"),
+            "; ".join(r.get("changed_most") or []) or "-",
+        ]
+        for r in results
+        if alone or not r["error"]
+    ]
+    if not rows:
+        return ""
+    head = ["file", "since commissioning", "score", "p", "changed most"]
+    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
+    lines = [] if alone else [""]
+    lines.append("change since commissioning (--baseline, model-free, 1 % false alarms):")
+    for row in [head, *rows]:
+        lines.append("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
+    return "\n".join(lines) + "\n"
+
+
+def _fmt(x: Any, spec: str) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, float) and not math.isfinite(x):
+        return "inf"
+    return format(x, spec)
+
+
+def table(results: list[dict]) -> str:
+    head = [
+        "file",
+        "grade",
+        "p",
+        "severity [90% interval]",
+        "beyond_limit",
+        "p",
+        "ood",
+        "score",
+        "shaft Hz",
+        "variant",
+    ]
+    rows = []
+    for r in results:
+        name = label(r["file"], r["recording_id"])
+        if r["error"]:
+            rows.append([name, "ERROR"] + [""] * (len(head) - 2))
+            continue
+        sev = "-" if r["severity"] is None else _fmt(r["severity"], ".3g")
+        if r.get("severity_at_limit"):
+            sev = ">= limit"
+        if r["severity_interval"]:
+            lo, hi = r["severity_interval"]
+            sev += f" [{lo:.3g}, {_fmt(hi, '.3g')}]"
+        shaft = "-" if r["shaft_hz"] is None else f"{r['shaft_hz']:.3f} ({r['shaft_source']})"
+        rows.append(
+            [
+                name,
+                r["grade"] or "-",
+                _fmt(r["grade_probability"], ".2f"),
+                sev,
+                "-" if r["beyond_limit"] is None else str(r["beyond_limit"]).lower(),
+                _fmt(r["beyond_limit_probability"], ".2f"),
+                "yes" if r["ood"] else "no",
+                _fmt(r["ood_score"], ".3g"),
+                shaft,
+                r["feature_variant"] or "-",
+            ]
+        )
+    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
+    lines = ["  ".join(str(x).ljust(w) for x, w in zip(head, widths, strict=True)).rstrip()]
+    for row, r in zip(rows, results, strict=True):
+        lines.append("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
+        if r["error"]:
+            lines.append(f"    error: {r['error']}")
+        for w in r["warnings"]:
+            lines.append(f"    warning: {w}")
+    return "\n".join(lines) + "\n"
+
+
+def _element_label(r: dict) -> str:
+    """``bearing2 0.93 x1.31``: the twin's answer, its probability and factor."""
+    el = r.get("twin_element")
+    if not el:
+        return "-"
+    out = f"{el} {_fmt(r.get('twin_element_probability'), '.2f')}"
+    fac = r.get("twin_element_factor")
+    if fac is not None and el not in ("none", "swash_plate", "speed_fluctuation"):
+        out += f" x{fac:.3g}"
+    return out
+
+
+def twin_table(results: list[dict]) -> str:
+    """The twin's columns: wear factor with its 90 % interval, grade, limit, consistency."""
+    head = [
+        "file",
+        "wear factor [90% interval]",
+        "twin grade",
+        "p",
+        "beyond_limit p",
+        "consistent",
+        "chi2/dof",
+        "element",
+    ]
+    rows = []
+    for r in results:
+        if r["error"]:
+            continue
+        wf = "-" if r["wear_factor"] is None else _fmt(r["wear_factor"], ".3g")
+        if r["wear_factor_interval"]:
+            lo, hi = r["wear_factor_interval"]
+            wf += f" [{lo:.3g}, {hi:.3g}]"
+        rows.append(
+            [
+                label(r["file"], r.get("recording_id")),
+                wf,
+                r["twin_grade"] or "-",
+                _fmt(r["twin_grade_probability"], ".2f"),
+                _fmt(r["twin_beyond_limit_probability"], ".2f"),
+                "-" if r["twin_consistent"] is None else str(r["twin_consistent"]).lower(),
+                _fmt(r["twin_chi2"], ".3g"),
+                _element_label(r),
+            ]
+        )
+    if not rows:
+        return ""
+    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
+    lines = ["", "twin (pipelines.calibrate):"]
+    for row in [head, *rows]:
+        lines.append("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
+    return "\n".join(lines) + "\n"
+
+
+def csv_text(results: list[dict], twin: bool = False, change: bool = False) -> str:
+    """The results as CSV (lists and dicts as JSON, warnings joined by '; ')."""
+    from models.persist import jsonable
+
+    keys = result_keys(twin, change)
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(keys)
+    for r in results:
+        row = []
+        for k in keys:
+            v = r[k]
+            if isinstance(v, list | dict):
+                v = "; ".join(v) if k == "warnings" else json.dumps(jsonable(v))
+            row.append("" if v is None else v)
+        w.writerow(row)
+    return buf.getvalue()
