@@ -1,9 +1,14 @@
-"""Text formatting of metrics for the command-line reports (no computation here)."""
+"""Text formatting for the command-line reports: metrics, modes, RMS (no computation here)."""
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import simulate
 
 
 def _f(x: Any, fmt: str = ".3f") -> str:
@@ -52,3 +57,44 @@ def format_limit(limit_factor: Any) -> str:
 def snr_label(snr: float) -> str:
     """``"inf"`` for noiseless, else the SNR in dB."""
     return "noiseless" if math.isinf(float(snr)) else f"{float(snr):g} dB"
+
+
+def format_modes(m: simulate.Modes, light_damping: float) -> str:
+    """Tables of the 13 undamped natural frequencies and the damped eigenvalues
+    (the modes of damping ratio below ``light_damping`` [1] marked lightly damped)."""
+    lines = ["Undamped natural frequencies sqrt(eig(K, M)) / 2 pi:", "  mode      f [Hz]"]
+    lines += [f"  {i:4d}  {f:10.4f}" for i, f in enumerate(m.frequency_hz, 1)]
+    lam = m.eigenvalues
+    osc = np.nonzero(lam.imag > 0)[0]
+    real = np.nonzero(lam.imag == 0)[0]
+    lines.append(
+        f"Damped eigenvalues of M, C + G, K: {len(osc)} oscillatory pairs, "
+        f"{len(real)} real (overdamped); stable: {'yes' if m.is_stable else 'NO'}"
+    )
+    lines.append("  |lambda|/2pi [Hz]  Im/2pi [Hz]  damping ratio [1]  decay time [s]")
+    for i in osc[np.argsort(np.abs(lam[osc]))]:
+        light = "  lightly damped" if m.damping_ratio[i] < light_damping else ""
+        lines.append(
+            f"  {abs(lam[i]) / (2 * math.pi):17.4f}  {lam[i].imag / (2 * math.pi):11.4f}"
+            f"  {m.damping_ratio[i]:17.3e}  {-1 / lam[i].real:14.4g}{light}"
+        )
+    if len(real):
+        tau = -1.0 / lam[real].real
+        lines.append(
+            f"  real eigenvalues: decay times {tau.min():.3g} .. {tau.max():.3g} s "
+            "(damping ratio 1)"
+        )
+    return "\n".join(lines)
+
+
+def format_rms(table: dict[float, dict[str, np.ndarray]], course: str, harmonics: int) -> str:
+    """RMS accelerations (X, Y, Z) per wear factor and point."""
+    lines = [
+        f"RMS acceleration [m/s^2], {course} course, exact steady state "
+        f"(shaft orders <= {harmonics}):",
+        f"  {'wear factor':>11}  {'point':>5}  {'X':>11}  {'Y':>11}  {'Z':>11}",
+    ]
+    for factor, row in table.items():
+        for pt, v in row.items():
+            lines.append(f"  {factor:11g}  {pt:>5}  {v[0]:11.4e}  {v[1]:11.4e}  {v[2]:11.4e}")
+    return "\n".join(lines)

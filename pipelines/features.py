@@ -5,8 +5,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from features.dataset import extract_dataset
-
 from .cli import UserError, check_output, dataset_inputs, parser, run
 
 EPILOG = """\
@@ -67,6 +65,8 @@ _FLAGS = {"workers must": "--workers must", "baseline=True needs": "--baseline n
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     check_output(args.out, dataset_inputs(args.data))  # before the work
+    from features.dataset import extract_dataset  # after parsing: --help stays fast
+
     channels = (
         None
         if args.channels is None

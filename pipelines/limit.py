@@ -14,15 +14,19 @@ import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 import simulate
-from models.limit import LimitResult, phase_loops, sweep_limit
-from pipelines import _limit_plots as plots
+from pipelines._library import library_value
 from pipelines.cli import UserError, check_output, parser, run
-from simulate.limit import DEFAULT_FACTORS, LIMIT_POINTS
-from simulate.support import atomic_write_text
+
+if TYPE_CHECKING:
+    from models.limit import LimitResult
+
+#: ``simulate.limit.LIMIT_POINTS``, read without importing the solver (--help stays fast).
+LIMIT_POINTS: tuple[str, ...] = library_value("simulate.limit", "LIMIT_POINTS")
 
 PROG = "python -m pipelines.limit"
 DEFAULT_OUT = Path("out/limit")
@@ -182,6 +186,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     out: Path = args.out
     check_output(out, [p for p in (args.config,) if p is not None], folder=True)
+    from models.limit import phase_loops, sweep_limit  # after the checks: --help is fast
+    from pipelines import _limit_plots as plots
+    from simulate.limit import DEFAULT_FACTORS
+    from simulate.support import atomic_write_text
+
     result = sweep_limit(params, DEFAULT_FACTORS, points, tol=tol, course=args.course)
     _print_table(result, params, args.course)
     out.mkdir(parents=True, exist_ok=True)

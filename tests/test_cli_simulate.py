@@ -16,6 +16,7 @@ import pytest
 import simulate
 from pipelines import simulate as cli
 from pipelines.cli import run
+from simulate.sweep import rms_acceleration
 
 ROOT = Path(__file__).resolve().parents[1]
 # Small but valid: 24 harmonics (shaft orders 0, 7, ..., 21) reach 600 Hz < fs/2 = 2 kHz.
@@ -112,7 +113,7 @@ def test_rms_helper_is_parseval_of_the_sampled_steady_state():
     r = simulate.steady_state(p, 64 / period, 10 * period, harmonics=200)
     assert len(r.t) == 640
     for point in ("P1", "P4", "P7"):
-        exact = cli.rms_acceleration(X, orders, p.omega, point, p)
+        exact = rms_acceleration(X, orders, p.omega, point, p)
         sampled = np.sqrt(np.mean(r.point(point) ** 2, axis=0))
         np.testing.assert_allclose(exact, sampled, rtol=1e-9)
 
