@@ -41,9 +41,17 @@ from .evaluation import (
 from .guards import check_trainable
 from .nuisance import PhysicsProjection
 from .ood import OODDetector, fit_ood
-from .splits import Split, group_split
+from .splits import Split, group_split, operating_range_split
 
-__all__ = ["SEVERITY_COVERAGE", "TrainedModel", "fit_feature_stage", "shared_stage", "train_model"]
+__all__ = [
+    "SEVERITY_COVERAGE",
+    "TrainedModel",
+    "default_max_order",
+    "fit_feature_stage",
+    "held_out_speed_range",
+    "shared_stage",
+    "train_model",
+]
 
 #: Coverage of the severity interval stored by ``train_model`` [1].
 SEVERITY_COVERAGE = 0.9
@@ -164,14 +172,10 @@ def train_model(
         For a classifier target with one class only among the training or the held-out
         rows, and for everything ``make_model`` and the split refuse.
     """
-    from features.tables import channel_columns
-
     table = table.reset_index(drop=True)
-    is_test = is_test_row(table)
-    test_pos = np.flatnonzero(is_test)
+    test_pos = np.flatnonzero(is_test_row(table))
     if test_pos.size == 0:
         raise ValueError("the table holds no test rows (only role == 'baseline')")
-    tests = table.iloc[test_pos].reset_index(drop=True)
     variants = (
         tuple(variants)
         if variants is not None
@@ -181,16 +185,22 @@ def train_model(
         raise ValueError("variants must name at least one feature variant")
     limit = limit_factor if limit_factor is not None else infer_limit_factor(table)
     y = target_values(table, target, limit_factor=limit if target == "severity" else None)
-    inner = split if split is not None else group_split(tests, by, test_size=test_size, seed=seed)
-    train, test = test_pos[inner.train], test_pos[inner.test]
-    outer = Split(
-        train, test, inner.kind, inner.held_out, inner.description, inner.dropped, inner.params
-    )
-    check_trainable(table, y, train, test, target)  # every target, severity by its grades
+    outer, tests = _outer_split(table, test_pos, y, target, split, by, test_size, seed)
     if kind == "logistic" and target == "grade" and "order" not in kw:
         kw = kw | {"order": grade_order(tests)}
-    groups = table["unit_id"].to_numpy()[train] if "unit_id" in table.columns else None
-    part_tr, part_te = with_references(table, train), with_references(table, test)
+    train, test = outer.train, outer.test
+    fit = _VariantFit(
+        table=table,
+        y=y,
+        train=train,
+        test=test,
+        groups=table["unit_id"].to_numpy()[train] if "unit_id" in table.columns else None,
+        target=target,
+        limit=limit,
+        seed=seed,
+        ood_quantile=ood_quantile,
+        baseline_match=baseline_match,
+    )
     shared = None
     models, oods, validation, intervals, rules = {}, {}, {}, {}, {}
     for v in variants:
@@ -204,46 +214,146 @@ def train_model(
             **kw,
         )
         stage = shared_stage(est) if extractor is None else None
+        if stage is not None and shared is None:
+            shared = _absolute(table, feature_params)
+        oods[v], rep, rule = fit.run(est, v, stage, shared)
+        if rule is not None:
+            rules[v] = rule
+        models[v] = est
+        validation[v] = _summary(rep)
+        if target == "severity":
+            intervals[v] = _severity_band(rep, limit)
+    meta = _metadata(fit, kind, variants, outer, validation, rules, tests)
+    first = models[variants[0]]
+    if hasattr(first, "classes_"):
+        meta["labels"] = [v.item() if isinstance(v, np.generic) else v for v in first.classes_]
+    if target == "severity":
+        meta |= _severity_metadata(intervals, limit)
+    return TrainedModel(models, oods, outer, validation, meta)
+
+
+def _severity_metadata(intervals: Mapping[str, Any], limit: float | None) -> dict[str, Any]:
+    """The metadata of a severity model: log target, residual bands, coverage, cap."""
+    return {
+        "target_transform": "log",
+        "severity_interval_log": intervals,
+        "severity_coverage": SEVERITY_COVERAGE,
+        "severity_cap": "log(limit_factor)" if limit is not None else None,
+    }
+
+
+def _outer_split(
+    table: pd.DataFrame,
+    test_pos: np.ndarray,
+    y: np.ndarray,
+    target: str,
+    split: Split | None,
+    by: Sequence[str],
+    test_size: float,
+    seed: int,
+) -> tuple[Split, pd.DataFrame]:
+    """The split as positions in the whole table, and the test rows (``role != baseline``,
+    at ``test_pos``).
+
+    ``split`` (or the default ``group_split`` of whole units) is of the test rows; the
+    result is checked with ``models.guards.check_trainable``.
+    """
+    tests = table.iloc[test_pos].reset_index(drop=True)
+    inner = split if split is not None else group_split(tests, by, test_size=test_size, seed=seed)
+    train, test = test_pos[inner.train], test_pos[inner.test]
+    outer = Split(
+        train, test, inner.kind, inner.held_out, inner.description, inner.dropped, inner.params
+    )
+    check_trainable(table, y, train, test, target)  # every target, severity by its grades
+    return outer, tests
+
+
+@dataclass(frozen=True)
+class _VariantFit:
+    """What fitting one feature variant needs: the rows, targets, split and settings."""
+
+    table: pd.DataFrame
+    y: np.ndarray
+    train: np.ndarray
+    test: np.ndarray
+    groups: np.ndarray | None
+    target: str
+    limit: float | None
+    seed: int
+    ood_quantile: float
+    baseline_match: str
+
+    def _ood(self) -> OODDetector:
+        return OODDetector(quantile=self.ood_quantile, random_state=self.seed)
+
+    def run(
+        self, est: Any, variant: str, stage: str | None, shared: Any
+    ) -> tuple[Any, Evaluation, str | None]:
+        """Fit ``est`` (in place) and its OOD detector; ``(ood, validation, reference rule)``.
+
+        With a shared feature ``stage`` the pipeline's features come from the shared
+        absolute features; a pipeline of its own is fitted on the training rows with their
+        references; a bare estimator on the training rows.
+        """
+        table, y, train, test, groups = self.table, self.y, self.train, self.test, self.groups
+        target, limit = self.target, self.limit
+        part_tr, part_te = with_references(table, train), with_references(table, test)
         if stage is not None:
-            if stage == "extractor" and v == "baseline":
-                est[0].set_params(baseline_match=baseline_match)
-            if shared is None:
-                shared = _absolute(table, feature_params)
+            rule = None
+            if stage == "extractor" and variant == "baseline":
+                est[0].set_params(baseline_match=self.baseline_match)
             Z, Z_test = fit_feature_stage(est, stage, shared, table, train, test)
-            if v == "baseline":
-                rules[v] = _reference_rule(shared[1], baseline_match)
+            if variant == "baseline":
+                rule = _reference_rule(shared[1], self.baseline_match)
             _fit_final(est[-1], Z, y[train], groups)
-            oods[v] = OODDetector(quantile=ood_quantile, random_state=seed).fit(Z, groups=groups)
+            ood = self._ood().fit(Z, groups=groups)
             rep = _validate(est[-1], Z_test, table.iloc[test], target, limit)
-            rep = dataclasses.replace(rep, n_baseline=int(part_te.size - test.size))
-        elif isinstance(est, Pipeline):
+            return ood, dataclasses.replace(rep, n_baseline=int(part_te.size - test.size)), rule
+        if isinstance(est, Pipeline):
             F = est[0].fit(table.iloc[part_tr]).transform(table.iloc[part_tr])
             keep = is_test_row(table.iloc[part_tr])
             Z = est[1:-1].fit_transform(F[keep])
             _fit_final(est[-1], Z, y[part_tr][keep], groups)
-            oods[v] = OODDetector(quantile=ood_quantile, random_state=seed).fit(Z, groups=groups)
-            rep = evaluate_model(est, table.iloc[part_te], target, limit_factor=limit)
-        else:
-            est.fit(table.iloc[train], y[train])
-            oods[v] = fit_ood(
-                est, table.iloc[train], groups=groups, quantile=ood_quantile, random_state=seed
-            )
-            rep = evaluate_model(est, table.iloc[test], target, limit_factor=limit)
-        models[v] = est
-        validation[v] = _summary(rep)
-        if target == "severity":
-            below = rep.y_true < (np.log(limit) if limit is not None else np.inf)
-            rows = below if below.any() else np.ones_like(below)
-            intervals[v] = list(
-                severity_interval(rep.y_true[rows], rep.y_pred[rows], coverage=SEVERITY_COVERAGE)
-            )
-    first = models[variants[0]]
+            ood = self._ood().fit(Z, groups=groups)
+            return ood, evaluate_model(est, table.iloc[part_te], target, limit_factor=limit), None
+        est.fit(table.iloc[train], y[train])
+        ood = fit_ood(
+            est,
+            table.iloc[train],
+            groups=groups,
+            quantile=self.ood_quantile,
+            random_state=self.seed,
+        )
+        return ood, evaluate_model(est, table.iloc[test], target, limit_factor=limit), None
+
+
+def _severity_band(rep: Evaluation, limit: float | None) -> list[float]:
+    """The held-out residual band [ln] of a severity model, from the rows below the limit."""
+    below = rep.y_true < (np.log(limit) if limit is not None else np.inf)
+    rows = below if below.any() else np.ones_like(below)
+    return list(severity_interval(rep.y_true[rows], rep.y_pred[rows], coverage=SEVERITY_COVERAGE))
+
+
+def _metadata(
+    fit: _VariantFit,
+    kind: str,
+    variants: Sequence[str],
+    outer: Split,
+    validation: Mapping[str, Any],
+    rules: Mapping[str, Any],
+    tests: pd.DataFrame,
+) -> dict[str, Any]:
+    """The model file's metadata of a training (labels and severity fields added after)."""
+    from features.tables import channel_columns
+
+    table, train, test, limit = fit.table, fit.train, fit.test, fit.limit
+    part_tr, part_te = with_references(table, train), with_references(table, test)
     units = table["unit_id"] if "unit_id" in table.columns else None
     meta: dict[str, Any] = {
-        "target": target,
+        "target": fit.target,
         "kind": kind,
         "variants": list(variants),
-        "seed": int(seed),
+        "seed": int(fit.seed),
         "duration": _duration(table),
         "fs": float(pd.to_numeric(table["fs"]).median()),
         "channels": channel_columns(table),
@@ -251,7 +361,7 @@ def train_model(
         "n_train": int(len(train)),
         "n_test": int(len(test)),
         "validation": validation,
-        "ood_quantile": float(ood_quantile),
+        "ood_quantile": float(fit.ood_quantile),
         "n_train_units": None if units is None else int(units.iloc[train].nunique()),
         "roles": {
             "train_test_rows": int(len(train)),
@@ -260,21 +370,27 @@ def train_model(
             "held_out_baseline_rows": int(part_te.size - test.size),
         },
         "baseline_reference": rules.get("baseline"),
-        "baseline_match": baseline_match,
+        "baseline_match": fit.baseline_match,
         "limit_factor": None if limit is None else float(limit),
     }
-    if target == "grade":
+    if fit.target == "grade":
         meta["grade_order"] = grade_order(tests)
-    if hasattr(first, "classes_"):
-        meta["labels"] = [v.item() if isinstance(v, np.generic) else v for v in first.classes_]
-    if target == "severity":
-        meta |= {
-            "target_transform": "log",
-            "severity_interval_log": intervals,
-            "severity_coverage": SEVERITY_COVERAGE,
-            "severity_cap": "log(limit_factor)" if limit is not None else None,
-        }
-    return TrainedModel(models, oods, outer, validation, meta)
+    return meta
+
+
+def held_out_speed_range(table: pd.DataFrame, test_size: float) -> Split:
+    """The split that trains on the low speeds and holds out the top ``test_size`` share.
+
+    The threshold is the ``1 - test_size`` quantile of ``omega`` [rad/s]
+    (``models.splits.operating_range_split``; ``pipelines.train --split operating-range``).
+    """
+    threshold = float(table["omega"].quantile(1.0 - test_size))
+    return operating_range_split(table, "omega", threshold=threshold, train="low")
+
+
+def default_max_order(manifest: Mapping[str, Any]) -> int:
+    """The feature models' highest shaft order [1]: the dataset's ``harmonics`` (else 200)."""
+    return int((manifest.get("config") or {}).get("harmonics", 200))
 
 
 def _absolute(table: pd.DataFrame, feature_params: Mapping | None):

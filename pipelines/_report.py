@@ -54,11 +54,6 @@ def format_limit(limit_factor: Any) -> str:
     return format(float(limit_factor), "g")
 
 
-def snr_label(snr: float) -> str:
-    """``"inf"`` for noiseless, else the SNR in dB."""
-    return "noiseless" if math.isinf(float(snr)) else f"{float(snr):g} dB"
-
-
 def format_modes(m: simulate.Modes, light_damping: float) -> str:
     """Tables of the 13 undamped natural frequencies and the damped eigenvalues
     (the modes of damping ratio below ``light_damping`` [1] marked lightly damped)."""

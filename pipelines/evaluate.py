@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-import math
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from ._report import format_metrics, snr_label
+from ._report import format_metrics
 from .cli import UserError, check_output, dataset_inputs, parser, run
 
 EPILOG = """\
@@ -50,6 +49,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from models import evaluate_model, is_test_row, load_bundle
     from models.evaluation import evaluation_rows, ood_rate
     from models.persist import jsonable
+    from models.report import evaluation_markdown, evaluation_summary
     from simulate.support import atomic_write_text
 
     from ._data import load_dataset
@@ -75,32 +75,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         reports[v] = evaluate_model(est, sub, target, limit_factor=limit)
         ood_rates[v] = ood_rate(est, ood, sub)
     figures = _figures(args.out, target, reports, meta)
-    summary = {
-        "model": str(args.model),
-        "target": target,
-        "kind": meta.get("kind"),
-        "dataset": {
-            "path": str(args.data),
-            "identity": manifest["identity"],
-            "rows": int(len(table)),
-        },
-        "trained_on": meta.get("dataset"),
-        "which": which,
-        "evaluated_rows": int(is_test_row(sub).sum()),
-        "baseline_rows": int((~is_test_row(sub)).sum()),
-        "baseline_reference": meta.get("baseline_reference"),
-        "baseline_match": meta.get("baseline_match"),
-        "limit_factor": limit,
-        "seconds": time.perf_counter() - t0,
-        "figures": figures,
-        "variants": {
-            v: {k: d.get(k) for k in ("n", "overall", "labels", "ece", "by_snr")}
-            | {"ood_rate": ood_rates[v]}
-            for v, d in ((v, r.to_dict()) for v, r in reports.items())
-        },
-    }
+    summary = evaluation_summary(
+        model=str(args.model),
+        metadata=meta,
+        data=str(args.data),
+        manifest=manifest,
+        rows=len(table),
+        which=which,
+        test_rows=is_test_row(sub).sum(),
+        baseline_rows=(~is_test_row(sub)).sum(),
+        limit_factor=limit,
+        seconds=time.perf_counter() - t0,
+        figures=figures,
+        reports=reports,
+        ood_rates=ood_rates,
+    )
     atomic_write_text(args.out / "metrics.json", json.dumps(jsonable(summary), indent=1))
-    atomic_write_text(args.out / "report.md", _markdown(summary, reports))
+    atomic_write_text(args.out / "report.md", evaluation_markdown(summary, reports))
     if not args.quiet:
         print(
             f"evaluated {args.model} ({target}) on {summary['evaluated_rows']} recordings "
@@ -116,6 +107,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
     import numpy as np
+
+    from models.report import chance_accuracy
 
     from . import _eval_plots as plots
     from ._figures import save
@@ -162,10 +155,7 @@ def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
             "detectability.png",
         )
     else:
-        # "chance" is the accuracy of always answering the most frequent class
-        counts = next(iter(reports.values())).overall["confusion_matrix"]
-        totals = [sum(row) for row in counts]
-        chance = max(totals) / max(sum(totals), 1)
+        chance = chance_accuracy(next(iter(reports.values())).overall["confusion_matrix"])
         put(
             plots.detectability(
                 by_snr,
@@ -184,109 +174,6 @@ def _figures(out: Path, target: str, reports: dict, meta: dict) -> list[str]:
         if any(df is not None for df, _ in rocs.values()):
             put(plots.roc(rocs, "Limit-trajectory detector (beyond_limit): ROC"), "roc.png")
     return names
-
-
-def _reference_text(summary: dict) -> str:
-    rule = summary.get("baseline_reference")
-    if rule == "as_commissioned":
-        where = (
-            "the same operating point"
-            if summary.get("baseline_match") != "other_op"
-            else "another operating point"
-        )
-        return f"one recording of the unit as commissioned, at {where}"
-    if rule == "lowest_grade":
-        return (
-            "one other healthy recording of the unit (the training data had no "
-            "as-commissioned recordings)"
-        )
-    return "n/a"
-
-
-def _cell(x, fmt=".3f") -> str:
-    if x is None or (isinstance(x, float) and math.isnan(x)):
-        return "n/a"
-    return format(x, fmt) if isinstance(x, int | float) else str(x)
-
-
-def _markdown(summary: dict, reports: dict) -> str:
-    target = summary["target"]
-    lines = [
-        f"# Evaluation of `{summary['model']}`",
-        "",
-        f"- target: **{target}**, estimator: {summary['kind']}",
-        f"- dataset: `{summary['dataset']['path']}` (identity `{summary['dataset']['identity']}`"
-        f", {summary['dataset']['rows']} recordings)",
-        f"- trained on: identity `{(summary['trained_on'] or {}).get('identity')}`",
-        f"- evaluated: {summary['evaluated_rows']} recordings, {summary['which']}",
-        f"- baseline (as-commissioned) recordings used as references, never as test rows: "
-        f"{summary['baseline_rows']}; the baseline variant's reference: "
-        f"{_reference_text(summary)}",
-        "",
-        "## Overall",
-        "",
-    ]
-    if target == "severity":
-        lines += [
-            f"Severity is the log wear factor up to the limit factor "
-            f"({_cell(summary.get('limit_factor'), 'g')}): beyond it the trajectories no "
-            "longer change, and a prediction at the limit reads `>= limit`.",
-            "",
-            "| variant | n below limit | MAE log factor below limit | typical factor "
-            "error | n all | MAE all (capped at the limit) | beyond limit read `>= limit` "
-            "| flagged OOD |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
-        for v, r in reports.items():
-            o = r.overall
-            b = o.get("below_limit") or o
-            rate = summary["variants"][v]["ood_rate"]
-            lines.append(
-                f"| {v} | {b.get('n')} | {_cell(b.get('mae_log'))} | "
-                f"x{_cell(b.get('factor_error'), '.2f')} | {o['n']} | "
-                f"{_cell(o.get('mae_log'))} | "
-                f"{_cell(o.get('beyond_limit_reported'), '.0%')} | "
-                f"{_cell(rate, '.1%')} |"
-            )
-    else:
-        lines += [
-            "| variant | n | accuracy | macro-F1 | ROC-AUC | ECE | flagged OOD |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        for v, r in reports.items():
-            o = r.overall
-            rate = summary["variants"][v]["ood_rate"]
-            lines.append(
-                f"| {v} | {o['n']} | {_cell(o.get('accuracy'))} | "
-                f"{_cell(o.get('macro_f1'))} | {_cell(o.get('roc_auc'))} | "
-                f"{_cell(r.ece)} | {_cell(rate, '.1%')} |"
-            )
-    lines += ["", "## Against SNR (detectability)", ""]
-    metric = "mae_log" if target == "severity" else "accuracy"
-    for v, r in reports.items():
-        df = r.by_snr
-        if df is None:
-            continue
-        cells = ", ".join(
-            f"{snr_label(s)}: {_cell(m)} (n={n})"
-            for s, m, n in zip(df["snr_db"], df[metric], df["n"], strict=True)
-        )
-        lines.append(f"- {v}, {metric}: {cells}")
-    if target != "severity":
-        lines += ["", "## Confusion matrices (rows true, columns predicted)", ""]
-        for v, r in reports.items():
-            labels = [str(x) for x in r.labels]
-            lines += [
-                f"**{v}**",
-                "",
-                "| true \\ predicted | " + " | ".join(labels) + " |",
-                "|---" * (len(labels) + 1) + "|",
-            ]
-            for lab, row in zip(labels, r.overall["confusion_matrix"], strict=True):
-                lines.append(f"| {lab} | " + " | ".join(str(c) for c in row) + " |")
-            lines.append("")
-    lines += ["## Figures", ""] + [f"![{f}]({f})" for f in summary["figures"]]
-    return "\n".join(lines) + "\n"
 
 
 def console() -> int:

@@ -108,7 +108,8 @@ def build_parser():
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from models import operating_range_split, train_model  # after parsing: --help stays fast
+    # After parsing: --help stays fast.
+    from models.training import default_max_order, held_out_speed_range, train_model
 
     from ._data import load_dataset
 
@@ -129,14 +130,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     table, manifest = load_dataset(args.data)
     split = None
     if args.split == "operating-range":
-        threshold = float(table["omega"].quantile(1.0 - args.test_size))
-        split = operating_range_split(table, "omega", threshold=threshold, train="low")
+        split = held_out_speed_range(table, args.test_size)
     kw = {}
     feature_params = None
     if args.model != "cnn":
         max_order = args.max_order
         if max_order is None:
-            max_order = int((manifest.get("config") or {}).get("harmonics", 200))
+            max_order = default_max_order(manifest)
         if max_order < 1:
             raise UserError(f"--max-order must be >= 1, got {max_order}")
         feature_params = {"max_order": max_order}
@@ -161,7 +161,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         **kw,
     )
     elapsed = time.perf_counter() - t0
-    meta = {
+    meta = _metadata(args, manifest, variants, feature_params, elapsed)
+    trained.save(args.out, meta)
+    n_units = trained.metadata.get("n_train_units")
+    if n_units is not None and n_units < MIN_TRAINING_UNITS:
+        print(
+            f"pipelines.train: warning: {n_units} training units; a model learns to tell wear "
+            f"from unit-to-unit spread only with more (>= {MIN_TRAINING_UNITS}; the default "
+            "dataset has 24): expect lower accuracy on unseen pumps",
+            file=sys.stderr,
+        )
+    if not args.quiet:
+        _print_summary(args, trained, n_units, elapsed)
+    return 0
+
+
+def _metadata(args, manifest: dict, variants, feature_params, elapsed: float) -> dict:
+    """What the model file records of this training: the command's arguments, the dataset."""
+    return {
         "training": {
             "command": "pipelines.train",
             "args": {
@@ -187,44 +204,37 @@ def main(argv: Sequence[str] | None = None) -> int:
             "grades": manifest.get("grades"),
         },
     }
-    trained.save(args.out, meta)
-    n_units = trained.metadata.get("n_train_units")
-    if n_units is not None and n_units < MIN_TRAINING_UNITS:
-        print(
-            f"pipelines.train: warning: {n_units} training units; a model learns to tell wear "
-            f"from unit-to-unit spread only with more (>= {MIN_TRAINING_UNITS}; the default "
-            "dataset has 24): expect lower accuracy on unseen pumps",
-            file=sys.stderr,
-        )
-    if not args.quiet:
-        sp = trained.split
-        roles = trained.metadata["roles"]
-        ref = trained.metadata.get("baseline_reference")
-        print(
-            f"trained {args.model} for {args.target} on {len(sp.train)} recordings of "
-            f"{n_units} pump units in {elapsed:.1f} s; validated on {len(sp.test)} held out "
-            f"({sp.description})"
-        )
-        if "baseline" in trained.models:
-            how = (
-                "its unit as commissioned "
-                + (
-                    "at the same operating point"
-                    if args.baseline_match == "same_op"
-                    else "at another operating point"
-                )
-                if ref == "as_commissioned"
-                else "one other healthy recording of its unit (the dataset has no baseline rows)"
+
+
+def _print_summary(args, trained, n_units, elapsed: float) -> None:
+    """The lines printed after a training: split, baseline references, validation."""
+    sp = trained.split
+    roles = trained.metadata["roles"]
+    ref = trained.metadata.get("baseline_reference")
+    print(
+        f"trained {args.model} for {args.target} on {len(sp.train)} recordings of "
+        f"{n_units} pump units in {elapsed:.1f} s; validated on {len(sp.test)} held out "
+        f"({sp.description})"
+    )
+    if "baseline" in trained.models:
+        how = (
+            "its unit as commissioned "
+            + (
+                "at the same operating point"
+                if args.baseline_match == "same_op"
+                else "at another operating point"
             )
-            print(
-                f"  baseline variant: each recording referenced to {how}; baseline rows "
-                f"used as references: {roles['train_baseline_rows']} training, "
-                f"{roles['held_out_baseline_rows']} held out"
-            )
-        for variant, report in trained.validation.items():
-            print(f"  [{variant}] {format_metrics(args.target, report)}")
-        print(f"wrote {args.out}")
-    return 0
+            if ref == "as_commissioned"
+            else "one other healthy recording of its unit (the dataset has no baseline rows)"
+        )
+        print(
+            f"  baseline variant: each recording referenced to {how}; baseline rows "
+            f"used as references: {roles['train_baseline_rows']} training, "
+            f"{roles['held_out_baseline_rows']} held out"
+        )
+    for variant, report in trained.validation.items():
+        print(f"  [{variant}] {format_metrics(args.target, report)}")
+    print(f"wrote {args.out}")
 
 
 def console() -> int:
