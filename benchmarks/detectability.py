@@ -176,7 +176,7 @@ def cross_validate(
     import inspect
 
     from models import make_classifier
-    from models.training import fit_feature_stage, shared_stage
+    from models.feature_stage import fit_feature_stage, shared_stage
 
     meta = design.meta
     y = meta["grade"].astype(str).to_numpy()

@@ -6,8 +6,9 @@ temporary folder, on a tiny generated dataset: 4 units, 2 recordings per grade, 
 5 kHz). Each figure is the best of ``--repeats`` runs (the best is the least disturbed by
 other work on the machine), printed beside the peer ``python -c "import numpy"`` measured
 in the same run (the ratio travels between machines better than the seconds) and against
-the targets: ``--help`` <= 1.5 s, scoring one CSV with a forest model <= 3 s (issue #12,
-on 2 cores).
+the targets: ``--help`` <= 0.5 s (issue #19: every command parses its arguments before it
+imports the library), scoring one CSV with a forest model <= 3 s (issue #12, on 2 cores).
+``--help-only`` skips the scoring (no dataset is generated).
 """
 
 from __future__ import annotations
@@ -35,10 +36,11 @@ COMMANDS = (
     "evaluate",
     "score",
     "calibrate",
+    "monitor",
     "demo",
 )
 #: Targets [s]: ``--help`` of a command, scoring one CSV with a forest model.
-HELP_TARGET = 1.5
+HELP_TARGET = 0.5
 SCORE_TARGET = 3.0
 TINY = """
 recordings_per_grade = 2
@@ -100,7 +102,7 @@ def _prepare(folder: Path) -> tuple[Path, Path]:
     return model, Path(csv)
 
 
-def measure(repeats: int = 3) -> list[tuple[str, float, float | None]]:
+def measure(repeats: int = 3, scoring: bool = True) -> list[tuple[str, float, float | None]]:
     """``(what, best time [s], target [s] or None)``, the peer first."""
     py = sys.executable
     rows: list[tuple[str, float, float | None]] = [
@@ -109,6 +111,8 @@ def measure(repeats: int = 3) -> list[tuple[str, float, float | None]]:
     for name in COMMANDS:
         argv = [py, "-m", f"pipelines.{name}", "--help"]
         rows.append((f"pipelines.{name} --help", best_of(argv, repeats), HELP_TARGET))
+    if not scoring:
+        return rows
     with tempfile.TemporaryDirectory(prefix="startup-") as tmp:
         model, csv = _prepare(Path(tmp))
         argv = [py, "-m", "pipelines.score", "--model", str(model), str(csv)]
@@ -130,10 +134,11 @@ def report(rows: list[tuple[str, float, float | None]]) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
     p.add_argument("--repeats", type=int, default=3, help="runs per figure; the best counts")
+    p.add_argument("--help-only", action="store_true", help="time --help only, not scoring")
     args = p.parse_args(argv)
     if args.repeats < 1:
         p.error(f"--repeats must be >= 1, got {args.repeats}")
-    print(report(measure(args.repeats)))
+    print(report(measure(args.repeats, scoring=not args.help_only)))
     return 0
 
 

@@ -1,8 +1,8 @@
 """Honest evaluation: which rows are test rows, targets, and every metric of a model.
 
 ``evaluate_model`` / ``evaluate_predictions`` return an :class:`Evaluation` (a frozen
-result, ``to_dict()`` for JSON); the metrics themselves are in :mod:`models.metrics`
-(and importable from here), plotting belongs to ``pipelines``. The splits that hold out
+result, ``to_dict()`` for JSON); the metrics themselves are in :mod:`models.metrics`;
+plotting belongs to ``pipelines``. The splits that hold out
 whole pump units live in :mod:`models.splits`.
 
 Targets (``target_values``): ``"grade"`` (the grade names), ``"beyond_limit"``
@@ -34,33 +34,23 @@ from .metrics import (
     classification_metrics,
     expected_calibration_error,
     metrics_by_snr,
-    regression_metrics,
     reliability_curve,
     roc_curve_data,
     severity_metrics,
-    severity_reading,
 )
 from .splits import apply_split
 
 __all__ = [
     "Evaluation",
-    "classification_metrics",
     "evaluate_model",
     "evaluate_predictions",
     "evaluation_rows",
-    "expected_calibration_error",
     "grade_order",
     "infer_limit_factor",
     "is_test_row",
-    "metrics_by_snr",
     "ood_rate",
     "predict_table",
-    "regression_metrics",
-    "reliability_curve",
-    "roc_curve_data",
     "severity_interval",
-    "severity_metrics",
-    "severity_reading",
     "target_values",
     "with_references",
 ]

@@ -44,17 +44,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from .evaluation import severity_reading
 from .guards import check_bundles
+from .metrics import severity_reading
 from .ood import model_features, row_scores
 from .persist import ModelBundle
 from .recording import (
-    SPEED_MAX_SAMPLES,
     SPEED_SCORE_WARNING,
     estimate_shaft_hz,
     scale_exponent,
@@ -65,18 +65,7 @@ from .recording import excerpt as _excerpt
 from .recording import window_table as _window_table
 from .results import RESULT_KEYS, TWIN_KEYS, ScoreResult
 
-__all__ = [
-    "RESULT_KEYS",
-    "SPEED_MAX_SAMPLES",
-    "SPEED_SCORE_WARNING",
-    "TWIN_KEYS",
-    "ScoreResult",
-    "estimate_shaft_hz",
-    "scale_exponent",
-    "score_recording",
-    "score_twin",
-    "tachometer_speed",
-]
+__all__ = ["score_recording", "score_twin"]
 
 
 _VARIANT_ORDER = ("baseline", "scale_free", "plain")
@@ -244,6 +233,62 @@ def score_recording(
         else None
     )
     out = _empty()
+    rec = _Scored(
+        sig=sig,
+        fs=fs,
+        base=base,
+        base_fs=baseline_fs or fs,
+        shaft_hz=_shaft_speed(out, sig, fs, shaft_hz, tachometer, pulses_per_rev, name),
+        name=name,
+        use_variants=use_variants,
+        withhold=withhold_when_ood,
+    )
+    ood_scores: list[float] = []
+    variants: list[str] = []
+    for bundle in bundles:
+        _score_bundle(out, bundle, rec, ood_scores, variants)
+    out["warnings"] = list(dict.fromkeys(out["warnings"]))  # each warning once
+    out["ood_score"] = max(ood_scores) if ood_scores else None
+    out["feature_variant"] = (
+        variants[0] if len(set(variants)) == 1 else (",".join(dict.fromkeys(variants)) or None)
+    )
+    interval = out["severity_interval"]
+    return ScoreResult(
+        **out
+        | {
+            "warnings": tuple(out["warnings"]),
+            "severity_interval": None if interval is None else tuple(interval),
+        }
+    )
+
+
+@dataclass(frozen=True)
+class _Scored:
+    """The recording being scored: checked signals, rates [Hz], speed [Hz] and settings."""
+
+    sig: dict[str, np.ndarray]
+    fs: float
+    base: dict[str, np.ndarray] | None
+    base_fs: float
+    shaft_hz: float
+    name: str
+    use_variants: Sequence[str] | None
+    withhold: bool
+
+
+def _shaft_speed(
+    out: dict[str, Any],
+    sig: dict[str, np.ndarray],
+    fs: float,
+    shaft_hz: float | None,
+    tachometer: Any,
+    pulses_per_rev: int,
+    name: str,
+) -> float:
+    """The shaft frequency [Hz]: given, else a tachometer's, else estimated (step 3).
+
+    Sets ``out``'s ``shaft_hz``, ``shaft_source``, ``speed_score`` and its warnings.
+    """
     source = "given"
     if shaft_hz is None and tachometer is not None:
         shaft_hz, out["warnings"] = tachometer_speed(tachometer, fs, pulses_per_rev, signals=sig)
@@ -261,128 +306,136 @@ def score_recording(
             raise ValueError(f"{name}: shaft speed must be positive [Hz], got {shaft_hz!r}")
         out["shaft_source"] = source
     out["shaft_hz"] = float(shaft_hz)
-    ood_scores, variants = [], []
-    for bundle in bundles:
-        usable, general, missing = _candidates(
-            bundle, set(sig), None if base is None else set(base), use_variants
-        )
-        first = (bundle.variants or ("model",))[0]
-        target = _target_of(
-            bundle.metadata["components"][usable[0][0] if usable else first], bundle.metadata
-        )
-        out["warnings"].extend(general)
-        if not usable:  # this recording cannot be scored: an error, not "out of distribution"
-            if missing:
-                raise ValueError(
-                    f"{name}: the {target} model needs channel(s) "
-                    f"{', '.join(missing)}, which the recording lacks (it has "
-                    f"{', '.join(sig)}); name the signals after the channels (POINT_AXIS, "
-                    "e.g. P1_x)"
-                )
-            if use_variants is not None:
-                raise ValueError(
-                    f"{name}: the {target} model ({bundle.path}) has none of the "
-                    f"variants {', '.join(use_variants)}"
-                )
-            raise ValueError(
-                f"{name}: the {target} model ({bundle.path}) has only a baseline "
-                "variant; give a baseline recording"
-            )
-        first_flagged = None
-        for i, (variant, warn) in enumerate(usable):
-            more = i + 1 < len(usable)
-            model, ood, info = bundle.get(variant if bundle.variants else None)
-            chans = (
-                info.get("channels")
-                or bundle.metadata.get("channels")
-                or sorted(set(sig) if base is None else set(sig) & set(base))
-            )
-            duration = bundle.metadata.get("duration")
-            # Dimensionless features: the recording at an exact power-of-two scale.
-            exponent = scale_exponent({c: sig[c] for c in chans}) if variant == "scale_free" else 0
-            # One baseline recording references this one, whatever the training's rule:
-            # with "other_op" the recording's windows lie at another operating point.
-            other = variant == "baseline" and _baseline_match(model, bundle) == "other_op"
-            table = _window_table(
-                sig, fs, shaft_hz, duration, chans, name, "test", exponent, int(other)
-            )
-            n_win = len(table)
-            if variant == "baseline":
-                b_hz = (  # a baseline at another operating point has its own speed
-                    shaft_hz
-                    if out["shaft_source"] == "given" and not other
-                    else estimate_shaft_hz(_excerpt(base), baseline_fs or fs)[0]
-                )
-                btab = _window_table(
-                    base,
-                    baseline_fs or fs,
-                    b_hz,
-                    duration,
-                    chans,
-                    f"baseline of {name}",
-                    "baseline",
-                )
-                table = pd.concat([btab, table], ignore_index=True)
-            rows = np.arange(len(table) - n_win, len(table))
-            out["windows"] = n_win
-            try:
-                final, inputs, feats = _split_model(model, table)
-            except ValueError as exc:
-                if out["shaft_source"] != "estimated":
-                    raise
-                # The speed came from the signal itself: a recording whose features cannot
-                # be computed at its own estimated speed is unlike the training data.
-                out["ood"] = True
-                ood_scores.append(math.inf)
-                out["warnings"].append(
-                    f"{target} model: features cannot be computed at the estimated shaft speed "
-                    f"{shaft_hz:.4g} Hz (comb score {out['speed_score']:.2f}): {exc}; treated "
-                    "as out of distribution (give shaft_hz= if the speed is known)"
-                )
-                break
-            score = _ood_score(ood, feats[rows])
-            flagged = score is not None and not score <= 1.0
-            if flagged and more:
-                # Try the next variant; if every variant is out of distribution, the
-                # preferred one is reported below.
-                first_flagged = first_flagged or (variant, warn, score, final, inputs, rows)
-                continue
-            if flagged and first_flagged is not None:
-                variant, warn, score, final, inputs, rows = first_flagged
-            elif first_flagged is not None:
-                out["warnings"].append(
-                    f"{target} model: {first_flagged[0]} features out of "
-                    f"distribution (score {first_flagged[2]:.3g} > 1); "
-                    f"used {variant} features"
-                )
-            if score is not None:
-                ood_scores.append(float(score))
-            if warn:
-                out["warnings"].append(warn)
-            variants.append(variant if bundle.variants else bundle.metadata.get("variant", "plain"))
-            if flagged:
-                out["ood"] = True
-                if withhold_when_ood:
-                    out["warnings"].append(
-                        f"{target} model: out of distribution (score "
-                        f"{score:.3g} > 1); wear state not reported"
-                    )
-                    break
-            _predict_into(out, target, final, inputs, rows, bundle, variant)
-            break
-    out["warnings"] = list(dict.fromkeys(out["warnings"]))  # each warning once
-    out["ood_score"] = max(ood_scores) if ood_scores else None
-    out["feature_variant"] = (
-        variants[0] if len(set(variants)) == 1 else (",".join(dict.fromkeys(variants)) or None)
+    return float(shaft_hz)
+
+
+def _usable(
+    out: dict[str, Any], bundle: ModelBundle, rec: _Scored
+) -> tuple[list[tuple[str, str | None]], str]:
+    """The usable variants of a model and its target; a ``ValueError`` when none is."""
+    usable, general, missing = _candidates(
+        bundle, set(rec.sig), None if rec.base is None else set(rec.base), rec.use_variants
     )
-    interval = out["severity_interval"]
-    return ScoreResult(
-        **out
-        | {
-            "warnings": tuple(out["warnings"]),
-            "severity_interval": None if interval is None else tuple(interval),
-        }
+    first = (bundle.variants or ("model",))[0]
+    target = _target_of(
+        bundle.metadata["components"][usable[0][0] if usable else first], bundle.metadata
     )
+    out["warnings"].extend(general)
+    if usable:
+        return usable, target
+    name = rec.name  # this recording cannot be scored: an error, not "out of distribution"
+    if missing:
+        raise ValueError(
+            f"{name}: the {target} model needs channel(s) "
+            f"{', '.join(missing)}, which the recording lacks (it has "
+            f"{', '.join(rec.sig)}); name the signals after the channels (POINT_AXIS, "
+            "e.g. P1_x)"
+        )
+    if rec.use_variants is not None:
+        raise ValueError(
+            f"{name}: the {target} model ({bundle.path}) has none of the "
+            f"variants {', '.join(rec.use_variants)}"
+        )
+    raise ValueError(
+        f"{name}: the {target} model ({bundle.path}) has only a baseline "
+        "variant; give a baseline recording"
+    )
+
+
+def _variant_table(
+    out: dict[str, Any], bundle: ModelBundle, rec: _Scored, variant: str, model: Any, info: Any
+) -> tuple[pd.DataFrame, np.ndarray]:
+    """The windows of the recording (after the baseline's, for that variant) and their rows."""
+    sig, base = rec.sig, rec.base
+    chans = (
+        info.get("channels")
+        or bundle.metadata.get("channels")
+        or sorted(set(sig) if base is None else set(sig) & set(base))
+    )
+    duration = bundle.metadata.get("duration")
+    # Dimensionless features: the recording at an exact power-of-two scale.
+    exponent = scale_exponent({c: sig[c] for c in chans}) if variant == "scale_free" else 0
+    # One baseline recording references this one, whatever the training's rule:
+    # with "other_op" the recording's windows lie at another operating point.
+    other = variant == "baseline" and _baseline_match(model, bundle) == "other_op"
+    table = _window_table(
+        sig, rec.fs, rec.shaft_hz, duration, chans, rec.name, "test", exponent, int(other)
+    )
+    n_win = len(table)
+    if variant == "baseline":
+        assert base is not None  # _candidates offers the baseline variant only with one
+        b_hz = (  # a baseline at another operating point has its own speed
+            rec.shaft_hz
+            if out["shaft_source"] == "given" and not other
+            else estimate_shaft_hz(_excerpt(base), rec.base_fs)[0]
+        )
+        btab = _window_table(
+            base, rec.base_fs, b_hz, duration, chans, f"baseline of {rec.name}", "baseline"
+        )
+        table = pd.concat([btab, table], ignore_index=True)
+    out["windows"] = n_win
+    return table, np.arange(len(table) - n_win, len(table))
+
+
+def _score_bundle(
+    out: dict[str, Any],
+    bundle: ModelBundle,
+    rec: _Scored,
+    ood_scores: list[float],
+    variants: list[str],
+) -> None:
+    """Score with one model file (steps 1, 2, 4, 5): its first variant in distribution,
+    else the preferred one flagged; its predictions into ``out``."""
+    usable, target = _usable(out, bundle, rec)
+    first_flagged = None
+    for i, (variant, warn) in enumerate(usable):
+        model, ood, info = bundle.get(variant if bundle.variants else None)
+        table, rows = _variant_table(out, bundle, rec, variant, model, info)
+        try:
+            final, inputs, feats = _split_model(model, table)
+        except ValueError as exc:
+            if out["shaft_source"] != "estimated":
+                raise
+            # The speed came from the signal itself: a recording whose features cannot
+            # be computed at its own estimated speed is unlike the training data.
+            out["ood"] = True
+            ood_scores.append(math.inf)
+            out["warnings"].append(
+                f"{target} model: features cannot be computed at the estimated shaft speed "
+                f"{rec.shaft_hz:.4g} Hz (comb score {out['speed_score']:.2f}): {exc}; treated "
+                "as out of distribution (give shaft_hz= if the speed is known)"
+            )
+            return
+        score = _ood_score(ood, feats[rows])
+        flagged = score is not None and not score <= 1.0
+        if flagged and i + 1 < len(usable):
+            # Try the next variant; if every variant is out of distribution, the
+            # preferred one is reported below.
+            first_flagged = first_flagged or (variant, warn, score, final, inputs, rows)
+            continue
+        if flagged and first_flagged is not None:
+            variant, warn, score, final, inputs, rows = first_flagged
+        elif first_flagged is not None:
+            out["warnings"].append(
+                f"{target} model: {first_flagged[0]} features out of "
+                f"distribution (score {first_flagged[2]:.3g} > 1); "
+                f"used {variant} features"
+            )
+        if score is not None:
+            ood_scores.append(float(score))
+        if warn:
+            out["warnings"].append(warn)
+        variants.append(variant if bundle.variants else bundle.metadata.get("variant", "plain"))
+        if flagged:
+            out["ood"] = True
+            if rec.withhold:
+                out["warnings"].append(
+                    f"{target} model: out of distribution (score "
+                    f"{score:.3g} > 1); wear state not reported"
+                )
+                return
+        _predict_into(out, target, final, inputs, rows, bundle, variant)
+        return
 
 
 def _predict_into(

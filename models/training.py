@@ -23,10 +23,9 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from sklearn.base import clone
 from sklearn.pipeline import Pipeline
 
-from .estimators import VARIANTS, extractor_params, make_model
+from .estimators import VARIANTS, make_model
 from .evaluation import (
     Evaluation,
     evaluate_model,
@@ -38,8 +37,8 @@ from .evaluation import (
     target_values,
     with_references,
 )
+from .feature_stage import fit_feature_stage, reference_rule, shared_absolute_features, shared_stage
 from .guards import check_trainable
-from .nuisance import PhysicsProjection
 from .ood import OODDetector, fit_ood
 from .splits import Split, group_split, operating_range_split
 
@@ -47,9 +46,7 @@ __all__ = [
     "SEVERITY_COVERAGE",
     "TrainedModel",
     "default_max_order",
-    "fit_feature_stage",
     "held_out_speed_range",
-    "shared_stage",
     "train_model",
 ]
 
@@ -215,7 +212,7 @@ def train_model(
         )
         stage = shared_stage(est) if extractor is None else None
         if stage is not None and shared is None:
-            shared = _absolute(table, feature_params)
+            shared = shared_absolute_features(table, feature_params)
         oods[v], rep, rule = fit.run(est, v, stage, shared)
         if rule is not None:
             rules[v] = rule
@@ -304,7 +301,7 @@ class _VariantFit:
                 est[0].set_params(baseline_match=self.baseline_match)
             Z, Z_test = fit_feature_stage(est, stage, shared, table, train, test)
             if variant == "baseline":
-                rule = _reference_rule(shared[1], self.baseline_match)
+                rule = reference_rule(shared[1], self.baseline_match)
             _fit_final(est[-1], Z, y[train], groups)
             ood = self._ood().fit(Z, groups=groups)
             rep = _validate(est[-1], Z_test, table.iloc[test], target, limit)
@@ -391,80 +388,6 @@ def held_out_speed_range(table: pd.DataFrame, test_size: float) -> Split:
 def default_max_order(manifest: Mapping[str, Any]) -> int:
     """The feature models' highest shaft order [1]: the dataset's ``harmonics`` (else 200)."""
     return int((manifest.get("config") or {}).get("harmonics", 200))
-
-
-def _absolute(table: pd.DataFrame, feature_params: Mapping | None):
-    """Absolute features of every row (shared by the variants) and the grouping columns."""
-    from features import FeatureExtractor
-
-    params = extractor_params("plain", feature_params)
-    params |= {"scale_free": False, "baseline": False}
-    ext = FeatureExtractor(**params).fit(table)
-    absolute, _, meta = ext.absolute_features(table)
-    return absolute, meta
-
-
-def _reference_rule(meta: pd.DataFrame | None, match: str) -> str | None:
-    if meta is None:
-        return None
-    from features import baseline_rows
-
-    return baseline_rows(meta, match=match)[1]
-
-
-def shared_stage(est: Any) -> str | None:
-    """How the feature stage of ``est`` can use the shared absolute features, if it can."""
-    from features import FeatureExtractor
-
-    if not isinstance(est, Pipeline):
-        return None
-    first = est[0]
-    if isinstance(first, PhysicsProjection) and isinstance(first.extractor, FeatureExtractor):
-        return "physics"
-    if isinstance(first, FeatureExtractor):
-        return "extractor"
-    return None
-
-
-def fit_feature_stage(
-    est: Pipeline,
-    stage: str,
-    shared: tuple[pd.DataFrame, Any],
-    table: pd.DataFrame,
-    train: np.ndarray,
-    test: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Fit a pipeline's feature stage on the training rows from shared absolute features.
-
-    Parameters
-    ----------
-    est : Pipeline
-        From ``make_model``; ``stage = shared_stage(est)`` (``"physics"`` or
-        ``"extractor"``).
-    shared : (DataFrame, DataFrame or None)
-        ``FeatureExtractor.absolute_features`` of every row of ``table`` (at least the
-        groups the pipeline uses) and its grouping columns.
-    table : DataFrame
-        The rows: channel columns (their cells may be placeholders: only the channel names
-        are read), ``omega``, ``p1``, ``dp``, ``fs``.
-    train, test : ndarray of int
-        Positions of the training and of the held-out rows.
-
-    Returns
-    -------
-    (ndarray, ndarray)
-        The final estimator's inputs of the training and of the held-out rows.
-    """
-    absolute, meta = shared
-    if stage == "physics":
-        proj = est[0]
-        ext = clone(proj.extractor).fit(table)
-        F = ext.from_absolute(absolute, meta)
-        proj.fit_features(ext, F.iloc[train], table.iloc[train])
-        return proj.transform_features(F.iloc[train]), proj.transform_features(F.iloc[test])
-    est[0].fit(table)
-    F = est[0].from_absolute(absolute, meta)
-    return est[1:-1].fit_transform(F.iloc[train]), est[1:-1].transform(F.iloc[test])
 
 
 def _validate(

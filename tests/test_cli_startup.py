@@ -1,8 +1,10 @@
 """A fast start: the models package and the command lines' --help do not import torch.
 
 Torch takes seconds to import; it is loaded only when a CNN is built, trained, loaded
-or run. Checked in a fresh interpreter (``sys.modules`` after the import), never by
-timing (``python -m benchmarks.startup`` times it).
+or run. Every command parses its arguments before it imports the library's heavy parts
+(scikit-learn, SciPy, pandas, pyarrow, matplotlib, the dataset engine): numpy is all
+``--help`` and a usage error may load. Checked in a fresh interpreter (``sys.modules``
+after the import), never by timing (``python -m benchmarks.startup`` times it).
 """
 
 import json
@@ -14,7 +16,30 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-COMMANDS = ("score", "evaluate", "train", "demo", "calibrate", "generate", "monitor")
+COMMANDS = (
+    "simulate",
+    "limit",
+    "generate",
+    "features",
+    "train",
+    "evaluate",
+    "score",
+    "calibrate",
+    "monitor",
+    "demo",
+)
+#: What ``--help`` and a usage error may not import (numpy may be).
+HEAVY = (
+    "torch",
+    "sklearn",
+    "matplotlib",
+    "scipy",
+    "pandas",
+    "pyarrow",
+    "simulate.dataset",
+    "features.readers",
+    "models.twin",
+)
 
 
 def _loaded_after(code: str) -> dict:
@@ -22,7 +47,7 @@ def _loaded_after(code: str) -> dict:
     probe = (
         "import sys, json, contextlib, io\n"
         f"{code}\n"
-        "print(json.dumps({m: m in sys.modules for m in ('torch', 'sklearn', 'matplotlib')}))"
+        f"print(json.dumps({{m: m in sys.modules for m in {HEAVY!r}}}))"
     )
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.run(
@@ -54,14 +79,61 @@ def test_building_a_cnn_imports_torch():  # the probe can see torch when it is t
 
 
 @pytest.mark.parametrize("command", COMMANDS)
-def test_help_of_each_command_imports_no_torch(command):
+def test_help_of_each_command_imports_nothing_heavy(command):
     code = (
         f"from pipelines import {command} as m\n"
         "with contextlib.suppress(SystemExit), contextlib.redirect_stdout(io.StringIO()):\n"
         "    m.main(['--help'])"
     )
     loaded = _loaded_after(code)
-    assert not loaded["torch"] and not loaded["matplotlib"], loaded
+    assert not any(loaded.values()), {m for m, v in loaded.items() if v}
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_a_usage_error_of_each_command_imports_nothing_heavy(command):
+    code = (
+        "from pipelines.cli import run\n"
+        f"from pipelines import {command} as m\n"
+        "with contextlib.suppress(SystemExit), contextlib.redirect_stderr(io.StringIO()):\n"
+        "    assert run(m.main, ['--no-such-option']) == 2\n"
+    )
+    loaded = _loaded_after(code)
+    assert not any(loaded.values()), {m for m, v in loaded.items() if v}
+
+
+#: The library values the command lines read from source (pipelines._library), by module.
+QUOTED = (
+    ("features.readers.base", "MAX_SAMPLES", "features.readers", "MAX_SAMPLES"),
+    ("features.readers.base", "MAX_BYTES", "features.readers", "MAX_BYTES"),
+    ("features.readers.dispatch", "FORMATS", "features.readers", "FORMATS"),
+    ("simulate.sweep", "LIGHT_DAMPING", "simulate.sweep", "LIGHT_DAMPING"),
+    ("simulate.sweep", "RESONANCE_BAND", "simulate.sweep", "RESONANCE_BAND"),
+    ("simulate.limit", "LIMIT_POINTS", "simulate.limit", "LIMIT_POINTS"),
+    ("models.twin.calibration", "DEFAULT_MAX_ORDER", "models.twin.calibration", None),
+    ("models.twin.calibration", "DEFAULT_MODEL_ERROR", "models.twin.calibration", None),
+    ("models.twin.calibration", "DEFAULT_SHAPE_TOLERANCE", "models.twin.calibration", None),
+)
+
+
+@pytest.mark.parametrize(("module", "name", "home", "attr"), QUOTED)
+def test_a_library_value_read_from_source_is_the_imported_one(module, name, home, attr):
+    import importlib
+
+    from pipelines._library import library_value
+
+    assert library_value(module, name) == getattr(importlib.import_module(home), attr or name)
+
+
+def test_the_calibrate_defaults_of_the_command_are_the_librarys():
+    import inspect
+
+    from models.twin import calibrate
+    from pipelines import calibrate as cli
+
+    args = cli.build_parser().parse_args(["--baseline", "a.csv", "--out", "t.zip"])
+    params = inspect.signature(calibrate).parameters
+    for name in ("tolerance", "shape_tolerance", "model_error", "max_order"):
+        assert getattr(args, name) == params[name].default, name
 
 
 def test_loading_a_model_in_a_fresh_interpreter_knows_our_classes():

@@ -19,12 +19,12 @@ from models import (
     leave_units_out,
     metrics_by_snr,
     operating_range_split,
-    regression_metrics,
     reliability_curve,
     roc_curve_data,
     severity_interval,
     target_values,
 )
+from models.metrics import regression_metrics
 
 
 def _table(units=6, ops=3, grades=4, reps=2):

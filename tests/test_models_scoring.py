@@ -189,7 +189,7 @@ def test_a_tachometer_channel_gives_the_speed_and_says_so(bundles):
 def test_the_result_is_frozen_and_its_dict_has_the_documented_keys(bundles):
     import dataclasses
 
-    from models.scoring import RESULT_KEYS
+    from models.results import RESULT_KEYS
 
     b, unit = bundles
     r = score_recording(b["severity"], _recording(unit, 4.0, 0.6), FS, shaft_hz=HZ)

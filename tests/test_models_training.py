@@ -21,10 +21,10 @@ from models import (
     is_test_row,
     score_recording,
     severity_metrics,
-    severity_reading,
     target_values,
     train_model,
 )
+from models.metrics import severity_reading
 
 FEATURES_5KHZ = {"max_order": 98}
 
