@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 if TYPE_CHECKING:
+    import numpy as np
+
     import simulate
 
 
@@ -57,6 +57,8 @@ def format_limit(limit_factor: Any) -> str:
 def format_modes(m: simulate.Modes, light_damping: float) -> str:
     """Tables of the 13 undamped natural frequencies and the damped eigenvalues
     (the modes of damping ratio below ``light_damping`` [1] marked lightly damped)."""
+    import numpy as np  # here: the commands that only format metrics start without it
+
     lines = ["Undamped natural frequencies sqrt(eig(K, M)) / 2 pi:", "  mode      f [Hz]"]
     lines += [f"  {i:4d}  {f:10.4f}" for i, f in enumerate(m.frequency_hz, 1)]
     lam = m.eigenvalues

@@ -89,6 +89,19 @@ def test_help_of_each_command_imports_nothing_heavy(command):
     assert not any(loaded.values()), {m for m, v in loaded.items() if v}
 
 
+@pytest.mark.parametrize("command", [c for c in COMMANDS if c not in ("simulate", "limit")])
+def test_help_of_a_command_without_physics_options_imports_not_even_numpy(command):
+    # simulate and limit check their points and courses against the model's (numpy).
+    code = (
+        "import contextlib, io, sys\n"
+        f"from pipelines import {command} as m\n"
+        "with contextlib.suppress(SystemExit), contextlib.redirect_stdout(io.StringIO()):\n"
+        "    m.main(['--help'])\n"
+        "assert 'numpy' not in sys.modules, 'numpy'"
+    )
+    _loaded_after(code)
+
+
 @pytest.mark.parametrize("command", COMMANDS)
 def test_a_usage_error_of_each_command_imports_nothing_heavy(command):
     code = (
