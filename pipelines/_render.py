@@ -1,7 +1,8 @@
-"""The outputs of ``pipelines.score``: the result table, the twin's and the change's, CSV.
+"""The text outputs of ``pipelines.score`` and ``pipelines.monitor``: tables and CSV.
 
 Each renderer takes the command's results (dicts of ``result_keys()``: with ``--twin`` the
-twin's fields, with ``--baseline`` the change's and ``changed_most``) and returns text.
+twin's fields, with ``--baseline`` the change's and ``changed_most``) and returns text;
+``monitor_table``, ``fleet_table`` and ``monitor_csv`` render ``models.monitor``'s results.
 """
 
 from __future__ import annotations
@@ -217,3 +218,114 @@ def csv_text(results: list[dict], twin: bool = False, change: bool = False) -> s
             row.append("" if v is None else v)
         w.writerow(row)
     return buf.getvalue()
+
+
+# ---------------------------------------------------------------- monitor --
+def monitor_csv(rows: list[dict[str, Any]]) -> str:
+    """``monitor.csv`` (and ``fleet.csv``): one row per recording (pump), lists joined."""
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(keys)
+    for r in rows:
+        cells = []
+        for k in keys:
+            v = r.get(k)
+            if k == "changed_most" and v:
+                v = "; ".join(f"{m['channel']} {m['label']} {m['change_db']:+.1f} dB" for m in v)
+            elif k == "warnings":
+                v = "; ".join(v or [])
+            elif isinstance(v, list | dict):
+                v = json.dumps(v)
+            cells.append("" if v is None else v)
+        w.writerow(cells)
+    return buf.getvalue()
+
+
+def _dash(v: Any, spec: str) -> str:
+    """``v`` formatted, ``-`` for None."""
+    return "-" if v is None else format(v, spec)
+
+
+def monitor_table(data: dict[str, Any]) -> str:
+    """The printed table of one pump's recordings in time order, and the forecast."""
+    head = ["hours", "file", "since commissioning", "p", "wear factor [90%]", "grade", "ok"]
+    rows = []
+    for r in data["recordings"]:
+        name = r["file"] if r["recording_id"] is None else f"{r['file']} [{r['recording_id']}]"
+        if r["error"]:
+            rows.append([_dash(r["hours"], ".1f"), name, "ERROR", "", "", "", ""])
+            continue
+        verdict = {None: "-", True: "changed", False: "no change"}[r["changed"]]
+        verdict = "commissioning" if r["role"] == "commissioning" else verdict
+        wf = "-"
+        if r.get("wear_factor") is not None:
+            lo, hi = r["wear_factor_interval"]
+            wf = f"{r['wear_factor']:.3g} [{lo:.3g}, {hi:.3g}]"
+        ok = r.get("twin_consistent")
+        rows.append(
+            [
+                _dash(r["hours"], ".1f"),
+                name,
+                verdict,
+                _dash(r["change_p_value"], ".2g"),
+                wf,
+                r.get("twin_grade") or r.get("grade") or "-",
+                "-" if ok is None else ("yes" if ok else "no"),
+            ]
+        )
+    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
+    lines = ["  ".join(str(x).ljust(w) for x, w in zip(head, widths, strict=True)).rstrip()]
+    for row, r in zip(rows, data["recordings"], strict=True):
+        lines.append("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
+        if r["error"]:
+            lines.append(f"    error: {r['error']}")
+    fc = data["forecast"]
+    if fc["hours_to_limit"] is not None and fc["interval"][1] == 0:
+        lines.append(
+            f"\nforecast at {fc['at_hours']:.6g} h: the limit factor "
+            f"{data['pump']['limit_factor']:g} is reached (P = {fc['probability_reached']:.2f})"
+        )
+    elif fc["hours_to_limit"] is not None:
+        lo, hi = fc["interval"]
+        lines.append(
+            f"\nforecast at {fc['at_hours']:.6g} h: limit factor "
+            f"{data['pump']['limit_factor']:g} in {fc['hours_to_limit']:.4g} h "
+            f"(90 % interval {lo:.4g} to {hi:.4g} h)"
+        )
+    else:
+        lines.append(f"\nforecast: none ({fc['reason']})")
+    return "\n".join(lines) + "\n"
+
+
+def fleet_table(lines: list[dict[str, Any]]) -> str:
+    """The printed summary of a fleet: one line per pump."""
+    head = ["pump", "recordings", "last hours", "wear factor", "changed", "hours to limit [90%]"]
+    rows = []
+    for s in lines:
+        if s.get("error"):
+            rows.append(
+                [s["pump"], str(s.get("recordings", "")), "", "", "", f"ERROR: {s['error']}"]
+            )
+            continue
+        left = "-" if s["hours_to_limit"] is None else (
+            f"{s['hours_to_limit']:.4g} [{s['interval'][0]:.4g}, {s['interval'][1]:.4g}]"
+        )  # fmt: skip
+        rows.append(
+            [
+                s["pump"],
+                str(s["recordings"]),
+                _dash(s["last_hours"], ".1f"),
+                _dash(s["wear_factor"], ".3g"),
+                {None: "-", True: "yes", False: "no"}[s["changed"]],
+                left,
+            ]
+        )
+    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
+    return (
+        "\n".join(
+            "  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip()
+            for row in [head, *rows]
+        )
+        + "\n"
+    )

@@ -139,76 +139,6 @@ def _recording(path: Path, args, mapping) -> dict:
     return {"channels": dict(rec.channels), "fs": rec.fs, "shaft_hz": shaft, "name": str(path)}
 
 
-def summary_text(twin) -> str:
-    """The calibration summary printed by the command."""
-    lines = [
-        f"calibrated {len(twin.free)} unit parameters"
-        + (f" and {len(twin.channels)} channel gains" if twin.fit_gains else "")
-        + f" on {len(twin.operating_points)} recording(s) in "
-        f"{twin.info.get('seconds', float('nan')):.1f} s"
-    ]
-    lines.append("chi2/dof per channel: " + ", ".join(f"{c} {v:.3g}" for c, v in twin.chi2.items()))
-    lines.append("operating points:")
-    for op in twin.operating_points:
-        dp = "-" if op["dp"] is None else f"{op['dp'] / 1e6:.3f}"
-        lines.append(
-            f"  {op['name']}: {op['shaft_hz'] * 60:.1f} rpm ({op['shaft_source']}), "
-            f"p1 {op['p1'] / 1e6:.3f} MPa, dp {dp} MPa, {op['course']} course, "
-            f"start angle {op['start_angle']:.3f} rad, chi2/dof {op['chi2']:.3g}"
-        )
-    ident = twin.identified()
-    s = twin.singular_values
-    lines.append(
-        f"identifiable directions: {len(ident)} of {s.size} determined by the data "
-        f"(singular value > 1; the others by the prior); largest {s[0]:.3g}, "
-        f"smallest {s[-1]:.3g}"
-    )
-    for i, d in enumerate(ident[:5]):
-        load = ", ".join(f"{n} {v:+.2f}" for n, v in d["loadings"].items())
-        lines.append(f"  {i + 1}. s = {d['singular_value']:.3g}: {load}")
-    if len(ident) > 5:
-        lines.append(f"  ... {len(ident) - 5} more")
-    checks = twin.info.get("checks") or {}
-    if checks:
-        shifts = ", ".join(f"{g} {v:.2g}" for g, v in checks.get("shifts", {}).items())
-        lines.append(f"shift from the design, RMS prior SDs per group: {shifts}")
-        if checks.get("r2"):
-            r2 = ", ".join(f"{c} {v:.4f}" for c, v in checks["r2"].items())
-            lines.append(f"share of the piston-order energy the model explains (R^2): {r2}")
-    from models.twin.context import DISCREPANCY_LIMIT
-    from models.twin.reference import discrepancy_share
-
-    for ref in twin.references:
-        share = discrepancy_share(twin, ref)
-        lines.append(
-            f"discrepancy: the calibrated model leaves {share:.1%} of {ref.name} unexplained "
-            "beyond its noise"
-            + (
-                " (above 2 %: later recordings at other operating points are unreadable; "
-                "commission there too)"
-                if share > DISCREPANCY_LIMIT
-                else "; later recordings are read against it"
-            )
-        )
-    if twin.gyroscopic_sign != 1:
-        lines.append("rotation handedness: gyroscopic sign -1 (fits better than +1)")
-    own = twin.info.get("commissioning_wear") or {}
-    if own:
-        lines.append(
-            f"the commissioning recordings' own swash-plate factor: best {own['factor']:.3g} "
-            f"(likelihood ratio against 1: e^{own['likelihood_ratio'] / 2:.3g})"
-        )
-    lim = twin.limit_factor
-    lines.append(
-        "grades: "
-        + ", ".join(f"{g.name} [{g.low:g}, {g.high:g})" for g in twin.grades)
-        + (f"; limit factor {lim:g}" if lim else "")
-    )
-    for w in twin.info.get("warnings", []):
-        lines.append(f"warning: {w}")
-    return "\n".join(lines) + "\n"
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     check_reading_options(args)
@@ -222,6 +152,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     pump = [] if args.pump is None else [args.pump]
     check_output(args.out, [*args.baseline, *pump, *config_files])  # before the work
     from models.twin import calibrate  # after the checks: --help stays fast
+    from pipelines._report import calibration_summary
     from simulate.parameters import PumpParameters
 
     mapping = channel_map(args.channel)
@@ -247,7 +178,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             json.dumps(jsonable(twin.summary() | {"out": str(args.out)}), indent=1) + "\n"
         )
     else:
-        sys.stdout.write(summary_text(twin))
+        sys.stdout.write(calibration_summary(twin))
         print(f"wrote {args.out} ({time.perf_counter() - t0:.1f} s)")
     return 0
 

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import csv
 import functools
-import io
 import json
 import os
 import sys
@@ -14,6 +12,7 @@ from typing import Any
 
 from ._reading import add_reading_options, add_size_limits, channel_map, check_reading_options
 from ._reading import reading as reading_options
+from ._render import fleet_table, monitor_csv, monitor_table
 from .cli import UserError, parser, run
 
 #: The files ``--out`` writes (in each pump's folder with ``--fleet``).
@@ -132,7 +131,7 @@ def write_outputs(result: Any, out: Path) -> None:
     png = png_bytes(trend_figure(data, result.forecast.curve))
     doc = {"format": FORMAT, **data, "forecast_curve": jsonable(result.forecast.curve)}
     atomic_write_text(out / "monitor.json", json.dumps(doc, indent=1) + "\n")
-    atomic_write_text(out / "monitor.csv", _csv(data["recordings"]))
+    atomic_write_text(out / "monitor.csv", monitor_csv(data["recordings"]))
     atomic_write_bytes(out / "trend.png", png)
     atomic_write_text(out / "report.html", report_html(data, png))
 
@@ -141,120 +140,11 @@ def _write_pump(result: Any, name: str, root: Path) -> None:
     write_outputs(result, root / name)
 
 
-def _csv(rows: list[dict[str, Any]]) -> str:
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow(keys)
-    for r in rows:
-        cells = []
-        for k in keys:
-            v = r.get(k)
-            if k == "changed_most" and v:
-                v = "; ".join(f"{m['channel']} {m['label']} {m['change_db']:+.1f} dB" for m in v)
-            elif k == "warnings":
-                v = "; ".join(v or [])
-            elif isinstance(v, list | dict):
-                v = json.dumps(v)
-            cells.append("" if v is None else v)
-        w.writerow(cells)
-    return buf.getvalue()
-
-
-def _fmt(v: Any, spec: str) -> str:
-    return "-" if v is None else format(v, spec)
-
-
-def _table(data: dict[str, Any]) -> str:
-    head = ["hours", "file", "since commissioning", "p", "wear factor [90%]", "grade", "ok"]
-    rows = []
-    for r in data["recordings"]:
-        name = r["file"] if r["recording_id"] is None else f"{r['file']} [{r['recording_id']}]"
-        if r["error"]:
-            rows.append([_fmt(r["hours"], ".1f"), name, "ERROR", "", "", "", ""])
-            continue
-        verdict = {None: "-", True: "changed", False: "no change"}[r["changed"]]
-        verdict = "commissioning" if r["role"] == "commissioning" else verdict
-        wf = "-"
-        if r.get("wear_factor") is not None:
-            lo, hi = r["wear_factor_interval"]
-            wf = f"{r['wear_factor']:.3g} [{lo:.3g}, {hi:.3g}]"
-        ok = r.get("twin_consistent")
-        rows.append(
-            [
-                _fmt(r["hours"], ".1f"),
-                name,
-                verdict,
-                _fmt(r["change_p_value"], ".2g"),
-                wf,
-                r.get("twin_grade") or r.get("grade") or "-",
-                "-" if ok is None else ("yes" if ok else "no"),
-            ]
-        )
-    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
-    lines = ["  ".join(str(x).ljust(w) for x, w in zip(head, widths, strict=True)).rstrip()]
-    for row, r in zip(rows, data["recordings"], strict=True):
-        lines.append("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
-        if r["error"]:
-            lines.append(f"    error: {r['error']}")
-    fc = data["forecast"]
-    if fc["hours_to_limit"] is not None and fc["interval"][1] == 0:
-        lines.append(
-            f"\nforecast at {fc['at_hours']:.6g} h: the limit factor "
-            f"{data['pump']['limit_factor']:g} is reached (P = {fc['probability_reached']:.2f})"
-        )
-    elif fc["hours_to_limit"] is not None:
-        lo, hi = fc["interval"]
-        lines.append(
-            f"\nforecast at {fc['at_hours']:.6g} h: limit factor "
-            f"{data['pump']['limit_factor']:g} in {fc['hours_to_limit']:.4g} h "
-            f"(90 % interval {lo:.4g} to {hi:.4g} h)"
-        )
-    else:
-        lines.append(f"\nforecast: none ({fc['reason']})")
-    return "\n".join(lines) + "\n"
-
-
-def _fleet_table(lines: list[dict[str, Any]]) -> str:
-    head = ["pump", "recordings", "last hours", "wear factor", "changed", "hours to limit [90%]"]
-    rows = []
-    for s in lines:
-        if s.get("error"):
-            rows.append(
-                [s["pump"], str(s.get("recordings", "")), "", "", "", f"ERROR: {s['error']}"]
-            )
-            continue
-        left = "-" if s["hours_to_limit"] is None else (
-            f"{s['hours_to_limit']:.4g} [{s['interval'][0]:.4g}, {s['interval'][1]:.4g}]"
-        )  # fmt: skip
-        rows.append(
-            [
-                s["pump"],
-                str(s["recordings"]),
-                _fmt(s["last_hours"], ".1f"),
-                _fmt(s["wear_factor"], ".3g"),
-                {None: "-", True: "yes", False: "no"}[s["changed"]],
-                left,
-            ]
-        )
-    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
-    return (
-        "\n".join(
-            "  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip()
-            for row in [head, *rows]
-        )
-        + "\n"
-    )
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     check_reading_options(args)
-    for flag, value in (
-        ("--workers", args.workers),
-        ("--max-samples", args.max_samples),
-        ("--max-bytes", args.max_bytes),
-    ):
+    limits = {"--workers": args.workers, "--max-samples": args.max_samples}
+    for flag, value in (limits | {"--max-bytes": args.max_bytes}).items():
         if value < 1:
             raise UserError(f"{flag} must be >= 1, got {value}")
     if args.fleet is None and not args.recordings:
@@ -308,7 +198,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for r in data["recordings"]:
         if r["error"]:
             print(f"pipelines.monitor: error: {r['file']}: {r['error']}", file=sys.stderr)
-    sys.stdout.write(json.dumps(data, indent=1) + "\n" if args.json else _table(data))
+    sys.stdout.write(json.dumps(data, indent=1) + "\n" if args.json else monitor_table(data))
     if args.out is not None:
         write_outputs(result, args.out)
     return 2 if any(r["error"] for r in data["recordings"]) else 0
@@ -343,10 +233,10 @@ def _main_fleet(args, read, bundles, shaft_hz, jsonable) -> int:
     for s in data:
         if s.get("error"):
             print(f"pipelines.monitor: error: pump {s['pump']}: {s['error']}", file=sys.stderr)
-    sys.stdout.write(json.dumps(data, indent=1) + "\n" if args.json else _fleet_table(data))
+    sys.stdout.write(json.dumps(data, indent=1) + "\n" if args.json else fleet_table(data))
     if args.out is not None:
         atomic_write_text(args.out / "fleet.json", json.dumps(data, indent=1) + "\n")
-        atomic_write_text(args.out / "fleet.csv", _csv(data))
+        atomic_write_text(args.out / "fleet.csv", monitor_csv(data))
     return 2 if any(s.get("error") or s.get("failed") for s in data) else 0
 
 
