@@ -1,4 +1,4 @@
-"""The option types of ``pipelines.simulate`` and the pump its options describe.
+"""The option types of ``pipelines.simulate``, its signal options and the pump they describe.
 
 Each type turns one option's text into its value or a one-line error; imported before
 parsing, so it imports no solver (``simulate`` loads its modules on first use).
@@ -102,3 +102,29 @@ def load_parameters(config: Path | None, sets: Sequence[str]) -> simulate.PumpPa
         except ValueError:
             raise UserError(f"--set {name}: {value!r} is not a number") from None
     return simulate.PumpParameters.from_dict({**base.to_dict(), **changes}, source="--set")
+
+
+def add_signal_options(ap: argparse.ArgumentParser) -> None:
+    """--fs, --duration and --harmonics: the sampled signals and the kept orders."""
+    ap.add_argument(
+        "--fs",
+        type=float,
+        default=20000.0,
+        metavar="HZ",
+        help="sampling rate of signals.csv and Fig. 7 [Hz] (default: 20000)",
+    )
+    ap.add_argument(
+        "--duration",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="length of signals.csv [s] (default: 1.0)",
+    )
+    ap.add_argument(
+        "--harmonics",
+        type=int,
+        default=200,
+        metavar="N",
+        help="highest shaft order kept [1]; only multiples of n are non-zero; "
+        "N omega / 2 pi must stay below fs / 2 (default: 200)",
+    )

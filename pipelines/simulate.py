@@ -133,28 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DIR",
         help=f"output directory, created if needed (default: {DEFAULT_OUT})",
     )
-    ap.add_argument(
-        "--fs",
-        type=float,
-        default=20000.0,
-        metavar="HZ",
-        help="sampling rate of signals.csv and Fig. 7 [Hz] (default: 20000)",
-    )
-    ap.add_argument(
-        "--duration",
-        type=float,
-        default=1.0,
-        metavar="S",
-        help="length of signals.csv [s] (default: 1.0)",
-    )
-    ap.add_argument(
-        "--harmonics",
-        type=int,
-        default=200,
-        metavar="N",
-        help="highest shaft order kept [1]; only multiples of n are non-zero; "
-        "N omega / 2 pi must stay below fs / 2 (default: 200)",
-    )
+    options.add_signal_options(ap)
     ap.add_argument(
         "--speed-sweep",
         type=options.sweep_speeds,
