@@ -8,10 +8,16 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from features.readers import read_recording
-
+from ._library import library_value
+from ._reading import add_reading_options, channel_map, check_reading_options
 from .cli import UserError, check_output, dataset_inputs, parser, run
-from .score import _channel_map, add_reading_options, check_reading_options
+
+#: ``models.twin.calibrate``'s defaults, read without importing it (--help stays fast).
+_CALIBRATE = "models.twin.calibration"
+TOLERANCE: float = library_value(_CALIBRATE, "calibrate.tolerance")
+SHAPE_TOLERANCE: float = library_value(_CALIBRATE, "DEFAULT_SHAPE_TOLERANCE")
+MODEL_ERROR: float = library_value(_CALIBRATE, "DEFAULT_MODEL_ERROR")
+MAX_ORDER: int = library_value(_CALIBRATE, "DEFAULT_MAX_ORDER")
 
 EPILOG = """\
 examples:
@@ -58,30 +64,30 @@ def build_parser():
     p.add_argument(
         "--tolerance",
         type=float,
-        default=0.02,
-        help="build tolerance of the parameters, relative (default 0.02)",
+        default=TOLERANCE,
+        help=f"build tolerance of the parameters, relative (default {TOLERANCE:g})",
     )
     p.add_argument(
         "--shape-tolerance",
         type=float,
-        default=0.25,
+        default=SHAPE_TOLERANCE,
         metavar="TOL",
         help="prior tolerance of the pressure course's ramp width and delivery "
-        "start (default 0.25; the paper does not print the course)",
+        f"start (default {SHAPE_TOLERANCE:g}; the paper does not print the course)",
     )
     p.add_argument(
         "--model-error",
         type=float,
-        default=1e-3,
+        default=MODEL_ERROR,
         metavar="EPS",
-        help="relative model-error floor of the whitening (default 1e-3)",
+        help=f"relative model-error floor of the whitening (default {MODEL_ERROR:g})",
     )
     p.add_argument(
         "--max-order",
         type=int,
-        default=196,
+        default=MAX_ORDER,
         metavar="K",
-        help="highest shaft order used (default 196)",
+        help=f"highest shaft order used (default {MAX_ORDER})",
     )
     p.add_argument("--no-gains", action="store_true", help="do not fit a gain per channel")
     p.add_argument(
@@ -110,13 +116,14 @@ def _grades(path: Path | None):
     return load_config(path)
 
 
-def _recording(path: Path, args, channel_map) -> dict:
+def _recording(path: Path, args, mapping) -> dict:
     """One baseline recording for ``calibrate``; what the reader and the tachometer check
     noticed is printed as warnings naming the file, as ``pipelines.score`` reports them."""
+    from features.readers import read_recording
     from models.recording import tachometer_speed
 
     rec = read_recording(
-        path, format=args.format, fs=args.fs, units=args.units, channel_map=channel_map
+        path, format=args.format, fs=args.fs, units=args.units, channel_map=mapping
     )
     warnings = list(rec.warnings)
     shaft = None
@@ -132,76 +139,6 @@ def _recording(path: Path, args, channel_map) -> dict:
     return {"channels": dict(rec.channels), "fs": rec.fs, "shaft_hz": shaft, "name": str(path)}
 
 
-def summary_text(twin) -> str:
-    """The calibration summary printed by the command."""
-    lines = [
-        f"calibrated {len(twin.free)} unit parameters"
-        + (f" and {len(twin.channels)} channel gains" if twin.fit_gains else "")
-        + f" on {len(twin.operating_points)} recording(s) in "
-        f"{twin.info.get('seconds', float('nan')):.1f} s"
-    ]
-    lines.append("chi2/dof per channel: " + ", ".join(f"{c} {v:.3g}" for c, v in twin.chi2.items()))
-    lines.append("operating points:")
-    for op in twin.operating_points:
-        dp = "-" if op["dp"] is None else f"{op['dp'] / 1e6:.3f}"
-        lines.append(
-            f"  {op['name']}: {op['shaft_hz'] * 60:.1f} rpm ({op['shaft_source']}), "
-            f"p1 {op['p1'] / 1e6:.3f} MPa, dp {dp} MPa, {op['course']} course, "
-            f"start angle {op['start_angle']:.3f} rad, chi2/dof {op['chi2']:.3g}"
-        )
-    ident = twin.identified()
-    s = twin.singular_values
-    lines.append(
-        f"identifiable directions: {len(ident)} of {s.size} determined by the data "
-        f"(singular value > 1; the others by the prior); largest {s[0]:.3g}, "
-        f"smallest {s[-1]:.3g}"
-    )
-    for i, d in enumerate(ident[:5]):
-        load = ", ".join(f"{n} {v:+.2f}" for n, v in d["loadings"].items())
-        lines.append(f"  {i + 1}. s = {d['singular_value']:.3g}: {load}")
-    if len(ident) > 5:
-        lines.append(f"  ... {len(ident) - 5} more")
-    checks = twin.info.get("checks") or {}
-    if checks:
-        shifts = ", ".join(f"{g} {v:.2g}" for g, v in checks.get("shifts", {}).items())
-        lines.append(f"shift from the design, RMS prior SDs per group: {shifts}")
-        if checks.get("r2"):
-            r2 = ", ".join(f"{c} {v:.4f}" for c, v in checks["r2"].items())
-            lines.append(f"share of the piston-order energy the model explains (R^2): {r2}")
-    from models.twin.context import DISCREPANCY_LIMIT
-    from models.twin.reference import discrepancy_share
-
-    for ref in twin.references:
-        share = discrepancy_share(twin, ref)
-        lines.append(
-            f"discrepancy: the calibrated model leaves {share:.1%} of {ref.name} unexplained "
-            "beyond its noise"
-            + (
-                " (above 2 %: later recordings at other operating points are unreadable; "
-                "commission there too)"
-                if share > DISCREPANCY_LIMIT
-                else "; later recordings are read against it"
-            )
-        )
-    if twin.gyroscopic_sign != 1:
-        lines.append("rotation handedness: gyroscopic sign -1 (fits better than +1)")
-    own = twin.info.get("commissioning_wear") or {}
-    if own:
-        lines.append(
-            f"the commissioning recordings' own swash-plate factor: best {own['factor']:.3g} "
-            f"(likelihood ratio against 1: e^{own['likelihood_ratio'] / 2:.3g})"
-        )
-    lim = twin.limit_factor
-    lines.append(
-        "grades: "
-        + ", ".join(f"{g.name} [{g.low:g}, {g.high:g})" for g in twin.grades)
-        + (f"; limit factor {lim:g}" if lim else "")
-    )
-    for w in twin.info.get("warnings", []):
-        lines.append(f"warning: {w}")
-    return "\n".join(lines) + "\n"
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     check_reading_options(args)
@@ -215,12 +152,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     pump = [] if args.pump is None else [args.pump]
     check_output(args.out, [*args.baseline, *pump, *config_files])  # before the work
     from models.twin import calibrate  # after the checks: --help stays fast
+    from pipelines._report import calibration_summary
     from simulate.parameters import PumpParameters
 
-    channel_map = _channel_map(args.channel)
+    mapping = channel_map(args.channel)
     params = PumpParameters.from_toml(args.pump) if args.pump is not None else None
     grades = _grades(args.config)
-    recs = [_recording(p, args, channel_map) for p in args.baseline]
+    recs = [_recording(p, args, mapping) for p in args.baseline]
     t0 = time.perf_counter()
     twin = calibrate(
         recs,
@@ -240,7 +178,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             json.dumps(jsonable(twin.summary() | {"out": str(args.out)}), indent=1) + "\n"
         )
     else:
-        sys.stdout.write(summary_text(twin))
+        sys.stdout.write(calibration_summary(twin))
         print(f"wrote {args.out} ({time.perf_counter() - t0:.1f} s)")
     return 0
 
