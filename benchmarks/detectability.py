@@ -191,7 +191,7 @@ def cross_validate(
         for tr, te in _fold_rows(meta, folds, train_units, seed):
             t0 = time.perf_counter()
             if row.kind == "cnn":
-                from models import CNNClassifier
+                from models.cnn import CNNClassifier
 
                 est = CNNClassifier(
                     revolutions=1,

@@ -372,8 +372,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "at the end (the machine is shared: timings are as measured)"
     )
     if args.out is not None:
-        from models.persist import jsonable
-        from simulate.support import atomic_write_text
+        from simulate.support import atomic_write_text, jsonable
 
         doc = {"evaluations": evals, "timing": timing, "units": units}
         atomic_write_text(args.out, json.dumps(jsonable(doc), indent=1))

@@ -402,8 +402,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "is shared: timings are as measured)"
     )
     if args.out is not None:
-        from models.persist import jsonable
-        from simulate.support import atomic_write_text
+        from simulate.support import atomic_write_text, jsonable
 
         atomic_write_text(args.out, json.dumps(jsonable(results), indent=1))
     return 0
@@ -447,8 +446,7 @@ def _main_worlds(args, snr: float) -> int:
         "end (the machine is shared: timings are as measured)"
     )
     if args.out is not None:
-        from models.persist import jsonable
-        from simulate.support import atomic_write_text
+        from simulate.support import atomic_write_text, jsonable
 
         atomic_write_text(args.out, json.dumps(jsonable(results), indent=1))
     return 0

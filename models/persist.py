@@ -41,13 +41,17 @@ from sklearn.exceptions import NotFittedError
 from sklearn.utils.validation import check_is_fitted
 
 from simulate.schema import FEATURE_SEP, MODEL_SCHEMA_VERSION, is_channel_name
-from simulate.support import jsonable  # noqa: F401 - the one JSON cleaning, importable here as before
+from simulate.support import jsonable
 
 from ._allowlist import ALLOWED_PACKAGES as ALLOWED_PACKAGES  # public here
-from ._allowlist import _check_types  # noqa: F401 - importable here as before
 from ._archive import open_archive, package_versions, sha256s, write_archive
-from ._payload import TORCH_CLASSES as TORCH_CLASSES  # public here
-from ._payload import _built, check_components, class_path, load_component
+from ._payload import (
+    TORCH_CLASSES as TORCH_CLASSES,  # public here
+    _built,
+    check_components,
+    class_path,
+    load_component,
+)
 
 #: Keys of ``metadata.json`` that ``save`` writes itself (your metadata may not use them).
 RESERVED_KEYS: tuple[str, ...] = (

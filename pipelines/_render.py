@@ -203,7 +203,7 @@ def twin_table(results: list[dict]) -> str:
 
 def csv_text(results: list[dict], twin: bool = False, change: bool = False) -> str:
     """The results as CSV (lists and dicts as JSON, warnings joined by '; ')."""
-    from models.persist import jsonable
+    from simulate.support import jsonable
 
     keys = result_keys(twin, change)
     buf = io.StringIO()

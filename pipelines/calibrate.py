@@ -172,7 +172,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     twin.save(args.out)
     if args.json:
-        from models.persist import jsonable
+        from simulate.support import jsonable
 
         sys.stdout.write(
             json.dumps(jsonable(twin.summary() | {"out": str(args.out)}), indent=1) + "\n"

@@ -46,11 +46,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     check_output(args.out, [args.model, *dataset_inputs(args.data)], folder=True)
     # After parsing: --help stays fast.
-    from models import evaluate_model, is_test_row, load_bundle
-    from models.evaluation import evaluation_rows, ood_rate
-    from models.persist import jsonable
+    from models import evaluate_model, load_bundle
+    from models.evaluation import evaluation_rows, is_test_row, ood_rate
     from models.report import evaluation_markdown, evaluation_summary
-    from simulate.support import atomic_write_text
+    from simulate.support import atomic_write_text, jsonable
 
     from ._data import load_dataset
 

@@ -10,8 +10,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ._reading import add_reading_options, add_size_limits, channel_map, check_reading_options
-from ._reading import reading as reading_options
+from ._reading import (
+    add_reading_options,
+    add_size_limits,
+    channel_map,
+    check_reading_options,
+    reading as reading_options,
+)
 from ._render import fleet_table, monitor_csv, monitor_table
 from .cli import UserError, parser, run
 
@@ -120,8 +125,7 @@ def _check_out(out: Path, inputs: Sequence[Path]) -> None:
 
 def write_outputs(result: Any, out: Path) -> None:
     """report.html, trend.png, monitor.json, monitor.csv of one pump, each atomically."""
-    from models.persist import jsonable
-    from simulate.support import atomic_write_bytes, atomic_write_text
+    from simulate.support import atomic_write_bytes, atomic_write_text, jsonable
 
     from ._monitor_plots import png_bytes, report_html, trend_figure
 
@@ -165,7 +169,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     read = functools.partial(read_recordings, **opts)
     from models import load_bundle
     from models.guards import check_bundles
-    from models.persist import jsonable
+    from simulate.support import jsonable
 
     bundles = [load_bundle(m) for m in args.model]
     if bundles:

@@ -169,9 +169,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from features.readers import read_recording
     from models.guards import check_bundles
-    from models.persist import jsonable, load_bundle
+    from models.persist import load_bundle
     from models.verdict import assess, commissioning
-    from simulate.support import atomic_write_text
+    from simulate.support import atomic_write_text, jsonable
 
     from . import _render
 

@@ -68,12 +68,12 @@ def test_a_model_name_is_imported_from_its_module_on_first_use():
 
 
 def test_building_a_cnn_imports_torch():  # the probe can see torch when it is there
-    loaded = _loaded_after("import models\nmodels.CNNClassifier(max_epochs=1).fit")
+    loaded = _loaded_after("from models.cnn import CNNClassifier\nCNNClassifier(max_epochs=1).fit")
     assert not loaded["torch"], loaded  # constructing it is not enough ...
     code = (
-        "import numpy as np\nimport models\n"
+        "import numpy as np\nfrom models.cnn import CNNClassifier\n"
         "x = np.random.default_rng(0).normal(size=(8, 1, 16))\n"
-        "models.CNNClassifier(max_epochs=1, filters=(2,)).fit(x, [0, 1] * 4)"
+        "CNNClassifier(max_epochs=1, filters=(2,)).fit(x, [0, 1] * 4)"
     )
     assert _loaded_after(code)["torch"]  # ... fitting it is
 
@@ -153,7 +153,7 @@ def test_loading_a_model_in_a_fresh_interpreter_knows_our_classes():
     # models imports lazily; the safe loader must still see the classes a payload names
     # (and only through modules it imports itself, by fixed names).
     code = (
-        "from models.persist import _check_types\n"
+        "from models._allowlist import _check_types\n"
         "_check_types(['models.nuisance.PhysicsProjection', 'models.linear.GroupedLogisticCV',"
         " 'models.ood.OODDetector', 'features.extractor.FeatureExtractor'], 'payload')"
     )

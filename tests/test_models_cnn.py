@@ -11,8 +11,8 @@ import torch
 from helpers import CHANNELS, tiny_table
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from models import CNNClassifier, CNNRegressor, OODDetector
-from models.cnn import resample_revolutions
+from models import OODDetector
+from models.cnn import CNNClassifier, CNNRegressor, resample_revolutions
 
 # Small networks and few epochs: the checks test the API, not the fit quality. The CNN's
 # tags set poor_score: it is invariant to circular shifts of its input (the start angle

@@ -14,17 +14,10 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from features import FeatureExtractor, LogAngleTransformer
-from models import (
-    CNNClassifier,
-    CNNRegressor,
-    GroupedLogisticCV,
-    OODDetector,
-    evaluate_model,
-    make_classifier,
-    make_model,
-    make_regressor,
-    train_model,
-)
+from models import OODDetector, evaluate_model, make_classifier, make_regressor, train_model
+from models.cnn import CNNClassifier, CNNRegressor
+from models.estimators import make_model
+from models.linear import GroupedLogisticCV
 from models.nuisance import PhysicsProjection
 
 FEATURES_5KHZ = {"max_order": 98}  # the tiny table is sampled at 5 kHz

@@ -9,22 +9,19 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from models import (
-    apply_split,
+from models import evaluate_model, leave_units_out
+from models.evaluation import (
     classification_metrics,
-    evaluate_model,
     expected_calibration_error,
     grade_order,
-    group_split,
-    leave_units_out,
     metrics_by_snr,
-    operating_range_split,
     reliability_curve,
     roc_curve_data,
     severity_interval,
     target_values,
 )
 from models.metrics import regression_metrics
+from models.splits import apply_split, group_split, operating_range_split
 
 
 def _table(units=6, ops=3, grades=4, reps=2):
@@ -219,7 +216,7 @@ def test_evaluate_model_collects_every_metric():
 
 
 def test_evaluation_rows_are_the_held_out_units_on_the_training_dataset():
-    from models import evaluation_rows
+    from models.evaluation import evaluation_rows
 
     t = _table(units=4, ops=1, grades=2, reps=1)
     t["role"] = "test"

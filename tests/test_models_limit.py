@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import simulate
-from models import find_limit, phase_loops, sweep_limit
+from models.limit import find_limit, phase_loops, sweep_limit
 from simulate.limit import DEFAULT_FACTORS, limit_factor, loop_area, loop_areas
 
 NOMINAL_C, NOMINAL_K = 1.86e6, 4.3e7  # Table 1 / Sec. 4 no-wear values [N s/m], [N/m]

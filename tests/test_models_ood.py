@@ -8,7 +8,8 @@ from sklearn.linear_model import LogisticRegression
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 
-from models import OODDetector, fit_ood, model_features
+from models import OODDetector
+from models.ood import fit_ood, model_features
 
 
 @pytest.fixture(scope="module")

@@ -18,7 +18,8 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import FunctionTransformer, StandardScaler
 
 import models
-from models import CNNClassifier, OODDetector, load, load_bundle, read_metadata, save
+from models import OODDetector, load, load_bundle, read_metadata, save
+from models.cnn import CNNClassifier
 from simulate.schema import MODEL_SCHEMA_VERSION
 
 
@@ -294,7 +295,7 @@ def test_a_cython_class_named_by_its_bare_module_is_found_among_loaded_modules(m
     import sys
     import types
 
-    from models.persist import _check_types
+    from models._allowlist import _check_types
 
     ext = types.ModuleType("sklearn._fake._ext")
     cls = type("Loss", (), {"__module__": "_ext"})

@@ -16,14 +16,8 @@ import pytest
 from helpers import tiny_table
 
 from features import FeatureExtractor
-from models import (
-    evaluate_model,
-    is_test_row,
-    score_recording,
-    severity_metrics,
-    target_values,
-    train_model,
-)
+from models import evaluate_model, score_recording, train_model
+from models.evaluation import is_test_row, severity_metrics, target_values
 from models.metrics import severity_reading
 
 FEATURES_5KHZ = {"max_order": 98}

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 from helpers import cli, tiny_config, tiny_table
 
-from models import Split, train_model
+from models import train_model
+from models.splits import Split
 from pipelines import generate, simulate as simulate_cli, train
 
 #: One wear grade only (tests/helpers.py's tiny design otherwise).

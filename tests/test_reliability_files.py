@@ -26,9 +26,9 @@ from pipelines import (
     generate,
     limit,
     score,
+    simulate as simulate_cli,
     train,
 )
-from pipelines import simulate as simulate_cli
 from pipelines.cli import run
 
 
@@ -281,7 +281,8 @@ def test_a_model_file_holds_what_its_metadata_says_and_nothing_that_runs(tmp_pat
     from sklearn.pipeline import Pipeline
     from sklearn.preprocessing import FunctionTransformer
 
-    from models import CNNClassifier, load_bundle, save
+    from models import load_bundle, save
+    from models.cnn import CNNClassifier
 
     X, y = np.random.default_rng(0).normal(size=(20, 3)), np.arange(20) % 2
     good = save(LogisticRegression().fit(X, y), tmp_path / "good.zip")

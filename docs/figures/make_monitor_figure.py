@@ -18,11 +18,11 @@ from pathlib import Path
 from benchmarks.monitor import life_config, unit_files
 from features.readers import read_recordings
 from models.monitor import monitor
-from models.persist import jsonable
 from models.twin import calibrate
 from pipelines._figures import save
 from pipelines._monitor_plots import trend_figure
 from simulate.dataset import generate
+from simulate.support import jsonable
 
 OUT = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).with_name("monitor_trend.png")
 

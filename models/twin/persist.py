@@ -48,7 +48,7 @@ _PACKAGES = ("pumpwear", "numpy", "scipy")
 
 
 def _jsonable(obj):
-    from models.persist import jsonable
+    from simulate.support import jsonable
 
     return jsonable(obj)
 
