@@ -237,11 +237,6 @@ class LimitResult:
             "element": self.element,
         }
 
-    def __getitem__(self, key: str):
-        """``result["limit_factor"]`` etc.: the keys of ``to_dict`` (``limit_factor`` used to
-        return that dict; kept so that such code still works)."""
-        return self.to_dict()[key]
-
 
 def check_sweep(factors: Sequence[float] | np.ndarray) -> np.ndarray:
     """``factors`` [1] as an array; ``ValueError`` unless 1-D, >= 2, finite, positive, rising."""
@@ -368,7 +363,6 @@ def loop_areas(
     *,
     course: str = "real",
     harmonics: int = 200,
-    samples_per_rev: int = 4096,
     element: str = "swash_plate",
     structure: Mapping[str, Any] | None = None,
 ) -> np.ndarray:
@@ -377,9 +371,7 @@ def loop_areas(
     The exact area (``signed_loop_area``, absolute) of the displacement-velocity loop of
     the steady state (``simulate.harmonic_amplitudes``) along each point's own axis;
     ``element`` is worn by each factor (``simulate.element_wear``). Returns an array
-    (len(factors), len(points)). ``samples_per_rev`` is not used any more (the area was
-    the polygon through that many samples, short of the exact one by O((k / S)^2)); it
-    is kept so that calls naming it still work. ``structure``: keywords of
+    (len(factors), len(points)). ``structure``: keywords of
     ``simulate.assemble`` (``gyroscopic_sign``, ``equations``: a model-structure variant).
     """
     pts = [resolve_point(p) for p in points]
@@ -438,8 +430,7 @@ def limit_factor(
     For each point, the limit is the smallest factor ``f`` of the doubling sweep
     with ``|A(2f) - A(f)| / A(f) < tol`` for every later factor; the pump's
     ``limit_factor`` is the largest over the points (``structure``: as in ``loop_areas``).
-    Returns a ``LimitResult``
-    (``result["limit_factor"]``, ``["per_point"]``, ... still read its ``to_dict()``).
+    Returns a ``LimitResult`` (``to_dict()`` gives the manifest's ``limit``).
     """
     params = params if params is not None else PumpParameters()
     pts = [resolve_point(p) for p in points]

@@ -2,17 +2,15 @@
 
 ``steady_state`` is the paper's method (Sec. 3 of [1]): the periodic load is a
 Fourier series, each harmonic is one complex linear solve, and the responses
-are superposed. ``time_domain`` (``simulate.timedomain``, re-exported here)
-integrates the same ODE with ``scipy.integrate.solve_ivp`` and evaluates the
-pressure directly from the course, as an independent reference.
+are superposed. ``time_domain`` (in ``simulate.timedomain``) integrates the
+same ODE with ``scipy.integrate.solve_ivp`` and evaluates the pressure directly
+from the course, as an independent reference.
 """
 
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -75,9 +73,7 @@ def harmonic_response(
     C: np.ndarray,
     K: np.ndarray,
     Q: np.ndarray,
-    omega: float | None = None,
-    *,
-    Omega: float | None = None,
+    omega: float,
 ) -> np.ndarray:
     """Complex amplitude ``X`` of ``M q'' + C q' + K q = Re(Q exp(i omega t))``.
 
@@ -92,8 +88,6 @@ def harmonic_response(
         Complex force amplitude(s) [N].
     omega : float
         Angular frequency [rad/s].
-    Omega : float, optional
-        Deprecated name of ``omega``.
 
     Returns
     -------
@@ -105,11 +99,6 @@ def harmonic_response(
     ValueError
         If the dynamic stiffness is singular or the result is not finite.
     """
-    if Omega is not None:
-        warnings.warn("harmonic_response: Omega is now omega", DeprecationWarning, stacklevel=2)
-        omega = Omega if omega is None else omega
-    if omega is None:
-        raise TypeError("harmonic_response() missing the angular frequency omega [rad/s]")
     M, C, K = (np.asarray(a, dtype=float) for a in (M, C, K))
     return solve_harmonics(M, C, K, Q, float(omega))
 
@@ -367,15 +356,3 @@ def frf(
     if not np.all(np.isfinite(H)):
         raise ValueError("non-finite frequency response (a frequency hits an undamped mode?)")
     return H
-
-
-# The time-domain reference has its own module; importable from here as before.
-
-
-def __getattr__(name: str) -> Any:
-    """``time_domain`` (``simulate.timedomain``), imported when first used (scipy.integrate)."""
-    if name == "time_domain":
-        from .timedomain import time_domain
-
-        return time_domain
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

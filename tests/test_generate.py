@@ -19,9 +19,9 @@ from helpers import cli as command
 from pipelines import generate as cli
 from simulate import PumpParameters, steady_state
 from simulate.dataset import generate, load_config, make_plan, read_manifest
-from simulate.dataset.plan import resonance_margin
 from simulate.limit import limit_factor
 from simulate.parameters import geometry_residual
+from simulate.sweep import resonance_margin
 
 TINY = """
 recordings_per_grade = 1
@@ -201,7 +201,7 @@ def test_each_row_is_reproducible_from_its_stored_parameters(tiny_config, tmp_pa
 def test_labels_follow_the_measured_limit(tiny_config, tmp_path):
     out = tmp_path / "ds"
     m = generate(load_config(tiny_config), out, workers=1)
-    lim = limit_factor(PumpParameters())["limit_factor"]
+    lim = limit_factor(PumpParameters()).factor
     assert m["limit_factor"] == lim == 8.0
     edges = [g["low"] for g in m["grades"]] + [m["grades"][-1]["high"]]
     np.testing.assert_allclose(edges, [1, 2, 4, 8, 1e4])

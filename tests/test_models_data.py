@@ -15,5 +15,5 @@ def test_tiny_table_has_the_dataset_columns_and_labels():
     # 0.2 s at 5 kHz = 1000 samples per channel, stored as float32.
     assert all(v.dtype == np.float32 and v.size == 1000 for v in t["P7_z"])
     # beyond_limit follows the generator's rule: wear_factor >= the physics' limit factor.
-    assert limit_factor()["limit_factor"] == 8.0
+    assert limit_factor().factor == 8.0
     assert t["beyond_limit"].tolist() == [f >= 8.0 for f in FACTORS]

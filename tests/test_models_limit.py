@@ -89,9 +89,9 @@ def test_column_names_must_match_the_measure():
 def test_physics_sweep_reproduces_the_generators_limit_factor_8():
     ref = limit_factor()  # the generator's rule and value
     r = sweep_limit()
-    assert ref["limit_factor"] == 8.0
-    assert r.factor == ref["limit_factor"]
-    assert r.column_factors == ref["per_point"] == {"P1": 1.0, "P4": 4.0, "P7": 8.0}
+    assert ref.factor == 8.0
+    assert r.factor == ref.factor
+    assert r.column_factors == ref.column_factors == {"P1": 1.0, "P4": 4.0, "P7": 8.0}
     assert r.C_Sw == pytest.approx(8 * NOMINAL_C, rel=1e-15)
     assert r.K_Sw == pytest.approx(8 * NOMINAL_K, rel=1e-15)
     assert r.bracket == (4.0, 16.0)

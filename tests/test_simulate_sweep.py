@@ -23,12 +23,6 @@ def test_a_harmonic_on_an_undamped_mode_is_a_value_error_naming_the_frequency():
     assert harmonic_response([[1.0]], [[0.0]], [[4.0]], [1.0], 1.0)[0] == 1 / 3
 
 
-def test_omega_keyword_of_harmonic_response_has_a_deprecated_alias():
-    with pytest.warns(DeprecationWarning, match="Omega is now omega"):
-        old = harmonic_response([[1.0]], [[0.0]], [[4.0]], [1.0], Omega=1.0)
-    assert old[0] == harmonic_response([[1.0]], [[0.0]], [[4.0]], [1.0], omega=1.0)[0]
-
-
 def test_speed_sweep_flags_exactly_the_speeds_the_generator_would_refuse():
     # Piston order 7 crosses the lightly damped 222.5 Hz mode near 1907 rpm. At every speed
     # of the sweep, "near" must be the generator's margin rule at that speed, and the
@@ -62,6 +56,6 @@ def test_speed_sweep_and_limit_results_are_frozen_and_strict_json():
         "course",
         "element",
     }
-    assert lim["limit_factor"] == lim.factor == 8.0  # the old dict access still reads
+    assert lim.factor == 8.0
     assert lim.C_Sw == pytest.approx(8 * 1.86e6, rel=1e-15)
     json.dumps(lim.to_dict(), allow_nan=False)

@@ -35,7 +35,7 @@ def _config_grades(cfg_toml: str) -> tuple[tuple[Grade, ...], float | None]:
 
     cfg = build_config(tomllib.loads(cfg_toml), source="config")
     lim = limit_factor(cfg.pump, tol=float(cfg.wear["limit_tol"]), element=cfg.wear["element"])
-    return resolve_grades(cfg, lim["limit_factor"]), lim["limit_factor"]
+    return resolve_grades(cfg, lim.factor), lim.factor
 
 
 def resolve_twin_grades(grades: Any = None) -> tuple[Grade, ...]:

@@ -25,7 +25,7 @@ from ..pressure import ALL_COURSES
 from ..schema import AXES, parse_channel
 from ..support import read_toml
 from . import history
-from .limits import LIMITS, check_size  # noqa: F401 - LIMITS importable here as before
+from .size_limits import check_size
 from .worlds import check_worlds
 
 _DEFAULT_FILE = "default.toml"

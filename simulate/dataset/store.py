@@ -32,14 +32,7 @@ from ..schema import DATASET_SCHEMA_VERSION
 from ..support import atomic_write_text, jsonable, load_json, process_pool
 from .config import ConfigError, GenerateConfig
 from .plan import Plan, Shard, fixed_course, make_plan
-from .shard import (  # noqa: F401 - arrow_schema, DESCRIPTIONS: importable here as before
-    DESCRIPTIONS,
-    arrow_schema,
-    build_shard,
-    package_version,
-    write_part,
-    write_shards,
-)
+from .shard import build_shard, package_version, write_part, write_shards
 
 MANIFEST = "_manifest.json"
 

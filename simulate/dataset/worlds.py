@@ -178,7 +178,7 @@ def base_grades(cfg: GenerateConfig) -> tuple:
         tol=float(cfg.wear["limit_tol"]),
         element=cfg.wear["element"],
         structure=model_structure(cfg),
-    )["limit_factor"]
+    ).factor
     return resolve_grades(cfg, limit)
 
 

@@ -99,6 +99,6 @@ def check_size(cfg: GenerateConfig) -> None:
         if value > LIMITS[key]:
             raise ConfigError(
                 f"{src}: {what} = {_count(value)} exceeds the limit "
-                f"{_count(LIMITS[key])} (simulate.dataset.limits.LIMITS"
+                f"{_count(LIMITS[key])} (simulate.dataset.size_limits.LIMITS"
                 f"[{key!r}]); ask for less"
             )
