@@ -282,6 +282,11 @@ BAD = [
         "[[wear.grades]]\nname='a'\nlow=1.0\nhigh=4.0\n[[wear.grades]]\nname='b'\nlow=3.0\nhigh=9.0\n",
         "overlaps",
     ),
+    # one rule with the twin (simulate.dataset.grades): contiguous, no gap either
+    (
+        "[[wear.grades]]\nname='a'\nlow=1.0\nhigh=2.0\n[[wear.grades]]\nname='b'\nlow=3.0\nhigh=9.0\n",
+        "leaves a gap",
+    ),
     ("[[wear.grades]]\nname='a'\nlow=5.0\nhigh=2.0\n", "inverted"),
     ("[pump]\nK_V = -1.0\n", "K_V"),
     ("[pump]\nC_Hz_typo = 1.0\n", "C_Hz_typo"),
@@ -406,3 +411,30 @@ def test_read_dataset_is_the_one_rule_for_every_command(tiny_config, tmp_path):
     (out / "_manifest.json").write_text(json.dumps(m))
     with pytest.raises(ValueError, match="incomplete"):
         read_dataset(out)
+
+
+def test_the_generator_and_the_twin_judge_grades_by_one_rule():
+    from models.twin.twin import resolve_twin_grades
+    from simulate.dataset.grades import Grade, validate_grades
+
+    good = [("a", 1.0, 2.0), ("b", 2.0, 8.0)]
+    assert (
+        validate_grades(good)
+        == resolve_twin_grades(good)
+        == (
+            Grade("a", 1.0, 2.0),
+            Grade("b", 2.0, 8.0),
+        )
+    )
+    bad = {
+        "leaves a gap": [("a", 1.0, 2.0), ("b", 3.0, 8.0)],
+        "overlaps it": [("a", 1.0, 4.0), ("b", 3.0, 8.0)],
+        "inverted": [("a", 5.0, 2.0)],
+        "outside the wear factors": [("a", 0.5, 2.0)],
+        "used twice": [("a", 1.0, 2.0), ("a", 2.0, 8.0)],
+        "at least one": [],
+    }
+    for why, grades in bad.items():
+        for check in (validate_grades, resolve_twin_grades):
+            with pytest.raises(ValueError, match=why):
+                check(grades)

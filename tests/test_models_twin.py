@@ -25,7 +25,8 @@ from models.twin.fit import phase_and_load
 from models.twin.forward import Forward, UnitMap, toleranced_fields
 from simulate.dataset import load_config
 from simulate.dataset.config import ConfigError, build_config
-from simulate.dataset.plan import draw_unit, make_plan, resolve_grades
+from simulate.dataset.grades import resolve_grades
+from simulate.dataset.plan import draw_unit, make_plan
 from simulate.parameters import geometry_residual
 
 REALDATA = Path(

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from simulate.dataset.config import Grade
+from simulate.dataset.grades import Grade
 from simulate.parameters import PumpParameters
 from simulate.support import load_json
 

@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from simulate.dataset.config import GenerateConfig, Grade
+from simulate.dataset.config import GenerateConfig
+from simulate.dataset.grades import Grade, resolve_grades, validate_grades
 from simulate.parameters import PumpParameters
 
 from .forward import Forward, UnitMap
@@ -30,7 +30,6 @@ def _config_grades(cfg_toml: str) -> tuple[tuple[Grade, ...], float | None]:
     import tomllib
 
     from simulate.dataset.config import build_config
-    from simulate.dataset.plan import resolve_grades
     from simulate.limit import limit_factor
 
     cfg = build_config(tomllib.loads(cfg_toml), source="config")
@@ -50,27 +49,7 @@ def resolve_twin_grades(grades: Any = None) -> tuple[Grade, ...]:
 
         cfg = load_config() if grades is None else grades
         return _config_grades(cfg.to_toml())[0]
-    out = []
-    for i, g in enumerate(grades):
-        if isinstance(g, Grade):
-            out.append(g)
-        elif isinstance(g, Mapping):
-            out.append(Grade(str(g["name"]), float(g["low"]), float(g["high"])))
-        else:
-            name, low, high = g
-            out.append(Grade(str(name), float(low), float(high)))
-        lo, hi = out[-1].low, out[-1].high
-        if not (math.isfinite(lo) and math.isfinite(hi) and 1.0 <= lo < hi):
-            raise ValueError(f"grades[{i}]: need 1 <= low < high, got [{lo}, {hi})")
-        if i and abs(lo - out[-2].high) > 1e-9 * hi:
-            raise ValueError(
-                f"grades[{i}]: low {lo} does not continue the previous grade's high {out[-2].high}"
-            )
-    if not out:
-        raise ValueError("grades: at least one grade is needed")
-    if len({g.name for g in out}) != len(out):
-        raise ValueError("grades: a grade name is used twice")
-    return tuple(out)
+    return validate_grades(grades)  # the generator's rule (simulate.dataset.grades)
 
 
 @dataclass(frozen=True, eq=False)

@@ -25,6 +25,7 @@ from ..pressure import ALL_COURSES
 from ..schema import AXES, parse_channel
 from ..support import read_toml
 from . import history
+from .grades import Grade, validate_grades
 from .size_limits import check_size
 from .worlds import check_worlds
 
@@ -33,15 +34,6 @@ _DEFAULT_FILE = "default.toml"
 
 class ConfigError(ValueError):
     """An invalid dataset configuration; the message names the key and the value."""
-
-
-@dataclass(frozen=True)
-class Grade:
-    """A named wear grade: the wear factor drawn log-uniformly from ``[low, high)``."""
-
-    name: str
-    low: float
-    high: float
 
 
 @dataclass(frozen=True)
@@ -313,24 +305,16 @@ def validate(cfg: GenerateConfig) -> None:
                 f"{src}: 'wear.grades' must be \"auto\" or a non-empty list of "
                 "{name, low, high} tables"
             )
-        names = set()
-        prev_high = 1.0
         for i, g in enumerate(grades):
             key = f"wear.grades[{i}]"
             if not isinstance(g, dict) or set(g) != {"name", "low", "high"}:
                 raise ConfigError(f"{src}: '{key}' must have exactly the keys name, low, high")
-            lo = _num(cfg, g["low"], f"{key}.low", low=1, strict=False)
-            hi = _num(cfg, g["high"], f"{key}.high", low=1, strict=False)
-            if hi <= lo:
-                raise ConfigError(f"{src}: '{key}' is inverted or empty (low {lo} >= high {hi})")
-            if lo < prev_high - 1e-12 and i > 0:
-                raise ConfigError(
-                    f"{src}: '{key}' overlaps the previous grade (low {lo} < {prev_high})"
-                )
-            prev_high = hi
-            if g["name"] in names:
-                raise ConfigError(f"{src}: '{key}.name' {g['name']!r} is used twice")
-            names.add(g["name"])
+            _num(cfg, g["low"], f"{key}.low")
+            _num(cfg, g["high"], f"{key}.high")
+        try:
+            validate_grades(grades)  # the one rule of grades (simulate.dataset.grades)
+        except ValueError as exc:
+            raise ConfigError(f"{src}: wear.{exc}") from None
     for i, sw in enumerate(w["sweep"]):
         key = f"wear.sweep[{i}]"
         if not isinstance(sw, dict) or set(sw) != {"element", "range"}:

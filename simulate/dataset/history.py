@@ -36,7 +36,8 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 if TYPE_CHECKING:
-    from .config import GenerateConfig, Grade
+    from .config import GenerateConfig
+    from .grades import Grade
     from .plan import OperatingPoint, Shard
     from .synth import Draw, WorldDraw
 

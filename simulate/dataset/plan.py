@@ -30,11 +30,10 @@ from ..sweep import (
     resonant_omega,
 )
 from . import history
-from .config import ConfigError, GenerateConfig, Grade
+from .config import ConfigError, GenerateConfig
+from .grades import Grade, resolve_grades
 from .synth import model_structure, model_system
 from .worlds import model_variant, setting
-
-GRADE_NAMES = ("healthy", "mild", "moderate", "limit")
 
 #: Values of the dataset's ``role`` column.
 ROLES = ("baseline", "test")
@@ -251,33 +250,6 @@ def draw_operating_point(
     p1 = rng.uniform(*op["p1"])
     dp = rng.uniform(*op["dp"])
     return OperatingPoint(unit_id, op_id, float(omega), float(p1), float(dp))
-
-
-def resolve_grades(cfg: GenerateConfig, limit: float | None) -> tuple[Grade, ...]:
-    """The configured grades, or the default ladder from the measured limit factor.
-
-    Default: three log-evenly spaced grades from the no-wear value 1 up to
-    ``limit_factor``, and a fourth from ``limit_factor`` to ``wear.max_factor``
-    (the limit trajectory).
-    """
-    explicit = cfg.explicit_grades()
-    if explicit is not None:
-        return tuple(explicit)
-    top = float(cfg.wear["max_factor"])
-    if limit is None:
-        raise ConfigError(
-            f"{cfg.source}: the loop areas do not converge within the sweep, so "
-            'wear.grades cannot be "auto"; give [[wear.grades]] explicitly'
-        )
-    if limit <= 1.0 or limit >= top:
-        raise ConfigError(
-            f"{cfg.source}: limit_factor {limit} leaves no room for the default grades below "
-            f"wear.max_factor = {top}; give [[wear.grades]] explicitly"
-        )
-    edges = np.geomspace(1.0, limit, 4)
-    grades = [Grade(GRADE_NAMES[i], float(edges[i]), float(edges[i + 1])) for i in range(3)]
-    grades.append(Grade(GRADE_NAMES[3], float(limit), top))
-    return tuple(grades)
 
 
 def make_plan(cfg: GenerateConfig) -> Plan:

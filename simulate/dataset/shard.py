@@ -25,7 +25,8 @@ from ..schema import CHANNEL_UNIT, COLUMN_UNITS, DATASET_SCHEMA_VERSION
 from ..support import atomic_path
 from ..sweep import resonance_margin
 from . import history
-from .config import GenerateConfig, Grade, build_config
+from .config import GenerateConfig, build_config
+from .grades import Grade
 from .plan import Shard, fixed_course, light_modes
 from .synth import (
     ChannelSynth,

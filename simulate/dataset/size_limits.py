@@ -26,7 +26,7 @@ LIMITS: dict[str, float] = {
     "operating_points": 10_000,
     "worker_bytes": 4 * 2**30,
 }
-#: Grades that ``wear.grades = "auto"`` gives (``simulate.dataset.plan.GRADE_NAMES``).
+#: Grades that ``wear.grades = "auto"`` gives (``simulate.dataset.grades.GRADE_NAMES``).
 _AUTO_GRADES = 4
 #: Bytes per sample and channel of a shard in a worker: the float64 clean signals, their
 #: float32 copy, the noise, the concatenated column, its Arrow array and the Parquet page.

@@ -167,7 +167,7 @@ def world_config(
 def base_grades(cfg: GenerateConfig) -> tuple:
     """The grades of ``cfg``: explicit, or ``"auto"`` resolved from its measured limit."""
     from ..limit import limit_factor
-    from .plan import resolve_grades
+    from .grades import resolve_grades
     from .synth import model_structure
 
     explicit = cfg.explicit_grades()
