@@ -10,6 +10,13 @@ RMS difference of the mean-removed displacement and of the acceleration at each
 of P1 .. P7 along the point's own axis. The steady-state time is the best of
 ``repeats`` runs (it is short and noisy); the integration runs once.
 
+Two more peers, timed in the same run (best of ``repeats``): numpy's inverse FFT of
+the steady state's own output (the 39 signals q, qd, qdd as rows, ``irfft`` of their
+``rfft``; target: ``steady_state`` within 2x of it), and the synthesis ``steady_state``
+used before its block evaluation (the (N, H) sample-time basis of
+``simulate.solve.harmonic_basis`` times the amplitudes), with their relative RMS
+difference (target <= 1e-12).
+
 The acceleration of this model has a slowly decaying spectrum (the pressure
 course has kinks, and the stiff, heavily damped interfaces pass force through
 their dampers, so the acceleration harmonics fall only like 1/k above the last
@@ -29,6 +36,7 @@ import numpy as np
 
 import simulate
 from pipelines.cli import run
+from simulate.solve import harmonic_amplitudes, harmonic_basis
 
 PROG = "python -m benchmarks.solver"
 #: Oversampling factor of the high-harmonic reference (harmonics and fs both multiplied).
@@ -40,6 +48,49 @@ def _relative_rms(ref: np.ndarray, other: np.ndarray) -> float:
     a = ref - ref.mean()
     b = other - other.mean()
     return float(np.sqrt(np.mean((a - b) ** 2) / np.mean(a**2)))
+
+
+def _best_of(repeats: int, fn) -> tuple[float, object]:
+    """The best wall time [s] of ``repeats`` calls of ``fn`` and its last result."""
+    times, out = [], None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    return min(times), out
+
+
+def basis_synthesis(
+    params: simulate.PumpParameters, fs: float, duration: float, harmonics: int, course: str
+) -> np.ndarray:
+    """q, qd, qdd (N, 39) as ``steady_state`` synthesised them before (the peer).
+
+    The amplitudes, then ``Re(E A)`` on the (N, H) basis ``E = harmonic_basis(t)``
+    (successive powers), 16384 samples at a time, all three derivatives in one product.
+    """
+    t = np.arange(int(round(fs * duration))) / fs
+    orders = np.arange(0, harmonics + 1, params.n)
+    X = harmonic_amplitudes(params, orders, course=course)
+    omega_k = orders * params.omega
+    A = np.concatenate([X * ((1j * omega_k) ** d)[:, None] for d in (0, 1, 2)], axis=1)
+    out = np.empty((t.size, A.shape[1]))
+    for s in range(0, t.size, 16384):
+        out[s : s + 16384] = (harmonic_basis(t[s : s + 16384], orders, params.omega) @ A).real
+    return out
+
+
+def _synthesis_peers(ss: simulate.Response, repeats: int, harmonics: int, course: str) -> dict:
+    """The inverse-FFT and the old-synthesis peers of one steady state (see the module)."""
+    rows = np.ascontiguousarray(np.concatenate([ss.q, ss.qd, ss.qdd], axis=1).T)  # (39, N)
+    spectrum = np.fft.rfft(rows, axis=1)
+    n = rows.shape[1]
+    t_fft, _ = _best_of(repeats, lambda: np.fft.irfft(spectrum, n=n, axis=1))
+    t_old, old = _best_of(
+        repeats, lambda: basis_synthesis(ss.params, ss.fs, n / ss.fs, harmonics, course)
+    )
+    diff = rows.T - old
+    rel = np.sqrt(np.mean(diff**2, axis=0) / np.mean(old**2, axis=0))
+    return {"irfft_s": t_fft, "basis_synthesis_s": t_old, "basis_agreement": float(rel.max())}
 
 
 def run_benchmark(
@@ -75,17 +126,20 @@ def run_benchmark(
         ``ratio`` [1], ``displacement_error`` and ``acceleration_error``
         (point -> relative RMS difference from ``time_domain`` [1]),
         ``acceleration_error_reference`` (the same for the steady state with
-        ``OVERSAMPLE * harmonics``), ``samples``, ``repeats`` and the
-        integrator's statistics ``nfev``, ``njev``, ``nlu``.
+        ``OVERSAMPLE * harmonics``), ``samples``, ``repeats``, the integrator's
+        statistics ``nfev``, ``njev``, ``nlu``, and the synthesis peers: ``irfft_s``
+        (numpy's inverse FFT of the output, best of ``repeats``), ``basis_synthesis_s``
+        (the former synthesis, best of ``repeats``) and ``basis_agreement`` (its largest
+        relative RMS difference from ``steady_state`` over the 39 signals) [1].
     """
     params = params if params is not None else simulate.PumpParameters()
     if repeats < 1:
         raise ValueError(f"repeats must be >= 1, got {repeats!r}")
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        ss = simulate.steady_state(params, fs, duration, course=course, harmonics=harmonics)
-        times.append(time.perf_counter() - t)
+    best, ss = _best_of(
+        repeats,
+        lambda: simulate.steady_state(params, fs, duration, course=course, harmonics=harmonics),
+    )
+    peers = _synthesis_peers(ss, repeats, harmonics, course)
     t = time.perf_counter()
     td = simulate.time_domain(
         params, fs, duration, course=course, t0=float(ss.t[0]), q0=ss.q[0], qd0=ss.qd[0]
@@ -109,9 +163,9 @@ def run_benchmark(
         acc[name] = _relative_rms(ss.channel(name, point.axis, "acceleration"), a_td)
         a_hi = hi.channel(name, point.axis, "acceleration")[::OVERSAMPLE][: len(a_td)]
         acc_hi[name] = _relative_rms(a_hi, a_td)
-    best = min(times)
     return {
         "steady_state_s": best,
+        **peers,
         "time_domain_s": t_td,
         "ratio": t_td / best,
         "displacement_error": disp,
@@ -129,6 +183,7 @@ def run_benchmark(
 def report(result: dict) -> str:
     """The benchmark's printed summary."""
     r = result
+    fft_ratio = r["steady_state_s"] / r["irfft_s"]
     lines = [
         f"record: {r['duration']:g} s at {r['fs']:g} Hz ({r['samples']} samples), 13 DOF; "
         f"steady_state with shaft orders <= {r['harmonics']}",
@@ -138,6 +193,13 @@ def report(result: dict) -> str:
         f"(one run; {r['nfev']} rhs evaluations, {r['nlu']} LU decompositions)",
         f"speed-up: {r['ratio']:.0f}x  (target >= 1000x: "
         f"{'met' if r['ratio'] >= 1000 else 'NOT met'})",
+        f"numpy irfft of its output (39 x {r['samples']}): {r['irfft_s'] * 1e3:8.2f} ms  "
+        f"(best of {r['repeats']}); steady_state / irfft = {fft_ratio:.2f}  (target <= 2: "
+        f"{'met' if fft_ratio <= 2 else 'NOT met'})",
+        f"former basis synthesis (N x H basis): {r['basis_synthesis_s'] * 1e3:8.2f} ms  "
+        f"(best of {r['repeats']}; {r['basis_synthesis_s'] / r['steady_state_s']:.2f}x "
+        f"steady_state); relative RMS difference {r['basis_agreement']:.1e}  (target <= "
+        f"1e-12: {'met' if r['basis_agreement'] <= 1e-12 else 'NOT met'})",
         "agreement with time_domain (relative RMS difference of the mean-removed signals "
         "along each point's axis):",
         f"  point   displacement   acceleration   acceleration, {OVERSAMPLE * r['harmonics']} "

@@ -230,22 +230,56 @@ def harmonic_basis(t: np.ndarray, orders: np.ndarray, omega: float) -> np.ndarra
     return np.exp(1j * np.outer(t, k.astype(float) * omega))
 
 
-def _synthesize_all(
+#: 2 pi in extended precision (``numpy.longdouble``; plain float64 where the platform has
+#: no wider type): the phases of ``_cis`` are reduced with it.
+_TWO_PI = 2 * np.arccos(np.longdouble(-1))
+
+
+def _cis(orders: np.ndarray, omega: float, tau: np.ndarray) -> np.ndarray:
+    """``exp(i k omega tau)`` (len(tau), len(orders)), the phase reduced mod 2 pi in long double.
+
+    ``k omega tau`` reaches ~1e5 rad in a long record: in float64 its rounding alone is a
+    phase error of ~1e-11 rad; reduced in long double first it is ~1e-16.
+    """
+    wide = np.longdouble
+    phase = np.outer(np.asarray(tau, dtype=wide), np.asarray(orders, dtype=wide) * wide(omega))
+    return np.exp(1j * np.fmod(phase, _TWO_PI).astype(float))
+
+
+def _synthesize_uniform(
     amplitudes: np.ndarray,
     orders: np.ndarray,
     omega: float,
-    t: np.ndarray,
+    t0: float,
+    fs: float,
+    n_samples: int,
     derivatives: tuple[int, ...],
 ) -> list[np.ndarray]:
-    """Several derivatives of the series at once, sharing one ``exp(i k omega t)`` matrix."""
-    omega_k = np.asarray(orders, dtype=float) * omega
-    A = np.concatenate([amplitudes * ((1j * omega_k) ** d)[:, None] for d in derivatives], axis=1)
+    """Derivatives of ``sum_k Re(A_k exp(i k omega t))`` at ``t = t0 + j / fs``, each (N, m).
+
+    Sample ``j = b L + l`` (``L ~ sqrt(N)``) factors as ``exp(i k omega (t0 + b L / fs))
+    exp(i k omega l / fs)``: the series of every signal ``c`` over block ``b`` and offset
+    ``l`` is ``Re(sum_k (P_bk B_kc) W_lk)``, one real matrix product ``(m' nb, 2H) @ (2H,
+    L)`` with ``P`` (nb, H) and ``W`` (L, H) from ``nb H + L H`` exponentials, instead of an
+    (N, H) basis. The same numbers as the basis ``harmonic_basis(t) @ A`` to ~1e-12 of
+    their RMS (its own round-off), at a quarter of its cost.
+    """
+    k = np.asarray(orders)
+    omega_k = k.astype(float) * omega
+    B = np.concatenate([amplitudes * ((1j * omega_k) ** d)[:, None] for d in derivatives], axis=1)
+    M, H = B.shape[1], k.size
+    L = max(1, math.isqrt(n_samples))
+    nb = -(-n_samples // L)
+    wide = np.longdouble
+    P = _cis(k, omega, wide(t0) + np.arange(nb, dtype=wide) * wide(L) / wide(fs))  # (nb, H)
+    W = _cis(k, omega, np.arange(L, dtype=wide) / wide(fs))  # (L, H)
+    PB = np.empty((M, nb, H), dtype=complex)
+    np.multiply(B.T[:, None, :], P[None, :, :], out=PB)  # viewed as (M, nb, 2H): Re, Im
+    WT = np.empty((2 * H, L))  # Re(z w) = Re z Re w - Im z Im w, rows interleaved alike
+    WT[0::2], WT[1::2] = W.real.T, -W.imag.T
+    out = (PB.view(float).reshape(M * nb, 2 * H) @ WT).reshape(M, nb * L)[:, :n_samples]
     m = amplitudes.shape[1]
-    out = np.empty((t.size, A.shape[1]))
-    step = 16384  # bounds the basis matrix to step x H complex entries
-    for s in range(0, t.size, step):
-        out[s : s + step] = (harmonic_basis(t[s : s + step], orders, omega) @ A).real
-    return [out[:, i * m : (i + 1) * m] for i in range(len(derivatives))]
+    return [out[i * m : (i + 1) * m].T for i in range(len(derivatives))]
 
 
 def steady_state(
@@ -296,7 +330,7 @@ def steady_state(
         )
     orders = np.arange(0, harmonics + 1, params.n)
     X = harmonic_amplitudes(params, orders, course=course)
-    q, qd, qdd = _synthesize_all(X, orders, params.omega, t, (0, 1, 2))
+    q, qd, qdd = _synthesize_uniform(X, orders, params.omega, t0, fs, t.size, (0, 1, 2))
     return Response(
         t=t,
         q=q,

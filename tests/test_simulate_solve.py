@@ -221,3 +221,24 @@ def test_frf_peaks_at_a_lightly_damped_mode_and_matches_the_harmonic_solve():
     T = POINTS["P7"].kinematics(P)[2]
     h500 = frf(P, [500.0], point="P7", axis="z", load="tilt_y", quantity="acceleration")[0]
     assert h500 == pytest.approx(-((2 * math.pi * 500.0) ** 2) * (T @ X), rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    "fs, duration, harmonics, t0",
+    [(20000.0, 1.0, 400, 0.0), (20000.0, 1.0, 200, 0.0123), (5000.0, 0.37, 98, -0.5)],
+)
+def test_steady_state_agrees_with_the_basis_synthesis_to_1e_12(fs, duration, harmonics, t0):
+    # The kept reference: the series evaluated directly on the (N, H) sample-time basis
+    # (simulate.solve.harmonic_basis, what steady_state computed before its block
+    # synthesis). Both round the phase k omega t (~1e-16 of t each, the reference more):
+    # they agree to ~5e-13 of the RMS over the first seconds.
+    from simulate.solve import harmonic_basis
+
+    r = steady_state(P, fs, duration, harmonics=harmonics, t0=t0)
+    E = harmonic_basis(r.t, r.orders, P.omega)
+    omega_k = r.orders * P.omega
+    for d, got in enumerate((r.q, r.qd, r.qdd)):
+        ref = (E @ (r.amplitudes * ((1j * omega_k) ** d)[:, None])).real
+        assert got.shape == ref.shape == (r.t.size, 13)
+        rel = np.sqrt(np.mean((got - ref) ** 2, axis=0) / np.mean(ref**2, axis=0))
+        assert rel.max() < 1e-12, (d, rel.max())
