@@ -15,6 +15,12 @@ peak RSS flat within 30 % from 1x to 10x. On a shared machine the wall-clock rat
 depends on the other load; the CPU time of the run (the process and its workers, user
 and system, imports included) does much less, so each run also prints its recordings
 per CPU-second and what that is on ``--workers`` idle cores.
+
+``--profile`` first says where the time goes: the shards of ``--profile-ops`` operating
+points at 10x computed and written in this process (``cProfile``), split into the
+per-recording physics (parameters, matrices, harmonic amplitudes, modes), the synthesis
+of the clean signals, the noise, the rest of the table (float32 layout, row values,
+Arrow arrays), the Parquet encoding and the write (file and sha256).
 """
 
 from __future__ import annotations
@@ -73,6 +79,71 @@ def time_domain_peer(n: int = 2, stretch: float = 0.05) -> dict:
     return {"recordings": n, "stretch_s": stretch, "seconds_per_recording": sum(per) / n}
 
 
+#: ``--profile`` phases: (label, functions whose cumulative time it is).
+PHASES = (
+    (
+        "physics per recording",
+        (
+            "clean_amplitudes",
+            "rippled_amplitudes",
+            "light_modes",
+            "resonance_margin",
+            "recording_params",
+            "assemble",
+            "model_system",
+            "sensor_chain",
+            "draw_recording",
+            "draw_baseline",
+            "draw_world",
+            "recording_rng",
+            "world_rng",
+            "life_draw",
+        ),
+    ),
+    ("synthesis (clean signals)", ("evaluate_rows", "evaluate_frequencies", "evaluate_at_angle")),
+    ("noise (measure_into)", ("measure_into",)),
+    ("Parquet encoding", ("write_table",)),
+    ("write (file, sha256)", ("write_part",)),
+)
+
+
+def profile_phases(scale: int = 10, ops: int = 2) -> tuple[int, float, list[tuple[str, float]]]:
+    """Where one process's time goes: recordings, total [s] and (phase, seconds)."""
+    import cProfile
+    import pstats
+
+    from simulate.dataset import load_config, make_plan
+    from simulate.dataset.shard import write_shards
+    from simulate.dataset.store import config_hash, plan_data
+
+    cfg = load_config().with_overrides(recordings_per_grade=4 * scale)
+    plan = make_plan(cfg)
+    pdata = plan_data(cfg, plan, config_hash(cfg))
+    groups: dict[tuple[int, int], list] = {}
+    for sh in plan.shards:
+        groups.setdefault((sh.unit_id, sh.op_id), []).append(sh)
+    chosen = list(groups.values())[:ops]
+    with tempfile.TemporaryDirectory() as tmp:
+        write_shards(cfg.raw, pdata, chosen[0][:1], tmp)  # warm: imports, caches
+        prof = cProfile.Profile()
+        t0 = time.perf_counter()
+        prof.enable()
+        for g in chosen:
+            write_shards(cfg.raw, pdata, g, tmp)
+        prof.disable()
+        total = time.perf_counter() - t0
+    stats = pstats.Stats(prof).stats  # (file, line, name) -> (cc, nc, tt, ct, callers)
+    cum: dict[str, float] = {}
+    for (_, _, name), (_, _, _, ct, _) in stats.items():
+        cum[name] = max(cum.get(name, 0.0), ct)
+    table = cum.get("_shard_table", 0.0)
+    phases = [(label, sum(cum.get(f, 0.0) for f in names)) for label, names in PHASES]
+    inside = sum(t for label, t in phases[:3])
+    phases.insert(3, ("rest of the table (float32, rows, Arrow)", max(table - inside, 0.0)))
+    rows = sum(len(sh.items) for g in chosen for sh in g)
+    return rows, total, phases
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m benchmarks.generate",
@@ -82,7 +153,18 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--scale", type=int, default=10, help="the larger run has this many x rows")
     ap.add_argument("--keep", type=Path, help="keep the datasets under this directory")
+    ap.add_argument("--profile", action="store_true", help="first say where the time goes")
+    ap.add_argument("--profile-ops", type=int, default=2, help="operating points profiled")
     args = ap.parse_args(argv)
+    if args.profile:
+        rows, total, phases = profile_phases(args.scale, args.profile_ops)
+        print(
+            f"profile: {rows} recordings ({args.profile_ops} operating points at "
+            f"{args.scale}x) in {total:.2f} s in one process (cProfile on) = "
+            f"{total / rows * 1e3:.2f} ms per recording"
+        )
+        for label, t in phases:
+            print(f"  {label:42s} {t / rows * 1e3:6.2f} ms/rec  {t / total:6.1%}")
     root = args.keep or Path(tempfile.mkdtemp(prefix="pumpwear-bench-"))
     results = {}
     try:

@@ -32,6 +32,7 @@ from .synth import (
     ChannelSynth,
     Draw,
     WorldDraw,
+    channel_rows,
     clean_amplitudes,
     draw_baseline,
     draw_recording,
@@ -211,69 +212,101 @@ class _Recording(NamedTuple):
     gains: np.ndarray | None
 
 
-def _shard_table(
-    cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard, schema: pa.Schema
-) -> pa.Table:
-    grades = plan_data["grades"]
+class _Context(NamedTuple):
+    """What every recording of one shard shares: its pump, operating point and settings."""
+
+    pump: PumpParameters  # the unit, before its operating point and wear
+    op: dict[str, Any]  # omega [rad/s], p1, dp [Pa]
+    synth: ChannelSynth
+    course: str | None  # the unit's or operating point's course; None: per recording
+    ripple: float  # speed ripple amplitude [1]; 0: steady
+    exact_ripple: bool
+    variant: bool  # a [model] structure variant
+    sensors: bool  # a sensor world (gains, axes)
+    rows: np.ndarray  # (C, 13) the channels' sensing rows (geometry only: not worn)
+
+
+def _context(cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard) -> _Context:
     pump = PumpParameters.from_dict(plan_data["units"][shard.unit_id])  # the pump unit
     op = plan_data["operating_points"][f"{shard.unit_id}/{shard.op_id}"]
-    limit = plan_data["limit_factor"]
-    damping = float(cfg.operating_points["resonance_damping"])
     N = int(round(cfg.fs * cfg.duration))
     orders = np.arange(0, cfg.harmonics + 1, pump.n)
-    synth = ChannelSynth(op["omega"], cfg.fs, N, orders)
-    cols: dict[str, list] = {f.name: [] for f in schema}
-    course = fixed_course(cfg, shard.unit_id, shard.op_id)
     ripple = float(setting(cfg, "operating_points.speed_ripple"))
-    exact_ripple = ripple > 0 and setting(cfg, "operating_points.speed_ripple_model") == "exact"
-    variant, sensors = model_variant(cfg), sensors_active(cfg)
-    pending = []
-    for item in shard.items:
-        grade_index, k, role = item[:3]
-        g = grades[grade_index]
-        grade = Grade(g["name"], g["low"], g["high"])
-        base = role == "baseline"
-        if isinstance(item, history.LifeItem):  # a unit's life: its wear factor is planned
-            rng, draw, world = history.life_draw(cfg, shard.unit_id, item, course=course)
-        else:
-            rng = recording_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
-            if base:
-                draw = draw_baseline(cfg, rng, course=course)
-            else:
-                draw = draw_recording(cfg, rng, grade, course=course)
-            world = draw_world(
-                cfg, world_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
-            )
-        params = recording_params(pump, op["omega"], op["p1"], op["dp"], cfg.wear["element"], draw)
-        # once per recording: the response and the light modes
-        system = model_system(cfg, params) if variant else assemble(params)
-        rows, gains = sensor_chain(cfg, params, role, world) if sensors else (None, None)
-        freq = None  # the frequencies of an exactly rippled recording (else the orders)
-        if exact_ripple:
-            freq, A, clean_rms = rippled_amplitudes(
-                cfg, synth, params, draw, world.ripple_phase, system=system, rows=rows, gains=gains
-            )
-        else:
-            A, clean_rms = clean_amplitudes(
-                cfg, synth, params, draw, system=system, rows=rows, gains=gains
-            )
-        modes_hz = light_modes(params, damping, system=system)
-        margin = resonance_margin(params.omega, params.n, cfg.harmonics, modes_hz)
-        pending.append(
-            _Recording(
-                grade_index, k, role, grade, rng, draw, params, A, freq, clean_rms, margin, world,
-                gains,
-            )
-        )  # fmt: skip
-    # All clean signals of the shard in one matrix product (the sample-time basis is read
-    # once instead of once per recording), cast to float32 (what is stored; noise is added
-    # in float32) straight into the layout of the list columns: channel, recording, sample.
-    # A rippled speed has its own sample phases (or frequencies): one recording at a time.
-    C, R = len(cfg.channels), len(pending)
+    exact = ripple > 0 and setting(cfg, "operating_points.speed_ripple_model") == "exact"
+    return _Context(
+        pump=pump,
+        op=op,
+        synth=ChannelSynth(op["omega"], cfg.fs, N, orders),
+        course=fixed_course(cfg, shard.unit_id, shard.op_id),
+        ripple=ripple,
+        exact_ripple=exact,
+        variant=model_variant(cfg),
+        sensors=sensors_active(cfg),
+        rows=channel_rows(pump, cfg.channels),  # wear changes no length: every recording's
+    )
+
+
+def _draws(
+    cfg: GenerateConfig, shard: Shard, item: Any, grade: Grade, course: str | None
+) -> tuple[np.random.Generator, Draw, WorldDraw]:
+    """The generator, draws and world draws of one recording (``plan``'s seed keys)."""
+    grade_index, k, role = item[:3]
+    if isinstance(item, history.LifeItem):  # a unit's life: its wear factor is planned
+        return history.life_draw(cfg, shard.unit_id, item, course=course)
+    base = role == "baseline"
+    rng = recording_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
+    if base:
+        draw = draw_baseline(cfg, rng, course=course)
+    else:
+        draw = draw_recording(cfg, rng, grade, course=course)
+    world = draw_world(
+        cfg, world_rng(cfg.seed, shard.unit_id, shard.op_id, grade_index, k, baseline=base)
+    )
+    return rng, draw, world
+
+
+def _recording(
+    cfg: GenerateConfig, ctx: _Context, shard: Shard, item: Any, grade: Grade
+) -> _Recording:
+    """One recording's draws, parameters, clean amplitudes, RMS and resonance margin."""
+    grade_index, k, role = item[:3]
+    rng, draw, world = _draws(cfg, shard, item, grade, ctx.course)
+    op = ctx.op
+    params = recording_params(ctx.pump, op["omega"], op["p1"], op["dp"], cfg.wear["element"], draw)
+    # once per recording: the response and the light modes
+    system = model_system(cfg, params) if ctx.variant else assemble(params)
+    rows, gains = sensor_chain(cfg, params, role, world) if ctx.sensors else (ctx.rows, None)
+    freq = None  # the frequencies of an exactly rippled recording (else the orders)
+    if ctx.exact_ripple:
+        freq, A, clean_rms = rippled_amplitudes(
+            cfg, ctx.synth, params, draw, world.ripple_phase, system=system, rows=rows, gains=gains
+        )
+    else:
+        A, clean_rms = clean_amplitudes(
+            cfg, ctx.synth, params, draw, system=system, rows=rows, gains=gains
+        )
+    damping = float(cfg.operating_points["resonance_damping"])
+    modes_hz = light_modes(params, damping, system=system)
+    margin = resonance_margin(params.omega, params.n, cfg.harmonics, modes_hz)
+    return _Recording(
+        grade_index, k, role, grade, rng, draw, params, A, freq, clean_rms, margin, world, gains
+    )
+
+
+def _clean_signals(cfg: GenerateConfig, ctx: _Context, pending: list[_Recording]) -> np.ndarray:
+    """The clean signals (C, R, N) float32 of a shard, in the layout of its list columns.
+
+    All in one matrix product (the sample-time basis is read once instead of once per
+    recording), cast to float32 (what is stored; noise is added in float32) straight into
+    the layout channel, recording, sample. A rippled speed has its own sample phases (or
+    frequencies): one recording at a time.
+    """
+    synth = ctx.synth
+    C, R, N = len(cfg.channels), len(pending), synth.n_samples
     signals = np.empty((C, R, N), dtype=np.float32)
-    if ripple > 0:
+    if ctx.ripple > 0:
         for i, p in enumerate(pending):
-            if exact_ripple:
+            if ctx.exact_ripple:
                 signals[:, i, :] = synth.evaluate_frequencies(p.A, p.freq)
             else:
                 phi = ripple_angle(cfg, synth, p.world.ripple_phase)
@@ -281,46 +314,71 @@ def _shard_table(
     else:
         clean = synth.evaluate_rows(np.concatenate([p.A for p in pending], axis=1))  # (R C, N)
         signals.transpose(1, 0, 2)[...] = clean.reshape(R, C, N)
-        del clean
-    for i, p in enumerate(pending):
-        grade_index, k, role, grade, draw, clean_rms = p[:4] + (p.draw, p.clean_rms)
-        noise_rms = measure_into(signals[:, i, :].T, clean_rms, draw, cfg, p.rng)
-        item = shard.items[i]  # pending follows the shard's items
-        tag = "base" if role == "baseline" else f"g{grade_index}"
-        tag = "h" if isinstance(item, history.LifeItem) else tag
-        row = {
-            "recording_id": f"u{shard.unit_id:03d}-op{shard.op_id:02d}-{tag}-r{k:03d}",
-            "unit_id": shard.unit_id,
-            "operating_point": shard.op_id,
-            "role": role,
-            "grade": grade.name,
-            "grade_index": grade_index,
-            "beyond_limit": bool(limit is not None and draw.wear_factor >= limit),
-            "wear_factor": draw.wear_factor,
-            "course": draw.course,
-            "start_angle": draw.start_angle,
-            "snr_db": draw.snr_db,
-            "fs": cfg.fs,
-            "duration": N / cfg.fs,
-            "seed": cfg.seed,
-            "resonance_margin": p.margin,
-            **history.columns(item),
-        }
-        for el, f in draw.sweep:
-            row[f"wear_{el}"] = f
-        if ripple > 0:
-            row["speed_ripple"] = ripple
-            row["speed_ripple_order"] = float(setting(cfg, "operating_points.speed_ripple_order"))
-            row["speed_ripple_phase"] = p.world.ripple_phase
-        if sensors:
-            for j, ch in enumerate(cfg.channels):
-                row[f"{ch}_gain"] = float(p.gains[j])
-        row.update(p.params.to_dict())
+    return signals
+
+
+def _row(
+    cfg: GenerateConfig,
+    ctx: _Context,
+    shard: Shard,
+    item: Any,
+    p: _Recording,
+    noise_rms: np.ndarray,
+    limit: float | None,
+) -> dict[str, Any]:
+    """The scalar columns of one recording (``arrow_schema``'s, less the signals)."""
+    draw, N = p.draw, ctx.synth.n_samples
+    tag = "base" if p.role == "baseline" else f"g{p.grade_index}"
+    tag = "h" if isinstance(item, history.LifeItem) else tag
+    row = {
+        "recording_id": f"u{shard.unit_id:03d}-op{shard.op_id:02d}-{tag}-r{p.k:03d}",
+        "unit_id": shard.unit_id,
+        "operating_point": shard.op_id,
+        "role": p.role,
+        "grade": p.grade.name,
+        "grade_index": p.grade_index,
+        "beyond_limit": bool(limit is not None and draw.wear_factor >= limit),
+        "wear_factor": draw.wear_factor,
+        "course": draw.course,
+        "start_angle": draw.start_angle,
+        "snr_db": draw.snr_db,
+        "fs": cfg.fs,
+        "duration": N / cfg.fs,
+        "seed": cfg.seed,
+        "resonance_margin": p.margin,
+        **history.columns(item),
+    }
+    for el, f in draw.sweep:
+        row[f"wear_{el}"] = f
+    if ctx.ripple > 0:
+        row["speed_ripple"] = ctx.ripple
+        row["speed_ripple_order"] = float(setting(cfg, "operating_points.speed_ripple_order"))
+        row["speed_ripple_phase"] = p.world.ripple_phase
+    if ctx.sensors:
         for j, ch in enumerate(cfg.channels):
-            row[f"{ch}_clean_rms"] = float(clean_rms[j])
-            row[f"{ch}_noise_rms"] = float(noise_rms[j])
+            row[f"{ch}_gain"] = float(p.gains[j])
+    row.update(p.params.to_dict())
+    for j, ch in enumerate(cfg.channels):
+        row[f"{ch}_clean_rms"] = float(p.clean_rms[j])
+        row[f"{ch}_noise_rms"] = float(noise_rms[j])
+    return row
+
+
+def _shard_table(
+    cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard, schema: pa.Schema
+) -> pa.Table:
+    """Compute one shard: its recordings, their signals with noise, as an Arrow table."""
+    ctx = _context(cfg, plan_data, shard)
+    grades = [Grade(g["name"], g["low"], g["high"]) for g in plan_data["grades"]]
+    pending = [_recording(cfg, ctx, shard, it, grades[it[0]]) for it in shard.items]
+    signals = _clean_signals(cfg, ctx, pending)
+    cols: dict[str, list] = {f.name: [] for f in schema}
+    for i, (item, p) in enumerate(zip(shard.items, pending, strict=True)):
+        noise_rms = measure_into(signals[:, i, :].T, p.clean_rms, p.draw, cfg, p.rng)
+        row = _row(cfg, ctx, shard, item, p, noise_rms, plan_data["limit_factor"])
         for key, value in row.items():
             cols[key].append(value)
+    R, N = len(pending), ctx.synth.n_samples
     offsets = pa.array(np.arange(0, R * N + 1, N, dtype=np.int32))
     arrays = []
     for f in schema:
