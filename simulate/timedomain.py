@@ -33,6 +33,54 @@ def _first_order_system(S: SystemMatrices) -> tuple[np.ndarray, np.ndarray]:
     return A, MiB
 
 
+def _initial_state(
+    S: SystemMatrices,
+    Q0: np.ndarray,
+    q0: np.ndarray | None,
+    qd0: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``q0`` (default the static equilibrium ``K q0 = Q0``) and ``qd0`` (default at rest)."""
+    n = len(DOFS)
+    q0 = np.linalg.solve(S.K, Q0) if q0 is None else q0
+    qd0 = np.zeros(n) if qd0 is None else qd0
+    return np.asarray(q0, dtype=float).reshape(n), np.asarray(qd0, dtype=float).reshape(n)
+
+
+def _default_atol(
+    S: SystemMatrices, params: PumpParameters, course: str, rtol: float
+) -> np.ndarray:
+    """``rtol`` times each coordinate's static mean displacement (floored at 1e-3 of the
+    largest), the velocities' scaled by the first piston-order frequency ``n omega``."""
+    q_static_mean = np.linalg.solve(S.K, S.B @ load_sum_harmonics(params, [0], course)[0].real)
+    scale = np.abs(q_static_mean)
+    scale = np.maximum(scale, 1e-3 * scale.max())
+    return rtol * np.concatenate([scale, scale * params.n * params.omega])
+
+
+def _integrate(
+    A: np.ndarray,
+    MiB: np.ndarray,
+    load: Callable[[np.ndarray], np.ndarray],
+    t: np.ndarray,
+    y0: np.ndarray,
+    method: str,
+    rtol: float,
+    atol: float | np.ndarray,
+) -> tuple[np.ndarray, dict]:
+    """``y' = A y + [0; M^{-1} B s(t)]`` from ``y0`` over ``t``: the states (N, 26), the info."""
+    n = A.shape[0] // 2
+
+    def rhs(tt: float, y: np.ndarray) -> np.ndarray:
+        dy = A @ y
+        dy[n:] += MiB @ load(np.array([tt]))[0]
+        return dy
+
+    sol = solve_ivp(rhs, (t[0], t[-1]), y0, method=method, t_eval=t, rtol=rtol, atol=atol, jac=A)
+    if not sol.success:
+        raise RuntimeError(f"time integration failed: {sol.message}")
+    return sol.y.T, {"method": method, "nfev": sol.nfev, "njev": sol.njev, "nlu": sol.nlu}
+
+
 def time_domain(
     params: PumpParameters,
     fs: float,
@@ -87,37 +135,11 @@ def time_domain(
             tt = np.asarray(shaft_angle(tt), dtype=float) / params.omega
         return load_sums(tt, params, course)  # (N, 3)
 
-    Q0 = S.B @ load(np.array([t0]))[0]
-    q_static_mean = np.linalg.solve(S.K, S.B @ load_sum_harmonics(params, [0], course)[0].real)
-    if q0 is None:
-        q0 = np.linalg.solve(S.K, Q0)
-    if qd0 is None:
-        qd0 = np.zeros(n)
-    q0 = np.asarray(q0, dtype=float).reshape(n)
-    qd0 = np.asarray(qd0, dtype=float).reshape(n)
+    q0, qd0 = _initial_state(S, S.B @ load(np.array([t0]))[0], q0, qd0)
     if atol is None:
-        scale = np.abs(q_static_mean)
-        scale = np.maximum(scale, 1e-3 * scale.max())
-        atol = rtol * np.concatenate([scale, scale * params.n * params.omega])
+        atol = _default_atol(S, params, course, rtol)
 
-    def rhs(tt: float, y: np.ndarray) -> np.ndarray:
-        dy = A @ y
-        dy[n:] += MiB @ load(np.array([tt]))[0]
-        return dy
-
-    sol = solve_ivp(
-        rhs,
-        (t[0], t[-1]),
-        np.concatenate([q0, qd0]),
-        method=method,
-        t_eval=t,
-        rtol=rtol,
-        atol=atol,
-        jac=A,
-    )
-    if not sol.success:
-        raise RuntimeError(f"time integration failed: {sol.message}")
-    y = sol.y.T
+    y, info = _integrate(A, MiB, load, t, np.concatenate([q0, qd0]), method, rtol, atol)
     q, qd = y[:, :n], y[:, n:]
     qdd = (A[n:] @ y.T).T + load(t) @ MiB.T
     if not np.all(np.isfinite(y)):
@@ -130,5 +152,5 @@ def time_domain(
         params=params,
         fs=float(fs),
         course=course,
-        info={"method": method, "nfev": sol.nfev, "njev": sol.njev, "nlu": sol.nlu},
+        info=info,
     )

@@ -222,7 +222,19 @@ def _range(cfg: GenerateConfig, value: Any, key: str, low: float = 0.0) -> tuple
 
 
 def validate(cfg: GenerateConfig) -> None:
-    """Raise ``ConfigError`` naming the first invalid key."""
+    """Raise ``ConfigError`` naming the first invalid key (the sections in file order)."""
+    _check_top(cfg)
+    _check_units(cfg)
+    _check_operating_points(cfg)
+    _check_wear(cfg)
+    _check_noise(cfg)
+    check_worlds(cfg)
+    history.check(cfg)
+    check_size(cfg)
+
+
+def _check_top(cfg: GenerateConfig) -> None:
+    """The top-level keys: counts, sampling, channels, courses and the ``[pump]`` table."""
     r, src = cfg.raw, cfg.source
     _num(cfg, r["seed"], "seed", low=0, strict=False, integer=True)
     _num(cfg, r["recordings_per_grade"], "recordings_per_grade", low=0, integer=True)
@@ -234,12 +246,27 @@ def validate(cfg: GenerateConfig) -> None:
         strict=False,
         integer=True,
     )
-    fs = _num(cfg, r["fs"], "fs", low=0)
+    _num(cfg, r["fs"], "fs", low=0)
     _num(cfg, r["duration"], "duration", low=0)
-    h = _num(cfg, r["harmonics"], "harmonics", low=0, integer=True)
+    _num(cfg, r["harmonics"], "harmonics", low=0, integer=True)
     _num(cfg, r["shard_size"], "shard_size", low=0, integer=True)
-    if round(fs * r["duration"]) < 2:
+    if round(r["fs"] * r["duration"]) < 2:
         raise ConfigError(f"{src}: fs * duration gives fewer than 2 samples")
+    _check_channels(cfg)
+    if not isinstance(r["courses"], list) or not r["courses"]:
+        raise ConfigError(f"{src}: 'courses' must be a non-empty list of {ALL_COURSES}")
+    for c in r["courses"]:
+        if c not in ALL_COURSES:
+            raise ConfigError(f"{src}: courses: {c!r} is not one of {ALL_COURSES}")
+    try:
+        cfg.pump  # noqa: B018 - validates the [pump] table
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def _check_channels(cfg: GenerateConfig) -> None:
+    """``channels``: a non-empty list of distinct ``<point>_<axis>`` names."""
+    r, src = cfg.raw, cfg.source
     if not isinstance(r["channels"], list) or not r["channels"]:
         raise ConfigError(f"{src}: 'channels' must be a non-empty list like [\"P1_x\"]")
     for ch in r["channels"]:
@@ -252,17 +279,11 @@ def validate(cfg: GenerateConfig) -> None:
             raise ConfigError(f"{src}: channels: unknown point in {ch!r} (known: {known})")
     if len(set(r["channels"])) != len(r["channels"]):
         raise ConfigError(f"{src}: 'channels' lists a channel twice")
-    if not isinstance(r["courses"], list) or not r["courses"]:
-        raise ConfigError(f"{src}: 'courses' must be a non-empty list of {ALL_COURSES}")
-    for c in r["courses"]:
-        if c not in ALL_COURSES:
-            raise ConfigError(f"{src}: courses: {c!r} is not one of {ALL_COURSES}")
-    try:
-        cfg.pump  # noqa: B018 - validates the [pump] table
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
 
-    u = r["units"]
+
+def _check_units(cfg: GenerateConfig) -> None:
+    """``[units]``: count, tolerance, fixed fields and the posterior."""
+    u, src = cfg.raw["units"], cfg.source
     _num(cfg, u["count"], "units.count", low=0, integer=True)
     _num(cfg, u["tolerance"], "units.tolerance", low=0, strict=False)
     if u["tolerance"] >= 0.5:
@@ -275,7 +296,10 @@ def validate(cfg: GenerateConfig) -> None:
             raise ConfigError(f"{src}: units.fixed: {name!r} is not a PumpParameters field")
     _check_posterior(cfg, u.get("posterior", {}), known)
 
-    op = r["operating_points"]
+
+def _check_operating_points(cfg: GenerateConfig) -> None:
+    """``[operating_points]``: ranges, the resonance rule, and ``fs`` above the top harmonic."""
+    op, src = cfg.raw["operating_points"], cfg.source
     _num(cfg, op["count"], "operating_points.count", low=0, integer=True)
     om = _range(cfg, op["omega"], "operating_points.omega")
     if om[0] <= 0:
@@ -286,6 +310,7 @@ def validate(cfg: GenerateConfig) -> None:
     _num(cfg, op["resonance_damping"], "operating_points.resonance_damping", low=0)
     if not isinstance(op["allow_resonance"], bool):
         raise ConfigError(f"{src}: 'operating_points.allow_resonance' must be true or false")
+    fs, h = float(cfg.raw["fs"]), float(cfg.raw["harmonics"])
     f_top = h * om[1] / (2 * math.pi)
     if fs <= 2 * f_top:
         raise ConfigError(
@@ -293,7 +318,10 @@ def validate(cfg: GenerateConfig) -> None:
             f"({h} x {om[1]} rad/s / 2 pi = {f_top:.1f} Hz); raise fs or lower 'harmonics'"
         )
 
-    w = r["wear"]
+
+def _check_wear(cfg: GenerateConfig) -> None:
+    """``[wear]``: the element, the sweep's top and rule, the grades, the other elements."""
+    w, src = cfg.raw["wear"], cfg.source
     if w["element"] not in WEAR_ELEMENTS:
         raise ConfigError(f"{src}: 'wear.element' must be one of {sorted(WEAR_ELEMENTS)}")
     _num(cfg, w["max_factor"], "wear.max_factor", low=1)
@@ -324,7 +352,11 @@ def validate(cfg: GenerateConfig) -> None:
         if _range(cfg, sw["range"], f"{key}.range")[0] <= 0:
             raise ConfigError(f"{src}: '{key}.range' must be > 0 (a factor [1]), got {sw['range']}")
 
-    nz = r["noise"]
+
+def _check_noise(cfg: GenerateConfig) -> None:
+    """``[noise]``: the SNR list, the band limit below fs/2 and the ADC."""
+    nz, src = cfg.raw["noise"], cfg.source
+    fs = float(cfg.raw["fs"])
     if not isinstance(nz["snr_db"], list) or not nz["snr_db"]:
         raise ConfigError(f"{src}: 'noise.snr_db' must be a non-empty list (inf = noiseless)")
     for i, s in enumerate(nz["snr_db"]):
@@ -338,9 +370,6 @@ def validate(cfg: GenerateConfig) -> None:
     if nz["adc_bits"] > 32:
         raise ConfigError(f"{src}: 'noise.adc_bits' must be <= 32, got {nz['adc_bits']}")
     _num(cfg, nz["adc_full_scale"], "noise.adc_full_scale", low=0)
-    check_worlds(cfg)
-    history.check(cfg)
-    check_size(cfg)
 
 
 def _check_posterior(cfg: GenerateConfig, post: Any, known: set[str]) -> None:

@@ -253,7 +253,30 @@ def generate(
     plan = make_plan(cfg)  # before touching the disk: config errors write nothing
     keep = _prepare_out(out, chash, overwrite, {s.name for s in plan.shards})
     pdata = plan_data(cfg, plan, chash)
-    manifest: dict[str, Any] = {
+    manifest = _incomplete_manifest(cfg, plan, chash)
+    atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True))
+    todo = [s for s in plan.shards if s.name not in keep]
+    for s in plan.shards:
+        if s.name in keep and on_shard is not None:
+            on_shard(s, len(s.items))
+    stream = (
+        _iter_dask(cfg.raw, pdata, todo, dask, out)
+        if dask is not None
+        else _iter_local(cfg.raw, pdata, todo, max(1, int(workers)), out)
+    )
+    digests = {}
+    for shard, sha in stream:
+        digests[shard.name] = sha
+        if on_shard is not None:
+            on_shard(shard, len(shard.items))
+    _complete(manifest, plan, out, digests)
+    atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True))
+    return manifest
+
+
+def _incomplete_manifest(cfg: GenerateConfig, plan: Plan, chash: str) -> dict[str, Any]:
+    """The manifest written before any shard: what the dataset is, ``status`` incomplete."""
+    return {
         "format": "pumpwear-dataset",
         "schema_version": DATASET_SCHEMA_VERSION,
         "package_version": package_version(),
@@ -279,21 +302,11 @@ def generate(
         "operating_points": [_with_course(cfg, asdict(o)) for o in plan.operating_points],
         "planned_files": [s.name for s in plan.shards],
     }
-    atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True))
-    todo = [s for s in plan.shards if s.name not in keep]
-    for s in plan.shards:
-        if s.name in keep and on_shard is not None:
-            on_shard(s, len(s.items))
-    stream = (
-        _iter_dask(cfg.raw, pdata, todo, dask, out)
-        if dask is not None
-        else _iter_local(cfg.raw, pdata, todo, max(1, int(workers)), out)
-    )
-    digests = {}
-    for shard, sha in stream:
-        digests[shard.name] = sha
-        if on_shard is not None:
-            on_shard(shard, len(shard.items))
+
+
+def _complete(manifest: dict[str, Any], plan: Plan, out: Path, digests: dict[str, str]) -> None:
+    """Complete ``manifest`` in place: the file table (sha256 of kept shards read back),
+    rows, roles and the identity."""
     files = []
     for s in plan.shards:
         p = out / s.name
@@ -309,5 +322,3 @@ def generate(
         roles={"baseline": n_base, "test": plan.n_recordings - n_base},
     )
     manifest["identity"] = dataset_identity(manifest)
-    atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True))
-    return manifest
