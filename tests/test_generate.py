@@ -343,7 +343,7 @@ def test_manifest_records_everything_needed(tiny_config, tmp_path):
     m = generate(load_config(tiny_config), out, workers=1)
     assert m["status"] == "complete" and m["rows"] == 20 and m["seed"] == 20261213
     assert m["schema_version"] == 2 and "package_version" in m
-    assert math.isinf(load_config(tiny_config).noise["snr_db"][0])
+    assert math.isinf(load_config(tiny_config).noise.snr_db[0])
     assert m["config"]["noise"]["snr_db"][0] == "inf"  # strict JSON
     json.loads((out / "_manifest.json").read_text())  # strict JSON parses
     for f in m["files"]:

@@ -476,7 +476,7 @@ def test_the_default_design_draws_operating_points_around_the_resonance_bands(se
 
     cfg = load_config().with_overrides(seed=seed)
     plan = make_plan(cfg)
-    margin = cfg.operating_points["resonance_margin"]
+    margin = cfg.operating_points.resonance_margin
     crossed = [u for u in plan.units if resonance_free_speeds(cfg, u) != [(150.0, 160.0)]]
     assert crossed, "this seed's units cross no mode: pick another seed"
     for o in plan.operating_points:

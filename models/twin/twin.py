@@ -33,7 +33,7 @@ def _config_grades(cfg_toml: str) -> tuple[tuple[Grade, ...], float | None]:
     from simulate.limit import limit_factor
 
     cfg = build_config(tomllib.loads(cfg_toml), source="config")
-    lim = limit_factor(cfg.pump, tol=float(cfg.wear["limit_tol"]), element=cfg.wear["element"])
+    lim = limit_factor(cfg.pump, tol=cfg.wear.limit_tol, element=cfg.wear.element)
     return resolve_grades(cfg, lim.factor), lim.factor
 
 

@@ -9,6 +9,7 @@ configuration, which reproduces the dataset when fed back.
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -26,6 +27,7 @@ from ..schema import AXES, parse_channel
 from ..support import read_toml
 from . import history
 from .grades import Grade, validate_grades
+from .sections import NoiseSection, OperatingPointsSection, UnitsSection, WearSection
 from .size_limits import check_size
 from .worlds import check_worlds
 
@@ -84,28 +86,26 @@ class GenerateConfig:
     def pump(self) -> PumpParameters:
         return PumpParameters.from_dict(self.raw["pump"], source=f"{self.source}: [pump]")
 
-    @property
-    def units(self) -> dict[str, Any]:
-        return self.raw["units"]
+    # -- the tables as typed sections (``simulate.dataset.sections``) ---------
+    @functools.cached_property
+    def units(self) -> UnitsSection:
+        return UnitsSection.from_raw(self.raw["units"])
 
-    @property
-    def operating_points(self) -> dict[str, Any]:
-        return self.raw["operating_points"]
+    @functools.cached_property
+    def operating_points(self) -> OperatingPointsSection:
+        return OperatingPointsSection.from_raw(self.raw["operating_points"])
 
-    @property
-    def wear(self) -> dict[str, Any]:
-        return self.raw["wear"]
+    @functools.cached_property
+    def wear(self) -> WearSection:
+        return WearSection.from_raw(self.raw["wear"])
 
-    @property
-    def noise(self) -> dict[str, Any]:
-        return self.raw["noise"]
+    @functools.cached_property
+    def noise(self) -> NoiseSection:
+        return NoiseSection.from_raw(self.raw["noise"])
 
     def explicit_grades(self) -> list[Grade] | None:
         """The configured grades, or ``None`` when they follow from the limit (``"auto"``)."""
-        g = self.raw["wear"]["grades"]
-        if g == "auto":
-            return None
-        return [Grade(str(d["name"]), float(d["low"]), float(d["high"])) for d in g]
+        return None if self.wear.grades is None else list(self.wear.grades)
 
     def with_overrides(self, **overrides: Any) -> GenerateConfig:
         """A copy with top-level keys replaced (``seed``, ``recordings_per_grade``, ...)."""

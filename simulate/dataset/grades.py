@@ -107,7 +107,7 @@ def resolve_grades(cfg: GenerateConfig, limit: float | None) -> tuple[Grade, ...
     explicit = cfg.explicit_grades()
     if explicit is not None:
         return tuple(explicit)
-    top = float(cfg.wear["max_factor"])
+    top = cfg.wear.max_factor
     if limit is None:
         raise ConfigError(
             f"{cfg.source}: the loop areas do not converge within the sweep, so "

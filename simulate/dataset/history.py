@@ -161,7 +161,7 @@ def life_shards(
             "converge within the sweep for this pump"
         )
     top = max(g.high for g in grades)
-    n_ops = int(cfg.operating_points["count"])
+    n_ops = cfg.operating_points.count
     units = sorted({o.unit_id for o in ops})
     shards = []
     for u in units:

@@ -114,10 +114,10 @@ def draw_unit(cfg: GenerateConfig, unit_id: int) -> PumpParameters:
     ``L_CF`` afterwards (``consistent_geometry``), so each bearing stays in one place.
     """
     base = cfg.pump
-    tol = float(cfg.units["tolerance"])
+    tol = cfg.units.tolerance
     shape = setting(cfg, "units.shape_tolerance")
     shape_tol = tol if shape == "tolerance" else float(shape)
-    fixed = set(cfg.units["fixed"])
+    fixed = set(cfg.units.fixed)
     rng = _rng(cfg.seed, unit_id)
     values = base.to_dict()
     names = list(values)  # fixed field order: the draws do not depend on `fixed`
@@ -126,12 +126,12 @@ def draw_unit(cfg: GenerateConfig, unit_id: int) -> PumpParameters:
         if name in fixed or name == "n":
             continue
         values[name] = values[name] * (1.0 + (shape_tol if name in SHAPE_FIELDS else tol) * ui)
-    post = cfg.units.get("posterior") or {}
-    if post.get("names"):  # a calibrated pump: log|x| ~ N(mean, covariance), after the draws above
-        w, V = np.linalg.eigh(np.asarray(post["covariance"], dtype=float))
-        z = rng.standard_normal(len(post["names"]))
-        logs = np.asarray(post["mean"], dtype=float) + V @ (np.sqrt(np.maximum(w, 0.0)) * z)
-        for name, v in zip(post["names"], logs, strict=True):
+    post = cfg.units.posterior
+    if post.names:  # a calibrated pump: log|x| ~ N(mean, covariance), after the draws above
+        w, V = np.linalg.eigh(np.asarray(post.covariance, dtype=float))
+        z = rng.standard_normal(len(post.names))
+        logs = np.asarray(post.mean, dtype=float) + V @ (np.sqrt(np.maximum(w, 0.0)) * z)
+        for name, v in zip(post.names, logs, strict=True):
             values[name] = float(np.copysign(np.exp(v), base.to_dict()[name] or 1.0))
     try:
         params = consistent_geometry(PumpParameters.from_dict(values, source=f"unit {unit_id}"))
@@ -181,10 +181,10 @@ def resonance_free_speeds(cfg: GenerateConfig, unit: Unit) -> list[tuple[float, 
     the range). With ``allow_resonance`` the whole range.
     """
     op = cfg.operating_points
-    lo, hi = (float(v) for v in op["omega"])
-    if op["allow_resonance"]:
+    lo, hi = (float(v) for v in op.omega)
+    if op.allow_resonance:
         return [(lo, hi)]
-    margin = float(op["resonance_margin"])
+    margin = op.resonance_margin
     bands = sorted(
         band
         for k in piston_orders(unit.params.n, cfg.harmonics)
@@ -208,10 +208,10 @@ def check_resonance(cfg: GenerateConfig, units: tuple[Unit, ...]) -> None:
     drawn from the rest of it (``resonance_free_speeds``, ``draw_operating_point``).
     """
     op = cfg.operating_points
-    if op["allow_resonance"]:
+    if op.allow_resonance:
         return
-    lo, hi = (float(v) for v in op["omega"])
-    margin = float(op["resonance_margin"])
+    lo, hi = (float(v) for v in op.omega)
+    margin = op.resonance_margin
     for unit in units:
         if not resonance_free_speeds(cfg, unit):
             modes = ", ".join(f"{f:.1f}" for f in unit.light_modes_hz)
@@ -237,9 +237,9 @@ def draw_operating_point(
     """
     op = cfg.operating_points
     rng = _rng(cfg.seed, unit_id, op_id, 0)
-    whole = [tuple(float(v) for v in op["omega"])]
+    whole = [tuple(float(v) for v in op.omega)]
     if speeds is None or [tuple(s) for s in speeds] == whole:
-        omega = rng.uniform(*op["omega"])
+        omega = rng.uniform(*op.omega)
     else:
         x = rng.uniform(0.0, sum(b - a for a, b in speeds))
         for a, b in speeds:
@@ -247,8 +247,8 @@ def draw_operating_point(
             if x <= b - a:
                 break
             x -= b - a
-    p1 = rng.uniform(*op["p1"])
-    dp = rng.uniform(*op["dp"])
+    p1 = rng.uniform(*op.p1)
+    dp = rng.uniform(*op.dp)
     return OperatingPoint(unit_id, op_id, float(omega), float(p1), float(dp))
 
 
@@ -256,18 +256,18 @@ def make_plan(cfg: GenerateConfig) -> Plan:
     """Measure the limit, draw units, check resonance, draw operating points, cut shards."""
     limit = measure_limit(
         cfg.pump,
-        tol=float(cfg.wear["limit_tol"]),
-        element=cfg.wear["element"],
+        tol=cfg.wear.limit_tol,
+        element=cfg.wear.element,
         structure=model_structure(cfg),
     ).to_dict()
     grades = resolve_grades(cfg, limit["limit_factor"])
-    damping = float(cfg.operating_points["resonance_damping"])
+    damping = cfg.operating_points.resonance_damping
     top = max(g.high for g in grades)
     units = []
-    for u in range(int(cfg.units["count"])):
+    for u in range(cfg.units.count):
         params = draw_unit(cfg, u)
-        mid = params.replace(omega=float(np.mean(cfg.operating_points["omega"])))
-        worn = element_wear(mid, cfg.wear["element"], top)
+        mid = params.replace(omega=float(np.mean(cfg.operating_points.omega)))
+        worn = element_wear(mid, cfg.wear.element, top)
         if model_variant(cfg):  # the world's structure: its own modes and stability
             modes_hz = light_modes(mid, damping, system=model_system(cfg, mid))
             light_modes(worn, damping, system=model_system(cfg, worn))
@@ -280,7 +280,7 @@ def make_plan(cfg: GenerateConfig) -> Plan:
     ops = tuple(
         draw_operating_point(cfg, u.unit_id, o, resonance_free_speeds(cfg, u))
         for u in units_t
-        for o in range(int(cfg.operating_points["count"]))
+        for o in range(cfg.operating_points.count)
     )
     if history.enabled(cfg):  # each unit's life instead of the graded design
         return Plan(

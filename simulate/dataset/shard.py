@@ -179,7 +179,7 @@ def write_shards(
 
 
 def _schema(cfg: GenerateConfig, plan_data: dict[str, Any]) -> pa.Schema:
-    sweep_elements = [sw["element"] for sw in cfg.wear["sweep"]]
+    sweep_elements = [sw.element for sw in cfg.wear.sweep]
     return arrow_schema(cfg, sweep_elements, plan_data["config_hash"])
 
 
@@ -272,7 +272,7 @@ def _recording(
     grade_index, k, role = item[:3]
     rng, draw, world = _draws(cfg, shard, item, grade, ctx.course)
     op = ctx.op
-    params = recording_params(ctx.pump, op["omega"], op["p1"], op["dp"], cfg.wear["element"], draw)
+    params = recording_params(ctx.pump, op["omega"], op["p1"], op["dp"], cfg.wear.element, draw)
     # once per recording: the response and the light modes
     system = model_system(cfg, params) if ctx.variant else assemble(params)
     rows, gains = sensor_chain(cfg, params, role, world) if ctx.sensors else (ctx.rows, None)
@@ -285,7 +285,7 @@ def _recording(
         A, clean_rms = clean_amplitudes(
             cfg, ctx.synth, params, draw, system=system, rows=rows, gains=gains
         )
-    damping = float(cfg.operating_points["resonance_damping"])
+    damping = cfg.operating_points.resonance_damping
     modes_hz = light_modes(params, damping, system=system)
     margin = resonance_margin(params.omega, params.n, cfg.harmonics, modes_hz)
     return _Recording(

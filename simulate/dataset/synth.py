@@ -73,13 +73,13 @@ def draw_recording(
     drawn = cfg.courses[int(rng.integers(len(cfg.courses)))]
     course = drawn if course is None else course
     start = float(rng.uniform(0.0, 2 * math.pi))
-    snrs = cfg.noise["snr_db"]
+    snrs = cfg.noise.snr_db
     snr = float(snrs[int(rng.integers(len(snrs)))])
     sweep = []
-    for sw in cfg.wear["sweep"]:
-        lo, hi = sw["range"]
+    for sw in cfg.wear.sweep:
+        lo, hi = sw.range
         f = math.exp(rng.uniform(math.log(lo), math.log(hi))) if hi > lo else float(lo)
-        sweep.append((sw["element"], float(f)))
+        sweep.append((sw.element, float(f)))
     return Draw(float(factor), course, start, snr, tuple(sweep))
 
 
@@ -94,9 +94,9 @@ def draw_baseline(
     drawn = cfg.courses[int(rng.integers(len(cfg.courses)))]
     course = drawn if course is None else course
     start = float(rng.uniform(0.0, 2 * math.pi))
-    snrs = cfg.noise["snr_db"]
+    snrs = cfg.noise.snr_db
     snr = float(snrs[int(rng.integers(len(snrs)))])
-    sweep = tuple((sw["element"], 1.0) for sw in cfg.wear["sweep"])
+    sweep = tuple((sw.element, 1.0) for sw in cfg.wear.sweep)
     return Draw(1.0, course, start, snr, sweep)
 
 
@@ -321,9 +321,9 @@ def measure_into(
         noise = rng.standard_normal(x.shape, dtype=np.float32)
         noise *= noise_rms.astype(np.float32)[None, :]
         x += noise
-    bits = int(cfg.noise["adc_bits"])
+    bits = cfg.noise.adc_bits
     if bits > 0:
-        fsc = float(cfg.noise["adc_full_scale"])
+        fsc = cfg.noise.adc_full_scale
         step = 2.0 * fsc / 2.0**bits
         x[...] = np.clip(np.round(x / step) * step, -fsc, fsc - step)
     return noise_rms
@@ -357,7 +357,7 @@ def clean_amplitudes(
 
 
 def _band_limit(cfg: GenerateConfig, orders: np.ndarray, omega: float) -> np.ndarray | None:
-    fc = float(cfg.noise["band_limit_hz"])
+    fc = cfg.noise.band_limit_hz
     return butterworth2(orders * omega / (2 * math.pi), fc) if fc > 0 else None
 
 
@@ -380,12 +380,11 @@ def rippled_amplitudes(
     frequencies (exact over a revolution for an integer ripple order, the long-time
     RMS otherwise).
     """
-    op = cfg.operating_points
     freq, X = sideband_response(
         params,
         synth.orders,
-        float(op["speed_ripple"]),
-        float(op["speed_ripple_order"]),
+        float(setting(cfg, "operating_points.speed_ripple")),
+        float(setting(cfg, "operating_points.speed_ripple_order")),
         phase,
         start_angle=draw.start_angle,
         course=draw.course,
@@ -403,8 +402,11 @@ def rippled_amplitudes(
 
 def ripple_angle(cfg: GenerateConfig, synth: ChannelSynth, phase: float) -> np.ndarray:
     """``theta(t) - theta_0`` [rad] at the sample times (``speed_ripple_model = "angle"``)."""
-    op = cfg.operating_points
     t = np.arange(synth.n_samples) / synth.fs
     return shaft_angle(
-        t, synth.omega, float(op["speed_ripple"]), float(op["speed_ripple_order"]), phase
+        t,
+        synth.omega,
+        float(setting(cfg, "operating_points.speed_ripple")),
+        float(setting(cfg, "operating_points.speed_ripple_order")),
+        phase,
     )

@@ -175,8 +175,8 @@ def base_grades(cfg: GenerateConfig) -> tuple:
         return tuple(explicit)
     limit = limit_factor(
         cfg.pump,
-        tol=float(cfg.wear["limit_tol"]),
-        element=cfg.wear["element"],
+        tol=cfg.wear.limit_tol,
+        element=cfg.wear.element,
         structure=model_structure(cfg),
     ).factor
     return resolve_grades(cfg, limit)
@@ -221,7 +221,7 @@ def check_worlds(cfg: GenerateConfig) -> None:
             f"{src}: 'operating_points.speed_ripple_order' must be > 0, got {order!r}"
         )
     choice("operating_points.speed_ripple_model", RIPPLE_MODELS)
-    top = (cfg.harmonics * (1 + eps) + float(order)) * cfg.operating_points["omega"][1] / math.pi
+    top = (cfg.harmonics * (1 + eps) + float(order)) * cfg.operating_points.omega[1] / math.pi
     if eps > 0 and top >= cfg.fs:
         raise ConfigError(
             f"{src}: 'operating_points.speed_ripple' = {eps} at order {order} spreads the highest "
