@@ -11,8 +11,9 @@ of P1 .. P7 along the point's own axis. The steady-state time is the best of
 ``repeats`` runs (it is short and noisy); the integration runs once.
 
 Two more peers, timed in the same run (best of ``repeats``): numpy's inverse FFT of
-the steady state's own output (the 39 signals q, qd, qdd as rows, ``irfft`` of their
-``rfft``; target: ``steady_state`` within 2x of it), and the synthesis ``steady_state``
+the steady state's own output (the 39 signals q, qd, qdd as contiguous rows, ``irfft`` of
+their ``rfft``, the FFT's best case; target: ``steady_state`` within 2x of it; also along
+axis 0 of the arrays as returned), and the synthesis ``steady_state``
 used before its block evaluation (the (N, H) sample-time basis of
 ``simulate.solve.harmonic_basis`` times the amplitudes), with their relative RMS
 difference (target <= 1e-12).
@@ -85,12 +86,20 @@ def _synthesis_peers(ss: simulate.Response, repeats: int, harmonics: int, course
     spectrum = np.fft.rfft(rows, axis=1)
     n = rows.shape[1]
     t_fft, _ = _best_of(repeats, lambda: np.fft.irfft(spectrum, n=n, axis=1))
+    # the same on the three (N, 13) arrays as steady_state returns them (along axis 0)
+    spectra = [np.fft.rfft(a, axis=0) for a in (ss.q, ss.qd, ss.qdd)]
+    t_cols, _ = _best_of(repeats, lambda: [np.fft.irfft(z, n=n, axis=0) for z in spectra])
     t_old, old = _best_of(
         repeats, lambda: basis_synthesis(ss.params, ss.fs, n / ss.fs, harmonics, course)
     )
     diff = rows.T - old
     rel = np.sqrt(np.mean(diff**2, axis=0) / np.mean(old**2, axis=0))
-    return {"irfft_s": t_fft, "basis_synthesis_s": t_old, "basis_agreement": float(rel.max())}
+    return {
+        "irfft_s": t_fft,
+        "irfft_columns_s": t_cols,
+        "basis_synthesis_s": t_old,
+        "basis_agreement": float(rel.max()),
+    }
 
 
 def run_benchmark(
@@ -128,7 +137,8 @@ def run_benchmark(
         ``acceleration_error_reference`` (the same for the steady state with
         ``OVERSAMPLE * harmonics``), ``samples``, ``repeats``, the integrator's
         statistics ``nfev``, ``njev``, ``nlu``, and the synthesis peers: ``irfft_s``
-        (numpy's inverse FFT of the output, best of ``repeats``), ``basis_synthesis_s``
+        (numpy's inverse FFT of the output as 39 contiguous rows, best of ``repeats``),
+        ``irfft_columns_s`` (the same along axis 0 of q, qd, qdd as returned), ``basis_synthesis_s``
         (the former synthesis, best of ``repeats``) and ``basis_agreement`` (its largest
         relative RMS difference from ``steady_state`` over the 39 signals) [1].
     """
@@ -184,6 +194,7 @@ def report(result: dict) -> str:
     """The benchmark's printed summary."""
     r = result
     fft_ratio = r["steady_state_s"] / r["irfft_s"]
+    fft_cols = r["steady_state_s"] / r["irfft_columns_s"]
     lines = [
         f"record: {r['duration']:g} s at {r['fs']:g} Hz ({r['samples']} samples), 13 DOF; "
         f"steady_state with shaft orders <= {r['harmonics']}",
@@ -195,7 +206,8 @@ def report(result: dict) -> str:
         f"{'met' if r['ratio'] >= 1000 else 'NOT met'})",
         f"numpy irfft of its output (39 x {r['samples']}): {r['irfft_s'] * 1e3:8.2f} ms  "
         f"(best of {r['repeats']}); steady_state / irfft = {fft_ratio:.2f}  (target <= 2: "
-        f"{'met' if fft_ratio <= 2 else 'NOT met'})",
+        f"{'met' if fft_ratio <= 2 else 'NOT met'}); along axis 0 of q, qd, qdd as returned: "
+        f"{r['irfft_columns_s'] * 1e3:.2f} ms, ratio {fft_cols:.2f}",
         f"former basis synthesis (N x H basis): {r['basis_synthesis_s'] * 1e3:8.2f} ms  "
         f"(best of {r['repeats']}; {r['basis_synthesis_s'] / r['steady_state_s']:.2f}x "
         f"steady_state); relative RMS difference {r['basis_agreement']:.1e}  (target <= "
