@@ -214,7 +214,7 @@ def harmonic_rms(amplitudes: np.ndarray, orders: np.ndarray, *, axis: int = 0) -
 def harmonic_basis(t: np.ndarray, orders: np.ndarray, omega: float) -> np.ndarray:
     """``exp(i k omega t)`` (len(t), len(orders)) for shaft orders ``k`` at times ``t`` [s].
 
-    Orders ``0, d, 2d, ...`` (what ``steady_state`` keeps) are computed as successive
+    Orders ``0, d, 2d, ...`` (the piston orders) are computed as successive
     powers of ``exp(i d omega t)``, a cumulative product whose round-off grows like
     ``H eps`` (~1e-13 here) at a fraction of the cost of one exponential per entry; any
     other order set uses the direct exponential.
@@ -259,10 +259,10 @@ def _synthesize_uniform(
 
     Sample ``j = b L + l`` (``L ~ sqrt(N)``) factors as ``exp(i k omega (t0 + b L / fs))
     exp(i k omega l / fs)``: the series of every signal ``c`` over block ``b`` and offset
-    ``l`` is ``Re(sum_k (P_bk B_kc) W_lk)``, one real matrix product ``(m' nb, 2H) @ (2H,
-    L)`` with ``P`` (nb, H) and ``W`` (L, H) from ``nb H + L H`` exponentials, instead of an
-    (N, H) basis. The same numbers as the basis ``harmonic_basis(t) @ A`` to ~1e-12 of
-    their RMS (its own round-off), at a quarter of its cost.
+    ``l`` is ``Re(sum_k (P_bk B_kc) W_lk)``: one real matrix product ``(M nb, 2H) @ (2H,
+    L)`` for all ``M`` signals, with ``P`` (nb, H) and ``W`` (L, H) from ``nb H + L H``
+    exponentials, instead of an (N, H) basis. The same numbers as the basis
+    ``harmonic_basis(t) @ A`` to < 1e-12 of their RMS (its own round-off), 2-5x faster.
     """
     k = np.asarray(orders)
     omega_k = k.astype(float) * omega
