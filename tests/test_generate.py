@@ -438,3 +438,14 @@ def test_the_generator_and_the_twin_judge_grades_by_one_rule():
         for check in (validate_grades, resolve_twin_grades):
             with pytest.raises(ValueError, match=why):
                 check(grades)
+
+
+def test_config_tables_are_typed_frozen_sections():
+    import dataclasses
+
+    cfg = load_config()
+    assert cfg.noise.adc_bits == 0 and math.isinf(cfg.noise.snr_db[0])
+    assert cfg.operating_points.omega == (150.0, 160.0) and cfg.units.count == 24
+    assert cfg.wear.grades is None and cfg.wear.element == "swash_plate"  # "auto"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.noise.adc_bits = 12
