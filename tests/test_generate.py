@@ -19,9 +19,9 @@ from helpers import cli as command
 from pipelines import generate as cli
 from simulate import PumpParameters, steady_state
 from simulate.dataset import generate, load_config, make_plan, read_manifest
-from simulate.dataset.plan import resonance_margin
 from simulate.limit import limit_factor
 from simulate.parameters import geometry_residual
+from simulate.sweep import resonance_margin
 
 TINY = """
 recordings_per_grade = 1
@@ -201,7 +201,7 @@ def test_each_row_is_reproducible_from_its_stored_parameters(tiny_config, tmp_pa
 def test_labels_follow_the_measured_limit(tiny_config, tmp_path):
     out = tmp_path / "ds"
     m = generate(load_config(tiny_config), out, workers=1)
-    lim = limit_factor(PumpParameters())["limit_factor"]
+    lim = limit_factor(PumpParameters()).factor
     assert m["limit_factor"] == lim == 8.0
     edges = [g["low"] for g in m["grades"]] + [m["grades"][-1]["high"]]
     np.testing.assert_allclose(edges, [1, 2, 4, 8, 1e4])
@@ -282,6 +282,11 @@ BAD = [
         "[[wear.grades]]\nname='a'\nlow=1.0\nhigh=4.0\n[[wear.grades]]\nname='b'\nlow=3.0\nhigh=9.0\n",
         "overlaps",
     ),
+    # one rule with the twin (simulate.dataset.grades): contiguous, no gap either
+    (
+        "[[wear.grades]]\nname='a'\nlow=1.0\nhigh=2.0\n[[wear.grades]]\nname='b'\nlow=3.0\nhigh=9.0\n",
+        "leaves a gap",
+    ),
     ("[[wear.grades]]\nname='a'\nlow=5.0\nhigh=2.0\n", "inverted"),
     ("[pump]\nK_V = -1.0\n", "K_V"),
     ("[pump]\nC_Hz_typo = 1.0\n", "C_Hz_typo"),
@@ -338,7 +343,7 @@ def test_manifest_records_everything_needed(tiny_config, tmp_path):
     m = generate(load_config(tiny_config), out, workers=1)
     assert m["status"] == "complete" and m["rows"] == 20 and m["seed"] == 20261213
     assert m["schema_version"] == 2 and "package_version" in m
-    assert math.isinf(load_config(tiny_config).noise["snr_db"][0])
+    assert math.isinf(load_config(tiny_config).noise.snr_db[0])
     assert m["config"]["noise"]["snr_db"][0] == "inf"  # strict JSON
     json.loads((out / "_manifest.json").read_text())  # strict JSON parses
     for f in m["files"]:
@@ -406,3 +411,41 @@ def test_read_dataset_is_the_one_rule_for_every_command(tiny_config, tmp_path):
     (out / "_manifest.json").write_text(json.dumps(m))
     with pytest.raises(ValueError, match="incomplete"):
         read_dataset(out)
+
+
+def test_the_generator_and_the_twin_judge_grades_by_one_rule():
+    from models.twin.twin import resolve_twin_grades
+    from simulate.dataset.grades import Grade, validate_grades
+
+    good = [("a", 1.0, 2.0), ("b", 2.0, 8.0)]
+    assert (
+        validate_grades(good)
+        == resolve_twin_grades(good)
+        == (
+            Grade("a", 1.0, 2.0),
+            Grade("b", 2.0, 8.0),
+        )
+    )
+    bad = {
+        "leaves a gap": [("a", 1.0, 2.0), ("b", 3.0, 8.0)],
+        "overlaps it": [("a", 1.0, 4.0), ("b", 3.0, 8.0)],
+        "inverted": [("a", 5.0, 2.0)],
+        "outside the wear factors": [("a", 0.5, 2.0)],
+        "used twice": [("a", 1.0, 2.0), ("a", 2.0, 8.0)],
+        "at least one": [],
+    }
+    for why, grades in bad.items():
+        for check in (validate_grades, resolve_twin_grades):
+            with pytest.raises(ValueError, match=why):
+                check(grades)
+
+
+def test_config_tables_are_typed_frozen_sections():
+    import dataclasses
+
+    cfg = load_config()
+    assert cfg.noise.adc_bits == 0 and math.isinf(cfg.noise.snr_db[0])
+    assert cfg.operating_points.omega == (150.0, 160.0) and cfg.units.count == 24
+    assert cfg.wear.grades is None and cfg.wear.element == "swash_plate"  # "auto"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.noise.adc_bits = 12

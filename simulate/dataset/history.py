@@ -36,7 +36,8 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 if TYPE_CHECKING:
-    from .config import GenerateConfig, Grade
+    from .config import GenerateConfig
+    from .grades import Grade
     from .plan import OperatingPoint, Shard
     from .synth import Draw, WorldDraw
 
@@ -160,7 +161,7 @@ def life_shards(
             "converge within the sweep for this pump"
         )
     top = max(g.high for g in grades)
-    n_ops = int(cfg.operating_points["count"])
+    n_ops = cfg.operating_points.count
     units = sorted({o.unit_id for o in ops})
     shards = []
     for u in units:
