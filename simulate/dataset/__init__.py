@@ -5,8 +5,9 @@
 configuration of a pump that is not exactly the model (``WORLDS``). See ``docs/dataset.md``.
 """
 
-from .config import ConfigError, GenerateConfig, Grade, build_config, default_raw, load_config
-from .plan import ROLES, Item, Plan, Shard, make_plan, resonance_margin
+from .config import ConfigError, GenerateConfig, build_config, default_raw, load_config
+from .grades import Grade
+from .plan import ROLES, Item, Plan, Shard, make_plan
 from .reader import check_dataset, dataset_files, read_dataset, split_roles
 from .store import MANIFEST, config_hash, dataset_identity, generate, read_manifest
 from .worlds import WORLDS, world_config
@@ -33,6 +34,5 @@ __all__ = [
     "read_dataset",
     "read_manifest",
     "split_roles",
-    "resonance_margin",
     "world_config",
 ]

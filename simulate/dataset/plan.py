@@ -24,11 +24,7 @@ from ..matrices import SystemMatrices
 from ..modal import lightly_damped_hz, modes, state_eigenvalues
 from ..parameters import PumpParameters, consistent_geometry, element_wear
 from ..pressure import SHAPE_FIELDS
-from ..sweep import (
-    piston_orders,
-    resonance_margin,  # noqa: F401 - simulate.dataset's __init__ imports it here
-    resonant_omega,
-)
+from ..sweep import piston_orders, resonant_omega
 from . import history
 from .config import ConfigError, GenerateConfig
 from .grades import Grade, resolve_grades

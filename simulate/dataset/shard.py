@@ -19,8 +19,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..matrices import assemble
-from ..parameters import UNITS as PARAM_UNITS
-from ..parameters import PumpParameters
+from ..parameters import UNITS as PARAM_UNITS, PumpParameters
 from ..schema import CHANNEL_UNIT, COLUMN_UNITS, DATASET_SCHEMA_VERSION
 from ..support import atomic_path
 from ..sweep import resonance_margin
