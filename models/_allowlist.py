@@ -66,7 +66,6 @@ _FIRST_PARTY = (
     "models.cnn",
     "models.estimators",
     "models.evaluation",
-    "models.limit",
     "models.linear",
     "models.nuisance",
     "models.ood",

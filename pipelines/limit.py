@@ -1,8 +1,8 @@
 """``python -m pipelines.limit``: the limit values of C_Sw and K_Sw, with figures.
 
-Thin command line over ``models.limit``: it reads the pump (Table 1 or
+Thin command line over ``simulate.limit``: it reads the pump (Table 1 or
 ``--config``), sweeps the swash-plate wear factor 1, 2, 4, ..., 8192 through the
-physics model (``models.sweep_limit``, i.e. ``simulate.limit.loop_areas`` and the
+physics model (``simulate.limit.sweep_limit``, i.e. ``simulate.limit.loop_areas`` and the
 generator's rule ``simulate.limit.converged_index``), prints the limit per point
 and overall, and hands the arrays to ``pipelines._limit_plots``.
 """
@@ -23,7 +23,7 @@ from pipelines._library import library_value
 from pipelines.cli import UserError, check_output, parser, run
 
 if TYPE_CHECKING:
-    from models.limit import LimitResult
+    from simulate.limit import LimitResult
 
 #: ``simulate.limit.LIMIT_POINTS``, read without importing the solver (--help stays fast).
 LIMIT_POINTS: tuple[str, ...] = library_value("simulate.limit", "LIMIT_POINTS")
@@ -186,9 +186,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     out: Path = args.out
     check_output(out, [p for p in (args.config,) if p is not None], folder=True)
-    from models.limit import phase_loops, sweep_limit  # after the checks: --help is fast
     from pipelines import _limit_plots as plots
-    from simulate.limit import DEFAULT_FACTORS
+    from simulate.limit import (  # after the checks: --help is fast
+        DEFAULT_FACTORS,
+        phase_loops,
+        sweep_limit,
+    )
     from simulate.support import atomic_write_text
 
     result = sweep_limit(params, DEFAULT_FACTORS, points, tol=tol, course=args.course)

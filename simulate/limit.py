@@ -6,8 +6,8 @@ measure. Here the measure is the area of the displacement-velocity loop over
 one revolution, and the limit is the smallest wear factor of a doubling sweep
 past which the measure changes by less than ``tol`` per doubling, and stays so.
 
-``models.find_limit`` and the dataset generator both use ``converged_index``, so
-the two can never disagree.
+``find_limit`` (and ``sweep_limit``, the physics swept) and the dataset generator both use
+``converged_index``, so the two can never disagree.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from .matrices import assemble
-from .parameters import WEAR_ELEMENTS, PumpParameters, element_wear
+from .parameters import WEAR_ELEMENTS, PumpParameters, element_wear, swash_plate_wear
 from .points import MeasurementPoint, axis_index, resolve_point
 from .solve import harmonic_amplitudes, steady_state
 
@@ -120,7 +120,7 @@ def converged_index(measure: np.ndarray, tol: float = 0.01) -> int | None:
 
 @dataclass(frozen=True)
 class LimitResult:
-    """The limit of a wear sweep (``find_limit``, ``limit_factor``, ``models.sweep_limit``).
+    """The limit of a wear sweep (``find_limit``, ``limit_factor``, ``simulate.limit.sweep_limit``).
 
     Attributes
     ----------
@@ -439,3 +439,60 @@ def limit_factor(
     return find_limit(
         factors, areas, tol=tol, params=params, columns=names, element=element, course=course
     )
+
+
+def sweep_limit(
+    params: PumpParameters | None = None,
+    factors: Sequence[float] = DEFAULT_FACTORS,
+    points: Sequence[str | MeasurementPoint] = LIMIT_POINTS,
+    *,
+    tol: float = 0.01,
+    course: str = "real",
+) -> LimitResult:
+    """Sweep the physics model and find its limit: ``simulate.limit.loop_areas`` -> ``find_limit``.
+
+    The measure is the phase-loop area [m^2/s] over one revolution at each point,
+    along the point's own axis, of ``params`` (default Table 1) with ``C_Sw`` and
+    ``K_Sw`` multiplied by each factor. For the defaults this is exactly
+    ``simulate.limit.limit_factor`` (8.0 for the nominal pump).
+    """
+    pts = [resolve_point(p) for p in points]
+    if not pts:
+        raise ValueError("points must name at least one measurement point")
+    return limit_factor(params, check_sweep(factors).tolist(), pts, tol=tol, course=course)
+
+
+def phase_loops(
+    params: PumpParameters | None,
+    factors: Sequence[float],
+    points: Sequence[str | MeasurementPoint] = LIMIT_POINTS,
+    *,
+    course: str = "real",
+    samples_per_rev: int = 1024,
+    harmonics: int = 200,
+) -> dict[str, np.ndarray]:
+    """Displacement and velocity over one revolution at each point, for each wear factor.
+
+    Uses ``simulate.steady_state`` sampled ``samples_per_rev`` times over one
+    revolution (along each point's own axis).
+
+    Returns
+    -------
+    dict
+        ``{point: array (len(factors), 2, samples_per_rev)}`` with ``[:, 0]``
+        displacement [m] and ``[:, 1]`` velocity [m/s].
+    """
+    params = params if params is not None else PumpParameters()
+    names = [resolve_point(p).name for p in points]
+    out = {name: np.empty((len(factors), 2, samples_per_rev)) for name in names}
+    for i, fac in enumerate(factors):
+        loops = one_revolution(
+            swash_plate_wear(params, float(fac)),
+            points,
+            course=course,
+            harmonics=harmonics,
+            samples_per_rev=samples_per_rev,
+        )
+        for name in names:
+            out[name][i, 0], out[name][i, 1] = loops[name]
+    return out

@@ -1,4 +1,4 @@
-"""models.find_limit: the limit rule on analytic sweeps, and against the physics (limit 8)."""
+"""simulate.limit.find_limit: the limit rule on analytic sweeps and against the physics (8)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,15 @@ import numpy as np
 import pytest
 
 import simulate
-from models.limit import find_limit, phase_loops, sweep_limit
-from simulate.limit import DEFAULT_FACTORS, limit_factor, loop_area, loop_areas
+from simulate.limit import (
+    DEFAULT_FACTORS,
+    find_limit,
+    limit_factor,
+    loop_area,
+    loop_areas,
+    phase_loops,
+    sweep_limit,
+)
 
 NOMINAL_C, NOMINAL_K = 1.86e6, 4.3e7  # Table 1 / Sec. 4 no-wear values [N s/m], [N/m]
 
