@@ -37,6 +37,7 @@ import numpy as np
 
 import simulate
 from pipelines.cli import run
+from simulate.pressure import piston_orders
 from simulate.solve import harmonic_amplitudes, harmonic_basis
 
 PROG = "python -m benchmarks.solver"
@@ -70,7 +71,7 @@ def basis_synthesis(
     (successive powers), 16384 samples at a time, all three derivatives in one product.
     """
     t = np.arange(int(round(fs * duration))) / fs
-    orders = np.arange(0, harmonics + 1, params.n)
+    orders = piston_orders(params.n, harmonics, mean=True)
     X = harmonic_amplitudes(params, orders, course=course)
     omega_k = orders * params.omega
     A = np.concatenate([X * ((1j * omega_k) ** d)[:, None] for d in (0, 1, 2)], axis=1)

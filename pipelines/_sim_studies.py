@@ -17,6 +17,7 @@ import simulate
 from pipelines import _sim_plots as plots
 from pipelines.cli import UserError
 from simulate.limit import one_revolution as loops_one_revolution
+from simulate.pressure import piston_orders
 from simulate.support import atomic_path, progress
 from simulate.sweep import RESONANCE_BAND, rms_acceleration, speed_sweep
 
@@ -29,7 +30,7 @@ def _label(point: str) -> str:
 
 
 def _orders(params: simulate.PumpParameters, harmonics: int) -> np.ndarray:
-    return np.arange(0, harmonics + 1, params.n)
+    return piston_orders(params.n, harmonics, mean=True)
 
 
 def one_revolution(

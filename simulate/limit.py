@@ -22,6 +22,7 @@ import numpy as np
 from .matrices import assemble
 from .parameters import WEAR_ELEMENTS, PumpParameters, element_wear, swash_plate_wear
 from .points import MeasurementPoint, axis_index, resolve_point
+from .pressure import piston_orders
 from .solve import harmonic_amplitudes, steady_state
 
 #: The doubling sweep of the wear factor used for ``limit_factor``: 1, 2, 4, ..., 8192.
@@ -375,7 +376,7 @@ def loop_areas(
     ``simulate.assemble`` (``gyroscopic_sign``, ``equations``: a model-structure variant).
     """
     pts = [resolve_point(p) for p in points]
-    orders = np.arange(0, harmonics + 1, params.n)
+    orders = piston_orders(params.n, harmonics, mean=True)
     omega_k = orders * params.omega
     out = np.empty((len(factors), len(pts)))
     for i, f in enumerate(factors):

@@ -45,6 +45,18 @@ from .parameters import PumpParameters
 COURSES = ("theoretical", "real")
 #: Every course this module computes: Fig. 4's and the ``"ported"`` world (the generator's).
 ALL_COURSES = (*COURSES, "ported")
+
+
+def piston_orders(n: int, harmonics: int, *, mean: bool = False) -> np.ndarray:
+    """The shaft orders of the pistons' load up to ``harmonics`` [1]: ``k = n, 2n, ...``.
+
+    ``n`` identical pistons evenly spaced around the shaft load the body only at multiples
+    of ``n`` (every other order of the summed courses cancels, ``load_sum_harmonics``);
+    ``mean=True`` adds the static load, order 0, first.
+    """
+    return np.arange(0 if mean else n, harmonics + 1, n)
+
+
 #: ``PumpParameters`` fields that shape a course (besides the pressures and ``n``) [rad].
 SHAPE_FIELDS = ("ramp_width", "delivery_start", "ring_decay", "ring_period")
 

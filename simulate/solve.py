@@ -17,7 +17,7 @@ import numpy as np
 from .matrices import SystemMatrices, assemble
 from .parameters import PumpParameters
 from .points import MeasurementPoint, axis_index, resolve_point
-from .pressure import load_sum_harmonics
+from .pressure import load_sum_harmonics, piston_orders
 from .schema import DOFS
 
 QUANTITIES = ("displacement", "velocity", "acceleration")
@@ -328,7 +328,7 @@ def steady_state(
             f"harmonics = {harmonics} reaches {f_top:.1f} Hz, not below the Nyquist "
             f"frequency fs/2 = {fs / 2:.1f} Hz; raise fs or lower harmonics"
         )
-    orders = np.arange(0, harmonics + 1, params.n)
+    orders = piston_orders(params.n, harmonics, mean=True)
     X = harmonic_amplitudes(params, orders, course=course)
     q, qd, qdd = _synthesize_uniform(X, orders, params.omega, t0, fs, t.size, (0, 1, 2))
     return Response(

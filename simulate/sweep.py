@@ -26,6 +26,7 @@ import numpy as np
 from .modal import modes
 from .parameters import PumpParameters
 from .points import axis_index, resolve_point
+from .pressure import piston_orders
 from .solve import harmonic_amplitudes, harmonic_rms
 from .support import progress
 
@@ -33,11 +34,6 @@ from .support import progress
 LIGHT_DAMPING = 0.01
 #: Detuning ``|f_k - f_m| / f_m`` below which an order is near a mode [1].
 RESONANCE_BAND = 0.02
-
-
-def piston_orders(n: int, harmonics: int) -> np.ndarray:
-    """Shaft orders ``k`` excited by ``n`` identical pistons up to ``harmonics`` (k > 0)."""
-    return np.arange(n, harmonics + 1, n)
 
 
 def detuning(order_hz: np.ndarray, mode_hz: np.ndarray) -> np.ndarray:
@@ -215,7 +211,7 @@ def speed_sweep(
             f"use at least {params.n}"
         )
     rpm = np.asarray(rpm, dtype=float)
-    orders = np.arange(0, harmonics + 1, params.n)
+    orders = piston_orders(params.n, harmonics, mean=True)
     rms = np.empty((len(rpm), len(points)))
     light: list[np.ndarray] = []
     for s, speed in enumerate(progress(rpm, total=len(rpm), desc="speed sweep", quiet=quiet)):

@@ -461,7 +461,7 @@ def test_the_default_design_draws_operating_points_around_the_resonance_bands(se
     # [150.0, 160.0] rad/s crosses the lightly damped mode at 1090.9 Hz of unit 10".
     from simulate.dataset import load_config
     from simulate.dataset.plan import make_plan, resonance_free_speeds
-    from simulate.sweep import piston_orders
+    from simulate.pressure import piston_orders
 
     cfg = load_config().with_overrides(seed=seed)
     plan = make_plan(cfg)
@@ -483,7 +483,8 @@ def test_an_explicit_speed_range_with_no_room_off_resonance_is_refused_in_one_li
     from pipelines.cli import run
     from simulate.dataset import load_config
     from simulate.dataset.plan import draw_unit, light_modes
-    from simulate.sweep import piston_orders, resonant_omega
+    from simulate.pressure import piston_orders
+    from simulate.sweep import resonant_omega
 
     cfg = load_config().with_overrides(seed=5)
     params = draw_unit(cfg, 10)  # its mode at 1090.9 Hz: piston order 42 near 160 rad/s

@@ -23,8 +23,8 @@ from ..limit import limit_factor as measure_limit
 from ..matrices import SystemMatrices
 from ..modal import lightly_damped_hz, modes, state_eigenvalues
 from ..parameters import PumpParameters, consistent_geometry, element_wear
-from ..pressure import SHAPE_FIELDS
-from ..sweep import piston_orders, resonant_omega
+from ..pressure import SHAPE_FIELDS, piston_orders
+from ..sweep import resonant_omega
 from . import history
 from .config import ConfigError, GenerateConfig
 from .grades import Grade, resolve_grades

@@ -20,6 +20,7 @@ import pyarrow.parquet as pq
 
 from ..matrices import assemble
 from ..parameters import UNITS as PARAM_UNITS, PumpParameters
+from ..pressure import piston_orders
 from ..schema import CHANNEL_UNIT, COLUMN_UNITS, DATASET_SCHEMA_VERSION
 from ..support import atomic_path
 from ..sweep import resonance_margin
@@ -229,7 +230,7 @@ def _context(cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard) -> _C
     pump = PumpParameters.from_dict(plan_data["units"][shard.unit_id])  # the pump unit
     op = plan_data["operating_points"][f"{shard.unit_id}/{shard.op_id}"]
     N = int(round(cfg.fs * cfg.duration))
-    orders = np.arange(0, cfg.harmonics + 1, pump.n)
+    orders = piston_orders(pump.n, cfg.harmonics, mean=True)
     ripple = float(setting(cfg, "operating_points.speed_ripple"))
     exact = ripple > 0 and setting(cfg, "operating_points.speed_ripple_model") == "exact"
     return _Context(
