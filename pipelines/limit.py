@@ -192,7 +192,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         phase_loops,
         sweep_limit,
     )
-    from simulate.support import atomic_write_text
+    from simulate.support import atomic_write_text, jsonable
 
     result = sweep_limit(params, DEFAULT_FACTORS, points, tol=tol, course=args.course)
     _print_table(result, params, args.course)
@@ -229,12 +229,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             }
             for p in points
         },
-        "areas": np.asarray(result.measure).tolist(),
-        "changes": [
-            [float(v) if math.isfinite(v) else None for v in row] for row in result.changes
-        ],
+        "areas": np.asarray(result.measure),
+        "changes": np.asarray(result.changes),  # non-finite as "nan"/"inf" (jsonable)
     }
-    atomic_write_text(out / "limit.json", json.dumps(summary, indent=1) + "\n")
+    text = json.dumps(jsonable(summary), indent=1, allow_nan=False)
+    atomic_write_text(out / "limit.json", text + "\n")
     print(
         f"wrote {out / 'limit_measure.png'}, {out / 'limit_trajectories.png'}, {out / 'limit.json'}"
     )
