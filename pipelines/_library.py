@@ -10,11 +10,12 @@ from __future__ import annotations
 import ast
 import importlib.util
 import operator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 #: The operators a library constant may be written with (``4 << 30``, ``100 * 1000``).
-_OPERATORS = {
+_OPERATORS: dict[type, Callable[..., Any]] = {
     ast.Add: operator.add,
     ast.Sub: operator.sub,
     ast.Mult: operator.mul,

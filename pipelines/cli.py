@@ -198,7 +198,7 @@ def dataset_inputs(directory: Path) -> list[Path]:
 class OneLineErrors(argparse.ArgumentParser):
     """Usage errors raise ``UserError``, so that ``run`` reports them in one line (exit 2)."""
 
-    def error(self, message: str):  # type: ignore[override]
+    def error(self, message: str):
         raise UserError(f"{message} (see --help)")
 
 

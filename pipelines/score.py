@@ -185,7 +185,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         twin = load_twin(args.twin)
     baseline = None if args.baseline is None else read_recording(args.baseline, **reading)
-    detector, about = None, []
+    detector, about = None, list[str]()
     if baseline is not None:
         detector, about = commissioning(
             baseline,

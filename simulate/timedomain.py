@@ -51,7 +51,9 @@ def _default_atol(
 ) -> np.ndarray:
     """``rtol`` times each coordinate's static mean displacement (floored at 1e-3 of the
     largest), the velocities' scaled by the first piston-order frequency ``n omega``."""
-    q_static_mean = np.linalg.solve(S.K, S.B @ load_sum_harmonics(params, [0], course)[0].real)
+    q_static_mean = np.linalg.solve(
+        S.K, S.B @ load_sum_harmonics(params, np.array([0]), course)[0].real
+    )
     scale = np.abs(q_static_mean)
     scale = np.maximum(scale, 1e-3 * scale.max())
     return rtol * np.concatenate([scale, scale * params.n * params.omega])

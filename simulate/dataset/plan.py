@@ -73,7 +73,7 @@ class Shard:
     unit_id: int
     op_id: int
     chunk: int
-    items: tuple[Item, ...]
+    items: tuple[Item | history.LifeItem, ...]
 
     @property
     def name(self) -> str:

@@ -61,8 +61,8 @@ def check_dataset(directory: str | Path) -> dict[str, Any]:
     files = manifest.get("files")
     if not isinstance(files, list) or not files:
         raise ValueError(f"{directory / MANIFEST}: lists no part files")
-    planned = manifest.get("planned_files")
-    if planned is not None and sorted(planned) != sorted(f["name"] for f in files):
+    planned_files = manifest.get("planned_files")
+    if planned_files is not None and sorted(planned_files) != sorted(f["name"] for f in files):
         raise ValueError(f"{directory / MANIFEST}: its file table does not match the plan")
     missing = [f["name"] for f in files if not (directory / f["name"]).is_file()]
     if missing:

@@ -307,6 +307,7 @@ def _clean_signals(cfg: GenerateConfig, ctx: _Context, pending: list[_Recording]
     if ctx.ripple > 0:
         for i, p in enumerate(pending):
             if ctx.exact_ripple:
+                assert p.freq is not None  # an exactly rippled recording carries them
                 signals[:, i, :] = synth.evaluate_frequencies(p.A, p.freq)
             else:
                 phi = ripple_angle(cfg, synth, p.world.ripple_phase)
@@ -355,6 +356,7 @@ def _row(
         row["speed_ripple_order"] = float(setting(cfg, "operating_points.speed_ripple_order"))
         row["speed_ripple_phase"] = p.world.ripple_phase
     if ctx.sensors:
+        assert p.gains is not None  # a sensor world draws them (_recording)
         for j, ch in enumerate(cfg.channels):
             row[f"{ch}_gain"] = float(p.gains[j])
     row.update(p.params.to_dict())
