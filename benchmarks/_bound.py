@@ -27,7 +27,6 @@ import math
 import numpy as np
 from scipy.stats import norm
 
-FIXED = {"n", "omega", "p0", "p1", "dp", "C_Sw", "K_Sw", "L_C1", "L_C2", "L_C3"}
 CHANNELS = ("P1_x", "P2_x", "P3_x", "P4_y", "P5_y", "P6_y", "P7_z")
 NOISELESS_FLOOR_DB = 60.0
 
@@ -40,7 +39,7 @@ def _coefficients(theta, log_f, p1, dp, phi, names, orders, omega):
         harmonic_amplitudes,
         swash_plate_wear,
     )
-    from simulate.dataset.synth import channel_rows
+    from simulate.points import channel_acceleration, channel_rows
 
     d = PumpParameters().to_dict()
     for nm, t in zip(names, theta, strict=True):
@@ -48,8 +47,7 @@ def _coefficients(theta, log_f, p1, dp, phi, names, orders, omega):
     d.update(p1=p1, dp=dp, omega=omega)
     p = swash_plate_wear(consistent_geometry(PumpParameters.from_dict(d)), math.exp(log_f))
     X = harmonic_amplitudes(p, orders, course="real", system=assemble(p))
-    A = (X @ channel_rows(p, CHANNELS).T) * (-((orders * omega) ** 2))[:, None]
-    return A * np.exp(1j * orders * phi)[:, None]
+    return channel_acceleration(X, channel_rows(p, CHANNELS), orders, omega, phi)
 
 
 def log_factor_sd(
@@ -65,8 +63,9 @@ def log_factor_sd(
 ) -> float:
     """Bayesian CRB on ``log f`` [1] (module docstring); ``baseline``: None, same_op, other_op."""
     from simulate import PumpParameters
+    from simulate.parameters import TOLERANCED
 
-    names = [k for k in PumpParameters().to_dict() if k not in FIXED]
+    names = [k for k in PumpParameters().to_dict() if k in TOLERANCED]
     orders = np.arange(7, 197, 7)
     nth = len(names)
     i_p1, i_dp, i_phi = 1 + nth, 2 + nth, 3 + nth

@@ -41,22 +41,13 @@ from sklearn.base import BaseEstimator, TransformerMixin, clone
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
+from simulate.parameters import fixed_fields
+
 __all__ = ["DEFAULT_FIXED", "PhysicsProjection"]
 
-#: Fields of ``PumpParameters`` that the unit-to-unit spread does not change (the
-#: generator's default ``units.fixed``, and the derived bearing positions).
-DEFAULT_FIXED: tuple[str, ...] = (
-    "n",
-    "omega",
-    "p0",
-    "p1",
-    "dp",
-    "C_Sw",
-    "K_Sw",
-    "L_C1",
-    "L_C2",
-    "L_C3",
-)
+#: Fields of ``PumpParameters`` that the unit-to-unit spread does not change: every field but
+#: ``simulate.parameters.TOLERANCED`` (the generator's default ``units.fixed``).
+DEFAULT_FIXED: tuple[str, ...] = fixed_fields()
 _OP_SPREAD = {"p1": 0.577e6, "dp": 0.115e6, "omega": 2.89}  # SD of the default ranges
 
 

@@ -184,6 +184,32 @@ def _toml_float(value: float) -> str:
 for _fld in fields(PumpParameters):
     UNITS[_fld.name] = _fld.metadata["unit"]
 
+#: Fields of one recording, never a unit's: the piston count and the operating point
+#: (shaft speed ``omega`` [rad/s], delivery pressure ``p1`` and its overshoot ``dp`` [Pa]).
+OPERATING: frozenset[str] = frozenset({"n", "omega", "p1", "dp"})
+#: Unit fields a build tolerance does not cover: the suction pressure ``p0`` (the
+#: circuit's), the swash plate's wear parameters ``C_Sw``, ``K_Sw`` (the wear factor's) and
+#: the bearing positions from the rotor ``L_C1..L_C3`` (derived from ``L_F1..L_F3`` and
+#: ``L_CF``, ``consistent_geometry``).
+NOT_TOLERANCED: frozenset[str] = frozenset({"p0", "C_Sw", "K_Sw", "L_C1", "L_C2", "L_C3"})
+#: The toleranced fields: every other field, each built within ``x (1 +- tolerance)``
+#: (the generator's units, the twin's calibrated parameters, the bound's nuisance; 50 of
+#: Table 1). The generator's default ``units.fixed`` is ``OPERATING | NOT_TOLERANCED``.
+TOLERANCED: frozenset[str] = frozenset(UNITS) - OPERATING - NOT_TOLERANCED
+
+
+def toleranced_fields(params: PumpParameters | None = None) -> tuple[str, ...]:
+    """The ``TOLERANCED`` fields that are not 0 in ``params`` (default Table 1), in field
+    order: those a relative tolerance moves (50 for Table 1)."""
+    p = params or PumpParameters()
+    return tuple(f.name for f in fields(p) if f.name in TOLERANCED and getattr(p, f.name) != 0)
+
+
+def fixed_fields() -> tuple[str, ...]:
+    """``OPERATING | NOT_TOLERANCED`` in field order (the generator's default ``units.fixed``)."""
+    return tuple(f.name for f in fields(PumpParameters) if f.name not in TOLERANCED)
+
+
 _POSITIVE_PREFIXES = ("M_", "I_", "m_", "K_")
 _POSITIVE_EXTRA = {"A", "R", "R_V", "b", "omega", "ring_decay", "ring_period", "ramp_width"}
 _LENGTHS = {"L_CF", "L_PF", "L_F1", "L_F2", "L_F3", "L_F4", "L_C1", "L_C2", "L_C3", "L_b"}

@@ -30,17 +30,24 @@ P7    shell   (0.0424, 0.0424, -0.062)     Z      casing beside the swash plate
 ====  ======  ===========================  =====  =================================
 
 (``z = -0.062`` is ``-L_PF`` of Table 1, the swash plate's plane; ``R_V`` = 0.0225.)
+
+A channel ``<point>_<axis>`` reads one row of its point's kinematics (``channel_rows``);
+the steady state's one-sided amplitudes ``X_k`` (13,) at shaft order ``k`` give the
+channels' acceleration amplitudes ``A_k = -(k omega)^2 T X_k exp(i k phi)``
+(``channel_acceleration``: the generator's synthesis, the twin's forward model and the
+bound of ``benchmarks``).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from .parameters import PumpParameters
-from .schema import AXES, DOF_INDEX, DOFS
+from .schema import AXES, DOF_INDEX, DOFS, parse_channel
 
 BODIES = ("shell", "rotor")
 _SUFFIX = {"shell": "F", "rotor": "C"}
@@ -127,3 +134,55 @@ def axis_index(axis: str) -> int:
     if a not in AXES:
         raise ValueError(f"axis must be one of {AXES}, got {axis!r}")
     return AXES.index(a)
+
+
+def channel_rows(params: PumpParameters, channels: Sequence[str]) -> np.ndarray:
+    """Kinematic rows ``T`` (C, 13) of the channels ``<point>_<axis>`` (``"P1_x"``) [m per m
+    or rad]: channel ``c`` reads ``T[c] @ q``."""
+    rows = []
+    for ch in channels:
+        point, axis = parse_channel(ch)
+        rows.append(resolve_point(point).kinematics(params)[axis_index(axis)])
+    return np.array(rows)
+
+
+def channel_acceleration(
+    X: np.ndarray,
+    T: np.ndarray,
+    orders: np.ndarray,
+    omega: float,
+    start_angle: float | None = None,
+    sensor: np.ndarray | None = None,
+) -> np.ndarray:
+    """One-sided complex acceleration amplitudes [m/s^2] at channels of displacement amplitudes.
+
+    ``A_k = -(k omega)^2 T X_k exp(i k phi) s_k``, one row per order.
+
+    Parameters
+    ----------
+    X : ndarray, shape (..., H, 13)
+        One-sided complex amplitudes of the coordinates at the orders [m or rad]
+        (``simulate.harmonic_amplitudes``; leading axes: several solutions at once).
+    T : ndarray, shape (C, 13)
+        The channels' kinematic rows (``channel_rows``).
+    orders : ndarray, shape (H,)
+        Shaft orders ``k`` [1] (any real multiples of ``omega``).
+    omega : float
+        Shaft speed [rad/s].
+    start_angle : float, optional
+        Shaft angle ``phi`` of piston 1 at ``t = 0`` [rad]; None: no phase factor.
+    sensor : ndarray, shape (H,), optional
+        A complex response ``s_k`` per order [1] (a sensor's band limit).
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex, shape (..., H, C) [m/s^2].
+    """
+    k = np.asarray(orders)
+    A = (X @ T.T) * (-((k * omega) ** 2))[:, None]
+    if start_angle is not None:
+        A = A * np.exp(1j * k * start_angle)[:, None]  # piston 1 at start_angle
+    if sensor is not None:
+        A = A * sensor[:, None]
+    return A

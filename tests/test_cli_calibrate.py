@@ -15,9 +15,9 @@ from helpers import CH3, OP_A, OP_B, cli, recording, unit_params
 
 import simulate
 from features.readers import write_recording
-from models.twin.forward import toleranced_fields
 from pipelines import calibrate, generate, score
 from simulate.dataset import read_dataset
+from simulate.parameters import toleranced_fields
 
 STANDARD_GRAVITY = 9.80665
 

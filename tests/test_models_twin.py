@@ -22,11 +22,11 @@ import simulate
 from models.twin import Twin, calibrate, load_twin
 from models.twin.data import as_signals, order_data
 from models.twin.fit import phase_and_load
-from models.twin.forward import Forward, UnitMap, toleranced_fields
+from models.twin.forward import Forward, UnitMap
 from simulate.dataset import load_config
 from simulate.dataset.config import ConfigError, build_config
 from simulate.dataset.plan import draw_unit, make_plan, resolve_grades
-from simulate.parameters import geometry_residual
+from simulate.parameters import geometry_residual, toleranced_fields
 
 REALDATA = Path(
     os.environ.get("PUMPWEAR_REALDATA")

@@ -15,12 +15,12 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from simulate.parameters import PumpParameters
+from simulate.parameters import PumpParameters, toleranced_fields
 
 from ..recording import SPEED_SCORE_WARNING
 from .checks import CalibrationError, check_calibration, duplicate_pairs
 from .data import as_signal_list, measurement_channels, order_data
-from .forward import UnitMap, toleranced_fields
+from .forward import UnitMap
 from .problem import GAIN_SD, Problem, sensitivity
 from .reference import Reference
 from .search import (
@@ -89,9 +89,10 @@ def calibrate(
         Build tolerance of the unit parameters, relative [1]: prior SD ``tolerance / sqrt(3)``
         of each ``log|x|`` (the SD of ``x (1 + tolerance U(-1, 1))``).
     free : sequence of str, optional
-        The fields to calibrate; default those of ``toleranced_fields`` that the data respond
-        to under some allowed course (``sensitivity >= MIN_SENSITIVITY``, the recordings'
-        start angles and loads refitted); the others keep ``params``' values.
+        The fields to calibrate; default those of ``simulate.parameters.toleranced_fields``
+        that the data respond to under some allowed course (``sensitivity >=
+        MIN_SENSITIVITY``, the recordings' start angles and loads refitted); the others keep
+        ``params``' values.
     channels : sequence of str, optional
         Channels to use (``P<k>_<axis>``); default every measurement channel of the first
         recording. Every recording must have them.

@@ -37,17 +37,13 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from simulate.dataset.synth import channel_rows
+from simulate.harmonic import adjoint_rows, solve_dynamic
 from simulate.matrices import assemble, swash_plate
-from simulate.parameters import PumpParameters, element_wear
+from simulate.parameters import OPERATING, PumpParameters, element_wear
+from simulate.points import channel_rows
 from simulate.pressure import COURSES, load_sum_harmonics
 from simulate.solve import dynamic_stiffness
 
-#: Fields that are per recording (operating point) or per wear state, never unit parameters.
-OPERATING: tuple[str, ...] = ("n", "omega", "p1", "dp")
-#: Fields the generator keeps fixed by default besides the operating point: the suction
-#: pressure, the wear parameters and the derived bearing positions.
-NOT_TOLERANCED: tuple[str, ...] = ("p0", "C_Sw", "K_Sw", "L_C1", "L_C2", "L_C3")
 #: Fields that shape the load (pressure course and piston area).
 LOAD_FIELDS: tuple[str, ...] = (
     "A",
@@ -64,14 +60,6 @@ _DERIVED = {
     "L_C2": (("L_F2", 1.0), ("L_CF", -1.0)),
     "L_C3": (("L_F3", 1.0), ("L_CF", -1.0)),
 }
-
-
-def toleranced_fields(params: PumpParameters | None = None) -> tuple[str, ...]:
-    """The unit parameters a build tolerance covers: every field but ``OPERATING`` and
-    ``NOT_TOLERANCED`` (50 for Table 1; the generator's default ``units.fixed``)."""
-    p = params or PumpParameters()
-    skip = set(OPERATING) | set(NOT_TOLERANCED)
-    return tuple(f.name for f in fields(p) if f.name not in skip and getattr(p, f.name) != 0)
 
 
 class UnitMap:
@@ -180,7 +168,7 @@ class Structure:
     def load_response(self, Om: np.ndarray, Z: np.ndarray, Q: np.ndarray) -> np.ndarray:
         """Acceleration (H, C) [m/s^2] at the channels of the load sums ``Q`` (H, 3) [N]
         through the dynamic stiffness ``Z`` (H, 13, 13): ``-Om^2 T Z^-1 2 B Q``."""
-        X = np.linalg.solve(Z, 2.0 * np.einsum("ij,hj->hi", self.B, Q)[:, :, None])[..., 0]
+        X = solve_dynamic(Z, 2.0 * np.einsum("ij,hj->hi", self.B, Q)[:, :, None], Om)[..., 0]
         return -(Om**2)[:, None] * np.einsum("ci,hi->hc", self.T, X)
 
 
@@ -328,7 +316,7 @@ class Forward:
         Om = k * float(omega)
         Z = S.Z(Om, omega, f, self.change(changes))
         F = 2.0 * np.einsum("ij,ahj->hia", S.B, self.loads[course][:, rows])  # (H, 13, 3)
-        X = np.linalg.solve(Z, F)
+        X = solve_dynamic(Z, F, Om)
         A = -(Om**2)[:, None, None] * np.einsum("ci,hia->hca", S.T, X)
         return A, X, Z
 
@@ -346,7 +334,7 @@ class Forward:
         Om = k * float(omega)
         Z = np.stack([S.Z(Om, omega, f, self.change(ch)) for f, ch in settings])  # (B, H, 13, 13)
         F = 2.0 * np.einsum("ij,ahj->hia", S.B, self.loads[course][:, rows])  # (H, 13, 3)
-        X = np.linalg.solve(Z, np.broadcast_to(F, Z.shape[:2] + F.shape[1:]))
+        X = solve_dynamic(Z, np.broadcast_to(F, Z.shape[:2] + F.shape[1:]), Om)
         return -(Om**2)[None, :, None, None] * np.einsum("ci,bhia->bhca", S.T, X)
 
     def derivatives(self) -> Derivatives:
@@ -411,8 +399,7 @@ class Forward:
         H, C, J = Xb.shape[0], S.T.shape[0], len(self.unit.names)
         # Adjoint form: T Z^-1 rhs_j = W rhs_j with W = T Z^-1 (H, C, 13), and
         # W dZ_j X = <W_c X^T, dZ_j> (a product with the flattened 13 x 13 derivatives).
-        Zt = np.swapaxes(Z, 1, 2)
-        W = np.swapaxes(np.linalg.solve(Zt, np.broadcast_to(S.T.T, (H,) + S.T.T.shape)), 1, 2)
+        W = adjoint_rows(Z, S.T, Om)
         O = (W[:, :, :, None] * Xb[:, None, None, :]).reshape(H * C, -1)  # (H C, 169)
         Ore, Oim = np.ascontiguousarray(O.real), np.ascontiguousarray(O.imag)
 

@@ -54,6 +54,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from simulate.harmonic import solve_dynamic
+
 #: Shrinkage threshold of the discrepancy, in noise variances of the coefficient [1]: a
 #: difference ``|y0 - m0|^2`` below ``SHRINK s0^2`` is taken for noise (``w = 0``). With
 #: ``|y0 - m0|^2 / s0^2`` exponentially distributed for a model that fits, ``P(w > 0) = e^-5``
@@ -210,7 +212,7 @@ def load_correction(
         Om = k * ref.omega
         Z = S.Z(Om, ref.omega, wear)
         W = -(Om**2)[:, None, None] * (
-            S.T[None] @ np.linalg.solve(Z, np.broadcast_to(2.0 * S.B, (k.size, 13, 3)))
+            S.T[None] @ solve_dynamic(Z, np.broadcast_to(2.0 * S.B, (k.size, 13, 3)), Om)
         )
         Q = np.einsum("a,ahj->hj", ref.beta, fwd.loads[ref.course])  # (H, 3)
         rot = np.exp(1j * k * ref.start_angle)

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..matrices import SystemMatrices, assemble
 from ..parameters import PumpParameters, wear_changes
-from ..points import axis_index, resolve_point
+from ..points import axis_index, channel_acceleration, channel_rows, resolve_point
 from ..pressure import ALL_COURSES
 from ..ripple import shaft_angle, sideband_response
 from ..schema import parse_channel
@@ -201,12 +201,7 @@ class ChannelSynth:
         ``X`` are the one-sided amplitudes (H, 13) from ``harmonic_amplitudes``;
         ``sensor`` an optional complex response per order (H,).
         """
-        omega_k = self.orders * self.omega
-        A = (X @ T.T) * (-(omega_k**2))[:, None]
-        A = A * np.exp(1j * self.orders * start_angle)[:, None]  # piston 1 at start_angle
-        if sensor is not None:
-            A = A * sensor[:, None]
-        return A
+        return channel_acceleration(X, T, self.orders, self.omega, start_angle, sensor)
 
     def evaluate(self, A: np.ndarray) -> np.ndarray:
         """``sum_k Re(A_k exp(i k omega t))`` at the sample times, (N, C)."""
@@ -252,15 +247,6 @@ def butterworth2(f: np.ndarray, fc: float) -> np.ndarray:
     """Complex response of a 2-pole Butterworth low-pass with corner ``fc`` [Hz] at ``f`` [Hz]."""
     x = np.asarray(f, dtype=float) / fc
     return 1.0 / (1.0 - x**2 + 1j * math.sqrt(2.0) * x)
-
-
-def channel_rows(params: PumpParameters, channels: tuple[str, ...]) -> np.ndarray:
-    """Kinematic rows (C, 13) of the configured channels ``<point>_<axis>``."""
-    rows = []
-    for ch in channels:
-        point, axis = parse_channel(ch)
-        rows.append(resolve_point(point).kinematics(params)[axis_index(axis)])
-    return np.array(rows)
 
 
 def recording_params(
@@ -392,10 +378,7 @@ def rippled_amplitudes(
         system=system,
     )
     T = channel_rows(params, cfg.channels) if rows is None else rows
-    A = (X @ T.T) * (-((freq * params.omega) ** 2))[:, None]
-    sensor = _band_limit(cfg, freq, params.omega)
-    if sensor is not None:
-        A = A * sensor[:, None]
+    A = channel_acceleration(X, T, freq, params.omega, sensor=_band_limit(cfg, freq, params.omega))
     if gains is not None:
         A = A * gains[None, :]
     return freq, A, harmonic_rms(A, freq)
