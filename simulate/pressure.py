@@ -65,8 +65,12 @@ def _check_course(course: str) -> None:
         raise ValueError(f"course must be one of {ALL_COURSES}, got {course!r}")
 
 
-def _segments(params: PumpParameters, course: str) -> list[_Term]:
-    """The course as terms in the phase ``u = alpha - delivery_start + ramp_width/2``."""
+def _segments(params: PumpParameters, course: str, a: float | None = None) -> list[_Term]:
+    """The course as terms in the phase ``u = alpha - delivery_start + ramp_width/2``.
+
+    ``a``: the real course's undershoot below ``p0`` [Pa], default ``min(dp, p0)``; every
+    coefficient is linear in ``(p0, p1, dp, a)`` (``load_sum_basis``).
+    """
     _check_course(course)
     w = params.ramp_width
     p0, p1, dp = params.p0, params.p1, params.dp
@@ -80,7 +84,7 @@ def _segments(params: PumpParameters, course: str) -> list[_Term]:
         ]
     if course == "ported":
         return _ported(params, w, L_del)
-    a = min(dp, p0)
+    a = min(dp, p0) if a is None else a
     tau, per = params.ring_decay, params.ring_period
     s_plus = complex(-1.0 / tau, 2.0 * math.pi / per)
     s_minus = s_plus.conjugate()
@@ -183,7 +187,7 @@ def _integral(z: np.ndarray, L: float, power: int) -> np.ndarray:
 
 
 def pressure_fourier(
-    params: PumpParameters, orders: np.ndarray, course: str = "real"
+    params: PumpParameters, orders: np.ndarray, course: str = "real", *, a: float | None = None
 ) -> np.ndarray:
     """Complex Fourier coefficients ``c_m`` [Pa] of the pressure course, exact.
 
@@ -196,6 +200,9 @@ def pressure_fourier(
     orders : array_like of int
         The orders ``m`` (any sign).
     course : {"real", "theoretical", "ported"}
+    a : float, optional
+        The real course's undershoot below ``p0`` [Pa]; default ``min(dp, p0)`` (the module
+        docstring).
 
     Returns
     -------
@@ -204,7 +211,7 @@ def pressure_fourier(
     """
     m = np.asarray(orders, dtype=float)
     total = np.zeros(m.shape, dtype=complex)
-    for term in _segments(params, course):
+    for term in _segments(params, course, a):
         z = term.s - 1j * m
         integral = term.c0 * _integral(z, term.length, 0) + term.c1 * _integral(z, term.length, 1)
         total += integral * np.exp(-1j * m * term.u0)
@@ -243,6 +250,27 @@ def load_sum_harmonics(
     return _load_sum_harmonics(shape, k, course).copy()
 
 
+def load_sum_basis(params: PumpParameters, orders: np.ndarray, course: str = "real") -> np.ndarray:
+    """The load-sum harmonics as ``Q = Q0 + p1 Q1 + dp Q2``, exactly: (3, H, 3) [N, N/Pa, N/Pa].
+
+    Every course is linear in ``p0``, ``p1``, ``dp`` and the real course's undershoot
+    ``a = min(dp, p0)`` (module docstring), and so are its Fourier coefficients: with
+    ``a = p0``, the real course's for ``dp >= p0``, ``Q0`` are the harmonics at ``p1 = dp =
+    0`` and ``Q1``, ``Q2`` those of ``p1 = 1`` and ``dp = 1`` alone [N/Pa]. The theoretical
+    course does not read ``dp`` (``Q2 = 0``); the ``"ported"`` one is affine everywhere.
+    ``load_sum_harmonics(params)`` is ``Q0 + params.p1 Q1 + params.dp Q2`` to round-off where
+    ``params.dp >= params.p0`` (or the course is not the real one).
+    """
+    _check_course(course)
+    k = tuple(int(v) for v in np.atleast_1d(np.asarray(orders, dtype=int)))
+    shape = dict(zip(_COURSE_FIELDS, (getattr(params, f) for f in _COURSE_FIELDS), strict=True))
+    parts = []
+    for p0, p1, dp in ((params.p0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)):
+        values = tuple((shape | {"p0": p0, "p1": p1, "dp": dp})[f] for f in _COURSE_FIELDS)
+        parts.append(_load_sum_harmonics(values, k, course, p0))
+    return np.stack(parts)
+
+
 #: The fields that determine the pressure course and the load sums.
 _COURSE_FIELDS = (
     "n",
@@ -258,13 +286,16 @@ _COURSE_FIELDS = (
 
 
 @functools.lru_cache(maxsize=64)
-def _load_sum_harmonics(shape: tuple, orders: tuple[int, ...], course: str) -> np.ndarray:
-    """Cached core of ``load_sum_harmonics`` (recordings of one operating point share it)."""
+def _load_sum_harmonics(
+    shape: tuple, orders: tuple[int, ...], course: str, a: float | None = None
+) -> np.ndarray:
+    """Cached core of ``load_sum_harmonics`` (recordings of one operating point share it);
+    ``a`` as in ``pressure_fourier``."""
     params = _CourseParams(**dict(zip(_COURSE_FIELDS, shape, strict=True)))
     k = np.asarray(orders, dtype=int)
-    c = pressure_fourier(params, k, course)
-    c_lo = pressure_fourier(params, k - 1, course)
-    c_hi = pressure_fourier(params, k + 1, course)
+    c = pressure_fourier(params, k, course, a=a)
+    c_lo = pressure_fourier(params, k - 1, course, a=a)
+    c_hi = pressure_fourier(params, k + 1, course, a=a)
     keep = (k % params.n == 0).astype(float)
     scale = params.n * params.A * keep
     out = np.stack([c * scale, (c_lo + c_hi) / 2 * scale, (c_lo - c_hi) / 2j * scale], axis=1)

@@ -13,7 +13,8 @@ piston-force sums. ``K`` and ``C`` are linear in ``K_Sw`` and ``C_Sw``, and ``G`
 so one assembly at ``f = 1`` and one at ``f = 2`` give every ``(omega, f)``. The real pressure
 course is affine in ``p1`` and ``dp`` while ``dp >= p0`` (``a = min(dp, p0) = p0`` in
 ``simulate.pressure``), the theoretical one in ``p1`` (``dp`` does not enter):
-``Q_k = Q0_k + p1 Q1_k + dp Q2_k``, which lets ``p1`` and ``dp`` be solved linearly.
+``Q_k = Q0_k + p1 Q1_k + dp Q2_k`` (``simulate.pressure.load_sum_basis``, exact), which lets
+``p1`` and ``dp`` be solved linearly.
 
 Unit parameters are handled as ``u = log|x|`` (the sign of the nominal value kept; only
 ``delivery_start`` is negative), so that a relative tolerance is one prior SD for all.
@@ -41,7 +42,7 @@ from simulate.harmonic import adjoint_rows, solve_dynamic
 from simulate.matrices import assemble, swash_plate
 from simulate.parameters import OPERATING, PumpParameters, element_wear
 from simulate.points import channel_rows
-from simulate.pressure import COURSES, load_sum_harmonics
+from simulate.pressure import COURSES, load_sum_basis
 from simulate.solve import dynamic_stiffness
 
 #: Fields that shape the load (pressure course and piston area).
@@ -172,23 +173,6 @@ class Structure:
         return -(Om**2)[:, None] * np.einsum("ci,hi->hc", self.T, X)
 
 
-def load_basis(params: PumpParameters, orders: np.ndarray, course: str) -> np.ndarray:
-    """Harmonics of the load sums as ``Q = Q0 + p1 Q1 + dp Q2``: array (3, H, 3) [N, N/Pa, N/Pa].
-
-    Exact by linearity (``simulate.pressure``): the real course is affine in ``p1`` and ``dp``
-    for ``dp >= p0``, the theoretical one in ``p1`` (``Q2 = 0``).
-    """
-    if course not in COURSES:
-        raise ValueError(f"course must be one of {COURSES}, got {course!r}")
-    P, D, step = 6.0e6, max(0.6e6, 2 * params.p0), 1.0e6  # any point with dp >= p0
-    ref = load_sum_harmonics(params.replace(p1=P, dp=D), orders, course)
-    Q1 = (load_sum_harmonics(params.replace(p1=P + step, dp=D), orders, course) - ref) / step
-    Q2 = (load_sum_harmonics(params.replace(p1=P, dp=D + step), orders, course) - ref) / step
-    if course == "theoretical":
-        Q2 = np.zeros_like(Q2)
-    return np.stack([ref - P * Q1 - D * Q2, Q1, Q2])
-
-
 @dataclass(frozen=True, eq=False)
 class Derivatives:
     """``d/du_j`` of the ``Structure`` arrays and of the load basis per course.
@@ -234,10 +218,13 @@ class Forward:
         self.channels = tuple(channels)
         self.orders = np.asarray(orders, dtype=int)
         self.courses = tuple(courses)
+        for course in self.courses:
+            if course not in COURSES:
+                raise ValueError(f"course must be one of {COURSES}, got {course!r}")
         self.gyroscopic_sign = int(gyroscopic_sign)
         self.structure = Structure.of(self.params, self.channels, self.gyroscopic_sign)
         self._parts: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        self.loads = {c: load_basis(self.params, self.orders, c) for c in self.courses}
+        self.loads = {c: load_sum_basis(self.params, self.orders, c) for c in self.courses}
         self._derivatives: Derivatives | None = None
         #: True when the derivatives are another point's (``reuse_derivatives``).
         self.reused = False
@@ -356,9 +343,9 @@ class Forward:
                     dj[j] = (a - b) / (2 * DIFF_STEP)
                 if j in q_idx:
                     for c in self.courses:
-                        d_load[c][q_idx.index(j)] = (
-                            load_basis(p_hi, self.orders, c) - load_basis(p_lo, self.orders, c)
-                        ) / (2 * DIFF_STEP)
+                        q_hi = load_sum_basis(p_hi, self.orders, c)
+                        q_lo = load_sum_basis(p_lo, self.orders, c)
+                        d_load[c][q_idx.index(j)] = (q_hi - q_lo) / (2 * DIFF_STEP)
             dM, dKr, dKs, dCr, dCs, dG1, dB, dT = d
             b_idx = np.flatnonzero(np.abs(dB).reshape(J, -1).max(axis=1) > 0)
             t_idx = np.flatnonzero(np.abs(dT).reshape(J, -1).max(axis=1) > 0)
