@@ -41,7 +41,7 @@ import numpy as np
 from simulate.harmonic import adjoint_rows, solve_dynamic
 from simulate.matrices import assemble, swash_plate
 from simulate.parameters import OPERATING, PumpParameters, element_wear
-from simulate.points import channel_rows
+from simulate.points import channel_acceleration, channel_rows
 from simulate.pressure import COURSES, load_sum_basis
 from simulate.solve import dynamic_stiffness
 
@@ -170,7 +170,7 @@ class Structure:
         """Acceleration (H, C) [m/s^2] at the channels of the load sums ``Q`` (H, 3) [N]
         through the dynamic stiffness ``Z`` (H, 13, 13): ``-Om^2 T Z^-1 2 B Q``."""
         X = solve_dynamic(Z, 2.0 * np.einsum("ij,hj->hi", self.B, Q)[:, :, None], Om)[..., 0]
-        return -(Om**2)[:, None] * np.einsum("ci,hi->hc", self.T, X)
+        return channel_acceleration(X, self.T, Om, 1.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -304,7 +304,7 @@ class Forward:
         Z = S.Z(Om, omega, f, self.change(changes))
         F = 2.0 * np.einsum("ij,ahj->hia", S.B, self.loads[course][:, rows])  # (H, 13, 3)
         X = solve_dynamic(Z, F, Om)
-        A = -(Om**2)[:, None, None] * np.einsum("ci,hia->hca", S.T, X)
+        A = np.moveaxis(channel_acceleration(np.moveaxis(X, -1, 0), S.T, k, omega), 0, -1)
         return A, X, Z
 
     def bases(
@@ -322,7 +322,7 @@ class Forward:
         Z = np.stack([S.Z(Om, omega, f, self.change(ch)) for f, ch in settings])  # (B, H, 13, 13)
         F = 2.0 * np.einsum("ij,ahj->hia", S.B, self.loads[course][:, rows])  # (H, 13, 3)
         X = solve_dynamic(Z, np.broadcast_to(F, Z.shape[:2] + F.shape[1:]), Om)
-        return -(Om**2)[None, :, None, None] * np.einsum("ci,bhia->bhca", S.T, X)
+        return np.moveaxis(channel_acceleration(np.moveaxis(X, -1, 1), S.T, k, omega), 1, -1)
 
     def derivatives(self) -> Derivatives:
         """Central differences of the structure and loads in each ``u_j`` (computed once)."""

@@ -55,6 +55,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from simulate.harmonic import solve_dynamic
+from simulate.points import channel_acceleration
 
 #: Shrinkage threshold of the discrepancy, in noise variances of the coefficient [1]: a
 #: difference ``|y0 - m0|^2`` below ``SHRINK s0^2`` is taken for noise (``w = 0``). With
@@ -211,9 +212,8 @@ def load_correction(
     for ref in refs:
         Om = k * ref.omega
         Z = S.Z(Om, ref.omega, wear)
-        W = -(Om**2)[:, None, None] * (
-            S.T[None] @ solve_dynamic(Z, np.broadcast_to(2.0 * S.B, (k.size, 13, 3)), Om)
-        )
+        X = solve_dynamic(Z, np.broadcast_to(2.0 * S.B, (k.size, 13, 3)), Om)  # per load sum
+        W = np.moveaxis(channel_acceleration(np.moveaxis(X, -1, 0), S.T, k, ref.omega), 0, -1)
         Q = np.einsum("a,ahj->hj", ref.beta, fwd.loads[ref.course])  # (H, 3)
         rot = np.exp(1j * k * ref.start_angle)
         y = ref.y.T / (rot[:, None] * g[None, :])  # (H, C), unrotated, gains removed
