@@ -81,6 +81,8 @@ class Problem:
         self.J = len(unit.names)
         self.channels = data[0].channels
         self.Cg = len(self.channels) if fit_gains else 0
+        #: The unit's coordinates ``[xi, gamma]`` at the head of ``x``.
+        self.n_unit = self.J + self.Cg
         self.courses = courses
         self.orders = np.unique(np.concatenate([d.orders for d in data]))
         self.w = [math.sqrt(2.0) / d.sigma(model_error) for d in data]
@@ -99,10 +101,10 @@ class Problem:
     def log_gains(self, x: np.ndarray) -> np.ndarray:
         if not self.Cg:
             return np.zeros(len(self.channels))
-        return GAIN_SD * x[self.J : self.J + self.Cg]
+        return GAIN_SD * x[self.J : self.n_unit]
 
     def slices(self) -> list[slice]:
-        out, i = [], self.J + self.Cg
+        out, i = [], self.n_unit
         for s in self.states:
             size = 1 + s.active().size
             out.append(slice(i, i + size))
@@ -219,7 +221,7 @@ class Problem:
             m, _, _ = self._model(fwd, r, s, log_g, False)
             res = (self.Y[r].T - m).ravel()
             parts += [res.real, res.imag]
-        parts += [x[: self.J + self.Cg]]
+        parts += [x[: self.n_unit]]
         return np.concatenate(parts)
 
     def jacobian(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -237,16 +239,23 @@ class Problem:
             if self.Cg:
                 Jg = np.zeros((H, C, C), dtype=complex)
                 Jg[:, np.arange(C), np.arange(C)] = m * GAIN_SD
-                Jc[:, self.J : self.J + self.Cg] = -Jg.reshape(H * C, C)
+                Jc[:, self.J : self.n_unit] = -Jg.reshape(H * C, C)
             Jc[:, sl] = -Jn.reshape(H * C, -1)
             rows_r += [res.real, res.imag]
             rows_J += [Jc.real, Jc.imag]
         self._track(fwd)
-        prior = np.zeros((self.J + self.Cg, n_par))
-        prior[:, : self.J + self.Cg] = np.eye(self.J + self.Cg)
-        rows_r.append(x[: self.J + self.Cg])
+        prior = np.zeros((self.n_unit, n_par))
+        prior[:, : self.n_unit] = np.eye(self.n_unit)
+        rows_r.append(x[: self.n_unit])
         rows_J.append(prior)
         return np.concatenate(rows_r), np.vstack(rows_J)
+
+    def exact_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``jacobian`` with the derivatives computed at ``x`` (none reused): the posterior's.
+        The problem computes exact derivatives from then on (``exact``)."""
+        self.exact = True
+        self._fwd = None
+        return self.jacobian(x)
 
     def data_rows(self) -> list[np.ndarray]:
         """Row indices of the residual vector for each channel (all recordings)."""
@@ -276,6 +285,12 @@ class Solution:
     chi2_recording: np.ndarray  # (R,) chi^2 / dof per recording
     singular_values: np.ndarray
     directions: np.ndarray  # (J + Cg, q) right singular vectors of J_perp
+    n_unit: int  # J + Cg: the unit's coordinates at the head of x
+
+    @property
+    def x_unit(self) -> np.ndarray:
+        """The unit's coordinates ``[xi, gamma]`` (J + Cg,) of ``x`` [prior SDs]."""
+        return self.x[: self.n_unit]
 
 
 def sensitivity(problem: Problem, x: np.ndarray) -> np.ndarray:
@@ -286,12 +301,12 @@ def sensitivity(problem: Problem, x: np.ndarray) -> np.ndarray:
     """
     _, Jm = problem.jacobian(x)
     Jd, _ = _split(problem, Jm)
-    Jperp = _project_out(Jd[:, : problem.J], Jd[:, problem.J + problem.Cg :])
+    Jperp = _project_out(Jd[:, : problem.J], Jd[:, problem.n_unit :])
     return np.sqrt(np.sum(Jperp**2, axis=0))
 
 
 def _split(problem: Problem, Jm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    n_prior = problem.J + problem.Cg
+    n_prior = problem.n_unit
     return Jm[:-n_prior], Jm[-n_prior:]
 
 
@@ -316,7 +331,7 @@ def solve(
     any recording whose other course fits better; the lowest cost wins. ``start`` (unit
     coordinates ``[xi, gamma]`` and the recordings' states) replaces those starts by one.
     """
-    n_unit = problem.J + problem.Cg
+    n_unit = problem.n_unit
     x_unit = np.zeros(n_unit)
     problem.init_states(x_unit)
     starts = [tuple(s.course for s in problem.states)]
@@ -351,9 +366,7 @@ def solve(
     best = (x, cost, list(problem.states))
     x, _, problem.states = best
     states = problem.unpack(x)
-    problem.exact = True
-    problem._fwd = None
-    r, Jm = problem.jacobian(x)
+    r, Jm = problem.exact_jacobian(x)
     cost = float(r @ r)
     Hm = Jm.T @ Jm
     cov_all = np.linalg.pinv(Hm, hermitian=True)
@@ -372,4 +385,4 @@ def solve(
         start += size
     Jperp = _project_out(Jd[:, :n_unit], Jd[:, n_unit:])
     _, s, Vt = np.linalg.svd(Jperp, full_matrices=False)
-    return Solution(x, states, cost, total_it, cov, chi2, dof, np.array(per_rec), s, Vt.T)
+    return Solution(x, states, cost, total_it, cov, chi2, dof, np.array(per_rec), s, Vt.T, n_unit)

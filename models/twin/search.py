@@ -56,17 +56,25 @@ WORN_LR = 10.83
 LOAD_PASSES = 2
 #: Factors tried for the commissioning recordings, times the healthy grade's top [1].
 WORN_FACTORS = (1.5, 3.0)
-_SHAPE = ("ramp_width", "delivery_start")
+#: The fields ``calibrate``'s ``shape_tolerance`` applies to (and ``shape_starts`` grids):
+#: the timing of the pressure course, which both courses share. The ringing
+#: (``ring_decay``, ``ring_period``) enters the real course only, so a calibration on
+#: theoretical-course recordings cannot determine it; it keeps the build tolerance, within
+#: which the identification's first-order propagation of the twin's uncertainty holds (a
+#: 25 % prior on the ringing period turns the high orders' phases by radians: measured,
+#: every real-course recording of a twin calibrated on a theoretical-course one then came
+#: out inconsistent).
+COURSE_TIMING = ("ramp_width", "delivery_start")
 
 
 def shape_starts(problem: Problem) -> tuple[np.ndarray, list] | None:
     """The best grid start of the course shape (module docstring); None when the shape is not
     calibrated or the design itself is best."""
     names = problem.unit.names
-    idx = [names.index(n) for n in _SHAPE if n in names]
+    idx = [names.index(n) for n in COURSE_TIMING if n in names]
     if not idx:
         return None
-    n_unit = problem.J + problem.Cg
+    n_unit = problem.n_unit
     vals = np.log(np.linspace(SHAPE_SPAN[0], SHAPE_SPAN[1], SHAPE_GRID))
     best, best_cost = None, math.inf
     grids = np.meshgrid(*([vals] * len(idx)), indexing="ij")
@@ -129,7 +137,7 @@ def choose_handedness(unit, data, sd, gains, model_error, courses, both: bool):
         make_m = maker(-1)
         other = make_m(model_error)
         try:
-            sol_m = solve(other, start=(sol.x[: problem.J + problem.Cg], sol.states))
+            sol_m = solve(other, start=(sol.x_unit, sol.states))
         except (ValueError, np.linalg.LinAlgError):
             sol_m = None
         if sol_m is not None and sol_m.cost < sol.cost - SIGN_MARGIN:
@@ -155,7 +163,7 @@ def raise_floor(problem: Problem, sol: Solution, make) -> tuple[Problem, Solutio
         want = np.where(ratio > FLOOR_CHI2, total * ratio, total)
         eps = np.sqrt(np.maximum(want - sd2, 0.0) / np.maximum(scale2, 1e-300))
         new = make(eps)
-        x_unit = sol.x[: problem.J + problem.Cg]
+        x_unit = sol.x_unit
         sol = solve(new, start=(x_unit, sol.states))
         problem = new
     return problem, sol, eps
@@ -219,7 +227,7 @@ def with_course_corrections(problem: Problem, sol: Solution, make, eps) -> tuple
         corr = {c: corr.get(c, 0.0) + v for c, v in new.items()}
         other = make(eps, load_correction=corr)
         try:
-            sol = solve(other, start=(sol.x[: problem.J + problem.Cg], sol.states))
+            sol = solve(other, start=(sol.x_unit, sol.states))
         except (ValueError, np.linalg.LinAlgError):
             break
         problem = other
@@ -238,7 +246,7 @@ def commissioning_wear(
     and the ``-2 log`` likelihood ratio of it against 1 (0 when 1 is best).
     """
     best_f, best_cost = 1.0, sol.cost
-    x_unit = sol.x[: problem.J + problem.Cg]
+    x_unit = sol.x_unit
     for f in (healthy_top * w for w in WORN_FACTORS):
         try:
             worn = make(problem.model_error, f, problem.load_correction)

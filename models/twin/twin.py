@@ -24,6 +24,18 @@ from .reference import Reference, ReferenceModel, reference_model
 IDENTIFIED = 1.0
 COURSES = ("real", "theoretical")
 
+#: Forward models a twin keeps (one per order set of the recordings it read last).
+MAX_FORWARDS = 4
+
+
+@dataclass(eq=False)
+class ModelCache:
+    """What a ``Twin`` builds from its fields on demand and keeps: forward models per order
+    set (``Twin.forward``) and each commissioning reference's model (``Twin.reference_for``)."""
+
+    forwards: dict[tuple[int, ...], Forward] = field(default_factory=dict)
+    references: dict[int, ReferenceModel] = field(default_factory=dict)
+
 
 @functools.lru_cache(maxsize=4)
 def _config_grades(cfg_toml: str) -> tuple[tuple[Grade, ...], float | None]:
@@ -140,6 +152,9 @@ class Twin:
     info: dict = field(default_factory=dict)
     references: tuple[Reference, ...] = ()
     gyroscopic_sign: int = 1
+    #: The models built from the fields above on demand (``forward``, ``reference_for``):
+    #: derived, not state; a new twin starts with none.
+    models: ModelCache = field(default_factory=ModelCache, init=False, repr=False)
 
     @property
     def max_factor(self) -> float:
@@ -150,16 +165,12 @@ class Twin:
     def unit(self) -> UnitMap:
         return UnitMap(self.nominal, self.free)
 
-    @functools.cached_property
-    def _forwards(self) -> dict:
-        return {}
-
     def forward(self, orders: np.ndarray) -> Forward:
         """The twin's forward model at these piston orders (the last few kept)."""
         key = tuple(int(k) for k in orders)
-        cache = self._forwards
+        cache = self.models.forwards
         if key not in cache:
-            if len(cache) >= 4:
+            if len(cache) >= MAX_FORWARDS:
                 cache.pop(next(iter(cache)))
             cache[key] = Forward(
                 self.unit,
@@ -171,16 +182,12 @@ class Twin:
             )
         return cache[key]
 
-    @functools.cached_property
-    def _reference_models(self) -> dict:
-        return {}
-
     def reference_for(self, shaft_hz: float) -> ReferenceModel:
         """The commissioning reference nearest in speed to ``shaft_hz`` [Hz], with its model."""
         if not self.references:
             raise ValueError("this twin holds no commissioning reference (calibrate it again)")
         i = int(np.argmin([abs(math.log(shaft_hz / r.shaft_hz)) for r in self.references]))
-        cache = self._reference_models
+        cache = self.models.references
         if i not in cache:
             cache[i] = reference_model(self, self.references[i])
         return cache[i]
