@@ -24,6 +24,7 @@ from .forward import UnitMap
 from .problem import GAIN_SD, Problem, sensitivity
 from .reference import Reference
 from .search import (
+    COURSE_TIMING,
     WORN_LR,
     bounded_states,
     choose_handedness,
@@ -111,7 +112,8 @@ def calibrate(
         [1]; None: ``tolerance``. The default is wide (``DEFAULT_SHAPE_TOLERANCE``): the
         paper does not print the course (Fig. 4), so its shape is a documented choice, not a
         build tolerance; the data determine both far better than either prior (posterior
-        SD 0.3-1 % of a 2 % prior's). The ringing keeps ``tolerance`` (see ``_SHAPE``).
+        SD 0.3-1 % of a 2 % prior's). The ringing keeps ``tolerance``
+        (``models.twin.search.COURSE_TIMING``).
     handedness : bool
         Fit both rotation handednesses (the sign of the gyroscopic terms, which the paper
         leaves open) and keep the better (``models.twin.search``).
@@ -131,6 +133,62 @@ def calibrate(
         (a ``ValueError``) When the calibration is refused (``models.twin.checks``).
     """
     t0 = time.perf_counter()
+    tolerance, shape_tol, courses = _options(tolerance, shape_tolerance, model_error, courses)
+    nominal = params if params is not None else PumpParameters()
+    sigs = as_signal_list(_baseline_rows(recordings))
+    if not sigs:
+        raise ValueError("calibrate: no recordings given")
+    channels = _channels(sigs, channels)
+    grades_t = resolve_twin_grades(grades)
+    prior = _Prior(nominal, tolerance, shape_tol, free)
+    with threadpool_limits(1):
+        fit = _fit(sigs, channels, prior, gains, float(model_error), max_order, courses, handedness)
+        own = commissioning_wear(fit.problem, fit.sol, fit.make, grades_t[0].high)
+    checks = _checks(fit, prior, channels, gains)
+    if refuse and checks.problems:
+        raise CalibrationError(f"calibrate: {checks.problems[0]}")
+    sol, data = fit.sol, fit.data
+    return Twin(
+        references=tuple(Reference.of(d, s) for d, s in zip(data, sol.states, strict=True)),
+        gyroscopic_sign=int(fit.sign),
+        params=fit.calibrated,
+        nominal=nominal,
+        free=fit.problem.unit.names,
+        mean=fit.u,
+        prior_sd=fit.sd,
+        log_gains=fit.log_g,
+        fit_gains=bool(gains),
+        covariance=fit.covariance,
+        channels=channels,
+        max_order=int(max_order),
+        courses=courses,
+        model_error=float(model_error),
+        tolerance=tolerance,
+        grades=grades_t,
+        limit_factor=fit.limit,
+        chi2={c: float(x / d) for c, x, d in zip(channels, sol.chi2, sol.dof, strict=True)},
+        operating_points=_operating_points(data, sol),
+        singular_values=sol.singular_values,
+        directions=sol.directions,
+        sensitivity={n: float(s) for n, s in zip(fit.candidates, fit.sens, strict=True)},
+        info={
+            "seconds": time.perf_counter() - t0,
+            "iterations": sol.iterations,
+            "cost": sol.cost,
+            "recordings": len(data),
+            "shape_tolerance": shape_tol,
+            "warnings": _warnings(fit, channels, checks, grades_t[0].high, own),
+            "checks": checks.to_dict(),
+            "model_error_channels": [float(e) for e in fit.floors],
+            "commissioning_wear": {"factor": own[0], "likelihood_ratio": own[1]},
+        },
+    )
+
+
+def _options(
+    tolerance: float, shape_tolerance: float | None, model_error: float, courses: Sequence[str]
+) -> tuple[float, float, tuple[str, ...]]:
+    """``calibrate``'s options checked: the tolerances, the model error and the courses."""
     tolerance = _check_tolerance(tolerance, "tolerance")
     shape_tol = (
         tolerance
@@ -143,11 +201,11 @@ def calibrate(
     bad = [c for c in courses if c not in COURSES] or ([] if courses else ["(none)"])
     if bad:
         raise ValueError(f"courses must be some of {COURSES}, got {bad}")
-    nominal = params if params is not None else PumpParameters()
-    table = _baseline_rows(recordings)
-    sigs = as_signal_list(table)
-    if not sigs:
-        raise ValueError("calibrate: no recordings given")
+    return tolerance, shape_tol, courses
+
+
+def _channels(sigs: list, channels: Sequence[str] | None) -> tuple[str, ...]:
+    """The channels to read: given, or every measurement channel of the first recording."""
     if channels is None:
         channels = measurement_channels(list(sigs[0].channels))
         if not channels:
@@ -159,77 +217,136 @@ def calibrate(
     bad_ch = [c for c in channels if c not in measurement_channels([c])]
     if bad_ch:
         raise ValueError(f"channels: {', '.join(bad_ch)} are not measurement channels like P1_x")
-    grades_t = resolve_twin_grades(grades)
-    with threadpool_limits(1):
-        data = [order_data(s, channels, nominal.n, max_order) for s in sigs]
-        dups = duplicate_pairs([d.y for d in data])
-        candidates = toleranced_fields(nominal) if free is None else tuple(free)
-        unit = UnitMap(nominal, candidates)
-        sd_all = np.array(
-            [(shape_tol if n in _SHAPE else tolerance) / math.sqrt(3) for n in candidates]
-        )
-        sens = _sensitivities(unit, data, sd_all, gains, float(model_error), courses)
-        keep = (
-            range(len(candidates))
-            if free is not None
-            else [i for i, s in enumerate(sens) if s >= MIN_SENSITIVITY]
-        )
-        unit = UnitMap(nominal, tuple(candidates[i] for i in keep))
-        sd = sd_all[list(keep)]
-        problem, sol, sign, make = choose_handedness(
-            unit, data, sd, gains, float(model_error), courses, handedness
-        )
-        problem, sol, floors = raise_floor(problem, sol, make)
-        problem, sol = with_course_corrections(problem, sol, make, floors)
-        sol = dataclasses.replace(sol, states=bounded_states(problem, sol))
-        J = len(unit.names)
-        u = unit.u0 + sd * sol.x[:J]
-        scale = np.concatenate([sd, np.full(problem.Cg, GAIN_SD)])
-        cov = sol.covariance * np.outer(scale, scale)
-        log_g = problem.log_gains(sol.x)
-        calibrated = unit.params(u)
-        first = sol.states[0]
-        # the LM moves p1 and dp freely; a negative one is refused by the checks below
-        calibrated = calibrated.replace(
-            omega=data[0].omega,
-            p1=max(float(first.beta[1]), 0.0),
-            dp=max(float(first.beta[2]), 0.0) if first.course == "real" else calibrated.dp,
-        )
-        from simulate.limit import limit_factor
+    return channels
 
-        limit = limit_factor(
-            calibrated.replace(omega=data[0].omega),
-            structure={"gyroscopic_sign": sign} if sign != 1 else None,
-        ).factor
-        own = commissioning_wear(problem, sol, make, grades_t[0].high)
-        r2 = _explained(problem, sol)
-    n_identified = int(np.sum(sol.singular_values > 1.0))
-    checks = check_calibration(
-        names=unit.names,
-        xi=sol.x[:J],
-        prior_sd=sd,
-        log_gains=log_g if gains else np.zeros(0),
+
+@dataclasses.dataclass(frozen=True)
+class _Prior:
+    """The prior's centre, tolerances and the requested free fields (``calibrate``)."""
+
+    nominal: PumpParameters
+    tolerance: float
+    shape_tolerance: float
+    free: Sequence[str] | None
+
+
+@dataclasses.dataclass(frozen=True)
+class _Fit:
+    """What the fit of ``calibrate`` found: the data, the chosen fields and the solution."""
+
+    data: list
+    duplicates: list
+    candidates: tuple[str, ...]
+    sens: np.ndarray
+    sd: np.ndarray
+    problem: Problem
+    sol: Any
+    sign: int
+    make: Any
+    floors: np.ndarray
+    u: np.ndarray
+    covariance: np.ndarray
+    log_g: np.ndarray
+    calibrated: PumpParameters
+    limit: float | None
+    r2: np.ndarray
+
+
+def _fit(sigs, channels, prior: _Prior, gains, model_error, max_order, courses, handedness):
+    """The order data, the fields the data respond to, the search (``models.twin.search``)
+    and the calibrated unit at its first recording's operating point."""
+    nominal = prior.nominal
+    data = [order_data(s, channels, nominal.n, max_order) for s in sigs]
+    dups = duplicate_pairs([d.y for d in data])
+    candidates = toleranced_fields(nominal) if prior.free is None else tuple(prior.free)
+    unit = UnitMap(nominal, candidates)
+    sd_all = np.array(
+        [
+            (prior.shape_tolerance if n in COURSE_TIMING else prior.tolerance) / math.sqrt(3)
+            for n in candidates
+        ]
+    )
+    sens = _sensitivities(unit, data, sd_all, gains, model_error, courses)
+    keep = (
+        range(len(candidates))
+        if prior.free is not None
+        else [i for i, s in enumerate(sens) if s >= MIN_SENSITIVITY]
+    )
+    unit = UnitMap(nominal, tuple(candidates[i] for i in keep))
+    sd = sd_all[list(keep)]
+    problem, sol, sign, make = choose_handedness(
+        unit, data, sd, gains, model_error, courses, handedness
+    )
+    problem, sol, floors = raise_floor(problem, sol, make)
+    problem, sol = with_course_corrections(problem, sol, make, floors)
+    sol = dataclasses.replace(sol, states=bounded_states(problem, sol))
+    u = unit.u0 + sd * sol.x[: problem.J]
+    scale = np.concatenate([sd, np.full(problem.Cg, GAIN_SD)])
+    first, base = sol.states[0], unit.params(u)
+    # the LM moves p1 and dp freely; a negative one is refused by the checks
+    calibrated = base.replace(
+        omega=data[0].omega,
+        p1=max(float(first.beta[1]), 0.0),
+        dp=max(float(first.beta[2]), 0.0) if first.course == "real" else base.dp,
+    )
+    from simulate.limit import limit_factor
+
+    limit = limit_factor(
+        calibrated.replace(omega=data[0].omega),
+        structure={"gyroscopic_sign": sign} if sign != 1 else None,
+    ).factor
+    return _Fit(
+        data=data,
+        duplicates=dups,
+        candidates=candidates,
+        sens=sens,
+        sd=sd,
+        problem=problem,
+        sol=sol,
+        sign=sign,
+        make=make,
+        floors=floors,
+        u=u,
+        covariance=sol.covariance * np.outer(scale, scale),
+        log_g=problem.log_gains(sol.x),
+        calibrated=calibrated,
+        limit=limit,
+        r2=_explained(problem, sol),
+    )
+
+
+def _checks(fit: _Fit, prior: _Prior, channels: tuple[str, ...], gains: bool):
+    """``models.twin.checks.check_calibration`` of the fit."""
+    sol = fit.sol
+    return check_calibration(
+        names=fit.problem.unit.names,
+        xi=sol.x[: fit.problem.J],
+        prior_sd=fit.sd,
+        log_gains=fit.log_g if gains else np.zeros(0),
         gain_sd=GAIN_SD,
         channels=channels,
         p1=[float(s.beta[1]) for s in sol.states],
-        p1_design=nominal.p1,
-        r2=r2,
-        identified=n_identified,
-        recordings=[d.name for d in data],
-        duplicates=dups,
-        tolerance=tolerance,
+        p1_design=prior.nominal.p1,
+        r2=fit.r2,
+        identified=int(np.sum(sol.singular_values > 1.0)),
+        recordings=[d.name for d in fit.data],
+        duplicates=fit.duplicates,
+        tolerance=prior.tolerance,
     )
-    if refuse and checks.problems:
-        raise CalibrationError(f"calibrate: {checks.problems[0]}")
+
+
+def _warnings(fit: _Fit, channels, checks, healthy_top: float, own) -> list[str]:
+    """The calibration's warnings: channels the model does not reproduce, the checks', a
+    worn commissioning recording, the other handedness, an uncertain speed estimate."""
+    sol, data = fit.sol, fit.data
     warnings = [
         f"channel {c}: chi2/dof {x / d:.3g} at the calibration; the model does not "
         "reproduce this channel within its noise (its model-error floor was raised to "
         f"{e:.3g}; later recordings are read against the commissioning recording)"
-        for c, x, d, e in zip(channels, sol.chi2, sol.dof, floors, strict=True)
+        for c, x, d, e in zip(channels, sol.chi2, sol.dof, fit.floors, strict=True)
         if x / d > CALIBRATION_CHI2_WARNING
     ]
     warnings += list(checks.warnings) + list(checks.problems)
-    healthy_top = grades_t[0].high
     f_own, lr_own = own
     if f_own >= healthy_top and lr_own > WORN_LR:
         names = ", ".join(d.name for d in data)
@@ -239,7 +356,7 @@ def calibrate(
             f"e^{lr_own / 2:.3g}): commission with a recording of the pump when new, or later "
             "readings are relative to a worn pump"
         )
-    if sign != 1:
+    if fit.sign != 1:
         warnings.append(
             "the recordings fit the opposite rotation handedness (gyroscopic sign -1) "
             "better: the twin uses it"
@@ -250,57 +367,25 @@ def calibrate(
         for d in data
         if d.shaft_source == "estimated" and (d.speed_score or 0.0) < SPEED_SCORE_WARNING
     ]
-    ops = []
-    for d, s, chi in zip(data, sol.states, sol.chi2_recording, strict=True):
-        ops.append(
-            {
-                "name": d.name,
-                "shaft_hz": d.shaft_hz,
-                "shaft_source": d.shaft_source,
-                "omega": d.omega,
-                "p1": float(s.beta[1]),
-                "dp": float(s.beta[2]) if s.course == "real" else None,
-                "course": s.course,
-                "start_angle": s.phi,
-                "chi2": float(chi),
-                "orders": int(d.orders[-1]),
-            }
-        )
-    references = tuple(Reference.of(d, s) for d, s in zip(data, sol.states, strict=True))
-    return Twin(
-        references=references,
-        gyroscopic_sign=int(sign),
-        params=calibrated,
-        nominal=nominal,
-        free=unit.names,
-        mean=u,
-        prior_sd=sd,
-        log_gains=log_g,
-        fit_gains=bool(gains),
-        covariance=cov,
-        channels=channels,
-        max_order=int(max_order),
-        courses=courses,
-        model_error=float(model_error),
-        tolerance=tolerance,
-        grades=grades_t,
-        limit_factor=limit,
-        chi2={c: float(x / d) for c, x, d in zip(channels, sol.chi2, sol.dof, strict=True)},
-        operating_points=tuple(ops),
-        singular_values=sol.singular_values,
-        directions=sol.directions,
-        sensitivity={n: float(s) for n, s in zip(candidates, sens, strict=True)},
-        info={
-            "seconds": time.perf_counter() - t0,
-            "iterations": sol.iterations,
-            "cost": sol.cost,
-            "recordings": len(data),
-            "shape_tolerance": shape_tol,
-            "warnings": warnings,
-            "checks": checks.to_dict(),
-            "model_error_channels": [float(e) for e in floors],
-            "commissioning_wear": {"factor": f_own, "likelihood_ratio": lr_own},
-        },
+    return warnings
+
+
+def _operating_points(data: list, sol) -> tuple[dict, ...]:
+    """Per calibration recording: its speed, fitted load, course, start angle, chi^2."""
+    return tuple(
+        {
+            "name": d.name,
+            "shaft_hz": d.shaft_hz,
+            "shaft_source": d.shaft_source,
+            "omega": d.omega,
+            "p1": float(s.beta[1]),
+            "dp": float(s.beta[2]) if s.course == "real" else None,
+            "course": s.course,
+            "start_angle": s.phi,
+            "chi2": float(chi),
+            "orders": int(d.orders[-1]),
+        }
+        for d, s, chi in zip(data, sol.states, sol.chi2_recording, strict=True)
     )
 
 
@@ -329,16 +414,6 @@ def _explained(problem: Problem, sol) -> np.ndarray:
             for i, d2 in zip(rows, data2, strict=True)
         ]
     )
-
-
-#: The fields ``shape_tolerance`` applies to: the timing of the pressure course, which both
-#: courses share. The ringing (``ring_decay``, ``ring_period``) enters the real course only,
-#: so a calibration on theoretical-course recordings cannot determine it; it keeps the
-#: build tolerance, within which the identification's first-order propagation of the
-#: twin's uncertainty holds (a 25 % prior on the ringing period turns the high orders'
-#: phases by radians: measured, every real-course recording of a twin calibrated on a
-#: theoretical-course one then came out inconsistent).
-_SHAPE = ("ramp_width", "delivery_start")
 
 
 def _baseline_rows(recordings: Any) -> Any:

@@ -113,6 +113,33 @@ def duplicate_pairs(ys: list[np.ndarray]) -> list[tuple[int, int]]:
     return out
 
 
+def _shifts(
+    names: tuple[str, ...],
+    xi: np.ndarray,
+    prior_sd: np.ndarray,
+    log_gains: np.ndarray,
+    gain_sd: float,
+) -> tuple[dict[str, float], float, float]:
+    """The RMS shift of each parameter group [prior SDs], the overall level (``log A`` and
+    the mean log gain, which move the prediction by one factor) and its shift [SDs]."""
+    groups: dict[str, list[float]] = {}
+    for n, v in zip(names, xi, strict=True):
+        groups.setdefault(parameter_group(n), []).append(float(v))
+    if log_gains.size:
+        groups["sensor gains"] = list(np.asarray(log_gains) / gain_sd)
+    shifts = {g: float(math.sqrt(np.mean(np.square(v)))) for g, v in groups.items()}
+    level, level_var = 0.0, 0.0
+    if "A" in names:
+        i = names.index("A")
+        level += float(xi[i] * prior_sd[i])
+        level_var += float(prior_sd[i]) ** 2
+    if log_gains.size:
+        level += float(np.mean(log_gains))
+        level_var += gain_sd**2 / log_gains.size
+    level_shift = abs(level) / math.sqrt(level_var) if level_var > 0 else 0.0
+    return shifts, level, level_shift
+
+
 def check_calibration(
     *,
     names: tuple[str, ...],
@@ -131,22 +158,7 @@ def check_calibration(
 ) -> CalibrationChecks:
     """The findings of one calibration (module docstring)."""
     problems, warnings = [], []
-    groups: dict[str, list[float]] = {}
-    for n, v in zip(names, xi, strict=True):
-        groups.setdefault(parameter_group(n), []).append(float(v))
-    if log_gains.size:
-        groups["sensor gains"] = list(np.asarray(log_gains) / gain_sd)
-    shifts = {g: float(math.sqrt(np.mean(np.square(v)))) for g, v in groups.items()}
-    # the overall level: log A and the mean log gain move the prediction by one factor
-    level, level_var = 0.0, 0.0
-    if "A" in names:
-        i = names.index("A")
-        level += float(xi[i] * prior_sd[i])
-        level_var += float(prior_sd[i]) ** 2
-    if log_gains.size:
-        level += float(np.mean(log_gains))
-        level_var += gain_sd**2 / log_gains.size
-    level_shift = abs(level) / math.sqrt(level_var) if level_var > 0 else 0.0
+    shifts, level, level_shift = _shifts(names, xi, prior_sd, log_gains, gain_sd)
     for g, s in sorted(shifts.items(), key=lambda t: -t[1]):
         if s > SHIFT_REFUSE:
             problems.append(

@@ -64,25 +64,8 @@ class Context:
     def __init__(
         self, twin, rm: ReferenceModel, data: OrderData, course: str | None = None
     ) -> None:
+        rm, data = _common_orders(rm, data)
         ref = rm.reference
-        if not np.array_equal(data.orders, ref.orders):
-            common = np.intersect1d(data.orders, ref.orders)
-            if common.size < 2:
-                raise ValueError(
-                    f"{data.name}: shares fewer than two piston orders with the commissioning "
-                    f"recording {ref.name} (orders {data.orders[0]}..{data.orders[-1]} against "
-                    f"{ref.orders[0]}..{ref.orders[-1]})"
-                )
-            rows = np.searchsorted(data.orders, common)
-            data = dataclasses.replace(
-                data,
-                orders=common,
-                y=data.y[:, rows],
-                sd=data.sd[:, rows],
-                scale=np.sqrt(np.mean(np.abs(data.y[:, rows]) ** 2, axis=1)),
-            )
-            rm = restrict(rm, common)
-            ref = rm.reference
         self.twin, self.rm, self.data = twin, rm, data
         self.k = data.orders
         self.n = twin.params.n
@@ -109,16 +92,7 @@ class Context:
         # reference``). The prediction takes c = p1 / p1_0 (the correction grows with the
         # fitted p1, as the course does), the variance the distance to the others
         # (``LOAD_SPLIT_FLOOR`` at least).
-        self.load_sd = 0.0
-        if rm.load is not None and np.any(rm.load) and self.course == ref.course:
-            r_p = pl.beta[1] / ref.p1 if ref.p1 > 0 else 1.0
-            r_d = pl.beta[2] / ref.dp if (ref.dp > 0 and self.course == "real") else r_p
-            floor = LOAD_SPLIT_FLOOR
-            if not self.same_op and self.course != "real":
-                # the theoretical course has no dp: a part of the correction that follows the
-                # fluctuation (ringing, port ripple) moves unseen between operating points
-                floor = LOAD_UNSEEN_DP
-            self.load_sd = max(abs(1.0 - r_p), abs(r_d - r_p)) + floor
+        self.load_sd = _load_split_sd(rm, self.course, pl.beta, self.same_op)
         self.phi0: float | None = None
         r2 = np.clip(
             np.abs(A1b / nonzero(rm.A0b)) ** 2,
@@ -277,6 +251,48 @@ class Context:
         n_load = 2 if self.course == "real" else 1
         p_eff = n_load + 1 + float(np.trace(np.linalg.solve(np.eye(G.shape[0]) + G, G)))
         return r, p_eff, pl
+
+
+def _common_orders(rm: ReferenceModel, data: OrderData) -> tuple[ReferenceModel, OrderData]:
+    """The reference and the recording restricted to the piston orders both have
+    (``ValueError`` below two)."""
+    ref = rm.reference
+    if np.array_equal(data.orders, ref.orders):
+        return rm, data
+    common = np.intersect1d(data.orders, ref.orders)
+    if common.size < 2:
+        raise ValueError(
+            f"{data.name}: shares fewer than two piston orders with the commissioning "
+            f"recording {ref.name} (orders {data.orders[0]}..{data.orders[-1]} against "
+            f"{ref.orders[0]}..{ref.orders[-1]})"
+        )
+    rows = np.searchsorted(data.orders, common)
+    data = dataclasses.replace(
+        data,
+        orders=common,
+        y=data.y[:, rows],
+        sd=data.sd[:, rows],
+        scale=np.sqrt(np.mean(np.abs(data.y[:, rows]) ** 2, axis=1)),
+    )
+    return restrict(rm, common), data
+
+
+def _load_split_sd(rm: ReferenceModel, course: str, beta: np.ndarray, same_op: bool) -> float:
+    """The SD [1] of the course correction's factor ``c`` at the load ``beta`` (``Context``):
+    the distance of ``p1 / p1_0`` to 1 and to ``dp / dp_0``, at least ``LOAD_SPLIT_FLOOR``
+    (``LOAD_UNSEEN_DP`` for the theoretical course at another operating point); 0 without
+    a correction of this course."""
+    ref = rm.reference
+    if rm.load is None or not np.any(rm.load) or course != ref.course:
+        return 0.0
+    r_p = beta[1] / ref.p1 if ref.p1 > 0 else 1.0
+    r_d = beta[2] / ref.dp if (ref.dp > 0 and course == "real") else r_p
+    floor = LOAD_SPLIT_FLOOR
+    if not same_op and course != "real":
+        # the theoretical course has no dp: a part of the correction that follows the
+        # fluctuation (ringing, port ripple) moves unseen between operating points
+        floor = LOAD_UNSEEN_DP
+    return max(abs(1.0 - r_p), abs(r_d - r_p)) + floor
 
 
 def same_operating_point(omega: float, omega0: float) -> bool:

@@ -20,6 +20,7 @@ weigh differences far below anything the model claims to reproduce; see ``docs/t
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -279,42 +280,61 @@ def order_data(
             f"{sig.name}: fs = {sig.fs:g} Hz at {given:.4g} Hz shaft speed leaves "
             f"fewer than two piston orders below the Nyquist frequency"
         )
+    data = dataclasses.replace(
+        _coefficients(sig, tuple(channels), x, given, orders),
+        shaft_source=source,
+        speed_score=score,
+        speed_rms=float(speed_rms),
+        tracked=bool(tracked),
+    )
+    _check_content(data, check_content, n_pistons)
+    return data
+
+
+def _coefficients(
+    sig: Signals, channels: tuple[str, ...], x: np.ndarray, shaft_hz: float, orders: np.ndarray
+) -> OrderData:
+    """The synchronous fit of ``x`` (C, N) at ``orders`` and the noise under each (the
+    speed's source and tracking left to the caller)."""
     try:
-        fit = synchronous_fit(x, sig.fs, given, int(orders[-1]))
+        fit = synchronous_fit(x, sig.fs, shaft_hz, int(orders[-1]))
     except ValueError as exc:
         raise ValueError(f"{sig.name}: {exc}") from None
     y = fit.coefficients[:, orders]
     scale = np.sqrt(np.mean(np.abs(y) ** 2, axis=1))
     sigma = order_band_noise(
-        x[:, : fit.samples], sig.fs, given, orders, fallback=np.asarray(fit.noise_rms)
+        x[:, : fit.samples], sig.fs, shaft_hz, orders, fallback=np.asarray(fit.noise_rms)
     )
     sigma = _smooth_bands(sigma)
-    data = OrderData(
+    return OrderData(
         sig.name,
-        tuple(channels),
+        channels,
         orders,
         y,
         2.0 * sigma / math.sqrt(fit.samples),
         scale,
-        float(given),
-        source,
-        score,
+        float(shaft_hz),
+        "given",
+        None,
         np.asarray(fit.noise_rms),
         fit.revolutions,
-        float(speed_rms),
-        bool(tracked),
     )
+
+
+def _check_content(data: OrderData, check_content: bool | str, n_pistons: int) -> None:
+    """``ValueError`` when no channel carries piston orders above the noise (``order_data``'s
+    ``check_content``)."""
     empty = float(np.max(data.synchronous_power())) < MIN_SYNCHRONOUS_POWER
     if check_content == "lenient":
+        source, score = data.shaft_source, data.speed_score
         empty = empty and (source == "given" or (score or 0.0) < MIN_COMB_SCORE)
     if check_content and empty:
         raise ValueError(
-            f"{sig.name}: no shaft-synchronous content: the piston orders of {n_pistons} x "
-            f"{given:.4g} Hz carry at most {float(np.max(data.synchronous_power())):.3g} times "
-            "the noise power of one coefficient (pure noise gives 1); is this a recording of "
-            "the pump at that speed?"
+            f"{data.name}: no shaft-synchronous content: the piston orders of {n_pistons} x "
+            f"{data.shaft_hz:.4g} Hz carry at most {float(np.max(data.synchronous_power())):.3g} "
+            "times the noise power of one coefficient (pure noise gives 1); is this a recording "
+            "of the pump at that speed?"
         )
-    return data
 
 
 def _smooth_bands(sigma: np.ndarray, half: int = 2) -> np.ndarray:

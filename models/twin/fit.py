@@ -171,20 +171,7 @@ def phase_and_load_batch(
     G = np.matmul(np.swapaxes(Pr, 1, 2), Pr)
     idx = np.flatnonzero(np.abs(np.diagonal(G[0]))[1:] > 0) + 1
     energy = float(np.sum(np.abs(Y) ** 2))
-    logdet = 0.0
-    if J is not None and J.shape[-1]:
-        Z = J.shape[-1]
-        Jr = np.concatenate([J.real, J.imag], axis=1).reshape(2 * H * C, Z)
-        Lc = np.linalg.cholesky(np.eye(Z) + Jr.T @ Jr)
-        logdet = 2.0 * float(np.sum(np.log(np.diag(Lc))))
-        Sq = solve_triangular(Lc, np.einsum("hcz,ch->zh", np.conj(J), Y), lower=True)  # (Z, H)
-        JP = np.matmul(Jr.T[None], Pr)  # (B, Z, 3)
-        Rh = solve_triangular(Lc, np.moveaxis(JP, 0, 1).reshape(Z, -1), lower=True)
-        Rh = np.moveaxis(Rh.reshape(Z, B, 3), 1, 0)  # (B, Z, 3)
-        G = G - np.matmul(np.swapaxes(Rh, 1, 2), Rh)
-    else:
-        Lc = None
-        Sq, Rh = np.zeros((0, H), dtype=complex), np.zeros((B, 0, 3))
+    G, Lc, logdet, Sq, Rh = _marginalised(G, Pr, Y, J)
     M = 1 << max(6, int(math.ceil(math.log2(grid * (int(j.max()) + 1)))))
     RhT = np.swapaxes(Rh, 1, 2)  # (B, 3, Z)
 
@@ -218,23 +205,7 @@ def phase_and_load_batch(
         y = cost_of(*F_at(start[:, None] + np.array([-step, 0.0, step])[None, :]))[1]
     psi = start.copy()
     if refine:
-        # Parabolic steps: through the grid neighbours, then at 1/8 and 1/64 of the spacing
-        # (the cost is a smooth trigonometric polynomial, locally quadratic at its minimum).
-        best_cost = y[:, 1].copy()
-        h = step
-        going = np.ones(B, dtype=bool)
-        for _ in range(3):
-            den = y[:, 0] - 2 * y[:, 1] + y[:, 2]
-            going &= den > 0
-            if not going.any():
-                break
-            move = np.clip(0.5 * h * (y[:, 0] - y[:, 2]) / np.where(going, den, 1.0), -h, h)
-            psi = np.where(going, psi + move, psi)
-            h = h / 8
-            pts = psi[:, None] + np.array([-h, 0.0, h])[None, :]
-            y_new = cost_of(*F_at(pts))[1]
-            y = np.where(going[:, None], y_new, y)
-        psi = np.where(y[:, 1] <= best_cost, psi, start)
+        psi = _parabolic(start, y, step, lambda pts: cost_of(*F_at(pts))[1])
     Fs, Fq = F_at(psi[:, None])
     beta, cost = cost_of(Fs, Fq)
     beta, cost = beta[:, 0], cost[:, 0]
@@ -245,6 +216,48 @@ def phase_and_load_batch(
     else:
         zeta = np.zeros((B, 0))
     return PhaseLoads(np.mod(psi, 2 * math.pi) / n, beta, cost, zeta, logdet)
+
+
+def _marginalised(
+    G: np.ndarray, Pr: np.ndarray, Y: np.ndarray, J: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray | None, float, np.ndarray, np.ndarray]:
+    """The marginalised columns ``J`` (H, C, Z) folded into the normal matrices ``G`` (B, 3,
+    3) of the real bases ``Pr`` (B, 2 H C, 3): ``G - R^T R``, the Cholesky factor ``L`` of
+    ``I + J^T J``, ``log det``, ``L^-1 <J, Y>`` (Z, H) and ``R = L^-1 J^T P`` (B, Z, 3)."""
+    B = Pr.shape[0]
+    H, C = Y.shape[1], Y.shape[0]
+    if J is None or not J.shape[-1]:
+        return G, None, 0.0, np.zeros((0, H), dtype=complex), np.zeros((B, 0, 3))
+    Z = J.shape[-1]
+    Jr = np.concatenate([J.real, J.imag], axis=1).reshape(2 * H * C, Z)
+    Lc = np.linalg.cholesky(np.eye(Z) + Jr.T @ Jr)
+    logdet = 2.0 * float(np.sum(np.log(np.diag(Lc))))
+    Sq = solve_triangular(Lc, np.einsum("hcz,ch->zh", np.conj(J), Y), lower=True)  # (Z, H)
+    JP = np.matmul(Jr.T[None], Pr)  # (B, Z, 3)
+    Rh = solve_triangular(Lc, np.moveaxis(JP, 0, 1).reshape(Z, -1), lower=True)
+    Rh = np.moveaxis(Rh.reshape(Z, B, 3), 1, 0)  # (B, Z, 3)
+    return G - np.matmul(np.swapaxes(Rh, 1, 2), Rh), Lc, logdet, Sq, Rh
+
+
+def _parabolic(start: np.ndarray, y: np.ndarray, step: float, cost_at) -> np.ndarray:
+    """Parabolic steps from ``start`` (B,) with the costs ``y`` (B, 3) at ``start -+ step``:
+    through the grid neighbours, then at 1/8 and 1/64 of the spacing (the cost is a smooth
+    trigonometric polynomial, locally quadratic at its minimum); ``cost_at(pts)`` (B, 3)."""
+    psi = start.copy()
+    best_cost = y[:, 1].copy()
+    h = step
+    going = np.ones(start.shape[0], dtype=bool)
+    for _ in range(3):
+        den = y[:, 0] - 2 * y[:, 1] + y[:, 2]
+        going &= den > 0
+        if not going.any():
+            break
+        move = np.clip(0.5 * h * (y[:, 0] - y[:, 2]) / np.where(going, den, 1.0), -h, h)
+        psi = np.where(going, psi + move, psi)
+        h = h / 8
+        pts = psi[:, None] + np.array([-h, 0.0, h])[None, :]
+        y = np.where(going[:, None], cost_at(pts), y)
+    return np.where(y[:, 1] <= best_cost, psi, start)
 
 
 def lm(

@@ -286,32 +286,14 @@ def _identify(twin, ctx: Context, data: OrderData, elements: bool) -> WearEstima
 
 def _estimate(twin, ctx, data, profiles, post, answer, sw_density, edges) -> WearEstimate:
     """The ``WearEstimate`` of the answer (module docstring)."""
-    top = math.log(twin.max_factor)
     # the swash plate's profile: under the most probable hypothesis with the swash plate free
     swash_names = [h for h in profiles if h.startswith("swash_plate")]
     sw_name = max(swash_names, key=lambda h: post.get(h, 0.0))
     sw = profiles[sw_name]
     logf = minimum(sw.grid, sw.D)
     lo, hi = lr_interval(sw.grid, sw.D, LR_90)
-    # grades and the limit, averaged over the hypotheses
     lim = twin.limit_factor
-    grade_p = np.zeros(len(edges))
-    p_beyond = 0.0
-    for h, ph in post.items():
-        if ph <= 0:
-            continue
-        if h.startswith("swash_plate"):
-            prof = profiles[h]
-            grade_p += ph * mass(prof.grid, prof.D, sw_density, edges)
-            if lim:
-                p_beyond += ph * float(
-                    mass(prof.grid, prof.D, sw_density, [(math.log(lim), top + 1.0)])[0]
-                )
-        else:
-            grade_p[0] += ph
-            if lim is not None and lim <= 1.0:
-                p_beyond += ph
-    probs = {g.name: float(p) for g, p in zip(twin.grades, grade_p, strict=True)}
+    probs, p_beyond = _grade_probabilities(twin, profiles, post, sw_density, edges)
     g_best = max(probs, key=probs.get)
     swash_answer = answer in ("none", "speed_fluctuation") or answer.startswith("swash_plate")
     # the answer's best fit: residual and consistency
@@ -328,40 +310,9 @@ def _estimate(twin, ctx, data, profiles, post, answer, sw_density, edges) -> Wea
     content = float(np.max(data.synchronous_power()))
     consistent = consistent and content >= MIN_SYNCHRONOUS_POWER and pl0.beta[1] > 0.0
     el_factor, el_interval, el_channel = _element_reading(answer, profiles, data, logf, lo, hi)
-    warnings = []
     if ctx.unreadable:
         consistent, why = False, ""
-        warnings.append(
-            f"the calibrated model leaves {ctx.rm.share:.0%} of the commissioning recording "
-            f"{ctx.rm.reference.name} unexplained (the pump differs from it in its structure or "
-            "course), and this recording is at another operating point: the change cannot be "
-            "read here; commission at this operating point too"
-        )
-    if content < MIN_SYNCHRONOUS_POWER:
-        warnings.append(
-            f"the piston orders of {data.shaft_hz:.4g} Hz carry no more than the "
-            f"noise ({content:.3g} x one coefficient's noise power): not this pump?"
-        )
-    elif pl0.beta[1] <= 0.0:
-        warnings.append(
-            "the fitted delivery pressure p1 is 0: the twin cannot explain this "
-            "recording with a positive load"
-        )
-    if not consistent and why:
-        warnings.append(
-            f"the twin does not explain this recording ({why}): another pump, another "
-            "fault or a moved sensor?"
-        )
-    if data.shaft_source == "estimated" and (data.speed_score or 0.0) < 0.5:
-        warnings.append(
-            f"shaft speed estimate {data.shaft_hz:.4g} Hz is uncertain (comb score "
-            f"{data.speed_score:.2f})"
-        )
-    if not swash_answer:
-        warnings.append(
-            f"the change since commissioning is most probably {answer} "
-            f"(p = {post[answer]:.2f}): no swash-plate grade is read off it"
-        )
+    warnings = _warnings(ctx, data, content, pl0, consistent, why, answer, post, swash_answer)
     return WearEstimate(
         factor=float(math.exp(logf)),
         interval=(float(math.exp(lo)), float(math.exp(hi))),
@@ -395,6 +346,69 @@ def _estimate(twin, ctx, data, profiles, post, answer, sw_density, edges) -> Wea
         speed_rms=float(data.speed_rms),
         tracked=bool(data.tracked),
     )
+
+
+def _grade_probabilities(twin, profiles, post, sw_density, edges) -> tuple[dict[str, float], float]:
+    """Every grade's probability and ``P(f >= limit_factor)``, averaged over the hypotheses
+    (a hypothesis without the swash plate free is the healthy grade's)."""
+    top = math.log(twin.max_factor)
+    lim = twin.limit_factor
+    grade_p = np.zeros(len(edges))
+    p_beyond = 0.0
+    for h, ph in post.items():
+        if ph <= 0:
+            continue
+        if h.startswith("swash_plate"):
+            prof = profiles[h]
+            grade_p += ph * mass(prof.grid, prof.D, sw_density, edges)
+            if lim:
+                p_beyond += ph * float(
+                    mass(prof.grid, prof.D, sw_density, [(math.log(lim), top + 1.0)])[0]
+                )
+        else:
+            grade_p[0] += ph
+            if lim is not None and lim <= 1.0:
+                p_beyond += ph
+    return {g.name: float(p) for g, p in zip(twin.grades, grade_p, strict=True)}, p_beyond
+
+
+def _warnings(ctx, data, content, pl0, consistent, why, answer, post, swash_answer) -> list[str]:
+    """What a reading says beside its numbers: an unreadable reference, no synchronous
+    content, no positive load, an inconsistent fit, an uncertain speed, another change."""
+    warnings = []
+    if ctx.unreadable:
+        warnings.append(
+            f"the calibrated model leaves {ctx.rm.share:.0%} of the commissioning recording "
+            f"{ctx.rm.reference.name} unexplained (the pump differs from it in its structure or "
+            "course), and this recording is at another operating point: the change cannot be "
+            "read here; commission at this operating point too"
+        )
+    if content < MIN_SYNCHRONOUS_POWER:
+        warnings.append(
+            f"the piston orders of {data.shaft_hz:.4g} Hz carry no more than the "
+            f"noise ({content:.3g} x one coefficient's noise power): not this pump?"
+        )
+    elif pl0.beta[1] <= 0.0:
+        warnings.append(
+            "the fitted delivery pressure p1 is 0: the twin cannot explain this "
+            "recording with a positive load"
+        )
+    if not consistent and why:
+        warnings.append(
+            f"the twin does not explain this recording ({why}): another pump, another "
+            "fault or a moved sensor?"
+        )
+    if data.shaft_source == "estimated" and (data.speed_score or 0.0) < 0.5:
+        warnings.append(
+            f"shaft speed estimate {data.shaft_hz:.4g} Hz is uncertain (comb score "
+            f"{data.speed_score:.2f})"
+        )
+    if not swash_answer:
+        warnings.append(
+            f"the change since commissioning is most probably {answer} "
+            f"(p = {post[answer]:.2f}): no swash-plate grade is read off it"
+        )
+    return warnings
 
 
 def _element_reading(answer, profiles, data, logf, lo, hi):

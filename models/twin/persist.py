@@ -102,15 +102,24 @@ def check_twin(twin, where: str) -> None:
       channels at increasing piston orders (multiples of ``n``), finite coefficients,
       noise SDs >= 0, a course of ``courses``, a positive speed, ``p1``, ``dp`` >= 0.
     """
-    from .problem import GAIN_SD
-    from .twin import COURSES, resolve_twin_grades
 
     def bad(field: str, why: str) -> ValueError:
         return ValueError(f"{where}: {field} {why}")
 
-    def finite(x: Any) -> bool:
-        return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+    _, C, G = _check_layout(twin, bad)
+    _check_posterior(twin, bad, G)
+    _check_params(twin, bad)
+    _check_settings(twin, bad)
+    _check_operating_points(twin, bad)
+    _check_references(twin, bad, C)
 
+
+def _finite(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _check_layout(twin, bad) -> tuple[int, int, int]:
+    """``free``, ``channels``, ``fit_gains`` and the arrays' shapes; returns ``J, C, G``."""
     names = set(PumpParameters().to_dict())
     free = list(twin.free)
     if len(set(free)) != len(free) or not all(isinstance(n, str) and n in names for n in free):
@@ -142,6 +151,14 @@ def check_twin(twin, where: str) -> None:
             )
         if not np.all(np.isfinite(value)):
             raise bad(name, "holds non-finite values")
+    return J, C, G
+
+
+def _check_posterior(twin, bad, G: int) -> None:
+    """``prior_sd``, ``log_gains``, ``covariance``, ``singular_values``, ``directions``."""
+    from .problem import GAIN_SD
+
+    J = len(twin.free)
     sd = twin.prior_sd
     if not np.all((sd > 0) & (sd <= 0.5 / math.sqrt(3))):
         raise bad("prior_sd", "must lie in (0, 0.5 / sqrt(3)] (a tolerance below 0.5)")
@@ -165,35 +182,51 @@ def check_twin(twin, where: str) -> None:
         raise bad("singular_values", "must be finite, non-negative and descending")
     if twin.directions.shape != (J + G, s.size) or not np.all(np.isfinite(twin.directions)):
         raise bad("directions", f"must be finite of shape {(J + G, s.size)}")
+
+
+def _check_params(twin, bad) -> None:
+    """``params``: the nominal piston count, ``exp(mean)`` at the free fields."""
     nominal, params = twin.nominal.to_dict(), twin.params.to_dict()
     if params["n"] != nominal["n"]:
         raise bad("params", f"have {params['n']} pistons, the nominal pump {nominal['n']}")
-    for name, m in zip(free, twin.mean, strict=True):
+    for name, m in zip(twin.free, twin.mean, strict=True):
         v, base = params[name], nominal[name] or 1.0
         if v == 0 or (v > 0) != (base > 0) or abs(math.log(abs(v)) - m) > 1e-9:
             raise bad("params", f"{name} = {v!r} is not exp(mean) = {math.exp(m)!r}")
+
+
+def _check_settings(twin, bad) -> None:
+    """``courses``, ``max_order``, ``model_error``, ``tolerance``, ``grades``,
+    ``limit_factor``, ``chi2``, ``sensitivity``."""
+    from .twin import COURSES, resolve_twin_grades
+
     courses = list(twin.courses)
     if not courses or len(set(courses)) != len(courses) or not set(courses) <= set(COURSES):
         raise bad("courses", f"{courses!r} must be distinct, some of {COURSES}")
     mo = twin.max_order
     if isinstance(mo, bool) or not isinstance(mo, int) or not 1 <= mo <= _MAX_ORDER:
         raise bad("max_order", f"must be an integer in [1, {_MAX_ORDER}], got {mo!r}")
-    if not (finite(twin.model_error) and 0 <= twin.model_error < 1):
+    if not (_finite(twin.model_error) and 0 <= twin.model_error < 1):
         raise bad("model_error", f"must be in [0, 1), got {twin.model_error!r}")
-    if not (finite(twin.tolerance) and 0 < twin.tolerance < 0.5):
+    if not (_finite(twin.tolerance) and 0 < twin.tolerance < 0.5):
         raise bad("tolerance", f"must be in (0, 0.5), got {twin.tolerance!r}")
     try:
         resolve_twin_grades(twin.grades)
     except (ValueError, TypeError) as exc:
         raise bad("grades", f"are invalid: {exc}") from None
     lim = twin.limit_factor
-    if lim is not None and not (finite(lim) and lim > 1):
+    if lim is not None and not (_finite(lim) and lim > 1):
         raise bad("limit_factor", f"must be a finite factor above 1 or null, got {lim!r}")
     chi2 = twin.chi2
-    if set(chi2) != set(channels) or not all(finite(v) and v >= 0 for v in chi2.values()):
+    if set(chi2) != set(twin.channels) or not all(_finite(v) and v >= 0 for v in chi2.values()):
         raise bad("chi2", "must give a finite chi2/dof >= 0 for each channel")
-    if not all(finite(v) and v >= 0 for v in twin.sensitivity.values()):
+    if not all(_finite(v) and v >= 0 for v in twin.sensitivity.values()):
         raise bad("sensitivity", "must be finite and >= 0")
+
+
+def _check_operating_points(twin, bad) -> None:
+    """``operating_points``, ``info``, ``gyroscopic_sign``; ``references`` not empty."""
+    courses = list(twin.courses)
     ops = twin.operating_points
     if not ops:
         raise bad("operating_points", "are empty (a twin is calibrated on a recording)")
@@ -201,12 +234,12 @@ def check_twin(twin, where: str) -> None:
         ok = (
             isinstance(op, dict)
             and isinstance(op.get("name"), str)
-            and all(finite(op.get(k)) for k in ("shaft_hz", "omega", "p1", "start_angle"))
+            and all(_finite(op.get(k)) for k in ("shaft_hz", "omega", "p1", "start_angle"))
             and op["shaft_hz"] > 0
             and op["omega"] > 0
-            and (op.get("dp") is None or finite(op["dp"]))
+            and (op.get("dp") is None or _finite(op["dp"]))
             and op.get("course") in courses
-            and finite(op.get("chi2"))
+            and _finite(op.get("chi2"))
             and op["chi2"] >= 0
         )
         if not ok:
@@ -217,7 +250,11 @@ def check_twin(twin, where: str) -> None:
         raise bad("gyroscopic_sign", f"must be 1 or -1, got {twin.gyroscopic_sign!r}")
     if not twin.references:
         raise bad("references", "are empty (a twin keeps its commissioning recordings)")
-    n = params["n"]
+
+
+def _check_references(twin, bad, C: int) -> None:
+    """``references``: the commissioning recordings' coefficients and fitted states."""
+    n, courses = twin.params.n, list(twin.courses)
     for i, r in enumerate(twin.references):
         y, sdr, k = np.asarray(r.y), np.asarray(r.sd), np.asarray(r.orders)
         ok = (
@@ -233,10 +270,10 @@ def check_twin(twin, where: str) -> None:
             and np.all(k % n == 0)
             and np.all(np.diff(k) > 0)
             and r.course in courses
-            and finite(r.shaft_hz)
+            and _finite(r.shaft_hz)
             and r.shaft_hz > 0
-            and all(finite(v) and v >= 0 for v in (r.p1, r.dp))
-            and finite(r.start_angle)
+            and all(_finite(v) and v >= 0 for v in (r.p1, r.dp))
+            and _finite(r.start_angle)
         )
         if not ok:
             raise bad(

@@ -234,6 +234,17 @@ def joint_profile(
         p.element_grid, p.element_D = g_el, D_el
         p.anchor_change = change
         return p
+    return _joint_on_grid(
+        ctx, element, (g_sw, D_sw), (g_el, D_el), change, top, sw_density, el_density
+    )
+
+
+def _joint_on_grid(ctx, element, sw_scan, el_scan, change, top, sw_density, el_density):
+    """``joint_profile`` where the optimum moves: ``D`` on a grid over both factors around
+    the scans' optima (``sw_scan``, ``el_scan``: grid and ``D``), integrated on it."""
+    R = math.log(ELEMENT_RANGE)
+    (g_sw, D_sw), (g_el, D_el) = sw_scan, el_scan
+    name = f"swash_plate+{element}"
     sw_in = g_sw[D_sw - D_sw.min() <= REFINE]
     el_in = g_el[D_el - D_el.min() <= REFINE]
     gs = np.linspace(
