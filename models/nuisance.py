@@ -46,7 +46,7 @@ from simulate.parameters import fixed_fields
 __all__ = ["DEFAULT_FIXED", "PhysicsProjection"]
 
 #: Fields of ``PumpParameters`` that the unit-to-unit spread does not change: every field but
-#: ``simulate.parameters.TOLERANCED`` (the generator's default ``units.fixed``).
+#: ``simulate.parameters.TOLERANCED``, in the order of the generator's default ``units.fixed``.
 DEFAULT_FIXED: tuple[str, ...] = fixed_fields()
 _OP_SPREAD = {"p1": 0.577e6, "dp": 0.115e6, "omega": 2.89}  # SD of the default ranges
 

@@ -187,11 +187,13 @@ for _fld in fields(PumpParameters):
 #: Fields of one recording, never a unit's: the piston count and the operating point
 #: (shaft speed ``omega`` [rad/s], delivery pressure ``p1`` and its overshoot ``dp`` [Pa]).
 OPERATING: frozenset[str] = frozenset({"n", "omega", "p1", "dp"})
+#: The bearing positions from the rotor, derived from ``L_F1..L_F3`` and ``L_CF``
+#: (``consistent_geometry``): one bearing, one position.
+DERIVED: frozenset[str] = frozenset({"L_C1", "L_C2", "L_C3"})
 #: Unit fields a build tolerance does not cover: the suction pressure ``p0`` (the
 #: circuit's), the swash plate's wear parameters ``C_Sw``, ``K_Sw`` (the wear factor's) and
-#: the bearing positions from the rotor ``L_C1..L_C3`` (derived from ``L_F1..L_F3`` and
-#: ``L_CF``, ``consistent_geometry``).
-NOT_TOLERANCED: frozenset[str] = frozenset({"p0", "C_Sw", "K_Sw", "L_C1", "L_C2", "L_C3"})
+#: the ``DERIVED`` bearing positions.
+NOT_TOLERANCED: frozenset[str] = frozenset({"p0", "C_Sw", "K_Sw"}) | DERIVED
 #: The toleranced fields: every other field, each built within ``x (1 +- tolerance)``
 #: (the generator's units, the twin's calibrated parameters, the bound's nuisance; 50 of
 #: Table 1). The generator's default ``units.fixed`` is ``OPERATING | NOT_TOLERANCED``.
@@ -206,8 +208,10 @@ def toleranced_fields(params: PumpParameters | None = None) -> tuple[str, ...]:
 
 
 def fixed_fields() -> tuple[str, ...]:
-    """``OPERATING | NOT_TOLERANCED`` in field order (the generator's default ``units.fixed``)."""
-    return tuple(f.name for f in fields(PumpParameters) if f.name not in TOLERANCED)
+    """``OPERATING | NOT_TOLERANCED`` in field order, the ``DERIVED`` ones last: the
+    generator's default ``units.fixed`` as ``default.toml`` lists it."""
+    names = [f.name for f in fields(PumpParameters) if f.name not in TOLERANCED]
+    return tuple(sorted(names, key=lambda name: name in DERIVED))
 
 
 _POSITIVE_PREFIXES = ("M_", "I_", "m_", "K_")
