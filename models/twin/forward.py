@@ -13,7 +13,8 @@ piston-force sums. ``K`` and ``C`` are linear in ``K_Sw`` and ``C_Sw``, and ``G`
 so one assembly at ``f = 1`` and one at ``f = 2`` give every ``(omega, f)``. The real pressure
 course is affine in ``p1`` and ``dp`` while ``dp >= p0`` (``a = min(dp, p0) = p0`` in
 ``simulate.pressure``), the theoretical one in ``p1`` (``dp`` does not enter):
-``Q_k = Q0_k + p1 Q1_k + dp Q2_k``, which lets ``p1`` and ``dp`` be solved linearly.
+``Q_k = Q0_k + p1 Q1_k + dp Q2_k`` (``simulate.pressure.load_sum_basis``, exact), which lets
+``p1`` and ``dp`` be solved linearly.
 
 Unit parameters are handled as ``u = log|x|`` (the sign of the nominal value kept; only
 ``delivery_start`` is negative), so that a relative tolerance is one prior SD for all.
@@ -37,17 +38,13 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from simulate.dataset.synth import channel_rows
+from simulate.harmonic import adjoint_rows, solve_dynamic
 from simulate.matrices import assemble, swash_plate
-from simulate.parameters import PumpParameters, element_wear
-from simulate.pressure import COURSES, load_sum_harmonics
+from simulate.parameters import OPERATING, PumpParameters, element_wear
+from simulate.points import channel_acceleration, channel_rows
+from simulate.pressure import COURSES, load_sum_basis
 from simulate.solve import dynamic_stiffness
 
-#: Fields that are per recording (operating point) or per wear state, never unit parameters.
-OPERATING: tuple[str, ...] = ("n", "omega", "p1", "dp")
-#: Fields the generator keeps fixed by default besides the operating point: the suction
-#: pressure, the wear parameters and the derived bearing positions.
-NOT_TOLERANCED: tuple[str, ...] = ("p0", "C_Sw", "K_Sw", "L_C1", "L_C2", "L_C3")
 #: Fields that shape the load (pressure course and piston area).
 LOAD_FIELDS: tuple[str, ...] = (
     "A",
@@ -64,14 +61,6 @@ _DERIVED = {
     "L_C2": (("L_F2", 1.0), ("L_CF", -1.0)),
     "L_C3": (("L_F3", 1.0), ("L_CF", -1.0)),
 }
-
-
-def toleranced_fields(params: PumpParameters | None = None) -> tuple[str, ...]:
-    """The unit parameters a build tolerance covers: every field but ``OPERATING`` and
-    ``NOT_TOLERANCED`` (50 for Table 1; the generator's default ``units.fixed``)."""
-    p = params or PumpParameters()
-    skip = set(OPERATING) | set(NOT_TOLERANCED)
-    return tuple(f.name for f in fields(p) if f.name not in skip and getattr(p, f.name) != 0)
 
 
 class UnitMap:
@@ -180,25 +169,8 @@ class Structure:
     def load_response(self, Om: np.ndarray, Z: np.ndarray, Q: np.ndarray) -> np.ndarray:
         """Acceleration (H, C) [m/s^2] at the channels of the load sums ``Q`` (H, 3) [N]
         through the dynamic stiffness ``Z`` (H, 13, 13): ``-Om^2 T Z^-1 2 B Q``."""
-        X = np.linalg.solve(Z, 2.0 * np.einsum("ij,hj->hi", self.B, Q)[:, :, None])[..., 0]
-        return -(Om**2)[:, None] * np.einsum("ci,hi->hc", self.T, X)
-
-
-def load_basis(params: PumpParameters, orders: np.ndarray, course: str) -> np.ndarray:
-    """Harmonics of the load sums as ``Q = Q0 + p1 Q1 + dp Q2``: array (3, H, 3) [N, N/Pa, N/Pa].
-
-    Exact by linearity (``simulate.pressure``): the real course is affine in ``p1`` and ``dp``
-    for ``dp >= p0``, the theoretical one in ``p1`` (``Q2 = 0``).
-    """
-    if course not in COURSES:
-        raise ValueError(f"course must be one of {COURSES}, got {course!r}")
-    P, D, step = 6.0e6, max(0.6e6, 2 * params.p0), 1.0e6  # any point with dp >= p0
-    ref = load_sum_harmonics(params.replace(p1=P, dp=D), orders, course)
-    Q1 = (load_sum_harmonics(params.replace(p1=P + step, dp=D), orders, course) - ref) / step
-    Q2 = (load_sum_harmonics(params.replace(p1=P, dp=D + step), orders, course) - ref) / step
-    if course == "theoretical":
-        Q2 = np.zeros_like(Q2)
-    return np.stack([ref - P * Q1 - D * Q2, Q1, Q2])
+        X = solve_dynamic(Z, 2.0 * np.einsum("ij,hj->hi", self.B, Q)[:, :, None], Om)[..., 0]
+        return channel_acceleration(X, self.T, Om, 1.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -246,10 +218,13 @@ class Forward:
         self.channels = tuple(channels)
         self.orders = np.asarray(orders, dtype=int)
         self.courses = tuple(courses)
+        for course in self.courses:
+            if course not in COURSES:
+                raise ValueError(f"course must be one of {COURSES}, got {course!r}")
         self.gyroscopic_sign = int(gyroscopic_sign)
         self.structure = Structure.of(self.params, self.channels, self.gyroscopic_sign)
         self._parts: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        self.loads = {c: load_basis(self.params, self.orders, c) for c in self.courses}
+        self.loads = {c: load_sum_basis(self.params, self.orders, c) for c in self.courses}
         self._derivatives: Derivatives | None = None
         #: True when the derivatives are another point's (``reuse_derivatives``).
         self.reused = False
@@ -328,8 +303,8 @@ class Forward:
         Om = k * float(omega)
         Z = S.Z(Om, omega, f, self.change(changes))
         F = 2.0 * np.einsum("ij,ahj->hia", S.B, self.loads[course][:, rows])  # (H, 13, 3)
-        X = np.linalg.solve(Z, F)
-        A = -(Om**2)[:, None, None] * np.einsum("ci,hia->hca", S.T, X)
+        X = solve_dynamic(Z, F, Om)
+        A = np.moveaxis(channel_acceleration(np.moveaxis(X, -1, 0), S.T, k, omega), 0, -1)
         return A, X, Z
 
     def bases(
@@ -346,8 +321,8 @@ class Forward:
         Om = k * float(omega)
         Z = np.stack([S.Z(Om, omega, f, self.change(ch)) for f, ch in settings])  # (B, H, 13, 13)
         F = 2.0 * np.einsum("ij,ahj->hia", S.B, self.loads[course][:, rows])  # (H, 13, 3)
-        X = np.linalg.solve(Z, np.broadcast_to(F, Z.shape[:2] + F.shape[1:]))
-        return -(Om**2)[None, :, None, None] * np.einsum("ci,bhia->bhca", S.T, X)
+        X = solve_dynamic(Z, np.broadcast_to(F, Z.shape[:2] + F.shape[1:]), Om)
+        return np.moveaxis(channel_acceleration(np.moveaxis(X, -1, 1), S.T, k, omega), 1, -1)
 
     def derivatives(self) -> Derivatives:
         """Central differences of the structure and loads in each ``u_j`` (computed once)."""
@@ -368,9 +343,9 @@ class Forward:
                     dj[j] = (a - b) / (2 * DIFF_STEP)
                 if j in q_idx:
                     for c in self.courses:
-                        d_load[c][q_idx.index(j)] = (
-                            load_basis(p_hi, self.orders, c) - load_basis(p_lo, self.orders, c)
-                        ) / (2 * DIFF_STEP)
+                        q_hi = load_sum_basis(p_hi, self.orders, c)
+                        q_lo = load_sum_basis(p_lo, self.orders, c)
+                        d_load[c][q_idx.index(j)] = (q_hi - q_lo) / (2 * DIFF_STEP)
             dM, dKr, dKs, dCr, dCs, dG1, dB, dT = d
             b_idx = np.flatnonzero(np.abs(dB).reshape(J, -1).max(axis=1) > 0)
             t_idx = np.flatnonzero(np.abs(dT).reshape(J, -1).max(axis=1) > 0)
@@ -411,8 +386,7 @@ class Forward:
         H, C, J = Xb.shape[0], S.T.shape[0], len(self.unit.names)
         # Adjoint form: T Z^-1 rhs_j = W rhs_j with W = T Z^-1 (H, C, 13), and
         # W dZ_j X = <W_c X^T, dZ_j> (a product with the flattened 13 x 13 derivatives).
-        Zt = np.swapaxes(Z, 1, 2)
-        W = np.swapaxes(np.linalg.solve(Zt, np.broadcast_to(S.T.T, (H,) + S.T.T.shape)), 1, 2)
+        W = adjoint_rows(Z, S.T, Om)
         O = (W[:, :, :, None] * Xb[:, None, None, :]).reshape(H * C, -1)  # (H C, 169)
         Ore, Oim = np.ascontiguousarray(O.real), np.ascontiguousarray(O.imag)
 
