@@ -23,7 +23,7 @@ fold's recordings (measured in the workers, single-threaded).
 
 The plain and scale-free feature models project out the feature directions that the
 physics model says pump-to-pump spread and the operating point move
-(``models.nuisance.PhysicsProjection``); a row without it is given for comparison.
+(``models.physics_projection.PhysicsProjection``); a row without it is given for comparison.
 
 Also: the feature groups at noiseless and 20 dB (what the paper's trajectory
 descriptors contribute; the former 1068-column default), a learning curve (4, 8, 16

@@ -67,7 +67,7 @@ _FIRST_PARTY = (
     "models.estimators",
     "models.evaluation",
     "models.linear",
-    "models.nuisance",
+    "models.physics_projection",
     "models.ood",
     "models.scoring",
     "models.splits",

@@ -11,7 +11,7 @@ generator's recording table (channel columns, ``fs``, ``omega``, and for the
   stage is ``features.FeatureExtractor`` -> ``features.LogAngleTransformer``
   (logarithms of amplitudes, (cos, sin) of phases) -> ``StandardScaler``; for the
   ``plain`` and ``scale_free`` variants it is wrapped in
-  ``models.nuisance.PhysicsProjection`` (``physics=True``, the default), which removes
+  ``models.physics_projection.PhysicsProjection`` (``physics=True``, the default), which removes
   the feature directions that the physics model says pump-to-pump spread and the
   operating point move (steps ``features -> model``); else the steps are ``features ->
   additive -> scale -> model``;
@@ -50,7 +50,7 @@ from sklearn.preprocessing import StandardScaler
 from .cnn import CNNClassifier, CNNRegressor
 from .kinds import CLASSIFIER_KINDS, REGRESSOR_KINDS, VARIANTS
 from .linear import GroupedLogisticCV
-from .nuisance import PhysicsProjection
+from .physics_projection import PhysicsProjection
 
 __all__ = [
     "CLASSIFIER_KINDS",

@@ -18,7 +18,7 @@ from sklearn.base import clone
 from sklearn.pipeline import Pipeline
 
 from .estimators import extractor_params
-from .nuisance import PhysicsProjection
+from .physics_projection import PhysicsProjection
 
 
 def shared_absolute_features(table: pd.DataFrame, feature_params: Mapping | None):

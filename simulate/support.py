@@ -234,6 +234,18 @@ def jsonable(obj: Any) -> Any:
     raise ValueError(f"value {obj!r} of type {type(obj).__name__} cannot be stored as JSON")
 
 
+def unjsonable(obj: Any) -> Any:
+    """``jsonable``'s inverse for what it changes in values: the strings ``"inf"``, ``"-inf"``
+    and ``"nan"`` back to floats, in mappings and lists at any depth."""
+    if isinstance(obj, dict):
+        return {k: unjsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [unjsonable(v) for v in obj]
+    if isinstance(obj, str) and obj in ("inf", "-inf", "nan"):
+        return float(obj)
+    return obj
+
+
 #: Largest JSON document read from a file [B] (``load_json``): a manifest, a model's or a
 #: twin's metadata are kilobytes to a few megabytes.
 MAX_JSON_BYTES = 64 << 20

@@ -154,7 +154,7 @@ def test_loading_a_model_in_a_fresh_interpreter_knows_our_classes():
     # (and only through modules it imports itself, by fixed names).
     code = (
         "from models._allowlist import _check_types\n"
-        "_check_types(['models.nuisance.PhysicsProjection', 'models.linear.GroupedLogisticCV',"
+        "_check_types(['models.physics_projection.PhysicsProjection', 'models.linear.GroupedLogisticCV',"
         " 'models.ood.OODDetector', 'features.extractor.FeatureExtractor'], 'payload')"
     )
     assert not _loaded_after(code)["torch"]

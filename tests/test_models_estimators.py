@@ -18,7 +18,7 @@ from models import OODDetector, evaluate_model, make_classifier, make_regressor,
 from models.cnn import CNNClassifier, CNNRegressor
 from models.estimators import make_model
 from models.linear import GroupedLogisticCV
-from models.nuisance import PhysicsProjection
+from models.physics_projection import PhysicsProjection
 
 FEATURES_5KHZ = {"max_order": 98}  # the tiny table is sampled at 5 kHz
 

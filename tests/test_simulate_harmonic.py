@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import simulate
-from models.nuisance import DEFAULT_FIXED
+from models.physics_projection import DEFAULT_FIXED
 from simulate.dataset import load_config
 from simulate.dataset.synth import ChannelSynth
 from simulate.harmonic import adjoint_rows, solve_dynamic

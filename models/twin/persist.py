@@ -27,7 +27,7 @@ import numpy as np
 
 from simulate.dataset.grades import Grade
 from simulate.parameters import PumpParameters
-from simulate.support import load_json
+from simulate.support import jsonable, load_json, unjsonable
 
 from .._archive import (
     check_zip_bytes,
@@ -45,23 +45,6 @@ TWIN_SCHEMA_VERSION = 2
 _FORMAT = "pumpwear-twin"
 _ARRAYS = ("mean", "prior_sd", "log_gains", "covariance", "singular_values", "directions")
 _PACKAGES = ("pumpwear", "numpy", "scipy")
-
-
-def _jsonable(obj):
-    from simulate.support import jsonable
-
-    return jsonable(obj)
-
-
-def _unjson(obj):
-    """Undo ``jsonable``'s strings for non-finite floats."""
-    if isinstance(obj, dict):
-        return {k: _unjson(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_unjson(v) for v in obj]
-    if obj in ("inf", "-inf", "nan"):
-        return float(obj)
-    return obj
 
 
 #: Round-off allowed in the covariance's symmetry and positive semi-definiteness, in
@@ -309,7 +292,7 @@ def save_twin(twin, path: str | Path) -> Path:
         "gyroscopic_sign": twin.gyroscopic_sign,
         "references": [r.to_dict() for r in twin.references],
     }
-    text = json.dumps(_jsonable(body), indent=1, allow_nan=False).encode()
+    text = json.dumps(jsonable(body), indent=1, allow_nan=False).encode()
     buf = io.BytesIO()
     arrays = {name: np.asarray(getattr(twin, name), dtype=float) for name in _ARRAYS}
     for i, r in enumerate(twin.references):
@@ -367,7 +350,9 @@ def load_twin(path: str | Path):
                 f"{TWIN_SCHEMA_VERSION}): calibrate it again with pipelines.calibrate"
             )
         sha = meta["sha256"]
-        body = _unjson(load_json(read_verified(zf, "twin.json", path, sha), f"{path}: twin.json"))
+        body = unjsonable(
+            load_json(read_verified(zf, "twin.json", path, sha), f"{path}: twin.json")
+        )
         raw = read_verified(zf, "arrays.npz", path, sha)
     if not isinstance(body, dict):
         raise ValueError(f"{path}: twin.json is not a JSON object")

@@ -15,6 +15,7 @@ import numpy as np
 from simulate.dataset.config import GenerateConfig
 from simulate.dataset.grades import Grade, resolve_grades, validate_grades
 from simulate.parameters import PumpParameters
+from simulate.pressure import COURSES as PAPER_COURSES
 
 from .forward import Forward, UnitMap
 from .reference import Reference, ReferenceModel, reference_model
@@ -22,7 +23,9 @@ from .reference import Reference, ReferenceModel, reference_model
 #: Singular value of the prior-scaled whitened Jacobian above which a direction counts as
 #: determined by the data [1] (posterior SD below ~ 1 / s prior SDs).
 IDENTIFIED = 1.0
-COURSES = ("real", "theoretical")
+#: The pressure courses a twin reads recordings with: the paper's (``simulate.pressure.
+#: COURSES``), the real one first (the order they are tried and stored in).
+COURSES: tuple[str, ...] = tuple(sorted(PAPER_COURSES, key=lambda c: c != "real"))
 
 #: Forward models a twin keeps (one per order set of the recordings it read last).
 MAX_FORWARDS = 4
