@@ -102,7 +102,7 @@ def test_the_toleranced_set_partitions_the_fields_and_the_default_config_agrees(
     assert OPERATING | NOT_TOLERANCED | TOLERANCED == names
     assert not (OPERATING & NOT_TOLERANCED) and not (TOLERANCED & (OPERATING | NOT_TOLERANCED))
     assert len(toleranced_fields()) == 50
-    fixed = tuple(load_config().units["fixed"])
+    fixed = tuple(load_config().units.fixed)
     assert set(fixed) == OPERATING | NOT_TOLERANCED
     # in the order default.toml lists it (models keep DEFAULT_FIXED in their files)
     assert fixed == fixed_fields() == DEFAULT_FIXED
