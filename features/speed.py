@@ -49,7 +49,6 @@ raises for lack of lines); its ``score`` then is low and the caller can flag it.
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,24 +91,12 @@ class SpeedEstimate:
         piston harmonic is a clear line (an axial piston pump with ``n`` pistons),
         near 0 when the recording has no such comb.
     n_harmonics : int
-        Number of piston harmonics used by the refinement (0: the coarse comb value);
-        also readable as ``harmonics``, deprecated (``harmonics`` names a highest order
-        elsewhere in the project).
+        Number of piston harmonics used by the refinement (0: the coarse comb value).
     """
 
     shaft_hz: float
     score: float
     n_harmonics: int
-
-    @property
-    def harmonics(self) -> int:
-        """Deprecated alias of :attr:`n_harmonics`."""
-        warnings.warn(
-            "SpeedEstimate.harmonics is deprecated; use n_harmonics (a count)",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return self.n_harmonics
 
 
 def _check_n_pistons(n_pistons: int) -> int:

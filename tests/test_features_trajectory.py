@@ -199,12 +199,9 @@ def test_real_recordings_of_other_machines():
 
 def test_the_speed_estimate_counts_its_harmonics_as_n_harmonics():
     # ``harmonics`` names a highest order elsewhere; the count is ``n_harmonics`` (the
-    # piston lines found: 98 // 7 = 14 and 21 // 7 = 3 in noise-free recordings), and the
-    # old name still reads it, with a DeprecationWarning
+    # piston lines found: 98 // 7 = 14 and 21 // 7 = 3 in noise-free recordings)
     fs = 20000.0
     for highest, lines in ((98, 14), (21, 3)):
         rec = s.steady_state(s.PumpParameters(), fs, 0.5, harmonics=highest)
         est = estimate_shaft_hz(rec.channel("P1", "x"), fs)
         assert est.n_harmonics == lines
-    with pytest.warns(DeprecationWarning, match="use n_harmonics"):
-        assert est.harmonics == est.n_harmonics
