@@ -21,6 +21,8 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.fft
 
+from .signals import check_fs
+
 __all__ = ["band_levels", "frequency_bands"]
 
 
@@ -99,8 +101,7 @@ def band_levels(signal: np.ndarray, fs: float, bands: Sequence[tuple[float, floa
     x = np.asarray(signal, dtype=float)
     if x.ndim < 1 or x.shape[-1] < 2:
         raise ValueError(f"signal must have shape (..., N) with N >= 2, got {x.shape}")
-    if not (math.isfinite(fs) and fs > 0):
-        raise ValueError(f"fs must be a positive sampling rate [Hz], got {fs!r}")
+    check_fs(fs)
     n = x.shape[-1]
     w = np.hanning(n + 2)[1:-1]  # no zero end points
     X = scipy.fft.rfft((x - x.mean(axis=-1, keepdims=True)) * w, axis=-1)

@@ -46,6 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._orderfit import plan as _plan
+from .signals import check_fs
 
 __all__ = [
     "SynchronousFit",
@@ -133,8 +134,7 @@ class SynchronousFit:
 def _check_fit_args(x: np.ndarray, fs: float, shaft_hz: float, max_order: int) -> int:
     if x.ndim not in (1, 2) or x.shape[-1] == 0:
         raise ValueError(f"signal must have shape (N,) or (C, N) with N > 0, got {x.shape}")
-    if not (math.isfinite(fs) and fs > 0):
-        raise ValueError(f"fs must be a positive sampling rate [Hz], got {fs!r}")
+    check_fs(fs)
     if not (math.isfinite(shaft_hz) and shaft_hz > 0):
         raise ValueError(f"shaft_hz must be a positive frequency [Hz], got {shaft_hz!r}")
     if isinstance(max_order, bool) or int(max_order) != max_order or max_order < 1:

@@ -2,17 +2,19 @@
 
 Every entry point that takes samples (:func:`features.phase_trajectory`, the
 :class:`features.FeatureExtractor`, the scoring of ``models``) checks them with
-:func:`check_signal`, so a bad channel gets the same answer, in the same words, wherever
-it enters.
+:func:`check_signal`, and its sampling rate with :func:`check_fs`, so a bad channel or
+rate gets the same answer, in the same words, wherever it enters.
 """
 
 from __future__ import annotations
 
+import math
+import numbers
 from typing import Any
 
 import numpy as np
 
-__all__ = ["CONSTANT_REL", "check_signal"]
+__all__ = ["CONSTANT_REL", "check_fs", "check_signal"]
 
 #: A signal whose peak-to-peak span is at most this fraction of its largest magnitude is
 #: constant [1]: an offset with rounding noise, no vibration to analyse.
@@ -69,3 +71,28 @@ def check_signal(
         if np.any(span == 0) or np.any(span <= CONSTANT_REL * scale):
             raise ValueError(f"{what}: the signal is constant (no vibration to analyse)")
     return out
+
+
+def check_fs(fs: Any, *, what: str | None = None) -> float:
+    """The sampling rate as a float [Hz], or ``ValueError`` when it is not a positive number.
+
+    Parameters
+    ----------
+    fs : float
+        Sampling rate [Hz]: a finite real number above 0 (Python or NumPy).
+    what : str, optional
+        What the rate belongs to, to start the message (``"recording 'r1'"``).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ValueError
+        ``"[<what>: ]fs must be a positive sampling rate [Hz], got <fs!r>"``.
+    """
+    if not (isinstance(fs, numbers.Real) and math.isfinite(fs) and fs > 0):
+        head = "" if what is None else f"{what}: "
+        raise ValueError(f"{head}fs must be a positive sampling rate [Hz], got {fs!r}")
+    return float(fs)

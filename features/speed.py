@@ -55,6 +55,7 @@ import numpy as np
 import scipy.fft
 
 from .integrate import complete_revolutions, fit_order, synchronous_fit
+from .signals import check_fs
 
 __all__ = [
     "COMB_MAX_SAMPLES",
@@ -178,8 +179,7 @@ def estimate_shaft_hz(
     x = np.atleast_2d(np.asarray(acceleration, dtype=float))
     if x.ndim != 2 or x.shape[-1] < 16:
         raise ValueError(f"acceleration must have shape (N,) or (C, N) with N >= 16, got {x.shape}")
-    if not (math.isfinite(fs) and fs > 0):
-        raise ValueError(f"fs must be a positive sampling rate [Hz], got {fs!r}")
+    check_fs(fs)
     if not np.all(np.isfinite(x)):
         raise ValueError("acceleration holds NaN or infinite samples")
     N = x.shape[-1]

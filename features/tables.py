@@ -18,6 +18,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .signals import check_fs
+
 __all__ = ["RecordingArrays", "channel_columns", "is_table", "recording_table", "table_recordings"]
 
 #: Columns that describe where a recording comes from (used for baseline referencing).
@@ -103,10 +105,7 @@ def recording_table(
     """
     if not isinstance(channels, Mapping) or not channels:
         raise ValueError("channels must be a non-empty mapping {name: 1-D array}")
-    if fs is None or not (isinstance(fs, int | float | np.number) and math.isfinite(fs) and fs > 0):
-        raise ValueError(
-            f"recording {recording_id!r}: fs must be a positive sampling rate [Hz], got {fs!r}"
-        )
+    check_fs(fs, what=f"recording {recording_id!r}")
     omega = math.nan if shaft_hz is None else 2 * math.pi * float(shaft_hz)
     row: dict[str, Any] = {"recording_id": recording_id, "fs": float(fs), "omega": omega}
     for name, samples in channels.items():
@@ -178,10 +177,7 @@ def table_recordings(
     recs = []
     for i in range(n):
         label = f"recording {ids[i]!r}" if has_id else ids[i]
-        if not (math.isfinite(fs_all[i]) and fs_all[i] > 0):
-            raise ValueError(
-                f"{label}: fs must be a positive sampling rate [Hz], got {X['fs'].iloc[i]!r}"
-            )
+        check_fs(fs_all[i], what=label)
         arrays = []
         for c, col in zip(channels, cols, strict=True):
             try:

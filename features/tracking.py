@@ -37,6 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.fft
 
+from .signals import check_fs
+
 #: A deviation is significant when its variance exceeds this many times the noise's [1].
 SIGNIFICANCE = 4.0
 #: Taps of the windowed-sinc interpolation of :func:`resample_to_angle`.
@@ -117,8 +119,9 @@ def track_shaft(
         For non-finite input, fewer than 4 revolutions or no piston order below Nyquist.
     """
     x = np.atleast_2d(np.asarray(signal, dtype=float))
-    if not (math.isfinite(fs) and fs > 0 and math.isfinite(shaft_hz) and shaft_hz > 0):
-        raise ValueError(f"fs and shaft_hz must be positive [Hz], got {fs!r}, {shaft_hz!r}")
+    check_fs(fs)
+    if not (math.isfinite(shaft_hz) and shaft_hz > 0):
+        raise ValueError(f"shaft_hz must be a positive frequency [Hz], got {shaft_hz!r}")
     if not np.all(np.isfinite(x)):
         raise ValueError("signal holds NaN or infinite samples")
     n = int(n_pistons)

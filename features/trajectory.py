@@ -22,7 +22,7 @@ from .integrate import (
     synchronous_orders,
     synthesize_revolution,
 )
-from .signals import check_signal
+from .signals import check_fs, check_signal
 from .speed import DEFAULT_SHAFT_HZ_RANGE, _check_n_pistons, estimate_shaft_hz
 
 __all__ = [
@@ -193,8 +193,7 @@ def phase_trajectory(
     x = np.asarray(acceleration, dtype=float)
     if x.ndim != 1:
         raise ValueError(f"acceleration must be one channel of shape (N,), got {x.shape}")
-    if not (isinstance(fs, int | float | np.number) and math.isfinite(fs) and fs > 0):
-        raise ValueError(f"fs must be a positive sampling rate [Hz], got {fs!r}")
+    check_fs(fs)
     check_signal(x, what="acceleration")
     estimated = shaft_hz is None
     score = float("nan")

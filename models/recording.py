@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from features.signals import check_signal
+from features.signals import check_fs, check_signal
 
 #: Comb score of an estimated shaft speed below which a warning is given [1].
 SPEED_SCORE_WARNING = 0.5
@@ -30,8 +30,7 @@ TACHOMETER_TOLERANCE = 0.01
 
 
 def check_signals(signals: Mapping[str, Any], fs: float, what: str) -> dict[str, np.ndarray]:
-    if not (isinstance(fs, int | float) and math.isfinite(fs) and fs > 0):
-        raise ValueError(f"{what}: fs must be a positive sampling rate [Hz], got {fs!r}")
+    check_fs(fs, what=what)
     out = {}
     for name, x in signals.items():
         # the one signal check (features.check_signal); constant channels are left to the

@@ -12,6 +12,7 @@ import numpy as np
 
 from simulate.schema import is_channel_name, parse_channel
 
+from ..signals import check_fs
 from .base import (
     _NO_UNIT,
     _NOT_ACCELERATION,
@@ -84,8 +85,10 @@ def _assemble(
             raise _Failed(f"only a time column ({time_name!r}), no channels")
     _check_samples(n * len(cols))
     if fs is not None:
-        if not (np.isfinite(fs) and fs > 0):
-            raise _Failed(f"fs must be > 0 Hz, got {fs}")
+        try:
+            check_fs(fs)
+        except ValueError as exc:
+            raise _Failed(str(exc)) from None
         if file_fs is not None and abs(fs - file_fs) > 1e-3 * file_fs:
             raise _Failed(
                 f"the given fs={fs:g} Hz disagrees with the file's time base, {file_fs:.6g} Hz"

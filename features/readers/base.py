@@ -16,6 +16,8 @@ import numpy as np
 
 from simulate.schema import STANDARD_GRAVITY
 
+from ..signals import check_fs
+
 #: Default cap on a file's (decompressed) size [B]: bigger files are refused before they
 #: are read (``max_bytes=`` of the readers, ``--max-bytes`` of ``pipelines.score``).
 MAX_BYTES: int = 4 << 30
@@ -163,8 +165,10 @@ class Recording:
         n = next(iter(chans.values())).size
         if n < 2:
             raise RecordingError(self.source, f"{n} sample(s); a recording needs at least 2")
-        if not (np.isfinite(self.fs) and self.fs > 0):
-            raise RecordingError(self.source, f"sampling rate must be > 0 Hz, got {self.fs}")
+        try:
+            check_fs(self.fs)
+        except ValueError as exc:
+            raise RecordingError(self.source, str(exc)) from None
         object.__setattr__(self, "channels", chans)
         object.__setattr__(self, "fs", float(self.fs))
         if self.tachometer is not None:

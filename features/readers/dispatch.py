@@ -17,6 +17,7 @@ import numpy as np
 
 from simulate.support import atomic_write_bytes
 
+from ..signals import check_fs
 from ._assembly import _assemble
 from .arrays import _read_mat, _read_npz, _write_mat, _write_npz
 from .base import _LIMIT_SAMPLES, MAX_BYTES, MAX_SAMPLES, Recording, RecordingError, _Failed, _limit
@@ -260,8 +261,10 @@ def write_recording(
             chans["tacho"] = recording.tachometer
     else:
         chans, offset = dict(recording), 0.0
-    if fs is None or not (np.isfinite(fs) and fs > 0):
-        raise RecordingError(path, f"a sampling rate fs > 0 [Hz] is needed, got {fs}")
+    try:
+        check_fs(fs)
+    except ValueError as exc:
+        raise RecordingError(path, str(exc)) from None
     chans = _check_channels_for_writing(path, chans)
     fmt = _FORMAT_ALIASES.get(format.lower(), format.lower())
     inner = path.with_suffix("") if path.suffix.lower() == ".gz" else path

@@ -6,6 +6,8 @@ from typing import Any
 
 import numpy as np
 
+from ..signals import check_fs
+
 #: Largest relative deviation of one pulse interval from the median one [1]: a split or
 #: extra pulse makes an interval a fraction of the period, a missing one doubles it; the
 #: timing jitter of a tachometer and the speed wander of a steady pump are far below.
@@ -43,8 +45,7 @@ def shaft_hz_from_tachometer(signal: Any, fs: float, pulses_per_rev: int = 1) ->
         ``fs``.
     """
     x = np.asarray(signal, dtype=np.float64).ravel()
-    if not (np.isfinite(fs) and fs > 0):
-        raise ValueError(f"fs must be > 0 Hz, got {fs}")
+    check_fs(fs)
     if int(pulses_per_rev) != pulses_per_rev or pulses_per_rev < 1:
         raise ValueError(f"pulses_per_rev must be a positive integer, got {pulses_per_rev}")
     if x.size < 3 or not np.all(np.isfinite(x)):

@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 from sklearn.utils.validation import check_array, validate_data
 
+from features.signals import check_fs
 from simulate.schema import is_channel_name
 
 #: Largest denominator of the rational resampling ratio (see ``resample_revolutions``).
@@ -111,8 +112,7 @@ class AngleInput:
         wins, rows = [], []
         for i in range(len(table)):
             fs, omega, name = fs_all[i], om_all[i], names[i]
-            if not (math.isfinite(fs) and fs > 0):
-                raise ValueError(f"recording {name}: fs must be a positive rate [Hz], got {fs!r}")
+            check_fs(fs, what=f"recording {name}")
             if not (math.isfinite(omega) and omega > 0):
                 raise ValueError(
                     f"recording {name}: omega must be a positive shaft speed [rad/s], got {omega!r}"

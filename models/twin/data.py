@@ -30,6 +30,7 @@ import numpy as np
 from features import estimate_shaft_hz, synchronous_fit
 from features.integrate import fit_order
 from features.noise import order_band_noise
+from features.signals import check_fs
 from features.tracking import resample_to_angle, track_shaft
 from simulate.points import POINTS
 from simulate.schema import AXES, is_channel_name, parse_channel
@@ -248,8 +249,7 @@ def order_data(
     x = np.stack([np.asarray(sig.channels[c], dtype=float).ravel() for c in channels])
     if not np.all(np.isfinite(x)):
         raise ValueError(f"{sig.name}: NaN or infinite samples")
-    if not (math.isfinite(sig.fs) and sig.fs > 0):
-        raise ValueError(f"{sig.name}: fs must be a positive sampling rate [Hz], got {sig.fs!r}")
+    check_fs(sig.fs, what=sig.name)
     given = shaft_hz if shaft_hz is not None else sig.shaft_hz
     score = None
     if given is None:
