@@ -29,7 +29,7 @@ from simulate.schema import FEATURE_SEP
 from .descriptors import descriptor_names, loop_descriptors
 from .signals import check_signal
 from .spectral import band_features, order_features, synchronous_rms, time_statistics
-from .speed import estimate_shaft_hz
+from .speed import resolve_shaft_hz
 from .tables import RecordingArrays
 from .trajectory import trajectories
 
@@ -242,11 +242,11 @@ def recording_features(
     A, fs, n = rec.arrays, rec.fs, n_pistons
     estimated, score = rec.shaft_hz is None, math.nan
     try:
-        if rec.shaft_hz is not None:
-            shaft = float(rec.shaft_hz)
-        else:
-            est = estimate_shaft_hz(A, fs, n_pistons=n, shaft_hz_range=shaft_hz_range)
-            shaft, score = est.shaft_hz, est.score
+        speed = resolve_shaft_hz(
+            A, fs, shaft_hz=rec.shaft_hz, n_pistons=n, shaft_hz_range=shaft_hz_range
+        )
+        shaft = speed.shaft_hz
+        score = math.nan if speed.score is None else speed.score
         if n * shaft >= fs / 2:
             raise ValueError(
                 f"fs = {fs:g} Hz is too low for the first piston order {n} at shaft speed "

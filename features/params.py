@@ -16,9 +16,9 @@ import pandas as pd
 
 from simulate.schema import FEATURE_SEP
 
+from ._comb import check_range as _check_range
 from .naming import GROUPS
 from .reference import MATCHES
-from .speed import _check_range
 
 __all__ = ["check_params"]
 

@@ -1,4 +1,20 @@
-"""Shaft-speed estimation from the vibration of an axial piston pump.
+"""The shaft speed of a recording: given, read off a tachometer, or estimated.
+
+:func:`resolve_shaft_hz` (the one rule of the project)
+------------------------------------------------------
+Every consumer of a recording (the features, the scoring of ``models``, the twin, the
+command lines) takes its shaft speed from :func:`resolve_shaft_hz`, so that the
+classifier and the twin read the same speed from one file:
+
+1. a **given** speed (``shaft_hz``, e.g. ``--rpm``), checked to be positive;
+2. else a **tachometer** channel (``features.readers.shaft_hz_from_tachometer``); one
+   it cannot read (flat, too few or irregular pulses) is a warning, and so is one that
+   disagrees with a clear piston-order comb (score >= :data:`SPEED_SCORE_WARNING`) by
+   more than :data:`TACHOMETER_TOLERANCE` (a wrong pulse count per revolution, a
+   glitching channel); the speed is then estimated;
+3. else **estimated** by :func:`estimate_shaft_hz` from all the recording's channels
+   (in their order) over its one excerpt rule (below); a comb score below
+   :data:`SPEED_SCORE_WARNING` is a warning.
 
 :func:`estimate_shaft_hz` (when the speed is not given)
 -------------------------------------------------------
@@ -30,17 +46,20 @@ the shaft frequency). The estimate has three stages:
    weighted least-squares slope of the wrapped phase differences over the orders
    (weights: the product of the two amplitudes, summed over the channels), taken
    first over the low orders, whose phases cannot wrap, then over all, gives ``df``.
-   Twice. On one second of the model's signal the error falls to about 1e-9
-   relative. A rectangular least-squares average leaks a mistuned line into its
-   neighbours by ``~ k df T`` of its amplitude, and the integration amplifies what
-   reaches the low orders by ``1 / k^2``: the loops need this precision.
+   Twice (:func:`refine_shaft_hz`, ``iterations=2``). On one second of the model's
+   signal the error falls to about 1e-9 relative. A rectangular least-squares average
+   leaks a mistuned line into its neighbours by ``~ k df T`` of its amplitude, and the
+   integration amplifies what reaches the low orders by ``1 / k^2``: the loops need
+   this precision.
 
-A recording longer than :data:`COMB_MAX_SAMPLES` samples per channel is searched
-(stages 1-3) over its middle ``COMB_MAX_SAMPLES`` samples, and the phase slope (stage 3)
-is then taken once more over the whole recording: the comb's grid and spectra grow with
-the length (a ten-minute recording needed 7 GB), the phase slope's exact averages do
-not (:func:`features.synchronous_fit` works in blocks), and the whole length still
-sets the precision.
+The estimate is scale-free: the channels are first multiplied by the exact power of two
+that brings their peak into [0.5, 1) (any magnitude float64 holds gives the same speed).
+The one excerpt rule: a recording longer than :data:`COMB_MAX_SAMPLES` samples per channel
+is searched (stages 1-3) over its middle ``COMB_MAX_SAMPLES`` samples, and the phase
+slope (stage 3) is then taken once more over the whole recording: the comb's grid and
+spectra grow with the length (a ten-minute recording needed 7 GB), the phase slope's
+exact averages do not (:func:`features.synchronous_fit` works in blocks), and the whole
+length still sets the precision.
 
 On a recording of another machine the estimate is still returned (it never
 raises for lack of lines); its ``score`` then is low and the caller can flag it.
@@ -50,20 +69,36 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.fft
 
+from ._comb import (
+    check_n_pistons,
+    check_range,
+    checked_channels,
+    comb_search,
+    interpolated_peaks,
+    one_x_or_comb,
+    phase_slope,
+    presence,
+    stacked_channels,
+)
 from .integrate import complete_revolutions, fit_order, synchronous_fit
-from .signals import check_fs
 
 __all__ = [
     "COMB_MAX_SAMPLES",
     "DEFAULT_SHAFT_HZ_RANGE",
+    "SPEED_SCORE_WARNING",
+    "SPEED_SOURCES",
+    "TACHOMETER_TOLERANCE",
+    "ShaftSpeed",
     "SpeedEstimate",
     "estimate_shaft_hz",
     "locate_shaft_hz",
     "refine_shaft_hz",
+    "resolve_shaft_hz",
 ]
 
 #: Shaft frequencies [Hz] searched when the speed is not given: 300 to 6000 rpm.
@@ -73,10 +108,15 @@ DEFAULT_SHAFT_HZ_RANGE: tuple[float, float] = (5.0, 100.0)
 #: longer recording, whose whole length then refines the estimate (the module docstring).
 COMB_MAX_SAMPLES = 1 << 18
 
-_BLOCK = 64  # bins per block of the noise-floor median
-_LO_DB, _HI_DB = 10.0, 40.0  # presence 0 below _LO_DB above the floor, 1 above _HI_DB
-_FRACTIONS = (0.5, 1 / 3, 2 / 3, 0.25, 0.75)
-_COARSE_TEETH = 12  # piston harmonics in the comb search
+#: Comb score of an estimated shaft speed below which it is uncertain (a warning), and
+#: above which a comb is clear enough to check a tachometer against [1].
+SPEED_SCORE_WARNING = 0.5
+#: Largest relative difference between a tachometer's speed and a clear piston-order
+#: comb's [1]: both measure the mean speed to far better than this; a wrong pulse count
+#: per revolution or a glitching channel is a factor off.
+TACHOMETER_TOLERANCE = 0.01
+#: Where a resolved shaft speed came from (:attr:`ShaftSpeed.source`).
+SPEED_SOURCES = ("given", "tachometer", "estimated")
 
 
 @dataclass(frozen=True)
@@ -100,41 +140,37 @@ class SpeedEstimate:
     n_harmonics: int
 
 
-def _check_n_pistons(n_pistons: int) -> int:
-    if isinstance(n_pistons, bool) or int(n_pistons) != n_pistons or n_pistons < 1:
-        raise ValueError(f"n_pistons must be a positive integer, got {n_pistons!r}")
-    return int(n_pistons)
+@dataclass(frozen=True)
+class ShaftSpeed:
+    """Result of :func:`resolve_shaft_hz`: a recording's shaft speed and where it came from.
+
+    Attributes
+    ----------
+    shaft_hz : float
+        Shaft frequency [Hz].
+    source : str
+        ``"given"``, ``"tachometer"`` or ``"estimated"`` (:data:`SPEED_SOURCES`).
+    score : float or None
+        Comb score [1] of an estimate (:attr:`SpeedEstimate.score`); None otherwise.
+    warnings : tuple of str
+        An unusable or disagreeing tachometer, an uncertain estimate.
+    """
+
+    shaft_hz: float
+    source: str
+    score: float | None = None
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def omega(self) -> float:
+        """Shaft angular speed [rad/s]."""
+        return 2 * math.pi * self.shaft_hz
 
 
-def _check_range(shaft_hz_range: tuple[float, float]) -> tuple[float, float]:
-    try:
-        lo, hi = (float(v) for v in shaft_hz_range)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"shaft_hz_range must be (low, high) [Hz], got {shaft_hz_range!r}"
-        ) from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
-        raise ValueError(f"shaft_hz_range must be 0 < low < high [Hz], got {shaft_hz_range!r}")
-    return lo, hi
-
-
-def _presence(power: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Signal-to-floor ratio and line presence in [0, 1] of power spectra (C, M)."""
-    C, M = power.shape
-    nb = max(1, M // _BLOCK)
-    blocks = power[:, : nb * _BLOCK].reshape(C, nb, -1)
-    med = np.median(blocks, axis=-1)  # (C, nb)
-    centres = (np.arange(nb) + 0.5) * (M / nb)
-    floor = np.stack([np.interp(np.arange(M), centres, m) for m in med])
-    tiny = np.finfo(float).tiny
-    peak = power.max(axis=-1, keepdims=True)
-    floor = np.maximum(floor, np.maximum(peak * 1e-30, tiny))  # noiseless: numerical floor
-    ratio = (power / floor).mean(axis=0)
-    db = 10 * np.log10(np.maximum(ratio, tiny))
-    pres = np.clip((db - _LO_DB) / (_HI_DB - _LO_DB), 0.0, 1.0)
-    # A line is present at a bin when it is present at the bin or a neighbour.
-    pres = np.maximum(pres, np.maximum(np.roll(pres, 1), np.roll(pres, -1)))
-    return ratio, pres
+def _phase_slope_kept(x: np.ndarray, fs: float, f_hat: float) -> float:
+    """The phase-slope refinement of ``f_hat`` [Hz] when it only corrects (< 1e-3)."""
+    f_ref = refine_shaft_hz(x, fs, f_hat)
+    return f_ref if abs(f_ref / f_hat - 1) < 1e-3 else f_hat
 
 
 def estimate_shaft_hz(
@@ -174,14 +210,9 @@ def estimate_shaft_hz(
     ValueError
         On non-finite or constant input, or a range that ``fs`` cannot resolve.
     """
-    n = _check_n_pistons(n_pistons)
-    lo, hi = _check_range(shaft_hz_range)
-    x = np.atleast_2d(np.asarray(acceleration, dtype=float))
-    if x.ndim != 2 or x.shape[-1] < 16:
-        raise ValueError(f"acceleration must have shape (N,) or (C, N) with N >= 16, got {x.shape}")
-    check_fs(fs)
-    if not np.all(np.isfinite(x)):
-        raise ValueError("acceleration holds NaN or infinite samples")
+    n = check_n_pistons(n_pistons)
+    lo, hi = check_range(shaft_hz_range)
+    x = checked_channels(acceleration, fs)
     N = x.shape[-1]
     if N > COMB_MAX_SAMPLES:  # the comb on the middle, the phase slope on everything
         a = (N - COMB_MAX_SAMPLES) // 2
@@ -195,9 +226,7 @@ def estimate_shaft_hz(
         )
         f_hat = est.shaft_hz
         if refine and est.n_harmonics:
-            f_ref = refine_shaft_hz(x, fs, f_hat)
-            if abs(f_ref / f_hat - 1) < 1e-3:  # a phase slope only corrects, never jumps
-                f_hat = f_ref
+            f_hat = _phase_slope_kept(x, fs, f_hat)
         return SpeedEstimate(shaft_hz=f_hat, score=est.score, n_harmonics=est.n_harmonics)
     x = x - x.mean(axis=-1, keepdims=True)
     if not np.any(np.abs(x) > 0):
@@ -212,98 +241,25 @@ def estimate_shaft_hz(
     nfft = scipy.fft.next_fast_len(2 * N, real=True)
     win = np.hanning(N + 2)[1:-1]
     power = np.abs(scipy.fft.rfft(x * win, n=nfft, axis=-1)) ** 2
-    ratio, pres = _presence(power)
+    ratio, pres = presence(power)
     df = fs / nfft
-    M = pres.size
-
-    # Stage 1: comb over a grid fine enough that the last tooth lands within a bin of its line.
-    n_teeth = int(max(1, min(_COARSE_TEETH, math.floor(0.95 * nyq / F_lo))))
-    step = df / n_teeth
-    F = np.arange(F_lo, F_hi + step, step)
-    j = np.arange(1, n_teeth + 1, dtype=float)
-
-    def mean_presence(offset: float) -> np.ndarray:
-        f = np.outer(F, j - offset)  # (G, n_teeth)
-        valid = f < 0.95 * nyq
-        idx = np.minimum(np.rint(f / df).astype(np.int64), M - 1)
-        vals = np.where(valid, pres[idx], 0.0)
-        return vals.sum(axis=1) / np.maximum(valid.sum(axis=1), 1)
-
-    score = mean_presence(0.0) - np.max([mean_presence(r) for r in _FRACTIONS], axis=0)
-    i = int(np.argmax(score))
-    best = float(score[i])
-    # The best score is a plateau (every tooth within the dilated line): take its centre.
-    top = score >= best - 1e-9
-    lo_i, hi_i = i, i
-    while lo_i > 0 and top[lo_i - 1]:
-        lo_i -= 1
-    while hi_i < F.size - 1 and top[hi_i + 1]:
-        hi_i += 1
-    F_cur = float(0.5 * (F[lo_i] + F[hi_i]))
-    F0 = F_cur
-
-    # Stage 2: interpolated peaks, harmonic by harmonic, each predicted from the fit so far.
-    num = den = 0.0
-    used = 0
-    logr = np.log(np.maximum(ratio, np.finfo(float).tiny))
-    for jj in range(1, max_harmonics + 1):
-        f = jj * F_cur
-        if f >= 0.95 * nyq:
-            break
-        b = int(round(f / df))
-        lo_b, hi_b = max(b - 2, 1), min(b + 3, M - 1)
-        if lo_b >= hi_b:
-            break
-        p = lo_b + int(np.argmax(ratio[lo_b:hi_b]))
-        if pres[p] < 0.5 or p <= 0 or p >= M - 1:
-            continue
-        y0, y1, y2 = logr[p - 1], logr[p], logr[p + 1]
-        d = y0 - 2 * y1 + y2
-        delta = 0.5 * (y0 - y2) / d if d < 0 else 0.0
-        fk = (p + float(np.clip(delta, -0.5, 0.5))) * df
-        wgt = min(float(ratio[p]), 1e6)
-        num += wgt * jj * fk
-        den += wgt * jj * jj
-        used += 1
-        F_cur = num / den
-    F_hat = F_cur if used else F0
+    F0, best = comb_search(pres, df, F_lo, F_hi, nyq)  # stage 1
+    F_hat, used = interpolated_peaks(ratio, pres, F0, df, nyq, max_harmonics)  # stage 2
     if not (F_lo * 0.99 <= F_hat <= F_hi * 1.01):
         F_hat, used = F0, 0
     f_hat = float(F_hat) / n
-    if refine and used:
-        f_ref = refine_shaft_hz(x, fs, f_hat)
-        if abs(f_ref / f_hat - 1) < 1e-3:  # a phase slope only corrects, never jumps
-            f_hat = f_ref
+    if refine and used:  # stage 3
+        f_hat = _phase_slope_kept(x, fs, f_hat)
     return SpeedEstimate(shaft_hz=f_hat, score=best, n_harmonics=used)
 
 
-def _phase_slope(c1: np.ndarray, c2: np.ndarray, t2: float, f: float) -> float:
-    """Speed error [Hz] from the order coefficients (C, L + 1) of two halves starting 0, t2 [s]."""
-    k = np.arange(c1.shape[-1])
-    # The second half's angle reference is its own first sample: undo the nominal turn.
-    ratio = c2 * np.conj(c1) * np.exp(-2j * math.pi * k * f * t2)
-    w = np.abs(ratio).sum(axis=0)
-    z = ratio.sum(axis=0)  # channels combined with their amplitude weights
-    phi = np.angle(z)
-    w[0] = 0.0
-    if not np.any(w > 0):
-        return 0.0
-    # Low orders first (their phase cannot wrap for any error the comb stage leaves),
-    # then every order, each time around the slope predicted so far.
-    df = 0.0
-    for top in (min(k[-1], 20), k[-1]):
-        m = (k >= 1) & (k <= top) & (w > 0)
-        if not m.any():
-            continue
-        pred = 2 * math.pi * k[m] * df * t2
-        res = np.angle(np.exp(1j * (phi[m] - pred)))
-        kk = 2 * math.pi * k[m] * t2
-        df += float(np.sum(w[m] * kk * res) / np.sum(w[m] * kk * kk))
-    return df
-
-
 def refine_shaft_hz(
-    signal: np.ndarray, fs: float, shaft_hz: float, *, iterations: int = 2
+    signal: np.ndarray,
+    fs: float,
+    shaft_hz: float,
+    *,
+    iterations: int = 2,
+    window: tuple[float, float] | None = None,
 ) -> float:
     """Refine a shaft-frequency estimate [Hz] by the phase slope between two halves.
 
@@ -319,6 +275,9 @@ def refine_shaft_hz(
         :func:`estimate_shaft_hz` is).
     iterations : int
         Passes (each uses the speed of the previous one).
+    window : (float, float), optional
+        Shaft frequencies [Hz] the refinement must stay within: a pass that leaves
+        them returns ``shaft_hz`` unrefined.
 
     Returns
     -------
@@ -343,16 +302,10 @@ def refine_shaft_hz(
             return f
         c1 = synchronous_fit(x[:, :h], fs, f, max_order).coefficients
         c2 = synchronous_fit(x[:, h : 2 * h], fs, f, max_order).coefficients
-        f = f + _phase_slope(c1, c2, h / fs, f)
+        f = f + phase_slope(c1, c2, h / fs, f)
+        if window is not None and not (window[0] <= f <= window[1]):
+            return float(shaft_hz)
     return f
-
-
-#: The window's strongest bin is the shaft's once-per-revolution line when it holds this many
-#: times the median power of ``[f/2, 3f/2]`` [1] (7.8 dB). White noise alone (3 channels,
-#: 1 s at 20 kHz, 5 % window at 25 Hz) gives a median of 1.7, a 99th percentile of 4.3 and
-#: a largest value of 4.9 in 200 draws; the once-per-revolution lines of the recordings in
-#: ``../shared/realdata`` stand 9 to 800 times above that floor.
-_ONE_X_PROMINENCE = 6.0
 
 
 def locate_shaft_hz(
@@ -379,8 +332,8 @@ def locate_shaft_hz(
        own window (a machine with no line at order 1, such as a piston pump whose lines are
        at the piston orders; the logarithm counts how many orders hold a line, so one
        strong line that some order of a wrong ``g`` happens to meet does not win);
-    3. the phase slope between the two halves (:func:`refine_shaft_hz`), kept when it
-       stays within the window.
+    3. the phase slope between the two halves (:func:`refine_shaft_hz`, four passes that
+       stay within the window, else ``g``).
 
     Supply-frequency lines (the electrical family of a motor's synchronous speed, a few
     percent above the shaft) have no line at the shaft's order 1, so step 1 does not take
@@ -423,28 +376,103 @@ def locate_shaft_hz(
     P = np.abs(scipy.fft.rfft(x * win, n=nfft, axis=-1)) ** 2
     total = P.sum(axis=-1, keepdims=True)
     P = (P / np.where(total > 0, total, 1.0)).sum(axis=0)
-    df = fs / nfft
-    f = np.arange(P.size) * df
-    inw = (f >= lo) & (f <= hi)
-    if inw.sum() < 3:
+    g = one_x_or_comb(P, fs / nfft, f0, lo, hi, fs, comb_orders)  # steps 1-2
+    if g is None:
         return f0
-    Pw = P[inw]
-    med = float(np.median(P[(f >= 0.5 * f0) & (f <= 1.5 * f0)]))
-    i = int(np.argmax(Pw))
-    if med > 0 and Pw[i] >= _ONE_X_PROMINENCE * med:
-        g = float(f[inw][i])
-    else:
-        K = max(1, min(int(comb_orders), int((0.95 * fs / 2) // hi)))
-        step = df / K
-        grid = np.arange(lo, hi + step, step)
-        score = np.zeros(grid.size)
-        for k in range(1, K + 1):
-            idx = np.minimum(np.rint(k * grid / df).astype(np.int64), P.size - 1)
-            band = P[(f >= k * lo) & (f <= k * hi)]
-            m = float(np.median(band)) if band.size else 0.0
-            if m > 0:  # log: the number of orders with a line counts, not the strongest one
-                score += np.log1p(P[idx] / m)
-        g = float(grid[int(np.argmax(score))])
-    r = refine_shaft_hz(x, fs, g)
-    r = refine_shaft_hz(x, fs, r) if lo <= r <= hi else r
-    return float(r) if lo <= r <= hi else g
+    return float(refine_shaft_hz(x, fs, g, iterations=4, window=(lo, hi)))  # step 3
+
+
+def _tachometer(
+    tachometer: Any, fs: float, pulses_per_rev: int, x: np.ndarray, n: int
+) -> tuple[float | None, str | None]:
+    """The tachometer's speed [Hz], or None and why not (the rule of :func:`resolve_shaft_hz`)."""
+    from .readers.tachometer import shaft_hz_from_tachometer
+
+    try:
+        tacho = shaft_hz_from_tachometer(tachometer, fs, pulses_per_rev)
+    except ValueError as exc:
+        return None, f"tachometer channel unusable ({exc}); speed estimated"
+    try:
+        comb = estimate_shaft_hz(x, fs, n_pistons=n)
+    except ValueError:  # no comb to check against (constant channels): the tachometer
+        return tacho, None
+    if comb.score >= SPEED_SCORE_WARNING and abs(tacho / comb.shaft_hz - 1) > TACHOMETER_TOLERANCE:
+        return None, (
+            f"tachometer reads {tacho * 60:.1f} rpm but the piston-order comb "
+            f"{comb.shaft_hz * 60:.1f} rpm (score {comb.score:.2f}): tachometer not used, "
+            "speed estimated (check --pulses-per-rev, or a glitching tachometer)"
+        )
+    return tacho, None
+
+
+def resolve_shaft_hz(
+    signals: Any,
+    fs: float,
+    *,
+    shaft_hz: float | None = None,
+    tachometer: Any = None,
+    pulses_per_rev: int = 1,
+    n_pistons: int = 7,
+    shaft_hz_range: tuple[float, float] = DEFAULT_SHAFT_HZ_RANGE,
+    what: str | None = None,
+) -> ShaftSpeed:
+    """A recording's shaft speed: given, else read off a tachometer, else estimated.
+
+    The one rule of the project (the module docstring): the features, the scoring, the
+    twin and the command lines all resolve a recording's speed here.
+
+    Parameters
+    ----------
+    signals : features.Recording, mapping of str to array_like (N,), or array_like
+        The recording's acceleration channels [m/s^2] (all of them, in their order), or
+        the channels (C, N) or one channel (N,) as an array.
+    fs : float
+        Sampling rate [Hz].
+    shaft_hz : float, optional
+        A given shaft frequency [Hz] (e.g. ``--rpm / 60``): used as it is.
+    tachometer : array_like (N,), optional
+        A tachometer channel at ``fs`` (pulses, any unit), read when ``shaft_hz`` is None.
+    pulses_per_rev : int
+        Tachometer pulses per revolution [1].
+    n_pistons : int
+        Number of pistons ``n`` of the estimate's comb (:func:`estimate_shaft_hz`).
+    shaft_hz_range : (float, float)
+        Shaft frequencies an estimate searches [Hz].
+    what : str, optional
+        Names the recording in the message of a bad given speed.
+
+    Returns
+    -------
+    ShaftSpeed
+
+    Raises
+    ------
+    ValueError
+        A given speed that is not a positive frequency; from :func:`estimate_shaft_hz`
+        when the speed must be estimated and cannot be (bad ``fs``, non-finite or
+        constant channels, a range that ``fs`` cannot resolve).
+    """
+    if shaft_hz is not None:
+        try:
+            given = float(shaft_hz)
+        except (TypeError, ValueError):
+            given = math.nan
+        if not (math.isfinite(given) and given > 0):
+            head = "" if what is None else f"{what}: "
+            raise ValueError(f"{head}shaft speed must be positive [Hz], got {shaft_hz!r}")
+        return ShaftSpeed(given, "given")
+    n = check_n_pistons(n_pistons)
+    x = stacked_channels(signals)
+    warnings: list[str] = []
+    if tachometer is not None:
+        tacho, why = _tachometer(tachometer, fs, pulses_per_rev, x, n)
+        if tacho is not None:
+            return ShaftSpeed(float(tacho), "tachometer")
+        warnings.append(str(why))
+    est = estimate_shaft_hz(x, fs, n_pistons=n, shaft_hz_range=shaft_hz_range)
+    if est.score < SPEED_SCORE_WARNING:
+        warnings.append(
+            f"shaft speed estimate {est.shaft_hz:.4g} Hz is uncertain (comb "
+            f"score {est.score:.2f}: no clear comb of piston orders)"
+        )
+    return ShaftSpeed(float(est.shaft_hz), "estimated", float(est.score), tuple(warnings))

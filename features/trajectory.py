@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._comb import check_n_pistons as _check_n_pistons
 from .descriptors import trajectory_descriptors
 from .integrate import (
     complete_revolutions,
@@ -23,7 +24,7 @@ from .integrate import (
     synthesize_revolution,
 )
 from .signals import check_fs, check_signal
-from .speed import DEFAULT_SHAFT_HZ_RANGE, _check_n_pistons, estimate_shaft_hz
+from .speed import DEFAULT_SHAFT_HZ_RANGE, resolve_shaft_hz
 
 __all__ = [
     "Trajectory",
@@ -165,7 +166,7 @@ def phase_trajectory(
     fs : float
         Sampling rate [Hz].
     shaft_hz : float, optional
-        Shaft frequency [Hz]; estimated with :func:`estimate_shaft_hz` when None.
+        Shaft frequency [Hz]; estimated when None (:func:`features.speed.resolve_shaft_hz`).
     n_pistons : int
         Number of pistons ``n`` (the loop is traced ``n`` times per revolution).
     max_order : int, optional
@@ -195,14 +196,9 @@ def phase_trajectory(
         raise ValueError(f"acceleration must be one channel of shape (N,), got {x.shape}")
     check_fs(fs)
     check_signal(x, what="acceleration")
-    estimated = shaft_hz is None
-    score = float("nan")
-    if estimated:
-        est = estimate_shaft_hz(x, fs, n_pistons=n, shaft_hz_range=shaft_hz_range)
-        shaft_hz, score = est.shaft_hz, est.score
-    elif not (math.isfinite(shaft_hz) and shaft_hz > 0):
-        raise ValueError(f"shaft_hz must be a positive frequency [Hz], got {shaft_hz!r}")
-    shaft_hz = float(shaft_hz)
+    speed = resolve_shaft_hz(x, fs, shaft_hz=shaft_hz, n_pistons=n, shaft_hz_range=shaft_hz_range)
+    shaft_hz, estimated = speed.shaft_hz, speed.source == "estimated"
+    score = math.nan if speed.score is None else speed.score
     R = complete_revolutions(x.size, fs, shaft_hz)
     if R < min_revolutions:
         raise ValueError(
