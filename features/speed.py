@@ -99,6 +99,7 @@ __all__ = [
     "locate_shaft_hz",
     "refine_shaft_hz",
     "resolve_shaft_hz",
+    "tachometer_shaft_hz",
 ]
 
 #: Shaft frequencies [Hz] searched when the speed is not given: 300 to 6000 rpm.
@@ -382,27 +383,60 @@ def locate_shaft_hz(
     return float(refine_shaft_hz(x, fs, g, iterations=4, window=(lo, hi)))  # step 3
 
 
-def _tachometer(
-    tachometer: Any, fs: float, pulses_per_rev: int, x: np.ndarray, n: int
-) -> tuple[float | None, str | None]:
-    """The tachometer's speed [Hz], or None and why not (the rule of :func:`resolve_shaft_hz`)."""
+def tachometer_shaft_hz(
+    tachometer: Any,
+    fs: float,
+    pulses_per_rev: int = 1,
+    *,
+    signals: Any = None,
+    n_pistons: int = 7,
+) -> tuple[float | None, tuple[str, ...]]:
+    """The tachometer step of :func:`resolve_shaft_hz`: its speed [Hz], or None and why not.
+
+    For a caller that leaves the estimate to another stage (the twin estimates a speed it
+    is not given, with the same :func:`resolve_shaft_hz`).
+
+    Parameters
+    ----------
+    tachometer : array_like (N,)
+        Tachometer channel at ``fs`` (pulses, any unit).
+    fs : float
+        Sampling rate [Hz].
+    pulses_per_rev : int
+        Tachometer pulses per revolution [1].
+    signals : features.Recording, mapping or array_like, optional
+        The recording's acceleration channels [m/s^2]: the tachometer is not used when a
+        clear piston-order comb (score >= :data:`SPEED_SCORE_WARNING`) disagrees with it
+        by more than :data:`TACHOMETER_TOLERANCE`.
+    n_pistons : int
+        Number of pistons of that comb.
+
+    Returns
+    -------
+    shaft_hz : float or None
+        The tachometer's shaft frequency [Hz]; None when it is unusable or disagrees.
+    warnings : tuple of str
+        Why it is not used.
+    """
     from .readers.tachometer import shaft_hz_from_tachometer
 
     try:
         tacho = shaft_hz_from_tachometer(tachometer, fs, pulses_per_rev)
     except ValueError as exc:
-        return None, f"tachometer channel unusable ({exc}); speed estimated"
+        return None, (f"tachometer channel unusable ({exc}); speed estimated",)
+    if signals is None:
+        return tacho, ()
     try:
-        comb = estimate_shaft_hz(x, fs, n_pistons=n)
+        comb = estimate_shaft_hz(stacked_channels(signals), fs, n_pistons=n_pistons)
     except ValueError:  # no comb to check against (constant channels): the tachometer
-        return tacho, None
+        return tacho, ()
     if comb.score >= SPEED_SCORE_WARNING and abs(tacho / comb.shaft_hz - 1) > TACHOMETER_TOLERANCE:
         return None, (
             f"tachometer reads {tacho * 60:.1f} rpm but the piston-order comb "
             f"{comb.shaft_hz * 60:.1f} rpm (score {comb.score:.2f}): tachometer not used, "
-            "speed estimated (check --pulses-per-rev, or a glitching tachometer)"
+            "speed estimated (check --pulses-per-rev, or a glitching tachometer)",
         )
-    return tacho, None
+    return tacho, ()
 
 
 def resolve_shaft_hz(
@@ -465,10 +499,10 @@ def resolve_shaft_hz(
     x = stacked_channels(signals)
     warnings: list[str] = []
     if tachometer is not None:
-        tacho, why = _tachometer(tachometer, fs, pulses_per_rev, x, n)
+        tacho, why = tachometer_shaft_hz(tachometer, fs, pulses_per_rev, signals=x, n_pistons=n)
         if tacho is not None:
             return ShaftSpeed(float(tacho), "tachometer")
-        warnings.append(str(why))
+        warnings.extend(why)
     est = estimate_shaft_hz(x, fs, n_pistons=n, shaft_hz_range=shaft_hz_range)
     if est.score < SPEED_SCORE_WARNING:
         warnings.append(

@@ -16,10 +16,9 @@ feature variants) and a recording as channel arrays [m/s^2] at ``fs`` [Hz]:
    out the ``baseline`` variant (a warning says so).
 3. **Shaft speed.** Given (``shaft_hz``), else read off a ``tachometer`` channel
    (``features.readers.shaft_hz_from_tachometer``; an unusable one is a warning), else
-   estimated from all channels with
-   ``features.estimate_shaft_hz`` (its comb score is ``speed_score``; below 0.5 a
-   warning), over the middle ``SPEED_MAX_SAMPLES`` samples of a longer recording;
-   ``shaft_source`` says which.
+   estimated from all channels (its comb score is ``speed_score``; below 0.5 a
+   warning): ``features.speed.resolve_shaft_hz``, as the twin; ``shaft_source`` says
+   which.
 4. **Windows.** The recording is cut into consecutive windows of the training
    duration (``metadata["duration"]`` [s]); a recording shorter than one window is
    a ``ValueError``. Each window is kept in float64 with its own mean removed (and,
@@ -49,33 +48,24 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from features.speed import resolve_shaft_hz, tachometer_shaft_hz
+
 from .evaluation import severity_reading
 from .guards import check_bundles
 from .ood import model_features, row_scores
 from .persist import ModelBundle
-from .recording import (
-    SPEED_MAX_SAMPLES,
-    SPEED_SCORE_WARNING,
-    estimate_shaft_hz,
-    scale_exponent,
-    tachometer_speed,
-)
 from .recording import check_signals as _check_signals
-from .recording import excerpt as _excerpt
+from .recording import scale_exponent
 from .recording import window_table as _window_table
 from .results import RESULT_KEYS, TWIN_KEYS, ScoreResult
 
 __all__ = [
     "RESULT_KEYS",
-    "SPEED_MAX_SAMPLES",
-    "SPEED_SCORE_WARNING",
     "TWIN_KEYS",
     "ScoreResult",
-    "estimate_shaft_hz",
     "scale_exponent",
     "score_recording",
     "score_twin",
-    "tachometer_speed",
 ]
 
 
@@ -244,23 +234,12 @@ def score_recording(
         else None
     )
     out = _empty()
-    source = "given"
-    if shaft_hz is None and tachometer is not None:
-        shaft_hz, out["warnings"] = tachometer_speed(tachometer, fs, pulses_per_rev, signals=sig)
-        source = "tachometer"
-    if shaft_hz is None:
-        shaft_hz, score = estimate_shaft_hz(_excerpt(sig), fs)
-        out["shaft_source"], out["speed_score"] = "estimated", score
-        if score < SPEED_SCORE_WARNING:
-            out["warnings"].append(
-                f"shaft speed estimate {shaft_hz:.4g} Hz is uncertain (comb "
-                f"score {score:.2f}: no clear comb of piston orders)"
-            )
-    else:
-        if not (math.isfinite(shaft_hz) and shaft_hz > 0):
-            raise ValueError(f"{name}: shaft speed must be positive [Hz], got {shaft_hz!r}")
-        out["shaft_source"] = source
-    out["shaft_hz"] = float(shaft_hz)
+    speed = resolve_shaft_hz(
+        sig, fs, shaft_hz=shaft_hz, tachometer=tachometer, pulses_per_rev=pulses_per_rev, what=name
+    )
+    shaft_hz = speed.shaft_hz
+    out["shaft_hz"], out["shaft_source"], out["speed_score"] = shaft_hz, speed.source, speed.score
+    out["warnings"].extend(speed.warnings)
     ood_scores, variants = [], []
     for bundle in bundles:
         usable, general, missing = _candidates(
@@ -311,7 +290,7 @@ def score_recording(
                 b_hz = (  # a baseline at another operating point has its own speed
                     shaft_hz
                     if out["shaft_source"] == "given" and not other
-                    else estimate_shaft_hz(_excerpt(base), baseline_fs or fs)[0]
+                    else resolve_shaft_hz(base, baseline_fs or fs).shaft_hz
                 )
                 btab = _window_table(
                     base,
@@ -445,7 +424,8 @@ def score_twin(
     warnings: list[str] = []
     tacho = shaft_hz is None and tachometer is not None
     if tacho:
-        shaft_hz, warnings = tachometer_speed(tachometer, fs, pulses_per_rev, signals=sig)
+        shaft_hz, why = tachometer_shaft_hz(tachometer, fs, pulses_per_rev, signals=sig)
+        warnings = list(why)
         tacho = shaft_hz is not None
     est = twin.identify({"channels": sig, "fs": fs, "shaft_hz": shaft_hz, "name": name})
     out: dict[str, Any] = {

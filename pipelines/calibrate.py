@@ -113,7 +113,7 @@ def _grades(path: Path | None):
 def _recording(path: Path, args, channel_map) -> dict:
     """One baseline recording for ``calibrate``; what the reader and the tachometer check
     noticed is printed as warnings naming the file, as ``pipelines.score`` reports them."""
-    from models.recording import tachometer_speed
+    from features.speed import tachometer_shaft_hz
 
     rec = read_recording(
         path, format=args.format, fs=args.fs, units=args.units, channel_map=channel_map
@@ -122,8 +122,8 @@ def _recording(path: Path, args, channel_map) -> dict:
     shaft = None
     if args.rpm is not None:
         shaft = args.rpm / 60.0
-    elif rec.tachometer is not None:  # the rule of pipelines.score (models.recording)
-        shaft, more = tachometer_speed(
+    elif rec.tachometer is not None:  # the rule of pipelines.score (features.speed)
+        shaft, more = tachometer_shaft_hz(
             rec.tachometer, rec.fs, args.pulses_per_rev, signals=rec.channels
         )
         warnings += more

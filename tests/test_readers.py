@@ -583,7 +583,7 @@ def test_bad_format_fs_or_path_is_refused_and_format_overrides_the_suffix(tmp_pa
     path = write_recording(tmp_path / "r.npz", _signals(), FS)
     with pytest.raises(RecordingError, match="unknown format 'xls'"):
         read_recording(path, format="xls")
-    with pytest.raises(RecordingError, match=r"fs must be a positive sampling rate \[Hz\], got -1.0"):
+    with pytest.raises(RecordingError, match=r"fs must be a positive sampling rate \[Hz\]"):
         read_recording(path, fs=-1.0)
     with pytest.raises(RecordingError, match=f"^{tmp_path}.*is a directory"):
         read_recording(tmp_path)

@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from features.speed import SPEED_SCORE_WARNING
 from simulate.parameters import PumpParameters
 
-from ..recording import SPEED_SCORE_WARNING
 from .checks import CalibrationError, check_calibration, duplicate_pairs
 from .data import as_signal_list, measurement_channels, order_data
 from .forward import UnitMap, toleranced_fields

@@ -5,12 +5,13 @@ A recording is given as a ``features.Recording``, a mapping ``{"channels": {name
 table (a ``pandas.Series`` with channel columns, ``fs`` and ``omega`` [rad/s]; its speed is
 then known). Samples are acceleration [m/s^2].
 
-From it (:func:`order_data`): the shaft speed (given, else ``features.estimate_shaft_hz``
-with its phase-slope refinement), the exact least-squares synchronous average
-(``features.synchronous_fit``) and, at the piston orders ``k = n, 2n, ... <= max_order`` below
-the Nyquist frequency, the coefficients ``y_ck`` (one-sided, piston 1's angle reference at
-the first sample) and the noise SD of each coefficient ``sd_c = 2 sigma_c / sqrt(n_samples)``
-(``SynchronousFit.coefficient_sd``, from the non-synchronous residual of channel ``c``).
+From it (:func:`order_data`): the shaft speed (given, else estimated from all the
+recording's channels by ``features.speed.resolve_shaft_hz``, as the classifier reads it),
+the exact least-squares synchronous average (``features.synchronous_fit``) and, at the
+piston orders ``k = n, 2n, ... <= max_order`` below the Nyquist frequency, the coefficients
+``y_ck`` (one-sided, piston 1's angle reference at the first sample) and the noise SD of
+each coefficient ``sd_c = 2 sigma_c / sqrt(n_samples)`` (``SynchronousFit.coefficient_sd``,
+from the non-synchronous residual of channel ``c``).
 
 Whitening (:meth:`OrderData.sigma`): ``s_c^2 = sd_c^2 + (model_error * a_c)^2`` with ``a_c`` the
 RMS of the channel's piston-order coefficients: the measured noise, floored by a relative
@@ -27,10 +28,11 @@ from typing import Any
 
 import numpy as np
 
-from features import estimate_shaft_hz, synchronous_fit
+from features import synchronous_fit
 from features.integrate import fit_order
 from features.noise import order_band_noise
 from features.signals import check_fs
+from features.speed import resolve_shaft_hz
 from features.tracking import resample_to_angle, track_shaft
 from simulate.points import POINTS
 from simulate.schema import AXES, is_channel_name, parse_channel
@@ -250,18 +252,16 @@ def order_data(
     if not np.all(np.isfinite(x)):
         raise ValueError(f"{sig.name}: NaN or infinite samples")
     check_fs(sig.fs, what=sig.name)
-    given = shaft_hz if shaft_hz is not None else sig.shaft_hz
-    score = None
-    if given is None:
-        try:
-            est = estimate_shaft_hz(x, sig.fs, n_pistons=n_pistons)
-        except ValueError as exc:
-            raise ValueError(f"{sig.name}: {exc}") from None
-        given, score, source = est.shaft_hz, float(est.score), "estimated"
-    else:
-        if not (math.isfinite(given) and given > 0):
-            raise ValueError(f"{sig.name}: shaft speed must be positive [Hz], got {given!r}")
-        source = "given"
+    try:  # the speed the classifier reads from the same recording (all its channels)
+        speed = resolve_shaft_hz(
+            sig.channels,
+            sig.fs,
+            shaft_hz=sig.shaft_hz if shaft_hz is None else shaft_hz,
+            n_pistons=n_pistons,
+        )
+    except ValueError as exc:
+        raise ValueError(f"{sig.name}: {exc}") from None
+    given, score, source = speed.shaft_hz, speed.score, speed.source
     speed_rms, tracked = 0.0, False
     if track and x.shape[1] * given / sig.fs >= 8:
         tr = track_shaft(x, sig.fs, given, n_pistons=n_pistons, max_order=max_order)
