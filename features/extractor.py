@@ -51,6 +51,7 @@ from simulate.schema import FEATURE_SEP
 from .groups import feature_layout, group_keys, recording_features
 from .naming import GROUPS, FeatureInfo, FeatureName, feature_info, parse_feature_name
 from .params import check_params
+from .readers.base import Recording
 from .reference import (
     baseline_rows,
     mean_features,
@@ -60,7 +61,7 @@ from .reference import (
 )
 from .spectral import band_edges
 from .speed import DEFAULT_SHAFT_HZ_RANGE
-from .tables import RecordingArrays, channel_columns, is_table, recording_table, table_recordings
+from .tables import channel_columns, is_table, recording_table, table_recordings
 from .trajectory import default_samples_per_rev
 
 __all__ = [
@@ -396,7 +397,7 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         )
         return keys, layout, names
 
-    def _recordings(self, X: Any) -> tuple[list[RecordingArrays], pd.Index, pd.DataFrame | None]:
+    def _recordings(self, X: Any) -> tuple[list[Recording], pd.Index, pd.DataFrame | None]:
         """Normalise any accepted input to recordings, the output index and grouping columns."""
         if isinstance(X, Mapping) and not isinstance(X, pd.DataFrame):
             if self.fs is None:
@@ -421,12 +422,12 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
             )
         index = X.index if isinstance(X, pd.DataFrame) else pd.RangeIndex(A.shape[0])
         recs = [
-            RecordingArrays(f"row {i}", A[i : i + 1], float(self.fs), self.shaft_hz)
+            Recording({self.channels_[0]: A[i]}, float(self.fs), f"row {i}", shaft_hz=self.shaft_hz)
             for i in range(A.shape[0])
         ]
         return recs, index, None
 
-    def _features(self, rec: RecordingArrays) -> tuple[np.ndarray, np.ndarray]:
+    def _features(self, rec: Recording) -> tuple[np.ndarray, np.ndarray]:
         """All absolute feature values (``absolute_names_`` order) and info of one recording."""
         return recording_features(
             rec,

@@ -27,10 +27,10 @@ import numpy as np
 from simulate.schema import FEATURE_SEP
 
 from .descriptors import descriptor_names, loop_descriptors
+from .readers.base import Recording
 from .signals import check_signal
 from .spectral import band_features, order_features, synchronous_rms, time_statistics
 from .speed import resolve_shaft_hz
-from .tables import RecordingArrays
 from .trajectory import trajectories
 
 __all__ = ["feature_layout", "group_keys", "group_values", "recording_features"]
@@ -187,7 +187,7 @@ def group_values(
 
 
 def recording_features(
-    rec: RecordingArrays,
+    rec: Recording,
     *,
     channels: Sequence[str],
     reference_channel: str,
@@ -211,9 +211,9 @@ def recording_features(
 
     Parameters
     ----------
-    rec : RecordingArrays
-        The recording: channels (C, N) [m/s^2] in the order of ``channels``, ``fs`` [Hz],
-        shaft frequency [Hz] or None (estimated).
+    rec : features.Recording
+        The recording: ``channels`` [m/s^2] (those named by ``channels``), ``fs`` [Hz],
+        ``shaft_hz`` [Hz] or None (estimated); ``source`` names it in messages.
     channels, reference_channel : sequence of str, str
         Channel names and the reference among them.
     groups, keys, layout
@@ -236,10 +236,10 @@ def recording_features(
         Naming the recording and its channels: bad samples, a speed or ``fs`` that does
         not suit, too few revolutions, a degenerate loop.
     """
-    for ci, c in enumerate(channels):
-        check_signal(rec.arrays[ci], what=f"{rec.label}, channel {c}")
+    for c in channels:
+        check_signal(rec.channels[c], what=f"{rec.source}, channel {c}")
     chans = ", ".join(channels)
-    A, fs, n = rec.arrays, rec.fs, n_pistons
+    A, fs, n = rec.as_array(channels), rec.fs, n_pistons
     estimated, score = rec.shaft_hz is None, math.nan
     try:
         speed = resolve_shaft_hz(
@@ -266,7 +266,7 @@ def recording_features(
             if estimated and math.isfinite(score)
             else ""
         )
-        raise ValueError(f"{rec.label}, channel(s) {chans}: {exc}{how}") from None
+        raise ValueError(f"{rec.source}, channel(s) {chans}: {exc}{how}") from None
     try:
         d = group_values(
             groups,
@@ -282,7 +282,7 @@ def recording_features(
             orders=orders,
         )
     except ValueError as exc:
-        raise ValueError(f"{rec.label}, channel(s) {chans}: {exc}") from None
+        raise ValueError(f"{rec.source}, channel(s) {chans}: {exc}") from None
     table = np.stack([d[k] for k in keys])  # (keys, C)
     values = table[layout[:, 0], layout[:, 1]]
     return values, np.array([shaft, float(estimated), score, R], dtype=float)

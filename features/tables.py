@@ -12,28 +12,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from .signals import check_fs
+from .readers.base import Recording
+from .signals import check_fs, check_signal
 
-__all__ = ["RecordingArrays", "channel_columns", "is_table", "recording_table", "table_recordings"]
+__all__ = ["channel_columns", "is_table", "recording_table", "table_recordings"]
 
 #: Columns that describe where a recording comes from (used for baseline referencing).
 META_COLUMNS = ("unit_id", "operating_point", "grade_index")
-
-
-@dataclass
-class RecordingArrays:
-    """One recording's channels (C, N) [m/s^2] at ``fs`` [Hz], shaft frequency [Hz] or None."""
-
-    label: str
-    arrays: np.ndarray
-    fs: float
-    shaft_hz: float | None
 
 
 def is_array_cell(value: Any) -> bool:
@@ -125,7 +115,7 @@ def table_recordings(
     *,
     fs: float | None = None,
     shaft_hz: float | None = None,
-) -> tuple[list[RecordingArrays], pd.Index, pd.DataFrame | None]:
+) -> tuple[list[Recording], pd.Index, pd.DataFrame | None]:
     """The recordings of a table, its index, and its grouping columns (or None).
 
     Parameters
@@ -141,7 +131,9 @@ def table_recordings(
 
     Returns
     -------
-    recordings : list of RecordingArrays
+    recordings : list of features.Recording
+        One per row: its ``channels`` in the order of ``channels``, ``source`` the row's
+        label (``"recording '<id>'"`` or ``"row <i>"``) and ``shaft_hz`` from ``omega``.
     index : pandas.Index
     meta : pandas.DataFrame or None
         ``unit_id``, ``operating_point``, ``grade_index`` (and ``role`` when present) when
@@ -186,6 +178,8 @@ def table_recordings(
                 raise ValueError(f"{label}, channel {c}: samples are not numbers") from None
             if a.ndim != 1:
                 raise ValueError(f"{label}, channel {c}: samples must be 1-D, got shape {a.shape}")
+            if a.size < 2:  # a Recording holds two samples at least
+                check_signal(a, what=f"{label}, channel {c}", min_samples=2)
             arrays.append(a)
         sizes = [a.size for a in arrays]
         if len(set(sizes)) > 1:
@@ -196,7 +190,8 @@ def table_recordings(
             raise ValueError(
                 f"{label}: omega must be a positive shaft speed [rad/s], got {omega[i]!r}"
             )
-        recs.append(RecordingArrays(label, np.vstack(arrays), float(fs_all[i]), shaft))
+        chans = dict(zip(channels, arrays, strict=True))
+        recs.append(Recording(chans, float(fs_all[i]), label, "table", shaft_hz=shaft))
     meta = None
     if all(c in X.columns for c in META_COLUMNS):
         meta = X[[*META_COLUMNS, *(["role"] if "role" in X.columns else [])]]

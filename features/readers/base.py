@@ -143,6 +143,10 @@ class Recording:
     metadata : dict
         Scalars found in the file (e.g. ``rpm`` in CWRU MAT files, ``omega`` [rad/s] of a
         dataset row).
+    shaft_hz : float or None
+        Shaft frequency [Hz] when it is known (a recordings table's ``omega``, a given
+        speed), else None: ``features.speed.resolve_shaft_hz`` then reads it off a
+        tachometer or estimates it. The readers leave it None.
     """
 
     channels: dict[str, np.ndarray]
@@ -154,6 +158,7 @@ class Recording:
     units: str = "m/s2"
     warnings: tuple[str, ...] = ()
     metadata: dict[str, Any] = dataclasses.field(default_factory=dict)
+    shaft_hz: float | None = None
 
     def __post_init__(self) -> None:
         if not self.channels:
@@ -169,6 +174,12 @@ class Recording:
             check_fs(self.fs)
         except ValueError as exc:
             raise RecordingError(self.source, str(exc)) from None
+        if self.shaft_hz is not None:
+            if not (np.isfinite(self.shaft_hz) and self.shaft_hz > 0):
+                raise RecordingError(
+                    self.source, f"shaft speed must be positive [Hz], got {self.shaft_hz!r}"
+                )
+            object.__setattr__(self, "shaft_hz", float(self.shaft_hz))
         object.__setattr__(self, "channels", chans)
         object.__setattr__(self, "fs", float(self.fs))
         if self.tachometer is not None:
