@@ -463,7 +463,8 @@ def resolve_shaft_hz(
     fs : float
         Sampling rate [Hz].
     shaft_hz : float, optional
-        A given shaft frequency [Hz] (e.g. ``--rpm / 60``): used as it is.
+        A given shaft frequency [Hz] (e.g. ``--rpm / 60``): used as it is; default a
+        ``features.Recording``'s own ``shaft_hz`` (None: read or estimated).
     tachometer : array_like (N,), optional
         A tachometer channel at ``fs`` (pulses, any unit), read when ``shaft_hz`` is None.
     pulses_per_rev : int
@@ -486,6 +487,8 @@ def resolve_shaft_hz(
         when the speed must be estimated and cannot be (bad ``fs``, non-finite or
         constant channels, a range that ``fs`` cannot resolve).
     """
+    if shaft_hz is None:  # a recording that knows its speed (a table's omega)
+        shaft_hz = getattr(signals, "shaft_hz", None)
     if shaft_hz is not None:
         try:
             given = float(shaft_hz)

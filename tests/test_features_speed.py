@@ -89,3 +89,13 @@ def test_an_uncertain_estimate_warns_and_the_estimate_is_scale_free():
     ref = estimate_shaft_hz(X, rec["fs"])
     for scale in (2.0**-900, 2.0**-30, 2.0**900):  # any magnitude float64 holds
         assert estimate_shaft_hz(X * scale, rec["fs"]) == ref
+
+
+def test_a_recording_that_knows_its_speed_gives_it():
+    from features import Recording
+
+    rec = recording(unit_params(3), OP_A, 1.0, 0.0, 30.0)
+    known = Recording(rec["channels"], rec["fs"], shaft_hz=24.0)
+    assert resolve_shaft_hz(known, known.fs) == resolve_shaft_hz(known, known.fs, shaft_hz=24.0)
+    assert resolve_shaft_hz(known, known.fs).source == "given"
+    assert resolve_shaft_hz(known, known.fs, shaft_hz=25.0).shaft_hz == 25.0
