@@ -186,6 +186,52 @@ def group_values(
     return d
 
 
+def _revolution(
+    A: np.ndarray,
+    fs: float,
+    shaft_hz: float | None,
+    n_pistons: int,
+    *,
+    max_order: int,
+    samples_per_rev: int,
+    min_revolutions: int,
+    shaft_hz_range: tuple[float, float],
+) -> tuple[float, float, tuple]:
+    """The shaft speed [Hz], its comb score (NaN when given) and the averaged revolution
+    (:func:`features.trajectory.trajectories`) of the channels ``A`` (C, N) [m/s^2].
+
+    A ``ValueError`` at an estimated speed says so, with the comb score.
+    """
+    n, score = n_pistons, math.nan
+    try:
+        speed = resolve_shaft_hz(
+            A, fs, shaft_hz=shaft_hz, n_pistons=n, shaft_hz_range=shaft_hz_range
+        )
+        shaft = speed.shaft_hz
+        score = math.nan if speed.score is None else speed.score
+        if n * shaft >= fs / 2:
+            raise ValueError(
+                f"fs = {fs:g} Hz is too low for the first piston order {n} at shaft speed "
+                f"{shaft:.4g} Hz ({n * shaft:.1f} Hz is not below fs/2)"
+            )
+        revolution = trajectories(
+            A,
+            fs,
+            shaft,
+            max_order=max_order,
+            samples_per_rev=samples_per_rev,
+            min_revolutions=min_revolutions,
+        )
+    except ValueError as exc:
+        how = (
+            f" (shaft speed estimated from the signals, comb score {score:.2f})"
+            if shaft_hz is None and math.isfinite(score)
+            else ""
+        )
+        raise ValueError(f"{exc}{how}") from None
+    return shaft, score, revolution
+
+
 def recording_features(
     rec: Recording,
     *,
@@ -238,51 +284,16 @@ def recording_features(
     """
     for c in channels:
         check_signal(rec.channels[c], what=f"{rec.source}, channel {c}")
-    chans = ", ".join(channels)
-    A, fs, n = rec.as_array(channels), rec.fs, n_pistons
-    estimated, score = rec.shaft_hz is None, math.nan
+    A, n = rec.as_array(channels), n_pistons
+    average = {"max_order": max_order, "samples_per_rev": samples_per_rev}
+    average |= {"min_revolutions": min_revolutions, "shaft_hz_range": shaft_hz_range}
     try:
-        speed = resolve_shaft_hz(
-            A, fs, shaft_hz=rec.shaft_hz, n_pistons=n, shaft_hz_range=shaft_hz_range
-        )
-        shaft = speed.shaft_hz
-        score = math.nan if speed.score is None else speed.score
-        if n * shaft >= fs / 2:
-            raise ValueError(
-                f"fs = {fs:g} Hz is too low for the first piston order {n} at shaft speed "
-                f"{shaft:.4g} Hz ({n * shaft:.1f} Hz is not below fs/2)"
-            )
-        x, v, a, c, R = trajectories(
-            A,
-            fs,
-            shaft,
-            max_order=max_order,
-            samples_per_rev=samples_per_rev,
-            min_revolutions=min_revolutions,
-        )
+        shaft, score, (x, v, a, c, R) = _revolution(A, rec.fs, rec.shaft_hz, n, **average)
+        ref = list(channels).index(reference_channel)
+        shape = {"n_fourier": n_fourier, "bands": bands, "orders": orders}
+        d = group_values(groups, A, c, x, v, a, n_pistons=n, reference=ref, **shape)
     except ValueError as exc:
-        how = (
-            f" (shaft speed estimated from the signals, comb score {score:.2f})"
-            if estimated and math.isfinite(score)
-            else ""
-        )
-        raise ValueError(f"{rec.source}, channel(s) {chans}: {exc}{how}") from None
-    try:
-        d = group_values(
-            groups,
-            A,
-            c,
-            x,
-            v,
-            a,
-            n_pistons=n,
-            reference=list(channels).index(reference_channel),
-            n_fourier=n_fourier,
-            bands=bands,
-            orders=orders,
-        )
-    except ValueError as exc:
-        raise ValueError(f"{rec.source}, channel(s) {chans}: {exc}") from None
+        raise ValueError(f"{rec.source}, channel(s) {', '.join(channels)}: {exc}") from None
     table = np.stack([d[k] for k in keys])  # (keys, C)
     values = table[layout[:, 0], layout[:, 1]]
-    return values, np.array([shaft, float(estimated), score, R], dtype=float)
+    return values, np.array([shaft, float(rec.shaft_hz is None), score, R], dtype=float)

@@ -137,39 +137,10 @@ def track_shaft(
     X = scipy.fft.rfft(x - x.mean(axis=1, keepdims=True), axis=1)
     freqs = np.arange(X.shape[1]) * fs / N
     t = np.arange(N) / fs
-    # Noise per band: the median power of its bins away from the shaft-order lines
-    # (a line and its leakage occupy a few bins; the median ignores them).
-    cands = []
-    for k in orders:
-        band = np.flatnonzero(np.abs(freqs - k * shaft_hz) < half)
-        if band.size < 8:
-            continue
-        line = band[np.argmin(np.abs(freqs[band] - k * shaft_hz))]
-        P = np.abs(X[:, band]) ** 2
-        noise = np.median(P, axis=1) / math.log(2.0) + 1e-300  # E|X|^2 of the noise bins
-        amp2 = np.abs(X[:, line]) ** 2
-        # per-sample phase variance of the band's analytic signal ~ (band noise power) /
-        # (line power); as an angle, divided by k^2.
-        var = (noise * band.size) / np.maximum(amp2, 1e-300) / k**2
-        for c in range(C):
-            if amp2[c] > 100.0 * noise[c]:
-                cands.append((float(var[c]), c, int(k), band))
+    cands = _bands(X, freqs, orders, shaft_hz, half)
     if not cands:
         return ShaftTrack(float(shaft_hz), np.zeros(N), 0.0, 1.0, False, 0)
-    cands.sort(key=lambda v: v[0])
-    cands = cands[:MAX_BANDS]
-    num = np.zeros(N)
-    wsum = 0.0
-    for var, c, k, band in cands:
-        spec = np.zeros(N, dtype=complex)
-        spec[band] = X[c, band]
-        z = scipy.fft.ifft(spec) * np.exp(-2j * math.pi * k * shaft_hz * t)
-        phase = np.unwrap(np.angle(z))
-        d = (phase - phase.mean()) / k
-        num += d / var
-        wsum += 1.0 / var
-    d = num / wsum
-    noise_var = 1.0 / wsum  # variance of the combined per-sample estimate, noise alone
+    d, noise_var = _combined_deviation(X, cands, shaft_hz, t)
     slope, icept = np.polyfit(t, d, 1)
     d = d - (slope * t + icept)
     f = float(shaft_hz + slope / (2 * math.pi))
@@ -188,6 +159,53 @@ def track_shaft(
         bool(significant),
         len(cands),
     )
+
+
+def _bands(
+    X: np.ndarray, freqs: np.ndarray, orders: np.ndarray, shaft_hz: float, half: float
+) -> list[tuple[float, int, int, np.ndarray]]:
+    """The (phase variance, channel, order, bins) of the bands whose line stands 20 dB above
+    their noise, at most ``MAX_BANDS``, the most precise first.
+
+    The noise per band is the median power of its bins away from the shaft-order lines (a
+    line and its leakage occupy a few bins; the median ignores them).
+    """
+    cands = []
+    for k in orders:
+        band = np.flatnonzero(np.abs(freqs - k * shaft_hz) < half)
+        if band.size < 8:
+            continue
+        line = band[np.argmin(np.abs(freqs[band] - k * shaft_hz))]
+        P = np.abs(X[:, band]) ** 2
+        noise = np.median(P, axis=1) / math.log(2.0) + 1e-300  # E|X|^2 of the noise bins
+        amp2 = np.abs(X[:, line]) ** 2
+        # per-sample phase variance of the band's analytic signal ~ (band noise power) /
+        # (line power); as an angle, divided by k^2.
+        var = (noise * band.size) / np.maximum(amp2, 1e-300) / k**2
+        for c in range(X.shape[0]):
+            if amp2[c] > 100.0 * noise[c]:
+                cands.append((float(var[c]), c, int(k), band))
+    cands.sort(key=lambda v: v[0])
+    return cands[:MAX_BANDS]
+
+
+def _combined_deviation(
+    X: np.ndarray, cands: list[tuple[float, int, int, np.ndarray]], shaft_hz: float, t: np.ndarray
+) -> tuple[np.ndarray, float]:
+    """The bands' angle deviations [rad] combined with inverse-variance weights, and the
+    variance of the combination for noise alone [rad^2]."""
+    N = t.size
+    num = np.zeros(N)
+    wsum = 0.0
+    for var, c, k, band in cands:
+        spec = np.zeros(N, dtype=complex)
+        spec[band] = X[c, band]
+        z = scipy.fft.ifft(spec) * np.exp(-2j * math.pi * k * shaft_hz * t)
+        phase = np.unwrap(np.angle(z))
+        d = (phase - phase.mean()) / k
+        num += d / var
+        wsum += 1.0 / var
+    return num / wsum, 1.0 / wsum
 
 
 def _smooth_deviation(d: np.ndarray, t: np.ndarray, f: float) -> np.ndarray:
