@@ -155,6 +155,53 @@ def _hull_area(u: np.ndarray, w: np.ndarray) -> float:
         return 0.0
 
 
+def _check_loops(
+    p: np.ndarray, q: np.ndarray, cycles: int, n_fourier: int
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """The loops' coordinates (C, S) as float64 and the cycles, or ``ValueError``."""
+    p = np.atleast_2d(np.asarray(p, dtype=float))
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    if p.shape != q.shape or p.ndim != 2:
+        raise ValueError(f"the two coordinates must have the same shape, got {p.shape}, {q.shape}")
+    S = p.shape[1]
+    if S < 4:
+        raise ValueError(f"a loop needs at least 4 samples, got {S}")
+    if isinstance(cycles, bool) or int(cycles) != cycles or cycles < 1:
+        raise ValueError(f"cycles must be a positive integer, got {cycles!r}")
+    if isinstance(n_fourier, bool) or int(n_fourier) != n_fourier or n_fourier < 0:
+        raise ValueError(f"n_fourier must be a non-negative integer, got {n_fourier!r}")
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
+        raise ValueError("loop coordinates hold NaN or infinite values")
+    return p, q, int(cycles)
+
+
+def _region_moments(
+    u: np.ndarray, w: np.ndarray, du: np.ndarray, dw: np.ndarray, h: float, sgn: np.ndarray
+) -> dict[str, np.ndarray]:
+    """Axes [1], eccentricity [1] and orientation [rad] of the region each normalised loop
+    ``(u, w)`` (C, S) encloses: its second moments by Green's theorem, oriented positively
+    (``sgn``: the sign of its area; ``du``, ``dw``: the derivatives in the angle, step ``h``)."""
+    out: dict[str, np.ndarray] = {}
+    u2, w2 = u * u, w * w
+    A = sgn * h * np.sum(u * dw, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        m10 = sgn * h * np.sum(u2 * dw, axis=1) / (2 * A)
+        m01 = -sgn * h * np.sum(w2 * du, axis=1) / (2 * A)
+        m20 = sgn * h * np.sum(u2 * u * dw, axis=1) / (3 * A) - m10 * m10
+        m02 = -sgn * h * np.sum(w2 * w * du, axis=1) / (3 * A) - m01 * m01
+        m11 = sgn * h * np.sum(u2 * w * dw, axis=1) / (2 * A) - m10 * m01
+    half = 0.5 * (m20 + m02)
+    disc = np.hypot(0.5 * (m20 - m02), m11)
+    l1, l2 = half + disc, half - disc
+    out["major_axis"] = 4 * np.sqrt(np.maximum(l1, 0))
+    out["minor_axis"] = 4 * np.sqrt(np.maximum(l2, 0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out["eccentricity"] = np.sqrt(np.clip(1 - l2 / l1, 0, 1))
+    ori = 0.5 * np.arctan2(2 * m11, m20 - m02)
+    out["orientation"] = np.where(ori <= -np.pi / 2, ori + np.pi, ori)
+    return out
+
+
 def loop_descriptors(
     p: np.ndarray,
     q: np.ndarray,
@@ -167,20 +214,8 @@ def loop_descriptors(
 
     Returns a dict of arrays of shape (C,), keys as :func:`descriptor_names`.
     """
-    p = np.atleast_2d(np.asarray(p, dtype=float))
-    q = np.atleast_2d(np.asarray(q, dtype=float))
-    if p.shape != q.shape or p.ndim != 2:
-        raise ValueError(f"the two coordinates must have the same shape, got {p.shape}, {q.shape}")
+    p, q, c = _check_loops(p, q, cycles, n_fourier)
     C, S = p.shape
-    if S < 4:
-        raise ValueError(f"a loop needs at least 4 samples, got {S}")
-    if isinstance(cycles, bool) or int(cycles) != cycles or cycles < 1:
-        raise ValueError(f"cycles must be a positive integer, got {cycles!r}")
-    if isinstance(n_fourier, bool) or int(n_fourier) != n_fourier or n_fourier < 0:
-        raise ValueError(f"n_fourier must be a non-negative integer, got {n_fourier!r}")
-    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
-        raise ValueError("loop coordinates hold NaN or infinite values")
-    c = int(cycles)
     out: dict[str, np.ndarray] = {}
     p = p - p.mean(axis=1, keepdims=True)
     q = q - q.mean(axis=1, keepdims=True)
@@ -208,25 +243,8 @@ def loop_descriptors(
     out["perimeter"] = perim1
     out["compactness"] = 4 * np.pi * area1 / perim1**2
 
-    # Second moments of the enclosed region by Green's theorem, oriented positively.
     sgn = np.where(an < 0, -1.0, 1.0)
-    u2, w2 = u * u, w * w
-    A = sgn * h * np.sum(u * dw, axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        m10 = sgn * h * np.sum(u2 * dw, axis=1) / (2 * A)
-        m01 = -sgn * h * np.sum(w2 * du, axis=1) / (2 * A)
-        m20 = sgn * h * np.sum(u2 * u * dw, axis=1) / (3 * A) - m10 * m10
-        m02 = -sgn * h * np.sum(w2 * w * du, axis=1) / (3 * A) - m01 * m01
-        m11 = sgn * h * np.sum(u2 * w * dw, axis=1) / (2 * A) - m10 * m01
-    half = 0.5 * (m20 + m02)
-    disc = np.hypot(0.5 * (m20 - m02), m11)
-    l1, l2 = half + disc, half - disc
-    out["major_axis"] = 4 * np.sqrt(np.maximum(l1, 0))
-    out["minor_axis"] = 4 * np.sqrt(np.maximum(l2, 0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out["eccentricity"] = np.sqrt(np.clip(1 - l2 / l1, 0, 1))
-    ori = 0.5 * np.arctan2(2 * m11, m20 - m02)
-    out["orientation"] = np.where(ori <= -np.pi / 2, ori + np.pi, ori)
+    out |= _region_moments(u, w, du, dw, h, sgn)
 
     hull = np.array([_hull_area(u[i], w[i]) for i in range(C)])
     out["hull_area"] = hull

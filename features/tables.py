@@ -109,6 +109,26 @@ def recording_table(
     return pd.DataFrame({k: [v] for k, v in row.items()})
 
 
+def _row_channels(label: str, channels: Sequence[str], cells: list[Any]) -> dict[str, np.ndarray]:
+    """One row's channel cells as 1-D float arrays of one length, or ``ValueError``."""
+    arrays = []
+    for c, cell in zip(channels, cells, strict=True):
+        try:
+            a = np.asarray(cell, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{label}, channel {c}: samples are not numbers") from None
+        if a.ndim != 1:
+            raise ValueError(f"{label}, channel {c}: samples must be 1-D, got shape {a.shape}")
+        if a.size < 2:  # a Recording holds two samples at least
+            check_signal(a, what=f"{label}, channel {c}", min_samples=2)
+        arrays.append(a)
+    sizes = [a.size for a in arrays]
+    if len(set(sizes)) > 1:
+        lengths = ", ".join(f"{c}: {k}" for c, k in zip(channels, sizes, strict=True))
+        raise ValueError(f"{label}, channels of different lengths ({lengths} samples)")
+    return dict(zip(channels, arrays, strict=True))
+
+
 def table_recordings(
     X: pd.DataFrame,
     channels: Sequence[str],
@@ -170,27 +190,12 @@ def table_recordings(
     for i in range(n):
         label = f"recording {ids[i]!r}" if has_id else ids[i]
         check_fs(fs_all[i], what=label)
-        arrays = []
-        for c, col in zip(channels, cols, strict=True):
-            try:
-                a = np.asarray(col[i], dtype=float)
-            except (TypeError, ValueError):
-                raise ValueError(f"{label}, channel {c}: samples are not numbers") from None
-            if a.ndim != 1:
-                raise ValueError(f"{label}, channel {c}: samples must be 1-D, got shape {a.shape}")
-            if a.size < 2:  # a Recording holds two samples at least
-                check_signal(a, what=f"{label}, channel {c}", min_samples=2)
-            arrays.append(a)
-        sizes = [a.size for a in arrays]
-        if len(set(sizes)) > 1:
-            lengths = ", ".join(f"{c}: {k}" for c, k in zip(channels, sizes, strict=True))
-            raise ValueError(f"{label}, channels of different lengths ({lengths} samples)")
+        chans = _row_channels(label, channels, [col[i] for col in cols])
         shaft = omega[i] / (2 * math.pi) if math.isfinite(omega[i]) else shaft_hz
         if shaft is not None and not (math.isfinite(shaft) and shaft > 0):
             raise ValueError(
                 f"{label}: omega must be a positive shaft speed [rad/s], got {omega[i]!r}"
             )
-        chans = dict(zip(channels, arrays, strict=True))
         recs.append(Recording(chans, float(fs_all[i]), label, "table", shaft_hz=shaft))
     meta = None
     if all(c in X.columns for c in META_COLUMNS):
