@@ -126,27 +126,15 @@ def extract_dataset(
     data, out = Path(data), Path(out)
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
-    files = dataset_files(data)  # a ValueError names what is missing or cut short
-    labels = ("grade", "grade_index", "wear_factor", "beyond_limit", "role")
-    present = set(pq.read_schema(files[0]).names)
-    read_dataset(data, columns=[c for c in labels if c in present])  # labels checked
-    used, scalars = _schema_columns(files, None if channels is None else list(channels))
-    ext = FeatureExtractor(channels=used, scale_free=scale_free, max_order=max_order)
-    n_features = len(ext.fit(_probe(used)).feature_names_out_)  # bad options fail here
+    files, used, scalars, ext = _prepare(data, channels, scale_free, max_order)
     params = ext.get_params()
     tasks = _tasks(files)
     total = sum(t[2] for t in tasks)
     if not out.parent.exists():
         raise ValueError(f"{out.parent}: output directory does not exist")
-    meta = {
-        "pumpwear.features": json.dumps(
-            {
-                "params": {k: v for k, v in params.items() if k != "baseline"},
-                "baseline": bool(baseline),
-                "data": str(data),
-            }
-        )
-    }
+    written = {k: v for k, v in params.items() if k != "baseline"}
+    about = {"params": written, "baseline": bool(baseline), "data": str(data)}
+    meta = {"pumpwear.features": json.dumps(about)}
     t0 = time.perf_counter()
     frames = progress(
         _results(params, used, scalars, tasks, int(workers)),
@@ -154,30 +142,49 @@ def extract_dataset(
         desc="row groups",
         quiet=not show_progress,
     )
-    rows = 0
     with atomic_path(out) as tmp:
         if baseline:
-            table = pa.concat_tables(list(frames)).to_pandas()
-            missing = [c for c in _BASELINE_COLUMNS if c not in table]
-            if missing:
-                raise ValueError(f"{data}: baseline=True needs column(s) {', '.join(missing)}")
-            names = [c for c in table.columns if c not in scalars and c not in INFO_COLUMNS]
-            table[names] = reference_to_baseline(table[names], table)
-            arrow = pa.Table.from_pandas(table, preserve_index=False)
-            pq.write_table(
-                arrow.replace_schema_metadata({**(arrow.schema.metadata or {}), **meta}), tmp
-            )
-            rows = len(table)
+            rows = _write_referenced(frames, tmp, meta, data, scalars)
         else:
             rows = _write_parts(frames, tmp, meta, data)
     return DatasetFeatures(
         out=out,
         rows=rows,
         recordings=total,
-        n_features=n_features,
+        n_features=len(ext.feature_names_out_),
         channels=tuple(used),
         seconds=time.perf_counter() - t0,
     )
+
+
+def _prepare(
+    data: Path, channels: Sequence[str] | None, scale_free: bool, max_order: int
+) -> tuple[list[Path], list[str], list[str], FeatureExtractor]:
+    """The dataset's files (its labels checked), the channels used, the scalar columns kept
+    and the extractor, fitted on a probe (bad options fail here)."""
+    files = dataset_files(data)  # a ValueError names what is missing or cut short
+    labels = ("grade", "grade_index", "wear_factor", "beyond_limit", "role")
+    present = set(pq.read_schema(files[0]).names)
+    read_dataset(data, columns=[c for c in labels if c in present])  # labels checked
+    used, scalars = _schema_columns(files, None if channels is None else list(channels))
+    ext = FeatureExtractor(channels=used, scale_free=scale_free, max_order=max_order)
+    return files, used, scalars, ext.fit(_probe(used))
+
+
+def _write_referenced(
+    frames: Iterator[pa.Table], tmp: Path, meta: dict, data: Path, scalars: Sequence[str]
+) -> int:
+    """Write the features referenced to each unit's baseline (``baseline=True``) to ``tmp``
+    at once; the rows written."""
+    table = pa.concat_tables(list(frames)).to_pandas()
+    missing = [c for c in _BASELINE_COLUMNS if c not in table]
+    if missing:
+        raise ValueError(f"{data}: baseline=True needs column(s) {', '.join(missing)}")
+    names = [c for c in table.columns if c not in scalars and c not in INFO_COLUMNS]
+    table[names] = reference_to_baseline(table[names], table)
+    arrow = pa.Table.from_pandas(table, preserve_index=False)
+    pq.write_table(arrow.replace_schema_metadata({**(arrow.schema.metadata or {}), **meta}), tmp)
+    return len(table)
 
 
 def _write_parts(frames: Iterator[pa.Table], tmp: Path, meta: dict, data: Path) -> int:
