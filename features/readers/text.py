@@ -12,6 +12,7 @@ import contextlib
 import io
 import re
 from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -79,16 +80,61 @@ def _read_csv_stream(src: _Source) -> _Raw:
     """A text table, parsed as a stream: its layout from the first lines, then in chunks.
 
     The delimiter, decimal comma, header and first data row are decided from the first
-    :data:`_CSV_SAMPLE_LINES` lines that are not comments; the rows are then parsed by
-    ``np.loadtxt`` :data:`_CSV_CHUNK_LINES` at a time and kept as float64 columns, so
-    memory stays near the size of the numbers (never the text). A chunk that does not
-    parse is read again line by line to say which line and column is the problem.
+    :data:`_CSV_SAMPLE_LINES` lines that are not comments (:func:`_layout`); the rows are
+    then parsed by ``np.loadtxt`` :data:`_CSV_CHUNK_LINES` at a time and kept as float64
+    columns (:class:`_Columns`), so memory stays near the size of the numbers (never the
+    text). A chunk that does not parse is read again line by line to say which line and
+    column is the problem.
     """
     lines = _text_lines(src)
-    content: list[tuple[int, str]] = []  # (line number, text) of the first non-comment lines
+    content, comments, read, last = _first_lines(lines)
+    lay = _layout(content, comments)
+    cols = _Columns(lay)
+    chunk = [lay.clean(ln) for _, ln in content[lay.first :]]
+    numbers = [n for n, _ in content[lay.first :]]
+    for number, line in enumerate(lines, start=read + 1):
+        last = line
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if stripped[0] in "%#":
+            if len(comments) < _CSV_MAX_COMMENTS + lay.header_lines:
+                comments.append((number, stripped.lstrip("%#").strip()))
+            continue
+        chunk.append(lay.clean(line.rstrip("\r\n")))
+        numbers.append(number)
+        if len(chunk) >= _CSV_CHUNK_LINES:
+            cols.parse(chunk, numbers, False)
+            chunk, numbers = [], []
+    if chunk:
+        cols.parse(chunk, numbers, True)
+    raw = _Raw(columns=_named(lay.names, cols.columns()), warnings=list(lay.warnings))
+    if lay.units_row is not None:
+        raw.column_units = {
+            _clean(n): u
+            for n, u in zip(lay.names, lay.units_row, strict=False)
+            if u and not _TIME_RE.match(_clean(n))
+        }
+    if not last.endswith(("\n", "\r")):  # a cut between rows is otherwise invisible
+        raw.warnings.append("the last line has no line end: the file may be truncated")
+    for _, txt in comments:
+        if m := _UNITS_COMMENT_RE.search(txt):
+            raw.units = m.group(1)
+        if m := _FS_COMMENT_RE.search(txt):
+            with contextlib.suppress(ValueError):
+                raw.fs = float(m.group(1))
+    return raw
+
+
+def _first_lines(
+    lines: Iterator[str],
+) -> tuple[list[tuple[int, str]], list[tuple[int, str]], int, str]:
+    """The first :data:`_CSV_SAMPLE_LINES` non-comment lines and the comments among them,
+    as (line number, text), the number of the last line read and that line."""
+    content: list[tuple[int, str]] = []
     comments: list[tuple[int, str]] = []
     number, last = 0, ""
-    for number, line in enumerate(lines, start=1):  # noqa: B007 - numbering goes on below
+    for number, line in enumerate(lines, start=1):  # noqa: B007 - numbering goes on after
         last = line
         stripped = line.strip()
         if not stripped:
@@ -101,26 +147,55 @@ def _read_csv_stream(src: _Source) -> _Raw:
             break
     if not content:
         raise _Failed("no data rows (only comments or blank lines)")
+    return content, comments, number, last
+
+
+def _is_number(field: str, decimal_comma: bool) -> bool:
+    try:
+        float(field.replace(",", ".") if decimal_comma else field)
+    except ValueError:
+        return False
+    return True
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """How a text table's rows read, decided from its first lines (:func:`_layout`)."""
+
+    delim: str | None  # None: whitespace
+    ncols: int
+    decimal_comma: bool
+    first: int  # index of the first numeric row among the first lines
+    names: list[str]
+    units_row: list[str] | None
+    header_lines: int  # lines (plain or comment) before the first numeric row
+    trailing: bool  # rows end with a delimiter (the TDMS-to-ASCII exports)
+    warnings: tuple[str, ...]
+
+    def clean(self, line: str) -> str:
+        """A data line as ``np.loadtxt`` reads it."""
+        if self.trailing and self.delim is not None:  # one trailing delimiter: the
+            line = line.rstrip()  # empty cells of a gap before it stay cells
+            if line.endswith(self.delim):
+                line = line[: -len(self.delim)]
+        return line.replace(",", ".") if self.decimal_comma else line
+
+
+def _layout(content: list[tuple[int, str]], comments: list[tuple[int, str]]) -> _Layout:
+    """The delimiter, decimal comma, first numeric row and header of a text table."""
     delim, ncols = _sniff(line for _, line in content[-50:])
-    decimal_comma = delim != "," and "," in content[-1][1]
-
-    def num(field: str) -> bool:
-        try:
-            float(field.replace(",", ".") if decimal_comma else field)
-        except ValueError:
-            return False
-        return True
-
-    def numeric(fields: list[str]) -> bool:
-        return len(fields) == ncols and all(map(num, fields))
-
-    first = next((i for i, (_, ln) in enumerate(content) if numeric(_split(ln, delim))), None)
+    comma = delim != "," and "," in content[-1][1]
+    rows = [_split(ln, delim) for _, ln in content]
+    first = next(
+        (i for i, f in enumerate(rows) if len(f) == ncols and all(_is_number(x, comma) for x in f)),
+        None,
+    )
     if first is None:  # no numeric row among the first lines: say which cell is the problem
-        rows = [(n, _split(ln, delim)) for n, ln in content if len(_split(ln, delim)) == ncols]
-        header = rows[0][1] if rows else []
-        for n, fields in rows[1:2]:
+        full = [(n, f) for (n, _), f in zip(content, rows, strict=True) if len(f) == ncols]
+        header = full[0][1] if full else []
+        for n, fields in full[1:2]:
             for j, f in enumerate(fields):
-                if not num(f):
+                if not _is_number(f, comma):
                     raise _Failed(f"column {header[j]!r} is not numeric (line {n}: {f!r})")
         raise _Failed("no numeric data rows")
     # the header is the last line (plain or comment) before the first numeric row
@@ -136,44 +211,50 @@ def _read_csv_stream(src: _Source) -> _Raw:
     if before:
         fields = _split(before[-1][1], delim)
         if len(fields) == ncols:
-            names = fields
-            if units_row is not None:
-                names = _with_units(names, units_row)
+            names = fields if units_row is None else _with_units(fields, units_row)
         elif first > 0 and before[-1] == content[first - 1]:
             warn.append(
                 f"line {before[-1][0]} has {len(fields)} names for {ncols} columns; "
                 "columns named ch0, ch1, ..."
             )
     trailing = delim is not None and content[first][1].rstrip().endswith(delim)
+    return _Layout(delim, ncols, comma, first, names, units_row, len(before), trailing, tuple(warn))
 
-    def clean(line: str) -> str:
-        if trailing:  # a trailing delimiter, as in the TDMS-to-ASCII exports (one: the
-            line = line.rstrip()  # empty cells of a gap before it stay cells)
-            if line.endswith(delim):
-                line = line[: -len(delim)]
-        return line.replace(",", ".") if decimal_comma else line
 
-    pieces: list[list[np.ndarray]] = [[] for _ in range(ncols)]
-    rows_read = 0
-    per_row = max(1, sum(not _TIME_RE.match(_clean(n)) for n in names))  # samples, not time
+class _Columns:
+    """The float64 columns of a text table, parsed chunk by chunk with ``np.loadtxt``."""
 
-    def parse(chunk: list[str], numbers: list[int], final: bool) -> None:
-        nonlocal rows_read
+    def __init__(self, layout: _Layout) -> None:
+        self.lay = layout
+        self.pieces: list[list[np.ndarray]] = [[] for _ in range(layout.ncols)]
+        self.rows = 0
+        # samples per row, not counting a time column
+        self.per_row = max(1, sum(not _TIME_RE.match(_clean(n)) for n in layout.names))
+
+    def parse(self, chunk: list[str], numbers: list[int], final: bool) -> None:
+        """Parse ``chunk`` (lines ``numbers``; ``final``: the file's last) into the columns."""
+        ncols = self.lay.ncols
         try:
             table = np.loadtxt(
-                chunk, delimiter=delim, dtype=np.float64, ndmin=2, comments=None, quotechar='"'
+                chunk,
+                delimiter=self.lay.delim,
+                dtype=np.float64,
+                ndmin=2,
+                comments=None,
+                quotechar='"',
             )
         except ValueError:
             table = None
         if table is None or table.shape != (len(chunk), ncols):
-            _diagnose(chunk, numbers, final)
+            self._diagnose(chunk, numbers, final)
             raise _Failed(f"lines {numbers[0]}-{numbers[-1]} do not parse as {ncols} numbers each")
-        rows_read += len(chunk)
-        _check_samples(rows_read * per_row, f"the table (at line {numbers[-1]})")
+        self.rows += len(chunk)
+        _check_samples(self.rows * self.per_row, f"the table (at line {numbers[-1]})")
         for j in range(ncols):
-            pieces[j].append(np.ascontiguousarray(table[:, j]))
+            self.pieces[j].append(np.ascontiguousarray(table[:, j]))
 
-    def _diagnose(chunk: list[str], numbers: list[int], final: bool) -> None:
+    def _diagnose(self, chunk: list[str], numbers: list[int], final: bool) -> None:
+        delim, ncols, names = self.lay.delim, self.lay.ncols, self.lay.names
         for k, (line, n) in enumerate(zip(chunk, numbers, strict=True)):
             fields = _split(line, delim)
             cells = fields if delim is None else [f.strip() for f in line.split(delim)]
@@ -197,46 +278,14 @@ def _read_csv_stream(src: _Source) -> _Raw:
                 except ValueError:
                     raise _Failed(f"column {names[j]!r} is not numeric (line {n}: {f!r})") from None
 
-    chunk = [clean(ln) for _, ln in content[first:]]
-    numbers = [n for n, _ in content[first:]]
-    start = number + 1
-    for number, line in enumerate(lines, start=start):
-        last = line
-        stripped = line.strip()
-        if not stripped:
-            continue
-        if stripped[0] in "%#":
-            if len(comments) < _CSV_MAX_COMMENTS + len(before):
-                comments.append((number, stripped.lstrip("%#").strip()))
-            continue
-        chunk.append(clean(line.rstrip("\r\n")))
-        numbers.append(number)
-        if len(chunk) >= _CSV_CHUNK_LINES:
-            parse(chunk, numbers, False)
-            chunk, numbers = [], []
-    if chunk:
-        parse(chunk, numbers, True)
-    columns = []
-    for j in range(ncols):  # one column at a time: the pieces of a column go as it is made
-        parts, pieces[j] = pieces[j], []
-        columns.append(parts[0] if len(parts) == 1 else np.concatenate(parts))
-        del parts
-    raw = _Raw(columns=_named(names, columns), warnings=warn)
-    if units_row is not None:
-        raw.column_units = {
-            _clean(n): u
-            for n, u in zip(names, units_row, strict=False)
-            if u and not _TIME_RE.match(_clean(n))
-        }
-    if not last.endswith(("\n", "\r")):  # a cut between rows is otherwise invisible
-        raw.warnings.append("the last line has no line end: the file may be truncated")
-    for _, txt in comments:
-        if m := _UNITS_COMMENT_RE.search(txt):
-            raw.units = m.group(1)
-        if m := _FS_COMMENT_RE.search(txt):
-            with contextlib.suppress(ValueError):
-                raw.fs = float(m.group(1))
-    return raw
+    def columns(self) -> list[np.ndarray]:
+        """The columns, one at a time (the pieces of a column go as it is made)."""
+        columns = []
+        for j in range(self.lay.ncols):
+            parts, self.pieces[j] = self.pieces[j], []
+            columns.append(parts[0] if len(parts) == 1 else np.concatenate(parts))
+            del parts
+        return columns
 
 
 def _is_units_row(fields: list[str], ncols: int) -> bool:
