@@ -42,8 +42,43 @@ def _assemble(
     channel_map: Mapping[str, str] | None,
     channels: Iterable[str] | None,
 ) -> Recording:
+    """The Recording of a reader's raw columns: checked, timed, mapped, in SI units."""
     cols = dict(raw.columns)
     warn = list(raw.warnings)
+    n = _check_columns(cols)
+    cols, column_units, aliases = _channel_names(cols, raw.column_units)
+    rate, offset, time_name = _time_base(cols, raw, fs, n)
+    resolved = _resolve_map(cols, channel_map, time_name, aliases)
+    mapped_sources = set(resolved.values())
+    tachos = [k for k in cols if _TACHO_RE.match(k) and k not in mapped_sources]
+    tachometer = cols.pop(tachos[0]) if tachos else None
+    for extra in tachos[1:]:
+        cols.pop(extra)
+        warn.append(f"several tachometer columns; used {tachos[0]!r}, ignored {extra!r}")
+    used_units = _to_si(cols, column_units, raw.units, units, mapped_sources, warn)
+    if not cols:
+        raise _Failed("no acceleration channels in the file")
+    warn += _clipping_warnings(cols)
+    out = _renamed(cols, resolved, channels)
+    for values in out.values():  # the readers' own arrays: no second copy in Recording
+        if values.flags.c_contiguous and values.flags.writeable:
+            values.setflags(write=False)
+    return Recording(
+        channels=out,
+        fs=rate,
+        source=str(path),
+        format=fmt,
+        tachometer=tachometer,
+        time_offset=float(offset),
+        units=",".join(sorted(used_units)) or "m/s2",
+        warnings=tuple(warn),
+        metadata=dict(raw.metadata),
+    )
+
+
+def _check_columns(cols: dict[str, np.ndarray]) -> int:
+    """The samples per column, or ``_Failed``: no columns, unequal lengths, fewer than two
+    samples, a NaN or infinite sample."""
     if not cols:
         raise _Failed("no numeric channels in the file")
     lengths = {k: int(v.size) for k, v in cols.items()}
@@ -63,8 +98,14 @@ def _assemble(
                 f"column {name!r} has {what} sample at index {bad[0]} "
                 f"({bad.size} bad samples in all)"
             )
+    return n
 
-    cols, column_units, aliases = _channel_names(cols, raw.column_units)
+
+def _time_base(
+    cols: dict[str, np.ndarray], raw: _Raw, fs: float | None, n: int
+) -> tuple[float, float, str | None]:
+    """The sampling rate [Hz], the first sample's time [s] and the time column's name (taken
+    out of ``cols``), from the file's time column or metadata and the given ``fs``."""
     file_fs, offset = raw.fs, raw.time_offset
     if file_fs is not None and not (np.isfinite(file_fs) and file_fs > 0):
         raise _Failed(f"the file's sampling rate is {file_fs} Hz")
@@ -95,22 +136,25 @@ def _assemble(
             )
     if file_fs is None and fs is None:
         raise _Failed("no time base in the file and no fs= given")
-    rate = float(file_fs if file_fs is not None else fs)
+    return float(file_fs if file_fs is not None else fs), offset, time_name
 
-    resolved = _resolve_map(cols, channel_map, time_name, aliases)
-    mapped_sources = set(resolved.values())
-    tachos = [k for k in cols if _TACHO_RE.match(k) and k not in mapped_sources]
-    tachometer = cols.pop(tachos[0]) if tachos else None
-    for extra in tachos[1:]:
-        cols.pop(extra)
-        warn.append(f"several tachometer columns; used {tachos[0]!r}, ignored {extra!r}")
 
+def _to_si(
+    cols: dict[str, np.ndarray],
+    column_units: Mapping[str, str],
+    file_units: str | None,
+    units: str | None,
+    mapped_sources: set[str],
+    warn: list[str],
+) -> set[str]:
+    """Convert ``cols`` to m/s^2 in place (columns that are not accelerations dropped, with a
+    warning in ``warn``); the units they were in."""
     explicit = _canonical_unit(units) if units is not None else None
     if units is not None and explicit is None:
         raise _Failed(f"unknown unit {units!r}; use one of {', '.join(ACCELERATION_UNITS)}")
     used_units = set()
     for name in list(cols):
-        label = column_units.get(name, raw.units)
+        label = column_units.get(name, file_units)
         declared = _canonical_unit(label) if label is not None else None
         if explicit is not None:
             if label is not None and label.strip().lower() not in _NO_UNIT and declared != explicit:
@@ -135,10 +179,13 @@ def _assemble(
         if ACCELERATION_UNITS[unit] != 1.0:
             cols[name] = cols[name] * ACCELERATION_UNITS[unit]
         used_units.add(unit)
-    if not cols:
-        raise _Failed("no acceleration channels in the file")
-    warn += _clipping_warnings(cols)
+    return used_units
 
+
+def _renamed(
+    cols: dict[str, np.ndarray], resolved: Mapping[str, str], channels: Iterable[str] | None
+) -> dict[str, np.ndarray]:
+    """The columns under their mapped names, restricted to ``channels`` when given."""
     inverse = {src: dst for dst, src in resolved.items()}
     out: dict[str, np.ndarray] = {}
     for name, values in cols.items():
@@ -157,20 +204,7 @@ def _assemble(
                 f"available: {', '.join(out)}"
             )
         out = {c: out[c] for c in wanted}
-    for values in out.values():  # the readers' own arrays: no second copy in Recording
-        if values.flags.c_contiguous and values.flags.writeable:
-            values.setflags(write=False)
-    return Recording(
-        channels=out,
-        fs=rate,
-        source=str(path),
-        format=fmt,
-        tachometer=tachometer,
-        time_offset=float(offset),
-        units=",".join(sorted(used_units)) or "m/s2",
-        warnings=tuple(warn),
-        metadata=dict(raw.metadata),
-    )
+    return out
 
 
 #: A flat top: at least this many samples, and this fraction of them, sit at a channel's
