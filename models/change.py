@@ -55,13 +55,14 @@ from typing import Any
 
 import numpy as np
 
-from features import estimate_shaft_hz, frequency_bands, locate_shaft_hz
+from features import frequency_bands, locate_shaft_hz
 from features.segments import (
     batch_dispersion,
     revolution_segments,
     segment_levels,
     segment_orders,
 )
+from features.speed import resolve_shaft_hz
 
 from .recording import check_signals
 
@@ -293,11 +294,8 @@ class ChangeDetector:
             raise ValueError(f"speed_exponent must be >= 0, got {self.speed_exponent!r}")
 
     def _speed(self, x: np.ndarray, fs: float, start: float | None, name: str) -> float:
-        if start is None:
-            start = estimate_shaft_hz(x, fs, n_pistons=int(self.comb_order)).shaft_hz
-        if not (math.isfinite(start) and start > 0):
-            raise ValueError(f"{name}: shaft speed must be positive [Hz], got {start!r}")
-        return locate_shaft_hz(x, fs, start, tolerance=float(self.speed_tolerance))
+        speed = resolve_shaft_hz(x, fs, shaft_hz=start, n_pistons=int(self.comb_order), what=name)
+        return locate_shaft_hz(x, fs, speed.shaft_hz, tolerance=float(self.speed_tolerance))
 
     def _segments(self, x: np.ndarray, fs: float, f: float, name: str) -> np.ndarray:
         return revolution_segments(x, fs, f, int(self.segment_revolutions), name=name)
