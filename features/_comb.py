@@ -42,17 +42,22 @@ def check_range(shaft_hz_range: tuple[float, float]) -> tuple[float, float]:
 
 
 def checked_channels(acceleration: Any, fs: float) -> np.ndarray:
-    """The channels (C, N) as float64 at an exact power-of-two scale (peak in [0.5, 1))."""
+    """The channels (C, N) as float64 (no copy when they are), or ``ValueError``."""
     x = np.atleast_2d(np.asarray(acceleration, dtype=float))
     if x.ndim != 2 or x.shape[-1] < 16:
         raise ValueError(f"acceleration must have shape (N,) or (C, N) with N >= 16, got {x.shape}")
     check_fs(fs)
     if not np.all(np.isfinite(x)):
         raise ValueError("acceleration holds NaN or infinite samples")
-    peak = float(np.max(np.abs(x)))
-    if peak > 0:  # exact in binary floating point: the estimate is scale-free
-        x = np.ldexp(x, -int(np.frexp(peak)[1]))
     return x
+
+
+def power_of_two_scaled(x: np.ndarray) -> np.ndarray:
+    """``x`` times the exact power of two that brings its peak into [0.5, 1): exact in binary
+    floating point, so that what is computed from it is scale-free (no overflow or underflow
+    in its spectra at any magnitude float64 holds)."""
+    peak = float(np.max(np.abs(x)))
+    return np.ldexp(x, -int(np.frexp(peak)[1])) if peak > 0 else x
 
 
 def stacked_channels(signals: Any) -> np.ndarray:

@@ -52,8 +52,9 @@ the shaft frequency). The estimate has three stages:
    integration amplifies what reaches the low orders by ``1 / k^2``: the loops need
    this precision.
 
-The estimate is scale-free: the channels are first multiplied by the exact power of two
-that brings their peak into [0.5, 1) (any magnitude float64 holds gives the same speed).
+The estimate is scale-free: the channels searched are first multiplied by the exact power
+of two that brings their peak into [0.5, 1) (any magnitude float64 holds gives the same
+speed).
 The one excerpt rule: a recording longer than :data:`COMB_MAX_SAMPLES` samples per channel
 is searched (stages 1-3) over its middle ``COMB_MAX_SAMPLES`` samples, and the phase
 slope (stage 3) is then taken once more over the whole recording: the comb's grid and
@@ -82,6 +83,7 @@ from ._comb import (
     interpolated_peaks,
     one_x_or_comb,
     phase_slope,
+    power_of_two_scaled,
     presence,
     stacked_channels,
 )
@@ -229,6 +231,7 @@ def estimate_shaft_hz(
         if refine and est.n_harmonics:
             f_hat = _phase_slope_kept(x, fs, f_hat)
         return SpeedEstimate(shaft_hz=f_hat, score=est.score, n_harmonics=est.n_harmonics)
+    x = power_of_two_scaled(x)
     x = x - x.mean(axis=-1, keepdims=True)
     if not np.any(np.abs(x) > 0):
         raise ValueError("acceleration is constant: no shaft speed can be estimated")

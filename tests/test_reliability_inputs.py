@@ -261,13 +261,13 @@ def test_calibrate_reports_what_score_would_naming_the_file(pump, monkeypatch, c
     # estimate. The comb score is lowered here (the estimate itself kept).
     import dataclasses
 
-    import models.twin.data as twin_data
+    import features.speed as speed
     from pipelines import calibrate
     from pipelines.cli import run
 
-    real = twin_data.estimate_shaft_hz
+    real = speed.estimate_shaft_hz
     monkeypatch.setattr(
-        twin_data,
+        speed,
         "estimate_shaft_hz",
         lambda *a, **k: dataclasses.replace(real(*a, **k), score=0.3),
     )
