@@ -12,13 +12,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
-from .readers.base import Recording
 from .signals import check_fs, check_signal
+
+if TYPE_CHECKING:
+    from .readers.base import Recording
 
 __all__ = ["channel_columns", "is_table", "recording_table", "table_recordings"]
 
@@ -165,6 +167,8 @@ def table_recordings(
         Naming the recording and channel: missing columns, a bad ``fs`` or ``omega``,
         samples that are not numbers or not 1-D, channels of different lengths.
     """
+    from .readers.base import Recording  # the readers import this module (channel_columns)
+
     missing = [c for c in channels if c not in X.columns]
     if missing:
         raise ValueError(f"channel column(s) {', '.join(missing)} missing from the table")

@@ -99,3 +99,15 @@ def test_a_recording_that_knows_its_speed_gives_it():
     assert resolve_shaft_hz(known, known.fs) == resolve_shaft_hz(known, known.fs, shaft_hz=24.0)
     assert resolve_shaft_hz(known, known.fs).source == "given"
     assert resolve_shaft_hz(known, known.fs, shaft_hz=25.0).shaft_hz == 25.0
+
+
+@pytest.mark.parametrize(
+    "module", ["features.tables", "features.groups", "features.speed", "features.readers"]
+)
+def test_each_module_of_the_recording_and_its_speed_imports_first(module):
+    # features.tables imported first once met the readers half-made (they import it back)
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", f"import {module}"], capture_output=True)
+    assert done.returncode == 0, done.stderr.decode()[-500:]
