@@ -27,10 +27,10 @@ import numpy as np
 from simulate.schema import FEATURE_SEP
 
 from .descriptors import descriptor_names, loop_descriptors
+from .readers.base import Recording
 from .signals import check_signal
 from .spectral import band_features, order_features, synchronous_rms, time_statistics
-from .speed import estimate_shaft_hz
-from .tables import RecordingArrays
+from .speed import resolve_shaft_hz
 from .trajectory import trajectories
 
 __all__ = ["feature_layout", "group_keys", "group_values", "recording_features"]
@@ -186,8 +186,54 @@ def group_values(
     return d
 
 
+def _revolution(
+    A: np.ndarray,
+    fs: float,
+    shaft_hz: float | None,
+    n_pistons: int,
+    *,
+    max_order: int,
+    samples_per_rev: int,
+    min_revolutions: int,
+    shaft_hz_range: tuple[float, float],
+) -> tuple[float, float, tuple]:
+    """The shaft speed [Hz], its comb score (NaN when given) and the averaged revolution
+    (:func:`features.trajectory.trajectories`) of the channels ``A`` (C, N) [m/s^2].
+
+    A ``ValueError`` at an estimated speed says so, with the comb score.
+    """
+    n, score = n_pistons, math.nan
+    try:
+        speed = resolve_shaft_hz(
+            A, fs, shaft_hz=shaft_hz, n_pistons=n, shaft_hz_range=shaft_hz_range
+        )
+        shaft = speed.shaft_hz
+        score = math.nan if speed.score is None else speed.score
+        if n * shaft >= fs / 2:
+            raise ValueError(
+                f"fs = {fs:g} Hz is too low for the first piston order {n} at shaft speed "
+                f"{shaft:.4g} Hz ({n * shaft:.1f} Hz is not below fs/2)"
+            )
+        revolution = trajectories(
+            A,
+            fs,
+            shaft,
+            max_order=max_order,
+            samples_per_rev=samples_per_rev,
+            min_revolutions=min_revolutions,
+        )
+    except ValueError as exc:
+        how = (
+            f" (shaft speed estimated from the signals, comb score {score:.2f})"
+            if shaft_hz is None and math.isfinite(score)
+            else ""
+        )
+        raise ValueError(f"{exc}{how}") from None
+    return shaft, score, revolution
+
+
 def recording_features(
-    rec: RecordingArrays,
+    rec: Recording,
     *,
     channels: Sequence[str],
     reference_channel: str,
@@ -211,9 +257,9 @@ def recording_features(
 
     Parameters
     ----------
-    rec : RecordingArrays
-        The recording: channels (C, N) [m/s^2] in the order of ``channels``, ``fs`` [Hz],
-        shaft frequency [Hz] or None (estimated).
+    rec : features.Recording
+        The recording: ``channels`` [m/s^2] (those named by ``channels``), ``fs`` [Hz],
+        ``shaft_hz`` [Hz] or None (estimated); ``source`` names it in messages.
     channels, reference_channel : sequence of str, str
         Channel names and the reference among them.
     groups, keys, layout
@@ -236,53 +282,18 @@ def recording_features(
         Naming the recording and its channels: bad samples, a speed or ``fs`` that does
         not suit, too few revolutions, a degenerate loop.
     """
-    for ci, c in enumerate(channels):
-        check_signal(rec.arrays[ci], what=f"{rec.label}, channel {c}")
-    chans = ", ".join(channels)
-    A, fs, n = rec.arrays, rec.fs, n_pistons
-    estimated, score = rec.shaft_hz is None, math.nan
+    for c in channels:
+        check_signal(rec.channels[c], what=f"{rec.source}, channel {c}")
+    A, n = rec.as_array(channels), n_pistons
+    average = {"max_order": max_order, "samples_per_rev": samples_per_rev}
+    average |= {"min_revolutions": min_revolutions, "shaft_hz_range": shaft_hz_range}
     try:
-        if rec.shaft_hz is not None:
-            shaft = float(rec.shaft_hz)
-        else:
-            est = estimate_shaft_hz(A, fs, n_pistons=n, shaft_hz_range=shaft_hz_range)
-            shaft, score = est.shaft_hz, est.score
-        if n * shaft >= fs / 2:
-            raise ValueError(
-                f"fs = {fs:g} Hz is too low for the first piston order {n} at shaft speed "
-                f"{shaft:.4g} Hz ({n * shaft:.1f} Hz is not below fs/2)"
-            )
-        x, v, a, c, R = trajectories(
-            A,
-            fs,
-            shaft,
-            max_order=max_order,
-            samples_per_rev=samples_per_rev,
-            min_revolutions=min_revolutions,
-        )
+        shaft, score, (x, v, a, c, R) = _revolution(A, rec.fs, rec.shaft_hz, n, **average)
+        ref = list(channels).index(reference_channel)
+        shape = {"n_fourier": n_fourier, "bands": bands, "orders": orders}
+        d = group_values(groups, A, c, x, v, a, n_pistons=n, reference=ref, **shape)
     except ValueError as exc:
-        how = (
-            f" (shaft speed estimated from the signals, comb score {score:.2f})"
-            if estimated and math.isfinite(score)
-            else ""
-        )
-        raise ValueError(f"{rec.label}, channel(s) {chans}: {exc}{how}") from None
-    try:
-        d = group_values(
-            groups,
-            A,
-            c,
-            x,
-            v,
-            a,
-            n_pistons=n,
-            reference=list(channels).index(reference_channel),
-            n_fourier=n_fourier,
-            bands=bands,
-            orders=orders,
-        )
-    except ValueError as exc:
-        raise ValueError(f"{rec.label}, channel(s) {chans}: {exc}") from None
+        raise ValueError(f"{rec.source}, channel(s) {', '.join(channels)}: {exc}") from None
     table = np.stack([d[k] for k in keys])  # (keys, C)
     values = table[layout[:, 0], layout[:, 1]]
-    return values, np.array([shaft, float(estimated), score, R], dtype=float)
+    return values, np.array([shaft, float(rec.shaft_hz is None), score, R], dtype=float)

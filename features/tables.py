@@ -12,26 +12,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
-__all__ = ["RecordingArrays", "channel_columns", "is_table", "recording_table", "table_recordings"]
+from .signals import check_fs, check_signal
+
+if TYPE_CHECKING:
+    from .readers.base import Recording
+
+__all__ = ["channel_columns", "is_table", "recording_table", "table_recordings"]
 
 #: Columns that describe where a recording comes from (used for baseline referencing).
 META_COLUMNS = ("unit_id", "operating_point", "grade_index")
-
-
-@dataclass
-class RecordingArrays:
-    """One recording's channels (C, N) [m/s^2] at ``fs`` [Hz], shaft frequency [Hz] or None."""
-
-    label: str
-    arrays: np.ndarray
-    fs: float
-    shaft_hz: float | None
 
 
 def is_array_cell(value: Any) -> bool:
@@ -103,10 +97,7 @@ def recording_table(
     """
     if not isinstance(channels, Mapping) or not channels:
         raise ValueError("channels must be a non-empty mapping {name: 1-D array}")
-    if fs is None or not (isinstance(fs, int | float | np.number) and math.isfinite(fs) and fs > 0):
-        raise ValueError(
-            f"recording {recording_id!r}: fs must be a positive sampling rate [Hz], got {fs!r}"
-        )
+    check_fs(fs, what=f"recording {recording_id!r}")
     omega = math.nan if shaft_hz is None else 2 * math.pi * float(shaft_hz)
     row: dict[str, Any] = {"recording_id": recording_id, "fs": float(fs), "omega": omega}
     for name, samples in channels.items():
@@ -120,13 +111,33 @@ def recording_table(
     return pd.DataFrame({k: [v] for k, v in row.items()})
 
 
+def _row_channels(label: str, channels: Sequence[str], cells: list[Any]) -> dict[str, np.ndarray]:
+    """One row's channel cells as 1-D float arrays of one length, or ``ValueError``."""
+    arrays = []
+    for c, cell in zip(channels, cells, strict=True):
+        try:
+            a = np.asarray(cell, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{label}, channel {c}: samples are not numbers") from None
+        if a.ndim != 1:
+            raise ValueError(f"{label}, channel {c}: samples must be 1-D, got shape {a.shape}")
+        if a.size < 2:  # a Recording holds two samples at least
+            check_signal(a, what=f"{label}, channel {c}", min_samples=2)
+        arrays.append(a)
+    sizes = [a.size for a in arrays]
+    if len(set(sizes)) > 1:
+        lengths = ", ".join(f"{c}: {k}" for c, k in zip(channels, sizes, strict=True))
+        raise ValueError(f"{label}, channels of different lengths ({lengths} samples)")
+    return dict(zip(channels, arrays, strict=True))
+
+
 def table_recordings(
     X: pd.DataFrame,
     channels: Sequence[str],
     *,
     fs: float | None = None,
     shaft_hz: float | None = None,
-) -> tuple[list[RecordingArrays], pd.Index, pd.DataFrame | None]:
+) -> tuple[list[Recording], pd.Index, pd.DataFrame | None]:
     """The recordings of a table, its index, and its grouping columns (or None).
 
     Parameters
@@ -142,7 +153,9 @@ def table_recordings(
 
     Returns
     -------
-    recordings : list of RecordingArrays
+    recordings : list of features.Recording
+        One per row: its ``channels`` in the order of ``channels``, ``source`` the row's
+        label (``"recording '<id>'"`` or ``"row <i>"``) and ``shaft_hz`` from ``omega``.
     index : pandas.Index
     meta : pandas.DataFrame or None
         ``unit_id``, ``operating_point``, ``grade_index`` (and ``role`` when present) when
@@ -154,6 +167,8 @@ def table_recordings(
         Naming the recording and channel: missing columns, a bad ``fs`` or ``omega``,
         samples that are not numbers or not 1-D, channels of different lengths.
     """
+    from .readers.base import Recording  # the readers import this module (channel_columns)
+
     missing = [c for c in channels if c not in X.columns]
     if missing:
         raise ValueError(f"channel column(s) {', '.join(missing)} missing from the table")
@@ -178,29 +193,14 @@ def table_recordings(
     recs = []
     for i in range(n):
         label = f"recording {ids[i]!r}" if has_id else ids[i]
-        if not (math.isfinite(fs_all[i]) and fs_all[i] > 0):
-            raise ValueError(
-                f"{label}: fs must be a positive sampling rate [Hz], got {X['fs'].iloc[i]!r}"
-            )
-        arrays = []
-        for c, col in zip(channels, cols, strict=True):
-            try:
-                a = np.asarray(col[i], dtype=float)
-            except (TypeError, ValueError):
-                raise ValueError(f"{label}, channel {c}: samples are not numbers") from None
-            if a.ndim != 1:
-                raise ValueError(f"{label}, channel {c}: samples must be 1-D, got shape {a.shape}")
-            arrays.append(a)
-        sizes = [a.size for a in arrays]
-        if len(set(sizes)) > 1:
-            lengths = ", ".join(f"{c}: {k}" for c, k in zip(channels, sizes, strict=True))
-            raise ValueError(f"{label}, channels of different lengths ({lengths} samples)")
+        check_fs(fs_all[i], what=label)
+        chans = _row_channels(label, channels, [col[i] for col in cols])
         shaft = omega[i] / (2 * math.pi) if math.isfinite(omega[i]) else shaft_hz
         if shaft is not None and not (math.isfinite(shaft) and shaft > 0):
             raise ValueError(
                 f"{label}: omega must be a positive shaft speed [rad/s], got {omega[i]!r}"
             )
-        recs.append(RecordingArrays(label, np.vstack(arrays), float(fs_all[i]), shaft))
+        recs.append(Recording(chans, float(fs_all[i]), label, "table", shaft_hz=shaft))
     meta = None
     if all(c in X.columns for c in META_COLUMNS):
         meta = X[[*META_COLUMNS, *(["role"] if "role" in X.columns else [])]]
