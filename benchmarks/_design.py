@@ -82,7 +82,8 @@ def _shard(args):
     raw_cfg, pdata, shard, legacy, decimate = args
     from threadpoolctl import threadpool_limits
 
-    from features import FeatureExtractor, synchronous_fit, synthesize_revolution
+    from features import FeatureExtractor, synchronous_fit
+    from features.integrate import synthesize_revolution
     from simulate.dataset.store import build_shard
 
     with threadpool_limits(1):

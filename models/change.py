@@ -55,14 +55,14 @@ from typing import Any, cast
 
 import numpy as np
 
-from features import frequency_bands, locate_shaft_hz
+from features.bands import frequency_bands
 from features.segments import (
     batch_dispersion,
     revolution_segments,
     segment_levels,
     segment_orders,
 )
-from features.speed import resolve_shaft_hz
+from features.speed import locate_shaft_hz, resolve_shaft_hz
 
 from .recording import check_signals
 

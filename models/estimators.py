@@ -97,7 +97,7 @@ def _check(kind: str, variant: str, kinds: tuple[str, ...], what: str) -> None:
 def _pipeline(
     variant: str, extractor: Any, feature_params: Mapping | None, model: Any, physics: bool | None
 ) -> Pipeline:
-    from features import LogAngleTransformer
+    from features.transform import LogAngleTransformer
 
     ext = _extractor(variant, extractor, feature_params)
     if physics is None:

@@ -36,7 +36,7 @@ def reference_rule(meta: pd.DataFrame | None, match: str) -> str | None:
     """The baseline variant's reference rule (``features.baseline_rows``) for ``match``."""
     if meta is None:
         return None
-    from features import baseline_rows
+    from features.reference import baseline_rows
 
     return baseline_rows(meta, match=match)[1]
 

@@ -136,7 +136,7 @@ class PhysicsProjection(TransformerMixin, BaseEstimator):
         ``dp``, ``fs``); the signals are not used. This is ``fit`` for callers that hold
         the features already.
         """
-        from features import LogAngleTransformer
+        from features.transform import LogAngleTransformer
 
         self.extractor_ = extractor
         self.additive_ = LogAngleTransformer().fit(F)

@@ -16,25 +16,18 @@ from .support import lazy_package
 # The public names: each imported from its module on first use (PEP 562), so that importing
 # the package is cheap; type checkers and IDEs read this block as plain imports.
 if TYPE_CHECKING:
-    from .matrices import (
-        SystemMatrices as SystemMatrices,
-        assemble as assemble,
-        load_distribution as load_distribution,
-    )
+    from .matrices import SystemMatrices as SystemMatrices, assemble as assemble
     from .modal import Modes as Modes, modes as modes
     from .parameters import (
         WEAR_ELEMENTS as WEAR_ELEMENTS,
         PumpParameters as PumpParameters,
         consistent_geometry as consistent_geometry,
         element_wear as element_wear,
-        geometry_residual as geometry_residual,
         swash_plate_wear as swash_plate_wear,
     )
     from .points import POINTS as POINTS, MeasurementPoint as MeasurementPoint
     from .pressure import (
         COURSES as COURSES,
-        load_sum_harmonics as load_sum_harmonics,
-        load_sums as load_sums,
         pressure_course as pressure_course,
         pressure_fourier as pressure_fourier,
     )

@@ -5,13 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from features import (
-    descriptor_change,
-    descriptor_kind,
-    descriptor_names,
-    loop_descriptors,
-    trajectory_descriptors,
-)
+from features import loop_descriptors, trajectory_descriptors
+from features.descriptors import descriptor_change, descriptor_kind, descriptor_names
 from simulate.limit import loop_area
 
 

@@ -11,13 +11,9 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 import simulate as s
-from features import (
-    FeatureExtractor,
-    extract,
-    feature_info,
-    parse_feature_name,
-    recording_table,
-)
+from features import FeatureExtractor, extract, feature_info
+from features.naming import parse_feature_name
+from features.tables import recording_table
 
 FS = 20000.0
 CHANNELS = ("P1_x", "P4_y", "P7_z")
@@ -413,7 +409,7 @@ def test_reference_to_baseline_uses_one_other_healthy_recording():
 
 
 def test_log_angle_transformer_puts_features_on_additive_scales():
-    from features import LogAngleTransformer
+    from features.transform import LogAngleTransformer
 
     cols = ["P7_z__order__amp_7", "P7_z__order__phase_14", "P7_z__time__skewness"]
     X = pd.DataFrame([[1e-3, 3.0, 0.1], [4e-3, -3.0, -0.2], [0.0, 0.5, 0.0]], columns=cols)
@@ -471,7 +467,7 @@ def test_a_bad_channel_gets_the_same_words_from_every_entry_point(samples, probl
 def test_channels_are_the_array_columns_of_a_table_and_the_list_columns_of_its_schema():
     import pyarrow as pa
 
-    from features import channel_columns
+    from features.tables import channel_columns
 
     table = pd.DataFrame(
         {

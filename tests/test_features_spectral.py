@@ -7,8 +7,9 @@ import pytest
 import scipy.stats
 
 import simulate as s
-from features import band_edges, band_features, order_features, order_set, time_statistics
+from features import order_features
 from features.integrate import synchronous_orders
+from features.spectral import band_edges, band_features, order_set, time_statistics
 
 FS = 20000.0
 

@@ -9,14 +9,9 @@ import numpy as np
 import pytest
 
 import simulate as s
-from features import (
-    descriptor_change,
-    descriptor_kind,
-    estimate_shaft_hz,
-    phase_trajectory,
-    refine_shaft_hz,
-    trajectory_descriptors,
-)
+from features import estimate_shaft_hz, phase_trajectory, trajectory_descriptors
+from features.descriptors import descriptor_change, descriptor_kind
+from features.speed import refine_shaft_hz
 
 FS = 20000.0
 POINTS = (("P1", "x"), ("P4", "y"), ("P7", "z"))

@@ -55,7 +55,7 @@ def test_band_levels_of_white_noise_read_two_sigma_squared_over_fs():
     rng = np.random.default_rng(0)
     sigma, fs = 0.7, 2000.0
     x = sigma * rng.standard_normal((3, 20000))
-    lev = features.band_levels(x, fs, [(50.0, 150.0), (300.0, 900.0)])
+    lev = features.bands.band_levels(x, fs, [(50.0, 150.0), (300.0, 900.0)])
     # 1000 (band 1) and 6000 (band 2) periodogram bins per channel, each an exponential
     # variable; Hann-correlated neighbours leave ~1/2 as many independent: the mean's
     # relative SD is ~4.5 % (band 1), so 15 % is over 3 SD.
@@ -66,28 +66,28 @@ def test_band_levels_integrate_to_the_mean_square():
     rng = np.random.default_rng(1)
     x = rng.standard_normal(4096)
     fs = 1000.0
-    lev = features.band_levels(x, fs, [(0.0, fs / 2)])
+    lev = features.bands.band_levels(x, fs, [(0.0, fs / 2)])
     # mean PSD x bandwidth = mean square (Parseval with the Hann window's power); the
     # window weights the samples unevenly, which leaves ~2 % of sampling error.
     assert lev[0] * fs / 2 == pytest.approx(np.mean((x - x.mean()) ** 2), rel=0.05)
 
 
 def test_frequency_bands_follow_the_iec_third_octave_edges():
-    bands = features.frequency_bands(100.0, 2000.0)
+    bands = features.bands.frequency_bands(100.0, 2000.0)
     lows = [lo for lo, _ in bands]
     # IEC 61260-1 base-10 edges of the 1 kHz band: 1000 * 10^(+-1/20) Hz.
     assert any(abs(lo - 1000 * 10 ** (-1 / 20)) < 1e-9 for lo in lows)
     assert bands[0][0] == 100.0 and bands[-1][1] == 2000.0
     assert all(a[1] == b[0] for a, b in zip(bands, bands[1:], strict=False))
-    wide = features.frequency_bands(10.0, 2000.0, min_width=40.0)
+    wide = features.bands.frequency_bands(10.0, 2000.0, min_width=40.0)
     assert all(hi - lo >= 40.0 for lo, hi in wide)
     with pytest.raises(ValueError, match="0 < low < high"):
-        features.frequency_bands(100.0, 50.0)
+        features.bands.frequency_bands(100.0, 50.0)
 
 
 def test_band_levels_refuse_a_band_without_bins():
     with pytest.raises(ValueError, match="holds no periodogram bin"):
-        features.band_levels(np.ones(100) + np.arange(100), 1000.0, [(105.0, 108.0)])
+        features.bands.band_levels(np.ones(100) + np.arange(100), 1000.0, [(105.0, 108.0)])
 
 
 def test_locate_shaft_hz_takes_the_once_per_revolution_line_not_the_supply_family():
@@ -101,7 +101,7 @@ def test_locate_shaft_hz_takes_the_once_per_revolution_line_not_the_supply_famil
         x += a * np.cos(2 * np.pi * k * 16.87 * t + k)
     for k, a in ((2, 1.0), (6, 2.0), (12, 1.0)):
         x += a * np.cos(2 * np.pi * k * 17.24 * t)
-    f = features.locate_shaft_hz(x, fs, 1000 / 60)
+    f = features.speed.locate_shaft_hz(x, fs, 1000 / 60)
     # 3.4 % would be the supply family. The supply's lines, ten times the shaft's, leak
     # into the shaft orders' coefficients of each half and bias the phase slope by ~2e-4.
     assert f == pytest.approx(16.87, rel=5e-4)
@@ -115,7 +115,9 @@ def test_locate_shaft_hz_finds_a_piston_comb_without_a_first_order():
     truth = p.omega / (2 * math.pi)
     for start in (0.97, 1.03):  # within the 5 % window either side
         # The comb of piston orders and the phase slope: ~1e-7 relative at 20 dB on 1 s.
-        assert features.locate_shaft_hz(x, 20000.0, truth * start) == pytest.approx(truth, rel=1e-6)
+        assert features.speed.locate_shaft_hz(x, 20000.0, truth * start) == pytest.approx(
+            truth, rel=1e-6
+        )
 
 
 # ------------------------------------------------------------------ detector --

@@ -100,7 +100,8 @@ def test_predictions_do_not_depend_on_the_sampling_rate(table):
 
 def test_average_windows_are_the_exact_synchronous_averages(table):
     """input="average": each window is the synchronous average of a part of the recording."""
-    from features import synchronous_fit, synthesize_revolution
+    from features import synchronous_fit
+    from features.integrate import synthesize_revolution
 
     m = CNNClassifier(max_epochs=1, samples_per_rev=64, averages=2, num_threads=1).fit(
         table, table["grade"]

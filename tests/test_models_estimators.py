@@ -13,7 +13,8 @@ from sklearn.ensemble import (
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from features import FeatureExtractor, LogAngleTransformer
+from features import FeatureExtractor
+from features.transform import LogAngleTransformer
 from models import OODDetector, evaluate_model, make_classifier, make_regressor, train_model
 from models.cnn import CNNClassifier, CNNRegressor
 from models.estimators import make_model

@@ -166,8 +166,8 @@ class AngleInput:
         self, x: np.ndarray, fs: float, shaft_hz: float, name: str
     ) -> list[np.ndarray]:
         """Exact synchronous averages of ``averages`` consecutive parts, on the angle grid."""
-        from features import synchronous_fit, synthesize_revolution
-        from features.integrate import highest_order
+        from features import synchronous_fit
+        from features.integrate import highest_order, synthesize_revolution
 
         S = int(self.samples_per_rev)
         K = min(S // 2 - 1, highest_order(fs, shaft_hz))
