@@ -431,7 +431,7 @@ def test_log_angle_transformer_puts_features_on_additive_scales():
     assert np.hypot(out[0, 1] - out[1, 1], out[0, 2] - out[1, 2]) < 0.3
 
 
-@parametrize_with_checks([__import__("features").LogAngleTransformer()])
+@parametrize_with_checks([__import__("features.transform").transform.LogAngleTransformer()])
 def test_log_angle_transformer_is_a_scikit_learn_transformer(estimator, check):
     check(estimator)
 

@@ -5,15 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from simulate import (
-    COURSES,
-    PumpParameters,
-    load_sum_harmonics,
-    load_sums,
-    pressure_course,
-    pressure_fourier,
-)
-from simulate.pressure import ALL_COURSES
+from simulate import COURSES, PumpParameters, pressure_course, pressure_fourier
+from simulate.pressure import ALL_COURSES, load_sum_harmonics, load_sums
 
 P = PumpParameters()
 DEG = math.pi / 180

@@ -13,14 +13,13 @@ from simulate import (
     frf,
     harmonic_amplitudes,
     harmonic_response,
-    load_sums,
     modes,
     steady_state,
     swash_plate_wear,
     time_domain,
 )
 from simulate.matrices import swash_plate
-from simulate.pressure import load_sum_harmonics
+from simulate.pressure import load_sum_harmonics, load_sums
 
 P = PumpParameters()
 PTS = list(POINTS)
