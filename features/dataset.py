@@ -19,7 +19,7 @@ import json
 import os
 import time
 from collections import deque
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -172,7 +172,7 @@ def _prepare(
 
 
 def _write_referenced(
-    frames: Iterator[pa.Table], tmp: Path, meta: dict, data: Path, scalars: Sequence[str]
+    frames: Iterable[pa.Table], tmp: Path, meta: dict, data: Path, scalars: Sequence[str]
 ) -> int:
     """Write the features referenced to each unit's baseline (``baseline=True``) to ``tmp``
     at once; the rows written."""
@@ -187,7 +187,7 @@ def _write_referenced(
     return len(table)
 
 
-def _write_parts(frames: Iterator[pa.Table], tmp: Path, meta: dict, data: Path) -> int:
+def _write_parts(frames: Iterable[pa.Table], tmp: Path, meta: dict, data: Path) -> int:
     """Write the row groups' tables to ``tmp`` as they come; the rows written."""
     writer, rows = None, 0
     try:

@@ -285,13 +285,31 @@ def recording_features(
     for c in channels:
         check_signal(rec.channels[c], what=f"{rec.source}, channel {c}")
     A, n = rec.as_array(channels), n_pistons
-    average = {"max_order": max_order, "samples_per_rev": samples_per_rev}
-    average |= {"min_revolutions": min_revolutions, "shaft_hz_range": shaft_hz_range}
     try:
-        shaft, score, (x, v, a, c, R) = _revolution(A, rec.fs, rec.shaft_hz, n, **average)
+        shaft, score, (x, v, a, c, R) = _revolution(
+            A,
+            rec.fs,
+            rec.shaft_hz,
+            n,
+            max_order=max_order,
+            samples_per_rev=samples_per_rev,
+            min_revolutions=min_revolutions,
+            shaft_hz_range=shaft_hz_range,
+        )
         ref = list(channels).index(reference_channel)
-        shape = {"n_fourier": n_fourier, "bands": bands, "orders": orders}
-        d = group_values(groups, A, c, x, v, a, n_pistons=n, reference=ref, **shape)
+        d = group_values(
+            groups,
+            A,
+            c,
+            x,
+            v,
+            a,
+            n_pistons=n,
+            reference=ref,
+            n_fourier=n_fourier,
+            bands=bands,
+            orders=orders,
+        )
     except ValueError as exc:
         raise ValueError(f"{rec.source}, channel(s) {', '.join(channels)}: {exc}") from None
     table = np.stack([d[k] for k in keys])  # (keys, C)

@@ -130,8 +130,8 @@ def baseline_rows(meta: pd.DataFrame, *, match: str = "same_op") -> tuple[np.nda
     out = np.empty(n, dtype=int)
     if is_base.any():
         by_cell: dict[tuple, list[int]] = {}
-        for i in np.flatnonzero(is_base):
-            by_cell.setdefault((unit[i], op[i]), []).append(int(i))
+        for b in np.flatnonzero(is_base):
+            by_cell.setdefault((unit[b], op[b]), []).append(int(b))
         ops_of: dict = {}
         for u, o in by_cell:
             ops_of.setdefault(u, []).append(o)

@@ -92,7 +92,8 @@ def check_fs(fs: Any, *, what: str | None = None) -> float:
     ValueError
         ``"[<what>: ]fs must be a positive sampling rate [Hz], got <fs!r>"``.
     """
-    if not (isinstance(fs, numbers.Real) and math.isfinite(fs) and fs > 0):
+    # numbers.Real promises only ``<`` and ``<=``; ``not fs <= 0`` is ``fs > 0`` once finite
+    if not (isinstance(fs, numbers.Real) and math.isfinite(fs) and not fs <= 0):
         head = "" if what is None else f"{what}: "
         raise ValueError(f"{head}fs must be a positive sampling rate [Hz], got {fs!r}")
     return float(fs)

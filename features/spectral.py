@@ -28,6 +28,8 @@ shaft-synchronous (RMS of the average over RMS of the signal, squared).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from simulate.solve import harmonic_rms
@@ -140,7 +142,9 @@ def order_features(
     return out
 
 
-def band_features(coefficients: np.ndarray, bands: list[tuple[int, int]]) -> dict[str, np.ndarray]:
+def band_features(
+    coefficients: np.ndarray, bands: Sequence[tuple[int, int]]
+) -> dict[str, np.ndarray]:
     """Band RMS [m/s^2] and energy fractions [1] of order amplitudes (C, K + 1).
 
     ``rms_<lo>_<hi>`` and ``frac_<lo>_<hi>`` for each inclusive order band ``(lo, hi)``.

@@ -172,18 +172,17 @@ def table_recordings(
     missing = [c for c in channels if c not in X.columns]
     if missing:
         raise ValueError(f"channel column(s) {', '.join(missing)} missing from the table")
-    if "fs" not in X.columns and fs is None:
+    n = len(X)
+    if "fs" in X.columns:
+        fs_all = pd.to_numeric(X["fs"], errors="coerce").to_numpy(float)
+    elif fs is not None:
+        fs_all = np.full(n, float(fs))
+    else:
         raise ValueError(
             "the recordings table has no 'fs' column [Hz] (and no FeatureExtractor(fs=...) is set)"
         )
-    n = len(X)
     has_id = "recording_id" in X.columns
     ids = X["recording_id"].astype(str).tolist() if has_id else [f"row {i}" for i in X.index]
-    fs_all = (
-        pd.to_numeric(X["fs"], errors="coerce").to_numpy(float)
-        if "fs" in X.columns
-        else np.full(n, float(fs))
-    )
     omega = (
         pd.to_numeric(X["omega"], errors="coerce").to_numpy(float)
         if "omega" in X.columns

@@ -25,24 +25,30 @@ from simulate.support import lazy_package
 # The public names: each imported from its module on first use (PEP 562), so that importing
 # the package is cheap; type checkers and IDEs read this block as plain imports.
 if TYPE_CHECKING:
-    from .change import ChangeDetector as ChangeDetector, ChangeResult as ChangeResult
-    from .estimators import make_classifier as make_classifier, make_regressor as make_regressor
-    from .evaluation import Evaluation as Evaluation, evaluate_model as evaluate_model
-    from .forecast import Forecast as Forecast, forecast_limit as forecast_limit
-    from .kinds import TARGETS as TARGETS, VARIANTS as VARIANTS
+    from .change import ChangeDetector as ChangeDetector
+    from .change import ChangeResult as ChangeResult
+    from .estimators import make_classifier as make_classifier
+    from .estimators import make_regressor as make_regressor
+    from .evaluation import Evaluation as Evaluation
+    from .evaluation import evaluate_model as evaluate_model
+    from .forecast import Forecast as Forecast
+    from .forecast import forecast_limit as forecast_limit
+    from .kinds import TARGETS as TARGETS
+    from .kinds import VARIANTS as VARIANTS
     from .monitor import MonitorResult as MonitorResult
     from .ood import OODDetector as OODDetector
-    from .persist import (
-        ModelBundle as ModelBundle,
-        load as load,
-        load_bundle as load_bundle,
-        read_metadata as read_metadata,
-        save as save,
-    )
+    from .persist import ModelBundle as ModelBundle
+    from .persist import load as load
+    from .persist import load_bundle as load_bundle
+    from .persist import read_metadata as read_metadata
+    from .persist import save as save
     from .results import ScoreResult as ScoreResult
     from .scoring import score_recording as score_recording
     from .splits import leave_units_out as leave_units_out
-    from .training import TrainedModel as TrainedModel, train_model as train_model
-    from .twin import Twin as Twin, WearEstimate as WearEstimate, load_twin as load_twin
+    from .training import TrainedModel as TrainedModel
+    from .training import train_model as train_model
+    from .twin import Twin as Twin
+    from .twin import WearEstimate as WearEstimate
+    from .twin import load_twin as load_twin
 
 __getattr__, __dir__, __all__ = lazy_package(__name__, __file__)

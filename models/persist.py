@@ -45,8 +45,8 @@ from simulate.support import jsonable
 
 from ._allowlist import ALLOWED_PACKAGES as ALLOWED_PACKAGES  # public here
 from ._archive import open_archive, package_versions, sha256s, write_archive
+from ._payload import TORCH_CLASSES as TORCH_CLASSES  # public here
 from ._payload import (
-    TORCH_CLASSES as TORCH_CLASSES,  # public here
     _built,
     check_components,
     class_path,

@@ -55,11 +55,9 @@ from .guards import check_bundles
 from .metrics import severity_reading
 from .ood import model_features, row_scores
 from .persist import ModelBundle
-from .recording import (
-    check_signals as _check_signals,
-    scale_exponent,
-    window_table as _window_table,
-)
+from .recording import check_signals as _check_signals
+from .recording import scale_exponent
+from .recording import window_table as _window_table
 from .results import RESULT_KEYS, TWIN_KEYS, ScoreResult
 
 __all__ = ["score_recording", "score_twin"]
@@ -112,7 +110,7 @@ def _candidates(
             first_missing = first_missing or missing
             continue
         if v == "baseline":
-            if not has_baseline:
+            if base_available is None:  # no baseline recording
                 continue
             lacking = [c for c in need if c not in base_available]
             if lacking:
@@ -250,13 +248,11 @@ def score_recording(
         variants[0] if len(set(variants)) == 1 else (",".join(dict.fromkeys(variants)) or None)
     )
     interval = out["severity_interval"]
-    return ScoreResult(
-        **out
-        | {
-            "warnings": tuple(out["warnings"]),
-            "severity_interval": None if interval is None else tuple(interval),
-        }
-    )
+    final: dict[str, Any] = {
+        "warnings": tuple(out["warnings"]),
+        "severity_interval": None if interval is None else tuple(interval),
+    }
+    return ScoreResult(**out | final)
 
 
 @dataclass(frozen=True)

@@ -16,10 +16,8 @@ from matplotlib.figure import Figure
 
 from simulate.sweep import true_runs
 
-from ._figures import (
-    figure as _figure,
-    save,  # noqa: F401 - re-exported for the commands
-)
+from ._figures import figure as _figure
+from ._figures import save  # noqa: F401 - re-exported for the commands
 
 #: Display scale of phase-plot quantities: displacement in nm, velocity in um/s.
 _NM = 1e9

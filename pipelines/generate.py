@@ -19,10 +19,11 @@ examples:
   python -m pipelines.generate --recordings-per-grade 1 --seed 7 --out data/tiny
   python -m pipelines.generate --twin twin.zip --out data/my_pump   # one calibrated pump
 
-The default config (about 6 units x 3 operating points x 4 grades x 4 recordings,
-1 s at 20 kHz, 7 channels) is shipped in simulate/dataset/default.toml; every key
-is documented there. Output: part-*.parquet files (one row per recording) and
-_manifest.json; read with pandas.read_parquet(DIR) or pyarrow.dataset.dataset(DIR).
+The default config (24 units x 3 operating points x (4 grades x 4 recordings + 1 as
+commissioned) = 1224 recordings, 1 s at 20 kHz, 7 channels) is shipped in
+simulate/dataset/default.toml; every key is documented there. Output: part-*.parquet
+files (one row per recording) and _manifest.json; read with pandas.read_parquet(DIR) or
+pyarrow.dataset.dataset(DIR).
 The same config and seed give bit-identical files whatever --workers; a killed run
 resumes when rerun with the same arguments.
 

@@ -10,13 +10,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ._reading import (
-    add_reading_options,
-    add_size_limits,
-    channel_map,
-    check_reading_options,
-    reading as reading_options,
-)
+from ._reading import add_reading_options, add_size_limits, channel_map, check_reading_options
+from ._reading import reading as reading_options
 from ._render import fleet_table, monitor_csv, monitor_table
 from .cli import UserError, parser, run
 

@@ -36,6 +36,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -61,6 +62,30 @@ def piston_orders(n: int, harmonics: int, *, mean: bool = False) -> np.ndarray:
 SHAPE_FIELDS = ("ramp_width", "delivery_start", "ring_decay", "ring_period")
 
 
+class CourseShape(Protocol):
+    """What the course functions read of their parameters: ``PumpParameters`` or the cached
+    core's ``_CourseParams`` (the ``_COURSE_FIELDS``)."""
+
+    @property
+    def n(self) -> int: ...
+    @property
+    def A(self) -> float: ...
+    @property
+    def p0(self) -> float: ...
+    @property
+    def p1(self) -> float: ...
+    @property
+    def dp(self) -> float: ...
+    @property
+    def ramp_width(self) -> float: ...
+    @property
+    def delivery_start(self) -> float: ...
+    @property
+    def ring_decay(self) -> float: ...
+    @property
+    def ring_period(self) -> float: ...
+
+
 @dataclass(frozen=True)
 class _Term:
     """``(c0 + c1 x) exp(s x)`` on ``x`` in ``[0, length)`` starting at phase ``u0``."""
@@ -77,7 +102,7 @@ def _check_course(course: str) -> None:
         raise ValueError(f"course must be one of {ALL_COURSES}, got {course!r}")
 
 
-def _segments(params: PumpParameters, course: str, a: float | None = None) -> list[_Term]:
+def _segments(params: CourseShape, course: str, a: float | None = None) -> list[_Term]:
     """The course as terms in the phase ``u = alpha - delivery_start + ramp_width/2``.
 
     ``a``: the real course's undershoot below ``p0`` [Pa], default ``min(dp, p0)``; every
@@ -129,7 +154,7 @@ def _raised_cosine(u0: float, w: float, start: float, end: float) -> list[_Term]
     ]
 
 
-def _ported(params: PumpParameters, w: float, L_del: float) -> list[_Term]:
+def _ported(params: CourseShape, w: float, L_del: float) -> list[_Term]:
     """The ``"ported"`` course: raised-cosine ramps, port ripple ``dp cos(n x)`` on delivery."""
     p0, p1, dp = params.p0, params.p1, params.dp
     s_n = complex(0.0, float(params.n))
@@ -144,7 +169,7 @@ def _ported(params: PumpParameters, w: float, L_del: float) -> list[_Term]:
     ]
 
 
-def _phase0(params: PumpParameters) -> float:
+def _phase0(params: CourseShape) -> float:
     """Piston angle at which the rising ramp starts (phase ``u = 0``)."""
     return params.delivery_start - params.ramp_width / 2
 
@@ -199,7 +224,7 @@ def _integral(z: np.ndarray, L: float, power: int) -> np.ndarray:
 
 
 def pressure_fourier(
-    params: PumpParameters, orders: np.ndarray, course: str = "real", *, a: float | None = None
+    params: CourseShape, orders: np.ndarray, course: str = "real", *, a: float | None = None
 ) -> np.ndarray:
     """Complex Fourier coefficients ``c_m`` [Pa] of the pressure course, exact.
 
@@ -208,7 +233,7 @@ def pressure_fourier(
 
     Parameters
     ----------
-    params : PumpParameters
+    params : PumpParameters (or any ``CourseShape``)
     orders : array_like of int
         The orders ``m`` (any sign).
     course : {"real", "theoretical", "ported"}

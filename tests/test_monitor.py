@@ -22,7 +22,8 @@ from models.fleet import discover_fleet, monitor_fleet
 from models.forecast import forecast_limit, naive_forecast
 from models.monitor import monitor, read_hours
 from models.twin import calibrate
-from pipelines import monitor as cli_monitor, score as cli_score
+from pipelines import monitor as cli_monitor
+from pipelines import score as cli_score
 
 LIFE, SHAPE, LIMIT = 8000.0, 1.3, 8.0
 HOURS = (0.0, 1000.0, 2000.0, 3000.0, 4000.0, 5000.0)

@@ -16,7 +16,8 @@ from helpers import cli, tiny_config, tiny_table
 
 from models import train_model
 from models.splits import Split
-from pipelines import generate, simulate as simulate_cli, train
+from pipelines import generate, train
+from pipelines import simulate as simulate_cli
 
 #: One wear grade only (tests/helpers.py's tiny design otherwise).
 ONE_GRADE = {

@@ -26,9 +26,9 @@ from pipelines import (
     generate,
     limit,
     score,
-    simulate as simulate_cli,
     train,
 )
+from pipelines import simulate as simulate_cli
 from pipelines.cli import run
 
 

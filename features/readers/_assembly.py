@@ -109,9 +109,11 @@ def _time_base(
     file_fs, offset = raw.fs, raw.time_offset
     if file_fs is not None and not (np.isfinite(file_fs) and file_fs > 0):
         raise _Failed(f"the file's sampling rate is {file_fs} Hz")
-    time_name = next((k for k in cols if _TIME_RE.match(k)), None)
-    if time_name is not None:
-        scale = _TIME_SCALE[(_TIME_RE.match(time_name).group("unit") or "s").lower()]
+    time_name: str | None = None
+    time_match = next(filter(None, map(_TIME_RE.match, cols)), None)
+    if time_match is not None:
+        time_name = time_match.string
+        scale = _TIME_SCALE[(time_match.group("unit") or "s").lower()]
         t = cols.pop(time_name)
         t = t * scale if scale != 1.0 else t
         fs_t = _fs_from_time(time_name, t)
@@ -134,9 +136,10 @@ def _time_base(
             raise _Failed(
                 f"the given fs={fs:g} Hz disagrees with the file's time base, {file_fs:.6g} Hz"
             )
-    if file_fs is None and fs is None:
+    rate = file_fs if file_fs is not None else fs
+    if rate is None:
         raise _Failed("no time base in the file and no fs= given")
-    return float(file_fs if file_fs is not None else fs), offset, time_name
+    return float(rate), offset, time_name
 
 
 def _to_si(

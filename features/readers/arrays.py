@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import io
 import re
+import zipfile
 from typing import Any
 
 import numpy as np
@@ -87,7 +88,8 @@ def _read_mat(data: bytes) -> _Raw:
 def _read_npz(data: bytes) -> _Raw:
     if data[:4] not in (b"PK\x03\x04", b"PK\x05\x06"):
         raise _Failed("not an NPZ (zip) archive")
-    raw, skipped = _Raw(columns={}), []
+    raw = _Raw(columns={})
+    skipped: list[str] = []
     with np.load(io.BytesIO(data), allow_pickle=False) as npz:
         _check_samples(_npz_samples(npz))  # from the headers, before any array is loaded
         for name in npz.files:
@@ -133,8 +135,13 @@ def _write_mat(chans: dict[str, np.ndarray], fs: float, offset: float) -> bytes:
 
 
 def _write_npz(chans: dict[str, np.ndarray], fs: float, offset: float) -> bytes:
+    # What np.savez writes, without its keyword arguments: a channel named ``file`` or
+    # ``allow_pickle`` would collide with savez's own parameters.
+    arrays = {**chans, "fs": np.float64(fs), "units": np.array("m/s^2")}
+    arrays["time_offset"] = np.float64(offset)
     buf = io.BytesIO()
-    np.savez(
-        buf, **chans, fs=np.float64(fs), units=np.array("m/s^2"), time_offset=np.float64(offset)
-    )
+    with zipfile.ZipFile(buf, mode="w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
+        for name, value in arrays.items():
+            with zf.open(f"{name}.npy", "w", force_zip64=True) as fid:
+                np.lib.format.write_array(fid, np.asanyarray(value), allow_pickle=False)
     return buf.getvalue()

@@ -9,7 +9,7 @@ import contextlib
 import gzip
 import os
 import re
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +20,16 @@ from simulate.support import atomic_write_bytes
 from ..signals import check_fs
 from ._assembly import _assemble
 from .arrays import _read_mat, _read_npz, _write_mat, _write_npz
-from .base import _LIMIT_SAMPLES, MAX_BYTES, MAX_SAMPLES, Recording, RecordingError, _Failed, _limit
+from .base import (
+    _LIMIT_SAMPLES,
+    MAX_BYTES,
+    MAX_SAMPLES,
+    Recording,
+    RecordingError,
+    _Failed,
+    _limit,
+    _Raw,
+)
 from .parquet import _parquet_columns, _parquet_row, _parquet_table, _read_parquet, _write_parquet
 from .source import _magic_format, _open_source, _Source
 from .tdms import _read_tdms, _write_tdms
@@ -129,10 +138,12 @@ def _read_source(src: _Source, fmt: str, *, row: int | None, **assemble: Any) ->
     with _parsing(fmt):
         if fmt == "csv":
             raw = _read_csv_stream(src)
+        elif fmt == "parquet":
+            box = [src.read_all()]
+            raw = _read_parquet(box.pop(), row=row)
         else:
             box = [src.read_all()]
-            reader = _READERS[fmt]
-            raw = reader(box.pop(), row=row) if fmt == "parquet" else reader(box.pop())
+            raw = _READERS[fmt](box.pop())
     return _assemble(src.path, fmt, raw, **assemble)
 
 
@@ -186,11 +197,12 @@ def read_recordings(
     limit = _limit(max_samples, MAX_SAMPLES, "max_samples")
     src = _open_source(path, _limit(max_bytes, MAX_BYTES, "max_bytes"))
     fmt = _choose_format(path, src.head, src.inner, format)
-    kw = {"fs": fs, "units": units, "channel_map": channel_map, "channels": channels}
     if fmt != "parquet":
         token = _LIMIT_SAMPLES.set(limit)
         try:
-            rec = _read_source(src, fmt, row=None, **kw)
+            rec = _read_source(
+                src, fmt, row=None, fs=fs, units=units, channel_map=channel_map, channels=channels
+            )
         except _Failed as exc:
             raise RecordingError(path, str(exc)) from None
         finally:
@@ -204,11 +216,15 @@ def read_recordings(
     except _Failed as exc:
         raise RecordingError(path, str(exc)) from None
     rows = table.num_rows if listy else 1
+    # every row needs the channels: a one-shot iterable would be used up by the first
+    wanted = None if channels is None else list(channels)
     for r in range(rows):
         token = _LIMIT_SAMPLES.set(limit)
         try:
             raw = _parquet_row(table, meta, listy, r) if listy else _parquet_columns(table, meta)
-            rec = _assemble(path, fmt, raw, **kw)
+            rec = _assemble(
+                path, fmt, raw, fs=fs, units=units, channel_map=channel_map, channels=wanted
+            )
         except _Failed as exc:
             raise RecordingError(path, f"row {r}: {exc}" if listy else str(exc)) from None
         finally:
@@ -262,7 +278,7 @@ def write_recording(
     else:
         chans, offset = dict(recording), 0.0
     try:
-        check_fs(fs)
+        fs = check_fs(fs)
     except ValueError as exc:
         raise RecordingError(path, str(exc)) from None
     chans = _check_channels_for_writing(path, chans)
@@ -310,7 +326,8 @@ def _choose_format(path: Path, data: bytes, inner: Path, format: str) -> str:
     )
 
 
-_READERS = {
+#: The binary formats' readers (Parquet's also takes ``row=``: called by name).
+_READERS: dict[str, Callable[[bytes], _Raw]] = {
     "parquet": _read_parquet,
     "wav": _read_wav,
     "mat": _read_mat,

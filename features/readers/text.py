@@ -305,7 +305,8 @@ def _with_units(names: list[str], units: list[str]) -> list[str]:
     for name, unit in zip(names, units, strict=True):
         label = unit.strip().strip("[]()")
         key = _clean(name)
-        if _TIME_RE.match(key) and _TIME_RE.match(key).group("unit") is None and label:
+        m = _TIME_RE.match(key)
+        if m is not None and m.group("unit") is None and label:
             if label.lower() not in _TIME_SCALE:
                 raise _Failed(f"time column {name!r} is in {unit!r}, not a unit of time")
             name = f"{key}[{label.lower()}]"

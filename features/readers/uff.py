@@ -33,10 +33,10 @@ def _read_uff(data: bytes) -> _Raw:
     if sum(ln.strip() == b"-1" for ln in text_lines) % 2:
         raise _Failed("truncated UFF file (a data set has no closing '-1' line)")
     with tempfile.TemporaryDirectory() as tmp:
-        name = Path(tmp) / "recording.uff"
-        name.write_bytes(data)
+        uff_path = Path(tmp) / "recording.uff"
+        uff_path.write_bytes(data)
         with contextlib.redirect_stdout(io.StringIO()):
-            sets = pyuff.UFF(str(name)).read_sets()
+            sets = pyuff.UFF(str(uff_path)).read_sets()
     sets = [sets] if isinstance(sets, dict) else list(sets)
     if not sets:
         raise _Failed("no UFF data sets found (not a Universal File?)")
@@ -115,7 +115,7 @@ def _write_uff(chans: dict[str, np.ndarray], fs: float, offset: float) -> bytes:
             )
         )
     with tempfile.TemporaryDirectory() as tmp:
-        name = Path(tmp) / "recording.uff"
+        uff_path = Path(tmp) / "recording.uff"
         with contextlib.redirect_stdout(io.StringIO()):
-            pyuff.UFF(str(name)).write_sets(sets, mode="overwrite")
-        return name.read_bytes()
+            pyuff.UFF(str(uff_path)).write_sets(sets, mode="overwrite")
+        return uff_path.read_bytes()

@@ -185,7 +185,7 @@ def check_calibration(
                 f"{p1_design / 1e6:.3g} MPa: another machine, or a recording in other units?"
             )
     r2d = {c: float(v) for c, v in zip(channels, r2, strict=True)}
-    worst = min(r2d, key=r2d.get)
+    worst = min(r2d, key=r2d.__getitem__)
     if r2d[worst] < MIN_R2:  # the most specific finding: first
         problems.insert(
             0,

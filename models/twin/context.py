@@ -19,11 +19,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 from .data import OrderData
 from .fit import PhaseLoads, phase_and_load, phase_and_load_batch
+from .forward import Forward
 from .hypotheses import COMMON_SD, DRIFT_SD
 from .reference import (
     ReferenceModel,
@@ -70,7 +72,7 @@ class Context:
         self.k = data.orders
         self.n = twin.params.n
         self.course = ref.course if course is None else course
-        self.fwd = rm.forward if rm.forward is not None else twin.forward(self.k)
+        self.fwd: Forward = rm.forward if rm.forward is not None else twin.forward(self.k)
         self.omega = data.omega
         self.lower = np.array([0.0, 0.0, twin.params.p0])
         self.same_op = bool(same_operating_point(data.omega, ref.omega))
@@ -106,7 +108,7 @@ class Context:
             Af = self.fwd.basis(self.omega, f, self.course, self.k)[0]
             trans = np.maximum(trans, transfer_variance(rm, Af @ pl.beta))
         var = s1**2 + rm.w * s0**2 * r2 + ym2 * r2 * trans + floor2
-        if self.load_sd:
+        if self.load_sd and rm.load is not None:  # (a load_sd needs a load correction)
             # the course correction's response here, its split unknown in direction too:
             # a variance per coefficient (any direction), not only a column along dQ
             S = self.fwd.structure
@@ -151,7 +153,7 @@ class Context:
             drift = np.zeros(m.shape + (C,), dtype=complex)
             drift[:, np.arange(C), np.arange(C)] = m * DRIFT_SD
             parts = [rel @ self.L, drift, (m * COMMON_SD)[:, :, None]]
-            if self.load_sd:
+            if self.load_sd and self.rm.load is not None:
                 # the response to the course's correction dQ, scaled to its uncertainty
                 Aq = self.fwd.structure.load_response(self.k * self.omega, Z, self.rm.load)
                 parts.append((Aq * self.scale * self.load_sd)[:, :, None])
@@ -168,8 +170,8 @@ class Context:
         return i, (x - a[i]) / (a[i + 1] - a[i])
 
     def columns(self, logf: float, change: tuple[str, float] | None = None) -> np.ndarray:
-        i, t = self.cell(np.array([logf]))
-        i, t = int(i[0]), float(t[0])
+        cells, ts = self.cell(np.array([logf]))
+        i, t = int(cells[0]), float(ts[0])
         if t < 1e-9:
             return self.anchor(i, change)[0]
         return (1 - t) * self.anchor(i, change)[0] + t * self.anchor(i + 1, change)[0]
@@ -177,7 +179,7 @@ class Context:
     # ------------------------------------------------------------ deviances --
     def batch(
         self,
-        settings: list[tuple[float, dict[str, float] | None]],
+        settings: Sequence[tuple[float, dict[str, float] | None]],
         J: np.ndarray,
         Y: np.ndarray | None = None,
     ) -> PhaseLoads:

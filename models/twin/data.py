@@ -25,7 +25,7 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -221,7 +221,7 @@ def order_data(
     max_order: int,
     *,
     shaft_hz: float | None = None,
-    check_content: bool = True,
+    check_content: bool | Literal["lenient"] = True,
     track: bool = True,
 ) -> OrderData:
     """The piston-order coefficients of ``sig`` at ``channels`` (``ValueError`` when unusable).
@@ -321,7 +321,9 @@ def _coefficients(
     )
 
 
-def _check_content(data: OrderData, check_content: bool | str, n_pistons: int) -> None:
+def _check_content(
+    data: OrderData, check_content: bool | Literal["lenient"], n_pistons: int
+) -> None:
     """``ValueError`` when no channel carries piston orders above the noise (``order_data``'s
     ``check_content``)."""
     empty = float(np.max(data.synchronous_power())) < MIN_SYNCHRONOUS_POWER

@@ -188,10 +188,11 @@ def phase_and_load_batch(
     step = 2 * math.pi / M
     if phi0 is None:
         seqS = np.zeros((B, 3, M), dtype=complex)
-        np.add.at(seqS, (slice(None), slice(None), j), S)
+        # numpy's stub types `indices` as integer arrays only, not a tuple index with slices
+        np.add.at(seqS, (slice(None), slice(None), j), S)  # type: ignore[arg-type]
         FS = np.fft.fft(seqS, axis=2).real  # <., Y e^{-ik phi}> at psi_m = 2 pi m / M
         seqQ = np.zeros((Sq.shape[0], M), dtype=complex)
-        np.add.at(seqQ, (slice(None), j), Sq)
+        np.add.at(seqQ, (slice(None), j), Sq)  # type: ignore[arg-type]  # (same stub)
         FQ = np.fft.fft(seqQ, axis=1).real  # (Z, M), shared by every b
         _, costs = cost_of(FS, FQ)
         m0 = np.argmin(costs, axis=1)

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -140,8 +141,9 @@ class Structure:
         S1 = assemble(p, gyroscopic_sign=gyroscopic_sign)
         # the swash plate's own couplings (``K`` and ``C`` are linear in ``K_Sw``, ``C_Sw``)
         parts = swash_plate(p)
-        K_sw = sum(cpl.K() for cpl in parts)
-        C_sw = sum(cpl.C() for cpl in parts)
+        # start from an array (not ``sum``'s int 0, which an empty ``parts`` would return)
+        K_sw = sum((cpl.K() for cpl in parts), np.zeros_like(S1.K))
+        C_sw = sum((cpl.C() for cpl in parts), np.zeros_like(S1.C))
         return cls(
             S1.M, S1.K - K_sw, K_sw, S1.C - C_sw, C_sw, S1.G, S1.B, channel_rows(params, channels)
         )
@@ -311,7 +313,7 @@ class Forward:
         self,
         omega: float,
         course: str,
-        settings: list[tuple[float, dict[str, float] | None]],
+        settings: Sequence[tuple[float, dict[str, float] | None]],
         orders: np.ndarray | None = None,
     ) -> np.ndarray:
         """``basis``' ``A`` for many ``(f, changes)`` at once: (B, H, C, 3), one batched solve."""

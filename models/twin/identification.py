@@ -280,7 +280,7 @@ def _identify(twin, ctx: Context, data: OrderData, elements: bool) -> WearEstima
     if data.tracked and "speed_fluctuation" in post:
         post["speed_fluctuation"] += post["none"]
         post["none"] = 0.0
-    answer = max(post, key=post.get)
+    answer = max(post, key=post.__getitem__)
     return _estimate(twin, ctx, data, profiles, post, answer, sw_density, edges)
 
 
@@ -294,7 +294,7 @@ def _estimate(twin, ctx, data, profiles, post, answer, sw_density, edges) -> Wea
     lo, hi = lr_interval(sw.grid, sw.D, LR_90)
     lim = twin.limit_factor
     probs, p_beyond = _grade_probabilities(twin, profiles, post, sw_density, edges)
-    g_best = max(probs, key=probs.get)
+    g_best = max(probs, key=probs.__getitem__)
     swash_answer = answer in ("none", "speed_fluctuation") or answer.startswith("swash_plate")
     # the answer's best fit: residual and consistency
     prof = (

@@ -300,7 +300,8 @@ def save_twin(twin, path: str | Path) -> Path:
         arrays[f"ref{i}_y_re"] = np.asarray(r.y.real, dtype=float)
         arrays[f"ref{i}_y_im"] = np.asarray(r.y.imag, dtype=float)
         arrays[f"ref{i}_sd"] = np.asarray(r.sd, dtype=float)
-    np.savez(buf, **arrays)
+    # mypy matches **arrays against the stub's keyword `allow_pickle: bool` too
+    np.savez(buf, **arrays)  # type: ignore[arg-type]
     files = {"twin.json": text, "arrays.npz": buf.getvalue()}
     meta = {
         "format": _FORMAT,

@@ -232,6 +232,7 @@ class Problem:
         rows_r, rows_J = [], []
         for r, (s, sl) in enumerate(zip(self.unpack(x), self.slices(), strict=True)):
             m, Ju, Jn = self._model(fwd, r, s, log_g, True)
+            assert Ju is not None and Jn is not None  # with_jac=True returns both
             H, C = m.shape
             res = (self.Y[r].T - m).ravel()
             Jc = np.zeros((H * C, n_par), dtype=complex)
@@ -259,7 +260,7 @@ class Problem:
 
     def data_rows(self) -> list[np.ndarray]:
         """Row indices of the residual vector for each channel (all recordings)."""
-        out = [[] for _ in self.channels]
+        out: list[list[int]] = [[] for _ in self.channels]
         start = 0
         C = len(self.channels)
         for d in self.data:
@@ -377,12 +378,13 @@ def solve(
     rows = problem.data_rows()
     chi2 = np.array([float(np.sum(rd[i] ** 2)) for i in rows])
     dof = np.array([max(float(i.size - np.sum(hat[i])), 1.0) for i in rows])
-    per_rec, start = [], 0
+    per_rec: list[float] = []
+    row = 0
     for d in problem.data:
         size = 2 * d.orders.size * len(problem.channels)
-        sl = slice(start, start + size)
+        sl = slice(row, row + size)
         per_rec.append(float(np.sum(rd[sl] ** 2) / max(size - np.sum(hat[sl]), 1.0)))
-        start += size
+        row += size
     Jperp = _project_out(Jd[:, :n_unit], Jd[:, n_unit:])
     _, s, Vt = np.linalg.svd(Jperp, full_matrices=False)
     return Solution(x, states, cost, total_it, cov, chi2, dof, np.array(per_rec), s, Vt.T, n_unit)

@@ -309,26 +309,26 @@ def measurement_profiles(ctx: Context, profiles: dict[str, Profile]) -> None:
     J0, m = ctx.anchor(0)
     C = m.shape[1]
     one = [(1.0, None)]
-    devs = []
+    gain_devs: list[float] = []
     for c in range(C):
         col = np.zeros(m.shape + (1,), dtype=complex)
         col[:, c, 0] = m[:, c] * SENSOR_GAIN_SD
         pl = ctx.batch(one, np.concatenate([J0, col], axis=2))
-        devs.append(float(pl.cost[0] + pl.logdet))
-    devs = np.array(devs)
+        gain_devs.append(float(pl.cost[0] + pl.logdet))
+    devs = np.array(gain_devs)
     best = int(np.argmin(devs))
     col = np.zeros(m.shape + (1,), dtype=complex)
     col[:, best, 0] = m[:, best] * SENSOR_GAIN_SD
     p = Profile("sensor_gain", log_mean_exp(-devs / 2.0), np.zeros(1), devs[best : best + 1])
     p.J_extra, p.channel = col, ctx.data.channels[best]
     profiles["sensor_gain"] = p
-    devs = []
+    sign_devs: list[float] = []
     for c in range(C):
         Y = ctx.Y.copy()
         Y[c] = -Y[c]
         pl = ctx.batch(one, J0, Y)
-        devs.append(float(pl.cost[0] + pl.logdet))
-    devs = np.array(devs)
+        sign_devs.append(float(pl.cost[0] + pl.logdet))
+    devs = np.array(sign_devs)
     best = int(np.argmin(devs))
     Y = ctx.Y.copy()
     Y[best] = -Y[best]

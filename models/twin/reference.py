@@ -51,11 +51,15 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from simulate.harmonic import solve_dynamic
 from simulate.points import channel_acceleration
+
+if TYPE_CHECKING:
+    from .forward import Forward
 
 #: Shrinkage threshold of the discrepancy, in noise variances of the coefficient [1]: a
 #: difference ``|y0 - m0|^2`` below ``SHRINK s0^2`` is taken for noise (``w = 0``). With
@@ -179,7 +183,8 @@ class ReferenceModel:
     w: np.ndarray
     var_D: np.ndarray
     dlog0: np.ndarray
-    forward: object = None  # the twin's Forward with the load correction (None: the twin's own)
+    #: the twin's Forward with the load correction (None: the twin's own)
+    forward: Forward | None = None
     load: np.ndarray | None = None  # the load correction dQ (H, 3) [N]
     share: float = 0.0  # of the recording's energy that the calibrated model does not explain
 

@@ -19,7 +19,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..matrices import assemble
-from ..parameters import UNITS as PARAM_UNITS, PumpParameters
+from ..parameters import UNITS as PARAM_UNITS
+from ..parameters import PumpParameters
 from ..pressure import piston_orders
 from ..schema import CHANNEL_UNIT, COLUMN_UNITS, DATASET_SCHEMA_VERSION
 from ..support import atomic_path
