@@ -32,6 +32,7 @@ if TYPE_CHECKING:
     from .naming import feature_info as feature_info
     from .readers import Recording as Recording
     from .readers import RecordingError as RecordingError
+    from .readers import as_recording as as_recording
     from .readers import read_recording as read_recording
     from .readers import write_recording as write_recording
     from .reference import reference_to_baseline as reference_to_baseline

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from helpers import CH3, OP_A, recording, tiny_table, unit_params
 
+from features.readers import as_recording as as_signals
 from features.readers import read_recording, write_recording
 from features.speed import (
     SPEED_SCORE_WARNING,
@@ -18,7 +19,7 @@ from features.speed import (
 from models.persist import load_bundle
 from models.scoring import score_recording
 from models.training import train_model
-from models.twin.data import as_signals, order_data
+from models.twin.data import order_data
 
 
 def _pulses(n: int, fs: float, shaft_hz: float) -> np.ndarray:

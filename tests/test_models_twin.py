@@ -19,8 +19,9 @@ import pytest
 from helpers import CH3, CH7, FS, OP_A, OP_B, TOP, recording, unit_params
 
 import simulate
+from features.readers import as_recording as as_signals
 from models.twin import Twin, calibrate, load_twin
-from models.twin.data import as_signals, order_data
+from models.twin.data import order_data
 from models.twin.fit import phase_and_load
 from models.twin.forward import Forward, UnitMap
 from simulate.dataset import load_config

@@ -59,6 +59,7 @@ from .base import (
     Recording,
     RecordingError,
 )
+from .convert import as_recording
 from .dispatch import FORMATS, read_recording, read_recordings, write_recording
 from .tachometer import shaft_hz_from_tachometer
 
@@ -70,6 +71,7 @@ __all__ = [
     "MAX_SAMPLES",
     "Recording",
     "RecordingError",
+    "as_recording",
     "read_recording",
     "read_recordings",
     "shaft_hz_from_tachometer",

@@ -19,7 +19,7 @@ from features.speed import SPEED_SCORE_WARNING
 from simulate.parameters import PumpParameters, toleranced_fields
 
 from .checks import CalibrationError, check_calibration, duplicate_pairs
-from .data import as_signal_list, measurement_channels, order_data
+from .data import as_recording_list, measurement_channels, order_data
 from .forward import UnitMap
 from .problem import GAIN_SD, Problem, sensitivity
 from .reference import Reference
@@ -135,7 +135,7 @@ def calibrate(
     t0 = time.perf_counter()
     tolerance, shape_tol, courses = _options(tolerance, shape_tolerance, model_error, courses)
     nominal = params if params is not None else PumpParameters()
-    sigs = as_signal_list(_baseline_rows(recordings))
+    sigs = as_recording_list(_baseline_rows(recordings))
     if not sigs:
         raise ValueError("calibrate: no recordings given")
     channels = _channels(sigs, channels)
@@ -210,7 +210,7 @@ def _channels(sigs: list, channels: Sequence[str] | None) -> tuple[str, ...]:
         channels = measurement_channels(list(sigs[0].channels))
         if not channels:
             raise ValueError(
-                f"{sigs[0].name}: no measurement channels named like P1_x (it has "
+                f"{sigs[0].source}: no measurement channels named like P1_x (it has "
                 f"{', '.join(sigs[0].channels)}); map the columns to channels"
             )
     channels = tuple(channels)

@@ -32,6 +32,7 @@ import numpy as np
 from features import synchronous_fit
 from features.integrate import fit_order
 from features.noise import order_band_noise
+from features.readers import Recording, as_recording
 from features.signals import check_fs
 from features.speed import resolve_shaft_hz
 from features.tracking import resample_to_angle, track_shaft
@@ -52,89 +53,23 @@ TRACKED_BAND = 0.4
 MIN_COMB_SCORE = 0.05
 
 
-@dataclass(frozen=True)
-class Signals:
-    """A recording reduced to what the twin needs (samples [m/s^2], fs [Hz], speed [Hz])."""
-
-    channels: dict[str, np.ndarray]
-    fs: float
-    shaft_hz: float | None
-    name: str
-
-
-def _row_signals(row: Any, name: str) -> Signals:
-    chans = {
-        str(c): np.asarray(row[c], dtype=float)
-        for c in row.index
-        if is_channel_name(str(c)) and _is_samples(row[c])
-    }
-    omega = row.get("omega") if hasattr(row, "get") else None
-    shaft = float(omega) / (2 * math.pi) if omega is not None and np.isfinite(omega) else None
-    rid = row.get("recording_id") if hasattr(row, "get") else None
-    return Signals(chans, float(row["fs"]), shaft, str(rid) if rid is not None else name)
-
-
-def _is_samples(value: Any) -> bool:
-    return isinstance(value, np.ndarray | list | tuple) and np.ndim(value) == 1 and len(value) > 1
-
-
-def as_signals(recording: Any, name: str = "recording") -> Signals:
-    """Normalise one recording (see the module docstring); ``ValueError`` naming what is wrong."""
-    try:
-        import pandas as pd
-    except ImportError:  # pragma: no cover - pandas is a dependency
-        pd = None
-    if pd is not None and isinstance(recording, pd.Series):
-        if "fs" not in recording.index:
-            raise ValueError(f"{name}: a table row needs an 'fs' column [Hz]")
-        return _row_signals(recording, name)
-    if (
-        hasattr(recording, "channels")
-        and hasattr(recording, "fs")
-        and not isinstance(recording, Mapping)
-    ):
-        shaft = getattr(recording, "shaft_hz", None)
-        return Signals(
-            {str(k): np.asarray(v, dtype=float) for k, v in recording.channels.items()},
-            float(recording.fs),
-            shaft,
-            str(getattr(recording, "source", name)),
-        )
-    if isinstance(recording, Mapping):
-        if "channels" not in recording or "fs" not in recording:
-            raise ValueError(f"{name}: a recording mapping needs 'channels' and 'fs' keys")
-        chans = recording["channels"]
-        if not isinstance(chans, Mapping):
-            raise ValueError(f"{name}: 'channels' must map channel names to sample arrays")
-        shaft = recording.get("shaft_hz")
-        return Signals(
-            {str(k): np.asarray(v, dtype=float) for k, v in chans.items()},
-            float(recording["fs"]),
-            None if shaft is None else float(shaft),
-            str(recording.get("name", name)),
-        )
-    raise ValueError(
-        f"{name}: expected a features.Recording, a mapping with 'channels' and "
-        f"'fs', or a table row; got {type(recording).__name__}"
-    )
-
-
-def as_signal_list(recordings: Any) -> list[Signals]:
-    """A list of ``Signals`` from one recording, a sequence of them, or a table (its rows)."""
+def as_recording_list(recordings: Any) -> list[Recording]:
+    """``features.Recording`` s (``features.readers.as_recording``) from one recording, a
+    sequence of them, or a table (its rows)."""
     try:
         import pandas as pd
     except ImportError:  # pragma: no cover
         pd = None
     if pd is not None and isinstance(recordings, pd.DataFrame):
-        return [as_signals(row, f"row {i}") for i, (_, row) in enumerate(recordings.iterrows())]
+        return [as_recording(row, f"row {i}") for i, (_, row) in enumerate(recordings.iterrows())]
     if (
         isinstance(recordings, Mapping)
         or hasattr(recordings, "channels")
         or (pd is not None and isinstance(recordings, pd.Series))
     ):
-        return [as_signals(recordings)]
+        return [as_recording(recordings)]
     if isinstance(recordings, Sequence) and not isinstance(recordings, str | bytes):
-        return [as_signals(r, f"recording {i}") for i, r in enumerate(recordings)]
+        return [as_recording(r, f"recording {i}") for i, r in enumerate(recordings)]
     raise ValueError(
         f"recordings: expected a recording, a sequence of recordings or a table, "
         f"got {type(recordings).__name__}"
@@ -215,7 +150,7 @@ class OrderData:
 
 
 def order_data(
-    sig: Signals,
+    sig: Recording,
     channels: Sequence[str],
     n_pistons: int,
     max_order: int,
@@ -228,7 +163,7 @@ def order_data(
 
     Parameters
     ----------
-    sig : Signals
+    sig : features.Recording
     channels : sequence of str
         Channels to read; every one must be in the recording.
     n_pistons : int
@@ -248,11 +183,11 @@ def order_data(
     missing = [c for c in channels if c not in sig.channels]
     if missing:
         have = ", ".join(sig.channels) or "none"
-        raise ValueError(f"{sig.name}: missing channel(s) {', '.join(missing)} (it has {have})")
+        raise ValueError(f"{sig.source}: missing channel(s) {', '.join(missing)} (it has {have})")
     x = np.stack([np.asarray(sig.channels[c], dtype=float).ravel() for c in channels])
     if not np.all(np.isfinite(x)):
-        raise ValueError(f"{sig.name}: NaN or infinite samples")
-    check_fs(sig.fs, what=sig.name)
+        raise ValueError(f"{sig.source}: NaN or infinite samples")
+    check_fs(sig.fs, what=sig.source)
     try:  # the speed the classifier reads from the same recording (all its channels)
         speed = resolve_shaft_hz(
             sig.channels,
@@ -261,7 +196,7 @@ def order_data(
             n_pistons=n_pistons,
         )
     except ValueError as exc:
-        raise ValueError(f"{sig.name}: {exc}") from None
+        raise ValueError(f"{sig.source}: {exc}") from None
     given, score, source = speed.shaft_hz, speed.score, speed.source
     speed_rms, tracked = 0.0, False
     if track and x.shape[1] * given / sig.fs >= 8:
@@ -277,7 +212,7 @@ def order_data(
     orders = np.arange(n_pistons, top + 1, n_pistons)
     if orders.size < 2:
         raise ValueError(
-            f"{sig.name}: fs = {sig.fs:g} Hz at {given:.4g} Hz shaft speed leaves "
+            f"{sig.source}: fs = {sig.fs:g} Hz at {given:.4g} Hz shaft speed leaves "
             f"fewer than two piston orders below the Nyquist frequency"
         )
     data = dataclasses.replace(
@@ -292,14 +227,14 @@ def order_data(
 
 
 def _coefficients(
-    sig: Signals, channels: tuple[str, ...], x: np.ndarray, shaft_hz: float, orders: np.ndarray
+    sig: Recording, channels: tuple[str, ...], x: np.ndarray, shaft_hz: float, orders: np.ndarray
 ) -> OrderData:
     """The synchronous fit of ``x`` (C, N) at ``orders`` and the noise under each (the
     speed's source and tracking left to the caller)."""
     try:
         fit = synchronous_fit(x, sig.fs, shaft_hz, int(orders[-1]))
     except ValueError as exc:
-        raise ValueError(f"{sig.name}: {exc}") from None
+        raise ValueError(f"{sig.source}: {exc}") from None
     y = fit.coefficients[:, orders]
     scale = np.sqrt(np.mean(np.abs(y) ** 2, axis=1))
     sigma = order_band_noise(
@@ -307,7 +242,7 @@ def _coefficients(
     )
     sigma = _smooth_bands(sigma)
     return OrderData(
-        sig.name,
+        sig.source,
         channels,
         orders,
         y,

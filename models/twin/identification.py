@@ -53,7 +53,7 @@ from scipy.special import chdtri
 from threadpoolctl import threadpool_limits
 
 from .context import Context
-from .data import MIN_SYNCHRONOUS_POWER, OrderData, as_signals, order_data
+from .data import MIN_SYNCHRONOUS_POWER, OrderData, as_recording, order_data
 from .hypotheses import (
     ELEMENT_RANGE,
     ELEMENTS,
@@ -215,11 +215,11 @@ def identify(
         When a channel of the twin is missing, the samples are unusable or the piston orders
         carry no synchronous content.
     """
-    sig = as_signals(recording)
+    sig = as_recording(recording)
     missing = [c for c in twin.channels if c not in sig.channels]
     if missing:
         raise ValueError(
-            f"{sig.name}: has fewer channels than the twin: missing "
+            f"{sig.source}: has fewer channels than the twin: missing "
             f"{', '.join(missing)} (the twin was calibrated on "
             f"{', '.join(twin.channels)})"
         )
