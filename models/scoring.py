@@ -49,6 +49,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from features.readers import Recording
 from features.speed import resolve_shaft_hz, tachometer_shaft_hz
 
 from .guards import check_bundles
@@ -486,7 +487,8 @@ def score_twin(
         shaft_hz, why = tachometer_shaft_hz(tachometer, fs, pulses_per_rev, signals=sig)
         warnings = list(why)
         tacho = shaft_hz is not None
-    est = twin.identify({"channels": sig, "fs": fs, "shaft_hz": shaft_hz, "name": name})
+    shaft = None if shaft_hz is None else float(shaft_hz)
+    est = twin.identify(Recording(sig, float(fs), source=name, shaft_hz=shaft))
     out: dict[str, Any] = {
         "wear_factor": est.factor,
         "wear_factor_interval": list(est.interval),

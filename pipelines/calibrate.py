@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ._library import library_value
 from ._reading import add_reading_options, channel_map, check_reading_options
 from .cli import UserError, check_output, dataset_inputs, parser, run
+
+if TYPE_CHECKING:
+    from features.readers import Recording
 
 #: ``models.twin.calibrate``'s defaults, read without importing it (--help stays fast).
 _CALIBRATE = "models.twin.calibration"
@@ -116,7 +121,7 @@ def _grades(path: Path | None):
     return load_config(path)
 
 
-def _recording(path: Path, args, mapping) -> dict:
+def _recording(path: Path, args, mapping) -> Recording:
     """One baseline recording for ``calibrate``; what the reader and the tachometer check
     noticed is printed as warnings naming the file, as ``pipelines.score`` reports them."""
     from features.readers import read_recording
@@ -136,7 +141,7 @@ def _recording(path: Path, args, mapping) -> dict:
         warnings += more
     for w in warnings:
         print(f"pipelines.calibrate: warning: {path}: {w}", file=sys.stderr)
-    return {"channels": dict(rec.channels), "fs": rec.fs, "shaft_hz": shaft, "name": str(path)}
+    return dataclasses.replace(rec, source=str(path), shaft_hz=shaft)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
