@@ -56,6 +56,7 @@ from typing import Any, cast
 import numpy as np
 
 from features.bands import frequency_bands
+from features.readers import as_recording
 from features.segments import (
     batch_dispersion,
     revolution_segments,
@@ -173,33 +174,12 @@ class Signature:
 
 
 def _as_recording(rec: Any, name: str) -> tuple[dict[str, np.ndarray], float, float | None, str]:
-    """``(channels, fs, shaft_hz or None, name)`` of a ``features.Recording``, a mapping
-    ``{"channels", "fs", "shaft_hz"?, "name"?}`` or a generator table row."""
-    shaft = None
-    if hasattr(rec, "index") and hasattr(rec, "get") and "fs" in getattr(rec, "index", ()):
-        chans = {
-            str(c): rec[c]
-            for c in rec.index
-            if isinstance(rec[c], np.ndarray | list) and np.ndim(rec[c]) == 1 and len(rec[c]) > 1
-        }
-        fs, omega = float(rec["fs"]), rec.get("omega")
-        shaft = None if omega is None else float(omega) / (2 * math.pi)
-        name = str(rec.get("recording_id", name))
-    elif isinstance(rec, Mapping):
-        if "channels" not in rec or "fs" not in rec:
-            raise ValueError(f"{name}: a recording mapping needs 'channels' and 'fs' keys")
-        chans, fs = dict(rec["channels"]), float(rec["fs"])
-        shaft = rec.get("shaft_hz")
-        name = str(rec.get("name", name))
-    elif hasattr(rec, "channels") and hasattr(rec, "fs"):
-        chans, fs = dict(rec.channels), float(rec.fs)
-        name = str(getattr(rec, "source", name))
-    else:
-        raise ValueError(
-            f"{name}: expected a features.Recording, a mapping with 'channels' and 'fs', "
-            f"or a table row; got {type(rec).__name__}"
-        )
-    return check_signals(chans, fs, name), fs, None if shaft is None else float(shaft), name
+    """``(channels, fs, shaft_hz or None, name)`` of a recording (``features.readers.
+    as_recording``: a ``features.Recording``, a mapping ``{"channels", "fs", "shaft_hz"?,
+    "name"?}`` or a generator table row); the own speed is a row's or a mapping's."""
+    r = as_recording(rec, name)
+    own = None if hasattr(rec, "channels") and not isinstance(rec, Mapping) else r.shaft_hz
+    return check_signals(r.channels, r.fs, r.source), r.fs, own, r.source
 
 
 class ChangeDetector:

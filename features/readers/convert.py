@@ -52,7 +52,7 @@ def as_recording(recording: Any, name: str = "recording") -> Recording:
         and not isinstance(recording, Mapping)
     ):
         return Recording(
-            _samples(recording.channels),
+            _samples(recording.channels, name),
             float(recording.fs),
             source=str(getattr(recording, "source", name)),
             shaft_hz=getattr(recording, "shaft_hz", None),
@@ -65,7 +65,7 @@ def as_recording(recording: Any, name: str = "recording") -> Recording:
             raise ValueError(f"{name}: 'channels' must map channel names to sample arrays")
         shaft = recording.get("shaft_hz")
         return Recording(
-            _samples(chans),
+            _samples(chans, name),
             float(recording["fs"]),
             source=str(recording.get("name", name)),
             shaft_hz=None if shaft is None else float(shaft),
@@ -76,9 +76,13 @@ def as_recording(recording: Any, name: str = "recording") -> Recording:
     )
 
 
-def _samples(chans: Mapping[Any, Any]) -> dict[str, np.ndarray]:
+def _samples(chans: Mapping[Any, Any], name: str) -> dict[str, np.ndarray]:
     # flattened, as every consumer read them: an (n, 1) column of a MAT or NPZ file is n samples
-    return {str(k): np.asarray(v, dtype=float).ravel() for k, v in chans.items()}
+    out = {str(k): np.asarray(v, dtype=float).ravel() for k, v in chans.items()}
+    n = {a.size for a in out.values()}
+    if len(n) > 1:
+        raise ValueError(f"{name}: channels have different lengths {sorted(n)}")
+    return out
 
 
 def _row_recording(row: Any, name: str) -> Recording:
