@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 from helpers import CH3, OP_A, recording, tiny_table, unit_params
 
-from features.readers import as_recording as as_signals
-from features.readers import read_recording, write_recording
+from features.readers import as_recording, read_recording, write_recording
 from features.speed import (
     SPEED_SCORE_WARNING,
     estimate_shaft_hz,
@@ -52,7 +51,7 @@ def test_the_classifier_and_the_twin_read_the_same_speed_from_one_file(file, tmp
     )
     bundle = load_bundle(model.save(tmp_path / "grade.zip"))
     classifier = score_recording(bundle, rec.channels, rec.fs, name=str(file))
-    twin = order_data(as_signals(rec), CH3, 7, 196)
+    twin = order_data(as_recording(rec), CH3, 7, 196)
     one = resolve_shaft_hz(rec, rec.fs)
     assert classifier.shaft_source == twin.shaft_source == one.source == "estimated"
     assert classifier.shaft_hz == twin.shaft_hz == one.shaft_hz  # bit for bit

@@ -19,7 +19,7 @@ import pytest
 from helpers import CH3, CH7, FS, OP_A, OP_B, TOP, recording, unit_params
 
 import simulate
-from features.readers import as_recording as as_signals
+from features.readers import as_recording
 from models.twin import Twin, calibrate, load_twin
 from models.twin.data import order_data
 from models.twin.fit import phase_and_load
@@ -110,7 +110,7 @@ def test_jacobian_matches_differences_of_the_whole_model(truth):
 @pytest.mark.parametrize("course", ["real", "theoretical"])
 def test_forward_model_reproduces_the_generator(truth, course):
     rec = recording(truth, OP_B, 2.5, 1.234, math.inf, course=course)
-    data = order_data(as_signals(rec), CH7, 7, TOP, shaft_hz=OP_B[0] / (2 * math.pi))
+    data = order_data(as_recording(rec), CH7, 7, TOP, shaft_hz=OP_B[0] / (2 * math.pi))
     names = toleranced_fields(truth)
     unit = UnitMap(truth, names)
     fwd = Forward(unit, unit.u0, CH7, data.orders, (course,))
@@ -144,7 +144,7 @@ def test_calibrated_unit_predicts_a_held_out_operating_point(truth, twin7):
 
     def coefficients(params, f):
         data = order_data(
-            as_signals(recording(params, OP_B, f, 0.9, math.inf)),
+            as_recording(recording(params, OP_B, f, 0.9, math.inf)),
             CH7,
             7,
             TOP,
