@@ -81,12 +81,18 @@ def change_table(results: list[dict], alone: bool = False) -> str:
     if not rows:
         return ""
     head = ["file", "since commissioning", "score", "p", "changed most"]
-    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
     lines = [] if alone else [""]
     lines.append("change since commissioning (--baseline, model-free, 1 % false alarms):")
-    for row in [head, *rows]:
-        lines.append("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + _aligned([head, *rows])) + "\n"
+
+
+def _aligned(rows: list[list[Any]]) -> list[str]:
+    """The rows (the head first) as lines of left-aligned columns two spaces apart."""
+    widths = [max(len(str(x)) for x in col) for col in zip(*rows, strict=True)]
+    return [
+        "  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip()
+        for row in rows
+    ]
 
 
 def _fmt(x: Any, spec: str) -> str:
@@ -137,10 +143,10 @@ def table(results: list[dict]) -> str:
                 r["feature_variant"] or "-",
             ]
         )
-    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
-    lines = ["  ".join(str(x).ljust(w) for x, w in zip(head, widths, strict=True)).rstrip()]
-    for row, r in zip(rows, results, strict=True):
-        lines.append("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
+    first, *aligned = _aligned([head, *rows])
+    lines = [first]
+    for line, r in zip(aligned, results, strict=True):
+        lines.append(line)
         if r["error"]:
             lines.append(f"    error: {r['error']}")
         for w in r["warnings"]:
@@ -194,11 +200,7 @@ def twin_table(results: list[dict]) -> str:
         )
     if not rows:
         return ""
-    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
-    lines = ["", "twin (pipelines.calibrate):"]
-    for row in [head, *rows]:
-        lines.append("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
-    return "\n".join(lines) + "\n"
+    return "\n".join(["", "twin (pipelines.calibrate):", *_aligned([head, *rows])]) + "\n"
 
 
 def csv_text(results: list[dict], twin: bool = False, change: bool = False) -> str:
@@ -274,10 +276,10 @@ def monitor_table(data: dict[str, Any]) -> str:
                 "-" if ok is None else ("yes" if ok else "no"),
             ]
         )
-    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
-    lines = ["  ".join(str(x).ljust(w) for x, w in zip(head, widths, strict=True)).rstrip()]
-    for row, r in zip(rows, data["recordings"], strict=True):
-        lines.append("  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
+    first, *aligned = _aligned([head, *rows])
+    lines = [first]
+    for line, r in zip(aligned, data["recordings"], strict=True):
+        lines.append(line)
         if r["error"]:
             lines.append(f"    error: {r['error']}")
     fc = data["forecast"]
@@ -321,11 +323,4 @@ def fleet_table(lines: list[dict[str, Any]]) -> str:
                 left,
             ]
         )
-    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows, strict=True)]
-    return (
-        "\n".join(
-            "  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip()
-            for row in [head, *rows]
-        )
-        + "\n"
-    )
+    return "\n".join(_aligned([head, *rows])) + "\n"
