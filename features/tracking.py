@@ -37,6 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.fft
 
+from simulate.pressure import piston_orders
+
 from .signals import check_fs
 
 #: A deviation is significant when its variance exceeds this many times the noise's [1].
@@ -131,7 +133,7 @@ def track_shaft(
     half = 0.5 * n * shaft_hz  # half the spacing of the piston lines [Hz]
     top = (fs / 2 - half) / shaft_hz
     top = int(top if max_order is None else min(top, max_order))
-    orders = np.arange(n, top + 1, n)
+    orders = piston_orders(n, top)
     if orders.size == 0:
         raise ValueError(f"no piston order of {shaft_hz:.4g} Hz has its band below fs / 2")
     X = scipy.fft.rfft(x - x.mean(axis=1, keepdims=True), axis=1)
