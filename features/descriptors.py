@@ -9,7 +9,7 @@ under-estimate of the polygon formulas.
 Area and the ``T v_rms^2`` identity
 -----------------------------------
 ``area = |1/2 oint (p dq - q dp)|`` (the Green's-theorem area, each part of the plane
-counted with its winding number; ``simulate.limit.sampled_loop_area``, the one definition
+counted with its winding number; ``simulate.loops.sampled_loop_area``, the one definition
 that the limit rule and the dataset's labels use too). With ``p = sum Re(P_k e^{ik theta})``
 and ``q = sum Re(Q_k e^{ik theta})`` it is ``|pi sum_k k Im(P_k conj(Q_k))|``. For
 ``q = dp/dt`` over a period ``T`` this is ``T q_rms^2`` exactly: the area carries no
@@ -60,7 +60,7 @@ import math
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from simulate.limit import sampled_loop_area
+from simulate.loops import sampled_loop_area
 
 __all__ = [
     "DESCRIPTOR_KINDS",

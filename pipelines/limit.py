@@ -2,8 +2,8 @@
 
 Thin command line over ``simulate.limit``: it reads the pump (Table 1 or
 ``--config``), sweeps the swash-plate wear factor 1, 2, 4, ..., 8192 through the
-physics model (``simulate.limit.sweep_limit``, i.e. ``simulate.limit.loop_areas`` and the
-generator's rule ``simulate.limit.converged_index``), prints the limit per point
+physics model (``simulate.limit.limit_factor``, i.e. ``simulate.limit.loop_areas`` and the
+generator's rule ``simulate.limit_rule.converged_index``), prints the limit per point
 and overall, and hands the arrays to ``pipelines._limit_plots``.
 """
 
@@ -23,7 +23,7 @@ from pipelines._library import library_value
 from pipelines.cli import UserError, check_output, parser, run
 
 if TYPE_CHECKING:
-    from simulate.limit import LimitResult
+    from simulate.limit_rule import LimitResult
 
 #: ``simulate.limit.LIMIT_POINTS``, read without importing the solver (--help stays fast).
 LIMIT_POINTS: tuple[str, ...] = library_value("simulate.limit", "LIMIT_POINTS")
@@ -189,12 +189,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     from pipelines import _limit_plots as plots
     from simulate.limit import (  # after the checks: --help is fast
         DEFAULT_FACTORS,
+        limit_factor,
         phase_loops,
-        sweep_limit,
     )
     from simulate.support import atomic_write_text, jsonable
 
-    result = sweep_limit(params, DEFAULT_FACTORS, points, tol=tol, course=args.course)
+    result = limit_factor(params, DEFAULT_FACTORS, points, tol=tol, course=args.course)
     _print_table(result, params, args.course)
     out.mkdir(parents=True, exist_ok=True)
     plots.save(

@@ -7,7 +7,7 @@ import pytest
 
 from features import loop_descriptors, trajectory_descriptors
 from features.descriptors import descriptor_change, descriptor_kind, descriptor_names
-from simulate.limit import loop_area
+from simulate.loops import loop_area
 
 
 def test_circle_area_is_pi_x2_w():
@@ -17,7 +17,7 @@ def test_circle_area_is_pi_x2_w():
     x, v = X * np.sin(w * t), X * w * np.cos(w * t)
     d = trajectory_descriptors(x, v)
     assert d["area"] == pytest.approx(math.pi * X**2 * w, rel=1e-6)
-    # simulate.limit.loop_area is the same (spectral) definition: the one harmonic is
+    # simulate.loops.loop_area is the same (spectral) definition: the one harmonic is
     # resolved exactly, so only rounding remains (1e-12 relative; the polygon through the
     # samples would fall short by (2 pi / 4000)^2 / 6 = 4e-7 and fail this).
     assert loop_area(x, v) == pytest.approx(math.pi * X**2 * w, rel=1e-12)

@@ -1,4 +1,4 @@
-"""simulate.limit.find_limit: the limit rule on analytic sweeps and against the physics (8)."""
+"""The limit rule (simulate.limit_rule.find_limit) on analytic sweeps and on the physics (8)."""
 
 from __future__ import annotations
 
@@ -8,15 +8,9 @@ import numpy as np
 import pytest
 
 import simulate
-from simulate.limit import (
-    DEFAULT_FACTORS,
-    find_limit,
-    limit_factor,
-    loop_area,
-    loop_areas,
-    phase_loops,
-    sweep_limit,
-)
+from simulate.limit import DEFAULT_FACTORS, limit_factor, loop_areas, phase_loops
+from simulate.limit_rule import find_limit
+from simulate.loops import loop_area
 
 NOMINAL_C, NOMINAL_K = 1.86e6, 4.3e7  # Table 1 / Sec. 4 no-wear values [N s/m], [N/m]
 
@@ -94,11 +88,9 @@ def test_column_names_must_match_the_measure():
 
 
 def test_physics_sweep_reproduces_the_generators_limit_factor_8():
-    ref = limit_factor()  # the generator's rule and value
-    r = sweep_limit()
-    assert ref.factor == 8.0
-    assert r.factor == ref.factor
-    assert r.column_factors == ref.column_factors == {"P1": 1.0, "P4": 4.0, "P7": 8.0}
+    r = limit_factor()  # the generator's rule and value, the one way to it
+    assert r.factor == 8.0
+    assert r.column_factors == {"P1": 1.0, "P4": 4.0, "P7": 8.0}
     assert r.C_Sw == pytest.approx(8 * NOMINAL_C, rel=1e-15)
     assert r.K_Sw == pytest.approx(8 * NOMINAL_K, rel=1e-15)
     assert r.bracket == (4.0, 16.0)

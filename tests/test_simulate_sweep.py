@@ -8,7 +8,8 @@ import pytest
 
 from simulate import PumpParameters, harmonic_response
 from simulate.dataset.plan import light_modes
-from simulate.limit import LimitResult, limit_factor
+from simulate.limit import limit_factor
+from simulate.limit_rule import LimitResult
 from simulate.solve import solve_harmonics
 from simulate.sweep import RESONANCE_BAND, SpeedSweep, resonance_margin, speed_sweep
 

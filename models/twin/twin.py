@@ -91,7 +91,7 @@ class Twin:
     grades : tuple of Grade
         Grade names and wear-factor ranges; ``max_factor`` is the top of the last one.
     limit_factor : float or None
-        The limit trajectory of the twin's own parameters (``simulate.limit.sweep_limit``).
+        The limit trajectory of the twin's own parameters (``simulate.limit.limit_factor``).
     chi2 : dict of str to float
         ``chi^2 / dof`` per channel at the calibration.
     operating_points : tuple of dict
