@@ -40,9 +40,9 @@ if TYPE_CHECKING:
     from .signals import check_signal as check_signal
     from .spectral import order_features as order_features
     from .speed import ShaftSpeed as ShaftSpeed
-    from .speed import SpeedEstimate as SpeedEstimate
-    from .speed import estimate_shaft_hz as estimate_shaft_hz
     from .speed import resolve_shaft_hz as resolve_shaft_hz
+    from .speed_estimate import SpeedEstimate as SpeedEstimate
+    from .speed_estimate import estimate_shaft_hz as estimate_shaft_hz
     from .trajectory import Trajectory as Trajectory
     from .trajectory import phase_trajectory as phase_trajectory
 

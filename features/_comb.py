@@ -1,10 +1,10 @@
-"""The argument checks and comb-search stages of :func:`features.speed.estimate_shaft_hz`.
+"""The argument checks and comb-search stages of :func:`features.speed_estimate.estimate_shaft_hz`.
 
-Private to :mod:`features.speed`, whose docstring describes the method: the line presence
-of a power spectrum (:func:`presence`), the comb over the piston frequency (stage 1,
-:func:`comb_search`), the interpolated peaks harmonic by harmonic (stage 2,
-:func:`interpolated_peaks`) and the phase slope between two halves (stage 3,
-:func:`phase_slope`).
+Private to :mod:`features.speed_estimate` (and :mod:`features.speed`), whose docstring
+describes the method: the line presence of a power spectrum (:func:`presence`), the comb
+over the piston frequency (stage 1, :func:`comb_search`), the interpolated peaks harmonic by
+harmonic (stage 2, :func:`interpolated_peaks`) and the phase slope between two halves
+(stage 3, :func:`phase_slope`).
 """
 
 from __future__ import annotations
@@ -196,7 +196,7 @@ def phase_slope(c1: np.ndarray, c2: np.ndarray, t2: float, f: float) -> float:
 def one_x_or_comb(
     P: np.ndarray, df: float, f0: float, lo: float, hi: float, fs: float, comb_orders: int
 ) -> float | None:
-    """Steps 1-2 of :func:`features.speed.locate_shaft_hz`: the shaft frequency [Hz] in
+    """Steps 1-2 of :func:`features.speed_estimate.locate_shaft_hz`: the shaft frequency [Hz] in
     ``[lo, hi]`` of a normalised power spectrum ``P`` (bins of ``df`` [Hz]), or None when
     the window holds fewer than three bins."""
     f = np.arange(P.size) * df

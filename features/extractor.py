@@ -60,7 +60,7 @@ from .reference import (
     reference_to_baseline,
 )
 from .spectral import band_edges
-from .speed import DEFAULT_SHAFT_HZ_RANGE
+from .speed_estimate import DEFAULT_SHAFT_HZ_RANGE
 from .tables import channel_columns, is_table, recording_table, table_recordings
 from .trajectory import default_samples_per_rev
 

@@ -4,7 +4,8 @@
 averaged revolution of displacement, velocity and acceleration (see
 :mod:`features.integrate` for the drift-free integration).
 
-The shaft speed, when it is not given, is estimated by :mod:`features.speed`.
+The shaft speed, when it is not given, is resolved by :mod:`features.speed` (estimated by
+:mod:`features.speed_estimate`).
 """
 
 from __future__ import annotations
@@ -24,7 +25,8 @@ from .integrate import (
     synthesize_revolution,
 )
 from .signals import check_fs, check_signal
-from .speed import DEFAULT_SHAFT_HZ_RANGE, resolve_shaft_hz
+from .speed import resolve_shaft_hz
+from .speed_estimate import DEFAULT_SHAFT_HZ_RANGE
 
 __all__ = [
     "Trajectory",

@@ -63,7 +63,8 @@ from features.segments import (
     segment_levels,
     segment_orders,
 )
-from features.speed import locate_shaft_hz, resolve_shaft_hz
+from features.speed import resolve_shaft_hz
+from features.speed_estimate import locate_shaft_hz
 
 from .recording import check_signals
 

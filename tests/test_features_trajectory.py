@@ -11,7 +11,7 @@ import pytest
 import simulate as s
 from features import estimate_shaft_hz, phase_trajectory, trajectory_descriptors
 from features.descriptors import descriptor_change, descriptor_kind
-from features.speed import refine_shaft_hz
+from features.speed_estimate import refine_shaft_hz
 
 FS = 20000.0
 POINTS = (("P1", "x"), ("P4", "y"), ("P7", "z"))

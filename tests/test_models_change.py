@@ -101,7 +101,7 @@ def test_locate_shaft_hz_takes_the_once_per_revolution_line_not_the_supply_famil
         x += a * np.cos(2 * np.pi * k * 16.87 * t + k)
     for k, a in ((2, 1.0), (6, 2.0), (12, 1.0)):
         x += a * np.cos(2 * np.pi * k * 17.24 * t)
-    f = features.speed.locate_shaft_hz(x, fs, 1000 / 60)
+    f = features.speed_estimate.locate_shaft_hz(x, fs, 1000 / 60)
     # 3.4 % would be the supply family. The supply's lines, ten times the shaft's, leak
     # into the shaft orders' coefficients of each half and bias the phase slope by ~2e-4.
     assert f == pytest.approx(16.87, rel=5e-4)
@@ -115,7 +115,7 @@ def test_locate_shaft_hz_finds_a_piston_comb_without_a_first_order():
     truth = p.omega / (2 * math.pi)
     for start in (0.97, 1.03):  # within the 5 % window either side
         # The comb of piston orders and the phase slope: ~1e-7 relative at 20 dB on 1 s.
-        assert features.speed.locate_shaft_hz(x, 20000.0, truth * start) == pytest.approx(
+        assert features.speed_estimate.locate_shaft_hz(x, 20000.0, truth * start) == pytest.approx(
             truth, rel=1e-6
         )
 

@@ -46,10 +46,10 @@ def test_speed_estimate_and_synchronous_fit_need_no_more_memory_for_a_longer_rec
     # for the estimate, 12 times for the fit). The limits are lowered here so that a
     # "long" recording is 0.5 M samples; raising=False: they did not exist before.
     import features._orderfit as orderfit
-    import features.speed as speed
+    import features.speed_estimate as speed_estimate
 
     monkeypatch.setattr(orderfit, "BLOCK", 1 << 14, raising=False)
-    monkeypatch.setattr(speed, "COMB_MAX_SAMPLES", 1 << 14, raising=False)
+    monkeypatch.setattr(speed_estimate, "COMB_MAX_SAMPLES", 1 << 14, raising=False)
     fs = 5000.0
     x_short, x_long = _long(1 << 17, fs), _long(1 << 19, fs)
     estimate_shaft_hz(x_short[:10000], fs)  # imports and caches outside the measurement
