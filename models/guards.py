@@ -60,7 +60,7 @@ def check_trainable(
 
 
 def _target(bundle: Any) -> str:
-    from .scoring import _target_of
+    from .scoring_variants import _target_of
 
     comps = bundle.metadata["components"]
     first = (bundle.variants or ("model",))[0]
@@ -133,7 +133,8 @@ def check_baseline(
     shaft_hz, tachometer, pulses_per_rev
         Its speed, as for ``score_recording``.
     """
-    from .scoring import _target_of, score_recording
+    from .scoring import score_recording
+    from .scoring_variants import _target_of
 
     out = []
     for bundle in bundles:

@@ -6,7 +6,7 @@ behind ``python -m pipelines.monitor``; ``monitor_fleet`` runs it for many pumps
 * **Hours** of each recording [h]: from a sidecar table ``file,hours`` (``read_hours``), else
   the recording's own ``hours`` (a column of a history dataset), else the file's timestamp
   (hours since the earliest file of the pump).
-* **Verdicts**: the twin's wear reading (``models.scoring.score_twin``: factor, 90 %
+* **Verdicts**: the twin's wear reading (``models.twin_score.score_twin``: factor, 90 %
   interval, grade, consistency), the models' (``models.score_recording``) where given, and
   the change since commissioning (``models.change.ChangeDetector``) against the given
   commissioning recordings, or else against the earliest recording(s) of the pump.
@@ -193,7 +193,8 @@ def _hours(path: Path, rec: Any, ctx: _Context) -> tuple[float | None, str | Non
 
 
 def _scores(rec: Any, ctx: _Context, name: str) -> tuple[dict[str, Any], list[str]]:
-    from .scoring import score_recording, score_twin
+    from .scoring import score_recording
+    from .twin_score import score_twin
 
     out: dict[str, Any] = {}
     warnings: list[str] = []
@@ -354,7 +355,7 @@ def monitor(
     stamps = [p.stat().st_mtime for p in paths if p.exists()]
     stamps += [os.stat(b.source).st_mtime for b in baselines if os.path.exists(str(b.source))]
     if twin is not None or bundles:
-        from . import scoring  # noqa: F401 - imported once here, before the workers fork
+        from . import scoring, twin_score  # noqa: F401 - imported once, before the workers fork
     comb = 7  # without a speed, the piston comb of the pump this toolkit is for
     detector = None
     if baselines:

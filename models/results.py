@@ -1,5 +1,5 @@
 """What scoring a recording returns: ``ScoreResult`` (``models.score_recording``) and
-the names of the fields the twin adds (``models.scoring.score_twin``)."""
+the names of the fields the twin adds (``models.twin_score.score_twin``)."""
 
 from __future__ import annotations
 
@@ -77,7 +77,7 @@ class ScoreResult:
 
 #: Fields of ``ScoreResult`` (the keys of its ``to_dict()``), in order.
 RESULT_KEYS: tuple[str, ...] = tuple(f.name for f in fields(ScoreResult))
-#: Keys that ``models.scoring.score_twin`` adds to a result.
+#: Keys that ``models.twin_score.score_twin`` adds to a result.
 TWIN_KEYS: tuple[str, ...] = (
     "wear_factor",
     "wear_factor_interval",

@@ -2,7 +2,7 @@
 
 ``assess`` is the library behind ``pipelines.score``: it scores one recording with the
 saved models (``models.scoring.score_recording``), reads it with the pump's twin
-(``models.scoring.score_twin``) and compares it with the commissioning recording
+(``models.twin_score.score_twin``) and compares it with the commissioning recording
 (``models.change.ChangeDetector``), whichever are given, and merges the three into one
 ``Verdict``:
 
@@ -158,7 +158,7 @@ def _twin_into(
     has_models: bool,
 ) -> None:
     """Add the twin's fields to a result (and, without models, its grade and severity)."""
-    from .scoring import score_twin
+    from .twin_score import score_twin
 
     tw = score_twin(
         twin,
