@@ -35,7 +35,7 @@ if TYPE_CHECKING:
     from .forecast import forecast_limit as forecast_limit
     from .kinds import TARGETS as TARGETS
     from .kinds import VARIANTS as VARIANTS
-    from .monitor import MonitorResult as MonitorResult
+    from .monitor_result import MonitorResult as MonitorResult
     from .ood import OODDetector as OODDetector
     from .persist import ModelBundle as ModelBundle
     from .persist import load as load

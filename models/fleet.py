@@ -5,7 +5,7 @@ A fleet is a folder with one sub-folder per pump (``discover_fleet``). In a pump
 * ``twin.zip`` (or any ``*twin*.zip``): its twin (``pipelines.calibrate``);
 * files whose names start with ``commissioning`` or ``baseline``: its commissioning
   recordings (for the change detector);
-* ``hours.csv``: its sidecar table ``file,hours`` (``models.monitor.read_hours``);
+* ``hours.csv``: its sidecar table ``file,hours`` (``models.monitor_tasks.read_hours``);
 * every other recording file: its recordings.
 
 ``monitor_fleet`` scores the pumps in ``workers`` processes (``simulate.support.
@@ -110,7 +110,8 @@ _FLEET: _Fleet | None = None
 
 def _pump_task(pump: PumpFolder) -> dict[str, Any]:
     """Follow one pump (in a worker); a failure is this pump's line, not the fleet's."""
-    from .monitor import monitor, read_hours
+    from .monitor import monitor
+    from .monitor_tasks import read_hours
 
     ctx = _FLEET
     assert ctx is not None

@@ -1,6 +1,6 @@
 """The figure and the HTML report of ``python -m pipelines.monitor`` (no computation here).
 
-``trend_figure`` takes the plain data of ``models.monitor.MonitorResult.to_dict()`` (and the
+``trend_figure`` takes the plain data of ``models.monitor_result.MonitorResult.to_dict()`` (and the
 forecast's fitted curve) and returns a Figure on the Agg canvas; ``report_html`` the
 self-contained report (the figure embedded as a data URI, no external file or script).
 """

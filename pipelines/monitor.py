@@ -172,7 +172,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     shaft_hz = None if args.rpm is None else args.rpm / 60.0
     if args.fleet is not None:
         return _main_fleet(args, read, bundles, shaft_hz, jsonable)
-    from models.monitor import monitor, read_hours
+    from models.monitor import monitor
+    from models.monitor_tasks import read_hours
 
     twin = None
     if args.twin is not None:

@@ -20,7 +20,8 @@ from helpers import CH3, OP_A, cli, recording, unit_params
 from features.readers import read_recordings, write_recording
 from models.fleet import discover_fleet, monitor_fleet
 from models.forecast import forecast_limit, naive_forecast
-from models.monitor import monitor, read_hours
+from models.monitor import monitor
+from models.monitor_tasks import read_hours
 from models.twin import calibrate
 from pipelines import monitor as cli_monitor
 from pipelines import score as cli_score
