@@ -28,7 +28,7 @@ CNN: each window normalised by its own RMS) and ``"baseline"`` (the absolute fea
 and the same referenced to a recording of the pump as commissioned; not for the CNN).
 
 Severity: regressors are fitted on, and predict, the natural logarithm of the wear
-factor up to the limit factor (``models.evaluation.target_values``); beyond the limit
+factor up to the limit factor (``models.targets.target_values``); beyond the limit
 the trajectories no longer change, and a prediction at the limit means ``>= limit``.
 """
 

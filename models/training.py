@@ -26,21 +26,12 @@ import pandas as pd
 from sklearn.pipeline import Pipeline
 
 from .estimators import VARIANTS, make_model
-from .evaluation import (
-    Evaluation,
-    evaluate_model,
-    evaluate_predictions,
-    grade_order,
-    infer_limit_factor,
-    is_test_row,
-    severity_interval,
-    target_values,
-    with_references,
-)
+from .evaluation import Evaluation, evaluate_model, evaluate_predictions, severity_interval
 from .feature_stage import fit_feature_stage, reference_rule, shared_absolute_features, shared_stage
 from .guards import check_trainable
 from .ood import OODDetector, fit_ood
 from .splits import Split, group_split, operating_range_split
+from .targets import grade_order, infer_limit_factor, is_test_row, target_values, with_references
 
 __all__ = [
     "SEVERITY_COVERAGE",

@@ -47,8 +47,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     check_output(args.out, [args.model, *dataset_inputs(args.data)], folder=True)
     # After parsing: --help stays fast.
     from models import evaluate_model, load_bundle
-    from models.evaluation import evaluation_rows, is_test_row, ood_rate
+    from models.evaluation import ood_rate
     from models.report import evaluation_markdown, evaluation_summary
+    from models.targets import evaluation_rows, is_test_row
     from simulate.support import atomic_write_text, jsonable
 
     from ._data import load_dataset

@@ -10,18 +10,17 @@ import pandas as pd
 import pytest
 
 from models import evaluate_model, leave_units_out
-from models.evaluation import (
+from models.evaluation import severity_interval
+from models.metrics import (
     classification_metrics,
     expected_calibration_error,
-    grade_order,
     metrics_by_snr,
+    regression_metrics,
     reliability_curve,
     roc_curve_data,
-    severity_interval,
-    target_values,
 )
-from models.metrics import regression_metrics
 from models.splits import apply_split, group_split, operating_range_split
+from models.targets import grade_order, target_values
 
 
 def _table(units=6, ops=3, grades=4, reps=2):
@@ -216,7 +215,7 @@ def test_evaluate_model_collects_every_metric():
 
 
 def test_evaluation_rows_are_the_held_out_units_on_the_training_dataset():
-    from models.evaluation import evaluation_rows
+    from models.targets import evaluation_rows
 
     t = _table(units=4, ops=1, grades=2, reps=1)
     t["role"] = "test"

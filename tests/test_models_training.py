@@ -17,8 +17,8 @@ from helpers import tiny_table
 
 from features import FeatureExtractor
 from models import evaluate_model, score_recording, train_model
-from models.evaluation import is_test_row, severity_metrics, target_values
-from models.metrics import severity_reading
+from models.metrics import severity_metrics, severity_reading
+from models.targets import is_test_row, target_values
 
 FEATURES_5KHZ = {"max_order": 98}
 
