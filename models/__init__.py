@@ -26,7 +26,7 @@ from simulate.support import lazy_package
 # the package is cheap; type checkers and IDEs read this block as plain imports.
 if TYPE_CHECKING:
     from .change import ChangeDetector as ChangeDetector
-    from .change import ChangeResult as ChangeResult
+    from .change_result import ChangeResult as ChangeResult
     from .estimators import make_classifier as make_classifier
     from .estimators import make_regressor as make_regressor
     from .evaluation import Evaluation as Evaluation

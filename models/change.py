@@ -19,38 +19,15 @@ revolutions at its own shaft speed. In each segment:
 Levels are natural logarithms of amplitudes, so a gain, a unit or a sensor sensitivity
 common to both recordings cancels, and a difference ``d`` reads ``20 d / ln 10`` dB.
 
-**The null, estimated from the commissioning recordings.** Feature ``j`` of segment ``s`` of
-recording ``r`` is ``y_rsj = mu_j + b_rj + e_rsj``: segments scatter around their recording's
-mean with the variance ``v_j`` they show (noise, speed wander, flow unsteadiness), the
-variance of a segment mean inflated by the batch-means factor ``kappa >= 1`` of slow drift
-(``features.batch_dispersion``); recordings of the unchanged machine differ by ``b_rj`` of
-variance ``tau_j^2``, estimated (method of moments) from several commissioning recordings
-and 0 with one. A later recording's mean differs from the commissioning mean by ``d_j`` of
-variance ``se_j^2 = kappa v_new/S_new + tau^2 (1 + 1/R) + v_w mean(kappa_r/S_r) / R``
-(Welch's two-sample form for one commissioning recording), with Satterthwaite's degrees of
-freedom.
-
-**The operating point.** A speed that differs from the commissioning speed moves every level
-(forces and pressures of rotating machinery grow about as the speed squared: the affinity
-laws): the null allows a bias ``|Delta_j| <= a = speed_exponent |ln(f / f_0)|`` in every
-feature, and the p-value of feature ``j`` is the largest over that interval, ``P(|T| >=
-(|d| - a) / se) `` at ``Delta = +-a`` with ``T`` Student's t.
-
-**The decision.** ``change_p_value`` is Bonferroni's ``min(1, J min_j p_j)`` over the ``J``
-features: a bound, whatever the dependence between features, on the probability that some
-feature of an unchanged machine moves as far as the furthest one did; the recording is
-``changed`` when it is at most ``false_alarm``. ``change_score`` is the
-largest standardised change ``(|d_j| - a_j) / se_j``, ``changed_most`` the features with the
-smallest p-values. What the null assumes (segments independent and about normal; a later
-healthy recording no further from the commissioning recordings than they are from each
-other, apart from the speed) is discussed in ``docs/monitor.md``.
+**The statistics** (the null estimated from the commissioning recordings, the operating
+point's allowance, the decision): ``models.change_stats``. The result types
+(``ChangeResult``, ``ChangedFeature``, a recording's ``Signature``): ``models.change_result``.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any, cast
 
 import numpy as np
@@ -58,7 +35,6 @@ import numpy as np
 from features.bands import frequency_bands
 from features.readers import as_recording
 from features.segments import (
-    batch_dispersion,
     revolution_segments,
     segment_levels,
     segment_orders,
@@ -66,112 +42,11 @@ from features.segments import (
 from features.speed import resolve_shaft_hz
 from features.speed_estimate import locate_shaft_hz
 
+from .change_result import ChangedFeature, ChangeResult, Signature
+from .change_stats import allowance_p_values, welch_difference
 from .recording import check_signals
 
-__all__ = ["CHANGE_KEYS", "ChangeDetector", "ChangeResult", "ChangedFeature", "Signature"]
-
-#: The fields of a ``ChangeResult`` that a scoring result carries (``pipelines.score
-#: --baseline``, ``pipelines.monitor``).
-CHANGE_KEYS: tuple[str, ...] = ("changed", "change_score", "change_p_value")
-
-#: Smallest standard error of a feature [ln units]: only keeps a noiseless (float-exact)
-#: recording from dividing by zero; any recorded noise is far above it.
-_SE_FLOOR = 1e-12
-
-
-@dataclass(frozen=True)
-class ChangedFeature:
-    """One feature of a ``ChangeResult``: where, how much, how sure.
-
-    Attributes
-    ----------
-    channel : str
-    kind : {"order", "band"}
-    label : str
-        ``"order 6"`` or ``"1122-1413 Hz"``.
-    change_db : float
-        Level of the later recording over the commissioning level [dB] (amplitude).
-    z : float
-        The allowance-corrected standardised change ``(|d| - a) / se`` [1].
-    p_value : float
-        This feature's p-value alone (before Bonferroni) [1].
-    """
-
-    channel: str
-    kind: str
-    label: str
-    change_db: float
-    z: float
-    p_value: float
-
-    def to_dict(self) -> dict[str, Any]:
-        return {f: getattr(self, f) for f in self.__dataclass_fields__}
-
-
-@dataclass(frozen=True)
-class ChangeResult:
-    """The verdict of ``ChangeDetector.score`` on one recording; ``to_dict()`` for JSON.
-
-    Attributes
-    ----------
-    changed : bool
-        ``change_p_value <= false_alarm``.
-    change_score : float
-        The largest allowance-corrected standardised change over the features [1].
-    change_p_value : float
-        Family-wise (Bonferroni) p-value of "nothing changed" [1].
-    changed_most : tuple of ChangedFeature
-        The features with the smallest p-values, smallest first.
-    false_alarm : float
-        The stated false-alarm rate [1].
-    n_features : int
-        Features compared.
-    shaft_hz, baseline_shaft_hz : float
-        The recording's and the commissioning recordings' (geometric mean) shaft speeds [Hz].
-    allowance_db : float
-        The operating-point allowance ``a`` [dB].
-    segments : int
-        Segments of the recording.
-    warnings : tuple of str
-    """
-
-    changed: bool
-    change_score: float
-    change_p_value: float
-    changed_most: tuple[ChangedFeature, ...]
-    false_alarm: float
-    n_features: int
-    shaft_hz: float
-    baseline_shaft_hz: float
-    allowance_db: float
-    segments: int
-    warnings: tuple[str, ...] = ()
-
-    def to_dict(self) -> dict[str, Any]:
-        out = {f: getattr(self, f) for f in self.__dataclass_fields__}
-        out["changed_most"] = [c.to_dict() for c in self.changed_most]
-        out["warnings"] = list(self.warnings)
-        return out
-
-
-@dataclass(frozen=True, eq=False)
-class Signature:
-    """Segment features of one recording: ``values`` (S, J) [ln units] named by ``keys``."""
-
-    name: str
-    values: np.ndarray
-    keys: tuple[tuple[str, str, int], ...]  # (channel, "order" | "band", order or band index)
-    shaft_hz: float
-    fs: float
-
-    @property
-    def segments(self) -> int:
-        return int(self.values.shape[0])
-
-    def dispersion(self, blocks: int = 4) -> float:
-        """Batch-means inflation of the variance of the segment mean, >= 1 [1]
-        (``features.segments.batch_dispersion``)."""
-        return batch_dispersion(self.values, blocks)
+__all__ = ["ChangeDetector"]
 
 
 def _as_recording(rec: Any, name: str) -> tuple[dict[str, np.ndarray], float, float | None, str]:
@@ -429,8 +304,6 @@ class ChangeDetector:
         """
         if not hasattr(self, "keys_"):
             raise ValueError("ChangeDetector: call fit(baselines) before score()")
-        from scipy.special import stdtr  # Student's t CDF (scipy.stats costs seconds to import)
-
         sig = self.signature(recording, shaft_hz=shaft_hz, name=name, exact=exact)
         ok = np.all(np.isfinite(sig.values), axis=0)
         warnings = self._coverage(sig, ok)
@@ -443,8 +316,7 @@ class ChangeDetector:
                 f"shaft speed {sig.shaft_hz:.4g} Hz is {100 * (ratio - 1):+.1f} % from the "
                 f"commissioning {self.shaft_hz_:.4g} Hz: the allowance covers the speed only"
             )
-        z = np.maximum(np.abs(d) - allow, 0.0) / se
-        p = np.minimum(stdtr(nu, -z) + stdtr(nu, -(np.abs(d) + allow) / se), 1.0)
+        z, p = allowance_p_values(d, se, nu, allow)
         J = int(ok.sum())
         p_family = float(min(1.0, J * float(p.min())))
         keys = [k for k, good in zip(self.keys_, ok, strict=True) if good]
@@ -495,24 +367,18 @@ class ChangeDetector:
     def _difference(
         self, sig: Signature, ok: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(d, se, nu)`` of each feature ``ok``: the difference of the recording's mean
-        level from the commissioning one [Np], its standard error (the recording's segments,
-        the commissioning recordings' own and their spread) and Welch-Satterthwaite degrees
-        of freedom [1]."""
-        y = sig.values[:, ok]
-        S_n, R = sig.segments, len(self.baselines_)
-        d = y.mean(axis=0) - self.mean_[ok]
-        kappa = sig.dispersion()
-        a_new = kappa * y.var(axis=0, ddof=1) / S_n
-        b_ref = self.within_var_[ok] * self.inv_segments_ / R
-        c_tau = self.between_var_[ok] * (1 + 1 / R)
-        se2 = a_new + b_ref + c_tau
-        den = a_new**2 / max(S_n - 1, 1) + b_ref**2 / self.within_dof_
-        if R > 1:
-            den = den + c_tau**2 / (R - 1)
-        nu = np.where(den > 0, se2**2 / np.where(den > 0, den, 1.0), 1e6)
-        se = np.maximum(np.sqrt(se2), _SE_FLOOR)
-        return d, se, nu
+        """``(d, se, nu)`` of each feature ``ok`` against the commissioning null
+        (``models.change_stats.welch_difference``)."""
+        return welch_difference(
+            sig.values[:, ok],
+            sig.dispersion(),
+            self.mean_[ok],
+            self.within_var_[ok],
+            self.between_var_[ok],
+            self.inv_segments_,
+            self.within_dof_,
+            len(self.baselines_),
+        )
 
     def _label(self, key: tuple[str, str, int]) -> str:
         _, kind, j = key

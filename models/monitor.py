@@ -29,7 +29,8 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .change import ChangeDetector, ChangeResult
+from .change import ChangeDetector
+from .change_result import ChangeResult
 from .forecast import Forecast, forecast_limit
 from .monitor_result import MonitorResult, Reading
 from .monitor_tasks import _Context, _one_line, _run

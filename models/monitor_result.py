@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from .change import CHANGE_KEYS, ChangeResult
+from .change_result import CHANGE_KEYS, ChangeResult
 from .forecast import Forecast
 
 __all__ = ["MonitorResult", "Reading"]

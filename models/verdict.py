@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
-from .change import CHANGE_KEYS
+from .change_result import CHANGE_KEYS
 from .results import RESULT_KEYS, TWIN_KEYS
 
 #: The twin's fields a verdict shows (its per-grade probabilities are not).

@@ -19,7 +19,7 @@ def result_keys(twin: bool = False, change: bool = False) -> tuple[str, ...]:
     (``models.results.RESULT_KEYS``) with the per-grade probabilities and warnings last,
     ``error``, ``recording_id``; then the twin's (``--twin``) and the change detector's
     (``--baseline``)."""
-    from models.change import CHANGE_KEYS
+    from models.change_result import CHANGE_KEYS
     from models.results import RESULT_KEYS
     from models.verdict import SHOWN_TWIN_KEYS
 
