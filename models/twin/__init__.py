@@ -8,9 +8,10 @@ verified zip file. See ``docs/twin.md``.
 """
 
 from .calibration import calibrate
-from .identification import WearEstimate, identify
+from .identification import identify
 from .persist import TWIN_SCHEMA_VERSION, load_twin, save_twin
 from .twin import Twin, resolve_twin_grades
+from .wear_estimate import WearEstimate
 
 __all__ = [
     "TWIN_SCHEMA_VERSION",
