@@ -2,17 +2,9 @@
 
 Inputs
 ------
-``transform`` (and ``fit``) accept
-
-- a **recordings table** (:mod:`features.tables`): one row per recording, a column per
-  channel holding a 1-D array of acceleration samples [m/s^2], ``fs`` [Hz] and,
-  optionally, ``omega`` [rad/s];
-- a **mapping** ``{channel: 1-D array}``: one recording, with ``fs`` (and
-  ``shaft_hz``, else estimated) taken from the hyperparameters;
-- a **numeric 2-D array** (or numeric DataFrame): each row is one recording of a
-  single channel (named ``channels[0]``, default ``"ch0"``) sampled at the ``fs``
-  hyperparameter, at shaft speed ``shaft_hz`` (estimated when None). This is the
-  form scikit-learn's estimator checks use.
+A recordings table (:mod:`features.tables`), a mapping ``{channel: 1-D array}`` (one
+recording) or a numeric 2-D array (one single-channel recording per row, the form
+scikit-learn's estimator checks use): :mod:`features.extractor_input`.
 
 Output
 ------
@@ -44,10 +36,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from sklearn.base import BaseEstimator, TransformerMixin
-from sklearn.utils.validation import check_is_fitted, validate_data
+from sklearn.utils.validation import check_is_fitted
 
-from simulate.schema import FEATURE_SEP
-
+from .extractor_input import baseline_recordings, input_recordings, named_channels, numeric_channel
 from .groups import feature_layout, group_keys, recording_features
 from .naming import GROUPS, FeatureInfo, FeatureName, feature_info, parse_feature_name
 from .params import check_params
@@ -61,7 +52,7 @@ from .reference import (
 )
 from .spectral import band_edges
 from .speed_estimate import DEFAULT_SHAFT_HZ_RANGE
-from .tables import channel_columns, is_table, recording_table, table_recordings
+from .tables import channel_columns, is_table, recording_table
 from .trajectory import default_samples_per_rev
 
 __all__ = [
@@ -74,8 +65,6 @@ __all__ = [
     "recording_table",
     "reference_to_baseline",
 ]
-
-NUMERIC_CHANNEL = "ch0"
 
 
 class FeatureExtractor(TransformerMixin, BaseEstimator):
@@ -213,13 +202,7 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         elif is_table(X):
             self._fit_named(channel_columns(X))
         else:
-            validate_data(self, X, dtype="numeric", reset=True)
-            if self.channels is not None and len(self.channels) != 1:
-                raise ValueError(
-                    "a numeric 2-D array holds one channel per row; "
-                    f"channels must name one channel, got {self.channels!r}"
-                )
-            self.channels_ = [str(self.channels[0]) if self.channels else NUMERIC_CHANNEL]
+            self.channels_ = numeric_channel(self, X)
             self._numeric_ = True
         ref = self.reference_channel if self.reference_channel is not None else self.channels_[0]
         if ref not in self.channels_:
@@ -297,7 +280,7 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         features, and :meth:`from_absolute` derives each one's output from them.
         """
         check_is_fitted(self, "feature_names_out_")
-        recordings, index, meta = self._recordings(X)
+        recordings, index, meta = input_recordings(self, X)  # features.extractor_input
         values = np.empty((len(recordings), len(self.absolute_names_)))
         info = np.empty((len(recordings), 4))
         for i, rec in enumerate(recordings):
@@ -355,21 +338,7 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         check_params(self)
 
     def _fit_named(self, found: list[str]) -> None:
-        if self.channels is not None:
-            missing = [c for c in self.channels if c not in found]
-            if missing:
-                raise ValueError(
-                    f"channel(s) {', '.join(missing)} not in the input; it has "
-                    f"{', '.join(found) or 'no channel columns'}"
-                )
-            chans = [str(c) for c in self.channels]
-        else:
-            chans = found
-        if not chans:
-            raise ValueError("the input holds no channel (no column of sample arrays)")
-        bad = [c for c in chans if FEATURE_SEP in c]
-        if bad:
-            raise ValueError(f"channel names may not contain {FEATURE_SEP!r}: {bad}")
+        chans = named_channels(self.channels, found)
         self.channels_ = chans
         self.n_features_in_ = len(chans)
         self.feature_names_in_ = np.asarray(chans, dtype=object)
@@ -397,36 +366,6 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
         )
         return keys, layout, names
 
-    def _recordings(self, X: Any) -> tuple[list[Recording], pd.Index, pd.DataFrame | None]:
-        """Normalise any accepted input to recordings, the output index and grouping columns."""
-        if isinstance(X, Mapping) and not isinstance(X, pd.DataFrame):
-            if self.fs is None:
-                raise ValueError(
-                    "a mapping {channel: samples} is one recording: give its "
-                    "sampling rate as FeatureExtractor(fs=...)"
-                )
-            X = recording_table(X, self.fs, self.shaft_hz)
-        if is_table(X):
-            return table_recordings(X, self.channels_, fs=self.fs, shaft_hz=self.shaft_hz)
-        if getattr(self, "_numeric_", False) is False:
-            raise ValueError(
-                f"this extractor was fitted on named channels {self.channels_}; "
-                "pass a recordings table or a mapping {channel: samples}"
-            )
-        A = validate_data(self, X, dtype="numeric", ensure_all_finite=False, reset=False)
-        A = np.asarray(A, dtype=float)
-        if self.fs is None:
-            raise ValueError(
-                "a numeric 2-D array holds one recording per row: give its "
-                "sampling rate as FeatureExtractor(fs=...)"
-            )
-        index = X.index if isinstance(X, pd.DataFrame) else pd.RangeIndex(A.shape[0])
-        recs = [
-            Recording({self.channels_[0]: A[i]}, float(self.fs), f"row {i}", shaft_hz=self.shaft_hz)
-            for i in range(A.shape[0])
-        ]
-        return recs, index, None
-
     def _features(self, rec: Recording) -> tuple[np.ndarray, np.ndarray]:
         """All absolute feature values (``absolute_names_`` order) and info of one recording."""
         return recording_features(
@@ -448,14 +387,7 @@ class FeatureExtractor(TransformerMixin, BaseEstimator):
 
     def _baseline_features(self) -> np.ndarray:
         """Mean (circular for angles) of the selected features of the baseline recording(s)."""
-        base = self.baseline
-        if isinstance(base, Mapping) and not isinstance(base, pd.DataFrame):
-            if self.fs is None:
-                raise ValueError("baseline given as a mapping needs FeatureExtractor(fs=...)")
-            base = recording_table(base, self.fs, self.shaft_hz, recording_id="baseline")
-        if not is_table(base) or len(base) == 0:
-            raise ValueError("baseline must be a recordings table with at least one row")
-        recs, _, _ = table_recordings(base, self.channels_, fs=self.fs, shaft_hz=self.shaft_hz)
+        recs = baseline_recordings(self)
         vals = np.stack([self._features(r)[0] for r in recs])[:, self._keep_]
         return mean_features(vals, list(self.absolute_names_[self._keep_]))
 
