@@ -44,7 +44,8 @@ def label(path: Any, recording_id: Any) -> str:
 def error_text(where: str, path: Any, exc: BaseException, flags: Any = str) -> str:
     """The one-line message of a recording ``where`` (of file ``path``) that failed.
 
-    ``flags`` turns a library message into the command's words (its flags).
+    ``flags`` gives the message of a library error in the command's words (its flags;
+    ``pipelines.cli.spell``).
     """
     if isinstance(exc, MemoryError):
         msg = (
@@ -52,7 +53,7 @@ def error_text(where: str, path: Any, exc: BaseException, flags: Any = str) -> s
             "recording, or lower --max-samples to refuse such files up front"
         )
     elif isinstance(exc, ValueError):  # RecordingError and bad-signal errors name the file
-        text = flags(str(exc))
+        text = flags(exc)
         msg = text if str(path) in text else f"{where}: {text}"
     elif isinstance(exc, OSError):  # the disk while reading it (EIO): no bug of ours
         msg = f"{where}: cannot read it ({exc.strerror or exc})"

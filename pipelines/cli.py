@@ -39,27 +39,24 @@ USER_ERRORS: tuple[type[BaseException], ...] = (
 )
 
 
-#: Library argument names in messages -> the command lines' flags (the library names its
-#: arguments; the CLIs say what the user typed). Applied to every error ``run`` reports.
-FLAG_NAMES: tuple[tuple[str, str], ...] = (
-    ("(max_samples=)", "(--max-samples)"),
-    ("(max_bytes=)", "(--max-bytes)"),
-    ("no fs= given", "no --fs given"),
-    ("the given fs=", "--fs "),
-    ("pass format=", "pass --format "),
-    ("give shaft_hz= if", "give --rpm if"),
-    (
-        "name the signals after the channels (POINT_AXIS, e.g. P1_x)",
-        "map columns with --channel POINT_AXIS=COLUMN",
-    ),
-)
+#: The library's argument names -> the command lines' flags. A library message that names
+#: the argument fixing it carries the name as data (``simulate.arguments.ArgumentText``);
+#: ``spell`` shows it with the flag the user types, the sentence otherwise unchanged.
+FLAGS: dict[str, str] = {
+    "fs": "--fs",
+    "format": "--format",
+    "max_samples": "--max-samples",
+    "max_bytes": "--max-bytes",
+    "shaft_hz": "--rpm",
+    "channel_map": "--channel POINT_AXIS=COLUMN",
+}
 
 
-def flag_names(text: str, extra: Sequence[tuple[str, str]] = ()) -> str:
-    """``text`` with the library's argument names replaced by the command lines' flags."""
-    for lib, flag in (*FLAG_NAMES, *extra):
-        text = text.replace(lib, flag)
-    return text
+def spell(obj: BaseException | str) -> str:
+    """The message of an error or warning, its arguments spelt as the command lines' flags."""
+    from simulate.arguments import spelled
+
+    return spelled(obj, FLAGS)
 
 
 class Terminated(BaseException):  # noqa: N818 - a signal, like KeyboardInterrupt
@@ -95,7 +92,7 @@ def run(
     try:
         code = main(argv)
     except USER_ERRORS as exc:
-        msg = flag_names(str(exc)) or exc.__class__.__name__
+        msg = spell(exc) or exc.__class__.__name__
         if isinstance(exc, OSError) and exc.filename and str(exc.filename) not in msg:
             msg = f"{exc.filename}: {msg}"
         print(f"{prog}: error: {' '.join(msg.split())}", file=sys.stderr)

@@ -14,7 +14,7 @@ from typing import Any
 
 from . import _reading
 from ._reading import add_reading_options, add_size_limits, check_reading_options
-from .cli import UserError, check_output, flag_names, parser, run
+from .cli import UserError, check_output, parser, run, spell
 
 EPILOG = """\
 examples:
@@ -98,7 +98,7 @@ def _error(path: Path, recording_id: Any, exc: BaseException) -> dict[str, Any]:
     from ._render import error_text, label
 
     where = label(path, recording_id)
-    msg = error_text(where, path, exc, flag_names)
+    msg = error_text(where, path, exc, spell)
     print(f"pipelines.score: error: {msg}", file=sys.stderr)
     return {
         "file": str(path),
@@ -132,7 +132,7 @@ def _score_file(path: Path, args, reading: dict, assess) -> Iterator[dict[str, A
         rid = rid if isinstance(rid, str) else None
         try:
             res = assess(rec).to_dict() | {"error": None}
-            res["warnings"] = [flag_names(w) for w in res["warnings"]]
+            res["warnings"] = [spell(w) for w in res["warnings"]]
         except Exception as exc:  # noqa: BLE001 - reported as this recording's error
             res = _error(path, rid, exc)
         yield res | {"file": str(path), "recording_id": rid}

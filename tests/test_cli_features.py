@@ -306,13 +306,23 @@ def test_the_pool_helper_caps_each_worker_at_its_threads():
         assert ex.submit(_worker_threads, 0).result()[1] == own
 
 
-def test_library_messages_name_arguments_and_the_commands_name_flags():
-    # One table (pipelines.cli.FLAG_NAMES) turns the readers' argument names into flags.
-    from pipelines.cli import flag_names
+def test_library_errors_carry_their_argument_and_the_commands_name_its_flag(tmp_path):
+    # The reader's error names the argument as data (exc.argument); pipelines.cli.spell
+    # shows the same sentence with the flag, and rewrites no text that merely looks alike.
+    from features.readers import RecordingError, read_recording
+    from pipelines.cli import spell
 
-    lib = "x.csv: no time base in the file and no fs= given"
-    assert flag_names(lib) == "x.csv: no time base in the file and no --fs given"
-    assert flag_names("the given fs=100 Hz disagrees") == "--fs 100 Hz disagrees"
-    assert flag_names("more than the limit 9 (max_samples=): refusing") == (
-        "more than the limit 9 (--max-samples): refusing"
+    path = tmp_path / "x.csv"
+    path.write_text("a,b\n1,2\n3,4\n")
+    with pytest.raises(RecordingError) as err:
+        read_recording(path)
+    assert err.value.argument == "fs"
+    assert str(err.value) == f"{path}: no time base in the file and no fs= given"
+    assert spell(err.value) == f"{path}: no time base in the file and no --fs given"
+    with pytest.raises(RecordingError) as err:
+        read_recording(path, fs=100.0, max_samples=3)
+    assert err.value.argument == "max_samples"
+    assert "more than the limit 3 (--max-samples): refusing" in spell(err.value)
+    assert spell(ValueError("a column named fs= (max_samples=)")) == (
+        "a column named fs= (max_samples=)"
     )

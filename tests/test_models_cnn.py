@@ -148,7 +148,7 @@ def test_bad_tables_raise_value_errors_naming_the_problem(table):
         m.predict(bad)
     nan = table.iloc[:1].copy()
     nan["P1_x"] = [np.full(1000, np.nan, dtype=np.float32)]
-    with pytest.raises(ValueError, match="P1_x.*non-finite"):
+    with pytest.raises(ValueError, match="P1_x: 1000 NaN or infinite"):
         m.predict(nan)
     with pytest.raises(ValueError, match="2 labels for 16"):
         CNNClassifier().fit(table, ["a", "b"])

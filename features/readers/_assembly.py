@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from simulate.arguments import MARK, ArgumentText, text_of
 from simulate.schema import is_channel_name, parse_channel
 
 from ..signals import check_fs
@@ -131,14 +132,18 @@ def _time_base(
         try:
             check_fs(fs)
         except ValueError as exc:
-            raise _Failed(str(exc)) from None
+            raise _Failed(text_of(exc)) from None
         if file_fs is not None and abs(fs - file_fs) > 1e-3 * file_fs:
             raise _Failed(
-                f"the given fs={fs:g} Hz disagrees with the file's time base, {file_fs:.6g} Hz"
+                ArgumentText(
+                    f"the given {MARK} Hz disagrees with the file's time base, {file_fs:.6g} Hz",
+                    "fs",
+                    f"{fs:g}",
+                )
             )
     rate = file_fs if file_fs is not None else fs
     if rate is None:
-        raise _Failed("no time base in the file and no fs= given")
+        raise _Failed(ArgumentText(f"no time base in the file and no {MARK} given", "fs"))
     return float(rate), offset, time_name
 
 

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from simulate.arguments import MARK, ArgumentText, text_of
 from simulate.schema import STANDARD_GRAVITY
 
 from ..signals import check_fs
@@ -105,13 +106,24 @@ class RecordingError(ValueError):
     path : str
         The file.
     problem : str
-        One line saying what is wrong.
+        One line saying what is wrong; a :class:`simulate.arguments.ArgumentText` where
+        one argument of the read fixes it (``fs=``, ``max_samples=``).
+    argument : str or None
+        That argument's name (``"fs"``), or None.
     """
 
     def __init__(self, path: str | os.PathLike, problem: str) -> None:
         self.path = str(path)
-        self.problem = " ".join(str(problem).split())  # one line
+        if isinstance(problem, ArgumentText):
+            self.problem: str = problem.one_line()
+            self.argument: str | None = problem.argument
+        else:
+            self.problem = " ".join(str(problem).split())  # one line
+            self.argument = None
         super().__init__(f"{self.path}: {self.problem}")
+
+    def __reduce__(self) -> tuple[Any, ...]:  # to worker processes and back, whole
+        return (type(self), (self.path, self.problem))
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -173,7 +185,7 @@ class Recording:
         try:
             check_fs(self.fs)
         except ValueError as exc:
-            raise RecordingError(self.source, str(exc)) from None
+            raise RecordingError(self.source, text_of(exc)) from None
         if self.shaft_hz is not None:
             if not (np.isfinite(self.shaft_hz) and self.shaft_hz > 0):
                 raise RecordingError(
@@ -255,7 +267,11 @@ class _Raw:
 
 
 class _Failed(Exception):  # noqa: N818 (a private signal inside the readers)
-    """Raised inside readers with a problem text; turned into RecordingError with the path."""
+    """Raised inside readers with a problem text; turned into RecordingError with the path.
+
+    The text is ``args[0]``: an :class:`~simulate.arguments.ArgumentText` where one
+    argument fixes it (``text_of`` keeps it).
+    """
 
 
 def _limit(value: int | None, default: int, name: str) -> int:
@@ -271,8 +287,11 @@ def _check_samples(n: int, what: str = "the recording") -> None:
     limit = _LIMIT_SAMPLES.get()
     if n > limit:
         raise _Failed(
-            f"{what} holds {n:,} samples, more than the limit {limit:,} "
-            "(max_samples=): refusing to read it"
+            ArgumentText(
+                f"{what} holds {n:,} samples, more than the limit {limit:,} "
+                f"({MARK}): refusing to read it",
+                "max_samples",
+            )
         )
 
 

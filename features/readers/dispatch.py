@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from simulate.arguments import prefixed, text_of
 from simulate.support import atomic_write_bytes
 
 from ..signals import check_fs
@@ -124,7 +125,7 @@ def read_recording(
                 src, fmt, row=row, fs=fs, units=units, channel_map=channel_map, channels=channels
             )
         except _Failed as exc:
-            raise RecordingError(path, str(exc)) from None
+            raise RecordingError(path, text_of(exc)) from None
     finally:
         _LIMIT_SAMPLES.reset(token)
 
@@ -204,7 +205,7 @@ def read_recordings(
                 src, fmt, row=None, fs=fs, units=units, channel_map=channel_map, channels=channels
             )
         except _Failed as exc:
-            raise RecordingError(path, str(exc)) from None
+            raise RecordingError(path, text_of(exc)) from None
         finally:
             _LIMIT_SAMPLES.reset(token)
         yield rec
@@ -214,7 +215,7 @@ def read_recordings(
             box = [src.read_all()]
             table, meta, listy = _parquet_table(box.pop())
     except _Failed as exc:
-        raise RecordingError(path, str(exc)) from None
+        raise RecordingError(path, text_of(exc)) from None
     rows = table.num_rows if listy else 1
     # every row needs the channels: a one-shot iterable would be used up by the first
     wanted = None if channels is None else list(channels)
@@ -226,7 +227,9 @@ def read_recordings(
                 path, fmt, raw, fs=fs, units=units, channel_map=channel_map, channels=wanted
             )
         except _Failed as exc:
-            raise RecordingError(path, f"row {r}: {exc}" if listy else str(exc)) from None
+            raise RecordingError(
+                path, prefixed(f"row {r}: ", exc) if listy else text_of(exc)
+            ) from None
         finally:
             _LIMIT_SAMPLES.reset(token)
         yield rec
@@ -280,7 +283,7 @@ def write_recording(
     try:
         fs = check_fs(fs)
     except ValueError as exc:
-        raise RecordingError(path, str(exc)) from None
+        raise RecordingError(path, text_of(exc)) from None
     chans = _check_channels_for_writing(path, chans)
     fmt = _FORMAT_ALIASES.get(format.lower(), format.lower())
     inner = path.with_suffix("") if path.suffix.lower() == ".gz" else path
@@ -295,7 +298,7 @@ def write_recording(
     try:
         payload = _WRITERS[fmt](chans, float(fs), float(offset))
     except _Failed as exc:
-        raise RecordingError(path, str(exc)) from None
+        raise RecordingError(path, text_of(exc)) from None
     if path.suffix.lower() == ".gz":
         payload = gzip.compress(payload, compresslevel=6, mtime=0)
     atomic_write_bytes(path, payload)

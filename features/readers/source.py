@@ -11,6 +11,8 @@ import zlib
 from pathlib import Path
 from typing import Any
 
+from simulate.arguments import MARK, ArgumentText, text_of
+
 from .base import MAX_GZIP_RATIO, RecordingError, _Failed
 
 _HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
@@ -50,7 +52,11 @@ class _Capped(io.RawIOBase):
         if self._read > self._max:
             what = "decompresses to" if self._gz else "holds"
             raise _Failed(
-                f"{what} more than {self._max:,} bytes, the limit (max_bytes=): refusing to read it"
+                ArgumentText(
+                    f"{what} more than {self._max:,} bytes, the limit ({MARK}): "
+                    "refusing to read it",
+                    "max_bytes",
+                )
             )
         # the expansion so far against the compressed bytes consumed so far (at most the
         # file): a bomb is stopped once past _RATIO_FREE, not at MAX_GZIP_RATIO x its size
@@ -143,8 +149,11 @@ def _open_source(path: Path, max_bytes: int) -> _Source:
     if not gz and size > max_bytes:
         raise RecordingError(
             path,
-            f"holds {size:,} bytes, more than the limit {max_bytes:,} "
-            "(max_bytes=): refusing to read it",
+            ArgumentText(
+                f"holds {size:,} bytes, more than the limit {max_bytes:,} "
+                f"({MARK}): refusing to read it",
+                "max_bytes",
+            ),
         )
     # a trailer declaring a bomb: the ratio is checked from the first bytes on
     free = _HEAD_BYTES // 4 if gz and _declares_a_bomb(path, size) else _RATIO_FREE
@@ -153,7 +162,7 @@ def _open_source(path: Path, max_bytes: int) -> _Source:
         with src.stream() as fh:
             src.head = fh.read(_HEAD_BYTES)
     except _Failed as exc:
-        raise RecordingError(path, str(exc)) from None
+        raise RecordingError(path, text_of(exc)) from None
     if not src.head:
         raise RecordingError(path, "empty file (after gzip decompression)")
     return src

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from simulate.arguments import MARK, ArgumentText
+
 from .base import (
     _TIME_RE,
     _TIME_SCALE,
@@ -63,10 +65,15 @@ def _text_lines(src: _Source) -> Iterator[str]:
     probe = head.decode("utf-16", errors="replace").encode("utf-8") if utf16 else head
     if not _is_text(probe):
         hint = _magic_format(head)
-        raise _Failed(
-            "binary data, not a text table"
-            + (f" (it looks like {hint}; pass format={hint})" if hint and hint != "csv" else "")
-        )
+        if hint and hint != "csv":
+            raise _Failed(
+                ArgumentText(
+                    f"binary data, not a text table (it looks like {hint}; pass {MARK})",
+                    "format",
+                    hint,
+                )
+            )
+        raise _Failed("binary data, not a text table")
     with (
         src.stream() as raw,
         io.TextIOWrapper(

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 from sklearn.utils.validation import check_array, validate_data
 
-from features.signals import check_fs
+from features.signals import check_signal
 from simulate.schema import is_channel_name
 
 #: Largest denominator of the rational resampling ratio (see ``resample_revolutions``).
@@ -111,46 +111,35 @@ class AngleInput:
                 f"recording table lacks channel column(s) {', '.join(missing)} "
                 f"that the model uses ({', '.join(channels)})"
             )
+        from features.tables import table_recordings
+
         L = self._window_length
-        names = (
-            table["recording_id"].astype(str).to_numpy()
-            if "recording_id" in table.columns
-            else np.array([f"row {i}" for i in range(len(table))])
-        )
-        fs_all = pd.to_numeric(table["fs"], errors="coerce").to_numpy(float)
-        om_all = pd.to_numeric(table["omega"], errors="coerce").to_numpy(float)
         wins, rows = [], []
         for i in range(len(table)):
-            fs, omega, name = fs_all[i], om_all[i], names[i]
-            check_fs(fs, what=f"recording {name}")
-            if not (math.isfinite(omega) and omega > 0):
-                raise ValueError(
-                    f"recording {name}: omega must be a positive shaft speed [rad/s], got {omega!r}"
-                )
-            sigs = []
+            # one row at a time: the table's one reader (fs, omega, cells), memory of one row
+            (rec,), _, _ = table_recordings(table.iloc[i : i + 1], channels)
+            name = rec.source
+            if rec.shaft_hz is None:
+                raise ValueError(f"{name}: omega must be a positive shaft speed [rad/s], got nan")
             for c in channels:
-                cell = table[c].iloc[i]
-                x = np.asarray(cell if cell is not None else [], dtype=float).ravel()
-                if x.size == 0 or not np.all(np.isfinite(x)):
-                    raise ValueError(f"recording {name}, channel {c}: empty or non-finite samples")
-                sigs.append(x)
-            n = min(s.size for s in sigs)
-            if any(s.size != n for s in sigs):
-                raise ValueError(f"recording {name}: channels have different lengths")
+                check_signal(rec.channels[c], what=f"{name}, channel {c}")
+            fs, shaft_hz = rec.fs, rec.shaft_hz
+            sigs = [rec.channels[c] for c in channels]
+            n = sigs[0].size
             if self.input == "average":
-                avg = self._averaged_windows(np.stack(sigs), fs, omega / (2 * math.pi), name)
+                avg = self._averaged_windows(np.stack(sigs), fs, shaft_hz, name)
                 wins.extend(avg)
                 rows.extend([i] * len(avg))
                 continue
             y, per_rev = resample_revolutions(
-                np.stack(sigs), fs, omega / (2 * math.pi), int(self.samples_per_rev)
+                np.stack(sigs), fs, shaft_hz, int(self.samples_per_rev)
             )
             step = per_rev * int(self.revolutions)  # one window of whole revolutions
             k = int((y.shape[-1] - L) // step) + 1 if y.shape[-1] >= L else 0
             if k == 0:
-                revs = n * omega / (2 * math.pi * fs)
+                revs = n * shaft_hz / fs
                 raise ValueError(
-                    f"recording {name}: {revs:.2f} revolutions, fewer than a window "
+                    f"{name}: {revs:.2f} revolutions, fewer than a window "
                     f"of {self.revolutions} (plus the resampling edges)"
                 )
             starts = np.round(np.arange(k) * step).astype(int)
@@ -173,7 +162,7 @@ class AngleInput:
         K = min(S // 2 - 1, highest_order(fs, shaft_hz))
         if K < 1:
             raise ValueError(
-                f"recording {name}: fs = {fs:g} Hz holds no shaft order below its Nyquist frequency"
+                f"{name}: fs = {fs:g} Hz holds no shaft order below its Nyquist frequency"
             )
         parts = int(self.averages)
         n = x.shape[-1] // parts
@@ -182,7 +171,7 @@ class AngleInput:
             try:
                 fit = synchronous_fit(x[:, j * n : (j + 1) * n], fs, shaft_hz, K, min_revolutions=1)
             except ValueError as exc:
-                raise ValueError(f"recording {name}: {exc}") from None
+                raise ValueError(f"{name}: {exc}") from None
             rev = synthesize_revolution(fit.coefficients, S)
             out.append(np.tile(rev, (1, int(self.revolutions))))
         return out
