@@ -91,3 +91,19 @@ def library_value(module: str, name: str) -> Any:
             if named and node.value is not None:
                 return _literal(node.value)
     raise LookupError(f"{module} defines no constant {name}")
+
+
+def library_keys(module: str, name: str) -> tuple[Any, ...]:
+    """The keys of a library dict constant (``ACCELERATION_UNITS``), read from source.
+
+    Only the keys must be constants: the values may be any expression (a constant
+    imported from elsewhere), which is not evaluated.
+    """
+    for node in _source_of(module).body:
+        if isinstance(node, ast.Assign | ast.AnnAssign):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            if any(isinstance(t, ast.Name) and t.id == name for t in targets):
+                if not isinstance(node.value, ast.Dict):
+                    raise LookupError(f"{module}.{name} is not a dict literal")
+                return tuple(_literal(k) for k in node.value.keys if k is not None)
+    raise LookupError(f"{module} defines no constant {name}")

@@ -13,11 +13,13 @@ import argparse
 import math
 from typing import Any
 
-from ._library import library_value
+from ._library import library_keys, library_value
 from .cli import UserError
 
-#: ``features.readers.FORMATS``, ``MAX_SAMPLES`` and ``MAX_BYTES``.
+#: ``features.readers.FORMATS``, ``MAX_SAMPLES``, ``MAX_BYTES`` and the units of
+#: ``ACCELERATION_UNITS``.
 FORMATS: tuple[str, ...] = library_value("features.readers.dispatch", "FORMATS")
+UNITS: tuple[str, ...] = library_keys("features.readers.base", "ACCELERATION_UNITS")
 MAX_SAMPLES: int = library_value("features.readers.base", "MAX_SAMPLES")
 MAX_BYTES: int = library_value("features.readers.base", "MAX_BYTES")
 
@@ -36,7 +38,7 @@ def add_reading_options(p: argparse.ArgumentParser, rpm_help: str) -> None:
     )
     p.add_argument(
         "--units",
-        choices=("m/s2", "g", "mm/s2"),
+        choices=UNITS,
         help="unit of the samples (default: the file's label, else m/s2)",
     )
     p.add_argument(

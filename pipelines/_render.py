@@ -10,7 +10,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 from typing import Any
 
 
@@ -72,8 +71,8 @@ def change_table(results: list[dict], alone: bool = False) -> str:
             else (
                 "-" if r.get("changed") is None else ("changed" if r["changed"] else "no change")
             ),
-            _fmt(r.get("change_score"), ".3g"),
-            _fmt(r.get("change_p_value"), ".2g"),
+            _cell(r.get("change_score"), ".3g"),
+            _cell(r.get("change_p_value"), ".2g"),
             "; ".join(r.get("changed_most") or []) or "-",
         ]
         for r in results
@@ -96,12 +95,9 @@ def _aligned(rows: list[list[Any]]) -> list[str]:
     ]
 
 
-def _fmt(x: Any, spec: str) -> str:
-    if x is None:
-        return "-"
-    if isinstance(x, float) and not math.isfinite(x):
-        return "inf"
-    return format(x, spec)
+def _cell(x: Any, spec: str) -> str:
+    """``x`` formatted by ``spec``, ``-`` for None (``inf``, ``-inf``, ``nan`` as such)."""
+    return "-" if x is None else format(x, spec)
 
 
 def table(results: list[dict]) -> str:
@@ -123,23 +119,23 @@ def table(results: list[dict]) -> str:
         if r["error"]:
             rows.append([name, "ERROR"] + [""] * (len(head) - 2))
             continue
-        sev = "-" if r["severity"] is None else _fmt(r["severity"], ".3g")
+        sev = "-" if r["severity"] is None else _cell(r["severity"], ".3g")
         if r.get("severity_at_limit"):
             sev = ">= limit"
         if r["severity_interval"]:
             lo, hi = r["severity_interval"]
-            sev += f" [{lo:.3g}, {_fmt(hi, '.3g')}]"
+            sev += f" [{lo:.3g}, {_cell(hi, '.3g')}]"
         shaft = "-" if r["shaft_hz"] is None else f"{r['shaft_hz']:.3f} ({r['shaft_source']})"
         rows.append(
             [
                 name,
                 r["grade"] or "-",
-                _fmt(r["grade_probability"], ".2f"),
+                _cell(r["grade_probability"], ".2f"),
                 sev,
                 "-" if r["beyond_limit"] is None else str(r["beyond_limit"]).lower(),
-                _fmt(r["beyond_limit_probability"], ".2f"),
+                _cell(r["beyond_limit_probability"], ".2f"),
                 "yes" if r["ood"] else "no",
-                _fmt(r["ood_score"], ".3g"),
+                _cell(r["ood_score"], ".3g"),
                 shaft,
                 r["feature_variant"] or "-",
             ]
@@ -160,7 +156,7 @@ def _element_label(r: dict) -> str:
     el = r.get("twin_element")
     if not el:
         return "-"
-    out = f"{el} {_fmt(r.get('twin_element_probability'), '.2f')}"
+    out = f"{el} {_cell(r.get('twin_element_probability'), '.2f')}"
     fac = r.get("twin_element_factor")
     if fac is not None and el not in ("none", "swash_plate", "speed_fluctuation"):
         out += f" x{fac:.3g}"
@@ -183,7 +179,7 @@ def twin_table(results: list[dict]) -> str:
     for r in results:
         if r["error"]:
             continue
-        wf = "-" if r["wear_factor"] is None else _fmt(r["wear_factor"], ".3g")
+        wf = "-" if r["wear_factor"] is None else _cell(r["wear_factor"], ".3g")
         if r["wear_factor_interval"]:
             lo, hi = r["wear_factor_interval"]
             wf += f" [{lo:.3g}, {hi:.3g}]"
@@ -192,10 +188,10 @@ def twin_table(results: list[dict]) -> str:
                 label(r["file"], r.get("recording_id")),
                 wf,
                 r["twin_grade"] or "-",
-                _fmt(r["twin_grade_probability"], ".2f"),
-                _fmt(r["twin_beyond_limit_probability"], ".2f"),
+                _cell(r["twin_grade_probability"], ".2f"),
+                _cell(r["twin_beyond_limit_probability"], ".2f"),
                 "-" if r["twin_consistent"] is None else str(r["twin_consistent"]).lower(),
-                _fmt(r["twin_chi2"], ".3g"),
+                _cell(r["twin_chi2"], ".3g"),
                 _element_label(r),
             ]
         )
@@ -245,11 +241,6 @@ def monitor_csv(rows: list[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
-def _dash(v: Any, spec: str) -> str:
-    """``v`` formatted, ``-`` for None."""
-    return "-" if v is None else format(v, spec)
-
-
 def monitor_table(data: dict[str, Any]) -> str:
     """The printed table of one pump's recordings in time order, and the forecast."""
     head = ["hours", "file", "since commissioning", "p", "wear factor [90%]", "grade", "ok"]
@@ -257,7 +248,7 @@ def monitor_table(data: dict[str, Any]) -> str:
     for r in data["recordings"]:
         name = r["file"] if r["recording_id"] is None else f"{r['file']} [{r['recording_id']}]"
         if r["error"]:
-            rows.append([_dash(r["hours"], ".1f"), name, "ERROR", "", "", "", ""])
+            rows.append([_cell(r["hours"], ".1f"), name, "ERROR", "", "", "", ""])
             continue
         verdict = {None: "-", True: "changed", False: "no change"}[r["changed"]]
         verdict = "commissioning" if r["role"] == "commissioning" else verdict
@@ -268,10 +259,10 @@ def monitor_table(data: dict[str, Any]) -> str:
         ok = r.get("twin_consistent")
         rows.append(
             [
-                _dash(r["hours"], ".1f"),
+                _cell(r["hours"], ".1f"),
                 name,
                 verdict,
-                _dash(r["change_p_value"], ".2g"),
+                _cell(r["change_p_value"], ".2g"),
                 wf,
                 r.get("twin_grade") or r.get("grade") or "-",
                 "-" if ok is None else ("yes" if ok else "no"),
@@ -318,8 +309,8 @@ def fleet_table(lines: list[dict[str, Any]]) -> str:
             [
                 s["pump"],
                 str(s["recordings"]),
-                _dash(s["last_hours"], ".1f"),
-                _dash(s["wear_factor"], ".3g"),
+                _cell(s["last_hours"], ".1f"),
+                _cell(s["wear_factor"], ".3g"),
                 {None: "-", True: "yes", False: "no"}[s["changed"]],
                 left,
             ]

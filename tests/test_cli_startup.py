@@ -137,6 +137,13 @@ def test_a_library_value_read_from_source_is_the_imported_one(module, name, home
     assert library_value(module, name) == getattr(importlib.import_module(home), attr or name)
 
 
+def test_the_units_the_commands_offer_are_the_readers_units():
+    from features.readers import ACCELERATION_UNITS
+    from pipelines._reading import UNITS
+
+    assert UNITS == tuple(ACCELERATION_UNITS)
+
+
 def test_the_calibrate_defaults_of_the_command_are_the_librarys():
     import inspect
 
