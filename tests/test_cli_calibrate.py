@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import CH3, OP_A, OP_B, cli, recording, unit_params
+from helpers import CH3, OP_A, OP_B, cli, recording, tiny_config, unit_params
 
 import simulate
 from features.readers import write_recording
@@ -184,10 +184,7 @@ def test_calibrate_maps_columns_and_units(files, capsys):
 
 def test_generate_around_the_twin(files, capsys, tmp_path):
     cfg = tmp_path / "tiny.toml"
-    cfg.write_text(
-        "recordings_per_grade = 1\nfs = 5000.0\nduration = 0.25\nharmonics = 98\n"
-        "[units]\ncount = 2\n[operating_points]\ncount = 1\n"
-    )
+    tiny_config(cfg, duration=0.25)
     out = tmp_path / "data"
     assert (
         cli(

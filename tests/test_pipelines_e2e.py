@@ -9,6 +9,7 @@ commands work together, agree across file formats and fail cleanly on bad input.
 import gzip
 import io
 import json
+import math
 import subprocess
 import sys
 import zipfile
@@ -17,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from helpers import cli
+from helpers import cli, tiny_config
 
 from features.readers import FORMATS, write_recording
 from pipelines import evaluate, generate, score, train
@@ -25,26 +26,21 @@ from pipelines import evaluate, generate, score, train
 REALDATA = Path(__file__).resolve().parents[2] / "shared" / "realdata"
 CHANNELS = ["P1_x", "P2_x", "P3_x", "P4_y", "P5_y", "P6_y", "P7_z"]
 
-TINY = """
-recordings_per_grade = 2
-fs = 5000.0
-duration = 0.5
-harmonics = 98
-{channels}
-[units]
-count = 4
-[operating_points]
-count = 1
-[noise]
-snr_db = [inf, 30.0]
-"""
+#: The tiny design (tests/helpers.py) with 4 units, 2 recordings per grade of 0.5 s, and
+#: a noisy copy of each recording at 30 dB.
+TINY = {
+    "recordings_per_grade": 2,
+    "duration": 0.5,
+    "units": {"count": 4},
+    "noise": {"snr_db": [math.inf, 30.0]},
+}
 
 
 @pytest.fixture(scope="module")
 def work(tmp_path_factory):
     root = tmp_path_factory.mktemp("e2e")
     cfg = root / "tiny.toml"
-    cfg.write_text(TINY.format(channels=""))
+    tiny_config(cfg, **TINY)
     gen = ["--config", cfg, "--out", root / "data", "--quiet", "--workers", "1"]
     assert cli(generate, gen) == 0
     models = {}
@@ -320,7 +316,7 @@ def test_user_errors_from_a_subprocess_have_no_traceback(work, tmp_path):
 def three_channel_model(tmp_path_factory):
     root = tmp_path_factory.mktemp("e2e3")
     cfg = root / "tiny3.toml"
-    cfg.write_text(TINY.format(channels='channels = ["P1_x", "P4_y", "P7_z"]'))
+    tiny_config(cfg, **TINY, channels=["P1_x", "P4_y", "P7_z"])
     gen = ["--config", cfg, "--out", root / "data", "--quiet", "--workers", "1"]
     assert cli(generate, gen) == 0
     model = root / "grade3.zip"

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import tiny_config
 
 from pipelines import generate as cli
 from pipelines.cli import run
@@ -27,20 +28,13 @@ from simulate.solve import harmonic_basis
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "dataset.md"
 # A small dataset: 2 units x 2 operating points x (1 baseline + 4 grades), 0.2 s at 5 kHz,
 # orders up to 91 (below fs/2 also with a ripple's sidebands at 160 rad/s).
-TINY = """
-recordings_per_grade = 1
-baseline_recordings = 1
-fs = 5000.0
-duration = 0.2
-harmonics = 91
-shard_size = 3
-[units]
-count = 2
-[operating_points]
-count = 2
-[noise]
-snr_db = [inf]
-"""
+TINY = tiny_config(
+    baseline_recordings=1,
+    harmonics=91,
+    shard_size=3,
+    operating_points={"count": 2},
+    noise={"snr_db": [math.inf]},
+)
 
 
 @pytest.fixture(scope="module")
