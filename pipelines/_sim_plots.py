@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import matplotlib as mpl
 import numpy as np
@@ -225,6 +226,22 @@ def speed_sweep(
     """
     fig = _figure(8.0, 8.0)
     top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=[1.3, 1.0])
+    _campbell_panel(top, rpm, order_hz, order_labels, natural_hz, light_hz, near_hits)
+    _rms_panel(top, bottom, rpm, rms, near, operating_rpm)
+    fig.suptitle(title or "Speed sweep", fontsize=11)
+    return fig
+
+
+def _campbell_panel(
+    top: Any,
+    rpm: np.ndarray,
+    order_hz: np.ndarray,
+    order_labels: Sequence[str],
+    natural_hz: np.ndarray,
+    light_hz: np.ndarray,
+    near_hits: Sequence[tuple[float, float]],
+) -> None:
+    """The Campbell diagram of ``speed_sweep`` on axes ``top`` (arguments as there)."""
     light = light_hz[np.isfinite(light_hz)]
     f_top = 1.08 * (1.6 * float(light.max()) if light.size else float(np.max(natural_hz)))
     for f in natural_hz:
@@ -279,6 +296,18 @@ def speed_sweep(
         title_fontsize=9,
     )
     top.grid(alpha=0.25)
+
+
+def _rms_panel(
+    top: Any,
+    bottom: Any,
+    rpm: np.ndarray,
+    rms: Mapping[str, np.ndarray],
+    near: np.ndarray,
+    operating_rpm: float | None,
+) -> None:
+    """RMS accelerations against speed on ``bottom``; the resonance bands and the
+    operating speed on both panels (``speed_sweep``'s arguments)."""
     for i, (label, r) in enumerate(rms.items()):
         bottom.semilogy(rpm, r, lw=1.2, color=f"C{i}", label=label)
     step = float(rpm[1] - rpm[0]) if len(rpm) > 1 else 1.0
@@ -307,5 +336,3 @@ def speed_sweep(
     )
     secax.set_xlabel("shaft speed [rad/s]", fontsize=8)
     secax.tick_params(labelsize=7)
-    fig.suptitle(title or "Speed sweep", fontsize=11)
-    return fig

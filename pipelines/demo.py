@@ -11,8 +11,7 @@
 4. simulate a pump unit none of the models has seen (another seed), write its
    commissioning recording (wear factor 1) and its later recordings at each wear grade
    as CSV and WAV files, like an accelerometer export;
-5. score those files without and with the commissioning recording as baseline, as a
-   user would;
+5. score those files without and with the commissioning recording as baseline;
 6. calibrate a twin of the unseen unit on its commissioning recording and score the
    files with it beside the classifiers (``pipelines.calibrate``, ``score --twin``).
 
@@ -131,15 +130,8 @@ def twin_step(out: Path, commissioning: Path, files: list[Path], model_args: lis
     _call("score", model_args + ["--twin", twin, "--out", out / "scores_twin.txt", *files])
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    from features.readers import write_recording  # after parsing: --help stays fast
-
-    out: Path = args.out
-    check_output(out, folder=True)  # before anything is generated
-    (out / "models").mkdir(parents=True, exist_ok=True)
-    t_all = time.perf_counter()
-
+def generate_step(out: Path, recordings_per_grade: int, workers: int) -> dict:
+    """Generate the default design into ``out/data``; its manifest."""
     t = _step("1/6 generate the default design, 2 recordings per grade (pipelines.generate)")
     data = out / "data"
     _call(
@@ -148,9 +140,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             "--out",
             data,
             "--recordings-per-grade",
-            args.recordings_per_grade,
+            recordings_per_grade,
             "--workers",
-            args.workers,
+            workers,
             "--overwrite",
             "--quiet",
         ],
@@ -160,24 +152,34 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{manifest['rows']} recordings in {data} ({time.perf_counter() - t:.0f} s); "
         f"limit_factor = {format_limit(manifest['limit_factor'])}"
     )
+    return manifest
 
+
+def train_step(out: Path, model: str) -> dict[str, Path]:
+    """Train the grade, limit and severity models on ``out/data`` and evaluate each."""
+    data = out / "data"
     models = {}
     for target, name in TARGETS:
-        kind = "forest" if target == "severity" and args.model == "logistic" else args.model
-        t = _step(f"2/6 train {kind} for {target} (pipelines.train)")
+        kind = "forest" if target == "severity" and model == "logistic" else model
+        _step(f"2/6 train {kind} for {target} (pipelines.train)")
         models[name] = out / "models" / f"{name}.zip"
         _call("train", ["--data", data, "--model", kind, "--target", target, "--out", models[name]])
-
     for target, name in TARGETS:
         _step(f"3/6 evaluate the {target} model on the held-out units (pipelines.evaluate)")
         _call(
             "evaluate", ["--model", models[name], "--data", data, "--out", out / "reports" / name]
         )
+    return models
+
+
+def field_files(out: Path, manifest: dict, workers: int) -> tuple[Path, list[Path]]:
+    """The unseen unit's commissioning CSV and its later recordings as CSV and WAV files."""
+    from features.readers import write_recording
 
     _step("4/6 simulate an unseen pump unit and write its recordings as CSV and WAV")
     rec_dir = out / "recordings"
     rec_dir.mkdir(exist_ok=True)
-    field = field_recordings(out, manifest["seed"], args.workers)
+    field = field_recordings(out, manifest["seed"], workers)
     channels = manifest["channels"]
     files, truth = [], []
     for _, row in field.iterrows():
@@ -200,8 +202,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         "the same pump as new, wear factor 1):"
     )
     print("\n".join(truth))
+    return baseline, files
 
-    model_args = [a for m in models.values() for a in ("--model", m)]
+
+def score_step(out: Path, baseline: Path, files: list[Path], model_args: list) -> None:
+    """Score the field files without and with the commissioning recording as baseline."""
     _step("5/6 score them (pipelines.score), without a baseline: scale-free features")
     _call("score", model_args + ["--out", out / "scores.txt", *files])
     _step("5/6 score them with the commissioning recording of the same pump as baseline")
@@ -213,8 +218,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         model_args
         + ["--baseline", baseline, "--json", "--out", out / "scores_baseline.json", *files[:1]],
     )
-    twin_step(out, baseline, files, model_args)
 
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    out: Path = args.out
+    check_output(out, folder=True)  # before anything is generated
+    (out / "models").mkdir(parents=True, exist_ok=True)
+    t_all = time.perf_counter()
+    manifest = generate_step(out, args.recordings_per_grade, args.workers)
+    models = train_step(out, args.model)
+    baseline, files = field_files(out, manifest, args.workers)
+    model_args = [a for m in models.values() for a in ("--model", m)]
+    score_step(out, baseline, files, model_args)
+    twin_step(out, baseline, files, model_args)
     print(
         f"\ndone in {time.perf_counter() - t_all:.0f} s. Under {out}: data/ (dataset), "
         "models/ (grade, limit, severity, twin), reports/<model>/report.md with figures, "
