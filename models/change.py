@@ -27,7 +27,7 @@ point's allowance, the decision): ``models.change_stats``. The result types
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any, cast
 
 import numpy as np
@@ -52,10 +52,10 @@ __all__ = ["ChangeDetector"]
 def _as_recording(rec: Any, name: str) -> tuple[dict[str, np.ndarray], float, float | None, str]:
     """``(channels, fs, shaft_hz or None, name)`` of a recording (``features.readers.
     as_recording``: a ``features.Recording``, a mapping ``{"channels", "fs", "shaft_hz"?,
-    "name"?}`` or a generator table row); the own speed is a row's or a mapping's."""
+    "name"?}`` or a generator table row); the own speed is the Recording's ``shaft_hz``
+    (a row's ``omega``, a mapping's ``shaft_hz``), None where unknown."""
     r = as_recording(rec, name)
-    own = None if hasattr(rec, "channels") and not isinstance(rec, Mapping) else r.shaft_hz
-    return check_signals(r.channels, r.fs, r.source), r.fs, own, r.source
+    return check_signals(r.channels, r.fs, r.source), r.fs, r.shaft_hz, r.source
 
 
 class ChangeDetector:
@@ -217,7 +217,8 @@ class ChangeDetector:
             "shaft_hz"?: Hz, "name"?: str}`` or generator rows, of the same machine.
         shaft_hz : float or sequence of float, optional
             Starting value of each one's shaft speed [Hz] (refined, ``speed_tolerance``);
-            default a row's or mapping's own, else estimated (``comb_order``).
+            default each one's own (a Recording's ``shaft_hz``, a row's ``omega``, a
+            mapping's ``shaft_hz``), else estimated (``comb_order``).
         """
         self._check_params()
         recs = baselines if isinstance(baselines, list | tuple) else [baselines]
@@ -299,7 +300,8 @@ class ChangeDetector:
         """Has the machine changed since commissioning? (module docstring)
 
         ``shaft_hz``: starting value of the recording's shaft speed [Hz] (refined within
-        ``speed_tolerance``); default a row's or mapping's own, else the commissioning speed.
+        ``speed_tolerance``); default the recording's own (a Recording's ``shaft_hz``, a
+        row's ``omega``, a mapping's ``shaft_hz``), else the commissioning speed.
         ``exact``: ``shaft_hz`` is the speed itself (e.g. the twin's estimate, ~1e-9).
         """
         if not hasattr(self, "keys_"):

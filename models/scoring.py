@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from features.speed import resolve_shaft_hz
+from simulate.arguments import MARK, ArgumentText
 
 from .guards import check_bundles
 from .metrics import severity_reading
@@ -207,9 +208,12 @@ def _score_bundle(
             out["ood"] = True
             ood_scores.append(math.inf)
             out["warnings"].append(
-                f"{target} model: features cannot be computed at the estimated shaft speed "
-                f"{rec.shaft_hz:.4g} Hz (comb score {out['speed_score']:.2f}): {exc}; treated "
-                "as out of distribution (give shaft_hz= if the speed is known)"
+                ArgumentText(
+                    f"{target} model: features cannot be computed at the estimated shaft "
+                    f"speed {rec.shaft_hz:.4g} Hz (comb score {out['speed_score']:.2f}): "
+                    f"{exc}; treated as out of distribution (give {MARK} if the speed is known)",
+                    "shaft_hz",
+                )
             )
             return
         score = _ood_score(ood, feats[rows])

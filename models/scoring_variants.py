@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 from features.speed import resolve_shaft_hz
+from simulate.arguments import MARK, ArgumentText
 
 from .ood import model_features, row_scores
 from .persist import ModelBundle
@@ -152,10 +153,13 @@ def _usable(
     name = rec.name  # this recording cannot be scored: an error, not "out of distribution"
     if missing:
         raise ValueError(
-            f"{name}: the {target} model needs channel(s) "
-            f"{', '.join(missing)}, which the recording lacks (it has "
-            f"{', '.join(rec.sig)}); name the signals after the channels (POINT_AXIS, "
-            "e.g. P1_x)"
+            ArgumentText(
+                f"{name}: the {target} model needs channel(s) "
+                f"{', '.join(missing)}, which the recording lacks (it has "
+                f"{', '.join(rec.sig)}); map the columns to channels named like P1_x "
+                f"({MARK})",
+                "channel_map",
+            )
         )
     if rec.use_variants is not None:
         raise ValueError(

@@ -235,3 +235,18 @@ def test_a_missing_channel_is_a_warning_and_the_rest_is_compared():
     res = det.score(rec, shaft_hz=F_SHAFT)
     assert any("c1" in w for w in res.warnings)
     assert res.n_features == sum(k[0] == "c0" for k in det.keys_)
+
+
+def test_a_recordings_own_shaft_speed_is_used_as_a_mappings_is():
+    # One speed rule: the speed a features.Recording carries (shaft_hz, as a table row's
+    # omega or a mapping's shaft_hz) is the starting value, the same reading either way.
+    rng = np.random.default_rng(7)
+    base, later = machine(rng), machine(rng, speed=1.3)
+    det = ChangeDetector().fit(dict(base, shaft_hz=F_SHAFT))
+    as_rec = features.Recording(later["channels"], FS, "later.csv", shaft_hz=1.3 * F_SHAFT)
+    a, b = det.score(as_rec), det.score(dict(later, shaft_hz=1.3 * F_SHAFT))
+    assert abs(a.shaft_hz / (1.3 * F_SHAFT) - 1) < 1e-3  # not the commissioning speed
+    assert a.shaft_hz == b.shaft_hz and a.change_p_value == b.change_p_value
+    assert a.change_score == b.change_score and a.changed_most == b.changed_most
+    fit_rec = ChangeDetector().fit(features.Recording(base["channels"], FS, shaft_hz=F_SHAFT))
+    assert fit_rec.shaft_hz_ == det.shaft_hz_

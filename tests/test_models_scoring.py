@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 from helpers import CHANNELS, clean_signals, tiny_table
 
+import simulate
 from models import load_bundle, score_recording, train_model
 
 FS = 5000.0
@@ -137,8 +138,11 @@ def test_missing_channels_are_an_error_for_the_recording(bundles):
     b, unit = bundles
     sig = _recording(unit, 1.0, 0.6)
     del sig["P7_z"]
-    with pytest.raises(ValueError, match=r"pump\.csv: the grade model needs channel\(s\) P7_z"):
+    with pytest.raises(
+        ValueError, match=r"pump\.csv: the grade model needs channel\(s\) P7_z"
+    ) as e:
         score_recording(b["grade"], sig, FS, shaft_hz=HZ, name="pump.csv")
+    assert str(e.value).endswith("named like P1_x (channel_map=)")
 
 
 def test_a_baseline_without_a_channel_falls_back_to_scale_free(bundles):
@@ -319,3 +323,24 @@ def test_harmless_transformations_give_the_same_wear_result(bundles, tmp_path, c
             assert got.probabilities[k] == pytest.approx(p, abs=1e-9)
         assert got.severity == pytest.approx(ref.severity, rel=1e-6)
         assert got.ood_score == pytest.approx(ref.ood_score, rel=1e-6)
+
+
+def test_a_speed_estimated_too_high_for_the_features_is_ood_and_names_the_speed_argument(
+    bundles,
+):
+    # A pump at twice the speed: order 98 of its estimated 50 Hz lies above fs/2, so the
+    # features cannot be computed. Out of distribution, with the advice to give the speed:
+    # the library spells the argument shaft_hz=, the command line its flag --rpm.
+    from pipelines.cli import spell
+
+    b, _ = bundles
+    r = simulate.steady_state(
+        simulate.PumpParameters().replace(omega=2 * OMEGA), FS, 0.6, harmonics=49
+    )
+    sig = {c: r.channel(*c.split("_")) for c in CHANNELS}
+    res = score_recording(b["grade"], sig, FS, name="fast.csv")
+    assert res.ood and res.shaft_source == "estimated" and res.grade is None
+    assert abs(res.shaft_hz - 2 * HZ) < 0.01 * HZ
+    (warn,) = [w for w in res.warnings if "cannot be computed" in w]
+    assert warn.endswith("(give shaft_hz= if the speed is known)")
+    assert spell(warn).endswith("(give --rpm if the speed is known)")

@@ -421,6 +421,8 @@ def test_a_recording_without_the_model_channels_fails_the_command(work, tmp_path
     assert results[0]["error"] is None and results[0]["grade"] is not None
     assert "needs channel(s) P2_x, P3_x, P4_y, P5_y, P6_y, P7_z" in results[1]["error"]
     assert str(one) in out.err and out.err.count("\n") == 1
+    # the library names its argument (channel_map=), the command its flag
+    assert results[1]["error"].endswith("named like P1_x (--channel POINT_AXIS=COLUMN)")
 
 
 def test_two_models_for_one_target_are_refused_before_scoring(work, tmp_path, capsys):
