@@ -81,6 +81,21 @@ def package_version() -> str:
         return "0+unknown"
 
 
+#: How a shard is encoded. The dataset is the table (values, types, schema and its
+#: metadata): every Parquet reader reads it the same whatever these options. Float signals
+#: (noise above all) do not compress (snappy saved 0.1 % for 40 % of the write time) and
+#: do not dictionary-encode; no reader filters on statistics. ``write_batch_size``: the
+#: levels and values of a list column are encoded in batches of this many values (1024 by
+#: default: 140 batches per recording; one batch per column chunk is 0.3 ms less per
+#: recording of 20,000 samples x 7 channels, the pages up to a few MB).
+PARQUET_OPTIONS: dict[str, Any] = {
+    "compression": "none",
+    "use_dictionary": False,
+    "write_statistics": False,
+    "write_batch_size": 1 << 20,
+}
+
+
 # ------------------------------------------------------------------ schema --
 def arrow_schema(cfg: GenerateConfig, sweep_elements: list[str], chash: str) -> pa.Schema:
     """The Parquet schema, with units and descriptions as field and schema metadata."""
@@ -156,7 +171,10 @@ def build_shard(raw: dict[str, Any], plan_data: dict[str, Any], shard: Shard) ->
 
     cfg = build_config(raw, source="config")
     with threadpool_limits(1):  # same BLAS path in every process: bit-identical output
-        return _shard_parquet(cfg, plan_data, shard, _schema(cfg, plan_data)).to_pybytes()
+        table = _shard_table(cfg, plan_data, shard, _schema(cfg, plan_data))
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, **PARQUET_OPTIONS)
+    return sink.getvalue().to_pybytes()
 
 
 def write_shards(
@@ -165,7 +183,8 @@ def write_shards(
     """Compute shards and write each to ``out`` atomically (runs in a worker process).
 
     The shards are best those of one operating point, which share the sample-time basis.
-    Returns ``(name, sha256)`` of each part file, in the order of ``shards``.
+    Each table is encoded straight into its file (``write_table_part``): no copy of the
+    file in memory. Returns ``(name, sha256)`` of each part file, in the order of ``shards``.
     """
     from threadpoolctl import threadpool_limits
 
@@ -174,25 +193,14 @@ def write_shards(
     done = []
     with threadpool_limits(1):  # same BLAS path in every process: bit-identical output
         for shard in shards:
-            data = _shard_parquet(cfg, plan_data, shard, schema)
-            done.append((shard.name, write_part(Path(out), shard.name, data)))
+            table = _shard_table(cfg, plan_data, shard, schema)
+            done.append((shard.name, write_table_part(Path(out), shard.name, table)))
     return done
 
 
 def _schema(cfg: GenerateConfig, plan_data: dict[str, Any]) -> pa.Schema:
     sweep_elements = [sw.element for sw in cfg.wear.sweep]
     return arrow_schema(cfg, sweep_elements, plan_data["config_hash"])
-
-
-def _shard_parquet(
-    cfg: GenerateConfig, plan_data: dict[str, Any], shard: Shard, schema: pa.Schema
-) -> pa.Buffer:
-    table = _shard_table(cfg, plan_data, shard, schema)
-    sink = pa.BufferOutputStream()
-    # Float signals (noise above all) do not compress: snappy saved 0.1 % and cost 40 %
-    # of the write time, so the pages are stored uncompressed.
-    pq.write_table(table, sink, compression="none", use_dictionary=False, write_statistics=False)
-    return sink.getvalue()
 
 
 class _Recording(NamedTuple):
@@ -398,3 +406,37 @@ def write_part(out: Path, name: str, data: bytes | pa.Buffer) -> str:
     with atomic_path(out / name) as tmp:
         tmp.write_bytes(data)
     return hashlib.sha256(data).hexdigest()
+
+
+def write_table_part(out: Path, name: str, table: pa.Table) -> str:
+    """Encode ``table`` into the part file ``out / name`` atomically; return its sha256.
+
+    The bytes are those of ``build_shard`` (the same ``PARQUET_OPTIONS``), hashed as the
+    encoder hands them to the file instead of kept as a whole in memory first.
+    """
+    with atomic_path(out / name) as tmp, tmp.open("wb", buffering=0) as fh:
+        sink = _Sha256File(fh)
+        pq.write_table(table, sink, **PARQUET_OPTIONS)
+    return sink.sha256.hexdigest()
+
+
+class _Sha256File:
+    """A binary file's ``write`` that also hashes what it writes (a sink for pyarrow)."""
+
+    def __init__(self, fh: Any) -> None:
+        self._fh = fh
+        self.sha256 = hashlib.sha256()
+        self.closed = False
+
+    def write(self, data: bytes) -> int:
+        self.sha256.update(data)
+        return int(self._fh.write(data))
+
+    def tell(self) -> int:
+        return int(self._fh.tell())
+
+    def flush(self) -> None:
+        self._fh.flush()
+
+    def close(self) -> None:  # the ``with`` that opened the file closes it
+        self.closed = True
