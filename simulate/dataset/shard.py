@@ -384,12 +384,14 @@ def _shard_table(
     pending = [_recording(cfg, ctx, shard, it, grades[it[0]]) for it in shard.items]
     signals = _clean_signals(cfg, ctx, pending)
     cols: dict[str, list] = {f.name: [] for f in schema}
+    R, N = len(pending), ctx.synth.n_samples
+    noise = np.empty((N, len(cfg.channels)), dtype=np.float32)  # one draw buffer per shard
     for i, (item, p) in enumerate(zip(shard.items, pending, strict=True)):
-        noise_rms = measure_into(signals[:, i, :].T, p.clean_rms, p.draw, cfg, p.rng)
+        x = signals[:, i, :].T
+        noise_rms = measure_into(x, p.clean_rms, p.draw, cfg, p.rng, buffer=noise)
         row = _row(cfg, ctx, shard, item, p, noise_rms, plan_data["limit_factor"])
         for key, value in row.items():
             cols[key].append(value)
-    R, N = len(pending), ctx.synth.n_samples
     offsets = pa.array(np.arange(0, R * N + 1, N, dtype=np.int32))
     arrays = []
     for f in schema:

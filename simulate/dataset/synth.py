@@ -294,24 +294,36 @@ def measure_into(
     draw: Draw,
     cfg: GenerateConfig,
     rng: np.random.Generator,
+    *,
+    buffer: np.ndarray | None = None,
 ) -> np.ndarray:
     """``measure`` in place: ``x`` (N, C) float32 [m/s^2], any strides; returns the noise RMS.
 
     The noise is drawn as one (N, C) float32 block from ``rng`` whatever the layout of
-    ``x``, so a recording's numbers do not depend on how the shard stores them.
+    ``x``, so a recording's numbers do not depend on how the shard stores them; into
+    ``buffer`` (N, C) float32, C-contiguous, when given (a shard reuses one for all its
+    recordings). Each step is the same float32 operation as ``x += noise`` and
+    ``round(x / step) * step`` clipped, carried out in ``x``'s own layout.
     """
+    xt = x.T  # (C, N): a shard's signals are contiguous per channel
     if math.isinf(draw.snr_db):
         noise_rms = np.zeros_like(clean_rms)
     else:
         noise_rms = clean_rms * 10.0 ** (-draw.snr_db / 20.0)
-        noise = rng.standard_normal(x.shape, dtype=np.float32)
+        if buffer is None:
+            noise = rng.standard_normal(x.shape, dtype=np.float32)
+        else:
+            noise = rng.standard_normal(dtype=np.float32, out=buffer)
         noise *= noise_rms.astype(np.float32)[None, :]
-        x += noise
+        np.add(xt, noise.T, out=xt)
     bits = cfg.noise.adc_bits
     if bits > 0:
         fsc = cfg.noise.adc_full_scale
         step = 2.0 * fsc / 2.0**bits
-        x[...] = np.clip(np.round(x / step) * step, -fsc, fsc - step)
+        q = np.divide(xt, step)
+        np.round(q, out=q)
+        np.multiply(q, step, out=q)
+        np.clip(q, -fsc, fsc - step, out=xt)
     return noise_rms
 
 
