@@ -17,10 +17,10 @@ and system, imports included) does much less, so each run also prints its record
 per CPU-second and what that is on ``--workers`` idle cores.
 
 ``--profile`` first says where the time goes: the shards of ``--profile-ops`` operating
-points at 10x computed and written in this process (``cProfile``), split into the
-per-recording physics (parameters, matrices, harmonic amplitudes, modes), the synthesis
-of the clean signals, the noise, the rest of the table (float32 layout, row values,
-Arrow arrays), the Parquet encoding and the write (file and sha256).
+points at 10x computed and written in this process (CPU time per phase), split into the
+per-recording physics (draws, parameters, matrices, harmonic amplitudes, modes), the
+synthesis of the clean signals, the noise, the rows' scalar values, the rest of the table
+(float32 layout, Arrow arrays), the Parquet encoding and the write (file and sha256).
 """
 
 from __future__ import annotations
@@ -79,41 +79,28 @@ def time_domain_peer(n: int = 2, stretch: float = 0.05) -> dict:
     return {"recordings": n, "stretch_s": stretch, "seconds_per_recording": sum(per) / n}
 
 
-#: ``--profile`` phases: (label, functions whose cumulative time it is).
+#: ``--profile`` phases: (label, the attribute of ``simulate.dataset.shard`` timed). The
+#: encoding writes into the part file as it goes: its phase is less the sink's writes.
 PHASES = (
-    (
-        "physics per recording",
-        (
-            "clean_amplitudes",
-            "rippled_amplitudes",
-            "light_modes",
-            "resonance_margin",
-            "recording_params",
-            "assemble",
-            "model_system",
-            "sensor_chain",
-            "draw_recording",
-            "draw_baseline",
-            "draw_world",
-            "recording_rng",
-            "world_rng",
-            "life_draw",
-        ),
-    ),
-    ("synthesis (clean signals)", ("evaluate_rows", "evaluate_frequencies", "evaluate_at_angle")),
-    ("noise (measure_into)", ("measure_into",)),
-    ("Parquet encoding", ("write_table",)),
-    ("write (file, sha256)", ("write_part",)),
+    ("physics per recording", "_recording"),  # draws, parameters, matrices, amplitudes, modes
+    ("synthesis (clean signals)", "_clean_signals"),
+    ("noise (measure_into)", "measure_into"),
+    ("rows (scalar columns)", "_row"),
+    ("Parquet encoding", "pq.write_table"),
+    ("write (file, sha256)", "_Sha256File.write"),
 )
 
 
 def profile_phases(scale: int = 10, ops: int = 2) -> tuple[int, float, list[tuple[str, float]]]:
-    """Where one process's time goes: recordings, total [s] and (phase, seconds)."""
-    import cProfile
-    import pstats
+    """Where one process's CPU time goes: recordings, total [s] and (phase, seconds).
 
+    The shards of ``ops`` operating points computed and written here, each phase's
+    function wrapped in a timer of this process's CPU time (``time.process_time``: the
+    other load of a shared machine counts less than in wall-clock time; no profiler, whose
+    cost would fall on the many small calls of the physics).
+    """
     from simulate.dataset import load_config, make_plan
-    from simulate.dataset.shard import write_shards
+    from simulate.dataset import shard as shard_module
     from simulate.dataset.store import config_hash, plan_data
 
     cfg = load_config().with_overrides(recordings_per_grade=4 * scale)
@@ -123,25 +110,43 @@ def profile_phases(scale: int = 10, ops: int = 2) -> tuple[int, float, list[tupl
     for sh in plan.shards:
         groups.setdefault((sh.unit_id, sh.op_id), []).append(sh)
     chosen = list(groups.values())[:ops]
-    with tempfile.TemporaryDirectory() as tmp:
-        write_shards(cfg.raw, pdata, chosen[0][:1], tmp)  # warm: imports, caches
-        prof = cProfile.Profile()
-        t0 = time.perf_counter()
-        prof.enable()
-        for g in chosen:
-            write_shards(cfg.raw, pdata, g, tmp)
-        prof.disable()
-        total = time.perf_counter() - t0
-    stats = pstats.Stats(prof).stats  # (file, line, name) -> (cc, nc, tt, ct, callers)
-    cum: dict[str, float] = {}
-    for (_, _, name), (_, _, _, ct, _) in stats.items():
-        cum[name] = max(cum.get(name, 0.0), ct)
-    table = cum.get("_shard_table", 0.0)
-    phases = [(label, sum(cum.get(f, 0.0) for f in names)) for label, names in PHASES]
-    inside = sum(t for label, t in phases[:3])
-    phases.insert(3, ("rest of the table (float32, rows, Arrow)", max(table - inside, 0.0)))
+    spent = dict.fromkeys([name for _, name in PHASES] + ["_shard_table"], 0.0)
+    patched = []
+    for name in spent:
+        owner_name, _, attr = name.rpartition(".")
+        owner = getattr(shard_module, owner_name) if owner_name else shard_module
+        patched.append((owner, attr, getattr(owner, attr)))
+        setattr(owner, attr, _timed(getattr(owner, attr), spent, name))
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            shard_module.write_shards(cfg.raw, pdata, chosen[0][:1], tmp)  # warm: caches
+            spent.update(dict.fromkeys(spent, 0.0))
+            t0 = time.process_time()
+            for g in chosen:
+                shard_module.write_shards(cfg.raw, pdata, g, tmp)
+            total = time.process_time() - t0
+    finally:
+        for owner, attr, original in patched:
+            setattr(owner, attr, original)
+    phases = [(label, spent[name]) for label, name in PHASES]
+    phases[-2] = (phases[-2][0], phases[-2][1] - phases[-1][1])
+    inside = sum(t for _, t in phases[:4])
+    phases.insert(4, ("rest of the table (float32, Arrow)", spent["_shard_table"] - inside))
     rows = sum(len(sh.items) for g in chosen for sh in g)
     return rows, total, phases
+
+
+def _timed(func, spent: dict[str, float], key: str):
+    """``func`` adding the CPU time of each call to ``spent[key]``."""
+
+    def timed(*args, **kwargs):
+        t0 = time.process_time()
+        try:
+            return func(*args, **kwargs)
+        finally:
+            spent[key] += time.process_time() - t0
+
+    return timed
 
 
 def main(argv=None) -> int:
@@ -160,7 +165,7 @@ def main(argv=None) -> int:
         rows, total, phases = profile_phases(args.scale, args.profile_ops)
         print(
             f"profile: {rows} recordings ({args.profile_ops} operating points at "
-            f"{args.scale}x) in {total:.2f} s in one process (cProfile on) = "
+            f"{args.scale}x) in {total:.2f} CPU-s in one process = "
             f"{total / rows * 1e3:.2f} ms per recording"
         )
         for label, t in phases:
