@@ -449,3 +449,40 @@ def test_config_tables_are_typed_frozen_sections():
     assert cfg.wear.grades is None and cfg.wear.element == "swash_plate"  # "auto"
     with pytest.raises(dataclasses.FrozenInstanceError):
         cfg.noise.adc_bits = 12
+
+
+def test_noise_drawn_into_a_shared_buffer_gives_the_same_numbers(tmp_path):
+    # A shard draws every recording's noise into one buffer and adds (and quantises) it in
+    # the signals' channel-major layout: the numbers are those of the recorded formula, a
+    # fresh (N, C) float32 draw added to x (N, C), then round(x / step) * step clipped.
+    from simulate.dataset.synth import Draw, measure_into
+
+    path = tmp_path / "adc.toml"
+    path.write_text(TINY)
+    cfg = load_config(path)
+    C, R, N = 3, 2, 1001
+    clean = np.random.default_rng(0).standard_normal((C, R, N)).astype(np.float32) * 0.3
+    clean_rms = np.array([0.3, 0.2, 0.1])
+    for snr in (math.inf, 20.0):
+        draw = Draw(1.0, "real", 0.0, snr, ())
+        for bits, fsc in ((0, 1.0), (8, 0.3)):
+            noise_cfg = {**cfg.raw["noise"], "adc_bits": bits, "adc_full_scale": fsc}
+            cfg_b = cfg.with_overrides(noise=noise_cfg)
+            shared = clean.copy()
+            buffer = np.empty((N, C), dtype=np.float32)
+            for i in range(R):
+                x = np.ascontiguousarray(clean[:, i, :].T)  # the formula, on its own (N, C)
+                if math.isfinite(snr):
+                    noise = np.random.default_rng(i).standard_normal((N, C), dtype=np.float32)
+                    x += noise * (clean_rms * 10.0 ** (-snr / 20.0)).astype(np.float32)
+                if bits:
+                    step = 2.0 * fsc / 2.0**bits
+                    x[...] = np.clip(np.round(x / step) * step, -fsc, fsc - step)
+                rng = np.random.default_rng(i)
+                measure_into(shared[:, i, :].T, clean_rms, draw, cfg_b, rng, buffer=buffer)
+                assert np.array_equal(shared[:, i, :].T.view(np.uint32), x.view(np.uint32))
+            assert bits == 0 or np.unique(shared).size <= 2**bits
+    with pytest.raises(ValueError, match="buffer must be float32"):
+        wrong = np.empty((N, C + 1), dtype=np.float32)
+        draw = Draw(1.0, "real", 0.0, 20.0, ())
+        measure_into(clean[:, 0, :].T, clean_rms, draw, cfg, np.random.default_rng(0), buffer=wrong)

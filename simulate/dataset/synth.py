@@ -312,6 +312,8 @@ def measure_into(
         noise_rms = clean_rms * 10.0 ** (-draw.snr_db / 20.0)
         if buffer is None:
             noise = rng.standard_normal(x.shape, dtype=np.float32)
+        elif buffer.shape != x.shape or buffer.dtype != np.float32:
+            raise ValueError(f"buffer must be float32 {x.shape}, got {buffer.dtype} {buffer.shape}")
         else:
             noise = rng.standard_normal(dtype=np.float32, out=buffer)
         noise *= noise_rms.astype(np.float32)[None, :]
