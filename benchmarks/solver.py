@@ -10,13 +10,17 @@ RMS difference of the mean-removed displacement and of the acceleration at each
 of P1 .. P7 along the point's own axis. The steady-state time is the best of
 ``repeats`` runs (it is short and noisy); the integration runs once.
 
-Two more peers, timed in the same run (best of ``repeats``): numpy's inverse FFT of
+Three more peers, timed in the same run (best of ``repeats``): numpy's inverse FFT of
 the steady state's own output (the 39 signals q, qd, qdd as contiguous rows, ``irfft`` of
-their ``rfft``, the FFT's best case; target: ``steady_state`` within 2x of it; also along
-axis 0 of the arrays as returned), and the synthesis ``steady_state``
+their ``rfft``, the FFT's best case; target: ``steady_state`` within 2x of it, the ratio
+printed; also along axis 0 of the arrays as returned), the synthesis ``steady_state``
 used before its block evaluation (the (N, H) sample-time basis of
-``simulate.solve.harmonic_basis`` times the amplitudes), with their relative RMS
-difference (target <= 1e-12).
+``simulate.solve.harmonic_basis`` times the amplitudes), and the block synthesis it used
+before its half-block one (``block_synthesis``: one real product ``(39 nb, 2H) @ (2H, L)``
+over whole blocks), each with its largest relative RMS difference per signal from
+``steady_state`` (target <= 1e-12). The harmonics do not fall on the FFT's bins (the
+shaft frequency is not a multiple of ``1 / duration``), so the FFT is a yardstick of the
+cost of 39 signals of N samples, not a way to compute them.
 
 The acceleration of this model has a slowly decaying spectrum (the pressure
 course has kinks, and the stiff, heavily damped interfaces pass force through
@@ -30,6 +34,7 @@ instants: that column separates truncation from solver error.
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from collections.abc import Sequence
 
@@ -81,6 +86,47 @@ def basis_synthesis(
     return out
 
 
+def block_synthesis(
+    params: simulate.PumpParameters, fs: float, duration: float, harmonics: int, course: str
+) -> np.ndarray:
+    """q, qd, qdd (N, 39) by the block synthesis ``steady_state`` used before (the peer).
+
+    Sample ``j = b L + l`` (``L = isqrt(N)``) factors as ``exp(i k omega b L / fs) exp(i k
+    omega l / fs)``: one real product ``(39 nb, 2H) @ (2H, L)`` of the blocks' amplitudes
+    (Re, Im interleaved) and the offsets' cosines and sines, twice the arithmetic of the
+    half-block synthesis that replaced it.
+    """
+    n = int(round(fs * duration))
+    k = piston_orders(params.n, harmonics, mean=True)
+    X = harmonic_amplitudes(params, k, course=course)
+    omega_k = k * params.omega
+    B = np.concatenate([X * ((1j * omega_k) ** d)[:, None] for d in (0, 1, 2)], axis=1)
+    M, H = B.shape[1], k.size
+    L = max(1, math.isqrt(n))
+    nb = -(-n // L)
+    wide = np.longdouble
+    two_pi = 2 * np.arccos(wide(-1))
+
+    def cis(tau: np.ndarray) -> np.ndarray:  # exp(i k omega tau), the phase reduced in long double
+        phase = np.outer(tau, k.astype(wide) * wide(params.omega))
+        return np.exp(1j * np.fmod(phase, two_pi).astype(float))
+
+    P = cis(np.arange(nb, dtype=wide) * wide(L) / wide(fs))  # (nb, H)
+    W = cis(np.arange(L, dtype=wide) / wide(fs))  # (L, H)
+    PB = np.empty((M, nb, H), dtype=complex)
+    np.multiply(B.T[:, None, :], P[None, :, :], out=PB)
+    WT = np.empty((2 * H, L))
+    WT[0::2], WT[1::2] = W.real.T, -W.imag.T
+    out = (PB.view(float).reshape(M * nb, 2 * H) @ WT).reshape(M, nb * L)[:, :n]
+    return out.T
+
+
+def _largest_difference(rows: np.ndarray, other: np.ndarray) -> float:
+    """The largest relative RMS difference [1] over the columns of two (N, 39) arrays."""
+    diff = rows - other
+    return float(np.sqrt(np.mean(diff**2, axis=0) / np.mean(rows**2, axis=0)).max())
+
+
 def _synthesis_peers(ss: simulate.Response, repeats: int, harmonics: int, course: str) -> dict:
     """The inverse-FFT and the old-synthesis peers of one steady state (see the module)."""
     rows = np.ascontiguousarray(np.concatenate([ss.q, ss.qd, ss.qdd], axis=1).T)  # (39, N)
@@ -93,13 +139,16 @@ def _synthesis_peers(ss: simulate.Response, repeats: int, harmonics: int, course
     t_old, old = _best_of(
         repeats, lambda: basis_synthesis(ss.params, ss.fs, n / ss.fs, harmonics, course)
     )
-    diff = rows.T - old
-    rel = np.sqrt(np.mean(diff**2, axis=0) / np.mean(old**2, axis=0))
+    t_block, block = _best_of(
+        repeats, lambda: block_synthesis(ss.params, ss.fs, n / ss.fs, harmonics, course)
+    )
     return {
         "irfft_s": t_fft,
         "irfft_columns_s": t_cols,
         "basis_synthesis_s": t_old,
-        "basis_agreement": float(rel.max()),
+        "basis_agreement": _largest_difference(old, rows.T),
+        "block_synthesis_s": t_block,
+        "block_agreement": _largest_difference(block, rows.T),
     }
 
 
@@ -141,7 +190,9 @@ def run_benchmark(
         (numpy's inverse FFT of the output as 39 contiguous rows, best of ``repeats``),
         ``irfft_columns_s`` (the same along axis 0 of q, qd, qdd as returned), ``basis_synthesis_s``
         (the former synthesis, best of ``repeats``) and ``basis_agreement`` (its largest
-        relative RMS difference from ``steady_state`` over the 39 signals) [1].
+        relative RMS difference from ``steady_state`` over the 39 signals) [1], the same
+        for the block synthesis used before the half-block one: ``block_synthesis_s``,
+        ``block_agreement``.
     """
     params = params if params is not None else simulate.PumpParameters()
     if repeats < 1:
@@ -213,6 +264,11 @@ def report(result: dict) -> str:
         f"(best of {r['repeats']}; {r['basis_synthesis_s'] / r['steady_state_s']:.2f}x "
         f"steady_state); relative RMS difference {r['basis_agreement']:.1e}  (target <= "
         f"1e-12: {'met' if r['basis_agreement'] <= 1e-12 else 'NOT met'})",
+        f"former block synthesis (39 nb x 2H @ 2H x L): {r['block_synthesis_s'] * 1e3:8.2f} ms  "
+        f"(best of {r['repeats']}; {r['block_synthesis_s'] / r['steady_state_s']:.2f}x "
+        f"steady_state, {r['block_synthesis_s'] / r['irfft_s']:.2f}x irfft); relative RMS "
+        f"difference {r['block_agreement']:.1e}  (target <= 1e-12: "
+        f"{'met' if r['block_agreement'] <= 1e-12 else 'NOT met'})",
         "agreement with time_domain (relative RMS difference of the mean-removed signals "
         "along each point's axis):",
         f"  point   displacement   acceleration   acceleration, {OVERSAMPLE * r['harmonics']} "

@@ -24,5 +24,18 @@ def test_benchmark_runs_and_both_solvers_agree_on_a_short_record():
         assert result["acceleration_error_reference"][name] < result["acceleration_error"][name], (
             name
         )
+    # The synthesis peers: the two former syntheses give the same 39 signals to round-off
+    # (measured 4e-16 .. 8e-16 of their RMS; a wrong sign, phase or derivative factor in
+    # the half-block synthesis would be O(1)), and each peer is timed.
+    assert result["basis_agreement"] < 1e-12 and result["block_agreement"] < 1e-12
+    for peer in ("irfft_s", "irfft_columns_s", "basis_synthesis_s", "block_synthesis_s"):
+        assert result[peer] > 0, peer
     text = solver.report(result)
     assert "speed-up" in text and "P7_z" in text
+    for printed in (
+        "numpy irfft of its output",
+        "steady_state / irfft = ",
+        "former basis synthesis",
+        "former block synthesis",
+    ):
+        assert printed in text, printed
