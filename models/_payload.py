@@ -36,27 +36,39 @@ def class_path(obj: Any) -> str:
     return f"{type(obj).__module__}.{type(obj).__qualname__}"
 
 
+#: Packages that importing ``skops.io`` would import for nothing (see ``_skops_io``).
+_SKIPPED_WHILE_LISTING = ("torch", "dask", "pytest")
+
+
 def _skops_io() -> Any:
-    """``skops.io``, imported without importing torch when torch is not loaded yet.
+    """``skops.io``, imported without the packages its listing of estimators drags in.
 
     Importing ``skops.io`` lists every scikit-learn estimator (its trusted types), and
     ``pkgutil.walk_packages`` imports each subpackage of scikit-learn on the way, among
-    them ``sklearn.externals.array_api_compat.torch``, which imports torch (about 2 s,
-    most of the start of a forest model's scoring). No estimator lives there, so
-    the list is the same without it: while ``skops.io`` is imported, ``import torch``
-    fails (``sys.modules["torch"] = None``, Python's documented way), ``walk_packages``
-    skips that subpackage, and torch can be imported normally afterwards (a CNN model).
+    them ``sklearn.externals.array_api_compat.torch`` and ``.dask``, which import torch
+    (about 2 s, most of the start of a forest model's scoring) and dask (~0.6 s), and
+    ``sklearn.utils.estimator_checks``, which imports pytest (~0.2 s) for its test marks.
+    No estimator lives there, so the list is the same without them (checked: the same
+    trusted-type names): while ``skops.io`` is imported, ``import torch`` (dask, pytest)
+    fails (``sys.modules[name] = None``, Python's documented way), ``walk_packages`` skips
+    that subpackage, ``sklearn.utils._testing`` goes without its pytest marks, and each
+    package can be imported normally afterwards (a CNN model). A package already imported
+    is left alone; scikit-learn is imported first (this module's own import), as SciPy
+    must not meet the blocked torch while it loads.
     """
-    if "skops.io" in sys.modules or "torch" in sys.modules:
+    if "skops.io" in sys.modules:
         import skops.io
 
         return skops.io
-    sys.modules["torch"] = None  # type: ignore[assignment]
+    blocked = [name for name in _SKIPPED_WHILE_LISTING if name not in sys.modules]
+    for name in blocked:
+        sys.modules[name] = None  # type: ignore[assignment]
     try:
         import skops.io
     finally:
-        if "torch" in sys.modules and sys.modules["torch"] is None:
-            del sys.modules["torch"]
+        for name in blocked:
+            if name in sys.modules and sys.modules[name] is None:
+                del sys.modules[name]
     return skops.io
 
 

@@ -252,25 +252,26 @@ MAX_JSON_BYTES = 64 << 20
 #: Deepest nesting of arrays and objects in a JSON document read from a file (ours nest
 #: below 10; Python's parser recurses once per level).
 MAX_JSON_DEPTH = 64
-_JSON_STRING = None
 
 
 def _json_depth(data: bytes) -> int:
-    """The deepest nesting of ``[`` and ``{`` in a JSON text (its strings left out)."""
-    import re
+    """The deepest nesting of ``[`` and ``{`` in a JSON text (its strings left out).
 
+    The escapes go first (a backslash pair, then an escaped quote: neither is a bracket or
+    a string's end), then every byte but quotes and brackets; a bracket counts when an
+    even number of quotes precedes it. Vectorised: ~0.03 s for a forest's 7 MB schema.
+    """
     import numpy as np
 
-    global _JSON_STRING
-    if _JSON_STRING is None:
-        _JSON_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"', re.S)
-    brackets = _JSON_STRING.sub(b'""', data).translate(None, _NOT_BRACKETS)
-    step = np.frombuffer(brackets, dtype=np.uint8)
-    level = np.cumsum(np.where((step == 91) | (step == 123), 1, -1))  # [ { up, ] } down
+    text = data.replace(b"\\\\", b"").replace(b'\\"', b"").translate(None, _NOT_BRACKETS)
+    c = np.frombuffer(text, dtype=np.uint8)
+    quote = c == 34
+    c = c[~quote & ((np.cumsum(quote) - quote) % 2 == 0)]
+    level = np.cumsum(np.where((c == 91) | (c == 123), 1, -1))  # [ { up, ] } down
     return int(level.max()) if level.size else 0
 
 
-_NOT_BRACKETS = bytes(b for b in range(256) if b not in b"[]{}")
+_NOT_BRACKETS = bytes(b for b in range(256) if b not in b'"[]{}')
 
 
 def load_json(
