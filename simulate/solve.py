@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .harmonic import synthesize_uniform
 from .matrices import SystemMatrices, assemble
 from .parameters import PumpParameters
 from .points import MeasurementPoint, axis_index, resolve_point
@@ -240,97 +241,6 @@ def harmonic_basis(t: np.ndarray, orders: np.ndarray, omega: float) -> np.ndarra
     return np.exp(1j * np.outer(t, k.astype(float) * omega))
 
 
-#: 2 pi in extended precision (``numpy.longdouble``; plain float64 where the platform has
-#: no wider type): the phases of ``_cis`` are reduced with it.
-_TWO_PI = 2 * np.arccos(np.longdouble(-1))
-
-
-def _cis(orders: np.ndarray, omega: float, tau: np.ndarray) -> np.ndarray:
-    """``exp(i k omega tau)`` (len(tau), len(orders)), the phase reduced mod 2 pi in long double.
-
-    ``k omega tau`` reaches ~1e5 rad in a long record: in float64 its rounding alone is a
-    phase error of ~1e-11 rad; reduced in long double first it is ~1e-16.
-    """
-    wide = np.longdouble
-    phase = np.outer(np.asarray(tau, dtype=wide), np.asarray(orders, dtype=wide) * wide(omega))
-    return np.exp(1j * np.fmod(phase, _TWO_PI).astype(float))
-
-
-def _cis_grid(
-    orders: np.ndarray, omega: float, start: float, step: float, count: int
-) -> np.ndarray:
-    """``exp(i k omega (start + j step))`` (count, len(orders)) for ``j = 0 .. count - 1``.
-
-    ``j = a s + r`` (``s = isqrt(count)``): the product of ``_cis`` at the coarse times
-    ``start + a s step`` and at the offsets ``r step``, ``(count / s + s) H`` exponentials
-    instead of ``count H``; each factor is correctly rounded to ~1e-16, their product to
-    ~3e-16.
-    """
-    wide = np.longdouble
-    s = max(1, math.isqrt(count))
-    coarse = _cis(
-        orders, omega, wide(start) + np.arange(-(-count // s), dtype=wide) * (s * wide(step))
-    )
-    fine = _cis(orders, omega, np.arange(s, dtype=wide) * wide(step))
-    return (coarse[:, None, :] * fine[None, :, :]).reshape(-1, fine.shape[1])[:count]
-
-
-_BLOCKS_PER_SQRT_N = 8.0
-
-
-def _synthesize_uniform(
-    amplitudes: np.ndarray, orders: np.ndarray, omega: float, t0: float, fs: float, n_samples: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``q = sum_k Re(A_k exp(i k omega t))`` and its two derivatives at ``t = t0 + j / fs``.
-
-    The samples fall in blocks of ``L = 2 h + 1`` (``h = isqrt(N)``) around centres ``c_b =
-    b L + h``, and sample ``c_b +- l`` (``0 <= l <= h``) factors as ``exp(i k omega (t0 +
-    c_b / fs)) exp(+-i k omega l / fs)``. With ``z_bk = P_bk A_kc`` (``P`` (nb, H) the
-    centres' exponentials, ``A_kc`` the amplitudes of coordinate ``c``), ``U = sum_k Re(z_bk)
-    cos(k omega l / fs)`` and ``V = sum_k Im(z_bk) sin(k omega l / fs)``, the series is ``U -
-    V`` at ``c_b + l`` and ``U + V`` at ``c_b - l``; a derivative multiplies ``z`` by ``(i k
-    omega)^d``, folded into the cosines and sines (``Re(i w z) = -w Im z``, ``Im(i w z) = w Re
-    z``). So real matrix products ``(m nb, H) @ (H, h + 1)`` of ``Re z`` or ``Im z`` give
-    ``U`` and ``V`` of every block's both halves for each derivative, written where the
-    samples go (half the arithmetic of one product over whole blocks, no temporary the size
-    of the output), from ``(2 sqrt(nb) + 2 sqrt(h)) H`` exponentials (``_cis_grid``) instead
-    of an (N, H) basis. The same numbers as the basis ``harmonic_basis(t) @ A`` to < 1e-12
-    of their RMS (its own round-off).
-
-    Returns
-    -------
-    q, qd, qdd : ndarray, shape (N, m)
-        Views (rows of one (3 m, >= N) array), in the unit of ``A`` per ``s^d``.
-    """
-    k = np.asarray(orders)
-    w = k.astype(float) * omega
-    H, m = amplitudes.shape
-    nb = max(1, round(math.sqrt(n_samples) / _BLOCKS_PER_SQRT_N))
-    h = (-(-n_samples // nb)) // 2  # L = 2 h + 1 >= N / nb
-    L = 2 * h + 1
-    nb = -(-n_samples // L)
-    wide = np.longdouble
-    P = _cis_grid(k, omega, wide(t0) + wide(h) / wide(fs), wide(L) / wide(fs), nb)  # (nb, H)
-    W = _cis_grid(k, omega, 0.0, 1 / wide(fs), h + 1).T  # (H, h + 1), l = 0 .. h
-    z = np.empty((m, nb, H), dtype=complex)
-    np.multiply(amplitudes.T[:, None, :], P, out=z)
-    zr, zi = np.empty((3, m * nb, H)), np.empty((3, m * nb, H))  # z (i k omega)^d, d = 0, 1, 2
-    zr[0], zi[0] = z.real.reshape(m * nb, H), z.imag.reshape(m * nb, H)
-    np.multiply(zi[0], -w, out=zr[1])
-    np.multiply(zr[0], w, out=zi[1])
-    np.multiply(zr[0], -(w**2), out=zr[2])
-    np.multiply(zi[0], -(w**2), out=zi[2])
-    out = np.empty((3 * m * nb, L))
-    before, after = out[:, :h], out[:, h:]  # c_b - l for l = h .. 1, c_b + l for l = 0 .. h
-    np.matmul(zr.reshape(-1, H), np.ascontiguousarray(W.real), out=after)  # U
-    np.matmul(zi.reshape(-1, H), np.ascontiguousarray(W.imag[:, :0:-1]), out=before)  # V
-    after[:, 1:] -= before[:, ::-1]  # U - V (sin 0 = 0: V = 0 at l = 0)
-    before *= 2.0
-    before += after[:, :0:-1]  # 2 V + (U - V) = U + V
-    series = out.reshape(3, m, nb * L)[:, :, :n_samples]
-    return series[0].T, series[1].T, series[2].T
-
-
 def steady_state(
     params: PumpParameters,
     fs: float,
@@ -379,7 +289,7 @@ def steady_state(
         )
     orders = piston_orders(params.n, harmonics, mean=True)
     X = harmonic_amplitudes(params, orders, course=course)
-    q, qd, qdd = _synthesize_uniform(X, orders, params.omega, t0, fs, t.size)
+    q, qd, qdd = synthesize_uniform(X, orders, params.omega, t0, fs, t.size)
     return Response(
         t=t,
         q=q,
