@@ -11,7 +11,8 @@ fresh interpreter that does what the command does, step by step:
   skops payload against the allow-list) and ``models.guards.check_bundles``;
 - ``read``: ``features.readers.read_recording`` of the CSV;
 - ``build variant``: skops building the estimator and OOD detector of the variant scoring
-  uses (on first use, inside the scoring);
+  uses without a baseline (``scale_free``, else ``plain``), asked for here before the
+  scoring, which would build it on first use;
 - ``features``: the feature stage of that variant (``models.ood.model_features``);
 - ``speed, windows, predict``: the rest of ``models.verdict.assess`` (the shaft speed, the
   windows, the OOD score, the forest's prediction).
