@@ -2,7 +2,7 @@
 
 Each function takes plain data (the dicts and DataFrames of
 ``models.evaluate_model``) and returns a ``matplotlib.figure.Figure`` on the Agg
-canvas; saving is ``pipelines._sim_plots.save`` (atomic). No learning logic here.
+canvas; saving is ``pipelines._figures.save`` (atomic). No learning logic here.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Every function takes plain arrays (SI units) and returns a
 ``matplotlib.figure.Figure`` on the Agg canvas, without pyplot's global state;
-``save`` writes a figure atomically as PNG. No physics here.
+(``pipelines._figures.save`` writes one atomically as PNG). No physics here.
 """
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ._figures import figure as _figure
-from ._figures import save  # noqa: F401 - re-exported for the commands
 
 #: Display scale of phase-plot quantities: displacement in nm, velocity in um/s.
 _NM = 1e9

@@ -2,7 +2,7 @@
 
 Every function takes plain data arrays (SI units) and returns a
 ``matplotlib.figure.Figure`` drawn on the Agg canvas, without touching pyplot's
-global state; ``save`` writes a figure atomically as PNG. No physics here.
+global state (``pipelines._figures.save`` writes one atomically as PNG). No physics here.
 """
 
 from __future__ import annotations
@@ -18,7 +18,6 @@ from matplotlib.figure import Figure
 from simulate.sweep import true_runs
 
 from ._figures import figure as _figure
-from ._figures import save  # noqa: F401 - re-exported for the commands
 
 #: Display scale of phase-plot quantities: displacement in nm, velocity in um/s.
 _NM = 1e9

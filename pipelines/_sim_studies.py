@@ -15,6 +15,7 @@ import numpy as np
 
 import simulate
 from pipelines import _sim_plots as plots
+from pipelines._figures import save
 from pipelines.cli import UserError
 from simulate.limit import one_revolution as loops_one_revolution
 from simulate.pressure import piston_orders
@@ -60,13 +61,13 @@ def figures_and_csv(
     base = simulate.steady_state(params, args.fs, args.duration, course=course, harmonics=H)
     alpha = np.linspace(-math.pi, math.pi, 3601)
     pressures = {c: simulate.pressure_course(alpha, params, c) for c in simulate.COURSES}
-    plots.save(
+    save(
         plots.pressure_courses(alpha, pressures, params.delivery_start),
         out / "pressure_courses.png",
     )
     n7 = min(len(base.t), int(round(revolutions * 2 * math.pi / params.omega * args.fs)))
     signals = {_label(p): base.channel(p, simulate.POINTS[p].axis)[:n7] for p in points}
-    plots.save(
+    save(
         plots.acceleration_courses(
             base.t[:n7], signals, f"Vibration accelerations, {course} course (Fig. 7)"
         ),
@@ -82,7 +83,7 @@ def figures_and_csv(
         c: {_label(p): xv for p, xv in one_revolution(params, points, c, H).items()}
         for c in simulate.COURSES
     }
-    plots.save(plots.phase_courses(loops), out / "phase_courses.png")
+    save(plots.phase_courses(loops), out / "phase_courses.png")
     return [
         out / n
         for n in ("pressure_courses.png", "acceleration.png", "signals.csv", "phase_courses.png")
@@ -106,7 +107,7 @@ def wear_study(
     written = []
     for p in points:
         title = f"Phase trajectories at {_label(p)}, {course} course, swash-plate wear"
-        plots.save(
+        save(
             plots.phase_wear(_label(p), loops[p], title + " (Figs. 10-12)"),
             out / f"phase_wear_{p}.png",
         )
@@ -128,7 +129,7 @@ def sweep_study(
     rpm, k_orders = sw.rpm, sw.k_orders
     rms = {_label(p): sw.rms[:, j] for j, p in enumerate(points)}
     title = f"Speed sweep, {args.course} course, piston orders up to {k_orders[-1]}x shaft"
-    plots.save(
+    save(
         plots.speed_sweep(
             rpm,
             sw.order_hz,

@@ -187,6 +187,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     out: Path = args.out
     check_output(out, [p for p in (args.config,) if p is not None], folder=True)
     from pipelines import _limit_plots as plots
+    from pipelines._figures import save
     from simulate.limit import (  # after the checks: --help is fast
         DEFAULT_FACTORS,
         limit_factor,
@@ -197,7 +198,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     result = limit_factor(params, DEFAULT_FACTORS, points, tol=tol, course=args.course)
     _print_table(result, params, args.course)
     out.mkdir(parents=True, exist_ok=True)
-    plots.save(
+    save(
         plots.measure_figure(
             result.factors,
             result.measure,
@@ -216,7 +217,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     fig = plots.trajectory_figure(
         loops, factors, result.factor, {p: simulate.POINTS[p].axis for p in points}
     )
-    plots.save(fig, out / "limit_trajectories.png")
+    save(fig, out / "limit_trajectories.png")
     summary = result.summary() | {
         "course": args.course,
         "points": points,
