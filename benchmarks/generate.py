@@ -26,6 +26,7 @@ synthesis of the clean signals, the noise, the rows' scalar values, the rest of 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import shutil
 import subprocess
@@ -79,7 +80,8 @@ def time_domain_peer(n: int = 2, stretch: float = 0.05) -> dict:
     return {"recordings": n, "stretch_s": stretch, "seconds_per_recording": sum(per) / n}
 
 
-#: ``--profile`` phases: (label, the attribute of ``simulate.dataset.shard`` timed). The
+#: ``--profile`` phases: (label, the attribute of ``simulate.dataset.shard`` timed, dotted
+#: through the modules it imports: ``parts._Sha256File.write``). The
 #: encoding writes into the part file as it goes: its phase is less the sink's writes.
 PHASES = (
     ("physics per recording", "_recording"),  # draws, parameters, matrices, amplitudes, modes
@@ -87,7 +89,7 @@ PHASES = (
     ("noise (measure_into)", "measure_into"),
     ("rows (scalar columns)", "_row"),
     ("Parquet encoding", "pq.write_table"),
-    ("write (file, sha256)", "_Sha256File.write"),
+    ("write (file, sha256)", "parts._Sha256File.write"),
 )
 
 
@@ -114,7 +116,7 @@ def profile_phases(scale: int = 10, ops: int = 2) -> tuple[int, float, list[tupl
     patched = []
     for name in spent:
         owner_name, _, attr = name.rpartition(".")
-        owner = getattr(shard_module, owner_name) if owner_name else shard_module
+        owner = _owner(shard_module, owner_name)
         patched.append((owner, attr, getattr(owner, attr)))
         setattr(owner, attr, _timed(getattr(owner, attr), spent, name))
     try:
@@ -134,6 +136,21 @@ def profile_phases(scale: int = 10, ops: int = 2) -> tuple[int, float, list[tupl
     phases.insert(4, ("rest of the table (float32, Arrow)", spent["_shard_table"] - inside))
     rows = sum(len(sh.items) for g in chosen for sh in g)
     return rows, total, phases
+
+
+def _owner(shard_module, dotted: str):
+    """What holds a phase's function: ``shard_module`` itself (``""``), an attribute of it
+    (``"pq"``), or a sibling module of ``simulate.dataset`` (``"parts._Sha256File"``)."""
+    if not dotted:
+        return shard_module
+    first, *rest = dotted.split(".")
+    if hasattr(shard_module, first):
+        owner = getattr(shard_module, first)
+    else:
+        owner = importlib.import_module(f"simulate.dataset.{first}")
+    for name in rest:
+        owner = getattr(owner, name)
+    return owner
 
 
 def _timed(func, spent: dict[str, float], key: str):

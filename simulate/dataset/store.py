@@ -31,8 +31,9 @@ import pyarrow.parquet as pq
 from ..schema import DATASET_SCHEMA_VERSION
 from ..support import atomic_write_text, jsonable, load_json, process_pool
 from .config import ConfigError, GenerateConfig
+from .parts import write_part
 from .plan import Plan, Shard, fixed_course, make_plan
-from .shard import build_shard, package_version, write_part, write_shards
+from .shard import build_shard, package_version, write_shards
 
 MANIFEST = "_manifest.json"
 
