@@ -36,12 +36,10 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from benchmarks.startup import ROOT, best_of
+from benchmarks.startup import ROOT, SCORE_TARGET, best_of
 from pipelines.cli import run
 
 PROG = "python -m benchmarks.score_one"
-#: Target [s]: scoring one CSV with a forest model (issue #19, on a quiet machine).
-TARGET = 3.0
 #: The parts, in the order they run.
 PARTS = ("import", "load model", "read", "build variant", "features", "speed, windows, predict")
 _BARE_SKOPS = """
@@ -142,8 +140,8 @@ def report(result: dict) -> str:
     lines = [
         f"scoring one CSV with a forest model, best of {r['repeats']} fresh interpreters each",
         f"  python -m pipelines.score --model FOREST.zip rec.csv  {r['command']:6.2f} s  "
-        f"(target <= {TARGET:g} s on a quiet machine: "
-        f"{'met' if r['command'] <= TARGET else 'NOT met'})",
+        f"(target <= {SCORE_TARGET:g} s on a quiet machine: "
+        f"{'met' if r['command'] <= SCORE_TARGET else 'NOT met'})",
         "  its parts, in one fresh interpreter (best of each):",
     ]
     lines += [f"    {name:26s} {r['parts'][name]:6.2f} s" for name in PARTS]

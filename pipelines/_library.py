@@ -73,8 +73,10 @@ def library_value(module: str, name: str) -> Any:
     """
     tree = _source_of(module)
     function, _, parameter = name.partition(".")
+    if not parameter:
+        return _literal(_assigned(tree, module, name))
     for node in tree.body:
-        if parameter and isinstance(node, ast.FunctionDef) and node.name == function:
+        if isinstance(node, ast.FunctionDef) and node.name == function:
             args = node.args
             pairs = [
                 *zip(args.args[::-1], args.defaults[::-1], strict=False),
@@ -85,11 +87,16 @@ def library_value(module: str, name: str) -> Any:
                     if isinstance(default, ast.Name):  # a default that is a module constant
                         return library_value(module, default.id)
                     return _literal(default)
-        elif not parameter and isinstance(node, ast.Assign | ast.AnnAssign):
+    raise LookupError(f"{module} defines no constant {name}")
+
+
+def _assigned(tree: ast.Module, module: str, name: str) -> ast.expr:
+    """The expression of the module-level ``NAME = ...`` (or ``NAME: type = ...``)."""
+    for node in tree.body:
+        if isinstance(node, ast.Assign | ast.AnnAssign) and node.value is not None:
             targets = node.targets if isinstance(node, ast.Assign) else [node.target]
-            named = any(isinstance(t, ast.Name) and t.id == name for t in targets)
-            if named and node.value is not None:
-                return _literal(node.value)
+            if any(isinstance(t, ast.Name) and t.id == name for t in targets):
+                return node.value
     raise LookupError(f"{module} defines no constant {name}")
 
 
@@ -99,11 +106,7 @@ def library_keys(module: str, name: str) -> tuple[Any, ...]:
     Only the keys must be constants: the values may be any expression (a constant
     imported from elsewhere), which is not evaluated.
     """
-    for node in _source_of(module).body:
-        if isinstance(node, ast.Assign | ast.AnnAssign):
-            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
-            if any(isinstance(t, ast.Name) and t.id == name for t in targets):
-                if not isinstance(node.value, ast.Dict):
-                    raise LookupError(f"{module}.{name} is not a dict literal")
-                return tuple(_literal(k) for k in node.value.keys if k is not None)
-    raise LookupError(f"{module} defines no constant {name}")
+    value = _assigned(_source_of(module), module, name)
+    if not isinstance(value, ast.Dict):
+        raise LookupError(f"{module}.{name} is not a dict literal")
+    return tuple(_literal(k) for k in value.keys if k is not None)

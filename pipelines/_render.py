@@ -119,7 +119,7 @@ def table(results: list[dict]) -> str:
         if r["error"]:
             rows.append([name, "ERROR"] + [""] * (len(head) - 2))
             continue
-        sev = "-" if r["severity"] is None else _cell(r["severity"], ".3g")
+        sev = _cell(r["severity"], ".3g")
         if r.get("severity_at_limit"):
             sev = ">= limit"
         if r["severity_interval"]:
@@ -179,7 +179,7 @@ def twin_table(results: list[dict]) -> str:
     for r in results:
         if r["error"]:
             continue
-        wf = "-" if r["wear_factor"] is None else _cell(r["wear_factor"], ".3g")
+        wf = _cell(r["wear_factor"], ".3g")
         if r["wear_factor_interval"]:
             lo, hi = r["wear_factor_interval"]
             wf += f" [{lo:.3g}, {hi:.3g}]"

@@ -15,19 +15,23 @@ from pathlib import Path
 
 import pytest
 
+from benchmarks import startup
+
 ROOT = Path(__file__).resolve().parents[1]
-COMMANDS = (
-    "simulate",
-    "limit",
-    "generate",
-    "features",
-    "train",
-    "evaluate",
-    "score",
-    "calibrate",
-    "monitor",
-    "demo",
-)
+#: Every command line (one list, the benchmark's; checked against the console scripts).
+COMMANDS = startup.COMMANDS
+
+
+def test_the_command_list_is_every_console_script():
+    import tomllib
+
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    assert sorted(COMMANDS) == sorted(
+        v.split(":")[0].removeprefix("pipelines.") for v in scripts.values()
+    )
+    assert all(scripts[f"pumpwear-{c}"] == f"pipelines.{c}:console" for c in COMMANDS)
+
+
 #: What ``--help`` and a usage error may not import (numpy may be).
 HEAVY = (
     "torch",
